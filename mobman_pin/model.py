@@ -1,0 +1,393 @@
+"""A wheeled mobile manipulator in Pinocchio: loading and reduced dynamics.
+
+:class:`MobileManipulator` wraps one Pinocchio ``Model``/``Data`` pair with what
+the nonholonomic reduction needs: the wheel geometry, the null-space matrix S
+and the indices of the actuated joints. Pinocchio's objects stay Pinocchio's:
+``robot.model`` and ``robot.data`` are the real thing.
+
+Coordinates (DESIGN.md section 2):
+
+- Pinocchio configuration ``q``: the planar root joint (x, y, cos phi, sin phi)
+  of the base frame B, then the joints in Pinocchio's order (continuous
+  joints as cos/sin pairs). :meth:`MobileManipulator.configuration` builds it
+  from the paper's numbers (x, y, phi, joint angles).
+- Reduced velocity ``eta`` (k,): the actuated joint rates, right wheel, left
+  wheel, then the arm joints in the order given, in [rad/s] (or [m/s] for a
+  prismatic arm joint). Inputs ``tau`` and disturbances ``d`` are torques
+  [N m] on the same joints, in the same order.
+- Pinocchio velocity ``v = S eta`` (nv,): the body twist of B then the joint
+  rates.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from .constraints import WheelGeometry, wheel_geometry_from_axes
+from .exceptions import (
+    ConfigurationError,
+    URDFError,
+    UnknownNameError,
+    WheelGeometryError,
+    check_finite_vector,
+)
+from .urdf_io import URDFSource, paper_robot_urdf, read_urdf
+
+#: Joint names of the shipped paper robot.
+PAPER_WHEELS: tuple[str, str] = ("right_wheel_joint", "left_wheel_joint")
+PAPER_ARM: tuple[str, ...] = ("arm_joint_1", "arm_joint_2")
+PAPER_END_EFFECTOR: str = "end_effector"
+
+#: Name given to the planar joint added at the root of every robot.
+ROOT_JOINT: str = "root_joint"
+
+
+@dataclass(frozen=True)
+class ReducedDynamics:
+    """The reduced model of eq. 4, M~ etadot + C~ = E~ tau + F~ d.
+
+    Attributes:
+        M: Reduced inertia matrix S^T M S, (k, k), SI units of each joint.
+        C: Reduced nonlinear terms S^T (C + M Sdot eta), (k,): Coriolis,
+            centrifugal and gravity torques [N m].
+        E: Input matrix S^T E, (k, k); the identity in eta coordinates.
+        F: Disturbance matrix S^T F, (k, k); the identity for torque
+            disturbances on the actuated joints.
+    """
+
+    M: np.ndarray
+    C: np.ndarray
+    E: np.ndarray
+    F: np.ndarray
+
+
+class MobileManipulator:
+    """A differential-drive platform carrying an arm, in Pinocchio.
+
+    Build it with :meth:`from_urdf`. Attributes a user may read:
+
+    Attributes:
+        model: The Pinocchio model (planar root joint, locked joints removed).
+        data: A Pinocchio data for ``model``, used by the methods below.
+        wheels: The differential drive geometry read from the URDF.
+        wheel_joints: Names of the right and left wheel joints.
+        arm_joints: Names of the arm joints, in eta order.
+        end_effector: Name of the end-effector frame.
+        end_effector_id: Its Pinocchio frame index.
+        locked_joints: Names of the joints locked at the reference configuration.
+        source: The checked URDF the robot was loaded from.
+        S: Null-space matrix (nv, k), constant in Pinocchio's velocity
+            coordinates (eq. 3: v = S eta).
+        A: Constraint matrix (3, nv), A S = 0 (eq. 2).
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        wheels: WheelGeometry,
+        wheel_joints: Sequence[str],
+        arm_joints: Sequence[str],
+        end_effector: str,
+        source: URDFSource,
+        locked_joints: Sequence[str] = (),
+    ):
+        self.model = model
+        self.data = model.createData()
+        self.wheels = wheels
+        self.wheel_joints = tuple(wheel_joints)
+        self.arm_joints = tuple(arm_joints)
+        self.end_effector = end_effector
+        self.end_effector_id = model.getFrameId(end_effector)
+        self.source = source
+        self.locked_joints = tuple(locked_joints)
+
+        names = self.wheel_joints + self.arm_joints
+        self.actuated_joint_ids = tuple(model.getJointId(n) for n in names)
+        self.k = len(names)
+        self.eta_velocity_indices = np.array(
+            [model.joints[j].idx_v for j in self.actuated_joint_ids], dtype=int
+        )
+        root = model.joints[model.getJointId(ROOT_JOINT)]
+        if root.idx_v != 0 or model.nv != 3 + self.k:
+            raise ConfigurationError(
+                "every joint that is not a wheel or an arm joint must be locked; "
+                f"model has nv = {model.nv}, expected 3 + {self.k}"
+            )
+
+        self.S = np.zeros((model.nv, self.k))
+        self.S[0:3, 0:2] = wheels.base_twist_matrix()
+        self.S[self.eta_velocity_indices, np.arange(self.k)] = 1.0
+        self.A = np.zeros((3, model.nv))
+        rows = wheels.constraint_rows()
+        self.A[:, 0:3] = rows[:, 0:3]
+        self.A[:, self.eta_velocity_indices[:2]] = rows[:, 3:5]
+        self._identity = np.eye(self.k)
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def from_urdf(
+        cls,
+        path: str | Path | None = None,
+        wheels: Sequence[str] = PAPER_WHEELS,
+        arm: Sequence[str] = PAPER_ARM,
+        end_effector: str = PAPER_END_EFFECTOR,
+        *,
+        wheel_radius: float | None = None,
+        locked_positions: Mapping[str, float] | None = None,
+    ) -> "MobileManipulator":
+        """Load a differential-drive mobile manipulator from a fixed-base URDF.
+
+        A planar root joint (``root_joint``) is added at the URDF's root link,
+        which becomes the base frame B. Every joint that is neither one of the
+        two wheels nor an arm joint is locked (Pinocchio's reduced model).
+
+        Args:
+            path: The URDF file; None for the shipped paper robot.
+            wheels: Names of the right and left wheel joints, in that order.
+            arm: Names of the arm joints, from the base outwards.
+            end_effector: Name of the end-effector frame (a link or joint).
+            wheel_radius: Wheel radius in [m]; None reads it from the wheel
+                links' collision (or visual) cylinders.
+            locked_positions: Positions [rad or m] of locked single-DOF joints;
+                the others are locked at Pinocchio's neutral configuration.
+
+        Raises:
+            URDFError: The file is missing, malformed or unsafe.
+            UnknownNameError: A joint or frame name the URDF does not have.
+            WheelGeometryError: The wheels do not make a differential drive,
+                or no wheel radius can be read.
+        """
+        source = read_urdf(paper_robot_urdf() if path is None else path)
+        try:
+            full = pin.buildModelFromXML(source.text, pin.JointModelPlanar(), ROOT_JOINT)
+        except Exception as exc:  # Pinocchio raises ValueError/RuntimeError
+            raise URDFError(source.path, f"Pinocchio cannot build a model: {exc}") from exc
+
+        wheels = tuple(wheels)
+        arm = tuple(arm)
+        if len(wheels) != 2:
+            raise ConfigurationError(f"wheels must name two joints (right, left), got {wheels!r}")
+        if len(arm) == 0:
+            raise ConfigurationError("arm must name at least one joint")
+        joint_names = [n for n in full.names[1:] if n != ROOT_JOINT]
+        for name in wheels + arm:
+            if name not in joint_names:
+                raise UnknownNameError("joint", name, joint_names)
+            if full.joints[full.getJointId(name)].nv != 1:
+                raise ConfigurationError(f"joint {name!r} must have one degree of freedom")
+        if len(set(wheels + arm)) != len(wheels + arm):
+            raise ConfigurationError(f"a joint is named twice in wheels + arm: {wheels + arm}")
+        frame_names = [f.name for f in full.frames]
+        if end_effector not in frame_names:
+            raise UnknownNameError("frame", end_effector, frame_names)
+
+        keep = {ROOT_JOINT, *wheels, *arm}
+        locked = [n for n in joint_names if n not in keep]
+        q_ref = pin.neutral(full)
+        for name, value in (locked_positions or {}).items():
+            if name not in locked:
+                raise UnknownNameError("locked joint", name, locked)
+            joint = full.joints[full.getJointId(name)]
+            if joint.nq != 1:
+                raise ConfigurationError(f"locked joint {name!r} is not a single-DOF joint")
+            q_ref[joint.idx_q] = float(value)
+        model = (
+            pin.buildReducedModel(full, [full.getJointId(n) for n in locked], q_ref)
+            if locked
+            else full
+        )
+        geometry = _read_wheel_geometry(model, source, wheels, wheel_radius)
+        return cls(model, geometry, wheels, arm, end_effector, source, locked)
+
+    def with_model(self, model: pin.Model) -> "MobileManipulator":
+        """A robot identical to this one but for its Pinocchio model (same
+        joints, e.g. other inertias); used to build a perturbed plant."""
+        return MobileManipulator(
+            model,
+            self.wheels,
+            self.wheel_joints,
+            self.arm_joints,
+            self.end_effector,
+            self.source,
+            self.locked_joints,
+        )
+
+    # -------------------------------------------------------------- coordinates
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Actuated joint names in eta order: right wheel, left wheel, arm."""
+        return self.wheel_joints + self.arm_joints
+
+    def configuration(self, x: float, y: float, phi: float, joints: Sequence[float]) -> np.ndarray:
+        """Pinocchio configuration from the paper's generalized coordinates.
+
+        Args:
+            x, y: Position of the base frame origin in the world, in [m].
+            phi: Heading of the base in [rad].
+            joints: Actuated joint positions in eta order (wheels then arm),
+                in [rad] (or [m] for prismatic joints).
+
+        Returns:
+            q, (nq,).
+        """
+        pose = check_finite_vector("base pose (x, y, phi)", [x, y, phi], 3)
+        joints = check_finite_vector("joint positions", joints, self.k)
+        q = pin.neutral(self.model)
+        q[0:4] = pose[0], pose[1], np.cos(pose[2]), np.sin(pose[2])
+        for joint_id, angle in zip(self.actuated_joint_ids, joints):
+            joint = self.model.joints[joint_id]
+            if joint.nq == 1:
+                q[joint.idx_q] = angle
+            else:  # continuous joint stored as (cos, sin)
+                q[joint.idx_q : joint.idx_q + 2] = np.cos(angle), np.sin(angle)
+        return q
+
+    def base_pose(self, q: np.ndarray) -> np.ndarray:
+        """(x [m], y [m], phi [rad]) of the base frame in the world."""
+        return np.array([q[0], q[1], np.arctan2(q[3], q[2])])
+
+    def joint_positions(self, q: np.ndarray) -> np.ndarray:
+        """Actuated joint positions (k,) in eta order; continuous joints in (-pi, pi]."""
+        out = np.empty(self.k)
+        for i, joint_id in enumerate(self.actuated_joint_ids):
+            joint = self.model.joints[joint_id]
+            if joint.nq == 1:
+                out[i] = q[joint.idx_q]
+            else:
+                out[i] = np.arctan2(q[joint.idx_q + 1], q[joint.idx_q])
+        return out
+
+    def generalized_coordinates(self, q: np.ndarray) -> np.ndarray:
+        """The paper's q = (x, y, phi, actuated joints), (3 + k,)."""
+        return np.concatenate([self.base_pose(q), self.joint_positions(q)])
+
+    def velocity(self, eta: np.ndarray) -> np.ndarray:
+        """Pinocchio velocity v = S eta (eq. 3), (nv,)."""
+        return self.S @ eta
+
+    def check_state(self, q, eta) -> tuple[np.ndarray, np.ndarray]:
+        """Validate a state (q, eta) and return it as float arrays."""
+        q = check_finite_vector("q", q, self.model.nq)
+        eta = check_finite_vector("eta", eta, self.k)
+        return q, eta
+
+    # ----------------------------------------------------------------- dynamics
+    def reduced_dynamics(self, q: np.ndarray, eta: np.ndarray) -> ReducedDynamics:
+        """M~, C~, E~, F~ of eq. 4 at the state (q, eta).
+
+        M comes from CRBA and C (with gravity) from RNEA at zero acceleration
+        (``nonLinearEffects``); S is constant here so Sdot = 0.
+        """
+        q, eta = self.check_state(q, eta)
+        M, C = self._reduced_terms(q, eta)
+        return ReducedDynamics(M=M, C=C, E=self._identity.copy(), F=self._identity.copy())
+
+    def _reduced_terms(self, q: np.ndarray, eta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(M~, C~) without input checks; the hot path of the simulator."""
+        S = self.S
+        M = pin.crba(self.model, self.data, q)
+        nle = pin.nonLinearEffects(self.model, self.data, q, S @ eta)
+        return S.T @ M @ S, S.T @ nle
+
+    def forward_dynamics(self, q, eta, tau, d=None) -> np.ndarray:
+        """Reduced forward dynamics etadot = M~^-1 (E~ tau + F~ d - C~), eq. 5.
+
+        Args:
+            q: Pinocchio configuration (nq,).
+            eta: Reduced velocity (k,).
+            tau: Joint torques (k,) in [N m].
+            d: Disturbance torques (k,) in [N m], or None for none.
+
+        Returns:
+            etadot (k,).
+        """
+        q, eta = self.check_state(q, eta)
+        tau = check_finite_vector("tau", tau, self.k)
+        rhs = tau if d is None else tau + check_finite_vector("d", d, self.k)
+        return self._forward_dynamics(q, eta, rhs)
+
+    def _forward_dynamics(self, q: np.ndarray, eta: np.ndarray, torque: np.ndarray) -> np.ndarray:
+        M, C = self._reduced_terms(q, eta)
+        return np.linalg.solve(M, torque - C)
+
+    def kinetic_energy(self, q: np.ndarray, eta: np.ndarray) -> float:
+        """T = 1/2 eta^T M~ eta in [J]."""
+        M, _ = self._reduced_terms(q, eta)
+        return 0.5 * float(eta @ M @ eta)
+
+    def potential_energy(self, q: np.ndarray) -> float:
+        """Gravitational potential energy in [J] (constant on the paper robot)."""
+        return float(pin.computePotentialEnergy(self.model, self.data, q))
+
+    # --------------------------------------------------------------- kinematics
+    def end_effector_position(self, q: np.ndarray) -> np.ndarray:
+        """End-effector position in the world (3,) in [m]."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self.end_effector_id].translation.copy()
+
+    def axle_midpoint_velocity(self, q: np.ndarray, eta: np.ndarray) -> np.ndarray:
+        """World-frame velocity (x, y) of the axle midpoint P0 in [m/s]."""
+        v = self.S @ eta
+        omega = v[2]
+        c, s = q[2], q[3]
+        w = self.wheels
+        p0_y = 0.5 * (w.right_y + w.left_y)
+        body = np.array([v[0] - omega * p0_y, v[1] + omega * w.axle_x])
+        return np.array([c * body[0] - s * body[1], s * body[0] + c * body[1]])
+
+    def __repr__(self) -> str:
+        return (
+            f"MobileManipulator({self.model.name!r}, wheels={self.wheel_joints}, "
+            f"arm={self.arm_joints}, end_effector={self.end_effector!r}, "
+            f"r={self.wheels.radius:.4g} m, b={self.wheels.half_track:.4g} m, "
+            f"locked={len(self.locked_joints)} joints)"
+        )
+
+
+def _read_wheel_geometry(
+    model: pin.Model, source: URDFSource, wheels: Sequence[str], wheel_radius: float | None
+) -> WheelGeometry:
+    """Wheel centres and axes from the model at q = neutral with B at the
+    origin; the radius from the URDF's wheel cylinders unless given."""
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    urdf = source.yourdfpy()
+    centres, axes, links = [], [], []
+    for name in wheels:
+        joint_id = model.getJointId(name)
+        placement = data.oMi[joint_id]
+        # the joint's motion subspace holds its axis in the joint frame
+        axis_local = np.asarray(data.joints[joint_id].S).reshape(6, -1)[3:, 0]
+        centres.append(placement.translation.copy())
+        axes.append(placement.rotation @ axis_local)
+        links.append(urdf.joint_map[name].child)
+    if wheel_radius is None:
+        radii = [_cylinder_radius(urdf, link) for link in links]
+        if abs(radii[0] - radii[1]) > 1e-9:
+            raise WheelGeometryError(
+                f"the wheels have different radii {radii[0]} m and {radii[1]} m; "
+                "pass wheel_radius to choose one"
+            )
+        wheel_radius = radii[0]
+    if not (np.isfinite(wheel_radius) and wheel_radius > 0):
+        raise WheelGeometryError(f"wheel radius must be positive, got {wheel_radius} m")
+    return wheel_geometry_from_axes(wheel_radius, centres[0], axes[0], centres[1], axes[1])
+
+
+def _cylinder_radius(urdf, link_name: str) -> float:
+    """Radius [m] of the first cylinder in the link's collision, else visual,
+    geometry, as yourdfpy parsed it."""
+    link = urdf.link_map[link_name]
+    for shapes in (link.collisions, link.visuals):
+        for shape in shapes:
+            if shape.geometry is not None and shape.geometry.cylinder is not None:
+                return float(shape.geometry.cylinder.radius)
+    raise WheelGeometryError(
+        f"no wheel radius to read: link {link_name!r} has no collision or visual cylinder; "
+        "pass wheel_radius=... in [m]"
+    )

@@ -1,0 +1,167 @@
+"""The result of a simulation: labelled time series that save and load back.
+
+Files are written atomically (to a temporary name in the same folder, then
+renamed), so an interrupted write never leaves a half-written file behind.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .exceptions import ConfigurationError, MobmanError
+
+_SERIES = ("t", "q", "eta", "tau", "d", "d_hat", "y", "y_des", "ee", "ee_des")
+
+
+@dataclass
+class SimulationResult:
+    """Time series of one closed-loop (or open-loop) simulation.
+
+    Every array has time along axis 0, sampled at the control period.
+
+    Attributes:
+        t: Time (N,) in [s].
+        q: Pinocchio configuration of the plant (N, nq).
+        eta: Reduced velocity (N, k): actuated joint rates.
+        tau: Input torques applied from each sample on (N, k) in [N m].
+        d: Disturbance torques applied at each sample (N, k) in [N m].
+        d_hat: Observer estimate (N, k) in [N m]; zeros without observer.
+        y: Outputs (N, p) of eq. 12 (NaN for an open-loop run).
+        y_des: Desired outputs (N, p).
+        ee: End effector in the world, x and y (N, 2) in [m].
+        ee_des: Desired end effector in the world, x and y (N, 2) in [m].
+        joint_names: Names of the k actuated joints in eta order.
+        partial: True if the run stopped early (interrupted or diverged).
+        message: Why the run stopped, "completed" otherwise.
+        metadata: Free-form JSON-serialisable information (scenario, versions).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    eta: np.ndarray
+    tau: np.ndarray
+    d: np.ndarray
+    d_hat: np.ndarray
+    y: np.ndarray
+    y_des: np.ndarray
+    ee: np.ndarray
+    ee_des: np.ndarray
+    joint_names: tuple[str, ...] = ()
+    partial: bool = False
+    message: str = "completed"
+    metadata: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        n = len(self.t)
+        for name in _SERIES:
+            value = np.asarray(getattr(self, name), dtype=float)
+            if value.shape[:1] != (n,):
+                raise ConfigurationError(
+                    f"SimulationResult.{name} has shape {value.shape}; time must run along "
+                    f"axis 0 with {n} samples"
+                )
+            setattr(self, name, value)
+        self.joint_names = tuple(self.joint_names)
+
+    # ---------------------------------------------------------------- metrics
+    @property
+    def ee_error(self) -> np.ndarray:
+        """End-effector tracking error ee - ee_des (N, 2) in [m]."""
+        return self.ee - self.ee_des
+
+    def window(self, start: float) -> np.ndarray:
+        """Boolean mask of the samples with t >= start [s]."""
+        return self.t >= start - 1e-12
+
+    # -------------------------------------------------------------- save/load
+    def save(self, path: str | Path) -> Path:
+        """Save as a compressed .npz (written atomically); returns the path."""
+        path = Path(path)
+        arrays = {name: getattr(self, name) for name in _SERIES}
+        info = {
+            "joint_names": list(self.joint_names),
+            "partial": self.partial,
+            "message": self.message,
+            "metadata": self.metadata,
+        }
+        arrays["info_json"] = np.array(json.dumps(info, default=_json_default))
+
+        def write(handle):
+            np.savez_compressed(handle, **arrays)
+
+        atomic_write(path, write, binary=True)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> "SimulationResult":
+        """Load a result written by :meth:`save`."""
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as archive:
+                arrays = {name: archive[name] for name in _SERIES}
+                info = json.loads(str(archive["info_json"]))
+        except FileNotFoundError as exc:
+            raise MobmanError(f"result file {path} does not exist") from exc
+        except (OSError, KeyError, ValueError) as exc:
+            raise MobmanError(f"{path} is not a mobman_pin result file: {exc}") from exc
+        return cls(**arrays, **info)
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write the main signals as CSV (atomically): t, ee, ee_des, tau, d, d_hat."""
+        names = list(self.joint_names) or [f"j{i}" for i in range(self.tau.shape[1])]
+        columns = [("t", self.t[:, None])]
+        columns += [("ee_x", self.ee[:, :1]), ("ee_y", self.ee[:, 1:2])]
+        columns += [("ee_des_x", self.ee_des[:, :1]), ("ee_des_y", self.ee_des[:, 1:2])]
+        for label, series in (("tau", self.tau), ("d", self.d), ("d_hat", self.d_hat)):
+            columns += [(f"{label}_{n}", series[:, i : i + 1]) for i, n in enumerate(names)]
+        header = ",".join(label for label, _ in columns)
+        table = np.hstack([c for _, c in columns])
+
+        def write(handle):
+            np.savetxt(handle, table, delimiter=",", header=header, comments="", fmt="%.9g")
+
+        atomic_write(Path(path), write, binary=False)
+        return Path(path)
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+def atomic_write(path: Path, write: Callable, binary: bool) -> None:
+    """Call ``write(handle)`` on a temporary file beside ``path``, then rename.
+
+    Raises:
+        MobmanError: The folder cannot be written.
+    """
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise MobmanError(f"cannot write to {path.parent}: {exc.strerror or exc}") from exc
+    try:
+        with os.fdopen(fd, "wb" if binary else "w") as handle:
+            write(handle)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _json_default(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
+

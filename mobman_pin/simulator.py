@@ -1,0 +1,213 @@
+"""The simulation loop: a sampled controller against the continuous plant.
+
+The controller (any ``policy(t, q, eta)``) is called every control period and
+its torque is held constant (zero-order hold) while the plant's reduced
+dynamics (eq. 5) are integrated with RKMK4 at the plant step. Disturbances are
+functions of time evaluated at every integrator stage. Nothing here prints,
+plots or writes: the loop returns a :class:`SimulationResult`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+import numpy as np
+
+from .exceptions import ParameterError, SimulationError
+from .integrators import rkmk4_step
+from .model import MobileManipulator
+from .results import SimulationResult
+
+#: A disturbance: time [s] -> torques (k,) [N m] on the actuated joints.
+DisturbanceFunction = Callable[[float], np.ndarray]
+
+#: Velocity bound beyond which a run is declared to have blown up [rad/s].
+BLOW_UP_SPEED: float = 1e4
+
+
+@dataclass
+class ControlStep:
+    """What a controller returns for one sample.
+
+    Attributes:
+        tau: Torques (k,) to hold until the next sample, in [N m].
+        y: Outputs (p,) at this sample, if the controller has outputs.
+        y_des: Desired outputs (p,).
+        ee_des: Desired end effector in the world, x and y (2,) in [m].
+        d_hat: Disturbance estimate (k,) in [N m], if any.
+    """
+
+    tau: np.ndarray
+    y: np.ndarray | None = None
+    y_des: np.ndarray | None = None
+    ee_des: np.ndarray | None = None
+    d_hat: np.ndarray | None = None
+
+
+class Policy(Protocol):
+    """Anything called as policy(t, q, eta) -> torques or a ControlStep."""
+
+    def __call__(self, t: float, q: np.ndarray, eta: np.ndarray): ...
+
+
+def control_substeps(dt_control: float, dt_plant: float) -> int:
+    """Number of plant steps per control period; they must divide evenly.
+
+    Raises:
+        ParameterError: A period that is not positive, or a control period
+            that is not a whole multiple of the plant step.
+    """
+    for name, value in (("dt_control", dt_control), ("dt_plant", dt_plant)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ParameterError(name, value, "must be a positive number of seconds")
+    ratio = dt_control / dt_plant
+    n = round(ratio)
+    if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
+        raise ParameterError(
+            "dt_control", dt_control, f"must be a whole multiple of dt_plant = {dt_plant} s"
+        )
+    return n
+
+
+def simulate(
+    plant: MobileManipulator,
+    q0: np.ndarray,
+    eta0: np.ndarray,
+    duration: float,
+    policy: Policy,
+    *,
+    disturbance: DisturbanceFunction | None = None,
+    dt_control: float = 1e-3,
+    dt_plant: float | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> SimulationResult:
+    """Simulate the plant under a sampled policy.
+
+    Args:
+        plant: The simulated robot (its model may differ from the controller's).
+        q0: Initial Pinocchio configuration (nq,).
+        eta0: Initial reduced velocity (k,).
+        duration: Simulated time in [s].
+        policy: Called at every control sample as ``policy(t, q, eta)``;
+            returns torques (k,) [N m] or a :class:`ControlStep`.
+        disturbance: Torques d(t) (k,) [N m] added on the actuated joints.
+        dt_control: Control period in [s] (zero-order hold).
+        dt_plant: Integrator step in [s]; defaults to ``dt_control``.
+        progress: Called with the simulated time after every sample.
+
+    Returns:
+        The result, sampled at the control period. A run interrupted with
+        Ctrl-C returns what was computed so far with ``partial=True``.
+
+    Raises:
+        SimulationError: The state became non-finite or blew up; the
+            partial result is attached as ``error.result``.
+    """
+    q, eta = plant.check_state(q0, eta0)
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise ParameterError("duration", duration, "must be a positive number of seconds")
+    dt_plant = dt_control if dt_plant is None else dt_plant
+    substeps = control_substeps(dt_control, dt_plant)
+    n_samples = int(round(duration / dt_control)) + 1
+    k = plant.k
+    zero = np.zeros(k)
+    disturbance = disturbance or (lambda t: zero)
+
+    rec = _Recorder(n_samples, plant.model.nq, k)
+    held = zero
+
+    def dynamics(t: float, q_: np.ndarray, eta_: np.ndarray):
+        return plant.S @ eta_, plant._forward_dynamics(q_, eta_, held + disturbance(t))
+
+    message, partial = "completed", False
+    t = 0.0
+    try:
+        for i in range(n_samples):
+            t = i * dt_control
+            step = policy(t, q, eta)
+            if not isinstance(step, ControlStep):
+                step = ControlStep(tau=np.asarray(step, dtype=float))
+            held = step.tau
+            if held.shape != (k,) or not np.all(np.isfinite(held)):
+                raise SimulationError(
+                    f"the controller returned non-finite or misshaped torques {held} at t = {t:.4f} s",
+                    t, "tau",
+                )
+            rec.store(i, t, q, eta, step, disturbance(t), plant.end_effector_position(q))
+            if i == n_samples - 1:
+                break
+            for j in range(substeps):
+                q, eta = rkmk4_step(plant.model, dynamics, t + j * dt_plant, q, eta, dt_plant)
+            bad = _first_bad(q, eta)
+            if bad:
+                raise SimulationError(
+                    f"the simulation diverged at t = {t + dt_control:.4f} s: {bad}",
+                    t + dt_control, bad.split()[0],
+                )
+            if progress is not None:
+                progress(t + dt_control)
+    except KeyboardInterrupt:
+        message, partial = f"interrupted at t = {t:.4f} s", True
+    except SimulationError as exc:
+        exc.result = rec.result(plant, partial=True, message=str(exc))
+        raise
+    return rec.result(plant, partial=partial, message=message)
+
+
+def _first_bad(q: np.ndarray, eta: np.ndarray) -> str:
+    if not np.all(np.isfinite(q)):
+        return "q is not finite"
+    if not np.all(np.isfinite(eta)):
+        return "eta is not finite"
+    if np.max(np.abs(eta)) > BLOW_UP_SPEED:
+        return f"eta exceeds {BLOW_UP_SPEED:g} rad/s (max |eta| = {np.max(np.abs(eta)):.3g})"
+    return ""
+
+
+class _Recorder:
+    """Preallocated storage for the time series of a run."""
+
+    def __init__(self, n: int, nq: int, k: int):
+        self.n = 0
+        self.t = np.zeros(n)
+        self.q = np.zeros((n, nq))
+        self.eta = np.zeros((n, k))
+        self.tau = np.zeros((n, k))
+        self.d = np.zeros((n, k))
+        self.d_hat = np.zeros((n, k))
+        self.ee = np.zeros((n, 2))
+        self.ee_des = np.full((n, 2), np.nan)
+        self.y = None
+        self.y_des = None
+
+    def store(self, i, t, q, eta, step: ControlStep, d, ee):
+        self.t[i] = t
+        self.q[i] = q
+        self.eta[i] = eta
+        self.tau[i] = step.tau
+        self.d[i] = d
+        self.ee[i] = ee[:2]
+        if step.d_hat is not None:
+            self.d_hat[i] = step.d_hat
+        if step.ee_des is not None:
+            self.ee_des[i] = step.ee_des
+        if step.y is not None:
+            if self.y is None:
+                self.y = np.full((len(self.t), len(step.y)), np.nan)
+                self.y_des = np.full_like(self.y, np.nan)
+            self.y[i] = step.y
+            self.y_des[i] = step.y_des
+        self.n = i + 1
+
+    def result(self, plant: MobileManipulator, partial: bool, message: str) -> SimulationResult:
+        n = self.n
+        y = self.y if self.y is not None else np.full((len(self.t), 0), np.nan)
+        y_des = self.y_des if self.y_des is not None else y
+        return SimulationResult(
+            t=self.t[:n], q=self.q[:n], eta=self.eta[:n], tau=self.tau[:n], d=self.d[:n],
+            d_hat=self.d_hat[:n], y=y[:n], y_des=y_des[:n], ee=self.ee[:n],
+            ee_des=self.ee_des[:n], joint_names=plant.joint_names, partial=partial,
+            message=message,
+        )

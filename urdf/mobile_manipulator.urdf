@@ -1,0 +1,179 @@
+<?xml version="1.0"?>
+<!--
+  The mobile manipulator of "Robust Decoupling Control for Mobile Manipulators
+  Based on Disturbance Observer", Table 1, in SI units.
+
+  Frames (see DESIGN.md section 2): base_link sits on the ground plane right
+  below the axle midpoint P0, x forward, y left, z up. Wheels at (0, -+b) with
+  axes +y, so a positive wheel angle rolls the platform forward. The platform
+  centre of mass Pc and arm joint 1 are at (d, 0). Arm joint axes are +z, each
+  link lies along its own +x with its centre of mass at mid-length, and the end
+  effector is the tip of link 2.
+
+  The numbers of Table 1 (b = 0.168 m, d = 0.100 m, r = 0.051 m,
+  l1 = l2 = 0.508 m, mc = 17.25 kg, mw = 0.1 kg, m1 = m2 = 1.07 kg) are the only
+  source of truth for the package: the wheel radius is read from the wheel
+  collision cylinders and the half-track from the wheel joint origins.
+
+  Inertias: Table 1 prints Ic = 3e-5, I1 = I2 = 2.6e-4 in kg mm^2, which is not
+  physically plausible for these masses and sizes (a 1.07 kg, 0.508 m rod has
+  about 2.3e-2 kg m^2). They are read here as kg m^2 about each body's own centre
+  of mass and the yaw axis (izz). Only yaw inertias and the wheels' inertias
+  matter: the motion is planar and the arm joint axes are vertical, so the
+  other moments (set equal to izz for the platform and links, so that the
+  tensors are physically valid) never enter the reduced dynamics.
+  Wheels are uniform discs: mw r^2 / 2 = 1.3005e-4 about the axle (iyy) and
+  mw r^2 / 4 = 6.5025e-5 about a diameter (ixx, izz).
+-->
+<robot name="mobile_manipulator">
+  <material name="platform_grey"><color rgba="0.55 0.57 0.60 1.0"/></material>
+  <material name="wheel_black"><color rgba="0.10 0.10 0.10 1.0"/></material>
+  <material name="arm_orange"><color rgba="0.95 0.50 0.10 1.0"/></material>
+  <material name="arm_blue"><color rgba="0.15 0.40 0.85 1.0"/></material>
+  <material name="ee_red"><color rgba="0.90 0.10 0.10 1.0"/></material>
+
+  <link name="base_link">
+    <inertial>
+      <origin xyz="0.100 0 0.120" rpy="0 0 0"/>
+      <mass value="17.25"/>
+      <inertia ixx="3e-5" ixy="0" ixz="0" iyy="3e-5" iyz="0" izz="3e-5"/>
+    </inertial>
+    <visual>
+      <origin xyz="0.060 0 0.120" rpy="0 0 0"/>
+      <geometry><box size="0.46 0.28 0.10"/></geometry>
+      <material name="platform_grey"/>
+    </visual>
+    <collision>
+      <origin xyz="0.060 0 0.120" rpy="0 0 0"/>
+      <geometry><box size="0.46 0.28 0.10"/></geometry>
+    </collision>
+  </link>
+
+  <joint name="right_wheel_joint" type="continuous">
+    <parent link="base_link"/>
+    <child link="right_wheel"/>
+    <origin xyz="0 -0.168 0.051" rpy="0 0 0"/>
+    <axis xyz="0 1 0"/>
+  </joint>
+  <link name="right_wheel">
+    <inertial>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <mass value="0.1"/>
+      <inertia ixx="6.5025e-5" ixy="0" ixz="0" iyy="1.3005e-4" iyz="0" izz="6.5025e-5"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.051" length="0.03"/></geometry>
+      <material name="wheel_black"/>
+    </visual>
+    <visual>
+      <!-- a spoke, so that the wheel can be seen to turn -->
+      <origin xyz="0 -0.016 0" rpy="0 0 0"/>
+      <geometry><box size="0.09 0.004 0.012"/></geometry>
+      <material name="platform_grey"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.051" length="0.03"/></geometry>
+    </collision>
+  </link>
+
+  <joint name="left_wheel_joint" type="continuous">
+    <parent link="base_link"/>
+    <child link="left_wheel"/>
+    <origin xyz="0 0.168 0.051" rpy="0 0 0"/>
+    <axis xyz="0 1 0"/>
+  </joint>
+  <link name="left_wheel">
+    <inertial>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <mass value="0.1"/>
+      <inertia ixx="6.5025e-5" ixy="0" ixz="0" iyy="1.3005e-4" iyz="0" izz="6.5025e-5"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.051" length="0.03"/></geometry>
+      <material name="wheel_black"/>
+    </visual>
+    <visual>
+      <origin xyz="0 0.016 0" rpy="0 0 0"/>
+      <geometry><box size="0.09 0.004 0.012"/></geometry>
+      <material name="platform_grey"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.051" length="0.03"/></geometry>
+    </collision>
+  </link>
+
+  <joint name="arm_joint_1" type="revolute">
+    <parent link="base_link"/>
+    <child link="arm_link_1"/>
+    <origin xyz="0.100 0 0.200" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-3.14159" upper="3.14159" effort="100" velocity="10"/>
+  </joint>
+  <link name="arm_link_1">
+    <inertial>
+      <origin xyz="0.254 0 0" rpy="0 0 0"/>
+      <mass value="1.07"/>
+      <inertia ixx="2.6e-4" ixy="0" ixz="0" iyy="2.6e-4" iyz="0" izz="2.6e-4"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.03" length="0.06"/></geometry>
+      <material name="arm_orange"/>
+    </visual>
+    <visual>
+      <origin xyz="0.254 0 0" rpy="0 0 0"/>
+      <geometry><box size="0.508 0.04 0.04"/></geometry>
+      <material name="arm_orange"/>
+    </visual>
+    <collision>
+      <origin xyz="0.254 0 0" rpy="0 0 0"/>
+      <geometry><box size="0.508 0.04 0.04"/></geometry>
+    </collision>
+  </link>
+
+  <joint name="arm_joint_2" type="revolute">
+    <parent link="arm_link_1"/>
+    <child link="arm_link_2"/>
+    <origin xyz="0.508 0 0.04" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-3.14159" upper="3.14159" effort="100" velocity="10"/>
+  </joint>
+  <link name="arm_link_2">
+    <inertial>
+      <origin xyz="0.254 0 0" rpy="0 0 0"/>
+      <mass value="1.07"/>
+      <inertia ixx="2.6e-4" ixy="0" ixz="0" iyy="2.6e-4" iyz="0" izz="2.6e-4"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.025" length="0.05"/></geometry>
+      <material name="arm_blue"/>
+    </visual>
+    <visual>
+      <origin xyz="0.254 0 0" rpy="0 0 0"/>
+      <geometry><box size="0.508 0.035 0.035"/></geometry>
+      <material name="arm_blue"/>
+    </visual>
+    <collision>
+      <origin xyz="0.254 0 0" rpy="0 0 0"/>
+      <geometry><box size="0.508 0.035 0.035"/></geometry>
+    </collision>
+  </link>
+
+  <joint name="end_effector_joint" type="fixed">
+    <parent link="arm_link_2"/>
+    <child link="end_effector"/>
+    <origin xyz="0.508 0 0" rpy="0 0 0"/>
+  </joint>
+  <link name="end_effector">
+    <visual>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.03"/></geometry>
+      <material name="ee_red"/>
+    </visual>
+  </link>
+</robot>
