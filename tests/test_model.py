@@ -1,0 +1,142 @@
+"""Loading, constraints and reduced dynamics against independent references."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import mobman_pin as mp
+from conftest import random_state
+from lagrangian_reference import reduced_model
+
+
+def test_paper_robot_numbers_come_from_the_urdf(robot):
+    assert robot.wheels.radius == pytest.approx(0.051, abs=1e-12)
+    assert robot.wheels.half_track == pytest.approx(0.168, abs=1e-12)
+    assert robot.wheels.axle_x == pytest.approx(0.0, abs=1e-12)
+    assert robot.joint_names == ("right_wheel_joint", "left_wheel_joint", "arm_joint_1", "arm_joint_2")
+    assert robot.k == 4 and robot.model.nv == 7
+
+
+def test_tiago_loads_with_locked_joints(tiago):
+    assert tiago.k == 9 and tiago.model.nv == 12
+    assert "head_1_joint" in tiago.locked_joints and "torso_lift_joint" in tiago.locked_joints
+    assert tiago.wheels.radius == pytest.approx(0.0985)
+    assert np.linalg.norm(tiago.model.gravity.linear) == pytest.approx(9.81)
+
+
+@pytest.mark.parametrize("name", ["robot", "tiago"])
+def test_constraints_annihilate_the_null_space(name, request):
+    robot = request.getfixturevalue(name)
+    assert np.abs(robot.A @ robot.S).max() < 1e-15
+    assert np.linalg.matrix_rank(robot.S) == robot.k
+    assert np.linalg.matrix_rank(robot.A) == 3
+
+
+@pytest.mark.parametrize("name", ["robot", "tiago"])
+def test_wheel_contact_points_do_not_slip(name, request):
+    """Independent of A: Pinocchio's velocity of each wheel's contact point is zero."""
+    robot = request.getfixturevalue(name)
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        q, eta = random_state(robot, rng)
+        v = robot.velocity(eta)
+        for contact in contact_jacobians(robot, q):
+            assert np.abs(contact @ v).max() < 1e-12
+
+
+@pytest.mark.parametrize("name", ["robot", "tiago"])
+def test_reduced_inertia_is_symmetric_positive_definite(name, request):
+    robot = request.getfixturevalue(name)
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        q, eta = random_state(robot, rng)
+        rd = robot.reduced_dynamics(q, eta)
+        np.testing.assert_allclose(rd.M, rd.M.T, atol=1e-15)
+        assert np.linalg.eigvalsh(rd.M).min() > 0
+        np.testing.assert_array_equal(rd.E, np.eye(robot.k))
+        np.testing.assert_array_equal(rd.F, np.eye(robot.k))
+
+
+def test_agrees_with_closed_form_lagrangian(robot):
+    """M~ and C~ from Pinocchio equal a sympy Lagrangian derivation to 1e-9."""
+    reference = reduced_model()
+    rng = np.random.default_rng(3)
+    worst_M = worst_C = 0.0
+    for _ in range(50):
+        q7 = np.concatenate([rng.uniform(-5, 5, 2), rng.uniform(-np.pi, np.pi, 5)])
+        eta = 3.0 * rng.standard_normal(4)
+        M_ref, C_ref = reference(q7, eta)
+        rd = robot.reduced_dynamics(robot.configuration(*q7[:3], q7[3:]), eta)
+        worst_M = max(worst_M, np.abs(rd.M - M_ref).max())
+        worst_C = max(worst_C, np.abs(rd.C - C_ref).max())
+    assert worst_M < 1e-9 and worst_C < 1e-9, (worst_M, worst_C)
+
+
+def contact_jacobians(robot, q):
+    """Velocity Jacobians (2, nv) of the material points of each wheel at the
+    ground contact, in the world x-y plane, from Pinocchio's frame Jacobians."""
+    model, data = robot.model, robot.model.createData()
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    out = []
+    for name in robot.wheel_joints:
+        jid = model.getJointId(name)
+        J = pin.getJointJacobian(model, data, jid, pin.LOCAL_WORLD_ALIGNED)
+        p = np.array([0.0, 0.0, -robot.wheels.radius])  # centre to contact, world axes
+        out.append((J[:3] - pin.skew(p) @ J[3:])[:2])
+    return out
+
+
+def kkt_forward_dynamics(robot, q, eta, tau, d):
+    """Pinocchio's constrained forward dynamics on the full model.
+
+    The constraints are written from scratch: each wheel's contact point has
+    zero velocity along the heading, and the right one zero velocity across
+    it (the left one's lateral row is the same constraint). The drift
+    -Adot v comes from Pinocchio's Jacobian time variation.
+    """
+    model, data = robot.model, robot.model.createData()
+    v = robot.velocity(eta)
+    pin.computeJointJacobiansTimeVariation(model, data, q, v)
+    phi = robot.base_pose(q)[2]
+    heading = np.array([[np.cos(phi), np.sin(phi)], [-np.sin(phi), np.cos(phi)]])
+    rows, drift = [], []
+    p = pin.skew(np.array([0.0, 0.0, -robot.wheels.radius]))
+    for name in robot.wheel_joints:
+        jid = model.getJointId(name)
+        J = pin.getJointJacobian(model, data, jid, pin.LOCAL_WORLD_ALIGNED)
+        dJ = pin.getJointJacobianTimeVariation(model, data, jid, pin.LOCAL_WORLD_ALIGNED)
+        rows.append(heading @ (J[:3] - p @ J[3:])[:2])
+        drift.append(heading @ ((dJ[:3] - p @ dJ[3:])[:2] @ v))
+    A = np.vstack([rows[0], rows[1][0]])
+    gamma = -np.concatenate([drift[0], drift[1][:1]])
+    tau_full = robot.S @ (tau + d)  # actuated joints only (S restricted to them is I)
+    tau_full[:3] = 0.0
+    a = pin.forwardDynamics(model, data, q, v, tau_full, A, gamma)
+    return a, A
+
+
+@pytest.mark.parametrize("name", ["robot", "tiago"])
+def test_forward_dynamics_matches_pinocchio_kkt(name, request):
+    robot = request.getfixturevalue(name)
+    rng = np.random.default_rng(4)
+    worst = 0.0
+    for _ in range(20):
+        q, eta = random_state(robot, rng)
+        tau, d = rng.standard_normal(robot.k), rng.standard_normal(robot.k)
+        a_kkt, A = kkt_forward_dynamics(robot, q, eta, tau, d)
+        etadot = robot.forward_dynamics(q, eta, tau, d)
+        a_reduced = robot.S @ etadot
+        scale = max(1.0, np.abs(a_kkt).max())
+        worst = max(worst, np.abs(a_kkt - a_reduced).max() / scale)
+    assert worst < 1e-9, worst
+
+
+def test_configuration_round_trip(robot, tiago):
+    rng = np.random.default_rng(5)
+    for r in (robot, tiago):
+        pose = np.array([1.0, -2.0, 2.5])
+        joints = rng.uniform(-3.0, 3.0, r.k)
+        q = r.configuration(*pose, joints)
+        np.testing.assert_allclose(r.base_pose(q), pose, atol=1e-14)
+        np.testing.assert_allclose(r.joint_positions(q), joints, atol=1e-14)

@@ -1,0 +1,115 @@
+"""The integrator and the simulation loop: conservation laws, constraints, order."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from mobman_pin.exceptions import ParameterError
+from mobman_pin.simulator import simulate
+
+ETA0 = np.array([3.0, 1.0, 0.5, -1.0])
+
+
+def free(t, q, eta):
+    return np.zeros(len(eta))
+
+
+def start(robot):
+    return robot.configuration(6.0, 4.0, np.pi / 2, [0.0, 0.0, -np.pi / 4, np.pi / 4])
+
+
+def test_free_motion_conserves_kinetic_energy(robot):
+    """Rolling constraints do no work: T stays constant for 10 s of free motion."""
+    result = simulate(robot, start(robot), ETA0, 10.0, free, dt_control=1e-3)
+    energy = np.array([robot.kinetic_energy(q, e) for q, e in zip(result.q, result.eta)])
+    drift = np.abs(energy - energy[0]).max() / energy[0]
+    assert drift < 1e-10, drift  # measured 1.7e-12 at h = 1 ms
+
+
+@pytest.mark.parametrize("name", ["robot", "tiago"])
+def test_power_balance_with_torques(name, request):
+    """d/dt (T + V) = eta^T tau: the work of the torques, integrated, matches."""
+    robot = request.getfixturevalue(name)
+    rng = np.random.default_rng(7)
+    q0 = robot.configuration(0.0, 0.0, 0.3, rng.uniform(-1, 1, robot.k))
+    eta0 = 0.5 * rng.standard_normal(robot.k)
+    amplitude = rng.uniform(0.2, 1.0, robot.k)
+
+    def torque(t, q, eta):
+        return amplitude * np.sin(3.0 * t + np.arange(robot.k))
+
+    dt = 1e-4
+    result = simulate(robot, q0, eta0, 2.0, torque, dt_control=dt)
+    energy = np.array(
+        [robot.kinetic_energy(q, e) + robot.potential_energy(q) for q, e in zip(result.q, result.eta)]
+    )
+    # tau is held over each period: its work there is tau_k . mean(eta) dt
+    power = np.einsum("ij,ij->i", result.tau[:-1], 0.5 * (result.eta[1:] + result.eta[:-1]))
+    work = np.concatenate([[0.0], np.cumsum(power * dt)])
+    mismatch = np.abs((energy - energy[0]) - work).max()
+    assert mismatch < 1e-6 * max(1.0, np.abs(work).max()), mismatch
+
+
+def test_no_lateral_slip_along_a_trajectory(robot):
+    result = simulate(robot, start(robot), ETA0, 5.0, free)
+    worst = 0.0
+    for q, eta in zip(result.q, result.eta):
+        phi = robot.base_pose(q)[2]
+        v = robot.axle_midpoint_velocity(q, eta)
+        lateral = -v[0] * np.sin(phi) + v[1] * np.cos(phi)
+        worst = max(worst, abs(lateral))
+    assert worst < 1e-13, worst
+    # and the pose really moved on the manifold: the heading changed
+    assert abs(robot.base_pose(result.q[-1])[2] - np.pi / 2) > 0.1
+
+
+def convergence_orders(robot):
+    q0 = start(robot)
+    eta0 = np.array([4.0, -3.0, 1.0, -1.0])  # turning, so SE(2) matters
+    period = 0.04
+    reference = simulate(robot, q0, eta0, 1.0, free, dt_control=period, dt_plant=period / 512)
+    errors = []
+    for divisions in (8, 16, 32):
+        res = simulate(robot, q0, eta0, 1.0, free, dt_control=period, dt_plant=period / divisions)
+        dq = pin.difference(robot.model, reference.q[-1], res.q[-1])
+        errors.append(np.linalg.norm(np.concatenate([dq, res.eta[-1] - reference.eta[-1]])))
+    return np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+
+
+def test_integrator_is_fourth_order(robot):
+    """Errors against a fine reference shrink as h^4 (RKMK4); measured 3.80, 3.90."""
+    orders = convergence_orders(robot)
+    assert np.all(np.abs(orders - 4.0) < 0.25), orders
+
+
+def test_without_the_lie_group_correction_the_order_drops(robot, monkeypatch):
+    """The dIntegrate pull-back is what makes it fourth order on SE(2)."""
+    import mobman_pin.integrators as integrators
+
+    monkeypatch.setattr(integrators, "_tangent_rate", lambda model, q, step, v: v)
+    orders = convergence_orders(robot)
+    assert orders[-1] < 2.5, orders
+
+
+def test_bad_periods_are_refused(robot):
+    q0 = start(robot)
+    with pytest.raises(ParameterError, match="multiple"):
+        simulate(robot, q0, ETA0, 1.0, free, dt_control=1e-3, dt_plant=3e-4)
+    with pytest.raises(ParameterError, match="positive"):
+        simulate(robot, q0, ETA0, 1.0, free, dt_control=0.0)
+    with pytest.raises(ParameterError, match="positive"):
+        simulate(robot, q0, ETA0, 1.0, free, dt_control=-1e-3)
+    with pytest.raises(ParameterError, match="duration"):
+        simulate(robot, q0, ETA0, 0.0, free)
+
+
+def test_result_saves_and_loads_back(robot, tmp_path):
+    from mobman_pin.results import SimulationResult
+
+    result = simulate(robot, start(robot), ETA0, 0.05, free)
+    path = result.save(tmp_path / "run.npz")
+    loaded = SimulationResult.load(path)
+    for name in ("t", "q", "eta", "tau", "d", "d_hat", "ee"):
+        np.testing.assert_array_equal(getattr(loaded, name), getattr(result, name))
+    assert loaded.joint_names == robot.joint_names and not loaded.partial
+    assert not list(tmp_path.glob("*.tmp"))
