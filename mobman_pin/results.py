@@ -156,6 +156,16 @@ def atomic_write(path: Path, write: Callable, binary: bool) -> None:
         raise
 
 
+def write_json(path: str | Path, payload) -> None:
+    """Write ``payload`` as indented JSON, atomically."""
+
+    def write(handle):
+        json.dump(payload, handle, indent=2, default=_json_default)
+        handle.write("\n")
+
+    atomic_write(Path(path), write, binary=False)
+
+
 def _json_default(value):
     if isinstance(value, np.ndarray):
         return value.tolist()

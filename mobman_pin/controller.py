@@ -1,0 +1,133 @@
+"""The input-output decoupling controller with a PD outer loop (eqs. 16-18).
+
+Per sample:
+
+    zeta = yd'' - Kd (ydot - yd') - Kp (y - yd)          (eq. 18)
+    u    = Phi^-1 (zeta - Phidot eta)                    (eqs. 16-17)
+    tau  = E~^-1 (M~ u + C~ - F~ d_hat)                  (computed torque)
+
+on the controller's own nominal model (E~ = F~ = I in eta coordinates). With
+no observer (PD) d_hat = 0; with one (PD-DOB) d_hat comes from it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .exceptions import ParameterError
+from .model import MobileManipulator
+from .observer import DisturbanceObserver
+from .outputs import DecouplingOutputs
+from .simulator import ControlStep
+
+
+@dataclass(frozen=True)
+class PDGains:
+    """PD gains of eq. 18, one per output or one for all.
+
+    Attributes:
+        kp: Proportional gain(s) in [1/s^2]; the paper's 100.
+        kd: Derivative gain(s) in [1/s]; the paper's 70.
+    """
+
+    kp: float | tuple[float, ...] = 100.0
+    kd: float | tuple[float, ...] = 70.0
+
+    def __post_init__(self):
+        for name in ("kp", "kd"):
+            value = getattr(self, name)
+            array = np.atleast_1d(np.asarray(value, dtype=float)) if _numeric(value) else None
+            if array is None or not np.all(np.isfinite(array)) or np.any(array <= 0):
+                raise ParameterError(f"controller.{name}", value, "must be positive")
+
+    def vectors(self, p: int) -> tuple[np.ndarray, np.ndarray]:
+        """(Kp, Kd) as (p,) vectors."""
+        out = []
+        for name in ("kp", "kd"):
+            array = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
+            if array.size not in (1, p):
+                raise ParameterError(f"controller.{name}", getattr(self, name), f"needs 1 or {p} entries")
+            out.append(np.broadcast_to(array, (p,)).copy())
+        return out[0], out[1]
+
+
+def _numeric(value) -> bool:
+    try:
+        np.asarray(value, dtype=float)
+        return True
+    except (TypeError, ValueError):
+        return False
+
+
+class DecouplingController:
+    """PD (observer None) or PD-DOB decoupling controller.
+
+    Args:
+        robot: The controller's nominal model.
+        reference: y1 reference, ``reference(t) -> (p, v, a)``; y2 is held at 0.
+        outputs: The outputs y; built from ``theta_start`` if None.
+        gains: PD gains.
+        observer: A disturbance observer, or None for plain PD.
+        theta_start: Initial arm angles, where th* is searched from.
+    """
+
+    def __init__(
+        self,
+        robot: MobileManipulator,
+        reference,
+        outputs: DecouplingOutputs | None = None,
+        gains: PDGains = PDGains(),
+        observer: DisturbanceObserver | None = None,
+        theta_start=None,
+    ):
+        self.robot = robot
+        self.reference = reference
+        if outputs is None:
+            if theta_start is None:
+                raise ParameterError("theta_start", None, "is needed to find th* when outputs is None")
+            outputs = DecouplingOutputs(robot, np.asarray(theta_start, dtype=float))
+        self.outputs = outputs
+        self.kp, self.kd = gains.vectors(outputs.p)
+        self.observer = observer
+        self._tau = np.zeros(robot.k)
+        self._y2_zero = np.zeros(outputs.p - 2)
+
+    def reset(self) -> None:
+        """Restart: forget the last torque and the observer's state."""
+        self._tau = np.zeros(self.robot.k)
+        if self.observer is not None:
+            self.observer.reset()
+
+    def desired(self, t: float):
+        """(yd, yd', yd'') of all outputs at time t [s]."""
+        p, v, a = self.reference(t)
+        z = self._y2_zero
+        return np.concatenate([p, z]), np.concatenate([v, z]), np.concatenate([a, z])
+
+    def compute(self, t: float, q: np.ndarray, eta: np.ndarray) -> ControlStep:
+        """The torque to hold until the next sample, with the signals behind it."""
+        out = self.outputs.evaluate(q, eta)
+        yd, yd_dot, yd_ddot = self.desired(t)
+        zeta = yd_ddot - self.kd * (out.ydot - yd_dot) - self.kp * (out.y - yd)  # eq. 18
+        u = _solve_block_diagonal(out.Phi, zeta - out.drift)  # eqs. 16-17
+        M, C = self.robot._reduced_terms(q, eta)
+        if self.observer is not None:
+            d_hat = self.observer.update(q, eta, M, C, self._tau)
+        else:
+            d_hat = None
+        tau = M @ u + C if d_hat is None else M @ u + C - d_hat
+        self._tau = tau
+        return ControlStep(tau=tau, y=out.y, y_des=yd, ee_des=out.end_effector(yd[2:]), d_hat=d_hat)
+
+    __call__ = compute
+
+
+def _solve_block_diagonal(Phi: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Phi^-1 rhs for Phi = blockdiag(Phi_v (2x2), Phi_r), eq. 17."""
+    u = np.empty(Phi.shape[1])
+    u[:2] = np.linalg.solve(Phi[:2, :2], rhs[:2])
+    u[2:] = np.linalg.solve(Phi[2:, 2:], rhs[2:])
+    return u
+

@@ -1,0 +1,160 @@
+"""Running a scenario, and writing what a run produced.
+
+:func:`build` turns a validated scenario (see :mod:`mobman_pin.scenario`)
+into the objects of the Python API, :func:`run` simulates it, and
+:func:`save_run` writes the result, a CSV and a JSON summary, atomically.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from . import __version__
+from .controller import DecouplingController, PDGains
+from .disturbances import DISTURBANCES
+from .metrics import tracking_metrics
+from .model import MobileManipulator
+from .observer import DisturbanceObserver
+from .outputs import DecouplingOutputs
+from .references import REFERENCES
+from .results import SimulationResult, write_json
+from .scenario import build_kind
+from .simulator import simulate
+from .uncertainty import ModelUncertainty
+
+
+@dataclass
+class Setup:
+    """Everything a scenario builds: ready to pass to :func:`simulate`."""
+
+    nominal: MobileManipulator
+    plant: MobileManipulator
+    controller: DecouplingController
+    disturbance: Callable
+    q0: np.ndarray
+    eta0: np.ndarray
+
+
+def load_robot(spec: dict) -> MobileManipulator:
+    """The robot of a scenario's [robot] section."""
+    return MobileManipulator.from_urdf(
+        spec["urdf"] or None,
+        wheels=spec["wheels"],
+        arm=spec["arm"],
+        end_effector=spec["end_effector"],
+        wheel_radius=spec["wheel_radius"] or None,
+    )
+
+
+def build(scenario: dict, robot: MobileManipulator | None = None) -> Setup:
+    """Build the controller's model, the plant and the controller of a
+    validated scenario. ``robot`` reuses an already loaded nominal model."""
+    nominal = robot if robot is not None else load_robot(scenario["robot"])
+    plant = ModelUncertainty(**scenario["uncertainty"]).apply(nominal)
+    initial = scenario["initial"]
+    q0 = plant.configuration(*initial["base"], initial["wheels"] + initial["arm"])
+    eta0 = np.array(initial["eta"], dtype=float)
+    dt = scenario["dt_control"]
+    form = scenario["observer"]["form"]
+    observer = (
+        None if form == "off" else DisturbanceObserver(nominal, scenario["observer"]["gains"], dt, form)
+    )
+    ctrl = scenario["controller"]
+    outputs = DecouplingOutputs(nominal, np.array(initial["arm"]))
+    outputs.evaluate(q0, eta0)  # a singular start fails here, before any torque
+    controller = DecouplingController(
+        nominal,
+        build_kind(REFERENCES, scenario["reference"]),
+        outputs=outputs,
+        gains=PDGains(kp=_tuple(ctrl["kp"]), kd=_tuple(ctrl["kd"])),
+        observer=observer,
+    )
+    disturbance = build_kind(DISTURBANCES, scenario["disturbance"])
+    return Setup(nominal, plant, controller, disturbance, q0, eta0)
+
+
+def _tuple(value):
+    return tuple(value) if isinstance(value, list) else value
+
+
+def run(scenario: dict, robot: MobileManipulator | None = None, progress=None) -> SimulationResult:
+    """Simulate a validated scenario; the result's metadata holds the
+    scenario, the metrics, the versions and the wall time."""
+    setup = build(scenario, robot)
+    start = time.perf_counter()
+    try:
+        result = simulate(
+            setup.plant,
+            setup.q0,
+            setup.eta0,
+            scenario["duration"],
+            setup.controller,
+            disturbance=setup.disturbance,
+            dt_control=scenario["dt_control"],
+            dt_plant=scenario["dt_plant"],
+            progress=progress,
+        )
+    except Exception as exc:
+        partial = getattr(exc, "result", None)
+        if partial is not None:
+            partial.metadata = _metadata(scenario, partial, time.perf_counter() - start, setup)
+        raise
+    result.metadata = _metadata(scenario, result, time.perf_counter() - start, setup)
+    return result
+
+
+def _metadata(scenario: dict, result: SimulationResult, wall: float, setup: Setup) -> dict:
+    metrics = tracking_metrics(result, scenario["metrics_start"]).as_dict() if len(result) else {}
+    return {
+        "scenario": scenario,
+        "metrics": metrics,
+        "theta_star": setup.controller.outputs.theta_star.tolist(),
+        "o_star": setup.controller.outputs.o_star.tolist(),
+        "wall_time_s": wall,
+        "real_time_factor": (result.t[-1] / wall) if len(result) and wall > 0 else None,
+        "versions": versions(),
+    }
+
+
+def versions() -> dict:
+    """Versions of the package, Pinocchio, numpy and Python, and the machine."""
+    return {
+        "mobman_pin": __version__,
+        "pinocchio": pin.__version__,
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "processor": platform.processor() or platform.machine(),
+    }
+
+
+def save_run(result: SimulationResult, folder: str | Path, stem: str) -> dict[str, Path]:
+    """Write ``stem.npz`` (the result), ``stem.csv`` and ``stem.json``
+    (summary: metrics, resolved scenario, versions, wall time) into folder.
+
+    Every file is written to a temporary name and renamed, so none is ever
+    half-written.
+    """
+    folder = Path(folder)
+    paths = {
+        "npz": result.save(folder / f"{stem}.npz"),
+        "csv": result.to_csv(folder / f"{stem}.csv"),
+    }
+    summary = {
+        "name": stem,
+        "partial": result.partial,
+        "message": result.message,
+        "samples": len(result),
+        "simulated_time_s": float(result.t[-1]) if len(result) else 0.0,
+        **result.metadata,
+    }
+    write_json(folder / f"{stem}.json", summary)
+    paths["json"] = folder / f"{stem}.json"
+    return paths

@@ -1,0 +1,115 @@
+"""The nonlinear disturbance observer (eqs. 19-24), sampled at the control period.
+
+The observer estimates the lumped disturbance d of eq. 4: external torques and
+everything the controller's nominal model gets wrong. Its continuous form is
+
+    d_hat' = L (d - d_hat),   so   eps' = -L eps   (eq. 23),
+
+with L = diag(l_i) in [1/s] (eq. 24). Two realisations of "d" are offered,
+both sampled every control period T with the exact discretisation of that
+first-order filter (pole exp(-l_i T), gain gamma_i = 1 - exp(-l_i T)):
+
+- ``"literal"``: eq. 20 as printed, d = M~ etadot + C~ - tau, with etadot
+  measured as the backward difference of the measured eta over one period;
+- ``"momentum"`` (default): the generalized-momentum observer. With
+  p = M~ eta and the Lagrangian identity Mdot~ eta - C~ = S^T (C^T v - g),
+  p' = tau + d + S^T (C^T v - g), so the disturbance over a period is
+  d = (p_k - p_{k-1}) / T - tau_{k-1} - beta_avg: no acceleration is ever
+  formed, and the estimation error still obeys eps' = -L eps.
+
+The paper's L = diag(0.02, 0.02, 0.1, 0.1) are gains per sample of a 1 kHz
+observer; :func:`paper_observer_gains` reads them as 20, 20, 100, 100 1/s.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import ParameterError
+from .model import MobileManipulator
+
+#: The paper's L, gains per control sample.
+PAPER_GAINS_PER_SAMPLE: tuple[float, ...] = (0.02, 0.02, 0.1, 0.1)
+
+OBSERVER_FORMS = ("momentum", "literal")
+
+
+def paper_observer_gains(dt: float = 1e-3) -> np.ndarray:
+    """The paper's L read as rates in [1/s] at control period dt [s]."""
+    return np.array(PAPER_GAINS_PER_SAMPLE) / dt
+
+
+class DisturbanceObserver:
+    """Sampled nonlinear disturbance observer on the controller's nominal model.
+
+    Args:
+        robot: The nominal model the controller uses.
+        gains: L = (l_1, ..., l_k) in [1/s], each > 0 and l_i dt <= 1 (an
+            observer faster than one sample would act on data it cannot
+            have yet).
+        dt: Control period in [s].
+        form: "momentum" (acceleration-free, default) or "literal" (eq. 20).
+    """
+
+    def __init__(self, robot: MobileManipulator, gains, dt: float, form: str = "momentum"):
+        if form not in OBSERVER_FORMS:
+            raise ParameterError("observer.form", form, f"must be one of {OBSERVER_FORMS}")
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise ParameterError("dt_control", dt, "must be a positive number of seconds")
+        gains = np.asarray(gains, dtype=float).reshape(-1)
+        if gains.shape != (robot.k,):
+            raise ParameterError("observer.gains", gains.tolist(), f"needs {robot.k} entries, one per joint")
+        if not np.all(np.isfinite(gains)) or np.any(gains <= 0):
+            raise ParameterError("observer.gains", gains.tolist(), "every l_i must be > 0 [1/s]")
+        if np.any(gains * dt > 1.0):
+            raise ParameterError(
+                "observer.gains", gains.tolist(),
+                f"every l_i * dt must be <= 1 at dt = {dt} s (l_i <= {1.0 / dt:g} 1/s)",
+            )
+        self.robot = robot
+        self.gains = gains
+        self.dt = float(dt)
+        self.form = form
+        self.blend = 1.0 - np.exp(-gains * dt)  # exact discretisation of eq. 23
+        self._data = robot.model.createData()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the past: the next update only initialises."""
+        self.estimate = np.zeros(self.robot.k)
+        self._previous = None
+
+    def _beta(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """S^T (C(q, v)^T v - g(q)) = Mdot~ eta - C~ [N m]."""
+        model, data = self.robot.model, self._data
+        C = pin.computeCoriolisMatrix(model, data, q, v)
+        g = pin.computeGeneralizedGravity(model, data, q)
+        return self.robot.S.T @ (C.T @ v - g)
+
+    def update(self, q, eta, M, C, tau_previous) -> np.ndarray:
+        """New estimate d_hat (k,) [N m] from the state now and the torque
+        held over the last period.
+
+        Args:
+            q, eta: The measured state at this sample.
+            M, C: The nominal M~ and C~ at this state.
+            tau_previous: The torque applied over the last period [N m].
+        """
+        if self.form == "momentum":
+            p = M @ eta
+            beta = self._beta(q, self.robot.S @ eta)
+            if self._previous is not None:
+                p_prev, beta_prev = self._previous
+                lumped = (p - p_prev) / self.dt - tau_previous - 0.5 * (beta + beta_prev)
+                self.estimate = self.estimate + self.blend * (lumped - self.estimate)
+            self._previous = (p, beta)
+        else:
+            if self._previous is not None:
+                etadot = (eta - self._previous) / self.dt
+                lumped = M @ etadot + C - tau_previous  # eq. 19 with measured etadot
+                self.estimate = self.estimate + self.blend * (lumped - self.estimate)
+            self._previous = eta.copy()
+        return self.estimate

@@ -1,0 +1,118 @@
+"""Desired trajectories for y1, the platform point, in the world plane.
+
+A reference is called as ``reference(t)`` and returns the position, velocity
+and acceleration (each (2,), [m], [m/s], [m/s^2]) with analytic derivatives.
+The arm output y2 is asked to stay at zero, so that the arm settles into its
+manipulability-optimal configuration while the platform carries it (section 5).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .exceptions import ParameterError
+
+
+def _positive(name: str, value: float) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise ParameterError(name, value, "must be a positive number")
+
+
+def _point(name: str, value) -> tuple[float, float]:
+    try:
+        x, y = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, "must be a pair of numbers (x, y) in m") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise ParameterError(name, value, "must be finite")
+    return x, y
+
+
+@dataclass(frozen=True)
+class Circle:
+    """The paper's circle (eq. 25): centre + radius (cos(w t + phase), sin(w t + phase)).
+
+    Attributes:
+        center: Centre in the world [m]; the paper's (3, 3).
+        radius: Radius [m]; the paper's 2.
+        angular_rate: w in [rad/s]; the paper's 1.
+        phase: Angle at t = 0 [rad].
+    """
+
+    center: tuple[float, float] = (3.0, 3.0)
+    radius: float = 2.0
+    angular_rate: float = 1.0
+    phase: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "center", _point("reference.center", self.center))
+        _positive("reference.radius", self.radius)
+        _positive("reference.angular_rate", self.angular_rate)
+
+    def __call__(self, t: float):
+        w, a = self.angular_rate, self.angular_rate * t + self.phase
+        c, s = math.cos(a), math.sin(a)
+        r = self.radius
+        return (
+            np.array([self.center[0] + r * c, self.center[1] + r * s]),
+            np.array([-r * w * s, r * w * c]),
+            np.array([-r * w * w * c, -r * w * w * s]),
+        )
+
+
+@dataclass(frozen=True)
+class FigureEight:
+    """A lemniscate of Gerono: centre + (a sin(w t), a sin(w t) cos(w t)).
+
+    Attributes:
+        center: Centre (and crossing point) in the world [m].
+        size: Half-width a [m].
+        angular_rate: w in [rad/s].
+    """
+
+    center: tuple[float, float] = (3.0, 3.0)
+    size: float = 2.0
+    angular_rate: float = 0.5
+
+    def __post_init__(self):
+        object.__setattr__(self, "center", _point("reference.center", self.center))
+        _positive("reference.size", self.size)
+        _positive("reference.angular_rate", self.angular_rate)
+
+    def __call__(self, t: float):
+        w, a = self.angular_rate, self.size
+        s, c = math.sin(w * t), math.cos(w * t)
+        s2, c2 = math.sin(2 * w * t), math.cos(2 * w * t)
+        return (
+            np.array([self.center[0] + a * s, self.center[1] + 0.5 * a * s2]),
+            np.array([a * w * c, a * w * c2]),
+            np.array([-a * w * w * s, -2.0 * a * w * w * s2]),
+        )
+
+
+@dataclass(frozen=True)
+class StraightLine:
+    """start + velocity t.
+
+    Attributes:
+        start: Position at t = 0 in the world [m].
+        velocity: Constant velocity in the world [m/s].
+    """
+
+    start: tuple[float, float] = (5.0, 3.0)
+    velocity: tuple[float, float] = (0.0, 0.3)
+
+    def __post_init__(self):
+        object.__setattr__(self, "start", _point("reference.start", self.start))
+        object.__setattr__(self, "velocity", _point("reference.velocity", self.velocity))
+
+    def __call__(self, t: float):
+        v = np.array(self.velocity)
+        return np.array(self.start) + v * t, v, np.zeros(2)
+
+
+#: Reference kinds by the name a scenario file uses.
+REFERENCES = {"circle": Circle, "figure_eight": FigureEight, "line": StraightLine}

@@ -1,0 +1,63 @@
+"""Model uncertainty: a simulated plant whose parameters differ from the
+controller's model ("large modeling uncertainties", section 5).
+
+The plant gets a modified copy of the Pinocchio model: the platform body
+(everything rigidly carried by the root joint) and the arm links scaled in
+mass and inertia, and a point payload at the end effector.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import ParameterError
+from .model import ROOT_JOINT, MobileManipulator
+
+
+@dataclass(frozen=True)
+class ModelUncertainty:
+    """How the plant differs from the controller's nominal model.
+
+    Attributes:
+        base_mass_scale: Factor on the platform's mass and inertia [-].
+        arm_mass_scale: Factor on each arm link's mass and inertia [-].
+        payload: Point mass held at the end effector [kg].
+    """
+
+    base_mass_scale: float = 1.2
+    arm_mass_scale: float = 1.3
+    payload: float = 0.5
+
+    def __post_init__(self):
+        for name in ("base_mass_scale", "arm_mass_scale"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ParameterError(f"uncertainty.{name}", value, "must be a positive factor")
+        if not (isinstance(self.payload, (int, float)) and math.isfinite(self.payload) and self.payload >= 0):
+            raise ParameterError("uncertainty.payload", self.payload, "must be >= 0 kg")
+
+    @property
+    def is_exact(self) -> bool:
+        return self.base_mass_scale == 1.0 and self.arm_mass_scale == 1.0 and self.payload == 0.0
+
+    def apply(self, robot: MobileManipulator) -> MobileManipulator:
+        """The perturbed plant: a new robot with a modified model copy."""
+        model = pin.Model(robot.model)
+        base = model.getJointId(ROOT_JOINT)
+        model.inertias[base] = _scaled(model.inertias[base], self.base_mass_scale)
+        for name in robot.arm_joints:
+            j = model.getJointId(name)
+            model.inertias[j] = _scaled(model.inertias[j], self.arm_mass_scale)
+        if self.payload > 0:
+            frame = model.frames[robot.end_effector_id]
+            point = pin.Inertia(self.payload, frame.placement.translation, np.zeros((3, 3)))
+            model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + point
+        return robot.with_model(model)
+
+
+def _scaled(inertia: pin.Inertia, factor: float) -> pin.Inertia:
+    return pin.Inertia(inertia.mass * factor, inertia.lever, inertia.inertia * factor)
