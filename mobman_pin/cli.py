@@ -1,0 +1,264 @@
+"""The ``mobman`` command line.
+
+Exit codes: 0 on success, 2 on a user error (one line on stderr, no
+traceback; ``--debug`` shows it), 1 on an internal failure, 130 when
+interrupted (the partial result is saved first).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .exceptions import MobmanError, SimulationError
+
+EPILOG = {
+    "reproduce": "example:\n  mobman reproduce --out results\n  mobman reproduce --out quick --set duration=12",
+    "simulate": "example:\n  mobman simulate my_run.toml --out runs --set observer.form=literal",
+    "compare": "example:\n  mobman compare a.toml b.toml --set duration=15",
+    "info": "example:\n  mobman info\n  mobman info --urdf tiago.urdf --wheels wheel_right_joint wheel_left_joint "
+    "--arm arm_1_joint arm_2_joint --end-effector arm_tool_link",
+    "animate": "example:\n  mobman animate --scenario paper_impact --html impact.html\n"
+    "  mobman animate --result results/runs/impact_pd_dob.npz",
+}
+
+
+def _progress_factory(quiet: bool):
+    """Returns label -> callback(t) drawing a tqdm bar, or None when quiet,
+    not on a terminal, or without tqdm."""
+    if quiet or not sys.stderr.isatty():
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return None
+    bars = []
+
+    def factory(label: str, total: float | None = None):
+        bar = tqdm(total=total, desc=label, unit="s sim", leave=False, bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s [{elapsed}<{remaining}]")
+        bars.append(bar)
+
+        def update(t: float):
+            bar.n = t
+            if int(t * 1000) % 100 == 0:
+                bar.refresh()
+
+        return update
+
+    return factory
+
+
+def cmd_reproduce(args) -> int:
+    from .reproduce import reproduce, results_table
+
+    factory = _progress_factory(args.quiet)
+    duration = _duration_override(args.set)
+    summary = reproduce(
+        args.out,
+        args.set,
+        progress=(lambda label: factory(label, duration)) if factory else None,
+        html=not args.no_html,
+    )
+    print(results_table(summary))
+    print(f"\nfigures, table and runs written to {Path(args.out).resolve()}")
+    return 0
+
+
+def _duration_override(overrides) -> float:
+    for item in overrides or []:
+        key, _, value = item.partition("=")
+        if key.strip() == "duration":
+            try:
+                return float(value)
+            except ValueError:
+                pass
+    return 30.0
+
+
+def cmd_simulate(args) -> int:
+    from .experiment import run, save_run
+    from .scenario import load_scenario
+
+    scenario = load_scenario(args.scenario, args.set)
+    factory = _progress_factory(args.quiet)
+    stem = scenario["name"]
+    try:
+        result = run(scenario, progress=factory(stem, scenario["duration"]) if factory else None)
+    except SimulationError as exc:
+        if exc.result is not None:
+            paths = save_run(exc.result, args.out, stem + "_partial")
+            print(f"partial result saved to {paths['npz']}", file=sys.stderr)
+        raise
+    paths = save_run(result, args.out, stem + ("_partial" if result.partial else ""))
+    _print_metrics(stem, result)
+    print(f"written: {', '.join(str(p) for p in paths.values())}")
+    if result.partial:
+        print(f"run {result.message}; partial result saved", file=sys.stderr)
+        return 130
+    return 0
+
+
+def _print_metrics(name, result):
+    m = result.metadata["metrics"]
+    print(
+        f"{name}: max |e_x| = {1e3 * m['max_abs_ex']:.3f} mm, max |e_y| = {1e3 * m['max_abs_ey']:.3f} mm, "
+        f"RMS |e| = {1e3 * m['rms_norm']:.3f} mm (t >= {m['window_start']:g} s); "
+        f"wall time {result.metadata['wall_time_s']:.1f} s"
+    )
+
+
+def cmd_compare(args) -> int:
+    from .experiment import run, save_run
+    from .scenario import load_scenario
+
+    scenarios = [load_scenario(path, args.set) for path in args.scenarios]  # all validated first
+    factory = _progress_factory(args.quiet)
+    lines = [
+        "| scenario | observer | max abs e_x [mm] | max abs e_y [mm] | RMS abs e [mm] | wall time [s] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for scenario in scenarios:
+        result = run(scenario, progress=factory(scenario["name"], scenario["duration"]) if factory else None)
+        if args.out:
+            save_run(result, args.out, scenario["name"])
+        m = result.metadata["metrics"]
+        lines.append(
+            f"| {scenario['name']} | {scenario['observer']['form']} | {1e3 * m['max_abs_ex']:.3f} | "
+            f"{1e3 * m['max_abs_ey']:.3f} | {1e3 * m['rms_norm']:.3f} | {result.metadata['wall_time_s']:.1f} |"
+        )
+        if result.partial:
+            print("\n".join(lines))
+            return 130
+    print("\n".join(lines))
+    return 0
+
+
+def cmd_info(args) -> int:
+    from .model import PAPER_ARM, PAPER_END_EFFECTOR, PAPER_WHEELS, MobileManipulator
+
+    robot = MobileManipulator.from_urdf(
+        args.urdf,
+        wheels=args.wheels or PAPER_WHEELS,
+        arm=args.arm or PAPER_ARM,
+        end_effector=args.end_effector or PAPER_END_EFFECTOR,
+    )
+    arm0 = [-np.pi / 4, np.pi / 4] + [0.0] * (len(robot.arm_joints) - 2) if robot.k >= 4 else [0.0] * (robot.k - 2)
+    q = robot.configuration(6.0, 4.0, np.pi / 2, [0.0, 0.0] + arm0[: robot.k - 2])
+    eta = np.zeros(robot.k)
+    rd = robot.reduced_dynamics(q, eta)
+    np.set_printoptions(precision=6, suppress=True, linewidth=120)
+    print(robot)
+    print(f"source: {robot.source.path}")
+    print(f"eta order: {', '.join(robot.joint_names)}")
+    print(f"state: (x, y, phi) = (6, 4, pi/2), actuated joints = {np.round(arm0[: robot.k - 2], 6)}, at rest")
+    print("S (Pinocchio velocity = S eta; rows vx, vy, omega, then joints in Pinocchio order):")
+    print(robot.S)
+    print("M~ = S^T M S [SI]:")
+    print(rd.M)
+    print("C~ = S^T (C + M Sdot eta) [N m]:", rd.C)
+    print("E~ =", "identity" if np.array_equal(rd.E, np.eye(robot.k)) else rd.E)
+    return 0
+
+
+def cmd_animate(args) -> int:
+    from . import viewer
+
+    return viewer.animate_command(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mobman",
+        description="Robust decoupling control of wheeled mobile manipulators on Pinocchio "
+        "(reduced nonholonomic dynamics, PD + disturbance observer).",
+        epilog="examples:\n  mobman reproduce --out results\n  mobman simulate scenario.toml --out runs\n"
+        "  mobman animate --scenario paper_impact --html impact.html",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"mobman_pin {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def add(name, help_text):
+        p = sub.add_parser(name, help=help_text, description=help_text, epilog=EPILOG[name],
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+        return p
+
+    def add_set(p):
+        p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a scenario key, e.g. observer.form=literal (repeatable)")
+
+    p = add("reproduce", "run the paper's section 5: PD and PD-DOB under vibratory and impact disturbances")
+    p.add_argument("--out", default="results", help="output folder (default: results)")
+    p.add_argument("--no-html", action="store_true", help="do not write the Meshcat HTML recording")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_set(p)
+    p.set_defaults(func=cmd_reproduce)
+
+    p = add("simulate", "run one scenario file and save its result, CSV and JSON summary")
+    p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument("--out", default="runs", help="output folder (default: runs)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_set(p)
+    p.set_defaults(func=cmd_simulate)
+
+    p = add("compare", "run several scenario files and print one table")
+    p.add_argument("scenarios", nargs="+", help="scenario TOML files")
+    p.add_argument("--out", default=None, help="also save each run into this folder")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_set(p)
+    p.set_defaults(func=cmd_compare)
+
+    p = add("info", "print the reduced model of a robot at the paper's initial state")
+    p.add_argument("--urdf", default=None, help="URDF file (default: the shipped paper robot)")
+    p.add_argument("--wheels", nargs=2, metavar=("RIGHT", "LEFT"), help="wheel joint names")
+    p.add_argument("--arm", nargs="+", help="arm joint names, base outwards")
+    p.add_argument("--end-effector", help="end-effector frame name")
+    p.set_defaults(func=cmd_info)
+
+    p = add("animate", "play a run in Meshcat in the browser, or record it to one HTML file")
+    source = p.add_mutually_exclusive_group()
+    source.add_argument("--scenario", default="paper_impact",
+                        help="scenario file, or the name of a shipped one (default: paper_impact)")
+    source.add_argument("--result", help="a saved result (.npz) to play instead of simulating")
+    add_set(p)
+    p.add_argument("--speed", type=float, default=1.0, help="playback speed factor (default 1.0)")
+    p.add_argument("--fps", type=float, default=30.0, help="keyframes per second of the recording (default 30)")
+    p.add_argument("--html", default=None, help="write a self-contained HTML recording here and exit")
+    p.add_argument("--port", type=int, default=None, help="Meshcat server port (default: first free from 7000)")
+    p.add_argument("--no-browser-wait", action="store_true", help="play once and exit instead of serving")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_animate)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    debug = args.debug
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:
+        print("mobman: interrupted", file=sys.stderr)
+        return 130
+    except MobmanError as exc:
+        if debug:
+            traceback.print_exc()
+        print(f"mobman: error: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # a bug: say so, with the traceback on request
+        if debug:
+            traceback.print_exc()
+        print(f"mobman: internal error ({type(exc).__name__}: {exc}); rerun with --debug and report it",
+              file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,123 @@
+"""Figures of section 5 (figures 3-8) and the end-effector path.
+
+Needs matplotlib (``pip install mobman_pin[plots]``); drawing is kept out of
+the simulation: every function takes finished results and writes a PNG.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .exceptions import MobmanError
+from .results import SimulationResult, atomic_write
+
+
+def _pyplot():
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as exc:
+        raise MobmanError("plots need matplotlib: pip install 'mobman_pin[plots]'") from exc
+    return plt
+
+
+def _save(fig, path: Path) -> Path:
+    atomic_write(Path(path), lambda handle: fig.savefig(handle, format="png", dpi=110), binary=True)
+    _pyplot().close(fig)
+    return Path(path)
+
+
+def _labels(result: SimulationResult) -> list[str]:
+    names = {
+        "right_wheel_joint": "right wheel",
+        "left_wheel_joint": "left wheel",
+        "arm_joint_1": "joint 1",
+        "arm_joint_2": "joint 2",
+    }
+    return [names.get(n, n) for n in result.joint_names]
+
+
+def plot_disturbances(result: SimulationResult, path: Path, title: str) -> Path:
+    """Figures 3 and 6: the disturbance torques at the wheels and joints,
+    with the observer's estimate where there is one."""
+    plt = _pyplot()
+    k = result.d.shape[1]
+    fig, axes = plt.subplots(k, 1, figsize=(8, 1.6 * k + 1), sharex=True)
+    for i, (ax, label) in enumerate(zip(np.atleast_1d(axes), _labels(result))):
+        ax.plot(result.t, result.d[:, i], color="black", lw=1.0, label="applied d")
+        if np.any(result.d_hat[:, i]):
+            ax.plot(result.t, result.d_hat[:, i], color="tab:red", lw=0.9, ls="--", label="DOB estimate")
+        ax.set_ylabel(f"{label}\n[N m]")
+        ax.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].legend(loc="upper right", fontsize=8)
+    np.atleast_1d(axes)[-1].set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_tracking_errors(pd: SimulationResult, dob: SimulationResult, path: Path, title: str, window_start: float) -> Path:
+    """Figures 4 and 7: end-effector tracking error in x and y, PD against
+    PD-DOB, over the whole run and zoomed on the window after the transient."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex="col")
+    for row, axis in enumerate(("x", "y")):
+        for col, start in enumerate((0.0, window_start)):
+            ax = axes[row, col]
+            for result, label, color in ((pd, "PD", "tab:blue"), (dob, "PD-DOB", "tab:red")):
+                mask = result.window(start)
+                ax.plot(result.t[mask], 1e3 * result.ee_error[mask, row], color=color, lw=1.0, label=label)
+            ax.set_ylabel(f"e_{axis} [mm]")
+            ax.grid(alpha=0.3)
+    axes[0, 0].set_title("whole run")
+    axes[0, 1].set_title(f"after the transient (t >= {window_start:g} s)")
+    axes[0, 0].legend(loc="upper right")
+    for ax in axes[1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_torques(pd: SimulationResult, dob: SimulationResult, path: Path, title: str, window_start: float) -> Path:
+    """Figures 5 and 8: input torques at the wheels and joints, PD and PD-DOB,
+    after the initial transient (whose peaks are in the results table)."""
+    plt = _pyplot()
+    k = pd.tau.shape[1]
+    fig, axes = plt.subplots(k, 1, figsize=(8, 1.6 * k + 1), sharex=True)
+    for i, (ax, label) in enumerate(zip(np.atleast_1d(axes), _labels(pd))):
+        for result, name, color in ((pd, "PD", "tab:blue"), (dob, "PD-DOB", "tab:red")):
+            mask = result.window(window_start)
+            ax.plot(result.t[mask], result.tau[mask, i], color=color, lw=0.9, label=name)
+        ax.set_ylabel(f"{label}\n[N m]")
+        ax.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].legend(loc="upper right", fontsize=8)
+    np.atleast_1d(axes)[-1].set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_paths(results: dict[str, SimulationResult], path: Path, title: str) -> Path:
+    """Desired and actual end-effector paths in the plane, and the platform."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    first = next(iter(results.values()))
+    ax.plot(first.ee_des[:, 0], first.ee_des[:, 1], color="black", lw=2.5, alpha=0.35, label="desired end effector")
+    colors = ["tab:blue", "tab:red", "tab:green", "tab:purple"]
+    for (label, result), color in zip(results.items(), colors):
+        ax.plot(result.ee[:, 0], result.ee[:, 1], color=color, lw=1.0, label=f"end effector, {label}")
+    ax.plot(first.q[:, 0], first.q[:, 1], color="gray", lw=0.8, ls=":", label="platform P0")
+    ax.plot(*first.ee[0], "o", color="black", ms=5, label="start")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    return _save(fig, path)
