@@ -65,7 +65,14 @@ def _color(material, default=(0.7, 0.7, 0.7, 1.0)) -> tuple[int, float]:
 
 def _resolve_mesh(filename: str, urdf_path: Path) -> Path:
     if filename.startswith("package://"):
-        return example_robot_data_dir() / filename[len("package://"):]
+        # package://<package>/<rest>: the package is example-robot-data itself
+        # (share/example-robot-data) or one of its robots (robots/<package>)
+        package, _, rest = filename[len("package://"):].partition("/")
+        robots = example_robot_data_dir()
+        for root in (robots.parent.parent, robots, urdf_path.parent.parent):
+            if (root / package / rest).is_file():
+                return root / package / rest
+        return robots / package / rest
     if filename.startswith("file://"):
         return Path(filename[len("file://"):])
     path = Path(filename)
@@ -170,8 +177,9 @@ class Scene:
         if np.all(np.isfinite(result.ee_des)):
             self._line("/meshcat/desired_path", result.ee_des, z, 0x222222)
         self.show(result.q[0])
-        step = max(1, int(round(1.0 / (self.fps * _period(result)))))
-        frames = np.arange(0, len(result.t), step)
+        # keyframe n shows the sample nearest to t = n / fps
+        times = np.arange(0.0, result.t[-1] - result.t[0] + 1e-9, 1.0 / self.fps)
+        frames = np.minimum(np.round(times / _period(result)).astype(int), len(result.t) - 1)
         animation = mc.animation.Animation(default_framerate=self.fps * self.speed)
         segments = np.array_split(np.arange(len(result.t)), TRACE_SEGMENTS)
         for j, idx in enumerate(segments):
@@ -336,18 +344,26 @@ class LiveViewer:
         self.socket.connect(self.zmq_url)
 
     def _read_urls(self) -> tuple[str, str]:
-        import selectors
+        import queue
+        import threading
 
+        lines: queue.Queue = queue.Queue()
+
+        def pump():
+            for line in self.process.stdout:
+                lines.put(line)
+            lines.put(None)
+
+        threading.Thread(target=pump, daemon=True).start()
         urls, deadline = {}, time.monotonic() + self.timeout
-        selector = selectors.DefaultSelector()
-        selector.register(self.process.stdout, selectors.EVENT_READ)
         while len(urls) < 2:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0 or not selector.select(remaining):
+            try:
+                line = lines.get(timeout=max(deadline - time.monotonic(), 0.0))
+            except queue.Empty:
                 self.close()
-                raise MeshcatUnavailable(f"the Meshcat server did not start within {self.timeout:g} s")
-            line = self.process.stdout.readline()
-            if not line:
+                raise MeshcatUnavailable(f"the Meshcat server did not start within {self.timeout:g} s") from None
+            if line is None:
+                self.process.wait(5)
                 error = self.process.stderr.read().strip().splitlines()
                 self.close()
                 raise MeshcatUnavailable(f"the Meshcat server exited: {error[-1] if error else 'no message'}")

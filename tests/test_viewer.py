@@ -1,0 +1,177 @@
+"""Meshcat: the HTML recording, a real browser, and the live server on loopback."""
+
+import base64
+import json
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mobman_pin as mp
+
+meshcat = pytest.importorskip("meshcat")
+umsgpack = pytest.importorskip("umsgpack")
+
+from mobman_pin.simulator import simulate  # noqa: E402
+from mobman_pin.viewer import LiveViewer, MeshcatUnavailable, Scene, html_page, save_html  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def short_run(robot):
+    from mobman_pin.experiment import run
+    from mobman_pin.scenario import load_scenario, paper_scenario
+
+    scenario = load_scenario(paper_scenario("paper_impact"), ["duration=4", "disturbance.instants=[1.0, 2.5]",
+                                                               "metrics_start=1"])
+    return run(scenario, robot)
+
+
+def commands(path):
+    text = Path(path).read_text()
+    blobs = json.loads(re.search(r"var commands = (\[.*?\]);", text, re.S).group(1))
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+
+
+def test_html_holds_one_track_per_moving_body(robot, short_run, tmp_path):
+    path = save_html(robot, short_run, tmp_path / "run.html", fps=30)
+    cmds = commands(path)
+    animations = [c for c in cmds if c["type"] == "set_animation"]
+    assert len(animations) == 1
+    clips = {a["path"]: a["clip"] for a in animations[0]["animations"]}
+    moving = {"base_link", "right_wheel", "left_wheel", "arm_link_1", "arm_link_2", "end_effector"}
+    frames = int(round(4.0 * 30)) + 1
+    for link in moving:
+        clip = clips[f"/meshcat/robot/{link}"]
+        names = sorted(track["name"] for track in clip["tracks"])
+        assert names == [".position", ".quaternion"]
+        assert all(len(track["keys"]) == frames for track in clip["tracks"])
+    # the wheels turn: their quaternions change over the run
+    wheel = {t["name"]: t for t in clips["/meshcat/robot/right_wheel"]["tracks"]}[".quaternion"]
+    assert np.ptp([k["value"][1] for k in wheel["keys"]]) > 0.1
+    assert path.stat().st_size < 5e6
+
+
+def test_html_is_self_contained(robot, short_run, tmp_path):
+    text = save_html(robot, short_run, tmp_path / "run.html").read_text()
+    assert not re.search(r"<(script|link|img)[^>]+(src|href)\s*=", text)
+    assert "fetch(" not in text.split("var viewer")[1]
+
+
+def chromium():
+    path = shutil.which("chromium") or shutil.which("chromium-browser")
+    if path is None:
+        if os.environ.get("CI") == "true":
+            pytest.fail("chromium is required in CI (.ci/run installs it)")
+        pytest.skip("chromium is not installed")
+    return path
+
+
+def screenshot(browser, page, out, budget_ms, netlog=None):
+    with tempfile.TemporaryDirectory() as profile:
+        cmd = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+               "--disable-component-update", "--no-first-run", f"--user-data-dir={profile}",
+               "--window-size=900,650", f"--virtual-time-budget={budget_ms}", f"--screenshot={out}"]
+        if netlog:
+            cmd.append(f"--log-net-log={netlog}")
+        subprocess.run(cmd + [Path(page).as_uri()], check=True, timeout=120,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return out
+
+
+def load_png(path):
+    import matplotlib.image
+
+    return matplotlib.image.imread(path)[..., :3]
+
+
+def page_requests(netlog: Path) -> list[str]:
+    """URLs the page itself asked for (the browser's own background requests
+    carry no origin and are left out), file: and data: excluded."""
+    log = json.loads(netlog.read_text())
+    start = log["constants"]["logEventTypes"]["URL_REQUEST_START_JOB"]
+    urls = []
+    for event in log["events"]:
+        params = event.get("params", {})
+        if event["type"] == start and params.get("initiator") != "not an origin":
+            url = params.get("url", "")
+            if url and not url.startswith(("file:", "data:", "blob:")):
+                urls.append(url)
+    return urls
+
+
+def test_recording_plays_in_a_real_browser(robot, short_run, tmp_path):
+    browser = chromium()
+    page = save_html(robot, short_run, tmp_path / "run.html")
+    netlog = tmp_path / "net.json"
+    early = load_png(screenshot(browser, page, tmp_path / "early.png", 500, netlog))
+    late = load_png(screenshot(browser, page, tmp_path / "late.png", 3500))
+    # the robot is drawn: saturated (orange/blue arm, red trace) pixels
+    for image in (early, late):
+        saturation = image.max(axis=2) - image.min(axis=2)
+        assert (saturation > 0.35).sum() > 50
+    # and it moves between the two moments
+    assert (np.abs(early - late).max(axis=2) > 0.2).sum() > 50
+    # no request left the page
+    assert page_requests(netlog) == []
+
+
+def test_the_request_check_sees_a_leaking_page(tmp_path):
+    browser = chromium()
+    leaking = tmp_path / "leak.html"
+    leaking.write_text('<html><body><img src="http://127.0.0.1:9/pixel.png"></body></html>')
+    netlog = tmp_path / "net.json"
+    screenshot(browser, leaking, tmp_path / "leak.png", 300, netlog)
+    assert page_requests(netlog) == ["http://127.0.0.1:9/pixel.png"]
+
+
+def test_tiago_is_drawn_with_its_meshes(tiago):
+    scene = Scene(tiago)
+    kinds = {c.object.geometry.__class__.__name__ for c in scene.commands
+             if c.__class__.__name__ == "SetObject" and hasattr(c.object, "geometry")}
+    assert "MeshGeometry" in kinds and "base_link" in scene.links  # STL/DAE meshes
+
+
+def test_live_server_on_loopback(robot, short_run):
+    with LiveViewer(timeout=20) as live:
+        assert live.web_url.startswith("http://127.0.0.1:")
+        live.send_scene(Scene(robot, short_run))
+        with urllib.request.urlopen(live.web_url, timeout=10) as response:
+            assert response.status == 200 and b"MeshCat" in response.read()
+    assert live.process.poll() is not None
+
+
+def test_port_taken_is_a_clear_error():
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        with pytest.raises(MeshcatUnavailable, match=f"port {port} is already in use"):
+            LiveViewer(port=port)
+
+
+def test_missing_meshcat_names_the_install(robot, monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def fake_import(name, *args, **kwargs):
+        if name.startswith("meshcat"):
+            raise ImportError("No module named 'meshcat'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", fake_import)
+    with pytest.raises(MeshcatUnavailable, match=r"pip install 'mobman_pin\[viz\]'"):
+        Scene(robot)
+
+
+def test_bad_fps(robot):
+    with pytest.raises(mp.MobmanError, match="fps"):
+        Scene(robot, fps=0)
