@@ -37,16 +37,16 @@ def _progress_factory(quiet: bool):
         from tqdm import tqdm
     except ImportError:
         return None
-    bars = []
 
-    def factory(label: str, total: float | None = None):
-        bar = tqdm(total=total, desc=label, unit="s sim", leave=False, bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s [{elapsed}<{remaining}]")
-        bars.append(bar)
+    def factory(label: str, total: float):
+        # delay: only runs longer than about a second of wall time show a bar
+        bar = tqdm(total=total, desc=label, unit="s", leave=False, delay=1.0,
+                   bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s simulated [{elapsed}<{remaining}]")
 
         def update(t: float):
-            bar.n = t
-            if int(t * 1000) % 100 == 0:
-                bar.refresh()
+            bar.update(t - bar.n)
+            if t >= total - 1e-9:
+                bar.close()
 
         return update
 
@@ -187,7 +187,7 @@ def build_parser() -> argparse.ArgumentParser:
     def add(name, help_text):
         p = sub.add_parser(name, help=help_text, description=help_text, epilog=EPILOG[name],
                            formatter_class=argparse.RawDescriptionHelpFormatter)
-        p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
         return p
 
     def add_set(p):

@@ -119,7 +119,7 @@ class DecouplingController:
             d_hat = None
         tau = M @ u + C if d_hat is None else M @ u + C - d_hat
         self._tau = tau
-        return ControlStep(tau=tau, y=out.y, y_des=yd, ee_des=out.end_effector(yd[2:]), d_hat=d_hat)
+        return ControlStep(tau=tau, y=out.y, y_des=yd, ee_des=out.end_effector(yd), d_hat=d_hat)
 
     __call__ = compute
 

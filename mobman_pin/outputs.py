@@ -49,10 +49,12 @@ class OutputState:
     drift: np.ndarray
     rotation: np.ndarray
 
-    def end_effector(self, y2: np.ndarray | None = None) -> np.ndarray:
-        """End effector (x, y) in the world for the given y2 (default: the actual)."""
-        y2 = self.y[2:4] if y2 is None else y2[:2]
-        return self.y[:2] + self.rotation @ y2
+    def end_effector(self, y: np.ndarray | None = None) -> np.ndarray:
+        """End effector (x, y) in the world, y1 + R(phi) y2, for the outputs
+        ``y`` (default: the actual ones; pass the desired outputs for the
+        desired end effector)."""
+        y = self.y if y is None else y
+        return y[:2] + self.rotation @ y[2:4]
 
 
 def arm_jacobian_rows(n_arm: int) -> slice:

@@ -49,8 +49,17 @@ def plot_disturbances(result: SimulationResult, path: Path, title: str) -> Path:
     fig, axes = plt.subplots(k, 1, figsize=(8, 1.6 * k + 1), sharex=True)
     for i, (ax, label) in enumerate(zip(np.atleast_1d(axes), _labels(result))):
         ax.plot(result.t, result.d[:, i], color="black", lw=1.0, label="applied d")
+        series = [result.d[:, i]]
         if np.any(result.d_hat[:, i]):
-            ax.plot(result.t, result.d_hat[:, i], color="tab:red", lw=0.9, ls="--", label="DOB estimate")
+            ax.plot(result.t, result.d_hat[:, i], color="tab:red", lw=0.9, ls="--",
+                    label="DOB estimate (disturbance + model error)")
+            series.append(result.d_hat[:, i])
+        # scale to t >= 1 s: the estimate's start-up spike would hide the rest
+        late = result.t >= min(1.0, result.t[-1])
+        low = min(s[late].min() for s in series)
+        high = max(s[late].max() for s in series)
+        pad = 0.15 * max(high - low, 1e-3)
+        ax.set_ylim(low - pad, high + pad)
         ax.set_ylabel(f"{label}\n[N m]")
         ax.grid(alpha=0.3)
     np.atleast_1d(axes)[0].legend(loc="upper right", fontsize=8)

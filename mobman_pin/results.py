@@ -149,11 +149,18 @@ def atomic_write(path: Path, write: Callable, binary: bool) -> None:
     try:
         with os.fdopen(fd, "wb" if binary else "w") as handle:
             write(handle)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_json(path: str | Path, payload) -> None:

@@ -131,7 +131,7 @@ def build_kind(kinds: dict, spec: dict):
 
 
 def _suggest(word: str, choices) -> str:
-    close = get_close_matches(str(word), list(choices), n=1, cut_off=0.5) if choices else []
+    close = get_close_matches(str(word), list(choices), n=1, cutoff=0.5) if choices else []
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 

@@ -1,0 +1,132 @@
+"""The command line: exit codes, messages, partial results, atomic outputs."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from mobman_pin import __version__
+from mobman_pin.cli import main
+from mobman_pin.results import SimulationResult
+
+SHORT = """
+name = "short"
+duration = 0.5
+metrics_start = 0.1
+[disturbance]
+kind = "vibratory"
+"""
+
+
+def write(tmp_path, text, name="s.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_help_and_version(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0 and __version__ in capsys.readouterr().out
+    for command in ("reproduce", "simulate", "compare", "info", "animate"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        assert "example:" in capsys.readouterr().out
+
+
+def test_simulate_writes_result_csv_and_summary(tmp_path, capsys):
+    out = tmp_path / "runs"
+    assert main(["simulate", str(write(tmp_path, SHORT)), "--out", str(out), "--quiet"]) == 0
+    result = SimulationResult.load(out / "short.npz")
+    assert len(result) == 501 and not result.partial
+    summary = json.loads((out / "short.json").read_text())
+    assert summary["scenario"]["duration"] == 0.5 and summary["versions"]["pinocchio"]
+    assert summary["metrics"]["max_abs_ex"] > 0 and summary["wall_time_s"] > 0
+    header = (out / "short.csv").read_text().splitlines()[0]
+    assert header.startswith("t,ee_x,ee_y,ee_des_x,ee_des_y,tau_right_wheel_joint")
+    assert not list(out.glob("*.tmp")) and not list(out.glob(".*"))
+    assert "max |e_x|" in capsys.readouterr().out
+
+
+def test_user_errors_exit_2_with_one_line(tmp_path, capsys):
+    bad = write(tmp_path, "duraton = 5\n")
+    assert main(["simulate", str(bad), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "did you mean 'duration'" in err and "Traceback" not in err
+
+
+def test_set_overrides_are_validated(tmp_path, capsys):
+    path = write(tmp_path, SHORT)
+    assert main(["simulate", str(path), "--set", "controller.kp=-1", "--out", str(tmp_path)]) == 2
+    assert "controller.kp = -1: must be > 0" in capsys.readouterr().err
+
+
+def test_singular_initial_arm(tmp_path, capsys):
+    path = write(tmp_path, SHORT + '[initial]\narm = [0.3, 0.0]\n')
+    assert main(["simulate", str(path), "--out", str(tmp_path)]) == 2
+    assert "Phi_r is singular" in capsys.readouterr().err
+
+
+def test_missing_urdf_in_scenario(tmp_path, capsys):
+    path = write(tmp_path, SHORT + f'[robot]\nurdf = "{tmp_path / "none.urdf"}"\n')
+    assert main(["simulate", str(path), "--out", str(tmp_path)]) == 2
+    assert "none.urdf: no such file" in capsys.readouterr().err
+
+
+def test_output_folder_that_cannot_be_written(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert main(["simulate", str(write(tmp_path, SHORT)), "--out", str(blocker / "runs"), "--quiet"]) == 2
+    assert "cannot write to" in capsys.readouterr().err
+
+
+def test_blow_up_stops_with_time_and_quantity_and_saves_partial(tmp_path, capsys):
+    # gains far beyond what a 10 ms sample can hold: the loop diverges
+    text = SHORT.replace("duration = 0.5", "duration = 2.0\ndt_control = 1e-2\ndt_plant = 1e-3")
+    text += "[controller]\nkp = 1e6\nkd = 5e3\n[observer]\nform = \"off\"\n"
+    out = tmp_path / "runs"
+    assert main(["simulate", str(write(tmp_path, text)), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "diverged at t =" in err and "partial result saved" in err
+    partial = SimulationResult.load(out / "short_partial.npz")
+    assert partial.partial and 0 < len(partial) < 201
+
+
+def test_debug_shows_the_traceback(tmp_path, capsys):
+    assert main(["--debug", "simulate", str(tmp_path / "none.toml")]) == 2
+    assert "Traceback" in capsys.readouterr().err
+
+
+def test_info_prints_the_reduced_model(capsys):
+    assert main(["info"]) == 0
+    out = capsys.readouterr().out
+    assert "M~ = S^T M S" in out and "E~ = identity" in out
+
+
+def test_compare_prints_one_table(tmp_path, capsys):
+    a = write(tmp_path, SHORT, "a.toml")
+    b = write(tmp_path, SHORT.replace('"short"', '"short_pd"') + '[observer]\nform = "off"\n', "b.toml")
+    assert main(["compare", str(a), str(b), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "| short | momentum |" in out and "| short_pd | off |" in out
+
+
+def test_ctrl_c_saves_a_partial_result(tmp_path):
+    long = write(tmp_path, SHORT.replace("duration = 0.5", "duration = 600.0"))
+    out = tmp_path / "runs"
+    proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "simulate", str(long), "--out", str(out), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    partial = SimulationResult.load(out / "short_partial.npz")
+    assert partial.partial and "interrupted" in partial.message
+    assert 10 < len(partial) < 600001
+    assert json.loads((out / "short_partial.json").read_text())["partial"] is True
+    assert np.all(np.isfinite(partial.q))
