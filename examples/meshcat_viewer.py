@@ -1,0 +1,31 @@
+"""Show the robot in Meshcat, play a run, save it as one HTML file.
+
+    python examples/meshcat_viewer.py          # writes paper_impact.html
+    python examples/meshcat_viewer.py --live   # also serves it on loopback
+
+Needs the viz extra: pip install 'mobman_pin[viz]'.
+"""
+
+import sys
+import time
+
+from mobman_pin.experiment import load_robot, run
+from mobman_pin.scenario import load_scenario, paper_scenario
+from mobman_pin.viewer import LiveViewer, Scene, save_html
+
+scenario = load_scenario(paper_scenario("paper_impact"), ["duration=14"])
+robot = load_robot(scenario["robot"])
+result = run(scenario, robot)
+
+path = save_html(robot, result, "paper_impact.html", fps=30)
+print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): open it in any browser, no server needed")
+
+if "--live" in sys.argv:
+    with LiveViewer() as live:
+        live.send_scene(Scene(robot, result))
+        print(f"open {live.web_url}; Ctrl-C to stop")
+        try:
+            while True:
+                time.sleep(1)
+        except KeyboardInterrupt:
+            pass
