@@ -17,8 +17,8 @@ from mobman_pin.scenario import load_scenario, paper_scenario
 
 EXACT = ["uncertainty.base_mass_scale=1.0", "uncertainty.arm_mass_scale=1.0", "uncertainty.payload=0.0"]
 CASES = [
-    ("exact model, no disturbance", "paper_vibratory", EXACT + ["disturbance.kind=none"]),
-    ("model uncertainty only (default plant)", "paper_vibratory", ["disturbance.kind=none"]),
+    ("exact model, no disturbance", "paper_vibratory", EXACT + ["disturbance.amplitudes=[0.0, 0.0]"]),
+    ("model uncertainty only (default plant)", "paper_vibratory", ["disturbance.amplitudes=[0.0, 0.0]"]),
     ("exact model, vibratory default (0.5 @ 1 Hz + 0.25 @ 2.5 Hz)", "paper_vibratory", EXACT),
     ("exact model, vibratory 0.5 N m @ 5 Hz", "paper_vibratory",
      EXACT + ["disturbance.amplitudes=[0.5]", "disturbance.frequencies=[5.0]"]),

@@ -111,7 +111,7 @@ class DecouplingController:
         out = self.outputs.evaluate(q, eta)
         yd, yd_dot, yd_ddot = self.desired(t)
         zeta = yd_ddot - self.kd * (out.ydot - yd_dot) - self.kp * (out.y - yd)  # eq. 18
-        u = _solve_block_diagonal(out.Phi, zeta - out.drift)  # eqs. 16-17
+        u = _solve_block_diagonal(out.blocks, zeta - out.drift)  # eqs. 16-17
         M, C = self.robot._reduced_terms(q, eta)
         if self.observer is not None:
             d_hat = self.observer.update(q, eta, M, C, self._tau)
@@ -124,10 +124,17 @@ class DecouplingController:
     __call__ = compute
 
 
-def _solve_block_diagonal(Phi: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+def _solve_block_diagonal(blocks: tuple, rhs: np.ndarray) -> np.ndarray:
     """Phi^-1 rhs for Phi = blockdiag(Phi_v (2x2), Phi_r), eq. 17."""
-    u = np.empty(Phi.shape[1])
-    u[:2] = np.linalg.solve(Phi[:2, :2], rhs[:2])
-    u[2:] = np.linalg.solve(Phi[2:, 2:], rhs[2:])
+    Phi_v, Phi_r = blocks
+    u = np.empty(len(rhs))
+    u[:2] = _solve2(Phi_v, rhs[:2])
+    u[2:] = _solve2(Phi_r, rhs[2:]) if Phi_r.shape == (2, 2) else np.linalg.solve(Phi_r, rhs[2:])
     return u
 
+
+def _solve2(A: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """A^-1 b for a 2x2 A (Cramer's rule; A is known to be well conditioned)."""
+    a11, a12, a21, a22 = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
+    det = a11 * a22 - a12 * a21
+    return (a22 * b[0] - a12 * b[1]) / det, (a11 * b[1] - a21 * b[0]) / det

@@ -5,8 +5,7 @@ SO(2) for continuous joints), the reduced velocity eta in R^k. The scheme is
 the classical fourth-order Runge-Kutta-Munthe-Kaas method (RKMK4): stages are
 taken in the tangent space at q, q_i = integrate(q, U_i), and each stage
 velocity is pulled back to that tangent space by the inverse of the right
-Jacobian of ``pin.integrate`` (``pin.dIntegrate`` with respect to its second
-argument). Without that correction a naive "RK4 in the tangent space" drops
+Jacobian of ``pin.integrate`` (:func:`se2_pull_back`). Without that correction a naive "RK4 in the tangent space" drops
 to second order on SE(2); with it the method is fourth order on the group,
 which ``tests/test_integrators.py`` measures.
 
@@ -18,19 +17,48 @@ from __future__ import annotations
 
 from typing import Callable
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
 #: f(t, q, eta) -> (body velocity v (nv,), etadot (k,)).
 Dynamics = Callable[[float, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
-_ARG1 = pin.ArgumentPosition.ARG1
 
+def se2_pull_back(step: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """dU/dt such that integrate(q, U(t)) has body velocity v at U = step.
 
-def _tangent_rate(model: pin.Model, q: np.ndarray, step: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """dU/dt such that integrate(q, U(t)) has body velocity v at U = step."""
-    jacobian = pin.dIntegrate(model, q, step, _ARG1)
-    return np.linalg.solve(jacobian, v)
+    That is Jr(step)^-1 v, with Jr the right Jacobian of ``pin.integrate``
+    (``pin.dIntegrate`` w.r.t. its second argument). The loader only keeps a
+    planar root joint and one-DOF joints, whose groups (R, SO(2)) are abelian,
+    so Jr is the identity but for the SE(2) block of the root, inverted here
+    in closed form (Sola et al., "A micro Lie theory", SE(2) right Jacobian):
+
+        Jr = [[A, c], [0, 1]],  A = [[sin t, 1 - cos t], [cos t - 1, sin t]] / t
+        Jr^-1 = [[A^-1, -A^-1 c], [0, 1]],  A^-1 = [[h, -t/2], [t/2, h]],
+        h = (t/2) cot(t/2).
+
+    ``tests/test_integrators.py`` checks it against pin.dIntegrate and
+    finite differences of pin.integrate.
+    """
+    r1, r2, t = float(step[0]), float(step[1]), float(step[2])
+    if abs(t) < 1e-3:  # series, truncation below 1e-15
+        t2 = t * t
+        half_cot = 1.0 - t2 / 12.0 - t2 * t2 / 720.0
+        c1 = r1 * (t / 6.0 - t * t2 / 120.0) - r2 * (0.5 - t2 / 24.0)
+        c2 = r1 * (0.5 - t2 / 24.0) + r2 * (t / 6.0 - t * t2 / 120.0)
+    else:
+        sin_t, cos_t = math.sin(t), math.cos(t)
+        half_cot = 0.5 * t * sin_t / (1.0 - cos_t)
+        c1 = (r1 * (t - sin_t) - r2 * (1.0 - cos_t)) / (t * t)
+        c2 = (r1 * (1.0 - cos_t) + r2 * (t - sin_t)) / (t * t)
+    w = float(v[2])
+    b1, b2 = float(v[0]) - c1 * w, float(v[1]) - c2 * w
+    out = v.copy()
+    out[0] = half_cot * b1 - 0.5 * t * b2
+    out[1] = 0.5 * t * b1 + half_cot * b2
+    return out
 
 
 def rkmk4_step(
@@ -43,17 +71,17 @@ def rkmk4_step(
     u2 = 0.5 * h * k1
     q2 = pin.integrate(model, q, u2)
     v2, a2 = f(t + 0.5 * h, q2, eta + 0.5 * h * a1)
-    k2 = _tangent_rate(model, q, u2, v2)
+    k2 = se2_pull_back(u2, v2)
 
     u3 = 0.5 * h * k2
     q3 = pin.integrate(model, q, u3)
     v3, a3 = f(t + 0.5 * h, q3, eta + 0.5 * h * a2)
-    k3 = _tangent_rate(model, q, u3, v3)
+    k3 = se2_pull_back(u3, v3)
 
     u4 = h * k3
     q4 = pin.integrate(model, q, u4)
     v4, a4 = f(t + h, q4, eta + h * a3)
-    k4 = _tangent_rate(model, q, u4, v4)
+    k4 = se2_pull_back(u4, v4)
 
     q_next = pin.integrate(model, q, (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
     eta_next = eta + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)

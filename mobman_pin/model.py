@@ -127,6 +127,9 @@ class MobileManipulator:
         self.A[:, 0:3] = rows[:, 0:3]
         self.A[:, self.eta_velocity_indices[:2]] = rows[:, 3:5]
         self._identity = np.eye(self.k)
+        self._generalized_torque = np.zeros(model.nv)  # base rows stay 0: the base is not actuated
+        self._zero_drift = np.zeros(3)
+        self._St = np.ascontiguousarray(self.S.T)
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -289,10 +292,10 @@ class MobileManipulator:
 
     def _reduced_terms(self, q: np.ndarray, eta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(M~, C~) without input checks; the hot path of the simulator."""
-        S = self.S
+        S, St = self.S, self._St
         M = pin.crba(self.model, self.data, q)
         nle = pin.nonLinearEffects(self.model, self.data, q, S @ eta)
-        return S.T @ M @ S, S.T @ nle
+        return St @ M @ S, St @ nle
 
     def forward_dynamics(self, q, eta, tau, d=None) -> np.ndarray:
         """Reduced forward dynamics etadot = M~^-1 (E~ tau + F~ d - C~), eq. 5.
@@ -312,8 +315,22 @@ class MobileManipulator:
         return self._forward_dynamics(q, eta, rhs)
 
     def _forward_dynamics(self, q: np.ndarray, eta: np.ndarray, torque: np.ndarray) -> np.ndarray:
-        M, C = self._reduced_terms(q, eta)
-        return np.linalg.solve(M, torque - C)
+        """etadot = M~^-1 (torque - C~), solved by Pinocchio.
+
+        With A constant and S spanning its null space, S M~^-1 S^T is the
+        velocity block of the inverse KKT matrix [[M, A^T], [A, 0]], and the
+        drift -Adot v is zero in these coordinates. So Pinocchio's sparse
+        constrained Cholesky on the CRBA and RNEA results gives S etadot
+        without forming M~ or calling a dense solver from Python (which costs
+        more than the dynamics here); tests/test_model.py checks that it
+        equals solve(M~, torque - C~) from :meth:`reduced_dynamics`.
+        """
+        model, data = self.model, self.data
+        pin.crba(model, data, q)
+        pin.nonLinearEffects(model, data, q, self.S @ eta)
+        self._generalized_torque[self.eta_velocity_indices] = torque
+        a = pin.forwardDynamics(model, data, self._generalized_torque, self.A, self._zero_drift)
+        return a[self.eta_velocity_indices]
 
     def kinetic_energy(self, q: np.ndarray, eta: np.ndarray) -> float:
         """T = 1/2 eta^T M~ eta in [J]."""

@@ -17,13 +17,14 @@ classical accelerations at zero joint acceleration, which are Phidot eta.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
 from .exceptions import ConfigurationError, SingularConfigurationError
-from .model import ROOT_JOINT, MobileManipulator
+from .model import MobileManipulator
 
 #: Condition number above which Phi_v or Phi_r counts as singular.
 MAX_CONDITION: float = 1e6
@@ -41,6 +42,7 @@ class OutputState:
         Phi: Decoupling matrix (p, k), block diagonal (eq. 13).
         drift: Phidot eta (p,) [m/s^2], the output acceleration at etadot = 0.
         rotation: R(phi) (2, 2), to map y2 into the world.
+        blocks: (Phi_v, Phi_r), the diagonal blocks of Phi.
     """
 
     y: np.ndarray
@@ -48,6 +50,7 @@ class OutputState:
     Phi: np.ndarray
     drift: np.ndarray
     rotation: np.ndarray
+    blocks: tuple = ()
 
     def end_effector(self, y: np.ndarray | None = None) -> np.ndarray:
         """End effector (x, y) in the world, y1 + R(phi) y2, for the outputs
@@ -164,23 +167,26 @@ class DecouplingOutputs:
         if abs(self.o_star[0] - robot.wheels.axle_x) < 1e-9:
             raise SingularConfigurationError("Phi_v", np.inf, "o* on the wheel axle")
 
-        # a private copy of the model with a frame at o* on the base
-        self.model = pin.Model(robot.model)
-        root = self.model.getJointId(ROOT_JOINT)
-        point = np.zeros(3)
-        point[self.rows] = self.o_star
-        self.point_frame = self.model.addFrame(
-            pin.Frame("y1_point", root, pin.SE3(np.eye(3), point), pin.FrameType.OP_FRAME)
-        )
-        self.base_frame = self.model.getFrameId(ROOT_JOINT)
-        self.ee_frame = self.model.getFrameId(robot.end_effector)
-        self.data = self.model.createData()
+        self.model = robot.model
+        self.data = robot.model.createData()  # private: the controller's own pass
+        self.ee_frame = robot.end_effector_id
         self.arm_columns = robot.eta_velocity_indices[2:]
         self.p = 2 + len(robot.arm_joints)
         self._zero_acceleration = np.zeros(self.model.nv)
+        # body-frame Jacobian of the point o* w.r.t. the wheel rates (constant):
+        # velocity of o* in B = (v_x - omega o_y, v_y + omega o_x)
+        B = robot.S[0:3, 0:2]
+        ox, oy = float(self.o_star[0]), float(self.o_star[1])
+        self._point_jacobian_body = np.vstack([B[0] - oy * B[2], B[1] + ox * B[2]])
+        self._point = np.array([ox, oy])
 
     def evaluate(self, q: np.ndarray, eta: np.ndarray, check: bool = True) -> OutputState:
         """y, Phi eta, Phi and Phidot eta at the state (q, eta).
+
+        One Pinocchio pass (forward kinematics at zero acceleration, joint
+        Jacobians) gives the end effector's placement, Jacobian, velocity and
+        classical acceleration; the platform point o* moves with the planar
+        root joint, whose placement and twist are read from the same data.
 
         Raises:
             SingularConfigurationError: Phi_v or Phi_r has a condition number
@@ -189,51 +195,68 @@ class DecouplingOutputs:
         model, data, S = self.model, self.data, self.robot.S
         v = S @ eta
         pin.forwardKinematics(model, data, q, v, self._zero_acceleration)
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
+        pin.computeJointJacobians(model, data)
+        pin.updateFramePlacement(model, data, self.ee_frame)
 
-        R3 = data.oMf[self.base_frame].rotation
-        R = R3[:2, :2]
-        p_base = data.oMf[self.base_frame].translation
-        p_ee = data.oMf[self.ee_frame].translation
+        c, s = float(q[2]), float(q[3])
+        R = np.array([[c, -s], [s, c]])
+        w = float(v[2])  # yaw rate of the base [rad/s]
 
-        # y1: a point fixed on the platform (eq. 12), Phi_v = dy1/dq S (eq. 13)
-        y1 = data.oMf[self.point_frame].translation[:2]
-        J_point = pin.getFrameJacobian(model, data, self.point_frame, _LWA)
-        Phi_v = J_point[:2] @ S[:, :2]
-        drift1 = pin.getFrameClassicalAcceleration(model, data, self.point_frame, _LWA).linear[:2]
+        # y1 = P_B + R o* (eq. 12); Phi_v = R J_o* (eq. 13); at etadot = 0 the
+        # body velocity of o* is constant, so y1'' = omega x y1' (in the plane)
+        point_velocity_body = self._point_jacobian_body @ eta[:2]
+        y1 = q[:2] + R @ self._point
+        y1_dot = R @ point_velocity_body
+        drift1 = w * np.array([-y1_dot[1], y1_dot[0]])
+        Phi_v = R @ self._point_jacobian_body
 
-        # y2: end effector relative to o*, in B; Phi_r = R^T J_ee (arm columns)
-        rel = p_ee - p_base
-        y2 = (R3.T @ rel)[self.rows] - self.o_star
+        # y2 = R^T (p_ee - P_B) - o*; Phi_r = R^T J_ee (arm columns)
+        R3 = data.oMi[1].rotation
+        r = data.oMf[self.ee_frame].translation - data.oMi[1].translation
+        y2 = (R3.T @ r)[self.rows] - self.o_star
         J_ee = pin.getFrameJacobian(model, data, self.ee_frame, _LWA)
         Phi_r = (R3.T @ J_ee[:3, self.arm_columns])[self.rows]
-        # second derivative of R^T (p_ee - p_B) at zero joint acceleration:
-        # R^T (r'' - 2 w x r' + w x (w x r)), the base angular acceleration being 0
-        omega = pin.getFrameVelocity(model, data, self.base_frame, _LWA).angular
-        rel_dot = (
-            pin.getFrameVelocity(model, data, self.ee_frame, _LWA).linear
-            - pin.getFrameVelocity(model, data, self.base_frame, _LWA).linear
-        )
-        rel_ddot = (
-            pin.getFrameClassicalAcceleration(model, data, self.ee_frame, _LWA).linear
-            - pin.getFrameClassicalAcceleration(model, data, self.base_frame, _LWA).linear
-        )
-        drift2 = (
-            R3.T @ (rel_ddot - 2.0 * np.cross(omega, rel_dot) + np.cross(omega, np.cross(omega, rel)))
-        )[self.rows]
+        # d2/dt2 [R^T r] at zero joint acceleration, omega = (0, 0, w):
+        # R^T (r'' - 2 omega x r' + omega x (omega x r)); the base's own
+        # classical acceleration is omega x its velocity
+        base_velocity = np.zeros(3)
+        base_velocity[:2] = R @ v[:2]
+        r_dot = pin.getFrameVelocity(model, data, self.ee_frame, _LWA).linear - base_velocity
+        r_ddot = pin.getFrameClassicalAcceleration(model, data, self.ee_frame, _LWA).linear
+        r_ddot[0] += w * base_velocity[1]
+        r_ddot[1] -= w * base_velocity[0]
+        r_ddot[0] += 2.0 * w * r_dot[1] - w * w * r[0]
+        r_ddot[1] += -2.0 * w * r_dot[0] - w * w * r[1]
+        drift2 = (R3.T @ r_ddot)[self.rows]
 
-        k = self.robot.k
-        Phi = np.zeros((self.p, k))
-        Phi[:2, :2] = Phi_v
-        Phi[2:, 2:] = Phi_r
         if check:
             for name, block in (("Phi_v", Phi_v), ("Phi_r", Phi_r)):
-                cond = np.linalg.cond(block)
+                cond = condition_number(block)
                 if not cond < MAX_CONDITION:
                     theta = self.robot.joint_positions(q)[2:]
                     raise SingularConfigurationError(name, cond, f"arm angles {np.round(theta, 6)}")
-        y = np.concatenate([y1, y2])
+        Phi = np.zeros((self.p, self.robot.k))
+        Phi[:2, :2] = Phi_v
+        Phi[2:, 2:] = Phi_r
         return OutputState(
-            y=y, ydot=Phi @ eta, Phi=Phi, drift=np.concatenate([drift1, drift2]), rotation=R.copy()
+            y=np.concatenate([y1, y2]),
+            ydot=np.concatenate([y1_dot, Phi_r @ eta[2:]]),
+            Phi=Phi,
+            drift=np.concatenate([drift1, drift2]),
+            rotation=R,
+            blocks=(Phi_v, Phi_r),
         )
+
+
+def condition_number(block: np.ndarray) -> float:
+    """2-norm condition number; closed form for 2x2 (the hot path), SVD otherwise."""
+    if block.shape == (2, 2):
+        a, b, c, d = block[0, 0], block[0, 1], block[1, 0], block[1, 1]
+        det = abs(a * d - b * c)
+        frobenius2 = a * a + b * b + c * c + d * d
+        if det == 0.0:
+            return math.inf
+        # sigma1^2 + sigma2^2 = |A|_F^2 and sigma1 sigma2 = |det A|
+        root = math.sqrt(max(frobenius2 * frobenius2 - 4.0 * det * det, 0.0))
+        return (frobenius2 + root) / (2.0 * det)
+    return float(np.linalg.cond(block))

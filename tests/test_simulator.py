@@ -83,10 +83,10 @@ def test_integrator_is_fourth_order(robot):
 
 
 def test_without_the_lie_group_correction_the_order_drops(robot, monkeypatch):
-    """The dIntegrate pull-back is what makes it fourth order on SE(2)."""
+    """The SE(2) pull-back is what makes it fourth order."""
     import mobman_pin.integrators as integrators
 
-    monkeypatch.setattr(integrators, "_tangent_rate", lambda model, q, step, v: v)
+    monkeypatch.setattr(integrators, "se2_pull_back", lambda step, v: v)
     orders = convergence_orders(robot)
     assert orders[-1] < 2.5, orders
 
