@@ -135,6 +135,7 @@ def _solve_block_diagonal(blocks: tuple, rhs: np.ndarray) -> np.ndarray:
 
 def _solve2(A: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     """A^-1 b for a 2x2 A (Cramer's rule; A is known to be well conditioned)."""
-    a11, a12, a21, a22 = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
+    (a11, a12), (a21, a22) = A.tolist()
+    b1, b2 = b.tolist()
     det = a11 * a22 - a12 * a21
-    return (a22 * b[0] - a12 * b[1]) / det, (a11 * b[1] - a21 * b[0]) / det
+    return (a22 * b1 - a12 * b2) / det, (a11 * b2 - a21 * b1) / det

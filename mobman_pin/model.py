@@ -312,25 +312,29 @@ class MobileManipulator:
         q, eta = self.check_state(q, eta)
         tau = check_finite_vector("tau", tau, self.k)
         rhs = tau if d is None else tau + check_finite_vector("d", d, self.k)
-        return self._forward_dynamics(q, eta, rhs)
+        return self.state_derivative(q, eta, rhs)[1]
 
-    def _forward_dynamics(self, q: np.ndarray, eta: np.ndarray, torque: np.ndarray) -> np.ndarray:
-        """etadot = M~^-1 (torque - C~), solved by Pinocchio.
+    def state_derivative(
+        self, q: np.ndarray, eta: np.ndarray, torque: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(v = S eta, etadot) for the integrator, without input checks.
 
-        With A constant and S spanning its null space, S M~^-1 S^T is the
-        velocity block of the inverse KKT matrix [[M, A^T], [A, 0]], and the
-        drift -Adot v is zero in these coordinates. So Pinocchio's sparse
-        constrained Cholesky on the CRBA and RNEA results gives S etadot
-        without forming M~ or calling a dense solver from Python (which costs
-        more than the dynamics here); tests/test_model.py checks that it
-        equals solve(M~, torque - C~) from :meth:`reduced_dynamics`.
+        etadot = M~^-1 (torque - C~) is solved by Pinocchio: with A constant
+        and S spanning its null space, S M~^-1 S^T is the velocity block of
+        the inverse KKT matrix [[M, A^T], [A, 0]], and the drift -Adot v is
+        zero in these coordinates. So Pinocchio's constrained Cholesky on the
+        CRBA and RNEA results gives S etadot without forming M~ or calling a
+        dense solver from Python (which costs more than the dynamics on a
+        robot this small); tests/test_model.py checks that it equals
+        solve(M~, torque - C~) from :meth:`reduced_dynamics`.
         """
         model, data = self.model, self.data
+        v = self.S @ eta
         pin.crba(model, data, q)
-        pin.nonLinearEffects(model, data, q, self.S @ eta)
+        pin.nonLinearEffects(model, data, q, v)
         self._generalized_torque[self.eta_velocity_indices] = torque
         a = pin.forwardDynamics(model, data, self._generalized_torque, self.A, self._zero_drift)
-        return a[self.eta_velocity_indices]
+        return v, a[self.eta_velocity_indices]
 
     def kinetic_energy(self, q: np.ndarray, eta: np.ndarray) -> float:
         """T = 1/2 eta^T M~ eta in [J]."""

@@ -18,7 +18,6 @@ classical accelerations at zero joint acceleration, which are Phidot eta.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
@@ -32,25 +31,30 @@ MAX_CONDITION: float = 1e6
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-@dataclass(frozen=True)
 class OutputState:
     """Outputs at one state.
 
     Attributes:
         y: Outputs (p,) [m]: y1 (2,) in the world, then y2 in B.
         ydot: Phi eta (p,) [m/s].
-        Phi: Decoupling matrix (p, k), block diagonal (eq. 13).
         drift: Phidot eta (p,) [m/s^2], the output acceleration at etadot = 0.
         rotation: R(phi) (2, 2), to map y2 into the world.
-        blocks: (Phi_v, Phi_r), the diagonal blocks of Phi.
+        blocks: (Phi_v (2, 2), Phi_r), the diagonal blocks of Phi (eq. 13).
     """
 
-    y: np.ndarray
-    ydot: np.ndarray
-    Phi: np.ndarray
-    drift: np.ndarray
-    rotation: np.ndarray
-    blocks: tuple = ()
+    __slots__ = ("y", "ydot", "drift", "rotation", "blocks")
+
+    def __init__(self, y, ydot, drift, rotation, blocks):
+        self.y, self.ydot, self.drift, self.rotation, self.blocks = y, ydot, drift, rotation, blocks
+
+    @property
+    def Phi(self) -> np.ndarray:
+        """Decoupling matrix Phi = blockdiag(Phi_v, Phi_r), (p, k)."""
+        Phi_v, Phi_r = self.blocks
+        Phi = np.zeros((2 + Phi_r.shape[0], 2 + Phi_r.shape[1]))
+        Phi[:2, :2] = Phi_v
+        Phi[2:, 2:] = Phi_r
+        return Phi
 
     def end_effector(self, y: np.ndarray | None = None) -> np.ndarray:
         """End effector (x, y) in the world, y1 + R(phi) y2, for the outputs
@@ -176,9 +180,9 @@ class DecouplingOutputs:
         # body-frame Jacobian of the point o* w.r.t. the wheel rates (constant):
         # velocity of o* in B = (v_x - omega o_y, v_y + omega o_x)
         B = robot.S[0:3, 0:2]
-        ox, oy = float(self.o_star[0]), float(self.o_star[1])
-        self._point_jacobian_body = np.vstack([B[0] - oy * B[2], B[1] + ox * B[2]])
-        self._point = np.array([ox, oy])
+        self.point_jacobian_body = np.vstack(
+            [B[0] - self.o_star[1] * B[2], B[1] + self.o_star[0] * B[2]]
+        )
 
     def evaluate(self, q: np.ndarray, eta: np.ndarray, check: bool = True) -> OutputState:
         """y, Phi eta, Phi and Phidot eta at the state (q, eta).
@@ -186,72 +190,71 @@ class DecouplingOutputs:
         One Pinocchio pass (forward kinematics at zero acceleration, joint
         Jacobians) gives the end effector's placement, Jacobian, velocity and
         classical acceleration; the platform point o* moves with the planar
-        root joint, whose placement and twist are read from the same data.
+        root joint, whose pose (x, y, cos phi, sin phi) and body twist
+        (v_x, v_y, omega) are q[:4] and v[:3]. The planar algebra is written
+        out in scalars: on a 4-DOF robot numpy's per-call cost would exceed
+        Pinocchio's.
 
         Raises:
             SingularConfigurationError: Phi_v or Phi_r has a condition number
                 above MAX_CONDITION (checked unless check=False).
         """
-        model, data, S = self.model, self.data, self.robot.S
-        v = S @ eta
+        model, data = self.model, self.data
+        v = self.robot.S @ eta
         pin.forwardKinematics(model, data, q, v, self._zero_acceleration)
         pin.computeJointJacobians(model, data)
         pin.updateFramePlacement(model, data, self.ee_frame)
 
-        c, s = float(q[2]), float(q[3])
-        R = np.array([[c, -s], [s, c]])
-        w = float(v[2])  # yaw rate of the base [rad/s]
+        x0, y0, c, s = q[:4].tolist()
+        vx, vy, w = v[:3].tolist()
+        (j00, j01), (j10, j11) = self.point_jacobian_body.tolist()
+        ox, oy = self.o_star[:2].tolist()
+        e1, e2 = eta[:2].tolist()
 
         # y1 = P_B + R o* (eq. 12); Phi_v = R J_o* (eq. 13); at etadot = 0 the
         # body velocity of o* is constant, so y1'' = omega x y1' (in the plane)
-        point_velocity_body = self._point_jacobian_body @ eta[:2]
-        y1 = q[:2] + R @ self._point
-        y1_dot = R @ point_velocity_body
-        drift1 = w * np.array([-y1_dot[1], y1_dot[0]])
-        Phi_v = R @ self._point_jacobian_body
+        bx, by = j00 * e1 + j01 * e2, j10 * e1 + j11 * e2
+        y1dx, y1dy = c * bx - s * by, s * bx + c * by
+        Phi_v = np.array([[c * j00 - s * j10, c * j01 - s * j11], [s * j00 + c * j10, s * j01 + c * j11]])
 
         # y2 = R^T (p_ee - P_B) - o*; Phi_r = R^T J_ee (arm columns)
-        R3 = data.oMi[1].rotation
-        r = data.oMf[self.ee_frame].translation - data.oMi[1].translation
-        y2 = (R3.T @ r)[self.rows] - self.o_star
-        J_ee = pin.getFrameJacobian(model, data, self.ee_frame, _LWA)
-        Phi_r = (R3.T @ J_ee[:3, self.arm_columns])[self.rows]
-        # d2/dt2 [R^T r] at zero joint acceleration, omega = (0, 0, w):
-        # R^T (r'' - 2 omega x r' + omega x (omega x r)); the base's own
-        # classical acceleration is omega x its velocity
-        base_velocity = np.zeros(3)
-        base_velocity[:2] = R @ v[:2]
-        r_dot = pin.getFrameVelocity(model, data, self.ee_frame, _LWA).linear - base_velocity
-        r_ddot = pin.getFrameClassicalAcceleration(model, data, self.ee_frame, _LWA).linear
-        r_ddot[0] += w * base_velocity[1]
-        r_ddot[1] -= w * base_velocity[0]
-        r_ddot[0] += 2.0 * w * r_dot[1] - w * w * r[0]
-        r_ddot[1] += -2.0 * w * r_dot[0] - w * w * r[1]
-        drift2 = (R3.T @ r_ddot)[self.rows]
+        rx, ry, rz = data.oMf[self.ee_frame].translation.tolist()
+        rx, ry = rx - x0, ry - y0
+        J = pin.getFrameJacobian(model, data, self.ee_frame, _LWA)[:3, self.arm_columns]
+        Jb = (data.oMi[1].rotation.T @ J)[self.rows]
+        # d2/dt2 [R^T r] at zero joint acceleration with omega = (0, 0, w):
+        # R^T (r'' - 2 omega x r' + omega x (omega x r)), r'' = a_ee - omega x v_B
+        vbx, vby = c * vx - s * vy, s * vx + c * vy
+        vex, vey, _ = pin.getFrameVelocity(model, data, self.ee_frame, _LWA).linear.tolist()
+        aex, aey, aez = pin.getFrameClassicalAcceleration(model, data, self.ee_frame, _LWA).linear.tolist()
+        rdx, rdy = vex - vbx, vey - vby
+        ax = aex + w * vby + 2.0 * w * rdy - w * w * rx
+        ay = aey - w * vbx - 2.0 * w * rdx - w * w * ry
+        n = Jb.shape[0]
+        y2 = [c * rx + s * ry, c * ry - s * rx, rz][:n]
+        drift2 = [c * ax + s * ay, c * ay - s * ax, aez][:n]
+        o = self.o_star.tolist()
 
         if check:
-            for name, block in (("Phi_v", Phi_v), ("Phi_r", Phi_r)):
+            for name, block in (("Phi_v", Phi_v), ("Phi_r", Jb)):
                 cond = condition_number(block)
                 if not cond < MAX_CONDITION:
                     theta = self.robot.joint_positions(q)[2:]
                     raise SingularConfigurationError(name, cond, f"arm angles {np.round(theta, 6)}")
-        Phi = np.zeros((self.p, self.robot.k))
-        Phi[:2, :2] = Phi_v
-        Phi[2:, 2:] = Phi_r
+        y2dot = (Jb @ eta[2:]).tolist()
         return OutputState(
-            y=np.concatenate([y1, y2]),
-            ydot=np.concatenate([y1_dot, Phi_r @ eta[2:]]),
-            Phi=Phi,
-            drift=np.concatenate([drift1, drift2]),
-            rotation=R,
-            blocks=(Phi_v, Phi_r),
+            y=np.array([x0 + c * ox - s * oy, y0 + s * ox + c * oy] + [a - b for a, b in zip(y2, o)]),
+            ydot=np.array([y1dx, y1dy] + y2dot),
+            drift=np.array([-w * y1dy, w * y1dx] + drift2),
+            rotation=np.array([[c, -s], [s, c]]),
+            blocks=(Phi_v, Jb),
         )
 
 
 def condition_number(block: np.ndarray) -> float:
     """2-norm condition number; closed form for 2x2 (the hot path), SVD otherwise."""
     if block.shape == (2, 2):
-        a, b, c, d = block[0, 0], block[0, 1], block[1, 0], block[1, 1]
+        (a, b), (c, d) = block.tolist()
         det = abs(a * d - b * c)
         frobenius2 = a * a + b * b + c * c + d * d
         if det == 0.0:

@@ -119,7 +119,7 @@ def simulate(
     held = zero
 
     def dynamics(t: float, q_: np.ndarray, eta_: np.ndarray):
-        return plant.S @ eta_, plant._forward_dynamics(q_, eta_, held + disturbance(t))
+        return plant.state_derivative(q_, eta_, held + disturbance(t))
 
     message, partial = "completed", False
     t = 0.0

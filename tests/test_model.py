@@ -132,6 +132,19 @@ def test_forward_dynamics_matches_pinocchio_kkt(name, request):
     assert worst < 1e-9, worst
 
 
+@pytest.mark.parametrize("name", ["robot", "tiago"])
+def test_forward_dynamics_solves_the_projected_model(name, request):
+    """The Pinocchio solve inside forward_dynamics equals solve(M~, tau + d - C~)."""
+    robot = request.getfixturevalue(name)
+    rng = np.random.default_rng(6)
+    for _ in range(20):
+        q, eta = random_state(robot, rng)
+        tau, d = rng.standard_normal(robot.k), rng.standard_normal(robot.k)
+        rd = robot.reduced_dynamics(q, eta)
+        expected = np.linalg.solve(rd.M, rd.E @ tau + rd.F @ d - rd.C)
+        np.testing.assert_allclose(robot.forward_dynamics(q, eta, tau, d), expected, rtol=1e-9, atol=1e-9)
+
+
 def test_configuration_round_trip(robot, tiago):
     rng = np.random.default_rng(5)
     for r in (robot, tiago):
