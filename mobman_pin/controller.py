@@ -92,7 +92,6 @@ class DecouplingController:
         self.kp, self.kd = gains.vectors(outputs.p)
         self.observer = observer
         self._tau = np.zeros(robot.k)
-        self._y2_zero = np.zeros(outputs.p - 2)
 
     def reset(self) -> None:
         """Restart: forget the last torque and the observer's state."""
@@ -101,10 +100,11 @@ class DecouplingController:
             self.observer.reset()
 
     def desired(self, t: float):
-        """(yd, yd', yd'') of all outputs at time t [s]."""
+        """(yd, yd', yd'') of all outputs at time t [s]; y2 is held at 0."""
         p, v, a = self.reference(t)
-        z = self._y2_zero
-        return np.concatenate([p, z]), np.concatenate([v, z]), np.concatenate([a, z])
+        yd, yd_dot, yd_ddot = np.zeros(self.outputs.p), np.zeros(self.outputs.p), np.zeros(self.outputs.p)
+        yd[:2], yd_dot[:2], yd_ddot[:2] = p, v, a
+        return yd, yd_dot, yd_ddot
 
     def compute(self, t: float, q: np.ndarray, eta: np.ndarray) -> ControlStep:
         """The torque to hold until the next sample, with the signals behind it."""
@@ -113,11 +113,11 @@ class DecouplingController:
         zeta = yd_ddot - self.kd * (out.ydot - yd_dot) - self.kp * (out.y - yd)  # eq. 18
         u = _solve_block_diagonal(out.blocks, zeta - out.drift)  # eqs. 16-17
         M, C = self.robot._reduced_terms(q, eta)
+        tau = M @ u + C
+        d_hat = None
         if self.observer is not None:
             d_hat = self.observer.update(q, eta, M, C, self._tau)
-        else:
-            d_hat = None
-        tau = M @ u + C if d_hat is None else M @ u + C - d_hat
+            tau -= d_hat
         self._tau = tau
         return ControlStep(tau=tau, y=out.y, y_des=yd, ee_des=out.end_effector(yd), d_hat=d_hat)
 

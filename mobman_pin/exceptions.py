@@ -94,14 +94,20 @@ def check_finite_vector(name: str, value: Iterable[float], size: int | None = No
         value: Anything numpy turns into a 1-D array.
         size: The required length, or None for any.
     """
+    import math
+
     import numpy as np
 
-    try:
-        array = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise ConfigurationError(f"{name} must be a vector of numbers, got {value!r}") from exc
+    if isinstance(value, np.ndarray) and value.dtype == np.float64 and value.ndim == 1:
+        array = value
+    else:
+        try:
+            array = np.asarray(value, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise ConfigurationError(f"{name} must be a vector of numbers, got {value!r}") from exc
     if size is not None and array.size != size:
         raise ConfigurationError(f"{name} must have {size} entries, got {array.size}: {array}")
-    if not np.all(np.isfinite(array)):
+    # one sum on the common path; the element-wise test only when it is not finite
+    if not math.isfinite(float(array.sum())) and not np.all(np.isfinite(array)):
         raise ConfigurationError(f"{name} must be finite, got {array}")
     return array

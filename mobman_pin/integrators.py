@@ -65,24 +65,17 @@ def rkmk4_step(
     model: pin.Model, f: Dynamics, t: float, q: np.ndarray, eta: np.ndarray, h: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """One RKMK4 step of length h [s]; returns (q, eta) at t + h."""
-    v1, a1 = f(t, q, eta)
-    k1 = v1  # the pull-back is the identity at U = 0
-
-    u2 = 0.5 * h * k1
-    q2 = pin.integrate(model, q, u2)
-    v2, a2 = f(t + 0.5 * h, q2, eta + 0.5 * h * a1)
+    half = 0.5 * h
+    v1, a1 = f(t, q, eta)  # the pull-back is the identity at U = 0
+    u2 = half * v1
+    v2, a2 = f(t + half, pin.integrate(model, q, u2), eta + half * a1)
     k2 = se2_pull_back(u2, v2)
-
-    u3 = 0.5 * h * k2
-    q3 = pin.integrate(model, q, u3)
-    v3, a3 = f(t + 0.5 * h, q3, eta + 0.5 * h * a2)
+    u3 = half * k2
+    v3, a3 = f(t + half, pin.integrate(model, q, u3), eta + half * a2)
     k3 = se2_pull_back(u3, v3)
-
     u4 = h * k3
-    q4 = pin.integrate(model, q, u4)
-    v4, a4 = f(t + h, q4, eta + h * a3)
+    v4, a4 = f(t + h, pin.integrate(model, q, u4), eta + h * a3)
     k4 = se2_pull_back(u4, v4)
-
-    q_next = pin.integrate(model, q, (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
-    eta_next = eta + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    return q_next, eta_next
+    sixth = h / 6.0
+    q_next = pin.integrate(model, q, sixth * (v1 + k4 + 2.0 * (k2 + k3)))
+    return q_next, eta + sixth * (a1 + a4 + 2.0 * (a2 + a3))

@@ -127,6 +127,7 @@ class MobileManipulator:
         self.A[:, 0:3] = rows[:, 0:3]
         self.A[:, self.eta_velocity_indices[:2]] = rows[:, 3:5]
         self._identity = np.eye(self.k)
+        self._identity.setflags(write=False)  # E~ = F~ = I, shared read-only
         self._generalized_torque = np.zeros(model.nv)  # base rows stay 0: the base is not actuated
         self._zero_drift = np.zeros(3)
         self._St = np.ascontiguousarray(self.S.T)
@@ -288,7 +289,7 @@ class MobileManipulator:
         """
         q, eta = self.check_state(q, eta)
         M, C = self._reduced_terms(q, eta)
-        return ReducedDynamics(M=M, C=C, E=self._identity.copy(), F=self._identity.copy())
+        return ReducedDynamics(M=M, C=C, E=self._identity, F=self._identity)
 
     def _reduced_terms(self, q: np.ndarray, eta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(M~, C~) without input checks; the hot path of the simulator."""

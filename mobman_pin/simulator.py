@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Callable, Protocol
 
 import numpy as np
+import pinocchio as pin
 
 from .exceptions import ParameterError, SimulationError
 from .integrators import rkmk4_step
@@ -112,14 +113,13 @@ def simulate(
     substeps = control_substeps(dt_control, dt_plant)
     n_samples = int(round(duration / dt_control)) + 1
     k = plant.k
-    zero = np.zeros(k)
-    disturbance = disturbance or (lambda t: zero)
-
+    undisturbed = disturbance is None
     rec = _Recorder(n_samples, plant.model.nq, k)
-    held = zero
+    held = np.zeros(k)
+    state_derivative = plant.state_derivative
 
     def dynamics(t: float, q_: np.ndarray, eta_: np.ndarray):
-        return plant.state_derivative(q_, eta_, held + disturbance(t))
+        return state_derivative(q_, eta_, held if undisturbed else held + disturbance(t))
 
     message, partial = "completed", False
     t = 0.0
@@ -130,12 +130,12 @@ def simulate(
             if not isinstance(step, ControlStep):
                 step = ControlStep(tau=np.asarray(step, dtype=float))
             held = step.tau
-            if held.shape != (k,) or not np.all(np.isfinite(held)):
+            if held.shape != (k,) or not math.isfinite(float(held.sum())):
                 raise SimulationError(
                     f"the controller returned non-finite or misshaped torques {held} at t = {t:.4f} s",
                     t, "tau",
                 )
-            rec.store(i, t, q, eta, step, disturbance(t), plant.end_effector_position(q))
+            rec.store(i, t, q, eta, step, 0.0 if undisturbed else disturbance(t), plant)
             if i == n_samples - 1:
                 break
             for j in range(substeps):
@@ -157,13 +157,15 @@ def simulate(
 
 
 def _first_bad(q: np.ndarray, eta: np.ndarray) -> str:
+    """Why the state is unusable, or "" (one cheap test on the common path)."""
+    speed2 = float(eta @ eta)
+    if math.isfinite(speed2 + float(q.sum())) and speed2 <= BLOW_UP_SPEED**2:
+        return ""
     if not np.all(np.isfinite(q)):
         return "q is not finite"
     if not np.all(np.isfinite(eta)):
         return "eta is not finite"
-    if np.max(np.abs(eta)) > BLOW_UP_SPEED:
-        return f"eta exceeds {BLOW_UP_SPEED:g} rad/s (max |eta| = {np.max(np.abs(eta)):.3g})"
-    return ""
+    return f"eta exceeds {BLOW_UP_SPEED:g} rad/s (max |eta| = {np.max(np.abs(eta)):.3g})"
 
 
 class _Recorder:
@@ -182,13 +184,14 @@ class _Recorder:
         self.y = None
         self.y_des = None
 
-    def store(self, i, t, q, eta, step: ControlStep, d, ee):
+    def store(self, i, t, q, eta, step: ControlStep, d, plant: MobileManipulator):
         self.t[i] = t
         self.q[i] = q
         self.eta[i] = eta
         self.tau[i] = step.tau
         self.d[i] = d
-        self.ee[i] = ee[:2]
+        pin.framesForwardKinematics(plant.model, plant.data, q)
+        self.ee[i] = plant.data.oMf[plant.end_effector_id].translation[:2]
         if step.d_hat is not None:
             self.d_hat[i] = step.d_hat
         if step.ee_des is not None:

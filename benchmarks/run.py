@@ -1,0 +1,395 @@
+"""Benchmarks: the control loop against the cost of its Pinocchio calls.
+
+    python benchmarks/run.py [--quick] [--out benchmarks/results]
+
+Times, in one process and side by side: Pinocchio's own calls (the floor),
+the package's reduced dynamics, controller step, plant step and closed-loop
+step, the same for a plain implementation (benchmarks/plain_reference.py)
+and for Pinocchio's KKT constrained dynamics used as the plant, the paper's
+20 s scenario end to end, and the scaling with planar arms of 2-16 links and
+TIAGo. Prints a markdown table; writes benchmark.json and scaling.png.
+Medians over repeats, with the interquartile range; ratios are measured in
+the same run, which is what is comparable on a noisy machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import tempfile
+import time
+import timeit
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import mobman_pin as mp  # noqa: E402
+from mobman_pin.experiment import build, run, versions  # noqa: E402
+from mobman_pin.integrators import rkmk4_step  # noqa: E402
+from mobman_pin.results import write_json  # noqa: E402
+from mobman_pin.scenario import load_scenario, paper_scenario  # noqa: E402
+from plain_reference import PlainController, PlainPlant  # noqa: E402
+from planar_arms import load_planar_arm  # noqa: E402
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+DT = 1e-3
+CLOSED_LOOP = "closed-loop step (simulator loop, recording included)"
+
+
+def measure(fn, number: int, repeat: int) -> dict:
+    """Per-call time of fn in [us]: median and interquartile range over repeats."""
+    fn()
+    samples = np.array(timeit.Timer(fn).repeat(repeat=repeat, number=number)) / number * 1e6
+    return {"median_us": float(np.median(samples)), "p25_us": float(np.percentile(samples, 25)),
+            "p75_us": float(np.percentile(samples, 75)), "repeats": repeat, "number": number}
+
+
+def machine() -> dict:
+    info = versions()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                info["cpu"] = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import os
+
+    info["cores"] = os.cpu_count()
+    info["platform"] = platform.platform()
+    return info
+
+
+def kkt_state_derivative(robot):
+    """Pinocchio's constrained forward dynamics (computeAllTerms + KKT) as the plant."""
+    model, data = robot.model, robot.model.createData()
+    generalized = np.zeros(model.nv)
+    drift = np.zeros(3)
+
+    def f(q, eta, torque):
+        v = robot.S @ eta
+        generalized[robot.eta_velocity_indices] = torque
+        a = pin.forwardDynamics(model, data, q, v, generalized, robot.A, drift)
+        return v, a[robot.eta_velocity_indices]
+
+    return f
+
+
+def closed_loop(controller, plant_step, q, eta, steps, record):
+    """The simulator's loop without the simulator: control, hold, integrate, record."""
+    t = 0.0
+    for i in range(steps):
+        tau = controller(t, q, eta)
+        record(i, q, eta, tau)
+        q, eta = plant_step(q, eta, tau)
+        t += DT
+    return q, eta
+
+
+def paper_benchmarks(quick: bool) -> tuple[list, dict]:
+    n, r = (200, 5) if quick else (2000, 15)
+    scenario = load_scenario(paper_scenario("paper_impact"), ["duration=20"])
+    setup = build(scenario)
+    plant, nominal, controller = setup.plant, setup.nominal, setup.controller
+    warm = mp.simulator.simulate(plant, setup.q0, setup.eta0, 2.0, controller, dt_control=DT)
+    q, eta = warm.q[-1].copy(), warm.eta[-1].copy()
+    tau = warm.tau[-1].copy()
+    m, d = plant.model, plant.model.createData()
+    v = plant.S @ eta
+    generalized = np.zeros(m.nv)
+    generalized[plant.eta_velocity_indices] = tau
+    zero_a, drift = np.zeros(m.nv), np.zeros(3)
+    ee = plant.end_effector_id
+    pin.crba(m, d, q)
+    pin.nonLinearEffects(m, d, q, v)
+    pin.forwardKinematics(m, d, q, v, zero_a)
+    pin.computeJointJacobians(m, d)
+
+    floor = {
+        "crba": measure(lambda: pin.crba(m, d, q), n * 10, r),
+        "nonLinearEffects": measure(lambda: pin.nonLinearEffects(m, d, q, v), n * 10, r),
+        "forwardDynamics (KKT on M, nle)": measure(lambda: pin.forwardDynamics(m, d, generalized, plant.A, drift), n * 10, r),
+        "integrate": measure(lambda: pin.integrate(m, q, v), n * 10, r),
+        "forwardKinematics (q, v, a)": measure(lambda: pin.forwardKinematics(m, d, q, v, zero_a), n * 10, r),
+        "computeJointJacobians": measure(lambda: pin.computeJointJacobians(m, d), n * 10, r),
+        "updateFramePlacement": measure(lambda: pin.updateFramePlacement(m, d, ee), n * 10, r),
+        "getFrameJacobian": measure(lambda: pin.getFrameJacobian(m, d, ee, LWA), n * 10, r),
+        "getFrameVelocity": measure(lambda: pin.getFrameVelocity(m, d, ee, LWA), n * 10, r),
+        "getFrameClassicalAcceleration": measure(lambda: pin.getFrameClassicalAcceleration(m, d, ee, LWA), n * 10, r),
+        "computeCoriolisMatrix": measure(lambda: pin.computeCoriolisMatrix(m, d, q, v), n * 10, r),
+        "computeGeneralizedGravity": measure(lambda: pin.computeGeneralizedGravity(m, d, q), n * 10, r),
+        "framesForwardKinematics": measure(lambda: pin.framesForwardKinematics(m, d, q), n * 10, r),
+        "forwardDynamics (computeAllTerms + KKT)": measure(
+            lambda: pin.forwardDynamics(m, d, q, v, generalized, plant.A, drift), n * 10, r),
+    }
+    f = {k: floor[k]["median_us"] for k in floor}
+    # the Pinocchio calls one closed-loop step makes, with their counts
+    calls = {
+        "plant (RKMK4, 4 stages)": 4 * (f["crba"] + f["nonLinearEffects"] + f["forwardDynamics (KKT on M, nle)"])
+        + 4 * f["integrate"],
+        "controller": f["forwardKinematics (q, v, a)"] + f["computeJointJacobians"] + f["updateFramePlacement"]
+        + f["getFrameJacobian"] + f["getFrameVelocity"] + f["getFrameClassicalAcceleration"]
+        + f["crba"] + f["nonLinearEffects"] + f["computeCoriolisMatrix"] + f["computeGeneralizedGravity"],
+        "recording": f["framesForwardKinematics"],
+    }
+    floor_step = sum(calls.values())
+
+    # the package
+    dynamics = plant.state_derivative
+
+    def package_plant(q_, eta_, tau_):
+        def f_(t, qq, ee_):
+            return dynamics(qq, ee_, tau_)
+        return rkmk4_step(m, f_, 0.0, q_, eta_, DT)
+
+    kkt = kkt_state_derivative(plant)
+
+    def kkt_plant(q_, eta_, tau_):
+        return rkmk4_step(m, lambda t, qq, ee_: kkt(qq, ee_, tau_), 0.0, q_, eta_, DT)
+
+    # the plain reference, checked to compute the same thing first
+    o = controller.outputs
+    plain_plant = PlainPlant(plant)
+    plain_controller = PlainController(nominal, controller.reference, o.theta_star, o.o_star,
+                                       controller.observer.gains, DT)
+    check = _agreement(setup, plain_plant, plain_controller, package_plant)
+
+    record_q = np.zeros((n + 1, m.nq))
+
+    def record(i, q_, eta_, tau_):  # what the simulator stores per sample
+        record_q[i] = q_
+        plant.end_effector_position(q_)
+
+    kkt_robot = plant.with_model(plant.model)
+    kkt_robot.state_derivative = kkt  # the same simulator loop, Pinocchio's KKT as the plant
+
+    def loop_package():
+        controller.reset()
+        mp.simulator.simulate(plant, q, eta, n * DT, controller, dt_control=DT)
+
+    def loop_kkt():
+        controller.reset()
+        mp.simulator.simulate(kkt_robot, q, eta, n * DT, controller, dt_control=DT)
+
+    def loop_plain():
+        plain_controller.reset()
+        closed_loop(plain_controller.compute, lambda a, b, c: plain_plant.step(a, b, c, DT), q, eta, n, record)
+
+    rows = {
+        "reduced dynamics M~, C~ (public, checked)": measure(lambda: plant.reduced_dynamics(q, eta), n, r),
+        "forward reduced dynamics": measure(lambda: plant.state_derivative(q, eta, tau), n, r),
+        "outputs y, Phi, Phidot eta": measure(lambda: o.evaluate(q, eta), n, r),
+        "controller step (outputs, decoupling, torque, observer)": measure(lambda: controller.compute(1.0, q, eta), n, r),
+        "plant step (RKMK4, 1 ms)": measure(lambda: package_plant(q, eta, tau), n, r),
+        "closed-loop step (simulator loop, recording included)": _per_step(loop_package, n, r),
+    }
+    plain = {
+        "reduced dynamics M~, C~ (public, checked)": measure(lambda: plain_plant.reduced(q, eta), n, r),
+        "forward reduced dynamics": measure(lambda: plain_plant.forward_dynamics(q, eta, tau), n, r),
+        "controller step (outputs, decoupling, torque, observer)": measure(lambda: plain_controller.compute(1.0, q, eta), n, r),
+        "plant step (RKMK4, 1 ms)": measure(lambda: plain_plant.step(q, eta, tau, DT), n, r),
+        "closed-loop step (simulator loop, recording included)": _per_step(loop_plain, n, r),
+    }
+    kkt_rows = {
+        "forward reduced dynamics": measure(lambda: kkt(q, eta, tau), n, r),
+        "plant step (RKMK4, 1 ms)": measure(lambda: kkt_plant(q, eta, tau), n, r),
+        "closed-loop step (simulator loop, recording included)": _per_step(loop_kkt, n, r),
+    }
+    controller.reset()
+    plain_controller.reset()
+    scenario_rows = _scenario_runs(scenario, setup, plain_plant, plain_controller, quick)
+    table = []
+    for name, cell in rows.items():
+        ours = cell["median_us"]
+        table.append({
+            "quantity": name,
+            "package_us": ours,
+            "package_iqr_us": [cell["p25_us"], cell["p75_us"]],
+            "plain_us": plain.get(name, {}).get("median_us"),
+            "kkt_plant_us": kkt_rows.get(name, {}).get("median_us"),
+        })
+    summary = {
+        "floor_us": {k: v["median_us"] for k, v in floor.items()},
+        "floor_closed_loop_step_us": floor_step,
+        "floor_breakdown_us": calls,
+        "rows": table,
+        "scenario_20s": scenario_rows,
+        "agreement_with_plain": check,
+        "ratios": {
+            "closed_loop / floor": rows[CLOSED_LOOP]["median_us"] / floor_step,
+            "plain / package, closed loop": plain[CLOSED_LOOP]["median_us"] / rows[CLOSED_LOOP]["median_us"],
+            "kkt plant / package plant": kkt_rows["plant step (RKMK4, 1 ms)"]["median_us"]
+            / rows["plant step (RKMK4, 1 ms)"]["median_us"],
+        },
+    }
+    return table, summary
+
+
+def _per_step(loop, n, r):
+    samples = np.array(timeit.Timer(loop).repeat(repeat=max(3, r // 3), number=1)) / n * 1e6
+    return {"median_us": float(np.median(samples)), "p25_us": float(np.percentile(samples, 25)),
+            "p75_us": float(np.percentile(samples, 75))}
+
+
+def _agreement(setup, plain_plant, plain_controller, package_plant, steps=300):
+    """Max difference of torques and states between plain and package over steps."""
+    q1 = q2 = setup.q0
+    e1 = e2 = setup.eta0
+    setup.controller.reset()
+    worst_tau = worst_state = 0.0
+    for i in range(steps):
+        t1 = setup.controller.compute(i * DT, q1, e1)
+        t2 = plain_controller.compute(i * DT, q2, e2)
+        worst_tau = max(worst_tau, float(np.abs(t1.tau - t2).max()))
+        q1, e1 = package_plant(q1, e1, t1.tau)
+        q2, e2 = plain_plant.step(q2, e2, t2, DT)
+        worst_state = max(worst_state, float(np.abs(q1 - q2).max()), float(np.abs(e1 - e2).max()))
+    if worst_tau > 1e-6 or worst_state > 1e-9:
+        raise SystemExit(f"plain and package disagree: tau {worst_tau:.3g}, state {worst_state:.3g}")
+    return {"steps": steps, "max_abs_tau_difference_Nm": worst_tau, "max_abs_state_difference": worst_state}
+
+
+def _scenario_runs(scenario, setup, plain_plant, plain_controller, quick):
+    duration = 2.0 if quick else 20.0
+    scenario = dict(scenario, duration=duration, metrics_start=0.0)
+    start = time.perf_counter()
+    run(scenario, setup.nominal)
+    package_wall = time.perf_counter() - start
+
+    steps = int(round(duration / DT))
+    q, eta = setup.q0, setup.eta0
+    plain_controller.reset()
+    start = time.perf_counter()
+    for i in range(steps + 1):
+        tau = plain_controller.compute(i * DT, q, eta)
+        setup.plant.end_effector_position(q)
+        if i < steps:
+            q, eta = plain_plant.step(q, eta, tau, DT)
+    plain_wall = time.perf_counter() - start
+    return {"duration_s": duration, "package_wall_s": package_wall, "package_real_time_factor": duration / package_wall,
+            "plain_wall_s": plain_wall, "plain_real_time_factor": duration / plain_wall}
+
+
+def scaling(quick: bool, folder: Path) -> list[dict]:
+    n, r = (100, 3) if quick else (1000, 9)
+    robots = [(f"planar arm, {k} links", load_planar_arm(k, folder)) for k in (2, 4, 8, 16)]
+    robots.append(("TIAGo (7-DOF arm, 39 joints locked)", mp.MobileManipulator.from_urdf(
+        mp.tiago_urdf(), wheels=("wheel_right_joint", "wheel_left_joint"),
+        arm=[f"arm_{i}_joint" for i in range(1, 8)], end_effector="arm_tool_link")))
+    rows = []
+    for name, robot in robots:
+        rng = np.random.default_rng(0)
+        q = robot.configuration(1.0, 2.0, 0.3, rng.uniform(-1, 1, robot.k))
+        eta, tau = rng.standard_normal(robot.k), rng.standard_normal(robot.k)
+        plain = PlainPlant(robot)
+
+        def step():
+            return rkmk4_step(robot.model, lambda t, qq, ee: robot.state_derivative(qq, ee, tau), 0.0, q, eta, DT)
+
+        rows.append({
+            "robot": name, "nv": robot.model.nv, "k": robot.k,
+            "crba_us": measure(lambda: pin.crba(robot.model, robot.data, q), n * 10, r)["median_us"],
+            "forward_dynamics_us": measure(lambda: robot.state_derivative(q, eta, tau), n, r)["median_us"],
+            "plant_step_us": measure(step, n, r)["median_us"],
+            "plain_plant_step_us": measure(lambda: plain.step(q, eta, tau, DT), n, r)["median_us"],
+        })
+    return rows
+
+
+def plot_scaling(rows, path: Path):
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    nv = [row["nv"] for row in rows]
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    for key, label, style in (("plant_step_us", "plant step, mobman_pin", "o-"),
+                              ("plain_plant_step_us", "plant step, plain numpy glue", "s--"),
+                              ("forward_dynamics_us", "forward reduced dynamics", "^-"),
+                              ("crba_us", "pin.crba alone", "x:")):
+        ax.plot(nv, [row[key] for row in rows], style, label=label)
+    for row in rows:
+        if row["robot"].startswith("TIAGo"):
+            ax.annotate("TIAGo", (row["nv"], row["plant_step_us"]), textcoords="offset points", xytext=(5, -12))
+    ax.set_xlabel("number of velocity variables nv")
+    ax.set_ylabel("time per call [us]")
+    ax.set_yscale("log")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title("Cost against model size (planar arms of 2-16 links, TIAGo)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _cell(value) -> str:
+    return "" if value is None else f"{value:.1f}"
+
+
+def markdown(table, summary, scale) -> str:
+    lines = ["| quantity | mobman_pin [us] | plain [us] | plain / mobman_pin | KKT plant [us] |", "|---|---|---|---|---|"]
+    for row in table:
+        plain, kkt = row["plain_us"], row["kkt_plant_us"]
+        ratio = "" if plain is None else f"{plain / row['package_us']:.1f}"
+        lines.append(
+            f"| {row['quantity']} | {row['package_us']:.1f} | {_cell(plain)} | {ratio} | {_cell(kkt)} |")
+    lines.append(f"| Pinocchio calls of one closed-loop step (floor) | {summary['floor_closed_loop_step_us']:.1f} | | | |")
+    s = summary["scenario_20s"]
+    lines += ["", f"Paper scenario, {s['duration_s']:g} s simulated at 1 kHz: mobman_pin {s['package_wall_s']:.2f} s "
+              f"(real-time factor {s['package_real_time_factor']:.1f}), plain {s['plain_wall_s']:.2f} s "
+              f"(real-time factor {s['plain_real_time_factor']:.1f})."]
+    ratio = summary["ratios"]
+    lines += [f"Ratios: closed-loop step / floor = {ratio['closed_loop / floor']:.2f}; plain / mobman_pin (closed loop) = "
+              f"{ratio['plain / package, closed loop']:.2f}; KKT plant / mobman_pin plant = {ratio['kkt plant / package plant']:.2f}."]
+    lines += ["", "Floor (each Pinocchio call alone, median us): " + ", ".join(
+        f"{k} {v:.2f}" for k, v in summary["floor_us"].items())]
+    lines += ["", "| robot | nv | pin.crba [us] | forward reduced dynamics [us] | plant step [us] | plain plant step [us] |",
+              "|---|---|---|---|---|---|"]
+    for row in scale:
+        lines.append(f"| {row['robot']} | {row['nv']} | {row['crba_us']:.2f} | {row['forward_dynamics_us']:.1f} | "
+                     f"{row['plant_step_us']:.1f} | {row['plain_plant_step_us']:.1f} |")
+    two = next(r for r in scale if r["robot"] == "planar arm, 2 links")
+    sixteen = next(r for r in scale if r["robot"] == "planar arm, 16 links")
+    lines.append(f"\nPlant step, 16 links / 2 links = {sixteen['plant_step_us'] / two['plant_step_us']:.2f}.")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="few repeats (a smoke test, not a measurement)")
+    parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "results"), help="output folder")
+    args = parser.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    table, summary = paper_benchmarks(args.quick)
+    with tempfile.TemporaryDirectory() as folder:
+        scale = scaling(args.quick, Path(folder))
+    summary["scaling"] = scale
+    summary["machine"] = machine()
+    summary["quick"] = args.quick
+    summary["wall_time_s"] = time.perf_counter() - started
+    text = markdown(table, summary, scale)
+    plot = plot_scaling(scale, out / "scaling.png")
+    summary["plot"] = str(plot) if plot else None
+    write_json(out / "benchmark.json", summary)
+    (out / "benchmark.md").write_text(text + "\n")
+    m = summary["machine"]
+    print(f"machine: {m.get('cpu', m['processor'])}, {m['cores']} cores; Pinocchio {m['pinocchio']}, "
+          f"numpy {m['numpy']}, Python {m['python']}\n")
+    print(text)
+    print(f"\nwritten: {out / 'benchmark.json'}, {out / 'benchmark.md'}" + (f", {plot}" if plot else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
