@@ -309,16 +309,17 @@ def plot_scaling(rows, path: Path):
         import matplotlib.pyplot as plt
     except ImportError:
         return None
-    nv = [row["nv"] for row in rows]
+    arms = [row for row in rows if row["robot"].startswith("planar")]
+    others = [row for row in rows if not row["robot"].startswith("planar")]
     fig, ax = plt.subplots(figsize=(6.5, 4.2))
-    for key, label, style in (("plant_step_us", "plant step, mobman_pin", "o-"),
-                              ("plain_plant_step_us", "plant step, plain numpy glue", "s--"),
-                              ("forward_dynamics_us", "forward reduced dynamics", "^-"),
-                              ("crba_us", "pin.crba alone", "x:")):
-        ax.plot(nv, [row[key] for row in rows], style, label=label)
-    for row in rows:
-        if row["robot"].startswith("TIAGo"):
-            ax.annotate("TIAGo", (row["nv"], row["plant_step_us"]), textcoords="offset points", xytext=(5, -12))
+    for key, label, style, color in (("plant_step_us", "plant step, mobman_pin", "o-", "tab:blue"),
+                                     ("plain_plant_step_us", "plant step, plain numpy glue", "s--", "tab:orange"),
+                                     ("forward_dynamics_us", "forward reduced dynamics", "^-", "tab:green"),
+                                     ("crba_us", "pin.crba alone", "x:", "tab:red")):
+        ax.plot([r["nv"] for r in arms], [r[key] for r in arms], style, color=color, label=label)
+        ax.plot([r["nv"] for r in others], [r[key] for r in others], "*", color=color, ms=11)
+    for row in others:
+        ax.annotate("TIAGo", (row["nv"], row["plant_step_us"]), textcoords="offset points", xytext=(6, -12))
     ax.set_xlabel("number of velocity variables nv")
     ax.set_ylabel("time per call [us]")
     ax.set_yscale("log")

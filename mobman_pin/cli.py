@@ -232,7 +232,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=float, default=30.0, help="keyframes per second of the recording (default 30)")
     p.add_argument("--html", default=None, help="write a self-contained HTML recording here and exit")
     p.add_argument("--port", type=int, default=None, help="Meshcat server port (default: first free from 7000)")
-    p.add_argument("--no-browser-wait", action="store_true", help="play once and exit instead of serving")
+    p.add_argument("--no-browser-wait", action="store_true",
+                   help="send the scene to the server and exit (for scripted checks) instead of serving")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_animate)
     return parser

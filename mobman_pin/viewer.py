@@ -224,6 +224,8 @@ class Scene:
         # the camera lives in Meshcat's y-up "rotated" frame
         self._property("/Cameras/default/rotated/<object>", "position", [0.0, 0.55 * size, 0.75 * size])
         self._property("/Axes", "visible", False)
+        self._property("/Background", "top_color", [1.0, 1.0, 1.0])
+        self._property("/Background", "bottom_color", [0.85, 0.88, 0.92])
 
     def _trace_height(self, result: SimulationResult) -> float:
         q = result.q[0]
@@ -296,8 +298,6 @@ for (var i = 0; i < commands.length; i++) {{
   for (var j = 0; j < raw.length; j++) bytes[j] = raw.charCodeAt(j);
   viewer.handle_command_bytearray(bytes);
 }}
-viewer.set_property(["Background"], "top_color", [1.0, 1.0, 1.0]);
-viewer.set_property(["Background"], "bottom_color", [0.85, 0.88, 0.92]);
 </script>
 </body>
 </html>

@@ -146,6 +146,20 @@ def test_live_server_on_loopback(robot, short_run):
     assert live.process.poll() is not None
 
 
+def test_live_page_shows_the_robot_in_a_real_browser(robot, short_run, tmp_path):
+    browser = chromium()
+    with LiveViewer(timeout=20) as live:
+        live.send_scene(Scene(robot, short_run))
+        with tempfile.TemporaryDirectory() as profile:
+            subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu",
+                            "--disable-background-networking", "--disable-component-update", "--no-first-run",
+                            f"--user-data-dir={profile}", "--window-size=900,650", "--virtual-time-budget=3000",
+                            f"--screenshot={tmp_path / 'live.png'}", live.web_url],
+                           check=True, timeout=120, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    image = load_png(tmp_path / "live.png")
+    assert ((image.max(axis=2) - image.min(axis=2)) > 0.35).sum() > 50  # the robot's colours arrived over the websocket
+
+
 def test_port_taken_is_a_clear_error():
     import socket
 

@@ -1,0 +1,59 @@
+"""The physics checks behind the test suite, printed as numbers.
+
+    python examples/verification.py
+
+Needs sympy (the test extra) for the independent Lagrangian model.
+"""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+import mobman_pin as mp  # noqa: E402
+from lagrangian_reference import reduced_model  # noqa: E402
+from mobman_pin.simulator import simulate  # noqa: E402
+from test_model import kkt_forward_dynamics  # noqa: E402
+from test_simulator import convergence_orders  # noqa: E402
+
+robot = mp.MobileManipulator.from_urdf()
+tiago = mp.MobileManipulator.from_urdf(mp.tiago_urdf(), wheels=("wheel_right_joint", "wheel_left_joint"),
+                                       arm=[f"arm_{i}_joint" for i in range(1, 8)], end_effector="arm_tool_link")
+rng = np.random.default_rng(0)
+
+reference = reduced_model()
+dM = dC = 0.0
+for _ in range(200):
+    q7 = np.concatenate([rng.uniform(-5, 5, 2), rng.uniform(-np.pi, np.pi, 5)])
+    eta = 3.0 * rng.standard_normal(4)
+    M_ref, C_ref = reference(q7, eta)
+    rd = robot.reduced_dynamics(robot.configuration(*q7[:3], q7[3:]), eta)
+    dM, dC = max(dM, np.abs(rd.M - M_ref).max()), max(dC, np.abs(rd.C - C_ref).max())
+print(f"sympy Lagrangian vs Pinocchio, 200 random states: max |dM~| = {dM:.1e}, max |dC~| = {dC:.1e}")
+
+for name, r in (("paper robot", robot), ("TIAGo", tiago)):
+    worst = 0.0
+    for _ in range(100):
+        q = r.configuration(*rng.uniform(-3, 3, 3), rng.uniform(-np.pi, np.pi, r.k))
+        eta, tau, d = rng.standard_normal((3, r.k))
+        a_kkt, _ = kkt_forward_dynamics(r, q, eta, tau, d)
+        worst = max(worst, np.abs(a_kkt - r.S @ r.forward_dynamics(q, eta, tau, d)).max() / max(1, np.abs(a_kkt).max()))
+    print(f"{name}: reduced forward dynamics vs Pinocchio KKT (contact-point constraints), 100 states: "
+          f"max relative difference {worst:.1e}")
+
+q0 = robot.configuration(6.0, 4.0, np.pi / 2, [0.0, 0.0, -np.pi / 4, np.pi / 4])
+free = simulate(robot, q0, np.array([3.0, 1.0, 0.5, -1.0]), 10.0, lambda t, q, e: np.zeros(4), dt_control=1e-3)
+T = np.array([robot.kinetic_energy(q, e) for q, e in zip(free.q, free.eta)])
+print(f"free motion, 10 s at h = 1 ms: kinetic energy relative drift {np.abs(T - T[0]).max() / T[0]:.1e}")
+slip = max(abs(-v[0] * np.sin(robot.base_pose(q)[2]) + v[1] * np.cos(robot.base_pose(q)[2]))
+           for q, e in zip(free.q, free.eta) for v in [robot.axle_midpoint_velocity(q, e)])
+print(f"same run: max lateral velocity of P0 {slip:.1e} m/s")
+print("RKMK4 measured orders (h = 5, 2.5, 1.25 ms): " + ", ".join(f"{o:.2f}" for o in convergence_orders(robot)))
+
+import mobman_pin.integrators as integrators  # noqa: E402
+
+integrators.se2_pull_back = lambda step, v: v
+print("without the SE(2) pull-back: " + ", ".join(f"{o:.2f}" for o in convergence_orders(robot)))

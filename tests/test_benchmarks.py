@@ -1,0 +1,20 @@
+"""Smoke test: the benchmark runs and writes its table (no timing is asserted)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_benchmark_runs_and_writes_its_table(tmp_path):
+    done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((tmp_path / "benchmark.json").read_text())
+    assert summary["floor_closed_loop_step_us"] > 0
+    assert {row["quantity"] for row in summary["rows"]} >= {"plant step (RKMK4, 1 ms)", "forward reduced dynamics"}
+    assert [row["nv"] for row in summary["scaling"]] == [7, 9, 13, 21, 12]
+    assert summary["agreement_with_plain"]["max_abs_state_difference"] < 1e-9
+    assert "| quantity |" in (tmp_path / "benchmark.md").read_text() and "| quantity |" in done.stdout
