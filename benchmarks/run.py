@@ -15,7 +15,6 @@ the same run, which is what is comparable on a noisy machine.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import sys
 import tempfile

@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
 
 from .exceptions import ParameterError
 
@@ -121,7 +120,3 @@ class Combined:
 #: Disturbance kinds by the name a scenario file uses.
 DISTURBANCES = {"none": NoDisturbance, "vibratory": Vibratory, "impact": Impact}
 
-
-def as_vector(value, k: int) -> np.ndarray:
-    """A disturbance value (scalar or (k,)) as a (k,) vector."""
-    return np.broadcast_to(np.asarray(value, dtype=float), (k,))

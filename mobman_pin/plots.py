@@ -41,13 +41,28 @@ def _labels(result: SimulationResult) -> list[str]:
     return [names.get(n, n) for n in result.joint_names]
 
 
+def _per_joint_figure(result: SimulationResult, title: str, draw, path: Path) -> Path:
+    """One panel per actuated joint; ``draw(ax, i)`` fills panel i."""
+    plt = _pyplot()
+    k = result.tau.shape[1]
+    fig, axes = plt.subplots(k, 1, figsize=(8, 1.6 * k + 1), sharex=True)
+    axes = np.atleast_1d(axes)
+    for i, (ax, label) in enumerate(zip(axes, _labels(result))):
+        draw(ax, i)
+        ax.set_ylabel(f"{label}\n[N m]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
 def plot_disturbances(result: SimulationResult, path: Path, title: str) -> Path:
     """Figures 3 and 6: the disturbance torques at the wheels and joints,
     with the observer's estimate where there is one."""
-    plt = _pyplot()
-    k = result.d.shape[1]
-    fig, axes = plt.subplots(k, 1, figsize=(8, 1.6 * k + 1), sharex=True)
-    for i, (ax, label) in enumerate(zip(np.atleast_1d(axes), _labels(result))):
+
+    def draw(ax, i):
         ax.plot(result.t, result.d[:, i], color="black", lw=1.0, label="applied d")
         series = [result.d[:, i]]
         if np.any(result.d_hat[:, i]):
@@ -60,13 +75,8 @@ def plot_disturbances(result: SimulationResult, path: Path, title: str) -> Path:
         high = max(s[late].max() for s in series)
         pad = 0.15 * max(high - low, 1e-3)
         ax.set_ylim(low - pad, high + pad)
-        ax.set_ylabel(f"{label}\n[N m]")
-        ax.grid(alpha=0.3)
-    np.atleast_1d(axes)[0].legend(loc="upper right", fontsize=8)
-    np.atleast_1d(axes)[-1].set_xlabel("t [s]")
-    fig.suptitle(title)
-    fig.tight_layout()
-    return _save(fig, path)
+
+    return _per_joint_figure(result, title, draw, path)
 
 
 def plot_tracking_errors(pd: SimulationResult, dob: SimulationResult, path: Path, title: str, window_start: float) -> Path:
@@ -95,20 +105,13 @@ def plot_tracking_errors(pd: SimulationResult, dob: SimulationResult, path: Path
 def plot_torques(pd: SimulationResult, dob: SimulationResult, path: Path, title: str, window_start: float) -> Path:
     """Figures 5 and 8: input torques at the wheels and joints, PD and PD-DOB,
     after the initial transient (whose peaks are in the results table)."""
-    plt = _pyplot()
-    k = pd.tau.shape[1]
-    fig, axes = plt.subplots(k, 1, figsize=(8, 1.6 * k + 1), sharex=True)
-    for i, (ax, label) in enumerate(zip(np.atleast_1d(axes), _labels(pd))):
+
+    def draw(ax, i):
         for result, name, color in ((pd, "PD", "tab:blue"), (dob, "PD-DOB", "tab:red")):
             mask = result.window(window_start)
             ax.plot(result.t[mask], result.tau[mask, i], color=color, lw=0.9, label=name)
-        ax.set_ylabel(f"{label}\n[N m]")
-        ax.grid(alpha=0.3)
-    np.atleast_1d(axes)[0].legend(loc="upper right", fontsize=8)
-    np.atleast_1d(axes)[-1].set_xlabel("t [s]")
-    fig.suptitle(title)
-    fig.tight_layout()
-    return _save(fig, path)
+
+    return _per_joint_figure(pd, title, draw, path)
 
 
 def plot_paths(results: dict[str, SimulationResult], path: Path, title: str) -> Path:

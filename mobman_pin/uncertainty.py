@@ -40,10 +40,6 @@ class ModelUncertainty:
         if not (isinstance(self.payload, (int, float)) and math.isfinite(self.payload) and self.payload >= 0):
             raise ParameterError("uncertainty.payload", self.payload, "must be >= 0 kg")
 
-    @property
-    def is_exact(self) -> bool:
-        return self.base_mass_scale == 1.0 and self.arm_mass_scale == 1.0 and self.payload == 0.0
-
     def apply(self, robot: MobileManipulator) -> MobileManipulator:
         """The perturbed plant: a new robot with a modified model copy."""
         model = pin.Model(robot.model)

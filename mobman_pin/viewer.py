@@ -125,7 +125,6 @@ class Scene:
         self.speed = float(speed)
         self.commands: list = []
         self.links = self._add_robot()
-        self.animated_paths: list[str] = []
         if result is not None:
             self._add_run(result)
 
@@ -210,8 +209,6 @@ class Scene:
             with animation.at_frame(_viz(mc, marker), n) as f:
                 f.set_transform(_translation(base[:3, 3] + np.array([0, 0, 0.5])))
                 f.set_property("visible", "boolean", active)
-        self.animated_paths = [f"/meshcat/robot/{name}" for name in self.links]
-        self.n_frames = len(frames)
         self._send(mc.commands.SetAnimation(animation, play=True, repetitions=1))
 
     def _frame_camera(self, result: SimulationResult) -> None:

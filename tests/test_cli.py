@@ -1,7 +1,6 @@
 """The command line: exit codes, messages, partial results, atomic outputs."""
 
 import json
-import os
 import signal
 import subprocess
 import sys

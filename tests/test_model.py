@@ -4,7 +4,6 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-import mobman_pin as mp
 from conftest import random_state
 from lagrangian_reference import reduced_model
 

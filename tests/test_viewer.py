@@ -18,8 +18,7 @@ import mobman_pin as mp
 meshcat = pytest.importorskip("meshcat")
 umsgpack = pytest.importorskip("umsgpack")
 
-from mobman_pin.simulator import simulate  # noqa: E402
-from mobman_pin.viewer import LiveViewer, MeshcatUnavailable, Scene, html_page, save_html  # noqa: E402
+from mobman_pin.viewer import LiveViewer, MeshcatUnavailable, Scene, save_html  # noqa: E402
 
 
 @pytest.fixture(scope="module")
