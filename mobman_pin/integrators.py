@@ -42,7 +42,7 @@ def se2_pull_back(step: np.ndarray, v: np.ndarray) -> np.ndarray:
     ``tests/test_integrators.py`` checks it against pin.dIntegrate and
     finite differences of pin.integrate.
     """
-    r1, r2, t = float(step[0]), float(step[1]), float(step[2])
+    r1, r2, t = step[:3].tolist()
     if abs(t) < 1e-3:  # series, truncation below 1e-15
         t2 = t * t
         half_cot = 1.0 - t2 / 12.0 - t2 * t2 / 720.0
@@ -53,8 +53,8 @@ def se2_pull_back(step: np.ndarray, v: np.ndarray) -> np.ndarray:
         half_cot = 0.5 * t * sin_t / (1.0 - cos_t)
         c1 = (r1 * (t - sin_t) - r2 * (1.0 - cos_t)) / (t * t)
         c2 = (r1 * (1.0 - cos_t) + r2 * (t - sin_t)) / (t * t)
-    w = float(v[2])
-    b1, b2 = float(v[0]) - c1 * w, float(v[1]) - c2 * w
+    v1, v2, w = v[:3].tolist()
+    b1, b2 = v1 - c1 * w, v2 - c2 * w
     out = v.copy()
     out[0] = half_cot * b1 - 0.5 * t * b2
     out[1] = 0.5 * t * b1 + half_cot * b2

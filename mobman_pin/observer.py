@@ -75,6 +75,8 @@ class DisturbanceObserver:
         self.form = form
         self.blend = 1.0 - np.exp(-gains * dt)  # exact discretisation of eq. 23
         self._data = robot.model.createData()
+        self._St = np.ascontiguousarray(robot.S.T)
+        self._inv_dt = 1.0 / self.dt
         self.reset()
 
     def reset(self) -> None:
@@ -87,7 +89,7 @@ class DisturbanceObserver:
         model, data = self.robot.model, self._data
         C = pin.computeCoriolisMatrix(model, data, q, v)
         g = pin.computeGeneralizedGravity(model, data, q)
-        return self.robot.S.T @ (C.T @ v - g)
+        return self._St @ (v @ C - g)
 
     def update(self, q, eta, M, C, tau_previous) -> np.ndarray:
         """New estimate d_hat (k,) [N m] from the state now and the torque
@@ -99,16 +101,16 @@ class DisturbanceObserver:
             tau_previous: The torque applied over the last period [N m].
         """
         if self.form == "momentum":
-            p = M @ eta
-            beta = self._beta(q, self.robot.S @ eta)
+            # lumped d over the period = (p_k - p_k-1)/T - tau - (beta_k + beta_k-1)/2
+            half_beta = 0.5 * self._beta(q, self.robot.S @ eta)
+            scaled_p = (M @ eta) * self._inv_dt
             if self._previous is not None:
-                p_prev, beta_prev = self._previous
-                lumped = (p - p_prev) / self.dt - tau_previous - 0.5 * (beta + beta_prev)
+                lumped = scaled_p - half_beta - self._previous - tau_previous
                 self.estimate = self.estimate + self.blend * (lumped - self.estimate)
-            self._previous = (p, beta)
+            self._previous = scaled_p + half_beta
         else:
             if self._previous is not None:
-                etadot = (eta - self._previous) / self.dt
+                etadot = (eta - self._previous) * self._inv_dt
                 lumped = M @ etadot + C - tau_previous  # eq. 19 with measured etadot
                 self.estimate = self.estimate + self.blend * (lumped - self.estimate)
             self._previous = eta.copy()
