@@ -37,7 +37,8 @@ from planar_arms import load_planar_arm  # noqa: E402
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 DT = 1e-3
-CLOSED_LOOP = "closed-loop step (simulator loop, recording included)"
+CLOSED_LOOP = "closed-loop step (controller at 1 kHz + plant step)"
+SIMULATOR_LOOP = "closed-loop step inside mobman_pin.simulate (recording included)"
 
 
 def measure(fn, number: int, repeat: int) -> dict:
@@ -167,51 +168,55 @@ def paper_benchmarks(quick: bool) -> tuple[list, dict]:
     kkt_robot = plant.with_model(plant.model)
     kkt_robot.state_derivative = kkt  # the same simulator loop, Pinocchio's KKT as the plant
 
-    def loop_package():
-        controller.reset()
-        mp.simulator.simulate(plant, q, eta, n * DT, controller, dt_control=DT)
+    def minimal_loop(policy, step, reset):
+        def loop():
+            reset()
+            closed_loop(policy, step, q, eta, n, record)
+        return loop
 
-    def loop_kkt():
+    package_policy = lambda *x: controller.compute(*x).tau  # noqa: E731
+    groups = {  # quantity -> {implementation: (fn, calls per timing)}; timed interleaved
+        "reduced dynamics M~, C~ (public, checked)": {
+            "package": (lambda: plant.reduced_dynamics(q, eta), n),
+            "plain": (lambda: plain_plant.reduced(q, eta), n)},
+        "forward reduced dynamics": {
+            "package": (lambda: plant.state_derivative(q, eta, tau), n),
+            "plain": (lambda: plain_plant.forward_dynamics(q, eta, tau), n),
+            "kkt": (lambda: kkt(q, eta, tau), n)},
+        "outputs y, Phi, Phidot eta": {"package": (lambda: o.evaluate(q, eta), n)},
+        "controller step (outputs, decoupling, torque, observer)": {
+            "package": (lambda: controller.compute(1.0, q, eta), n),
+            "plain": (lambda: plain_controller.compute(1.0, q, eta), n)},
+        "plant step (RKMK4, 1 ms)": {
+            "package": (lambda: package_plant(q, eta, tau), n),
+            "plain": (lambda: plain_plant.step(q, eta, tau, DT), n),
+            "kkt": (lambda: kkt_plant(q, eta, tau), n)},
+        CLOSED_LOOP: {
+            "package": (minimal_loop(package_policy, package_plant, controller.reset), 1),
+            "plain": (minimal_loop(plain_controller.compute, lambda a, b, c: plain_plant.step(a, b, c, DT),
+                                   plain_controller.reset), 1),
+            "kkt": (minimal_loop(package_policy, kkt_plant, controller.reset), 1)},
+        SIMULATOR_LOOP: {
+            "package": (lambda: (controller.reset(), mp.simulator.simulate(plant, q, eta, n * DT, controller)), 1),
+            "kkt": (lambda: (controller.reset(), mp.simulator.simulate(kkt_robot, q, eta, n * DT, controller)), 1)},
+    }
+    cells = {}
+    for name, fns in groups.items():
+        cells[name] = interleaved(fns, r, steps_per_call=n)
         controller.reset()
-        mp.simulator.simulate(kkt_robot, q, eta, n * DT, controller, dt_control=DT)
-
-    def loop_plain():
         plain_controller.reset()
-        closed_loop(plain_controller.compute, lambda a, b, c: plain_plant.step(a, b, c, DT), q, eta, n, record)
-
-    rows = {
-        "reduced dynamics M~, C~ (public, checked)": measure(lambda: plant.reduced_dynamics(q, eta), n, r),
-        "forward reduced dynamics": measure(lambda: plant.state_derivative(q, eta, tau), n, r),
-        "outputs y, Phi, Phidot eta": measure(lambda: o.evaluate(q, eta), n, r),
-        "controller step (outputs, decoupling, torque, observer)": measure(lambda: controller.compute(1.0, q, eta), n, r),
-        "plant step (RKMK4, 1 ms)": measure(lambda: package_plant(q, eta, tau), n, r),
-        "closed-loop step (simulator loop, recording included)": _per_step(loop_package, n, r),
-    }
-    plain = {
-        "reduced dynamics M~, C~ (public, checked)": measure(lambda: plain_plant.reduced(q, eta), n, r),
-        "forward reduced dynamics": measure(lambda: plain_plant.forward_dynamics(q, eta, tau), n, r),
-        "controller step (outputs, decoupling, torque, observer)": measure(lambda: plain_controller.compute(1.0, q, eta), n, r),
-        "plant step (RKMK4, 1 ms)": measure(lambda: plain_plant.step(q, eta, tau, DT), n, r),
-        "closed-loop step (simulator loop, recording included)": _per_step(loop_plain, n, r),
-    }
-    kkt_rows = {
-        "forward reduced dynamics": measure(lambda: kkt(q, eta, tau), n, r),
-        "plant step (RKMK4, 1 ms)": measure(lambda: kkt_plant(q, eta, tau), n, r),
-        "closed-loop step (simulator loop, recording included)": _per_step(loop_kkt, n, r),
-    }
     controller.reset()
     plain_controller.reset()
     scenario_rows = _scenario_runs(scenario, setup, plain_plant, plain_controller, quick)
-    table = []
-    for name, cell in rows.items():
-        ours = cell["median_us"]
-        table.append({
-            "quantity": name,
-            "package_us": ours,
-            "package_iqr_us": [cell["p25_us"], cell["p75_us"]],
-            "plain_us": plain.get(name, {}).get("median_us"),
-            "kkt_plant_us": kkt_rows.get(name, {}).get("median_us"),
-        })
+    table = [{
+        "quantity": name,
+        "package_us": cell["package"]["median_us"],
+        "package_iqr_us": [cell["package"]["p25_us"], cell["package"]["p75_us"]],
+        "plain_us": cell.get("plain", {}).get("median_us"),
+        "plain_over_package": cell.get("plain", {}).get("ratio_to_package"),
+        "kkt_plant_us": cell.get("kkt", {}).get("median_us"),
+        "kkt_over_package": cell.get("kkt", {}).get("ratio_to_package"),
+    } for name, cell in cells.items()]
     summary = {
         "floor_us": {k: v["median_us"] for k, v in floor.items()},
         "floor_closed_loop_step_us": floor_step,
@@ -220,19 +225,38 @@ def paper_benchmarks(quick: bool) -> tuple[list, dict]:
         "scenario_20s": scenario_rows,
         "agreement_with_plain": check,
         "ratios": {
-            "closed_loop / floor": rows[CLOSED_LOOP]["median_us"] / floor_step,
-            "plain / package, closed loop": plain[CLOSED_LOOP]["median_us"] / rows[CLOSED_LOOP]["median_us"],
-            "kkt plant / package plant": kkt_rows["plant step (RKMK4, 1 ms)"]["median_us"]
-            / rows["plant step (RKMK4, 1 ms)"]["median_us"],
+            "closed_loop / floor": cells[CLOSED_LOOP]["package"]["median_us"] / floor_step,
+            "simulator loop / floor": cells[SIMULATOR_LOOP]["package"]["median_us"] / floor_step,
+            "plain / package, closed loop": cells[CLOSED_LOOP]["plain"]["ratio_to_package"],
+            "kkt plant / package plant": cells["plant step (RKMK4, 1 ms)"]["kkt"]["ratio_to_package"],
         },
     }
     return table, summary
 
 
-def _per_step(loop, n, r):
-    samples = np.array(timeit.Timer(loop).repeat(repeat=max(3, r // 3), number=1)) / n * 1e6
-    return {"median_us": float(np.median(samples)), "p25_us": float(np.percentile(samples, 25)),
-            "p75_us": float(np.percentile(samples, 75))}
+def interleaved(fns: dict, repeat: int, steps_per_call: int) -> dict:
+    """Time several implementations of one quantity in turn, ``repeat`` times.
+
+    Each entry of ``fns`` is (function, calls per timing); a function timed
+    with 1 call is a loop of ``steps_per_call`` steps. Returns per-step
+    medians and quartiles in [us] and, for each implementation, the median of
+    its per-repeat ratio to the package's time: alternating the
+    implementations keeps a drifting machine speed out of the ratios.
+    """
+    samples = {name: [] for name in fns}
+    for fn, _ in fns.values():
+        fn()
+    for _ in range(repeat):
+        for name, (fn, number) in fns.items():
+            per_step = number if number > 1 else steps_per_call
+            samples[name].append(timeit.Timer(fn).timeit(number) / per_step * 1e6)
+    out = {}
+    for name, values in samples.items():
+        values = np.array(values)
+        out[name] = {"median_us": float(np.median(values)), "p25_us": float(np.percentile(values, 25)),
+                     "p75_us": float(np.percentile(values, 75)),
+                     "ratio_to_package": float(np.median(values / np.array(samples["package"])))}
+    return out
 
 
 def _agreement(setup, plain_plant, plain_controller, package_plant, steps=300):
@@ -336,19 +360,22 @@ def _cell(value) -> str:
 
 
 def markdown(table, summary, scale) -> str:
-    lines = ["| quantity | mobman_pin [us] | plain [us] | plain / mobman_pin | KKT plant [us] |", "|---|---|---|---|---|"]
+    lines = ["| quantity | mobman_pin [us] | (IQR) | plain [us] | plain / mobman_pin | KKT plant [us] |",
+             "|---|---|---|---|---|---|"]
     for row in table:
         plain, kkt = row["plain_us"], row["kkt_plant_us"]
-        ratio = "" if plain is None else f"{plain / row['package_us']:.1f}"
-        lines.append(
-            f"| {row['quantity']} | {row['package_us']:.1f} | {_cell(plain)} | {ratio} | {_cell(kkt)} |")
-    lines.append(f"| Pinocchio calls of one closed-loop step (floor) | {summary['floor_closed_loop_step_us']:.1f} | | | |")
+        ratio = "" if plain is None else f"{row['plain_over_package']:.2f}"
+        low, high = row["package_iqr_us"]
+        lines.append(f"| {row['quantity']} | {row['package_us']:.1f} | {low:.1f}-{high:.1f} | {_cell(plain)} | "
+                     f"{ratio} | {_cell(kkt)} |")
+    lines.append(f"| Pinocchio calls of one closed-loop step (floor) | {summary['floor_closed_loop_step_us']:.1f} | | | | |")
     s = summary["scenario_20s"]
     lines += ["", f"Paper scenario, {s['duration_s']:g} s simulated at 1 kHz: mobman_pin {s['package_wall_s']:.2f} s "
               f"(real-time factor {s['package_real_time_factor']:.1f}), plain {s['plain_wall_s']:.2f} s "
               f"(real-time factor {s['plain_real_time_factor']:.1f})."]
     ratio = summary["ratios"]
-    lines += [f"Ratios: closed-loop step / floor = {ratio['closed_loop / floor']:.2f}; plain / mobman_pin (closed loop) = "
+    lines += [f"Ratios: closed-loop step / floor = {ratio['closed_loop / floor']:.2f} (inside simulate "
+              f"{ratio['simulator loop / floor']:.2f}); plain / mobman_pin (closed loop) = "
               f"{ratio['plain / package, closed loop']:.2f}; KKT plant / mobman_pin plant = {ratio['kkt plant / package plant']:.2f}."]
     lines += ["", "Floor (each Pinocchio call alone, median us): " + ", ".join(
         f"{k} {v:.2f}" for k, v in summary["floor_us"].items())]
