@@ -8,6 +8,7 @@ interrupted (the partial result is saved first).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import traceback
 from pathlib import Path
@@ -56,28 +57,10 @@ def _progress_factory(quiet: bool):
 def cmd_reproduce(args) -> int:
     from .reproduce import reproduce, results_table
 
-    factory = _progress_factory(args.quiet)
-    duration = _duration_override(args.set)
-    summary = reproduce(
-        args.out,
-        args.set,
-        progress=(lambda label: factory(label, duration)) if factory else None,
-        html=not args.no_html,
-    )
+    summary = reproduce(args.out, args.set, progress=_progress_factory(args.quiet), html=not args.no_html)
     print(results_table(summary))
     print(f"\nfigures, table and runs written to {Path(args.out).resolve()}")
     return 0
-
-
-def _duration_override(overrides) -> float:
-    for item in overrides or []:
-        key, _, value = item.partition("=")
-        if key.strip() == "duration":
-            try:
-                return float(value)
-            except ValueError:
-                pass
-    return 30.0
 
 
 def cmd_simulate(args) -> int:
@@ -147,15 +130,15 @@ def cmd_info(args) -> int:
         arm=args.arm or PAPER_ARM,
         end_effector=args.end_effector or PAPER_END_EFFECTOR,
     )
-    arm0 = [-np.pi / 4, np.pi / 4] + [0.0] * (len(robot.arm_joints) - 2) if robot.k >= 4 else [0.0] * (robot.k - 2)
-    q = robot.configuration(6.0, 4.0, np.pi / 2, [0.0, 0.0] + arm0[: robot.k - 2])
+    arm0 = ([-np.pi / 4, np.pi / 4] + [0.0] * robot.k)[: len(robot.arm_joints)]
+    q = robot.configuration(6.0, 4.0, np.pi / 2, [0.0, 0.0] + arm0)
     eta = np.zeros(robot.k)
     rd = robot.reduced_dynamics(q, eta)
     np.set_printoptions(precision=6, suppress=True, linewidth=120)
     print(robot)
     print(f"source: {robot.source.path}")
     print(f"eta order: {', '.join(robot.joint_names)}")
-    print(f"state: (x, y, phi) = (6, 4, pi/2), actuated joints = {np.round(arm0[: robot.k - 2], 6)}, at rest")
+    print(f"state: (x, y, phi) = (6, 4, pi/2), arm joints = {np.round(arm0, 6)}, at rest")
     print("S (Pinocchio velocity = S eta; rows vx, vy, omega, then joints in Pinocchio order):")
     print(robot.S)
     print("M~ = S^T M S [SI]:")
@@ -248,6 +231,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("mobman: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # output piped into head and closed: not an error
+        sys.stdout = open(os.devnull, "w")
+        return 0
     except MobmanError as exc:
         if debug:
             traceback.print_exc()

@@ -5,9 +5,10 @@ SO(2) for continuous joints), the reduced velocity eta in R^k. The scheme is
 the classical fourth-order Runge-Kutta-Munthe-Kaas method (RKMK4): stages are
 taken in the tangent space at q, q_i = integrate(q, U_i), and each stage
 velocity is pulled back to that tangent space by the inverse of the right
-Jacobian of ``pin.integrate`` (:func:`se2_pull_back`). Without that correction a naive "RK4 in the tangent space" drops
-to second order on SE(2); with it the method is fourth order on the group,
-which ``tests/test_integrators.py`` measures.
+Jacobian of ``pin.integrate`` (:func:`se2_pull_back`). Without that
+correction a naive "RK4 in the tangent space" drops to second order on SE(2);
+with it the method is fourth order on the group (``tests/test_simulator.py``
+measures both orders, ``tests/test_integrators.py`` checks the pull-back).
 
 The constraints hold by construction: the body velocity of q is S eta at
 every stage, so A v = 0 exactly and the base never slips sideways.
@@ -15,9 +16,8 @@ every stage, so A v = 0 exactly and the base never slips sideways.
 
 from __future__ import annotations
 
-from typing import Callable
-
 import math
+from typing import Callable
 
 import numpy as np
 import pinocchio as pin

@@ -31,8 +31,8 @@ import pinocchio as pin
 from .constraints import WheelGeometry, wheel_geometry_from_axes
 from .exceptions import (
     ConfigurationError,
-    URDFError,
     UnknownNameError,
+    URDFError,
     WheelGeometryError,
     check_finite_vector,
 )

@@ -35,7 +35,7 @@ def controller_variants(scenario: dict) -> dict[str, dict]:
 def reproduce(
     out: str | Path,
     overrides: list[str] | None = None,
-    progress: Callable[[str], Callable[[float], None] | None] | None = None,
+    progress: Callable[[str, float], Callable[[float], None]] | None = None,
     html: bool = True,
 ) -> dict:
     """Run the four simulations, write figures, table and runs into ``out``.
@@ -43,7 +43,8 @@ def reproduce(
     Args:
         out: Output folder (created).
         overrides: ``key=value`` scenario overrides applied to both experiments.
-        progress: Given a run label, returns a progress callback or None.
+        progress: Given a run label and its duration [s], returns a progress
+            callback (called with the simulated time), or None for none.
         html: Also write a Meshcat HTML recording of the PD-DOB impact run
             (skipped with a note if meshcat is not installed).
 
@@ -62,7 +63,7 @@ def reproduce(
         results: dict[str, SimulationResult] = {}
         for controller, variant in controller_variants(scenario).items():
             tag = f"{label}_{controller.lower().replace('-', '_')}"
-            results[controller] = run(variant, robot, progress(tag) if progress else None)
+            results[controller] = run(variant, robot, progress(tag, variant["duration"]) if progress else None)
             save_run(results[controller], out / "runs", tag)
             runs[tag] = str(out / "runs" / f"{tag}.npz")
             metrics = tracking_metrics(results[controller], scenario["metrics_start"])
