@@ -75,7 +75,7 @@ def kkt_state_derivative(robot):
         v = robot.S @ eta
         generalized[robot.eta_velocity_indices] = torque
         a = pin.forwardDynamics(model, data, q, v, generalized, robot.A, drift)
-        return v, a[robot.eta_velocity_indices]
+        return np.concatenate((v, a[robot.eta_velocity_indices]))
 
     return f
 

@@ -22,12 +22,15 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
-#: f(t, q, eta) -> (body velocity v (nv,), etadot (k,)).
-Dynamics = Callable[[float, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+#: f(t, q, eta) -> [body velocity v (nv,), etadot (k,)] stacked, (nv + k,).
+Dynamics = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
 
 def se2_pull_back(step: np.ndarray, v: np.ndarray) -> np.ndarray:
     """dU/dt such that integrate(q, U(t)) has body velocity v at U = step.
+
+    Only the first three entries (the root's SE(2) tangent) are changed, so
+    ``step`` and ``v`` may carry further entries (the stacked eta part).
 
     That is Jr(step)^-1 v, with Jr the right Jacobian of ``pin.integrate``
     (``pin.dIntegrate`` w.r.t. its second argument). The loader only keeps a
@@ -64,18 +67,19 @@ def se2_pull_back(step: np.ndarray, v: np.ndarray) -> np.ndarray:
 def rkmk4_step(
     model: pin.Model, f: Dynamics, t: float, q: np.ndarray, eta: np.ndarray, h: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """One RKMK4 step of length h [s]; returns (q, eta) at t + h."""
-    half = 0.5 * h
-    v1, a1 = f(t, q, eta)  # the pull-back is the identity at U = 0
-    u2 = half * v1
-    v2, a2 = f(t + half, pin.integrate(model, q, u2), eta + half * a1)
-    k2 = se2_pull_back(u2, v2)
-    u3 = half * k2
-    v3, a3 = f(t + half, pin.integrate(model, q, u3), eta + half * a2)
-    k3 = se2_pull_back(u3, v3)
-    u4 = h * k3
-    v4, a4 = f(t + h, pin.integrate(model, q, u4), eta + h * a3)
-    k4 = se2_pull_back(u4, v4)
-    sixth = h / 6.0
-    q_next = pin.integrate(model, q, sixth * (v1 + k4 + 2.0 * (k2 + k3)))
-    return q_next, eta + sixth * (a1 + a4 + 2.0 * (a2 + a3))
+    """One RKMK4 step of length h [s]; returns (q, eta) at t + h.
+
+    ``f(t, q, eta)`` returns the stacked derivative [v (nv,), etadot (k,)];
+    the stage increments Z = [U, eta increment] are stacked the same way, so
+    each stage is one vector operation.
+    """
+    nv, half = model.nv, 0.5 * h
+    k1 = f(t, q, eta)  # the pull-back is the identity at U = 0
+    z = half * k1
+    k2 = se2_pull_back(z, f(t + half, pin.integrate(model, q, z[:nv]), eta + z[nv:]))
+    z = half * k2
+    k3 = se2_pull_back(z, f(t + half, pin.integrate(model, q, z[:nv]), eta + z[nv:]))
+    z = h * k3
+    k4 = se2_pull_back(z, f(t + h, pin.integrate(model, q, z[:nv]), eta + z[nv:]))
+    z = (h / 6.0) * (k1 + k4 + 2.0 * (k2 + k3))
+    return pin.integrate(model, q, z[:nv]), eta + z[nv:]

@@ -313,12 +313,10 @@ class MobileManipulator:
         q, eta = self.check_state(q, eta)
         tau = check_finite_vector("tau", tau, self.k)
         rhs = tau if d is None else tau + check_finite_vector("d", d, self.k)
-        return self.state_derivative(q, eta, rhs)[1]
+        return self.state_derivative(q, eta, rhs)[self.model.nv :]
 
-    def state_derivative(
-        self, q: np.ndarray, eta: np.ndarray, torque: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """(v = S eta, etadot) for the integrator, without input checks.
+    def state_derivative(self, q: np.ndarray, eta: np.ndarray, torque: np.ndarray) -> np.ndarray:
+        """[v = S eta (nv,), etadot (k,)] stacked, for the integrator; no input checks.
 
         etadot = M~^-1 (torque - C~) is solved by Pinocchio: with A constant
         and S spanning its null space, S M~^-1 S^T is the velocity block of
@@ -335,7 +333,7 @@ class MobileManipulator:
         pin.nonLinearEffects(model, data, q, v)
         self._generalized_torque[self.eta_velocity_indices] = torque
         a = pin.forwardDynamics(model, data, self._generalized_torque, self.A, self._zero_drift)
-        return v, a[self.eta_velocity_indices]
+        return np.concatenate((v, a[self.eta_velocity_indices]))
 
     def kinetic_energy(self, q: np.ndarray, eta: np.ndarray) -> float:
         """T = 1/2 eta^T M~ eta in [J]."""

@@ -151,6 +151,10 @@ class DecouplingOutputs:
     Attributes:
         theta_star: Manipulability-optimal arm angles [rad].
         o_star: End effector in B at theta_star, (2,) or (3,) [m].
+
+    Raises:
+        SingularConfigurationError: o* is (nearly) on the wheel axle, so Phi_v
+            is singular, or the start is a singular arm configuration.
     """
 
     def __init__(
@@ -168,8 +172,6 @@ class DecouplingOutputs:
         )
         q_star = robot.configuration(0.0, 0.0, 0.0, np.concatenate([np.zeros(2), self.theta_star]))
         self.o_star = robot.end_effector_position(q_star)[self.rows].copy()
-        if abs(self.o_star[0] - robot.wheels.axle_x) < 1e-9:
-            raise SingularConfigurationError("Phi_v", np.inf, "o* on the wheel axle")
 
         self.model = robot.model
         self.data = robot.model.createData()  # private: the controller's own pass
@@ -183,6 +185,11 @@ class DecouplingOutputs:
         self.point_jacobian_body = np.vstack(
             [B[0] - self.o_star[1] * B[2], B[1] + self.o_star[0] * B[2]]
         )
+        # Phi_v = R(phi) J_o*: a rotation times a constant, so its condition
+        # number is J_o*'s, checked once here rather than at every sample
+        cond = condition_number(self.point_jacobian_body)
+        if not cond < MAX_CONDITION:
+            raise SingularConfigurationError("Phi_v", cond, f"o* = {self.o_star}")
 
     def evaluate(self, q: np.ndarray, eta: np.ndarray, check: bool = True) -> OutputState:
         """y, Phi eta, Phi and Phidot eta at the state (q, eta).
@@ -196,8 +203,9 @@ class DecouplingOutputs:
         Pinocchio's.
 
         Raises:
-            SingularConfigurationError: Phi_v or Phi_r has a condition number
-                above MAX_CONDITION (checked unless check=False).
+            SingularConfigurationError: Phi_r has a condition number above
+                MAX_CONDITION (checked unless check=False; Phi_v's is
+                constant and checked when the outputs are built).
         """
         model, data = self.model, self.data
         v = self.robot.S @ eta
@@ -236,11 +244,10 @@ class DecouplingOutputs:
         o = self.o_star.tolist()
 
         if check:
-            for name, block in (("Phi_v", Phi_v), ("Phi_r", Jb)):
-                cond = condition_number(block)
-                if not cond < MAX_CONDITION:
-                    theta = self.robot.joint_positions(q)[2:]
-                    raise SingularConfigurationError(name, cond, f"arm angles {np.round(theta, 6)}")
+            cond = condition_number(Jb)
+            if not cond < MAX_CONDITION:
+                theta = self.robot.joint_positions(q)[2:]
+                raise SingularConfigurationError("Phi_r", cond, f"arm angles {np.round(theta, 6)}")
         y2dot = (Jb @ eta[2:]).tolist()
         return OutputState(
             y=np.array([x0 + c * ox - s * oy, y0 + s * ox + c * oy] + [a - b for a, b in zip(y2, o)]),

@@ -165,6 +165,13 @@ def test_singular_start_raises_before_any_torque(robot):
         outputs.evaluate(folded, np.zeros(4))
 
 
+def test_point_on_the_wheel_axle_is_singular(robot):
+    """o*_x = 0 (the axle): Phi_v cannot steer y1 sideways (DESIGN.md section 4)."""
+    theta_star = [np.pi / 2, np.arccos(-0.1 / 0.508) - np.pi / 2]
+    with pytest.raises(mp.SingularConfigurationError, match="Phi_v"):
+        DecouplingOutputs(robot, THETA0, theta_star=theta_star)
+
+
 @pytest.mark.parametrize("gains", [[20, 20, 0, 100], [20, -1, 100, 100], [20, 20, 100], [2000, 20, 100, 100]])
 def test_invalid_observer_gains(robot, gains):
     with pytest.raises(mp.ParameterError, match="observer.gains"):
