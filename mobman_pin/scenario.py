@@ -253,6 +253,8 @@ def validate(raw: dict, source: str = "scenario") -> dict:
 def load_scenario(path: str | Path, overrides: list[str] | None = None) -> dict:
     """Read a TOML scenario file, apply ``key=value`` overrides, validate.
 
+    A relative ``robot.urdf`` is taken relative to the scenario file.
+
     Args:
         path: The TOML file.
         overrides: Strings like ``"observer.form=literal"`` or
@@ -272,6 +274,9 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> dict:
     apply_overrides(raw, overrides or [])
     resolved = validate(raw, str(path))
     resolved["source"] = str(path)
+    urdf = resolved["robot"]["urdf"]
+    if urdf and not Path(urdf).is_absolute():  # relative to the scenario file, not the shell
+        resolved["robot"]["urdf"] = str((path.parent / urdf).resolve())
     return resolved
 
 

@@ -94,3 +94,11 @@ def test_unknown_shipped_scenario():
 
 def test_defaults_table_is_complete():
     assert set(validate({})) == set(DEFAULTS)
+
+
+def test_relative_urdf_is_relative_to_the_scenario_file(tmp_path):
+    folder = tmp_path / "experiments"
+    folder.mkdir()
+    (folder / "s.toml").write_text('[robot]\nurdf = "robots/mine.urdf"\n')
+    s = load_scenario(folder / "s.toml")
+    assert s["robot"]["urdf"] == str((folder / "robots" / "mine.urdf").resolve())
