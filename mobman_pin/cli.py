@@ -229,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except KeyboardInterrupt:
-        print("mobman: interrupted", file=sys.stderr)
+        print("mobman: interrupted; what was computed is saved as *_partial", file=sys.stderr)
         return 130
     except BrokenPipeError:  # output piped into head and closed: not an error
         sys.stdout = open(os.devnull, "w")

@@ -64,6 +64,9 @@ def reproduce(
         for controller, variant in controller_variants(scenario).items():
             tag = f"{label}_{controller.lower().replace('-', '_')}"
             results[controller] = run(variant, robot, progress(tag, variant["duration"]) if progress else None)
+            if results[controller].partial:  # Ctrl-C: keep what was computed, stop the whole job
+                save_run(results[controller], out / "runs", f"{tag}_partial")
+                raise KeyboardInterrupt
             save_run(results[controller], out / "runs", tag)
             runs[tag] = str(out / "runs" / f"{tag}.npz")
             metrics = tracking_metrics(results[controller], scenario["metrics_start"])

@@ -129,3 +129,16 @@ def test_ctrl_c_saves_a_partial_result(tmp_path):
     assert 10 < len(partial) < 600001
     assert json.loads((out / "short_partial.json").read_text())["partial"] is True
     assert np.all(np.isfinite(partial.q))
+
+
+def test_ctrl_c_stops_reproduce_and_keeps_the_partial_run(tmp_path):
+    out = tmp_path / "results"
+    proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "reproduce", "--out", str(out), "--quiet",
+                             "--no-html", "--set", "duration=600"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert SimulationResult.load(out / "runs" / "vibratory_pd_partial.npz").partial
+    assert not (out / "results.md").exists()  # no table from an incomplete job
