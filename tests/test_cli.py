@@ -1,6 +1,7 @@
 """The command line: exit codes, messages, partial results, atomic outputs."""
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -115,14 +116,26 @@ def test_compare_prints_one_table(tmp_path, capsys):
     assert "| short | momentum |" in out and "| short_pd | off |" in out
 
 
+def interrupt_when_busy(proc, cpu_seconds=4.0, timeout=120.0):
+    """SIGINT once the child has used cpu_seconds of CPU (well into its run,
+    whatever the machine's load), then wait for it to exit."""
+    ticks = os.sysconf("SC_CLK_TCK")
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        fields = open(f"/proc/{proc.pid}/stat").read().rsplit(")", 1)[1].split()
+        if (int(fields[11]) + int(fields[12])) / ticks >= cpu_seconds:
+            break
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    return proc.communicate(timeout=60)
+
+
 def test_ctrl_c_saves_a_partial_result(tmp_path):
     long = write(tmp_path, SHORT.replace("duration = 0.5", "duration = 600.0"))
     out = tmp_path / "runs"
     proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "simulate", str(long), "--out", str(out), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    _, err = interrupt_when_busy(proc)
     assert proc.returncode == 130, err
     partial = SimulationResult.load(out / "short_partial.npz")
     assert partial.partial and "interrupted" in partial.message
@@ -136,9 +149,7 @@ def test_ctrl_c_stops_reproduce_and_keeps_the_partial_run(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "reproduce", "--out", str(out), "--quiet",
                              "--no-html", "--set", "duration=600"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    _, err = interrupt_when_busy(proc)
     assert proc.returncode == 130, err
     assert SimulationResult.load(out / "runs" / "vibratory_pd_partial.npz").partial
     assert not (out / "results.md").exists()  # no table from an incomplete job
