@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .exceptions import ParameterError
+from .exceptions import ParameterError, check_positive
 
 
 def _tuple(name: str, values, positive: bool = False) -> tuple[float, ...]:
@@ -93,8 +93,7 @@ class Impact:
         object.__setattr__(self, "instants", _tuple("disturbance.instants", self.instants))
         if not (math.isfinite(self.amplitude)):
             raise ParameterError("disturbance.amplitude", self.amplitude, "must be finite")
-        if not (math.isfinite(self.duration) and self.duration > 0):
-            raise ParameterError("disturbance.duration", self.duration, "must be a positive number of seconds")
+        check_positive("disturbance.duration", self.duration, "must be a positive number of seconds")
         if self.shape not in ("half_sine", "rectangle"):
             raise ParameterError("disturbance.shape", self.shape, "must be 'half_sine' or 'rectangle'")
 

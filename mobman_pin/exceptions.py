@@ -86,6 +86,14 @@ class ScenarioError(MobmanError):
     """A scenario file or dictionary that does not validate."""
 
 
+def check_positive(name: str, value: object, allowed: str = "must be a positive number") -> None:
+    """Raise ParameterError(name, value, allowed) unless value is a finite number > 0."""
+    import math
+
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise ParameterError(name, value, allowed)
+
+
 def check_finite_vector(name: str, value: Iterable[float], size: int | None = None):
     """Return ``value`` as a float numpy vector, or raise ConfigurationError.
 

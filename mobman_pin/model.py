@@ -337,7 +337,7 @@ class MobileManipulator:
 
     def kinetic_energy(self, q: np.ndarray, eta: np.ndarray) -> float:
         """T = 1/2 eta^T M~ eta in [J]."""
-        M, _ = self._reduced_terms(q, eta)
+        M = self._St @ pin.crba(self.model, self.data, q) @ self.S
         return 0.5 * float(eta @ M @ eta)
 
     def potential_energy(self, q: np.ndarray) -> float:

@@ -23,12 +23,11 @@ observer; :func:`paper_observer_gains` reads them as 20, 20, 100, 100 1/s.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import ParameterError
+from .exceptions import ParameterError, check_positive
 from .model import MobileManipulator
 
 #: The paper's L, gains per control sample.
@@ -57,8 +56,7 @@ class DisturbanceObserver:
     def __init__(self, robot: MobileManipulator, gains, dt: float, form: str = "momentum"):
         if form not in OBSERVER_FORMS:
             raise ParameterError("observer.form", form, f"must be one of {OBSERVER_FORMS}")
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-            raise ParameterError("dt_control", dt, "must be a positive number of seconds")
+        check_positive("dt_control", dt, "must be a positive number of seconds")
         gains = np.asarray(gains, dtype=float).reshape(-1)
         if gains.shape != (robot.k,):
             raise ParameterError("observer.gains", gains.tolist(), f"needs {robot.k} entries, one per joint")

@@ -13,12 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .exceptions import ParameterError
-
-
-def _positive(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ParameterError(name, value, "must be a positive number")
+from .exceptions import ParameterError, check_positive
 
 
 def _point(name: str, value) -> tuple[float, float]:
@@ -49,8 +44,8 @@ class Circle:
 
     def __post_init__(self):
         object.__setattr__(self, "center", _point("reference.center", self.center))
-        _positive("reference.radius", self.radius)
-        _positive("reference.angular_rate", self.angular_rate)
+        check_positive("reference.radius", self.radius)
+        check_positive("reference.angular_rate", self.angular_rate)
 
     def __call__(self, t: float):
         w, a = self.angular_rate, self.angular_rate * t + self.phase
@@ -79,8 +74,8 @@ class FigureEight:
 
     def __post_init__(self):
         object.__setattr__(self, "center", _point("reference.center", self.center))
-        _positive("reference.size", self.size)
-        _positive("reference.angular_rate", self.angular_rate)
+        check_positive("reference.size", self.size)
+        check_positive("reference.angular_rate", self.angular_rate)
 
     def __call__(self, t: float):
         w, a = self.angular_rate, self.size

@@ -14,9 +14,8 @@ from dataclasses import dataclass
 from typing import Callable, Protocol
 
 import numpy as np
-import pinocchio as pin
 
-from .exceptions import ParameterError, SimulationError
+from .exceptions import ParameterError, SimulationError, check_positive
 from .integrators import rkmk4_step
 from .model import MobileManipulator
 from .results import SimulationResult
@@ -61,8 +60,7 @@ def control_substeps(dt_control: float, dt_plant: float) -> int:
             that is not a whole multiple of the plant step.
     """
     for name, value in (("dt_control", dt_control), ("dt_plant", dt_plant)):
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise ParameterError(name, value, "must be a positive number of seconds")
+        check_positive(name, value, "must be a positive number of seconds")
     ratio = dt_control / dt_plant
     n = round(ratio)
     if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
@@ -107,8 +105,7 @@ def simulate(
             partial result is attached as ``error.result``.
     """
     q, eta = plant.check_state(q0, eta0)
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-        raise ParameterError("duration", duration, "must be a positive number of seconds")
+    check_positive("duration", duration, "must be a positive number of seconds")
     dt_plant = dt_control if dt_plant is None else dt_plant
     substeps = control_substeps(dt_control, dt_plant)
     n_samples = int(round(duration / dt_control)) + 1
@@ -190,8 +187,7 @@ class _Recorder:
         self.eta[i] = eta
         self.tau[i] = step.tau
         self.d[i] = d
-        pin.framesForwardKinematics(plant.model, plant.data, q)
-        self.ee[i] = plant.data.oMf[plant.end_effector_id].translation[:2]
+        self.ee[i] = plant.end_effector_position(q)[:2]
         if step.d_hat is not None:
             self.d_hat[i] = step.d_hat
         if step.ee_des is not None:

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import ParameterError
+from .exceptions import ParameterError, check_positive
 from .model import ROOT_JOINT, MobileManipulator
 
 
@@ -35,8 +35,7 @@ class ModelUncertainty:
     def __post_init__(self):
         for name in ("base_mass_scale", "arm_mass_scale"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ParameterError(f"uncertainty.{name}", value, "must be a positive factor")
+            check_positive(f"uncertainty.{name}", value, "must be a positive factor")
         if not (isinstance(self.payload, (int, float)) and math.isfinite(self.payload) and self.payload >= 0):
             raise ParameterError("uncertainty.payload", self.payload, "must be >= 0 kg")
 

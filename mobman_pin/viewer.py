@@ -24,6 +24,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pinocchio as pin
@@ -152,7 +153,7 @@ class Scene:
                 origin = np.eye(4) if visual.origin is None else np.asarray(visual.origin, float)
                 if visual.geometry.cylinder is not None:
                     origin = origin @ _CYLINDER_FIX
-                self._send(mc.commands.SetObject(geometry, material, mc.path.Path(tuple(path.split("/")[1:]))))
+                self._send(mc.commands.SetObject(geometry, material, _p(mc, path)))
                 self._send(mc.commands.SetTransform(origin @ np.diag([*scale, 1.0]), _p(mc, path)))
             links[link.name] = robot.model.getFrameId(link.name)
         return links
@@ -252,12 +253,8 @@ def _p(mc, path: str):
 
 
 def _viz(mc, path: str):
-    class _Target:  # what Animation.at_frame needs: an object with .path
-        pass
-
-    target = _Target()
-    target.path = _p(mc, path)
-    return target
+    """What Animation.at_frame needs: an object with a Meshcat ``.path``."""
+    return SimpleNamespace(path=_p(mc, path))
 
 
 def _translation(p: np.ndarray) -> np.ndarray:
