@@ -71,15 +71,23 @@ def chromium():
     return path
 
 
-def screenshot(browser, page, out, budget_ms, netlog=None):
-    with tempfile.TemporaryDirectory() as profile:
-        cmd = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-               "--disable-component-update", "--no-first-run", f"--user-data-dir={profile}",
-               "--window-size=900,650", f"--virtual-time-budget={budget_ms}", f"--screenshot={out}"]
-        if netlog:
-            cmd.append(f"--log-net-log={netlog}")
-        subprocess.run(cmd + [Path(page).as_uri()], check=True, timeout=120,
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+def screenshot(browser, page, out, budget_ms, netlog=None, attempts=2):
+    """Headless Chromium screenshot; a browser that hangs on a loaded machine
+    is started once more with a fresh profile before the test fails."""
+    for attempt in range(attempts):
+        with tempfile.TemporaryDirectory() as profile:
+            cmd = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                   "--disable-component-update", "--no-first-run", f"--user-data-dir={profile}",
+                   "--window-size=900,650", f"--virtual-time-budget={budget_ms}", f"--screenshot={out}"]
+            if netlog:
+                cmd.append(f"--log-net-log={netlog}")
+            try:
+                subprocess.run(cmd + [Path(page).as_uri()], check=True, timeout=120,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                return out
+            except subprocess.TimeoutExpired:
+                if attempt == attempts - 1:
+                    raise
     return out
 
 
