@@ -1,8 +1,9 @@
 """The ``mobman`` command line.
 
 Exit codes: 0 on success, 2 on a user error (one line on stderr, no
-traceback; ``--debug`` shows it), 1 on an internal failure, 130 when
-interrupted (the partial result is saved first).
+traceback; ``--debug`` shows it), 1 on an internal failure, 130 on Ctrl-C
+(SIGINT) and 143 on SIGTERM, each after what was computed is saved. Output
+folders are checked for writing before anything runs.
 """
 
 from __future__ import annotations
@@ -10,20 +11,23 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 import traceback
 from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from . import __version__, paper
 from .exceptions import MobmanError, SimulationError
+from .interrupts import deferred, exit_status, handle_signals, signal_name
+from .results import check_writable
 
 EPILOG = {
     "reproduce": "example:\n  mobman reproduce --out results\n  mobman reproduce --out quick --set duration=12",
     "simulate": "example:\n  mobman simulate my_run.toml --out runs --set observer.form=literal",
     "compare": "example:\n  mobman compare a.toml b.toml --set duration=15",
-    "info": "example:\n  mobman info\n  mobman info --urdf tiago.urdf --wheels wheel_right_joint wheel_left_joint "
-    "--arm arm_1_joint arm_2_joint --end-effector arm_tool_link",
+    "info": "example:\n  mobman info\n  mobman info --urdf tiago --wheels wheel_right_joint wheel_left_joint "
+    "--arm arm_1_joint arm_2_joint arm_3_joint --end-effector arm_tool_link",
     "animate": "example:\n  mobman animate --scenario paper_impact --html impact.html\n"
     "  mobman animate --result results/runs/impact_pd_dob.npz",
 }
@@ -57,10 +61,20 @@ def _progress_factory(quiet: bool):
 def cmd_reproduce(args) -> int:
     from .reproduce import reproduce, results_table
 
+    check_writable(args.out)
     summary = reproduce(args.out, args.set, progress=_progress_factory(args.quiet), html=not args.no_html)
     print(results_table(summary))
     print(f"\nfigures, table and runs written to {Path(args.out).resolve()}")
     return 0
+
+
+def save_partial(result, folder, stem: str) -> None:
+    """Write a partial result and say so only once it is on disk."""
+    from .experiment import save_run
+
+    with deferred():
+        paths = save_run(result, folder, stem + "_partial")
+    print(f"mobman: run {result.message}; partial result saved to {paths['npz']}", file=sys.stderr)
 
 
 def cmd_simulate(args) -> int:
@@ -68,21 +82,22 @@ def cmd_simulate(args) -> int:
     from .scenario import load_scenario
 
     scenario = load_scenario(args.scenario, args.set)
+    check_writable(args.out)
     factory = _progress_factory(args.quiet)
-    stem = scenario["name"]
+    stem = scenario.name
     try:
-        result = run(scenario, progress=factory(stem, scenario["duration"]) if factory else None)
+        result = run(scenario, progress=factory(stem, scenario.timing.duration) if factory else None)
     except SimulationError as exc:
         if exc.result is not None:
-            paths = save_run(exc.result, args.out, stem + "_partial")
-            print(f"partial result saved to {paths['npz']}", file=sys.stderr)
+            save_partial(exc.result, args.out, stem)
         raise
-    paths = save_run(result, args.out, stem + ("_partial" if result.partial else ""))
+    if result.partial:
+        save_partial(result, args.out, stem)
+        return exit_status()
+    with deferred():
+        paths = save_run(result, args.out, stem)
     _print_metrics(stem, result)
     print(f"written: {', '.join(str(p) for p in paths.values())}")
-    if result.partial:
-        print(f"run {result.message}; partial result saved", file=sys.stderr)
-        return 130
     return 0
 
 
@@ -100,45 +115,51 @@ def cmd_compare(args) -> int:
     from .scenario import load_scenario
 
     scenarios = [load_scenario(path, args.set) for path in args.scenarios]  # all validated first
+    if args.out:
+        check_writable(args.out)
     factory = _progress_factory(args.quiet)
     lines = [
         "| scenario | observer | max abs e_x [mm] | max abs e_y [mm] | RMS abs e [mm] | wall time [s] |",
         "|---|---|---|---|---|---|",
     ]
     for scenario in scenarios:
-        result = run(scenario, progress=factory(scenario["name"], scenario["duration"]) if factory else None)
+        result = run(scenario, progress=factory(scenario.name, scenario.timing.duration) if factory else None)
+        if result.partial:
+            if args.out:
+                save_partial(result, args.out, scenario.name)
+            print("\n".join(lines))
+            return exit_status()
         if args.out:
-            save_run(result, args.out, scenario["name"])
+            with deferred():
+                save_run(result, args.out, scenario.name)
         m = result.metadata["metrics"]
         lines.append(
-            f"| {scenario['name']} | {scenario['observer']['form']} | {1e3 * m['max_abs_ex']:.3f} | "
+            f"| {scenario.name} | {scenario.observer.form} | {1e3 * m['max_abs_ex']:.3f} | "
             f"{1e3 * m['max_abs_ey']:.3f} | {1e3 * m['rms_norm']:.3f} | {result.metadata['wall_time_s']:.1f} |"
         )
-        if result.partial:
-            print("\n".join(lines))
-            return 130
     print("\n".join(lines))
     return 0
 
 
 def cmd_info(args) -> int:
-    from .model import PAPER_ARM, PAPER_END_EFFECTOR, PAPER_WHEELS, MobileManipulator
+    from .scenario import RobotSpec
 
-    robot = MobileManipulator.from_urdf(
-        args.urdf,
-        wheels=args.wheels or PAPER_WHEELS,
-        arm=args.arm or PAPER_ARM,
-        end_effector=args.end_effector or PAPER_END_EFFECTOR,
+    spec = RobotSpec(
+        urdf=args.urdf or "",
+        wheels=tuple(args.wheels or paper.WHEEL_JOINTS),
+        arm=tuple(args.arm or paper.ARM_JOINTS),
+        end_effector=args.end_effector or paper.END_EFFECTOR,
     )
-    arm0 = ([-np.pi / 4, np.pi / 4] + [0.0] * robot.k)[: len(robot.arm_joints)]
-    q = robot.configuration(6.0, 4.0, np.pi / 2, [0.0, 0.0] + arm0)
+    robot = spec.load()
+    arm0 = (list(paper.INITIAL_ARM) + [0.0] * robot.k)[: len(robot.arm_joints)]
+    q = robot.configuration(*paper.INITIAL_BASE, list(paper.INITIAL_WHEELS) + arm0)
     eta = np.zeros(robot.k)
     rd = robot.reduced_dynamics(q, eta)
     np.set_printoptions(precision=6, suppress=True, linewidth=120)
     print(robot)
     print(f"source: {robot.source.path}")
     print(f"eta order: {', '.join(robot.joint_names)}")
-    print(f"state: (x, y, phi) = (6, 4, pi/2), arm joints = {np.round(arm0, 6)}, at rest")
+    print(f"state: (x, y, phi) = {np.round(paper.INITIAL_BASE, 6)}, arm joints = {np.round(arm0, 6)}, at rest")
     print("S (Pinocchio velocity = S eta; rows vx, vy, omega, then joints in Pinocchio order):")
     print(robot.S)
     print("M~ = S^T M S [SI]:")
@@ -149,9 +170,40 @@ def cmd_info(args) -> int:
 
 
 def cmd_animate(args) -> int:
-    from . import viewer
+    """Simulate or load a run, then record it to HTML or serve it live."""
+    from .experiment import run
+    from .results import SimulationResult
+    from .scenario import Scenario, load_scenario, scenario_path
+    from .viewer import LiveViewer, Scene, save_html
 
-    return viewer.animate_command(args)
+    if args.html:
+        check_writable(Path(args.html).resolve().parent)
+    if args.result:
+        result = SimulationResult.load(args.result)
+        table = result.metadata.get("scenario")
+        if not isinstance(table, dict):
+            raise MobmanError(f"{args.result} holds no scenario to rebuild the robot from")
+        scenario = Scenario.from_dict(table, f"the scenario stored in {args.result}")
+    else:
+        scenario = load_scenario(scenario_path(args.scenario), args.set)
+        result = run(scenario)
+        if result.partial:
+            return exit_status()
+    robot = scenario.robot.load()
+    if args.html:
+        with deferred():
+            out = save_html(robot, result, args.html, fps=args.fps, speed=args.speed)
+        print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB, {len(result.t)} samples)")
+        return 0
+    scene = Scene(robot, result, fps=args.fps, speed=args.speed)
+    with LiveViewer(args.port) as live:
+        live.send_scene(scene)
+        print(f"Meshcat: open {live.web_url} (serving on loopback; Ctrl-C to stop)", flush=True)
+        if args.no_browser_wait:
+            return 0
+        while live.process.poll() is None:  # an interrupt leaves the with block: the server stops
+            time.sleep(0.5)
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -214,7 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed", type=float, default=1.0, help="playback speed factor (default 1.0)")
     p.add_argument("--fps", type=float, default=30.0, help="keyframes per second of the recording (default 30)")
     p.add_argument("--html", default=None, help="write a self-contained HTML recording here and exit")
-    p.add_argument("--port", type=int, default=None, help="Meshcat server port (default: first free from 7000)")
+    p.add_argument("--port", type=_port, default=None, help="Meshcat server port on 127.0.0.1 (default: first free from 7000)")
     p.add_argument("--no-browser-wait", action="store_true",
                    help="send the scene to the server and exit (for scripted checks) instead of serving")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -222,15 +274,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _port(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{port} is not a port number (1-65535)")
+    return port
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     debug = args.debug
     try:
-        return args.func(args)
-    except KeyboardInterrupt:
-        print("mobman: interrupted; what was computed is saved as *_partial", file=sys.stderr)
-        return 130
+        with handle_signals():
+            return args.func(args)
+    except KeyboardInterrupt as interrupt:
+        print(f"mobman: stopped by {signal_name(interrupt)}; every result computed before it is saved",
+              file=sys.stderr)
+        return exit_status(interrupt)
     except BrokenPipeError:  # output piped into head and closed: not an error
         sys.stdout = open(os.devnull, "w")
         return 0

@@ -16,11 +16,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import paper
 from .exceptions import ParameterError
 from .model import MobileManipulator
 from .observer import DisturbanceObserver
 from .outputs import DecouplingOutputs
-from .simulator import ControlStep
+from .policy import ControlStep
+from .validation import number, numbers
 
 
 @dataclass(frozen=True)
@@ -32,33 +34,33 @@ class PDGains:
         kd: Derivative gain(s) in [1/s]; the paper's 70.
     """
 
-    kp: float | tuple[float, ...] = 100.0
-    kd: float | tuple[float, ...] = 70.0
+    kp: float | tuple[float, ...] = paper.KP
+    kd: float | tuple[float, ...] = paper.KD
 
     def __post_init__(self):
         for name in ("kp", "kd"):
             value = getattr(self, name)
-            array = np.atleast_1d(np.asarray(value, dtype=float)) if _numeric(value) else None
-            if array is None or not np.all(np.isfinite(array)) or np.any(array <= 0):
-                raise ParameterError(f"controller.{name}", value, "must be positive")
+            key = f"controller.{name}"
+            checked = (
+                numbers(key, value, positive=True)
+                if isinstance(value, (list, tuple, np.ndarray))
+                else number(key, value, positive=True)
+            )
+            object.__setattr__(self, name, checked)
 
     def vectors(self, p: int) -> tuple[np.ndarray, np.ndarray]:
-        """(Kp, Kd) as (p,) vectors."""
+        """(Kp, Kd) as (p,) vectors.
+
+        Raises:
+            ParameterError: A gain with neither 1 nor p entries.
+        """
         out = []
         for name in ("kp", "kd"):
             array = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
             if array.size not in (1, p):
-                raise ParameterError(f"controller.{name}", getattr(self, name), f"needs 1 or {p} entries")
+                raise ParameterError(f"controller.{name}", getattr(self, name), f"expected one number or {p}")
             out.append(np.broadcast_to(array, (p,)).copy())
         return out[0], out[1]
-
-
-def _numeric(value) -> bool:
-    try:
-        np.asarray(value, dtype=float)
-        return True
-    except (TypeError, ValueError):
-        return False
 
 
 class DecouplingController:
@@ -91,6 +93,7 @@ class DecouplingController:
         self.outputs = outputs
         self.kp, self.kd = gains.vectors(outputs.p)
         self.observer = observer
+        self._data = robot.create_data()  # the controller's own, for M~ and C~
         self._tau = np.zeros(robot.k)
 
     def reset(self) -> None:
@@ -111,8 +114,8 @@ class DecouplingController:
         out = self.outputs.evaluate(q, eta)
         yd, yd_dot, yd_ddot = self.desired(t)
         zeta = yd_ddot - self.kd * (out.ydot - yd_dot) - self.kp * (out.y - yd)  # eq. 18
-        u = _solve_block_diagonal(out.blocks, zeta - out.drift)  # eqs. 16-17
-        M, C = self.robot._reduced_terms(q, eta)
+        u = solve_block_diagonal(out.blocks, zeta - out.phidot_eta)  # eqs. 16-17
+        M, C = self.robot.mass_and_bias(q, eta, self._data)
         tau = M @ u + C
         d_hat = None
         if self.observer is not None:
@@ -124,16 +127,16 @@ class DecouplingController:
     __call__ = compute
 
 
-def _solve_block_diagonal(blocks: tuple, rhs: np.ndarray) -> np.ndarray:
+def solve_block_diagonal(blocks: tuple, rhs: np.ndarray) -> np.ndarray:
     """Phi^-1 rhs for Phi = blockdiag(Phi_v (2x2), Phi_r), eq. 17."""
     Phi_v, Phi_r = blocks
     u = np.empty(len(rhs))
-    u[:2] = _solve2(Phi_v, rhs[:2])
-    u[2:] = _solve2(Phi_r, rhs[2:]) if Phi_r.shape == (2, 2) else np.linalg.solve(Phi_r, rhs[2:])
+    u[:2] = solve2(Phi_v, rhs[:2])
+    u[2:] = solve2(Phi_r, rhs[2:]) if Phi_r.shape == (2, 2) else np.linalg.solve(Phi_r, rhs[2:])
     return u
 
 
-def _solve2(A: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+def solve2(A: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     """A^-1 b for a 2x2 A (Cramer's rule; A is known to be well conditioned)."""
     (a11, a12), (a21, a22) = A.tolist()
     b1, b2 = b.tolist()

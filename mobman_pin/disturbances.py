@@ -1,31 +1,47 @@
 """Disturbance torques of section 5, applied on every wheel and joint.
 
 A disturbance is called as ``disturbance(t)`` and returns torques in [N m]:
-a scalar (the same on every actuated joint) or a (k,) vector. The paper's
-figures are lost, so amplitudes, frequencies and instants are parameters
-with the defaults documented here and in the README.
+a float (the same on every actuated joint) or a (k,) vector. The simulator
+turns it once into a function returning (k,) arrays (:func:`joint_torques`),
+so past that point every disturbance is a (k,) array. The paper's figures
+are lost, so amplitudes, frequencies and instants are parameters whose
+defaults (:mod:`mobman_pin.paper`) are the package's documented choices.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from typing import Callable, Protocol
 
-from .exceptions import ParameterError, check_positive
+import numpy as np
+
+from . import paper
+from .exceptions import ParameterError
+from .validation import check_positive, choice, number, numbers
 
 
-def _tuple(name: str, values, positive: bool = False) -> tuple[float, ...]:
-    if isinstance(values, (int, float)):
-        values = (values,)
-    try:
-        out = tuple(float(v) for v in values)
-    except (TypeError, ValueError):
-        raise ParameterError(name, values, "must be a number or a list of numbers") from None
-    if not out or not all(math.isfinite(v) for v in out):
-        raise ParameterError(name, values, "must be finite numbers")
-    if positive and not all(v > 0 for v in out):
-        raise ParameterError(name, values, "must be positive")
-    return out
+class Disturbance(Protocol):
+    """Torques d(t) on the actuated joints: a float (every joint) or (k,) [N m]."""
+
+    def __call__(self, t: float) -> float | np.ndarray: ...
+
+
+def joint_torques(disturbance: Disturbance | None, k: int) -> Callable[[float], np.ndarray] | None:
+    """``disturbance`` as a function of t returning (k,) arrays, or None for none.
+
+    Raises:
+        ParameterError: d(0) is neither a number nor k finite numbers.
+    """
+    if disturbance is None or isinstance(disturbance, NoDisturbance):
+        return None
+    sample = np.asarray(disturbance(0.0), dtype=float)
+    if sample.shape not in ((), (k,)) or not np.all(np.isfinite(sample)):
+        raise ParameterError("disturbance(0)", sample.tolist(), f"must be a finite number or {k} numbers [N m]")
+    if sample.shape == (k,):
+        return lambda t: np.asarray(disturbance(t), dtype=float)
+    ones = np.ones(k)
+    return lambda t: disturbance(t) * ones
 
 
 @dataclass(frozen=True)
@@ -46,14 +62,18 @@ class Vibratory:
         phases: p_i in [rad] (default zeros).
     """
 
-    amplitudes: tuple[float, ...] = (0.5, 0.25)
-    frequencies: tuple[float, ...] = (1.0, 2.5)
+    amplitudes: tuple[float, ...] = paper.VIBRATION_AMPLITUDES
+    frequencies: tuple[float, ...] = paper.VIBRATION_FREQUENCIES
     phases: tuple[float, ...] | None = None
 
     def __post_init__(self):
-        amplitudes = _tuple("disturbance.amplitudes", self.amplitudes)
-        frequencies = _tuple("disturbance.frequencies", self.frequencies, positive=True)
-        phases = (0.0,) * len(amplitudes) if self.phases is None else _tuple("disturbance.phases", self.phases)
+        amplitudes = numbers("disturbance.amplitudes", self.amplitudes, allow_scalar=True)
+        frequencies = numbers("disturbance.frequencies", self.frequencies, positive=True, allow_scalar=True)
+        phases = (
+            (0.0,) * len(amplitudes)
+            if self.phases is None
+            else numbers("disturbance.phases", self.phases, allow_scalar=True)
+        )
         if not len(amplitudes) == len(frequencies) == len(phases):
             raise ParameterError(
                 "disturbance.frequencies", frequencies,
@@ -84,18 +104,17 @@ class Impact:
         shape: "half_sine" or "rectangle".
     """
 
-    instants: tuple[float, ...] = (12.0, 18.0, 24.0)
-    amplitude: float = 5.0
-    duration: float = 0.3
-    shape: str = "rectangle"
+    instants: tuple[float, ...] = paper.IMPACT_INSTANTS
+    amplitude: float = paper.IMPACT_AMPLITUDE
+    duration: float = paper.IMPACT_DURATION
+    shape: str = paper.IMPACT_SHAPE
 
     def __post_init__(self):
-        object.__setattr__(self, "instants", _tuple("disturbance.instants", self.instants))
-        if not (math.isfinite(self.amplitude)):
-            raise ParameterError("disturbance.amplitude", self.amplitude, "must be finite")
-        check_positive("disturbance.duration", self.duration, "must be a positive number of seconds")
-        if self.shape not in ("half_sine", "rectangle"):
-            raise ParameterError("disturbance.shape", self.shape, "must be 'half_sine' or 'rectangle'")
+        object.__setattr__(self, "instants", numbers("disturbance.instants", self.instants, allow_scalar=True))
+        object.__setattr__(self, "amplitude", number("disturbance.amplitude", self.amplitude))
+        object.__setattr__(self, "duration", check_positive(
+            "disturbance.duration", self.duration, "must be a positive number of seconds"))
+        choice("disturbance.shape", self.shape, IMPACT_SHAPES)
 
     def __call__(self, t: float) -> float:
         for start in self.instants:
@@ -105,16 +124,40 @@ class Impact:
         return 0.0
 
 
+IMPACT_SHAPES = ("half_sine", "rectangle")
+
+
 @dataclass(frozen=True)
 class Combined:
-    """The sum of several disturbances."""
+    """The sum of several disturbances (in a scenario file: ``kind =
+    "combined"`` with one sub-table per part, named by its kind).
 
-    parts: tuple
+    Attributes:
+        parts: The disturbances to add.
+    """
+
+    parts: tuple = ()
+
+    def __post_init__(self):
+        if not isinstance(self.parts, tuple) or not self.parts or not all(callable(p) for p in self.parts):
+            raise ParameterError("disturbance.parts", self.parts, "expected one or more disturbances")
 
     def __call__(self, t: float):
         return sum(part(t) for part in self.parts)
 
 
 #: Disturbance kinds by the name a scenario file uses.
-DISTURBANCES = {"none": NoDisturbance, "vibratory": Vibratory, "impact": Impact}
+DISTURBANCES = {"none": NoDisturbance, "vibratory": Vibratory, "impact": Impact, "combined": Combined}
+
+
+def kind_of(disturbance) -> str:
+    """The scenario name of a disturbance's kind."""
+    return next(name for name, cls in DISTURBANCES.items() if type(disturbance) is cls)
+
+
+def disturbance_parameters(disturbance) -> dict:
+    """The fields of a disturbance record as plain values (for files)."""
+    if isinstance(disturbance, Combined):
+        return {kind_of(part): disturbance_parameters(part) for part in disturbance.parts}
+    return {f.name: getattr(disturbance, f.name) for f in fields(disturbance) if getattr(disturbance, f.name) is not None}
 

@@ -8,7 +8,7 @@ traceback from inside Pinocchio or numpy to find out.
 from __future__ import annotations
 
 from difflib import get_close_matches
-from typing import Iterable, Sequence
+from typing import Sequence
 
 
 class MobmanError(Exception):
@@ -69,7 +69,7 @@ class ParameterError(MobmanError):
         self.name = name
         self.value = value
         self.allowed = allowed
-        super().__init__(f"{name} = {value!r} is invalid: {allowed}")
+        super().__init__(f"{name} = {value!r}: {allowed}")
 
 
 class SimulationError(MobmanError):
@@ -84,38 +84,3 @@ class SimulationError(MobmanError):
 
 class ScenarioError(MobmanError):
     """A scenario file or dictionary that does not validate."""
-
-
-def check_positive(name: str, value: object, allowed: str = "must be a positive number") -> None:
-    """Raise ParameterError(name, value, allowed) unless value is a finite number > 0."""
-    import math
-
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ParameterError(name, value, allowed)
-
-
-def check_finite_vector(name: str, value: Iterable[float], size: int | None = None):
-    """Return ``value`` as a float numpy vector, or raise ConfigurationError.
-
-    Args:
-        name: What the vector is, used in the message.
-        value: Anything numpy turns into a 1-D array.
-        size: The required length, or None for any.
-    """
-    import math
-
-    import numpy as np
-
-    if isinstance(value, np.ndarray) and value.dtype == np.float64 and value.ndim == 1:
-        array = value
-    else:
-        try:
-            array = np.asarray(value, dtype=float).reshape(-1)
-        except (TypeError, ValueError) as exc:
-            raise ConfigurationError(f"{name} must be a vector of numbers, got {value!r}") from exc
-    if size is not None and array.size != size:
-        raise ConfigurationError(f"{name} must have {size} entries, got {array.size}: {array}")
-    # one sum on the common path; the element-wise test only when it is not finite
-    if not math.isfinite(float(array.sum())) and not np.all(np.isfinite(array)):
-        raise ConfigurationError(f"{name} must be finite, got {array}")
-    return array

@@ -1,7 +1,6 @@
 """Running a scenario, and writing what a run produced.
 
-:func:`build` turns a validated scenario (see :mod:`mobman_pin.scenario`)
-into the objects of the Python API, :func:`run` simulates it, and
+:func:`build` turns a :class:`~mobman_pin.scenario.Scenario` into the objects of the Python API, :func:`run` simulates it, and
 :func:`save_run` writes the result, a CSV and a JSON summary, atomically.
 """
 
@@ -17,17 +16,14 @@ import numpy as np
 import pinocchio as pin
 
 from . import __version__
-from .controller import DecouplingController, PDGains
-from .disturbances import DISTURBANCES
+from .controller import DecouplingController
 from .metrics import tracking_metrics
 from .model import MobileManipulator
 from .observer import DisturbanceObserver
 from .outputs import DecouplingOutputs
-from .references import REFERENCES
 from .results import SimulationResult, write_json
-from .scenario import build_kind
+from .scenario import Scenario
 from .simulator import simulate
-from .uncertainty import ModelUncertainty
 
 
 @dataclass
@@ -42,63 +38,41 @@ class Setup:
     eta0: np.ndarray
 
 
-def load_robot(spec: dict) -> MobileManipulator:
-    """The robot of a scenario's [robot] section."""
-    return MobileManipulator.from_urdf(
-        spec["urdf"] or None,
-        wheels=spec["wheels"],
-        arm=spec["arm"],
-        end_effector=spec["end_effector"],
-        wheel_radius=spec["wheel_radius"] or None,
-    )
-
-
-def build(scenario: dict, robot: MobileManipulator | None = None) -> Setup:
+def build(scenario: Scenario, robot: MobileManipulator | None = None) -> Setup:
     """Build the controller's model, the plant and the controller of a
-    validated scenario. ``robot`` reuses an already loaded nominal model."""
-    nominal = robot if robot is not None else load_robot(scenario["robot"])
-    plant = ModelUncertainty(**scenario["uncertainty"]).apply(nominal)
-    initial = scenario["initial"]
-    q0 = plant.configuration(*initial["base"], initial["wheels"] + initial["arm"])
-    eta0 = np.array(initial["eta"], dtype=float)
-    dt = scenario["dt_control"]
-    form = scenario["observer"]["form"]
-    observer = (
-        None if form == "off" else DisturbanceObserver(nominal, scenario["observer"]["gains"], dt, form)
-    )
-    ctrl = scenario["controller"]
-    outputs = DecouplingOutputs(nominal, np.array(initial["arm"]))
+    scenario. ``robot`` reuses an already loaded nominal model."""
+    nominal = robot if robot is not None else scenario.robot.load()
+    plant = scenario.uncertainty.apply(nominal)
+    initial = scenario.initial
+    q0 = plant.configuration(*initial.base, initial.wheels + initial.arm)
+    eta0 = scenario.eta0
+    dt = scenario.timing.dt_control
+    form = scenario.observer.form
+    observer = None if form == "off" else DisturbanceObserver(nominal, scenario.observer_gains, dt, form)
+    outputs = DecouplingOutputs(nominal, np.array(initial.arm))
     outputs.evaluate(q0, eta0)  # a singular start fails here, before any torque
     controller = DecouplingController(
-        nominal,
-        build_kind(REFERENCES, scenario["reference"]),
-        outputs=outputs,
-        gains=PDGains(kp=_tuple(ctrl["kp"]), kd=_tuple(ctrl["kd"])),
-        observer=observer,
+        nominal, scenario.reference, outputs=outputs, gains=scenario.controller, observer=observer
     )
-    disturbance = build_kind(DISTURBANCES, scenario["disturbance"])
-    return Setup(nominal, plant, controller, disturbance, q0, eta0)
+    return Setup(nominal, plant, controller, scenario.disturbance, q0, eta0)
 
 
-def _tuple(value):
-    return tuple(value) if isinstance(value, list) else value
-
-
-def run(scenario: dict, robot: MobileManipulator | None = None, progress=None) -> SimulationResult:
-    """Simulate a validated scenario; the result's metadata holds the
+def run(scenario: Scenario, robot: MobileManipulator | None = None, progress=None) -> SimulationResult:
+    """Simulate a scenario; the result's metadata holds the resolved
     scenario, the metrics, the versions and the wall time."""
     setup = build(scenario, robot)
+    timing = scenario.timing
     start = time.perf_counter()
     try:
         result = simulate(
             setup.plant,
             setup.q0,
             setup.eta0,
-            scenario["duration"],
+            timing.duration,
             setup.controller,
             disturbance=setup.disturbance,
-            dt_control=scenario["dt_control"],
-            dt_plant=scenario["dt_plant"],
+            dt_control=timing.dt_control,
+            dt_plant=timing.dt_plant,
             progress=progress,
         )
     except Exception as exc:
@@ -110,10 +84,13 @@ def run(scenario: dict, robot: MobileManipulator | None = None, progress=None) -
     return result
 
 
-def _metadata(scenario: dict, result: SimulationResult, wall: float, setup: Setup) -> dict:
-    metrics = tracking_metrics(result, scenario["metrics_start"]).as_dict() if len(result) else {}
+def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: Setup) -> dict:
+    metrics = tracking_metrics(result, scenario.timing.window_start).as_dict() if len(result) else {}
+    if metrics:
+        metrics["window_rule"] = scenario.timing.window_rule
     return {
-        "scenario": scenario,
+        "scenario": scenario.to_dict(),
+        "scenario_file": scenario.source,
         "metrics": metrics,
         "theta_star": setup.controller.outputs.theta_star.tolist(),
         "o_star": setup.controller.outputs.o_star.tolist(),

@@ -5,7 +5,7 @@ the nonholonomic reduction needs: the wheel geometry, the null-space matrix S
 and the indices of the actuated joints. Pinocchio's objects stay Pinocchio's:
 ``robot.model`` and ``robot.data`` are the real thing.
 
-Coordinates (DESIGN.md section 2):
+Coordinates (docs/design.md, "Frames and coordinates"):
 
 - Pinocchio configuration ``q``: the planar root joint (x, y, cos phi, sin phi)
   of the base frame B, then the joints in Pinocchio's order (continuous
@@ -17,6 +17,12 @@ Coordinates (DESIGN.md section 2):
   [N m] on the same joints, in the same order.
 - Pinocchio velocity ``v = S eta`` (nv,): the body twist of B then the joint
   rates.
+
+Pinocchio ``Data``: ``robot.data`` serves the convenience methods called
+from user code. Every consumer in a loop (the plant, the controller's
+outputs and dynamics, the observer, the recorder, the viewer) creates its own
+with :meth:`MobileManipulator.create_data` and passes it, so no two of them
+share scratch space.
 """
 
 from __future__ import annotations
@@ -28,23 +34,17 @@ from typing import Mapping, Sequence
 import numpy as np
 import pinocchio as pin
 
+from . import paper
 from .constraints import WheelGeometry, wheel_geometry_from_axes
-from .exceptions import (
-    ConfigurationError,
-    UnknownNameError,
-    URDFError,
-    WheelGeometryError,
-    check_finite_vector,
-)
+from .exceptions import ConfigurationError, UnknownNameError, URDFError, WheelGeometryError
 from .urdf_io import URDFSource, paper_robot_urdf, read_urdf
-
-#: Joint names of the shipped paper robot.
-PAPER_WHEELS: tuple[str, str] = ("right_wheel_joint", "left_wheel_joint")
-PAPER_ARM: tuple[str, ...] = ("arm_joint_1", "arm_joint_2")
-PAPER_END_EFFECTOR: str = "end_effector"
+from .validation import check_finite_vector
 
 #: Name given to the planar joint added at the root of every robot.
 ROOT_JOINT: str = "root_joint"
+
+#: Largest |cos^2 + sin^2 - 1| accepted in a configuration's rotations.
+NORMALIZATION_TOLERANCE: float = 1e-6
 
 
 @dataclass(frozen=True)
@@ -53,8 +53,9 @@ class ReducedDynamics:
 
     Attributes:
         M: Reduced inertia matrix S^T M S, (k, k), SI units of each joint.
-        C: Reduced nonlinear terms S^T (C + M Sdot eta), (k,): Coriolis,
-            centrifugal and gravity torques [N m].
+        C: Reduced nonlinear terms, the vector S^T (C(q, v) v + g(q) + M Sdot
+            eta), (k,): Coriolis, centrifugal and gravity torques [N m]. (The
+            paper's C~ is this vector; nowhere in the package is C a matrix.)
         E: Input matrix S^T E, (k, k); the identity in eta coordinates.
         F: Disturbance matrix S^T F, (k, k); the identity for torque
             disturbances on the actuated joints.
@@ -73,7 +74,8 @@ class MobileManipulator:
 
     Attributes:
         model: The Pinocchio model (planar root joint, locked joints removed).
-        data: A Pinocchio data for ``model``, used by the methods below.
+        data: A Pinocchio data for ``model``, used by the convenience methods
+            below when no ``data`` is passed; loops create their own.
         wheels: The differential drive geometry read from the URDF.
         wheel_joints: Names of the right and left wheel joints.
         arm_joints: Names of the arm joints, in eta order.
@@ -128,8 +130,8 @@ class MobileManipulator:
         self.A[:, self.eta_velocity_indices[:2]] = rows[:, 3:5]
         self._identity = np.eye(self.k)
         self._identity.setflags(write=False)  # E~ = F~ = I, shared read-only
-        self._generalized_torque = np.zeros(model.nv)  # base rows stay 0: the base is not actuated
-        self._zero_drift = np.zeros(3)
+        self._constraint_drift = np.zeros(3)  # -Adot v: A is constant in these coordinates
+        self._constraint_drift.setflags(write=False)
         self._St = np.ascontiguousarray(self.S.T)
 
     # ------------------------------------------------------------------ loading
@@ -137,9 +139,9 @@ class MobileManipulator:
     def from_urdf(
         cls,
         path: str | Path | None = None,
-        wheels: Sequence[str] = PAPER_WHEELS,
-        arm: Sequence[str] = PAPER_ARM,
-        end_effector: str = PAPER_END_EFFECTOR,
+        wheels: Sequence[str] = paper.WHEEL_JOINTS,
+        arm: Sequence[str] = paper.ARM_JOINTS,
+        end_effector: str = paper.END_EFFECTOR,
         *,
         wheel_radius: float | None = None,
         locked_positions: Mapping[str, float] | None = None,
@@ -274,11 +276,37 @@ class MobileManipulator:
         """Pinocchio velocity v = S eta (eq. 3), (nv,)."""
         return self.S @ eta
 
-    def check_state(self, q, eta) -> tuple[np.ndarray, np.ndarray]:
-        """Validate a state (q, eta) and return it as float arrays."""
+    def create_data(self) -> pin.Data:
+        """A fresh Pinocchio ``Data`` for this robot's model."""
+        return self.model.createData()
+
+    def check_configuration(self, q) -> np.ndarray:
+        """Validate a configuration and return it as a float array.
+
+        Raises:
+            ConfigurationError: Wrong length, not finite, or a rotation stored
+                as (cos, sin) that is not a unit pair to NORMALIZATION_TOLERANCE
+                (the planar root's (q[2], q[3]), continuous joints).
+        """
         q = check_finite_vector("q", q, self.model.nq)
-        eta = check_finite_vector("eta", eta, self.k)
-        return q, eta
+        if not pin.isNormalized(self.model, q, NORMALIZATION_TOLERANCE):
+            bad = []
+            for name, joint in zip(self.model.names, self.model.joints):
+                if joint.nq == joint.nv + 1:  # planar root, continuous joints: (..., cos, sin)
+                    c, s = q[joint.idx_q + joint.nq - 2 : joint.idx_q + joint.nq]
+                    if abs(c * c + s * s - 1.0) > NORMALIZATION_TOLERANCE:
+                        bad.append(f"{name} (cos, sin) = ({c:.6g}, {s:.6g}), norm {np.hypot(c, s):.6g}")
+            raise ConfigurationError(
+                f"q is not a valid configuration: {'; '.join(bad) or 'not normalized'}; rotations are "
+                f"stored as unit (cos, sin) pairs to {NORMALIZATION_TOLERANCE:g}: build q with "
+                "robot.configuration(x, y, phi, joints) or pinocchio.normalize"
+            )
+        return q
+
+    def check_state(self, q, eta) -> tuple[np.ndarray, np.ndarray]:
+        """Validate a state (q, eta) and return it as float arrays (see
+        :meth:`check_configuration`)."""
+        return self.check_configuration(q), check_finite_vector("eta", eta, self.k)
 
     # ----------------------------------------------------------------- dynamics
     def reduced_dynamics(self, q: np.ndarray, eta: np.ndarray) -> ReducedDynamics:
@@ -288,14 +316,15 @@ class MobileManipulator:
         (``nonLinearEffects``); S is constant here so Sdot = 0.
         """
         q, eta = self.check_state(q, eta)
-        M, C = self._reduced_terms(q, eta)
+        M, C = self.mass_and_bias(q, eta, self.data)
         return ReducedDynamics(M=M, C=C, E=self._identity, F=self._identity)
 
-    def _reduced_terms(self, q: np.ndarray, eta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(M~, C~) without input checks; the hot path of the simulator."""
+    def mass_and_bias(self, q: np.ndarray, eta: np.ndarray, data: pin.Data) -> tuple[np.ndarray, np.ndarray]:
+        """(M~ (k, k), C~ (k,)) of eq. 4 computed in ``data``, without input
+        checks: the controller's hot path."""
         S, St = self.S, self._St
-        M = pin.crba(self.model, self.data, q)
-        nle = pin.nonLinearEffects(self.model, self.data, q, S @ eta)
+        M = pin.crba(self.model, data, q)
+        nle = pin.nonLinearEffects(self.model, data, q, S @ eta)
         return St @ M @ S, St @ nle
 
     def forward_dynamics(self, q, eta, tau, d=None) -> np.ndarray:
@@ -315,8 +344,11 @@ class MobileManipulator:
         rhs = tau if d is None else tau + check_finite_vector("d", d, self.k)
         return self.state_derivative(q, eta, rhs)[self.model.nv :]
 
-    def state_derivative(self, q: np.ndarray, eta: np.ndarray, torque: np.ndarray) -> np.ndarray:
-        """[v = S eta (nv,), etadot (k,)] stacked, for the integrator; no input checks.
+    def state_derivative(
+        self, q: np.ndarray, eta: np.ndarray, torque: np.ndarray, data: pin.Data | None = None
+    ) -> np.ndarray:
+        """[v = S eta (nv,), etadot (k,)] stacked, for the integrator; no input
+        checks. ``data`` is the caller's own (the plant's); None uses robot.data.
 
         etadot = M~^-1 (torque - C~) is solved by Pinocchio: with A constant
         and S spanning its null space, S M~^-1 S^T is the velocity block of
@@ -327,12 +359,14 @@ class MobileManipulator:
         robot this small); tests/test_model.py checks that it equals
         solve(M~, torque - C~) from :meth:`reduced_dynamics`.
         """
-        model, data = self.model, self.data
+        model = self.model
+        data = self.data if data is None else data
         v = self.S @ eta
         pin.crba(model, data, q)
         pin.nonLinearEffects(model, data, q, v)
-        self._generalized_torque[self.eta_velocity_indices] = torque
-        a = pin.forwardDynamics(model, data, self._generalized_torque, self.A, self._zero_drift)
+        generalized_torque = np.zeros(model.nv)  # the base rows stay 0: the base is not actuated
+        generalized_torque[self.eta_velocity_indices] = torque
+        a = pin.forwardDynamics(model, data, generalized_torque, self.A, self._constraint_drift)
         return np.concatenate((v, a[self.eta_velocity_indices]))
 
     def kinetic_energy(self, q: np.ndarray, eta: np.ndarray) -> float:
@@ -345,10 +379,13 @@ class MobileManipulator:
         return float(pin.computePotentialEnergy(self.model, self.data, q))
 
     # --------------------------------------------------------------- kinematics
-    def end_effector_position(self, q: np.ndarray) -> np.ndarray:
-        """End-effector position in the world (3,) in [m]."""
-        pin.framesForwardKinematics(self.model, self.data, q)
-        return self.data.oMf[self.end_effector_id].translation.copy()
+    def end_effector_position(self, q: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
+        """End-effector position in the world (3,) in [m]; q is checked
+        unless the caller passes its own ``data`` (a loop on trusted states)."""
+        if data is None:
+            q, data = self.check_configuration(q), self.data
+        pin.framesForwardKinematics(self.model, data, q)
+        return data.oMf[self.end_effector_id].translation.copy()
 
     def axle_midpoint_velocity(self, q: np.ndarray, eta: np.ndarray) -> np.ndarray:
         """World-frame velocity (x, y) of the axle midpoint P0 in [m/s]."""

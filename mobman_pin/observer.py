@@ -23,22 +23,45 @@ observer; :func:`paper_observer_gains` reads them as 20, 20, 100, 100 1/s.
 
 from __future__ import annotations
 
-
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import ParameterError, check_positive
+from . import paper
+from .exceptions import ParameterError
 from .model import MobileManipulator
-
-#: The paper's L, gains per control sample.
-PAPER_GAINS_PER_SAMPLE: tuple[float, ...] = (0.02, 0.02, 0.1, 0.1)
+from .validation import check_positive, choice, numbers
 
 OBSERVER_FORMS = ("momentum", "literal")
 
 
-def paper_observer_gains(dt: float = 1e-3) -> np.ndarray:
-    """The paper's L read as rates in [1/s] at control period dt [s]."""
-    return np.array(PAPER_GAINS_PER_SAMPLE) / dt
+def paper_observer_gains(dt: float = paper.CONTROL_PERIOD, n_arm: int = len(paper.ARM_JOINTS)) -> np.ndarray:
+    """The paper's L read as rates in [1/s] at control period dt [s]: its
+    per-sample gain for the wheels on both wheels, its arm gain on every one
+    of the ``n_arm`` arm joints."""
+    per_sample = [paper.OBSERVER_GAIN_PER_SAMPLE_WHEELS] * 2 + [paper.OBSERVER_GAIN_PER_SAMPLE_ARM] * n_arm
+    return np.array(per_sample) / dt
+
+
+def check_observer_gains(gains, k: int, dt: float) -> np.ndarray:
+    """L as a (k,) array in [1/s], or ParameterError ``observer.gains``.
+
+    Every l_i must be > 0 and l_i dt <= 1: an observer faster than one sample
+    would act on data it cannot have yet.
+    """
+    dt = check_positive("dt_control", dt, "must be a positive number of seconds")
+    if isinstance(gains, np.ndarray):
+        gains = gains.reshape(-1).tolist()
+    values = numbers("observer.gains", gains)
+    if len(values) != k:
+        raise ParameterError("observer.gains", list(values), f"expected {k} numbers, one per joint")
+    if not all(g > 0 for g in values):
+        raise ParameterError("observer.gains", list(values), "every l_i must be > 0 [1/s]")
+    if any(g * dt > 1.0 for g in values):
+        raise ParameterError(
+            "observer.gains", list(values),
+            f"every l_i * dt_control must be <= 1 (l_i <= {1.0 / dt:g} 1/s at dt_control = {dt} s)",
+        )
+    return np.array(values)
 
 
 class DisturbanceObserver:
@@ -54,19 +77,8 @@ class DisturbanceObserver:
     """
 
     def __init__(self, robot: MobileManipulator, gains, dt: float, form: str = "momentum"):
-        if form not in OBSERVER_FORMS:
-            raise ParameterError("observer.form", form, f"must be one of {OBSERVER_FORMS}")
-        check_positive("dt_control", dt, "must be a positive number of seconds")
-        gains = np.asarray(gains, dtype=float).reshape(-1)
-        if gains.shape != (robot.k,):
-            raise ParameterError("observer.gains", gains.tolist(), f"needs {robot.k} entries, one per joint")
-        if not np.all(np.isfinite(gains)) or np.any(gains <= 0):
-            raise ParameterError("observer.gains", gains.tolist(), "every l_i must be > 0 [1/s]")
-        if np.any(gains * dt > 1.0):
-            raise ParameterError(
-                "observer.gains", gains.tolist(),
-                f"every l_i * dt must be <= 1 at dt = {dt} s (l_i <= {1.0 / dt:g} 1/s)",
-            )
+        choice("observer.form", form, OBSERVER_FORMS)
+        gains = check_observer_gains(gains, robot.k, dt)
         self.robot = robot
         self.gains = gains
         self.dt = float(dt)
@@ -80,14 +92,16 @@ class DisturbanceObserver:
     def reset(self) -> None:
         """Forget the past: the next update only initialises."""
         self.estimate = np.zeros(self.robot.k)
-        self._previous = None
+        self._previous_momentum_term = None  # p_{k-1} / T + beta_{k-1} / 2 ("momentum")
+        self._previous_eta = None  # eta_{k-1} ("literal")
 
     def _beta(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """S^T (C(q, v)^T v - g(q)) = Mdot~ eta - C~ [N m]."""
+        """S^T (C(q, v)^T v - g(q)) = Mdot~ eta - C~ [N m], with C(q, v) the
+        Coriolis matrix of the full model."""
         model, data = self.robot.model, self._data
-        C = pin.computeCoriolisMatrix(model, data, q, v)
+        coriolis_matrix = pin.computeCoriolisMatrix(model, data, q, v)
         g = pin.computeGeneralizedGravity(model, data, q)
-        return self._St @ (v @ C - g)
+        return self._St @ (v @ coriolis_matrix - g)
 
     def update(self, q, eta, M, C, tau_previous) -> np.ndarray:
         """New estimate d_hat (k,) [N m] from the state now and the torque
@@ -102,14 +116,14 @@ class DisturbanceObserver:
             # lumped d over the period = (p_k - p_k-1)/T - tau - (beta_k + beta_k-1)/2
             half_beta = 0.5 * self._beta(q, self.robot.S @ eta)
             scaled_p = (M @ eta) * self._inv_dt
-            if self._previous is not None:
-                lumped = scaled_p - half_beta - self._previous - tau_previous
+            if self._previous_momentum_term is not None:
+                lumped = scaled_p - half_beta - self._previous_momentum_term - tau_previous
                 self.estimate = self.estimate + self.blend * (lumped - self.estimate)
-            self._previous = scaled_p + half_beta
+            self._previous_momentum_term = scaled_p + half_beta
         else:
-            if self._previous is not None:
-                etadot = (eta - self._previous) * self._inv_dt
+            if self._previous_eta is not None:
+                etadot = (eta - self._previous_eta) * self._inv_dt
                 lumped = M @ etadot + C - tau_previous  # eq. 19 with measured etadot
                 self.estimate = self.estimate + self.blend * (lumped - self.estimate)
-            self._previous = eta.copy()
+            self._previous_eta = eta.copy()
         return self.estimate

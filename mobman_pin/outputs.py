@@ -37,15 +37,16 @@ class OutputState:
     Attributes:
         y: Outputs (p,) [m]: y1 (2,) in the world, then y2 in B.
         ydot: Phi eta (p,) [m/s].
-        drift: Phidot eta (p,) [m/s^2], the output acceleration at etadot = 0.
+        phidot_eta: Phidot eta (p,) [m/s^2], the output acceleration at etadot = 0.
         rotation: R(phi) (2, 2), to map y2 into the world.
         blocks: (Phi_v (2, 2), Phi_r), the diagonal blocks of Phi (eq. 13).
     """
 
-    __slots__ = ("y", "ydot", "drift", "rotation", "blocks")
+    __slots__ = ("y", "ydot", "phidot_eta", "rotation", "blocks")
 
-    def __init__(self, y, ydot, drift, rotation, blocks):
-        self.y, self.ydot, self.drift, self.rotation, self.blocks = y, ydot, drift, rotation, blocks
+    def __init__(self, y, ydot, phidot_eta, rotation, blocks):
+        self.y, self.ydot, self.phidot_eta = y, ydot, phidot_eta
+        self.rotation, self.blocks = rotation, blocks
 
     @property
     def Phi(self) -> np.ndarray:
@@ -134,7 +135,7 @@ def _arm_jacobian(robot: MobileManipulator, theta: np.ndarray) -> np.ndarray:
     """Position Jacobian rows (y2 rows) of the end effector w.r.t. the arm, in B."""
     rows = arm_jacobian_rows(len(robot.arm_joints))
     q = robot.configuration(0.0, 0.0, 0.0, np.concatenate([np.zeros(2), theta]))
-    data = robot.model.createData()
+    data = robot.create_data()
     J = pin.computeFrameJacobian(robot.model, data, q, robot.end_effector_id, _LWA)
     return J[rows, robot.eta_velocity_indices[2:]]
 
@@ -171,10 +172,9 @@ class DecouplingOutputs:
             else np.asarray(theta_star, dtype=float)
         )
         q_star = robot.configuration(0.0, 0.0, 0.0, np.concatenate([np.zeros(2), self.theta_star]))
-        self.o_star = robot.end_effector_position(q_star)[self.rows].copy()
-
         self.model = robot.model
-        self.data = robot.model.createData()  # private: the controller's own pass
+        self.data = robot.create_data()  # private: the controller's own pass
+        self.o_star = robot.end_effector_position(q_star, self.data)[self.rows].copy()
         self.ee_frame = robot.end_effector_id
         self.arm_columns = robot.eta_velocity_indices[2:]
         self.p = 2 + len(robot.arm_joints)
@@ -240,7 +240,7 @@ class DecouplingOutputs:
         ay = aey - w * vbx - 2.0 * w * rdx - w * w * ry
         n = Jb.shape[0]
         y2 = [c * rx + s * ry, c * ry - s * rx, rz][:n]
-        drift2 = [c * ax + s * ay, c * ay - s * ax, aez][:n]
+        phidot_eta2 = [c * ax + s * ay, c * ay - s * ax, aez][:n]
         o = self.o_star.tolist()
 
         if check:
@@ -252,7 +252,7 @@ class DecouplingOutputs:
         return OutputState(
             y=np.array([x0 + c * ox - s * oy, y0 + s * ox + c * oy] + [a - b for a, b in zip(y2, o)]),
             ydot=np.array([y1dx, y1dy] + y2dot),
-            drift=np.array([-w * y1dy, w * y1dx] + drift2),
+            phidot_eta=np.array([-w * y1dy, w * y1dx] + phidot_eta2),
             rotation=np.array([[c, -s], [s, c]]),
             blocks=(Phi_v, Jb),
         )

@@ -10,20 +10,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
-from .exceptions import ParameterError, check_positive
+from . import paper
+from .validation import check_positive, number, numbers
+
+
+class Reference(Protocol):
+    """A desired trajectory of the platform point y1 in the world plane."""
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(position [m], velocity [m/s], acceleration [m/s^2]), each (2,), at t [s]."""
+        ...
 
 
 def _point(name: str, value) -> tuple[float, float]:
-    try:
-        x, y = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise ParameterError(name, value, "must be a pair of numbers (x, y) in m") from None
-    if not (math.isfinite(x) and math.isfinite(y)):
-        raise ParameterError(name, value, "must be finite")
-    return x, y
+    return numbers(name, value, 2)  # type: ignore[return-value]
 
 
 @dataclass(frozen=True)
@@ -37,15 +41,16 @@ class Circle:
         phase: Angle at t = 0 [rad].
     """
 
-    center: tuple[float, float] = (3.0, 3.0)
-    radius: float = 2.0
-    angular_rate: float = 1.0
+    center: tuple[float, float] = paper.CIRCLE_CENTER
+    radius: float = paper.CIRCLE_RADIUS
+    angular_rate: float = paper.CIRCLE_RATE
     phase: float = 0.0
 
     def __post_init__(self):
         object.__setattr__(self, "center", _point("reference.center", self.center))
-        check_positive("reference.radius", self.radius)
-        check_positive("reference.angular_rate", self.angular_rate)
+        object.__setattr__(self, "radius", check_positive("reference.radius", self.radius))
+        object.__setattr__(self, "angular_rate", check_positive("reference.angular_rate", self.angular_rate))
+        object.__setattr__(self, "phase", number("reference.phase", self.phase))
 
     def __call__(self, t: float):
         w, a = self.angular_rate, self.angular_rate * t + self.phase
@@ -68,14 +73,14 @@ class FigureEight:
         angular_rate: w in [rad/s].
     """
 
-    center: tuple[float, float] = (3.0, 3.0)
+    center: tuple[float, float] = paper.CIRCLE_CENTER
     size: float = 2.0
     angular_rate: float = 0.5
 
     def __post_init__(self):
         object.__setattr__(self, "center", _point("reference.center", self.center))
-        check_positive("reference.size", self.size)
-        check_positive("reference.angular_rate", self.angular_rate)
+        object.__setattr__(self, "size", check_positive("reference.size", self.size))
+        object.__setattr__(self, "angular_rate", check_positive("reference.angular_rate", self.angular_rate))
 
     def __call__(self, t: float):
         w, a = self.angular_rate, self.size

@@ -4,31 +4,23 @@ impact disturbances with model uncertainty; figures 3-8 and the results table.
 
 from __future__ import annotations
 
-import copy
 import time
 from pathlib import Path
 from typing import Callable
 
-from .experiment import load_robot, run, save_run, versions
+from . import paper
+from .experiment import run, save_run, versions
+from .interrupts import deferred
 from .metrics import TrackingMetrics, tracking_metrics
 from .results import SimulationResult, atomic_write, write_json
-from .scenario import load_scenario, paper_scenario
-
-#: What the paper prints (section 5), in [m]; None where it prints nothing.
-PAPER_NUMBERS = {
-    ("vibratory", "PD"): (1.21e-3, 1.21e-3),
-    ("vibratory", "PD-DOB"): (1.34e-3, 1.34e-3),  # "less than 1.34 mm", as printed
-    ("impact", "PD"): (5.62e-2, 11.16e-2),
-    ("impact", "PD-DOB"): (3.12e-3, 6.23e-3),
-}
+from .scenario import ObserverSettings, Scenario, load_scenario, paper_scenario
 
 EXPERIMENTS = (("vibratory", "paper_vibratory", (3, 4, 5)), ("impact", "paper_impact", (6, 7, 8)))
 
 
-def controller_variants(scenario: dict) -> dict[str, dict]:
+def controller_variants(scenario: Scenario) -> dict[str, Scenario]:
     """PD (observer off) and PD-DOB (the scenario's observer) of one scenario."""
-    pd = copy.deepcopy(scenario)
-    pd["observer"]["form"] = "off"
+    pd = scenario.replace(observer=ObserverSettings("off", scenario.observer.gains))
     return {"PD": pd, "PD-DOB": scenario}
 
 
@@ -59,19 +51,22 @@ def reproduce(
     rows, figures, runs = [], {}, {}
     for label, scenario_name, numbers in EXPERIMENTS:
         scenario = load_scenario(paper_scenario(scenario_name), overrides)
-        robot = robot or load_robot(scenario["robot"])
+        robot = robot or scenario.robot.load()
+        window = scenario.timing.window_start
         results: dict[str, SimulationResult] = {}
         for controller, variant in controller_variants(scenario).items():
             tag = f"{label}_{controller.lower().replace('-', '_')}"
-            results[controller] = run(variant, robot, progress(tag, variant["duration"]) if progress else None)
-            if results[controller].partial:  # Ctrl-C: keep what was computed, stop the whole job
-                save_run(results[controller], out / "runs", f"{tag}_partial")
+            duration = variant.timing.duration
+            results[controller] = run(variant, robot, progress(tag, duration) if progress else None)
+            if results[controller].partial:  # a signal: keep what was computed, stop the whole job
+                with deferred():
+                    save_run(results[controller], out / "runs", f"{tag}_partial")
                 raise KeyboardInterrupt
-            save_run(results[controller], out / "runs", tag)
+            with deferred():
+                save_run(results[controller], out / "runs", tag)
             runs[tag] = str(out / "runs" / f"{tag}.npz")
-            metrics = tracking_metrics(results[controller], scenario["metrics_start"])
+            metrics = tracking_metrics(results[controller], window)
             rows.append(_row(label, controller, metrics, results[controller]))
-        window = scenario["metrics_start"]
         pd, dob = results["PD"], results["PD-DOB"]
         f_d, f_e, f_t = numbers
         figures[f"fig{f_d}"] = plots.plot_disturbances(
@@ -99,8 +94,9 @@ def reproduce(
         "wall_time_s": time.perf_counter() - start,
         "versions": versions(),
     }
-    write_json(out / "results.json", summary)
-    atomic_write(out / "results.md", lambda h: h.write(results_table(summary) + "\n"), binary=False)
+    with deferred():
+        write_json(out / "results.json", summary)
+        atomic_write(out / "results.md", lambda h: h.write(results_table(summary) + "\n"), binary=False)
     return summary
 
 
@@ -115,7 +111,7 @@ def _recording(robot, result, path: Path) -> Path | None:
 
 
 def _row(label: str, controller: str, m: TrackingMetrics, result: SimulationResult) -> dict:
-    paper = PAPER_NUMBERS[(label, controller)]
+    reported = paper.REPORTED_ERRORS[(label, controller)]
     return {
         "disturbance": label,
         "controller": controller,
@@ -125,8 +121,8 @@ def _row(label: str, controller: str, m: TrackingMetrics, result: SimulationResu
         "rms_ey_m": m.rms_ey,
         "peak_tau_after_transient_Nm": list(m.peak_tau),
         "peak_tau_whole_run_Nm": list(m.peak_tau_all),
-        "paper_max_ex_m": paper[0],
-        "paper_max_ey_m": paper[1],
+        "paper_max_ex_m": reported[0],
+        "paper_max_ey_m": reported[1],
         "wall_time_s": result.metadata.get("wall_time_s"),
     }
 

@@ -109,9 +109,16 @@ class SimulationResult:
                 info = json.loads(str(archive["info_json"]))
         except FileNotFoundError as exc:
             raise MobmanError(f"result file {path} does not exist") from exc
-        except (OSError, KeyError, ValueError) as exc:
+        except (OSError, KeyError, ValueError, EOFError, TypeError) as exc:
             raise MobmanError(f"{path} is not a mobman_pin result file: {exc}") from exc
-        return cls(**arrays, **info)
+        except Exception as exc:  # zipfile and numpy raise many kinds on a damaged archive
+            raise MobmanError(f"{path} is not a mobman_pin result file ({type(exc).__name__}: {exc})") from exc
+        if not isinstance(info, dict) or set(info) - {"joint_names", "partial", "message", "metadata"}:
+            raise MobmanError(f"{path} is not a mobman_pin result file: unexpected header {info!r:.80}")
+        try:
+            return cls(**arrays, **info)
+        except (TypeError, ValueError) as exc:
+            raise MobmanError(f"{path} is not a mobman_pin result file: {exc}") from exc
 
     def to_csv(self, path: str | Path) -> Path:
         """Write the main signals as CSV (atomically): t, ee, ee_des, tau, d, d_hat."""
@@ -137,8 +144,12 @@ class SimulationResult:
 def atomic_write(path: Path, write: Callable, binary: bool) -> None:
     """Call ``write(handle)`` on a temporary file beside ``path``, then rename.
 
+    The file appears whole or not at all: on any failure (a full disk, an
+    interrupt) the temporary file is removed and ``path`` is left as it was.
+
     Raises:
-        MobmanError: The folder cannot be written.
+        MobmanError: The folder cannot be written, or the write failed
+            (the message names the file and the cause).
     """
     path = Path(path)
     try:
@@ -149,12 +160,41 @@ def atomic_write(path: Path, write: Callable, binary: bool) -> None:
     try:
         with os.fdopen(fd, "wb" if binary else "w") as handle:
             write(handle)
+            handle.flush()
+            os.fsync(handle.fileno())
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
         os.replace(tmp, path)
+    except OSError as exc:
+        _remove(tmp)
+        raise MobmanError(f"cannot write {path}: {exc.strerror or exc}; nothing was written") from exc
     except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        _remove(tmp)
         raise
+
+
+def _remove(tmp: str) -> None:
+    try:
+        os.unlink(tmp)
+    except FileNotFoundError:
+        pass
+
+
+def check_writable(folder: str | Path) -> Path:
+    """Create ``folder`` if needed and check that a file can be written in it,
+    before any long computation whose results would go there.
+
+    Raises:
+        MobmanError: It cannot be created or written (the cause named).
+    """
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".mobman_write_check.", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise MobmanError(f"cannot write to {folder}: {exc.strerror or exc}") from exc
+    return folder
 
 
 def _umask() -> int:

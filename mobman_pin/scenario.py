@@ -1,30 +1,52 @@
-"""Scenarios: one experiment, as a TOML file or a dictionary, validated whole.
+"""Scenarios: one experiment as a frozen record, read from TOML, validated once.
 
-A scenario names the robot, the initial state, the reference, the controller
-gains, the observer, the disturbance, the model uncertainty and the timing.
-Every key has a default (the paper's setting), so a file only says what it
-changes. Validation happens before anything runs: an unknown key is refused
-with the nearest valid name, a wrong type or range names the key, the value
-and what is allowed. Angles may be written as numbers (rad) or as strings
-such as "pi/2" or "-pi/4".
+A :class:`Scenario` is composed of the package's own records, each of which
+validates itself when it is built:
 
-The paper's two experiments ship as ``paper_vibratory.toml`` and
-``paper_impact.toml`` (see :func:`paper_scenario`).
+- :class:`Timing` (top-level keys ``duration``, ``dt_control``, ``dt_plant``,
+  ``metrics_start``), :class:`RobotSpec` (``[robot]``),
+  :class:`InitialState` (``[initial]``), :class:`ObserverSettings`
+  (``[observer]``) are defined here;
+- the reference (``[reference]``, :mod:`mobman_pin.references`), the PD gains
+  (``[controller]``, :class:`~mobman_pin.controller.PDGains`), the disturbance
+  (``[disturbance]``, :mod:`mobman_pin.disturbances`) and the model
+  uncertainty (``[uncertainty]``, :class:`~mobman_pin.uncertainty.ModelUncertainty`)
+  are the records the Python API uses.
+
+The scenario itself checks only what spans two records (the number of arm
+joints against the initial angles, the gains and the observer rates). Every
+default is the paper's setting (:mod:`mobman_pin.paper`), so a file says only
+what it changes. :meth:`Scenario.from_dict` maps a TOML table onto the
+records: an unknown key is refused with the nearest valid name, a wrong type
+or range names the key, the value and what is allowed (as a
+:class:`~mobman_pin.exceptions.ScenarioError`). Angles may be written as
+numbers (rad) or strings such as ``"pi/2"`` or ``"-pi/4"``.
+:meth:`Scenario.to_dict` gives the resolved table back; it loads again to an
+equal scenario.
 """
 
 from __future__ import annotations
 
-import copy
 import dataclasses
-import math
-import re
-from difflib import get_close_matches
+import hashlib
+import json
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from .disturbances import DISTURBANCES
-from .exceptions import MobmanError, ScenarioError
-from .references import REFERENCES
+import numpy as np
+
+from . import paper
+from .controller import PDGains
+from .disturbances import DISTURBANCES, Combined, NoDisturbance, disturbance_parameters, kind_of
+from .exceptions import ParameterError, ScenarioError
+from .model import MobileManipulator
+from .observer import OBSERVER_FORMS, check_observer_gains, paper_observer_gains
+from .references import REFERENCES, Circle
+from .simulator import control_substeps
+from .uncertainty import ModelUncertainty
+from .urdf_io import tiago_urdf
+from .validation import check_positive, choice, names, number, numbers, suggest, text
 
 try:  # Python 3.11+
     import tomllib
@@ -32,225 +54,375 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
-OBSERVER_CHOICES = ("off", "momentum", "literal")
+OBSERVER_CHOICES = ("off", *OBSERVER_FORMS)
 
-# The defaults: the paper's setting (section 5, DESIGN.md sections 4-6).
-DEFAULTS: dict[str, Any] = {
-    "name": "scenario",
-    "description": "",
-    "duration": 30.0,
-    "dt_control": 1e-3,
-    "dt_plant": 1e-3,
-    "metrics_start": 10.0,
-    "robot": {
-        "urdf": "",
-        "wheels": ["right_wheel_joint", "left_wheel_joint"],
-        "arm": ["arm_joint_1", "arm_joint_2"],
-        "end_effector": "end_effector",
-        "wheel_radius": 0.0,
-    },
-    "initial": {
-        "base": [6.0, 4.0, "pi/2"],
-        "wheels": [0.0, 0.0],
-        "arm": ["-pi/4", "pi/4"],
-        "eta": [],
-    },
-    "reference": {"kind": "circle"},
-    "controller": {"kp": 100.0, "kd": 70.0},
-    "observer": {"form": "momentum", "gains": [20.0, 20.0, 100.0, 100.0]},
-    "disturbance": {"kind": "none"},
-    "uncertainty": {"base_mass_scale": 1.2, "arm_mass_scale": 1.3, "payload": 0.5},
-}
-
-_ANGLE = re.compile(r"^\s*([+-]?)\s*(\d*\.?\d*)\s*\*?\s*pi\s*(?:/\s*(\d+\.?\d*))?\s*$")
+#: ``robot.urdf`` names that are not paths: "" the shipped robot, "tiago" TIAGo
+#: from example-robot-data.
+NAMED_URDFS = ("", "tiago")
 
 
-def parse_number(key: str, value: Any) -> float:
-    """A finite float from a number or an angle string like "-pi/4"."""
-    if isinstance(value, bool):
-        raise ScenarioError(f"{key} = {value!r}: expected a number")
-    if isinstance(value, (int, float)):
-        number = float(value)
-    elif isinstance(value, str) and (match := _ANGLE.match(value)):
-        sign, factor, divisor = match.groups()
-        number = (-1 if sign == "-" else 1) * float(factor or 1) * math.pi / float(divisor or 1)
-    else:
-        raise ScenarioError(f"{key} = {value!r}: expected a number (angles may be written 'pi/2')")
-    if not math.isfinite(number):
-        raise ScenarioError(f"{key} = {value!r}: must be finite")
-    return number
+# ------------------------------------------------------------------ records
+@dataclass(frozen=True)
+class Timing:
+    """How long and how finely a scenario runs.
+
+    Attributes:
+        duration: Simulated time [s].
+        dt_control: Control (and observer) period [s]; the torque is held over it.
+        dt_plant: Integrator step [s]; dt_control must be a whole multiple of it.
+        metrics_start: Start of the metrics window [s], or None for the
+            default, min(10 s, duration / 2) (see :attr:`window_start`).
+    """
+
+    duration: float = paper.DURATION
+    dt_control: float = paper.CONTROL_PERIOD
+    dt_plant: float = paper.CONTROL_PERIOD
+    metrics_start: float | None = None
+
+    def __post_init__(self):
+        for name in ("duration", "dt_control", "dt_plant"):
+            object.__setattr__(self, name, number(name, getattr(self, name), positive=True))
+        control_substeps(self.dt_control, self.dt_plant)
+        if self.metrics_start is not None:
+            start = number("metrics_start", self.metrics_start)
+            if not 0 <= start < self.duration:
+                raise ParameterError("metrics_start", self.metrics_start,
+                                     f"must be in [0, duration = {self.duration:g})")
+            object.__setattr__(self, "metrics_start", start)
+
+    @property
+    def window_start(self) -> float:
+        """Start of the metrics window [s]: metrics_start, or by default the
+        paper's 10 s after the transient, moved to duration / 2 for short runs."""
+        if self.metrics_start is not None:
+            return self.metrics_start
+        return min(paper.METRICS_START, 0.5 * self.duration)
+
+    @property
+    def window_rule(self) -> str:
+        """How :attr:`window_start` was chosen, for the result's JSON."""
+        if self.metrics_start is not None:
+            return "metrics_start as given"
+        return f"default: min({paper.METRICS_START:g} s, duration / 2)"
 
 
-def _numbers(key: str, value: Any, length: int | None = None) -> list[float]:
-    if not isinstance(value, list):
-        raise ScenarioError(f"{key} = {value!r}: expected a list of numbers")
-    if length is not None and len(value) != length:
-        raise ScenarioError(f"{key} = {value!r}: expected {length} numbers, got {len(value)}")
-    return [parse_number(f"{key}[{i}]", v) for i, v in enumerate(value)]
+@dataclass(frozen=True)
+class RobotSpec:
+    """Which robot a scenario drives.
 
+    Attributes:
+        urdf: URDF path; "" for the shipped paper robot, "tiago" for TIAGo
+            from example-robot-data. A relative path in a file is relative
+            to that file.
+        wheels: Right and left wheel joint names.
+        arm: Arm joint names, base outwards.
+        end_effector: End-effector frame name.
+        wheel_radius: Wheel radius [m], or None to read it from the URDF.
+        locked: Positions [rad or m] of locked joints, as (name, value) pairs.
+    """
 
-def _strings(key: str, value: Any) -> list[str]:
-    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-        raise ScenarioError(f"{key} = {value!r}: expected a list of names")
-    return list(value)
+    urdf: str = ""
+    wheels: tuple[str, ...] = paper.WHEEL_JOINTS
+    arm: tuple[str, ...] = paper.ARM_JOINTS
+    end_effector: str = paper.END_EFFECTOR
+    wheel_radius: float | None = None
+    locked: tuple[tuple[str, float], ...] = ()
 
+    def __post_init__(self):
+        object.__setattr__(self, "urdf", text("robot.urdf", self.urdf))
+        object.__setattr__(self, "wheels", names("robot.wheels", self.wheels, 2))
+        arm = names("robot.arm", self.arm)
+        if len(set(arm) | set(self.wheels)) != len(arm) + 2:
+            raise ParameterError("robot.arm", list(arm), "a joint is named twice in wheels + arm")
+        object.__setattr__(self, "arm", arm)
+        object.__setattr__(self, "end_effector", text("robot.end_effector", self.end_effector))
+        if self.wheel_radius is not None:
+            object.__setattr__(self, "wheel_radius", check_positive(
+                "robot.wheel_radius", self.wheel_radius, "must be > 0 [m] (omit it to read the URDF)"))
+        locked = dict(self.locked) if isinstance(self.locked, dict) else self.locked
+        if isinstance(locked, dict):
+            locked = tuple(locked.items())
+        if not isinstance(locked, tuple) or not all(isinstance(p, tuple) and len(p) == 2 for p in locked):
+            raise ParameterError("robot.locked", self.locked, "expected a table of joint = position")
+        object.__setattr__(self, "locked", tuple(
+            (text("robot.locked", name), number(f"robot.locked.{name}", value)) for name, value in locked
+        ))
 
-def _kind_parameters(section: str, kinds: dict, raw: dict) -> dict:
-    """Check a {kind = ..., params...} section against the kind's dataclass."""
-    kind = raw.get("kind", DEFAULTS[section]["kind"])
-    if kind not in kinds:
-        raise ScenarioError(
-            f"{section}.kind = {kind!r}: unknown kind{_suggest(kind, kinds)}; allowed: {', '.join(kinds)}"
+    @property
+    def urdf_path(self) -> Path | None:
+        """The URDF file, or None for the shipped robot."""
+        if self.urdf == "tiago":
+            return tiago_urdf()
+        return Path(self.urdf) if self.urdf else None
+
+    def load(self) -> MobileManipulator:
+        """Load the robot (URDF errors are the package's own)."""
+        return MobileManipulator.from_urdf(
+            self.urdf_path, wheels=self.wheels, arm=self.arm, end_effector=self.end_effector,
+            wheel_radius=self.wheel_radius, locked_positions=dict(self.locked),
         )
-    names = [f.name for f in dataclasses.fields(kinds[kind])]
-    out = {"kind": kind}
-    for key, value in raw.items():
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """The state a scenario starts from.
+
+    Attributes:
+        base: (x [m], y [m], phi [rad]) of the base frame in the world.
+        wheels: Right and left wheel angles [rad].
+        arm: Arm joint positions [rad], one per arm joint.
+        eta: Initial reduced velocity (k,), or () for at rest.
+    """
+
+    base: tuple[float, float, float] = paper.INITIAL_BASE
+    wheels: tuple[float, float] = paper.INITIAL_WHEELS
+    arm: tuple[float, ...] = paper.INITIAL_ARM
+    eta: tuple[float, ...] = ()
+
+    def __post_init__(self):
+        object.__setattr__(self, "base", numbers("initial.base", self.base, 3))
+        object.__setattr__(self, "wheels", numbers("initial.wheels", self.wheels, 2))
+        object.__setattr__(self, "arm", numbers("initial.arm", self.arm))
+        if isinstance(self.eta, (list, tuple)) and len(self.eta) == 0:
+            object.__setattr__(self, "eta", ())
+        else:
+            object.__setattr__(self, "eta", numbers("initial.eta", self.eta))
+
+
+@dataclass(frozen=True)
+class ObserverSettings:
+    """Which disturbance observer runs, if any.
+
+    Attributes:
+        form: "off" (plain PD), "momentum" (default) or "literal" (eq. 20).
+        gains: L in [1/s], one per joint; None for the paper's gains (20 1/s
+            on the wheels, 100 1/s on the arm joints at 1 ms).
+    """
+
+    form: str = "momentum"
+    gains: tuple[float, ...] | None = None
+
+    def __post_init__(self):
+        choice("observer.form", self.form, OBSERVER_CHOICES)
+        if self.gains is not None:
+            object.__setattr__(self, "gains", numbers("observer.gains", self.gains))
+
+    def rates(self, k: int, dt: float) -> np.ndarray:
+        """L (k,) in [1/s] for k joints at control period dt [s]."""
+        gains = paper_observer_gains(dt, k - 2) if self.gains is None else self.gains
+        return check_observer_gains(gains, k, dt)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One experiment: robot, start, task, controller, observer, disturbance,
+    uncertainty and timing. Build it from a file with :func:`load_scenario`,
+    from a table with :meth:`from_dict`, or directly from the records."""
+
+    name: str = "scenario"
+    description: str = ""
+    timing: Timing = field(default_factory=Timing)
+    robot: RobotSpec = field(default_factory=RobotSpec)
+    initial: InitialState = field(default_factory=InitialState)
+    reference: Any = field(default_factory=Circle)
+    controller: PDGains = field(default_factory=PDGains)
+    observer: ObserverSettings = field(default_factory=ObserverSettings)
+    disturbance: Any = field(default_factory=NoDisturbance)
+    uncertainty: ModelUncertainty = field(default_factory=ModelUncertainty)
+    source: str = ""
+
+    def __post_init__(self):
+        text("name", self.name)
+        text("description", self.description)
+        n_arm = len(self.robot.arm)
+        if len(self.initial.arm) != n_arm:
+            raise ParameterError("initial.arm", list(self.initial.arm),
+                                 f"expected {n_arm} numbers, one per arm joint, got {len(self.initial.arm)}")
+        if self.initial.eta and len(self.initial.eta) != self.k:
+            raise ParameterError("initial.eta", list(self.initial.eta),
+                                 f"expected {self.k} numbers, or [] for rest")
+        self.controller.vectors(self.k)
+        if self.observer.form != "off" or self.observer.gains is not None:
+            self.observer.rates(self.k, self.timing.dt_control)
+
+    @property
+    def k(self) -> int:
+        """Number of actuated joints: two wheels and the arm."""
+        return 2 + len(self.robot.arm)
+
+    @property
+    def eta0(self) -> np.ndarray:
+        """Initial reduced velocity (k,) [rad/s]."""
+        return np.array(self.initial.eta, dtype=float) if self.initial.eta else np.zeros(self.k)
+
+    @property
+    def observer_gains(self) -> np.ndarray:
+        """The observer's L (k,) in [1/s] at this scenario's control period."""
+        return self.observer.rates(self.k, self.timing.dt_control)
+
+    def replace(self, **changes) -> "Scenario":
+        """A copy with some records replaced (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def with_overrides(self, overrides: list[str]) -> "Scenario":
+        """A copy with ``key=value`` overrides applied (see :func:`apply_overrides`)."""
+        raw = self.to_dict()
+        apply_overrides(raw, overrides)
+        return Scenario.from_dict(raw, self.source or "scenario", source=self.source)
+
+    # ------------------------------------------------------- table mapping
+    def to_dict(self) -> dict:
+        """The resolved scenario as a TOML-shaped table of plain values."""
+        t = self.timing
+        out: dict[str, Any] = {"name": self.name, "description": self.description,
+                               "duration": t.duration, "dt_control": t.dt_control, "dt_plant": t.dt_plant}
+        if t.metrics_start is not None:
+            out["metrics_start"] = t.metrics_start
+        robot = {"urdf": self.robot.urdf, "wheels": list(self.robot.wheels), "arm": list(self.robot.arm),
+                 "end_effector": self.robot.end_effector}
+        if self.robot.wheel_radius is not None:
+            robot["wheel_radius"] = self.robot.wheel_radius
+        if self.robot.locked:
+            robot["locked"] = dict(self.robot.locked)
+        out["robot"] = robot
+        out["initial"] = {"base": list(self.initial.base), "wheels": list(self.initial.wheels),
+                          "arm": list(self.initial.arm), "eta": self.eta0.tolist()}
+        out["reference"] = {"kind": _kind_name(REFERENCES, self.reference), **_plain(_fields(self.reference))}
+        out["controller"] = _plain({"kp": self.controller.kp, "kd": self.controller.kd})
+        out["observer"] = {"form": self.observer.form,
+                           "gains": self.observer.rates(self.k, t.dt_control).tolist()}
+        out["disturbance"] = {"kind": kind_of(self.disturbance),
+                              **_plain(disturbance_parameters(self.disturbance))}
+        out["uncertainty"] = _plain(_fields(self.uncertainty))
+        return out
+
+    def digest(self) -> str:
+        """A short hash of the resolved scenario (name and description excluded)."""
+        table = {k: v for k, v in self.to_dict().items() if k not in ("name", "description")}
+        return hashlib.sha256(json.dumps(table, sort_keys=True).encode()).hexdigest()[:16]
+
+    @classmethod
+    def from_dict(cls, raw: Any, where: str = "scenario", source: str = "") -> "Scenario":
+        """Build and validate a scenario from a TOML-shaped table.
+
+        Args:
+            raw: The table (as ``tomllib`` reads it).
+            where: Names the table in messages (the file's path).
+            source: Recorded as :attr:`source`.
+
+        Raises:
+            ScenarioError: The first problem found, naming the key and the value.
+        """
+        try:
+            return cls._from_dict(raw, where, source)
+        except ParameterError as exc:
+            raise ScenarioError(str(exc)) from None
+
+    @classmethod
+    def _from_dict(cls, raw: Any, where: str, source: str) -> "Scenario":
+        if not isinstance(raw, dict):
+            raise ScenarioError(f"{where}: a scenario is a table of keys, got {type(raw).__name__}")
+        for key in raw:
+            if key not in TOP_LEVEL_KEYS:
+                raise ScenarioError(f"{where}: unknown key {key!r}{suggest(key, TOP_LEVEL_KEYS)}")
+        timing = Timing(**{k: _tuples(raw[k]) for k in TIMING_KEYS if k in raw})
+        records = {}
+        for section, record in RECORDS.items():
+            table = _table(section, raw.get(section, {}))
+            allowed = [f.name for f in fields(record)]
+            for key in table:
+                if key not in allowed:
+                    raise ScenarioError(
+                        f"{section}.{key}: unknown key{suggest(key, allowed)}; allowed: {', '.join(allowed)}"
+                    )
+            records[section] = record(**{k: _tuples(v) for k, v in table.items()})
+        return cls(
+            name=raw.get("name", "scenario"),
+            description=raw.get("description", ""),
+            timing=timing,
+            reference=_build_kind("reference", REFERENCES, _table("reference", raw.get("reference", {})), "circle"),
+            disturbance=_build_disturbance(_table("disturbance", raw.get("disturbance", {}))),
+            source=source,
+            **records,
+        )
+
+
+TIMING_KEYS = tuple(f.name for f in fields(Timing))
+RECORDS = {"robot": RobotSpec, "initial": InitialState, "controller": PDGains,
+           "observer": ObserverSettings, "uncertainty": ModelUncertainty}
+TOP_LEVEL_KEYS = ("name", "description", *TIMING_KEYS, *RECORDS, "reference", "disturbance")
+
+
+def _table(section: str, value: Any) -> dict:
+    if not isinstance(value, dict):
+        raise ScenarioError(f"[{section}] must be a table, got {value!r}")
+    return value
+
+
+def _tuples(value: Any) -> Any:
+    """TOML arrays as tuples (records are frozen); tables stay tables."""
+    return tuple(_tuples(v) for v in value) if isinstance(value, list) else value
+
+
+def _build_kind(section: str, kinds: dict, table: dict, default: str):
+    """A reference or disturbance record from its ``{kind = ..., ...}`` table."""
+    kind = table.get("kind", default)
+    if not isinstance(kind, str) or kind not in kinds:
+        raise ScenarioError(
+            f"{section}.kind = {kind!r}: unknown kind{suggest(kind, kinds)}; allowed: {', '.join(kinds)}"
+        )
+    allowed = [f.name for f in fields(kinds[kind])]
+    for key in table:
+        if key != "kind" and key not in allowed:
+            raise ScenarioError(
+                f"{section}.{key}: unknown key for kind {kind!r}{suggest(key, allowed)}; "
+                f"allowed: {', '.join(['kind', *allowed])}"
+            )
+    return kinds[kind](**{k: _tuples(v) for k, v in table.items() if k != "kind"})
+
+
+def _build_disturbance(table: dict):
+    """The disturbance record; ``kind = "combined"`` takes one sub-table per part."""
+    if table.get("kind") != "combined":
+        return _build_kind("disturbance", DISTURBANCES, table, "none")
+    parts_allowed = [k for k in DISTURBANCES if k not in ("none", "combined")]
+    parts = []
+    for key, value in table.items():
         if key == "kind":
             continue
-        if key not in names:
+        if key not in parts_allowed:
             raise ScenarioError(
-                f"{section}.{key}: unknown key for kind {kind!r}{_suggest(key, names)}; "
-                f"allowed: {', '.join(['kind', *names]) }"
+                f"disturbance.{key}: unknown part of a combined disturbance{suggest(key, parts_allowed)}; "
+                f"allowed: {', '.join(parts_allowed)} (one sub-table each)"
             )
-        if isinstance(value, list):
-            value = _numbers(f"{section}.{key}", value)
-        elif not isinstance(value, str) or _ANGLE.match(value):
-            value = parse_number(f"{section}.{key}", value)
-        out[key] = value
-    try:  # the dataclass checks ranges and says which key is wrong
-        build_kind(kinds, out)
-    except MobmanError as exc:
-        raise ScenarioError(str(exc)) from None
-    return out
+        try:
+            parts.append(_build_kind(f"disturbance.{key}", DISTURBANCES, {**_table(f"disturbance.{key}", value),
+                                                                          "kind": key}, key))
+        except ParameterError as exc:  # the part's record names its fields disturbance.<field>
+            raise ParameterError(exc.name.replace("disturbance.", f"disturbance.{key}.", 1),
+                                 exc.value, exc.allowed) from None
+    return Combined(tuple(parts))
 
 
-def build_kind(kinds: dict, spec: dict):
-    """Instantiate a reference or disturbance from its checked section."""
-    params = {k: (tuple(v) if isinstance(v, list) else v) for k, v in spec.items() if k != "kind"}
-    return kinds[spec["kind"]](**params)
+def _kind_name(kinds: dict, record) -> str:
+    return next(name for name, cls in kinds.items() if type(record) is cls)
 
 
-def _suggest(word: str, choices) -> str:
-    close = get_close_matches(str(word), list(choices), n=1, cutoff=0.5) if choices else []
-    return f" (did you mean {close[0]!r}?)" if close else ""
+def _fields(record) -> dict:
+    return {f.name: getattr(record, f.name) for f in fields(record) if getattr(record, f.name) is not None}
 
 
-def _positive(key: str, value: Any) -> float:
-    number = parse_number(key, value)
-    if number <= 0:
-        raise ScenarioError(f"{key} = {value!r}: must be > 0")
-    return number
+def _plain(value: Any) -> Any:
+    """Tuples as lists, recursively, for TOML and JSON."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
 
 
-def validate(raw: dict, source: str = "scenario") -> dict:
-    """Merge ``raw`` over the defaults and check every key; returns the
-    resolved scenario dictionary.
-
-    Raises:
-        ScenarioError: The first problem found, naming the key and the value.
-    """
-    if not isinstance(raw, dict):
-        raise ScenarioError(f"{source}: a scenario is a table of keys, got {type(raw).__name__}")
-    for key in raw:
-        if key not in DEFAULTS:
-            raise ScenarioError(f"{source}: unknown key {key!r}{_suggest(key, DEFAULTS)}")
-    out = copy.deepcopy(DEFAULTS)
-    for key in ("name", "description"):
-        if key in raw:
-            if not isinstance(raw[key], str):
-                raise ScenarioError(f"{key} = {raw[key]!r}: expected a string")
-            out[key] = raw[key]
-    for key in ("duration", "dt_control", "dt_plant"):
-        out[key] = _positive(key, raw.get(key, out[key]))
-    out["metrics_start"] = parse_number("metrics_start", raw.get("metrics_start", out["metrics_start"]))
-    if not 0 <= out["metrics_start"] < out["duration"]:
-        raise ScenarioError(
-            f"metrics_start = {out['metrics_start']}: must be in [0, duration = {out['duration']})"
-        )
-    ratio = out["dt_control"] / out["dt_plant"]
-    if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
-        raise ScenarioError(
-            f"dt_control = {out['dt_control']}: must be a whole multiple of dt_plant = {out['dt_plant']}"
-        )
-
-    sections = {}
-    for name in ("robot", "initial", "controller", "observer", "uncertainty", "reference", "disturbance"):
-        value = raw.get(name, {})
-        if not isinstance(value, dict):
-            raise ScenarioError(f"[{name}] must be a table, got {value!r}")
-        if name not in ("reference", "disturbance"):
-            for key in value:
-                if key not in DEFAULTS[name]:
-                    allowed = ", ".join(DEFAULTS[name])
-                    raise ScenarioError(f"{name}.{key}: unknown key{_suggest(key, DEFAULTS[name])}; allowed: {allowed}")
-        sections[name] = value
-
-    robot = {**out["robot"], **sections["robot"]}
-    for key in ("urdf", "end_effector"):
-        if not isinstance(robot[key], str):
-            raise ScenarioError(f"robot.{key} = {robot[key]!r}: expected a string")
-    robot["wheels"] = _strings("robot.wheels", robot["wheels"])
-    if len(robot["wheels"]) != 2:
-        raise ScenarioError(f"robot.wheels = {robot['wheels']!r}: expected two joint names (right, left)")
-    robot["arm"] = _strings("robot.arm", robot["arm"])
-    robot["wheel_radius"] = parse_number("robot.wheel_radius", robot["wheel_radius"])
-    if robot["wheel_radius"] < 0:
-        raise ScenarioError(f"robot.wheel_radius = {robot['wheel_radius']}: must be > 0 (0 reads it from the URDF)")
-    out["robot"] = robot
-
-    initial = {**out["initial"], **sections["initial"]}
-    initial["base"] = _numbers("initial.base", initial["base"], 3)
-    initial["wheels"] = _numbers("initial.wheels", initial["wheels"], 2)
-    initial["arm"] = _numbers("initial.arm", initial["arm"], len(robot["arm"]))
-    k = 2 + len(robot["arm"])
-    initial["eta"] = _numbers("initial.eta", initial["eta"]) if initial["eta"] else [0.0] * k
-    if len(initial["eta"]) != k:
-        raise ScenarioError(f"initial.eta = {initial['eta']!r}: expected {k} numbers, or [] for rest")
-    out["initial"] = initial
-
-    controller = {**out["controller"], **sections["controller"]}
-    for key in ("kp", "kd"):
-        value = controller[key]
-        values = _numbers(f"controller.{key}", value) if isinstance(value, list) else [parse_number(f"controller.{key}", value)]
-        if any(v <= 0 for v in values):
-            raise ScenarioError(f"controller.{key} = {value!r}: must be > 0")
-        if len(values) not in (1, k):
-            raise ScenarioError(f"controller.{key} = {value!r}: expected one number or {k}")
-        controller[key] = values if isinstance(value, list) else values[0]
-    out["controller"] = controller
-
-    observer = {**out["observer"], **sections["observer"]}
-    if observer["form"] not in OBSERVER_CHOICES:
-        raise ScenarioError(
-            f"observer.form = {observer['form']!r}: allowed: {', '.join(OBSERVER_CHOICES)}"
-            f"{_suggest(observer['form'], OBSERVER_CHOICES)}"
-        )
-    gains = _numbers("observer.gains", observer["gains"])
-    if len(gains) != k:
-        raise ScenarioError(f"observer.gains = {gains!r}: expected {k} numbers, one per joint")
-    if any(g <= 0 for g in gains):
-        raise ScenarioError(f"observer.gains = {gains!r}: every l_i must be > 0 [1/s]")
-    if any(g * out["dt_control"] > 1 for g in gains):
-        raise ScenarioError(
-            f"observer.gains = {gains!r}: every l_i * dt_control must be <= 1 "
-            f"(l_i <= {1 / out['dt_control']:g} 1/s at dt_control = {out['dt_control']} s)"
-        )
-    observer["gains"] = gains
-    out["observer"] = observer
-
-    uncertainty = {**out["uncertainty"], **sections["uncertainty"]}
-    for key in uncertainty:
-        uncertainty[key] = parse_number(f"uncertainty.{key}", uncertainty[key])
-        if uncertainty[key] < 0 or (key != "payload" and uncertainty[key] == 0):
-            raise ScenarioError(f"uncertainty.{key} = {uncertainty[key]}: must be > 0" + (" kg" if key == "payload" else ""))
-    out["uncertainty"] = uncertainty
-
-    out["reference"] = _kind_parameters("reference", REFERENCES, sections["reference"])
-    out["disturbance"] = _kind_parameters("disturbance", DISTURBANCES, sections["disturbance"])
-    return out
-
-
-def load_scenario(path: str | Path, overrides: list[str] | None = None) -> dict:
+# -------------------------------------------------------------- files, --set
+def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scenario:
     """Read a TOML scenario file, apply ``key=value`` overrides, validate.
 
     A relative ``robot.urdf`` is taken relative to the scenario file.
@@ -271,13 +443,14 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> dict:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"{path} is not a TOML file: {exc}") from None
+    except OSError as exc:
+        raise ScenarioError(f"scenario file {path} cannot be read: {exc.strerror or exc}") from None
     apply_overrides(raw, overrides or [])
-    resolved = validate(raw, str(path))
-    resolved["source"] = str(path)
-    urdf = resolved["robot"]["urdf"]
-    if urdf and not Path(urdf).is_absolute():  # relative to the scenario file, not the shell
-        resolved["robot"]["urdf"] = str((path.parent / urdf).resolve())
-    return resolved
+    robot = raw.get("robot")
+    if isinstance(robot, dict) and isinstance(robot.get("urdf"), str) and robot["urdf"] not in NAMED_URDFS:
+        if not Path(robot["urdf"]).is_absolute():  # relative to the scenario file, not the shell
+            robot["urdf"] = str((path.parent / robot["urdf"]).resolve())
+    return Scenario.from_dict(raw, str(path), source=str(path))
 
 
 def apply_overrides(raw: dict, overrides: list[str]) -> None:
@@ -285,13 +458,15 @@ def apply_overrides(raw: dict, overrides: list[str]) -> None:
     for item in overrides:
         if "=" not in item:
             raise ScenarioError(f"--set {item!r}: expected key=value, e.g. observer.form=literal")
-        key, text = (part.strip() for part in item.split("=", 1))
-        try:
-            value = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = text
-        node = raw
+        key, value_text = (part.strip() for part in item.split("=", 1))
         parts = key.split(".")
+        if not all(parts):
+            raise ScenarioError(f"--set {item!r}: {key!r} is not a key (write section.key=value)")
+        try:
+            value = tomllib.loads(f"v = {value_text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = value_text
+        node = raw
         for part in parts[:-1]:
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
@@ -299,10 +474,22 @@ def apply_overrides(raw: dict, overrides: list[str]) -> None:
         node[parts[-1]] = value
 
 
+def shipped_scenarios() -> list[str]:
+    """Names of the scenarios shipped in ``mobman_pin/scenarios``."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+
+
 def paper_scenario(name: str) -> Path:
-    """Path of a shipped scenario: "paper_vibratory" or "paper_impact"."""
+    """Path of a shipped scenario by name, e.g. "paper_vibratory" or "paper_impact"."""
     path = SCENARIO_DIR / f"{name}.toml"
     if not path.is_file():
-        shipped = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
-        raise ScenarioError(f"no shipped scenario {name!r}{_suggest(name, shipped)}; shipped: {', '.join(shipped)}")
+        shipped = shipped_scenarios()
+        raise ScenarioError(f"no shipped scenario {name!r}{suggest(name, shipped)}; shipped: {', '.join(shipped)}")
     return path
+
+
+def scenario_path(name_or_path: str) -> Path:
+    """A scenario file given by path, or a shipped one given by name."""
+    path = Path(name_or_path)
+    return path if path.suffix == ".toml" or path.exists() else paper_scenario(name_or_path)
+

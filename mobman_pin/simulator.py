@@ -10,46 +10,23 @@ plots or writes: the loop returns a :class:`SimulationResult`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Callable, Protocol
+from typing import Callable
 
 import numpy as np
 
-from .exceptions import ParameterError, SimulationError, check_positive
+from .disturbances import Disturbance, joint_torques
+from .exceptions import ParameterError, SimulationError
 from .integrators import rkmk4_step
 from .model import MobileManipulator
+from .policy import ControlStep, Policy
 from .results import SimulationResult
-
-#: A disturbance: time [s] -> torques (k,) [N m] on the actuated joints.
-DisturbanceFunction = Callable[[float], np.ndarray]
+from .validation import check_positive
 
 #: Velocity bound beyond which a run is declared to have blown up [rad/s].
 BLOW_UP_SPEED: float = 1e4
 
-
-@dataclass
-class ControlStep:
-    """What a controller returns for one sample.
-
-    Attributes:
-        tau: Torques (k,) to hold until the next sample, in [N m].
-        y: Outputs (p,) at this sample, if the controller has outputs.
-        y_des: Desired outputs (p,).
-        ee_des: Desired end effector in the world, x and y (2,) in [m].
-        d_hat: Disturbance estimate (k,) in [N m], if any.
-    """
-
-    tau: np.ndarray
-    y: np.ndarray | None = None
-    y_des: np.ndarray | None = None
-    ee_des: np.ndarray | None = None
-    d_hat: np.ndarray | None = None
-
-
-class Policy(Protocol):
-    """Anything called as policy(t, q, eta) -> torques or a ControlStep."""
-
-    def __call__(self, t: float, q: np.ndarray, eta: np.ndarray): ...
+#: Relative tolerance on dt_control / dt_plant being a whole number.
+PERIOD_RATIO_TOLERANCE: float = 1e-9
 
 
 def control_substeps(dt_control: float, dt_plant: float) -> int:
@@ -63,9 +40,9 @@ def control_substeps(dt_control: float, dt_plant: float) -> int:
         check_positive(name, value, "must be a positive number of seconds")
     ratio = dt_control / dt_plant
     n = round(ratio)
-    if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
+    if n < 1 or abs(ratio - n) > PERIOD_RATIO_TOLERANCE * max(1.0, ratio):
         raise ParameterError(
-            "dt_control", dt_control, f"must be a whole multiple of dt_plant = {dt_plant} s"
+            "dt_control", dt_control, f"must be a whole multiple of dt_plant = {dt_plant}"
         )
     return n
 
@@ -77,7 +54,7 @@ def simulate(
     duration: float,
     policy: Policy,
     *,
-    disturbance: DisturbanceFunction | None = None,
+    disturbance: Disturbance | None = None,
     dt_control: float = 1e-3,
     dt_plant: float | None = None,
     progress: Callable[[float], None] | None = None,
@@ -91,7 +68,8 @@ def simulate(
         duration: Simulated time in [s].
         policy: Called at every control sample as ``policy(t, q, eta)``;
             returns torques (k,) [N m] or a :class:`ControlStep`.
-        disturbance: Torques d(t) (k,) [N m] added on the actuated joints.
+        disturbance: Torques d(t) [N m] added on the actuated joints: a
+            float (every joint) or (k,); see :mod:`mobman_pin.disturbances`.
         dt_control: Control period in [s] (zero-order hold).
         dt_plant: Integrator step in [s]; defaults to ``dt_control``.
         progress: Called with the simulated time after every sample.
@@ -110,13 +88,17 @@ def simulate(
     substeps = control_substeps(dt_control, dt_plant)
     n_samples = int(round(duration / dt_control)) + 1
     k = plant.k
-    undisturbed = disturbance is None
-    rec = _Recorder(n_samples, plant.model.nq, k)
+    disturbance_torques = joint_torques(disturbance, k)  # (k,) arrays from here on
+    undisturbed = disturbance_torques is None
+    no_disturbance = np.zeros(k)
+    rec = _Recorder(plant, n_samples)
     held = np.zeros(k)
     state_derivative = plant.state_derivative
+    plant_data = plant.create_data()  # the plant's own
 
     def dynamics(t: float, q_: np.ndarray, eta_: np.ndarray):
-        return state_derivative(q_, eta_, held if undisturbed else held + disturbance(t))
+        torque = held if undisturbed else held + disturbance_torques(t)
+        return state_derivative(q_, eta_, torque, plant_data)
 
     message, partial = "completed", False
     t = 0.0
@@ -132,7 +114,7 @@ def simulate(
                     f"the controller returned non-finite or misshaped torques {held} at t = {t:.4f} s",
                     t, "tau",
                 )
-            rec.store(i, t, q, eta, step, 0.0 if undisturbed else disturbance(t), plant)
+            rec.store(i, t, q, eta, step, no_disturbance if undisturbed else disturbance_torques(t))
             if i == n_samples - 1:
                 break
             for j in range(substeps):
@@ -148,9 +130,9 @@ def simulate(
     except KeyboardInterrupt:
         message, partial = f"interrupted at t = {t:.4f} s", True
     except SimulationError as exc:
-        exc.result = rec.result(plant, partial=True, message=str(exc))
+        exc.result = rec.result(partial=True, message=str(exc))
         raise
-    return rec.result(plant, partial=partial, message=message)
+    return rec.result(partial=partial, message=message)
 
 
 def _first_bad(q: np.ndarray, eta: np.ndarray) -> str:
@@ -166,9 +148,13 @@ def _first_bad(q: np.ndarray, eta: np.ndarray) -> str:
 
 
 class _Recorder:
-    """Preallocated storage for the time series of a run."""
+    """Preallocated storage for the time series of a run; it owns the
+    Pinocchio data it computes the end effector with."""
 
-    def __init__(self, n: int, nq: int, k: int):
+    def __init__(self, plant: MobileManipulator, n: int):
+        nq, k = plant.model.nq, plant.k
+        self.plant = plant
+        self.data = plant.create_data()
         self.n = 0
         self.t = np.zeros(n)
         self.q = np.zeros((n, nq))
@@ -181,13 +167,13 @@ class _Recorder:
         self.y = None
         self.y_des = None
 
-    def store(self, i, t, q, eta, step: ControlStep, d, plant: MobileManipulator):
+    def store(self, i, t, q, eta, step: ControlStep, d: np.ndarray):
         self.t[i] = t
         self.q[i] = q
         self.eta[i] = eta
         self.tau[i] = step.tau
         self.d[i] = d
-        self.ee[i] = plant.end_effector_position(q)[:2]
+        self.ee[i] = self.plant.end_effector_position(q, self.data)[:2]
         if step.d_hat is not None:
             self.d_hat[i] = step.d_hat
         if step.ee_des is not None:
@@ -200,13 +186,13 @@ class _Recorder:
             self.y_des[i] = step.y_des
         self.n = i + 1
 
-    def result(self, plant: MobileManipulator, partial: bool, message: str) -> SimulationResult:
+    def result(self, partial: bool, message: str) -> SimulationResult:
         n = self.n
         y = self.y if self.y is not None else np.full((len(self.t), 0), np.nan)
         y_des = self.y_des if self.y_des is not None else y
         return SimulationResult(
             t=self.t[:n], q=self.q[:n], eta=self.eta[:n], tau=self.tau[:n], d=self.d[:n],
             d_hat=self.d_hat[:n], y=y[:n], y_des=y_des[:n], ee=self.ee[:n],
-            ee_des=self.ee_des[:n], joint_names=plant.joint_names, partial=partial,
+            ee_des=self.ee_des[:n], joint_names=self.plant.joint_names, partial=partial,
             message=message,
         )

@@ -8,14 +8,14 @@ mass and inertia, and a point payload at the end effector.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import ParameterError, check_positive
+from . import paper
 from .model import ROOT_JOINT, MobileManipulator
+from .validation import check_positive, number
 
 
 @dataclass(frozen=True)
@@ -28,16 +28,15 @@ class ModelUncertainty:
         payload: Point mass held at the end effector [kg].
     """
 
-    base_mass_scale: float = 1.2
-    arm_mass_scale: float = 1.3
-    payload: float = 0.5
+    base_mass_scale: float = paper.BASE_MASS_SCALE
+    arm_mass_scale: float = paper.ARM_MASS_SCALE
+    payload: float = paper.PAYLOAD
 
     def __post_init__(self):
         for name in ("base_mass_scale", "arm_mass_scale"):
-            value = getattr(self, name)
-            check_positive(f"uncertainty.{name}", value, "must be a positive factor")
-        if not (isinstance(self.payload, (int, float)) and math.isfinite(self.payload) and self.payload >= 0):
-            raise ParameterError("uncertainty.payload", self.payload, "must be >= 0 kg")
+            value = check_positive(f"uncertainty.{name}", getattr(self, name), "must be a positive factor")
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "payload", number("uncertainty.payload", self.payload, nonnegative=True, unit=" kg"))
 
     def apply(self, robot: MobileManipulator) -> MobileManipulator:
         """The perturbed plant: a new robot with a modified model copy."""

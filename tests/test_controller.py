@@ -51,7 +51,7 @@ def test_phi_and_phidot_match_finite_differences(robot, outputs):
         ydot = (y_at(h) - y_at(-h)) / (2 * h)
         yddot = (y_at(h) - 2 * y_at(0) + y_at(-h)) / h**2
         np.testing.assert_allclose(state.ydot, ydot, atol=1e-7)
-        np.testing.assert_allclose(state.Phi @ etadot + state.drift, yddot, atol=2e-6)
+        np.testing.assert_allclose(state.Phi @ etadot + state.phidot_eta, yddot, atol=2e-6)
         # the end effector in the world is y1 + R(phi) y2
         np.testing.assert_allclose(state.end_effector(), robot.end_effector_position(q)[:2], atol=1e-12)
 

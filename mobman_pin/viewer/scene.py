@@ -1,41 +1,35 @@
-"""Meshcat in the browser: live playback and self-contained HTML recordings.
+"""The Meshcat scene of a robot and a run, as a list of Meshcat commands.
 
-The scene is described once as a list of Meshcat commands (the robot drawn
-from its URDF's visual geometry, one node per link; the desired end-effector
-path; the actual trace, revealed as the run goes; a marker that lights up
-while a disturbance acts), and an animation clip with one position and
-quaternion track per moving link. Two sinks take those commands:
-
-- :func:`save_html` packs them with Meshcat's viewer script into one HTML
-  file that plays offline with Meshcat's own animation controls (play,
-  pause, scrub), no server needed;
-- :class:`LiveViewer` sends them to a Meshcat server on loopback, started by
-  this module (``python -m mobman_pin.viewer --port P``), with bounded waits.
+The robot is drawn from its URDF's visual geometry, one node per link; a run
+adds the desired end-effector path, the actual trace (revealed as the run
+goes), a marker that lights up while a disturbance acts, and an animation
+clip with one transform track per moving link. The view follows the
+platform: the world is shifted under a camera that looks at the robot, so the
+robot fills the view whatever the size of its path. Two sinks take the
+commands: :func:`mobman_pin.viewer.recording.save_html` (one offline HTML
+file) and :class:`mobman_pin.viewer.live.LiveViewer` (a server on loopback).
 
 Needs ``meshcat`` (``pip install 'mobman_pin[viz]'``).
 """
 
 from __future__ import annotations
 
-import base64
-import json
-import socket
-import subprocess
-import sys
-import time
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import MobmanError
-from .model import MobileManipulator
-from .results import SimulationResult, atomic_write
-from .urdf_io import example_robot_data_dir
+from ..exceptions import MobmanError
+from ..model import MobileManipulator
+from ..results import SimulationResult
+from ..urdf_io import example_robot_data_dir
 
 #: Trace segments revealed one after the other during playback.
 TRACE_SEGMENTS: int = 120
+
+#: Camera distance [m] beyond the robot's own reach.
+CAMERA_MARGIN: float = 1.5
 
 
 class MeshcatUnavailable(MobmanError):
@@ -65,6 +59,7 @@ def _color(material, default=(0.7, 0.7, 0.7, 1.0)) -> tuple[int, float]:
 
 
 def _resolve_mesh(filename: str, urdf_path: Path) -> Path:
+    """The file a URDF mesh name refers to (package://, file:// or relative)."""
     if filename.startswith("package://"):
         # package://<package>/<rest>: the package is example-robot-data itself
         # (share/example-robot-data) or one of its robots (robots/<package>)
@@ -122,6 +117,7 @@ class Scene:
             raise MobmanError(f"speed = {speed}: must be positive")
         self.mc, self.msgpack = _meshcat()
         self.robot = robot
+        self.data = robot.create_data()  # the viewer's own
         self.fps = float(fps)
         self.speed = float(speed)
         self.commands: list = []
@@ -160,7 +156,7 @@ class Scene:
 
     def link_transforms(self, q: np.ndarray) -> dict[str, np.ndarray]:
         """World transform (4x4) of every drawn link at configuration q."""
-        model, data = self.robot.model, self.robot.data
+        model, data = self.robot.model, self.data
         pin.framesForwardKinematics(model, data, q)
         return {name: data.oMf[fid].homogeneous for name, fid in self.links.items()}
 
@@ -210,15 +206,21 @@ class Scene:
             with animation.at_frame(_viz(mc, marker), n) as f:
                 f.set_transform(_translation(base[:3, 3] + np.array([0, 0, 0.5])))
                 f.set_property("visible", "boolean", active)
+            follow = _translation(np.array([-result.q[i, 0], -result.q[i, 1], 0.0]))
+            for world in ("/meshcat", "/Grid"):  # the world slides under a camera on the robot
+                with animation.at_frame(_viz(mc, world), n) as f:
+                    f.set_transform(follow)
         self._send(mc.commands.SetAnimation(animation, play=True, repetitions=1))
 
     def _frame_camera(self, result: SimulationResult) -> None:
-        """Centre the scene on the run and back the camera off to see all of it."""
-        xy = np.vstack([result.ee, result.q[:, :2]] + ([result.ee_des] if np.all(np.isfinite(result.ee_des)) else []))
-        low, high = xy.min(axis=0), xy.max(axis=0)
-        centre, size = 0.5 * (low + high), float(np.max(high - low)) + 1.0
-        self._send(self.mc.commands.SetTransform(_translation(np.array([-centre[0], -centre[1], 0.0])),
-                                                 _p(self.mc, "/meshcat")))
+        """Put the robot's start at the origin and the camera at a distance
+        that shows the robot at full reach (the animation keeps it there)."""
+        start = result.q[0]
+        base = np.array([start[0], start[1], 0.0])
+        reach = max(np.linalg.norm(m[:2, 3] - base[:2]) for m in self.link_transforms(start).values())
+        size = CAMERA_MARGIN + 2.0 * float(reach)
+        for world in ("/meshcat", "/Grid"):
+            self._send(self.mc.commands.SetTransform(_translation(-base), _p(self.mc, world)))
         # the camera lives in Meshcat's y-up "rotated" frame
         self._property("/Cameras/default/rotated/<object>", "position", [0.0, 0.55 * size, 0.75 * size])
         self._property("/Axes", "visible", False)
@@ -226,9 +228,7 @@ class Scene:
         self._property("/Background", "bottom_color", [0.85, 0.88, 0.92])
 
     def _trace_height(self, result: SimulationResult) -> float:
-        q = result.q[0]
-        pin.framesForwardKinematics(self.robot.model, self.robot.data, q)
-        return float(self.robot.data.oMf[self.robot.end_effector_id].translation[2])
+        return float(self.robot.end_effector_position(result.q[0], self.data)[2])
 
     def _line(self, path: str, xy: np.ndarray, z: float, color: int) -> None:
         mc = self.mc
@@ -267,200 +267,3 @@ def _period(result: SimulationResult) -> float:
     return float(result.t[1] - result.t[0]) if len(result.t) > 1 else 1.0
 
 
-# ---------------------------------------------------------------- HTML file
-def html_page(scene: Scene, title: str = "mobman_pin") -> str:
-    """One self-contained HTML page: Meshcat's viewer script and the scene."""
-    import meshcat
-
-    script = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
-    js = script.read_text(encoding="utf-8")
-    blobs = json.dumps([base64.b64encode(b).decode("ascii") for b in scene.packed()])
-    return f"""<!DOCTYPE html>
-<html>
-<head><meta charset="utf-8"><title>{title}</title>
-<style>body {{ margin: 0; }} #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}</style>
-</head>
-<body>
-<div id="meshcat-pane"></div>
-<script>{js}</script>
-<script>
-var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
-var commands = {blobs};
-for (var i = 0; i < commands.length; i++) {{
-  var raw = atob(commands[i]);
-  var bytes = new Uint8Array(raw.length);
-  for (var j = 0; j < raw.length; j++) bytes[j] = raw.charCodeAt(j);
-  viewer.handle_command_bytearray(bytes);
-}}
-</script>
-</body>
-</html>
-"""
-
-
-def save_html(robot: MobileManipulator, result: SimulationResult, path: str | Path,
-              fps: float = 30.0, speed: float = 1.0) -> Path:
-    """Write a self-contained HTML recording of ``result`` (atomically).
-
-    Returns:
-        The path written.
-    """
-    scene = Scene(robot, result, fps=fps, speed=speed)
-    page = html_page(scene, title=f"mobman_pin: {robot.model.name}")
-    atomic_write(Path(path), lambda handle: handle.write(page), binary=False)
-    return Path(path)
-
-
-# ------------------------------------------------------------- live server
-class LiveViewer:
-    """A Meshcat server on loopback and a client with bounded waits.
-
-    Args:
-        port: Web port; None takes the first free one from 7000.
-        timeout: Seconds to wait for the server to start or to answer.
-    """
-
-    def __init__(self, port: int | None = None, timeout: float = 15.0):
-        _meshcat()
-        import zmq
-
-        if port is not None and not _port_free(port):
-            raise MeshcatUnavailable(f"port {port} is already in use; choose another with --port")
-        self.timeout = timeout
-        cmd = [sys.executable, "-m", "mobman_pin.viewer", "--serve"] + ([] if port is None else ["--port", str(port)])
-        self.process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                        start_new_session=True)
-        self.zmq_url, self.web_url = self._read_urls()
-        self.socket = zmq.Context.instance().socket(zmq.REQ)
-        self.socket.setsockopt(zmq.RCVTIMEO, int(timeout * 1000))
-        self.socket.setsockopt(zmq.SNDTIMEO, int(timeout * 1000))
-        self.socket.setsockopt(zmq.LINGER, 0)
-        self.socket.connect(self.zmq_url)
-
-    def _read_urls(self) -> tuple[str, str]:
-        import queue
-        import threading
-
-        lines: queue.Queue = queue.Queue()
-
-        def pump():
-            for line in self.process.stdout:
-                lines.put(line)
-            lines.put(None)
-
-        threading.Thread(target=pump, daemon=True).start()
-        urls, deadline = {}, time.monotonic() + self.timeout
-        while len(urls) < 2:
-            try:
-                line = lines.get(timeout=max(deadline - time.monotonic(), 0.0))
-            except queue.Empty:
-                self.close()
-                raise MeshcatUnavailable(f"the Meshcat server did not start within {self.timeout:g} s") from None
-            if line is None:
-                self.process.wait(5)
-                error = self.process.stderr.read().strip().splitlines()
-                self.close()
-                raise MeshcatUnavailable(f"the Meshcat server exited: {error[-1] if error else 'no message'}")
-            key, _, value = line.strip().partition("=")
-            if key in ("zmq_url", "web_url"):
-                urls[key] = value
-        return urls["zmq_url"], urls["web_url"]
-
-    def send_scene(self, scene: Scene) -> None:
-        """Send every command of the scene; raises if the server stops answering."""
-        import zmq
-
-        for command, blob in zip(scene.commands, scene.packed()):
-            data = command.lower()
-            try:
-                self.socket.send_multipart([data["type"].encode(), data["path"].encode(), blob])
-                self.socket.recv()
-            except zmq.Again as exc:
-                raise MeshcatUnavailable(f"the Meshcat server did not answer within {self.timeout:g} s") from exc
-
-    def close(self) -> None:
-        if getattr(self, "socket", None) is not None:
-            self.socket.close(0)
-            self.socket = None
-        if self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(5)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-
-def _port_free(port: int) -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        try:
-            s.bind(("127.0.0.1", port))
-        except OSError:
-            return False
-    return True
-
-
-def _serve(port: int | None) -> None:
-    """Run Meshcat's ZMQ-websocket bridge on 127.0.0.1 (subprocess entry)."""
-    from meshcat.servers.zmqserver import ZMQWebSocketBridge
-
-    try:
-        bridge = ZMQWebSocketBridge(host="127.0.0.1", port=port)
-    except OSError as exc:
-        print(f"cannot listen on 127.0.0.1:{port}: {exc.strerror}", file=sys.stderr)
-        sys.exit(2)
-    print(f"zmq_url={bridge.zmq_url}", flush=True)
-    print(f"web_url={bridge.web_url}", flush=True)
-    try:
-        bridge.run()
-    except KeyboardInterrupt:
-        pass
-
-
-# ----------------------------------------------------------------- command
-def animate_command(args) -> int:
-    """``mobman animate``: simulate or load a run, then record or serve it."""
-    from .experiment import load_robot, run
-    from .scenario import load_scenario, paper_scenario
-
-    if args.result:
-        result = SimulationResult.load(args.result)
-        scenario = result.metadata.get("scenario")
-        if not scenario:
-            raise MobmanError(f"{args.result} holds no scenario to rebuild the robot from")
-    else:
-        source = Path(args.scenario)
-        path = source if source.suffix == ".toml" or source.exists() else paper_scenario(args.scenario)
-        scenario = load_scenario(path, args.set)
-        result = run(scenario)
-    robot = load_robot(scenario["robot"])
-    if args.html:
-        out = save_html(robot, result, args.html, fps=args.fps, speed=args.speed)
-        print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB, {len(result.t)} samples)")
-        return 0
-    scene = Scene(robot, result, fps=args.fps, speed=args.speed)
-    with LiveViewer(args.port) as live:
-        live.send_scene(scene)
-        print(f"Meshcat: open {live.web_url} (serving on loopback; Ctrl-C to stop)", flush=True)
-        if args.no_browser_wait:
-            return 0
-        try:
-            while live.process.poll() is None:
-                time.sleep(0.5)
-        except KeyboardInterrupt:
-            print("stopped")
-    return 0
-
-
-if __name__ == "__main__":
-    import argparse
-
-    parser = argparse.ArgumentParser(description="Meshcat server on loopback (used by mobman animate)")
-    parser.add_argument("--serve", action="store_true", required=True)
-    parser.add_argument("--port", type=int, default=None)
-    _serve(parser.parse_args().port)

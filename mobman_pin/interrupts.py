@@ -1,0 +1,97 @@
+"""SIGINT and SIGTERM for the command line: stop once, keep what was computed.
+
+:func:`handle_signals` (used by ``mobman``) makes SIGTERM behave like Ctrl-C:
+the first SIGINT or SIGTERM raises an interrupt in the main thread
+(:class:`Terminated` for SIGTERM, a subclass of KeyboardInterrupt, so every
+path that keeps a partial result on Ctrl-C keeps it on SIGTERM too). While a
+result is being written (:func:`deferred`), the signal waits until the file
+is on disk. Any further signal is not raised: the process is already
+stopping and saving, and says so. The exit status is 128 + the signal
+number (130, 143).
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from contextlib import contextmanager
+
+HANDLED = (signal.SIGINT, signal.SIGTERM)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM received (``timeout``, a batch scheduler, a container stop)."""
+
+
+class _State:
+    stopping: int | None = None  # the first signal received
+    pending: int | None = None  # received while deferring, raised after
+    deferring: int = 0
+
+
+_state = _State()
+
+
+def _interrupt(signum: int) -> KeyboardInterrupt:
+    return Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def _handler(signum, frame):
+    name = signal.Signals(signum).name
+    if _state.stopping is not None:
+        print(f"mobman: {name} received; already stopping, saving what was computed "
+              "(SIGKILL abandons it)", file=sys.stderr, flush=True)
+        return
+    _state.stopping = signum
+    if _state.deferring:
+        _state.pending = signum
+        print(f"mobman: {name} received while writing a result; stopping once it is on disk",
+              file=sys.stderr, flush=True)
+        return
+    raise _interrupt(signum)
+
+
+@contextmanager
+def handle_signals():
+    """Install the handlers for the duration of a command (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {s: signal.signal(s, _handler) for s in HANDLED}
+    _state.stopping = _state.pending = None
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+@contextmanager
+def deferred():
+    """A block that a signal does not cut short: it is raised after the block."""
+    _state.deferring += 1
+    try:
+        yield
+    finally:
+        _state.deferring -= 1
+    if _state.deferring == 0 and _state.pending is not None:
+        signum, _state.pending = _state.pending, None
+        raise _interrupt(signum)
+
+
+def _signal_of(interrupt: BaseException | None) -> int:
+    if _state.stopping is not None:
+        return _state.stopping
+    return signal.SIGTERM if isinstance(interrupt, Terminated) else signal.SIGINT
+
+
+def exit_status(interrupt: BaseException | None = None) -> int:
+    """128 + the number of the signal that stopped the command (130 for
+    Ctrl-C, 143 for SIGTERM); without a received signal, that of ``interrupt``."""
+    return 128 + int(_signal_of(interrupt))
+
+
+def signal_name(interrupt: BaseException | None = None) -> str:
+    """"SIGTERM" or "SIGINT": the signal that stopped the command."""
+    return signal.Signals(_signal_of(interrupt)).name

@@ -1,0 +1,38 @@
+"""What a controller is to the simulator: a policy returning a ControlStep.
+
+Kept apart from both so that controllers do not import the simulator and the
+simulator does not import any controller.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+
+@dataclass
+class ControlStep:
+    """What a controller returns for one sample.
+
+    Attributes:
+        tau: Torques (k,) to hold until the next sample, in [N m].
+        y: Outputs (p,) at this sample, if the controller has outputs.
+        y_des: Desired outputs (p,).
+        ee_des: Desired end effector in the world, x and y (2,) in [m].
+        d_hat: Disturbance estimate (k,) in [N m], if any.
+    """
+
+    tau: np.ndarray
+    y: np.ndarray | None = None
+    y_des: np.ndarray | None = None
+    ee_des: np.ndarray | None = None
+    d_hat: np.ndarray | None = None
+
+
+class Policy(Protocol):
+    """Anything called as ``policy(t, q, eta)`` at every control sample,
+    returning torques (k,) in [N m] or a :class:`ControlStep`."""
+
+    def __call__(self, t: float, q: np.ndarray, eta: np.ndarray) -> ControlStep | np.ndarray: ...
