@@ -1,6 +1,10 @@
 """Benchmarks: the control loop against the cost of its Pinocchio calls.
 
-    python benchmarks/run.py [--quick] [--out benchmarks/results]
+    python benchmarks/run.py [--quick] [--out DIR]
+
+A full run writes benchmarks/results/ (the committed tables); --quick (a
+smoke run, not a measurement) writes benchmarks/results/quick/, which git
+ignores, and refuses to write over the committed tables.
 
 Times, in one process and side by side: Pinocchio's own calls (the floor),
 the package's reduced dynamics, controller step, plant step and closed-loop
@@ -30,11 +34,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import mobman_pin as mp  # noqa: E402
 from mobman_pin.experiment import build, run, versions  # noqa: E402
 from mobman_pin.integrators import rkmk4_step  # noqa: E402
-from mobman_pin.results import write_json  # noqa: E402
+from mobman_pin.results import atomic_write, write_json  # noqa: E402
 from mobman_pin.scenario import load_scenario, paper_scenario  # noqa: E402
 from plain_reference import PlainController, PlainPlant  # noqa: E402
 from planar_arms import load_planar_arm  # noqa: E402
 
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 DT = 1e-3
 CLOSED_LOOP = "closed-loop step (controller at 1 kHz + plant step)"
@@ -71,7 +77,7 @@ def kkt_state_derivative(robot):
     generalized = np.zeros(model.nv)
     drift = np.zeros(3)
 
-    def f(q, eta, torque):
+    def f(q, eta, torque, _plant_data=None):  # the plant's own data is not used: KKT has its own
         v = robot.S @ eta
         generalized[robot.eta_velocity_indices] = torque
         a = pin.forwardDynamics(model, data, q, v, generalized, robot.A, drift)
@@ -160,10 +166,11 @@ def paper_benchmarks(quick: bool) -> tuple[list, dict]:
     check = _agreement(setup, plain_plant, plain_controller, package_plant)
 
     record_q = np.zeros((n + 1, m.nq))
+    record_data = plant.create_data()
 
     def record(i, q_, eta_, tau_):  # what the simulator stores per sample
         record_q[i] = q_
-        plant.end_effector_position(q_)
+        plant.end_effector_position(q_, record_data)
 
     kkt_robot = plant.with_model(plant.model)
     kkt_robot.state_derivative = kkt  # the same simulator loop, Pinocchio's KKT as the plant
@@ -279,7 +286,7 @@ def _agreement(setup, plain_plant, plain_controller, package_plant, steps=300):
 
 def _scenario_runs(scenario, setup, plain_plant, plain_controller, quick):
     duration = 2.0 if quick else 20.0
-    scenario = dict(scenario, duration=duration, metrics_start=0.0)
+    scenario = scenario.with_overrides([f"duration={duration}", "metrics_start=0.0"])
     start = time.perf_counter()
     run(scenario, setup.nominal)
     package_wall = time.perf_counter() - start
@@ -287,10 +294,11 @@ def _scenario_runs(scenario, setup, plain_plant, plain_controller, quick):
     steps = int(round(duration / DT))
     q, eta = setup.q0, setup.eta0
     plain_controller.reset()
+    recorder_data = setup.plant.create_data()
     start = time.perf_counter()
     for i in range(steps + 1):
         tau = plain_controller.compute(i * DT, q, eta)
-        setup.plant.end_effector_position(q)
+        setup.plant.end_effector_position(q, recorder_data)
         if i < steps:
             q, eta = plain_plant.step(q, eta, tau, DT)
     plain_wall = time.perf_counter() - start
@@ -350,7 +358,7 @@ def plot_scaling(rows, path: Path):
     ax.legend(fontsize=8)
     ax.set_title("Cost against model size (planar arms of 2-16 links, TIAGo)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    atomic_write(path, lambda handle: fig.savefig(handle, format="png", dpi=110), binary=True)
     plt.close(fig)
     return path
 
@@ -393,9 +401,12 @@ def markdown(table, summary, scale) -> str:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="few repeats (a smoke test, not a measurement)")
-    parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "results"), help="output folder")
+    parser.add_argument("--out", default=None,
+                        help=f"output folder (default: {RESULTS.relative_to(ROOT)}, or its quick/ with --quick)")
     args = parser.parse_args(argv)
-    out = Path(args.out)
+    out = Path(args.out) if args.out else (RESULTS / "quick" if args.quick else RESULTS)
+    if args.quick and out.resolve() == RESULTS.resolve():
+        parser.error(f"--quick does not write over the committed tables in {RESULTS}; choose another --out")
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     table, summary = paper_benchmarks(args.quick)
@@ -409,7 +420,7 @@ def main(argv=None) -> int:
     plot = plot_scaling(scale, out / "scaling.png")
     summary["plot"] = str(plot) if plot else None
     write_json(out / "benchmark.json", summary)
-    (out / "benchmark.md").write_text(text + "\n")
+    atomic_write(out / "benchmark.md", lambda handle: handle.write(text + "\n"), binary=False)
     m = summary["machine"]
     print(f"machine: {m.get('cpu', m['processor'])}, {m['cores']} cores; Pinocchio {m['pinocchio']}, "
           f"numpy {m['numpy']}, Python {m['python']}\n")

@@ -9,12 +9,12 @@ Needs the viz extra: pip install 'mobman_pin[viz]'.
 import sys
 import time
 
-from mobman_pin.experiment import load_robot, run
+from mobman_pin.experiment import run
 from mobman_pin.scenario import load_scenario, paper_scenario
 from mobman_pin.viewer import LiveViewer, Scene, save_html
 
 scenario = load_scenario(paper_scenario("paper_impact"), ["duration=14"])
-robot = load_robot(scenario["robot"])
+robot = scenario.robot.load()
 result = run(scenario, robot)
 
 path = save_html(robot, result, "paper_impact.html", fps=30)

@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from mobman_pin.experiment import load_robot, run
+from mobman_pin.experiment import run
 from mobman_pin.reproduce import controller_variants
 from mobman_pin.scenario import load_scenario, paper_scenario
 
@@ -41,8 +41,9 @@ def main():
     print("|---|---|---|---|")
     for label, name, overrides in CASES:
         scenario = load_scenario(paper_scenario(name), overrides)
-        robot = robot or load_robot(scenario["robot"])
-        errors = {k: worst(run(s, robot), scenario["metrics_start"]) for k, s in controller_variants(scenario).items()}
+        robot = robot or scenario.robot.load()
+        start = scenario.timing.window_start
+        errors = {k: worst(run(s, robot), start) for k, s in controller_variants(scenario).items()}
         print(f"| {label} | {1e3 * errors['PD']:.4f} | {1e3 * errors['PD-DOB']:.4f} | "
               f"{errors['PD'] / errors['PD-DOB']:.1f} |", flush=True)
     print(f"\nmax abs e: largest |e_x| or |e_y| for t >= 10 s; wall time {time.perf_counter() - started:.0f} s")

@@ -5,25 +5,18 @@
 Needs sympy (the test extra) for the independent Lagrangian model.
 """
 
-import sys
-from pathlib import Path
-
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-
-import mobman_pin as mp  # noqa: E402
-from lagrangian_reference import reduced_model  # noqa: E402
-from mobman_pin.simulator import simulate  # noqa: E402
-from test_model import kkt_forward_dynamics  # noqa: E402
-from test_simulator import convergence_orders  # noqa: E402
+import mobman_pin as mp
+from mobman_pin.simulator import simulate
+from mobman_pin.verification import convergence_orders, kkt_forward_dynamics, lagrangian_reduced_model, lateral_slip
 
 robot = mp.MobileManipulator.from_urdf()
 tiago = mp.MobileManipulator.from_urdf(mp.tiago_urdf(), wheels=("wheel_right_joint", "wheel_left_joint"),
                                        arm=[f"arm_{i}_joint" for i in range(1, 8)], end_effector="arm_tool_link")
 rng = np.random.default_rng(0)
 
-reference = reduced_model()
+reference = lagrangian_reduced_model()
 dM = dC = 0.0
 for _ in range(200):
     q7 = np.concatenate([rng.uniform(-5, 5, 2), rng.uniform(-np.pi, np.pi, 5)])
@@ -47,12 +40,12 @@ q0 = robot.configuration(6.0, 4.0, np.pi / 2, [0.0, 0.0, -np.pi / 4, np.pi / 4])
 free = simulate(robot, q0, np.array([3.0, 1.0, 0.5, -1.0]), 10.0, lambda t, q, e: np.zeros(4), dt_control=1e-3)
 T = np.array([robot.kinetic_energy(q, e) for q, e in zip(free.q, free.eta)])
 print(f"free motion, 10 s at h = 1 ms: kinetic energy relative drift {np.abs(T - T[0]).max() / T[0]:.1e}")
-slip = max(abs(-v[0] * np.sin(robot.base_pose(q)[2]) + v[1] * np.cos(robot.base_pose(q)[2]))
-           for q, e in zip(free.q, free.eta) for v in [robot.axle_midpoint_velocity(q, e)])
-print(f"same run: max lateral velocity of P0 {slip:.1e} m/s")
+slip, forward = lateral_slip(robot, free)
+print(f"same run: max lateral velocity of P0 from differences of the recorded poses {slip.max():.1e} m/s "
+      f"(forward speed up to {forward.max():.2f} m/s)")
 print("RKMK4 measured orders (h = 5, 2.5, 1.25 ms): " + ", ".join(f"{o:.2f}" for o in convergence_orders(robot)))
 
-import mobman_pin.integrators as integrators  # noqa: E402
+import mobman_pin.integrators as integrators
 
 integrators.se2_pull_back = lambda step, v: v
 print("without the SE(2) pull-back: " + ", ".join(f"{o:.2f}" for o in convergence_orders(robot)))

@@ -387,16 +387,6 @@ class MobileManipulator:
         pin.framesForwardKinematics(self.model, data, q)
         return data.oMf[self.end_effector_id].translation.copy()
 
-    def axle_midpoint_velocity(self, q: np.ndarray, eta: np.ndarray) -> np.ndarray:
-        """World-frame velocity (x, y) of the axle midpoint P0 in [m/s]."""
-        v = self.S @ eta
-        omega = v[2]
-        c, s = q[2], q[3]
-        w = self.wheels
-        p0_y = 0.5 * (w.right_y + w.left_y)
-        body = np.array([v[0] - omega * p0_y, v[1] + omega * w.axle_x])
-        return np.array([c * body[0] - s * body[1], s * body[0] + c * body[1]])
-
     def __repr__(self) -> str:
         return (
             f"MobileManipulator({self.model.name!r}, wheels={self.wheel_joints}, "

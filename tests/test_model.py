@@ -5,7 +5,7 @@ import pinocchio as pin
 import pytest
 
 from conftest import random_state
-from lagrangian_reference import reduced_model
+from mobman_pin.verification import contact_jacobians, kkt_forward_dynamics
 
 
 def test_paper_robot_numbers_come_from_the_urdf(robot):
@@ -58,7 +58,10 @@ def test_reduced_inertia_is_symmetric_positive_definite(name, request):
 
 def test_agrees_with_closed_form_lagrangian(robot):
     """M~ and C~ from Pinocchio equal a sympy Lagrangian derivation to 1e-9."""
-    reference = reduced_model()
+    pytest.importorskip("sympy")
+    from mobman_pin.verification import lagrangian_reduced_model
+
+    reference = lagrangian_reduced_model()
     rng = np.random.default_rng(3)
     worst_M = worst_C = 0.0
     for _ in range(50):
@@ -69,50 +72,6 @@ def test_agrees_with_closed_form_lagrangian(robot):
         worst_M = max(worst_M, np.abs(rd.M - M_ref).max())
         worst_C = max(worst_C, np.abs(rd.C - C_ref).max())
     assert worst_M < 1e-9 and worst_C < 1e-9, (worst_M, worst_C)
-
-
-def contact_jacobians(robot, q):
-    """Velocity Jacobians (2, nv) of the material points of each wheel at the
-    ground contact, in the world x-y plane, from Pinocchio's frame Jacobians."""
-    model, data = robot.model, robot.model.createData()
-    pin.computeJointJacobians(model, data, q)
-    pin.updateFramePlacements(model, data)
-    out = []
-    for name in robot.wheel_joints:
-        jid = model.getJointId(name)
-        J = pin.getJointJacobian(model, data, jid, pin.LOCAL_WORLD_ALIGNED)
-        p = np.array([0.0, 0.0, -robot.wheels.radius])  # centre to contact, world axes
-        out.append((J[:3] - pin.skew(p) @ J[3:])[:2])
-    return out
-
-
-def kkt_forward_dynamics(robot, q, eta, tau, d):
-    """Pinocchio's constrained forward dynamics on the full model.
-
-    The constraints are written from scratch: each wheel's contact point has
-    zero velocity along the heading, and the right one zero velocity across
-    it (the left one's lateral row is the same constraint). The drift
-    -Adot v comes from Pinocchio's Jacobian time variation.
-    """
-    model, data = robot.model, robot.model.createData()
-    v = robot.velocity(eta)
-    pin.computeJointJacobiansTimeVariation(model, data, q, v)
-    phi = robot.base_pose(q)[2]
-    heading = np.array([[np.cos(phi), np.sin(phi)], [-np.sin(phi), np.cos(phi)]])
-    rows, drift = [], []
-    p = pin.skew(np.array([0.0, 0.0, -robot.wheels.radius]))
-    for name in robot.wheel_joints:
-        jid = model.getJointId(name)
-        J = pin.getJointJacobian(model, data, jid, pin.LOCAL_WORLD_ALIGNED)
-        dJ = pin.getJointJacobianTimeVariation(model, data, jid, pin.LOCAL_WORLD_ALIGNED)
-        rows.append(heading @ (J[:3] - p @ J[3:])[:2])
-        drift.append(heading @ ((dJ[:3] - p @ dJ[3:])[:2] @ v))
-    A = np.vstack([rows[0], rows[1][0]])
-    gamma = -np.concatenate([drift[0], drift[1][:1]])
-    tau_full = robot.S @ (tau + d)  # actuated joints only (S restricted to them is I)
-    tau_full[:3] = 0.0
-    a = pin.forwardDynamics(model, data, q, v, tau_full, A, gamma)
-    return a, A
 
 
 @pytest.mark.parametrize("name", ["robot", "tiago"])

@@ -1,26 +1,68 @@
-"""Scenario files: validation with messages that say what to change."""
+"""Scenario files: validation with messages that say what to change, and any
+TOML value either validating or naming its key (property-based)."""
 
 import math
+import re
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
-from mobman_pin.exceptions import ScenarioError
-from mobman_pin.scenario import DEFAULTS, apply_overrides, load_scenario, paper_scenario, validate
+from mobman_pin import paper
+from mobman_pin.controller import PDGains
+from mobman_pin.disturbances import Combined, Impact, Vibratory
+from mobman_pin.exceptions import MobmanError, ScenarioError
+from mobman_pin.references import Circle
+from mobman_pin.scenario import (
+    RECORDS,
+    TIMING_KEYS,
+    Scenario,
+    apply_overrides,
+    load_scenario,
+    paper_scenario,
+    shipped_scenarios,
+)
+
+
+def validate(raw):
+    return Scenario.from_dict(raw)
 
 
 def test_shipped_scenarios_validate():
+    for name in shipped_scenarios():
+        s = load_scenario(paper_scenario(name))
+        assert s.name == name and s.source.endswith(f"{name}.toml")
     for name in ("paper_vibratory", "paper_impact"):
         s = load_scenario(paper_scenario(name))
-        assert s["initial"]["base"][2] == pytest.approx(math.pi / 2)
-        assert s["initial"]["arm"] == pytest.approx([-math.pi / 4, math.pi / 4])
-        assert s["observer"]["gains"] == [20.0, 20.0, 100.0, 100.0]
-    assert load_scenario(paper_scenario("paper_impact"))["disturbance"]["kind"] == "impact"
+        assert s.initial.base[2] == pytest.approx(math.pi / 2)
+        assert s.initial.arm == pytest.approx([-math.pi / 4, math.pi / 4])
+        assert s.observer_gains.tolist() == [20.0, 20.0, 100.0, 100.0]
+    assert isinstance(load_scenario(paper_scenario("paper_impact")).disturbance, Impact)
 
 
 def test_defaults_are_the_paper_setting():
     s = validate({})
-    assert s["controller"] == {"kp": 100.0, "kd": 70.0}
-    assert s["reference"] == {"kind": "circle"}
+    assert s.controller == PDGains(paper.KP, paper.KD) and (s.controller.kp, s.controller.kd) == (100.0, 70.0)
+    assert s.reference == Circle() and s.reference.center == paper.CIRCLE_CENTER
+    assert s.timing.duration == paper.DURATION and s.timing.dt_control == paper.CONTROL_PERIOD
+    assert s.robot.arm == paper.ARM_JOINTS and s.initial.base == paper.INITIAL_BASE
+
+
+def test_shipped_files_say_only_what_differs_from_the_defaults():
+    """Every key a shipped paper file sets either is a name or changes a default."""
+    import tomllib
+
+    defaults = validate({}).to_dict()
+    for name in ("paper_vibratory", "paper_impact"):
+        raw = tomllib.loads(paper_scenario(name).read_text())
+        for key, value in raw.items():
+            if key in ("name", "description"):
+                continue
+            assert value != defaults.get(key), f"{name}.toml restates the default {key}"
+            if isinstance(value, dict):
+                for sub, v in value.items():
+                    if sub != "kind":
+                        assert v != defaults[key].get(sub), f"{name}.toml restates {key}.{sub}"
 
 
 @pytest.mark.parametrize(
@@ -32,6 +74,8 @@ def test_defaults_are_the_paper_setting():
         ({"controller": {"kp": 0}}, r"controller.kp = 0: must be > 0"),
         ({"controller": {"kd": -70}}, r"controller.kd = -70: must be > 0"),
         ({"controller": {"kp": "high"}}, r"controller.kp = 'high': expected a number"),
+        ({"controller": {"kp": [1, 2, 3]}}, r"controller.kp = \(1.0, 2.0, 3.0\): expected one number or 4"),
+        ({"controller": {"kp": True}}, r"controller.kp = True: expected a number"),
         ({"observer": {"gains": [20, 20, 0, 100]}}, r"every l_i must be > 0"),
         ({"observer": {"gains": [20, 20, 100]}}, r"expected 4 numbers"),
         ({"observer": {"gains": [2000, 20, 100, 100]}}, r"l_i \* dt_control must be <= 1"),
@@ -40,18 +84,28 @@ def test_defaults_are_the_paper_setting():
         ({"dt_control": -1e-3}, r"must be > 0"),
         ({"duration": 0}, r"duration = 0: must be > 0"),
         ({"duration": "long"}, r"duration = 'long': expected a number"),
+        ({"duration": math.inf}, r"duration = inf: must be finite"),
         ({"initial": {"base": [math.nan, 4, 0]}}, r"initial.base\[0\] = nan: must be finite"),
         ({"initial": {"arm": [0.1]}}, r"initial.arm .*expected 2 numbers"),
+        ({"initial": {"eta": [0.1]}}, r"initial.eta .*expected 4 numbers"),
         ({"reference": {"kind": "circel"}}, r"reference.kind = 'circel': unknown kind \(did you mean 'circle'\?\)"),
-        ({"reference": {"kind": "circle", "radius": -2}}, r"reference.radius = -2.0 is invalid: must be a positive"),
+        ({"reference": {"kind": "circle", "radius": -2}}, r"reference.radius = -2: must be > 0"),
         ({"reference": {"kind": "circle", "radious": 2}}, r"reference.radious: unknown key .*did you mean 'radius'"),
+        ({"reference": {"center": [1, 2, 3]}}, r"reference.center = \(1, 2, 3\): expected 2 numbers"),
         ({"disturbance": {"kind": "earthquake"}}, r"disturbance.kind = 'earthquake': unknown kind"),
-        ({"disturbance": {"kind": "impact", "duration": 0}}, r"disturbance.duration = 0.0 is invalid"),
+        ({"disturbance": {"kind": "impact", "duration": 0}}, r"disturbance.duration = 0: must be a positive"),
         ({"disturbance": {"kind": "impact", "shape": "square"}}, r"disturbance.shape = 'square'"),
-        ({"uncertainty": {"payload": -1}}, r"uncertainty.payload = -1.0: must be > 0"),
-        ({"robot": {"wheels": ["a"]}}, r"robot.wheels .*two joint names"),
-        ({"metrics_start": 40}, r"metrics_start = 40.0: must be in \[0, duration"),
+        ({"disturbance": {"kind": "combined", "impact": {"amplitude": "x"}}},
+         r"disturbance.impact.amplitude = 'x': expected a number"),
+        ({"disturbance": {"kind": "combined", "wind": {}}}, r"disturbance.wind: unknown part"),
+        ({"uncertainty": {"payload": -1}}, r"uncertainty.payload = -1: must be >= 0 kg"),
+        ({"robot": {"wheels": ["a"]}}, r"robot.wheels .*expected 2 names"),
+        ({"robot": {"wheel_radius": 0}}, r"robot.wheel_radius = 0: must be > 0"),
+        ({"robot": {"arm": ["right_wheel_joint", "x"]}}, r"robot.arm .*named twice"),
+        ({"metrics_start": 40}, r"metrics_start = 40: must be in \[0, duration = 30\)"),
         ({"robot": "tiago"}, r"\[robot\] must be a table"),
+        ({"name": 3}, r"name = 3: expected a string"),
+        ([1, 2], r"a scenario is a table of keys, got list"),
     ],
 )
 def test_bad_scenarios_name_the_key_and_value(raw, message):
@@ -61,8 +115,8 @@ def test_bad_scenarios_name_the_key_and_value(raw, message):
 
 def test_angles_as_strings():
     s = validate({"initial": {"base": [0, 0, "-pi/2"], "arm": ["pi/3", "2*pi/3"]}})
-    assert s["initial"]["base"][2] == pytest.approx(-math.pi / 2)
-    assert s["initial"]["arm"] == pytest.approx([math.pi / 3, 2 * math.pi / 3])
+    assert s.initial.base[2] == pytest.approx(-math.pi / 2)
+    assert s.initial.arm == pytest.approx([math.pi / 3, 2 * math.pi / 3])
     with pytest.raises(ScenarioError, match="expected a number"):
         validate({"initial": {"arm": ["pie", 0]}})
 
@@ -74,6 +128,9 @@ def test_not_toml(tmp_path):
         load_scenario(path)
     with pytest.raises(ScenarioError, match="does not exist"):
         load_scenario(tmp_path / "none.toml")
+    path.write_bytes(b"\xff\xfe\x00")
+    with pytest.raises(ScenarioError, match="is not a TOML file"):
+        load_scenario(path)
 
 
 def test_overrides():
@@ -81,10 +138,38 @@ def test_overrides():
     apply_overrides(raw, ["observer.form=literal", "duration=12", "disturbance.kind=impact",
                           "disturbance.instants=[1.0, 2.0]"])
     s = validate(raw)
-    assert s["observer"]["form"] == "literal" and s["duration"] == 12.0
-    assert s["disturbance"]["instants"] == [1.0, 2.0]
+    assert s.observer.form == "literal" and s.timing.duration == 12.0
+    assert s.disturbance.instants == (1.0, 2.0)
     with pytest.raises(ScenarioError, match="expected key=value"):
         apply_overrides({}, ["observer.form"])
+    with pytest.raises(ScenarioError, match="is not a key"):
+        apply_overrides({}, ["observer..form=literal"])
+    with pytest.raises(ScenarioError, match="'duration' is not a table"):
+        apply_overrides({"duration": 3}, ["duration.x=1"])
+
+
+def test_combined_disturbance_from_a_file():
+    s = validate({"disturbance": {"kind": "combined", "vibratory": {"frequencies": [5.0, 6.0]},
+                                  "impact": {"amplitude": 2.0}}})
+    assert isinstance(s.disturbance, Combined)
+    vib, imp = s.disturbance.parts
+    assert isinstance(vib, Vibratory) and vib.frequencies == (5.0, 6.0) and imp.amplitude == 2.0
+    assert s.disturbance(12.1) == pytest.approx(vib(12.1) + 2.0)
+    assert Scenario.from_dict(s.to_dict()).disturbance == s.disturbance
+
+
+def test_round_trip_and_digest():
+    s = load_scenario(paper_scenario("paper_impact"), ["controller.kp=[100, 100, 90, 90]"])
+    again = Scenario.from_dict(s.to_dict())
+    assert again.to_dict() == s.to_dict() and again.digest() == s.digest()
+    assert s.with_overrides(["uncertainty.payload=0.7"]).digest() != s.digest()
+
+
+def test_default_metrics_window_adapts_to_short_runs():
+    assert validate({}).timing.window_start == paper.METRICS_START
+    short = validate({"duration": 5})
+    assert short.timing.window_start == 2.5 and "duration / 2" in short.timing.window_rule
+    assert validate({"duration": 5, "metrics_start": 1}).timing.window_start == 1.0
 
 
 def test_unknown_shipped_scenario():
@@ -92,13 +177,63 @@ def test_unknown_shipped_scenario():
         paper_scenario("paper_impakt")
 
 
-def test_defaults_table_is_complete():
-    assert set(validate({})) == set(DEFAULTS)
-
-
 def test_relative_urdf_is_relative_to_the_scenario_file(tmp_path):
     folder = tmp_path / "experiments"
     folder.mkdir()
     (folder / "s.toml").write_text('[robot]\nurdf = "robots/mine.urdf"\n')
     s = load_scenario(folder / "s.toml")
-    assert s["robot"]["urdf"] == str((folder / "robots" / "mine.urdf").resolve())
+    assert s.robot.urdf == str((folder / "robots" / "mine.urdf").resolve())
+
+
+# ------------------------------------------------------------ property-based
+def _section_keys():
+    from dataclasses import fields
+
+    keys = [(k,) for k in TIMING_KEYS + ("name", "description")]
+    keys += [(section, f.name) for section, record in RECORDS.items() for f in fields(record)]
+    keys += [("reference", k) for k in ("kind", "center", "radius", "angular_rate", "phase", "size", "start",
+                                        "velocity")]
+    keys += [("disturbance", k) for k in ("kind", "amplitudes", "frequencies", "phases", "instants", "amplitude",
+                                          "duration", "shape", "impact", "vibratory")]
+    return keys + [("bogus",), ("robot", "bogus"), ("controller", "kp", "x")]
+
+
+_scalars = st.one_of(
+    st.none(), st.booleans(), st.integers(-10**30, 10**30), st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=8), st.sampled_from(["pi/2", "-pi/4", "circle", "impact", "combined", "off", "literal",
+                                          "rectangle", "momentum", "arm_joint_1", "tiago", "", "1e400"]),
+)
+_values = st.recursive(
+    _scalars.filter(lambda v: v is not None),
+    lambda inner: st.one_of(st.lists(inner, max_size=5), st.dictionaries(st.text(max_size=6), inner, max_size=3)),
+    max_leaves=10,
+)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(st.sampled_from(_section_keys()), _values), min_size=1, max_size=4))
+def test_any_toml_value_validates_or_names_its_key(assignments):
+    """Whatever values are written at whatever keys, the scenario either
+    validates or raises the package's ScenarioError whose message names a key
+    that was written; never another exception."""
+    raw: dict = {}
+    written = []
+    for path, value in assignments:
+        node = raw
+        for part in path[:-1]:
+            if not isinstance(node.get(part), dict):
+                node[part] = {}
+            node = node[part]
+        node[path[-1]] = value
+        written.append(path)
+    try:
+        s = Scenario.from_dict(raw)
+    except ScenarioError as exc:
+        message = str(exc)
+        named = [".".join(p) for p in written] + [p[0] for p in written] + [f"[{p[0]}]" for p in written]
+        named += [p[-1] for p in written]
+        assert any(re.search(re.escape(n), message) for n in named), (raw, message)
+        return
+    except MobmanError as exc:  # pragma: no cover - the assertion below reports it
+        pytest.fail(f"{type(exc).__name__} instead of ScenarioError: {exc} for {raw!r}")
+    assert Scenario.from_dict(s.to_dict()).to_dict() == s.to_dict()

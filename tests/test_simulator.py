@@ -6,6 +6,7 @@ import pytest
 
 from mobman_pin.exceptions import ParameterError
 from mobman_pin.simulator import simulate
+from mobman_pin.verification import convergence_orders, lateral_slip
 
 ETA0 = np.array([3.0, 1.0, 0.5, -1.0])
 
@@ -52,28 +53,23 @@ def test_power_balance_with_torques(name, request):
 
 def test_no_lateral_slip_along_a_trajectory(robot):
     result = simulate(robot, start(robot), ETA0, 5.0, free)
-    worst = 0.0
-    for q, eta in zip(result.q, result.eta):
-        phi = robot.base_pose(q)[2]
-        v = robot.axle_midpoint_velocity(q, eta)
-        lateral = -v[0] * np.sin(phi) + v[1] * np.cos(phi)
-        worst = max(worst, abs(lateral))
-    assert worst < 1e-13, worst
+    lateral, forward = lateral_slip(robot, result)
+    # central differences are exact to O(h^2): 1e-6 m/s against speeds of 0.1 m/s
+    assert lateral.max() < 1e-6, lateral.max()
+    assert forward.max() > 0.05
     # and the pose really moved on the manifold: the heading changed
     assert abs(robot.base_pose(result.q[-1])[2] - np.pi / 2) > 0.1
 
 
-def convergence_orders(robot):
-    q0 = start(robot)
-    eta0 = np.array([4.0, -3.0, 1.0, -1.0])  # turning, so SE(2) matters
-    period = 0.04
-    reference = simulate(robot, q0, eta0, 1.0, free, dt_control=period, dt_plant=period / 512)
-    errors = []
-    for divisions in (8, 16, 32):
-        res = simulate(robot, q0, eta0, 1.0, free, dt_control=period, dt_plant=period / divisions)
-        dq = pin.difference(robot.model, reference.q[-1], res.q[-1])
-        errors.append(np.linalg.norm(np.concatenate([dq, res.eta[-1] - reference.eta[-1]])))
-    return np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+def test_the_slip_measurement_sees_slip(robot):
+    """The measurement can fail: a plant whose null space lets P0 move sideways
+    at 1 cm/s per rad/s of wheel rate is caught."""
+    slipping = robot.with_model(robot.model)
+    slipping.S = slipping.S.copy()
+    slipping.S[1, :2] = [0.01, 0.01]
+    result = simulate(slipping, start(robot), ETA0, 1.0, free)
+    lateral, _ = lateral_slip(robot, result)
+    assert lateral.max() > 1e-2, lateral.max()
 
 
 def test_integrator_is_fourth_order(robot):
