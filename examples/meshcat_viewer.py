@@ -1,6 +1,6 @@
 """Show the robot in Meshcat, play a run, save it as one HTML file.
 
-    python examples/meshcat_viewer.py          # writes paper_impact.html
+    python examples/meshcat_viewer.py          # writes examples/output/paper_impact.html
     python examples/meshcat_viewer.py --live   # also serves it on loopback
 
 Needs the viz extra: pip install 'mobman_pin[viz]'.
@@ -8,6 +8,7 @@ Needs the viz extra: pip install 'mobman_pin[viz]'.
 
 import sys
 import time
+from pathlib import Path
 
 from mobman_pin.experiment import run
 from mobman_pin.scenario import load_scenario, paper_scenario
@@ -17,7 +18,8 @@ scenario = load_scenario(paper_scenario("paper_impact"), ["duration=14"])
 robot = scenario.robot.load()
 result = run(scenario, robot)
 
-path = save_html(robot, result, "paper_impact.html", fps=30)
+OUTPUT = Path(__file__).resolve().parent / "output"  # git-ignored
+path = save_html(robot, result, OUTPUT / "paper_impact.html", fps=30)
 print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): open it in any browser, no server needed")
 
 if "--live" in sys.argv:

@@ -4,8 +4,10 @@ Loads the shipped robot, makes the plant heavier than the controller's model,
 combines a vibration with a bump, tracks a figure eight with PD-DOB (the
 acceleration-free observer) and prints the tracking error.
 
-    python examples/python_api.py
+    python examples/python_api.py      # saves its runs in examples/output/ (git-ignored)
 """
+
+from pathlib import Path
 
 import numpy as np
 
@@ -19,6 +21,7 @@ from mobman_pin.simulator import simulate
 from mobman_pin.uncertainty import ModelUncertainty
 
 DT = 1e-3  # control period [s]
+OUTPUT = Path(__file__).resolve().parent / "output"
 
 nominal = mp.MobileManipulator.from_urdf()                      # the controller's model
 plant = ModelUncertainty(base_mass_scale=1.3, payload=1.0).apply(nominal)  # the "real" robot
@@ -39,4 +42,4 @@ for name, observer in (("PD", None), ("PD-DOB", DisturbanceObserver(nominal, pap
     m = tracking_metrics(result, window_start=6.0)
     print(f"{name:7s} max |e_x| = {1e3 * m.max_abs_ex:7.3f} mm, max |e_y| = {1e3 * m.max_abs_ey:7.3f} mm, "
           f"RMS |e| = {1e3 * m.rms_norm:6.3f} mm  (t >= 6 s)")
-    result.save(f"figure_eight_{name.lower().replace('-', '_')}.npz")
+    result.save(OUTPUT / f"figure_eight_{name.lower().replace('-', '_')}.npz")

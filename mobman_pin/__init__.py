@@ -20,8 +20,8 @@ from .exceptions import (
 )
 from .model import MobileManipulator, ReducedDynamics
 from .urdf_io import example_robot_data_dir, paper_robot_urdf, tiago_urdf
+from .version import __version__
 
-__version__ = "0.1.0"
 
 __all__ = [
     "ConfigurationError",

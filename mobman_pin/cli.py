@@ -17,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, paper
+from . import paper
+from .version import __version__
 from .exceptions import MobmanError, SimulationError
 from .interrupts import deferred, exit_status, handle_signals, signal_name
 from .results import check_writable

@@ -6,7 +6,7 @@ these coordinates the constraint matrix A and its null-space basis S are
 constant, so Sdot = 0 and the reduced Coriolis term is simply S^T C.
 
 For the paper's robot (wheels at y = -b and +b on an axle through B's origin)
-the three constraints are the ones of DESIGN.md section 3:
+the three constraints are (docs/design.md, section 3):
 
     v_y = 0                       (no lateral slip at P0)
     v_x + b omega = r dth_r       (right wheel rolls)

@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
-from . import __version__
+from .version import __version__
 from .controller import DecouplingController
 from .metrics import tracking_metrics
 from .model import MobileManipulator

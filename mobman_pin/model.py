@@ -421,8 +421,6 @@ def _read_wheel_geometry(
                 "pass wheel_radius to choose one"
             )
         wheel_radius = radii[0]
-    if not (np.isfinite(wheel_radius) and wheel_radius > 0):
-        raise WheelGeometryError(f"wheel radius must be positive, got {wheel_radius} m")
     return wheel_geometry_from_axes(wheel_radius, centres[0], axes[0], centres[1], axes[1])
 
 

@@ -30,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import re
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -55,6 +56,9 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 OBSERVER_CHOICES = ("off", *OBSERVER_FORMS)
+
+#: A scenario's name becomes file names (NAME.npz, ...): letters, digits, _ . -
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")
 
 #: ``robot.urdf`` names that are not paths: "" the shipped robot, "tiago" TIAGo
 #: from example-robot-data.
@@ -232,7 +236,9 @@ class Scenario:
     source: str = ""
 
     def __post_init__(self):
-        text("name", self.name)
+        if not NAME_PATTERN.fullmatch(text("name", self.name)):
+            raise ParameterError("name", self.name, "must be 1-100 letters, digits, '_', '.' or '-', starting "
+                                 "with a letter or digit (it names the output files)")
         text("description", self.description)
         n_arm = len(self.robot.arm)
         if len(self.initial.arm) != n_arm:
@@ -437,8 +443,10 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scena
         ScenarioError: Missing file, not TOML, or a key that does not validate.
     """
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise ScenarioError(f"scenario file {path} does not exist")
+    if not path.is_file():
+        raise ScenarioError(f"scenario file {path} is not a file")
     try:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:

@@ -30,3 +30,41 @@ def random_state(robot, rng, speed=1.0):
     q = robot.configuration(*pose, joints)
     eta = speed * rng.standard_normal(robot.k)
     return q, eta
+
+
+def spatial_arm_urdf(folder):
+    """The paper robot's platform carrying a three-joint elbow arm: a
+    shoulder about z, then two joints about y (so its end effector moves in
+    z as well); links of 0.4 m and 1 kg. Returns the path written."""
+    text = mp.paper_robot_urdf().read_text()
+    base = text[: text.index('  <joint name="arm_joint_1"')]
+    parts = [base]
+    specs = [("base_link", "0.100 0 0.200", "0 0 1", 0.05), ("arm_link_1", "0 0 0.05", "0 1 0", 0.4),
+             ("arm_link_2", "0.4 0 0", "0 1 0", 0.4)]
+    for i, (parent, origin, axis, length) in enumerate(specs, start=1):
+        parts.append(f"""  <joint name="arm_joint_{i}" type="revolute">
+    <parent link="{parent}"/>
+    <child link="arm_link_{i}"/>
+    <origin xyz="{origin}" rpy="0 0 0"/>
+    <axis xyz="{axis}"/>
+    <limit lower="-3.14159" upper="3.14159" effort="50" velocity="10"/>
+  </joint>
+  <link name="arm_link_{i}">
+    <inertial>
+      <origin xyz="{length / 2} 0 0" rpy="0 0 0"/>
+      <mass value="1.0"/>
+      <inertia ixx="1e-3" ixy="0" ixz="0" iyy="1.4e-2" iyz="0" izz="1.4e-2"/>
+    </inertial>
+  </link>
+""")
+    parts.append("""  <joint name="end_effector_joint" type="fixed">
+    <parent link="arm_link_3"/>
+    <child link="end_effector"/>
+    <origin xyz="0.4 0 0" rpy="0 0 0"/>
+  </joint>
+  <link name="end_effector"/>
+</robot>
+""")
+    path = folder / "spatial_arm.urdf"
+    path.write_text("".join(parts))
+    return path

@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -13,6 +14,7 @@ import pytest
 from mobman_pin import __version__
 from mobman_pin.cli import main
 from mobman_pin.results import SimulationResult
+from processes import signal_when_busy
 
 SHORT = """
 name = "short"
@@ -37,6 +39,18 @@ def test_help_and_version(capsys):
         with pytest.raises(SystemExit):
             main([command, "--help"])
         assert "example:" in capsys.readouterr().out
+
+
+def test_info_help_examples_run_as_written(capsys):
+    import shlex
+
+    from mobman_pin.cli import EPILOG
+
+    examples = [line.strip() for line in EPILOG["info"].splitlines()[1:]]
+    assert len(examples) == 2
+    for line in examples:
+        assert main(shlex.split(line)[1:]) == 0, line
+        assert "M~ = S^T M S" in capsys.readouterr().out
 
 
 def test_simulate_writes_result_csv_and_summary(tmp_path, capsys):
@@ -116,27 +130,20 @@ def test_compare_prints_one_table(tmp_path, capsys):
     assert "| short | momentum |" in out and "| short_pd | off |" in out
 
 
-def interrupt_when_busy(proc, cpu_seconds=4.0, timeout=120.0):
-    """SIGINT once the child has used cpu_seconds of CPU (well into its run,
-    whatever the machine's load), then wait for it to exit."""
-    ticks = os.sysconf("SC_CLK_TCK")
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline and proc.poll() is None:
-        fields = open(f"/proc/{proc.pid}/stat").read().rsplit(")", 1)[1].split()
-        if (int(fields[11]) + int(fields[12])) / ticks >= cpu_seconds:
-            break
-        time.sleep(0.1)
-    proc.send_signal(signal.SIGINT)
+def interrupt_when_busy(proc, signum=signal.SIGINT):
+    signal_when_busy(proc, signum)
     return proc.communicate(timeout=60)
 
 
-def test_ctrl_c_saves_a_partial_result(tmp_path):
+@pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_saves_a_partial_result(tmp_path, signum, status):
     long = write(tmp_path, SHORT.replace("duration = 0.5", "duration = 600.0"))
     out = tmp_path / "runs"
     proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "simulate", str(long), "--out", str(out), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    _, err = interrupt_when_busy(proc)
-    assert proc.returncode == 130, err
+    _, err = interrupt_when_busy(proc, signum)
+    assert proc.returncode == status, err
+    assert "partial result saved to" in err
     partial = SimulationResult.load(out / "short_partial.npz")
     assert partial.partial and "interrupted" in partial.message
     assert 10 < len(partial) < 600001
@@ -144,12 +151,61 @@ def test_ctrl_c_saves_a_partial_result(tmp_path):
     assert np.all(np.isfinite(partial.q))
 
 
-def test_ctrl_c_stops_reproduce_and_keeps_the_partial_run(tmp_path):
+def test_sigterm_stops_reproduce_and_keeps_the_partial_run(tmp_path):
     out = tmp_path / "results"
     proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "reproduce", "--out", str(out), "--quiet",
                              "--no-html", "--set", "duration=600"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    _, err = interrupt_when_busy(proc)
-    assert proc.returncode == 130, err
+    _, err = interrupt_when_busy(proc, signal.SIGTERM)
+    assert proc.returncode == 143, err
     assert SimulationResult.load(out / "runs" / "vibratory_pd_partial.npz").partial
     assert not (out / "results.md").exists()  # no table from an incomplete job
+
+
+def test_a_second_signal_while_saving_loses_nothing(tmp_path):
+    """The second Ctrl-C lands while the partial result is being written
+    (its temporary file exists): the file is still written whole, and the
+    message that says so comes after it is on disk."""
+    long = write(tmp_path, SHORT.replace("duration = 0.5", "duration = 600.0"))
+    out = tmp_path / "runs"
+    proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "simulate", str(long), "--out", str(out), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    signal_when_busy(proc, signal.SIGINT, cpu=6.0)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None and not list(out.glob(".short_partial.npz.*")):
+        time.sleep(0.001)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert SimulationResult.load(out / "short_partial.npz").partial
+    assert "already stopping" in err and err.index("already stopping") < err.index("partial result saved to")
+    assert not list(out.glob("*.tmp")) and not list(out.glob(".*"))
+
+
+def test_output_folder_is_checked_before_running(tmp_path):
+    """A folder that cannot be made is refused at once, not after a 600 s run."""
+    long = write(tmp_path, SHORT.replace("duration = 0.5", "duration = 600.0"))
+    (tmp_path / "file").write_text("not a folder")
+    started = time.monotonic()
+    done = subprocess.run([sys.executable, "-m", "mobman_pin", "simulate", str(long), "--out",
+                           str(tmp_path / "file" / "runs"), "--quiet"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and "cannot write to" in done.stderr and "Traceback" not in done.stderr
+    assert time.monotonic() - started < 30
+
+
+def test_a_full_disk_names_the_file_and_leaves_no_temporary(tmp_path):
+    """Writes beyond 20 kB fail (RLIMIT_FSIZE, as a full disk would): one
+    line naming the file and the cause, exit 2, no file half-written."""
+    import resource
+
+    def small_disk():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # fail the write instead of killing the process
+        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
+
+    out = tmp_path / "runs"
+    done = subprocess.run([sys.executable, "-m", "mobman_pin", "simulate", str(write(tmp_path, SHORT)), "--out",
+                           str(out), "--quiet"], capture_output=True, text=True, timeout=120, preexec_fn=small_disk)
+    assert done.returncode == 2, done.stderr
+    assert re.search(r"cannot write .*short\.npz: File too large; nothing was written", done.stderr)
+    assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr
+    assert list(out.iterdir()) == []

@@ -27,7 +27,7 @@ def outputs(robot):
 def test_optimal_configuration_is_found_numerically(robot, outputs):
     np.testing.assert_allclose(outputs.theta_star, [-np.pi / 4, np.pi / 2], atol=1e-6)
     np.testing.assert_allclose(outputs.o_star, [0.818420, 0.0], atol=1e-6)
-    # w = l1 l2 |sin th2| (DESIGN.md section 4), and th* is its maximum
+    # w = l1 l2 |sin th2| (docs/design.md, section 4), and th* is its maximum
     assert manipulability(robot, outputs.theta_star) == pytest.approx(0.508**2, rel=1e-9)
     assert manipulability(robot, THETA0) == pytest.approx(0.508**2 * np.sin(np.pi / 4), rel=1e-9)
     # the elbow side of the start is kept
@@ -166,7 +166,7 @@ def test_singular_start_raises_before_any_torque(robot):
 
 
 def test_point_on_the_wheel_axle_is_singular(robot):
-    """o*_x = 0 (the axle): Phi_v cannot steer y1 sideways (DESIGN.md section 4)."""
+    """o*_x = 0 (the axle): Phi_v cannot steer y1 sideways (docs/design.md, section 4)."""
     theta_star = [np.pi / 2, np.arccos(-0.1 / 0.508) - np.pi / 2]
     with pytest.raises(mp.SingularConfigurationError, match="Phi_v"):
         DecouplingOutputs(robot, THETA0, theta_star=theta_star)
@@ -186,3 +186,71 @@ def test_invalid_pd_gains(kp, kd):
 
 def test_paper_gains_reading():
     np.testing.assert_allclose(paper_observer_gains(1e-3), [20.0, 20.0, 100.0, 100.0])
+
+
+def test_closed_form_2x2_solve_and_condition_number():
+    """The hot path's Cramer solve and closed-form condition number equal
+    numpy's, from well conditioned to nearly singular matrices."""
+    from mobman_pin.controller import solve2
+    from mobman_pin.outputs import condition_number
+
+    rng = np.random.default_rng(5)
+    for scale in (1.0, 1e-3, 1e-6):
+        for _ in range(50):
+            A = rng.standard_normal((2, 2))
+            A[1] = A[0] * rng.uniform(0.5, 2) + scale * rng.standard_normal(2)  # rows nearly parallel
+            b = rng.standard_normal(2)
+            cond = np.linalg.cond(A)
+            assert condition_number(A) == pytest.approx(cond, rel=1e-6 * max(1.0, cond * 1e-10))
+            if cond < 1e8:
+                np.testing.assert_allclose(solve2(A, b), np.linalg.solve(A, b), rtol=1e-12 * cond, atol=1e-12)
+    assert condition_number(np.array([[1.0, 2.0], [2.0, 4.0]])) == np.inf
+    assert condition_number(np.eye(2)) == pytest.approx(1.0)
+    R = np.array([[np.cos(0.3), -np.sin(0.3)], [np.sin(0.3), np.cos(0.3)]])
+    assert condition_number(R @ np.diag([3.0, 0.5])) == pytest.approx(6.0)
+
+
+@pytest.fixture(scope="module")
+def spatial_arm(tmp_path_factory):
+    """The paper platform carrying a three-joint elbow arm (z, y, y axes):
+    the outputs use x, y and z of the end effector (a square 3x3 Phi_r)."""
+    from conftest import spatial_arm_urdf
+
+    path = spatial_arm_urdf(tmp_path_factory.mktemp("arm"))
+    return mp.MobileManipulator.from_urdf(path, arm=["arm_joint_1", "arm_joint_2", "arm_joint_3"])
+
+
+def test_three_joint_arm_outputs_match_finite_differences(spatial_arm):
+    robot = spatial_arm
+    theta0 = np.array([0.2, -0.6, 1.2])
+    outputs = DecouplingOutputs(robot, theta0)
+    assert outputs.p == 5 and outputs.o_star.shape == (3,)
+    rng = np.random.default_rng(12)
+    h = 1e-4
+    for _ in range(10):
+        q = robot.configuration(*rng.uniform(-3, 3, 3), [0.0, 0.0, *rng.uniform(-2.5, 2.5, 3)])
+        eta, etadot = rng.standard_normal(5), rng.standard_normal(5)
+
+        def y_at(t):
+            qt = pin.integrate(robot.model, q, robot.S @ (t * eta + 0.5 * t * t * etadot))
+            return outputs.evaluate(qt, eta + t * etadot, check=False).y
+
+        state = outputs.evaluate(q, eta, check=False)
+        assert state.blocks[1].shape == (3, 3)
+        np.testing.assert_allclose(state.ydot, (y_at(h) - y_at(-h)) / (2 * h), atol=1e-7)
+        np.testing.assert_allclose(state.Phi @ etadot + state.phidot_eta,
+                                   (y_at(h) - 2 * y_at(0) + y_at(-h)) / h**2, atol=3e-6)
+        np.testing.assert_allclose(state.end_effector(), robot.end_effector_position(q)[:2], atol=1e-12)
+
+
+def test_three_joint_arm_tracks_the_circle(spatial_arm):
+    """Exact model: the decoupled loop drives the end effector onto the
+    desired path and the arm into th* (z included)."""
+    robot = spatial_arm
+    theta0 = np.array([0.2, -0.6, 1.2])
+    controller = DecouplingController(robot, Circle(), theta_start=theta0)
+    q0 = robot.configuration(6.0, 4.0, np.pi / 2, [0.0, 0.0, *theta0])
+    result = simulate(robot, q0, np.zeros(5), 12.0, controller)
+    late = result.window(10.0)  # the slow pole (1.46 1/s) has taken a 2 m error below 2 um
+    assert np.abs(result.ee_error[late]).max() < 1e-5
+    assert np.abs(result.y[late] - result.y_des[late]).max() < 1e-5

@@ -4,6 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+import mobman_pin as mp
 from conftest import random_state
 from mobman_pin.verification import contact_jacobians, kkt_forward_dynamics
 
@@ -111,3 +112,27 @@ def test_configuration_round_trip(robot, tiago):
         q = r.configuration(*pose, joints)
         np.testing.assert_allclose(r.base_pose(q), pose, atol=1e-14)
         np.testing.assert_allclose(r.joint_positions(q), joints, atol=1e-14)
+
+
+def test_a_rotation_that_is_not_a_unit_pair_is_refused(robot):
+    """(cos, sin) = (2, 0) would move the base twice as far: refused at every boundary."""
+    from mobman_pin.simulator import simulate
+
+    q = robot.configuration(1.0, 2.0, 0.0, [0.0, 0.0, 0.1, 0.2])
+    q[2:4] = [2.0, 0.0]
+    for call in (lambda: robot.check_state(q, np.zeros(4)), lambda: robot.end_effector_position(q),
+                 lambda: robot.reduced_dynamics(q, np.zeros(4)),
+                 lambda: simulate(robot, q, np.zeros(4), 0.1, lambda t, q_, e: np.zeros(4))):
+        with pytest.raises(mp.ConfigurationError, match=r"root_joint \(cos, sin\) = \(2, 0\), norm 2"):
+            call()
+    q[2:4] = [np.cos(0.3), np.sin(0.3)]
+    q[2] += 1e-9  # rounding in a user's own (cos, sin) is within the tolerance
+    robot.check_state(q, np.zeros(4))
+
+
+def test_a_continuous_wheel_that_is_not_a_unit_pair_is_refused(tiago):
+    q = tiago.configuration(0.0, 0.0, 0.0, np.zeros(tiago.k))
+    joint = tiago.model.joints[tiago.model.getJointId("wheel_right_joint")]
+    q[joint.idx_q] = 3.0
+    with pytest.raises(mp.ConfigurationError, match="wheel_right_joint"):
+        tiago.check_state(q, np.zeros(tiago.k))

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import mobman_pin as mp
+from processes import alive, listening_sockets, wait_gone
 
 meshcat = pytest.importorskip("meshcat")
 umsgpack = pytest.importorskip("umsgpack")
@@ -118,10 +119,12 @@ def test_recording_plays_in_a_real_browser(robot, short_run, tmp_path):
     netlog = tmp_path / "net.json"
     early = load_png(screenshot(browser, page, tmp_path / "early.png", 500, netlog))
     late = load_png(screenshot(browser, page, tmp_path / "late.png", 3500))
-    # the robot is drawn: saturated (orange/blue arm, red trace) pixels
+    # the robot is drawn and framed: its saturated (orange/blue arm, red
+    # trace) pixels cover thousands of pixels (a camera fitted to the whole
+    # path, as before the view followed the robot, left about 600)
     for image in (early, late):
         saturation = image.max(axis=2) - image.min(axis=2)
-        assert (saturation > 0.35).sum() > 50
+        assert (saturation > 0.35).sum() > 1200, (saturation > 0.35).sum()
     # and it moves between the two moments
     assert (np.abs(early - late).max(axis=2) > 0.2).sum() > 50
     # no request left the page
@@ -144,8 +147,16 @@ def test_tiago_is_drawn_with_its_meshes(tiago):
     assert "MeshGeometry" in kinds and "base_link" in scene.links  # STL/DAE meshes
 
 
-def test_live_server_on_loopback(robot, short_run):
+def test_live_server_listens_on_loopback_only(robot, short_run):
+    """Every socket the server's process tree listens on is 127.0.0.1: the
+    ZMQ socket and the web server (Meshcat's own would take every interface)."""
     with LiveViewer(timeout=20) as live:
+        sockets = listening_sockets(os.getpid())
+        ports = {port for _, port, _ in sockets}
+        web_port = int(live.web_url.rsplit(":", 1)[1].split("/")[0])
+        zmq_port = int(live.zmq_url.rsplit(":", 1)[1])
+        assert {web_port, zmq_port} <= ports, sockets
+        assert all(address == "127.0.0.1" for address, _, _ in sockets), sockets
         assert live.web_url.startswith("http://127.0.0.1:")
         live.send_scene(Scene(robot, short_run))
         with urllib.request.urlopen(live.web_url, timeout=10) as response:
@@ -196,3 +207,50 @@ def test_missing_meshcat_names_the_install(robot, monkeypatch):
 def test_bad_fps(robot):
     with pytest.raises(mp.MobmanError, match="fps"):
         Scene(robot, fps=0)
+
+
+def start_animate(tmp_path):
+    """``mobman animate`` serving a 1 s run live; returns (process, server pid)."""
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "animate", "--scenario", "paper_impact",
+                             "--set", "duration=1", "--set", "metrics_start=0.5", "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = proc.stdout.readline()  # printed once the scene is on the server
+    assert "Meshcat: open http://127.0.0.1:" in line, (line, proc.stderr.read() if proc.poll() is not None else "")
+    servers = [p for p in process_tree_of(proc.pid) if p != proc.pid]
+    assert len(servers) == 1
+    return proc, servers[0]
+
+
+def process_tree_of(pid):
+    from processes import process_tree
+
+    return process_tree(pid)
+
+
+def test_sigterm_stops_animate_and_its_server(tmp_path):
+    proc, server = start_animate(tmp_path)
+    assert all(address == "127.0.0.1" for address, _, _ in listening_sockets(proc.pid))
+    proc.send_signal(__import__("signal").SIGTERM)
+    proc.communicate(timeout=30)
+    assert proc.returncode == 143
+    assert wait_gone(server, 10), "the Meshcat server outlived mobman animate"
+
+
+def test_the_server_ends_when_its_parent_is_killed(tmp_path):
+    proc, server = start_animate(tmp_path)
+    proc.kill()
+    proc.communicate(timeout=30)
+    assert wait_gone(server, 10), "the Meshcat server outlived a killed parent"
+    assert not alive(server)
+
+
+def test_bad_ports_are_refused_by_the_cli(capsys):
+    from mobman_pin.cli import main
+
+    for port in ("0", "70000", "-1", "http"):
+        with pytest.raises(SystemExit) as info:
+            main(["animate", "--port", port])
+        assert info.value.code == 2
+        assert "is not a port number" in capsys.readouterr().err

@@ -3,7 +3,7 @@
   The mobile manipulator of "Robust Decoupling Control for Mobile Manipulators
   Based on Disturbance Observer", Table 1, in SI units.
 
-  Frames (see DESIGN.md section 2): base_link sits on the ground plane right
+  Frames (docs/design.md, section 2): base_link sits on the ground plane right
   below the axle midpoint P0, x forward, y left, z up. Wheels at (0, -+b) with
   axes +y, so a positive wheel angle rolls the platform forward. The platform
   centre of mass Pc and arm joint 1 are at (d, 0). Arm joint axes are +z, each

@@ -28,8 +28,8 @@ from ..urdf_io import example_robot_data_dir
 #: Trace segments revealed one after the other during playback.
 TRACE_SEGMENTS: int = 120
 
-#: Camera distance [m] beyond the robot's own reach.
-CAMERA_MARGIN: float = 1.5
+#: Camera framing: the view spans twice the robot's reach plus this margin [m].
+CAMERA_MARGIN: float = 0.3
 
 
 class MeshcatUnavailable(MobmanError):
