@@ -63,7 +63,8 @@ def cmd_reproduce(args) -> int:
     from .reproduce import reproduce, results_table
 
     check_writable(args.out)
-    summary = reproduce(args.out, args.set, progress=_progress_factory(args.quiet), html=not args.no_html)
+    summary = reproduce(args.out, args.set, progress=_progress_factory(args.quiet), html=not args.no_html,
+                        tuning=not args.no_tuning)
     print(results_table(summary))
     print(f"\nfigures, table and runs written to {Path(args.out).resolve()}")
     return 0
@@ -230,9 +231,11 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="override a scenario key, e.g. observer.form=literal (repeatable)")
 
-    p = add("reproduce", "run the paper's section 5: PD and PD-DOB under vibratory and impact disturbances")
+    p = add("reproduce", "run the paper's section 5 (PD and PD-DOB under vibratory and impact disturbances), "
+            "the same on a physical robot, and the observer tuning study")
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.add_argument("--no-html", action="store_true", help="do not write the Meshcat HTML recording")
+    p.add_argument("--no-tuning", action="store_true", help="skip the observer tuning study (15 of the 22 runs)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_set(p)
     p.set_defaults(func=cmd_reproduce)

@@ -7,7 +7,10 @@ Per sample:
     tau  = E~^-1 (M~ u + C~ - F~ d_hat)                  (computed torque)
 
 on the controller's own nominal model (E~ = F~ = I in eta coordinates). With
-no observer (PD) d_hat = 0; with one (PD-DOB) d_hat comes from it.
+no observer (PD) d_hat = 0; with one (PD-DOB) d_hat comes from it, fed with
+the torque that reached the plant over the last period: the simulator reports
+it through :meth:`DecouplingController.observe_applied` (saturated and lagged
+when actuators are modelled; the commanded torque otherwise).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from .model import MobileManipulator
 from .observer import DisturbanceObserver
 from .outputs import DecouplingOutputs
 from .policy import ControlStep
-from .validation import number, numbers
+from .validation import choice, number, numbers
 
 
 @dataclass(frozen=True)
@@ -73,6 +76,9 @@ class DecouplingController:
         gains: PD gains.
         observer: A disturbance observer, or None for plain PD.
         theta_start: Initial arm angles, where th* is searched from.
+        observer_torque: "applied" (default): the observer uses the torque
+            that reached the plant; "commanded": the controller's own command
+            (wrong under saturation; kept to show why).
     """
 
     def __init__(
@@ -83,6 +89,7 @@ class DecouplingController:
         gains: PDGains = PDGains(),
         observer: DisturbanceObserver | None = None,
         theta_start=None,
+        observer_torque: str = "applied",
     ):
         self.robot = robot
         self.reference = reference
@@ -93,8 +100,9 @@ class DecouplingController:
         self.outputs = outputs
         self.kp, self.kd = gains.vectors(outputs.p)
         self.observer = observer
+        self.observer_torque = choice("observer_torque", observer_torque, ("applied", "commanded"))
         self._data = robot.create_data()  # the controller's own, for M~ and C~
-        self._tau = np.zeros(robot.k)
+        self._tau = np.zeros(robot.k)  # the torque over the last period, for the observer
 
     def reset(self) -> None:
         """Restart: forget the last torque and the observer's state."""
@@ -121,10 +129,15 @@ class DecouplingController:
         if self.observer is not None:
             d_hat = self.observer.update(q, eta, M, C, self._tau)
             tau -= d_hat
-        self._tau = tau
+        self._tau = tau  # replaced by the applied torque when the simulator reports it
         return ControlStep(tau=tau, y=out.y, y_des=yd, ee_des=out.end_effector(yd), d_hat=d_hat)
 
     __call__ = compute
+
+    def observe_applied(self, tau_applied: np.ndarray) -> None:
+        """The torque [N m] that reaches the plant over the coming period."""
+        if self.observer_torque == "applied":
+            self._tau = tau_applied
 
 
 def solve_block_diagonal(blocks: tuple, rhs: np.ndarray) -> np.ndarray:

@@ -48,7 +48,8 @@ def build(scenario: Scenario, robot: MobileManipulator | None = None) -> Setup:
     eta0 = scenario.eta0
     dt = scenario.timing.dt_control
     form = scenario.observer.form
-    observer = None if form == "off" else DisturbanceObserver(nominal, scenario.observer_gains, dt, form)
+    observer = (None if form == "off"
+                else DisturbanceObserver(nominal, scenario.observer_gains, dt, form, scenario.observer.order))
     outputs = DecouplingOutputs(nominal, np.array(initial.arm))
     outputs.evaluate(q0, eta0)  # a singular start fails here, before any torque
     controller = DecouplingController(
@@ -74,6 +75,9 @@ def run(scenario: Scenario, robot: MobileManipulator | None = None, progress=Non
             dt_control=timing.dt_control,
             dt_plant=timing.dt_plant,
             progress=progress,
+            sensors=scenario.sensors,
+            actuators=scenario.actuators,
+            friction=scenario.friction,
         )
     except Exception as exc:
         partial = getattr(exc, "result", None)

@@ -1,4 +1,5 @@
-"""Tracking metrics of a run: what the paper's section 5 reports."""
+"""Tracking metrics of a run: what the paper's section 5 reports, and the
+torque noise a controller injects."""
 
 from __future__ import annotations
 
@@ -7,6 +8,22 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .results import SimulationResult
+
+#: Frequency above which the commanded torque counts as noise [Hz]: above the
+#: closed loop's bandwidth (68 1/s, 11 Hz) and the disturbances' content.
+NOISE_CUTOFF: float = 50.0
+
+
+def high_frequency_rms(signal: np.ndarray, dt: float, cutoff: float = NOISE_CUTOFF) -> float:
+    """RMS over time of the norm across columns of the part of ``signal``
+    (N, m) above ``cutoff`` [Hz], sampled every dt [s] (an ideal FFT high-pass)."""
+    x = np.asarray(signal, dtype=float)
+    if len(x) < 4:
+        return 0.0
+    spectrum = np.fft.rfft(x - x.mean(axis=0), axis=0)
+    spectrum[np.fft.rfftfreq(len(x), dt) < cutoff] = 0.0
+    high = np.fft.irfft(spectrum, len(x), axis=0)
+    return float(np.sqrt(np.mean(np.sum(high**2, axis=1))))
 
 
 @dataclass(frozen=True)
@@ -20,6 +37,8 @@ class TrackingMetrics:
         rms_norm: RMS of |e| in the window [m].
         peak_tau: max |tau_i| over the window, per joint [N m].
         peak_tau_all: max |tau_i| over the whole run, per joint [N m].
+        torque_noise: RMS of the commanded torque's part above NOISE_CUTOFF
+            in the window [N m] (norm over the joints).
     """
 
     window_start: float
@@ -30,6 +49,7 @@ class TrackingMetrics:
     rms_norm: float
     peak_tau: tuple[float, ...]
     peak_tau_all: tuple[float, ...]
+    torque_noise: float
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -51,4 +71,9 @@ def tracking_metrics(result: SimulationResult, window_start: float) -> TrackingM
         rms_norm=float(np.sqrt(np.mean(np.sum(e**2, axis=1)))),
         peak_tau=tuple(float(v) for v in np.abs(result.tau[mask]).max(axis=0)),
         peak_tau_all=tuple(float(v) for v in np.abs(result.tau).max(axis=0)),
+        torque_noise=high_frequency_rms(result.tau_commanded[mask], _period(result)),
     )
+
+
+def _period(result: SimulationResult) -> float:
+    return float(result.t[1] - result.t[0]) if len(result.t) > 1 else 1.0

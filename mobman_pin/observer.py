@@ -17,6 +17,15 @@ first-order filter (pole exp(-l_i T), gain gamma_i = 1 - exp(-l_i T)):
   d = (p_k - p_{k-1}) / T - tau_{k-1} - beta_avg: no acceleration is ever
   formed, and the estimation error still obeys eps' = -L eps.
 
+Both can run as the paper's first-order filter (``order=1``), whose estimate
+follows the true disturbance as L / (s + L), or as two identical cascaded
+stages (``order=2``), a critically damped second-order Q-filter
+L^2 / (s + L)^2: no overshoot, a step reached to 1 - (1 + l t) e^{-l t}, and a
+high-frequency roll-off of 1/s more, which is what measurement noise needs
+(docs/design.md, section 10, gives both transfer functions from the
+disturbance and from velocity noise). Sampled, each stage is exact for a
+step: with a = exp(-l T) the estimate is D_hat(z) / D(z) = [(1 - a) z / (z - a)]^order.
+
 The paper's L = diag(0.02, 0.02, 0.1, 0.1) are gains per sample of a 1 kHz
 observer; :func:`paper_observer_gains` reads them as 20, 20, 100, 100 1/s.
 """
@@ -32,6 +41,7 @@ from .model import MobileManipulator
 from .validation import check_positive, choice, numbers
 
 OBSERVER_FORMS = ("momentum", "literal")
+OBSERVER_ORDERS = (1, 2)
 
 
 def paper_observer_gains(dt: float = paper.CONTROL_PERIOD, n_arm: int = len(paper.ARM_JOINTS)) -> np.ndarray:
@@ -40,6 +50,13 @@ def paper_observer_gains(dt: float = paper.CONTROL_PERIOD, n_arm: int = len(pape
     of the ``n_arm`` arm joints."""
     per_sample = [paper.OBSERVER_GAIN_PER_SAMPLE_WHEELS] * 2 + [paper.OBSERVER_GAIN_PER_SAMPLE_ARM] * n_arm
     return np.array(per_sample) / dt
+
+
+def check_order(order) -> int:
+    """The observer's order, 1 or 2, or ParameterError ``observer.order``."""
+    if isinstance(order, bool) or order not in OBSERVER_ORDERS:
+        raise ParameterError("observer.order", order, "expected 1 (first order) or 2 (two cascaded stages)")
+    return int(order)
 
 
 def check_observer_gains(gains, k: int, dt: float) -> np.ndarray:
@@ -74,11 +91,14 @@ class DisturbanceObserver:
             have yet).
         dt: Control period in [s].
         form: "momentum" (acceleration-free, default) or "literal" (eq. 20).
+        order: 1 (the paper's first-order filter) or 2 (two cascaded stages).
     """
 
-    def __init__(self, robot: MobileManipulator, gains, dt: float, form: str = "momentum"):
+    def __init__(self, robot: MobileManipulator, gains, dt: float, form: str = "momentum", order: int = 1):
         choice("observer.form", form, OBSERVER_FORMS)
+        check_order(order)
         gains = check_observer_gains(gains, robot.k, dt)
+        self.order = order
         self.robot = robot
         self.gains = gains
         self.dt = float(dt)
@@ -92,6 +112,7 @@ class DisturbanceObserver:
     def reset(self) -> None:
         """Forget the past: the next update only initialises."""
         self.estimate = np.zeros(self.robot.k)
+        self._first_stage = np.zeros(self.robot.k)  # order 2: the first stage's output
         self._previous_momentum_term = None  # p_{k-1} / T + beta_{k-1} / 2 ("momentum")
         self._previous_eta = None  # eta_{k-1} ("literal")
 
@@ -117,13 +138,18 @@ class DisturbanceObserver:
             half_beta = 0.5 * self._beta(q, self.robot.S @ eta)
             scaled_p = (M @ eta) * self._inv_dt
             if self._previous_momentum_term is not None:
-                lumped = scaled_p - half_beta - self._previous_momentum_term - tau_previous
-                self.estimate = self.estimate + self.blend * (lumped - self.estimate)
+                self._filter(scaled_p - half_beta - self._previous_momentum_term - tau_previous)
             self._previous_momentum_term = scaled_p + half_beta
         else:
             if self._previous_eta is not None:
                 etadot = (eta - self._previous_eta) * self._inv_dt
-                lumped = M @ etadot + C - tau_previous  # eq. 19 with measured etadot
-                self.estimate = self.estimate + self.blend * (lumped - self.estimate)
+                self._filter(M @ etadot + C - tau_previous)  # eq. 19 with measured etadot
             self._previous_eta = eta.copy()
         return self.estimate
+
+    def _filter(self, lumped: np.ndarray) -> None:
+        """One sample of the Q-filter (eq. 23 discretised) on the lumped disturbance."""
+        if self.order == 2:
+            self._first_stage = self._first_stage + self.blend * (lumped - self._first_stage)
+            lumped = self._first_stage
+        self.estimate = self.estimate + self.blend * (lumped - self.estimate)

@@ -79,15 +79,19 @@ def plot_disturbances(result: SimulationResult, path: Path, title: str) -> Path:
     return _per_joint_figure(result, title, draw, path)
 
 
-def plot_tracking_errors(pd: SimulationResult, dob: SimulationResult, path: Path, title: str, window_start: float) -> Path:
-    """Figures 4 and 7: end-effector tracking error in x and y, PD against
-    PD-DOB, over the whole run and zoomed on the window after the transient."""
+COLORS = ("tab:blue", "tab:red", "tab:green", "tab:purple")
+
+
+def plot_tracking_errors(results: dict[str, SimulationResult], path: Path, title: str, window_start: float) -> Path:
+    """Figures 4 and 7: end-effector tracking error in x and y of each run
+    (PD against PD-DOB), over the whole run and zoomed on the window after
+    the transient."""
     plt = _pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex="col")
     for row, axis in enumerate(("x", "y")):
         for col, start in enumerate((0.0, window_start)):
             ax = axes[row, col]
-            for result, label, color in ((pd, "PD", "tab:blue"), (dob, "PD-DOB", "tab:red")):
+            for (label, result), color in zip(results.items(), COLORS):
                 mask = result.window(start)
                 ax.plot(result.t[mask], 1e3 * result.ee_error[mask, row], color=color, lw=1.0, label=label)
             ax.set_ylabel(f"e_{axis} [mm]")
@@ -102,16 +106,16 @@ def plot_tracking_errors(pd: SimulationResult, dob: SimulationResult, path: Path
     return _save(fig, path)
 
 
-def plot_torques(pd: SimulationResult, dob: SimulationResult, path: Path, title: str, window_start: float) -> Path:
-    """Figures 5 and 8: input torques at the wheels and joints, PD and PD-DOB,
-    after the initial transient (whose peaks are in the results table)."""
+def plot_torques(results: dict[str, SimulationResult], path: Path, title: str, window_start: float) -> Path:
+    """Figures 5 and 8: torques at the wheels and joints of each run (PD and
+    PD-DOB) after the initial transient (whose peaks are in the results table)."""
 
     def draw(ax, i):
-        for result, name, color in ((pd, "PD", "tab:blue"), (dob, "PD-DOB", "tab:red")):
+        for (name, result), color in zip(results.items(), COLORS):
             mask = result.window(window_start)
             ax.plot(result.t[mask], result.tau[mask, i], color=color, lw=0.9, label=name)
 
-    return _per_joint_figure(pd, title, draw, path)
+    return _per_joint_figure(next(iter(results.values())), title, draw, path)
 
 
 def plot_paths(results: dict[str, SimulationResult], path: Path, title: str) -> Path:
@@ -120,8 +124,7 @@ def plot_paths(results: dict[str, SimulationResult], path: Path, title: str) -> 
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
     first = next(iter(results.values()))
     ax.plot(first.ee_des[:, 0], first.ee_des[:, 1], color="black", lw=2.5, alpha=0.35, label="desired end effector")
-    colors = ["tab:blue", "tab:red", "tab:green", "tab:purple"]
-    for (label, result), color in zip(results.items(), colors):
+    for (label, result), color in zip(results.items(), COLORS):
         ax.plot(result.ee[:, 0], result.ee[:, 1], color=color, lw=1.0, label=f"end effector, {label}")
     ax.plot(first.q[:, 0], first.q[:, 1], color="gray", lw=0.8, ls=":", label="platform P0")
     ax.plot(*first.ee[0], "o", color="black", ms=5, label="start")

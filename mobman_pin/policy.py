@@ -33,6 +33,10 @@ class ControlStep:
 
 class Policy(Protocol):
     """Anything called as ``policy(t, q, eta)`` at every control sample,
-    returning torques (k,) in [N m] or a :class:`ControlStep`."""
+    returning torques (k,) in [N m] or a :class:`ControlStep`. (q, eta) is
+    what the policy may know: the plant's state, or its measurement when
+    sensors are modelled. A policy may also define ``observe_applied(tau)``:
+    the simulator then reports the torque that reaches the plant over the
+    coming period (after the actuators' lag and saturation)."""
 
     def __call__(self, t: float, q: np.ndarray, eta: np.ndarray) -> ControlStep | np.ndarray: ...

@@ -1,5 +1,9 @@
 """The paper's section 5, reproduced: PD against PD-DOB under vibratory and
 impact disturbances with model uncertainty; figures 3-8 and the results table.
+Then the same impact experiment on a physical robot (encoders, odometry,
+delay, torque limits, lag, friction: ``physical_impact.toml``) with PD, the
+paper's observer and the tuned second-order one, and the observer tuning
+study behind that tuning (:mod:`mobman_pin.tuning`).
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from .results import SimulationResult, atomic_write, write_json
 from .scenario import ObserverSettings, Scenario, load_scenario, paper_scenario
 
 EXPERIMENTS = (("vibratory", "paper_vibratory", (3, 4, 5)), ("impact", "paper_impact", (6, 7, 8)))
+PHYSICAL = "physical_impact"
 
 
 def controller_variants(scenario: Scenario) -> dict[str, Scenario]:
@@ -24,13 +29,26 @@ def controller_variants(scenario: Scenario) -> dict[str, Scenario]:
     return {"PD": pd, "PD-DOB": scenario}
 
 
+def physical_variants(scenario: Scenario) -> dict[str, Scenario]:
+    """PD, PD-DOB with the paper's first-order observer and gains, and
+    PD-DOB with the scenario's own (tuned) observer."""
+    paper_dob = scenario.replace(observer=ObserverSettings(scenario.observer.form))
+    return {"PD": controller_variants(scenario)["PD"], "PD-DOB paper": paper_dob, "PD-DOB tuned": scenario}
+
+
+def _slug(text: str) -> str:
+    return text.lower().replace("-", "_").replace(" ", "_")
+
+
 def reproduce(
     out: str | Path,
     overrides: list[str] | None = None,
     progress: Callable[[str, float], Callable[[float], None]] | None = None,
     html: bool = True,
+    tuning: bool = True,
 ) -> dict:
-    """Run the four simulations, write figures, table and runs into ``out``.
+    """Run the paper's four simulations, the physical robot's three and the
+    tuning study; write figures, tables and runs into ``out``.
 
     Args:
         out: Output folder (created).
@@ -39,6 +57,7 @@ def reproduce(
             callback (called with the simulated time), or None for none.
         html: Also write a Meshcat HTML recording of the PD-DOB impact run
             (skipped with a note if meshcat is not installed).
+        tuning: Also run the observer tuning study (15 runs).
 
     Returns:
         The summary written to ``results.json``.
@@ -49,15 +68,12 @@ def reproduce(
     start = time.perf_counter()
     robot = None
     rows, figures, runs = [], {}, {}
-    for label, scenario_name, numbers in EXPERIMENTS:
-        scenario = load_scenario(paper_scenario(scenario_name), overrides)
-        robot = robot or scenario.robot.load()
-        window = scenario.timing.window_start
-        results: dict[str, SimulationResult] = {}
-        for controller, variant in controller_variants(scenario).items():
-            tag = f"{label}_{controller.lower().replace('-', '_')}"
-            duration = variant.timing.duration
-            results[controller] = run(variant, robot, progress(tag, duration) if progress else None)
+
+    def run_all(label: str, variants: dict[str, Scenario], window: float) -> dict[str, SimulationResult]:
+        results = {}
+        for controller, variant in variants.items():
+            tag = f"{label}_{_slug(controller)}"
+            results[controller] = run(variant, robot, progress(tag, variant.timing.duration) if progress else None)
             if results[controller].partial:  # a signal: keep what was computed, stop the whole job
                 with deferred():
                     save_run(results[controller], out / "runs", f"{tag}_partial")
@@ -65,20 +81,26 @@ def reproduce(
             with deferred():
                 save_run(results[controller], out / "runs", tag)
             runs[tag] = str(out / "runs" / f"{tag}.npz")
-            metrics = tracking_metrics(results[controller], window)
-            rows.append(_row(label, controller, metrics, results[controller]))
-        pd, dob = results["PD"], results["PD-DOB"]
+            rows.append(_row(label, controller, tracking_metrics(results[controller], window), results[controller]))
+        return results
+
+    for label, scenario_name, numbers in EXPERIMENTS:
+        scenario = load_scenario(paper_scenario(scenario_name), overrides)
+        robot = robot or scenario.robot.load()
+        window = scenario.timing.window_start
+        results = run_all(label, controller_variants(scenario), window)
+        dob = results["PD-DOB"]
         f_d, f_e, f_t = numbers
         figures[f"fig{f_d}"] = plots.plot_disturbances(
             dob, out / f"fig{f_d}_{label}_disturbances.png",
             f"Fig. {f_d}: {label} disturbances at the wheels and joints",
         )
         figures[f"fig{f_e}"] = plots.plot_tracking_errors(
-            pd, dob, out / f"fig{f_e}_{label}_tracking_errors.png",
+            results, out / f"fig{f_e}_{label}_tracking_errors.png",
             f"Fig. {f_e}: end-effector tracking errors, {label} disturbances", window,
         )
         figures[f"fig{f_t}"] = plots.plot_torques(
-            pd, dob, out / f"fig{f_t}_{label}_torques.png",
+            results, out / f"fig{f_t}_{label}_torques.png",
             f"Fig. {f_t}: input torques, {label} disturbances", window,
         )
         figures[f"path_{label}"] = plots.plot_paths(
@@ -86,9 +108,34 @@ def reproduce(
         )
         if html and label == "impact":
             figures["html"] = _recording(robot, dob, out / "impact_pd_dob.html")
+
+    physical = load_scenario(paper_scenario(PHYSICAL), overrides)
+    physical_window = physical.timing.window_start
+    results = run_all("physical", physical_variants(physical), physical_window)
+    figures["physical_errors"] = plots.plot_tracking_errors(
+        results, out / "physical_tracking_errors.png",
+        "Physical robot (encoders, delay, torque limits, lag, friction): tracking errors, impacts", physical_window,
+    )
+    figures["physical_torques"] = plots.plot_torques(
+        results, out / "physical_torques.png", "Physical robot: torques reaching the plant, impacts", physical_window,
+    )
+    figures["physical_disturbances"] = plots.plot_disturbances(
+        results["PD-DOB tuned"], out / "physical_disturbances.png",
+        "Physical robot: impacts and the tuned observer's estimate (impacts + friction + model error)",
+    )
+    study = None
+    if tuning:
+        from .tuning import observer_tuning, write_study
+
+        study = observer_tuning(physical, robot=robot, progress=progress)
+        with deferred():
+            figures.update({f"tuning_{k}": v for k, v in write_study(study, out).items()})
     summary = {
         "window_start_s": window,
+        "physical_window_start_s": physical_window,
+        "physical_observer": physical.to_dict()["observer"],
         "rows": rows,
+        "tuning": study,
         "figures": {k: str(v) for k, v in figures.items() if v is not None},
         "runs": runs,
         "wall_time_s": time.perf_counter() - start,
@@ -111,7 +158,7 @@ def _recording(robot, result, path: Path) -> Path | None:
 
 
 def _row(label: str, controller: str, m: TrackingMetrics, result: SimulationResult) -> dict:
-    reported = paper.REPORTED_ERRORS[(label, controller)]
+    reported = paper.REPORTED_ERRORS.get((label, controller), (None, None))
     return {
         "disturbance": label,
         "controller": controller,
@@ -121,6 +168,7 @@ def _row(label: str, controller: str, m: TrackingMetrics, result: SimulationResu
         "rms_ey_m": m.rms_ey,
         "peak_tau_after_transient_Nm": list(m.peak_tau),
         "peak_tau_whole_run_Nm": list(m.peak_tau_all),
+        "torque_noise_Nm": m.torque_noise,
         "paper_max_ex_m": reported[0],
         "paper_max_ey_m": reported[1],
         "wall_time_s": result.metadata.get("wall_time_s"),
@@ -128,17 +176,19 @@ def _row(label: str, controller: str, m: TrackingMetrics, result: SimulationResu
 
 
 def results_table(summary: dict) -> str:
-    """The results as a markdown table (errors in mm, torques in N m)."""
+    """Both results tables as markdown (errors in mm, torques in N m): the
+    paper's setting, then with a physical robot's sensors and actuators."""
     window = summary["window_start_s"]
+    paper_rows = [r for r in summary["rows"] if r["disturbance"] != "physical"]
     lines = [
-        f"End-effector tracking error after the initial transient (t >= {window:g} s); "
-        "torque peaks per joint (right wheel, left wheel, joint 1, joint 2).",
+        "The paper's setting. End-effector tracking error after the initial transient "
+        f"(t >= {window:g} s); torque peaks per joint (right wheel, left wheel, joint 1, joint 2).",
         "",
         "| disturbance | controller | max abs e_x [mm] | max abs e_y [mm] | RMS e_x [mm] | RMS e_y [mm] "
         "| peak abs tau, t >= window [N m] | peak abs tau, whole run [N m] | paper: e_x, e_y [mm] |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in summary["rows"]:
+    for r in paper_rows:
         torques = ", ".join(f"{v:.2f}" for v in r["peak_tau_after_transient_Nm"])
         torques_all = ", ".join(f"{v:.1f}" for v in r["peak_tau_whole_run_Nm"])
         lines.append(
@@ -148,10 +198,44 @@ def results_table(summary: dict) -> str:
         )
     ratios = []
     for label in ("vibratory", "impact"):
-        pd = next(r for r in summary["rows"] if r["disturbance"] == label and r["controller"] == "PD")
-        dob = next(r for r in summary["rows"] if r["disturbance"] == label and r["controller"] == "PD-DOB")
-        worst_pd = max(pd["max_abs_ex_m"], pd["max_abs_ey_m"])
-        worst_dob = max(dob["max_abs_ex_m"], dob["max_abs_ey_m"])
-        ratios.append(f"{label}: PD / PD-DOB max error = {worst_pd / worst_dob:.1f}")
-    lines += ["", "; ".join(ratios) + f". Wall time {summary['wall_time_s']:.1f} s."]
+        pd = _find(paper_rows, label, "PD")
+        ratios.append(f"{label}: PD / PD-DOB max error = {_worst(pd) / _worst(_find(paper_rows, label, 'PD-DOB')):.1f}")
+    lines += ["", "; ".join(ratios) + "."]
+    physical = [r for r in summary["rows"] if r["disturbance"] == "physical"]
+    if physical:
+        observer = summary["physical_observer"]
+        gains = ", ".join(f"{g:g}" for g in sorted(set(observer["gains"])))
+        lines += [
+            "",
+            "With a physical robot's sensors and actuators (`physical_impact`: 2^17-count encoders, rates "
+            "differenced and filtered at 100 Hz, odometry, one period of delay, torque limits 12/12/20/10 N m, "
+            f"2 ms lag, friction); the tuned observer is of order {observer['order']} with l = {gains} 1/s. "
+            f"t >= {summary['physical_window_start_s']:g} s.",
+            "",
+            "| controller | max abs e_x [mm] | max abs e_y [mm] | RMS e_x [mm] | RMS e_y [mm] "
+            "| peak abs tau, t >= window [N m] | torque noise [N m] |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for r in physical:
+            torques = ", ".join(f"{v:.2f}" for v in r["peak_tau_after_transient_Nm"])
+            lines.append(
+                f"| {r['controller']} | {1e3 * r['max_abs_ex_m']:.3f} | {1e3 * r['max_abs_ey_m']:.3f} | "
+                f"{1e3 * r['rms_ex_m']:.3f} | {1e3 * r['rms_ey_m']:.3f} | {torques} | {r['torque_noise_Nm']:.3f} |"
+            )
+        pd = _worst(_find(physical, "physical", "PD"))
+        lines += ["", f"PD / PD-DOB paper max error = {pd / _worst(_find(physical, 'physical', 'PD-DOB paper')):.1f}; "
+                  f"PD / PD-DOB tuned = {pd / _worst(_find(physical, 'physical', 'PD-DOB tuned')):.1f}."]
+    if summary.get("tuning"):
+        from .tuning import tuning_table
+
+        lines += ["", tuning_table(summary["tuning"])]
+    lines += ["", f"Wall time {summary['wall_time_s']:.1f} s."]
     return "\n".join(lines)
+
+
+def _find(rows: list[dict], label: str, controller: str) -> dict:
+    return next(r for r in rows if r["disturbance"] == label and r["controller"] == controller)
+
+
+def _worst(row: dict) -> float:
+    return max(row["max_abs_ex_m"], row["max_abs_ey_m"])

@@ -18,6 +18,8 @@ import numpy as np
 from .exceptions import ConfigurationError, MobmanError
 
 _SERIES = ("t", "q", "eta", "tau", "d", "d_hat", "y", "y_des", "ee", "ee_des")
+#: Series a result may lack (files written before they existed): their defaults.
+_OPTIONAL = ("tau_commanded", "friction", "q_measured", "eta_measured")
 
 
 @dataclass
@@ -30,13 +32,19 @@ class SimulationResult:
         t: Time (N,) in [s].
         q: Pinocchio configuration of the plant (N, nq).
         eta: Reduced velocity (N, k): actuated joint rates.
-        tau: Input torques applied from each sample on (N, k) in [N m].
+        tau: Torques that reached the plant from each sample on (N, k) in
+            [N m]: after the actuators' lag and saturation when modelled.
         d: Disturbance torques applied at each sample (N, k) in [N m].
         d_hat: Observer estimate (N, k) in [N m]; zeros without observer.
         y: Outputs (N, p) of eq. 12 (NaN for an open-loop run).
         y_des: Desired outputs (N, p).
         ee: End effector in the world, x and y (N, 2) in [m].
         ee_des: Desired end effector in the world, x and y (N, 2) in [m].
+        tau_commanded: Torques the controller commanded (N, k) [N m]; equal
+            to tau without actuator models.
+        friction: Joint friction torque at each sample (N, k) [N m].
+        q_measured, eta_measured: What the controller saw (N, nq) and (N, k)
+            when sensors are modelled; (N, 0) when it saw the exact state.
         joint_names: Names of the k actuated joints in eta order.
         partial: True if the run stopped early (interrupted or diverged).
         message: Why the run stopped, "completed" otherwise.
@@ -53,6 +61,10 @@ class SimulationResult:
     y_des: np.ndarray
     ee: np.ndarray
     ee_des: np.ndarray
+    tau_commanded: np.ndarray | None = None
+    friction: np.ndarray | None = None
+    q_measured: np.ndarray | None = None
+    eta_measured: np.ndarray | None = None
     joint_names: tuple[str, ...] = ()
     partial: bool = False
     message: str = "completed"
@@ -60,7 +72,13 @@ class SimulationResult:
 
     def __post_init__(self):
         n = len(self.t)
-        for name in _SERIES:
+        defaults = {"tau_commanded": lambda: np.array(self.tau, dtype=float),
+                    "friction": lambda: np.zeros(np.shape(self.tau)),
+                    "q_measured": lambda: np.zeros((n, 0)), "eta_measured": lambda: np.zeros((n, 0))}
+        for name in _OPTIONAL:
+            if getattr(self, name) is None:
+                setattr(self, name, defaults[name]())
+        for name in _SERIES + _OPTIONAL:
             value = np.asarray(getattr(self, name), dtype=float)
             if value.shape[:1] != (n,):
                 raise ConfigurationError(
@@ -84,7 +102,7 @@ class SimulationResult:
     def save(self, path: str | Path) -> Path:
         """Save as a compressed .npz (written atomically); returns the path."""
         path = Path(path)
-        arrays = {name: getattr(self, name) for name in _SERIES}
+        arrays = {name: getattr(self, name) for name in _SERIES + _OPTIONAL}
         info = {
             "joint_names": list(self.joint_names),
             "partial": self.partial,
@@ -106,6 +124,7 @@ class SimulationResult:
         try:
             with np.load(path, allow_pickle=False) as archive:
                 arrays = {name: archive[name] for name in _SERIES}
+                arrays.update({name: archive[name] for name in _OPTIONAL if name in archive.files})
                 info = json.loads(str(archive["info_json"]))
         except FileNotFoundError as exc:
             raise MobmanError(f"result file {path} does not exist") from exc

@@ -9,9 +9,12 @@ validates itself when it is built:
   (``[observer]``) are defined here;
 - the reference (``[reference]``, :mod:`mobman_pin.references`), the PD gains
   (``[controller]``, :class:`~mobman_pin.controller.PDGains`), the disturbance
-  (``[disturbance]``, :mod:`mobman_pin.disturbances`) and the model
-  uncertainty (``[uncertainty]``, :class:`~mobman_pin.uncertainty.ModelUncertainty`)
-  are the records the Python API uses.
+  (``[disturbance]``, :mod:`mobman_pin.disturbances`), the model
+  uncertainty (``[uncertainty]``, :class:`~mobman_pin.uncertainty.ModelUncertainty`),
+  the sensing (``[sensors]``, :class:`~mobman_pin.sensing.Sensors`), the
+  actuators (``[actuators]``, :class:`~mobman_pin.actuation.Actuators`) and
+  the joint friction (``[friction]``, :class:`~mobman_pin.friction.Friction`)
+  are the records the Python API uses; the last three are off by default.
 
 The scenario itself checks only what spans two records (the number of arm
 joints against the initial angles, the gains and the observer rates). Every
@@ -38,12 +41,15 @@ from typing import Any
 import numpy as np
 
 from . import paper
+from .actuation import Actuators
 from .controller import PDGains
 from .disturbances import DISTURBANCES, Combined, NoDisturbance, disturbance_parameters, kind_of
 from .exceptions import ParameterError, ScenarioError
+from .friction import Friction
 from .model import MobileManipulator
-from .observer import OBSERVER_FORMS, check_observer_gains, paper_observer_gains
+from .observer import OBSERVER_FORMS, check_observer_gains, check_order, paper_observer_gains
 from .references import REFERENCES, Circle
+from .sensing import Sensors
 from .simulator import control_substeps
 from .uncertainty import ModelUncertainty
 from .urdf_io import tiago_urdf
@@ -201,13 +207,16 @@ class ObserverSettings:
         form: "off" (plain PD), "momentum" (default) or "literal" (eq. 20).
         gains: L in [1/s], one per joint; None for the paper's gains (20 1/s
             on the wheels, 100 1/s on the arm joints at 1 ms).
+        order: 1 (the paper's first-order filter) or 2 (two cascaded stages).
     """
 
     form: str = "momentum"
     gains: tuple[float, ...] | None = None
+    order: int = 1
 
     def __post_init__(self):
         choice("observer.form", self.form, OBSERVER_CHOICES)
+        check_order(self.order)
         if self.gains is not None:
             object.__setattr__(self, "gains", numbers("observer.gains", self.gains))
 
@@ -233,6 +242,9 @@ class Scenario:
     observer: ObserverSettings = field(default_factory=ObserverSettings)
     disturbance: Any = field(default_factory=NoDisturbance)
     uncertainty: ModelUncertainty = field(default_factory=ModelUncertainty)
+    sensors: Sensors = field(default_factory=Sensors)
+    actuators: Actuators = field(default_factory=Actuators)
+    friction: Friction = field(default_factory=Friction)
     source: str = ""
 
     def __post_init__(self):
@@ -250,6 +262,11 @@ class Scenario:
         self.controller.vectors(self.k)
         if self.observer.form != "off" or self.observer.gains is not None:
             self.observer.rates(self.k, self.timing.dt_control)
+        self.sensors.per_joint(self.k)
+        self.friction.coefficients(self.k)
+        if not isinstance(self.actuators.limits, str) and len(self.actuators.limits) != self.k:
+            raise ParameterError("actuators.limits", list(self.actuators.limits),
+                                 f"expected {self.k} numbers, one per joint")
 
     @property
     def k(self) -> int:
@@ -296,10 +313,13 @@ class Scenario:
         out["reference"] = {"kind": _kind_name(REFERENCES, self.reference), **_plain(_fields(self.reference))}
         out["controller"] = _plain({"kp": self.controller.kp, "kd": self.controller.kd})
         out["observer"] = {"form": self.observer.form,
-                           "gains": self.observer.rates(self.k, t.dt_control).tolist()}
+                           "gains": self.observer.rates(self.k, t.dt_control).tolist(),
+                           "order": self.observer.order}
         out["disturbance"] = {"kind": kind_of(self.disturbance),
                               **_plain(disturbance_parameters(self.disturbance))}
         out["uncertainty"] = _plain(_fields(self.uncertainty))
+        for section in ("sensors", "actuators", "friction"):
+            out[section] = _plain(_fields(getattr(self, section)))
         return out
 
     def digest(self) -> str:
@@ -355,7 +375,8 @@ class Scenario:
 
 TIMING_KEYS = tuple(f.name for f in fields(Timing))
 RECORDS = {"robot": RobotSpec, "initial": InitialState, "controller": PDGains,
-           "observer": ObserverSettings, "uncertainty": ModelUncertainty}
+           "observer": ObserverSettings, "uncertainty": ModelUncertainty, "sensors": Sensors,
+           "actuators": Actuators, "friction": Friction}
 TOP_LEVEL_KEYS = ("name", "description", *TIMING_KEYS, *RECORDS, "reference", "disturbance")
 
 

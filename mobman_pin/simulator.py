@@ -3,7 +3,11 @@
 The controller (any ``policy(t, q, eta)``) is called every control period and
 its torque is held constant (zero-order hold) while the plant's reduced
 dynamics (eq. 5) are integrated with RKMK4 at the plant step. Disturbances are
-functions of time evaluated at every integrator stage. Nothing here prints,
+functions of time evaluated at every integrator stage. Optionally, a physical
+robot's loop: the policy sees sensor readings instead of the state
+(:mod:`mobman_pin.sensing`), its torque passes through actuators
+(:mod:`mobman_pin.actuation`) and the plant has joint friction
+(:mod:`mobman_pin.friction`), evaluated at every stage. Nothing here prints,
 plots or writes: the loop returns a :class:`SimulationResult`.
 """
 
@@ -14,12 +18,15 @@ from typing import Callable
 
 import numpy as np
 
+from .actuation import Actuators
 from .disturbances import Disturbance, joint_torques
 from .exceptions import ParameterError, SimulationError
+from .friction import Friction
 from .integrators import rkmk4_step
 from .model import MobileManipulator
 from .policy import ControlStep, Policy
 from .results import SimulationResult
+from .sensing import Sensors
 from .validation import check_positive
 
 #: Velocity bound beyond which a run is declared to have blown up [rad/s].
@@ -58,6 +65,9 @@ def simulate(
     dt_control: float = 1e-3,
     dt_plant: float | None = None,
     progress: Callable[[float], None] | None = None,
+    sensors: Sensors | None = None,
+    actuators: Actuators | None = None,
+    friction: Friction | None = None,
 ) -> SimulationResult:
     """Simulate the plant under a sampled policy.
 
@@ -73,6 +83,10 @@ def simulate(
         dt_control: Control period in [s] (zero-order hold).
         dt_plant: Integrator step in [s]; defaults to ``dt_control``.
         progress: Called with the simulated time after every sample.
+        sensors: What the policy sees (None or disabled: the exact state).
+        actuators: Lag and torque limits between policy and plant (None or
+            inactive: the commanded torque reaches the plant).
+        friction: Joint friction of the plant (None or zero: none).
 
     Returns:
         The result, sampled at the control period. A run interrupted with
@@ -91,13 +105,19 @@ def simulate(
     disturbance_torques = joint_torques(disturbance, k)  # (k,) arrays from here on
     undisturbed = disturbance_torques is None
     no_disturbance = np.zeros(k)
-    rec = _Recorder(plant, n_samples)
+    sensing = sensors.model(plant, q, eta, dt_control) if sensors is not None and sensors.enabled else None
+    actuation = actuators.model(plant, dt_control) if actuators is not None and actuators.active else None
+    friction_torque = friction.torque_function(k) if friction is not None and friction.active else None
+    report_applied = getattr(policy, "observe_applied", None)
+    rec = _Recorder(plant, n_samples, measured=sensing is not None)
     held = np.zeros(k)
     state_derivative = plant.state_derivative
     plant_data = plant.create_data()  # the plant's own
 
     def dynamics(t: float, q_: np.ndarray, eta_: np.ndarray):
         torque = held if undisturbed else held + disturbance_torques(t)
+        if friction_torque is not None:
+            torque = torque + friction_torque(eta_)
         return state_derivative(q_, eta_, torque, plant_data)
 
     message, partial = "completed", False
@@ -105,16 +125,25 @@ def simulate(
     try:
         for i in range(n_samples):
             t = i * dt_control
-            step = policy(t, q, eta)
+            if sensing is None:
+                step = policy(t, q, eta)
+            else:
+                seen = sensing.current() if i == 0 else sensing.measure(q, eta)
+                step = policy(t, *seen)
             if not isinstance(step, ControlStep):
                 step = ControlStep(tau=np.asarray(step, dtype=float))
-            held = step.tau
-            if held.shape != (k,) or not math.isfinite(float(held.sum())):
+            commanded = step.tau
+            if commanded.shape != (k,) or not math.isfinite(float(commanded.sum())):
                 raise SimulationError(
-                    f"the controller returned non-finite or misshaped torques {held} at t = {t:.4f} s",
+                    f"the controller returned non-finite or misshaped torques {commanded} at t = {t:.4f} s",
                     t, "tau",
                 )
-            rec.store(i, t, q, eta, step, no_disturbance if undisturbed else disturbance_torques(t))
+            held = commanded if actuation is None else actuation.apply(commanded)
+            if report_applied is not None:
+                report_applied(held)
+            rec.store(i, t, q, eta, step, held, no_disturbance if undisturbed else disturbance_torques(t),
+                      None if friction_torque is None else friction_torque(eta),
+                      None if sensing is None else seen)
             if i == n_samples - 1:
                 break
             for j in range(substeps):
@@ -151,7 +180,7 @@ class _Recorder:
     """Preallocated storage for the time series of a run; it owns the
     Pinocchio data it computes the end effector with."""
 
-    def __init__(self, plant: MobileManipulator, n: int):
+    def __init__(self, plant: MobileManipulator, n: int, measured: bool):
         nq, k = plant.model.nq, plant.k
         self.plant = plant
         self.data = plant.create_data()
@@ -160,6 +189,10 @@ class _Recorder:
         self.q = np.zeros((n, nq))
         self.eta = np.zeros((n, k))
         self.tau = np.zeros((n, k))
+        self.tau_commanded = np.zeros((n, k))
+        self.friction = np.zeros((n, k))
+        self.q_measured = np.zeros((n, nq if measured else 0))
+        self.eta_measured = np.zeros((n, k if measured else 0))
         self.d = np.zeros((n, k))
         self.d_hat = np.zeros((n, k))
         self.ee = np.zeros((n, 2))
@@ -167,12 +200,18 @@ class _Recorder:
         self.y = None
         self.y_des = None
 
-    def store(self, i, t, q, eta, step: ControlStep, d: np.ndarray):
+    def store(self, i, t, q, eta, step: ControlStep, applied: np.ndarray, d: np.ndarray,
+              friction: np.ndarray | None, seen: tuple | None):
         self.t[i] = t
         self.q[i] = q
         self.eta[i] = eta
-        self.tau[i] = step.tau
+        self.tau[i] = applied
+        self.tau_commanded[i] = step.tau
         self.d[i] = d
+        if friction is not None:
+            self.friction[i] = friction
+        if seen is not None:
+            self.q_measured[i], self.eta_measured[i] = seen
         self.ee[i] = self.plant.end_effector_position(q, self.data)[:2]
         if step.d_hat is not None:
             self.d_hat[i] = step.d_hat
@@ -193,6 +232,8 @@ class _Recorder:
         return SimulationResult(
             t=self.t[:n], q=self.q[:n], eta=self.eta[:n], tau=self.tau[:n], d=self.d[:n],
             d_hat=self.d_hat[:n], y=y[:n], y_des=y_des[:n], ee=self.ee[:n],
-            ee_des=self.ee_des[:n], joint_names=self.plant.joint_names, partial=partial,
+            ee_des=self.ee_des[:n], tau_commanded=self.tau_commanded[:n], friction=self.friction[:n],
+            q_measured=self.q_measured[:n], eta_measured=self.eta_measured[:n],
+            joint_names=self.plant.joint_names, partial=partial,
             message=message,
         )

@@ -15,6 +15,17 @@
   source of truth for the package: the wheel radius is read from the wheel
   collision cylinders and the half-track from the wheel joint origins.
 
+  Torque limits (<limit effort>, N m), used only when a scenario models the
+  actuators: 12 N m at each wheel and 20 N m / 10 N m at the arm joints.
+  Table 1 gives none; these are an engineering estimate of the drives such a
+  robot carries: a brushless motor of about 100 W through a gear of about
+  50:1 gives some 10-15 N m of continuous output torque, which accelerates
+  this 19 kg platform at up to about 2.5 m/s^2 on 0.051 m wheels; the shoulder
+  carries both links and the payload, so it gets the larger drive. They are
+  sized so that steady tracking (peaks below 7 N m, results table) stays
+  inside them while the paper's 2 m initial error (peaks of 35-60 N m) does
+  not.
+
   Inertias: Table 1 prints Ic = 3e-5, I1 = I2 = 2.6e-4 in kg mm^2, which is not
   physically plausible for these masses and sizes (a 1.07 kg, 0.508 m rod has
   about 2.3e-2 kg m^2). They are read here as kg m^2 about each body's own centre
@@ -54,6 +65,7 @@
     <child link="right_wheel"/>
     <origin xyz="0 -0.168 0.051" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
+    <limit effort="12" velocity="40"/>
   </joint>
   <link name="right_wheel">
     <inertial>
@@ -83,6 +95,7 @@
     <child link="left_wheel"/>
     <origin xyz="0 0.168 0.051" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
+    <limit effort="12" velocity="40"/>
   </joint>
   <link name="left_wheel">
     <inertial>
@@ -111,7 +124,7 @@
     <child link="arm_link_1"/>
     <origin xyz="0.100 0 0.200" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-3.14159" upper="3.14159" effort="100" velocity="10"/>
+    <limit lower="-3.14159" upper="3.14159" effort="20" velocity="10"/>
   </joint>
   <link name="arm_link_1">
     <inertial>
@@ -140,7 +153,7 @@
     <child link="arm_link_2"/>
     <origin xyz="0.508 0 0.04" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-3.14159" upper="3.14159" effort="100" velocity="10"/>
+    <limit lower="-3.14159" upper="3.14159" effort="10" velocity="10"/>
   </joint>
   <link name="arm_link_2">
     <inertial>

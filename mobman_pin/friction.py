@@ -1,0 +1,71 @@
+"""Joint friction in the plant: viscous and Coulomb, unknown to the controller.
+
+On every actuated joint (wheel axles and arm joints), at every integrator stage,
+
+    tau_f = -(b_i eta_i + F_i tanh(eta_i / w_s))
+
+with b_i the viscous coefficient [N m s/rad], F_i the Coulomb level [N m] and
+a smooth sign tanh(eta / w_s) that reaches 0.76 F_i at w_s [rad/s] (a true
+sign would make the dynamics discontinuous at rest and the fixed-step
+integrator chatter). Its power eta . tau_f is never positive: friction only
+dissipates. The controller's model has no friction, so for the observer it is
+one more part of the lumped disturbance.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .exceptions import ParameterError
+from .validation import number, numbers
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Viscous and Coulomb friction per actuated joint (eta order).
+
+    Attributes:
+        viscous: b_i [N m s/rad], one number for all joints or one per joint.
+        coulomb: F_i [N m], likewise.
+        smoothing_speed: w_s [rad/s] of the smooth sign.
+    """
+
+    viscous: float | tuple[float, ...] = 0.0
+    coulomb: float | tuple[float, ...] = 0.0
+    smoothing_speed: float = 0.01
+
+    def __post_init__(self):
+        for name in ("viscous", "coulomb"):
+            value = getattr(self, name)
+            checked = (numbers(f"friction.{name}", value, nonnegative=True)
+                       if isinstance(value, (list, tuple)) else number(f"friction.{name}", value, nonnegative=True))
+            object.__setattr__(self, name, checked)
+        object.__setattr__(self, "smoothing_speed",
+                           number("friction.smoothing_speed", self.smoothing_speed, positive=True, unit=" rad/s"))
+
+    @property
+    def active(self) -> bool:
+        """False when every coefficient is zero (the plant is then frictionless)."""
+        return bool(np.any(np.asarray(self.viscous)) or np.any(np.asarray(self.coulomb)))
+
+    def coefficients(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """(b (k,), F (k,)) for k joints.
+
+        Raises:
+            ParameterError: A per-joint list whose length is not k.
+        """
+        out = []
+        for name in ("viscous", "coulomb"):
+            value = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
+            if value.size not in (1, k):
+                raise ParameterError(f"friction.{name}", getattr(self, name), f"expected one number or {k}")
+            out.append(np.broadcast_to(value, (k,)).copy())
+        return out[0], out[1]
+
+    def torque_function(self, k: int):
+        """eta -> friction torque (k,) [N m] on the actuated joints."""
+        b, F = self.coefficients(k)
+        w = self.smoothing_speed
+        return lambda eta: -(b * eta + F * np.tanh(eta / w))
