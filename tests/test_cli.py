@@ -209,3 +209,18 @@ def test_a_full_disk_names_the_file_and_leaves_no_temporary(tmp_path):
     assert re.search(r"cannot write .*short\.npz: File too large; nothing was written", done.stderr)
     assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr
     assert list(out.iterdir()) == []
+
+
+def test_reproduce_writes_both_tables_and_the_tuning_study(tmp_path):
+    """The whole job at 1 s per run: the paper's table, the physical robot's,
+    the tuning study with its figure."""
+    from mobman_pin.reproduce import reproduce, results_table
+
+    summary = reproduce(tmp_path, ["duration=1.0"], html=False)
+    text = results_table(summary)
+    assert "The paper's setting" in text and "With a physical robot's sensors and actuators" in text
+    assert "| PD-DOB tuned |" in text and "Observer tuning on `physical_impact`" in text
+    assert (tmp_path / "tuning.png").stat().st_size > 10_000 and (tmp_path / "physical_tracking_errors.png").exists()
+    study = json.loads((tmp_path / "tuning.json").read_text())
+    assert len(study["points"]) == 14 and set(study["best"]) == {"1", "2"}
+    assert (tmp_path / "results.md").read_text().strip() == text.strip()
