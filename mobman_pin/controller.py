@@ -6,6 +6,18 @@ Per sample:
     u    = Phi^-1 (zeta - Phidot eta)                    (eqs. 16-17)
     tau  = E~^-1 (M~ u + C~ - F~ d_hat)                  (computed torque)
 
+When Phi_r has more columns than rows (a redundant arm), Phi^-1 becomes the
+dynamically consistent inverse and a posture acts in the null space:
+
+    Phi# = M~^-1 Phi^T (Phi M~^-1 Phi^T)^-1,   N = I - Phi# Phi
+    u    = Phi# (zeta - Phidot eta) + N u0
+
+with u0 a joint-space PD toward a posture (default th*) plus a push away from
+the joint limits (:class:`Redundancy`). Since Phi N = 0, the posture never
+disturbs the outputs: Phi u + Phidot eta = zeta whatever u0. Gravity is in C~.
+Near a singularity (cond Phi_r above ``singular_condition``) the inverse is
+damped: Phi M~^-1 Phi^T + lambda^2 (trace / p) I (damped least squares).
+
 on the controller's own nominal model (E~ = F~ = I in eta coordinates). With
 no observer (PD) d_hat = 0; with one (PD-DOB) d_hat comes from it, fed with
 the torque that reached the plant over the last period: the simulator reports
@@ -23,8 +35,9 @@ from . import paper
 from .exceptions import ParameterError
 from .model import MobileManipulator
 from .observer import DisturbanceObserver
-from .outputs import DecouplingOutputs
+from .outputs import DecouplingOutputs, arm_limits, condition_number
 from .policy import ControlStep
+from .references import ArmReference, HoldArm
 from .validation import choice, number, numbers
 
 
@@ -66,6 +79,64 @@ class PDGains:
         return out[0], out[1]
 
 
+@dataclass(frozen=True)
+class Redundancy:
+    """How a redundant arm uses its spare joints (ignored when Phi_r is square).
+
+    Attributes:
+        posture_kp: Posture stiffness [1/s^2].
+        posture_kd: Posture damping [1/s].
+        posture: Target arm angles [rad], one per arm joint; None for th*.
+        limit_margin: Fraction of each joint's range, at either end, where
+            the limit term pushes back [-].
+        limit_gain: Stiffness of that push [1/s^2].
+        damping: lambda of the damped least squares [-] (relative: the
+            added term is lambda^2 times the mean diagonal of Phi M~^-1 Phi^T).
+        singular_condition: cond(Phi_r) above which the damping applies.
+    """
+
+    posture_kp: float = 25.0
+    posture_kd: float = 10.0
+    posture: tuple[float, ...] | None = None
+    limit_margin: float = 0.1
+    limit_gain: float = 100.0
+    damping: float = 0.05
+    singular_condition: float = 1e3
+
+    def __post_init__(self):
+        for name in ("posture_kp", "posture_kd", "limit_gain", "damping"):
+            object.__setattr__(self, name, number(f"redundancy.{name}", getattr(self, name), nonnegative=True))
+        if self.posture is not None:
+            object.__setattr__(self, "posture", numbers("redundancy.posture", self.posture))
+        margin = number("redundancy.limit_margin", self.limit_margin, nonnegative=True)
+        if margin >= 0.5:
+            raise ParameterError("redundancy.limit_margin", self.limit_margin, "must be below 0.5 (of the range)")
+        object.__setattr__(self, "limit_margin", margin)
+        object.__setattr__(self, "singular_condition",
+                           number("redundancy.singular_condition", self.singular_condition, positive=True))
+        if self.singular_condition <= 1.0:
+            raise ParameterError("redundancy.singular_condition", self.singular_condition, "must be > 1")
+
+    def check_posture(self, n_arm: int) -> None:
+        """Raises ParameterError if a posture is given with the wrong length."""
+        if self.posture is not None and len(self.posture) != n_arm:
+            raise ParameterError("redundancy.posture", list(self.posture),
+                                 f"expected {n_arm} numbers, one per arm joint")
+
+
+def dynamically_consistent_inverse(Phi: np.ndarray, M: np.ndarray, damping: float = 0.0):
+    """(Phi#, N) for Phi (p, k) and the inertia M (k, k):
+    Phi# = M^-1 Phi^T (Phi M^-1 Phi^T + d I)^-1 and N = I - Phi# Phi, with
+    d = damping^2 * trace(Phi M^-1 Phi^T) / p (0: the exact inverse, N Phi# = 0
+    and Phi N = 0)."""
+    Minv_PhiT = np.linalg.solve(M, Phi.T)
+    A = Phi @ Minv_PhiT
+    if damping:
+        A = A + (damping * damping * np.trace(A) / len(A)) * np.eye(len(A))
+    Phi_sharp = np.linalg.solve(A, Minv_PhiT.T).T  # A is symmetric
+    return Phi_sharp, np.eye(M.shape[0]) - Phi_sharp @ Phi
+
+
 class DecouplingController:
     """PD (observer None) or PD-DOB decoupling controller.
 
@@ -79,6 +150,12 @@ class DecouplingController:
         observer_torque: "applied" (default): the observer uses the torque
             that reached the plant; "commanded": the controller's own command
             (wrong under saturation; kept to show why).
+        arm_reference: y2d(t) relative to o* in B; default :class:`HoldArm`.
+        redundancy: Posture, limits and damping for a redundant arm.
+        output: "position" or "pose" (used when ``outputs`` is None).
+
+    Attributes:
+        damped_samples: Samples at which the damped inverse was used.
     """
 
     def __init__(
@@ -90,14 +167,25 @@ class DecouplingController:
         observer: DisturbanceObserver | None = None,
         theta_start=None,
         observer_torque: str = "applied",
+        arm_reference: ArmReference | None = None,
+        redundancy: Redundancy = Redundancy(),
+        output: str = "position",
     ):
         self.robot = robot
         self.reference = reference
         if outputs is None:
             if theta_start is None:
                 raise ParameterError("theta_start", None, "is needed to find th* when outputs is None")
-            outputs = DecouplingOutputs(robot, np.asarray(theta_start, dtype=float))
+            outputs = DecouplingOutputs(robot, np.asarray(theta_start, dtype=float), kind=output)
         self.outputs = outputs
+        self.arm_reference = HoldArm() if arm_reference is None else arm_reference
+        redundancy.check_posture(len(robot.arm_joints))
+        self.redundancy = redundancy
+        self.posture = outputs.theta_star if redundancy.posture is None else np.array(redundancy.posture)
+        lower, upper = arm_limits(robot)
+        self._limit_low = lower + redundancy.limit_margin * (upper - lower)
+        self._limit_high = upper - redundancy.limit_margin * (upper - lower)
+        self.damped_samples = 0
         self.kp, self.kd = gains.vectors(outputs.p)
         self.observer = observer
         self.observer_torque = choice("observer_torque", observer_torque, ("applied", "commanded"))
@@ -107,30 +195,52 @@ class DecouplingController:
     def reset(self) -> None:
         """Restart: forget the last torque and the observer's state."""
         self._tau = np.zeros(self.robot.k)
+        self.damped_samples = 0
         if self.observer is not None:
             self.observer.reset()
 
     def desired(self, t: float):
-        """(yd, yd', yd'') of all outputs at time t [s]; y2 is held at 0."""
+        """(yd, yd', yd'') of all outputs at time t [s]: y1 from the reference,
+        y2 from the arm reference (held at 0 by default)."""
         p, v, a = self.reference(t)
         yd, yd_dot, yd_ddot = np.zeros(self.outputs.p), np.zeros(self.outputs.p), np.zeros(self.outputs.p)
         yd[:2], yd_dot[:2], yd_ddot[:2] = p, v, a
+        if not isinstance(self.arm_reference, HoldArm):
+            yd[2:], yd_dot[2:], yd_ddot[2:] = self.arm_reference(t, self.outputs.p2)
         return yd, yd_dot, yd_ddot
+
+    def posture_acceleration(self, q: np.ndarray, eta: np.ndarray) -> np.ndarray:
+        """u0 (k,): a PD toward the posture on the arm joints, plus a push
+        back inside the limit margins; zero on the wheels [rad/s^2]."""
+        r = self.redundancy
+        theta = self.robot.joint_positions(q)[2:]
+        arm = r.posture_kp * (self.posture - theta) - r.posture_kd * eta[2:]
+        arm += r.limit_gain * (np.maximum(self._limit_low - theta, 0.0) - np.maximum(theta - self._limit_high, 0.0))
+        return np.concatenate([np.zeros(2), arm])
 
     def compute(self, t: float, q: np.ndarray, eta: np.ndarray) -> ControlStep:
         """The torque to hold until the next sample, with the signals behind it."""
-        out = self.outputs.evaluate(q, eta)
+        square = self.outputs.square
+        out = self.outputs.evaluate(q, eta, check=square)  # a redundant arm is damped instead
         yd, yd_dot, yd_ddot = self.desired(t)
         zeta = yd_ddot - self.kd * (out.ydot - yd_dot) - self.kp * (out.y - yd)  # eq. 18
-        u = solve_block_diagonal(out.blocks, zeta - out.phidot_eta)  # eqs. 16-17
-        M, C = self.robot.mass_and_bias(q, eta, self._data)
+        if square:
+            u = solve_block_diagonal(out.blocks, zeta - out.phidot_eta)  # eqs. 16-17
+            M, C = self.robot.mass_and_bias(q, eta, self._data)
+        else:
+            M, C = self.robot.mass_and_bias(q, eta, self._data)
+            damped = condition_number(out.blocks[1]) > self.redundancy.singular_condition
+            self.damped_samples += damped
+            Phi_sharp, N = dynamically_consistent_inverse(out.Phi, M, self.redundancy.damping if damped else 0.0)
+            u = Phi_sharp @ (zeta - out.phidot_eta) + N @ self.posture_acceleration(q, eta)
         tau = M @ u + C
         d_hat = None
         if self.observer is not None:
             d_hat = self.observer.update(q, eta, M, C, self._tau)
             tau -= d_hat
         self._tau = tau  # replaced by the applied torque when the simulator reports it
-        return ControlStep(tau=tau, y=out.y, y_des=yd, ee_des=out.end_effector(yd), d_hat=d_hat)
+        return ControlStep(tau=tau, y=out.y, y_des=yd, ee_des=out.end_effector(yd, self.outputs.o_star_z),
+                           d_hat=d_hat)
 
     __call__ = compute
 

@@ -34,7 +34,9 @@ class TrackingMetrics:
         window_start: Metrics use the samples with t >= window_start [s].
         max_abs_ex, max_abs_ey: max |e_x|, max |e_y| in the window [m].
         rms_ex, rms_ey: RMS of e_x and e_y in the window [m].
-        rms_norm: RMS of |e| in the window [m].
+        rms_norm: RMS of |(e_x, e_y)| in the window [m] (the paper's plane).
+        max_abs_ez, rms_ez: the same for e_z [m]; NaN where the desired end
+            effector has no height (a policy giving only x, y).
         peak_tau: max |tau_i| over the window, per joint [N m].
         peak_tau_all: max |tau_i| over the whole run, per joint [N m].
         torque_noise: RMS of the commanded torque's part above NOISE_CUTOFF
@@ -50,6 +52,8 @@ class TrackingMetrics:
     peak_tau: tuple[float, ...]
     peak_tau_all: tuple[float, ...]
     torque_noise: float
+    max_abs_ez: float = float("nan")
+    rms_ez: float = float("nan")
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -62,16 +66,19 @@ def tracking_metrics(result: SimulationResult, window_start: float) -> TrackingM
         mask = np.zeros(len(result.t), dtype=bool)
         mask[-1] = True
     e = result.ee_error[mask]
+    ez = e[:, 2] if e.shape[1] > 2 and np.all(np.isfinite(e[:, 2])) else None
     return TrackingMetrics(
         window_start=float(window_start),
         max_abs_ex=float(np.abs(e[:, 0]).max()),
         max_abs_ey=float(np.abs(e[:, 1]).max()),
         rms_ex=float(np.sqrt(np.mean(e[:, 0] ** 2))),
         rms_ey=float(np.sqrt(np.mean(e[:, 1] ** 2))),
-        rms_norm=float(np.sqrt(np.mean(np.sum(e**2, axis=1)))),
+        rms_norm=float(np.sqrt(np.mean(np.sum(e[:, :2] ** 2, axis=1)))),
         peak_tau=tuple(float(v) for v in np.abs(result.tau[mask]).max(axis=0)),
         peak_tau_all=tuple(float(v) for v in np.abs(result.tau).max(axis=0)),
         torque_noise=high_frequency_rms(result.tau_commanded[mask], _period(result)),
+        max_abs_ez=float(np.abs(ez).max()) if ez is not None else float("nan"),
+        rms_ez=float(np.sqrt(np.mean(ez**2))) if ez is not None else float("nan"),
     )
 
 

@@ -4,15 +4,22 @@ y = (y1, y2):
 
 - y1 = P_B + R(phi) o*: the point o* fixed on the platform where the end
   effector would be if the arm stayed at its manipulability-optimal
-  configuration th*, in the world plane [m];
-- y2 = p_ee^B(th) - o*: the end effector relative to that point, in the base
-  frame [m] (x, y for a two-joint arm; x, y, z for a three-joint arm).
+  configuration th*, in the world plane [m] (2 rows);
+- y2, the end effector relative to o* in the base frame B, of one of two kinds:
+  ``"position"``: p_ee^B(th) - o* [m] (x, y for a two-joint arm, x, y, z for
+  three joints or more); ``"pose"``: that position and the orientation error
+  log3(R*^T R_ee^B) [rad] (6 rows, arms of six joints or more), R* the end
+  effector's orientation in B at th*.
 
-The end effector in the world is y1 + R(phi) y2. ydot = Phi eta (eq. 13-14)
-with Phi = blockdiag(Phi_v, Phi_r), and yddot = Phi etadot + Phidot eta
-(eq. 15). Everything is computed from one Pinocchio pass on the controller's
-model: frame placements, frame Jacobians projected through S, and the
-classical accelerations at zero joint acceleration, which are Phidot eta.
+The end effector in the world is y1 + R(phi) y2 (position rows). ydot = Phi
+eta (eq. 13-14) with Phi = blockdiag(Phi_v (2 x 2), Phi_r (p2 x n_arm)): the
+base's planar rotation cancels out of y2's derivative, so Phi_r depends on the
+arm joints only. yddot = Phi etadot + Phidot eta (eq. 15). Everything is
+computed from one Pinocchio pass on the controller's model: frame
+placements, frame Jacobians, and the classical accelerations at zero joint
+acceleration, which give Phidot eta. Phi_r may have more columns than rows
+(a redundant arm): :mod:`mobman_pin.controller` then adds a posture in its
+null space.
 """
 
 from __future__ import annotations
@@ -27,6 +34,12 @@ from .model import MobileManipulator
 
 #: Condition number above which Phi_v or Phi_r counts as singular.
 MAX_CONDITION: float = 1e6
+
+#: How far a start may lie beyond a URDF limit [rad or m]: URDFs round pi.
+LIMIT_TOLERANCE: float = 1e-5
+
+#: The kinds of arm output y2.
+OUTPUT_KINDS = ("position", "pose")
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -57,29 +70,73 @@ class OutputState:
         Phi[2:, 2:] = Phi_r
         return Phi
 
-    def end_effector(self, y: np.ndarray | None = None) -> np.ndarray:
+    def end_effector(self, y: np.ndarray | None = None, height: float | None = None) -> np.ndarray:
         """End effector (x, y) in the world, y1 + R(phi) y2, for the outputs
         ``y`` (default: the actual ones; pass the desired outputs for the
-        desired end effector)."""
+        desired end effector). With ``height``, o*'s height in B [m], it is
+        (x, y, z), z = height plus y2's z row where y2 has one."""
         y = self.y if y is None else y
-        return y[:2] + self.rotation @ y[2:4]
+        xy = y[:2] + self.rotation @ y[2:4]
+        if height is None:
+            return xy
+        z = height + (y[4] if self.blocks[1].shape[0] >= 3 else 0.0)
+        return np.array([xy[0], xy[1], z])
+
+
+def position_rows(n_arm: int) -> int:
+    """How many end-effector position rows y2 uses: x, y for a two-joint arm,
+    x, y, z for three joints or more."""
+    if n_arm < 2:
+        raise ConfigurationError(f"the decoupling outputs need at least 2 arm joints, got {n_arm}")
+    return min(n_arm, 3)
+
+
+def output_rows(n_arm: int, kind: str = "position") -> int:
+    """Rows p2 of y2 for an arm of n_arm joints.
+
+    Raises:
+        ConfigurationError: An unknown kind, or a pose output on an arm of
+            fewer than 6 joints (Phi_r could not have full row rank).
+    """
+    if kind not in OUTPUT_KINDS:
+        raise ConfigurationError(f"output kind {kind!r} is not one of {', '.join(OUTPUT_KINDS)}")
+    if kind == "pose":
+        if n_arm < 6:
+            raise ConfigurationError(
+                f"a pose output (6 rows) needs an arm of at least 6 joints, this one has {n_arm}: "
+                "Phi_r could not have full row rank; use the position output"
+            )
+        return 6
+    return position_rows(n_arm)
 
 
 def arm_jacobian_rows(n_arm: int) -> slice:
-    """Rows of the end-effector position used by y2: x, y for two arm joints,
-    x, y, z for three; other arms do not give a square Phi_r."""
-    if n_arm not in (2, 3):
-        raise ConfigurationError(
-            f"the decoupling outputs need 2 or 3 arm joints (a square Phi_r), got {n_arm}"
-        )
-    return slice(0, n_arm)
+    """Rows of the end-effector position used by y2 (see :func:`position_rows`)."""
+    return slice(0, position_rows(n_arm))
 
 
-def manipulability(robot: MobileManipulator, theta: np.ndarray) -> float:
+def manipulability(robot: MobileManipulator, theta: np.ndarray, kind: str = "position") -> float:
     """Yoshikawa's measure w = sqrt(det(J J^T)) of the arm at angles theta,
-    with J the rows of the end-effector position Jacobian in B used by y2."""
-    J = _arm_jacobian(robot, theta)
+    with J the rows of the end effector's Jacobian in B used by y2 (position
+    rows; for a pose output, also the angular velocity)."""
+    J = _arm_jacobian(robot, theta, kind)
     return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+
+
+def arm_limits(robot: MobileManipulator) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper position limits of the arm joints from the URDF [rad
+    or m]; -inf/inf where a joint has none (continuous joints)."""
+    lower, upper = [], []
+    for joint_id in robot.actuated_joint_ids[2:]:
+        joint = robot.model.joints[joint_id]
+        if joint.nq == 1:
+            lo, hi = robot.model.lowerPositionLimit[joint.idx_q], robot.model.upperPositionLimit[joint.idx_q]
+            lower.append(lo if lo > -1e300 else -np.inf)
+            upper.append(hi if hi < 1e300 else np.inf)
+        else:
+            lower.append(-np.inf)
+            upper.append(np.inf)
+    return np.array(lower), np.array(upper)
 
 
 def optimal_arm_configuration(
@@ -87,20 +144,32 @@ def optimal_arm_configuration(
     theta0: np.ndarray,
     tolerance: float = 1e-12,
     max_iterations: int = 500,
+    kind: str = "position",
 ) -> np.ndarray:
-    """Arm angles th* that maximize manipulability, by gradient ascent from theta0.
+    """Arm angles th* that maximize manipulability within the URDF's joint
+    limits, by projected gradient ascent from theta0.
 
-    Ascends log w with a central-difference gradient and Armijo backtracking.
+    Ascends log w with a central-difference gradient and Armijo backtracking;
+    a step that would leave the limits is projected back onto them.
     Directions in which w is flat (th_1 for a planar arm) keep their initial
     value, which resolves the free direction by staying nearest the start.
 
     Raises:
+        ConfigurationError: theta0 lies outside the joint limits.
         SingularConfigurationError: w = 0 at theta0 (no direction to ascend).
     """
     theta = np.asarray(theta0, dtype=float).copy()
+    lower, upper = arm_limits(robot)
+    outside = (theta < lower - LIMIT_TOLERANCE) | (theta > upper + LIMIT_TOLERANCE)
+    if outside.any():
+        names = [n for n, bad in zip(robot.arm_joints, outside) if bad]
+        raise ConfigurationError(
+            f"the initial arm angles {np.round(theta, 6).tolist()} leave the URDF's limits at {', '.join(names)} "
+            f"(lower {np.round(lower, 6).tolist()}, upper {np.round(upper, 6).tolist()})"
+        )
 
     def objective(angles):
-        w = manipulability(robot, angles)
+        w = manipulability(robot, angles, kind)
         return np.log(w) if w > 0 else -np.inf
 
     value = objective(theta)
@@ -118,9 +187,11 @@ def optimal_arm_configuration(
             break
         step = 1.0
         while step > 1e-12:
-            candidate = theta + step * grad
+            free = theta + step * grad
+            candidate = np.clip(free, lower, upper)
             new_value = objective(candidate)
-            if new_value >= value + 1e-4 * step * grad @ grad:
+            ascent = step * grad @ grad if np.array_equal(candidate, free) else grad @ (candidate - theta)
+            if new_value >= value + 1e-4 * ascent:
                 break
             step *= 0.5
         else:
@@ -131,13 +202,18 @@ def optimal_arm_configuration(
     return theta
 
 
-def _arm_jacobian(robot: MobileManipulator, theta: np.ndarray) -> np.ndarray:
-    """Position Jacobian rows (y2 rows) of the end effector w.r.t. the arm, in B."""
+def _arm_jacobian(robot: MobileManipulator, theta: np.ndarray, kind: str = "position") -> np.ndarray:
+    """The end effector's Jacobian w.r.t. the arm in B (with B at the
+    world's origin, LOCAL_WORLD_ALIGNED is B): the y2 position rows, and for
+    a pose output the angular velocity rows."""
     rows = arm_jacobian_rows(len(robot.arm_joints))
     q = robot.configuration(0.0, 0.0, 0.0, np.concatenate([np.zeros(2), theta]))
     data = robot.create_data()
     J = pin.computeFrameJacobian(robot.model, data, q, robot.end_effector_id, _LWA)
-    return J[rows, robot.eta_velocity_indices[2:]]
+    columns = robot.eta_velocity_indices[2:]
+    if kind == "pose":
+        return np.vstack([J[:3, columns], J[3:, columns]])
+    return J[rows, columns]
 
 
 class DecouplingOutputs:
@@ -148,12 +224,19 @@ class DecouplingOutputs:
         theta_start: Arm angles the optimal configuration is searched from
             (the initial arm configuration).
         theta_star: The optimal arm angles, if already known.
+        kind: "position" or "pose" (see the module's docstring).
 
     Attributes:
         theta_star: Manipulability-optimal arm angles [rad].
-        o_star: End effector in B at theta_star, (2,) or (3,) [m].
+        o_star: End effector in B at theta_star, the position rows (2,) or (3,) [m].
+        o_star_z: Its height in B [m] (for the desired end effector in 3D).
+        rotation_star: R*, the end effector's orientation in B at theta_star.
+        p: Number of outputs, 2 + p2.
+        square: True when Phi_r is square (no redundancy).
 
     Raises:
+        ConfigurationError: A pose output on an arm of fewer than 6 joints,
+            or an end effector the arm does not move.
         SingularConfigurationError: o* is (nearly) on the wheel axle, so Phi_v
             is singular, or the start is a singular arm configuration.
     """
@@ -163,21 +246,31 @@ class DecouplingOutputs:
         robot: MobileManipulator,
         theta_start: np.ndarray,
         theta_star: np.ndarray | None = None,
+        kind: str = "position",
     ):
+        n_arm = len(robot.arm_joints)
+        self.kind = kind
+        self.p2 = output_rows(n_arm, kind)
         self.robot = robot
-        self.rows = arm_jacobian_rows(len(robot.arm_joints))
+        self.rows = arm_jacobian_rows(n_arm)
+        _check_downstream(robot)
         self.theta_star = (
-            optimal_arm_configuration(robot, theta_start)
+            optimal_arm_configuration(robot, theta_start, kind=kind)
             if theta_star is None
             else np.asarray(theta_star, dtype=float)
         )
         q_star = robot.configuration(0.0, 0.0, 0.0, np.concatenate([np.zeros(2), self.theta_star]))
         self.model = robot.model
         self.data = robot.create_data()  # private: the controller's own pass
-        self.o_star = robot.end_effector_position(q_star, self.data)[self.rows].copy()
+        ee_star = robot.end_effector_position(q_star, self.data)
+        self.o_star = ee_star[self.rows].copy()
+        self.o_star_z = float(ee_star[2])
+        self.rotation_star = self.data.oMf[robot.end_effector_id].rotation.copy()
+        self._rotation_star_t = np.ascontiguousarray(self.rotation_star.T)
         self.ee_frame = robot.end_effector_id
         self.arm_columns = robot.eta_velocity_indices[2:]
-        self.p = 2 + len(robot.arm_joints)
+        self.p = 2 + self.p2
+        self.square = self.p2 == n_arm
         self._zero_acceleration = np.zeros(self.model.nv)
         # body-frame Jacobian of the point o* w.r.t. the wheel rates (constant):
         # velocity of o* in B = (v_x - omega o_y, v_y + omega o_x)
@@ -243,6 +336,9 @@ class DecouplingOutputs:
         phidot_eta2 = [c * ax + s * ay, c * ay - s * ax, aez][:n]
         o = self.o_star.tolist()
 
+        y2 = [a - b for a, b in zip(y2, o)]
+        if self.kind == "pose":
+            Jb, y2, phidot_eta2 = self._add_orientation(Jb, y2, phidot_eta2, w)
         if check:
             cond = condition_number(Jb)
             if not cond < MAX_CONDITION:
@@ -250,12 +346,37 @@ class DecouplingOutputs:
                 raise SingularConfigurationError("Phi_r", cond, f"arm angles {np.round(theta, 6)}")
         y2dot = (Jb @ eta[2:]).tolist()
         return OutputState(
-            y=np.array([x0 + c * ox - s * oy, y0 + s * ox + c * oy] + [a - b for a, b in zip(y2, o)]),
+            y=np.array([x0 + c * ox - s * oy, y0 + s * ox + c * oy] + y2),
             ydot=np.array([y1dx, y1dy] + y2dot),
             phidot_eta=np.array([-w * y1dy, w * y1dx] + phidot_eta2),
             rotation=np.array([[c, -s], [s, c]]),
             blocks=(Phi_v, Jb),
         )
+
+    def _add_orientation(self, Jb: np.ndarray, y2: list, phidot_eta2: list, w: float):
+        """The orientation rows of a pose output, from the same Pinocchio pass.
+
+        e = log3(E), E = R*^T R_B^T R_ee. E's body angular velocity is
+        w_rel = R_ee^T (omega_ee - omega_B), with omega_B = (0, 0, w) the
+        base's, so e' = Jlog3(E) w_rel and the arm columns of that are Phi_r's
+        rows (the base's rotation cancels). At zero joint acceleration the
+        base's angular acceleration is zero (S is constant) and
+        w_rel' = R_ee^T (alpha_ee - omega_ee x (omega_ee - omega_B)), so
+        Phidot eta = Hlog3(E, w_rel) w_rel + Jlog3(E) w_rel'.
+        """
+        model, data, frame = self.model, self.data, self.ee_frame
+        R_ee = data.oMf[frame].rotation
+        E = self._rotation_star_t @ (data.oMi[1].rotation.T @ R_ee)
+        J_angular = pin.getFrameJacobian(model, data, frame, _LWA)[3:, self.arm_columns]
+        omega_ee = pin.getFrameVelocity(model, data, frame, _LWA).angular
+        alpha_ee = pin.getFrameAcceleration(model, data, frame, _LWA).angular
+        relative = omega_ee - np.array([0.0, 0.0, w])
+        w_rel = R_ee.T @ relative
+        w_rel_dot = R_ee.T @ (alpha_ee - np.cross(omega_ee, relative))
+        Jlog = pin.Jlog3(E)
+        rows = np.vstack([Jb, Jlog @ (R_ee.T @ J_angular)])
+        phidot = list(phidot_eta2) + (pin.Hlog3(E, w_rel) @ w_rel + Jlog @ w_rel_dot).tolist()
+        return rows, list(y2) + pin.log3(E).tolist(), phidot
 
 
 def condition_number(block: np.ndarray) -> float:
@@ -270,3 +391,19 @@ def condition_number(block: np.ndarray) -> float:
         root = math.sqrt(max(frobenius2 * frobenius2 - 4.0 * det * det, 0.0))
         return (frobenius2 + root) / (2.0 * det)
     return float(np.linalg.cond(block))
+
+
+def _check_downstream(robot: MobileManipulator) -> None:
+    """The end effector must be moved by every arm joint (downstream of it)."""
+    frame = robot.model.frames[robot.end_effector_id]
+    chain = set()
+    joint = frame.parentJoint
+    while joint > 0:
+        chain.add(joint)
+        joint = robot.model.parents[joint]
+    missing = [name for name, j in zip(robot.arm_joints, robot.actuated_joint_ids[2:]) if j not in chain]
+    if missing:
+        raise ConfigurationError(
+            f"the end effector {robot.end_effector!r} is not downstream of the arm joint(s) "
+            f"{', '.join(missing)}: they cannot move it"
+        )

@@ -127,7 +127,7 @@ def plot_paths(results: dict[str, SimulationResult], path: Path, title: str) -> 
     for (label, result), color in zip(results.items(), COLORS):
         ax.plot(result.ee[:, 0], result.ee[:, 1], color=color, lw=1.0, label=f"end effector, {label}")
     ax.plot(first.q[:, 0], first.q[:, 1], color="gray", lw=0.8, ls=":", label="platform P0")
-    ax.plot(*first.ee[0], "o", color="black", ms=5, label="start")
+    ax.plot(*first.ee[0, :2], "o", color="black", ms=5, label="start")
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")

@@ -20,7 +20,7 @@ class ControlStep:
         tau: Torques (k,) to hold until the next sample, in [N m].
         y: Outputs (p,) at this sample, if the controller has outputs.
         y_des: Desired outputs (p,).
-        ee_des: Desired end effector in the world, x and y (2,) in [m].
+        ee_des: Desired end effector in the world, (x, y) or (x, y, z) in [m].
         d_hat: Disturbance estimate (k,) in [N m], if any.
     """
 

@@ -15,7 +15,8 @@ from typing import Protocol
 import numpy as np
 
 from . import paper
-from .validation import check_positive, number, numbers
+from .exceptions import ParameterError
+from .validation import check_positive, choice, number, numbers
 
 
 class Reference(Protocol):
@@ -116,3 +117,66 @@ class StraightLine:
 
 #: Reference kinds by the name a scenario file uses.
 REFERENCES = {"circle": Circle, "figure_eight": FigureEight, "line": StraightLine}
+
+
+# ------------------------------------------------- the arm output y2 (in B)
+class ArmReference(Protocol):
+    """A desired trajectory of the arm output y2 relative to o*, in B."""
+
+    def __call__(self, t: float, rows: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(y2d, its velocity, its acceleration), each (rows,), at t [s]; the
+        first rows are the position (2 or 3, [m]), any further ones the
+        orientation error [rad], held at zero."""
+        ...
+
+
+@dataclass(frozen=True)
+class HoldArm:
+    """y2d = 0: the arm settles into th* while the platform carries it (section 5)."""
+
+    def __call__(self, t: float, rows: int):
+        zero = np.zeros(rows)
+        return zero, zero, zero
+
+
+ARM_PLANES = {"yz": (1, 2), "xz": (0, 2), "xy": (0, 1)}
+
+
+@dataclass(frozen=True)
+class ArmCircle:
+    """The end effector on a circle around o* in a plane of the base frame B.
+
+    Attributes:
+        radius: Circle radius [m].
+        angular_rate: Angular rate [rad/s].
+        plane: "yz", "xz" or "xy" (a two-joint planar arm can only use "xy").
+        phase: Angle at t = 0 [rad].
+    """
+
+    radius: float = 0.05
+    angular_rate: float = 1.0
+    plane: str = "yz"
+    phase: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "radius", check_positive("arm_reference.radius", self.radius))
+        object.__setattr__(self, "angular_rate", number("arm_reference.angular_rate", self.angular_rate))
+        object.__setattr__(self, "phase", number("arm_reference.phase", self.phase))
+        choice("arm_reference.plane", self.plane, tuple(ARM_PLANES))
+
+    def __call__(self, t: float, rows: int):
+        first, second = ARM_PLANES[self.plane]
+        if max(first, second) >= min(rows, 3):
+            raise ParameterError("arm_reference.plane", self.plane,
+                                 f"needs the z row, which a {rows}-row arm output lacks; use 'xy'")
+        w, a, r = self.angular_rate, self.angular_rate * t + self.phase, self.radius
+        c, s = math.cos(a), math.sin(a)
+        p, v, acc = np.zeros(rows), np.zeros(rows), np.zeros(rows)
+        p[first], p[second] = r * c, r * s
+        v[first], v[second] = -r * w * s, r * w * c
+        acc[first], acc[second] = -r * w * w * c, -r * w * w * s
+        return p, v, acc
+
+
+#: Arm reference kinds by the name a scenario file uses.
+ARM_REFERENCES = {"hold": HoldArm, "circle": ArmCircle}

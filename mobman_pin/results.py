@@ -38,8 +38,10 @@ class SimulationResult:
         d_hat: Observer estimate (N, k) in [N m]; zeros without observer.
         y: Outputs (N, p) of eq. 12 (NaN for an open-loop run).
         y_des: Desired outputs (N, p).
-        ee: End effector in the world, x and y (N, 2) in [m].
-        ee_des: Desired end effector in the world, x and y (N, 2) in [m].
+        ee: End effector in the world, x, y, z (N, 3) in [m] (files written
+            before version 0.2 hold x, y only).
+        ee_des: Desired end effector in the world (N, 3) in [m]; z is NaN
+            where the policy gave only x, y.
         tau_commanded: Torques the controller commanded (N, k) [N m]; equal
             to tau without actuator models.
         friction: Joint friction torque at each sample (N, k) [N m].
@@ -91,7 +93,7 @@ class SimulationResult:
     # ---------------------------------------------------------------- metrics
     @property
     def ee_error(self) -> np.ndarray:
-        """End-effector tracking error ee - ee_des (N, 2) in [m]."""
+        """End-effector tracking error ee - ee_des (N, 3) in [m] (x, y, z)."""
         return self.ee - self.ee_des
 
     def window(self, start: float) -> np.ndarray:
@@ -143,8 +145,8 @@ class SimulationResult:
         """Write the main signals as CSV (atomically): t, ee, ee_des, tau, d, d_hat."""
         names = list(self.joint_names) or [f"j{i}" for i in range(self.tau.shape[1])]
         columns = [("t", self.t[:, None])]
-        columns += [("ee_x", self.ee[:, :1]), ("ee_y", self.ee[:, 1:2])]
-        columns += [("ee_des_x", self.ee_des[:, :1]), ("ee_des_y", self.ee_des[:, 1:2])]
+        for label, series in (("ee", self.ee), ("ee_des", self.ee_des)):
+            columns += [(f"{label}_{axis}", series[:, i : i + 1]) for i, axis in enumerate("xyz"[: series.shape[1]])]
         for label, series in (("tau", self.tau), ("d", self.d), ("d_hat", self.d_hat)):
             columns += [(f"{label}_{n}", series[:, i : i + 1]) for i, n in enumerate(names)]
         header = ",".join(label for label, _ in columns)

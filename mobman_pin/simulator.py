@@ -195,8 +195,8 @@ class _Recorder:
         self.eta_measured = np.zeros((n, k if measured else 0))
         self.d = np.zeros((n, k))
         self.d_hat = np.zeros((n, k))
-        self.ee = np.zeros((n, 2))
-        self.ee_des = np.full((n, 2), np.nan)
+        self.ee = np.zeros((n, 3))
+        self.ee_des = np.full((n, 3), np.nan)
         self.y = None
         self.y_des = None
 
@@ -212,11 +212,11 @@ class _Recorder:
             self.friction[i] = friction
         if seen is not None:
             self.q_measured[i], self.eta_measured[i] = seen
-        self.ee[i] = self.plant.end_effector_position(q, self.data)[:2]
+        self.ee[i] = self.plant.end_effector_position(q, self.data)
         if step.d_hat is not None:
             self.d_hat[i] = step.d_hat
         if step.ee_des is not None:
-            self.ee_des[i] = step.ee_des
+            self.ee_des[i, : len(step.ee_des)] = step.ee_des
         if step.y is not None:
             if self.y is None:
                 self.y = np.full((len(self.t), len(step.y)), np.nan)

@@ -62,7 +62,7 @@ def test_simulate_writes_result_csv_and_summary(tmp_path, capsys):
     assert summary["scenario"]["duration"] == 0.5 and summary["versions"]["pinocchio"]
     assert summary["metrics"]["max_abs_ex"] > 0 and summary["wall_time_s"] > 0
     header = (out / "short.csv").read_text().splitlines()[0]
-    assert header.startswith("t,ee_x,ee_y,ee_des_x,ee_des_y,tau_right_wheel_joint")
+    assert header.startswith("t,ee_x,ee_y,ee_z,ee_des_x,ee_des_y,ee_des_z,tau_right_wheel_joint")
     assert not list(out.glob("*.tmp")) and not list(out.glob(".*"))
     assert "max |e_x|" in capsys.readouterr().out
 

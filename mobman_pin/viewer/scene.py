@@ -170,7 +170,7 @@ class Scene:
         mc = self.mc
         z = self._trace_height(result)
         self._frame_camera(result)
-        if np.all(np.isfinite(result.ee_des)):
+        if np.all(np.isfinite(result.ee_des[:, :2])):
             self._line("/meshcat/desired_path", result.ee_des, z, 0x222222)
         self.show(result.q[0])
         # keyframe n shows the sample nearest to t = n / fps
@@ -230,9 +230,12 @@ class Scene:
     def _trace_height(self, result: SimulationResult) -> float:
         return float(self.robot.end_effector_position(result.q[0], self.data)[2])
 
-    def _line(self, path: str, xy: np.ndarray, z: float, color: int) -> None:
+    def _line(self, path: str, xyz: np.ndarray, z: float, color: int) -> None:
+        """A polyline through the points (N, 2) at height z, or (N, 3) at their own
+        heights where finite."""
         mc = self.mc
-        points = np.vstack([xy[:, 0], xy[:, 1], np.full(len(xy), z)]).astype(np.float32)
+        heights = xyz[:, 2] if xyz.shape[1] > 2 and np.all(np.isfinite(xyz[:, 2])) else np.full(len(xyz), z)
+        points = np.vstack([xyz[:, 0], xyz[:, 1], heights]).astype(np.float32)
         self._send(mc.commands.SetObject(
             mc.geometry.Line(mc.geometry.PointsGeometry(points), mc.geometry.LineBasicMaterial(color=color, linewidth=2)),
             None, _p(mc, path)))
