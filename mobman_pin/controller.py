@@ -134,6 +134,8 @@ def dynamically_consistent_inverse(Phi: np.ndarray, M: np.ndarray, damping: floa
     if damping:
         A = A + (damping * damping * np.trace(A) / len(A)) * np.eye(len(A))
     Phi_sharp = np.linalg.solve(A, Minv_PhiT.T).T  # A is symmetric
+    if not damping:  # one Newton step on Phi Phi# = I: the residual's rounding squares away
+        Phi_sharp = Phi_sharp @ (2.0 * np.eye(len(A)) - Phi @ Phi_sharp)
     return Phi_sharp, np.eye(M.shape[0]) - Phi_sharp @ Phi
 
 

@@ -50,10 +50,11 @@ def build(scenario: Scenario, robot: MobileManipulator | None = None) -> Setup:
     form = scenario.observer.form
     observer = (None if form == "off"
                 else DisturbanceObserver(nominal, scenario.observer_gains, dt, form, scenario.observer.order))
-    outputs = DecouplingOutputs(nominal, np.array(initial.arm))
+    outputs = DecouplingOutputs(nominal, np.array(initial.arm), kind=scenario.task.output)
     outputs.evaluate(q0, eta0)  # a singular start fails here, before any torque
     controller = DecouplingController(
-        nominal, scenario.reference, outputs=outputs, gains=scenario.controller, observer=observer
+        nominal, scenario.reference, outputs=outputs, gains=scenario.controller, observer=observer,
+        arm_reference=scenario.arm_reference, redundancy=scenario.redundancy,
     )
     return Setup(nominal, plant, controller, scenario.disturbance, q0, eta0)
 
@@ -98,6 +99,11 @@ def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: 
         "metrics": metrics,
         "theta_star": setup.controller.outputs.theta_star.tolist(),
         "o_star": setup.controller.outputs.o_star.tolist(),
+        "redundancy": None if setup.controller.outputs.square else {
+            "damping": scenario.redundancy.damping,
+            "singular_condition": scenario.redundancy.singular_condition,
+            "damped_samples": int(setup.controller.damped_samples),
+        },
         "wall_time_s": wall,
         "real_time_factor": (result.t[-1] / wall) if len(result) and wall > 0 else None,
         "versions": versions(),

@@ -82,13 +82,14 @@ def plot_disturbances(result: SimulationResult, path: Path, title: str) -> Path:
 COLORS = ("tab:blue", "tab:red", "tab:green", "tab:purple")
 
 
-def plot_tracking_errors(results: dict[str, SimulationResult], path: Path, title: str, window_start: float) -> Path:
-    """Figures 4 and 7: end-effector tracking error in x and y of each run
-    (PD against PD-DOB), over the whole run and zoomed on the window after
-    the transient."""
+def plot_tracking_errors(results: dict[str, SimulationResult], path: Path, title: str, window_start: float,
+                         axes_shown: str = "xy") -> Path:
+    """Figures 4 and 7: end-effector tracking error in x and y (``axes_shown
+    = "xyz"`` adds z) of each run (PD against PD-DOB), over the whole run and
+    zoomed on the window after the transient."""
     plt = _pyplot()
-    fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex="col")
-    for row, axis in enumerate(("x", "y")):
+    fig, axes = plt.subplots(len(axes_shown), 2, figsize=(11, 3 * len(axes_shown)), sharex="col")
+    for row, axis in enumerate(axes_shown):
         for col, start in enumerate((0.0, window_start)):
             ax = axes[row, col]
             for (label, result), color in zip(results.items(), COLORS):
@@ -99,7 +100,7 @@ def plot_tracking_errors(results: dict[str, SimulationResult], path: Path, title
     axes[0, 0].set_title("whole run")
     axes[0, 1].set_title(f"after the transient (t >= {window_start:g} s)")
     axes[0, 0].legend(loc="upper right")
-    for ax in axes[1]:
+    for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     fig.suptitle(title)
     fig.tight_layout()
@@ -116,6 +117,26 @@ def plot_torques(results: dict[str, SimulationResult], path: Path, title: str, w
             ax.plot(result.t[mask], result.tau[mask, i], color=color, lw=0.9, label=name)
 
     return _per_joint_figure(next(iter(results.values())), title, draw, path)
+
+
+def plot_joint_positions(result: SimulationResult, angles: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                         names: list[str], path: Path, title: str) -> Path:
+    """The arm's joint positions (N, n_arm) [rad] against their URDF limits."""
+    plt = _pyplot()
+    n = angles.shape[1]
+    fig, axes = plt.subplots(n, 1, figsize=(8, 1.35 * n + 1), sharex=True)
+    for i, ax in enumerate(np.atleast_1d(axes)):
+        ax.plot(result.t, angles[:, i], color="tab:red", lw=1.0, label="joint position")
+        for limit in (lower[i], upper[i]):
+            if np.isfinite(limit):
+                ax.axhline(limit, color="black", lw=1.0, ls="--", label="URDF limit" if limit == lower[i] else None)
+        ax.set_ylabel(f"{names[i]}\n[rad]", fontsize=8)
+        ax.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].legend(loc="upper right", fontsize=8)
+    np.atleast_1d(axes)[-1].set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path)
 
 
 def plot_paths(results: dict[str, SimulationResult], path: Path, title: str) -> Path:

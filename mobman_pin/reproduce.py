@@ -2,8 +2,9 @@
 impact disturbances with model uncertainty; figures 3-8 and the results table.
 Then the same impact experiment on a physical robot (encoders, odometry,
 delay, torque limits, lag, friction: ``physical_impact.toml``) with PD, the
-paper's observer and the tuned second-order one, and the observer tuning
-study behind that tuning (:mod:`mobman_pin.tuning`).
+paper's observer and the tuned second-order one; TIAGo's redundant arm under
+the same controller (``tiago_circle.toml``); and the observer tuning study
+behind the physical robot's tuning (:mod:`mobman_pin.tuning`).
 """
 
 from __future__ import annotations
@@ -11,6 +12,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 from typing import Callable
+
+import numpy as np
 
 from . import paper
 from .experiment import run, save_run, versions
@@ -21,6 +24,7 @@ from .scenario import ObserverSettings, Scenario, load_scenario, paper_scenario
 
 EXPERIMENTS = (("vibratory", "paper_vibratory", (3, 4, 5)), ("impact", "paper_impact", (6, 7, 8)))
 PHYSICAL = "physical_impact"
+TIAGO = "tiago_circle"
 
 
 def controller_variants(scenario: Scenario) -> dict[str, Scenario]:
@@ -55,8 +59,8 @@ def reproduce(
         overrides: ``key=value`` scenario overrides applied to both experiments.
         progress: Given a run label and its duration [s], returns a progress
             callback (called with the simulated time), or None for none.
-        html: Also write a Meshcat HTML recording of the PD-DOB impact run
-            (skipped with a note if meshcat is not installed).
+        html: Also write Meshcat HTML recordings of the PD-DOB impact run and
+            of TIAGo (skipped if meshcat is not installed).
         tuning: Also run the observer tuning study (15 runs).
 
     Returns:
@@ -69,7 +73,7 @@ def reproduce(
     robot = None
     rows, figures, runs = [], {}, {}
 
-    def run_all(label: str, variants: dict[str, Scenario], window: float) -> dict[str, SimulationResult]:
+    def run_all(label: str, variants: dict[str, Scenario], window: float, robot) -> dict[str, SimulationResult]:
         results = {}
         for controller, variant in variants.items():
             tag = f"{label}_{_slug(controller)}"
@@ -88,7 +92,7 @@ def reproduce(
         scenario = load_scenario(paper_scenario(scenario_name), overrides)
         robot = robot or scenario.robot.load()
         window = scenario.timing.window_start
-        results = run_all(label, controller_variants(scenario), window)
+        results = run_all(label, controller_variants(scenario), window, robot)
         dob = results["PD-DOB"]
         f_d, f_e, f_t = numbers
         figures[f"fig{f_d}"] = plots.plot_disturbances(
@@ -111,7 +115,7 @@ def reproduce(
 
     physical = load_scenario(paper_scenario(PHYSICAL), overrides)
     physical_window = physical.timing.window_start
-    results = run_all("physical", physical_variants(physical), physical_window)
+    results = run_all("physical", physical_variants(physical), physical_window, robot)
     figures["physical_errors"] = plots.plot_tracking_errors(
         results, out / "physical_tracking_errors.png",
         "Physical robot (encoders, delay, torque limits, lag, friction): tracking errors, impacts", physical_window,
@@ -123,6 +127,25 @@ def reproduce(
         results["PD-DOB tuned"], out / "physical_disturbances.png",
         "Physical robot: impacts and the tuned observer's estimate (impacts + friction + model error)",
     )
+    tiago = load_scenario(paper_scenario(TIAGO), overrides)
+    tiago_robot = tiago.robot.load()
+    tiago_window = tiago.timing.window_start
+    results = run_all("tiago", controller_variants(tiago), tiago_window, tiago_robot)
+    figures["tiago_errors"] = plots.plot_tracking_errors(
+        results, out / "tiago_tracking_errors.png", "TIAGo: end-effector tracking errors (x, y, z), impacts",
+        tiago_window, axes_shown="xyz",
+    )
+    figures["tiago_torques"] = plots.plot_torques(
+        results, out / "tiago_torques.png", "TIAGo: torques at the wheels and the arm joints", tiago_window,
+    )
+    tiago_joints = _joint_report(tiago_robot, results["PD-DOB"])
+    figures["tiago_joints"] = plots.plot_joint_positions(
+        results["PD-DOB"], tiago_joints["angles"], tiago_joints["lower"], tiago_joints["upper"],
+        list(tiago_robot.arm_joints), out / "tiago_joint_positions.png",
+        "TIAGo, PD-DOB: arm joint positions against their URDF limits",
+    )
+    if html:
+        figures["tiago_html"] = _recording(tiago_robot, results["PD-DOB"], out / "tiago_pd_dob.html")
     study = None
     if tuning:
         from .tuning import observer_tuning, write_study
@@ -134,6 +157,11 @@ def reproduce(
         "window_start_s": window,
         "physical_window_start_s": physical_window,
         "physical_observer": physical.to_dict()["observer"],
+        "tiago_window_start_s": tiago_window,
+        "tiago": {"theta_star": results["PD-DOB"].metadata["theta_star"],
+                  "o_star": results["PD-DOB"].metadata["o_star"],
+                  "closest_limit_rad": tiago_joints["closest"], "closest_joint": tiago_joints["closest_joint"],
+                  "redundancy": results["PD-DOB"].metadata["redundancy"]},
         "rows": rows,
         "tuning": study,
         "figures": {k: str(v) for k, v in figures.items() if v is not None},
@@ -145,6 +173,18 @@ def reproduce(
         write_json(out / "results.json", summary)
         atomic_write(out / "results.md", lambda h: h.write(results_table(summary) + "\n"), binary=False)
     return summary
+
+
+def _joint_report(robot, result: SimulationResult) -> dict:
+    """The arm's angles over a run and its closest approach to a URDF limit."""
+    from .outputs import arm_limits
+
+    lower, upper = arm_limits(robot)
+    angles = np.array([robot.joint_positions(q)[2:] for q in result.q])
+    margin = np.minimum(angles - lower, upper - angles).min(axis=0)
+    worst = int(np.argmin(margin))
+    return {"angles": angles, "lower": lower, "upper": upper, "closest": float(margin[worst]),
+            "closest_joint": robot.arm_joints[worst]}
 
 
 def _recording(robot, result, path: Path) -> Path | None:
@@ -166,6 +206,8 @@ def _row(label: str, controller: str, m: TrackingMetrics, result: SimulationResu
         "max_abs_ey_m": m.max_abs_ey,
         "rms_ex_m": m.rms_ex,
         "rms_ey_m": m.rms_ey,
+        "max_abs_ez_m": m.max_abs_ez,
+        "rms_ez_m": m.rms_ez,
         "peak_tau_after_transient_Nm": list(m.peak_tau),
         "peak_tau_whole_run_Nm": list(m.peak_tau_all),
         "torque_noise_Nm": m.torque_noise,
@@ -179,7 +221,7 @@ def results_table(summary: dict) -> str:
     """Both results tables as markdown (errors in mm, torques in N m): the
     paper's setting, then with a physical robot's sensors and actuators."""
     window = summary["window_start_s"]
-    paper_rows = [r for r in summary["rows"] if r["disturbance"] != "physical"]
+    paper_rows = [r for r in summary["rows"] if r["disturbance"] in ("vibratory", "impact")]
     lines = [
         "The paper's setting. End-effector tracking error after the initial transient "
         f"(t >= {window:g} s); torque peaks per joint (right wheel, left wheel, joint 1, joint 2).",
@@ -225,6 +267,29 @@ def results_table(summary: dict) -> str:
         pd = _worst(_find(physical, "physical", "PD"))
         lines += ["", f"PD / PD-DOB paper max error = {pd / _worst(_find(physical, 'physical', 'PD-DOB paper')):.1f}; "
                   f"PD / PD-DOB tuned = {pd / _worst(_find(physical, 'physical', 'PD-DOB tuned')):.1f}."]
+    tiago = [r for r in summary["rows"] if r["disturbance"] == "tiago"]
+    if tiago:
+        info = summary["tiago"]
+        lines += [
+            "",
+            "TIAGo (7-joint arm on a differential drive, `tiago_circle`): y1 on a 2.4 m circle, the end effector "
+            "on a 5 cm circle in the base's y-z plane, impacts of 2 N m, links 30 % heavier and a 0.5 kg payload; "
+            f"t >= {summary['tiago_window_start_s']:g} s. th* = {np.round(info['theta_star'], 3).tolist()} rad, "
+            f"o* = {np.round(info['o_star'], 3).tolist()} m; closest approach to a joint limit "
+            f"{info['closest_limit_rad']:.3f} rad ({info['closest_joint']}, PD-DOB).",
+            "",
+            "| controller | max abs e_x [mm] | max abs e_y [mm] | max abs e_z [mm] | RMS e_x [mm] | RMS e_y [mm] "
+            "| RMS e_z [mm] | torque noise [N m] |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for r in tiago:
+            lines.append(
+                f"| {r['controller']} | {1e3 * r['max_abs_ex_m']:.3f} | {1e3 * r['max_abs_ey_m']:.3f} | "
+                f"{1e3 * r['max_abs_ez_m']:.3f} | {1e3 * r['rms_ex_m']:.3f} | {1e3 * r['rms_ey_m']:.3f} | "
+                f"{1e3 * r['rms_ez_m']:.3f} | {r['torque_noise_Nm']:.3f} |"
+            )
+        worst = {r["controller"]: max(r["max_abs_ex_m"], r["max_abs_ey_m"], r["max_abs_ez_m"]) for r in tiago}
+        lines += ["", f"PD / PD-DOB max error (x, y, z) = {worst['PD'] / worst['PD-DOB']:.1f}."]
     if summary.get("tuning"):
         from .tuning import tuning_table
 

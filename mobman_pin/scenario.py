@@ -42,13 +42,14 @@ import numpy as np
 
 from . import paper
 from .actuation import Actuators
-from .controller import PDGains
+from .controller import PDGains, Redundancy
 from .disturbances import DISTURBANCES, Combined, NoDisturbance, disturbance_parameters, kind_of
-from .exceptions import ParameterError, ScenarioError
+from .exceptions import MobmanError, ParameterError, ScenarioError
 from .friction import Friction
 from .model import MobileManipulator
 from .observer import OBSERVER_FORMS, check_observer_gains, check_order, paper_observer_gains
-from .references import REFERENCES, Circle
+from .outputs import OUTPUT_KINDS, output_rows
+from .references import ARM_REFERENCES, REFERENCES, Circle, HoldArm
 from .sensing import Sensors
 from .simulator import control_substeps
 from .uncertainty import ModelUncertainty
@@ -227,6 +228,22 @@ class ObserverSettings:
 
 
 @dataclass(frozen=True)
+class Task:
+    """What the outputs are.
+
+    Attributes:
+        output: y2 as the end effector's "position" (x, y; or x, y, z for arms
+            of three joints or more) or "pose" (position and orientation, 6
+            rows, arms of six joints or more), relative to o* in B.
+    """
+
+    output: str = "position"
+
+    def __post_init__(self):
+        choice("task.output", self.output, OUTPUT_KINDS)
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One experiment: robot, start, task, controller, observer, disturbance,
     uncertainty and timing. Build it from a file with :func:`load_scenario`,
@@ -238,6 +255,9 @@ class Scenario:
     robot: RobotSpec = field(default_factory=RobotSpec)
     initial: InitialState = field(default_factory=InitialState)
     reference: Any = field(default_factory=Circle)
+    task: Task = field(default_factory=Task)
+    arm_reference: Any = field(default_factory=HoldArm)
+    redundancy: Redundancy = field(default_factory=Redundancy)
     controller: PDGains = field(default_factory=PDGains)
     observer: ObserverSettings = field(default_factory=ObserverSettings)
     disturbance: Any = field(default_factory=NoDisturbance)
@@ -259,7 +279,13 @@ class Scenario:
         if self.initial.eta and len(self.initial.eta) != self.k:
             raise ParameterError("initial.eta", list(self.initial.eta),
                                  f"expected {self.k} numbers, or [] for rest")
-        self.controller.vectors(self.k)
+        try:
+            p = 2 + output_rows(n_arm, self.task.output)
+        except MobmanError as exc:
+            raise ParameterError("task.output", self.task.output, str(exc)) from None
+        self.arm_reference(0.0, p - 2)
+        self.redundancy.check_posture(n_arm)
+        self.controller.vectors(p)
         if self.observer.form != "off" or self.observer.gains is not None:
             self.observer.rates(self.k, self.timing.dt_control)
         self.sensors.per_joint(self.k)
@@ -272,6 +298,11 @@ class Scenario:
     def k(self) -> int:
         """Number of actuated joints: two wheels and the arm."""
         return 2 + len(self.robot.arm)
+
+    @property
+    def p(self) -> int:
+        """Number of outputs: 2 for y1 and y2's rows."""
+        return 2 + output_rows(len(self.robot.arm), self.task.output)
 
     @property
     def eta0(self) -> np.ndarray:
@@ -311,6 +342,10 @@ class Scenario:
         out["initial"] = {"base": list(self.initial.base), "wheels": list(self.initial.wheels),
                           "arm": list(self.initial.arm), "eta": self.eta0.tolist()}
         out["reference"] = {"kind": _kind_name(REFERENCES, self.reference), **_plain(_fields(self.reference))}
+        out["task"] = _plain(_fields(self.task))
+        out["arm_reference"] = {"kind": _kind_name(ARM_REFERENCES, self.arm_reference),
+                                **_plain(_fields(self.arm_reference))}
+        out["redundancy"] = _plain(_fields(self.redundancy))
         out["controller"] = _plain({"kp": self.controller.kp, "kd": self.controller.kd})
         out["observer"] = {"form": self.observer.form,
                            "gains": self.observer.rates(self.k, t.dt_control).tolist(),
@@ -367,6 +402,8 @@ class Scenario:
             description=raw.get("description", ""),
             timing=timing,
             reference=_build_kind("reference", REFERENCES, _table("reference", raw.get("reference", {})), "circle"),
+            arm_reference=_build_kind("arm_reference", ARM_REFERENCES,
+                                      _table("arm_reference", raw.get("arm_reference", {})), "hold"),
             disturbance=_build_disturbance(_table("disturbance", raw.get("disturbance", {}))),
             source=source,
             **records,
@@ -374,10 +411,10 @@ class Scenario:
 
 
 TIMING_KEYS = tuple(f.name for f in fields(Timing))
-RECORDS = {"robot": RobotSpec, "initial": InitialState, "controller": PDGains,
+RECORDS = {"robot": RobotSpec, "initial": InitialState, "task": Task, "redundancy": Redundancy, "controller": PDGains,
            "observer": ObserverSettings, "uncertainty": ModelUncertainty, "sensors": Sensors,
            "actuators": Actuators, "friction": Friction}
-TOP_LEVEL_KEYS = ("name", "description", *TIMING_KEYS, *RECORDS, "reference", "disturbance")
+TOP_LEVEL_KEYS = ("name", "description", *TIMING_KEYS, *RECORDS, "reference", "arm_reference", "disturbance")
 
 
 def _table(section: str, value: Any) -> dict:

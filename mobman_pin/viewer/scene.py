@@ -214,10 +214,11 @@ class Scene:
 
     def _frame_camera(self, result: SimulationResult) -> None:
         """Put the robot's start at the origin and the camera at a distance
-        that shows the robot at full reach (the animation keeps it there)."""
+        that shows the robot at full reach and height (the animation keeps it
+        there)."""
         start = result.q[0]
         base = np.array([start[0], start[1], 0.0])
-        reach = max(np.linalg.norm(m[:2, 3] - base[:2]) for m in self.link_transforms(start).values())
+        reach = max(np.linalg.norm(m[:3, 3] - base) for m in self.link_transforms(start).values())
         size = CAMERA_MARGIN + 2.0 * float(reach)
         for world in ("/meshcat", "/Grid"):
             self._send(self.mc.commands.SetTransform(_translation(-base), _p(self.mc, world)))
