@@ -332,6 +332,32 @@ def scaling(quick: bool, folder: Path) -> list[dict]:
     return rows
 
 
+def robots_closed_loop(quick: bool) -> dict:
+    """The closed-loop step (controller with observer at 1 kHz + RKMK4 plant
+    step) of the paper robot and of TIAGo's redundant arm (position output,
+    posture in the null space), interleaved: their ratio."""
+    n, r = (100, 3) if quick else (500, 9)
+    loops = {}
+    for name in ("paper_impact", "tiago_circle"):
+        setup = build(load_scenario(paper_scenario(name)))
+        plant, controller = setup.plant, setup.controller
+        data = plant.create_data()
+        q0, eta0 = setup.q0, setup.eta0
+
+        def plant_step(q_, eta_, tau_, plant=plant, data=data):
+            return rkmk4_step(plant.model, lambda t, qq, ee: plant.state_derivative(qq, ee, tau_, data), 0.0, q_, eta_,
+                              DT)
+
+        def loop(controller=controller, plant_step=plant_step, q0=q0, eta0=eta0):
+            controller.reset()
+            closed_loop(lambda *x: controller.compute(*x).tau, plant_step, q0, eta0, n, lambda *a: None)
+
+        loops[name] = (loop, 1)
+    cells = interleaved({"package": loops["paper_impact"], "tiago": loops["tiago_circle"]}, r, steps_per_call=n)
+    return {"paper_us": cells["package"]["median_us"], "tiago_us": cells["tiago"]["median_us"],
+            "tiago_over_paper": cells["tiago"]["ratio_to_package"]}
+
+
 def plot_scaling(rows, path: Path):
     try:
         import matplotlib
@@ -395,6 +421,12 @@ def markdown(table, summary, scale) -> str:
     two = next(r for r in scale if r["robot"] == "planar arm, 2 links")
     sixteen = next(r for r in scale if r["robot"] == "planar arm, 16 links")
     lines.append(f"\nPlant step, 16 links / 2 links = {sixteen['plant_step_us'] / two['plant_step_us']:.2f}.")
+    loops = summary.get("robots_closed_loop")
+    if loops:
+        lines += ["", "| closed-loop step (controller with observer + plant step) | [us] |", "|---|---|",
+                  f"| paper robot (`paper_impact`) | {loops['paper_us']:.1f} |",
+                  f"| TIAGo, 7-joint arm, posture in the null space (`tiago_circle`) | {loops['tiago_us']:.1f} |",
+                  "", f"TIAGo / paper robot, closed-loop step = {loops['tiago_over_paper']:.2f}."]
     return "\n".join(lines)
 
 
@@ -413,6 +445,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as folder:
         scale = scaling(args.quick, Path(folder))
     summary["scaling"] = scale
+    summary["robots_closed_loop"] = robots_closed_loop(args.quick)
     summary["machine"] = machine()
     summary["quick"] = args.quick
     summary["wall_time_s"] = time.perf_counter() - started

@@ -35,7 +35,7 @@ from . import paper
 from .exceptions import ParameterError
 from .model import MobileManipulator
 from .observer import DisturbanceObserver
-from .outputs import DecouplingOutputs, arm_limits, condition_number
+from .outputs import DecouplingOutputs, arm_limits, exceeds_condition
 from .policy import ControlStep
 from .references import ArmReference, HoldArm
 from .validation import choice, number, numbers
@@ -231,7 +231,7 @@ class DecouplingController:
             M, C = self.robot.mass_and_bias(q, eta, self._data)
         else:
             M, C = self.robot.mass_and_bias(q, eta, self._data)
-            damped = condition_number(out.blocks[1]) > self.redundancy.singular_condition
+            damped = exceeds_condition(out.blocks[1], self.redundancy.singular_condition)
             self.damped_samples += damped
             Phi_sharp, N = dynamically_consistent_inverse(out.Phi, M, self.redundancy.damping if damped else 0.0)
             u = Phi_sharp @ (zeta - out.phidot_eta) + N @ self.posture_acceleration(q, eta)

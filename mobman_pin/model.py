@@ -133,6 +133,12 @@ class MobileManipulator:
         self._constraint_drift = np.zeros(3)  # -Adot v: A is constant in these coordinates
         self._constraint_drift.setflags(write=False)
         self._St = np.ascontiguousarray(self.S.T)
+        # where each actuated joint's position lives in q: one number, or (cos, sin)
+        joints = [model.joints[j] for j in self.actuated_joint_ids]
+        self._single = np.array([j.nq == 1 for j in joints])
+        self._continuous = ~self._single
+        self._single_q = np.array([j.idx_q for j in joints if j.nq == 1], dtype=int)
+        self._continuous_q = np.array([j.idx_q for j in joints if j.nq != 1], dtype=int)
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -260,12 +266,8 @@ class MobileManipulator:
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
         """Actuated joint positions (k,) in eta order; continuous joints in (-pi, pi]."""
         out = np.empty(self.k)
-        for i, joint_id in enumerate(self.actuated_joint_ids):
-            joint = self.model.joints[joint_id]
-            if joint.nq == 1:
-                out[i] = q[joint.idx_q]
-            else:
-                out[i] = np.arctan2(q[joint.idx_q + 1], q[joint.idx_q])
+        out[self._single] = q[self._single_q]
+        out[self._continuous] = np.arctan2(q[self._continuous_q + 1], q[self._continuous_q])
         return out
 
     def generalized_coordinates(self, q: np.ndarray) -> np.ndarray:

@@ -379,6 +379,20 @@ class DecouplingOutputs:
         return rows, list(y2) + pin.log3(E).tolist(), phidot
 
 
+def exceeds_condition(block: np.ndarray, limit: float) -> bool:
+    """Whether cond(block) > limit, for a (p, n) block of full row rank p.
+
+    With G = block block^T (p x p), lambda_min >= det G / trace(G)^(p - 1),
+    so cond^2 <= trace(G)^p / det G: when that bound is below limit^2 no SVD
+    is needed (the common case, well away from singularities).
+    """
+    gram = block @ block.T
+    det = np.linalg.det(gram)
+    if det > 0.0 and np.trace(gram) ** len(gram) < limit * limit * det:
+        return False
+    return condition_number(block) > limit
+
+
 def condition_number(block: np.ndarray) -> float:
     """2-norm condition number; closed form for 2x2 (the hot path), SVD otherwise."""
     if block.shape == (2, 2):

@@ -184,3 +184,16 @@ def test_scenario_errors_for_redundant_setups():
         Scenario.from_dict({"arm_reference": {"kind": "circle", "plane": "yz"}})
     with pytest.raises(ScenarioError, match="redundancy.posture .*expected 2 numbers"):
         Scenario.from_dict({"redundancy": {"posture": [0.1]}})
+
+
+def test_the_fast_condition_check_agrees_with_the_svd():
+    from mobman_pin.outputs import condition_number, exceeds_condition
+
+    rng = np.random.default_rng(25)
+    for rows, cols in ((3, 7), (6, 7), (2, 2), (3, 3)):
+        for scale in (1.0, 1e-2, 1e-4):
+            for _ in range(30):
+                J = rng.standard_normal((rows, cols))
+                J[-1] = J[0] + scale * rng.standard_normal(cols)  # nearly dependent rows
+                for limit in (10.0, 1e3):
+                    assert exceeds_condition(J, limit) == (condition_number(J) > limit)
