@@ -31,6 +31,9 @@ EPILOG = {
     "--arm arm_1_joint arm_2_joint arm_3_joint --end-effector arm_tool_link",
     "animate": "example:\n  mobman animate --scenario paper_impact --html impact.html\n"
     "  mobman animate --result results/runs/impact_pd_dob.npz",
+    "sweep": "example:\n  mobman sweep paper_robustness --out robustness\n"
+    "  mobman sweep my_sweep.toml --out runs/sweep --scheduler tcp://127.0.0.1:8786",
+    "sweep-report": "example:\n  mobman sweep-report robustness --tolerance 0.005",
 }
 
 
@@ -208,6 +211,65 @@ def cmd_animate(args) -> int:
     return 0
 
 
+def _run_bar(quiet: bool, label: str):
+    """(done, total) -> a tqdm bar over runs, or None."""
+    if quiet or not sys.stderr.isatty():
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return None
+    state = {}
+
+    def update(done: int, total: int):
+        bar = state.setdefault("bar", tqdm(total=total, initial=done, desc=label, unit="run", leave=False))
+        bar.update(done - bar.n)
+        if done >= total:
+            bar.close()
+
+    return update
+
+
+def cmd_sweep(args) -> int:
+    from .sweep import SWEEP_DIR, load_sweep, run
+    from .sweep_report import report
+
+    source = Path(args.sweep)
+    path = source if source.suffix == ".toml" or source.exists() else SWEEP_DIR / f"{args.sweep}.toml"
+    sweep = load_sweep(path, args.set)  # validated whole before anything runs
+    check_writable(args.out)
+    client = None
+    if args.scheduler:
+        try:
+            from dask.distributed import Client
+
+            client = Client(args.scheduler, timeout=args.connect_timeout)
+        except ImportError as exc:
+            raise MobmanError(f"sweeps need Dask: pip install 'mobman_pin[sweep]' ({exc})") from None
+        except (OSError, TimeoutError) as exc:
+            raise MobmanError(f"cannot reach the Dask scheduler at {args.scheduler}: {exc}") from None
+    try:
+        summary = run(sweep, client=client, out=args.out, workers=args.workers,
+                      progress=_run_bar(args.quiet, sweep.name))
+    finally:
+        if client is not None:
+            client.close()
+    print(f"{sweep.name}: {summary['computed']} runs computed, {summary['skipped']} already done, "
+          f"{summary['total']} in all ({summary['wall_time_s']:.1f} s)")
+    result = report(args.out, worst_runs=not args.no_worst)
+    print(result["table"])
+    print(f"\nrows, report and figures in {Path(args.out).resolve()}")
+    return 0
+
+
+def cmd_sweep_report(args) -> int:
+    from .sweep_report import report
+
+    result = report(args.folder, args.tolerance, worst_runs=not args.no_worst)
+    print(result["table"])
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mobman",
@@ -275,7 +337,36 @@ def build_parser() -> argparse.ArgumentParser:
                    help="send the scene to the server and exit (for scripted checks) instead of serving")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_animate)
+
+    p = add("sweep", "run (or resume) a robustness sweep on Dask and write its table and report")
+    p.add_argument("sweep", help="sweep TOML file, or the name of a shipped one (paper_robustness)")
+    p.add_argument("--out", default="sweep", help="output folder; a rerun into it computes only missing runs")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="an existing Dask scheduler (tcp://host:port); default: a LocalCluster on loopback")
+    p.add_argument("--workers", type=_workers, default=None,
+                   help="LocalCluster worker processes (default: one per core; 0: serial, without Dask)")
+    p.add_argument("--connect-timeout", type=float, default=10.0, help=argparse.SUPPRESS)
+    p.add_argument("--no-worst", action="store_true", help="do not re-simulate the worst run of each variant")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_set(p)
+    p.set_defaults(func=cmd_sweep)
+
+    p = add("sweep-report", "write the report of a sweep folder: statistics per variant, CDF, worst runs")
+    p.add_argument("folder", help="the sweep's --out folder")
+    p.add_argument("--tolerance", type=float, default=None, help="max error counted as within tolerance [m]")
+    p.add_argument("--no-worst", action="store_true", help="do not re-simulate the worst run of each variant")
+    p.set_defaults(func=cmd_sweep_report)
     return parser
+
+
+def _workers(text: str) -> int:
+    try:
+        workers = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of workers") from None
+    if not 0 <= workers <= 256:
+        raise argparse.ArgumentTypeError(f"{workers} workers: expected 0 (serial) to 256")
+    return workers
 
 
 def _port(text: str) -> int:

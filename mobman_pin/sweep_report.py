@@ -1,0 +1,190 @@
+"""The report of a sweep: per-variant statistics, distributions, the worst runs.
+
+``mobman sweep-report DIR`` (also written at the end of ``mobman sweep``)
+reads ``DIR/rows``, writes ``report.md`` and ``report.json`` (for each
+variant and metric: median, 95th percentile, worst; the share of runs within
+the tolerance; the runs that failed), ``cdf.png`` (the distribution of the
+max tracking error per variant), ``parameters.png`` (the max error against
+each swept parameter) and, for the worst run of each variant, the run
+re-simulated and saved (``worst/VARIANT.npz``) and recorded as an HTML
+animation (``worst/VARIANT.html``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .exceptions import MobmanError
+from .results import atomic_write, write_json
+from .sweep import METRICS, read_rows
+
+#: Metric labels in the report, with their unit scale (mm for errors).
+LABELS = {"max_abs_e": ("max abs e (x, y) [mm]", 1e3), "rms_norm": ("RMS abs e [mm]", 1e3),
+          "torque_noise": ("torque noise [N m]", 1.0), "peak_tau": ("peak abs tau [N m]", 1.0)}
+
+
+def statistics(rows: list[dict], tolerance: float) -> dict:
+    """Per variant: run counts, failures, and median / p95 / worst of each metric."""
+    out = {}
+    for variant in dict.fromkeys(r["variant"] for r in rows):
+        mine = [r for r in rows if r["variant"] == variant]
+        ok = [r for r in mine if r["status"] == "ok"]
+        stats = {"runs": len(mine), "ok": len(ok), "failed": len(mine) - len(ok),
+                 "failures": [{"run": r["run"], "status": r["status"], "message": r["message"]}
+                              for r in mine if r["status"] != "ok"][:20]}
+        for metric in METRICS:
+            values = np.array([r[metric] for r in ok], dtype=float)
+            values = values[np.isfinite(values)]
+            stats[metric] = ({"median": float(np.median(values)), "p95": float(np.percentile(values, 95)),
+                              "worst": float(values.max())} if len(values) else None)
+        errors = np.array([r["max_abs_e"] if r["status"] == "ok" else np.inf for r in mine], dtype=float)
+        stats["within_tolerance"] = float(np.mean(errors <= tolerance)) if len(errors) else float("nan")
+        worst = max(ok, key=lambda r: r["max_abs_e"]) if ok else None
+        stats["worst_run"] = None if worst is None else worst["run"]
+        out[variant] = stats
+    return out
+
+
+def report_table(stats: dict, tolerance: float, n_runs: int, name: str) -> str:
+    """The statistics as markdown."""
+    lines = [f"Sweep `{name}`: {n_runs} runs. Median, 95th percentile and worst over the runs that completed; "
+             f"within tolerance: share of all runs with max abs e <= {1e3 * tolerance:g} mm.", "",
+             "| variant | runs | failed | " + " | ".join(f"{LABELS[m][0]}: median, p95, worst" for m in LABELS)
+             + " | within tolerance |", "|---" * (4 + len(LABELS)) + "|"]
+    for variant, s in stats.items():
+        cells = []
+        for metric, (_, scale) in LABELS.items():
+            m = s[metric]
+            cells.append("-" if m is None else f"{scale * m['median']:.3g}, {scale * m['p95']:.3g}, "
+                                               f"{scale * m['worst']:.3g}")
+        lines.append(f"| {variant} | {s['runs']} | {s['failed']} | " + " | ".join(cells)
+                     + f" | {100 * s['within_tolerance']:.1f} % |")
+    return "\n".join(lines)
+
+
+def paired_ratios(rows: list[dict], first: str, second: str) -> dict | None:
+    """For samples run with both variants: first's error / second's."""
+    by = {}
+    for r in rows:
+        if r["status"] == "ok":
+            by.setdefault(r["sample"], {})[r["variant"]] = r["max_abs_e"]
+    ratios = np.array([v[first] / v[second] for v in by.values() if first in v and second in v and v[second] > 0])
+    if not len(ratios):
+        return None
+    return {"samples": int(len(ratios)), "median": float(np.median(ratios)), "min": float(ratios.min()),
+            "p5": float(np.percentile(ratios, 5)), "share_second_better": float(np.mean(ratios > 1.0))}
+
+
+def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool = True) -> dict:
+    """Write the report of the sweep in ``folder``; returns its summary.
+
+    Raises:
+        MobmanError: The folder holds no sweep (no rows or no sweep.json).
+    """
+    folder = Path(folder)
+    info_path = folder / "sweep.json"
+    if not info_path.is_file():
+        raise MobmanError(f"{folder} holds no sweep: {info_path} is missing (run mobman sweep first)")
+    info = json.loads(info_path.read_text())
+    rows = read_rows(folder)
+    if not rows:
+        raise MobmanError(f"{folder}/rows holds no completed run yet")
+    tolerance = info.get("tolerance", 0.01) if tolerance is None else tolerance
+    stats = statistics(rows, tolerance)
+    variants = list(stats)
+    summary = {"name": info["name"], "runs_planned": info["runs"], "runs_done": len(rows), "tolerance_m": tolerance,
+               "variants": stats, "swept": info["swept"]}
+    if len(variants) >= 2:
+        summary["paired"] = {f"{variants[0]} / {variants[1]}": paired_ratios(rows, variants[0], variants[1])}
+    figures = {"cdf": _plot_cdf(rows, variants, tolerance, folder / "cdf.png", info["name"]),
+               "parameters": _plot_parameters(rows, variants, info["swept"], folder / "parameters.png")}
+    if worst_runs:
+        figures.update(_worst(rows, stats, info, folder / "worst"))
+    summary["figures"] = {k: str(v) for k, v in figures.items() if v is not None}
+    text = report_table(stats, tolerance, len(rows), info["name"])
+    if summary.get("paired"):
+        (label, p), = summary["paired"].items()
+        if p:
+            text += (f"\n\nPaired by sample ({p['samples']} samples): {label} max error, median "
+                     f"{p['median']:.1f}, 5th percentile {p['p5']:.2f}, smallest {p['min']:.2f}; "
+                     f"{variants[1]} better on {100 * p['share_second_better']:.1f} % of the samples.")
+    summary["table"] = text
+    write_json(folder / "report.json", summary)
+    atomic_write(folder / "report.md", lambda h: h.write(text + "\n"), binary=False)
+    return summary
+
+
+def _plot_cdf(rows, variants, tolerance, path: Path, name: str) -> Path:
+    from .plots import COLORS, _pyplot, _save
+
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for variant, color in zip(variants, COLORS):
+        errors = np.sort([1e3 * r["max_abs_e"] for r in rows if r["variant"] == variant and r["status"] == "ok"])
+        if len(errors):
+            ax.step(errors, np.arange(1, len(errors) + 1) / len(errors), where="post", color=color,
+                    label=f"{variant} ({len(errors)} runs)")
+    ax.axvline(1e3 * tolerance, color="black", ls="--", lw=0.8, label=f"tolerance {1e3 * tolerance:g} mm")
+    ax.set_xscale("log")
+    ax.set_xlabel("max abs tracking error after the transient [mm]")
+    ax.set_ylabel("share of runs")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title(f"Sweep {name}: distribution of the max tracking error")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _plot_parameters(rows, variants, swept: list[str], path: Path) -> Path | None:
+    from .plots import COLORS, _pyplot, _save
+
+    numeric = [k for k in swept if all(isinstance(r.get(f"param.{k}"), (int, float)) for r in rows)]
+    if not numeric:
+        return None
+    plt = _pyplot()
+    columns = min(3, len(numeric))
+    lines = math.ceil(len(numeric) / columns)
+    fig, axes = plt.subplots(lines, columns, figsize=(4.2 * columns, 3.3 * lines), squeeze=False)
+    for ax, key in zip(axes.flat, numeric):
+        for variant, color in zip(variants, COLORS):
+            mine = [r for r in rows if r["variant"] == variant and r["status"] == "ok"]
+            ax.scatter([r[f"param.{key}"] for r in mine], [1e3 * r["max_abs_e"] for r in mine], s=6, alpha=0.5,
+                       color=color, label=variant)
+        ax.set_yscale("log")
+        ax.set_xlabel(key, fontsize=8)
+        ax.set_ylabel("max abs e [mm]", fontsize=8)
+        ax.grid(alpha=0.3, which="both")
+    for ax in list(axes.flat)[len(numeric):]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=8)
+    fig.suptitle("Max tracking error against each swept parameter")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _worst(rows, stats, info, folder: Path) -> dict:
+    """Re-simulate, save and record the worst run of each variant."""
+    from .experiment import run, save_run
+    from .sweep import Sweep
+
+    out = {}
+    sweep = Sweep.from_json(info)
+    for variant, s in stats.items():
+        if s["worst_run"] is None:
+            continue
+        scenario, _ = sweep.scenario(s["worst_run"])
+        result = run(scenario)
+        stem = "".join(c if c.isalnum() or c in "_.-" else "_" for c in variant)
+        save_run(result, folder, stem)
+        out[f"worst_{stem}"] = folder / f"{stem}.npz"
+        try:
+            from .viewer import MeshcatUnavailable, save_html
+
+            out[f"worst_{stem}_html"] = save_html(scenario.robot.load(), result, folder / f"{stem}.html")
+        except MeshcatUnavailable:
+            pass
+    return out
