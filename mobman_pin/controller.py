@@ -38,7 +38,7 @@ from .observer import DisturbanceObserver
 from .outputs import DecouplingOutputs, arm_limits, exceeds_condition
 from .policy import ControlStep
 from .references import ArmReference, HoldArm
-from .validation import choice, number, numbers
+from .validation import choice, number, numbers, per_joint
 
 
 @dataclass(frozen=True)
@@ -70,13 +70,7 @@ class PDGains:
         Raises:
             ParameterError: A gain with neither 1 nor p entries.
         """
-        out = []
-        for name in ("kp", "kd"):
-            array = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
-            if array.size not in (1, p):
-                raise ParameterError(f"controller.{name}", getattr(self, name), f"expected one number or {p}")
-            out.append(np.broadcast_to(array, (p,)).copy())
-        return out[0], out[1]
+        return per_joint("controller.kp", self.kp, p), per_joint("controller.kd", self.kd, p)
 
 
 @dataclass(frozen=True)

@@ -18,8 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .exceptions import ParameterError
-from .validation import number, numbers
+from .validation import number, numbers, per_joint
 
 
 @dataclass(frozen=True)
@@ -56,13 +55,7 @@ class Friction:
         Raises:
             ParameterError: A per-joint list whose length is not k.
         """
-        out = []
-        for name in ("viscous", "coulomb"):
-            value = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
-            if value.size not in (1, k):
-                raise ParameterError(f"friction.{name}", getattr(self, name), f"expected one number or {k}")
-            out.append(np.broadcast_to(value, (k,)).copy())
-        return out[0], out[1]
+        return per_joint("friction.viscous", self.viscous, k), per_joint("friction.coulomb", self.coulomb, k)
 
     def torque_function(self, k: int):
         """eta -> friction torque (k,) [N m] on the actuated joints."""

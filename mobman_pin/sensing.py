@@ -33,19 +33,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .exceptions import ParameterError
-from .validation import choice, number, numbers
+from .validation import choice, number, numbers, per_joint
 
 POSE_SOURCES = ("odometry", "external")
 
 #: A 17-bit absolute encoder [counts per revolution].
 DEFAULT_COUNTS: int = 2**17
-
-
-def _per_joint(name: str, value, k: int) -> np.ndarray:
-    array = np.atleast_1d(np.asarray(value, dtype=float))
-    if array.size not in (1, k):
-        raise ParameterError(name, value, f"expected one number or {k}")
-    return np.broadcast_to(array, (k,)).copy()
 
 
 @dataclass(frozen=True)
@@ -107,7 +100,7 @@ class Sensors:
         Raises:
             ParameterError: A per-joint list whose length is not k.
         """
-        return {name: _per_joint(f"sensors.{name}", getattr(self, name), k)
+        return {name: per_joint(f"sensors.{name}", getattr(self, name), k)
                 for name in ("counts", "position_noise", "velocity_noise")}
 
     def model(self, robot, q0: np.ndarray, eta0: np.ndarray, dt: float) -> "SensorModel":

@@ -120,6 +120,19 @@ def check_positive(name: str, value: object, allowed: str = "must be > 0") -> fl
         raise ParameterError(name, value, allowed) from None
 
 
+def per_joint(name: str, value, k: int) -> np.ndarray:
+    """A checked number or list of numbers as a (k,) array: one number is
+    used for every joint, a list must have k entries.
+
+    Raises:
+        ParameterError: A list whose length is neither 1 nor k.
+    """
+    array = np.atleast_1d(np.asarray(value, dtype=float))
+    if array.size not in (1, k):
+        raise ParameterError(name, value, f"expected one number or {k}")
+    return np.broadcast_to(array, (k,)).copy()
+
+
 def check_finite_vector(name: str, value: Iterable[float], size: int | None = None) -> np.ndarray:
     """``value`` as a float numpy vector, or ConfigurationError.
 

@@ -68,3 +68,21 @@ def spatial_arm_urdf(folder):
     path = folder / "spatial_arm.urdf"
     path.write_text("".join(parts))
     return path
+
+
+def check_outputs_against_finite_differences(robot, outputs, q, eta, etadot, atol_rate, atol_acceleration, h=1e-4):
+    """Along q(t) = q exp(t S eta + t^2/2 S etadot): ydot = Phi eta and
+    yddot = Phi etadot + Phidot eta (central differences of y), and the end
+    effector in the world is y1 + R(phi) y2; returns the output state."""
+    import pinocchio as pin
+
+    def y_at(t):
+        qt = pin.integrate(robot.model, q, robot.S @ (t * eta + 0.5 * t * t * etadot))
+        return outputs.evaluate(qt, eta + t * etadot, check=False).y
+
+    state = outputs.evaluate(q, eta, check=False)
+    np.testing.assert_allclose(state.ydot, (y_at(h) - y_at(-h)) / (2 * h), atol=atol_rate)
+    np.testing.assert_allclose(state.Phi @ etadot + state.phidot_eta, (y_at(h) - 2 * y_at(0) + y_at(-h)) / h**2,
+                               atol=atol_acceleration)
+    np.testing.assert_allclose(state.end_effector(), robot.end_effector_position(q)[:2], atol=1e-12)
+    return state

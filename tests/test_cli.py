@@ -1,7 +1,6 @@
 """The command line: exit codes, messages, partial results, atomic outputs."""
 
 import json
-import os
 import re
 import signal
 import subprocess

@@ -1,10 +1,10 @@
 """Outputs, decoupling, PD loop and disturbance observer, as closed-loop properties."""
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 import mobman_pin as mp
+from conftest import check_outputs_against_finite_differences
 from mobman_pin.controller import DecouplingController, PDGains
 from mobman_pin.disturbances import NoDisturbance
 from mobman_pin.observer import DisturbanceObserver, paper_observer_gains
@@ -38,22 +38,10 @@ def test_optimal_configuration_is_found_numerically(robot, outputs):
 def test_phi_and_phidot_match_finite_differences(robot, outputs):
     """Along q(t) = q exp(t S eta + t^2/2 S etadot): ydot = Phi eta, yddot = Phi etadot + Phidot eta."""
     rng = np.random.default_rng(11)
-    h = 1e-4
     for _ in range(10):
         q = robot.configuration(*rng.uniform(-3, 3, 3), [0.0, 0.0, *rng.uniform(-2.5, 2.5, 2)])
         eta, etadot = rng.standard_normal(4), rng.standard_normal(4)
-
-        def y_at(t):
-            qt = pin.integrate(robot.model, q, robot.S @ (t * eta + 0.5 * t * t * etadot))
-            return outputs.evaluate(qt, eta + t * etadot, check=False).y
-
-        state = outputs.evaluate(q, eta, check=False)
-        ydot = (y_at(h) - y_at(-h)) / (2 * h)
-        yddot = (y_at(h) - 2 * y_at(0) + y_at(-h)) / h**2
-        np.testing.assert_allclose(state.ydot, ydot, atol=1e-7)
-        np.testing.assert_allclose(state.Phi @ etadot + state.phidot_eta, yddot, atol=2e-6)
-        # the end effector in the world is y1 + R(phi) y2
-        np.testing.assert_allclose(state.end_effector(), robot.end_effector_position(q)[:2], atol=1e-12)
+        check_outputs_against_finite_differences(robot, outputs, q, eta, etadot, 1e-7, 2e-6)
 
 
 def closed_loop(robot, duration, dt=1e-3, observer=None, disturbance=None, plant=None, reference=None):
@@ -226,21 +214,11 @@ def test_three_joint_arm_outputs_match_finite_differences(spatial_arm):
     outputs = DecouplingOutputs(robot, theta0)
     assert outputs.p == 5 and outputs.o_star.shape == (3,)
     rng = np.random.default_rng(12)
-    h = 1e-4
     for _ in range(10):
         q = robot.configuration(*rng.uniform(-3, 3, 3), [0.0, 0.0, *rng.uniform(-2.5, 2.5, 3)])
         eta, etadot = rng.standard_normal(5), rng.standard_normal(5)
-
-        def y_at(t):
-            qt = pin.integrate(robot.model, q, robot.S @ (t * eta + 0.5 * t * t * etadot))
-            return outputs.evaluate(qt, eta + t * etadot, check=False).y
-
-        state = outputs.evaluate(q, eta, check=False)
+        state = check_outputs_against_finite_differences(robot, outputs, q, eta, etadot, 1e-7, 3e-6)
         assert state.blocks[1].shape == (3, 3)
-        np.testing.assert_allclose(state.ydot, (y_at(h) - y_at(-h)) / (2 * h), atol=1e-7)
-        np.testing.assert_allclose(state.Phi @ etadot + state.phidot_eta,
-                                   (y_at(h) - 2 * y_at(0) + y_at(-h)) / h**2, atol=3e-6)
-        np.testing.assert_allclose(state.end_effector(), robot.end_effector_position(q)[:2], atol=1e-12)
 
 
 def test_three_joint_arm_tracks_the_circle(spatial_arm):

@@ -1,7 +1,6 @@
 """Loading, constraints and reduced dynamics against independent references."""
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 import mobman_pin as mp

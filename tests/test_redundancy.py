@@ -2,10 +2,10 @@
 the posture in the null space, TIAGo under control."""
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 import mobman_pin as mp
+from conftest import check_outputs_against_finite_differences
 from mobman_pin.controller import DecouplingController, PDGains, Redundancy, dynamically_consistent_inverse
 from mobman_pin.outputs import DecouplingOutputs, arm_limits, manipulability
 from mobman_pin.references import ArmCircle, Circle
@@ -40,20 +40,10 @@ def test_phi_and_phidot_match_finite_differences_for_pose_outputs(tiago, tiago_o
     """Along q(t) = q exp(t S eta + t^2/2 S etadot): ydot = Phi eta and
     yddot = Phi etadot + Phidot eta, orientation rows included."""
     rng = np.random.default_rng(21)
-    h = 1e-4
     for _ in range(8):
         q, eta = tiago_state(tiago, rng)
-        etadot = rng.standard_normal(tiago.k)
-
-        def y_at(t):
-            qt = pin.integrate(tiago.model, q, tiago.S @ (t * eta + 0.5 * t * t * etadot))
-            return tiago_outputs.evaluate(qt, eta + t * etadot, check=False).y
-
-        state = tiago_outputs.evaluate(q, eta, check=False)
-        np.testing.assert_allclose(state.ydot, (y_at(h) - y_at(-h)) / (2 * h), atol=2e-7)
-        np.testing.assert_allclose(state.Phi @ etadot + state.phidot_eta,
-                                   (y_at(h) - 2 * y_at(0) + y_at(-h)) / h**2, atol=5e-6)
-        np.testing.assert_allclose(state.end_effector(), tiago.end_effector_position(q)[:2], atol=1e-12)
+        check_outputs_against_finite_differences(tiago, tiago_outputs, q, eta, rng.standard_normal(tiago.k),
+                                                 2e-7, 5e-6)
 
 
 def test_the_null_space_projector(tiago, tiago_outputs):

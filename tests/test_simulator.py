@@ -1,7 +1,6 @@
 """The integrator and the simulation loop: conservation laws, constraints, order."""
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from mobman_pin.exceptions import ParameterError

@@ -7,7 +7,6 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -234,3 +233,24 @@ def test_the_report_names_the_worst_runs(tmp_path, serial_rows):
     again = SimulationResult.load(tmp_path / "out" / "worst" / "PD.npz")
     m = again.metadata["metrics"]
     assert max(m["max_abs_ex"], m["max_abs_ey"]) == summary["variants"]["PD"]["max_abs_e"]["worst"]
+
+
+def test_sweep_command_errors(tmp_path, capsys):
+    path = write_sweep(tmp_path)
+    cases = [
+        (["sweep", str(tmp_path / "none.toml")], r"does not exist"),
+        (["sweep", str(path), "--out", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9",
+          "--connect-timeout", "1"], r"cannot reach the Dask scheduler at tcp://127.0.0.1:9"),
+        (["sweep-report", str(tmp_path)], r"holds no sweep"),
+        (["sweep", str(path), "--out", str(tmp_path / "o2"), "--set", "duration=-1", "--workers", "0"],
+         r"duration = -1: must be > 0"),
+    ]
+    import re
+
+    for argv, message in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and re.search(message, err), err
+    with pytest.raises(SystemExit):
+        main(["sweep", str(path), "--workers", "-1"])
+    assert "expected 0 (serial) to 256" in capsys.readouterr().err
