@@ -236,6 +236,11 @@ def cmd_sweep(args) -> int:
 
     source = Path(args.sweep)
     path = source if source.suffix == ".toml" or source.exists() else SWEEP_DIR / f"{args.sweep}.toml"
+    if not path.exists() and path.parent == SWEEP_DIR:
+        from .validation import suggest
+
+        shipped = sorted(p.stem for p in SWEEP_DIR.glob("*.toml"))
+        raise MobmanError(f"no shipped sweep {args.sweep!r}{suggest(args.sweep, shipped)}; shipped: {', '.join(shipped)}")
     sweep = load_sweep(path, args.set)  # validated whole before anything runs
     check_writable(args.out)
     client = None
@@ -276,7 +281,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Robust decoupling control of wheeled mobile manipulators on Pinocchio "
         "(reduced nonholonomic dynamics, PD + disturbance observer).",
         epilog="examples:\n  mobman reproduce --out results\n  mobman simulate scenario.toml --out runs\n"
-        "  mobman animate --scenario paper_impact --html impact.html",
+        "  mobman animate --scenario paper_impact --html impact.html\n"
+        "  mobman sweep paper_robustness --out robustness",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"mobman_pin {__version__}")

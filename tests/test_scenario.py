@@ -195,13 +195,15 @@ def _section_keys():
                                         "velocity")]
     keys += [("disturbance", k) for k in ("kind", "amplitudes", "frequencies", "phases", "instants", "amplitude",
                                           "duration", "shape", "impact", "vibratory")]
+    keys += [("arm_reference", k) for k in ("kind", "radius", "angular_rate", "plane", "phase")]
     return keys + [("bogus",), ("robot", "bogus"), ("controller", "kp", "x")]
 
 
 _scalars = st.one_of(
     st.none(), st.booleans(), st.integers(-10**30, 10**30), st.floats(allow_nan=True, allow_infinity=True),
     st.text(max_size=8), st.sampled_from(["pi/2", "-pi/4", "circle", "impact", "combined", "off", "literal",
-                                          "rectangle", "momentum", "arm_joint_1", "tiago", "", "1e400"]),
+                                          "rectangle", "momentum", "arm_joint_1", "tiago", "", "1e400", "pose",
+                                          "yz", "hold", "urdf"]),
 )
 _values = st.recursive(
     _scalars.filter(lambda v: v is not None),
