@@ -23,7 +23,7 @@ import numpy as np
 
 from mobman_pin.results import atomic_write, write_json
 from mobman_pin.scenario import load_scenario, paper_scenario
-from mobman_pin.sweep import local_cluster, run, sweep_from_dict
+from mobman_pin.sweep import close_cluster, local_cluster, run, sweep_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -62,9 +62,7 @@ def main(argv=None) -> int:
                     walls[label].append(time.perf_counter() - t)
     finally:
         for client in clients.values():
-            cluster = client.cluster
-            client.close()
-            cluster.close()
+            close_cluster(client)
     n = sweep.n_runs
     wall = {k: float(np.median(v)) for k, v in walls.items()}
     rate = {k: 60.0 * n / v for k, v in wall.items()}

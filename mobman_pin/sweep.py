@@ -500,7 +500,21 @@ def _run_dask(todo, client, workers, store, progress, finished, total) -> int:
             raise
     finally:
         if own:
-            cluster = client.cluster
-            client.close()
-            cluster.close()
+            close_cluster(client)
     return finished
+
+
+def close_cluster(client) -> None:
+    """Close a client and the LocalCluster it drives, without the workers'
+    connection-closed chatter that the shutdown logs."""
+    import logging
+
+    cluster = client.cluster
+    quiet = logging.getLogger("distributed")
+    level = quiet.level
+    quiet.setLevel(logging.CRITICAL)
+    try:
+        client.close()
+        cluster.close()
+    finally:
+        quiet.setLevel(level)

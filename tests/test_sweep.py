@@ -117,7 +117,7 @@ def test_a_real_cluster_gives_the_serial_rows_to_the_bit(tmp_path, serial_rows, 
 
 
 def test_a_local_cluster_gives_the_serial_rows_to_the_bit(tmp_path, serial_rows):
-    from mobman_pin.sweep import local_cluster
+    from mobman_pin.sweep import close_cluster, local_cluster
 
     client = local_cluster(2)
     try:  # the scheduler, its dashboard and both workers listen on loopback only
@@ -125,9 +125,7 @@ def test_a_local_cluster_gives_the_serial_rows_to_the_bit(tmp_path, serial_rows)
         assert len(sockets) >= 4 and all(address == "127.0.0.1" for address, _, _ in sockets), sockets
         summary = run(load_sweep(write_sweep(tmp_path)), client=client, out=tmp_path / "out")
     finally:
-        cluster = client.cluster
-        client.close()
-        cluster.close()
+        close_cluster(client)
     assert summary["computed"] == 12
     assert table(tmp_path / "out") == serial_rows
 
