@@ -66,6 +66,42 @@ def report_table(stats: dict, tolerance: float, n_runs: int, name: str) -> str:
     return "\n".join(lines)
 
 
+def sensitivity(rows: list[dict], swept: list[str], tolerance: float) -> dict:
+    """Per variant and numeric swept parameter: the correlation of log(max
+    error) with the parameter, and the share within tolerance in the lower,
+    middle and upper third of the parameter's sampled range."""
+    out = {}
+    for variant in dict.fromkeys(r["variant"] for r in rows):
+        mine = [r for r in rows if r["variant"] == variant and r["status"] == "ok" and r["max_abs_e"] > 0]
+        errors = np.array([r["max_abs_e"] for r in mine])
+        out[variant] = {}
+        for key in swept:
+            values = [r.get(f"param.{key}") for r in mine]
+            if len(mine) < 3 or not all(isinstance(v, (int, float)) for v in values):
+                continue
+            x = np.array(values, dtype=float)
+            edges = np.linspace(x.min(), x.max(), 4)
+            thirds = [float(np.mean(errors[(x >= lo) & (x <= hi)] <= tolerance)) if np.any((x >= lo) & (x <= hi))
+                      else float("nan") for lo, hi in zip(edges[:-1], edges[1:])]
+            correlation = float(np.corrcoef(x, np.log(errors))[0, 1]) if np.ptp(x) > 0 else float("nan")
+            out[variant][key] = {"log_error_correlation": correlation, "within_tolerance_by_third": thirds,
+                                 "thirds": edges.tolist()}
+    return out
+
+
+def sensitivity_table(sens: dict, tolerance: float) -> str:
+    lines = [f"Sensitivity: correlation of log(max error) with each parameter, and the share of runs within "
+             f"{1e3 * tolerance:g} mm in the lower, middle and upper third of its range.", "",
+             "| variant | parameter | corr(log e) | within tolerance by third |", "|---|---|---|---|"]
+    for variant, by_key in sens.items():
+        for key, v in by_key.items():
+            thirds = ", ".join(f"{100 * t:.0f} %" for t in v["within_tolerance_by_third"])
+            edges = v["thirds"]
+            lines.append(f"| {variant} | {key} ({edges[0]:.3g} to {edges[-1]:.3g}) | {v['log_error_correlation']:.2f} "
+                         f"| {thirds} |")
+    return "\n".join(lines)
+
+
 def paired_ratios(rows: list[dict], first: str, second: str) -> dict | None:
     """For samples run with both variants: first's error / second's."""
     by = {}
@@ -112,6 +148,23 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
             text += (f"\n\nPaired by sample ({p['samples']} samples): {label} max error, median "
                      f"{p['median']:.1f}, 5th percentile {p['p5']:.2f}, smallest {p['min']:.2f}; "
                      f"{variants[1]} better on {100 * p['share_second_better']:.1f} % of the samples.")
+    by_run = {r["run"]: r for r in rows}
+    for variant, st in stats.items():
+        if st["worst_run"] is not None:
+            worst = by_run[st["worst_run"]]
+            params = ", ".join(f"{k} = {worst[f'param.{k}']:.3g}" if isinstance(worst[f"param.{k}"], float)
+                               else f"{k} = {worst[f'param.{k}']}" for k in info["swept"])
+            text += (f"\n\nWorst {variant} run: {st['worst_run']} ({1e3 * worst['max_abs_e']:.1f} mm): "
+                     f"{params}.")
+            saturation = st.get("worst_run_saturation")
+            if saturation and np.isfinite(saturation["limits_Nm"]).any():
+                text += (" Re-simulated, its commanded torque exceeds the limits ("
+                         + ", ".join(f"{v:g}" for v in saturation["limits_Nm"]) + " N m) in "
+                         + ", ".join(f"{100 * v:.1f} %" for v in saturation["share_of_samples_saturated"])
+                         + " of the samples after the transient (peaks "
+                         + ", ".join(f"{v:.1f}" for v in saturation["peak_commanded_Nm"]) + " N m).")
+    summary["sensitivity"] = sensitivity(rows, info["swept"], tolerance)
+    text += "\n\n" + sensitivity_table(summary["sensitivity"], tolerance)
     summary["table"] = text
     write_json(folder / "report.json", summary)
     atomic_write(folder / "report.md", lambda h: h.write(text + "\n"), binary=False)
@@ -177,14 +230,22 @@ def _worst(rows, stats, info, folder: Path) -> dict:
         if s["worst_run"] is None:
             continue
         scenario, _ = sweep.scenario(s["worst_run"])
-        result = run(scenario)
+        robot = scenario.robot.load()
+        result = run(scenario, robot)
+        limits = scenario.actuators.limit_vector(robot)
+        late = result.window(scenario.timing.window_start)
+        s["worst_run_saturation"] = {
+            "limits_Nm": limits.tolist(),
+            "share_of_samples_saturated": (np.abs(result.tau_commanded[late]) > limits).mean(axis=0).tolist(),
+            "peak_commanded_Nm": np.abs(result.tau_commanded[late]).max(axis=0).tolist(),
+        }
         stem = "".join(c if c.isalnum() or c in "_.-" else "_" for c in variant)
         save_run(result, folder, stem)
         out[f"worst_{stem}"] = folder / f"{stem}.npz"
         try:
             from .viewer import MeshcatUnavailable, save_html
 
-            out[f"worst_{stem}_html"] = save_html(scenario.robot.load(), result, folder / f"{stem}.html")
+            out[f"worst_{stem}_html"] = save_html(robot, result, folder / f"{stem}.html")
         except MeshcatUnavailable:
             pass
     return out
