@@ -150,9 +150,7 @@ class RobotSpec:
         if self.wheel_radius is not None:
             object.__setattr__(self, "wheel_radius", check_positive(
                 "robot.wheel_radius", self.wheel_radius, "must be > 0 [m] (omit it to read the URDF)"))
-        locked = dict(self.locked) if isinstance(self.locked, dict) else self.locked
-        if isinstance(locked, dict):
-            locked = tuple(locked.items())
+        locked = tuple(self.locked.items()) if isinstance(self.locked, dict) else self.locked
         if not isinstance(locked, tuple) or not all(isinstance(p, tuple) and len(p) == 2 for p in locked):
             raise ParameterError("robot.locked", self.locked, "expected a table of joint = position")
         object.__setattr__(self, "locked", tuple(
