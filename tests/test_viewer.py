@@ -5,6 +5,7 @@ import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 import tempfile
 import urllib.request
@@ -217,9 +218,12 @@ def start_animate(tmp_path):
                              "--set", "duration=1", "--set", "metrics_start=0.5", "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     line = proc.stdout.readline()  # printed once the scene is on the server
-    assert "Meshcat: open http://127.0.0.1:" in line, (line, proc.stderr.read() if proc.poll() is not None else "")
     servers = [p for p in process_tree_of(proc.pid) if p != proc.pid]
-    assert len(servers) == 1
+    if "Meshcat: open http://127.0.0.1:" not in line or len(servers) != 1:
+        for pid in [proc.pid, *servers]:
+            if alive(pid):
+                os.kill(pid, signal.SIGKILL)
+        pytest.fail(f"mobman animate did not serve: {line!r}")
     return proc, servers[0]
 
 
@@ -229,19 +233,30 @@ def process_tree_of(pid):
     return process_tree(pid)
 
 
-def test_sigterm_stops_animate_and_its_server(tmp_path):
+@pytest.fixture
+def animate(tmp_path):
+    """A live ``mobman animate`` and its server; both stopped by id whatever the test does."""
     proc, server = start_animate(tmp_path)
-    assert all(address == "127.0.0.1" for address, _, _ in listening_sockets(proc.pid))
-    proc.send_signal(__import__("signal").SIGTERM)
+    yield proc, server
+    for pid in (proc.pid, server):
+        if alive(pid):
+            os.kill(pid, signal.SIGKILL)
     proc.communicate(timeout=30)
+
+
+def test_sigterm_stops_animate_and_its_server(animate):
+    proc, server = animate
+    assert all(address == "127.0.0.1" for address, _, _ in listening_sockets(proc.pid))
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(timeout=30)
     assert proc.returncode == 143
     assert wait_gone(server, 10), "the Meshcat server outlived mobman animate"
 
 
-def test_the_server_ends_when_its_parent_is_killed(tmp_path):
-    proc, server = start_animate(tmp_path)
+def test_the_server_ends_when_its_parent_is_killed(animate):
+    proc, server = animate
     proc.kill()
-    proc.communicate(timeout=30)
+    proc.wait(timeout=30)
     assert wait_gone(server, 10), "the Meshcat server outlived a killed parent"
     assert not alive(server)
 
