@@ -252,3 +252,15 @@ def test_sweep_command_errors(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["sweep", str(path), "--workers", "-1"])
     assert "expected 0 (serial) to 256" in capsys.readouterr().err
+
+
+def test_the_shipped_sweep_validates():
+    from mobman_pin.sweep import SWEEP_DIR
+
+    sweep = load_sweep(SWEEP_DIR / "paper_robustness.toml")
+    assert sweep.n_runs == 1000 and list(sweep.variants) == ["PD", "PD-DOB"] and sweep.n_samples == 500
+    assert sweep.base.sensors.enabled and sweep.base.actuators.limits == "urdf"
+    scenario, info = sweep.scenario(999)
+    assert info["sample"] == 499 and info["variant"] == "PD-DOB"
+    assert scenario.sensors.seed == info["noise_seed"]
+    assert 0.6 <= scenario.uncertainty.base_mass_scale <= 1.4
