@@ -179,8 +179,8 @@ class DecouplingController:
         self.redundancy = redundancy
         self.posture = outputs.theta_star if redundancy.posture is None else np.array(redundancy.posture)
         lower, upper = arm_limits(robot)
-        self._limit_low = lower + redundancy.limit_margin * (upper - lower)
-        self._limit_high = upper - redundancy.limit_margin * (upper - lower)
+        margin = np.where(np.isfinite(upper - lower), redundancy.limit_margin * (upper - lower), 0.0)
+        self._limit_low, self._limit_high = lower + margin, upper - margin  # +-inf where a joint has no limits
         self.damped_samples = 0
         self.kp, self.kd = gains.vectors(outputs.p)
         self.observer = observer
@@ -220,11 +220,10 @@ class DecouplingController:
         out = self.outputs.evaluate(q, eta, check=square)  # a redundant arm is damped instead
         yd, yd_dot, yd_ddot = self.desired(t)
         zeta = yd_ddot - self.kd * (out.ydot - yd_dot) - self.kp * (out.y - yd)  # eq. 18
+        M, C = self.robot.mass_and_bias(q, eta, self._data)
         if square:
             u = solve_block_diagonal(out.blocks, zeta - out.phidot_eta)  # eqs. 16-17
-            M, C = self.robot.mass_and_bias(q, eta, self._data)
         else:
-            M, C = self.robot.mass_and_bias(q, eta, self._data)
             damped = exceeds_condition(out.blocks[1], self.redundancy.singular_condition)
             self.damped_samples += damped
             Phi_sharp, N = dynamically_consistent_inverse(out.Phi, M, self.redundancy.damping if damped else 0.0)

@@ -187,3 +187,19 @@ def test_the_fast_condition_check_agrees_with_the_svd():
                 J[-1] = J[0] + scale * rng.standard_normal(cols)  # nearly dependent rows
                 for limit in (10.0, 1e3):
                     assert exceeds_condition(J, limit) == (condition_number(J) > limit)
+
+
+def test_the_limit_push_is_zero_on_joints_without_limits(tiago, monkeypatch):
+    """A continuous arm joint has no limits (-inf, inf): its margins stay
+    infinite and its limit term zero, instead of inf - inf = NaN."""
+    import mobman_pin.controller as controller_module
+
+    lower, upper = arm_limits(tiago)
+    lower[3], upper[3] = -np.inf, np.inf
+    monkeypatch.setattr(controller_module, "arm_limits", lambda robot: (lower, upper))
+    controller = DecouplingController(tiago, Circle(), theta_start=TIAGO_START)
+    assert controller._limit_low[3] == -np.inf and controller._limit_high[3] == np.inf
+    assert np.all(np.isfinite(np.delete(controller._limit_low, 3)))
+    q = tiago.configuration(0.0, 0.0, 0.0, [0.0, 0.0, *TIAGO_START])
+    u0 = controller.posture_acceleration(q, np.zeros(tiago.k))
+    assert np.all(np.isfinite(u0))
