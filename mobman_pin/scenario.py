@@ -322,6 +322,13 @@ class Scenario:
         apply_overrides(raw, overrides)
         return Scenario.from_dict(raw, self.source or "scenario", source=self.source)
 
+    def with_values(self, values: dict) -> "Scenario":
+        """A copy with dotted keys set to values, ``{"uncertainty.payload": 0.7}``."""
+        raw = self.to_dict()
+        for key, value in values.items():
+            set_key(raw, key, value)
+        return Scenario.from_dict(raw, self.source or "scenario", source=self.source)
+
     # ------------------------------------------------------- table mapping
     def to_dict(self) -> dict:
         """The resolved scenario as a TOML-shaped table of plain values."""
@@ -518,24 +525,38 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scena
 
 
 def apply_overrides(raw: dict, overrides: list[str]) -> None:
-    """Set dotted keys in ``raw`` from ``key=value`` strings (in place)."""
+    """Set dotted keys in ``raw`` from ``key=value`` strings (in place); the
+    value is read as TOML (a bare word is taken as a string)."""
     for item in overrides:
         if "=" not in item:
             raise ScenarioError(f"--set {item!r}: expected key=value, e.g. observer.form=literal")
         key, value_text = (part.strip() for part in item.split("=", 1))
-        parts = key.split(".")
-        if not all(parts):
-            raise ScenarioError(f"--set {item!r}: {key!r} is not a key (write section.key=value)")
         try:
             value = tomllib.loads(f"v = {value_text}")["v"]
         except tomllib.TOMLDecodeError:
             value = value_text
-        node = raw
-        for part in parts[:-1]:
-            node = node.setdefault(part, {})
-            if not isinstance(node, dict):
-                raise ScenarioError(f"--set {item!r}: {part!r} is not a table")
-        node[parts[-1]] = value
+        try:
+            set_key(raw, key, value)
+        except ScenarioError as exc:
+            raise ScenarioError(f"--set {item!r}: {exc}") from None
+
+
+def set_key(raw: dict, key: str, value) -> None:
+    """Set the dotted key (``disturbance.impact.amplitude``) in ``raw`` (in
+    place), making the tables on the way.
+
+    Raises:
+        ScenarioError: An empty part in the key, or a part that is not a table.
+    """
+    parts = key.split(".")
+    if not all(parts):
+        raise ScenarioError(f"{key!r} is not a key (write section.key=value)")
+    node = raw
+    for part in parts[:-1]:
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise ScenarioError(f"{part!r} is not a table")
+    node[parts[-1]] = value
 
 
 def shipped_scenarios() -> list[str]:

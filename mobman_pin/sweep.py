@@ -54,7 +54,7 @@ import numpy as np
 from .exceptions import MobmanError, ScenarioError
 from .interrupts import deferred
 from .results import atomic_write, write_json
-from .scenario import Scenario, load_scenario, scenario_path, tomllib
+from .scenario import NAME_PATTERN, Scenario, load_scenario, scenario_path, tomllib
 from .validation import suggest
 
 SWEEP_DIR = Path(__file__).resolve().parent / "sweeps"
@@ -65,6 +65,9 @@ SWEEP_KEYS = ("name", "description", "scenario", "samples", "seed", "set", "para
 #: Rows are flushed to a Parquet part at least this often [s] and every this many runs.
 FLUSH_SECONDS: float = 5.0
 FLUSH_ROWS: int = 50
+
+#: Longest sweep name: a run is named NAME_00042, within a scenario's 100 characters.
+SWEEP_NAME_LENGTH: int = 94
 
 #: Metric columns of a row (from the run's TrackingMetrics), [m] and [N m].
 METRICS = ("max_abs_e", "max_abs_ex", "max_abs_ey", "rms_norm", "torque_noise", "peak_tau")
@@ -191,28 +194,10 @@ class Sweep:
         names = list(self.variants)
         sample, variant = divmod(run_index, len(names))
         drawn = self.sampled(sample)
-        overrides = [f"{key}={_toml(value)}" for key, value in drawn["parameters"].items()]
-        overrides += [f"{key}={_toml(value)}" for key, value in self.variants[names[variant]].items()]
+        values = {**drawn["parameters"], **self.variants[names[variant]], "name": f"{self.name}_{run_index:05d}"}
         if self.base.sensors.enabled:
-            overrides.append(f"sensors.seed={drawn['noise_seed']}")
-        overrides.append(f'name="{_safe(self.name)}_{run_index:05d}"')
-        scenario = self.base.with_overrides(overrides)
-        return scenario, {"run": run_index, "sample": sample, "variant": names[variant], **drawn}
-
-
-def _toml(value) -> str:
-    """A value as TOML text for ``--set``-style overrides."""
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml(v) for v in value) + "]"
-    return repr(float(value)) if isinstance(value, float) else str(value)
-
-
-def _safe(name: str) -> str:
-    return "".join(c if c.isalnum() or c in "_.-" else "_" for c in name)[:80] or "sweep"
+            values["sensors.seed"] = drawn["noise_seed"]
+        return self.base.with_values(values), {"run": run_index, "sample": sample, "variant": names[variant], **drawn}
 
 
 def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
@@ -240,8 +225,9 @@ def sweep_from_dict(raw: dict, path: Path = Path("sweep.toml"), overrides: list[
         if key not in SWEEP_KEYS:
             raise ScenarioError(f"{where}: unknown key {key!r}{suggest(key, SWEEP_KEYS)}; allowed: {', '.join(SWEEP_KEYS)}")
     name = raw.get("name", path.stem)
-    if not isinstance(name, str) or not name:
-        raise ScenarioError(f"name = {name!r}: expected a non-empty string")
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name) or len(name) > SWEEP_NAME_LENGTH:
+        raise ScenarioError(f"name = {name!r}: expected 1-{SWEEP_NAME_LENGTH} letters, digits, '_', '.' or '-', "
+                            "starting with a letter or digit (it names every run)")
     base_name = raw.get("scenario")
     if not isinstance(base_name, str):
         raise ScenarioError(f"scenario = {base_name!r}: expected the name of a shipped scenario or a path")
@@ -283,6 +269,9 @@ def sweep_from_dict(raw: dict, path: Path = Path("sweep.toml"), overrides: list[
     if not variants:
         raise ScenarioError("[variants]: expected at least one variant (e.g. PD-DOB = {})")
     for variant, table in variants.items():
+        if not NAME_PATTERN.fullmatch(variant):
+            raise ScenarioError(f"variants.{variant!r}: a variant's name names its files: letters, digits, "
+                                "'_', '.' or '-', starting with a letter or digit")
         _table(f"variants.{variant}", table)
     sweep = Sweep(name=name, base=base, samples=samples, seed=seed, variants=variants, distributions=distributions,
                   grid=grid, tolerance=float(tolerance), description=str(raw.get("description", "")),
@@ -306,7 +295,7 @@ def _table(name: str, value) -> dict:
 
 def _with(scenario: Scenario, table: dict, where: str) -> Scenario:
     try:
-        return scenario.with_overrides([f"{key}={_toml(value)}" for key, value in table.items()])
+        return scenario.with_values(table)
     except ScenarioError as exc:
         raise ScenarioError(f"{where}: {exc}") from None
 

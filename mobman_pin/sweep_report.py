@@ -239,13 +239,12 @@ def _worst(rows, stats, info, folder: Path) -> dict:
             "share_of_samples_saturated": (np.abs(result.tau_commanded[late]) > limits).mean(axis=0).tolist(),
             "peak_commanded_Nm": np.abs(result.tau_commanded[late]).max(axis=0).tolist(),
         }
-        stem = "".join(c if c.isalnum() or c in "_.-" else "_" for c in variant)
-        save_run(result, folder, stem)
-        out[f"worst_{stem}"] = folder / f"{stem}.npz"
+        save_run(result, folder, variant)  # variant names are checked as file names when the sweep is read
+        out[f"worst_{variant}"] = folder / f"{variant}.npz"
         try:
             from .viewer import MeshcatUnavailable, save_html
 
-            out[f"worst_{stem}_html"] = save_html(robot, result, folder / f"{stem}.html")
+            out[f"worst_{variant}_html"] = save_html(robot, result, folder / f"{variant}.html")
         except MeshcatUnavailable:
             pass
     return out
