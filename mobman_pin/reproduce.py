@@ -157,6 +157,8 @@ def reproduce(
         "window_start_s": window,
         "physical_window_start_s": physical_window,
         "physical_observer": physical.to_dict()["observer"],
+        "physical_setup": _physical_setup(physical, robot),
+        "tiago_setup": _tiago_setup(tiago),
         "tiago_window_start_s": tiago_window,
         "tiago": {"theta_star": results["PD-DOB"].metadata["theta_star"],
                   "o_star": results["PD-DOB"].metadata["o_star"],
@@ -173,6 +175,30 @@ def reproduce(
         write_json(out / "results.json", summary)
         atomic_write(out / "results.md", lambda h: h.write(results_table(summary) + "\n"), binary=False)
     return summary
+
+
+def _physical_setup(scenario: Scenario, robot) -> str:
+    """The physical robot's sensing and actuation in words, from its records."""
+    sensors, actuators = scenario.sensors, scenario.actuators
+    counts = sorted(set(np.atleast_1d(sensors.counts).tolist()))
+    bits = ", ".join(f"2^{int(np.log2(c))}" if c and 2 ** int(np.log2(c)) == c else f"{c}" for c in counts)
+    rates = (f"rates differenced and filtered at {sensors.velocity_cutoff:g} Hz" if sensors.velocity_cutoff
+             else "rates differenced")
+    delay = {0: "no delay", 1: "one period of delay"}.get(sensors.delay, f"{sensors.delay} periods of delay")
+    limits = "/".join(f"{v:g}" for v in actuators.limit_vector(robot))
+    friction = "friction" if scenario.friction.active else "no friction"
+    return (f"`{scenario.name}`: {bits}-count encoders, {rates}, {sensors.pose}, {delay}, torque limits {limits} N m, "
+            f"{1e3 * actuators.lag:g} ms lag, {friction}")
+
+
+def _tiago_setup(scenario: Scenario) -> str:
+    """TIAGo's task, disturbance and uncertainty in words, from its records."""
+    arm, impact, u = scenario.arm_reference, scenario.disturbance, scenario.uncertainty
+    plane = "-".join(getattr(arm, "plane", "xy"))
+    return (f"TIAGo ({len(scenario.robot.arm)}-joint arm on a differential drive, `{scenario.name}`): y1 on a "
+            f"{scenario.reference.radius:g} m circle, the end effector on a {1e2 * arm.radius:g} cm circle in the "
+            f"base's {plane} plane, impacts of {impact.amplitude:g} N m, links "
+            f"{100 * (u.arm_mass_scale - 1):.0f} % heavier and a {u.payload:g} kg payload")
 
 
 def _joint_report(robot, result: SimulationResult) -> dict:
@@ -249,10 +275,8 @@ def results_table(summary: dict) -> str:
         gains = ", ".join(f"{g:g}" for g in sorted(set(observer["gains"])))
         lines += [
             "",
-            "With a physical robot's sensors and actuators (`physical_impact`: 2^17-count encoders, rates "
-            "differenced and filtered at 100 Hz, odometry, one period of delay, torque limits 12/12/20/10 N m, "
-            f"2 ms lag, friction); the tuned observer is of order {observer['order']} with l = {gains} 1/s. "
-            f"t >= {summary['physical_window_start_s']:g} s.",
+            f"With a physical robot's sensors and actuators ({summary['physical_setup']}); the tuned observer is "
+            f"of order {observer['order']} with l = {gains} 1/s. t >= {summary['physical_window_start_s']:g} s.",
             "",
             "| controller | max abs e_x [mm] | max abs e_y [mm] | RMS e_x [mm] | RMS e_y [mm] "
             "| peak abs tau, t >= window [N m] | torque noise [N m] |",
@@ -272,9 +296,7 @@ def results_table(summary: dict) -> str:
         info = summary["tiago"]
         lines += [
             "",
-            "TIAGo (7-joint arm on a differential drive, `tiago_circle`): y1 on a 2.4 m circle, the end effector "
-            "on a 5 cm circle in the base's y-z plane, impacts of 2 N m, links 30 % heavier and a 0.5 kg payload; "
-            f"t >= {summary['tiago_window_start_s']:g} s. th* = {np.round(info['theta_star'], 3).tolist()} rad, "
+            f"{summary['tiago_setup']}; t >= {summary['tiago_window_start_s']:g} s. th* = {np.round(info['theta_star'], 3).tolist()} rad, "
             f"o* = {np.round(info['o_star'], 3).tolist()} m; closest approach to a joint limit "
             f"{info['closest_limit_rad']:.3f} rad ({info['closest_joint']}, PD-DOB).",
             "",
