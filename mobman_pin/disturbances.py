@@ -11,7 +11,7 @@ defaults (:mod:`mobman_pin.paper`) are the package's documented choices.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Callable, Protocol
 
 import numpy as np
@@ -148,16 +148,3 @@ class Combined:
 
 #: Disturbance kinds by the name a scenario file uses.
 DISTURBANCES = {"none": NoDisturbance, "vibratory": Vibratory, "impact": Impact, "combined": Combined}
-
-
-def kind_of(disturbance) -> str:
-    """The scenario name of a disturbance's kind."""
-    return next(name for name, cls in DISTURBANCES.items() if type(disturbance) is cls)
-
-
-def disturbance_parameters(disturbance) -> dict:
-    """The fields of a disturbance record as plain values (for files)."""
-    if isinstance(disturbance, Combined):
-        return {kind_of(part): disturbance_parameters(part) for part in disturbance.parts}
-    return {f.name: getattr(disturbance, f.name) for f in fields(disturbance) if getattr(disturbance, f.name) is not None}
-

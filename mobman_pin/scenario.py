@@ -43,7 +43,7 @@ import numpy as np
 from . import paper
 from .actuation import Actuators
 from .controller import PDGains, Redundancy
-from .disturbances import DISTURBANCES, Combined, NoDisturbance, disturbance_parameters, kind_of
+from .disturbances import DISTURBANCES, Combined, NoDisturbance
 from .exceptions import MobmanError, ParameterError, ScenarioError
 from .friction import Friction
 from .model import MobileManipulator
@@ -355,8 +355,8 @@ class Scenario:
         out["observer"] = {"form": self.observer.form,
                            "gains": self.observer.rates(self.k, t.dt_control).tolist(),
                            "order": self.observer.order}
-        out["disturbance"] = {"kind": kind_of(self.disturbance),
-                              **_plain(disturbance_parameters(self.disturbance))}
+        out["disturbance"] = {"kind": _kind_name(DISTURBANCES, self.disturbance),
+                              **_plain(_disturbance_fields(self.disturbance))}
         out["uncertainty"] = _plain(_fields(self.uncertainty))
         for section in ("sensors", "actuators", "friction"):
             out[section] = _plain(_fields(getattr(self, section)))
@@ -479,6 +479,13 @@ def _kind_name(kinds: dict, record) -> str:
 
 def _fields(record) -> dict:
     return {f.name: getattr(record, f.name) for f in fields(record) if getattr(record, f.name) is not None}
+
+
+def _disturbance_fields(disturbance) -> dict:
+    """A disturbance's fields; a combined one's parts as one sub-table each, named by kind."""
+    if isinstance(disturbance, Combined):
+        return {_kind_name(DISTURBANCES, part): _disturbance_fields(part) for part in disturbance.parts}
+    return _fields(disturbance)
 
 
 def _plain(value: Any) -> Any:
