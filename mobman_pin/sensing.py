@@ -118,7 +118,9 @@ class SensorModel:
         self.rng = np.random.default_rng(sensors.seed)
         per_joint = sensors.per_joint(k)
         counts = per_joint["counts"]
-        self.step = np.where(counts > 0, 2.0 * math.pi / np.where(counts > 0, counts, 1), 0.0)
+        self._quantized = counts > 0
+        self.step = np.where(self._quantized, 2.0 * math.pi / np.where(self._quantized, counts, 1), 0.0)
+        self._divisor = np.where(self._quantized, self.step, 1.0)  # the step, 1 where nothing is quantized
         self.position_noise = per_joint["position_noise"]
         self.velocity_noise = per_joint["velocity_noise"]
         self.filter_blend = (1.0 if sensors.velocity_cutoff == 0.0
@@ -141,8 +143,7 @@ class SensorModel:
     def _read(self) -> np.ndarray:
         """Encoder readings [rad] of the current true angles."""
         angles = self._angles
-        quantized = np.where(self.step > 0, np.round(angles / np.where(self.step > 0, self.step, 1.0)) * self.step,
-                             angles)
+        quantized = np.where(self._quantized, np.round(angles / self._divisor) * self.step, angles)
         if np.any(self.position_noise):
             quantized = quantized + self.position_noise * self.rng.standard_normal(len(angles))
         return quantized
