@@ -78,3 +78,7 @@ class ActuatorModel:
         """The torque that reaches the plant over the coming period [N m]."""
         self.lagged = commanded if self.blend == 1.0 else self.lagged + self.blend * (commanded - self.lagged)
         return np.clip(self.lagged, -self.limits, self.limits)
+
+    def core_settings(self) -> dict:
+        """These actuators for the compiled core (:mod:`mobman_pin.core`), from rest."""
+        return {"limits": self.limits, "blend": self.blend}

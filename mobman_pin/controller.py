@@ -239,6 +239,32 @@ class DecouplingController:
 
     __call__ = compute
 
+    def core_settings(self) -> dict | None:
+        """This controller for the compiled core (:mod:`mobman_pin.core`), or
+        None if the core cannot run it: a reference of the user's own (no
+        ``core_settings``), or a controller that has run already (the core
+        starts from a reset). Its nominal model is ``self.robot``."""
+        reference = getattr(self.reference, "core_settings", None)
+        arm_reference = getattr(self.arm_reference, "core_settings", None)
+        ran = np.any(self._tau) or (self.observer is not None and not self.observer.fresh)
+        if reference is None or arm_reference is None or ran:
+            return None
+        self.desired(0.0)  # an arm reference the outputs cannot follow fails here, as in Python
+        r = self.redundancy
+        return {
+            "outputs": self.outputs.core_settings(),
+            "reference": reference(),
+            "arm_reference": arm_reference(),
+            "kp": self.kp,
+            "kd": self.kd,
+            "redundancy": {"posture_kp": r.posture_kp, "posture_kd": r.posture_kd, "limit_gain": r.limit_gain,
+                           "damping": r.damping, "singular_condition": r.singular_condition,
+                           "posture": np.asarray(self.posture, dtype=float),
+                           "limit_low": self._limit_low, "limit_high": self._limit_high},
+            "observe_applied": self.observer_torque == "applied",
+            "observer": None if self.observer is None else self.observer.core_settings(),
+        }
+
     def observe_applied(self, tau_applied: np.ndarray) -> None:
         """The torque [N m] that reaches the plant over the coming period."""
         if self.observer_torque == "applied":

@@ -51,6 +51,10 @@ class NoDisturbance:
     def __call__(self, t: float) -> float:
         return 0.0
 
+    def core_parts(self) -> list[dict]:
+        """This disturbance for the compiled core (:mod:`mobman_pin.core`): no part."""
+        return []
+
 
 @dataclass(frozen=True)
 class Vibratory:
@@ -89,6 +93,11 @@ class Vibratory:
             for a, f, p in zip(self.amplitudes, self.frequencies, self.phases)
         )
 
+    def core_parts(self) -> list[dict]:
+        """This disturbance for the compiled core (:mod:`mobman_pin.core`)."""
+        return [{"kind": "sines", "amplitudes": list(self.amplitudes), "frequencies": list(self.frequencies),
+                 "phases": list(self.phases)}]
+
 
 @dataclass(frozen=True)
 class Impact:
@@ -123,6 +132,11 @@ class Impact:
                 return self.amplitude * (math.sin(math.pi * s) if self.shape == "half_sine" else 1.0)
         return 0.0
 
+    def core_parts(self) -> list[dict]:
+        """This disturbance for the compiled core (:mod:`mobman_pin.core`)."""
+        return [{"kind": "pulses", "instants": list(self.instants), "amplitude": self.amplitude,
+                 "duration": self.duration, "half_sine": self.shape == "half_sine"}]
+
 
 IMPACT_SHAPES = ("half_sine", "rectangle")
 
@@ -144,6 +158,12 @@ class Combined:
 
     def __call__(self, t: float):
         return sum(part(t) for part in self.parts)
+
+    def core_parts(self) -> list[dict] | None:
+        """The parts for the compiled core (:mod:`mobman_pin.core`), or None
+        if one of them is not a kind the core implements."""
+        parts = [getattr(part, "core_parts", lambda: None)() for part in self.parts]
+        return None if any(p is None for p in parts) else [d for p in parts for d in p]
 
 
 #: Disturbance kinds by the name a scenario file uses.

@@ -62,3 +62,8 @@ class Friction:
         b, F = self.coefficients(k)
         w = self.smoothing_speed
         return lambda eta: -(b * eta + F * np.tanh(eta / w))
+
+    def core_settings(self, k: int) -> dict:
+        """This friction for the compiled core (:mod:`mobman_pin.core`)."""
+        b, F = self.coefficients(k)
+        return {"viscous": b, "coulomb": F, "smoothing_speed": self.smoothing_speed}

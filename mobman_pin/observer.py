@@ -147,6 +147,16 @@ class DisturbanceObserver:
             self._previous_eta = eta.copy()
         return self.estimate
 
+    @property
+    def fresh(self) -> bool:
+        """True until the first update after a reset."""
+        return self._previous_momentum_term is None and self._previous_eta is None
+
+    def core_settings(self) -> dict:
+        """This observer for the compiled core (:mod:`mobman_pin.core`), from a reset."""
+        return {"momentum": self.form == "momentum", "order": self.order, "blend": self.blend,
+                "inv_dt": self._inv_dt}
+
     def _filter(self, lumped: np.ndarray) -> None:
         """One sample of the Q-filter (eq. 23 discretised) on the lumped disturbance."""
         if self.order == 2:

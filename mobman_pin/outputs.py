@@ -284,6 +284,13 @@ class DecouplingOutputs:
         if not cond < MAX_CONDITION:
             raise SingularConfigurationError("Phi_v", cond, f"o* = {self.o_star}")
 
+    def core_settings(self) -> dict:
+        """These outputs for the compiled core (:mod:`mobman_pin.core`)."""
+        return {"pose": self.kind == "pose", "p2": self.p2, "position_rows": len(self.o_star),
+                "o_star": self.o_star, "o_star_z": self.o_star_z, "rotation_star_t": self._rotation_star_t,
+                "point_jacobian_body": self.point_jacobian_body, "max_condition": MAX_CONDITION,
+                "arm_columns": np.asarray(self.arm_columns, dtype=np.int32)}
+
     def evaluate(self, q: np.ndarray, eta: np.ndarray, check: bool = True) -> OutputState:
         """y, Phi eta, Phi and Phidot eta at the state (q, eta).
 

@@ -63,6 +63,11 @@ class Circle:
             np.array([-r * w * w * c, -r * w * w * s]),
         )
 
+    def core_settings(self) -> dict:
+        """This reference for the compiled core (:mod:`mobman_pin.core`)."""
+        return {"kind": "circle", "center": np.array(self.center), "radius": self.radius,
+                "rate": self.angular_rate, "phase": self.phase}
+
 
 @dataclass(frozen=True)
 class FigureEight:
@@ -93,6 +98,10 @@ class FigureEight:
             np.array([-a * w * w * s, -2.0 * a * w * w * s2]),
         )
 
+    def core_settings(self) -> dict:
+        """This reference for the compiled core (:mod:`mobman_pin.core`)."""
+        return {"kind": "figure_eight", "center": np.array(self.center), "size": self.size, "rate": self.angular_rate}
+
 
 @dataclass(frozen=True)
 class StraightLine:
@@ -113,6 +122,10 @@ class StraightLine:
     def __call__(self, t: float):
         v = np.array(self.velocity)
         return np.array(self.start) + v * t, v, np.zeros(2)
+
+    def core_settings(self) -> dict:
+        """This reference for the compiled core (:mod:`mobman_pin.core`)."""
+        return {"kind": "line", "start": np.array(self.start), "velocity": np.array(self.velocity)}
 
 
 #: Reference kinds by the name a scenario file uses.
@@ -137,6 +150,10 @@ class HoldArm:
     def __call__(self, t: float, rows: int):
         zero = np.zeros(rows)
         return zero, zero, zero
+
+    def core_settings(self) -> dict:
+        """This arm reference for the compiled core (:mod:`mobman_pin.core`)."""
+        return {"hold": True}
 
 
 ARM_PLANES = {"yz": (1, 2), "xz": (0, 2), "xy": (0, 1)}
@@ -176,6 +193,12 @@ class ArmCircle:
         v[first], v[second] = -r * w * s, r * w * c
         acc[first], acc[second] = -r * w * w * c, -r * w * w * s
         return p, v, acc
+
+    def core_settings(self) -> dict:
+        """This arm reference for the compiled core (:mod:`mobman_pin.core`)."""
+        first, second = ARM_PLANES[self.plane]
+        return {"hold": False, "radius": self.radius, "rate": self.angular_rate, "phase": self.phase,
+                "first": first, "second": second}
 
 
 #: Arm reference kinds by the name a scenario file uses.

@@ -48,6 +48,8 @@ class SimulationResult:
         q_measured, eta_measured: What the controller saw (N, nq) and (N, k)
             when sensors are modelled; (N, 0) when it saw the exact state.
         joint_names: Names of the k actuated joints in eta order.
+        backend: Which implementation of the loop ran: "python" or
+            "compiled" (:mod:`mobman_pin.core`).
         partial: True if the run stopped early (interrupted or diverged).
         message: Why the run stopped, "completed" otherwise.
         metadata: Free-form JSON-serialisable information (scenario, versions).
@@ -68,6 +70,7 @@ class SimulationResult:
     q_measured: np.ndarray | None = None
     eta_measured: np.ndarray | None = None
     joint_names: tuple[str, ...] = ()
+    backend: str = "python"
     partial: bool = False
     message: str = "completed"
     metadata: dict = field(default_factory=dict)
@@ -107,6 +110,7 @@ class SimulationResult:
         arrays = {name: getattr(self, name) for name in _SERIES + _OPTIONAL}
         info = {
             "joint_names": list(self.joint_names),
+            "backend": self.backend,
             "partial": self.partial,
             "message": self.message,
             "metadata": self.metadata,
@@ -134,7 +138,7 @@ class SimulationResult:
             raise MobmanError(f"{path} is not a mobman_pin result file: {exc}") from exc
         except Exception as exc:  # zipfile and numpy raise many kinds on a damaged archive
             raise MobmanError(f"{path} is not a mobman_pin result file ({type(exc).__name__}: {exc})") from exc
-        if not isinstance(info, dict) or set(info) - {"joint_names", "partial", "message", "metadata"}:
+        if not isinstance(info, dict) or set(info) - {"joint_names", "backend", "partial", "message", "metadata"}:
             raise MobmanError(f"{path} is not a mobman_pin result file: unexpected header {info!r:.80}")
         try:
             return cls(**arrays, **info)

@@ -179,6 +179,25 @@ class SensorModel:
         return self.line[0]
 
 
+    def core_settings(self, readings: int) -> dict:
+        """The sensors' settings and state for the compiled core
+        (:mod:`mobman_pin.core`), which then takes the next ``readings``
+        measurements. Their random numbers are drawn here, from this model's
+        generator in the order :meth:`measure` draws them (positions,
+        rates, pose), one row per reading."""
+        k = self.robot.k
+        width = k * bool(np.any(self.position_noise)) + k * bool(np.any(self.velocity_noise)) + 3 * self.external
+        noise = self.rng.standard_normal((readings, width)) if width else np.zeros((0, 0))
+        return {
+            "quantized": self._quantized.astype(int), "continuous": self.continuous.astype(int),
+            "step": self.step, "divisor": self._divisor, "position_noise": self.position_noise,
+            "velocity_noise": self.velocity_noise, "external": self.external, "pose_noise": self.pose_noise,
+            "filter_blend": self.filter_blend, "dt": self.dt, "twist": self.twist, "noise": noise,
+            "wrapped": self._wrapped, "angles_true": self._angles, "angles": self.angles, "rates": self.rates,
+            "pose": self.pose, "line_q": [q for q, _ in self.line], "line_eta": [e for _, e in self.line],
+        }
+
+
 def _compose(pose: np.ndarray, increment: np.ndarray) -> np.ndarray:
     """pose (x, y, phi) composed with the SE(2) exponential of a body
     increment (dx, dy, dphi): the arc a constant twist over the period covers."""

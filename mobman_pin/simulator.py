@@ -9,6 +9,12 @@ robot's loop: the policy sees sensor readings instead of the state
 (:mod:`mobman_pin.actuation`) and the plant has joint friction
 (:mod:`mobman_pin.friction`), evaluated at every stage. Nothing here prints,
 plots or writes: the loop returns a :class:`SimulationResult`.
+
+The same loop is compiled (:mod:`mobman_pin.core`): ``backend="auto"`` runs
+it there when the core is built and implements every part of the run (the
+decoupling controller, the shipped disturbances and references, the
+physical robot's models), and here otherwise; a user-written policy always
+runs here.
 """
 
 from __future__ import annotations
@@ -18,22 +24,26 @@ from typing import Callable
 
 import numpy as np
 
+from . import core
 from .actuation import Actuators
 from .disturbances import Disturbance, joint_torques
-from .exceptions import ParameterError, SimulationError
+from .exceptions import ParameterError, SimulationError, SingularConfigurationError
 from .friction import Friction
 from .integrators import rkmk4_step
 from .model import MobileManipulator
 from .policy import ControlStep, Policy
 from .results import SimulationResult
 from .sensing import Sensors
-from .validation import check_positive
+from .validation import check_positive, choice
 
 #: Velocity bound beyond which a run is declared to have blown up [rad/s].
 BLOW_UP_SPEED: float = 1e4
 
 #: Relative tolerance on dt_control / dt_plant being a whole number.
 PERIOD_RATIO_TOLERANCE: float = 1e-9
+
+#: Which loop runs: the compiled core where it can ("auto"), or one of them.
+BACKENDS = ("auto", "python", "compiled")
 
 
 def control_substeps(dt_control: float, dt_plant: float) -> int:
@@ -68,6 +78,7 @@ def simulate(
     sensors: Sensors | None = None,
     actuators: Actuators | None = None,
     friction: Friction | None = None,
+    backend: str = "auto",
 ) -> SimulationResult:
     """Simulate the plant under a sampled policy.
 
@@ -87,6 +98,9 @@ def simulate(
         actuators: Lag and torque limits between policy and plant (None or
             inactive: the commanded torque reaches the plant).
         friction: Joint friction of the plant (None or zero: none).
+        backend: "auto" (the compiled core when it is built and covers the
+            run, else Python), "python", or "compiled" (ParameterError if it
+            cannot run this). The result's ``backend`` says which ran.
 
     Returns:
         The result, sampled at the control period. A run interrupted with
@@ -96,6 +110,7 @@ def simulate(
         SimulationError: The state became non-finite or blew up; the
             partial result is attached as ``error.result``.
     """
+    choice("backend", backend, BACKENDS)
     q, eta = plant.check_state(q0, eta0)
     check_positive("duration", duration, "must be a positive number of seconds")
     dt_plant = dt_control if dt_plant is None else dt_plant
@@ -108,8 +123,17 @@ def simulate(
     sensing = sensors.model(plant, q, eta, dt_control) if sensors is not None and sensors.enabled else None
     actuation = actuators.model(plant, dt_control) if actuators is not None and actuators.active else None
     friction_torque = friction.torque_function(k) if friction is not None and friction.active else None
-    report_applied = getattr(policy, "observe_applied", None)
     rec = _Recorder(plant, n_samples, measured=sensing is not None)
+    if backend != "python":
+        compiled = _compiled_run(plant, policy, disturbance, sensing, actuation, friction, k, n_samples)
+        if isinstance(compiled, str):
+            if backend == "compiled":
+                raise ParameterError("backend", backend, f"the compiled core cannot run this: {compiled}")
+        else:
+            timing = {"dt_control": dt_control, "dt_plant": dt_plant, "substeps": substeps,
+                      "n_samples": n_samples, "blow_up_speed": BLOW_UP_SPEED}
+            return _advance_compiled(compiled(timing, rec, q, eta), policy, rec, dt_control, progress)
+    report_applied = getattr(policy, "observe_applied", None)
     held = np.zeros(k)
     state_derivative = plant.state_derivative
     plant_data = plant.create_data()  # the plant's own
@@ -162,6 +186,77 @@ def simulate(
         exc.result = rec.result(partial=True, message=str(exc))
         raise
     return rec.result(partial=partial, message=message)
+
+
+def _compiled_run(plant, policy, disturbance, sensing, actuation, friction, k: int, n_samples: int):
+    """A function (timing, recorder, q0, eta0) -> the core's simulation, or
+    why the core cannot run this (a string)."""
+    why_not = core.unavailable_reason()
+    if why_not:
+        return why_not
+    describe = getattr(policy, "core_settings", None)
+    controller = describe() if describe is not None else None
+    if controller is None:
+        return ("the policy is not a fresh DecouplingController with the shipped references "
+                "(a user-written policy runs in Python)")
+    parts = [] if disturbance is None else getattr(disturbance, "core_parts", lambda: None)()
+    if parts is None:
+        return f"the disturbance {type(disturbance).__name__} is not one the core implements"
+    plant_model, nominal_model = core.robot(plant), core.robot(policy.robot)
+    for built in (plant_model, nominal_model):
+        if isinstance(built, str):
+            return built
+    reduction = core.reduction(plant)
+    # last: the sensors' noise is drawn from their generator here
+    sensors = None if sensing is None else sensing.core_settings(n_samples - 1)
+    actuators = None if actuation is None else actuation.core_settings()
+    friction_settings = None if friction is None or not friction.active else friction.core_settings(k)
+
+    def start(timing: dict, rec: "_Recorder", q0: np.ndarray, eta0: np.ndarray):
+        rec.allocate_outputs(len(controller["kp"]))
+        return core.simulation(plant_model, nominal_model, reduction, controller, parts, sensors, actuators,
+                               friction_settings, timing, rec.buffers(), q0, eta0)
+
+    return start
+
+
+def _advance_compiled(sim, policy, rec: "_Recorder", dt_control: float, progress) -> SimulationResult:
+    """Run a compiled simulation slice by slice (Ctrl-C and SIGTERM are
+    handled between slices) and turn its end into the Python path's result
+    or error."""
+    status = core.statuses()
+    message, partial = "completed", False
+    try:
+        while True:
+            state = sim.advance(core.SLICE_SECONDS)
+            rec.n = sim.samples
+            if state != status["RUNNING"]:
+                break
+            if progress is not None:
+                progress(sim.samples * dt_control)
+    except KeyboardInterrupt:
+        rec.n = sim.samples
+        message, partial = f"interrupted at t = {sim.samples * dt_control:.4f} s", True
+        state = status["RUNNING"]
+    if hasattr(policy, "damped_samples"):
+        policy.damped_samples = int(sim.damped_samples)
+    if state == status["SINGULAR"]:
+        theta = policy.robot.joint_positions(np.asarray(sim.failed_q))[2:]
+        raise SingularConfigurationError("Phi_r", float(sim.condition), f"arm angles {np.round(theta, 6)}")
+    if state in (status["DIVERGED"], status["BAD_TORQUE"]):
+        t = sim.failed_at
+        if state == status["DIVERGED"]:
+            bad = _first_bad(np.asarray(sim.q), np.asarray(sim.eta))
+            error = SimulationError(f"the simulation diverged at t = {t:.4f} s: {bad}", t, bad.split()[0])
+        else:
+            error = SimulationError(
+                f"the controller returned non-finite or misshaped torques {np.asarray(sim.bad_tau)} at t = {t:.4f} s",
+                t, "tau")
+        error.result = rec.result(partial=True, message=str(error), backend="compiled")
+        raise error
+    if progress is not None and not partial:
+        progress((sim.samples - 1) * dt_control)
+    return rec.result(partial=partial, message=message, backend="compiled")
 
 
 def _first_bad(q: np.ndarray, eta: np.ndarray) -> str:
@@ -225,7 +320,18 @@ class _Recorder:
             self.y_des[i] = step.y_des
         self.n = i + 1
 
-    def result(self, partial: bool, message: str) -> SimulationResult:
+    def allocate_outputs(self, p: int) -> None:
+        """The y and y_des series for p outputs (NaN until stored)."""
+        self.y = np.full((len(self.t), p), np.nan)
+        self.y_des = np.full_like(self.y, np.nan)
+
+    def buffers(self) -> dict[str, np.ndarray]:
+        """The series by name, for the compiled core to write into."""
+        names = ("t", "q", "eta", "tau", "tau_commanded", "friction", "q_measured", "eta_measured", "d",
+                 "d_hat", "ee", "ee_des", "y", "y_des")
+        return {name: getattr(self, name) for name in names}
+
+    def result(self, partial: bool, message: str, backend: str = "python") -> SimulationResult:
         n = self.n
         y = self.y if self.y is not None else np.full((len(self.t), 0), np.nan)
         y_des = self.y_des if self.y_des is not None else y
@@ -234,6 +340,6 @@ class _Recorder:
             d_hat=self.d_hat[:n], y=y[:n], y_des=y_des[:n], ee=self.ee[:n],
             ee_des=self.ee_des[:n], tau_commanded=self.tau_commanded[:n], friction=self.friction[:n],
             q_measured=self.q_measured[:n], eta_measured=self.eta_measured[:n],
-            joint_names=self.plant.joint_names, partial=partial,
+            joint_names=self.plant.joint_names, backend=backend, partial=partial,
             message=message,
         )

@@ -1,0 +1,110 @@
+// The decoupling controller with a PD outer loop and the disturbance observer
+// (mobman_pin/outputs.py, controller.py, observer.py; eqs. 12-24).
+#pragma once
+
+#include <memory>
+
+#include "robot.hpp"
+#include "signals.hpp"
+
+namespace mobman {
+
+/// The robot's reduction: v = S eta (eq. 3), and where eta's joints live in q.
+struct Reduction {
+  Mat S;                        // (nv, k)
+  Eigen::VectorXi q_index;      // idx_q of each actuated joint
+  Eigen::Array<bool, Eigen::Dynamic, 1> continuous;  // stored as (cos, sin)
+  Vec q_neutral;                // Pinocchio's neutral configuration (nq,)
+
+  int k() const { return static_cast<int>(S.cols()); }
+  /// Actuated joint angles (k,), continuous joints in (-pi, pi].
+  Vec joint_positions(const Vec &q) const;
+  /// q from the base pose (x, y, phi) and the actuated joint angles.
+  Vec configuration(const Vec3 &pose, const Vec &angles) const;
+};
+
+/// y, Phi's blocks and Phidot eta at one state (mobman_pin/outputs.py, OutputState).
+struct OutputState {
+  Vec y, ydot, phidot_eta;
+  Eigen::Matrix2d Phi_v, rotation;
+  Mat Phi_r;
+};
+
+/// The outputs of eq. 12 (mobman_pin/outputs.py, DecouplingOutputs).
+struct Outputs {
+  bool pose = false;             // the "pose" kind (orientation rows)
+  int p2 = 2;                    // rows of y2
+  int position_rows = 2;         // of them, position rows
+  Vec o_star;                    // (position_rows,) [m]
+  double o_star_z = 0.0;         // [m]
+  Mat3 rotation_star_t;          // R*^T
+  Eigen::Matrix2d point_jacobian_body;
+  double max_condition = 1e6;
+  Eigen::VectorXi arm_columns;   // velocity indices of the arm joints
+
+  int p() const { return 2 + p2; }
+  bool square(int n_arm) const { return p2 == n_arm; }
+  /// Fills `out`; returns cond(Phi_r) if `check` and it is not below
+  /// max_condition (a singular configuration), 0 otherwise.
+  double evaluate(const Robot &robot, RobotData &data, const Reduction &reduction, const Vec &q,
+                  const Vec &eta, bool check, OutputState &out, EndEffectorMotion &scratch) const;
+  /// End effector (x, y, z) in the world for the outputs y.
+  Vec3 end_effector(const OutputState &state, const Vec &y) const;
+};
+
+/// The sampled disturbance observer (mobman_pin/observer.py).
+struct Observer {
+  bool momentum = true;   // else the literal form (eq. 20)
+  int order = 1;
+  Vec blend;              // 1 - exp(-l_i T)
+  double inv_dt = 1e3;
+  Vec estimate, first_stage, previous_momentum_term, previous_eta;
+  bool has_previous = false;
+
+  void filter(const Vec &lumped);
+  const Vec &update(const Robot &robot, RobotData &data, const Reduction &reduction, const Vec &q,
+                    const Vec &eta, const Mat &M, const Vec &C, const Vec &tau_previous);
+};
+
+/// The redundant arm's posture and limits (mobman_pin/controller.py, Redundancy).
+struct Redundancy {
+  double posture_kp = 25.0, posture_kd = 10.0, limit_gain = 100.0, damping = 0.05;
+  double singular_condition = 1e3;
+  Vec posture, limit_low, limit_high;  // (n_arm,)
+};
+
+/// What one control step returns (mobman_pin/policy.py, ControlStep).
+struct ControlStep {
+  Vec tau, y, y_des, d_hat;
+  Vec3 ee_des;
+  double condition = 0.0;  // > 0: Phi_r was singular, nothing else is set
+};
+
+/// The decoupling controller (eqs. 16-18), PD or PD-DOB.
+struct Controller {
+  const Robot *robot = nullptr;  // the nominal model
+  Reduction reduction;
+  Outputs outputs;
+  PlanarReference reference;
+  ArmReference arm_reference;
+  Vec kp, kd;
+  Redundancy redundancy;
+  std::unique_ptr<Observer> observer;  // null: PD
+  bool observe_applied = true;         // the observer uses the applied torque
+  long damped_samples = 0;
+  RobotDataPtr data, output_data, observer_data;
+  Vec tau_previous;
+  // scratch
+  OutputState out;
+  EndEffectorMotion motion;
+  Mat M, Mt;
+  Vec nle, Ct;
+
+  void start();  // allocate the Data and scratch once the robot is set
+  void compute(double t, const Vec &q, const Vec &eta, ControlStep &step);
+  void applied(const Vec &tau) {
+    if (observe_applied) tau_previous = tau;
+  }
+};
+
+}  // namespace mobman

@@ -1,0 +1,204 @@
+// The only translation unit that includes Pinocchio (see robot.hpp).
+//
+// The model uses a joint collection of the joints a differential-drive
+// mobile manipulator has (planar root, revolute, continuous, prismatic),
+// not Pinocchio's default collection of 25 types: the same algorithms, a
+// third of the compile time. Pinocchio's addJoint needs the mimic joint in
+// the collection, so it is there too (never built).
+#include "robot.hpp"
+
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/spatial.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/joint-configuration.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+
+#include <stdexcept>
+
+namespace mobman {
+
+template<typename Scalar, int Options> struct Joints;
+
+template<typename _Scalar, int _Options> struct Joints {
+  typedef _Scalar Scalar;
+  static constexpr int Options = _Options;
+  typedef boost::variant<
+    pinocchio::JointModelRevoluteTpl<Scalar, Options, 0>,
+    pinocchio::JointModelRevoluteTpl<Scalar, Options, 1>,
+    pinocchio::JointModelRevoluteTpl<Scalar, Options, 2>,
+    pinocchio::JointModelPlanarTpl<Scalar, Options>,
+    pinocchio::JointModelRevoluteUnalignedTpl<Scalar, Options>,
+    pinocchio::JointModelPrismaticTpl<Scalar, Options, 0>,
+    pinocchio::JointModelPrismaticTpl<Scalar, Options, 1>,
+    pinocchio::JointModelPrismaticTpl<Scalar, Options, 2>,
+    pinocchio::JointModelPrismaticUnalignedTpl<Scalar, Options>,
+    pinocchio::JointModelRevoluteUnboundedTpl<Scalar, Options, 0>,
+    pinocchio::JointModelRevoluteUnboundedTpl<Scalar, Options, 1>,
+    pinocchio::JointModelRevoluteUnboundedTpl<Scalar, Options, 2>,
+    pinocchio::JointModelRevoluteUnboundedUnalignedTpl<Scalar, Options>,
+    boost::recursive_wrapper<pinocchio::JointModelMimicTpl<Scalar, Options, Joints>>>
+    JointModelVariant;
+  typedef boost::variant<
+    pinocchio::JointDataRevoluteTpl<Scalar, Options, 0>,
+    pinocchio::JointDataRevoluteTpl<Scalar, Options, 1>,
+    pinocchio::JointDataRevoluteTpl<Scalar, Options, 2>,
+    pinocchio::JointDataPlanarTpl<Scalar, Options>,
+    pinocchio::JointDataRevoluteUnalignedTpl<Scalar, Options>,
+    pinocchio::JointDataPrismaticTpl<Scalar, Options, 0>,
+    pinocchio::JointDataPrismaticTpl<Scalar, Options, 1>,
+    pinocchio::JointDataPrismaticTpl<Scalar, Options, 2>,
+    pinocchio::JointDataPrismaticUnalignedTpl<Scalar, Options>,
+    pinocchio::JointDataRevoluteUnboundedTpl<Scalar, Options, 0>,
+    pinocchio::JointDataRevoluteUnboundedTpl<Scalar, Options, 1>,
+    pinocchio::JointDataRevoluteUnboundedTpl<Scalar, Options, 2>,
+    pinocchio::JointDataRevoluteUnboundedUnalignedTpl<Scalar, Options>,
+    boost::recursive_wrapper<pinocchio::JointDataMimicTpl<Scalar, Options, Joints>>>
+    JointDataVariant;
+};
+
+using Model = pinocchio::ModelTpl<double, 0, Joints>;
+using Data = pinocchio::DataTpl<double, 0, Joints>;
+using JointModel = pinocchio::JointModelTpl<double, 0, Joints>;
+constexpr auto LWA = pinocchio::LOCAL_WORLD_ALIGNED;
+
+struct RobotData {
+  explicit RobotData(const Model &model) : data(model), zero(Vec::Zero(model.nv)) {}
+  Data data;
+  Vec zero;
+};
+
+void RobotDataDeleter::operator()(RobotData *p) const { delete p; }
+
+struct Robot::Impl {
+  Model model;
+  pinocchio::FrameIndex end_effector = 0;
+};
+
+namespace {
+
+JointModel make_joint(const JointSpec &spec) {
+  const std::string &t = spec.type;
+  const Vec3 axis = spec.axis;
+  if (t == "JointModelRX") return pinocchio::JointModelRX();
+  if (t == "JointModelRY") return pinocchio::JointModelRY();
+  if (t == "JointModelRZ") return pinocchio::JointModelRZ();
+  if (t == "JointModelRUBX") return pinocchio::JointModelRUBX();
+  if (t == "JointModelRUBY") return pinocchio::JointModelRUBY();
+  if (t == "JointModelRUBZ") return pinocchio::JointModelRUBZ();
+  if (t == "JointModelPX") return pinocchio::JointModelPX();
+  if (t == "JointModelPY") return pinocchio::JointModelPY();
+  if (t == "JointModelPZ") return pinocchio::JointModelPZ();
+  if (t == "JointModelPlanar") return pinocchio::JointModelPlanar();
+  if (t == "JointModelRevoluteUnaligned") return pinocchio::JointModelRevoluteUnaligned(axis);
+  if (t == "JointModelRevoluteUnboundedUnaligned")
+    return pinocchio::JointModelRevoluteUnboundedUnaligned(axis);
+  if (t == "JointModelPrismaticUnaligned") return pinocchio::JointModelPrismaticUnaligned(axis);
+  throw std::invalid_argument("the compiled core has no joint of type " + t);
+}
+
+pinocchio::SE3 placement(const Eigen::Matrix4d &h) {
+  return pinocchio::SE3(Mat3(h.topLeftCorner<3, 3>()), Vec3(h.topRightCorner<3, 1>()));
+}
+
+}  // namespace
+
+Robot::Robot(const std::vector<JointSpec> &joints, int end_effector_parent,
+             const Eigen::Matrix4d &end_effector_placement, const Vec3 &gravity, const Vec &armature)
+    : impl_(new Impl) {
+  Model &model = impl_->model;
+  for (std::size_t i = 0; i < joints.size(); ++i) {
+    const JointSpec &spec = joints[i];
+    if (spec.parent < 0 || spec.parent > static_cast<int>(i))
+      throw std::invalid_argument("joint " + std::to_string(i + 1) + " has an invalid parent");
+    auto id = model.addJoint(static_cast<pinocchio::JointIndex>(spec.parent), make_joint(spec),
+                             placement(spec.placement), "joint_" + std::to_string(i + 1));
+    model.inertias[id] = pinocchio::Inertia(spec.mass, spec.lever, spec.inertia);
+  }
+  if (end_effector_parent < 0 || end_effector_parent > static_cast<int>(joints.size()))
+    throw std::invalid_argument("the end effector's parent joint is not in the model");
+  impl_->end_effector = model.addFrame(pinocchio::Frame(
+    "end_effector", static_cast<pinocchio::JointIndex>(end_effector_parent),
+    placement(end_effector_placement), pinocchio::OP_FRAME));
+  model.gravity.linear(gravity);
+  if (armature.size() != model.nv) throw std::invalid_argument("armature must have nv entries");
+  model.armature = armature;
+}
+
+Robot::~Robot() = default;
+
+int Robot::nq() const { return impl_->model.nq; }
+int Robot::nv() const { return impl_->model.nv; }
+
+std::vector<std::pair<int, int>> Robot::joint_layout() const {
+  std::vector<std::pair<int, int>> out;
+  for (std::size_t j = 1; j < impl_->model.joints.size(); ++j)
+    out.emplace_back(impl_->model.joints[j].idx_q(), impl_->model.joints[j].nq());
+  return out;
+}
+
+RobotDataPtr Robot::make_data() const { return RobotDataPtr(new RobotData(impl_->model)); }
+
+void Robot::mass_and_bias(RobotData &d, const Vec &q, const Vec &v, Mat &M, Vec &b) const {
+  const Model &model = impl_->model;
+  pinocchio::crba(model, d.data, q);
+  d.data.M.triangularView<Eigen::StrictlyLower>() = d.data.M.transpose().triangularView<Eigen::StrictlyLower>();
+  M = d.data.M;
+  b = pinocchio::nonLinearEffects(model, d.data, q, v);
+}
+
+void Robot::momentum_drift(RobotData &d, const Vec &q, const Vec &v, Vec &out) const {
+  const Model &model = impl_->model;
+  const Mat &C = pinocchio::computeCoriolisMatrix(model, d.data, q, v);
+  out.noalias() = C.transpose() * v;
+  out -= pinocchio::computeGeneralizedGravity(model, d.data, q);
+}
+
+void Robot::end_effector_motion(RobotData &d, const Vec &q, const Vec &v, EndEffectorMotion &out) const {
+  const Model &model = impl_->model;
+  Data &data = d.data;
+  const auto frame = impl_->end_effector;
+  pinocchio::forwardKinematics(model, data, q, v, d.zero);
+  pinocchio::computeJointJacobians(model, data);
+  pinocchio::updateFramePlacement(model, data, frame);
+  out.position = data.oMf[frame].translation();
+  out.rotation = data.oMf[frame].rotation();
+  out.base_rotation = data.oMi[1].rotation();
+  out.jacobian.setZero(6, model.nv);
+  pinocchio::getFrameJacobian(model, data, frame, LWA, out.jacobian);
+  const auto velocity = pinocchio::getFrameVelocity(model, data, frame, LWA);
+  out.linear_velocity = velocity.linear();
+  out.angular_velocity = velocity.angular();
+  out.classical_acceleration = pinocchio::getFrameClassicalAcceleration(model, data, frame, LWA).linear();
+  out.angular_acceleration = pinocchio::getFrameAcceleration(model, data, frame, LWA).angular();
+}
+
+Vec3 Robot::end_effector_position(RobotData &d, const Vec &q) const {
+  const Model &model = impl_->model;
+  pinocchio::forwardKinematics(model, d.data, q);
+  pinocchio::updateFramePlacement(model, d.data, impl_->end_effector);
+  return d.data.oMf[impl_->end_effector].translation();
+}
+
+void Robot::integrate(const Vec &q, const Vec &dv, Vec &out) const {
+  out.resize(impl_->model.nq);
+  pinocchio::integrate(impl_->model, q, dv, out);
+}
+
+Vec3 log3(const Mat3 &R) { return pinocchio::log3(R); }
+
+Mat3 jlog3(const Mat3 &R) {
+  Mat3 J;
+  pinocchio::Jlog3(R, J);
+  return J;
+}
+
+Mat3 hlog3(const Mat3 &R, const Vec3 &v) {
+  Mat3 H;
+  pinocchio::Hlog3(R, v, H);
+  return H;
+}
+
+}  // namespace mobman

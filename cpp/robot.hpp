@@ -1,0 +1,91 @@
+// The Pinocchio side of the compiled core, behind an Eigen-only interface.
+//
+// Only robot.cpp includes Pinocchio (the slow translation unit to compile);
+// everything else sees a Robot with the calls the closed loop makes. The
+// Pinocchio model is rebuilt from the Python model's joints, placements and
+// inertias (mobman_pin/core.py), so nothing couples the Pinocchio the core was
+// compiled against to the one that runs.
+#pragma once
+
+#include <Eigen/Core>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace mobman {
+
+using Vec = Eigen::VectorXd;
+using Mat = Eigen::MatrixXd;
+using Vec3 = Eigen::Vector3d;
+using Mat3 = Eigen::Matrix3d;
+
+/// One joint of the Python model, in Pinocchio's order (universe excluded).
+struct JointSpec {
+  std::string type;          // Pinocchio's shortname: JointModelRZ, JointModelPlanar, ...
+  int parent = 0;            // parent joint index (0: the universe)
+  Eigen::Matrix4d placement; // joint placement in its parent's frame (homogeneous)
+  Vec3 axis;                 // axis of an unaligned joint (unused otherwise)
+  double mass = 0.0;         // [kg]
+  Vec3 lever;                // centre of mass in the joint frame [m]
+  Mat3 inertia;              // rotational inertia about the centre of mass [kg m^2]
+};
+
+/// The end effector at one state with zero joint acceleration, in the world
+/// frame (Pinocchio's LOCAL_WORLD_ALIGNED at the end-effector frame).
+struct EndEffectorMotion {
+  Vec3 position;                 // [m]
+  Mat3 rotation;                 // R_ee, world from end effector
+  Mat3 base_rotation;            // R_B, world from base (the planar root joint)
+  Mat jacobian;                  // (6, nv): linear rows then angular rows
+  Vec3 linear_velocity;          // [m/s]
+  Vec3 angular_velocity;         // [rad/s]
+  Vec3 classical_acceleration;   // linear, [m/s^2]
+  Vec3 angular_acceleration;     // [rad/s^2]
+};
+
+struct RobotData;  // a Pinocchio Data: every consumer owns one
+struct RobotDataDeleter {
+  void operator()(RobotData *) const;
+};
+using RobotDataPtr = std::unique_ptr<RobotData, RobotDataDeleter>;
+
+class Robot {
+public:
+  /// Builds the Pinocchio model; throws std::invalid_argument on an
+  /// unsupported joint type.
+  Robot(const std::vector<JointSpec> &joints, int end_effector_parent,
+        const Eigen::Matrix4d &end_effector_placement, const Vec3 &gravity, const Vec &armature);
+  ~Robot();
+  Robot(const Robot &) = delete;
+  Robot &operator=(const Robot &) = delete;
+
+  int nq() const;
+  int nv() const;
+  /// (idx_q, nq) of each joint, for the caller to check against Python's.
+  std::vector<std::pair<int, int>> joint_layout() const;
+
+  RobotDataPtr make_data() const;
+
+  /// M(q) (nv, nv, symmetric) by CRBA and b = C(q, v) v + g(q) by RNEA.
+  void mass_and_bias(RobotData &data, const Vec &q, const Vec &v, Mat &M, Vec &b) const;
+  /// C(q, v)^T v - g(q) (nv,): the generalized momentum's drift.
+  void momentum_drift(RobotData &data, const Vec &q, const Vec &v, Vec &out) const;
+  /// The end effector's placement, Jacobian, velocity and acceleration at zero
+  /// joint acceleration.
+  void end_effector_motion(RobotData &data, const Vec &q, const Vec &v, EndEffectorMotion &out) const;
+  /// The end effector's position in the world [m].
+  Vec3 end_effector_position(RobotData &data, const Vec &q) const;
+  /// q (+) dv on the configuration manifold.
+  void integrate(const Vec &q, const Vec &dv, Vec &out) const;
+
+private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// log3(R), Jlog3(R) and Hlog3(R, v) (v^T times the Hessian) of Pinocchio.
+Vec3 log3(const Mat3 &R);
+Mat3 jlog3(const Mat3 &R);
+Mat3 hlog3(const Mat3 &R, const Vec3 &v);
+
+}  // namespace mobman

@@ -1,0 +1,156 @@
+// The closed loop; see simulation.hpp.
+#include "simulation.hpp"
+
+#include <Eigen/Cholesky>
+#include <chrono>
+#include <cmath>
+
+namespace mobman {
+
+void Plant::derivative(const Vec &q, const Vec &eta, const Vec &torque, Vec &out) {
+  const int nv = static_cast<int>(reduction.S.rows()), k = reduction.k();
+  out.resize(nv + k);
+  out.head(nv).noalias() = reduction.S * eta;
+  robot->mass_and_bias(*data, q, out.head(nv), M, nle);
+  Mt.noalias() = reduction.S.transpose() * M * reduction.S;
+  Ct.noalias() = reduction.S.transpose() * nle;
+  out.tail(k) = Mt.llt().solve(torque - Ct);
+}
+
+void se2_pull_back(const Vec &step, Vec &v) {
+  const double r1 = step[0], r2 = step[1], t = step[2];
+  double half_cot, c1, c2;
+  if (std::abs(t) < 1e-3) {  // series, truncation below 1e-15
+    const double t2 = t * t;
+    half_cot = 1.0 - t2 / 12.0 - t2 * t2 / 720.0;
+    c1 = r1 * (t / 6.0 - t * t2 / 120.0) - r2 * (0.5 - t2 / 24.0);
+    c2 = r1 * (0.5 - t2 / 24.0) + r2 * (t / 6.0 - t * t2 / 120.0);
+  } else {
+    const double sin_t = std::sin(t), cos_t = std::cos(t);
+    half_cot = 0.5 * t * sin_t / (1.0 - cos_t);
+    c1 = (r1 * (t - sin_t) - r2 * (1.0 - cos_t)) / (t * t);
+    c2 = (r1 * (1.0 - cos_t) + r2 * (t - sin_t)) / (t * t);
+  }
+  const double b1 = v[0] - c1 * v[2], b2 = v[1] - c2 * v[2];
+  v[0] = half_cot * b1 - 0.5 * t * b2;
+  v[1] = 0.5 * t * b1 + half_cot * b2;
+}
+
+void Simulation::dynamics(double t, const Vec &q_, const Vec &eta_, Vec &out) {
+  if (disturbance.none())
+    stage_torque_ = held_;
+  else
+    stage_torque_ = held_ + Vec::Constant(held_.size(), disturbance(t));
+  if (friction) {
+    friction->torque(eta_, friction_now_);
+    stage_torque_ += friction_now_;
+  }
+  plant.derivative(q_, eta_, stage_torque_, out);
+}
+
+void Simulation::rkmk4(double t, double h) {
+  const int nv = static_cast<int>(plant.reduction.S.rows());
+  const double half = 0.5 * h;
+  Vec k1, k2, k3, k4, qi;
+  dynamics(t, q, eta, k1);
+  Vec z = half * k1;
+  plant.robot->integrate(q, z.head(nv), qi);
+  dynamics(t + half, qi, eta + z.tail(z.size() - nv), k2);
+  se2_pull_back(z, k2);
+  z = half * k2;
+  plant.robot->integrate(q, z.head(nv), qi);
+  dynamics(t + half, qi, eta + z.tail(z.size() - nv), k3);
+  se2_pull_back(z, k3);
+  z = h * k3;
+  plant.robot->integrate(q, z.head(nv), qi);
+  dynamics(t + h, qi, eta + z.tail(z.size() - nv), k4);
+  se2_pull_back(z, k4);
+  z = (h / 6.0) * (k1 + k4 + 2.0 * (k2 + k3));
+  plant.robot->integrate(q, z.head(nv), qi);
+  q = qi;
+  eta += z.tail(z.size() - nv);
+}
+
+void Simulation::start(const Vec &q0, const Vec &eta0) {
+  q = q0, eta = eta0;
+  const int k = plant.reduction.k();
+  plant.data = plant.robot->make_data();
+  recorder_data = plant.robot->make_data();
+  controller.start();
+  held_ = no_disturbance_ = friction_now_ = Vec::Zero(k);
+  samples = 0;
+}
+
+void Simulation::store(long i, double t, const Vec &seen_q, const Vec &seen_eta) {
+  const int nq = static_cast<int>(q.size()), k = static_cast<int>(eta.size());
+  const int p = static_cast<int>(step_.y.size());
+  auto row = [i](double *base, int width) { return Eigen::Map<Vec>(base + i * width, width); };
+  recording.t[i] = t;
+  row(recording.q, nq) = q;
+  row(recording.eta, k) = eta;
+  row(recording.tau, k) = held_;
+  row(recording.tau_commanded, k) = commanded_;
+  row(recording.d, k) = disturbance.none() ? no_disturbance_ : Vec::Constant(k, disturbance(t));
+  if (friction) {
+    friction->torque(eta, friction_now_);
+    row(recording.friction, k) = friction_now_;
+  }
+  if (sensors) {
+    row(recording.q_measured, nq) = seen_q;
+    row(recording.eta_measured, k) = seen_eta;
+  }
+  row(recording.ee, 3) = plant.robot->end_effector_position(*recorder_data, q);
+  if (controller.observer) row(recording.d_hat, k) = step_.d_hat;
+  row(recording.ee_des, 3) = step_.ee_des;
+  row(recording.y, p) = step_.y;
+  row(recording.y_des, p) = step_.y_des;
+}
+
+Simulation::Status Simulation::advance(double budget) {
+  using clock = std::chrono::steady_clock;
+  const auto deadline = clock::now() + std::chrono::duration<double>(budget);
+  while (samples < n_samples) {
+    const long i = samples;
+    const double t = i * dt_control;
+    if (sensors) {
+      if (i > 0) sensors->measure(plant.reduction.joint_positions(q),
+                                  Vec3(q[0], q[1], std::atan2(q[3], q[2])),
+                                  [this](const Vec3 &pose, const Vec &angles) {
+                                    return plant.reduction.configuration(pose, angles);
+                                  });
+      controller.compute(t, sensors->seen_q(), sensors->seen_eta(), step_);
+    } else {
+      controller.compute(t, q, eta, step_);
+    }
+    if (step_.condition > 0.0) {
+      condition = step_.condition, failed_at = t, failed_q = sensors ? sensors->seen_q() : q;
+      return kSingular;
+    }
+    commanded_ = step_.tau;
+    if (!std::isfinite(commanded_.sum())) {
+      bad_tau = commanded_, failed_at = t;
+      return kBadTorque;
+    }
+    if (actuators)
+      actuators->apply(commanded_, held_);
+    else
+      held_ = commanded_;
+    controller.applied(held_);
+    if (sensors)
+      store(i, t, sensors->seen_q(), sensors->seen_eta());
+    else
+      store(i, t, q, eta);
+    samples = i + 1;
+    if (samples == n_samples) return kCompleted;
+    for (int j = 0; j < substeps; ++j) rkmk4(t + j * dt_plant, dt_plant);
+    const double speed2 = eta.squaredNorm();
+    if (!(std::isfinite(speed2 + q.sum()) && speed2 <= blow_up_speed * blow_up_speed)) {
+      failed_at = t + dt_control;
+      return kDiverged;
+    }
+    if (clock::now() >= deadline) return kRunning;
+  }
+  return kCompleted;
+}
+
+}  // namespace mobman

@@ -1,0 +1,72 @@
+// The closed loop: the plant's reduced dynamics integrated by RKMK4 under
+// the sampled controller, with the physical robot's sensors, actuators and
+// friction, written into the caller's arrays (mobman_pin/simulator.py).
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "control.hpp"
+#include "physical.hpp"
+#include "signals.hpp"
+
+namespace mobman {
+
+/// The simulated robot: eq. 5, etadot = M~^-1 (torque - C~), on its own model.
+struct Plant {
+  const Robot *robot = nullptr;
+  Reduction reduction;
+  RobotDataPtr data;
+  Mat M, Mt;
+  Vec nle, Ct;
+
+  /// [v = S eta (nv,), etadot (k,)] stacked.
+  void derivative(const Vec &q, const Vec &eta, const Vec &torque, Vec &out);
+};
+
+/// The SE(2) pull-back of an RKMK4 stage velocity (mobman_pin/integrators.py, se2_pull_back).
+void se2_pull_back(const Vec &step, Vec &v);
+
+/// Row-major views of the caller's (numpy) arrays, one row per sample.
+struct Recording {
+  double *t = nullptr, *q = nullptr, *eta = nullptr, *tau = nullptr, *tau_commanded = nullptr;
+  double *friction = nullptr, *q_measured = nullptr, *eta_measured = nullptr, *d = nullptr;
+  double *d_hat = nullptr, *ee = nullptr, *ee_des = nullptr, *y = nullptr, *y_des = nullptr;
+};
+
+class Simulation {
+public:
+  enum Status { kRunning, kCompleted, kDiverged, kBadTorque, kSingular };
+
+  Plant plant;
+  Controller controller;
+  Disturbance disturbance;
+  std::unique_ptr<Sensors> sensors;
+  std::unique_ptr<Actuators> actuators;
+  std::unique_ptr<Friction> friction;
+  Recording recording;
+  RobotDataPtr recorder_data;
+  double dt_control = 1e-3, dt_plant = 1e-3, blow_up_speed = 1e4;
+  int substeps = 1;
+  long n_samples = 0;
+
+  // progress, read by the caller between calls of advance
+  long samples = 0;   // stored so far
+  Vec q, eta;         // the plant's state at the next sample (or where it stopped)
+  Vec bad_tau;        // kBadTorque: the torque the controller returned
+  double condition = 0.0, failed_at = 0.0;  // kSingular: cond(Phi_r); t [s] of a failure
+  Vec failed_q;       // kSingular: the configuration the controller saw
+
+  void start(const Vec &q0, const Vec &eta0);
+  /// Runs samples until the run ends or `budget` seconds of wall time pass.
+  Status advance(double budget);
+
+private:
+  Vec held_, commanded_, no_disturbance_, friction_now_, stage_torque_;
+  ControlStep step_;
+  void rkmk4(double t, double h);
+  void dynamics(double t, const Vec &q, const Vec &eta, Vec &out);
+  void store(long i, double t, const Vec &seen_q, const Vec &seen_eta);
+};
+
+}  // namespace mobman

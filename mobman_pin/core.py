@@ -1,0 +1,161 @@
+"""The compiled core: the whole closed loop in C++ on Pinocchio (``mobman_pin._core``).
+
+``pip install .`` builds the extension ``mobman_pin._core`` from ``cpp/``
+(CMakeLists.txt, scikit-build-core, nanobind) where a C++ compiler is present,
+and installs the pure-Python package where the build fails. This module finds
+the extension and translates the Python objects of a run for it; the
+simulator (:func:`mobman_pin.simulator.simulate`, ``backend=``) decides which
+loop runs. The Python loop stays the readable reference: the core implements
+the same algorithms in the same order, and the tests compare both on every
+shipped scenario.
+
+The C++ model is rebuilt here from the Python model's joints, placements,
+inertias, gravity and armature, so the Pinocchio whose headers the core was
+compiled with need not be the one that runs.
+
+``MOBMAN_PIN_CORE=off`` in the environment makes the core count as not built
+(the whole package then runs on the Python path, as on a machine without a
+compiler).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.machinery
+import importlib.util
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .model import MobileManipulator
+
+#: The environment variable that turns the compiled core off ("off", "0", "no").
+CORE_ENV: str = "MOBMAN_PIN_CORE"
+
+#: Wall time [s] the core runs before handing back to Python, which then
+#: handles Ctrl-C and SIGTERM and reports progress.
+SLICE_SECONDS: float = 0.02
+
+_SOURCES = Path(__file__).resolve().parent.parent / "cpp"
+
+
+def _source_digest() -> str | None:
+    """The digest CMakeLists.txt computes of cpp/*.hpp and cpp/*.cpp, if
+    this is a source checkout (None in an installed package)."""
+    files = sorted(p for p in _SOURCES.glob("*") if p.suffix in (".hpp", ".cpp"))
+    if not files:
+        return None
+    text = "".join(f"{p.name} {hashlib.sha256(p.read_bytes()).hexdigest()}\n" for p in files)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _installed_extension():
+    """``_core`` from an installed mobman_pin on sys.path, for a source
+    checkout that comes first there (``python -m pytest`` in the repository)."""
+    here = Path(__file__).resolve().parent
+    for entry in sys.path:
+        folder = Path(entry or ".").resolve() / "mobman_pin"
+        if folder == here or not folder.is_dir():
+            continue
+        for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+            path = folder / f"_core{suffix}"
+            if path.is_file():
+                spec = importlib.util.spec_from_file_location("mobman_pin._core", path)
+                module = importlib.util.module_from_spec(spec)
+                spec.loader.exec_module(module)
+                sys.modules["mobman_pin._core"] = module
+                return module
+    return None
+
+
+def _load():
+    """(module, "") or (None, why the core cannot be used)."""
+    if os.environ.get(CORE_ENV, "").strip().lower() in ("off", "0", "no", "false"):
+        return None, f"turned off by {CORE_ENV}={os.environ[CORE_ENV]}"
+    try:
+        from . import _core as module  # type: ignore[attr-defined]
+    except ImportError:
+        try:
+            module = _installed_extension()
+        except ImportError as exc:
+            return None, f"the installed core does not load: {exc}"
+        if module is None:
+            return None, "not built (pip install . builds it where a C++ compiler is present)"
+    digest = _source_digest()
+    if digest is not None and digest != module.SOURCE_DIGEST:
+        return None, "built from other sources than cpp/ holds now: rebuild it with pip install ."
+    return module, ""
+
+
+_core, _why_not = _load()
+
+
+def available() -> bool:
+    """Whether the compiled core is built, loads and matches the sources."""
+    return _core is not None
+
+
+def status() -> str:
+    """One line for ``mobman info``: where the core is, or why it is not used."""
+    if _core is None:
+        return f"python only ({_why_not})"
+    return f"compiled core available ({Path(_core.__file__).name})"
+
+
+def unavailable_reason() -> str:
+    """Why the core cannot be used ("" when it can)."""
+    return _why_not
+
+
+def robot(robot: MobileManipulator):
+    """The C++ model of a robot (its joints, placements, inertias, the end
+    effector), or a string saying why the core cannot represent it."""
+    model = robot.model
+    joints = []
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        inertia = model.inertias[j]
+        axis = np.asarray(getattr(joint.extract(), "axis", np.zeros(3)), dtype=float).reshape(3)
+        joints.append({
+            "type": joint.shortname(), "parent": int(model.parents[j]),
+            "placement": model.jointPlacements[j].homogeneous, "axis": axis,
+            "mass": float(inertia.mass), "lever": np.array(inertia.lever), "inertia": np.array(inertia.inertia),
+        })
+    frame = model.frames[robot.end_effector_id]
+    try:
+        built = _core.Robot(joints, int(frame.parentJoint), frame.placement.homogeneous,
+                            np.array(model.gravity.linear), np.array(model.armature, dtype=float))
+    except ValueError as exc:
+        return str(exc)
+    layout = [(model.joints[j].idx_q, model.joints[j].nq) for j in range(1, model.njoints)]
+    if built.joint_layout() != layout:
+        return "the C++ model's joint layout differs from Pinocchio's in Python"
+    return built
+
+
+def reduction(robot: MobileManipulator) -> dict:
+    """The null-space matrix S and where eta's joints live in q."""
+    joints = [robot.model.joints[j] for j in robot.actuated_joint_ids]
+    return {
+        "S": robot.S,
+        "q_index": np.array([j.idx_q for j in joints], dtype=np.int32),
+        "continuous": np.array([j.nq == 2 for j in joints], dtype=np.int32),
+        "q_neutral": pin.neutral(robot.model),
+    }
+
+
+def simulation(plant_robot, nominal_robot, robot_reduction: dict, controller: dict, disturbance: list,
+               sensors: dict | None, actuators: dict | None, friction: dict | None, timing: dict,
+               buffers: dict, q0: np.ndarray, eta0: np.ndarray):
+    """A compiled run ready to advance, writing into ``buffers`` (the
+    recorder's arrays, one row per sample)."""
+    return _core.Simulation(plant_robot, nominal_robot, robot_reduction, controller, disturbance, sensors,
+                            actuators, friction, timing, buffers, q0, eta0)
+
+
+def statuses() -> dict[str, int]:
+    """The core's run statuses by name."""
+    return {name: getattr(_core, name) for name in ("RUNNING", "COMPLETED", "DIVERGED", "BAD_TORQUE", "SINGULAR")}
