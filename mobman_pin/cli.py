@@ -17,11 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import paper
+from . import core, paper
 from .version import __version__
 from .exceptions import MobmanError, SimulationError
 from .interrupts import deferred, exit_status, handle_signals, signal_name
 from .results import check_writable
+from .simulator import BACKENDS
 
 EPILOG = {
     "reproduce": "example:\n  mobman reproduce --out results\n  mobman reproduce --out quick --set duration=12",
@@ -91,7 +92,8 @@ def cmd_simulate(args) -> int:
     factory = _progress_factory(args.quiet)
     stem = scenario.name
     try:
-        result = run(scenario, progress=factory(stem, scenario.timing.duration) if factory else None)
+        result = run(scenario, progress=factory(stem, scenario.timing.duration) if factory else None,
+                     backend=args.backend)
     except SimulationError as exc:
         if exc.result is not None:
             save_partial(exc.result, args.out, stem)
@@ -128,7 +130,8 @@ def cmd_compare(args) -> int:
         "|---|---|---|---|---|---|",
     ]
     for scenario in scenarios:
-        result = run(scenario, progress=factory(scenario.name, scenario.timing.duration) if factory else None)
+        result = run(scenario, progress=factory(scenario.name, scenario.timing.duration) if factory else None,
+                     backend=args.backend)
         if result.partial:
             if args.out:
                 save_partial(result, args.out, scenario.name)
@@ -163,6 +166,7 @@ def cmd_info(args) -> int:
     np.set_printoptions(precision=6, suppress=True, linewidth=120)
     print(robot)
     print(f"source: {robot.source.path}")
+    print(f"loop: {core.status()}")
     print(f"eta order: {', '.join(robot.joint_names)}")
     print(f"state: (x, y, phi) = {np.round(paper.INITIAL_BASE, 6)}, arm joints = {np.round(arm0, 6)}, at rest")
     print("S (Pinocchio velocity = S eta; rows vx, vy, omega, then joints in Pinocchio order):")
@@ -299,6 +303,10 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="override a scenario key, e.g. observer.form=literal (repeatable)")
 
+    def add_backend(p):
+        p.add_argument("--backend", choices=BACKENDS, default="auto",
+                       help="the compiled core where it covers the run (auto, the default), or python, or compiled")
+
     p = add("reproduce", "run the paper's section 5 (PD and PD-DOB under vibratory and impact disturbances), "
             "the same on a physical robot, and the observer tuning study")
     p.add_argument("--out", default="results", help="output folder (default: results)")
@@ -313,6 +321,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="runs", help="output folder (default: runs)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_set(p)
+    add_backend(p)
     p.set_defaults(func=cmd_simulate)
 
     p = add("compare", "run several scenario files and print one table")
@@ -320,6 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="also save each run into this folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_set(p)
+    add_backend(p)
     p.set_defaults(func=cmd_compare)
 
     p = add("info", "print the reduced model of a robot at the paper's initial state")

@@ -15,6 +15,7 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
+from . import core
 from .version import __version__
 from .controller import DecouplingController
 from .metrics import tracking_metrics
@@ -59,9 +60,11 @@ def build(scenario: Scenario, robot: MobileManipulator | None = None) -> Setup:
     return Setup(nominal, plant, controller, scenario.disturbance, q0, eta0)
 
 
-def run(scenario: Scenario, robot: MobileManipulator | None = None, progress=None) -> SimulationResult:
+def run(scenario: Scenario, robot: MobileManipulator | None = None, progress=None,
+        backend: str = "auto") -> SimulationResult:
     """Simulate a scenario; the result's metadata holds the resolved
-    scenario, the metrics, the versions and the wall time."""
+    scenario, the metrics, the backend that ran, the versions and the wall
+    time. ``backend`` is passed to :func:`simulate`."""
     setup = build(scenario, robot)
     timing = scenario.timing
     start = time.perf_counter()
@@ -79,6 +82,7 @@ def run(scenario: Scenario, robot: MobileManipulator | None = None, progress=Non
             sensors=scenario.sensors,
             actuators=scenario.actuators,
             friction=scenario.friction,
+            backend=backend,
         )
     except Exception as exc:
         partial = getattr(exc, "result", None)
@@ -97,6 +101,7 @@ def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: 
         "scenario": scenario.to_dict(),
         "scenario_file": scenario.source,
         "metrics": metrics,
+        "backend": result.backend,
         "theta_star": setup.controller.outputs.theta_star.tolist(),
         "o_star": setup.controller.outputs.o_star.tolist(),
         "redundancy": None if setup.controller.outputs.square else {
@@ -117,6 +122,7 @@ def versions() -> dict:
         "pinocchio": pin.__version__,
         "numpy": np.__version__,
         "python": platform.python_version(),
+        "core": core.status(),
         "machine": platform.machine(),
         "processor": platform.processor() or platform.machine(),
     }

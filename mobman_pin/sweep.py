@@ -313,16 +313,18 @@ def run_one(table: dict, run: dict) -> dict:
 
     started = time.perf_counter()
     row = {"run": run["run"], "sample": run["sample"], "variant": run["variant"], "digest": run["digest"],
-           "backend": "python", **{f"param.{k}": _scalar(v) for k, v in run["parameters"].items()}}
+           "backend": "", **{f"param.{k}": _scalar(v) for k, v in run["parameters"].items()}}
     try:
         scenario = Scenario.from_dict(table)
         result = run_scenario(scenario, _robot(scenario.robot))
         if result.partial:  # a signal stopped the simulation: stop the sweep, record no half run
             raise KeyboardInterrupt
         metrics = result.metadata["metrics"]
-        row.update(status="ok", message=result.message)
+        row.update(status="ok", message=result.message, backend=result.backend)
     except MobmanError as exc:
-        metrics = getattr(getattr(exc, "result", None), "metadata", {}).get("metrics") or {}
+        partial = getattr(exc, "result", None)
+        metrics = getattr(partial, "metadata", {}).get("metrics") or {}
+        row["backend"] = getattr(partial, "backend", "")
         row.update(status="diverged" if "diverged" in str(exc) else "error", message=str(exc))
     row.update(_metric_columns(metrics))
     row["wall_time_s"] = time.perf_counter() - started

@@ -8,6 +8,15 @@ import mobman_pin as mp
 TIAGO_ARM = tuple(f"arm_{i}_joint" for i in range(1, 8))
 
 
+@pytest.fixture
+def python_only(monkeypatch):
+    """The compiled core counts as not built (as with MOBMAN_PIN_CORE=off)."""
+    from mobman_pin import core
+
+    monkeypatch.setattr(core, "_core", None)
+    monkeypatch.setattr(core, "_why_not", "turned off by the test")
+
+
 @pytest.fixture(scope="session")
 def robot():
     return mp.MobileManipulator.from_urdf()

@@ -20,6 +20,10 @@ def layers() -> dict[str, int]:
     return out
 
 
+#: Modules that are not Python files: the compiled core (cpp/), which imports nothing of the package.
+COMPILED = {"_core"}
+
+
 def module_name(path: Path) -> str:
     parts = list(path.relative_to(PACKAGE).with_suffix("").parts)
     if parts[-1] == "__init__" and len(parts) > 1:
@@ -34,7 +38,7 @@ def package_of(path: Path) -> list[str]:
 
 def imported_modules(path: Path) -> set[str]:
     """Package modules imported by the file, anywhere in it, as layer names."""
-    known = {module_name(p) for p in PACKAGE.rglob("*.py")}
+    known = {module_name(p) for p in PACKAGE.rglob("*.py")} | COMPILED
     found = set()
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.ImportFrom):
@@ -61,7 +65,7 @@ def imported_modules(path: Path) -> set[str]:
 
 def test_every_module_is_in_a_layer():
     order = layers()
-    modules = {module_name(p) for p in PACKAGE.rglob("*.py")}
+    modules = {module_name(p) for p in PACKAGE.rglob("*.py")} | COMPILED
     assert modules == set(order), (modules - set(order), set(order) - modules)
 
 

@@ -40,7 +40,7 @@ def test_without_sensors_limits_or_friction_results_are_unchanged_to_the_bit(nam
         pytest.skip("the fingerprints were taken with Pinocchio 4.1.0 and numpy 2.4.6")
     scenario = load_scenario(paper_scenario(name), ["duration=2.0", f"observer.form={form}"])
     assert not scenario.sensors.enabled and not scenario.actuators.active and not scenario.friction.active
-    result = run(scenario)
+    result = run(scenario, backend="python")  # the reference loop, bit for bit
     digest = hashlib.sha256()
     for key in ("q", "eta", "tau", "d_hat"):
         digest.update(np.ascontiguousarray(getattr(result, key)).tobytes())

@@ -152,19 +152,21 @@ def test_a_killed_worker_is_rescheduled_and_every_run_appears_once(tmp_path, das
     client.wait_for_workers(2, timeout=60)  # the nanny brought it back for the tests after this one
 
 
-def test_interrupt_and_resume_compute_only_the_missing_runs(tmp_path):
-    path = write_sweep(tmp_path, duration=3.0)  # about 10 s of runs: SIGTERM lands among them
+def test_interrupt_and_resume_compute_only_the_missing_runs(tmp_path, python_only):
+    path = write_sweep(tmp_path, duration=3.0)  # about 10 s of Python runs: SIGTERM lands among them
     out = tmp_path / "out"
+    python = {**os.environ, "MOBMAN_PIN_CORE": "off"}
     proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "sweep", str(path), "--out", str(out),
                              "--workers", "0", "--quiet", "--no-worst"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, env=python)
     signal_when_busy(proc, signal.SIGTERM, cpu=4.0)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 143, err
     kept = read_rows(out)
     assert 0 < len(kept) < 12, len(kept)
     done = subprocess.run([sys.executable, "-m", "mobman_pin", "sweep", str(path), "--out", str(out),
-                           "--workers", "0", "--quiet", "--no-worst"], capture_output=True, text=True, timeout=300)
+                           "--workers", "0", "--quiet", "--no-worst"], capture_output=True, text=True, timeout=300,
+                          env=python)
     assert done.returncode == 0, done.stderr
     assert f"{12 - len(kept)} runs computed, {len(kept)} already done" in done.stdout
     assert sorted(raw_run_indices(out)) == list(range(12))
