@@ -157,7 +157,7 @@ std::unique_ptr<Sensors> make_sensors(const nb::dict &d, int k) {
   s->filter_blend = get<double>(d, "filter_blend");
   s->dt = get<double>(d, "dt");
   s->twist = get<Mat>(d, "twist");
-  s->noise = get<Mat>(d, "noise");
+  s->noise = get<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(d, "noise");
   s->wrapped = get<Vec>(d, "wrapped"), s->angles_true = get<Vec>(d, "angles_true");
   s->angles = get<Vec>(d, "angles"), s->rates = get<Vec>(d, "rates");
   s->pose = get<Vec3>(d, "pose");

@@ -22,7 +22,7 @@ struct Sensors {
   Vec3 pose_noise = Vec3::Zero();
   double filter_blend = 1.0, dt = 1e-3;
   Eigen::Matrix<double, 3, 2> twist;  // wheel increments -> body displacement of B
-  Mat noise;                          // (readings, m) standard normal draws, row per reading
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> noise;  // (readings, m) N(0, 1) draws
   // state
   Vec wrapped, angles_true, angles, rates;
   Vec3 pose;

@@ -1,0 +1,203 @@
+"""The compiled core against the Python loop: the same runs, the same errors.
+
+Every shipped scenario runs on both backends and the trajectories must agree
+to 1e-10 relative (each series against its own largest magnitude). Encoders
+are the exception that proves the rule: a reading rounds to a whole count, so
+two implementations that differ by 1e-15 in an angle read different counts
+once in a while, and from then on their runs differ by a count's effect. The
+quantized scenarios are therefore compared to 1e-10 with the quantization
+off. With it on, until the first reading that differs by a count, both
+controllers see the same readings to the bit, so nothing corrects a
+difference smaller than a count: the plants' 1e-15 differences grow as in
+open loop (to 5e-10 in 5 s on physical_impact); they are compared to 1e-8
+there, and their tracking metrics must still agree closely.
+
+Without the core (no compiler, or MOBMAN_PIN_CORE=off) these tests skip;
+with MOBMAN_PIN_REQUIRE_CORE=1 (set by .ci/run) they fail instead.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from mobman_pin import core
+from mobman_pin.exceptions import ParameterError, SimulationError
+from mobman_pin.experiment import build, run
+from mobman_pin.interrupts import handle_signals
+from mobman_pin.metrics import tracking_metrics
+from mobman_pin.scenario import load_scenario, paper_scenario, shipped_scenarios
+from mobman_pin.simulator import simulate
+
+if not core.available():
+    if os.environ.get("MOBMAN_PIN_REQUIRE_CORE") == "1":
+        raise RuntimeError(f"MOBMAN_PIN_REQUIRE_CORE=1 but the compiled core is not usable: {core.status()}")
+    pytest.skip(f"the compiled core is not usable: {core.status()}", allow_module_level=True)
+
+TOLERANCE = 1e-10
+QUANTIZED_TOLERANCE = 1e-8
+SERIES = ("q", "eta", "tau", "tau_commanded", "d", "d_hat", "y", "y_des", "ee", "ee_des", "friction",
+          "q_measured", "eta_measured")
+
+
+def both(name_or_scenario, overrides=()):
+    scenario = (load_scenario(paper_scenario(name_or_scenario), list(overrides))
+                if isinstance(name_or_scenario, str) else name_or_scenario)
+    return run(scenario, backend="python"), run(scenario, backend="compiled")
+
+
+def relative_differences(a, b, upto=None):
+    out = {}
+    for name in SERIES:
+        x, y = getattr(a, name)[:upto], getattr(b, name)[:upto]
+        if x.size == 0:
+            continue
+        assert np.array_equal(np.isnan(x), np.isnan(y)), name
+        scale = max(np.nanmax(np.abs(x)), 1e-300)
+        out[name] = float(np.nanmax(np.abs(x - y)) / scale)
+    return out
+
+
+def assert_same(a, b, upto=None, tolerance=TOLERANCE):
+    assert (a.backend, b.backend) == ("python", "compiled")
+    assert len(a) == len(b) and a.message == b.message
+    worst = relative_differences(a, b, upto)
+    assert max(worst.values()) < tolerance, worst
+
+
+@pytest.mark.parametrize("form", ["off", "momentum", "literal"])
+@pytest.mark.parametrize("name", ["paper_vibratory", "paper_impact"])
+def test_the_paper_runs_agree(name, form):
+    if form == "off" and name == "paper_impact":
+        pytest.skip("PD is the same code path as in paper_vibratory; saves 4 s")
+    assert_same(*both(name, [f"observer.form={form}"]))
+
+
+def test_tiago_agrees():
+    assert_same(*both("tiago_circle"))
+
+
+@pytest.mark.parametrize("name", ["physical_impact", "physical_combined"])
+def test_the_physical_robot_agrees_without_quantization(name):
+    python, compiled = both(name, ["sensors.counts=0"])
+    assert_same(python, compiled)
+
+
+@pytest.mark.parametrize("name", ["physical_impact", "physical_combined"])
+def test_the_physical_robot_agrees_until_a_reading_differs_by_a_count(name):
+    python, compiled = both(name)
+    step = 2 * np.pi / 2**17
+    differs = np.abs(python.q_measured - compiled.q_measured).max(axis=1) > step / 2
+    first = int(np.argmax(differs)) if differs.any() else len(python)
+    assert first > 1000, f"a count differs already at t = {python.t[first]} s"
+    assert_same(python, compiled, upto=first, tolerance=QUANTIZED_TOLERANCE)
+    window = load_scenario(paper_scenario(name)).timing.window_start
+    a, b = tracking_metrics(python, window).as_dict(), tracking_metrics(compiled, window).as_dict()
+    for key in ("rms_norm", "max_abs_ex", "max_abs_ey"):
+        assert b[key] == pytest.approx(a[key], rel=0.05), (key, a[key], b[key])
+
+
+def test_every_shipped_scenario_is_covered_above():
+    assert set(shipped_scenarios()) == {"paper_vibratory", "paper_impact", "physical_impact", "physical_combined",
+                                        "tiago_circle"}
+
+
+@pytest.mark.parametrize("overrides", [
+    ["reference.kind=figure_eight", "duration=4"],
+    ["reference.kind=line", "duration=4", "disturbance.kind=none"],
+    ["sensors.enabled=true", "sensors.counts=0", "sensors.position_noise=1e-4", "sensors.velocity_noise=1e-3",
+     "sensors.pose=external", "sensors.pose_noise=[1e-3, 1e-3, 1e-3]", "sensors.delay=2", "duration=3",
+     "observer.order=2"],
+    ["actuators.limits=[3.0, 3.0, 2.0, 2.0]", "actuators.lag=0.01", "friction.coulomb=0.2", "duration=4"],
+    ["dt_plant=0.00025", "duration=2"],
+])
+def test_the_other_parts_agree(overrides):
+    assert_same(*both("paper_impact", overrides))
+
+
+def test_a_pose_output_on_tiago_agrees():
+    assert_same(*both("tiago_circle", ["task.output=pose", "duration=3"]))
+
+
+def test_a_divergence_stops_both_at_the_same_sample_with_the_same_error():
+    scenario = load_scenario(paper_scenario("paper_impact"), ["disturbance.amplitude=1e7", "duration=20"])
+    errors = {}
+    for backend in ("python", "compiled"):
+        with pytest.raises(SimulationError) as info:
+            run(scenario, backend=backend)
+        errors[backend] = info.value
+    python, compiled = errors["python"], errors["compiled"]
+    assert str(python) == str(compiled) and "diverged" in str(python)
+    assert python.result.partial and compiled.result.partial
+    assert len(python.result) == len(compiled.result) > 0
+    assert compiled.result.backend == "compiled"
+
+
+def test_compiled_refuses_what_it_does_not_implement(robot):
+    setup = build(load_scenario(paper_scenario("paper_impact"), ["duration=0.1"]))
+
+    def policy(t, q, eta):  # a user-written policy
+        return setup.controller(t, q, eta)
+
+    with pytest.raises(ParameterError, match="backend.*user-written policy"):
+        simulate(setup.plant, setup.q0, setup.eta0, 0.1, policy, backend="compiled")
+    with pytest.raises(ParameterError, match="backend.*disturbance"):
+        simulate(setup.plant, setup.q0, setup.eta0, 0.1, setup.controller, disturbance=lambda t: 0.1,
+                 backend="compiled")
+    with pytest.raises(ParameterError, match="backend"):
+        simulate(setup.plant, setup.q0, setup.eta0, 0.1, setup.controller, backend="fortran")
+    auto = simulate(setup.plant, setup.q0, setup.eta0, 0.1, policy)  # auto: the Python loop
+    assert auto.backend == "python" and not auto.partial
+
+
+def test_auto_uses_the_core_and_the_json_says_so():
+    result = run(load_scenario(paper_scenario("paper_impact"), ["duration=0.5"]))
+    assert result.backend == "compiled" and result.metadata["backend"] == "compiled"
+
+
+def test_without_the_core_auto_runs_python_and_compiled_is_refused(python_only):
+    scenario = load_scenario(paper_scenario("paper_impact"), ["duration=0.2"])
+    assert run(scenario).backend == "python"
+    with pytest.raises(ParameterError, match="turned off"):
+        run(scenario, backend="compiled")
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_stops_a_compiled_run_within_a_tenth_of_a_second(signum):
+    scenario = load_scenario(paper_scenario("paper_impact"), ["duration=2000"])  # about 25 s compiled
+    sent = {}
+
+    def send():
+        sent["at"] = time.perf_counter()
+        os.kill(os.getpid(), signum)
+
+    timer = threading.Timer(1.0, send)
+    with handle_signals():
+        timer.start()
+        result = run(scenario, backend="compiled")
+        stopped = time.perf_counter()
+    timer.join()
+    assert result.partial and result.message.startswith("interrupted at t = ")
+    assert 0 < len(result) < 2_000_001
+    assert np.all(np.isfinite(result.q)) and result.t[-1] == pytest.approx((len(result) - 1) * 1e-3)
+    assert stopped - sent["at"] < 0.1, stopped - sent["at"]
+
+
+def test_sigterm_on_the_command_line_keeps_the_partial_compiled_run(tmp_path):
+    from processes import signal_when_busy
+
+    proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "simulate", str(paper_scenario("paper_impact")),
+                             "--set", "duration=2000", "--backend", "compiled", "--out", str(tmp_path), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    signal_when_busy(proc, signal.SIGTERM, cpu=4.0)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    from mobman_pin.results import SimulationResult
+
+    saved = SimulationResult.load(tmp_path / "paper_impact_partial.npz")
+    assert saved.partial and saved.backend == "compiled" and len(saved) > 100
