@@ -13,6 +13,7 @@
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
+#include <chrono>
 #include <memory>
 #include <stdexcept>
 
@@ -242,6 +243,29 @@ JointSpec make_joint(nb::handle h) {
   return j;
 }
 
+/// Mean wall time [us] of each call of the Robot interface over `repeats` calls.
+nb::dict time_calls(const Robot &r, const Vec &q, const Vec &v, int repeats) {
+  using clock = std::chrono::steady_clock;
+  auto data = r.make_data();
+  Mat M;
+  Vec b, drift, out;
+  EndEffectorMotion motion;
+  volatile double sink = 0.0;
+  auto time = [&](auto &&call) {
+    call();
+    const auto start = clock::now();
+    for (int i = 0; i < repeats; ++i) call();
+    return std::chrono::duration<double, std::micro>(clock::now() - start).count() / repeats;
+  };
+  nb::dict result;
+  result["mass_and_bias"] = time([&] { r.mass_and_bias(*data, q, v, M, b); sink = sink + M(0, 0); });
+  result["momentum_drift"] = time([&] { r.momentum_drift(*data, q, v, drift); sink = sink + drift[0]; });
+  result["end_effector_motion"] = time([&] { r.end_effector_motion(*data, q, v, motion); sink = sink + motion.position[0]; });
+  result["end_effector_position"] = time([&] { sink = sink + r.end_effector_position(*data, q)[0]; });
+  result["integrate"] = time([&] { r.integrate(q, v, out); sink = sink + out[0]; });
+  return result;
+}
+
 }  // namespace
 
 NB_MODULE(_core, m) {
@@ -269,7 +293,9 @@ NB_MODULE(_core, m) {
     .def("end_effector_position", [](const Robot &r, const Vec &q) {
       auto data = r.make_data();
       return r.end_effector_position(*data, q);
-    });
+    })
+    .def("time_calls", &time_calls, "q"_a, "v"_a, "repeats"_a,
+         "Median-free mean time [us] of each Pinocchio call the loop makes, timed in C++ (benchmarks/core.py).");
 
   nb::class_<PySimulation>(m, "Simulation")
     .def(nb::new_(&make_simulation), "plant"_a, "nominal"_a, "reduction"_a, "controller"_a, "disturbance"_a,

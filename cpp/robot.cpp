@@ -145,7 +145,7 @@ void Robot::mass_and_bias(RobotData &d, const Vec &q, const Vec &v, Mat &M, Vec 
   const Model &model = impl_->model;
   pinocchio::crba(model, d.data, q);
   d.data.M.triangularView<Eigen::StrictlyLower>() = d.data.M.transpose().triangularView<Eigen::StrictlyLower>();
-  M = d.data.M;
+  M = d.data.M;  // no allocation once M has its size
   b = pinocchio::nonLinearEffects(model, d.data, q, v);
 }
 
@@ -182,7 +182,7 @@ Vec3 Robot::end_effector_position(RobotData &d, const Vec &q) const {
   return d.data.oMf[impl_->end_effector].translation();
 }
 
-void Robot::integrate(const Vec &q, const Vec &dv, Vec &out) const {
+void Robot::integrate(const Vec &q, const Eigen::Ref<const Vec> &dv, Vec &out) const {
   out.resize(impl_->model.nq);
   pinocchio::integrate(impl_->model, q, dv, out);
 }

@@ -76,7 +76,7 @@ public:
   /// The end effector's position in the world [m].
   Vec3 end_effector_position(RobotData &data, const Vec &q) const;
   /// q (+) dv on the configuration manifold.
-  void integrate(const Vec &q, const Vec &dv, Vec &out) const;
+  void integrate(const Vec &q, const Eigen::Ref<const Vec> &dv, Vec &out) const;
 
 private:
   struct Impl;

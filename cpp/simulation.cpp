@@ -14,7 +14,9 @@ void Plant::derivative(const Vec &q, const Vec &eta, const Vec &torque, Vec &out
   robot->mass_and_bias(*data, q, out.head(nv), M, nle);
   Mt.noalias() = reduction.S.transpose() * M * reduction.S;
   Ct.noalias() = reduction.S.transpose() * nle;
-  out.tail(k) = Mt.llt().solve(torque - Ct);
+  rhs = torque - Ct;
+  llt.compute(Mt);
+  out.tail(k) = llt.solve(rhs);
 }
 
 void se2_pull_back(const Vec &step, Vec &v) {
@@ -37,10 +39,8 @@ void se2_pull_back(const Vec &step, Vec &v) {
 }
 
 void Simulation::dynamics(double t, const Vec &q_, const Vec &eta_, Vec &out) {
-  if (disturbance.none())
-    stage_torque_ = held_;
-  else
-    stage_torque_ = held_ + Vec::Constant(held_.size(), disturbance(t));
+  stage_torque_ = held_;
+  if (!disturbance.none()) stage_torque_.array() += disturbance(t);
   if (friction) {
     friction->torque(eta_, friction_now_);
     stage_torque_ += friction_now_;
@@ -49,26 +49,29 @@ void Simulation::dynamics(double t, const Vec &q_, const Vec &eta_, Vec &out) {
 }
 
 void Simulation::rkmk4(double t, double h) {
-  const int nv = static_cast<int>(plant.reduction.S.rows());
+  const int nv = static_cast<int>(plant.reduction.S.rows()), k = plant.reduction.k();
   const double half = 0.5 * h;
-  Vec k1, k2, k3, k4, qi;
-  dynamics(t, q, eta, k1);
-  Vec z = half * k1;
-  plant.robot->integrate(q, z.head(nv), qi);
-  dynamics(t + half, qi, eta + z.tail(z.size() - nv), k2);
-  se2_pull_back(z, k2);
-  z = half * k2;
-  plant.robot->integrate(q, z.head(nv), qi);
-  dynamics(t + half, qi, eta + z.tail(z.size() - nv), k3);
-  se2_pull_back(z, k3);
-  z = h * k3;
-  plant.robot->integrate(q, z.head(nv), qi);
-  dynamics(t + h, qi, eta + z.tail(z.size() - nv), k4);
-  se2_pull_back(z, k4);
-  z = (h / 6.0) * (k1 + k4 + 2.0 * (k2 + k3));
-  plant.robot->integrate(q, z.head(nv), qi);
-  q = qi;
-  eta += z.tail(z.size() - nv);
+  const Robot &robot = *plant.robot;
+  dynamics(t, q, eta, k1_);  // the pull-back is the identity at U = 0
+  z_ = half * k1_;
+  robot.integrate(q, z_.head(nv), q_stage_);
+  eta_stage_ = eta + z_.tail(k);
+  dynamics(t + half, q_stage_, eta_stage_, k2_);
+  se2_pull_back(z_, k2_);
+  z_ = half * k2_;
+  robot.integrate(q, z_.head(nv), q_stage_);
+  eta_stage_ = eta + z_.tail(k);
+  dynamics(t + half, q_stage_, eta_stage_, k3_);
+  se2_pull_back(z_, k3_);
+  z_ = h * k3_;
+  robot.integrate(q, z_.head(nv), q_stage_);
+  eta_stage_ = eta + z_.tail(k);
+  dynamics(t + h, q_stage_, eta_stage_, k4_);
+  se2_pull_back(z_, k4_);
+  z_ = (h / 6.0) * (k1_ + k4_ + 2.0 * (k2_ + k3_));
+  robot.integrate(q, z_.head(nv), q_stage_);
+  q.swap(q_stage_);
+  eta += z_.tail(k);
 }
 
 void Simulation::start(const Vec &q0, const Vec &eta0) {

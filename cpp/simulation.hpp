@@ -3,6 +3,7 @@
 // friction, written into the caller's arrays (mobman_pin/simulator.py).
 #pragma once
 
+#include <Eigen/Cholesky>
 #include <memory>
 #include <string>
 
@@ -18,7 +19,8 @@ struct Plant {
   Reduction reduction;
   RobotDataPtr data;
   Mat M, Mt;
-  Vec nle, Ct;
+  Vec nle, Ct, rhs;
+  Eigen::LLT<Mat> llt;
 
   /// [v = S eta (nv,), etadot (k,)] stacked.
   void derivative(const Vec &q, const Vec &eta, const Vec &torque, Vec &out);
@@ -63,6 +65,7 @@ public:
 
 private:
   Vec held_, commanded_, no_disturbance_, friction_now_, stage_torque_;
+  Vec k1_, k2_, k3_, k4_, z_, q_stage_, eta_stage_;  // RKMK4 scratch
   ControlStep step_;
   void rkmk4(double t, double h);
   void dynamics(double t, const Vec &q, const Vec &eta, Vec &out);

@@ -1,0 +1,111 @@
+"""Benchmark of the compiled core against the Python loop, side by side.
+
+    python benchmarks/core.py [--quick]
+
+In one process: the closed-loop step (controller at 1 kHz, RKMK4 plant step,
+recording) of the compiled core and of the Python loop on the paper's impact
+scenario, the summed cost of the Pinocchio calls one compiled step makes
+(timed in C++, :meth:`mobman_pin._core.Robot.time_calls`), the paper's 20 s
+scenario end to end, and TIAGo's compiled step. Prints a markdown table
+and writes benchmarks/results/core.json (--quick: benchmarks/results/quick/).
+Times are medians over repeats; compare the ratios, measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from mobman_pin import core  # noqa: E402
+from mobman_pin.experiment import build, versions  # noqa: E402
+from mobman_pin.results import write_json  # noqa: E402
+from mobman_pin.scenario import load_scenario, paper_scenario  # noqa: E402
+from mobman_pin.simulator import simulate  # noqa: E402
+from run import RESULTS, machine  # noqa: E402
+
+#: Pinocchio calls per closed-loop step: the plant's four RKMK4 stages and
+#: the controller's dynamics (crba + nle), its outputs' kinematics, the
+#: observer's momentum drift, the recorder's end effector, four integrations.
+CALLS_PER_STEP = {"mass_and_bias": 5, "end_effector_motion": 1, "momentum_drift": 1,
+                  "end_effector_position": 1, "integrate": 4}
+
+
+def per_step(scenario, backend: str, repeat: int) -> tuple[float, float]:
+    """(median us per closed-loop step inside simulate, median s per simulate call)."""
+    walls = []
+    for _ in range(repeat):
+        setup = build(scenario)
+        start = time.perf_counter()
+        result = simulate(setup.plant, setup.q0, setup.eta0, scenario.timing.duration, setup.controller,
+                          disturbance=setup.disturbance, dt_control=scenario.timing.dt_control, backend=backend)
+        walls.append(time.perf_counter() - start)
+        assert result.backend == backend and not result.partial
+    wall = float(np.median(walls))
+    return wall / (len(result) - 1) * 1e6, wall
+
+
+def pinocchio_floor(scenario) -> tuple[float, dict]:
+    """Summed C++ cost [us] of the Pinocchio calls of one step, and each call's."""
+    setup = build(scenario)
+    robot = core.robot(setup.plant)
+    v = setup.plant.S @ np.linspace(1.0, 2.0, setup.plant.k)
+    calls = robot.time_calls(setup.q0, v, 20000)
+    return sum(CALLS_PER_STEP[name] * calls[name] for name in CALLS_PER_STEP), calls
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="a smoke run (writes benchmarks/results/quick/)")
+    args = parser.parse_args(argv)
+    if not core.available():
+        print(f"benchmarks/core.py: the compiled core is not usable: {core.status()}", file=sys.stderr)
+        return 1
+    repeat = 1 if args.quick else 5
+    paper = load_scenario(paper_scenario("paper_impact"), ["duration=2" if args.quick else "duration=20"])
+    paper_short = paper.with_overrides(["duration=2"])
+    tiago = load_scenario(paper_scenario("tiago_circle"), ["duration=2" if args.quick else "duration=10"])
+
+    compiled_us, paper_wall = per_step(paper, "compiled", repeat)
+    python_us, _ = per_step(paper_short, "python", max(1, repeat // 2))
+    tiago_us, _ = per_step(tiago, "compiled", repeat)
+    floor_us, calls = pinocchio_floor(paper)
+    tiago_floor_us, _ = pinocchio_floor(tiago)
+    rows = [
+        ("compiled closed-loop step, paper robot", f"{compiled_us:.2f} us", "1"),
+        ("Python closed-loop step, paper robot", f"{python_us:.1f} us", f"{python_us / compiled_us:.1f}x the compiled"),
+        ("its Pinocchio calls in C++ (sum per step)", f"{floor_us:.2f} us",
+         f"{floor_us / compiled_us:.2f} of the compiled step"),
+        ("compiled closed-loop step, TIAGo", f"{tiago_us:.2f} us", f"{tiago_us / compiled_us:.2f}x the paper robot's"),
+        ("TIAGo's Pinocchio calls in C++ (sum per step)", f"{tiago_floor_us:.2f} us",
+         f"{tiago_floor_us / tiago_us:.2f} of its compiled step"),
+        (f"paper scenario end to end, {paper.timing.duration:g} s simulated (simulate call)",
+         f"{paper_wall * 1e3:.0f} ms", f"{paper.timing.duration / paper_wall:.0f}x real time"),
+    ]
+    m = machine()
+    print(f"machine: {m.get('cpu', m['processor'])}, {m['cores']} cores; Pinocchio {m['pinocchio']}, "
+          f"numpy {m['numpy']}; medians of {repeat} runs{' (quick: not a measurement)' if args.quick else ''}\n")
+    print("| compiled core | time | ratio |\n|---|---:|---:|")
+    for row in rows:
+        print("| " + " | ".join(row) + " |")
+    print("\nPinocchio calls of one step (us each, C++): "
+          + ", ".join(f"{CALLS_PER_STEP[n]} x {n} {calls[n]:.3f}" for n in CALLS_PER_STEP))
+    out = RESULTS / "quick" if args.quick else RESULTS
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "core.json", {
+        "machine": m, "versions": versions(), "compiled_step_us": compiled_us, "python_step_us": python_us,
+        "speedup": python_us / compiled_us, "pinocchio_floor_us": floor_us, "pinocchio_calls_us": calls,
+        "tiago_step_us": tiago_us, "tiago_floor_us": tiago_floor_us, "tiago_over_paper": tiago_us / compiled_us,
+        "paper_end_to_end_s": paper_wall, "paper_duration_s": paper.timing.duration,
+    })
+    print(f"\nwritten: {out / 'core.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
