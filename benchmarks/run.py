@@ -102,7 +102,7 @@ def paper_benchmarks(quick: bool) -> tuple[list, dict]:
     scenario = load_scenario(paper_scenario("paper_impact"), ["duration=20"])
     setup = build(scenario)
     plant, nominal, controller = setup.plant, setup.nominal, setup.controller
-    warm = mp.simulator.simulate(plant, setup.q0, setup.eta0, 2.0, controller, dt_control=DT)
+    warm = mp.simulator.simulate(plant, setup.q0, setup.eta0, 2.0, controller, dt_control=DT, backend="python")
     q, eta = warm.q[-1].copy(), warm.eta[-1].copy()
     tau = warm.tau[-1].copy()
     m, d = plant.model, plant.model.createData()
@@ -204,8 +204,8 @@ def paper_benchmarks(quick: bool) -> tuple[list, dict]:
                                    plain_controller.reset), 1),
             "kkt": (minimal_loop(package_policy, kkt_plant, controller.reset), 1)},
         SIMULATOR_LOOP: {
-            "package": (lambda: (controller.reset(), mp.simulator.simulate(plant, q, eta, n * DT, controller)), 1),
-            "kkt": (lambda: (controller.reset(), mp.simulator.simulate(kkt_robot, q, eta, n * DT, controller)), 1)},
+            "package": (lambda: (controller.reset(), mp.simulator.simulate(plant, q, eta, n * DT, controller, backend="python")), 1),
+            "kkt": (lambda: (controller.reset(), mp.simulator.simulate(kkt_robot, q, eta, n * DT, controller, backend="python")), 1)},
     }
     cells = {}
     for name, fns in groups.items():
@@ -288,7 +288,7 @@ def _scenario_runs(scenario, setup, plain_plant, plain_controller, quick):
     duration = 2.0 if quick else 20.0
     scenario = scenario.with_overrides([f"duration={duration}", "metrics_start=0.0"])
     start = time.perf_counter()
-    run(scenario, setup.nominal)
+    run(scenario, setup.nominal, backend="python")
     package_wall = time.perf_counter() - start
 
     steps = int(round(duration / DT))
