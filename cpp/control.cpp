@@ -63,7 +63,8 @@ Eigen::Vector2d solve2(const Eigen::Matrix2d &A, const Eigen::Vector2d &b) {
 
 double Outputs::evaluate(const Robot &robot, RobotData &data, const Reduction &reduction, const Vec &q,
                          const Vec &eta, bool check, OutputState &out, EndEffectorMotion &m) const {
-  const Vec v = reduction.S * eta;
+  Vec &v = out.v;
+  v.noalias() = reduction.S.lazyProduct(eta);
   robot.end_effector_motion(data, q, v, m);
   const double x0 = q[0], y0 = q[1], c = q[2], s = q[3];
   const double vx = v[0], vy = v[1], w = v[2];
@@ -80,12 +81,13 @@ double Outputs::evaluate(const Robot &robot, RobotData &data, const Reduction &r
   // y2 = R^T (p_ee - P_B) - o*, Phi_r = R^T J_ee (arm columns)
   const double rx = m.position[0] - x0, ry = m.position[1] - y0, rz = m.position[2];
   const int n_arm = static_cast<int>(arm_columns.size());
-  Mat J(3, n_arm), J_angular(3, n_arm);
+  Mat &J = out.J, &J_angular = out.J_angular, &Jb_full = out.Jb;
+  J.resize(3, n_arm), J_angular.resize(3, n_arm);
   for (int j = 0; j < n_arm; ++j) {
     J.col(j) = m.jacobian.block<3, 1>(0, arm_columns[j]);
     J_angular.col(j) = m.jacobian.block<3, 1>(3, arm_columns[j]);
   }
-  const Mat Jb_full = m.base_rotation.transpose() * J;
+  Jb_full.noalias() = m.base_rotation.transpose().lazyProduct(J);
   const double vbx = c * vx - s * vy, vby = s * vx + c * vy;
   const double rdx = m.linear_velocity[0] - vbx, rdy = m.linear_velocity[1] - vby;
   const double aex = m.classical_acceleration[0], aey = m.classical_acceleration[1];
@@ -121,7 +123,7 @@ double Outputs::evaluate(const Robot &robot, RobotData &data, const Reduction &r
   }
   out.y[0] = x0 + c * ox - s * oy, out.y[1] = y0 + s * ox + c * oy;
   out.ydot[0] = y1dx, out.ydot[1] = y1dy;
-  out.ydot.tail(p2) = out.Phi_r * eta.tail(n_arm);
+  out.ydot.tail(p2).noalias() = out.Phi_r.lazyProduct(eta.tail(n_arm));
   out.phidot_eta[0] = -w * y1dy, out.phidot_eta[1] = w * y1dx;
   return 0.0;
 }
@@ -143,16 +145,24 @@ void Observer::filter(const Vec &lumped) {
 const Vec &Observer::update(const Robot &robot, RobotData &data, const Reduction &reduction, const Vec &q,
                             const Vec &eta, const Mat &M, const Vec &C, const Vec &tau_previous) {
   if (momentum) {  // p' = tau + d + S^T (C^T v - g)
-    Vec drift;
-    robot.momentum_drift(data, q, reduction.S * eta, drift);
-    const Vec half_beta = 0.5 * (reduction.S.transpose() * drift);
-    const Vec scaled_p = (M * eta) * inv_dt;
-    if (has_previous) filter(scaled_p - half_beta - previous_momentum_term - tau_previous);
+    v.noalias() = reduction.S.lazyProduct(eta);
+    robot.momentum_drift(data, q, v, drift);
+    half_beta.noalias() = reduction.S.transpose().lazyProduct(drift);
+    half_beta *= 0.5;
+    scaled_p.noalias() = M.lazyProduct(eta);
+    scaled_p *= inv_dt;
+    if (has_previous) {
+      lumped = scaled_p - half_beta - previous_momentum_term - tau_previous;
+      filter(lumped);
+    }
     previous_momentum_term = scaled_p + half_beta;
   } else {  // eq. 19 with the backward-difference etadot
     if (has_previous) {
-      const Vec etadot = (eta - previous_eta) * inv_dt;
-      filter(M * etadot + C - tau_previous);
+      scaled_p = (eta - previous_eta) * inv_dt;  // etadot
+      lumped.noalias() = M.lazyProduct(scaled_p);
+      lumped += C;  // (M etadot + C) - tau, the Python order
+      lumped -= tau_previous;
+      filter(lumped);
     }
     previous_eta = eta;
   }
@@ -175,16 +185,17 @@ void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &st
   if (step.condition > 0.0) return;
 
   // (yd, yd', yd'') (DecouplingController.desired)
-  Vec yd = Vec::Zero(p), yd_dot = Vec::Zero(p), yd_ddot = Vec::Zero(p);
+  yd.resize(p), yd_dot.resize(p), yd_ddot.resize(p), u.resize(k);
   reference(t, yd.data(), yd_dot.data(), yd_ddot.data());
   arm_reference(t, outputs.p2, yd.data() + 2, yd_dot.data() + 2, yd_ddot.data() + 2);
-  const Vec zeta = yd_ddot - kd.cwiseProduct(out.ydot - yd_dot) - kp.cwiseProduct(out.y - yd);  // eq. 18
+  zeta = yd_ddot - kd.cwiseProduct(out.ydot - yd_dot) - kp.cwiseProduct(out.y - yd);  // eq. 18
 
-  robot->mass_and_bias(*data, q, reduction.S * eta, M, nle);
-  Mt.noalias() = reduction.S.transpose() * M * reduction.S;
-  Ct.noalias() = reduction.S.transpose() * nle;
-  const Vec rhs = zeta - out.phidot_eta;
-  Vec u(k);
+  v.noalias() = reduction.S.lazyProduct(eta);
+  robot->mass_and_bias(*data, q, v, M, nle);
+  MS.noalias() = M.lazyProduct(reduction.S);
+  Mt.noalias() = reduction.S.transpose().lazyProduct(MS);
+  Ct.noalias() = reduction.S.transpose().lazyProduct(nle);
+  rhs = zeta - out.phidot_eta;
   if (square) {  // eqs. 16-17, block by block
     u.head<2>() = solve2(out.Phi_v, rhs.head<2>());
     if (n_arm == 2)
@@ -215,7 +226,8 @@ void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &st
     }
     u = Phi_sharp * rhs + N * u0;
   }
-  step.tau = Mt * u + Ct;
+  step.tau.noalias() = Mt.lazyProduct(u);
+  step.tau += Ct;
   if (observer) {
     step.d_hat = observer->update(*robot, *observer_data, reduction, q, eta, Mt, Ct, tau_previous);
     step.tau -= step.d_hat;

@@ -28,6 +28,8 @@ struct OutputState {
   Vec y, ydot, phidot_eta;
   Eigen::Matrix2d Phi_v, rotation;
   Mat Phi_r;
+  Vec v;                        // scratch: S eta
+  Mat J, J_angular, Jb;         // scratch: arm columns of the Jacobian, R_B^T J
 };
 
 /// The outputs of eq. 12 (mobman_pin/outputs.py, DecouplingOutputs).
@@ -60,6 +62,7 @@ struct Observer {
   double inv_dt = 1e3;
   Vec estimate, first_stage, previous_momentum_term, previous_eta;
   bool has_previous = false;
+  Vec v, drift, half_beta, scaled_p, lumped;  // scratch
 
   void filter(const Vec &lumped);
   const Vec &update(const Robot &robot, RobotData &data, const Reduction &reduction, const Vec &q,
@@ -97,8 +100,8 @@ struct Controller {
   // scratch
   OutputState out;
   EndEffectorMotion motion;
-  Mat M, Mt;
-  Vec nle, Ct;
+  Mat M, MS, Mt;
+  Vec nle, Ct, v, yd, yd_dot, yd_ddot, zeta, rhs, u;
 
   void start();  // allocate the Data and scratch once the robot is set
   void compute(double t, const Vec &q, const Vec &eta, ControlStep &step);

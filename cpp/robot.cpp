@@ -141,7 +141,7 @@ std::vector<std::pair<int, int>> Robot::joint_layout() const {
 
 RobotDataPtr Robot::make_data() const { return RobotDataPtr(new RobotData(impl_->model)); }
 
-void Robot::mass_and_bias(RobotData &d, const Vec &q, const Vec &v, Mat &M, Vec &b) const {
+void Robot::mass_and_bias(RobotData &d, const Vec &q, const VecRef &v, Mat &M, Vec &b) const {
   const Model &model = impl_->model;
   pinocchio::crba(model, d.data, q);
   d.data.M.triangularView<Eigen::StrictlyLower>() = d.data.M.transpose().triangularView<Eigen::StrictlyLower>();
@@ -149,14 +149,15 @@ void Robot::mass_and_bias(RobotData &d, const Vec &q, const Vec &v, Mat &M, Vec 
   b = pinocchio::nonLinearEffects(model, d.data, q, v);
 }
 
-void Robot::momentum_drift(RobotData &d, const Vec &q, const Vec &v, Vec &out) const {
+void Robot::momentum_drift(RobotData &d, const Vec &q, const VecRef &v, Vec &out) const {
   const Model &model = impl_->model;
   const Mat &C = pinocchio::computeCoriolisMatrix(model, d.data, q, v);
-  out.noalias() = C.transpose() * v;
+  out.resize(model.nv);
+  out.noalias() = C.transpose().lazyProduct(v);
   out -= pinocchio::computeGeneralizedGravity(model, d.data, q);
 }
 
-void Robot::end_effector_motion(RobotData &d, const Vec &q, const Vec &v, EndEffectorMotion &out) const {
+void Robot::end_effector_motion(RobotData &d, const Vec &q, const VecRef &v, EndEffectorMotion &out) const {
   const Model &model = impl_->model;
   Data &data = d.data;
   const auto frame = impl_->end_effector;
@@ -182,7 +183,7 @@ Vec3 Robot::end_effector_position(RobotData &d, const Vec &q) const {
   return d.data.oMf[impl_->end_effector].translation();
 }
 
-void Robot::integrate(const Vec &q, const Eigen::Ref<const Vec> &dv, Vec &out) const {
+void Robot::integrate(const Vec &q, const VecRef &dv, Vec &out) const {
   out.resize(impl_->model.nq);
   pinocchio::integrate(impl_->model, q, dv, out);
 }

@@ -18,6 +18,7 @@ using Vec = Eigen::VectorXd;
 using Mat = Eigen::MatrixXd;
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
+using VecRef = Eigen::Ref<const Vec>;  // a vector or a contiguous segment, without a copy
 
 /// One joint of the Python model, in Pinocchio's order (universe excluded).
 struct JointSpec {
@@ -67,16 +68,16 @@ public:
   RobotDataPtr make_data() const;
 
   /// M(q) (nv, nv, symmetric) by CRBA and b = C(q, v) v + g(q) by RNEA.
-  void mass_and_bias(RobotData &data, const Vec &q, const Vec &v, Mat &M, Vec &b) const;
+  void mass_and_bias(RobotData &data, const Vec &q, const VecRef &v, Mat &M, Vec &b) const;
   /// C(q, v)^T v - g(q) (nv,): the generalized momentum's drift.
-  void momentum_drift(RobotData &data, const Vec &q, const Vec &v, Vec &out) const;
+  void momentum_drift(RobotData &data, const Vec &q, const VecRef &v, Vec &out) const;
   /// The end effector's placement, Jacobian, velocity and acceleration at zero
   /// joint acceleration.
-  void end_effector_motion(RobotData &data, const Vec &q, const Vec &v, EndEffectorMotion &out) const;
+  void end_effector_motion(RobotData &data, const Vec &q, const VecRef &v, EndEffectorMotion &out) const;
   /// The end effector's position in the world [m].
   Vec3 end_effector_position(RobotData &data, const Vec &q) const;
   /// q (+) dv on the configuration manifold.
-  void integrate(const Vec &q, const Eigen::Ref<const Vec> &dv, Vec &out) const;
+  void integrate(const Vec &q, const VecRef &dv, Vec &out) const;
 
 private:
   struct Impl;

@@ -10,10 +10,11 @@ namespace mobman {
 void Plant::derivative(const Vec &q, const Vec &eta, const Vec &torque, Vec &out) {
   const int nv = static_cast<int>(reduction.S.rows()), k = reduction.k();
   out.resize(nv + k);
-  out.head(nv).noalias() = reduction.S * eta;
+  out.head(nv).noalias() = reduction.S.lazyProduct(eta);
   robot->mass_and_bias(*data, q, out.head(nv), M, nle);
-  Mt.noalias() = reduction.S.transpose() * M * reduction.S;
-  Ct.noalias() = reduction.S.transpose() * nle;
+  MS.noalias() = M.lazyProduct(reduction.S);
+  Mt.noalias() = reduction.S.transpose().lazyProduct(MS);
+  Ct.noalias() = reduction.S.transpose().lazyProduct(nle);
   rhs = torque - Ct;
   llt.compute(Mt);
   out.tail(k) = llt.solve(rhs);
@@ -80,7 +81,7 @@ void Simulation::start(const Vec &q0, const Vec &eta0) {
   plant.data = plant.robot->make_data();
   recorder_data = plant.robot->make_data();
   controller.start();
-  held_ = no_disturbance_ = friction_now_ = Vec::Zero(k);
+  held_ = friction_now_ = Vec::Zero(k);
   samples = 0;
 }
 
@@ -93,7 +94,10 @@ void Simulation::store(long i, double t, const Vec &seen_q, const Vec &seen_eta)
   row(recording.eta, k) = eta;
   row(recording.tau, k) = held_;
   row(recording.tau_commanded, k) = commanded_;
-  row(recording.d, k) = disturbance.none() ? no_disturbance_ : Vec::Constant(k, disturbance(t));
+  if (disturbance.none())
+    row(recording.d, k).setZero();
+  else
+    row(recording.d, k).setConstant(disturbance(t));
   if (friction) {
     friction->torque(eta, friction_now_);
     row(recording.friction, k) = friction_now_;

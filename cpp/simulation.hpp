@@ -18,7 +18,7 @@ struct Plant {
   const Robot *robot = nullptr;
   Reduction reduction;
   RobotDataPtr data;
-  Mat M, Mt;
+  Mat M, MS, Mt;  // M, M S, S^T M S
   Vec nle, Ct, rhs;
   Eigen::LLT<Mat> llt;
 
@@ -64,7 +64,7 @@ public:
   Status advance(double budget);
 
 private:
-  Vec held_, commanded_, no_disturbance_, friction_now_, stage_torque_;
+  Vec held_, commanded_, friction_now_, stage_torque_;
   Vec k1_, k2_, k3_, k4_, z_, q_stage_, eta_stage_;  // RKMK4 scratch
   ControlStep step_;
   void rkmk4(double t, double h);
