@@ -16,6 +16,45 @@ Vec Reduction::joint_positions(const Vec &q) const {
   return out;
 }
 
+void Reduction::prepare() {
+  columns.assign(k(), {});
+  for (int j = 0; j < k(); ++j)
+    for (int a = 0; a < S.rows(); ++a)
+      if (S(a, j) != 0.0) columns[j].emplace_back(a, S(a, j));
+}
+
+void Reduction::velocity(const Vec &eta, Vec &v) const {
+  v.setZero(S.rows());
+  for (int j = 0; j < k(); ++j)
+    for (const auto &[a, s] : columns[j]) v[a] += s * eta[j];
+}
+
+void Reduction::reduce(const Mat &M, const Vec &b, Mat &Mt, Vec &Ct) const {
+  const int n = k();
+  Mt.resize(n, n);
+  Ct.resize(n);
+  for (int i = 0; i < n; ++i) {
+    double c = 0.0;
+    for (const auto &[a, sa] : columns[i]) c += sa * b[a];
+    Ct[i] = c;
+    for (int j = i; j < n; ++j) {
+      double m = 0.0;
+      for (const auto &[a, sa] : columns[i])
+        for (const auto &[bb, sb] : columns[j]) m += sa * M(a, bb) * sb;
+      Mt(i, j) = Mt(j, i) = m;
+    }
+  }
+}
+
+void Reduction::project(const Vec &x, Vec &out) const {
+  out.resize(k());
+  for (int j = 0; j < k(); ++j) {
+    double c = 0.0;
+    for (const auto &[a, s] : columns[j]) c += s * x[a];
+    out[j] = c;
+  }
+}
+
 Vec Reduction::configuration(const Vec3 &pose, const Vec &angles) const {
   Vec q = q_neutral;
   q[0] = pose[0], q[1] = pose[1], q[2] = std::cos(pose[2]), q[3] = std::sin(pose[2]);
@@ -64,7 +103,7 @@ Eigen::Vector2d solve2(const Eigen::Matrix2d &A, const Eigen::Vector2d &b) {
 double Outputs::evaluate(const Robot &robot, RobotData &data, const Reduction &reduction, const Vec &q,
                          const Vec &eta, bool check, OutputState &out, EndEffectorMotion &m) const {
   Vec &v = out.v;
-  v.noalias() = reduction.S.lazyProduct(eta);
+  reduction.velocity(eta, v);
   robot.end_effector_motion(data, q, v, m);
   const double x0 = q[0], y0 = q[1], c = q[2], s = q[3];
   const double vx = v[0], vy = v[1], w = v[2];
@@ -145,9 +184,9 @@ void Observer::filter(const Vec &lumped) {
 const Vec &Observer::update(const Robot &robot, RobotData &data, const Reduction &reduction, const Vec &q,
                             const Vec &eta, const Mat &M, const Vec &C, const Vec &tau_previous) {
   if (momentum) {  // p' = tau + d + S^T (C^T v - g)
-    v.noalias() = reduction.S.lazyProduct(eta);
+    reduction.velocity(eta, v);
     robot.momentum_drift(data, q, v, drift);
-    half_beta.noalias() = reduction.S.transpose().lazyProduct(drift);
+    reduction.project(drift, half_beta);
     half_beta *= 0.5;
     scaled_p.noalias() = M.lazyProduct(eta);
     scaled_p *= inv_dt;
@@ -190,11 +229,9 @@ void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &st
   arm_reference(t, outputs.p2, yd.data() + 2, yd_dot.data() + 2, yd_ddot.data() + 2);
   zeta = yd_ddot - kd.cwiseProduct(out.ydot - yd_dot) - kp.cwiseProduct(out.y - yd);  // eq. 18
 
-  v.noalias() = reduction.S.lazyProduct(eta);
+  reduction.velocity(eta, v);
   robot->mass_and_bias(*data, q, v, M, nle);
-  MS.noalias() = M.lazyProduct(reduction.S);
-  Mt.noalias() = reduction.S.transpose().lazyProduct(MS);
-  Ct.noalias() = reduction.S.transpose().lazyProduct(nle);
+  reduction.reduce(M, nle, Mt, Ct);
   rhs = zeta - out.phidot_eta;
   if (square) {  // eqs. 16-17, block by block
     u.head<2>() = solve2(out.Phi_v, rhs.head<2>());

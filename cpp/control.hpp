@@ -3,6 +3,8 @@
 #pragma once
 
 #include <memory>
+#include <utility>
+#include <vector>
 
 #include "robot.hpp"
 #include "signals.hpp"
@@ -17,6 +19,15 @@ struct Reduction {
   Vec q_neutral;                // Pinocchio's neutral configuration (nq,)
 
   int k() const { return static_cast<int>(S.cols()); }
+  /// Precomputes the nonzeros of S (call once S is set).
+  void prepare();
+  /// v = S eta (nv,).
+  void velocity(const Vec &eta, Vec &v) const;
+  /// M~ = S^T M S (k, k) and C~ = S^T b (k,) (eq. 4), from S's few nonzeros.
+  void reduce(const Mat &M, const Vec &b, Mat &Mt, Vec &Ct) const;
+  /// S^T x (k,).
+  void project(const Vec &x, Vec &out) const;
+  std::vector<std::vector<std::pair<int, double>>> columns;  // per column of S: (row, value)
   /// Actuated joint angles (k,), continuous joints in (-pi, pi].
   Vec joint_positions(const Vec &q) const;
   /// q from the base pose (x, y, phi) and the actuated joint angles.
@@ -100,7 +111,7 @@ struct Controller {
   // scratch
   OutputState out;
   EndEffectorMotion motion;
-  Mat M, MS, Mt;
+  Mat M, Mt;
   Vec nle, Ct, v, yd, yd_dot, yd_ddot, zeta, rhs, u;
 
   void start();  // allocate the Data and scratch once the robot is set

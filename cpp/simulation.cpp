@@ -1,7 +1,6 @@
 // The closed loop; see simulation.hpp.
 #include "simulation.hpp"
 
-#include <Eigen/Cholesky>
 #include <chrono>
 #include <cmath>
 
@@ -9,15 +8,33 @@ namespace mobman {
 
 void Plant::derivative(const Vec &q, const Vec &eta, const Vec &torque, Vec &out) {
   const int nv = static_cast<int>(reduction.S.rows()), k = reduction.k();
-  out.resize(nv + k);
-  out.head(nv).noalias() = reduction.S.lazyProduct(eta);
-  robot->mass_and_bias(*data, q, out.head(nv), M, nle);
-  MS.noalias() = M.lazyProduct(reduction.S);
-  Mt.noalias() = reduction.S.transpose().lazyProduct(MS);
-  Ct.noalias() = reduction.S.transpose().lazyProduct(nle);
+  reduction.velocity(eta, v);
+  robot->mass_and_bias(*data, q, v, M, nle);
+  reduction.reduce(M, nle, Mt, Ct);
+  // etadot = M~^-1 (torque - C~): Cholesky in place (M~ is small and positive definite)
   rhs = torque - Ct;
-  llt.compute(Mt);
-  out.tail(k) = llt.solve(rhs);
+  for (int j = 0; j < k; ++j) {
+    double d = Mt(j, j);
+    for (int p = 0; p < j; ++p) d -= Mt(j, p) * Mt(j, p);
+    d = std::sqrt(d);
+    Mt(j, j) = d;
+    for (int i = j + 1; i < k; ++i) {
+      double x = Mt(i, j);
+      for (int p = 0; p < j; ++p) x -= Mt(i, p) * Mt(j, p);
+      Mt(i, j) = x / d;
+    }
+  }
+  for (int i = 0; i < k; ++i) {  // L y = rhs
+    for (int p = 0; p < i; ++p) rhs[i] -= Mt(i, p) * rhs[p];
+    rhs[i] /= Mt(i, i);
+  }
+  for (int i = k - 1; i >= 0; --i) {  // L^T x = y
+    for (int p = i + 1; p < k; ++p) rhs[i] -= Mt(p, i) * rhs[p];
+    rhs[i] /= Mt(i, i);
+  }
+  out.resize(nv + k);
+  out.head(nv) = v;
+  out.tail(k) = rhs;
 }
 
 void se2_pull_back(const Vec &step, Vec &v) {
@@ -79,6 +96,8 @@ void Simulation::start(const Vec &q0, const Vec &eta0) {
   q = q0, eta = eta0;
   const int k = plant.reduction.k();
   plant.data = plant.robot->make_data();
+  plant.reduction.prepare();
+  controller.reduction.prepare();
   recorder_data = plant.robot->make_data();
   controller.start();
   held_ = friction_now_ = Vec::Zero(k);

@@ -3,7 +3,6 @@
 // friction, written into the caller's arrays (mobman_pin/simulator.py).
 #pragma once
 
-#include <Eigen/Cholesky>
 #include <memory>
 #include <string>
 
@@ -18,9 +17,8 @@ struct Plant {
   const Robot *robot = nullptr;
   Reduction reduction;
   RobotDataPtr data;
-  Mat M, MS, Mt;  // M, M S, S^T M S
-  Vec nle, Ct, rhs;
-  Eigen::LLT<Mat> llt;
+  Mat M, Mt;  // M, S^T M S
+  Vec v, nle, Ct, rhs;
 
   /// [v = S eta (nv,), etadot (k,)] stacked.
   void derivative(const Vec &q, const Vec &eta, const Vec &torque, Vec &out);
