@@ -259,7 +259,7 @@ nb::dict time_calls(const Robot &r, const Vec &q, const Vec &v, int repeats) {
   };
   nb::dict result;
   result["mass_and_bias"] = time([&] { r.mass_and_bias(*data, q, v, M, b); sink = sink + M(0, 0); });
-  result["momentum_drift"] = time([&] { r.momentum_drift(*data, q, v, drift); sink = sink + drift[0]; });
+  result["mass_bias_and_drift"] = time([&] { r.mass_bias_and_drift(*data, q, v, M, b, drift); sink = sink + drift[0]; });
   result["end_effector_motion"] = time([&] { r.end_effector_motion(*data, q, v, motion); sink = sink + motion.position[0]; });
   result["end_effector_position"] = time([&] { sink = sink + r.end_effector_position(*data, q)[0]; });
   result["integrate"] = time([&] { r.integrate(q, v, out); sink = sink + out[0]; });

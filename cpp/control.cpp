@@ -181,11 +181,9 @@ void Observer::filter(const Vec &lumped) {
   }
 }
 
-const Vec &Observer::update(const Robot &robot, RobotData &data, const Reduction &reduction, const Vec &q,
-                            const Vec &eta, const Mat &M, const Vec &C, const Vec &tau_previous) {
+const Vec &Observer::update(const Reduction &reduction, const Vec &eta, const Mat &M, const Vec &C,
+                            const Vec &drift, const Vec &tau_previous) {
   if (momentum) {  // p' = tau + d + S^T (C^T v - g)
-    reduction.velocity(eta, v);
-    robot.momentum_drift(data, q, v, drift);
     reduction.project(drift, half_beta);
     half_beta *= 0.5;
     scaled_p.noalias() = M.lazyProduct(eta);
@@ -212,7 +210,6 @@ const Vec &Observer::update(const Robot &robot, RobotData &data, const Reduction
 void Controller::start() {
   data = robot->make_data();
   output_data = robot->make_data();
-  observer_data = robot->make_data();
   tau_previous = Vec::Zero(reduction.k());
   damped_samples = 0;
 }
@@ -230,7 +227,10 @@ void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &st
   zeta = yd_ddot - kd.cwiseProduct(out.ydot - yd_dot) - kp.cwiseProduct(out.y - yd);  // eq. 18
 
   reduction.velocity(eta, v);
-  robot->mass_and_bias(*data, q, v, M, nle);
+  if (observer && observer->momentum)  // the observer's C^T v - g from the same Coriolis matrix
+    robot->mass_bias_and_drift(*data, q, v, M, nle, drift);
+  else
+    robot->mass_and_bias(*data, q, v, M, nle);
   reduction.reduce(M, nle, Mt, Ct);
   rhs = zeta - out.phidot_eta;
   if (square) {  // eqs. 16-17, block by block
@@ -266,7 +266,7 @@ void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &st
   step.tau.noalias() = Mt.lazyProduct(u);
   step.tau += Ct;
   if (observer) {
-    step.d_hat = observer->update(*robot, *observer_data, reduction, q, eta, Mt, Ct, tau_previous);
+    step.d_hat = observer->update(reduction, eta, Mt, Ct, drift, tau_previous);
     step.tau -= step.d_hat;
   }
   tau_previous = step.tau;

@@ -73,11 +73,12 @@ struct Observer {
   double inv_dt = 1e3;
   Vec estimate, first_stage, previous_momentum_term, previous_eta;
   bool has_previous = false;
-  Vec v, drift, half_beta, scaled_p, lumped;  // scratch
+  Vec half_beta, scaled_p, lumped;  // scratch
 
   void filter(const Vec &lumped);
-  const Vec &update(const Robot &robot, RobotData &data, const Reduction &reduction, const Vec &q,
-                    const Vec &eta, const Mat &M, const Vec &C, const Vec &tau_previous);
+  /// The new estimate; `drift` is C^T v - g (nv,) at this state (the momentum form's).
+  const Vec &update(const Reduction &reduction, const Vec &eta, const Mat &M, const Vec &C, const Vec &drift,
+                    const Vec &tau_previous);
 };
 
 /// The redundant arm's posture and limits (mobman_pin/controller.py, Redundancy).
@@ -106,13 +107,13 @@ struct Controller {
   std::unique_ptr<Observer> observer;  // null: PD
   bool observe_applied = true;         // the observer uses the applied torque
   long damped_samples = 0;
-  RobotDataPtr data, output_data, observer_data;
+  RobotDataPtr data, output_data;
   Vec tau_previous;
   // scratch
   OutputState out;
   EndEffectorMotion motion;
   Mat M, Mt;
-  Vec nle, Ct, v, yd, yd_dot, yd_ddot, zeta, rhs, u;
+  Vec nle, drift, Ct, v, yd, yd_dot, yd_ddot, zeta, rhs, u;
 
   void start();  // allocate the Data and scratch once the robot is set
   void compute(double t, const Vec &q, const Vec &eta, ControlStep &step);

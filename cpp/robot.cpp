@@ -149,12 +149,18 @@ void Robot::mass_and_bias(RobotData &d, const Vec &q, const VecRef &v, Mat &M, V
   b = pinocchio::nonLinearEffects(model, d.data, q, v);
 }
 
-void Robot::momentum_drift(RobotData &d, const Vec &q, const VecRef &v, Vec &out) const {
+void Robot::mass_bias_and_drift(RobotData &d, const Vec &q, const VecRef &v, Mat &M, Vec &b, Vec &drift) const {
   const Model &model = impl_->model;
+  pinocchio::crba(model, d.data, q);
+  d.data.M.triangularView<Eigen::StrictlyLower>() = d.data.M.transpose().triangularView<Eigen::StrictlyLower>();
+  M = d.data.M;
   const Mat &C = pinocchio::computeCoriolisMatrix(model, d.data, q, v);
-  out.resize(model.nv);
-  out.noalias() = C.transpose().lazyProduct(v);
-  out -= pinocchio::computeGeneralizedGravity(model, d.data, q);
+  const Vec &g = pinocchio::computeGeneralizedGravity(model, d.data, q);
+  b.resize(model.nv), drift.resize(model.nv);
+  b.noalias() = C.lazyProduct(v);
+  b += g;
+  drift.noalias() = C.transpose().lazyProduct(v);
+  drift -= g;
 }
 
 void Robot::end_effector_motion(RobotData &d, const Vec &q, const VecRef &v, EndEffectorMotion &out) const {

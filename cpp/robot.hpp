@@ -69,8 +69,10 @@ public:
 
   /// M(q) (nv, nv, symmetric) by CRBA and b = C(q, v) v + g(q) by RNEA.
   void mass_and_bias(RobotData &data, const Vec &q, const VecRef &v, Mat &M, Vec &b) const;
-  /// C(q, v)^T v - g(q) (nv,): the generalized momentum's drift.
-  void momentum_drift(RobotData &data, const Vec &q, const VecRef &v, Vec &out) const;
+  /// M, b = C(q, v) v + g(q) and the momentum drift C(q, v)^T v - g(q), all
+  /// from CRBA, the Coriolis matrix and gravity (one pass fewer than
+  /// CRBA + RNEA + the Coriolis matrix: b is formed from C and g).
+  void mass_bias_and_drift(RobotData &data, const Vec &q, const VecRef &v, Mat &M, Vec &b, Vec &drift) const;
   /// The end effector's placement, Jacobian, velocity and acceleration at zero
   /// joint acceleration.
   void end_effector_motion(RobotData &data, const Vec &q, const VecRef &v, EndEffectorMotion &out) const;

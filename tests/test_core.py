@@ -70,16 +70,29 @@ def assert_same(a, b, upto=None, tolerance=TOLERANCE):
     assert max(worst.values()) < tolerance, worst
 
 
+def printed(result, window):
+    """The digits `mobman reproduce` prints for a run (errors in mm, torques in N m)."""
+    m = tracking_metrics(result, window)
+    return ([f"{1e3 * v:.3f}" for v in (m.max_abs_ex, m.max_abs_ey, m.rms_ex, m.rms_ey, m.max_abs_ez, m.rms_ez)]
+            + [f"{v:.2f}" for v in m.peak_tau] + [f"{v:.1f}" for v in m.peak_tau_all] + [f"{m.torque_noise:.3f}"])
+
+
 @pytest.mark.parametrize("form", ["off", "momentum", "literal"])
 @pytest.mark.parametrize("name", ["paper_vibratory", "paper_impact"])
-def test_the_paper_runs_agree(name, form):
+def test_the_paper_runs_agree_and_print_the_same_table(name, form):
     if form == "off" and name == "paper_impact":
         pytest.skip("PD is the same code path as in paper_vibratory; saves 4 s")
-    assert_same(*both(name, [f"observer.form={form}"]))
+    python, compiled = both(name, [f"observer.form={form}"])
+    assert_same(python, compiled)
+    window = load_scenario(paper_scenario(name)).timing.window_start
+    assert printed(python, window) == printed(compiled, window)
 
 
-def test_tiago_agrees():
-    assert_same(*both("tiago_circle"))
+def test_tiago_agrees_and_prints_the_same_table():
+    python, compiled = both("tiago_circle")
+    assert_same(python, compiled)
+    window = load_scenario(paper_scenario("tiago_circle")).timing.window_start
+    assert printed(python, window) == printed(compiled, window)
 
 
 @pytest.mark.parametrize("name", ["physical_impact", "physical_combined"])
