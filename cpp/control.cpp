@@ -242,26 +242,34 @@ void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &st
   } else {  // the dynamically consistent inverse, a posture in the null space
     const bool damped = exceeds_condition(out.Phi_r, redundancy.singular_condition);
     damped_samples += damped;
-    Mat Phi = Mat::Zero(p, k);
+    Phi.setZero(p, k);
     Phi.topLeftCorner<2, 2>() = out.Phi_v;
     Phi.bottomRightCorner(outputs.p2, n_arm) = out.Phi_r;
     const double damping = damped ? redundancy.damping : 0.0;
-    const Mat Minv_PhiT = Mt.partialPivLu().solve(Phi.transpose());
-    Mat A = Phi * Minv_PhiT;
+    llt_M.compute(Mt);  // M~ and A are symmetric positive definite
+    Minv_PhiT = llt_M.solve(Phi.transpose());
+    A.noalias() = Phi.lazyProduct(Minv_PhiT);
     if (damping != 0.0) A.diagonal().array() += damping * damping * A.trace() / p;
-    Mat Phi_sharp = A.partialPivLu().solve(Minv_PhiT.transpose()).transpose();
-    if (damping == 0.0) Phi_sharp = Phi_sharp * (2.0 * Mat::Identity(p, p) - Phi * Phi_sharp);
-    const Mat N = Mat::Identity(k, k) - Phi_sharp * Phi;
+    llt_A.compute(A);
+    Phi_sharp = llt_A.solve(Minv_PhiT.transpose()).transpose();
+    if (damping == 0.0) {  // one Newton step on Phi Phi# = I
+      residual.noalias() = -Phi.lazyProduct(Phi_sharp);
+      residual.diagonal().array() += 2.0;
+      Phi_sharp = Phi_sharp.lazyProduct(residual).eval();
+    }
+    N.noalias() = -Phi_sharp.lazyProduct(Phi);
+    N.diagonal().array() += 1.0;
     // u0: a PD toward the posture plus the push back from the limits
     const Vec theta = reduction.joint_positions(q).tail(n_arm);
-    Vec u0 = Vec::Zero(k);
+    u0.setZero(k);
     for (int i = 0; i < n_arm; ++i) {
       double arm = redundancy.posture_kp * (redundancy.posture[i] - theta[i]) - redundancy.posture_kd * eta[2 + i];
       arm += redundancy.limit_gain * (std::max(redundancy.limit_low[i] - theta[i], 0.0) -
                                       std::max(theta[i] - redundancy.limit_high[i], 0.0));
       u0[2 + i] = arm;
     }
-    u = Phi_sharp * rhs + N * u0;
+    u.noalias() = Phi_sharp.lazyProduct(rhs);
+    u.noalias() += N.lazyProduct(u0);
   }
   step.tau.noalias() = Mt.lazyProduct(u);
   step.tau += Ct;

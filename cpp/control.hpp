@@ -2,6 +2,7 @@
 // (mobman_pin/outputs.py, controller.py, observer.py; eqs. 12-24).
 #pragma once
 
+#include <Eigen/Cholesky>
 #include <memory>
 #include <utility>
 #include <vector>
@@ -113,6 +114,9 @@ struct Controller {
   OutputState out;
   EndEffectorMotion motion;
   Mat M, Mt;
+  Mat Phi, Minv_PhiT, A, Phi_sharp, residual, N;  // the redundant arm's inverse
+  Eigen::LLT<Mat> llt_M, llt_A;
+  Vec u0;
   Vec nle, drift, Ct, v, yd, yd_dot, yd_ddot, zeta, rhs, u;
 
   void start();  // allocate the Data and scratch once the robot is set
