@@ -22,42 +22,30 @@ namespace mobman {
 
 template<typename Scalar, int Options> struct Joints;
 
+// The joint types, once for the models and once for their data (KIND: Model or Data).
+#define MOBMAN_JOINT_TYPES(KIND)                                            \
+  pinocchio::Joint##KIND##RevoluteTpl<Scalar, Options, 0>,                  \
+    pinocchio::Joint##KIND##RevoluteTpl<Scalar, Options, 1>,                \
+    pinocchio::Joint##KIND##RevoluteTpl<Scalar, Options, 2>,                \
+    pinocchio::Joint##KIND##PlanarTpl<Scalar, Options>,                     \
+    pinocchio::Joint##KIND##RevoluteUnalignedTpl<Scalar, Options>,          \
+    pinocchio::Joint##KIND##PrismaticTpl<Scalar, Options, 0>,               \
+    pinocchio::Joint##KIND##PrismaticTpl<Scalar, Options, 1>,               \
+    pinocchio::Joint##KIND##PrismaticTpl<Scalar, Options, 2>,               \
+    pinocchio::Joint##KIND##PrismaticUnalignedTpl<Scalar, Options>,         \
+    pinocchio::Joint##KIND##RevoluteUnboundedTpl<Scalar, Options, 0>,       \
+    pinocchio::Joint##KIND##RevoluteUnboundedTpl<Scalar, Options, 1>,       \
+    pinocchio::Joint##KIND##RevoluteUnboundedTpl<Scalar, Options, 2>,       \
+    pinocchio::Joint##KIND##RevoluteUnboundedUnalignedTpl<Scalar, Options>, \
+    boost::recursive_wrapper<pinocchio::Joint##KIND##MimicTpl<Scalar, Options, Joints>>
+
 template<typename _Scalar, int _Options> struct Joints {
   typedef _Scalar Scalar;
   static constexpr int Options = _Options;
-  typedef boost::variant<
-    pinocchio::JointModelRevoluteTpl<Scalar, Options, 0>,
-    pinocchio::JointModelRevoluteTpl<Scalar, Options, 1>,
-    pinocchio::JointModelRevoluteTpl<Scalar, Options, 2>,
-    pinocchio::JointModelPlanarTpl<Scalar, Options>,
-    pinocchio::JointModelRevoluteUnalignedTpl<Scalar, Options>,
-    pinocchio::JointModelPrismaticTpl<Scalar, Options, 0>,
-    pinocchio::JointModelPrismaticTpl<Scalar, Options, 1>,
-    pinocchio::JointModelPrismaticTpl<Scalar, Options, 2>,
-    pinocchio::JointModelPrismaticUnalignedTpl<Scalar, Options>,
-    pinocchio::JointModelRevoluteUnboundedTpl<Scalar, Options, 0>,
-    pinocchio::JointModelRevoluteUnboundedTpl<Scalar, Options, 1>,
-    pinocchio::JointModelRevoluteUnboundedTpl<Scalar, Options, 2>,
-    pinocchio::JointModelRevoluteUnboundedUnalignedTpl<Scalar, Options>,
-    boost::recursive_wrapper<pinocchio::JointModelMimicTpl<Scalar, Options, Joints>>>
-    JointModelVariant;
-  typedef boost::variant<
-    pinocchio::JointDataRevoluteTpl<Scalar, Options, 0>,
-    pinocchio::JointDataRevoluteTpl<Scalar, Options, 1>,
-    pinocchio::JointDataRevoluteTpl<Scalar, Options, 2>,
-    pinocchio::JointDataPlanarTpl<Scalar, Options>,
-    pinocchio::JointDataRevoluteUnalignedTpl<Scalar, Options>,
-    pinocchio::JointDataPrismaticTpl<Scalar, Options, 0>,
-    pinocchio::JointDataPrismaticTpl<Scalar, Options, 1>,
-    pinocchio::JointDataPrismaticTpl<Scalar, Options, 2>,
-    pinocchio::JointDataPrismaticUnalignedTpl<Scalar, Options>,
-    pinocchio::JointDataRevoluteUnboundedTpl<Scalar, Options, 0>,
-    pinocchio::JointDataRevoluteUnboundedTpl<Scalar, Options, 1>,
-    pinocchio::JointDataRevoluteUnboundedTpl<Scalar, Options, 2>,
-    pinocchio::JointDataRevoluteUnboundedUnalignedTpl<Scalar, Options>,
-    boost::recursive_wrapper<pinocchio::JointDataMimicTpl<Scalar, Options, Joints>>>
-    JointDataVariant;
+  typedef boost::variant<MOBMAN_JOINT_TYPES(Model)> JointModelVariant;
+  typedef boost::variant<MOBMAN_JOINT_TYPES(Data)> JointDataVariant;
 };
+#undef MOBMAN_JOINT_TYPES
 
 using Model = pinocchio::ModelTpl<double, 0, Joints>;
 using Data = pinocchio::DataTpl<double, 0, Joints>;

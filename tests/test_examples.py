@@ -9,7 +9,7 @@ import pytest
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
-@pytest.mark.parametrize("name", ["reduced_model.py", "python_api.py", "own_robot.py"])
+@pytest.mark.parametrize("name", ["reduced_model.py", "python_api.py", "own_robot.py", "compiled_core.py"])
 def test_example_runs(name, tmp_path):
     done = subprocess.run([sys.executable, str(EXAMPLES / name)], cwd=tmp_path, capture_output=True,
                           text=True, timeout=300)
