@@ -40,6 +40,8 @@ foreach(source IN LISTS MOBMAN_CORE_SOURCES)
   string(APPEND MOBMAN_DIGEST_TEXT "${name} ${hash}\n")
 endforeach()
 string(SHA256 MOBMAN_SOURCE_DIGEST "${MOBMAN_DIGEST_TEXT}")
+# an edited source re-runs this configure step, so the digest follows the sources
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${MOBMAN_CORE_SOURCES})
 
 # Pinocchio's one translation unit, apart, so that it compiles beside the others.
 add_library(mobman_robot OBJECT cpp/robot.cpp)

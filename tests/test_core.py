@@ -77,11 +77,10 @@ def printed(result, window):
             + [f"{v:.2f}" for v in m.peak_tau] + [f"{v:.1f}" for v in m.peak_tau_all] + [f"{m.torque_noise:.3f}"])
 
 
-@pytest.mark.parametrize("form", ["off", "momentum", "literal"])
-@pytest.mark.parametrize("name", ["paper_vibratory", "paper_impact"])
+@pytest.mark.parametrize("name, form", [("paper_vibratory", "off"), ("paper_vibratory", "momentum"),
+                                        ("paper_vibratory", "literal"), ("paper_impact", "momentum"),
+                                        ("paper_impact", "literal")])  # PD once: the same path on both
 def test_the_paper_runs_agree_and_print_the_same_table(name, form):
-    if form == "off" and name == "paper_impact":
-        pytest.skip("PD is the same code path as in paper_vibratory; saves 4 s")
     python, compiled = both(name, [f"observer.form={form}"])
     assert_same(python, compiled)
     window = load_scenario(paper_scenario(name)).timing.window_start
@@ -149,6 +148,27 @@ def test_a_divergence_stops_both_at_the_same_sample_with_the_same_error():
     assert python.result.partial and compiled.result.partial
     assert len(python.result) == len(compiled.result) > 0
     assert compiled.result.backend == "compiled"
+
+
+@pytest.mark.parametrize("bad", [
+    {"q0": "wrong length"}, {"q0": "unnormalized"}, {"eta0": [np.nan, 0.0, 0.0, 0.0]}, {"duration": -1.0},
+    {"duration": float("inf")}, {"dt_control": 1e-3, "dt_plant": 3e-4}, {"dt_control": 0.0},
+    {"disturbance": lambda t: [1.0, 2.0]},
+])
+def test_bad_input_is_refused_the_same_way_before_the_core_runs(bad):
+    bad = dict(bad)
+    setup = build(load_scenario(paper_scenario("paper_impact"), ["duration=0.1"]))
+    q0 = {"wrong length": setup.q0[:-1], "unnormalized": 1.1 * setup.q0}.get(bad.pop("q0", None), setup.q0)
+    eta0 = bad.pop("eta0", setup.eta0)
+    duration = bad.pop("duration", 0.1)
+    options = {"disturbance": setup.disturbance, **bad}
+    messages = {}
+    for backend in ("python", "compiled"):
+        with pytest.raises(Exception) as info:
+            simulate(setup.plant, q0, eta0, duration, setup.controller, backend=backend, **options)
+        messages[backend] = (type(info.value), str(info.value))
+    assert messages["python"] == messages["compiled"]
+    assert messages["python"][0].__module__ == "mobman_pin.exceptions"
 
 
 def test_compiled_refuses_what_it_does_not_implement(robot):
