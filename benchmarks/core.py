@@ -30,11 +30,11 @@ from mobman_pin.simulator import simulate  # noqa: E402
 from run import RESULTS, machine  # noqa: E402
 
 #: Pinocchio calls per closed-loop step with the momentum observer: the
-#: plant's four RKMK4 stages (CRBA + RNEA), the controller's CRBA, Coriolis
-#: matrix and gravity (which give C~ and the observer's drift), its outputs'
-#: kinematics, the recorder's end effector, four integrations.
-CALLS_PER_STEP = {"mass_and_bias": 4, "mass_bias_and_drift": 1, "end_effector_motion": 1,
-                  "end_effector_position": 1, "integrate": 4}
+#: plant's four RKMK4 stages and the controller's M~ and C~ (CRBA + RNEA),
+#: the outputs' kinematics with the observer's drift, the recorder's end
+#: effector, four integrations.
+CALLS_PER_STEP = {"mass_and_bias": 5, "end_effector_motion_and_drift": 1, "end_effector_position": 1,
+                  "integrate": 4}
 
 
 def per_step(scenario, backend: str, repeat: int) -> tuple[float, float]:

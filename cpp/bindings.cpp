@@ -259,7 +259,10 @@ nb::dict time_calls(const Robot &r, const Vec &q, const Vec &v, int repeats) {
   };
   nb::dict result;
   result["mass_and_bias"] = time([&] { r.mass_and_bias(*data, q, v, M, b); sink = sink + M(0, 0); });
-  result["mass_bias_and_drift"] = time([&] { r.mass_bias_and_drift(*data, q, v, M, b, drift); sink = sink + drift[0]; });
+  result["end_effector_motion_and_drift"] = time([&] {
+    r.end_effector_motion(*data, q, v, motion, &drift);
+    sink = sink + drift[0];
+  });
   result["end_effector_motion"] = time([&] { r.end_effector_motion(*data, q, v, motion); sink = sink + motion.position[0]; });
   result["end_effector_position"] = time([&] { sink = sink + r.end_effector_position(*data, q)[0]; });
   result["integrate"] = time([&] { r.integrate(q, v, out); sink = sink + out[0]; });
@@ -290,6 +293,15 @@ NB_MODULE(_core, m) {
            r.mass_and_bias(*data, q, v, M, b);
            return std::make_pair(M, b);
          })
+    .def("momentum_drift",
+         [](const Robot &r, const Vec &q, const Vec &v) {
+           auto data = r.make_data();
+           EndEffectorMotion motion;
+           Vec drift;
+           r.end_effector_motion(*data, q, v, motion, &drift);
+           return drift;
+         },
+         "q"_a, "v"_a, "C(q, v)^T v - g(q) (nv,), as the observer gets it")
     .def("end_effector_position", [](const Robot &r, const Vec &q) {
       auto data = r.make_data();
       return r.end_effector_position(*data, q);

@@ -101,10 +101,10 @@ Eigen::Vector2d solve2(const Eigen::Matrix2d &A, const Eigen::Vector2d &b) {
 }  // namespace
 
 double Outputs::evaluate(const Robot &robot, RobotData &data, const Reduction &reduction, const Vec &q,
-                         const Vec &eta, bool check, OutputState &out, EndEffectorMotion &m) const {
+                         const Vec &eta, bool check, OutputState &out, EndEffectorMotion &m, Vec *drift) const {
   Vec &v = out.v;
   reduction.velocity(eta, v);
-  robot.end_effector_motion(data, q, v, m);
+  robot.end_effector_motion(data, q, v, m, drift);
   const double x0 = q[0], y0 = q[1], c = q[2], s = q[3];
   const double vx = v[0], vy = v[1], w = v[2];
   const double j00 = point_jacobian_body(0, 0), j01 = point_jacobian_body(0, 1);
@@ -217,7 +217,9 @@ void Controller::start() {
 void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &step) {
   const int k = reduction.k(), n_arm = k - 2, p = outputs.p();
   const bool square = outputs.square(n_arm);
-  step.condition = outputs.evaluate(*robot, *output_data, reduction, q, eta, square, out, motion);
+  const bool momentum = observer && observer->momentum;  // its drift comes with the outputs' kinematics
+  step.condition = outputs.evaluate(*robot, *output_data, reduction, q, eta, square, out, motion,
+                                    momentum ? &drift : nullptr);
   if (step.condition > 0.0) return;
 
   // (yd, yd', yd'') (DecouplingController.desired)
@@ -227,10 +229,7 @@ void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &st
   zeta = yd_ddot - kd.cwiseProduct(out.ydot - yd_dot) - kp.cwiseProduct(out.y - yd);  // eq. 18
 
   reduction.velocity(eta, v);
-  if (observer && observer->momentum)  // the observer's C^T v - g from the same Coriolis matrix
-    robot->mass_bias_and_drift(*data, q, v, M, nle, drift);
-  else
-    robot->mass_and_bias(*data, q, v, M, nle);
+  robot->mass_and_bias(*data, q, v, M, nle);
   reduction.reduce(M, nle, Mt, Ct);
   rhs = zeta - out.phidot_eta;
   if (square) {  // eqs. 16-17, block by block

@@ -60,8 +60,10 @@ struct Outputs {
   bool square(int n_arm) const { return p2 == n_arm; }
   /// Fills `out`; returns cond(Phi_r) if `check` and it is not below
   /// max_condition (a singular configuration), 0 otherwise.
+  /// With `drift`, also C^T v - g (nv,) from the same Pinocchio pass (the observer's).
   double evaluate(const Robot &robot, RobotData &data, const Reduction &reduction, const Vec &q,
-                  const Vec &eta, bool check, OutputState &out, EndEffectorMotion &scratch) const;
+                  const Vec &eta, bool check, OutputState &out, EndEffectorMotion &scratch,
+                  Vec *drift = nullptr) const;
   /// End effector (x, y, z) in the world for the outputs y.
   Vec3 end_effector(const OutputState &state, const Vec &y) const;
 };

@@ -56,6 +56,9 @@ struct RobotData {
   explicit RobotData(const Model &model) : data(model), zero(Vec::Zero(model.nv)) {}
   Data data;
   Vec zero;
+  // momentum_drift's per-body sums (world frame)
+  PINOCCHIO_ALIGNED_STD_VECTOR(pinocchio::Force) momenta, weights;
+  PINOCCHIO_ALIGNED_STD_VECTOR(pinocchio::Motion) velocities;
 };
 
 void RobotDataDeleter::operator()(RobotData *p) const { delete p; }
@@ -137,21 +140,8 @@ void Robot::mass_and_bias(RobotData &d, const Vec &q, const VecRef &v, Mat &M, V
   b = pinocchio::nonLinearEffects(model, d.data, q, v);
 }
 
-void Robot::mass_bias_and_drift(RobotData &d, const Vec &q, const VecRef &v, Mat &M, Vec &b, Vec &drift) const {
-  const Model &model = impl_->model;
-  pinocchio::crba(model, d.data, q);
-  d.data.M.triangularView<Eigen::StrictlyLower>() = d.data.M.transpose().triangularView<Eigen::StrictlyLower>();
-  M = d.data.M;
-  const Mat &C = pinocchio::computeCoriolisMatrix(model, d.data, q, v);
-  const Vec &g = pinocchio::computeGeneralizedGravity(model, d.data, q);
-  b.resize(model.nv), drift.resize(model.nv);
-  b.noalias() = C.lazyProduct(v);
-  b += g;
-  drift.noalias() = C.transpose().lazyProduct(v);
-  drift -= g;
-}
-
-void Robot::end_effector_motion(RobotData &d, const Vec &q, const VecRef &v, EndEffectorMotion &out) const {
+void Robot::end_effector_motion(RobotData &d, const Vec &q, const VecRef &v, EndEffectorMotion &out,
+                                Vec *drift) const {
   const Model &model = impl_->model;
   Data &data = d.data;
   const auto frame = impl_->end_effector;
@@ -168,6 +158,43 @@ void Robot::end_effector_motion(RobotData &d, const Vec &q, const VecRef &v, End
   out.angular_velocity = velocity.angular();
   out.classical_acceleration = pinocchio::getFrameClassicalAcceleration(model, data, frame, LWA).linear();
   out.angular_acceleration = pinocchio::getFrameAcceleration(model, data, frame, LWA).angular();
+  if (drift != nullptr) momentum_drift(d, *drift);
+}
+
+// C(q, v)^T v - g(q) without the Coriolis matrix. With Mdot = C + C^T,
+// C^T v = Mdot v - C v. In the world frame the generalized momentum is
+// p_j = S_j^T H_j, H_j the momentum of joint j's subtree, and
+// p_j' = S_j'^T H_j + S_j^T H_j'; the second term at zero joint acceleration
+// is RNEA's C v, and S_j' = v_j x S_j (S_j fixed in its body), so
+// (C^T v)_j = (v_j x S_j)^T H_j = -S_j^T (v_j x* H_j). Gravity is
+// g_j = S_j^T W_j, W_j the subtree's weight wrench sum of I_i (-a_g). So
+// drift_j = -S_j^T (v_j x* H_j + W_j): one backward sum over the bodies of
+// the forward-kinematics pass (world-frame velocities, data.J = S in the
+// world). tests/test_core.py checks it against pinocchio.computeCoriolisMatrix.
+void Robot::momentum_drift(RobotData &d, Vec &drift) const {
+  const Model &model = impl_->model;
+  Data &data = d.data;
+  const auto n = model.njoints;
+  auto &H = d.momenta, &W = d.weights;
+  auto &V = d.velocities;
+  H.resize(n), W.resize(n), V.resize(n);
+  const pinocchio::Motion up = -model.gravity;
+  for (pinocchio::JointIndex i = 1; i < static_cast<pinocchio::JointIndex>(n); ++i) {
+    const pinocchio::Inertia world = model.inertias[i].se3Action(data.oMi[i]);
+    V[i] = data.oMi[i].act(data.v[i]);
+    H[i] = world * V[i];
+    W[i] = world * up;
+  }
+  for (pinocchio::JointIndex i = n - 1; i > 0; --i) {
+    const auto parent = model.parents[i];
+    if (parent > 0) H[parent] += H[i], W[parent] += W[i];
+  }
+  drift.resize(model.nv);
+  for (pinocchio::JointIndex i = 1; i < static_cast<pinocchio::JointIndex>(n); ++i) {
+    const int iv = model.idx_vs[i], nvi = model.nvs[i];
+    const pinocchio::Force wrench = V[i].cross(H[i]) + W[i];
+    drift.segment(iv, nvi).noalias() = -data.J.middleCols(iv, nvi).transpose() * wrench.toVector();
+  }
 }
 
 Vec3 Robot::end_effector_position(RobotData &d, const Vec &q) const {

@@ -69,19 +69,18 @@ public:
 
   /// M(q) (nv, nv, symmetric) by CRBA and b = C(q, v) v + g(q) by RNEA.
   void mass_and_bias(RobotData &data, const Vec &q, const VecRef &v, Mat &M, Vec &b) const;
-  /// M, b = C(q, v) v + g(q) and the momentum drift C(q, v)^T v - g(q), all
-  /// from CRBA, the Coriolis matrix and gravity (one pass fewer than
-  /// CRBA + RNEA + the Coriolis matrix: b is formed from C and g).
-  void mass_bias_and_drift(RobotData &data, const Vec &q, const VecRef &v, Mat &M, Vec &b, Vec &drift) const;
   /// The end effector's placement, Jacobian, velocity and acceleration at zero
-  /// joint acceleration.
-  void end_effector_motion(RobotData &data, const Vec &q, const VecRef &v, EndEffectorMotion &out) const;
+  /// joint acceleration; with `drift`, also C(q, v)^T v - g(q) (nv,) from the
+  /// same kinematics pass (see robot.cpp: O(n), without the Coriolis matrix).
+  void end_effector_motion(RobotData &data, const Vec &q, const VecRef &v, EndEffectorMotion &out,
+                           Vec *drift = nullptr) const;
   /// The end effector's position in the world [m].
   Vec3 end_effector_position(RobotData &data, const Vec &q) const;
   /// q (+) dv on the configuration manifold.
   void integrate(const Vec &q, const VecRef &dv, Vec &out) const;
 
 private:
+  void momentum_drift(RobotData &data, Vec &drift) const;  // after a kinematics pass with v
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

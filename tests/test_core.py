@@ -41,6 +41,9 @@ if not core.available():
 
 TOLERANCE = 1e-10
 QUANTIZED_TOLERANCE = 1e-8
+#: The friction torque series: its smooth sign has a slope F / w_s = 30 N m s/rad
+#: at rest, which turns eta's 2e-12 differences into 1e-10 of its own scale.
+FRICTION_TOLERANCE = 1e-9
 SERIES = ("q", "eta", "tau", "tau_commanded", "d", "d_hat", "y", "y_des", "ee", "ee_des", "friction",
           "q_measured", "eta_measured")
 
@@ -67,7 +70,9 @@ def assert_same(a, b, upto=None, tolerance=TOLERANCE):
     assert (a.backend, b.backend) == ("python", "compiled")
     assert len(a) == len(b) and a.message == b.message
     worst = relative_differences(a, b, upto)
+    friction = worst.pop("friction", 0.0)
     assert max(worst.values()) < tolerance, worst
+    assert friction < max(tolerance, FRICTION_TOLERANCE), friction
 
 
 def printed(result, window):
@@ -112,6 +117,26 @@ def test_the_physical_robot_agrees_until_a_reading_differs_by_a_count(name):
     a, b = tracking_metrics(python, window).as_dict(), tracking_metrics(compiled, window).as_dict()
     for key in ("rms_norm", "max_abs_ex", "max_abs_ey"):
         assert b[key] == pytest.approx(a[key], rel=0.05), (key, a[key], b[key])
+
+
+@pytest.mark.parametrize("which", ["robot", "tiago"])
+def test_the_observers_drift_without_the_coriolis_matrix_is_pinocchios(which, request):
+    """The core computes C(q, v)^T v - g(q) in O(n) from the outputs'
+    kinematics (cpp/robot.cpp); Pinocchio's Coriolis matrix is the reference,
+    at random states and velocities that need not satisfy the constraints."""
+    import pinocchio as pin
+
+    from conftest import random_state
+
+    robot = request.getfixturevalue(which)
+    compiled, data = core.robot(robot), robot.create_data()
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        q, _ = random_state(robot, rng)
+        v = 2.0 * rng.standard_normal(robot.model.nv)
+        expected = pin.computeCoriolisMatrix(robot.model, data, q, v).T @ v - pin.computeGeneralizedGravity(
+            robot.model, data, q)
+        assert np.allclose(compiled.momentum_drift(q, v), expected, rtol=0, atol=1e-12 * np.abs(expected).max())
 
 
 def test_every_shipped_scenario_is_covered_above():
