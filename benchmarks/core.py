@@ -37,18 +37,26 @@ CALLS_PER_STEP = {"mass_and_bias": 5, "end_effector_motion_and_drift": 1, "end_e
                   "integrate": 4}
 
 
-def per_step(scenario, backend: str, repeat: int) -> tuple[float, float]:
-    """(median us per closed-loop step inside simulate, median s per simulate call)."""
-    walls = []
-    for _ in range(repeat):
-        setup = build(scenario)
-        start = time.perf_counter()
-        result = simulate(setup.plant, setup.q0, setup.eta0, scenario.timing.duration, setup.controller,
-                          disturbance=setup.disturbance, dt_control=scenario.timing.dt_control, backend=backend)
-        walls.append(time.perf_counter() - start)
-        assert result.backend == backend and not result.partial
-    wall = float(np.median(walls))
+def one_run(scenario, backend: str) -> tuple[float, float]:
+    """(us per closed-loop step inside simulate, s for the simulate call) of one run."""
+    setup = build(scenario)
+    start = time.perf_counter()
+    result = simulate(setup.plant, setup.q0, setup.eta0, scenario.timing.duration, setup.controller,
+                      disturbance=setup.disturbance, dt_control=scenario.timing.dt_control, backend=backend)
+    wall = time.perf_counter() - start
+    assert result.backend == backend and not result.partial
     return wall / (len(result) - 1) * 1e6, wall
+
+
+def interleaved(runs: dict, repeat: int) -> dict:
+    """Median (us per step, s per call) of each named (scenario, backend),
+    the runs taken in turn, so that a drifting machine speed affects all alike."""
+    samples = {name: [] for name in runs}
+    for _ in range(repeat):
+        for name, (scenario, backend) in runs.items():
+            samples[name].append(one_run(scenario, backend))
+    return {name: tuple(float(np.median([s[i] for s in values])) for i in (0, 1))
+            for name, values in samples.items()}
 
 
 def pinocchio_floor(scenario) -> tuple[float, dict]:
@@ -72,9 +80,9 @@ def main(argv=None) -> int:
     paper_short = paper.with_overrides(["duration=2"])
     tiago = load_scenario(paper_scenario("tiago_circle"), ["duration=2" if args.quick else "duration=10"])
 
-    compiled_us, paper_wall = per_step(paper, "compiled", repeat)
-    python_us, _ = per_step(paper_short, "python", max(1, repeat // 2))
-    tiago_us, _ = per_step(tiago, "compiled", repeat)
+    medians = interleaved({"compiled": (paper, "compiled"), "python": (paper_short, "python"),
+                           "tiago": (tiago, "compiled")}, repeat)
+    (compiled_us, paper_wall), (python_us, _), (tiago_us, _) = (medians[n] for n in ("compiled", "python", "tiago"))
     floor_us, calls = pinocchio_floor(paper)
     tiago_floor_us, _ = pinocchio_floor(tiago)
     rows = [
