@@ -1,6 +1,7 @@
 """The command line: exit codes, messages, partial results, atomic outputs."""
 
 import json
+import os
 import re
 import signal
 import subprocess
@@ -138,8 +139,10 @@ def interrupt_when_busy(proc, signum=signal.SIGINT):
 def test_a_signal_saves_a_partial_result(tmp_path, signum, status):
     long = write(tmp_path, SHORT.replace("duration = 0.5", "duration = 600.0"))
     out = tmp_path / "runs"
-    proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "simulate", str(long), "--out", str(out), "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # the Python loop: its 600 s run is surely underway when the signal lands
+    # (tests/test_core.py interrupts compiled runs)
+    proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "simulate", str(long), "--out", str(out), "--quiet",
+                             "--backend", "python"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     _, err = interrupt_when_busy(proc, signum)
     assert proc.returncode == status, err
     assert "partial result saved to" in err
@@ -154,7 +157,8 @@ def test_sigterm_stops_reproduce_and_keeps_the_partial_run(tmp_path):
     out = tmp_path / "results"
     proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "reproduce", "--out", str(out), "--quiet",
                              "--no-html", "--set", "duration=600"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "MOBMAN_PIN_CORE": "off"})  # the Python loop, surely underway
     _, err = interrupt_when_busy(proc, signal.SIGTERM)
     assert proc.returncode == 143, err
     assert SimulationResult.load(out / "runs" / "vibratory_pd_partial.npz").partial
@@ -167,8 +171,8 @@ def test_a_second_signal_while_saving_loses_nothing(tmp_path):
     message that says so comes after it is on disk."""
     long = write(tmp_path, SHORT.replace("duration = 0.5", "duration = 600.0"))
     out = tmp_path / "runs"
-    proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "simulate", str(long), "--out", str(out), "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "simulate", str(long), "--out", str(out), "--quiet",
+                             "--backend", "python"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     signal_when_busy(proc, signal.SIGINT, cpu=6.0)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and proc.poll() is None and not list(out.glob(".short_partial.npz.*")):
