@@ -20,7 +20,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
@@ -227,23 +226,29 @@ def test_without_the_core_auto_runs_python_and_compiled_is_refused(python_only):
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_stops_a_compiled_run_within_a_tenth_of_a_second(signum):
-    scenario = load_scenario(paper_scenario("paper_impact"), ["duration=2000"])  # about 25 s compiled
-    sent = {}
+    """From the signal, sent by another process, to simulate's return with
+    the partial result (the metrics run() computes afterwards are not part
+    of stopping). The sender prints when it sent (the same clock here)."""
+    scenario = load_scenario(paper_scenario("paper_impact"), ["duration=2000"])  # about 15 s compiled
+    setup = build(scenario)
+    sender = {}
 
-    def send():
-        sent["at"] = time.perf_counter()
-        os.kill(os.getpid(), signum)
+    def progress(t):  # the core is running: the signal comes 0.5 s later
+        if not sender:
+            code = (f"import os, time; time.sleep(0.5); t = time.time(); os.kill({os.getpid()}, {int(signum)}); "
+                    "print(repr(t))")
+            sender["proc"] = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
 
-    timer = threading.Timer(1.0, send)
     with handle_signals():
-        timer.start()
-        result = run(scenario, backend="compiled")
-        stopped = time.perf_counter()
-    timer.join()
+        result = simulate(setup.plant, setup.q0, setup.eta0, scenario.timing.duration, setup.controller,
+                          disturbance=setup.disturbance, backend="compiled", progress=progress)
+        stopped = time.time()
+    out, _ = sender["proc"].communicate(timeout=30)
+    assert sender["proc"].returncode == 0
     assert result.partial and result.message.startswith("interrupted at t = ")
-    assert 0 < len(result) < 2_000_001
+    assert 0 < len(result) < 2_000_001 and result.backend == "compiled"
     assert np.all(np.isfinite(result.q)) and result.t[-1] == pytest.approx((len(result) - 1) * 1e-3)
-    assert stopped - sent["at"] < 0.1, stopped - sent["at"]
+    assert stopped - float(out) < 0.1, stopped - float(out)
 
 
 def test_sigterm_on_the_command_line_keeps_the_partial_compiled_run(tmp_path):
