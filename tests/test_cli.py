@@ -120,6 +120,7 @@ def test_info_prints_the_reduced_model(capsys):
     assert main(["info"]) == 0
     out = capsys.readouterr().out
     assert "M~ = S^T M S" in out and "E~ = identity" in out
+    assert re.search(r"^loop: (compiled core available|python only) \(.+\)$", out, re.M)
 
 
 def test_compare_prints_one_table(tmp_path, capsys):

@@ -119,6 +119,30 @@ def test_the_physical_robot_agrees_until_a_reading_differs_by_a_count(name):
 
 
 @pytest.mark.parametrize("which", ["robot", "tiago"])
+def test_the_rebuilt_cpp_model_is_pinocchios(which, request):
+    """The core's model, rebuilt from the Python model's joints, placements
+    and inertias (mobman_pin/core.py), gives Pinocchio's M, C v + g and end
+    effector at random states; so does a perturbed plant's."""
+    import pinocchio as pin
+
+    from conftest import random_state
+    from mobman_pin.uncertainty import ModelUncertainty
+
+    robot = request.getfixturevalue(which)
+    rng = np.random.default_rng(3)
+    for model_robot in (robot, ModelUncertainty(1.3, 0.7, 0.5).apply(robot)):
+        compiled, data = core.robot(model_robot), model_robot.create_data()
+        for _ in range(10):
+            q, _ = random_state(model_robot, rng)
+            v = rng.standard_normal(model_robot.model.nv)
+            M, b = compiled.mass_and_bias(q, v)
+            np.testing.assert_allclose(M, pin.crba(model_robot.model, data, q), rtol=0, atol=1e-12)
+            np.testing.assert_allclose(b, pin.nonLinearEffects(model_robot.model, data, q, v), rtol=0, atol=1e-10)
+            np.testing.assert_allclose(compiled.end_effector_position(q), model_robot.end_effector_position(q),
+                                       rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("which", ["robot", "tiago"])
 def test_the_observers_drift_without_the_coriolis_matrix_is_pinocchios(which, request):
     """The core computes C(q, v)^T v - g(q) in O(n) from the outputs'
     kinematics (cpp/robot.cpp); Pinocchio's Coriolis matrix is the reference,
