@@ -195,8 +195,8 @@ const Vec &Observer::update(const Reduction &reduction, const Vec &eta, const Ma
     previous_momentum_term = scaled_p + half_beta;
   } else {  // eq. 19 with the backward-difference etadot
     if (has_previous) {
-      scaled_p = (eta - previous_eta) * inv_dt;  // etadot
-      lumped.noalias() = M.lazyProduct(scaled_p);
+      etadot = (eta - previous_eta) * inv_dt;
+      lumped.noalias() = M.lazyProduct(etadot);
       lumped += C;  // (M etadot + C) - tau, the Python order
       lumped -= tau_previous;
       filter(lumped);
@@ -228,8 +228,7 @@ void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &st
   arm_reference(t, outputs.p2, yd.data() + 2, yd_dot.data() + 2, yd_ddot.data() + 2);
   zeta = yd_ddot - kd.cwiseProduct(out.ydot - yd_dot) - kp.cwiseProduct(out.y - yd);  // eq. 18
 
-  reduction.velocity(eta, v);
-  robot->mass_and_bias(*data, q, v, M, nle);
+  robot->mass_and_bias(*data, q, out.v, M, nle);  // out.v = S eta, from the outputs' pass
   reduction.reduce(M, nle, Mt, Ct);
   rhs = zeta - out.phidot_eta;
   if (square) {  // eqs. 16-17, block by block

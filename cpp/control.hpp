@@ -76,7 +76,7 @@ struct Observer {
   double inv_dt = 1e3;
   Vec estimate, first_stage, previous_momentum_term, previous_eta;
   bool has_previous = false;
-  Vec half_beta, scaled_p, lumped;  // scratch
+  Vec half_beta, scaled_p, etadot, lumped;  // scratch
 
   void filter(const Vec &lumped);
   /// The new estimate; `drift` is C^T v - g (nv,) at this state (the momentum form's).
@@ -119,7 +119,7 @@ struct Controller {
   Mat Phi, Minv_PhiT, A, Phi_sharp, residual, N;  // the redundant arm's inverse
   Eigen::LLT<Mat> llt_M, llt_A;
   Vec u0;
-  Vec nle, drift, Ct, v, yd, yd_dot, yd_ddot, zeta, rhs, u;
+  Vec nle, drift, Ct, yd, yd_dot, yd_ddot, zeta, rhs, u;
 
   void start();  // allocate the Data and scratch once the robot is set
   void compute(double t, const Vec &q, const Vec &eta, ControlStep &step);

@@ -6,8 +6,6 @@
 #include <cmath>
 #include <vector>
 
-#include "robot.hpp"
-
 namespace mobman {
 
 /// One disturbance of a sum: Vibratory (sum of sines) or Impact (pulses, the

@@ -138,11 +138,10 @@ def robot(robot: MobileManipulator):
 
 def reduction(robot: MobileManipulator) -> dict:
     """The null-space matrix S and where eta's joints live in q."""
-    joints = [robot.model.joints[j] for j in robot.actuated_joint_ids]
     return {
         "S": robot.S,
-        "q_index": np.array([j.idx_q for j in joints], dtype=np.int32),
-        "continuous": np.array([j.nq == 2 for j in joints], dtype=np.int32),
+        "q_index": robot.joint_q_indices.astype(np.int32),
+        "continuous": robot.continuous_joints.astype(np.int32),
         "q_neutral": pin.neutral(robot.model),
     }
 

@@ -135,10 +135,13 @@ class MobileManipulator:
         self._St = np.ascontiguousarray(self.S.T)
         # where each actuated joint's position lives in q: one number, or (cos, sin)
         joints = [model.joints[j] for j in self.actuated_joint_ids]
-        self._single = np.array([j.nq == 1 for j in joints])
-        self._continuous = ~self._single
-        self._single_q = np.array([j.idx_q for j in joints if j.nq == 1], dtype=int)
-        self._continuous_q = np.array([j.idx_q for j in joints if j.nq != 1], dtype=int)
+        #: idx_q of each actuated joint, eta order; a continuous joint's cos is there, its sin next.
+        self.joint_q_indices = np.array([j.idx_q for j in joints], dtype=int)
+        #: Which actuated joints are continuous (stored as (cos, sin) in q), eta order.
+        self.continuous_joints = np.array([j.nq != 1 for j in joints])
+        self._single = ~self.continuous_joints
+        self._single_q = self.joint_q_indices[self._single]
+        self._continuous_q = self.joint_q_indices[self.continuous_joints]
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -267,7 +270,7 @@ class MobileManipulator:
         """Actuated joint positions (k,) in eta order; continuous joints in (-pi, pi]."""
         out = np.empty(self.k)
         out[self._single] = q[self._single_q]
-        out[self._continuous] = np.arctan2(q[self._continuous_q + 1], q[self._continuous_q])
+        out[self.continuous_joints] = np.arctan2(q[self._continuous_q + 1], q[self._continuous_q])
         return out
 
     def generalized_coordinates(self, q: np.ndarray) -> np.ndarray:

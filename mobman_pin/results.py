@@ -20,6 +20,8 @@ from .exceptions import ConfigurationError, MobmanError
 _SERIES = ("t", "q", "eta", "tau", "d", "d_hat", "y", "y_des", "ee", "ee_des")
 #: Series a result may lack (files written before they existed): their defaults.
 _OPTIONAL = ("tau_commanded", "friction", "q_measured", "eta_measured")
+#: Every time series of a result, by attribute name.
+SERIES = _SERIES + _OPTIONAL
 
 
 @dataclass
@@ -83,7 +85,7 @@ class SimulationResult:
         for name in _OPTIONAL:
             if getattr(self, name) is None:
                 setattr(self, name, defaults[name]())
-        for name in _SERIES + _OPTIONAL:
+        for name in SERIES:
             value = np.asarray(getattr(self, name), dtype=float)
             if value.shape[:1] != (n,):
                 raise ConfigurationError(
@@ -107,7 +109,7 @@ class SimulationResult:
     def save(self, path: str | Path) -> Path:
         """Save as a compressed .npz (written atomically); returns the path."""
         path = Path(path)
-        arrays = {name: getattr(self, name) for name in _SERIES + _OPTIONAL}
+        arrays = {name: getattr(self, name) for name in SERIES}
         info = {
             "joint_names": list(self.joint_names),
             "backend": self.backend,

@@ -127,7 +127,7 @@ class SensorModel:
                              else 1.0 - math.exp(-2.0 * math.pi * sensors.velocity_cutoff * self.dt))
         self.external = sensors.pose == "external"
         self.pose_noise = np.array(sensors.pose_noise)
-        self.continuous = np.array([robot.model.joints[j].nq == 2 for j in robot.actuated_joint_ids])
+        self.continuous = robot.continuous_joints
         self.twist = robot.S[0:3, 0:2]  # wheel increments -> body displacement of B
         # the truth side: joint angles counted through full turns
         self._wrapped = robot.joint_positions(q0)

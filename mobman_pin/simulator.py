@@ -32,7 +32,7 @@ from .friction import Friction
 from .integrators import rkmk4_step
 from .model import MobileManipulator
 from .policy import ControlStep, Policy
-from .results import SimulationResult
+from .results import SERIES, SimulationResult
 from .sensing import Sensors
 from .validation import check_positive, choice
 
@@ -314,8 +314,7 @@ class _Recorder:
             self.ee_des[i, : len(step.ee_des)] = step.ee_des
         if step.y is not None:
             if self.y is None:
-                self.y = np.full((len(self.t), len(step.y)), np.nan)
-                self.y_des = np.full_like(self.y, np.nan)
+                self.allocate_outputs(len(step.y))
             self.y[i] = step.y
             self.y_des[i] = step.y_des
         self.n = i + 1
@@ -327,9 +326,7 @@ class _Recorder:
 
     def buffers(self) -> dict[str, np.ndarray]:
         """The series by name, for the compiled core to write into."""
-        names = ("t", "q", "eta", "tau", "tau_commanded", "friction", "q_measured", "eta_measured", "d",
-                 "d_hat", "ee", "ee_des", "y", "y_des")
-        return {name: getattr(self, name) for name in names}
+        return {name: getattr(self, name) for name in SERIES}
 
     def result(self, partial: bool, message: str, backend: str = "python") -> SimulationResult:
         n = self.n
