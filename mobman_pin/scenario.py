@@ -33,7 +33,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import re
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -54,7 +53,7 @@ from .sensing import Sensors
 from .simulator import control_substeps
 from .uncertainty import ModelUncertainty
 from .urdf_io import tiago_urdf
-from .validation import check_positive, choice, names, number, numbers, suggest, text
+from .validation import NAME_PATTERN, check_positive, choice, file_name, names, number, numbers, suggest, text
 
 try:  # Python 3.11+
     import tomllib
@@ -63,9 +62,6 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 OBSERVER_CHOICES = ("off", *OBSERVER_FORMS)
-
-#: A scenario's name becomes file names (NAME.npz, ...): letters, digits, _ . -
-NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")
 
 #: ``robot.urdf`` names that are not paths: "" the shipped robot, "tiago" TIAGo
 #: from example-robot-data.
@@ -266,9 +262,7 @@ class Scenario:
     source: str = ""
 
     def __post_init__(self):
-        if not NAME_PATTERN.fullmatch(text("name", self.name)):
-            raise ParameterError("name", self.name, "must be 1-100 letters, digits, '_', '.' or '-', starting "
-                                 "with a letter or digit (it names the output files)")
+        file_name("name", self.name)
         text("description", self.description)
         n_arm = len(self.robot.arm)
         if len(self.initial.arm) != n_arm:

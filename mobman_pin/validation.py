@@ -20,6 +20,10 @@ import numpy as np
 from .exceptions import ConfigurationError, ParameterError
 
 
+#: A name that becomes a file name (NAME.npz, a variant's VARIANT.html, ...):
+#: letters, digits, _ . -, starting with a letter or digit, at most 100 characters.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")
+
 #: An angle written as text: "pi/2", "-pi/4", "2*pi/3", "0.5 pi".
 _ANGLE = re.compile(r"^\s*([+-]?)\s*(\d*\.?\d*)\s*\*?\s*pi\s*(?:/\s*(\d+\.?\d*))?\s*$")
 
@@ -95,6 +99,25 @@ def text(name: str, value: object) -> str:
     """``value`` as a string, or ParameterError."""
     if not isinstance(value, str):
         raise ParameterError(name, value, "expected a string")
+    return value
+
+
+def file_name(name: str, value: object, max_length: int = 100) -> str:
+    """``value`` if it may name a file inside an output folder (see
+    :data:`NAME_PATTERN`): no separator, no leading dot, no ``..``.
+
+    Every name that is read from a file (a scenario, a sweep, a result, a
+    sweep's rows) and then becomes part of a path goes through this check
+    when it is read.
+
+    Args:
+        name: What the name is, in the message (``name``, ``variants.PD``).
+        value: The name.
+        max_length: The longest name allowed.
+    """
+    if not isinstance(value, str) or not NAME_PATTERN.fullmatch(value) or len(value) > max_length:
+        raise ParameterError(name, value, f"must be 1-{max_length} letters, digits, '_', '.' or '-', starting "
+                             "with a letter or digit (it names output files)")
     return value
 
 
