@@ -41,6 +41,7 @@ import numpy as np
 
 from . import paper
 from .actuation import Actuators
+from .confinement import confine
 from .controller import PDGains, Redundancy
 from .disturbances import DISTURBANCES, Combined, NoDisturbance
 from .exceptions import MobmanError, ParameterError, ScenarioError
@@ -262,7 +263,7 @@ class Scenario:
     source: str = ""
 
     def __post_init__(self):
-        file_name("name", self.name)
+        file_name("name", text("name", self.name))
         text("description", self.description)
         n_arm = len(self.robot.arm)
         if len(self.initial.arm) != n_arm:
@@ -517,11 +518,11 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scena
         raise ScenarioError(f"{path} is not a TOML file: {exc}") from None
     except OSError as exc:
         raise ScenarioError(f"scenario file {path} cannot be read: {exc.strerror or exc}") from None
-    apply_overrides(raw, overrides or [])
     robot = raw.get("robot")
     if isinstance(robot, dict) and isinstance(robot.get("urdf"), str) and robot["urdf"] not in NAMED_URDFS:
-        if not Path(robot["urdf"]).is_absolute():  # relative to the scenario file, not the shell
-            robot["urdf"] = str((path.parent / robot["urdf"]).resolve())
+        # a URDF the file names: relative to the file, and confined (confinement.py)
+        robot["urdf"] = str(confine(robot["urdf"], path, "the URDF"))
+    apply_overrides(raw, overrides or [])  # --set robot.urdf is the user's own: as given
     return Scenario.from_dict(raw, str(path), source=str(path))
 
 

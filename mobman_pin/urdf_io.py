@@ -156,3 +156,12 @@ def example_robot_data_dir() -> Path:
 def tiago_urdf() -> Path:
     """Path of TIAGo's URDF in example-robot-data."""
     return example_robot_data_dir() / "tiago_description" / "robots" / "tiago.urdf"
+
+
+def example_robot_data_share() -> Path | None:
+    """example-robot-data's share folder (``share/example-robot-data`` of its wheel,
+    holding ``robots/``), or None where it is not installed."""
+    try:
+        return example_robot_data_dir().parent
+    except URDFError:
+        return None

@@ -1,0 +1,69 @@
+"""Paths named inside a file resolve inside that file's folder, the
+package's data or MOBMAN_PIN_ROOTS (mobman_pin/confinement.py); paths the
+user gives on the command line are the user's own."""
+
+import pytest
+
+import mobman_pin as mp
+from mobman_pin.cli import main
+from mobman_pin.confinement import ROOTS_ENV, ConfinementError, confine
+from mobman_pin.scenario import load_scenario
+
+
+@pytest.fixture
+def layout(tmp_path):
+    """project/scenarios/s.toml beside an outside folder holding a robot."""
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    robot = outside / "robot.urdf"
+    robot.write_text(mp.paper_robot_urdf().read_text())
+    scenarios = tmp_path / "project" / "scenarios"
+    scenarios.mkdir(parents=True)
+    (scenarios / "inside.urdf").write_text(mp.paper_robot_urdf().read_text())
+    (scenarios / "link.urdf").symlink_to(robot)
+    return {"root": tmp_path, "robot": robot, "scenarios": scenarios}
+
+
+def scenario_naming(folder, urdf: str):
+    path = folder / "s.toml"
+    path.write_text(f'name = "s"\nduration = 0.1\n[robot]\nurdf = "{urdf}"\n')
+    return path
+
+
+@pytest.mark.parametrize("urdf", ["../../outside/robot.urdf", "{root}/outside/robot.urdf", "link.urdf",
+                                  "/etc/passwd"])
+def test_a_scenario_cannot_name_a_urdf_outside_its_folder(layout, urdf):
+    path = scenario_naming(layout["scenarios"], urdf.format(root=layout["root"]))
+    with pytest.raises(ConfinementError, match=r"names the URDF .* which resolves to .*outside the folders"):
+        load_scenario(path)
+
+
+def test_inside_the_folder_the_package_data_and_the_listed_roots_are_allowed(layout, monkeypatch):
+    assert load_scenario(scenario_naming(layout["scenarios"], "inside.urdf")).robot.urdf.endswith("inside.urdf")
+    shipped = mp.paper_robot_urdf()
+    assert load_scenario(scenario_naming(layout["scenarios"], str(shipped))).robot.urdf == str(shipped.resolve())
+    monkeypatch.setenv(ROOTS_ENV, str(layout["root"] / "outside"))
+    loaded = load_scenario(scenario_naming(layout["scenarios"], "link.urdf"))
+    assert loaded.robot.urdf == str(layout["robot"].resolve())  # the link resolved, then allowed
+
+
+def test_a_path_given_on_the_command_line_is_not_confined(layout):
+    path = scenario_naming(layout["scenarios"], "inside.urdf")
+    loaded = load_scenario(path, [f"robot.urdf={layout['robot']}"])
+    assert loaded.robot.urdf == str(layout["robot"])
+
+
+def test_the_command_line_says_it_in_one_line(layout, capsys):
+    path = scenario_naming(layout["scenarios"], "../../outside/robot.urdf")
+    assert main(["simulate", str(path), "--out", str(layout["root"] / "runs"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("mobman: error: ") and ROOTS_ENV in err[0]
+    assert not (layout["root"] / "runs").exists() or not any((layout["root"] / "runs").iterdir())
+
+
+def test_confine_resolves_relative_to_the_naming_file(tmp_path):
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "m.stl").write_text("x")
+    assert confine("m.stl", tmp_path / "a" / "r.urdf", "mesh") == (tmp_path / "a" / "m.stl").resolve()
+    with pytest.raises(ConfinementError, match="mesh '../b.stl'"):
+        confine("../b.stl", tmp_path / "a" / "r.urdf", "mesh")
