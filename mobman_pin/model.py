@@ -27,6 +27,9 @@ share scratch space.
 
 from __future__ import annotations
 
+import os
+import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -65,6 +68,34 @@ class ReducedDynamics:
     C: np.ndarray
     E: np.ndarray
     F: np.ndarray
+
+
+#: Most of urdfdom's printed output read back into an error [bytes].
+_URDFDOM_OUTPUT_BYTES = 4096
+
+
+def _build_model(source: URDFSource) -> pin.Model:
+    """Pinocchio's model of a checked URDF, with a planar root joint.
+
+    urdfdom, which Pinocchio parses with, prints its reasons from C++ to
+    file descriptor 2; they are captured (not shown) and, when the parse
+    fails, become the :class:`URDFError`'s reason.
+    """
+    with tempfile.TemporaryFile() as capture:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        os.dup2(capture.fileno(), 2)
+        try:
+            return pin.buildModelFromXML(source.text, pin.JointModelPlanar(), ROOT_JOINT)
+        except Exception as exc:  # Pinocchio raises ValueError/RuntimeError
+            failure = exc
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        capture.seek(0)
+        printed = capture.read(_URDFDOM_OUTPUT_BYTES).decode("utf-8", errors="replace")
+    reasons = [line.split(":", 1)[1].strip() for line in printed.splitlines() if line.startswith("Error:")]
+    raise URDFError(source.path, f"Pinocchio cannot build a model: {'; '.join(reasons) or failure}") from failure
 
 
 class MobileManipulator:
@@ -172,16 +203,15 @@ class MobileManipulator:
                 the others are locked at Pinocchio's neutral configuration.
 
         Raises:
-            URDFError: The file is missing, malformed or unsafe.
+            URDFError: The file is missing, malformed, unsafe or unphysical
+                (:func:`~mobman_pin.urdf_io.check_urdf_text`), or Pinocchio
+                cannot build a model from it (urdfdom's reason given).
             UnknownNameError: A joint or frame name the URDF does not have.
             WheelGeometryError: The wheels do not make a differential drive,
                 or no wheel radius can be read.
         """
         source = read_urdf(paper_robot_urdf() if path is None else path)
-        try:
-            full = pin.buildModelFromXML(source.text, pin.JointModelPlanar(), ROOT_JOINT)
-        except Exception as exc:  # Pinocchio raises ValueError/RuntimeError
-            raise URDFError(source.path, f"Pinocchio cannot build a model: {exc}") from exc
+        full = _build_model(source)
 
         wheels = tuple(wheels)
         arm = tuple(arm)

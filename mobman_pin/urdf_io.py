@@ -1,21 +1,30 @@
 """Reading URDF files safely, and finding the robots that ship with the package.
 
-The file is read once as text and checked before any parser sees it: a URDF
-that declares a DTD or XML entities is refused (entity expansion is never
-performed, whichever parser would read it next), malformed XML is reported
-with the parser's line and column, and every declared mass must be positive.
-Pinocchio (for the dynamics) and yourdfpy (for the geometry) then parse the
-same checked text.
+The file is read once as text (up to :data:`MAX_URDF_BYTES`, its size taken
+before reading) and checked before any parser sees it: a URDF that declares
+a DTD or XML entities is refused (entity expansion is never performed,
+whichever parser would read it next), malformed XML is reported with the
+parser's line and column, every number urdfdom reads must be one (masses,
+inertias, origins, axes, limits; finite), every inertial must be one a body
+can have, every moving joint's axis non-zero, and the joints must make one
+tree of the links. urdfdom drops what it cannot read and says so only on
+stderr, so nothing is left to it: each refusal names the link or joint and
+its numbers. Pinocchio (for the dynamics) and yourdfpy (for the geometry)
+then parse the same checked text.
 """
 
 from __future__ import annotations
 
 import importlib.metadata
 import io
+import math
 import re
 import xml.etree.ElementTree as ElementTree
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from .exceptions import URDFError
 
@@ -36,6 +45,21 @@ def paper_robot_urdf() -> Path:
 
 _PAPER_URDF_NAME = "mobile_manipulator.urdf"
 _DTD = re.compile(r"<!\s*(DOCTYPE|ENTITY)", re.IGNORECASE)
+_INERTIA_KEYS = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
+_LIMIT_KEYS = ("lower", "upper", "effort", "velocity")
+_JOINTS_WITHOUT_AXIS = ("fixed", "floating")
+
+#: Largest URDF file read [bytes]; checked before reading it.
+MAX_URDF_BYTES: int = 50 * 2**20
+
+#: Relative slack of the inertia checks: URDF files print rounded numbers
+#: (a uniform disc's axial moment is exactly the sum of the other two).
+INERTIA_RTOL: float = 1e-3
+
+#: Absolute slack of the inertia checks [kg m^2]: TIAGo's 1 mg antenna links
+#: carry tensors about 4e-8 kg m^2 from any body's; below this no defect
+#: reaches the dynamics of a robot of kilograms.
+INERTIA_ATOL: float = 1e-7
 
 
 @dataclass(frozen=True)
@@ -72,14 +96,21 @@ def read_urdf(path: str | Path) -> URDFSource:
         The checked source.
 
     Raises:
-        URDFError: Missing or unreadable file, a DTD or entity declaration,
-            malformed XML, a root element that is not ``<robot>``, or a link
-            with a mass that is not a positive number.
+        URDFError: Missing or unreadable file, one larger than
+            :data:`MAX_URDF_BYTES`, or text that fails
+            :func:`check_urdf_text`.
     """
     path = Path(path)
     if not path.is_file():
         raise URDFError(path, "no such file")
     try:
+        size = path.stat().st_size
+        if size > MAX_URDF_BYTES:
+            raise URDFError(
+                path,
+                f"is {size / 2**20:.1f} MB; a robot description is at most "
+                f"{MAX_URDF_BYTES / 2**20:.0f} MB (TIAGo's is 0.1 MB)",
+            )
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise URDFError(path, f"cannot be read as UTF-8 text: {exc}") from exc
@@ -87,7 +118,15 @@ def read_urdf(path: str | Path) -> URDFSource:
 
 
 def check_urdf_text(text: str, path: str | Path = "<string>") -> URDFSource:
-    """Check URDF text as :func:`read_urdf` does; ``path`` names it in errors."""
+    """Check URDF text as :func:`read_urdf` does; ``path`` names it in errors.
+
+    Raises:
+        URDFError: A DTD or entity declaration, malformed XML, a root element
+            that is not ``<robot>``, a link whose inertial is not physical
+            (:func:`_check_inertial`), a joint whose numbers are not
+            (:func:`_check_joint`), or joints that do not make a tree of the
+            links (:func:`_check_tree`).
+    """
     path = Path(path)
     if _DTD.search(text):
         raise URDFError(
@@ -101,37 +140,166 @@ def check_urdf_text(text: str, path: str | Path = "<string>") -> URDFSource:
         raise URDFError(path, f"malformed XML: {exc}") from exc
     if root.tag != "robot":
         raise URDFError(path, f"root element is <{root.tag}>, expected <robot>")
-    for link in root.iter("link"):
+    for link in root.findall("link"):
         _check_inertial(path, link)
+    for joint in root.findall("joint"):
+        _check_joint(path, joint)
+    _check_tree(path, root)
     return URDFSource(path=path, text=text, root=root)
 
 
-def _check_inertial(path: Path, link: ElementTree.Element) -> None:
-    """A declared mass must be positive. A mass of exactly zero with an
-    all-zero inertia tensor is a massless frame (TIAGo's base_footprint) and
-    is accepted, as if no <inertial> were given."""
-    mass = link.find("inertial/mass")
-    if mass is None:
-        return
-    name = link.get("name")
-    raw = mass.get("value")
+def _numbers(path: Path, owner: str, element: ElementTree.Element, attribute: str,
+             count: int, default: str | None = None) -> list[float]:
+    """The ``count`` finite numbers of ``element``'s ``attribute`` (a
+    space-separated list); ``default`` when the attribute is absent (None:
+    it is required). ``owner`` names the element's link or joint in errors."""
+    raw = element.get(attribute, default)
+    where = f"{owner} has <{element.tag} {attribute}={raw!r}>"
+    if raw is None:
+        raise URDFError(path, f"{owner} has a <{element.tag}> without {attribute}")
     try:
-        value = float(raw)
-    except (TypeError, ValueError):
-        raise URDFError(path, f"link {name!r} has a mass {raw!r} that is not a number") from None
-    inertia = link.find("inertial/inertia")
-    moments = []
-    if inertia is not None:
-        for key in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz"):
-            try:
-                moments.append(float(inertia.get(key, "0")))
-            except ValueError:
-                raise URDFError(path, f"link {name!r} has {key}={inertia.get(key)!r}, not a number") from None
-    massless_frame = value == 0.0 and not any(moments)
-    if not (value > 0.0 or massless_frame):
-        raise URDFError(path, f"link {name!r} has mass {value} kg; masses must be positive")
-    if any(m < 0.0 for m in moments[:3]):
-        raise URDFError(path, f"link {name!r} has a negative moment of inertia {moments[:3]} kg m^2")
+        values = [float(part) for part in raw.split()]
+    except ValueError:
+        raise URDFError(path, f"{where}: not a number") from None
+    if len(values) != count:
+        raise URDFError(path, f"{where}: expected {count} number{'s' if count > 1 else ''}")
+    if not all(math.isfinite(v) for v in values):
+        raise URDFError(path, f"{where}: numbers must be finite")
+    return values
+
+
+def _check_origin(path: Path, owner: str, parent: ElementTree.Element) -> None:
+    """An ``<origin>`` (if any) holds three finite numbers in xyz and rpy."""
+    origin = parent.find("origin")
+    if origin is not None:
+        for attribute in ("xyz", "rpy"):
+            _numbers(path, owner, origin, attribute, 3, "0 0 0")
+
+
+def _check_inertial(path: Path, link: ElementTree.Element) -> None:
+    """A link's inertial must be one that Pinocchio receives whole and that a
+    body can have: finite numbers everywhere, a positive mass, all six
+    moments given, a tensor whose principal moments are positive and satisfy
+    the triangle inequality (each at most the sum of the other two), both to
+    :func:`_inertia_tolerance`. An all-zero tensor is a point mass (TIAGo's
+    wrist frames) and, with a mass of exactly zero, a massless frame (TIAGo's
+    base_footprint), accepted as if no <inertial> were given. (urdfdom
+    drops an inertial it cannot read and Pinocchio then loads the link
+    without mass, so nothing here is left to it.)"""
+    inertial = link.find("inertial")
+    mass_element = None if inertial is None else inertial.find("mass")
+    if mass_element is None:
+        return
+    owner = f"link {link.get('name')!r}"
+    _check_origin(path, owner, inertial)
+    (mass,) = _numbers(path, owner, mass_element, "value", 1)
+    inertia = inertial.find("inertia")
+    if inertia is None:
+        raise URDFError(path, f"{owner} has a <mass> but no <inertia>")
+    moments = {key: _numbers(path, owner, inertia, key, 1)[0] for key in _INERTIA_KEYS}
+    if mass == 0.0 and not any(moments.values()):
+        return
+    if not mass > 0.0:
+        raise URDFError(path, f"{owner} has mass {mass} kg; masses must be positive")
+    if not any(moments.values()):
+        return
+    principal = np.linalg.eigvalsh(_inertia_matrix(moments))
+    tolerance = _inertia_tolerance(principal)
+    listed = ", ".join(f"{key}={value:g}" for key, value in moments.items())
+    if principal[0] < -tolerance:
+        raise URDFError(
+            path, f"{owner} has an inertia that is not positive definite ({listed}; principal "
+            f"moments {_format(principal)} kg m^2)",
+        )
+    if principal[2] > principal[0] + principal[1] + tolerance:
+        raise URDFError(
+            path, f"{owner} has an inertia no body can have ({listed}): its principal moments "
+            f"{_format(principal)} kg m^2 break the triangle inequality (each must be at most "
+            "the sum of the other two)",
+        )
+
+
+def _inertia_matrix(moments: dict[str, float]) -> np.ndarray:
+    """The symmetric 3x3 tensor [kg m^2] from URDF's six moments."""
+    m = moments
+    return np.array([[m["ixx"], m["ixy"], m["ixz"]],
+                     [m["ixy"], m["iyy"], m["iyz"]],
+                     [m["ixz"], m["iyz"], m["izz"]]])
+
+
+def _inertia_tolerance(principal: np.ndarray) -> float:
+    """Slack of the inertia checks [kg m^2]: :data:`INERTIA_RTOL` of the
+    principal moments' sum (printed numbers are rounded), at least
+    :data:`INERTIA_ATOL`."""
+    return max(INERTIA_RTOL * float(np.sum(np.abs(principal))), INERTIA_ATOL)
+
+
+def _format(values) -> str:
+    return "(" + ", ".join(f"{v:.4g}" for v in values) + ")"
+
+
+def _check_joint(path: Path, joint: ElementTree.Element) -> None:
+    """A joint's numbers: finite origin; a finite, non-zero axis on a joint
+    that moves; a limit with finite numbers and lower <= upper."""
+    owner = f"joint {joint.get('name')!r}"
+    _check_origin(path, owner, joint)
+    axis = joint.find("axis")
+    if axis is not None and joint.get("type") not in _JOINTS_WITHOUT_AXIS:
+        xyz = _numbers(path, owner, axis, "xyz", 3, "1 0 0")
+        if not any(xyz):
+            raise URDFError(path, f"{owner} has <axis xyz={axis.get('xyz')!r}>: an axis must not be zero")
+    limit = joint.find("limit")
+    if limit is not None:
+        bounds = {key: _numbers(path, owner, limit, key, 1, "0")[0] for key in _LIMIT_KEYS}
+        if bounds["lower"] > bounds["upper"]:
+            raise URDFError(
+                path, f"{owner} has <limit lower={limit.get('lower')!r} upper={limit.get('upper')!r}>: "
+                "lower must not exceed upper",
+            )
+
+
+def _check_tree(path: Path, root: ElementTree.Element) -> None:
+    """The joints make one tree of the links: every link named once, every
+    parent and child a link, each link the child of at most one joint,
+    exactly one link that is no joint's child (the root), and no loop."""
+    links: list[str] = [link.get("name") for link in root.findall("link")]
+    for name, count in Counter(links).items():
+        if count > 1:
+            raise URDFError(path, f"link {name!r} is defined {count} times")
+    known = set(links)
+    parent_of: dict[str, str] = {}
+    for joint in root.findall("joint"):
+        owner = f"joint {joint.get('name')!r}"
+        ends = {}
+        for end in ("parent", "child"):
+            element = joint.find(end)
+            name = None if element is None else element.get("link")
+            if name not in known:
+                raise URDFError(path, f"{owner} has {end} link {name!r}, which is not a link of the robot")
+            ends[end] = name
+        child = ends["child"]
+        if child in parent_of:
+            raise URDFError(
+                path, f"link {child!r} has two parents: {parent_of[child]!r} and {ends['parent']!r} "
+                f"({owner}); each link hangs from at most one joint",
+            )
+        parent_of[child] = ends["parent"]
+    roots = [name for name in links if name not in parent_of]
+    reaches_root = set(roots)
+    for name in parent_of:  # follow each link up; a loop never reaches a root
+        chain: dict[str, None] = {}
+        while name not in reaches_root:
+            if name in chain:
+                loop = [*list(chain)[list(chain).index(name):], name]
+                raise URDFError(path, f"the joints make a loop: {' -> '.join(loop)}; a URDF is a tree")
+            chain[name] = None
+            name = parent_of[name]
+        reaches_root.update(chain)
+    if len(roots) != 1:
+        raise URDFError(
+            path, f"the robot has {len(roots)} root links ({', '.join(map(repr, roots)) or 'none'}); "
+            "exactly one link must be no joint's child",
+        )
 
 
 def example_robot_data_dir() -> Path:

@@ -100,3 +100,96 @@ def test_bad_state_vectors(robot):
         robot.forward_dynamics(q, np.zeros(4), [0, np.nan, 0, 0])
     with pytest.raises(mp.ConfigurationError, match="joint positions"):
         robot.configuration(0, 0, 0, [0, 0])
+
+
+# ---------------------------------------------------- numbers urdfdom drops
+ARM_1_INERTIA = '<inertia ixx="2.6e-4" ixy="0" ixz="0" iyy="2.6e-4" iyz="0" izz="2.6e-4"/>'
+
+
+def mutated(tmp_path, old, new, count=1):
+    """The shipped URDF with ``old`` replaced by ``new`` (``count`` times), written to a file."""
+    assert old in PAPER
+    return write(tmp_path, PAPER.replace(old, new, count))
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ('<mass value="1.07"/>', '<mass value="inf"/>', r"link 'arm_link_1' has <mass value='inf'>: numbers must be finite"),
+    ('<mass value="1.07"/>', '<mass value="nan"/>', r"link 'arm_link_1' has <mass value='nan'>"),
+    ('ixx="2.6e-4"', 'ixx="nan"', r"link 'arm_link_1' has <inertia ixx='nan'>: numbers must be finite"),
+    ('ixy="0" ixz="0" iyy="2.6e-4"', 'ixz="0" iyy="2.6e-4"', r"link 'arm_link_1' has a <inertia> without ixy"),
+    (ARM_1_INERTIA, '<inertia ixx="2.6e-4" ixy="3e-4" ixz="0" iyy="2.6e-4" iyz="0" izz="2.6e-4"/>',
+     r"link 'arm_link_1' has an inertia that is not positive definite \(ixx=0.00026, .*ixy=0.0003.*principal"),
+    (ARM_1_INERTIA, '<inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="2.6e-4"/>',
+     r"link 'arm_link_1' .*triangle inequality"),
+    ('<origin xyz="0.254 0 0" rpy="0 0 0"/>\n      <mass', '<origin xyz="0.254 zero 0" rpy="0 0 0"/>\n      <mass',
+     r"link 'arm_link_1' has <origin xyz='0.254 zero 0'>: not a number"),
+    ('<origin xyz="0.508 0 0.04" rpy="0 0 0"/>', '<origin xyz="0.508 0 0.04" rpy="0 inf 0"/>',
+     r"joint 'arm_joint_2' has <origin rpy='0 inf 0'>: numbers must be finite"),
+    ('<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>', r"joint 'arm_joint_1' has <axis xyz='0 0 0'>: an axis must not be zero"),
+    ('<axis xyz="0 0 1"/>', '<axis xyz="0 nan 1"/>', r"joint 'arm_joint_1' has <axis xyz='0 nan 1'>"),
+    ('<axis xyz="0 0 1"/>', '<axis xyz="0 1"/>', r"joint 'arm_joint_1' has <axis xyz='0 1'>: expected 3 numbers"),
+    ('lower="-3.14159" upper="3.14159" effort="20"', 'lower="3.14159" upper="-3.14159" effort="20"',
+     r"joint 'arm_joint_1' has <limit lower='3.14159' upper='-3.14159'>: lower must not exceed upper"),
+    ('effort="20"', 'effort="inf"', r"joint 'arm_joint_1' has <limit effort='inf'>"),
+    ('effort="20"', 'effort="strong"', r"joint 'arm_joint_1' has <limit effort='strong'>: not a number"),
+])
+def test_numbers_urdfdom_would_drop_are_refused_by_name(tmp_path, old, new, message):
+    with pytest.raises(mp.URDFError, match=message):
+        mp.MobileManipulator.from_urdf(mutated(tmp_path, old, new))
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ('<parent link="arm_link_1"/>', '<parent link="arm_link_9"/>',
+     r"joint 'arm_joint_2' has parent link 'arm_link_9', which is not a link of the robot"),
+    ('<child link="arm_link_2"/>', '<child link="arm_link_1"/>', r"link 'arm_link_1' has two parents: 'base_link' and "
+     r"'arm_link_1' \(joint 'arm_joint_2'\)"),
+    ('<link name="end_effector">', '<link name="arm_link_2">', r"link 'arm_link_2' is defined 2 times"),
+    ('  <joint name="end_effector_joint"', '  <link name="floating_box"/>\n  <joint name="end_effector_joint"',
+     r"2 root links \('base_link', 'floating_box'\)"),
+])
+def test_joints_that_make_no_tree_are_named(tmp_path, old, new, message):
+    with pytest.raises(mp.URDFError, match=message):
+        mp.MobileManipulator.from_urdf(mutated(tmp_path, old, new))
+
+
+def test_a_loop_names_its_links(tmp_path):
+    path = mutated(tmp_path, '<parent link="base_link"/>\n    <child link="arm_link_1"/>',
+                   '<parent link="end_effector"/>\n    <child link="arm_link_1"/>')
+    with pytest.raises(mp.URDFError) as info:
+        mp.MobileManipulator.from_urdf(path)
+    assert "loop" in info.value.reason
+    for link in ("arm_link_1", "arm_link_2", "end_effector"):
+        assert link in info.value.reason
+
+
+def test_the_shipped_robots_pass_the_checks(robot, tiago):
+    """TIAGo holds massless frames, point masses and 1 mg links with rounded
+    tensors: all load, and keep their masses."""
+    assert robot.model.inertias[robot.model.getJointId("arm_joint_1")].mass == pytest.approx(1.07)
+    assert sum(i.mass for i in tiago.model.inertias) > 20.0
+
+
+def test_a_point_mass_and_a_disc_are_bodies(tmp_path):
+    point = mutated(tmp_path, ARM_1_INERTIA, '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>')
+    assert mp.MobileManipulator.from_urdf(point).k == 4
+    disc = mutated(tmp_path, ARM_1_INERTIA, '<inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="2.0001e-4"/>')
+    assert mp.MobileManipulator.from_urdf(disc).k == 4  # the axial moment of a disc, printed rounded
+
+
+def test_a_urdf_too_large_to_be_meant_is_refused_before_reading(tmp_path, monkeypatch):
+    from mobman_pin import urdf_io
+
+    path = write(tmp_path, PAPER)
+    monkeypatch.setattr(urdf_io, "MAX_URDF_BYTES", len(PAPER.encode()) - 1)
+    monkeypatch.setattr(type(path), "read_text", lambda *a, **k: pytest.fail("read before the size check"))
+    with pytest.raises(mp.URDFError, match=r"is 0\.0 MB; a robot description is at most"):
+        mp.MobileManipulator.from_urdf(path)
+
+
+def test_urdfdom_reason_is_the_error_and_its_lines_are_not_shown(tmp_path, capfd):
+    """An unknown joint type passes the text check; urdfdom's printed reason
+    becomes the error's and nothing reaches file descriptor 2."""
+    path = mutated(tmp_path, 'type="revolute"', 'type="spinning"')
+    with pytest.raises(mp.URDFError, match=r"Joint \[arm_joint_1\] has no known type \[spinning\]"):
+        mp.MobileManipulator.from_urdf(path)
+    assert capfd.readouterr().err == ""
