@@ -1,12 +1,15 @@
 """Running a scenario, and writing what a run produced.
 
 :func:`build` turns a :class:`~mobman_pin.scenario.Scenario` into the objects of the Python API, :func:`run` simulates it, and
-:func:`save_run` writes the result, a CSV and a JSON summary, atomically.
+:func:`save_run` writes the result, a CSV and a JSON summary, as one unit.
 """
 
 from __future__ import annotations
 
+import os
 import platform
+import shutil
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +25,7 @@ from .metrics import tracking_metrics
 from .model import MobileManipulator
 from .observer import DisturbanceObserver
 from .outputs import DecouplingOutputs
+from .exceptions import MobmanError
 from .results import SimulationResult, write_json
 from .scenario import Scenario
 from .simulator import simulate
@@ -128,19 +132,97 @@ def versions() -> dict:
     }
 
 
+#: The files of a run, by suffix, in the order they are written.
+RUN_FILES: tuple[str, ...] = ("npz", "csv", "json")
+
+
 def save_run(result: SimulationResult, folder: str | Path, stem: str) -> dict[str, Path]:
     """Write ``stem.npz`` (the result), ``stem.csv`` and ``stem.json``
     (summary: metrics, resolved scenario, versions, wall time) into folder.
 
-    Every file is written to a temporary name and renamed, so none is ever
-    half-written.
+    The three files are one unit. Each is written in full under a temporary
+    folder beside them; only then are they put in place, the previous set
+    (if any) moved aside until the whole new set stands and put back if
+    anything fails. The folder holds either the whole new set or what it
+    held before.
+
+    Returns:
+        The path of each file, by suffix (:data:`RUN_FILES`).
+
+    Raises:
+        MobmanError: A file cannot be written or put in place, or a folder
+            stands where one should go; the message names the file and the
+            cause, and says that the previous files are unchanged or that
+            nothing was written.
     """
     folder = Path(folder)
-    paths = {
-        "npz": result.save(folder / f"{stem}.npz"),
-        "csv": result.to_csv(folder / f"{stem}.csv"),
-    }
-    summary = {
+    targets = {kind: folder / f"{stem}.{kind}" for kind in RUN_FILES}
+    previous = [kind for kind, target in targets.items() if os.path.lexists(target)]
+    kept = f"the previous {stem}.{'/.'.join(previous)} are unchanged" if previous else "nothing was written"
+    for target in targets.values():
+        if target.is_dir():
+            raise MobmanError(f"{target} is a folder; move it to save the run {stem!r} here ({kept})")
+    staging = _staging_folder(folder, stem)
+    try:
+        staged = _write_run_files(result, stem, targets, staging, kept)
+        _put_in_place(staged, targets, staging / "previous", kept)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return targets
+
+
+def _staging_folder(folder: Path, stem: str) -> Path:
+    """A new hidden folder in ``folder`` for the files being written."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        return Path(tempfile.mkdtemp(prefix=f".{stem}.", suffix=".tmp", dir=folder))
+    except OSError as exc:
+        raise MobmanError(f"cannot write to {folder}: {exc.strerror or exc}") from exc
+
+
+def _write_run_files(result: SimulationResult, stem: str, targets: dict[str, Path], staging: Path,
+                     kept: str) -> dict[str, Path]:
+    """Write every file of the run into ``staging``; returns their paths by suffix."""
+    summary = _summary(result, stem)
+    writers = {"npz": result.save, "csv": result.to_csv, "json": lambda path: write_json(path, summary)}
+    staged = {}
+    for kind, write in writers.items():
+        staged[kind] = staging / targets[kind].name
+        try:
+            write(staged[kind])
+        except MobmanError as exc:
+            cause = exc.__cause__
+            reason = cause.strerror if isinstance(cause, OSError) and cause.strerror else exc
+            raise MobmanError(f"cannot write {targets[kind]}: {reason}; {kept}") from exc
+    return staged
+
+
+def _put_in_place(staged: dict[str, Path], targets: dict[str, Path], aside: Path, kept: str) -> None:
+    """Rename the staged files onto their targets, the previous ones moved
+    to ``aside`` first; on any failure undo every rename."""
+    aside.mkdir()
+    moved, placed = [], []
+    try:
+        for kind, target in targets.items():
+            if os.path.lexists(target):
+                os.replace(target, aside / target.name)
+                moved.append(kind)
+            os.replace(staged[kind], target)
+            placed.append(kind)
+    except BaseException as exc:
+        for kind in placed:
+            if kind not in moved:
+                os.unlink(targets[kind])
+        for kind in moved:
+            os.replace(aside / targets[kind].name, targets[kind])
+        if isinstance(exc, OSError):
+            raise MobmanError(f"cannot put {target} in place: {exc.strerror or exc}; {kept}") from exc
+        raise
+
+
+def _summary(result: SimulationResult, stem: str) -> dict:
+    """What ``stem.json`` holds: the run's outcome and its metadata."""
+    return {
         "name": stem,
         "partial": result.partial,
         "message": result.message,
@@ -148,6 +230,3 @@ def save_run(result: SimulationResult, folder: str | Path, stem: str) -> dict[st
         "simulated_time_s": float(result.t[-1]) if len(result) else 0.0,
         **result.metadata,
     }
-    write_json(folder / f"{stem}.json", summary)
-    paths["json"] = folder / f"{stem}.json"
-    return paths
