@@ -7,14 +7,17 @@ renamed), so an interrupted write never leaves a half-written file behind.
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
+from .budget import check_memory
 from .exceptions import ConfigurationError, MobmanError
 
 _SERIES = ("t", "q", "eta", "tau", "d", "d_hat", "y", "y_des", "ee", "ee_des")
@@ -127,15 +130,34 @@ class SimulationResult:
 
     @classmethod
     def load(cls, path: str | Path) -> "SimulationResult":
-        """Load a result written by :meth:`save`."""
+        """Load a result written by :meth:`save`.
+
+        The file may come from someone else. Each array's ``.npy`` header
+        (shape, dtype) is read from the archive without decompressing its
+        data; arrays that do not hold numbers (Python objects above all,
+        which are never unpickled) are refused, and the arrays' total size
+        is checked against the memory budget
+        (:func:`~mobman_pin.budget.check_memory`) and the header's against
+        :data:`MAX_INFO_BYTES` before any array is read.
+
+        Raises:
+            MobmanError: The file does not exist, or is not a result file:
+                not an archive, damaged, a missing or non-numeric array,
+                an unexpected header, arrays of inconsistent lengths, no
+                samples, or a time axis that is not finite and increasing.
+            MemoryBudgetError: Its declared arrays exceed the memory budget.
+        """
         path = Path(path)
         try:
-            with np.load(path, allow_pickle=False) as archive:
-                arrays = {name: archive[name] for name in _SERIES}
-                arrays.update({name: archive[name] for name in _OPTIONAL if name in archive.files})
-                info = json.loads(str(archive["info_json"]))
+            with zipfile.ZipFile(path) as archive:
+                members = _result_members(archive)
+                _check_declared(path, archive, members)
+                arrays = {name: _read_member(archive, member) for name, member in members.items()}
+            info = json.loads(str(arrays.pop("info_json")))
         except FileNotFoundError as exc:
             raise MobmanError(f"result file {path} does not exist") from exc
+        except MobmanError:
+            raise
         except (OSError, KeyError, ValueError, EOFError, TypeError) as exc:
             raise MobmanError(f"{path} is not a mobman_pin result file: {exc}") from exc
         except Exception as exc:  # zipfile and numpy raise many kinds on a damaged archive
@@ -143,9 +165,11 @@ class SimulationResult:
         if not isinstance(info, dict) or set(info) - {"joint_names", "backend", "partial", "message", "metadata"}:
             raise MobmanError(f"{path} is not a mobman_pin result file: unexpected header {info!r:.80}")
         try:
-            return cls(**arrays, **info)
-        except (TypeError, ValueError) as exc:
+            result = cls(**arrays, **info)
+        except (TypeError, ValueError, MobmanError) as exc:
             raise MobmanError(f"{path} is not a mobman_pin result file: {exc}") from exc
+        _check_time(path, result.t)
+        return result
 
     def to_csv(self, path: str | Path) -> Path:
         """Write the main signals as CSV (atomically): t, ee, ee_des, tau, d, d_hat."""
@@ -166,6 +190,74 @@ class SimulationResult:
 
     def __len__(self) -> int:
         return len(self.t)
+
+
+#: Largest ``info_json`` member of a result file [bytes]: its header
+#: (joint names, resolved scenario, metrics, versions) takes kilobytes.
+MAX_INFO_BYTES: int = 2**20
+
+_NPY_HEADERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
+
+
+def _result_members(archive: zipfile.ZipFile) -> dict[str, str]:
+    """The archive member of each array a result holds, by array name; the
+    required ones must be there (KeyError otherwise)."""
+    present = set(archive.namelist())
+    members = {}
+    for name in (*_SERIES, *_OPTIONAL, "info_json"):
+        member = f"{name}.npy"
+        if member in present:
+            members[name] = member
+        elif name not in _OPTIONAL:
+            raise KeyError(f"{name} is not in the file")
+    return members
+
+
+def _declared(archive: zipfile.ZipFile, member: str) -> tuple[tuple[int, ...], np.dtype]:
+    """(shape, dtype) from a member's ``.npy`` header, its data left unread."""
+    with archive.open(member) as stream:
+        version = np.lib.format.read_magic(stream)
+        if version not in _NPY_HEADERS:
+            raise ValueError(f"{member} has .npy format version {version}, expected 1.0 or 2.0")
+        shape, _, dtype = _NPY_HEADERS[version](stream)
+    return shape, dtype
+
+
+def _check_declared(path: Path, archive: zipfile.ZipFile, members: dict[str, str]) -> None:
+    """Refuse, before any data is read, arrays that hold no numbers, a header
+    that is not one text, and declared sizes the budget cannot take (with
+    the float64 copy of each series that is not float64 already)."""
+    needed = 0
+    for name, member in members.items():
+        shape, dtype = _declared(archive, member)
+        count = math.prod(shape)
+        if name == "info_json":
+            if dtype.kind != "U" or shape != ():
+                raise MobmanError(f"{path} is not a mobman_pin result file: its header is {dtype} {shape}, not text")
+            if dtype.itemsize > MAX_INFO_BYTES:
+                raise MobmanError(f"{path} is not a mobman_pin result file: its header declares "
+                                  f"{dtype.itemsize} bytes, more than the {MAX_INFO_BYTES} a result's header takes")
+        elif dtype.kind not in "biuf":
+            raise MobmanError(f"{path} is not a mobman_pin result file: {name} holds {dtype} "
+                              f"({'Python objects, never unpickled' if dtype.hasobject else 'not numbers'})")
+        needed += count * dtype.itemsize + (0 if dtype == np.float64 else 8 * count)
+    check_memory(f"loading {path}", needed,
+                 "its arrays are larger than this machine can hold; a damaged or hostile file declares such sizes")
+
+
+def _read_member(archive: zipfile.ZipFile, member: str) -> np.ndarray:
+    with archive.open(member) as stream:
+        return np.lib.format.read_array(stream, allow_pickle=False)
+
+
+def _check_time(path: Path, t: np.ndarray) -> None:
+    """A result has samples, at finite and increasing times."""
+    if len(t) == 0:
+        raise MobmanError(f"{path} holds no samples (a run stopped before its first): nothing to show or measure")
+    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0.0):
+        bad = t[~np.isfinite(t)][:1].tolist() or t[1:][np.diff(t) <= 0.0][:1].tolist()
+        raise MobmanError(f"{path} is not a mobman_pin result file: its times t must be finite and increasing "
+                          f"(found t = {bad[0]})")
 
 
 def atomic_write(path: Path, write: Callable, binary: bool) -> None:
