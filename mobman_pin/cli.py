@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 import time
 import traceback
@@ -19,6 +20,7 @@ import numpy as np
 
 from . import core, paper
 from .version import __version__
+from .budget import BUDGET_ENV, budget_rule
 from .exceptions import MobmanError, SimulationError
 from .interrupts import deferred, exit_status, handle_signals, signal_name
 from .results import check_writable
@@ -123,6 +125,7 @@ def cmd_compare(args) -> int:
 
     scenarios = [load_scenario(path, args.set) for path in args.scenarios]  # all validated first
     if args.out:
+        _check_distinct_names(args.scenarios, scenarios)
         check_writable(args.out)
     factory = _progress_factory(args.quiet)
     lines = [
@@ -147,6 +150,23 @@ def cmd_compare(args) -> int:
         )
     print("\n".join(lines))
     return 0
+
+
+def _check_distinct_names(paths, scenarios) -> None:
+    """Scenarios saved into one folder need names of their own: each
+    names its files there.
+
+    Raises:
+        MobmanError: Two scenarios share a name (both files named).
+    """
+    first = {}
+    for path, scenario in zip(paths, scenarios):
+        if scenario.name in first:
+            raise MobmanError(
+                f"{first[scenario.name]} and {path} are both named {scenario.name!r}: their files in --out would "
+                "overwrite each other; give one another name (name = ... in the file, or run them apart)"
+            )
+        first[scenario.name] = path
 
 
 def cmd_info(args) -> int:
@@ -395,6 +415,15 @@ def _port(text: str) -> int:
     return port
 
 
+def _out_of_memory(argv: list[str]) -> str:
+    """The message for a MemoryError: which command, and how the budget works."""
+    return (
+        f"mobman {shlex.join(argv)} ran out of memory. Requests whose size comes from a file or a value you gave "
+        f"are estimated first and refused above the memory budget ({budget_rule()}); this one was not, or the "
+        f"memory went to other processes: set {BUDGET_ENV} lower, or make the run smaller"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -413,6 +442,11 @@ def main(argv: list[str] | None = None) -> int:
         if debug:
             traceback.print_exc()
         print(f"mobman: error: {exc}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        if debug:
+            traceback.print_exc()
+        print(f"mobman: error: {_out_of_memory(sys.argv[1:] if argv is None else argv)}", file=sys.stderr)
         return 2
     except Exception as exc:  # a bug: say so, with the traceback on request
         if debug:

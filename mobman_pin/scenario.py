@@ -504,25 +504,62 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scena
             (a bare word is taken as a string).
 
     Raises:
-        ScenarioError: Missing file, not TOML, or a key that does not validate.
+        ScenarioError: Missing file, not TOML (or nested too deep to read),
+            or a key that does not validate.
     """
     path = Path(path)
-    if not path.exists():
-        raise ScenarioError(f"scenario file {path} does not exist")
-    if not path.is_file():
-        raise ScenarioError(f"scenario file {path} is not a file")
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path} is not a TOML file: {exc}") from None
-    except OSError as exc:
-        raise ScenarioError(f"scenario file {path} cannot be read: {exc.strerror or exc}") from None
+    raw = read_toml(path, "scenario file")
     apply_overrides(raw, overrides or [])
     robot = raw.get("robot")
     if isinstance(robot, dict) and isinstance(robot.get("urdf"), str) and robot["urdf"] not in NAMED_URDFS:
         if not Path(robot["urdf"]).is_absolute():  # relative to the scenario file, not the shell
             robot["urdf"] = str((path.parent / robot["urdf"]).resolve())
     return Scenario.from_dict(raw, str(path), source=str(path))
+
+
+def read_toml(path: str | Path, what: str) -> dict:
+    """The table of a TOML file that may come from someone else.
+
+    Args:
+        path: The file.
+        what: What it is, for messages ("scenario file", "sweep file").
+
+    Raises:
+        ScenarioError: Missing, not a file, unreadable, not UTF-8, not TOML,
+            or nested deeper than the parser can follow.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise ScenarioError(f"{what} {path} does not exist")
+    if not path.is_file():
+        raise ScenarioError(f"{what} {path} is not a file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path} is not a TOML file: {exc}") from None
+    except OSError as exc:
+        raise ScenarioError(f"{what} {path} cannot be read: {exc.strerror or exc}") from None
+    try:
+        return _parse_toml(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path} is not a TOML file: {exc}") from None
+    except ScenarioError as exc:
+        raise ScenarioError(f"{path}: {exc}") from None
+
+
+def _parse_toml(text: str) -> dict:
+    """``tomllib.loads``, with nesting past the interpreter's recursion limit
+    (a hostile ``[[[[...]]]]``) as a :class:`ScenarioError`.
+
+    Raises:
+        tomllib.TOMLDecodeError: Not TOML.
+        ScenarioError: Nested too deep.
+    """
+    try:
+        return tomllib.loads(text)
+    except RecursionError:
+        raise ScenarioError("arrays or tables nested too deep for the TOML parser "
+                            "(a scenario needs a few levels)") from None
 
 
 def apply_overrides(raw: dict, overrides: list[str]) -> None:
@@ -533,13 +570,21 @@ def apply_overrides(raw: dict, overrides: list[str]) -> None:
             raise ScenarioError(f"--set {item!r}: expected key=value, e.g. observer.form=literal")
         key, value_text = (part.strip() for part in item.split("=", 1))
         try:
-            value = tomllib.loads(f"v = {value_text}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = value_text
-        try:
-            set_key(raw, key, value)
+            set_key(raw, key, _override_value(value_text))
         except ScenarioError as exc:
-            raise ScenarioError(f"--set {item!r}: {exc}") from None
+            raise ScenarioError(f"--set {item!r:.80}: {exc}") from None
+
+
+def _override_value(text: str) -> Any:
+    """A ``--set`` value read as TOML; a bare word (not TOML) is a string.
+
+    Raises:
+        ScenarioError: Nested too deep for the parser.
+    """
+    try:
+        return _parse_toml(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
 
 
 def set_key(raw: dict, key: str, value) -> None:

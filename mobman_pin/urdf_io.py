@@ -274,6 +274,8 @@ def _check_tree(path: Path, root: ElementTree.Element) -> None:
         for end in ("parent", "child"):
             element = joint.find(end)
             name = None if element is None else element.get("link")
+            if name is None:
+                raise URDFError(path, f"{owner} has no <{end} link=...>")
             if name not in known:
                 raise URDFError(path, f"{owner} has {end} link {name!r}, which is not a link of the robot")
             ends[end] = name

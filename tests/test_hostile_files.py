@@ -12,6 +12,7 @@ leaves either the whole new set or the whole previous one.
 import errno
 import json
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -25,6 +26,8 @@ import mobman_pin as mp
 from mobman_pin import experiment
 from mobman_pin.budget import MemoryBudgetError
 from mobman_pin.results import SERIES, SimulationResult
+
+from mobman_pin.cli import main
 
 RUN_FILES = ("npz", "csv", "json")
 ROOT = Path(__file__).resolve().parents[1]
@@ -211,3 +214,195 @@ def test_a_saved_result_loads_back_whole(tmp_path):
     for name in SERIES:
         np.testing.assert_array_equal(getattr(loaded, name), getattr(result, name))
     assert loaded.joint_names == result.joint_names
+
+
+# ------------------------------------------------------ the hostile campaign
+PAPER = mp.paper_robot_urdf().read_text()
+ARM_1_INERTIA = '<inertia ixx="2.6e-4" ixy="0" ixz="0" iyy="2.6e-4" iyz="0" izz="2.6e-4"/>'
+ARM_1_JOINT = '<parent link="base_link"/>\n    <child link="arm_link_1"/>'
+
+#: URDFs mutated from the shipped one: file name -> (text replaced, replacement).
+URDF_MUTATIONS = {
+    # numbers
+    "nan_inertia": ('ixx="2.6e-4"', 'ixx="nan"'),
+    "infinite_mass": ('<mass value="1.07"/>', '<mass value="inf"/>'),
+    "mass_as_a_word": ('<mass value="1.07"/>', '<mass value="heavy"/>'),
+    "inertia_missing_a_moment": ('ixy="0" ixz="0" iyy="2.6e-4"', 'ixz="0" iyy="2.6e-4"'),
+    "not_positive_definite": (ARM_1_INERTIA, ARM_1_INERTIA.replace('ixy="0"', 'ixy="5e-4"')),
+    "negative_moment": (ARM_1_INERTIA, ARM_1_INERTIA.replace('ixx="2.6e-4"', 'ixx="-2.6e-4"')),
+    "triangle_inequality": (ARM_1_INERTIA, ARM_1_INERTIA.replace('izz="2.6e-4"', 'izz="9e-4"')),
+    "origin_as_words": ('<origin xyz="0.508 0 0.04"', '<origin xyz="0.508 up 0.04"'),
+    "infinite_rpy": ('<origin xyz="0.508 0 0.04" rpy="0 0 0"/>', '<origin xyz="0.508 0 0.04" rpy="0 0 -inf"/>'),
+    "zero_axis": ('<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>'),
+    "nan_axis": ('<axis xyz="0 0 1"/>', '<axis xyz="nan 0 1"/>'),
+    "short_axis": ('<axis xyz="0 0 1"/>', '<axis xyz="0 1"/>'),
+    "limits_crossed": ('lower="-3.14159" upper="3.14159" effort="20"', 'lower="1" upper="-1" effort="20"'),
+    "infinite_effort": ('effort="20"', 'effort="inf"'),
+    "nan_velocity": ('effort="20" velocity="10"', 'effort="20" velocity="nan"'),
+    # names and structure
+    "unknown_parent": ('<parent link="arm_link_1"/>', '<parent link="arm_link_7"/>'),
+    "unknown_child": ('<child link="arm_link_2"/>', '<child link="arm_link_8"/>'),
+    "two_parents": ('<child link="arm_link_2"/>', '<child link="arm_link_1"/>'),
+    "loop": (ARM_1_JOINT, ARM_1_JOINT.replace("base_link", "end_effector")),
+    "two_roots": ('  <joint name="end_effector_joint"', '  <link name="spare"/>\n  <joint name="end_effector_joint"'),
+    "link_twice": ('<link name="end_effector">', '<link name="arm_link_2">'),
+    "joint_without_parent": ('<parent link="arm_link_2"/>', ''),
+    "unknown_joint_type": ('type="revolute"', 'type="spinning"'),
+}
+
+SHORT = 'name = "short"\nduration = 0.2\n'
+DEEP = "[" * 50_000 + "]" * 50_000
+INFO = {"joint_names": ["a", "b", "c", "d"], "backend": "python", "partial": False, "message": "completed",
+        "metadata": {}}
+
+
+def _urdf(old_new):
+    def make(path):
+        old, new = old_new
+        assert old in PAPER, old
+        path.write_text(PAPER.replace(old, new, 1))
+    return make
+
+
+def _result(n=3, **changes):
+    def make(path):
+        arrays = {name: getattr(small_result(n=max(n, 1)), name)[:n] for name in SERIES}
+        arrays.update(changes)
+        np.savez_compressed(path, **arrays, info_json=np.array(json.dumps(INFO)))
+    return make
+
+
+def _member(member, array):
+    def make(path):
+        small_result().save(path)
+        with zipfile.ZipFile(path) as archive:
+            members = {item.filename: archive.read(item) for item in archive.infolist()}
+        with zipfile.ZipFile(path, "w") as archive:
+            for name, data in members.items():
+                if name != f"{member}.npy":
+                    archive.writestr(name, data)
+            with archive.open(f"{member}.npy", "w") as stream:
+                np.lib.format.write_array(stream, array, allow_pickle=True)
+    return make
+
+
+def _sparse(size):
+    def make(path):
+        with open(path, "wb") as handle:
+            handle.truncate(size)  # sparse: the size is declared, not written
+    return make
+
+
+#: Files a case may name: file name -> writer(path).
+FILES = {
+    **{f"{name}.urdf": _urdf(mutation) for name, mutation in URDF_MUTATIONS.items()},
+    "huge.urdf": _sparse(51 * 2**20),
+    "s.toml": lambda path: path.write_text(SHORT),
+    "same_name.toml": lambda path: path.write_text(SHORT.replace("0.2", "0.4")),
+    "deep.toml": lambda path: path.write_text(f'name = "deep"\nduration = {DEEP}\n'),
+    "deep_table.toml": lambda path: path.write_text("name = " + "{a = " * 50_000 + "1" + "}" * 50_000 + "\n"),
+    "bad_robot.toml": lambda path: path.write_text(SHORT + '[robot]\nurdf = "nan_inertia.urdf"\n'),
+    "empty.npz": _result(n=0),
+    "all_nan.npz": _result(t=np.full(3, np.nan), q=np.full((3, 7), np.nan)),
+    "time_backwards.npz": _result(t=np.array([0.0, 0.02, 0.01])),
+    "ragged.npz": _result(q=np.zeros((2, 7))),
+    "objects.npz": _member("d", np.array([None, 1], dtype=object)),
+    "huge_header.npz": _member("info_json", np.array("x" * (2**18 + 1))),
+    "bomb.npz": lambda path: zip_bomb(path, 64),
+}
+
+U = "{d}/%s.urdf"
+R = ["animate", "--html", "{d}/x.html", "--result"]
+HOSTILE_FILES = [
+    # URDF numbers urdfdom would drop or misread
+    ("NaN moment of inertia", ["info", "--urdf", U % "nan_inertia"], r"link 'arm_link_1' has <inertia ixx='nan'>"),
+    ("infinite mass", ["info", "--urdf", U % "infinite_mass"], r"link 'arm_link_1' has <mass value='inf'>"),
+    ("mass as a word", ["info", "--urdf", U % "mass_as_a_word"], r"<mass value='heavy'>: not a number"),
+    ("inertia missing a moment", ["info", "--urdf", U % "inertia_missing_a_moment"], r"<inertia> without ixy"),
+    ("inertia not positive definite", ["info", "--urdf", U % "not_positive_definite"],
+     r"link 'arm_link_1' has an inertia that is not positive definite \(ixx=0.00026, .*ixy=0.0005"),
+    ("negative moment", ["info", "--urdf", U % "negative_moment"], r"ixx=-0.00026.*not positive definite|"
+     r"not positive definite.*ixx=-0.00026"),
+    ("triangle inequality", ["info", "--urdf", U % "triangle_inequality"],
+     r"link 'arm_link_1' .*\(0.00026, 0.00026, 0.0009\) kg m\^2 break the triangle inequality"),
+    ("origin as words", ["info", "--urdf", U % "origin_as_words"], r"joint 'arm_joint_2' has <origin xyz='0.508 up 0.04'>"),
+    ("infinite rpy", ["info", "--urdf", U % "infinite_rpy"], r"joint 'arm_joint_2' has <origin rpy='0 0 -inf'>"),
+    ("zero axis", ["info", "--urdf", U % "zero_axis"], r"joint 'arm_joint_1' has <axis xyz='0 0 0'>: an axis must not be zero"),
+    ("NaN axis", ["info", "--urdf", U % "nan_axis"], r"joint 'arm_joint_1' has <axis xyz='nan 0 1'>"),
+    ("axis of two numbers", ["info", "--urdf", U % "short_axis"], r"<axis xyz='0 1'>: expected 3 numbers"),
+    ("limits crossed", ["info", "--urdf", U % "limits_crossed"], r"joint 'arm_joint_1' has <limit lower='1' upper='-1'>"),
+    ("infinite effort", ["info", "--urdf", U % "infinite_effort"], r"joint 'arm_joint_1' has <limit effort='inf'>"),
+    ("NaN velocity limit", ["info", "--urdf", U % "nan_velocity"], r"joint 'arm_joint_1' has <limit velocity='nan'>"),
+    # URDF names and structure
+    ("unknown parent link", ["info", "--urdf", U % "unknown_parent"], r"joint 'arm_joint_2' has parent link 'arm_link_7'"),
+    ("unknown child link", ["info", "--urdf", U % "unknown_child"], r"joint 'arm_joint_2' has child link 'arm_link_8'"),
+    ("a link with two parents", ["info", "--urdf", U % "two_parents"], r"link 'arm_link_1' has two parents"),
+    ("a joint loop", ["info", "--urdf", U % "loop"], r"the joints make a loop: arm_link_1 -> end_effector -> "),
+    ("two root links", ["info", "--urdf", U % "two_roots"], r"2 root links \('base_link', 'spare'\)"),
+    ("a link defined twice", ["info", "--urdf", U % "link_twice"], r"link 'arm_link_2' is defined 2 times"),
+    ("a joint without parent", ["info", "--urdf", U % "joint_without_parent"], r"joint 'end_effector_joint' has no <parent link=...>"),
+    ("unknown joint type", ["info", "--urdf", U % "unknown_joint_type"],
+     r"Pinocchio cannot build a model: Joint \[arm_joint_1\] has no known type \[spinning\]"),
+    ("a URDF of 51 MB", ["info", "--urdf", "{d}/huge.urdf"], r"huge.urdf: is 51.0 MB; a robot description is at most 50 MB"),
+    ("a scenario naming a bad URDF", ["simulate", "{d}/bad_robot.toml"], r"nan_inertia.urdf: link 'arm_link_1'"),
+    # result files
+    ("a result of no samples", [*R, "{d}/empty.npz"], r"empty.npz holds no samples"),
+    ("an all-NaN result", [*R, "{d}/all_nan.npz"], r"all_nan.npz .*times t must be finite and increasing"),
+    ("a result whose time runs back", [*R, "{d}/time_backwards.npz"], r"time_backwards.npz .*found t = 0.01"),
+    ("arrays of inconsistent lengths", [*R, "{d}/ragged.npz"], r"ragged.npz .*SimulationResult.q has shape \(2, 7\)"),
+    ("a result holding objects", [*R, "{d}/objects.npz"], r"objects.npz .*d holds object"),
+    ("a result header of megabytes", [*R, "{d}/huge_header.npz"], r"huge_header.npz .*header declares 1048580 bytes"),
+    ("a zip bomb", [*R, "{d}/bomb.npz"], r"loading .*bomb.npz would take about 64.0 MB, more than the memory budget"),
+    # scenario files and --set
+    ("a scenario nested 50,000 deep", ["simulate", "{d}/deep.toml"], r"deep.toml: arrays or tables nested too deep"),
+    ("a scenario table nested 50,000 deep", ["simulate", "{d}/deep_table.toml"], r"deep_table.toml: arrays or tables"),
+    ("--set nested 50,000 deep", ["simulate", "{d}/s.toml", "--set", f"duration={DEEP}"],
+     r"--set 'duration=\[\[\[.*: arrays or tables nested too deep"),
+    ("compare --out, one name twice", ["compare", "{d}/s.toml", "{d}/same_name.toml", "--out", "{d}/out"],
+     r"s.toml and .*same_name.toml are both named 'short'"),
+]
+
+
+@pytest.mark.parametrize("label, argv, message", HOSTILE_FILES, ids=[c[0] for c in HOSTILE_FILES])
+def test_hostile_files_get_one_line_and_exit_2(label, argv, message, tmp_path, capsys, monkeypatch):
+    folder = tmp_path / "work"
+    folder.mkdir()
+    args = [a.format(d=folder) for a in argv]
+    for name, make in FILES.items():
+        if any(name in a for a in args) or (name == "nan_inertia.urdf" and "bad_robot.toml" in " ".join(args)):
+            make(folder / name)
+    if args[0] == "simulate":
+        args += ["--out", str(folder / "runs")]
+    monkeypatch.chdir(folder)
+    monkeypatch.setenv("MOBMAN_PIN_MEMORY_BUDGET", "32M")
+    before = sorted(tmp_path.iterdir())
+    inside = sorted(folder.iterdir())
+    status = main(args + ["--quiet"] if args[0] in ("simulate", "compare", "animate") else args)
+    err = capsys.readouterr().err
+    assert status == 2, (label, status, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mobman: error: "), err
+    assert re.search(message, lines[0]), lines[0]
+    assert "Traceback" not in err
+    assert sorted(tmp_path.iterdir()) == before  # nothing written beside the folder
+    runs = folder / "runs"  # simulate's --out, made before the robot loads: it stays empty
+    assert sorted(set(folder.iterdir()) - {runs}) == inside and not (runs.exists() and any(runs.iterdir()))
+
+
+def test_the_file_campaign_is_large_enough():
+    assert len(HOSTILE_FILES) >= 30
+
+
+def test_running_out_of_memory_is_one_line_naming_the_command_and_the_budget(monkeypatch, capsys):
+    from mobman_pin import cli
+
+    def exhausted(args):
+        raise MemoryError
+
+    monkeypatch.setattr(cli, "cmd_info", exhausted)
+    status = main(["info", "--urdf", "robot.urdf"])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith("mobman: error: mobman info --urdf robot.urdf ran out of memory.")
+    assert "memory budget (50% of the memory available now; MOBMAN_PIN_MEMORY_BUDGET changes it)" in err
