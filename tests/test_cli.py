@@ -168,7 +168,7 @@ def test_sigterm_stops_reproduce_and_keeps_the_partial_run(tmp_path):
 
 def test_a_second_signal_while_saving_loses_nothing(tmp_path):
     """The second Ctrl-C lands while the partial result is being written
-    (its temporary file exists): the file is still written whole, and the
+    (its temporary folder exists): the file is still written whole, and the
     message that says so comes after it is on disk."""
     long = write(tmp_path, SHORT.replace("duration = 0.5", "duration = 600.0"))
     out = tmp_path / "runs"
@@ -176,7 +176,7 @@ def test_a_second_signal_while_saving_loses_nothing(tmp_path):
                              "--backend", "python"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     signal_when_busy(proc, signal.SIGINT, cpu=6.0)
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and proc.poll() is None and not list(out.glob(".short_partial.npz.*")):
+    while time.monotonic() < deadline and proc.poll() is None and not list(out.glob(".short_partial.*")):
         time.sleep(0.001)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
