@@ -154,7 +154,7 @@ def _numbers(path: Path, owner: str, element: ElementTree.Element, attribute: st
     space-separated list); ``default`` when the attribute is absent (None:
     it is required). ``owner`` names the element's link or joint in errors."""
     raw = element.get(attribute, default)
-    where = f"{owner} has <{element.tag} {attribute}={raw!r}>"
+    where = f"{owner} has <{element.tag} {attribute}={raw!r:.80}>"
     if raw is None:
         raise URDFError(path, f"{owner} has a <{element.tag}> without {attribute}")
     try:
@@ -178,24 +178,24 @@ def _check_origin(path: Path, owner: str, parent: ElementTree.Element) -> None:
 
 def _check_inertial(path: Path, link: ElementTree.Element) -> None:
     """A link's inertial must be one that Pinocchio receives whole and that a
-    body can have: finite numbers everywhere, a positive mass, all six
-    moments given, a tensor whose principal moments are positive and satisfy
-    the triangle inequality (each at most the sum of the other two), both to
-    :func:`_inertia_tolerance`. An all-zero tensor is a point mass (TIAGo's
-    wrist frames) and, with a mass of exactly zero, a massless frame (TIAGo's
-    base_footprint), accepted as if no <inertial> were given. (urdfdom
-    drops an inertial it cannot read and Pinocchio then loads the link
-    without mass, so nothing here is left to it.)"""
+    body can have: a <mass> and an <inertia> with all six moments, finite
+    numbers everywhere, a positive mass, and a tensor whose principal
+    moments are positive and satisfy the triangle inequality (each at most
+    the sum of the other two), both to :func:`_inertia_tolerance`. An
+    all-zero tensor is a point mass (TIAGo's wrist frames) and, with a mass
+    of exactly zero, a massless frame (TIAGo's base_footprint), accepted as
+    if no <inertial> were given. (urdfdom drops an inertial it cannot read
+    and Pinocchio then loads the link without mass, so nothing here is left
+    to it.)"""
     inertial = link.find("inertial")
-    mass_element = None if inertial is None else inertial.find("mass")
-    if mass_element is None:
+    if inertial is None:
         return
     owner = f"link {link.get('name')!r}"
     _check_origin(path, owner, inertial)
+    mass_element, inertia = inertial.find("mass"), inertial.find("inertia")
+    if mass_element is None or inertia is None:
+        raise URDFError(path, f"{owner} has an <inertial> without <{'mass' if mass_element is None else 'inertia'}>")
     (mass,) = _numbers(path, owner, mass_element, "value", 1)
-    inertia = inertial.find("inertia")
-    if inertia is None:
-        raise URDFError(path, f"{owner} has a <mass> but no <inertia>")
     moments = {key: _numbers(path, owner, inertia, key, 1)[0] for key in _INERTIA_KEYS}
     if mass == 0.0 and not any(moments.values()):
         return
