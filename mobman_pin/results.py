@@ -224,25 +224,31 @@ def _declared(archive: zipfile.ZipFile, member: str) -> tuple[tuple[int, ...], n
 
 
 def _check_declared(path: Path, archive: zipfile.ZipFile, members: dict[str, str]) -> None:
-    """Refuse, before any data is read, arrays that hold no numbers, a header
-    that is not one text, and declared sizes the budget cannot take (with
-    the float64 copy of each series that is not float64 already)."""
+    """Refuse, before any data is read, members of the wrong kind
+    (:func:`_check_kind`) and declared sizes the memory budget cannot take
+    (with the float64 copy of each series that is not float64 already)."""
     needed = 0
     for name, member in members.items():
         shape, dtype = _declared(archive, member)
+        _check_kind(path, name, shape, dtype)
         count = math.prod(shape)
-        if name == "info_json":
-            if dtype.kind != "U" or shape != ():
-                raise MobmanError(f"{path} is not a mobman_pin result file: its header is {dtype} {shape}, not text")
-            if dtype.itemsize > MAX_INFO_BYTES:
-                raise MobmanError(f"{path} is not a mobman_pin result file: its header declares "
-                                  f"{dtype.itemsize} bytes, more than the {MAX_INFO_BYTES} a result's header takes")
-        elif dtype.kind not in "biuf":
-            raise MobmanError(f"{path} is not a mobman_pin result file: {name} holds {dtype} "
-                              f"({'Python objects, never unpickled' if dtype.hasobject else 'not numbers'})")
         needed += count * dtype.itemsize + (0 if dtype == np.float64 else 8 * count)
     check_memory(f"loading {path}", needed,
-                 "its arrays are larger than this machine can hold; a damaged or hostile file declares such sizes")
+                 "if the file is genuine, load it where more memory is free or raise the budget; "
+                 "a damaged or hostile file declares such sizes")
+
+
+def _check_kind(path: Path, name: str, shape: tuple[int, ...], dtype: np.dtype) -> None:
+    """A series holds numbers; ``info_json`` is one text of at most :data:`MAX_INFO_BYTES`."""
+    if name != "info_json":
+        if dtype.kind not in "biuf":
+            raise MobmanError(f"{path} is not a mobman_pin result file: {name} holds {dtype} "
+                              f"({'Python objects, never unpickled' if dtype.hasobject else 'not numbers'})")
+    elif dtype.kind != "U" or shape != ():
+        raise MobmanError(f"{path} is not a mobman_pin result file: its header is {dtype} {shape}, not text")
+    elif dtype.itemsize > MAX_INFO_BYTES:
+        raise MobmanError(f"{path} is not a mobman_pin result file: its header declares "
+                          f"{dtype.itemsize} bytes, more than the {MAX_INFO_BYTES} a result's header takes")
 
 
 def _read_member(archive: zipfile.ZipFile, member: str) -> np.ndarray:
