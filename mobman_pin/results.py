@@ -2,6 +2,9 @@
 
 Files are written atomically (to a temporary name in the same folder, then
 renamed), so an interrupted write never leaves a half-written file behind.
+A result file is read as if it came from someone else: its arrays' headers
+are checked (kinds, sizes against the memory budget) before any data is
+decompressed.
 """
 
 from __future__ import annotations

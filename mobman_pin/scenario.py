@@ -559,7 +559,7 @@ def _parse_toml(text: str) -> dict:
         return tomllib.loads(text)
     except RecursionError:
         raise ScenarioError("arrays or tables nested too deep for the TOML parser "
-                            "(a scenario needs a few levels)") from None
+                            "(a scenario or a sweep needs a few levels)") from None
 
 
 def apply_overrides(raw: dict, overrides: list[str]) -> None:

@@ -403,6 +403,7 @@ def test_running_out_of_memory_is_one_line_naming_the_command_and_the_budget(mon
         raise MemoryError
 
     monkeypatch.setattr(cli, "cmd_info", exhausted)
+    monkeypatch.delenv("MOBMAN_PIN_MEMORY_BUDGET", raising=False)
     status = main(["info", "--urdf", "robot.urdf"])
     err = capsys.readouterr().err
     assert status == 2
