@@ -309,6 +309,7 @@ FILES = {
     "ragged.npz": _result(q=np.zeros((2, 7))),
     "objects.npz": _member("d", np.array([None, 1], dtype=object)),
     "huge_header.npz": _member("info_json", np.array("x" * (2**18 + 1))),
+    "deep_header.npz": _member("info_json", np.array("[" * 100_000 + "]" * 100_000)),
     "bomb.npz": lambda path: zip_bomb(path, 64),
 }
 
@@ -355,6 +356,8 @@ HOSTILE_FILES = [
     ("arrays of inconsistent lengths", [*R, "{d}/ragged.npz"], r"ragged.npz .*SimulationResult.q has shape \(2, 7\)"),
     ("a result holding objects", [*R, "{d}/objects.npz"], r"objects.npz .*d holds object"),
     ("a result header of megabytes", [*R, "{d}/huge_header.npz"], r"huge_header.npz .*header declares 1048580 bytes"),
+    ("a result header nested 100,000 deep", [*R, "{d}/deep_header.npz"],
+     r"deep_header.npz is not a mobman_pin result file \(RecursionError"),
     ("a zip bomb", [*R, "{d}/bomb.npz"], r"loading .*bomb.npz would take about 64.0 MB, more than the memory budget"),
     # scenario files and --set
     ("a scenario nested 50,000 deep", ["simulate", "{d}/deep.toml"], r"deep.toml: arrays or tables nested too deep"),
