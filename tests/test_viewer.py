@@ -269,3 +269,68 @@ def test_bad_ports_are_refused_by_the_cli(capsys):
             main(["animate", "--port", port])
         assert info.value.code == 2
         assert "is not a port number" in capsys.readouterr().err
+
+
+#: Markup that runs a script wherever it is put into a page unescaped.
+MARKUP = "x</title><script>document.title='PWNED'</script><title>"
+#: Markup that runs a script wherever it is put into the DOM as HTML.
+LINK_MARKUP = "arm<img src=x onerror=\"document.title='PWNED'\">"
+
+
+@pytest.fixture(scope="module")
+def marked_robot(tmp_path_factory):
+    """The paper robot named with markup, one of its links too."""
+    from xml.sax.saxutils import quoteattr
+
+    text = mp.paper_robot_urdf().read_text()
+    text = text.replace('<robot name="mobile_manipulator"', f"<robot name={quoteattr(MARKUP)}")
+    text = text.replace('"arm_link_2"', quoteattr(LINK_MARKUP))
+    path = tmp_path_factory.mktemp("marked") / "robot.urdf"
+    path.write_text(text)
+    robot = mp.MobileManipulator.from_urdf(path)
+    assert robot.model.name == MARKUP and robot.model.existFrame(LINK_MARKUP)
+    return robot
+
+
+def test_markup_in_a_name_is_text_in_the_page(marked_robot):
+    from mobman_pin.viewer import html_page
+
+    page = html_page(Scene(marked_robot), title=MARKUP)
+    head = page[: page.index("<script>")]
+    assert "<title>x&lt;/title&gt;&lt;script&gt;document.title=&#x27;PWNED&#x27;&lt;/script&gt;&lt;title&gt;</title>" in head
+    assert page.count("<title>") == 1 and page.count("</script>") == 2  # only the page's own two scripts
+
+
+def test_values_in_a_script_cannot_end_it():
+    from mobman_pin.viewer.recording import script_json
+
+    value = ["</script><script>alert(1)</script>", "<!--", "a & b", "line\u2028break\u2029", "é"]
+    text = script_json(value)
+    assert not set(text) & set("<>&\u2028\u2029") and text.isascii()
+    assert json.loads(text) == value
+
+
+def test_markup_in_names_does_not_run_in_a_real_browser(marked_robot, tmp_path):
+    browser = chromium()
+    page = save_html(marked_robot, _rest_run(marked_robot), tmp_path / "marked.html")
+    with tempfile.TemporaryDirectory() as profile:
+        dom = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                              "--disable-component-update", "--no-first-run", f"--user-data-dir={profile}",
+                              "--virtual-time-budget=2000", "--dump-dom", page.as_uri()],
+                             check=True, timeout=120, capture_output=True, text=True).stdout
+    title = re.search(r"<title>(.*?)</title>", dom, re.S).group(1)
+    assert title == "mobman_pin: x&lt;/title&gt;&lt;script&gt;document.title='PWNED'&lt;/script&gt;&lt;title&gt;", title
+    # Meshcat's controls list the link by name, as text: no element was made of it
+    assert "<img" not in dom and "arm&lt;img src=x onerror=\"document.title='PWNED'\"&gt;" in dom
+
+
+def _rest_run(robot):
+    """A 1 s result of the robot at rest."""
+    from mobman_pin.results import SimulationResult
+
+    n, k = 31, robot.k
+    q = robot.configuration(*mp.paper.INITIAL_BASE, [*mp.paper.INITIAL_WHEELS, *mp.paper.INITIAL_ARM])
+    zeros = np.zeros((n, k))
+    return SimulationResult(t=np.linspace(0.0, 1.0, n), q=np.tile(q, (n, 1)), eta=zeros, tau=zeros, d=zeros,
+                            d_hat=zeros, y=np.zeros((n, 4)), y_des=np.zeros((n, 4)), ee=np.zeros((n, 3)),
+                            ee_des=np.zeros((n, 3)))

@@ -1,10 +1,15 @@
 """A self-contained HTML recording of a run: Meshcat's viewer script and the
 scene's commands in one file that plays offline with Meshcat's own animation
-controls (play, pause, scrub), no server needed."""
+controls (play, pause, scrub), no server needed.
+
+Every text put into the page is escaped (:func:`html.escape`) and every value
+put into a script is JSON that cannot end the script element
+(:func:`script_json`): a robot named ``</title><script>...`` shows as text."""
 
 from __future__ import annotations
 
 import base64
+import html
 import json
 from pathlib import Path
 
@@ -12,16 +17,31 @@ from ..model import MobileManipulator
 from ..results import SimulationResult, atomic_write
 from .scene import Scene
 
+#: Characters escaped in JSON put into a script: those that could end the
+#: script element or open a comment in it (<, >, &); non-ASCII characters,
+#: among them the line terminators U+2028 and U+2029, are escaped by
+#: json.dumps itself (ensure_ascii).
+_SCRIPT_ESCAPES = {"<": "\\u003c", ">": "\\u003e", "&": "\\u0026"}
+
+
+def script_json(value) -> str:
+    """``value`` as JSON that is safe inside a ``<script>`` element."""
+    text = json.dumps(value, ensure_ascii=True)
+    for character, escaped in _SCRIPT_ESCAPES.items():
+        text = text.replace(character, escaped)
+    return text
+
+
 def html_page(scene: Scene, title: str = "mobman_pin") -> str:
     """One self-contained HTML page: Meshcat's viewer script and the scene."""
     import meshcat
 
     script = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
     js = script.read_text(encoding="utf-8")
-    blobs = json.dumps([base64.b64encode(b).decode("ascii") for b in scene.packed()])
+    blobs = script_json([base64.b64encode(b).decode("ascii") for b in scene.packed()])
     return f"""<!DOCTYPE html>
 <html>
-<head><meta charset="utf-8"><title>{title}</title>
+<head><meta charset="utf-8"><title>{html.escape(title)}</title>
 <style>body {{ margin: 0; }} #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}</style>
 </head>
 <body>
@@ -42,6 +62,18 @@ for (var i = 0; i < commands.length; i++) {{
 """
 
 
+def save_scene(scene: Scene, path: str | Path) -> Path:
+    """Write a scene as a self-contained HTML recording (atomically), titled
+    with the robot's name.
+
+    Returns:
+        The path written.
+    """
+    page = html_page(scene, title=f"mobman_pin: {scene.robot.model.name}")
+    atomic_write(Path(path), lambda handle: handle.write(page), binary=False)
+    return Path(path)
+
+
 def save_html(robot: MobileManipulator, result: SimulationResult, path: str | Path,
               fps: float = 30.0, speed: float = 1.0) -> Path:
     """Write a self-contained HTML recording of ``result`` (atomically).
@@ -49,9 +81,4 @@ def save_html(robot: MobileManipulator, result: SimulationResult, path: str | Pa
     Returns:
         The path written.
     """
-    scene = Scene(robot, result, fps=fps, speed=speed)
-    page = html_page(scene, title=f"mobman_pin: {robot.model.name}")
-    atomic_write(Path(path), lambda handle: handle.write(page), binary=False)
-    return Path(path)
-
-
+    return save_scene(Scene(robot, result, fps=fps, speed=speed), path)
