@@ -183,7 +183,8 @@ def cmd_animate(args) -> int:
     from .experiment import run
     from .results import SimulationResult
     from .scenario import Scenario, load_scenario, scenario_path
-    from .viewer import LiveViewer, Scene, save_html
+    from .viewer import LiveViewer, Scene, save_scene
+    from .viewer.scene import undrawn_note
 
     if args.html:
         check_writable(Path(args.html).resolve().parent)
@@ -199,12 +200,14 @@ def cmd_animate(args) -> int:
         if result.partial:
             return exit_status()
     robot = scenario.robot.load()
+    scene = Scene(robot, result, fps=args.fps, speed=args.speed, source=args.result or scenario.name)
+    if scene.undrawn:
+        print(f"mobman: note: {undrawn_note(scene.undrawn)}", file=sys.stderr)
     if args.html:
         with deferred():
-            out = save_html(robot, result, args.html, fps=args.fps, speed=args.speed)
+            out = save_scene(scene, args.html)
         print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB, {len(result.t)} samples)")
         return 0
-    scene = Scene(robot, result, fps=args.fps, speed=args.speed)
     with LiveViewer(args.port) as live:
         live.send_scene(scene)
         print(f"Meshcat: open {live.web_url} (serving on loopback; Ctrl-C to stop)", flush=True)

@@ -14,22 +14,55 @@ Needs ``meshcat`` (``pip install 'mobman_pin[viz]'``).
 
 from __future__ import annotations
 
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from types import SimpleNamespace
 
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import MobmanError
+from ..budget import check_memory, format_bytes
+from ..exceptions import ConfigurationError, MobmanError, URDFError
 from ..model import MobileManipulator
 from ..results import SimulationResult
-from ..urdf_io import example_robot_data_dir
+from ..urdf_io import example_robot_data_dir, paper_robot_urdf
+from ..validation import NAME_PATTERN
 
 #: Trace segments revealed one after the other during playback.
 TRACE_SEGMENTS: int = 120
 
 #: Camera framing: the view spans twice the robot's reach plus this margin [m].
 CAMERA_MARGIN: float = 0.3
+
+#: Mesh formats Meshcat draws (file name suffixes).
+MESH_FORMATS: tuple[str, ...] = (".stl", ".dae", ".obj")
+
+#: The nodes that slide under the camera so that the view follows the platform.
+WORLD_NODES: tuple[str, ...] = ("/meshcat", "/Grid")
+
+#: The largest recording a scene may hold (the HTML page, or what a browser
+#: receives live) [bytes]: about 30 minutes of the paper robot at 30 fps.
+MAX_RECORDING_BYTES: int = 64 * 2**20
+
+#: What one keyframe of one moving node costs [bytes]: in memory while the
+#: scene is built and written (Meshcat's animation tracks and their msgpack,
+#: base64 and page copies; the peak resident growth of long recordings of
+#: the paper robot), and in the page.
+KEYFRAME_MEMORY_BYTES: int = 2600
+KEYFRAME_PAGE_BYTES: int = 130
+
+#: What one sample of the run costs (its trace and desired path) [bytes], in
+#: memory and in the page (measured as above).
+SAMPLE_MEMORY_BYTES: int = 190
+SAMPLE_PAGE_BYTES: int = 32
+
+#: A mesh file's bytes in memory (file, geometry, msgpack, base64, page
+#: copies) and in the page (base64), per byte of the file.
+MESH_MEMORY_FACTOR: float = 6.0
+MESH_PAGE_FACTOR: float = 4.0 / 3.0
+
+#: Undrawn meshes a note names before it counts the rest.
+NOTE_NAMES: int = 3
+
 
 
 class MeshcatUnavailable(MobmanError):
@@ -58,25 +91,73 @@ def _color(material, default=(0.7, 0.7, 0.7, 1.0)) -> tuple[int, float]:
     return (r << 16) + (g << 8) + b, float(rgba[3])
 
 
-def _resolve_mesh(filename: str, urdf_path: Path) -> Path:
-    """The file a URDF mesh name refers to (package://, file:// or relative)."""
+# -------------------------------------------------------------------- meshes
+def mesh_roots(urdf_path: Path) -> tuple[Path, ...]:
+    """The folders meshes are read from, symlinks resolved: the URDF's own
+    folder (and below), example-robot-data's share folder and the package's
+    ``urdf/`` folder."""
+    return tuple(_real(folder, str(folder), urdf_path) for folder in
+                 (urdf_path.parent, example_robot_data_dir().parent, paper_robot_urdf().parent))
+
+
+def resolve_mesh(filename: str, urdf_path: Path) -> Path | None:
+    """The file a URDF mesh name refers to, symlinks resolved, or None when
+    there is none. The name is a ``package://`` URL, a ``file://`` URL or a
+    path (relative to the URDF's folder).
+
+    Raises:
+        URDFError: The name climbs out of its package, cannot be resolved, or
+            resolves outside :func:`mesh_roots` (whether a file is there or
+            not).
+    """
+    candidates = _mesh_candidates(filename, urdf_path)
+    found = next((_real(c, filename, urdf_path) for c in candidates if c.is_file()), None)
+    real = found if found is not None else _real(candidates[0], filename, urdf_path)
+    roots = mesh_roots(urdf_path)
+    if not any(real.is_relative_to(root) for root in roots):
+        raise URDFError(urdf_path, f"mesh {filename!r} resolves to {real}, outside the folders meshes are read "
+                        f"from ({', '.join(map(str, roots))}; symlinks followed)")
+    return found
+
+
+def _mesh_candidates(filename: str, urdf_path: Path) -> list[Path]:
+    """Where a mesh name may be, in the order looked at."""
     if filename.startswith("package://"):
-        # package://<package>/<rest>: the package is example-robot-data itself
-        # (share/example-robot-data) or one of its robots (robots/<package>)
+        # package://<package>/<rest>: one of example-robot-data's robots
+        # (robots/<package>), example-robot-data itself (share/<package>), or
+        # a package beside the URDF's folder
         package, _, rest = filename[len("package://"):].partition("/")
+        if not NAME_PATTERN.fullmatch(package):
+            raise URDFError(urdf_path, f"mesh {filename!r}: the package name {package!r} is not a plain name")
+        if PurePosixPath(rest).is_absolute() or ".." in PurePosixPath(rest).parts:
+            raise URDFError(urdf_path, f"mesh {filename!r}: its path {rest!r} climbs out of the package with '..'"
+                            " or is absolute")
         robots = example_robot_data_dir()
-        for root in (robots.parent.parent, robots, urdf_path.parent.parent):
-            if (root / package / rest).is_file():
-                return root / package / rest
-        return robots / package / rest
-    if filename.startswith("file://"):
-        return Path(filename[len("file://"):])
-    path = Path(filename)
-    return path if path.is_absolute() else urdf_path.parent / path
+        return [root / package / rest for root in (robots, robots.parent.parent, urdf_path.parent.parent)]
+    path = Path(filename[len("file://"):] if filename.startswith("file://") else filename)
+    return [path if path.is_absolute() else urdf_path.parent / path]
 
 
-def _geometry(mc, visual, urdf_path: Path):
-    """(meshcat geometry, scale (3,)) of one URDF visual, or None if unsupported."""
+def _real(path: Path, filename: str, urdf_path: Path) -> Path:
+    """``path`` with every symlink resolved (as far as it exists)."""
+    try:
+        return path.resolve()
+    except (OSError, RuntimeError) as exc:  # a symlink loop
+        raise URDFError(urdf_path, f"mesh {filename!r} cannot be resolved: {exc}") from None
+
+
+def undrawn_note(undrawn: list[tuple[str, str]]) -> str:
+    """One line naming the meshes a scene could not draw (the first
+    :data:`NOTE_NAMES`, with why) and counting the rest."""
+    n = len(undrawn)
+    named = ", ".join(f"{name!r} ({why})" for name, why in undrawn[:NOTE_NAMES])
+    more = f" and {n - NOTE_NAMES} more" if n > NOTE_NAMES else ""
+    return f"{n} mesh{'' if n == 1 else 'es'} not drawn: {named}{more}"
+
+
+def _geometry(mc, visual, meshes: dict[str, Path | None]):
+    """(meshcat geometry, scale (3,)) of one URDF visual, or None if it
+    cannot be drawn (a mesh missing or of another format)."""
     g = visual.geometry
     if g.box is not None:
         return mc.geometry.Box(list(g.box.size)), np.ones(3)
@@ -85,15 +166,93 @@ def _geometry(mc, visual, urdf_path: Path):
         return mc.geometry.Cylinder(g.cylinder.length, g.cylinder.radius), np.ones(3)
     if g.sphere is not None:
         return mc.geometry.Sphere(g.sphere.radius), np.ones(3)
-    if g.mesh is not None:
-        path = _resolve_mesh(g.mesh.filename, urdf_path)
+    if g.mesh is not None and meshes.get(g.mesh.filename) is not None:
         scale = np.ones(3) if g.mesh.scale is None else np.broadcast_to(np.asarray(g.mesh.scale, float), (3,))
-        suffix = path.suffix.lower()
-        loaders = {".stl": mc.geometry.StlMeshGeometry, ".dae": mc.geometry.DaeMeshGeometry,
-                   ".obj": mc.geometry.ObjMeshGeometry}
-        if suffix in loaders and path.is_file():
-            return loaders[suffix].from_file(str(path)), scale
+        loaders = dict(zip(MESH_FORMATS, (mc.geometry.StlMeshGeometry, mc.geometry.DaeMeshGeometry,
+                                          mc.geometry.ObjMeshGeometry)))
+        return loaders[_suffix(g.mesh.filename)].from_file(str(meshes[g.mesh.filename])), scale
     return None
+
+
+def _suffix(filename: str) -> str:
+    return PurePosixPath(filename).suffix.lower()
+
+
+# ---------------------------------------------------------------------- runs
+def check_result(robot: MobileManipulator, result: SimulationResult, source: str) -> None:
+    """Refuse a result that is not a run of ``robot``: fewer than 2 samples,
+    time not finite or not strictly increasing, a q of another width or one
+    that :meth:`~mobman_pin.model.MobileManipulator.check_configuration`
+    refuses (not finite, a (cos, sin) pair not of unit norm), an end-effector
+    path without x and y.
+
+    Args:
+        source: The result's name in messages (its file).
+
+    Raises:
+        ConfigurationError: Naming ``source``, the sample and the value.
+    """
+    t, q, n = result.t, result.q, len(result.t)
+    if n < 2:
+        raise ConfigurationError(f"{source}: {n} sample{'' if n == 1 else 's'}; a run to animate needs at least 2")
+    if not np.all(np.isfinite(t)):
+        i = int(np.argmin(np.isfinite(t)))
+        raise ConfigurationError(f"{source}: t[{i}] = {t[i]}: time must be finite")
+    steps = np.diff(t) <= 0
+    if steps.any():
+        i = int(np.argmax(steps)) + 1
+        raise ConfigurationError(f"{source}: time must increase from sample to sample; t[{i}] = {t[i]:g} after "
+                                 f"t[{i - 1}] = {t[i - 1]:g}")
+    if q.ndim != 2 or q.shape[1] != robot.model.nq:
+        raise ConfigurationError(f"{source}: q has {q.shape[1] if q.ndim == 2 else 0} columns; the robot's configuration has "
+                                 f"{robot.model.nq} ({robot.model.name})")
+    for name in ("ee", "ee_des"):
+        series = getattr(result, name)
+        width = series.shape[1] if series.ndim == 2 else 0
+        if width not in (2, 3):
+            raise ConfigurationError(f"{source}: {name} has {width} columns; expected x, y (and z)")
+    for i, row in enumerate(q):
+        try:
+            robot.check_configuration(row)
+        except ConfigurationError as exc:
+            one_line = " ".join(str(exc).split())  # the vector is printed on several lines
+            raise ConfigurationError(f"{source}: q at sample {i} (t = {t[i]:g} s): {one_line}") from None
+
+
+def keyframe_count(duration: float, fps: float) -> int:
+    """Keyframes of a recording of ``duration`` [s] at ``fps`` [1/s]: one
+    every 1 / fps from 0 to the end, both included."""
+    return int(np.ceil((duration + 1e-9) * fps))
+
+
+def check_recording_size(duration: float, fps: float, nodes: int, samples: int, mesh_bytes: int) -> None:
+    """Refuse a recording that would not fit, before anything is built: in
+    memory (:func:`mobman_pin.budget.check_memory`) or in
+    :data:`MAX_RECORDING_BYTES`.
+
+    Args:
+        duration: The run's length [s].
+        fps: Keyframes per second [1/s].
+        nodes: Moving nodes (each with its tracks at every keyframe).
+        samples: The run's samples (its trace).
+        mesh_bytes: The size of the mesh files drawn [bytes].
+
+    Raises:
+        MemoryBudgetError: It would take more than the memory budget.
+        MobmanError: It would be larger than :data:`MAX_RECORDING_BYTES`.
+    """
+    frames = keyframe_count(duration, fps)
+    what = f"a recording of {duration:g} s at {fps:g} fps ({frames} keyframes of {nodes} moving nodes)"
+    check_memory(what, float(frames) * nodes * KEYFRAME_MEMORY_BYTES + samples * SAMPLE_MEMORY_BYTES
+                 + mesh_bytes * MESH_MEMORY_FACTOR, "lower --fps or animate a shorter run")
+    fixed = samples * SAMPLE_PAGE_BYTES + mesh_bytes * MESH_PAGE_FACTOR
+    size = fixed + float(frames) * nodes * KEYFRAME_PAGE_BYTES
+    if size > MAX_RECORDING_BYTES:
+        fits = int(fps * (MAX_RECORDING_BYTES - fixed) / (size - fixed))
+        lower = f"lower --fps (at most {fits} fits) or animate a shorter run" if fits >= 1 else "animate a shorter run"
+        raise MobmanError(f"{what} would be about {format_bytes(size)}, more than the "
+                          f"{format_bytes(MAX_RECORDING_BYTES)} a recording may hold: {lower}")
+
 
 
 _CYLINDER_FIX = np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], dtype=float)
@@ -102,15 +261,25 @@ _CYLINDER_FIX = np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1
 class Scene:
     """The Meshcat commands that draw a robot and a run.
 
+    Everything is checked before anything is built: the meshes are confined
+    (:func:`resolve_mesh`), the run is checked against the robot
+    (:func:`check_result`) and the recording's size estimated
+    (:func:`check_recording_size`).
+
     Args:
         robot: The robot to draw (its URDF visuals are read with yourdfpy).
         result: A run to animate, or None for the robot alone.
         fps: Keyframes per second of the animation [1/s].
         speed: Playback speed factor (2.0 plays twice as fast).
+        source: The run's name in messages (the file it was read from).
+
+    Attributes:
+        undrawn: (mesh name, why) of every mesh that is not drawn: no file
+            there, or a format Meshcat does not read (the rest is drawn).
     """
 
     def __init__(self, robot: MobileManipulator, result: SimulationResult | None = None,
-                 fps: float = 30.0, speed: float = 1.0):
+                 fps: float = 30.0, speed: float = 1.0, source: str = "the run"):
         if not (np.isfinite(fps) and 1.0 <= fps <= 240.0):
             raise MobmanError(f"fps = {fps}: must be between 1 and 240 keyframes per second")
         if not (np.isfinite(speed) and speed > 0):
@@ -121,21 +290,42 @@ class Scene:
         self.fps = float(fps)
         self.speed = float(speed)
         self.commands: list = []
-        self.links = self._add_robot()
+        urdf = robot.source.yourdfpy()
+        drawn = [link for link in urdf.robot.links if link.visuals and robot.model.existFrame(link.name)]
+        self.links = {link.name: robot.model.getFrameId(link.name) for link in drawn}
+        meshes = self._meshes(drawn)
+        if result is not None:
+            check_result(robot, result, source)
+            check_recording_size(float(result.t[-1] - result.t[0]), self.fps, len(self.links) + 1 + len(WORLD_NODES),
+                                 len(result.t), sum(path.stat().st_size for path in meshes.values() if path))
+        self._add_robot(urdf, drawn, meshes)
         if result is not None:
             self._add_run(result)
 
-    # the robot, one node per link with visuals
-    def _add_robot(self) -> dict[str, int]:
-        mc, robot = self.mc, self.robot
-        urdf = robot.source.yourdfpy()
-        named = {m.name: m for m in urdf.robot.materials if m.name}
-        links = {}
-        for link in urdf.robot.links:
-            if not link.visuals or not robot.model.existFrame(link.name):
+    def _meshes(self, links) -> dict[str, Path | None]:
+        """Every mesh file the links' visuals name, resolved and confined
+        (None: not drawn, listed in :attr:`undrawn`)."""
+        meshes: dict[str, Path | None] = {}
+        self.undrawn: list[tuple[str, str]] = []
+        for visual in (v for link in links for v in link.visuals if v.geometry.mesh is not None):
+            name = visual.geometry.mesh.filename
+            if name in meshes:
                 continue
+            meshes[name] = resolve_mesh(name, self.robot.source.path)
+            if meshes[name] is None:
+                self.undrawn.append((name, "no such file"))
+            elif _suffix(name) not in MESH_FORMATS:
+                self.undrawn.append((name, f"Meshcat draws {', '.join(MESH_FORMATS)} only"))
+                meshes[name] = None
+        return meshes
+
+    # the robot, one node per link with visuals
+    def _add_robot(self, urdf, links, meshes: dict[str, Path | None]) -> None:
+        mc = self.mc
+        named = {m.name: m for m in urdf.robot.materials if m.name}
+        for link in links:
             for i, visual in enumerate(link.visuals):
-                made = _geometry(mc, visual, robot.source.path)
+                made = _geometry(mc, visual, meshes)
                 if made is None:
                     continue
                 geometry, scale = made
@@ -151,8 +341,6 @@ class Scene:
                     origin = origin @ _CYLINDER_FIX
                 self._send(mc.commands.SetObject(geometry, material, _p(mc, path)))
                 self._send(mc.commands.SetTransform(origin @ np.diag([*scale, 1.0]), _p(mc, path)))
-            links[link.name] = robot.model.getFrameId(link.name)
-        return links
 
     def link_transforms(self, q: np.ndarray) -> dict[str, np.ndarray]:
         """World transform (4x4) of every drawn link at configuration q."""
@@ -174,8 +362,8 @@ class Scene:
             self._line("/meshcat/desired_path", result.ee_des, z, 0x222222)
         self.show(result.q[0])
         # keyframe n shows the sample nearest to t = n / fps
-        times = np.arange(0.0, result.t[-1] - result.t[0] + 1e-9, 1.0 / self.fps)
-        frames = np.minimum(np.round(times / _period(result)).astype(int), len(result.t) - 1)
+        times = np.arange(keyframe_count(result.t[-1] - result.t[0], self.fps)) / self.fps
+        frames = _nearest(result.t - result.t[0], times)
         animation = mc.animation.Animation(default_framerate=self.fps * self.speed)
         segments = np.array_split(np.arange(len(result.t)), TRACE_SEGMENTS)
         for j, idx in enumerate(segments):
@@ -207,7 +395,7 @@ class Scene:
                 f.set_transform(_translation(base[:3, 3] + np.array([0, 0, 0.5])))
                 f.set_property("visible", "boolean", active)
             follow = _translation(np.array([-result.q[i, 0], -result.q[i, 1], 0.0]))
-            for world in ("/meshcat", "/Grid"):  # the world slides under a camera on the robot
+            for world in WORLD_NODES:  # the world slides under a camera on the robot
                 with animation.at_frame(_viz(mc, world), n) as f:
                     f.set_transform(follow)
         self._send(mc.commands.SetAnimation(animation, play=True, repetitions=1))
@@ -220,7 +408,7 @@ class Scene:
         base = np.array([start[0], start[1], 0.0])
         reach = max(np.linalg.norm(m[:3, 3] - base) for m in self.link_transforms(start).values())
         size = CAMERA_MARGIN + 2.0 * float(reach)
-        for world in ("/meshcat", "/Grid"):
+        for world in WORLD_NODES:
             self._send(self.mc.commands.SetTransform(_translation(-base), _p(self.mc, world)))
         # the camera lives in Meshcat's y-up "rotated" frame
         self._property("/Cameras/default/rotated/<object>", "position", [0.0, 0.55 * size, 0.75 * size])
@@ -267,7 +455,9 @@ def _translation(p: np.ndarray) -> np.ndarray:
     return m
 
 
-def _period(result: SimulationResult) -> float:
-    return float(result.t[1] - result.t[0]) if len(result.t) > 1 else 1.0
+def _nearest(t: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Index of the sample of ``t`` (increasing, 2 samples or more) nearest to each of ``times``."""
+    i = np.clip(np.searchsorted(t, times), 1, len(t) - 1)
+    return np.where(times - t[i - 1] <= t[i] - times, i - 1, i)
 
 
