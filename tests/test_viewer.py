@@ -334,3 +334,51 @@ def _rest_run(robot):
     return SimulationResult(t=np.linspace(0.0, 1.0, n), q=np.tile(q, (n, 1)), eta=zeros, tau=zeros, d=zeros,
                             d_hat=zeros, y=np.zeros((n, 4)), y_des=np.zeros((n, 4)), ee=np.zeros((n, 3)),
                             ee_des=np.zeros((n, 3)))
+
+
+@pytest.fixture
+def live_server():
+    """A live viewer's server, stopped by its pid whatever the test does."""
+    live = LiveViewer(timeout=20)
+    yield live, int(live.web_url.rsplit(":", 1)[1].split("/")[0])
+    live.close()
+    if alive(live.process.pid):
+        os.kill(live.process.pid, signal.SIGKILL)
+    assert wait_gone(live.process.pid, 10)
+
+
+def http_status(port, host, path="/static/", headers=()):
+    """The status code the server on 127.0.0.1:port answers a GET with this Host header."""
+    import socket
+
+    lines = [f"GET {path} HTTP/1.1", f"Host: {host}", "Connection: close", *headers, "", ""]
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
+        s.sendall("\r\n".join(lines).encode("ascii"))
+        return int(s.recv(64).split(b" ", 2)[1])
+
+
+WEBSOCKET = ("Upgrade: websocket", "Connection: Upgrade", "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==",
+             "Sec-WebSocket-Version: 13")
+
+
+def test_the_live_server_answers_loopback_hosts_only(live_server):
+    """A page on another site that rebinds its name to 127.0.0.1 sends its
+    own Host: refused, for the viewer's files and its websocket."""
+    live, port = live_server
+    for host in (f"127.0.0.1:{port}", f"localhost:{port}", f"LOCALHOST:{port}", f"[::1]:{port}"):
+        assert http_status(port, host) == 200, host
+    for host in (f"evil.example:{port}", "evil.example", f"127.0.0.1:{port + 1}", "127.0.0.1", f"127.0.0.1.evil:{port}",
+                 f"localhost.evil.example:{port}", f"[::2]:{port}", ""):
+        assert http_status(port, host) == 403, host
+        assert http_status(port, host, "/static/main.min.js") == 403, host
+        origin = (f"Origin: http://{host}",)
+        assert http_status(port, host, "/", WEBSOCKET + origin) == 403, host
+    assert http_status(port, f"127.0.0.1:{port}", "/", WEBSOCKET + (f"Origin: http://127.0.0.1:{port}",)) == 101
+
+
+def test_host_rule():
+    from mobman_pin.viewer._server import host_allowed
+
+    assert host_allowed("127.0.0.1:7000", 7000) and host_allowed("[::1]:7000", 7000)
+    assert host_allowed("localhost", 80) and not host_allowed("localhost", 7000)
+    assert not host_allowed("127.0.0.1:7000:7000", 7000) and not host_allowed("127.0.0.1:07000x", 7000)

@@ -4,11 +4,17 @@ Meshcat's ZMQ-websocket bridge with both of its sockets on 127.0.0.1 (its
 own web server would listen on every interface: :func:`_loopback_bridge_class`
 binds it), stopped by SIGTERM, and ended when its parent process is gone.
 Started and stopped by :class:`mobman_pin.viewer.live.LiveViewer`.
+
+Its web server answers only requests addressed to it by a loopback name
+(:func:`host_allowed`), the viewer's files and its websocket alike, and 403
+to any other: a page whose site name was rebound to 127.0.0.1 (DNS
+rebinding) sends its own name in Host and cannot read the scene.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import signal
 import sys
 import threading
@@ -16,17 +22,49 @@ import time
 
 from .live import LOOPBACK, PARENT_POLL
 
+#: The names a request may give the server by (its Host header, any case).
+LOOPBACK_HOSTS: tuple[str, ...] = ("localhost", "127.0.0.1", "[::1]")
+
+#: A Host header: a name (or a bracketed IPv6 address) and an optional port.
+_HOST = re.compile(r"(?P<name>\[[0-9A-Fa-f:.]*\]|[^:\[\]]*)(?::(?P<port>[0-9]{1,5}))?")
+
+
+def host_allowed(host: str, port: int) -> bool:
+    """Whether a Host header names this server: one of
+    :data:`LOOPBACK_HOSTS` and the server's own port (80 when none is given,
+    as a browser does)."""
+    match = _HOST.fullmatch(host)
+    return bool(match) and match["name"].lower() in LOOPBACK_HOSTS and int(match["port"] or 80) == port
+
 
 def _loopback_bridge_class():
     from meshcat.servers.zmqserver import ZMQWebSocketBridge
+    from tornado.routing import Matcher, Rule
+    from tornado.web import HTTPError, RequestHandler
+
+    class _Forbidden(RequestHandler):
+        def prepare(self):
+            raise HTTPError(403)
+
+    class _ForeignHost(Matcher):
+        """Matches every request not addressed to the bridge by a loopback name."""
+
+        def __init__(self, bridge):
+            self.bridge = bridge
+
+        def match(self, request):
+            return None if host_allowed(request.host, self.bridge.fileserver_port) else {}
 
     class _LoopbackBridge(ZMQWebSocketBridge):
-        """Meshcat's bridge with its web server bound to loopback too."""
+        """Meshcat's bridge with its web server bound to loopback too, and
+        refusing requests addressed to another host (403), before any route."""
 
         def make_app(self):
             app = super().make_app()
             listen = app.listen
             app.listen = lambda port, **kwargs: listen(port, address=LOOPBACK, **kwargs)
+            router = app.default_router
+            router.rules.insert(0, router.process_rule(Rule(_ForeignHost(self), _Forbidden)))
             return app
 
     return _LoopbackBridge
