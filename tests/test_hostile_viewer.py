@@ -196,14 +196,16 @@ def _short(folder):
     return folder / "s.toml"
 
 
-def test_missing_meshes_are_named_in_one_note_and_the_rest_is_drawn(tmp_path, capsys):
-    urdf = mesh_urdf(tmp_path / "robot" / "robot.urdf", "package://example-robot-data/robots/none/platform.stl")
+@pytest.mark.parametrize("mesh, why", [("package://example-robot-data/robots/none/platform.stl", "no such file"),
+                                       ("platform.ply", "Meshcat draws .stl, .dae, .obj only")])
+def test_undrawn_meshes_are_named_in_one_note_and_the_rest_is_drawn(mesh, why, tmp_path, capsys):
+    urdf = mesh_urdf(tmp_path / "robot" / "robot.urdf", mesh)
+    (urdf.parent / "platform.ply").write_text("ply\n")
     out = tmp_path / "x.html"
     assert main(["animate", "--scenario", str(_short(tmp_path)), "--set", f"robot.urdf={urdf}",
                  "--html", str(out), "--quiet"]) == 0
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["mobman: note: 1 mesh not drawn: 'package://example-robot-data/robots/none/platform.stl' "
-                   "(no such file)"], err
+    assert err == [f"mobman: note: 1 mesh not drawn: {mesh!r} ({why})"], err
     assert out.stat().st_size > 0
 
 

@@ -382,3 +382,48 @@ def test_host_rule():
     assert host_allowed("127.0.0.1:7000", 7000) and host_allowed("[::1]:7000", 7000)
     assert host_allowed("localhost", 80) and not host_allowed("localhost", 7000)
     assert not host_allowed("127.0.0.1:7000:7000", 7000) and not host_allowed("127.0.0.1:07000x", 7000)
+
+
+def test_tiago_without_its_mesh_files_is_drawn_from_the_rest(tiago, tmp_path, monkeypatch):
+    """example-robot-data 6.x ships TIAGo's URDF without its meshes: every
+    mesh is listed as not drawn, the links are still animated."""
+    from mobman_pin.viewer import scene as scene_module
+
+    share = tmp_path / "share" / "example-robot-data" / "robots"
+    share.mkdir(parents=True)
+    monkeypatch.setattr(scene_module, "example_robot_data_dir", lambda: share)
+    scene = Scene(tiago)
+    meshes = {v.geometry.mesh.filename for link in tiago.source.yourdfpy().robot.links for v in link.visuals
+              if v.geometry.mesh is not None}
+    assert len(meshes) > 10 and sorted(scene.undrawn) == sorted((name, "no such file") for name in meshes)
+    assert {"base_link", "arm_1_link", "arm_4_link"} <= set(scene.links)
+    kinds = {c.object.geometry.__class__.__name__ for c in scene.commands
+             if c.__class__.__name__ == "SetObject" and hasattr(c.object, "geometry")}
+    assert "MeshGeometry" not in kinds and kinds  # its boxes and cylinders are drawn
+
+
+def test_the_size_estimate_is_the_page_written(robot, tmp_path):
+    """The estimate a recording is refused by is the size of the page it
+    would write (Meshcat's script apart), to 15 %."""
+    import meshcat as mc_package
+
+    from mobman_pin.viewer.scene import recording_size
+
+    run = _rest_run(robot)
+    run.t[:] = np.linspace(0.0, 60.0, len(run.t))
+    scene = Scene(robot, run)
+    page = save_html(robot, run, tmp_path / "long.html").stat().st_size
+    script = (Path(mc_package.__file__).parent / "viewer" / "dist" / "main.min.js").stat().st_size
+    _, estimate = recording_size(60.0, 30.0, scene.moving_nodes, len(run.t), 0)
+    assert abs(estimate - (page - script)) < 0.15 * (page - script), (estimate, page - script)
+
+
+def test_the_fps_a_refusal_suggests_fits(robot):
+    from mobman_pin.viewer.scene import check_recording_size
+
+    with pytest.raises(mp.MobmanError, match=r"at most (\d+) fits") as info:
+        check_recording_size(3600.0, 30.0, 9, 2, 0)
+    fits = int(re.search(r"at most (\d+) fits", str(info.value)).group(1))
+    check_recording_size(3600.0, fits, 9, 2, 0)
+    with pytest.raises(mp.MobmanError):
+        check_recording_size(3600.0, fits + 1, 9, 2, 0)

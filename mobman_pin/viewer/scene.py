@@ -178,6 +178,28 @@ def _suffix(filename: str) -> str:
     return PurePosixPath(filename).suffix.lower()
 
 
+def _resolve_meshes(links, urdf_path: Path) -> tuple[dict[str, Path | None], list[tuple[str, str]]]:
+    """Every mesh file the links' visuals name, resolved and confined
+    (:func:`resolve_mesh`; None: not drawn), and (name, why) of those not drawn."""
+    meshes: dict[str, Path | None] = {}
+    undrawn: list[tuple[str, str]] = []
+    for name in dict.fromkeys(v.geometry.mesh.filename for link in links for v in link.visuals
+                              if v.geometry.mesh is not None):
+        meshes[name] = resolve_mesh(name, urdf_path)
+        if meshes[name] is None:
+            undrawn.append((name, "no such file"))
+        elif _suffix(name) not in MESH_FORMATS:
+            undrawn.append((name, f"Meshcat draws {', '.join(MESH_FORMATS)} only"))
+            meshes[name] = None
+    return meshes, undrawn
+
+
+def _mesh_bytes(links, meshes: dict[str, Path | None]) -> int:
+    """The bytes of mesh files the links' visuals draw (a file drawn twice counts twice)."""
+    paths = (meshes[v.geometry.mesh.filename] for link in links for v in link.visuals if v.geometry.mesh is not None)
+    return sum(path.stat().st_size for path in paths if path is not None)
+
+
 # ---------------------------------------------------------------------- runs
 def check_result(robot: MobileManipulator, result: SimulationResult, source: str) -> None:
     """Refuse a result that is not a run of ``robot``: fewer than 2 samples,
@@ -225,10 +247,9 @@ def keyframe_count(duration: float, fps: float) -> int:
     return int(np.ceil((duration + 1e-9) * fps))
 
 
-def check_recording_size(duration: float, fps: float, nodes: int, samples: int, mesh_bytes: int) -> None:
-    """Refuse a recording that would not fit, before anything is built: in
-    memory (:func:`mobman_pin.budget.check_memory`) or in
-    :data:`MAX_RECORDING_BYTES`.
+def recording_size(duration: float, fps: float, nodes: int, samples: int, mesh_bytes: int) -> tuple[float, float]:
+    """A recording's estimated (memory, page) size [bytes], Meshcat's script
+    apart.
 
     Args:
         duration: The run's length [s].
@@ -236,23 +257,33 @@ def check_recording_size(duration: float, fps: float, nodes: int, samples: int, 
         nodes: Moving nodes (each with its tracks at every keyframe).
         samples: The run's samples (its trace).
         mesh_bytes: The size of the mesh files drawn [bytes].
+    """
+    keyframes = float(keyframe_count(duration, fps)) * nodes
+    memory = keyframes * KEYFRAME_MEMORY_BYTES + samples * SAMPLE_MEMORY_BYTES + mesh_bytes * MESH_MEMORY_FACTOR
+    page = keyframes * KEYFRAME_PAGE_BYTES + samples * SAMPLE_PAGE_BYTES + mesh_bytes * MESH_PAGE_FACTOR
+    return memory, page
+
+
+def check_recording_size(duration: float, fps: float, nodes: int, samples: int, mesh_bytes: int) -> None:
+    """Refuse a recording that would not fit, before anything is built: in
+    memory (:func:`mobman_pin.budget.check_memory`) or in
+    :data:`MAX_RECORDING_BYTES`; the arguments are :func:`recording_size`'s.
 
     Raises:
         MemoryBudgetError: It would take more than the memory budget.
-        MobmanError: It would be larger than :data:`MAX_RECORDING_BYTES`.
+        MobmanError: It would be larger than :data:`MAX_RECORDING_BYTES`;
+            the message names the highest fps that fits.
     """
-    frames = keyframe_count(duration, fps)
-    what = f"a recording of {duration:g} s at {fps:g} fps ({frames} keyframes of {nodes} moving nodes)"
-    check_memory(what, float(frames) * nodes * KEYFRAME_MEMORY_BYTES + samples * SAMPLE_MEMORY_BYTES
-                 + mesh_bytes * MESH_MEMORY_FACTOR, "lower --fps or animate a shorter run")
-    fixed = samples * SAMPLE_PAGE_BYTES + mesh_bytes * MESH_PAGE_FACTOR
-    size = fixed + float(frames) * nodes * KEYFRAME_PAGE_BYTES
-    if size > MAX_RECORDING_BYTES:
-        fits = int(fps * (MAX_RECORDING_BYTES - fixed) / (size - fixed))
-        lower = f"lower --fps (at most {fits} fits) or animate a shorter run" if fits >= 1 else "animate a shorter run"
-        raise MobmanError(f"{what} would be about {format_bytes(size)}, more than the "
+    memory, page = recording_size(duration, fps, nodes, samples, mesh_bytes)
+    what = (f"a recording of {duration:g} s at {fps:g} fps ({keyframe_count(duration, fps)} keyframes of {nodes} "
+            "moving nodes)")
+    check_memory(what, memory, "lower --fps or animate a shorter run")
+    if page > MAX_RECORDING_BYTES:
+        fits = next((f for f in range(int(fps), 0, -1)
+                     if recording_size(duration, f, nodes, samples, mesh_bytes)[1] <= MAX_RECORDING_BYTES), 0)
+        lower = f"lower --fps (at most {fits} fits) or animate a shorter run" if fits else "animate a shorter run"
+        raise MobmanError(f"{what} would be about {format_bytes(page)}, more than the "
                           f"{format_bytes(MAX_RECORDING_BYTES)} a recording may hold: {lower}")
-
 
 
 _CYLINDER_FIX = np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], dtype=float)
@@ -274,6 +305,9 @@ class Scene:
         source: The run's name in messages (the file it was read from).
 
     Attributes:
+        links: Frame id of every drawn link, by name.
+        moving_nodes: Nodes with a transform at every keyframe: the links,
+            the disturbance marker and the world.
         undrawn: (mesh name, why) of every mesh that is not drawn: no file
             there, or a format Meshcat does not read (the rest is drawn).
     """
@@ -293,31 +327,15 @@ class Scene:
         urdf = robot.source.yourdfpy()
         drawn = [link for link in urdf.robot.links if link.visuals and robot.model.existFrame(link.name)]
         self.links = {link.name: robot.model.getFrameId(link.name) for link in drawn}
-        meshes = self._meshes(drawn)
+        self.moving_nodes = len(self.links) + 1 + len(WORLD_NODES)
+        meshes, self.undrawn = _resolve_meshes(drawn, robot.source.path)
         if result is not None:
             check_result(robot, result, source)
-            check_recording_size(float(result.t[-1] - result.t[0]), self.fps, len(self.links) + 1 + len(WORLD_NODES),
-                                 len(result.t), sum(path.stat().st_size for path in meshes.values() if path))
+            check_recording_size(float(result.t[-1] - result.t[0]), self.fps, self.moving_nodes, len(result.t),
+                                 _mesh_bytes(drawn, meshes))
         self._add_robot(urdf, drawn, meshes)
         if result is not None:
             self._add_run(result)
-
-    def _meshes(self, links) -> dict[str, Path | None]:
-        """Every mesh file the links' visuals name, resolved and confined
-        (None: not drawn, listed in :attr:`undrawn`)."""
-        meshes: dict[str, Path | None] = {}
-        self.undrawn: list[tuple[str, str]] = []
-        for visual in (v for link in links for v in link.visuals if v.geometry.mesh is not None):
-            name = visual.geometry.mesh.filename
-            if name in meshes:
-                continue
-            meshes[name] = resolve_mesh(name, self.robot.source.path)
-            if meshes[name] is None:
-                self.undrawn.append((name, "no such file"))
-            elif _suffix(name) not in MESH_FORMATS:
-                self.undrawn.append((name, f"Meshcat draws {', '.join(MESH_FORMATS)} only"))
-                meshes[name] = None
-        return meshes
 
     # the robot, one node per link with visuals
     def _add_robot(self, urdf, links, meshes: dict[str, Path | None]) -> None:
