@@ -40,7 +40,8 @@ MESH_FORMATS: tuple[str, ...] = (".stl", ".dae", ".obj")
 WORLD_NODES: tuple[str, ...] = ("/meshcat", "/Grid")
 
 #: The largest recording a scene may hold (the HTML page, or what a browser
-#: receives live) [bytes]: about 30 minutes of the paper robot at 30 fps.
+#: receives live) [bytes]: about 30 minutes of the paper robot at 30 fps, 4
+#: of TIAGo. Browsers open larger pages slowly or not at all.
 MAX_RECORDING_BYTES: int = 64 * 2**20
 
 #: What one keyframe of one moving node costs [bytes]: in memory while the
