@@ -65,7 +65,6 @@ MESH_PAGE_FACTOR: float = 4.0 / 3.0
 NOTE_NAMES: int = 3
 
 
-
 class MeshcatUnavailable(MobmanError):
     """Meshcat is not installed, or its server cannot be started."""
 
@@ -97,7 +96,7 @@ def mesh_roots(urdf_path: Path) -> tuple[Path, ...]:
     """The folders meshes are read from, symlinks resolved: the URDF's own
     folder (and below), example-robot-data's share folder and the package's
     ``urdf/`` folder."""
-    return tuple(_real(folder, str(folder), urdf_path) for folder in
+    return tuple(_real(folder, f"the folder {folder}", urdf_path) for folder in
                  (urdf_path.parent, example_robot_data_dir().parent, paper_robot_urdf().parent))
 
 
@@ -112,8 +111,9 @@ def resolve_mesh(filename: str, urdf_path: Path) -> Path | None:
             not).
     """
     candidates = _mesh_candidates(filename, urdf_path)
-    found = next((_real(c, filename, urdf_path) for c in candidates if c.is_file()), None)
-    real = found if found is not None else _real(candidates[0], filename, urdf_path)
+    what = f"mesh {filename!r}"
+    found = next((_real(c, what, urdf_path) for c in candidates if c.is_file()), None)
+    real = found if found is not None else _real(candidates[0], what, urdf_path)
     roots = mesh_roots(urdf_path)
     if not any(real.is_relative_to(root) for root in roots):
         raise URDFError(urdf_path, f"mesh {filename!r} resolves to {real}, outside the folders meshes are read "
@@ -139,12 +139,13 @@ def _mesh_candidates(filename: str, urdf_path: Path) -> list[Path]:
     return [path if path.is_absolute() else urdf_path.parent / path]
 
 
-def _real(path: Path, filename: str, urdf_path: Path) -> Path:
-    """``path`` with every symlink resolved (as far as it exists)."""
+def _real(path: Path, what: str, urdf_path: Path) -> Path:
+    """``path`` with every symlink resolved (as far as it exists); ``what``
+    names it in the message."""
     try:
         return path.resolve()
     except (OSError, RuntimeError) as exc:  # a symlink loop
-        raise URDFError(urdf_path, f"mesh {filename!r} cannot be resolved: {exc}") from None
+        raise URDFError(urdf_path, f"{what} cannot be resolved: {exc}") from None
 
 
 def undrawn_note(undrawn: list[tuple[str, str]]) -> str:
