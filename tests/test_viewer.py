@@ -427,3 +427,17 @@ def test_the_fps_a_refusal_suggests_fits(robot):
     check_recording_size(3600.0, fits, 9, 2, 0)
     with pytest.raises(mp.MobmanError):
         check_recording_size(3600.0, fits + 1, 9, 2, 0)
+
+
+def test_each_keyframe_shows_the_nearest_sample_of_an_uneven_run(robot, tmp_path):
+    """Samples at t = 0, 0.1, 1 s: the keyframe at 0.5 s shows the sample at
+    0.1 s (the nearest), not the one a uniform period of 0.1 s would pick."""
+    run = _rest_run(robot)
+    keep = [0, 3, 30]
+    run = type(run)(**{name: getattr(run, name)[keep] for name in ("t", "q", "eta", "tau", "d", "d_hat", "y",
+                                                                  "y_des", "ee", "ee_des")})
+    run.q[:, 0] = [0.0, 1.0, 2.0]  # the platform's x at each sample
+    clip = {a["path"]: a["clip"] for c in commands(save_html(robot, run, tmp_path / "uneven.html"))
+            if c["type"] == "set_animation" for a in c["animations"]}["/meshcat/robot/base_link"]
+    position = {k["time"]: k["value"][0] for t in clip["tracks"] if t["name"] == ".position" for k in t["keys"]}
+    assert [position[n] for n in (0, 1, 2, 15, 16, 17, 30)] == [0.0, 0.0, 1.0, 1.0, 1.0, 2.0, 2.0]
