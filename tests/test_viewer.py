@@ -269,3 +269,175 @@ def test_bad_ports_are_refused_by_the_cli(capsys):
             main(["animate", "--port", port])
         assert info.value.code == 2
         assert "is not a port number" in capsys.readouterr().err
+
+
+#: Markup that runs a script wherever it is put into a page unescaped.
+MARKUP = "x</title><script>document.title='PWNED'</script><title>"
+#: Markup that runs a script wherever it is put into the DOM as HTML.
+LINK_MARKUP = "arm<img src=x onerror=\"document.title='PWNED'\">"
+
+
+@pytest.fixture(scope="module")
+def marked_robot(tmp_path_factory):
+    """The paper robot named with markup, one of its links too."""
+    from xml.sax.saxutils import quoteattr
+
+    text = mp.paper_robot_urdf().read_text()
+    text = text.replace('<robot name="mobile_manipulator"', f"<robot name={quoteattr(MARKUP)}")
+    text = text.replace('"arm_link_2"', quoteattr(LINK_MARKUP))
+    path = tmp_path_factory.mktemp("marked") / "robot.urdf"
+    path.write_text(text)
+    robot = mp.MobileManipulator.from_urdf(path)
+    assert robot.model.name == MARKUP and robot.model.existFrame(LINK_MARKUP)
+    return robot
+
+
+def test_markup_in_a_name_is_text_in_the_page(marked_robot):
+    from mobman_pin.viewer import html_page
+
+    page = html_page(Scene(marked_robot), title=MARKUP)
+    head = page[: page.index("<script>")]
+    assert "<title>x&lt;/title&gt;&lt;script&gt;document.title=&#x27;PWNED&#x27;&lt;/script&gt;&lt;title&gt;</title>" in head
+    assert page.count("<title>") == 1 and page.count("</script>") == 2  # only the page's own two scripts
+
+
+def test_values_in_a_script_cannot_end_it():
+    from mobman_pin.viewer.recording import script_json
+
+    value = ["</script><script>alert(1)</script>", "<!--", "a & b", "line\u2028break\u2029", "é"]
+    text = script_json(value)
+    assert not set(text) & set("<>&\u2028\u2029") and text.isascii()
+    assert json.loads(text) == value
+
+
+def test_markup_in_names_does_not_run_in_a_real_browser(marked_robot, tmp_path):
+    browser = chromium()
+    page = save_html(marked_robot, _rest_run(marked_robot), tmp_path / "marked.html")
+    with tempfile.TemporaryDirectory() as profile:
+        dom = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                              "--disable-component-update", "--no-first-run", f"--user-data-dir={profile}",
+                              "--virtual-time-budget=2000", "--dump-dom", page.as_uri()],
+                             check=True, timeout=120, capture_output=True, text=True).stdout
+    title = re.search(r"<title>(.*?)</title>", dom, re.S).group(1)
+    assert title == "mobman_pin: x&lt;/title&gt;&lt;script&gt;document.title='PWNED'&lt;/script&gt;&lt;title&gt;", title
+    # Meshcat's controls list the link by name, as text: no element was made of it
+    assert "<img" not in dom and "arm&lt;img src=x onerror=\"document.title='PWNED'\"&gt;" in dom
+
+
+def _rest_run(robot):
+    """A 1 s result of the robot at rest."""
+    from mobman_pin.results import SimulationResult
+
+    n, k = 31, robot.k
+    q = robot.configuration(*mp.paper.INITIAL_BASE, [*mp.paper.INITIAL_WHEELS, *mp.paper.INITIAL_ARM])
+    zeros = np.zeros((n, k))
+    return SimulationResult(t=np.linspace(0.0, 1.0, n), q=np.tile(q, (n, 1)), eta=zeros, tau=zeros, d=zeros,
+                            d_hat=zeros, y=np.zeros((n, 4)), y_des=np.zeros((n, 4)), ee=np.zeros((n, 3)),
+                            ee_des=np.zeros((n, 3)))
+
+
+@pytest.fixture
+def live_server():
+    """A live viewer's server, stopped by its pid whatever the test does."""
+    live = LiveViewer(timeout=20)
+    yield live, int(live.web_url.rsplit(":", 1)[1].split("/")[0])
+    live.close()
+    if alive(live.process.pid):
+        os.kill(live.process.pid, signal.SIGKILL)
+    assert wait_gone(live.process.pid, 10)
+
+
+def http_status(port, host, path="/static/", headers=()):
+    """The status code the server on 127.0.0.1:port answers a GET with this Host header."""
+    import socket
+
+    lines = [f"GET {path} HTTP/1.1", f"Host: {host}", "Connection: close", *headers, "", ""]
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
+        s.sendall("\r\n".join(lines).encode("ascii"))
+        return int(s.recv(64).split(b" ", 2)[1])
+
+
+WEBSOCKET = ("Upgrade: websocket", "Connection: Upgrade", "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==",
+             "Sec-WebSocket-Version: 13")
+
+
+def test_the_live_server_answers_loopback_hosts_only(live_server):
+    """A page on another site that rebinds its name to 127.0.0.1 sends its
+    own Host: refused, for the viewer's files and its websocket."""
+    live, port = live_server
+    for host in (f"127.0.0.1:{port}", f"localhost:{port}", f"LOCALHOST:{port}", f"[::1]:{port}"):
+        assert http_status(port, host) == 200, host
+    for host in (f"evil.example:{port}", "evil.example", f"127.0.0.1:{port + 1}", "127.0.0.1", f"127.0.0.1.evil:{port}",
+                 f"localhost.evil.example:{port}", f"[::2]:{port}", ""):
+        assert http_status(port, host) == 403, host
+        assert http_status(port, host, "/static/main.min.js") == 403, host
+        origin = (f"Origin: http://{host}",)
+        assert http_status(port, host, "/", WEBSOCKET + origin) == 403, host
+    assert http_status(port, f"127.0.0.1:{port}", "/", WEBSOCKET + (f"Origin: http://127.0.0.1:{port}",)) == 101
+
+
+def test_host_rule():
+    from mobman_pin.viewer._server import host_allowed
+
+    assert host_allowed("127.0.0.1:7000", 7000) and host_allowed("[::1]:7000", 7000)
+    assert host_allowed("localhost", 80) and not host_allowed("localhost", 7000)
+    assert not host_allowed("127.0.0.1:7000:7000", 7000) and not host_allowed("127.0.0.1:07000x", 7000)
+
+
+def test_tiago_without_its_mesh_files_is_drawn_from_the_rest(tiago, tmp_path, monkeypatch):
+    """example-robot-data 6.x ships TIAGo's URDF without its meshes: every
+    mesh is listed as not drawn, the links are still animated."""
+    from mobman_pin.viewer import scene as scene_module
+
+    share = tmp_path / "share" / "example-robot-data" / "robots"
+    share.mkdir(parents=True)
+    monkeypatch.setattr(scene_module, "example_robot_data_dir", lambda: share)
+    scene = Scene(tiago)
+    meshes = {v.geometry.mesh.filename for link in tiago.source.yourdfpy().robot.links for v in link.visuals
+              if v.geometry.mesh is not None}
+    assert len(meshes) > 10 and sorted(scene.undrawn) == sorted((name, "no such file") for name in meshes)
+    assert {"base_link", "arm_1_link", "arm_4_link"} <= set(scene.links)
+    kinds = {c.object.geometry.__class__.__name__ for c in scene.commands
+             if c.__class__.__name__ == "SetObject" and hasattr(c.object, "geometry")}
+    assert "MeshGeometry" not in kinds and kinds  # its boxes and cylinders are drawn
+
+
+def test_the_size_estimate_is_the_page_written(robot, tmp_path):
+    """The estimate a recording is refused by is the size of the page it
+    would write (Meshcat's script apart), to 15 %."""
+    import meshcat as mc_package
+
+    from mobman_pin.viewer.scene import recording_size
+
+    run = _rest_run(robot)
+    run.t[:] = np.linspace(0.0, 60.0, len(run.t))
+    scene = Scene(robot, run)
+    page = save_html(robot, run, tmp_path / "long.html").stat().st_size
+    script = (Path(mc_package.__file__).parent / "viewer" / "dist" / "main.min.js").stat().st_size
+    _, estimate = recording_size(60.0, 30.0, scene.moving_nodes, len(run.t), 0)
+    assert abs(estimate - (page - script)) < 0.15 * (page - script), (estimate, page - script)
+
+
+def test_the_fps_a_refusal_suggests_fits(robot):
+    from mobman_pin.viewer.scene import check_recording_size
+
+    with pytest.raises(mp.MobmanError, match=r"at most (\d+) fits") as info:
+        check_recording_size(3600.0, 30.0, 9, 2, 0)
+    fits = int(re.search(r"at most (\d+) fits", str(info.value)).group(1))
+    check_recording_size(3600.0, fits, 9, 2, 0)
+    with pytest.raises(mp.MobmanError):
+        check_recording_size(3600.0, fits + 1, 9, 2, 0)
+
+
+def test_each_keyframe_shows_the_nearest_sample_of_an_uneven_run(robot, tmp_path):
+    """Samples at t = 0, 0.1, 1 s: the keyframe at 0.5 s shows the sample at
+    0.1 s (the nearest), not the one a uniform period of 0.1 s would pick."""
+    run = _rest_run(robot)
+    keep = [0, 3, 30]
+    run = type(run)(**{name: getattr(run, name)[keep] for name in ("t", "q", "eta", "tau", "d", "d_hat", "y",
+                                                                  "y_des", "ee", "ee_des")})
+    run.q[:, 0] = [0.0, 1.0, 2.0]  # the platform's x at each sample
+    clip = {a["path"]: a["clip"] for c in commands(save_html(robot, run, tmp_path / "uneven.html"))
+            if c["type"] == "set_animation" for a in c["animations"]}["/meshcat/robot/base_link"]
+    position = {k["time"]: k["value"][0] for t in clip["tracks"] if t["name"] == ".position" for k in t["keys"]}
+    assert [position[n] for n in (0, 1, 2, 15, 16, 17, 30)] == [0.0, 0.0, 1.0, 1.0, 1.0, 2.0, 2.0]
