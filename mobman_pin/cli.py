@@ -202,18 +202,17 @@ def cmd_animate(args) -> int:
     """Simulate or load a run, then record it to HTML or serve it live."""
     from .experiment import run
     from .results import SimulationResult
-    from .scenario import Scenario, load_scenario, scenario_path
+    from .scenario import load_scenario, scenario_path, stored_scenario
     from .viewer import LiveViewer, Scene, save_scene
     from .viewer.scene import undrawn_note
 
+    if args.urdf and not args.result:
+        raise MobmanError("--urdf goes with --result (a scenario names its own robot; use --set robot.urdf=...)")
     if args.html:
         check_writable(Path(args.html).resolve().parent)
     if args.result:
         result = SimulationResult.load(args.result)
-        table = result.metadata.get("scenario")
-        if not isinstance(table, dict):
-            raise MobmanError(f"{args.result} holds no scenario to rebuild the robot from")
-        scenario = Scenario.from_dict(table, f"the scenario stored in {args.result}")
+        scenario = stored_scenario(result.metadata.get("scenario"), args.result, args.urdf)
     else:
         scenario = load_scenario(scenario_path(args.scenario), args.set)
         result = run(scenario)
@@ -367,6 +366,9 @@ def build_parser() -> argparse.ArgumentParser:
     source.add_argument("--scenario", default="paper_impact",
                         help="scenario file, or the name of a shipped one (default: paper_impact)")
     source.add_argument("--result", help="a saved result (.npz) to play instead of simulating")
+    p.add_argument("--urdf", default=None,
+                   help="with --result: the robot's URDF, instead of the one the result names (a result may name "
+                        "only a URDF beside it, in the package's data or in MOBMAN_PIN_ROOTS)")
     add_set(p)
     p.add_argument("--speed", type=float, default=1.0, help="playback speed factor (default 1.0)")
     p.add_argument("--fps", type=float, default=30.0, help="keyframes per second of the recording (default 30)")

@@ -58,19 +58,24 @@ def confine(path: str | Path, named_in: str | Path, what: str) -> Path:
     Args:
         path: The path as the file names it.
         named_in: The file that names it.
-        what: What the path is, for the message ("the URDF", "mesh 'arm.stl' of link 'a'").
+        what: What the path is and how the file writes it, for the message
+            (``the URDF 'robot.urdf'``, ``mesh 'package://x/arm.stl'``).
 
     Raises:
-        ConfinementError: It resolves outside every root (the message names
-            the path, where it resolves and the rule).
+        ConfinementError: It resolves outside every root, or cannot be
+            resolved (a symlink loop); the message names the file, the path,
+            where it resolves and the rule.
     """
     raw = Path(path)
-    resolved = (raw if raw.is_absolute() else Path(named_in).resolve().parent / raw).resolve()
+    try:
+        resolved = (raw if raw.is_absolute() else Path(named_in).resolve().parent / raw).resolve()
+    except (OSError, RuntimeError) as exc:  # a symlink loop
+        raise ConfinementError(f"{named_in}: {what} cannot be resolved: {exc}") from None
     roots = roots_for(named_in)
     if any(resolved == root or root in resolved.parents for root in roots):
         return resolved
     raise ConfinementError(
-        f"{named_in} names {what} {str(path)!r}, which resolves to {resolved}: outside the folders a file may "
-        f"name paths in (its own folder {roots[0]}, the package's data, example-robot-data, and the folders "
-        f"in {ROOTS_ENV}); give the path on the command line or add its folder to {ROOTS_ENV}"
+        f"{named_in}: {what} resolves to {resolved}, outside the folders a file may name paths in (its own "
+        f"folder {roots[0]}, the package's data, example-robot-data and the folders in {ROOTS_ENV}; symlinks "
+        f"followed): give the path on the command line or add its folder to {ROOTS_ENV}"
     )

@@ -260,13 +260,17 @@ def _read_member(archive: zipfile.ZipFile, member: str) -> np.ndarray:
 
 
 def _check_time(path: Path, t: np.ndarray) -> None:
-    """A result has samples, at finite and increasing times."""
+    """A result has samples, at finite and strictly increasing times."""
     if len(t) == 0:
         raise MobmanError(f"{path} holds no samples (a run stopped before its first): nothing to show or measure")
-    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0.0):
-        bad = t[~np.isfinite(t)][:1].tolist() or t[1:][np.diff(t) <= 0.0][:1].tolist()
-        raise MobmanError(f"{path} is not a mobman_pin result file: its times t must be finite and increasing "
-                          f"(found t = {bad[0]})")
+    if not np.all(np.isfinite(t)):
+        i = int(np.argmin(np.isfinite(t)))
+        raise MobmanError(f"{path} is not a mobman_pin result file: t[{i}] = {t[i]}: time must be finite")
+    steps = np.diff(t) <= 0.0
+    if steps.any():
+        i = int(np.argmax(steps)) + 1
+        raise MobmanError(f"{path} is not a mobman_pin result file: time must increase from sample to sample; "
+                          f"t[{i}] = {t[i]:g} after t[{i - 1}] = {t[i - 1]:g}")
 
 
 def atomic_write(path: Path, write: Callable, binary: bool) -> None:

@@ -30,6 +30,7 @@ equal scenario.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import hashlib
 import json
@@ -513,7 +514,7 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scena
     robot = raw.get("robot")
     if isinstance(robot, dict) and isinstance(robot.get("urdf"), str) and robot["urdf"] not in NAMED_URDFS:
         # a URDF the file names: relative to the file, and confined (confinement.py)
-        robot["urdf"] = str(confine(robot["urdf"], path, "the URDF"))
+        robot["urdf"] = str(confine(robot["urdf"], path, f"the URDF {robot['urdf']!r}"))
     apply_overrides(raw, overrides or [])  # --set robot.urdf is the user's own: as given
     return Scenario.from_dict(raw, str(path), source=str(path))
 
@@ -561,6 +562,28 @@ def _parse_toml(text: str) -> dict:
     except RecursionError:
         raise ScenarioError("arrays or tables nested too deep for the TOML parser "
                             "(a scenario or a sweep needs a few levels)") from None
+
+
+def stored_scenario(table: Any, named_in: str | Path, urdf: str | None = None) -> Scenario:
+    """The scenario stored inside a file (a result's metadata, a sweep
+    folder's ``sweep.json``), whose ``robot.urdf`` is a path that file names:
+    it is confined like one (:func:`mobman_pin.confinement.confine`), unless
+    ``urdf``, the user's own (a command-line option), replaces it.
+
+    Raises:
+        ScenarioError: No scenario table.
+        ConfinementError: The stored URDF lies outside the file's roots.
+    """
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{named_in} holds no scenario to rebuild the robot from")
+    table = copy.deepcopy(table)
+    robot = table.get("robot")
+    if isinstance(robot, dict):
+        if urdf is not None:
+            robot["urdf"] = urdf
+        elif isinstance(robot.get("urdf"), str) and robot["urdf"] not in NAMED_URDFS:
+            robot["urdf"] = str(confine(robot["urdf"], named_in, f"the URDF {robot['urdf']!r}"))
+    return Scenario.from_dict(table, f"the scenario stored in {named_in}")
 
 
 def apply_overrides(raw: dict, overrides: list[str]) -> None:

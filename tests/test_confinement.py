@@ -2,6 +2,8 @@
 package's data or MOBMAN_PIN_ROOTS (mobman_pin/confinement.py); paths the
 user gives on the command line are the user's own."""
 
+import re
+
 import pytest
 
 import mobman_pin as mp
@@ -34,7 +36,7 @@ def scenario_naming(folder, urdf: str):
                                   "/etc/passwd"])
 def test_a_scenario_cannot_name_a_urdf_outside_its_folder(layout, urdf):
     path = scenario_naming(layout["scenarios"], urdf.format(root=layout["root"]))
-    with pytest.raises(ConfinementError, match=r"names the URDF .* which resolves to .*outside the folders"):
+    with pytest.raises(ConfinementError, match=r"the URDF .* resolves to .*outside the folders"):
         load_scenario(path)
 
 
@@ -64,6 +66,35 @@ def test_the_command_line_says_it_in_one_line(layout, capsys):
 def test_confine_resolves_relative_to_the_naming_file(tmp_path):
     (tmp_path / "a").mkdir()
     (tmp_path / "a" / "m.stl").write_text("x")
-    assert confine("m.stl", tmp_path / "a" / "r.urdf", "mesh") == (tmp_path / "a" / "m.stl").resolve()
-    with pytest.raises(ConfinementError, match="mesh '../b.stl'"):
-        confine("../b.stl", tmp_path / "a" / "r.urdf", "mesh")
+    assert confine("m.stl", tmp_path / "a" / "r.urdf", "mesh 'm.stl'") == (tmp_path / "a" / "m.stl").resolve()
+    with pytest.raises(ConfinementError, match=r"r.urdf: mesh '../b.stl' resolves to .*/b.stl, outside"):
+        confine("../b.stl", tmp_path / "a" / "r.urdf", "mesh '../b.stl'")
+
+
+@pytest.fixture
+def custom_robot_result(layout, tmp_path):
+    """A saved result of a short run of a robot whose URDF lies outside the
+    result's folder (as the user's own results often are)."""
+    from mobman_pin.experiment import run, save_run
+    from mobman_pin.scenario import Scenario
+
+    scenario = Scenario.from_dict({"name": "custom", "duration": 0.05, "robot": {"urdf": str(layout["robot"])}})
+    folder = tmp_path / "results"
+    return save_run(run(scenario), folder, "custom")["npz"]
+
+
+def test_a_result_cannot_name_a_urdf_outside_its_folder_but_the_user_can(custom_robot_result, layout, capsys):
+    html = custom_robot_result.parent / "x.html"
+    assert main(["animate", "--result", str(custom_robot_result), "--html", str(html)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and re.search(r"custom.npz: the URDF .*robot.urdf' resolves to .*outside the folders", err[0])
+    assert not html.exists()
+    # the same URDF given on the command line is the user's own
+    assert main(["animate", "--result", str(custom_robot_result), "--urdf", str(layout["robot"]),
+                 "--html", str(html)]) == 0
+    assert html.stat().st_size > 0
+
+
+def test_urdf_goes_with_result(capsys, tmp_path):
+    assert main(["animate", "--scenario", "paper_impact", "--urdf", "x.urdf", "--html", str(tmp_path / "x.html")]) == 2
+    assert "--urdf goes with --result" in capsys.readouterr().err

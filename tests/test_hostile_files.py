@@ -172,8 +172,8 @@ def test_loading_a_zip_bomb_keeps_the_memory_small(tmp_path):
 
 @pytest.mark.parametrize("label, changes, message", [
     ("no samples", dict(n=0), r"holds no samples"),
-    ("all NaN", dict(t=np.full(3, np.nan), marker=np.nan), r"times t must be finite and increasing \(found t = nan\)"),
-    ("time running back", dict(t=np.array([0.0, 0.02, 0.01])), r"found t = 0.01"),
+    ("all NaN", dict(t=np.full(3, np.nan), marker=np.nan), r"t\[0\] = nan: time must be finite"),
+    ("time running back", dict(t=np.array([0.0, 0.02, 0.01])), r"t\[2\] = 0.01 after t\[1\] = 0.02"),
     ("a series one sample short", dict(q=np.zeros((2, 7))), r"SimulationResult.q has shape \(2, 7\)"),
 ])
 def test_result_files_that_hold_no_run_name_the_file(tmp_path, label, changes, message):
@@ -351,8 +351,8 @@ HOSTILE_FILES = [
     ("a scenario naming a bad URDF", ["simulate", "{d}/bad_robot.toml"], r"nan_inertia.urdf: link 'arm_link_1'"),
     # result files
     ("a result of no samples", [*R, "{d}/empty.npz"], r"empty.npz holds no samples"),
-    ("an all-NaN result", [*R, "{d}/all_nan.npz"], r"all_nan.npz .*times t must be finite and increasing"),
-    ("a result whose time runs back", [*R, "{d}/time_backwards.npz"], r"time_backwards.npz .*found t = 0.01"),
+    ("an all-NaN result", [*R, "{d}/all_nan.npz"], r"all_nan.npz .*t\[0\] = nan: time must be finite"),
+    ("a result whose time runs back", [*R, "{d}/time_backwards.npz"], r"time_backwards.npz .*t\[2\] = 0.01 after t\[1\] = 0.02"),
     ("arrays of inconsistent lengths", [*R, "{d}/ragged.npz"], r"ragged.npz .*SimulationResult.q has shape \(2, 7\)"),
     ("a result holding objects", [*R, "{d}/objects.npz"], r"objects.npz .*d holds object"),
     ("a result header of megabytes", [*R, "{d}/huge_header.npz"], r"huge_header.npz .*header declares 1048580 bytes"),

@@ -104,7 +104,7 @@ def result_case(label, name, message, *more):
     return (label, ["animate", "--result", f"{{d}}/{name}.npz", "--html", H, *more], message)
 
 
-OUTSIDE = r"outside the folders meshes are read from"
+OUTSIDE = r"outside the folders a file may name paths in"
 CASES = [
     # meshes that point out of the URDF's folder tree
     urdf_case("mesh symlinked to /etc/passwd", "passwd_link", r"mesh 'platform.stl' resolves to /etc/passwd, " + OUTSIDE),
@@ -126,10 +126,10 @@ CASES = [
                 r"not_unit.npz: q at sample 1 .*\(cos, sin\) = \(2, 0\), norm 2"),
     result_case("non-finite configuration", "nan_q", r"nan_q.npz: q at sample 1 .*must be finite"),
     result_case("configuration of another robot", "wide_q", r"wide_q.npz: q has 11 columns; the robot's configuration has 10 \(mobile_manipulator\)"),
-    result_case("time running backwards", "backwards", r"backwards.npz: time must increase .*t\[2\] = 0.05 after t\[1\] = 0.1"),
-    result_case("time standing still", "repeated_time", r"repeated_time.npz: time must increase .*t\[2\] = 0.1 after t\[1\] = 0.1"),
-    result_case("time not finite", "nan_time", r"nan_time.npz: t\[1\] = nan: time must be finite"),
-    result_case("no samples", "empty", r"empty.npz: 0 samples; a run to animate needs at least 2"),
+    result_case("time running backwards", "backwards", r"backwards.npz .*time must increase .*t\[2\] = 0.05 after t\[1\] = 0.1"),
+    result_case("time standing still", "repeated_time", r"repeated_time.npz .*time must increase .*t\[2\] = 0.1 after t\[1\] = 0.1"),
+    result_case("time not finite", "nan_time", r"nan_time.npz .*t\[1\] = nan: time must be finite"),
+    result_case("no samples", "empty", r"empty.npz holds no samples"),
     result_case("one sample", "one_sample", r"one_sample.npz: 1 sample; a run to animate needs at least 2"),
     result_case("end effector without x and y", "flat_ee", r"flat_ee.npz: ee has 1 columns; expected x, y"),
     # recordings too large to build or to open

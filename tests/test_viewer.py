@@ -392,6 +392,7 @@ def test_tiago_without_its_mesh_files_is_drawn_from_the_rest(tiago, tmp_path, mo
     share = tmp_path / "share" / "example-robot-data" / "robots"
     share.mkdir(parents=True)
     monkeypatch.setattr(scene_module, "example_robot_data_dir", lambda: share)
+    monkeypatch.setenv("MOBMAN_PIN_ROOTS", str(tmp_path / "share"))  # that share folder, as a known root
     scene = Scene(tiago)
     meshes = {v.geometry.mesh.filename for link in tiago.source.yourdfpy().robot.links for v in link.visuals
               if v.geometry.mesh is not None}

@@ -24,7 +24,8 @@ from ..budget import check_memory, format_bytes
 from ..exceptions import ConfigurationError, MobmanError, URDFError
 from ..model import MobileManipulator
 from ..results import SimulationResult
-from ..urdf_io import example_robot_data_dir, paper_robot_urdf
+from ..confinement import confine
+from ..urdf_io import example_robot_data_dir
 from ..validation import NAME_PATTERN
 
 #: Trace segments revealed one after the other during playback.
@@ -92,33 +93,22 @@ def _color(material, default=(0.7, 0.7, 0.7, 1.0)) -> tuple[int, float]:
 
 
 # -------------------------------------------------------------------- meshes
-def mesh_roots(urdf_path: Path) -> tuple[Path, ...]:
-    """The folders meshes are read from, symlinks resolved: the URDF's own
-    folder (and below), example-robot-data's share folder and the package's
-    ``urdf/`` folder."""
-    return tuple(_real(folder, f"the folder {folder}", urdf_path) for folder in
-                 (urdf_path.parent, example_robot_data_dir().parent, paper_robot_urdf().parent))
-
-
 def resolve_mesh(filename: str, urdf_path: Path) -> Path | None:
     """The file a URDF mesh name refers to, symlinks resolved, or None when
     there is none. The name is a ``package://`` URL, a ``file://`` URL or a
     path (relative to the URDF's folder).
 
     Raises:
-        URDFError: The name climbs out of its package, cannot be resolved, or
-            resolves outside :func:`mesh_roots` (whether a file is there or
-            not).
+        URDFError: A ``package://`` name that climbs out of its package.
+        ConfinementError: The name resolves outside the folders the URDF may
+            name paths in (:func:`mobman_pin.confinement.confine`: its own
+            folder, the package's data, example-robot-data, MOBMAN_PIN_ROOTS),
+            whether a file is there or not, or cannot be resolved.
     """
     candidates = _mesh_candidates(filename, urdf_path)
-    what = f"mesh {filename!r}"
-    found = next((_real(c, what, urdf_path) for c in candidates if c.is_file()), None)
-    real = found if found is not None else _real(candidates[0], what, urdf_path)
-    roots = mesh_roots(urdf_path)
-    if not any(real.is_relative_to(root) for root in roots):
-        raise URDFError(urdf_path, f"mesh {filename!r} resolves to {real}, outside the folders meshes are read "
-                        f"from ({', '.join(map(str, roots))}; symlinks followed)")
-    return found
+    found = next((c for c in candidates if c.is_file()), None)
+    real = confine(found if found is not None else candidates[0], urdf_path, f"mesh {filename!r}")
+    return real if found is not None else None
 
 
 def _mesh_candidates(filename: str, urdf_path: Path) -> list[Path]:
@@ -137,15 +127,6 @@ def _mesh_candidates(filename: str, urdf_path: Path) -> list[Path]:
         return [root / package / rest for root in (robots, robots.parent.parent, urdf_path.parent.parent)]
     path = Path(filename[len("file://"):] if filename.startswith("file://") else filename)
     return [path if path.is_absolute() else urdf_path.parent / path]
-
-
-def _real(path: Path, what: str, urdf_path: Path) -> Path:
-    """``path`` with every symlink resolved (as far as it exists); ``what``
-    names it in the message."""
-    try:
-        return path.resolve()
-    except (OSError, RuntimeError) as exc:  # a symlink loop
-        raise URDFError(urdf_path, f"{what} cannot be resolved: {exc}") from None
 
 
 def undrawn_note(undrawn: list[tuple[str, str]]) -> str:
@@ -204,8 +185,8 @@ def _mesh_bytes(links, meshes: dict[str, Path | None]) -> int:
 
 # ---------------------------------------------------------------------- runs
 def check_result(robot: MobileManipulator, result: SimulationResult, source: str) -> None:
-    """Refuse a result that is not a run of ``robot``: fewer than 2 samples,
-    time not finite or not strictly increasing, a q of another width or one
+    """Refuse a result that is not a run of ``robot``: fewer than 2 samples
+    (a loaded result's times are checked by ``SimulationResult.load``), a q of another width or one
     that :meth:`~mobman_pin.model.MobileManipulator.check_configuration`
     refuses (not finite, a (cos, sin) pair not of unit norm), an end-effector
     path without x and y.
@@ -219,14 +200,6 @@ def check_result(robot: MobileManipulator, result: SimulationResult, source: str
     t, q, n = result.t, result.q, len(result.t)
     if n < 2:
         raise ConfigurationError(f"{source}: {n} sample{'' if n == 1 else 's'}; a run to animate needs at least 2")
-    if not np.all(np.isfinite(t)):
-        i = int(np.argmin(np.isfinite(t)))
-        raise ConfigurationError(f"{source}: t[{i}] = {t[i]}: time must be finite")
-    steps = np.diff(t) <= 0
-    if steps.any():
-        i = int(np.argmax(steps)) + 1
-        raise ConfigurationError(f"{source}: time must increase from sample to sample; t[{i}] = {t[i]:g} after "
-                                 f"t[{i - 1}] = {t[i - 1]:g}")
     if q.ndim != 2 or q.shape[1] != robot.model.nq:
         raise ConfigurationError(f"{source}: q has {q.shape[1] if q.ndim == 2 else 0} columns; the robot's configuration has "
                                  f"{robot.model.nq} ({robot.model.name})")
