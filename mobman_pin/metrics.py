@@ -26,6 +26,14 @@ def high_frequency_rms(signal: np.ndarray, dt: float, cutoff: float = NOISE_CUTO
     return float(np.sqrt(np.mean(np.sum(high**2, axis=1))))
 
 
+def working_bytes(samples: int, k: int) -> int:
+    """Bytes :func:`tracking_metrics` allocates at most for ``samples``
+    samples of k joints: the error, its window and their squares (twelve
+    floats a sample), the torques' windows, the spectrum and the high-passed
+    signal (seven floats a sample and joint)."""
+    return 8 * samples * (12 + 7 * k)
+
+
 @dataclass(frozen=True)
 class TrackingMetrics:
     """End-effector tracking error after the initial transient.

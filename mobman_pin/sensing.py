@@ -178,6 +178,11 @@ class SensorModel:
         self.line.append((self._configuration(self.pose, self.angles), rates))
         return self.line[0]
 
+    @property
+    def noise_width(self) -> int:
+        """Normal draws per reading: positions, rates and pose, where noisy."""
+        k = self.robot.k
+        return k * bool(np.any(self.position_noise)) + k * bool(np.any(self.velocity_noise)) + 3 * self.external
 
     def core_settings(self, readings: int) -> dict:
         """The sensors' settings and state for the compiled core
@@ -185,8 +190,7 @@ class SensorModel:
         measurements. Their random numbers are drawn here, from this model's
         generator in the order :meth:`measure` draws them (positions,
         rates, pose), one row per reading."""
-        k = self.robot.k
-        width = k * bool(np.any(self.position_noise)) + k * bool(np.any(self.velocity_noise)) + 3 * self.external
+        width = self.noise_width
         noise = self.rng.standard_normal((readings, width)) if width else np.zeros((0, 0))
         return {
             "quantized": self._quantized.astype(int), "continuous": self.continuous.astype(int),

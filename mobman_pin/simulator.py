@@ -26,10 +26,12 @@ import numpy as np
 
 from . import core
 from .actuation import Actuators
+from .budget import check_memory
 from .disturbances import Disturbance, joint_torques
 from .exceptions import ParameterError, SimulationError, SingularConfigurationError
 from .friction import Friction
 from .integrators import rkmk4_step
+from .metrics import working_bytes
 from .model import MobileManipulator
 from .policy import ControlStep, Policy
 from .results import SERIES, SimulationResult
@@ -123,6 +125,7 @@ def simulate(
     sensing = sensors.model(plant, q, eta, dt_control) if sensors is not None and sensors.enabled else None
     actuation = actuators.model(plant, dt_control) if actuators is not None and actuators.active else None
     friction_torque = friction.torque_function(k) if friction is not None and friction.active else None
+    _check_run_memory(plant, duration, dt_control, n_samples, sensing)
     rec = _Recorder(plant, n_samples, measured=sensing is not None)
     if backend != "python":
         compiled = _compiled_run(plant, policy, disturbance, sensing, actuation, friction, k, n_samples)
@@ -186,6 +189,25 @@ def simulate(
         exc.result = rec.result(partial=True, message=str(exc))
         raise
     return rec.result(partial=partial, message=message)
+
+
+def run_bytes(plant: MobileManipulator, n_samples: int, measured: bool, noise_width: int) -> int:
+    """Estimated memory [bytes] a run of ``n_samples`` samples allocates: the
+    recorder's series, the sensors' noise table (``noise_width`` draws per
+    reading) and the metrics' working arrays over the whole run."""
+    row = sum(_Recorder.widths(plant, measured).values())
+    return 8 * n_samples * (row + noise_width) + working_bytes(n_samples, plant.k)
+
+
+def _check_run_memory(plant, duration: float, dt_control: float, n_samples: int, sensing) -> None:
+    """Refuse a run whose arrays would not fit the memory budget, before any is allocated.
+
+    Raises:
+        MemoryBudgetError: The estimate of :func:`run_bytes` exceeds the budget.
+    """
+    needed = run_bytes(plant, n_samples, sensing is not None, 0 if sensing is None else sensing.noise_width)
+    check_memory(f"a run of {duration:g} s at dt_control = {dt_control:g} s ({n_samples} samples)", needed,
+                 "shorten the duration")
 
 
 def _compiled_run(plant, policy, disturbance, sensing, actuation, friction, k: int, n_samples: int):
@@ -276,24 +298,25 @@ class _Recorder:
     Pinocchio data it computes the end effector with."""
 
     def __init__(self, plant: MobileManipulator, n: int, measured: bool):
-        nq, k = plant.model.nq, plant.k
         self.plant = plant
         self.data = plant.create_data()
         self.n = 0
-        self.t = np.zeros(n)
-        self.q = np.zeros((n, nq))
-        self.eta = np.zeros((n, k))
-        self.tau = np.zeros((n, k))
-        self.tau_commanded = np.zeros((n, k))
-        self.friction = np.zeros((n, k))
-        self.q_measured = np.zeros((n, nq if measured else 0))
-        self.eta_measured = np.zeros((n, k if measured else 0))
-        self.d = np.zeros((n, k))
-        self.d_hat = np.zeros((n, k))
-        self.ee = np.zeros((n, 3))
-        self.ee_des = np.full((n, 3), np.nan)
+        for name, width in self.widths(plant, measured).items():
+            if name not in ("y", "y_des"):
+                setattr(self, name, np.zeros(n) if name == "t" else np.zeros((n, width)))
+        self.ee_des[:] = np.nan
         self.y = None
         self.y_des = None
+
+    @staticmethod
+    def widths(plant: MobileManipulator, measured: bool) -> dict[str, int]:
+        """Floats per sample of each series (``t`` counts one). y and y_des
+        are given k columns: a decoupling controller has at most k outputs."""
+        nq, k = plant.model.nq, plant.k
+        widths = dict.fromkeys(SERIES, k)
+        widths.update(t=1, q=nq, ee=3, ee_des=3, q_measured=nq if measured else 0,
+                      eta_measured=k if measured else 0)
+        return widths
 
     def store(self, i, t, q, eta, step: ControlStep, applied: np.ndarray, d: np.ndarray,
               friction: np.ndarray | None, seen: tuple | None):
