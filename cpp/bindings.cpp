@@ -1,9 +1,10 @@
 // Python bindings of the compiled core (nanobind): mobman_pin._core.
 //
 // Python builds everything (mobman_pin/core.py) and passes plain numbers and
-// arrays: the robot's joints, each component's settings as a dict, and the
-// arrays the run is recorded into. advance() runs for a slice of wall time
-// and returns, so Ctrl-C and SIGTERM are handled by Python between slices.
+// arrays: the robot's joints, each component's settings as a dict, and,
+// window by window, the arrays the run is recorded into and the sensors'
+// noise. advance() runs for a slice of wall time (or until the window is
+// full) and returns, so Ctrl-C and SIGTERM are handled by Python between slices.
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
@@ -158,7 +159,6 @@ std::unique_ptr<Sensors> make_sensors(const nb::dict &d, int k) {
   s->filter_blend = get<double>(d, "filter_blend");
   s->dt = get<double>(d, "dt");
   s->twist = get<Mat>(d, "twist");
-  s->noise = get<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(d, "noise");
   s->wrapped = get<Vec>(d, "wrapped"), s->angles_true = get<Vec>(d, "angles_true");
   s->angles = get<Vec>(d, "angles"), s->rates = get<Vec>(d, "rates");
   s->pose = get<Vec3>(d, "pose");
@@ -183,7 +183,7 @@ std::unique_ptr<PySimulation> make_simulation(std::shared_ptr<Robot> plant, std:
                                               const nb::dict &reduction, const nb::dict &controller,
                                               const nb::list &disturbance, nb::object sensors,
                                               nb::object actuators, nb::object friction, const nb::dict &timing,
-                                              const nb::dict &buffers, const Vec &q0, const Vec &eta0) {
+                                              const Vec &q0, const Vec &eta0) {
   auto py = std::make_unique<PySimulation>();
   py->plant_robot = plant, py->nominal_robot = nominal;
   Simulation &s = py->sim;
@@ -215,19 +215,44 @@ std::unique_ptr<PySimulation> make_simulation(std::shared_ptr<Robot> plant, std:
   s.substeps = get<int>(timing, "substeps");
   s.n_samples = get<long>(timing, "n_samples");
   s.blow_up_speed = get<double>(timing, "blow_up_speed");
+  s.start(q0, eta0);
+  return py;
+}
+
+/// The next window of samples [first, first + rows): the arrays it is
+/// recorded into (at least `rows` rows each) and, with sensors, the noise of
+/// its readings (one row per sample after the first of the run).
+void set_window(PySimulation &py, const nb::dict &buffers, long first, long rows, nb::object noise) {
+  Simulation &s = py.sim;
+  if (first != s.samples || rows < 1 || first + rows > s.n_samples)
+    throw std::invalid_argument("the window does not start at the next sample or runs past the end");
+  std::vector<nb::object> keep;
   auto buffer = [&](const char *key) -> double * {
     nb::object obj = buffers[key];
-    py->keep.push_back(obj);
-    return nb::cast<Array>(obj).data();
+    const Array array = nb::cast<Array>(obj);
+    if (array.ndim() < 1 || static_cast<long>(array.shape(0)) < rows)
+      throw std::invalid_argument(std::string("the window's array '") + key + "' has fewer rows than the window");
+    keep.push_back(obj);
+    return array.data();
   };
-  Recording &rec = s.recording;
+  Recording rec;
   rec.t = buffer("t"), rec.q = buffer("q"), rec.eta = buffer("eta"), rec.tau = buffer("tau");
   rec.tau_commanded = buffer("tau_commanded"), rec.friction = buffer("friction");
   rec.q_measured = buffer("q_measured"), rec.eta_measured = buffer("eta_measured"), rec.d = buffer("d");
   rec.d_hat = buffer("d_hat"), rec.ee = buffer("ee"), rec.ee_des = buffer("ee_des");
   rec.y = buffer("y"), rec.y_des = buffer("y_des");
-  s.start(q0, eta0);
-  return py;
+  rec.first = first, rec.rows = rows;
+  if (s.sensors) {
+    using Table = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+    Table table = noise.is_none() ? Table() : nb::cast<Table>(noise);
+    const long readings = rows - (first == 0 ? 1 : 0);
+    if (table.size() && table.rows() != readings)
+      throw std::invalid_argument("the noise table does not have one row per reading of the window");
+    s.sensors->noise = std::move(table);
+    s.sensors->reading = 0;
+  }
+  s.recording = rec;
+  py.keep = std::move(keep);
 }
 
 JointSpec make_joint(nb::handle h) {
@@ -311,8 +336,9 @@ NB_MODULE(_core, m) {
 
   nb::class_<PySimulation>(m, "Simulation")
     .def(nb::new_(&make_simulation), "plant"_a, "nominal"_a, "reduction"_a, "controller"_a, "disturbance"_a,
-         "sensors"_a.none(), "actuators"_a.none(), "friction"_a.none(), "timing"_a, "buffers"_a, "q0"_a,
-         "eta0"_a)
+         "sensors"_a.none(), "actuators"_a.none(), "friction"_a.none(), "timing"_a, "q0"_a, "eta0"_a)
+    .def("set_window", &set_window, "buffers"_a, "first"_a, "rows"_a, "noise"_a.none(),
+         "Record the samples [first, first + rows) into buffers (advance returns when they are done).")
     .def("advance", [](PySimulation &p, double budget) { return static_cast<int>(p.sim.advance(budget)); },
          "budget"_a)
     .def_prop_ro("samples", [](const PySimulation &p) { return p.sim.samples; })

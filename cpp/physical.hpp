@@ -1,7 +1,7 @@
 // A physical robot's loop: sensors, actuators, friction
 // (mobman_pin/sensing.py, actuation.py, friction.py). The random numbers are
 // drawn in Python, by the same generator in the same order, and passed in
-// as a table: one row per reading.
+// as a table: one row per reading, a table for each window of samples.
 #pragma once
 
 #include <cmath>
@@ -22,13 +22,14 @@ struct Sensors {
   Vec3 pose_noise = Vec3::Zero();
   double filter_blend = 1.0, dt = 1e-3;
   Eigen::Matrix<double, 3, 2> twist;  // wheel increments -> body displacement of B
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> noise;  // (readings, m) N(0, 1) draws
+  // (readings, m) N(0, 1) draws for the readings of the recording's window
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> noise;
   // state
   Vec wrapped, angles_true, angles, rates;
   Vec3 pose;
   std::vector<Vec> line_q, line_eta;  // ring buffer of delay + 1 readings
   int line_head = 0;                  // index of the oldest
-  int reading = 0;                    // next noise row
+  long reading = 0;                   // next noise row
 
   // configuration from (pose, angles): the caller's function
   template<typename Configure>

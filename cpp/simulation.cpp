@@ -101,14 +101,15 @@ void Simulation::start(const Vec &q0, const Vec &eta0) {
   recorder_data = plant.robot->make_data();
   controller.start();
   held_ = friction_now_ = Vec::Zero(k);
-  samples = 0;
+  samples = 0, substep_ = 0;
 }
 
 void Simulation::store(long i, double t, const Vec &seen_q, const Vec &seen_eta) {
   const int nq = static_cast<int>(q.size()), k = static_cast<int>(eta.size());
   const int p = static_cast<int>(step_.y.size());
-  auto row = [i](double *base, int width) { return Eigen::Map<Vec>(base + i * width, width); };
-  recording.t[i] = t;
+  const long r = i - recording.first;
+  auto row = [r](double *base, int width) { return Eigen::Map<Vec>(base + r * width, width); };
+  recording.t[r] = t;
   row(recording.q, nq) = q;
   row(recording.eta, k) = eta;
   row(recording.tau, k) = held_;
@@ -136,39 +137,47 @@ Simulation::Status Simulation::advance(double budget) {
   using clock = std::chrono::steady_clock;
   const auto deadline = clock::now() + std::chrono::duration<double>(budget);
   while (samples < n_samples) {
-    const long i = samples;
-    const double t = i * dt_control;
-    if (sensors) {
-      if (i > 0) sensors->measure(plant.reduction.joint_positions(q),
-                                  Vec3(q[0], q[1], std::atan2(q[3], q[2])),
-                                  [this](const Vec3 &pose, const Vec &angles) {
-                                    return plant.reduction.configuration(pose, angles);
-                                  });
-      controller.compute(t, sensors->seen_q(), sensors->seen_eta(), step_);
-    } else {
-      controller.compute(t, q, eta, step_);
+    if (substep_ == 0) {  // at a sample: control, record
+      const long i = samples;
+      if (i == recording.first + recording.rows) return kRunning;  // the window is full
+      const double t = i * dt_control;
+      if (sensors) {
+        if (i > 0) sensors->measure(plant.reduction.joint_positions(q),
+                                    Vec3(q[0], q[1], std::atan2(q[3], q[2])),
+                                    [this](const Vec3 &pose, const Vec &angles) {
+                                      return plant.reduction.configuration(pose, angles);
+                                    });
+        controller.compute(t, sensors->seen_q(), sensors->seen_eta(), step_);
+      } else {
+        controller.compute(t, q, eta, step_);
+      }
+      if (step_.condition > 0.0) {
+        condition = step_.condition, failed_at = t, failed_q = sensors ? sensors->seen_q() : q;
+        return kSingular;
+      }
+      commanded_ = step_.tau;
+      if (!std::isfinite(commanded_.sum())) {
+        bad_tau = commanded_, failed_at = t;
+        return kBadTorque;
+      }
+      if (actuators)
+        actuators->apply(commanded_, held_);
+      else
+        held_ = commanded_;
+      controller.applied(held_);
+      if (sensors)
+        store(i, t, sensors->seen_q(), sensors->seen_eta());
+      else
+        store(i, t, q, eta);
+      samples = i + 1;
+      if (samples == n_samples) return kCompleted;
     }
-    if (step_.condition > 0.0) {
-      condition = step_.condition, failed_at = t, failed_q = sensors ? sensors->seen_q() : q;
-      return kSingular;
+    const double t = (samples - 1) * dt_control;  // the period after the last sample
+    while (substep_ < substeps) {
+      rkmk4(t + substep_ * dt_plant, dt_plant);
+      if (++substep_ < substeps && clock::now() >= deadline) return kRunning;  // resumed here
     }
-    commanded_ = step_.tau;
-    if (!std::isfinite(commanded_.sum())) {
-      bad_tau = commanded_, failed_at = t;
-      return kBadTorque;
-    }
-    if (actuators)
-      actuators->apply(commanded_, held_);
-    else
-      held_ = commanded_;
-    controller.applied(held_);
-    if (sensors)
-      store(i, t, sensors->seen_q(), sensors->seen_eta());
-    else
-      store(i, t, q, eta);
-    samples = i + 1;
-    if (samples == n_samples) return kCompleted;
-    for (int j = 0; j < substeps; ++j) rkmk4(t + j * dt_plant, dt_plant);
+    substep_ = 0;
     const double speed2 = eta.squaredNorm();
     if (!(std::isfinite(speed2 + q.sum()) && speed2 <= blow_up_speed * blow_up_speed)) {
       failed_at = t + dt_control;

@@ -27,11 +27,13 @@ struct Plant {
 /// The SE(2) pull-back of an RKMK4 stage velocity (mobman_pin/integrators.py, se2_pull_back).
 void se2_pull_back(const Vec &step, Vec &v);
 
-/// Row-major views of the caller's (numpy) arrays, one row per sample.
+/// Row-major views of the caller's (numpy) arrays: one row per sample of the
+/// window [first, first + rows) of samples they hold.
 struct Recording {
   double *t = nullptr, *q = nullptr, *eta = nullptr, *tau = nullptr, *tau_commanded = nullptr;
   double *friction = nullptr, *q_measured = nullptr, *eta_measured = nullptr, *d = nullptr;
   double *d_hat = nullptr, *ee = nullptr, *ee_des = nullptr, *y = nullptr, *y_des = nullptr;
+  long first = 0, rows = 0;
 };
 
 class Simulation {
@@ -58,10 +60,14 @@ public:
   Vec failed_q;       // kSingular: the configuration the controller saw
 
   void start(const Vec &q0, const Vec &eta0);
-  /// Runs samples until the run ends or `budget` seconds of wall time pass.
+  /// Runs until the run ends, the recording's window is full (the caller
+  /// then gives the next one) or `budget` seconds of wall time pass; the
+  /// clock is read after every plant step, so a long control period is
+  /// left and resumed in the middle.
   Status advance(double budget);
 
 private:
+  int substep_ = 0;  // plant steps done of the current control period (0: at a sample)
   Vec held_, commanded_, friction_now_, stage_torque_;
   Vec k1_, k2_, k3_, k4_, z_, q_stage_, eta_stage_;  // RKMK4 scratch
   ControlStep step_;

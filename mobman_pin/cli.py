@@ -303,6 +303,10 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="override a scenario key, e.g. observer.form=literal (repeatable)")
 
+    def add_record_every(p):
+        p.add_argument("--record-every", action=_RecordEvery, metavar="N",
+                       help="keep every Nth sample (the scenario key record_every; metrics use every sample)")
+
     def add_backend(p):
         p.add_argument("--backend", choices=BACKENDS, default="auto",
                        help="the compiled core where it covers the run (auto, the default), or python, or compiled")
@@ -321,6 +325,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="runs", help="output folder (default: runs)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_set(p)
+    add_record_every(p)
     add_backend(p)
     p.set_defaults(func=cmd_simulate)
 
@@ -329,6 +334,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="also save each run into this folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_set(p)
+    add_record_every(p)
     add_backend(p)
     p.set_defaults(func=cmd_compare)
 
@@ -345,6 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="scenario file, or the name of a shipped one (default: paper_impact)")
     source.add_argument("--result", help="a saved result (.npz) to play instead of simulating")
     add_set(p)
+    add_record_every(p)
     p.add_argument("--speed", type=float, default=1.0, help="playback speed factor (default 1.0)")
     p.add_argument("--fps", type=float, default=30.0, help="keyframes per second of the recording (default 30)")
     p.add_argument("--html", default=None, help="write a self-contained HTML recording here and exit")
@@ -373,6 +380,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-worst", action="store_true", help="do not re-simulate the worst run of each variant")
     p.set_defaults(func=cmd_sweep_report)
     return parser
+
+
+class _RecordEvery(argparse.Action):
+    """``--record-every N`` is the override ``--set record_every=N`` (the scenario validates it)."""
+
+    def __call__(self, parser, namespace, value, option_string=None):
+        namespace.set = [*namespace.set, f"record_every={value}"]
 
 
 def _workers(text: str) -> int:

@@ -148,11 +148,13 @@ def reduction(robot: MobileManipulator) -> dict:
 
 def simulation(plant_robot, nominal_robot, robot_reduction: dict, controller: dict, disturbance: list,
                sensors: dict | None, actuators: dict | None, friction: dict | None, timing: dict,
-               buffers: dict, q0: np.ndarray, eta0: np.ndarray):
-    """A compiled run ready to advance, writing into ``buffers`` (the
-    recorder's arrays, one row per sample)."""
+               q0: np.ndarray, eta0: np.ndarray):
+    """A compiled run, ready to advance once it is given its first window of
+    samples: ``set_window(buffers, first, rows, noise)``, the recorder's
+    arrays for the samples [first, first + rows) (one row each) and the
+    sensors' noise of their readings; ``advance`` returns when they are done."""
     return _core.Simulation(plant_robot, nominal_robot, robot_reduction, controller, disturbance, sensors,
-                            actuators, friction, timing, buffers, q0, eta0)
+                            actuators, friction, timing, q0, eta0)
 
 
 def statuses() -> dict[str, int]:

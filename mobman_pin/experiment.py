@@ -18,7 +18,6 @@ import pinocchio as pin
 from . import core
 from .version import __version__
 from .controller import DecouplingController
-from .metrics import tracking_metrics
 from .model import MobileManipulator
 from .observer import DisturbanceObserver
 from .outputs import DecouplingOutputs
@@ -63,8 +62,9 @@ def build(scenario: Scenario, robot: MobileManipulator | None = None) -> Setup:
 def run(scenario: Scenario, robot: MobileManipulator | None = None, progress=None,
         backend: str = "auto") -> SimulationResult:
     """Simulate a scenario; the result's metadata holds the resolved
-    scenario, the metrics, the backend that ran, the versions and the wall
-    time. ``backend`` is passed to :func:`simulate`."""
+    scenario, the metrics (over every sample, whatever its record_every
+    keeps), the backend that ran, the versions and the wall time.
+    ``backend`` is passed to :func:`simulate`."""
     setup = build(scenario, robot)
     timing = scenario.timing
     start = time.perf_counter()
@@ -83,6 +83,8 @@ def run(scenario: Scenario, robot: MobileManipulator | None = None, progress=Non
             actuators=scenario.actuators,
             friction=scenario.friction,
             backend=backend,
+            record_every=timing.record_every,
+            metrics_start=timing.window_start,
         )
     except Exception as exc:
         partial = getattr(exc, "result", None)
@@ -94,9 +96,10 @@ def run(scenario: Scenario, robot: MobileManipulator | None = None, progress=Non
 
 
 def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: Setup) -> dict:
-    metrics = tracking_metrics(result, scenario.timing.window_start).as_dict() if len(result) else {}
+    metrics = result.metrics.as_dict() if result.metrics is not None else {}
     if metrics:
         metrics["window_rule"] = scenario.timing.window_rule
+    simulated = (result.samples - 1) * scenario.timing.dt_control if result.samples else 0.0
     return {
         "scenario": scenario.to_dict(),
         "scenario_file": scenario.source,
@@ -109,8 +112,10 @@ def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: 
             "singular_condition": scenario.redundancy.singular_condition,
             "damped_samples": int(setup.controller.damped_samples),
         },
+        "samples_simulated": result.samples,
+        "simulated_time_s": simulated,
         "wall_time_s": wall,
-        "real_time_factor": (result.t[-1] / wall) if len(result) and wall > 0 else None,
+        "real_time_factor": simulated / wall if result.samples and wall > 0 else None,
         "versions": versions(),
     }
 

@@ -11,7 +11,7 @@ import os
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -55,6 +55,12 @@ class SimulationResult:
         partial: True if the run stopped early (interrupted or diverged).
         message: Why the run stopped, "completed" otherwise.
         metadata: Free-form JSON-serialisable information (scenario, versions).
+        metrics: The run's :class:`~mobman_pin.metrics.TrackingMetrics` over
+            every simulated sample, computed while it ran (a run recorded
+            with record_every > 1 keeps fewer samples than it measured);
+            None for a result built or loaded from arrays.
+        samples: How many samples the run simulated (more than ``len(t)``
+            when it kept every Nth); None when unknown.
     """
 
     t: np.ndarray
@@ -76,6 +82,8 @@ class SimulationResult:
     partial: bool = False
     message: str = "completed"
     metadata: dict = field(default_factory=dict)
+    metrics: Any = None
+    samples: int | None = None
 
     def __post_init__(self):
         n = len(self.t)

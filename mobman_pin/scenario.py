@@ -4,7 +4,7 @@ A :class:`Scenario` is composed of the package's own records, each of which
 validates itself when it is built:
 
 - :class:`Timing` (top-level keys ``duration``, ``dt_control``, ``dt_plant``,
-  ``metrics_start``), :class:`RobotSpec` (``[robot]``),
+  ``metrics_start``, ``record_every``), :class:`RobotSpec` (``[robot]``),
   :class:`InitialState` (``[initial]``), :class:`ObserverSettings`
   (``[observer]``) are defined here;
 - the reference (``[reference]``, :mod:`mobman_pin.references`), the PD gains
@@ -50,7 +50,7 @@ from .observer import OBSERVER_FORMS, check_observer_gains, check_order, paper_o
 from .outputs import OUTPUT_KINDS, output_rows
 from .references import ARM_REFERENCES, REFERENCES, Circle, HoldArm
 from .sensing import Sensors
-from .simulator import control_substeps
+from .simulator import check_record_every, control_substeps
 from .uncertainty import ModelUncertainty
 from .urdf_io import tiago_urdf
 from .validation import NAME_PATTERN, check_positive, choice, file_name, names, number, numbers, suggest, text
@@ -79,17 +79,21 @@ class Timing:
         dt_plant: Integrator step [s]; dt_control must be a whole multiple of it.
         metrics_start: Start of the metrics window [s], or None for the
             default, min(10 s, duration / 2) (see :attr:`window_start`).
+        record_every: Keep every Nth sample of the run (1: all); the
+            metrics are computed over every sample all the same.
     """
 
     duration: float = paper.DURATION
     dt_control: float = paper.CONTROL_PERIOD
     dt_plant: float = paper.CONTROL_PERIOD
     metrics_start: float | None = None
+    record_every: int = 1
 
     def __post_init__(self):
         for name in ("duration", "dt_control", "dt_plant"):
             object.__setattr__(self, name, number(name, getattr(self, name), positive=True))
         control_substeps(self.dt_control, self.dt_plant)
+        check_record_every(self.record_every)
         if self.metrics_start is not None:
             start = number("metrics_start", self.metrics_start)
             if not 0 <= start < self.duration:
@@ -331,6 +335,8 @@ class Scenario:
                                "duration": t.duration, "dt_control": t.dt_control, "dt_plant": t.dt_plant}
         if t.metrics_start is not None:
             out["metrics_start"] = t.metrics_start
+        if t.record_every != 1:
+            out["record_every"] = t.record_every
         robot = {"urdf": self.robot.urdf, "wheels": list(self.robot.wheels), "arm": list(self.robot.arm),
                  "end_effector": self.robot.end_effector}
         if self.robot.wheel_radius is not None:

@@ -184,19 +184,24 @@ class SensorModel:
         k = self.robot.k
         return k * bool(np.any(self.position_noise)) + k * bool(np.any(self.velocity_noise)) + 3 * self.external
 
-    def core_settings(self, readings: int) -> dict:
-        """The sensors' settings and state for the compiled core
-        (:mod:`mobman_pin.core`), which then takes the next ``readings``
-        measurements. Their random numbers are drawn here, from this model's
-        generator in the order :meth:`measure` draws them (positions,
-        rates, pose), one row per reading."""
+    def draw_noise(self, readings: int) -> np.ndarray | None:
+        """The random numbers of the next ``readings`` measurements, drawn
+        from this model's generator in the order :meth:`measure` draws them
+        (positions, rates, pose): one row per reading, (readings,
+        :attr:`noise_width`), or None when nothing is noisy. The compiled
+        core takes them window by window."""
         width = self.noise_width
-        noise = self.rng.standard_normal((readings, width)) if width else np.zeros((0, 0))
+        return self.rng.standard_normal((readings, width)) if width and readings else None
+
+    def core_settings(self) -> dict:
+        """The sensors' settings and state for the compiled core
+        (:mod:`mobman_pin.core`); their noise comes with each window
+        (:meth:`draw_noise`)."""
         return {
             "quantized": self._quantized.astype(int), "continuous": self.continuous.astype(int),
             "step": self.step, "divisor": self._divisor, "position_noise": self.position_noise,
             "velocity_noise": self.velocity_noise, "external": self.external, "pose_noise": self.pose_noise,
-            "filter_blend": self.filter_blend, "dt": self.dt, "twist": self.twist, "noise": noise,
+            "filter_blend": self.filter_blend, "dt": self.dt, "twist": self.twist,
             "wrapped": self._wrapped, "angles_true": self._angles, "angles": self.angles, "rates": self.rates,
             "pose": self.pose, "line_q": [q for q, _ in self.line], "line_eta": [e for _, e in self.line],
         }

@@ -31,7 +31,7 @@ from .disturbances import Disturbance, joint_torques
 from .exceptions import ParameterError, SimulationError, SingularConfigurationError
 from .friction import Friction
 from .integrators import rkmk4_step
-from .metrics import working_bytes
+from .metrics import NOISE_SEGMENT, RunningMetrics, working_bytes
 from .model import MobileManipulator
 from .policy import ControlStep, Policy
 from .results import SERIES, SimulationResult
@@ -47,13 +47,23 @@ PERIOD_RATIO_TOLERANCE: float = 1e-9
 #: Which loop runs: the compiled core where it can ("auto"), or one of them.
 BACKENDS = ("auto", "python", "compiled")
 
+#: Most plant steps per control period: a finer plant step is a mistake (and
+#: a run the clock could not interrupt between periods).
+MAX_SUBSTEPS: int = 10**5
+
+#: Samples a run holds at full resolution at a time (a window): the compiled
+#: core writes them, the metrics fold them, every record_every-th is kept.
+WINDOW_SAMPLES: int = 2**14
+
 
 def control_substeps(dt_control: float, dt_plant: float) -> int:
-    """Number of plant steps per control period; they must divide evenly.
+    """Number of plant steps per control period; they must divide evenly,
+    at most :data:`MAX_SUBSTEPS` of them.
 
     Raises:
-        ParameterError: A period that is not positive, or a control period
-            that is not a whole multiple of the plant step.
+        ParameterError: A period that is not positive, a control period
+            that is not a whole multiple of the plant step, or more than
+            :data:`MAX_SUBSTEPS` plant steps in one.
     """
     for name, value in (("dt_control", dt_control), ("dt_plant", dt_plant)):
         check_positive(name, value, "must be a positive number of seconds")
@@ -63,6 +73,10 @@ def control_substeps(dt_control: float, dt_plant: float) -> int:
         raise ParameterError(
             "dt_control", dt_control, f"must be a whole multiple of dt_plant = {dt_plant}"
         )
+    if n > MAX_SUBSTEPS:
+        raise ParameterError("dt_plant", dt_plant, f"gives {n} plant steps per control period of "
+                             f"{dt_control:g} s; at most {MAX_SUBSTEPS} are allowed (dt_plant >= "
+                             f"{dt_control / MAX_SUBSTEPS:g} s)")
     return n
 
 
@@ -81,6 +95,8 @@ def simulate(
     actuators: Actuators | None = None,
     friction: Friction | None = None,
     backend: str = "auto",
+    record_every: int = 1,
+    metrics_start: float = 0.0,
 ) -> SimulationResult:
     """Simulate the plant under a sampled policy.
 
@@ -103,10 +119,15 @@ def simulate(
         backend: "auto" (the compiled core when it is built and covers the
             run, else Python), "python", or "compiled" (ParameterError if it
             cannot run this). The result's ``backend`` says which ran.
+        record_every: Keep every Nth sample (t = 0, N dt_control, ...); the
+            run itself and its metrics use every sample.
+        metrics_start: Start [s] of the window of the result's ``metrics``.
 
     Returns:
-        The result, sampled at the control period. A run interrupted with
-        Ctrl-C returns what was computed so far with ``partial=True``.
+        The result, sampled at record_every control periods, its
+        ``metrics`` computed over every sample while the run ran. A run
+        interrupted with Ctrl-C returns what was computed so far with
+        ``partial=True``.
 
     Raises:
         SimulationError: The state became non-finite or blew up; the
@@ -115,6 +136,7 @@ def simulate(
     choice("backend", backend, BACKENDS)
     q, eta = plant.check_state(q0, eta0)
     check_positive("duration", duration, "must be a positive number of seconds")
+    check_record_every(record_every)
     dt_plant = dt_control if dt_plant is None else dt_plant
     substeps = control_substeps(dt_control, dt_plant)
     n_samples = int(round(duration / dt_control)) + 1
@@ -125,8 +147,10 @@ def simulate(
     sensing = sensors.model(plant, q, eta, dt_control) if sensors is not None and sensors.enabled else None
     actuation = actuators.model(plant, dt_control) if actuators is not None and actuators.active else None
     friction_torque = friction.torque_function(k) if friction is not None and friction.active else None
-    _check_run_memory(plant, duration, dt_control, n_samples, sensing)
-    rec = _Recorder(plant, n_samples, measured=sensing is not None)
+    _check_run_memory(plant, duration, dt_control, n_samples, record_every, sensing)
+    running = RunningMetrics(metrics_start, dt_control,
+                             None if record_every == 1 else round(NOISE_SEGMENT / dt_control))
+    rec = _Recorder(plant, n_samples, sensing is not None, record_every, running)
     if backend != "python":
         compiled = _compiled_run(plant, policy, disturbance, sensing, actuation, friction, k, n_samples)
         if isinstance(compiled, str):
@@ -135,7 +159,7 @@ def simulate(
         else:
             timing = {"dt_control": dt_control, "dt_plant": dt_plant, "substeps": substeps,
                       "n_samples": n_samples, "blow_up_speed": BLOW_UP_SPEED}
-            return _advance_compiled(compiled(timing, rec, q, eta), policy, rec, dt_control, progress)
+            return _advance_compiled(compiled(timing, rec, q, eta), policy, rec, sensing, dt_control, progress)
     report_applied = getattr(policy, "observe_applied", None)
     held = np.zeros(k)
     state_derivative = plant.state_derivative
@@ -171,6 +195,8 @@ def simulate(
             rec.store(i, t, q, eta, step, held, no_disturbance if undisturbed else disturbance_torques(t),
                       None if friction_torque is None else friction_torque(eta),
                       None if sensing is None else seen)
+            if rec.n == rec.window_end:
+                rec.next_window()
             if i == n_samples - 1:
                 break
             for j in range(substeps):
@@ -191,23 +217,49 @@ def simulate(
     return rec.result(partial=partial, message=message)
 
 
-def run_bytes(plant: MobileManipulator, n_samples: int, measured: bool, noise_width: int) -> int:
+def check_record_every(record_every) -> int:
+    """record_every: a whole number >= 1.
+
+    Raises:
+        ParameterError: Anything else.
+    """
+    if not (isinstance(record_every, int) and not isinstance(record_every, bool) and record_every >= 1):
+        raise ParameterError("record_every", record_every, "expected a whole number >= 1 (1: every sample)")
+    return record_every
+
+
+def run_bytes(plant: MobileManipulator, n_samples: int, record_every: int, measured: bool,
+              noise_width: int, dt_control: float) -> int:
     """Estimated memory [bytes] a run of ``n_samples`` samples allocates: the
-    recorder's series, the sensors' noise table (``noise_width`` draws per
-    reading) and the metrics' working arrays over the whole run."""
+    kept samples of every series, the window the run is written into when
+    it is not the record itself, the sensors' noise table of a window
+    (``noise_width`` draws per reading) and the metrics' working arrays
+    (over the whole window of an undecimated run, or a window and a noise
+    segment of a decimated one)."""
     row = sum(_Recorder.widths(plant, measured).values())
-    return 8 * n_samples * (row + noise_width) + working_bytes(n_samples, plant.k)
+    window = min(n_samples, WINDOW_SAMPLES)
+    kept = -(-n_samples // record_every)
+    if record_every == 1:
+        folded = n_samples
+    else:
+        folded = min(n_samples, window + round(NOISE_SEGMENT / dt_control))
+        kept += window
+    return 8 * (kept * row + window * noise_width) + working_bytes(folded, plant.k)
 
 
-def _check_run_memory(plant, duration: float, dt_control: float, n_samples: int, sensing) -> None:
+def _check_run_memory(plant, duration: float, dt_control: float, n_samples: int, record_every: int,
+                      sensing) -> None:
     """Refuse a run whose arrays would not fit the memory budget, before any is allocated.
 
     Raises:
         MemoryBudgetError: The estimate of :func:`run_bytes` exceeds the budget.
     """
-    needed = run_bytes(plant, n_samples, sensing is not None, 0 if sensing is None else sensing.noise_width)
-    check_memory(f"a run of {duration:g} s at dt_control = {dt_control:g} s ({n_samples} samples)", needed,
-                 "shorten the duration")
+    needed = run_bytes(plant, n_samples, record_every, sensing is not None,
+                       0 if sensing is None else sensing.noise_width, dt_control)
+    check_memory(f"a run of {duration:g} s at dt_control = {dt_control:g} s ({n_samples} samples, "
+                 f"record_every = {record_every})", needed,
+                 "shorten the duration, or keep fewer samples with a larger record_every "
+                 "(scenario key record_every, --record-every N)")
 
 
 def _compiled_run(plant, policy, disturbance, sensing, actuation, friction, k: int, n_samples: int):
@@ -229,31 +281,40 @@ def _compiled_run(plant, policy, disturbance, sensing, actuation, friction, k: i
         if isinstance(built, str):
             return built
     reduction = core.reduction(plant)
-    # last: the sensors' noise is drawn from their generator here
-    sensors = None if sensing is None else sensing.core_settings(n_samples - 1)
+    sensors = None if sensing is None else sensing.core_settings()
     actuators = None if actuation is None else actuation.core_settings()
     friction_settings = None if friction is None or not friction.active else friction.core_settings(k)
 
     def start(timing: dict, rec: "_Recorder", q0: np.ndarray, eta0: np.ndarray):
         rec.allocate_outputs(len(controller["kp"]))
         return core.simulation(plant_model, nominal_model, reduction, controller, parts, sensors, actuators,
-                               friction_settings, timing, rec.buffers(), q0, eta0)
+                               friction_settings, timing, q0, eta0)
 
     return start
 
 
-def _advance_compiled(sim, policy, rec: "_Recorder", dt_control: float, progress) -> SimulationResult:
-    """Run a compiled simulation slice by slice (Ctrl-C and SIGTERM are
-    handled between slices) and turn its end into the Python path's result
-    or error."""
+def _advance_compiled(sim, policy, rec: "_Recorder", sensing, dt_control: float, progress) -> SimulationResult:
+    """Run a compiled simulation slice by slice and window by window (Ctrl-C
+    and SIGTERM are handled between slices) and turn its end into the
+    Python path's result or error."""
     status = core.statuses()
     message, partial = "completed", False
+
+    def give_window():  # the sensors' noise of its readings, drawn in the Python loop's order
+        readings = rec.window_end - rec.first - (rec.first == 0)
+        noise = None if sensing is None else sensing.draw_noise(readings)
+        sim.set_window(rec.buffers(), rec.first, rec.window_end - rec.first, noise)
+
+    give_window()
     try:
         while True:
             state = sim.advance(core.SLICE_SECONDS)
             rec.n = sim.samples
             if state != status["RUNNING"]:
                 break
+            if rec.n == rec.window_end:
+                rec.next_window()
+                give_window()
             if progress is not None:
                 progress(sim.samples * dt_control)
     except KeyboardInterrupt:
@@ -294,19 +355,32 @@ def _first_bad(q: np.ndarray, eta: np.ndarray) -> str:
 
 
 class _Recorder:
-    """Preallocated storage for the time series of a run; it owns the
-    Pinocchio data it computes the end effector with."""
+    """The time series of a run: the kept samples (every record_every-th),
+    written window by window (:data:`WINDOW_SAMPLES` samples at full
+    resolution, folded into the running metrics); it owns the Pinocchio data
+    it computes the end effector with.
 
-    def __init__(self, plant: MobileManipulator, n: int, measured: bool):
+    With record_every = 1 a window is a view of the record; otherwise it is
+    scratch storage whose every record_every-th row is copied into the record.
+    """
+
+    def __init__(self, plant: MobileManipulator, n: int, measured: bool, record_every: int,
+                 metrics: RunningMetrics):
         self.plant = plant
         self.data = plant.create_data()
-        self.n = 0
-        for name, width in self.widths(plant, measured).items():
-            if name not in ("y", "y_des"):
-                setattr(self, name, np.zeros(n) if name == "t" else np.zeros((n, width)))
-        self.ee_des[:] = np.nan
-        self.y = None
-        self.y_des = None
+        self.every, self.metrics, self.n_samples = record_every, metrics, n
+        self.n = 0  # samples stored
+        self.record = self._series(-(-n // record_every), measured)
+        self.scratch = None if record_every == 1 else self._series(min(n, WINDOW_SAMPLES), measured)
+        self._set_window(0)
+
+    def _series(self, rows: int, measured: bool) -> dict[str, np.ndarray]:
+        """Zeroed series of ``rows`` samples (ee_des NaN; y and y_des wait for their width)."""
+        series = {name: np.zeros(rows) if name == "t" else np.zeros((rows, width))
+                  for name, width in self.widths(self.plant, measured).items() if name not in ("y", "y_des")}
+        series["ee_des"][:] = np.nan
+        series["y"] = series["y_des"] = None
+        return series
 
     @staticmethod
     def widths(plant: MobileManipulator, measured: bool) -> dict[str, int]:
@@ -318,48 +392,87 @@ class _Recorder:
                       eta_measured=k if measured else 0)
         return widths
 
+    def _set_window(self, first: int) -> None:
+        """Write samples [first, window_end) into views of the record or into the scratch."""
+        self.first = first
+        self.window_end = min(self.n_samples, first + WINDOW_SAMPLES)
+        if self.scratch is not None:
+            self.window = self.scratch
+        else:
+            self.window = {name: None if array is None else array[first:self.window_end]
+                           for name, array in self.record.items()}
+
+    def next_window(self) -> None:
+        """The window is full: fold it, keep its samples, start the next one."""
+        self._flush()
+        self._set_window(self.n)
+
+    def _flush(self) -> None:
+        """Fold the window's stored samples into the metrics and copy the kept
+        ones into the record (with record_every = 1 they are the record, and
+        the metrics fold it whole at the end)."""
+        if self.scratch is None or self.n == self.first:
+            return
+        rows = self.n - self.first
+        w = {name: None if array is None else array[:rows] for name, array in self.scratch.items()}
+        self.metrics.fold(w["t"], w["ee"] - w["ee_des"], w["tau"], w["tau_commanded"])
+        offset = -self.first % self.every  # the window's first kept row
+        start = (self.first + offset) // self.every
+        for name, array in w.items():
+            if array is not None:
+                part = array[offset::self.every]
+                self.record[name][start:start + len(part)] = part
+        self.first = self.n  # folded: a second flush adds nothing
+
     def store(self, i, t, q, eta, step: ControlStep, applied: np.ndarray, d: np.ndarray,
               friction: np.ndarray | None, seen: tuple | None):
-        self.t[i] = t
-        self.q[i] = q
-        self.eta[i] = eta
-        self.tau[i] = applied
-        self.tau_commanded[i] = step.tau
-        self.d[i] = d
+        w, r = self.window, i - self.first
+        w["t"][r] = t
+        w["q"][r] = q
+        w["eta"][r] = eta
+        w["tau"][r] = applied
+        w["tau_commanded"][r] = step.tau
+        w["d"][r] = d
         if friction is not None:
-            self.friction[i] = friction
+            w["friction"][r] = friction
         if seen is not None:
-            self.q_measured[i], self.eta_measured[i] = seen
-        self.ee[i] = self.plant.end_effector_position(q, self.data)
+            w["q_measured"][r], w["eta_measured"][r] = seen
+        w["ee"][r] = self.plant.end_effector_position(q, self.data)
         if step.d_hat is not None:
-            self.d_hat[i] = step.d_hat
+            w["d_hat"][r] = step.d_hat
         if step.ee_des is not None:
-            self.ee_des[i, : len(step.ee_des)] = step.ee_des
+            w["ee_des"][r, : len(step.ee_des)] = step.ee_des
         if step.y is not None:
-            if self.y is None:
+            if w["y"] is None:
                 self.allocate_outputs(len(step.y))
-            self.y[i] = step.y
-            self.y_des[i] = step.y_des
+                w = self.window
+            w["y"][r] = step.y
+            w["y_des"][r] = step.y_des
         self.n = i + 1
 
     def allocate_outputs(self, p: int) -> None:
         """The y and y_des series for p outputs (NaN until stored)."""
-        self.y = np.full((len(self.t), p), np.nan)
-        self.y_des = np.full_like(self.y, np.nan)
+        for series in (self.record, self.scratch):
+            if series is not None:
+                rows = len(series["t"])
+                series["y"], series["y_des"] = np.full((rows, p), np.nan), np.full((rows, p), np.nan)
+        self._set_window(self.first)
 
     def buffers(self) -> dict[str, np.ndarray]:
-        """The series by name, for the compiled core to write into."""
-        return {name: getattr(self, name) for name in SERIES}
+        """The window's series by name, for the compiled core to write into."""
+        return {name: self.window[name] for name in SERIES}
 
     def result(self, partial: bool, message: str, backend: str = "python") -> SimulationResult:
-        n = self.n
-        y = self.y if self.y is not None else np.full((len(self.t), 0), np.nan)
-        y_des = self.y_des if self.y_des is not None else y
+        """The kept samples so far, with the metrics of every sample stored."""
+        self._flush()
+        series = dict(self.record)
+        if series["y"] is None:
+            series["y"] = series["y_des"] = np.full((len(series["t"]), 0), np.nan)
+        kept = -(-self.n // self.every)
+        series = {name: array[:kept] for name, array in series.items()}
+        if self.n and self.scratch is None:
+            self.metrics.fold(series["t"], series["ee"] - series["ee_des"], series["tau"], series["tau_commanded"])
         return SimulationResult(
-            t=self.t[:n], q=self.q[:n], eta=self.eta[:n], tau=self.tau[:n], d=self.d[:n],
-            d_hat=self.d_hat[:n], y=y[:n], y_des=y_des[:n], ee=self.ee[:n],
-            ee_des=self.ee_des[:n], tau_commanded=self.tau_commanded[:n], friction=self.friction[:n],
-            q_measured=self.q_measured[:n], eta_measured=self.eta_measured[:n],
-            joint_names=self.plant.joint_names, backend=backend, partial=partial,
-            message=message,
+            **series, joint_names=self.plant.joint_names, backend=backend, partial=partial, message=message,
+            metrics=self.metrics.result() if self.n else None, samples=self.n,
         )

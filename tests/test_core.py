@@ -248,12 +248,13 @@ def test_without_the_core_auto_runs_python_and_compiled_is_refused(python_only):
         run(scenario, backend="compiled")
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
-def test_a_signal_stops_a_compiled_run_within_a_tenth_of_a_second(signum):
-    """From the signal, sent by another process, to simulate's return with
-    the partial result (the metrics run() computes afterwards are not part
-    of stopping). The sender prints when it sent (the same clock here)."""
-    scenario = load_scenario(paper_scenario("paper_impact"), ["duration=2000"])  # about 15 s compiled
+def interrupted_run(overrides, signum):
+    """A compiled run of paper_impact with overrides, sent signum by another
+    process 0.5 s after the core started: (the partial result, the seconds
+    from the signal to simulate's return). The sender prints when it sent
+    (the same clock here); the metrics run() computes afterwards are not
+    part of stopping."""
+    scenario = load_scenario(paper_scenario("paper_impact"), overrides)
     setup = build(scenario)
     sender = {}
 
@@ -265,14 +266,29 @@ def test_a_signal_stops_a_compiled_run_within_a_tenth_of_a_second(signum):
 
     with handle_signals():
         result = simulate(setup.plant, setup.q0, setup.eta0, scenario.timing.duration, setup.controller,
-                          disturbance=setup.disturbance, backend="compiled", progress=progress)
+                          disturbance=setup.disturbance, dt_plant=scenario.timing.dt_plant, backend="compiled",
+                          progress=progress)
         stopped = time.time()
     out, _ = sender["proc"].communicate(timeout=30)
     assert sender["proc"].returncode == 0
-    assert result.partial and result.message.startswith("interrupted at t = ")
-    assert 0 < len(result) < 2_000_001 and result.backend == "compiled"
+    assert result.partial and result.message.startswith("interrupted at t = ") and result.backend == "compiled"
+    return result, stopped - float(out)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_stops_a_compiled_run_within_a_tenth_of_a_second(signum):
+    result, latency = interrupted_run(["duration=2000"], signum)  # about 15 s compiled
+    assert 0 < len(result) < 2_000_001
     assert np.all(np.isfinite(result.q)) and result.t[-1] == pytest.approx((len(result) - 1) * 1e-3)
-    assert stopped - float(out) < 0.1, stopped - float(out)
+    assert latency < 0.1, latency
+
+
+def test_sigterm_stops_a_compiled_run_inside_a_long_control_period():
+    """dt_plant = 1e-8 s: 10^5 plant steps (about 0.4 s) per control period,
+    the most allowed; the core reads the clock after every plant step."""
+    result, latency = interrupted_run(["duration=10", "dt_plant=1e-8"], signal.SIGTERM)
+    assert 0 < len(result) < 10
+    assert latency < 0.1, latency
 
 
 def test_sigterm_on_the_command_line_keeps_the_partial_compiled_run(tmp_path):
