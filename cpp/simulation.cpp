@@ -133,44 +133,49 @@ void Simulation::store(long i, double t, const Vec &seen_q, const Vec &seen_eta)
   row(recording.y_des, p) = step_.y_des;
 }
 
+Simulation::Status Simulation::sample() {
+  const long i = samples;
+  const double t = i * dt_control;
+  if (sensors) {
+    if (i > 0) sensors->measure(plant.reduction.joint_positions(q),
+                                Vec3(q[0], q[1], std::atan2(q[3], q[2])),
+                                [this](const Vec3 &pose, const Vec &angles) {
+                                  return plant.reduction.configuration(pose, angles);
+                                });
+    controller.compute(t, sensors->seen_q(), sensors->seen_eta(), step_);
+  } else {
+    controller.compute(t, q, eta, step_);
+  }
+  if (step_.condition > 0.0) {
+    condition = step_.condition, failed_at = t, failed_q = sensors ? sensors->seen_q() : q;
+    return kSingular;
+  }
+  commanded_ = step_.tau;
+  if (!std::isfinite(commanded_.sum())) {
+    bad_tau = commanded_, failed_at = t;
+    return kBadTorque;
+  }
+  if (actuators)
+    actuators->apply(commanded_, held_);
+  else
+    held_ = commanded_;
+  controller.applied(held_);
+  if (sensors)
+    store(i, t, sensors->seen_q(), sensors->seen_eta());
+  else
+    store(i, t, q, eta);
+  samples = i + 1;
+  return samples == n_samples ? kCompleted : kRunning;
+}
+
 Simulation::Status Simulation::advance(double budget) {
   using clock = std::chrono::steady_clock;
   const auto deadline = clock::now() + std::chrono::duration<double>(budget);
   while (samples < n_samples) {
-    if (substep_ == 0) {  // at a sample: control, record
-      const long i = samples;
-      if (i == recording.first + recording.rows) return kRunning;  // the window is full
-      const double t = i * dt_control;
-      if (sensors) {
-        if (i > 0) sensors->measure(plant.reduction.joint_positions(q),
-                                    Vec3(q[0], q[1], std::atan2(q[3], q[2])),
-                                    [this](const Vec3 &pose, const Vec &angles) {
-                                      return plant.reduction.configuration(pose, angles);
-                                    });
-        controller.compute(t, sensors->seen_q(), sensors->seen_eta(), step_);
-      } else {
-        controller.compute(t, q, eta, step_);
-      }
-      if (step_.condition > 0.0) {
-        condition = step_.condition, failed_at = t, failed_q = sensors ? sensors->seen_q() : q;
-        return kSingular;
-      }
-      commanded_ = step_.tau;
-      if (!std::isfinite(commanded_.sum())) {
-        bad_tau = commanded_, failed_at = t;
-        return kBadTorque;
-      }
-      if (actuators)
-        actuators->apply(commanded_, held_);
-      else
-        held_ = commanded_;
-      controller.applied(held_);
-      if (sensors)
-        store(i, t, sensors->seen_q(), sensors->seen_eta());
-      else
-        store(i, t, q, eta);
-      samples = i + 1;
-      if (samples == n_samples) return kCompleted;
+    if (substep_ == 0) {  // at a sample
+      if (samples == recording.first + recording.rows) return kRunning;  // the window is full
+      const Status status = sample();
+      if (status != kRunning) return status;
     }
     const double t = (samples - 1) * dt_control;  // the period after the last sample
     while (substep_ < substeps) {

@@ -71,6 +71,8 @@ private:
   Vec held_, commanded_, friction_now_, stage_torque_;
   Vec k1_, k2_, k3_, k4_, z_, q_stage_, eta_stage_;  // RKMK4 scratch
   ControlStep step_;
+  /// Controls and records the next sample: kRunning, or how the run ends there.
+  Status sample();
   void rkmk4(double t, double h);
   void dynamics(double t, const Vec &q, const Vec &eta, Vec &out);
   void store(long i, double t, const Vec &seen_q, const Vec &seen_eta);

@@ -18,6 +18,7 @@ import pinocchio as pin
 from . import core
 from .version import __version__
 from .controller import DecouplingController
+from .metrics import tracking_metrics
 from .model import MobileManipulator
 from .observer import DisturbanceObserver
 from .outputs import DecouplingOutputs
@@ -96,7 +97,10 @@ def run(scenario: Scenario, robot: MobileManipulator | None = None, progress=Non
 
 
 def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: Setup) -> dict:
-    metrics = result.metrics.as_dict() if result.metrics is not None else {}
+    if result.metrics is not None:  # measured while it ran: the record keeps every Nth sample
+        metrics = result.metrics.as_dict()
+    else:
+        metrics = tracking_metrics(result, scenario.timing.window_start).as_dict() if len(result) else {}
     if metrics:
         metrics["window_rule"] = scenario.timing.window_rule
     simulated = (result.samples - 1) * scenario.timing.dt_control if result.samples else 0.0

@@ -55,10 +55,10 @@ class SimulationResult:
         partial: True if the run stopped early (interrupted or diverged).
         message: Why the run stopped, "completed" otherwise.
         metadata: Free-form JSON-serialisable information (scenario, versions).
-        metrics: The run's :class:`~mobman_pin.metrics.TrackingMetrics` over
-            every simulated sample, computed while it ran (a run recorded
-            with record_every > 1 keeps fewer samples than it measured);
-            None for a result built or loaded from arrays.
+        metrics: For a run that kept every Nth sample (record_every > 1),
+            its :class:`~mobman_pin.metrics.TrackingMetrics` over every
+            simulated sample, computed while it ran; None when the series
+            hold every sample (``tracking_metrics`` measures them).
         samples: How many samples the run simulated (more than ``len(t)``
             when it kept every Nth); None when unknown.
     """

@@ -10,6 +10,12 @@ robot's loop: the policy sees sensor readings instead of the state
 (:mod:`mobman_pin.friction`), evaluated at every stage. Nothing here prints,
 plots or writes: the loop returns a :class:`SimulationResult`.
 
+A run's memory is estimated before anything is allocated and refused beyond
+the budget (:mod:`mobman_pin.budget`). Samples are written window by window;
+a long run can keep only every ``record_every``-th sample, and each window
+is then folded into the metrics (:class:`~mobman_pin.metrics.RunningMetrics`)
+as it fills, so the run is still measured over every sample.
+
 The same loop is compiled (:mod:`mobman_pin.core`): ``backend="auto"`` runs
 it there when the core is built and implements every part of the run (the
 decoupling controller, the shipped disturbances and references, the
@@ -120,12 +126,13 @@ def simulate(
             run, else Python), "python", or "compiled" (ParameterError if it
             cannot run this). The result's ``backend`` says which ran.
         record_every: Keep every Nth sample (t = 0, N dt_control, ...); the
-            run itself and its metrics use every sample.
-        metrics_start: Start [s] of the window of the result's ``metrics``.
+            run itself uses every sample.
+        metrics_start: Start [s] of the metrics window of a run with
+            record_every > 1, whose metrics are computed over every sample
+            while it runs (the result's ``metrics``).
 
     Returns:
-        The result, sampled at record_every control periods, its
-        ``metrics`` computed over every sample while the run ran. A run
+        The result, sampled at record_every control periods. A run
         interrupted with Ctrl-C returns what was computed so far with
         ``partial=True``.
 
@@ -148,8 +155,7 @@ def simulate(
     actuation = actuators.model(plant, dt_control) if actuators is not None and actuators.active else None
     friction_torque = friction.torque_function(k) if friction is not None and friction.active else None
     _check_run_memory(plant, duration, dt_control, n_samples, record_every, sensing)
-    running = RunningMetrics(metrics_start, dt_control,
-                             None if record_every == 1 else round(NOISE_SEGMENT / dt_control))
+    running = RunningMetrics(metrics_start, dt_control, round(NOISE_SEGMENT / dt_control))
     rec = _Recorder(plant, n_samples, sensing is not None, record_every, running)
     if backend != "python":
         compiled = _compiled_run(plant, policy, disturbance, sensing, actuation, friction, k, n_samples)
@@ -409,8 +415,8 @@ class _Recorder:
 
     def _flush(self) -> None:
         """Fold the window's stored samples into the metrics and copy the kept
-        ones into the record (with record_every = 1 they are the record, and
-        the metrics fold it whole at the end)."""
+        ones into the record (with record_every = 1 they are the record, which
+        :func:`~mobman_pin.metrics.tracking_metrics` measures whole)."""
         if self.scratch is None or self.n == self.first:
             return
         rows = self.n - self.first
@@ -463,16 +469,15 @@ class _Recorder:
         return {name: self.window[name] for name in SERIES}
 
     def result(self, partial: bool, message: str, backend: str = "python") -> SimulationResult:
-        """The kept samples so far, with the metrics of every sample stored."""
+        """The kept samples so far; when they are not every sample, with the
+        metrics of every sample stored."""
         self._flush()
         series = dict(self.record)
         if series["y"] is None:
             series["y"] = series["y_des"] = np.full((len(series["t"]), 0), np.nan)
         kept = -(-self.n // self.every)
-        series = {name: array[:kept] for name, array in series.items()}
-        if self.n and self.scratch is None:
-            self.metrics.fold(series["t"], series["ee"] - series["ee_des"], series["tau"], series["tau_commanded"])
         return SimulationResult(
-            **series, joint_names=self.plant.joint_names, backend=backend, partial=partial, message=message,
-            metrics=self.metrics.result() if self.n else None, samples=self.n,
+            **{name: array[:kept] for name, array in series.items()}, joint_names=self.plant.joint_names,
+            backend=backend, partial=partial, message=message, samples=self.n,
+            metrics=self.metrics.result() if self.scratch is not None and self.n else None,
         )

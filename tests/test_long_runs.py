@@ -119,10 +119,31 @@ def test_a_decimated_run_keeps_every_nth_sample_and_measures_every_sample(backen
     assert len(full) == 8001 and len(decimated) == 801 and decimated.samples == full.samples == 8001
     for name in simulator.SERIES:
         assert np.array_equal(getattr(decimated, name), getattr(full, name)[::10], equal_nan=True), name
-    assert_same_metrics(full.metrics, decimated.metrics, noise_tolerance=1e-3)
-    assert full.metrics == tracking_metrics(full, 4.0)  # undecimated: the whole-window metrics, to the bit
+    assert full.metrics is None and full.metadata["metrics"]["window_start"] == 4.0
+    assert_same_metrics(tracking_metrics(full, 4.0), decimated.metrics, noise_tolerance=1e-3)
     assert decimated.metadata["metrics"]["max_abs_ex"] == full.metadata["metrics"]["max_abs_ex"]
     assert decimated.metadata["simulated_time_s"] == full.metadata["simulated_time_s"] == 8.0
+
+
+@pytest.mark.parametrize("backend", ["python", pytest.param("compiled", marks=needs_core)])
+def test_an_interrupted_decimated_run_keeps_what_it_measured(backend, monkeypatch):
+    monkeypatch.setattr(simulator, "WINDOW_SAMPLES", 300)
+    setup = build(impact("duration=5"))
+
+    def progress(t):
+        if t >= 1.0:
+            raise KeyboardInterrupt
+
+    result = simulate(setup.plant, setup.q0, setup.eta0, 5.0, setup.controller, disturbance=setup.disturbance,
+                      backend=backend, record_every=10, progress=progress)
+    assert result.partial and 1000 <= result.samples < 5001
+    assert len(result) == -(-result.samples // 10) and result.t[-1] == pytest.approx((len(result) - 1) * 1e-2)
+    assert result.metrics is not None and np.all(np.isfinite(result.q))
+    fresh = build(impact("duration=5"))
+    full = simulate(fresh.plant, fresh.q0, fresh.eta0, (result.samples - 1) * 1e-3, fresh.controller,
+                    disturbance=fresh.disturbance, backend=backend)
+    assert full.samples == result.samples
+    assert tracking_metrics(full, 0.0).max_abs_ex == result.metrics.max_abs_ex
 
 
 @needs_core
@@ -153,7 +174,7 @@ def test_the_streaming_torque_noise_stays_near_the_whole_window_value(name):
     paper_impact, 1e-4 on physical_impact, whose encoders make the noise)."""
     scenario = load_scenario(paper_scenario(name), ["duration=60"])
     full, decimated = (run(scenario.with_values({"record_every": n}), backend="compiled") for n in (1, 10))
-    exact, streamed = full.metrics.torque_noise, decimated.metrics.torque_noise
+    exact, streamed = full.metadata["metrics"]["torque_noise"], decimated.metrics.torque_noise
     assert exact > 0 and abs(streamed - exact) < 1e-3 * exact, (exact, streamed)
 
 
@@ -162,12 +183,15 @@ def test_a_long_compiled_run_stays_small_in_memory():
     """2000 s at record_every = 100 in a child process: its peak RSS stays
     under 300 MB, where keeping every sample would take 0.8 GB for the
     record alone (measured: 188 MB, and 170 MB for a run of 1 s: the
-    imports). The child reports its own peak as it ends (RUSAGE_CHILDREN
-    here would be the largest of every child this session started)."""
-    code = ("import resource; from mobman_pin.experiment import run; from mobman_pin.scenario import load_scenario;"
+    imports). The child reports its own peak, VmHWM, as it ends: Linux
+    carries ru_maxrss over exec, so getrusage would count this test
+    process's own size at the fork."""
+    code = ("from pathlib import Path; from mobman_pin.experiment import run;"
+            " from mobman_pin.scenario import load_scenario;"
             f"r = run(load_scenario({str(paper_scenario('paper_impact'))!r}, ['duration=2000', 'record_every=100']),"
             " backend='compiled'); assert len(r) == 20001 and r.samples == 2000001, (len(r), r.samples);"
-            " print(r.metrics.max_abs_ex, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+            " peak = [l.split()[1] for l in Path('/proc/self/status').read_text().splitlines() if l.startswith('VmHWM')];"
+            " print(r.metrics.max_abs_ex, peak[0])")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
                           env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
     assert proc.returncode == 0, proc.stderr
