@@ -97,10 +97,7 @@ def run(scenario: Scenario, robot: MobileManipulator | None = None, progress=Non
 
 
 def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: Setup) -> dict:
-    if result.metrics is not None:  # measured while it ran: the record keeps every Nth sample
-        metrics = result.metrics.as_dict()
-    else:
-        metrics = tracking_metrics(result, scenario.timing.window_start).as_dict() if len(result) else {}
+    metrics = tracking_metrics(result, scenario.timing.window_start).as_dict() if len(result) else {}
     if metrics:
         metrics["window_rule"] = scenario.timing.window_rule
     simulated = (result.samples - 1) * scenario.timing.dt_control if result.samples else 0.0

@@ -8,6 +8,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .exceptions import ParameterError
 from .results import SimulationResult
 
 #: Frequency above which the commanded torque counts as noise [Hz]: above the
@@ -81,7 +82,21 @@ class TrackingMetrics:
 
 def tracking_metrics(result: SimulationResult, window_start: float) -> TrackingMetrics:
     """Metrics of ``result`` over its samples with t >= window_start [s]
-    (the torque noise by one high-pass over the whole window)."""
+    (the torque noise by one high-pass over the whole window).
+
+    A run that kept only every Nth sample was measured over every sample
+    while it ran (``result.metrics``): those are returned, for their window.
+
+    Raises:
+        ParameterError: Such a run, and another window.
+    """
+    measured = result.metrics
+    if measured is not None:
+        if abs(measured.window_start - window_start) > 1e-12:
+            raise ParameterError("window_start", window_start,
+                                 f"this run kept every Nth sample and was measured over t >= "
+                                 f"{measured.window_start:g} s only (simulate's metrics_start)")
+        return measured
     running = RunningMetrics(window_start, _period(result), segment=None)
     running.fold(result.t, result.ee_error, result.tau, result.tau_commanded)
     return running.result()

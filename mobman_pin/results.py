@@ -57,8 +57,8 @@ class SimulationResult:
         metadata: Free-form JSON-serialisable information (scenario, versions).
         metrics: For a run that kept every Nth sample (record_every > 1),
             its :class:`~mobman_pin.metrics.TrackingMetrics` over every
-            simulated sample, computed while it ran; None when the series
-            hold every sample (``tracking_metrics`` measures them).
+            simulated sample, computed while it ran (``tracking_metrics``
+            returns them); None when the series hold every sample.
         samples: How many samples the run simulated (more than ``len(t)``
             when it kept every Nth); None when unknown.
     """

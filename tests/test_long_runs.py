@@ -121,6 +121,9 @@ def test_a_decimated_run_keeps_every_nth_sample_and_measures_every_sample(backen
         assert np.array_equal(getattr(decimated, name), getattr(full, name)[::10], equal_nan=True), name
     assert full.metrics is None and full.metadata["metrics"]["window_start"] == 4.0
     assert_same_metrics(tracking_metrics(full, 4.0), decimated.metrics, noise_tolerance=1e-3)
+    assert tracking_metrics(decimated, 4.0) is decimated.metrics  # not the decimated record's
+    with pytest.raises(ParameterError, match="window_start = 2.*every Nth sample.*t >= 4 s"):
+        tracking_metrics(decimated, 2.0)
     assert decimated.metadata["metrics"]["max_abs_ex"] == full.metadata["metrics"]["max_abs_ex"]
     assert decimated.metadata["simulated_time_s"] == full.metadata["simulated_time_s"] == 8.0
 
