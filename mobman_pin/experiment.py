@@ -67,8 +67,9 @@ def build(scenario: Scenario, robot: MobileManipulator | None = None) -> Setup:
 def run(scenario: Scenario, robot: MobileManipulator | None = None, progress=None,
         backend: str = "auto") -> SimulationResult:
     """Simulate a scenario; the result's metadata holds the resolved
-    scenario, the metrics, the backend that ran, the versions and the wall
-    time. ``backend`` is passed to :func:`simulate`."""
+    scenario, the metrics (over every sample, whatever its record_every
+    keeps), the backend that ran, the versions and the wall time.
+    ``backend`` is passed to :func:`simulate`."""
     setup = build(scenario, robot)
     timing = scenario.timing
     start = time.perf_counter()
@@ -87,6 +88,8 @@ def run(scenario: Scenario, robot: MobileManipulator | None = None, progress=Non
             actuators=scenario.actuators,
             friction=scenario.friction,
             backend=backend,
+            record_every=timing.record_every,
+            metrics_start=timing.window_start,
         )
     except Exception as exc:
         partial = getattr(exc, "result", None)
@@ -101,6 +104,7 @@ def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: 
     metrics = tracking_metrics(result, scenario.timing.window_start).as_dict() if len(result) else {}
     if metrics:
         metrics["window_rule"] = scenario.timing.window_rule
+    simulated = (result.samples - 1) * scenario.timing.dt_control if result.samples else 0.0
     return {
         "scenario": scenario.to_dict(),
         "scenario_file": scenario.source,
@@ -113,8 +117,10 @@ def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: 
             "singular_condition": scenario.redundancy.singular_condition,
             "damped_samples": int(setup.controller.damped_samples),
         },
+        "samples_simulated": result.samples,
+        "simulated_time_s": simulated,
         "wall_time_s": wall,
-        "real_time_factor": (result.t[-1] / wall) if len(result) and wall > 0 else None,
+        "real_time_factor": simulated / wall if result.samples and wall > 0 else None,
         "versions": versions(),
     }
 

@@ -16,7 +16,7 @@ import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -61,6 +61,12 @@ class SimulationResult:
         partial: True if the run stopped early (interrupted or diverged).
         message: Why the run stopped, "completed" otherwise.
         metadata: Free-form JSON-serialisable information (scenario, versions).
+        metrics: For a run that kept every Nth sample (record_every > 1),
+            its :class:`~mobman_pin.metrics.TrackingMetrics` over every
+            simulated sample, computed while it ran (``tracking_metrics``
+            returns them); None when the series hold every sample.
+        samples: How many samples the run simulated (more than ``len(t)``
+            when it kept every Nth); None when unknown.
     """
 
     t: np.ndarray
@@ -82,6 +88,8 @@ class SimulationResult:
     partial: bool = False
     message: str = "completed"
     metadata: dict = field(default_factory=dict)
+    metrics: Any = None
+    samples: int | None = None
 
     def __post_init__(self):
         n = len(self.t)
