@@ -9,6 +9,7 @@ folders are checked for writing before anything runs.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
@@ -235,7 +236,7 @@ def _run_bar(quiet: bool, label: str):
 
 
 def cmd_sweep(args) -> int:
-    from .sweep import SWEEP_DIR, load_sweep, run
+    from .sweep import SWEEP_DIR, load_sweep, locked, run, worker_count
     from .sweep_report import report
 
     source = Path(args.sweep)
@@ -247,7 +248,7 @@ def cmd_sweep(args) -> int:
         raise MobmanError(f"no shipped sweep {args.sweep!r}{suggest(args.sweep, shipped)}; shipped: {', '.join(shipped)}")
     sweep = load_sweep(path, args.set)  # validated whole before anything runs
     check_writable(args.out)
-    client = None
+    client, workers = None, args.workers
     if args.scheduler:
         try:
             from dask.distributed import Client
@@ -257,15 +258,20 @@ def cmd_sweep(args) -> int:
             raise MobmanError(f"sweeps need Dask: pip install 'mobman_pin[sweep]' ({exc})") from None
         except (OSError, TimeoutError) as exc:
             raise MobmanError(f"cannot reach the Dask scheduler at {args.scheduler}: {exc}") from None
+    elif workers != 0:
+        workers, capped = worker_count(workers)
+        if capped:
+            print(f"mobman: note: {capped}", file=sys.stderr)
     try:
-        summary = run(sweep, client=client, out=args.out, workers=args.workers,
-                      progress=_run_bar(args.quiet, sweep.name))
+        with locked(args.out):  # the sweep and its report, one process at a time
+            summary = run(sweep, client=client, out=args.out, workers=workers,
+                          progress=_run_bar(args.quiet, sweep.name))
+            print(f"{sweep.name}: {summary['computed']} runs computed, {summary['skipped']} already done, "
+                  f"{summary['total']} in all ({summary['wall_time_s']:.1f} s)")
+            result = report(args.out, worst_runs=not args.no_worst)
     finally:
         if client is not None:
             client.close()
-    print(f"{sweep.name}: {summary['computed']} runs computed, {summary['skipped']} already done, "
-          f"{summary['total']} in all ({summary['wall_time_s']:.1f} s)")
-    result = report(args.out, worst_runs=not args.no_worst)
     print(result["table"])
     print(f"\nrows, report and figures in {Path(args.out).resolve()}")
     return 0
@@ -279,8 +285,15 @@ def cmd_sweep_report(args) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage mistakes end as every user error does: one line, exit status 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"mobman: error: {message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="mobman",
         description="Robust decoupling control of wheeled mobile manipulators on Pinocchio "
         "(reduced nonholonomic dynamics, PD + disturbance observer).",
@@ -357,10 +370,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("sweep", "run (or resume) a robustness sweep on Dask and write its table and report")
     p.add_argument("sweep", help="sweep TOML file, or the name of a shipped one (paper_robustness)")
     p.add_argument("--out", default="sweep", help="output folder; a rerun into it computes only missing runs")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="an existing Dask scheduler (tcp://host:port); default: a LocalCluster on loopback")
+    p.add_argument("--scheduler", type=_scheduler, default=None, metavar="ADDRESS",
+                   help="an existing Dask scheduler (tcp://HOST:PORT); default: a LocalCluster on loopback. "
+                   "A scheduler runs pickled code on its workers and sends pickled results back: connect only "
+                   "to a scheduler you trust (it is trusted by design)")
     p.add_argument("--workers", type=_workers, default=None,
-                   help="LocalCluster worker processes (default: one per core; 0: serial, without Dask)")
+                   help="LocalCluster worker processes (default: one per core; at most one per core and as many "
+                   "as the memory budget holds; 0: serial, without Dask)")
     p.add_argument("--connect-timeout", type=float, default=10.0, help=argparse.SUPPRESS)
     p.add_argument("--no-worst", action="store_true", help="do not re-simulate the worst run of each variant")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -369,7 +385,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add("sweep-report", "write the report of a sweep folder: statistics per variant, CDF, worst runs")
     p.add_argument("folder", help="the sweep's --out folder")
-    p.add_argument("--tolerance", type=float, default=None, help="max error counted as within tolerance [m]")
+    p.add_argument("--tolerance", type=_tolerance, default=None,
+                   help="max error counted as within tolerance [m] (default: the sweep's)")
     p.add_argument("--no-worst", action="store_true", help="do not re-simulate the worst run of each variant")
     p.set_defaults(func=cmd_sweep_report)
     return parser
@@ -383,6 +400,50 @@ def _workers(text: str) -> int:
     if not 0 <= workers <= 256:
         raise argparse.ArgumentTypeError(f"{workers} workers: expected 0 (serial) to 256")
     return workers
+
+
+#: URL schemes of a remote Dask scheduler's address.
+SCHEDULER_SCHEMES = ("tcp", "tls", "ucx", "ws", "wss")
+
+
+def _scheduler(text: str) -> str:
+    """A scheduler's address, SCHEME://HOST:PORT, checked before Dask sees it."""
+    from urllib.parse import urlsplit
+
+    form = f"expected tcp://HOST:PORT (schemes: {', '.join(SCHEDULER_SCHEMES)})"
+    try:
+        parts = urlsplit(text)
+        host = parts.hostname
+    except ValueError as exc:  # an unclosed [IPv6 bracket
+        raise argparse.ArgumentTypeError(f"{text!r}: {exc}; {form}") from None
+    try:
+        port = parts.port
+    except ValueError:
+        port = -1
+    if not parts.scheme or "://" not in text:
+        raise argparse.ArgumentTypeError(f"{text!r}: {form}")
+    if parts.scheme not in SCHEDULER_SCHEMES:
+        raise argparse.ArgumentTypeError(f"{text!r}: scheme {parts.scheme!r} is not a Dask scheduler's; {form}")
+    if not host:
+        raise argparse.ArgumentTypeError(f"{text!r}: no host; {form}")
+    if port is None:
+        raise argparse.ArgumentTypeError(f"{text!r}: no port; {form}")
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r}: the port is not a port number (1-65535); {form}")
+    if parts.path not in ("", "/") or parts.query or parts.fragment:
+        raise argparse.ArgumentTypeError(f"{text!r}: a path or query after the port; {form}")
+    return text
+
+
+def _tolerance(text: str) -> float:
+    """A tolerance [m]: a finite number > 0."""
+    try:
+        tolerance = float(text)
+    except ValueError:
+        tolerance = math.nan
+    if not (math.isfinite(tolerance) and tolerance > 0):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number of metres")
+    return tolerance
 
 
 def _port(text: str) -> int:

@@ -29,33 +29,45 @@ same sequence.
 :func:`run` executes the runs serially (``workers=0``), on a
 ``dask.distributed.LocalCluster`` it starts (one single-threaded worker
 process per core, dashboard on loopback) or on any Dask scheduler
-(``client``). Rows are written to ``DIR/rows/part-*.parquet`` in batches as
-runs complete, each part atomically; a run is keyed by its index and the
-hash of its resolved scenario, so running the same sweep into the same folder
-again computes only the missing runs. A run that raises (divergence,
-singularity) is a row with its status and message. Ctrl-C or SIGTERM keeps
-every completed row.
+(``client``), a bounded window of runs at a time. Rows are written to
+``DIR/rows/part-*.parquet`` in batches as runs complete, each part
+atomically; a run is keyed by its index and the hash of its resolved
+scenario, so running the same sweep into the same folder again computes only
+the missing runs. A run that raises (divergence, singularity) is a row with
+its status and message. Ctrl-C or SIGTERM keeps every completed row.
+
+A folder holds one sweep: ``DIR/sweep.json`` records it with its identity (a
+digest of its resolved description), a sweep whose identity differs is
+refused, and ``DIR/sweep.lock`` is held (``fcntl.flock``) while a sweep runs
+in it. A run's parameters come from its index alone (a grid point by
+mixed-radix decoding of the sample index), so nothing is planned ahead.
 """
 
 from __future__ import annotations
 
+import fcntl
 import functools
+import hashlib
 import io
 import json
 import math
+import os
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
-from itertools import product
+from itertools import chain, islice
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 
+from .budget import check_memory, format_bytes, memory_budget
+from .disturbances import DISTURBANCES
 from .exceptions import MobmanError, ScenarioError
 from .interrupts import deferred
 from .results import atomic_write, write_json
-from .scenario import NAME_PATTERN, Scenario, load_scenario, scenario_path, tomllib
-from .validation import suggest
+from .scenario import RECORDS, Scenario, load_scenario, scenario_path, tomllib
+from .validation import file_name, suggest
 
 SWEEP_DIR = Path(__file__).resolve().parent / "sweeps"
 DISTRIBUTIONS = ("uniform", "normal", "loguniform", "choice")
@@ -71,6 +83,35 @@ SWEEP_NAME_LENGTH: int = 94
 
 #: Metric columns of a row (from the run's TrackingMetrics), [m] and [N m].
 METRICS = ("max_abs_e", "max_abs_ex", "max_abs_ey", "rms_norm", "torque_noise", "peak_tau")
+
+#: Every column of a row but the parameters, with the kind of value it holds.
+ROW_COLUMNS = {"run": "int", "sample": "int", "variant": "text", "digest": "text", "backend": "text",
+               "status": "text", "message": "text", **{m: "number" for m in METRICS}, "wall_time_s": "number"}
+
+#: Memory of one row as the report holds it [bytes], and of each parameter
+#: column more (measured with tracemalloc on read_rows: 1.3 kB and 0.1 kB,
+#: rounded up).
+ROW_BYTES: int = 2048
+PARAMETER_BYTES: int = 256
+
+#: Memory of one LocalCluster worker process running a run [bytes]: Python,
+#: numpy, Pinocchio, Dask and the run's record (measured: 260-330 MB
+#: resident for the shipped sweep's 20 s runs, rounded up).
+WORKER_BYTES: int = 512 * 2**20
+
+#: Runs handed to Dask at a time, per worker thread: enough to keep each
+#: busy while results come back, few enough that a huge sweep holds no more
+#: than this many futures.
+SUBMIT_PER_THREAD: int = 4
+
+#: The folder's description of its sweep, and the lock a running sweep holds.
+SWEEP_FILE = "sweep.json"
+LOCK_FILE = "sweep.lock"
+
+#: Scenario keys whose value is a table of keys: a sweep file that sets one
+#: of them to a table wrote a dotted key unquoted (TOML reads
+#: ``uncertainty.payload = 1`` as ``{"uncertainty": {"payload": 1}}``).
+SECTIONS = (*RECORDS, "reference", "arm_reference", "disturbance", *(f"disturbance.{k}" for k in DISTURBANCES))
 
 
 # ----------------------------------------------------------------- the file
@@ -124,17 +165,30 @@ class Distribution:
         return value.item() if isinstance(value, np.generic) else value
 
     def extremes(self) -> list:
-        """Values that validation tries: the ends of the range, every choice."""
+        """Values that validation tries: the ends of the range, every choice
+        (a normal distribution's mean; its draws are tried by
+        :func:`sweep_from_dict`)."""
         if self.kind == "choice":
             return list(self.parameters)
         if self.kind == "normal":
             return [self.parameters[0]]
         return list(self.parameters)
 
+    def spec(self) -> str:
+        """The distribution as written in a sweep file: ``{ normal = [1.0, 0.5] }``."""
+        return f"{{ {self.kind} = {json.dumps(list(self.parameters))} }}"
+
 
 @dataclass(frozen=True)
 class Sweep:
-    """A validated sweep (see the module's docstring for the file)."""
+    """A validated sweep (see the module's docstring for the file).
+
+    Built from a sweep file (:func:`sweep_from_dict`) or from a folder's
+    sweep.json (:meth:`from_json`), it checks itself: its name and its
+    variants' names are file names, the numbers are in range, no variant
+    sets a key that the sweep varies, and the rows it will produce fit the
+    memory budget.
+    """
 
     name: str
     base: Scenario
@@ -147,9 +201,30 @@ class Sweep:
     description: str = ""
     source: str = ""
 
+    def __post_init__(self):
+        file_name("name", self.name, SWEEP_NAME_LENGTH)  # it names every run, NAME_00042
+        _whole("seed", self.seed, 0)
+        _whole("samples", self.samples, 0 if self.grid else 1)
+        if isinstance(self.tolerance, bool) or not isinstance(self.tolerance, (int, float)) or not (
+                math.isfinite(self.tolerance) and self.tolerance > 0):
+            raise ScenarioError(f"tolerance = {self.tolerance!r}: expected a positive number of metres")
+        if not self.variants:
+            raise ScenarioError("[variants]: expected at least one variant (e.g. PD-DOB = {})")
+        varied = "grid" if self.grid else "parameters"
+        for variant, table in self.variants.items():
+            file_name("variant", variant)  # it names the worst run's files, worst/VARIANT.npz
+            for key in _flat(f"variants.{variant}", _table(f"variants.{variant}", table)):
+                for swept in self.swept_keys:
+                    if key == swept or key.startswith(swept + ".") or swept.startswith(key + "."):
+                        raise ScenarioError(f"variants.{variant} sets {key!r}, which the sweep varies ([{varied}] "
+                                            f"{swept!r}): a key is either swept or set by a variant, not both")
+        check_memory(f"the rows of {self.n_runs} runs", self.n_runs * (ROW_BYTES + PARAMETER_BYTES *
+                                                                       len(self.swept_keys)),
+                     "use fewer samples (or fewer grid values)")
+
     @property
     def n_samples(self) -> int:
-        return int(np.prod([len(v) for v in self.grid.values()])) if self.grid else self.samples
+        return math.prod(len(v) for v in self.grid.values()) if self.grid else self.samples
 
     @property
     def n_runs(self) -> int:
@@ -165,39 +240,101 @@ class Sweep:
         # the child SeedSequence(seed).spawn(n)[sample] is, exactly, this one
         child = np.random.SeedSequence(self.seed, spawn_key=(sample,))
         if self.grid:
-            values = list(product(*self.grid.values()))[sample]
-            params = dict(zip(self.grid, values))
+            params = self.grid_point(sample)
         else:
             rng = np.random.default_rng(child)
             params = {d.key: d.sample(rng) for d in self.distributions}
         return {"parameters": params, "noise_seed": int(child.generate_state(1)[0])}
 
-    def to_json(self) -> dict:
-        """Everything needed to rebuild the sweep's runs (:meth:`from_json`)."""
-        return {"name": self.name, "description": self.description, "source": self.source,
-                "base": self.base.to_dict(), "samples": self.samples, "seed": self.seed,
-                "variants": self.variants, "tolerance": self.tolerance, "grid": self.grid,
-                "parameters": {d.key: {d.kind: list(d.parameters)} for d in self.distributions},
+    def grid_point(self, sample: int) -> dict:
+        """Point ``sample`` of the grid, in the order of
+        ``itertools.product(*grid.values())`` (the last key varies fastest),
+        decoded from the index digit by digit: the grid is never listed."""
+        point = {}
+        for key, values in reversed(self.grid.items()):
+            sample, digit = divmod(sample, len(values))
+            point[key] = values[digit]
+        return {key: point[key] for key in self.grid}
+
+    def _description(self) -> dict:
+        return {"name": self.name, "description": self.description, "base": self.base.to_dict(),
+                "samples": self.samples, "seed": self.seed, "variants": self.variants, "tolerance": self.tolerance,
+                "grid": self.grid, "parameters": {d.key: {d.kind: list(d.parameters)} for d in self.distributions},
                 "runs": self.n_runs, "swept": self.swept_keys}
+
+    @property
+    def identity(self) -> str:
+        """A digest of the resolved sweep (all but where its file was read
+        from): two sweeps with one identity run the same runs."""
+        text = json.dumps(self._description(), sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def to_json(self) -> dict:
+        """Everything needed to rebuild the sweep's runs (:meth:`from_json`), and its identity."""
+        return {**self._description(), "source": self.source, "identity": self.identity}
 
     @classmethod
     def from_json(cls, info: dict) -> "Sweep":
-        """The sweep written by :meth:`to_json` (e.g. into a sweep folder's sweep.json)."""
-        return cls(name=info["name"], base=Scenario.from_dict(info["base"]), samples=info["samples"],
-                   seed=info["seed"], variants=info["variants"], tolerance=info["tolerance"], grid=info["grid"],
-                   distributions=tuple(Distribution(k, *next(iter(v.items())))
-                                       for k, v in info["parameters"].items()),
-                   description=info.get("description", ""), source=info.get("source", ""))
+        """The sweep written by :meth:`to_json` (e.g. into a sweep folder's
+        sweep.json), checked as a sweep file is.
+
+        Raises:
+            MobmanError: A key missing, or a value that does not validate.
+        """
+        for key in ("name", "base", "samples", "seed", "variants", "tolerance", "grid", "parameters"):
+            if key not in info:
+                raise ScenarioError(f"no key {key!r}")
+        return cls(name=info["name"], base=Scenario.from_dict(info["base"], "base"), samples=info["samples"],
+                   seed=info["seed"], variants=_table("variants", info["variants"]),
+                   tolerance=info["tolerance"], grid=_grid(info["grid"]),
+                   distributions=_distributions(info["parameters"]),
+                   description=str(info.get("description", "")), source=str(info.get("source", "")))
 
     def scenario(self, run_index: int) -> tuple[Scenario, dict]:
-        """The resolved scenario of a run and its description (sample, variant, parameters)."""
+        """The resolved scenario of a run and its description (sample,
+        variant, and the swept keys' values as the resolved scenario holds
+        them: an angle written "pi/8" as its number, a number the scenario
+        applies to every joint as that number)."""
         names = list(self.variants)
         sample, variant = divmod(run_index, len(names))
         drawn = self.sampled(sample)
         values = {**drawn["parameters"], **self.variants[names[variant]], "name": f"{self.name}_{run_index:05d}"}
         if self.base.sensors.enabled:
             values["sensors.seed"] = drawn["noise_seed"]
-        return self.base.with_values(values), {"run": run_index, "sample": sample, "variant": names[variant], **drawn}
+        scenario = self.base.with_values(values)
+        table = scenario.to_dict()
+        used = {key: _resolved(table, key) for key in drawn["parameters"]}
+        return scenario, {"run": run_index, "sample": sample, "variant": names[variant], "parameters": used,
+                          "noise_seed": drawn["noise_seed"]}
+
+    def drawn_range(self, key: str) -> tuple[tuple[int, float], tuple[int, float]]:
+        """(sample, value) of the smallest and of the largest draw of ``key``
+        over the sweep's samples (each sample drawn in turn, none kept)."""
+        low = high = None
+        for sample in range(self.n_samples):
+            value = self.sampled(sample)["parameters"][key]
+            if low is None or value < low[1]:
+                low = (sample, value)
+            if high is None or value > high[1]:
+                high = (sample, value)
+        return low, high
+
+
+def _resolved(table: dict, key: str):
+    """The value of dotted ``key`` in a resolved scenario table; a list of
+    one repeated number (a number applied to every joint) as the number."""
+    value = table
+    for part in key.split("."):
+        value = value[part]
+    if isinstance(value, list) and value and all(v == value[0] for v in value) and not isinstance(value[0], list):
+        return value[0]
+    return value
+
+
+def _whole(name: str, value, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ScenarioError(f"{name} = {value!r}: expected a whole number >= {low}")
+    return value
 
 
 def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
@@ -219,15 +356,15 @@ def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
 
 
 def sweep_from_dict(raw: dict, path: Path = Path("sweep.toml"), overrides: list[str] | None = None) -> Sweep:
-    """Validate a sweep table (as read from TOML); see :func:`load_sweep`."""
+    """Validate a sweep table (as read from TOML); see :func:`load_sweep`.
+
+    A key set by ``[set]`` (or ``--set``) and swept is swept: ``[set]``
+    changes the base scenario, and every run sets its swept keys over it.
+    """
     where = str(path)
     for key in raw:
         if key not in SWEEP_KEYS:
             raise ScenarioError(f"{where}: unknown key {key!r}{suggest(key, SWEEP_KEYS)}; allowed: {', '.join(SWEEP_KEYS)}")
-    name = raw.get("name", path.stem)
-    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name) or len(name) > SWEEP_NAME_LENGTH:
-        raise ScenarioError(f"name = {name!r}: expected 1-{SWEEP_NAME_LENGTH} letters, digits, '_', '.' or '-', "
-                            "starting with a letter or digit (it names every run)")
     base_name = raw.get("scenario")
     if not isinstance(base_name, str):
         raise ScenarioError(f"scenario = {base_name!r}: expected the name of a shipped scenario or a path")
@@ -235,62 +372,83 @@ def sweep_from_dict(raw: dict, path: Path = Path("sweep.toml"), overrides: list[
     if base_file.suffix == ".toml" and not base_file.is_absolute():
         base_file = path.parent / base_file
     base = load_scenario(scenario_path(str(base_file)), list(overrides or []))
-    fixed = _table("set", raw.get("set", {}))
+    fixed = _flat("[set]", _table("set", raw.get("set", {})))
     if fixed:
         base = _with(base, fixed, "set")
-    seed = raw.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ScenarioError(f"seed = {seed!r}: expected a whole number >= 0")
-    tolerance = raw.get("tolerance", 0.01)
-    if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not tolerance > 0:
-        raise ScenarioError(f"tolerance = {tolerance!r}: expected a positive number of metres")
     has_grid, has_parameters = "grid" in raw, "parameters" in raw
     if has_grid and (has_parameters or "samples" in raw):
         raise ScenarioError(f"{where}: a [grid] and samples/[parameters] at once; a sweep is one or the other")
-    distributions, grid, samples = (), {}, 0
-    if has_grid:
-        for key, values in _table("grid", raw["grid"]).items():
-            if not isinstance(values, list) or not values:
-                raise ScenarioError(f"grid.{key!r} = {values!r}: expected a non-empty list of values")
-            grid[key] = list(values)
-    else:
-        samples = raw.get("samples", 1)
-        if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-            raise ScenarioError(f"samples = {samples!r}: expected a whole number >= 1")
-        dists = []
-        for key, spec in _table("parameters", raw.get("parameters", {})).items():
-            if not isinstance(spec, dict) or len(spec) != 1:
-                raise ScenarioError(f"parameters.{key!r} = {spec!r}: expected one distribution, "
-                                    f"e.g. {{ uniform = [0.8, 1.2] }}")
-            (kind, params), = spec.items()
-            dists.append(Distribution(key, kind, params))
-        distributions = tuple(dists)
+    grid = _grid(raw["grid"]) if has_grid else {}
+    distributions = () if has_grid else _distributions(raw.get("parameters", {}))
     variants = _table("variants", raw.get("variants", {"default": {}}))
-    if not variants:
-        raise ScenarioError("[variants]: expected at least one variant (e.g. PD-DOB = {})")
-    for variant, table in variants.items():
-        if not NAME_PATTERN.fullmatch(variant):
-            raise ScenarioError(f"variants.{variant!r}: a variant's name names its files: letters, digits, "
-                                "'_', '.' or '-', starting with a letter or digit")
-        _table(f"variants.{variant}", table)
-    sweep = Sweep(name=name, base=base, samples=samples, seed=seed, variants=variants, distributions=distributions,
-                  grid=grid, tolerance=float(tolerance), description=str(raw.get("description", "")),
+    sweep = Sweep(name=raw.get("name", path.stem), base=base, samples=0 if has_grid else raw.get("samples", 1),
+                  seed=raw.get("seed", 0), variants=variants, distributions=distributions, grid=grid,
+                  tolerance=raw.get("tolerance", 0.01), description=str(raw.get("description", "")),
                   source=str(path))
     # every key and range is tried before anything runs: each variant with
-    # each end of every distribution (or every grid value)
+    # each end of every distribution (or every grid value), and with the
+    # smallest and largest of a normal distribution's actual draws
+    normal = {d.key: d for d in distributions if d.kind == "normal"}
+    drawn = {key: sweep.drawn_range(key) for key in normal}
     for variant, table in variants.items():
         trial = _with(base, table, f"variants.{variant}")
         for key, values in (grid.items() if grid else ((d.key, d.extremes()) for d in distributions)):
             for value in values:
                 _with(trial, {key: value}, f"{'grid' if grid else 'parameters'}.{key!r}")
+        for key, draws in drawn.items():
+            for sample, value in draws:
+                _with(trial, {key: value}, f"parameters.{key!r} = {normal[key].spec()}: sample {sample} draws "
+                                           f"{value!r}")
     sweep.scenario(0)
     return sweep
+
+
+def _grid(table) -> dict:
+    """The ``[grid]`` table: a non-empty list of values per key."""
+    grid = {}
+    for key, values in _flat("[grid]", _table("grid", table)).items():
+        if not isinstance(values, list) or not values:
+            raise ScenarioError(f"grid.{key!r} = {values!r}: expected a non-empty list of values")
+        grid[key] = list(values)
+    return grid
+
+
+def _distributions(table) -> tuple[Distribution, ...]:
+    """The ``[parameters]`` table: one distribution per key."""
+    out = []
+    for key, spec in _flat("[parameters]", _table("parameters", table)).items():
+        if not isinstance(spec, dict) or len(spec) != 1:
+            raise ScenarioError(f"parameters.{key!r} = {spec!r}: expected one distribution, "
+                                f"e.g. {{ uniform = [0.8, 1.2] }}")
+        (kind, params), = spec.items()
+        out.append(Distribution(key, kind, params))
+    return tuple(out)
 
 
 def _table(name: str, value) -> dict:
     if not isinstance(value, dict):
         raise ScenarioError(f"[{name}] must be a table, got {value!r}")
     return value
+
+
+def _flat(where: str, table: dict) -> dict:
+    """``table`` if no key of it sets a scenario section to a table: that is
+    what TOML makes of an unquoted dotted key (``observer.form = "off"``
+    reads as ``{"observer": {"form": "off"}}``, which would replace the
+    whole section)."""
+    for key, value in table.items():
+        if isinstance(value, dict) and key in SECTIONS:
+            raise ScenarioError(f"{where}: {key} = {value!r} reads as a table: TOML splits an unquoted dotted key "
+                                f"into tables; quote it: \"{_dotted(key, value)}\" = ...")
+    return table
+
+
+def _dotted(key: str, value) -> str:
+    """The first dotted key of nested tables, down to a value or a distribution."""
+    while isinstance(value, dict) and value and not (len(value) == 1 and next(iter(value)) in DISTRIBUTIONS):
+        inner, value = next(iter(value.items()))
+        key = f"{key}.{inner}"
+    return key
 
 
 def _with(scenario: Scenario, table: dict, where: str) -> Scenario:
@@ -384,33 +542,146 @@ class RowStore:
 
 
 def read_rows(folder: str | Path) -> list[dict]:
-    """Every row of a sweep folder, one per run (the last written wins), by run index."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
+    """Every row of a sweep folder, one per run (the last written wins), by run index.
 
-    parts = sorted((Path(folder) / "rows").glob("part-*.parquet"))
+    Each part's columns are checked (:data:`ROW_COLUMNS`), and each variant
+    name is checked as a file name here, where it is read: the report names
+    files after it.
+
+    Raises:
+        MobmanError: A part that is not a sweep table, or a variant that is
+            not a file name.
+    """
+    import pyarrow as pa
+
+    rows_folder = Path(folder) / "rows"
+    parts = sorted(rows_folder.glob("part-*.parquet"))
     if not parts:
         return []
+    tables = [_read_part(p) for p in parts]
     try:
-        table = pa.concat_tables([pq.read_table(p) for p in parts], promote_options="default")
-    except Exception as exc:  # pyarrow raises many kinds for a damaged file
-        raise MobmanError(f"{folder}/rows holds a file that is not a sweep table: {exc}") from exc
+        table = pa.concat_tables(tables, promote_options="default")
+    except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
+        raise MobmanError(f"{rows_folder} holds parts that are not one sweep table: {exc}") from exc
     rows = {}
     for row in table.to_pylist():
         rows[row["run"]] = row
+    for variant in dict.fromkeys(r["variant"] for r in rows.values()):
+        file_name(f"{rows_folder}: variant", variant)
     return [rows[k] for k in sorted(rows)]
 
 
+_KINDS = {"int": ("a whole number", "is_integer"), "text": ("text", "is_string"),
+          "number": ("a number", "is_floating")}
+
+
+def _read_part(path: Path):
+    """One Parquet part, with the columns and types of a sweep's rows."""
+    import pyarrow.parquet as pq
+    import pyarrow.types as types
+
+    try:
+        table = pq.read_table(path)
+    except Exception as exc:  # pyarrow raises many kinds for a damaged file
+        raise MobmanError(f"{path} is not a sweep table: {exc}") from exc
+    for column, kind in ROW_COLUMNS.items():
+        if column not in table.schema.names:
+            raise MobmanError(f"{path} is not a sweep table: no column {column!r}")
+        found = table.schema.field(column).type
+        label, check = _KINDS[kind]
+        if not getattr(types, check)(found):
+            raise MobmanError(f"{path} is not a sweep table: column {column!r} is {found}, expected {label}")
+    return table
+
+
+# ------------------------------------------------------------------ folders
+def read_sweep(folder: str | Path) -> Sweep:
+    """The sweep described by a folder's sweep.json, checked as a sweep file
+    is (its name and its variants' names as file names, every number).
+
+    Raises:
+        MobmanError: No sweep.json, or one that is not JSON or not a sweep's.
+    """
+    path = Path(folder) / SWEEP_FILE
+    if not path.is_file():
+        raise MobmanError(f"{folder} holds no sweep: {path} is missing (run mobman sweep first)")
+    try:
+        info = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise MobmanError(f"{path} is not JSON: {exc}") from None
+    if not isinstance(info, dict):
+        raise MobmanError(f"{path} is not a sweep description: not a JSON object")
+    try:
+        return Sweep.from_json(info)
+    except MobmanError as exc:
+        raise MobmanError(f"{path} is not a sweep description: {exc}") from None
+
+
+@contextmanager
+def locked(folder: str | Path):
+    """Hold the exclusive lock of a sweep folder (``fcntl.flock`` on
+    :data:`LOCK_FILE` in it, with the holder's pid) for the block; in one
+    process the lock is re-entrant.
+
+    Raises:
+        MobmanError: Another process holds it.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    key = folder.resolve()
+    if key in _HELD:
+        yield
+        return
+    path = folder / LOCK_FILE
+    handle = open(path, "a+", encoding="utf-8")
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        handle.seek(0)
+        holder = handle.read().strip() or "another process"
+        handle.close()
+        raise MobmanError(f"{folder} is in use by another sweep ({holder} holds {path}); wait for it to end "
+                          "or give another folder") from None
+    try:
+        handle.truncate(0)
+        handle.write(f"pid {os.getpid()}\n")
+        handle.flush()
+        _HELD.add(key)
+        yield
+    finally:
+        _HELD.discard(key)
+        handle.close()  # closing releases the lock
+
+
+_HELD: set[Path] = set()
+
+
+def claim(folder: Path, sweep: Sweep) -> None:
+    """Make ``folder`` this sweep's: record it in a new folder, or check
+    that the sweep the folder records is this one (same identity).
+
+    Raises:
+        MobmanError: The folder holds another sweep, or rows without a sweep.json.
+    """
+    if (folder / SWEEP_FILE).exists():
+        found = read_sweep(folder)
+        if found.identity != sweep.identity:
+            raise MobmanError(f"{folder} holds sweep {found.name!r} ({found.identity}), not this one, "
+                              f"{sweep.name!r} ({sweep.identity}): give another folder")
+    elif any((folder / "rows").glob("part-*.parquet")):
+        raise MobmanError(f"{folder}/rows holds rows but {folder} has no {SWEEP_FILE}: not a sweep to resume")
+    else:
+        write_json(folder / SWEEP_FILE, sweep.to_json())
+
+
 # --------------------------------------------------------------------- runs
-def plan(sweep: Sweep) -> list[tuple[dict, dict]]:
-    """(resolved scenario table, run description with its digest) of every run."""
-    out = []
+def plan(sweep: Sweep) -> Iterator[tuple[dict, dict]]:
+    """(resolved scenario table, run description with its digest) of each
+    run in turn, built from the run's index alone when it is asked for."""
     for index in range(sweep.n_runs):
         scenario, run = sweep.scenario(index)
-        table = scenario.to_dict()
         run["digest"] = scenario.digest()
-        out.append((table, run))
-    return out
+        yield scenario.to_dict(), run
 
 
 def run(
@@ -420,79 +691,122 @@ def run(
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> dict:
-    """Run (or resume) a sweep into ``out``; returns a summary.
+    """Run (or resume) a sweep into ``out``, holding its lock; returns a summary.
 
     Args:
         sweep: A validated sweep (:func:`load_sweep`).
         client: A ``dask.distributed.Client``; None starts a LocalCluster of
-            ``workers`` processes (default: the number of cores), or with
+            ``workers`` processes (see :func:`worker_count`), or with
             ``workers=0`` runs serially in this process without Dask.
         out: The sweep's folder (rows, summary, report).
         progress: Called with (done, total) after each run.
 
     Returns:
         {"computed": runs computed now, "skipped": runs found done, "total": ...}
+
+    Raises:
+        MobmanError: ``out`` holds another sweep, or another process runs one in it.
     """
     out = Path(out)
-    store = RowStore(out)
-    runs = plan(sweep)
-    done = store.existing()
-    todo = [(table, r) for table, r in runs if (r["run"], r["digest"]) not in done]
-    write_json(out / "sweep.json", sweep.to_json())
-    total, finished = len(runs), len(runs) - len(todo)
-    started = time.perf_counter()
-    if progress:
-        progress(finished, total)
-    try:
-        if not todo:
-            pass
-        elif client is None and workers == 0:
-            for table, r in todo:
-                store.add(run_one(table, r))
-                finished += 1
-                if progress:
-                    progress(finished, total)
-        else:
-            finished = _run_dask(todo, client, workers, store, progress, finished, total)
-    finally:
-        store.flush()
-    return {"computed": len(todo), "skipped": total - len(todo), "total": total,
+    with locked(out):
+        claim(out, sweep)
+        store = RowStore(out)
+        done = store.existing()
+        todo = ((table, r) for table, r in plan(sweep) if (r["run"], r["digest"]) not in done)
+        total, started = sweep.n_runs, time.perf_counter()
+        counter = _Counter(len(done), total, progress)
+        first = next(todo, None)  # nothing left to run: no cluster to start
+        todo = chain([first], todo) if first is not None else iter(())
+        try:
+            if first is None:
+                pass
+            elif client is None and workers == 0:
+                for table, r in todo:
+                    store.add(run_one(table, r))
+                    counter.step()
+            else:
+                _run_dask(todo, client, workers, store, counter)
+        finally:
+            store.flush()
+    return {"computed": counter.computed, "skipped": total - counter.computed, "total": total,
             "wall_time_s": time.perf_counter() - started}
 
 
-def local_cluster(workers: int | None = None):
-    """A LocalCluster on loopback: one single-threaded worker process per core."""
-    import os
+class _Counter:
+    """Runs computed now, and the progress callback over all runs."""
 
+    def __init__(self, found: int, total: int, progress: Callable[[int, int], None] | None):
+        self.found, self.total, self.progress, self.computed = found, total, progress, 0
+        if progress:
+            progress(found, total)
+
+    def step(self) -> None:
+        self.computed += 1
+        if self.progress:
+            self.progress(self.found + self.computed, self.total)
+
+
+def worker_count(requested: int | None = None) -> tuple[int, str]:
+    """LocalCluster worker processes: ``requested`` (None: one per core), at
+    most one per core and as many as the memory budget holds at
+    :data:`WORKER_BYTES` each.
+
+    Returns:
+        (workers, why fewer than requested; "" when not capped)
+    """
+    cores = os.cpu_count() or 1
+    budget = memory_budget()
+    by_memory = max(1, budget // WORKER_BYTES)
+    wanted = requested or cores
+    workers = min(wanted, cores, by_memory)
+    if workers == wanted:
+        return workers, ""
+    return workers, (f"{wanted} workers capped to {workers}: {cores} cores, and the memory budget of "
+                     f"{format_bytes(budget)} holds {by_memory} at about {format_bytes(WORKER_BYTES)} per worker")
+
+
+def local_cluster(workers: int | None = None):
+    """A LocalCluster on loopback: single-threaded worker processes, as many
+    as :func:`worker_count` allows."""
     from dask.distributed import Client, LocalCluster
 
-    cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+    cluster = LocalCluster(n_workers=worker_count(workers)[0], threads_per_worker=1, processes=True,
                            host="127.0.0.1", dashboard_address="127.0.0.1:0", scheduler_port=0)
     return Client(cluster)
 
 
-def _run_dask(todo, client, workers, store, progress, finished, total) -> int:
+def _run_dask(todo: Iterator, client, workers, store: RowStore, counter: _Counter) -> None:
+    """Run ``todo`` on Dask, :data:`SUBMIT_PER_THREAD` runs per worker
+    thread in flight at a time, each result stored as it completes."""
     from dask.distributed import as_completed
 
     own = client is None
     if own:
         client = local_cluster(workers)
     try:
-        futures = [client.submit(run_one, table, r, key=f"mobman-run-{r['run']}-{r['digest']}", pure=False)
-                   for table, r in todo]
+        window = SUBMIT_PER_THREAD * max(1, sum(client.nthreads().values()))
+        flying = set()
+
+        def submit(batch):
+            futures = [client.submit(run_one, table, r, key=f"mobman-run-{r['run']}-{r['digest']}", pure=False)
+                       for table, r in batch]
+            flying.update(futures)
+            return futures
+
+        completed = as_completed(submit(islice(todo, window)))
         try:
-            for future in as_completed(futures):
+            for future in completed:
+                flying.discard(future)
                 store.add(future.result())
-                finished += 1
-                if progress:
-                    progress(finished, total)
+                counter.step()
+                for new in submit(islice(todo, 1)):
+                    completed.add(new)
         except BaseException:
-            client.cancel(futures)
+            client.cancel(list(flying))
             raise
     finally:
         if own:
             close_cluster(client)
-    return finished
 
 
 def close_cluster(client) -> None:

@@ -12,7 +12,6 @@ animation (``worst/VARIANT.html``).
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -20,7 +19,7 @@ import numpy as np
 
 from .exceptions import MobmanError
 from .results import atomic_write, write_json
-from .sweep import METRICS, read_rows
+from .sweep import METRICS, Sweep, read_rows, read_sweep
 
 #: Metric labels in the report, with their unit scale (mm for errors).
 LABELS = {"max_abs_e": ("max abs e (x, y) [mm]", 1e3), "rms_norm": ("RMS abs e [mm]", 1e3),
@@ -122,26 +121,24 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
         MobmanError: The folder holds no sweep (no rows or no sweep.json).
     """
     folder = Path(folder)
-    info_path = folder / "sweep.json"
-    if not info_path.is_file():
-        raise MobmanError(f"{folder} holds no sweep: {info_path} is missing (run mobman sweep first)")
-    info = json.loads(info_path.read_text())
+    sweep = read_sweep(folder)  # names that become paths are checked as they are read
     rows = read_rows(folder)
     if not rows:
         raise MobmanError(f"{folder}/rows holds no completed run yet")
-    tolerance = info.get("tolerance", 0.01) if tolerance is None else tolerance
+    tolerance = sweep.tolerance if tolerance is None else tolerance
     stats = statistics(rows, tolerance)
     variants = list(stats)
-    summary = {"name": info["name"], "runs_planned": info["runs"], "runs_done": len(rows), "tolerance_m": tolerance,
-               "variants": stats, "swept": info["swept"]}
+    swept = sweep.swept_keys
+    summary = {"name": sweep.name, "runs_planned": sweep.n_runs, "runs_done": len(rows), "tolerance_m": tolerance,
+               "variants": stats, "swept": swept}
     if len(variants) >= 2:
         summary["paired"] = {f"{variants[0]} / {variants[1]}": paired_ratios(rows, variants[0], variants[1])}
-    figures = {"cdf": _plot_cdf(rows, variants, tolerance, folder / "cdf.png", info["name"]),
-               "parameters": _plot_parameters(rows, variants, info["swept"], folder / "parameters.png")}
+    figures = {"cdf": _plot_cdf(rows, variants, tolerance, folder / "cdf.png", sweep.name),
+               "parameters": _plot_parameters(rows, variants, swept, folder / "parameters.png")}
     if worst_runs:
-        figures.update(_worst(rows, stats, info, folder / "worst"))
+        figures.update(_worst(stats, sweep, folder / "worst"))
     summary["figures"] = {k: str(v) for k, v in figures.items() if v is not None}
-    text = report_table(stats, tolerance, len(rows), info["name"])
+    text = report_table(stats, tolerance, len(rows), sweep.name)
     if summary.get("paired"):
         (label, p), = summary["paired"].items()
         if p:
@@ -153,7 +150,7 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
         if st["worst_run"] is not None:
             worst = by_run[st["worst_run"]]
             params = ", ".join(f"{k} = {worst[f'param.{k}']:.3g}" if isinstance(worst[f"param.{k}"], float)
-                               else f"{k} = {worst[f'param.{k}']}" for k in info["swept"])
+                               else f"{k} = {worst[f'param.{k}']}" for k in swept)
             text += (f"\n\nWorst {variant} run: {st['worst_run']} ({1e3 * worst['max_abs_e']:.1f} mm): "
                      f"{params}.")
             saturation = st.get("worst_run_saturation")
@@ -163,7 +160,7 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
                          + ", ".join(f"{100 * v:.1f} %" for v in saturation["share_of_samples_saturated"])
                          + " of the samples after the transient (peaks "
                          + ", ".join(f"{v:.1f}" for v in saturation["peak_commanded_Nm"]) + " N m).")
-    summary["sensitivity"] = sensitivity(rows, info["swept"], tolerance)
+    summary["sensitivity"] = sensitivity(rows, swept, tolerance)
     text += "\n\n" + sensitivity_table(summary["sensitivity"], tolerance)
     summary["table"] = text
     write_json(folder / "report.json", summary)
@@ -219,13 +216,11 @@ def _plot_parameters(rows, variants, swept: list[str], path: Path) -> Path | Non
     return _save(fig, path)
 
 
-def _worst(rows, stats, info, folder: Path) -> dict:
+def _worst(stats, sweep: Sweep, folder: Path) -> dict:
     """Re-simulate, save and record the worst run of each variant."""
     from .experiment import run, save_run
-    from .sweep import Sweep
 
     out = {}
-    sweep = Sweep.from_json(info)
     for variant, s in stats.items():
         if s["worst_run"] is None:
             continue
@@ -239,7 +234,7 @@ def _worst(rows, stats, info, folder: Path) -> dict:
             "share_of_samples_saturated": (np.abs(result.tau_commanded[late]) > limits).mean(axis=0).tolist(),
             "peak_commanded_Nm": np.abs(result.tau_commanded[late]).max(axis=0).tolist(),
         }
-        save_run(result, folder, variant)  # variant names are checked as file names when the sweep is read
+        save_run(result, folder, variant)  # variant names are checked as file names when rows are read
         out[f"worst_{variant}"] = folder / f"{variant}.npz"
         try:
             from .viewer import MeshcatUnavailable, save_html

@@ -203,8 +203,8 @@ def test_samples_do_not_depend_on_the_number_of_workers(tmp_path):
     (('{ uniform = [0.0, 1.0] }', '{ uniform = [-1.0, 1.0] }'), r"uncertainty.payload = -1.0: must be >= 0"),
     (('scenario = "paper_impact"', 'scenario = "paper_impakt"'), r"did you mean 'paper_impact'"),
     (('seed = 11', 'seed = -1'), r"seed = -1"),
-    (('PD = {', '"../PD" = {'), r"variants.'../PD': a variant's name names its files"),
-    (('name = "small"', 'name = "a/b"'), r"name = 'a/b': expected 1-94 letters"),
+    (('PD = {', '"../PD" = {'), r"variant = '../PD': must be 1-100 letters"),
+    (('name = "small"', 'name = "a/b"'), r"name = 'a/b': must be 1-94 letters"),
 ])
 def test_bad_sweep_files_name_the_key(tmp_path, capsys, change, message):
     import re
