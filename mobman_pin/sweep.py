@@ -89,14 +89,14 @@ ROW_COLUMNS = {"run": "int", "sample": "int", "variant": "text", "digest": "text
                "status": "text", "message": "text", **{m: "number" for m in METRICS}, "wall_time_s": "number"}
 
 #: Memory of one row as the report holds it [bytes], and of each parameter
-#: column more (measured with tracemalloc on read_rows: 1.3 kB and 0.1 kB,
-#: rounded up).
+#: column more (measured on read_rows of 10,000 rows, tracemalloc plus
+#: pyarrow's pool: 1.6 kB per row and 70 B per parameter; rounded up).
 ROW_BYTES: int = 2048
-PARAMETER_BYTES: int = 256
+PARAMETER_BYTES: int = 128
 
-#: Memory of one LocalCluster worker process running a run [bytes]: Python,
-#: numpy, Pinocchio, Dask and the run's record (measured: 260-330 MB
-#: resident for the shipped sweep's 20 s runs, rounded up).
+#: Memory of one LocalCluster worker process [bytes] (measured: 220 MB peak
+#: resident after runs of the shipped sweep, 15 s compiled; the rest is
+#: room for longer runs' records).
 WORKER_BYTES: int = 512 * 2**20
 
 #: Runs handed to Dask at a time, per worker thread: enough to keep each

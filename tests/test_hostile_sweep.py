@@ -106,6 +106,7 @@ def _edit_info(folder, change):
 
 
 def _foreign_part(folder):
+    """A Parquet part of another table beside the sweep's."""
     pq.write_table(pa.table({"x": [1, 2]}), folder / "rows" / "part-00099-000000.parquet")
 
 
@@ -166,7 +167,8 @@ CASES = [
     ("a normal draw below the range", _sweep("normal_out_of_range"),
      r"parameters.'uncertainty.payload' = \{ normal = \[0.3, 0.5\] \}: sample \d+ draws -\d.*must be >= 0"),
     ("a normal draw of a negative mass", _sweep("normal_mass_scale"),
-     r"parameters.'uncertainty.base_mass_scale' = \{ normal = \[1.0, 0.5\] \}: sample \d+ draws -\d.*must be a positive factor"),
+     r"parameters.'uncertainty.base_mass_scale' = \{ normal = \[1.0, 0.5\] \}: sample \d+ draws -\d"
+     r".*must be a positive factor"),
     ("a billion samples", _sweep("a_billion_samples"),
      r"the rows of 2000000000 runs would take about .*memory budget.*fewer samples"),
     ("a grid of 10^10 points", _sweep("a_huge_grid"),

@@ -3,6 +3,7 @@ LocalCluster and on a scheduler with two worker processes; a killed worker;
 interrupt and resume; seeds; bad sweep files."""
 
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -105,11 +106,22 @@ def dask_cluster(tmp_path_factory):
             os.killpg(process.pid, signal.SIGKILL)
 
 
-def test_a_real_cluster_gives_the_serial_rows_to_the_bit(tmp_path, serial_rows, dask_cluster):
+def test_a_real_cluster_gives_the_serial_rows_to_the_bit(tmp_path, serial_rows, dask_cluster, monkeypatch):
+    """... with the runs handed over a window at a time: the scheduler never
+    holds more than a window's tasks (and one released late) of the 12."""
+    from mobman_pin import sweep as sweeps
+
     client, scheduler, workers = dask_cluster
     for pid in (scheduler.pid, *[w.pid for w in workers]):
         assert all(address == "127.0.0.1" for address, _, _ in listening_sockets(pid))
-    summary = run(load_sweep(write_sweep(tmp_path)), client=client, out=tmp_path / "out")
+    monkeypatch.setattr(sweeps, "SUBMIT_PER_THREAD", 1)  # a window of 2 runs on 2 single-threaded workers
+    held = []
+
+    def progress(done, total):
+        held.append(client.run_on_scheduler(lambda dask_scheduler: len(dask_scheduler.tasks)))
+
+    summary = run(load_sweep(write_sweep(tmp_path)), client=client, out=tmp_path / "out", progress=progress)
+    assert len(held) == 13 and 0 < max(held) <= 3, held
     assert summary["computed"] == 12
     assert table(tmp_path / "out") == serial_rows
     used = {row["run"]: row for row in read_rows(tmp_path / "out")}
@@ -268,3 +280,181 @@ def test_the_shipped_sweep_validates():
     assert info["sample"] == 499 and info["variant"] == "PD-DOB"
     assert scenario.sensors.seed == info["noise_seed"]
     assert 0.6 <= scenario.uncertainty.base_mass_scale <= 1.4
+
+
+GRID = """
+name = "grid"
+scenario = "paper_impact"
+[set]
+duration = 0.3
+metrics_start = 0.1
+"disturbance.instants" = [0.1]
+"disturbance.duration" = 0.05
+"controller.kp" = 50.0
+[grid]
+"uncertainty.payload" = ["pi/8", 0.5]
+"controller.kp" = [80, 120]
+[variants]
+PD = { "observer.form" = "off" }
+PD-DOB = {}
+"""
+
+
+def test_rows_record_the_values_that_ran(tmp_path):
+    """The rows hold the resolved scenario's values (an angle written pi/8
+    as its number); [set] changes the base and the grid sets its key over
+    it; and each row run again from its recorded values alone gives its
+    metrics to the bit."""
+    import math
+    import tomllib
+
+    from mobman_pin.experiment import run as run_scenario
+    from mobman_pin.scenario import load_scenario, scenario_path
+
+    path = tmp_path / "grid.toml"
+    path.write_text(GRID)
+    run(load_sweep(path), out=tmp_path / "out", workers=0)
+    rows = read_rows(tmp_path / "out")
+    assert len(rows) == 8 and all(r["status"] == "ok" for r in rows)
+    assert {r["param.uncertainty.payload"] for r in rows} == {math.pi / 8, 0.5}
+    assert {r["param.controller.kp"] for r in rows} == {80, 120}  # the grid's, not [set]'s 50
+    raw = tomllib.loads(GRID)
+    base = load_scenario(scenario_path(raw["scenario"])).with_values(raw["set"])
+    for row in rows[::3]:
+        params = {k[len("param."):]: v for k, v in row.items() if k.startswith("param.")}
+        again = run_scenario(base.with_values({**params, **raw["variants"][row["variant"]]}))
+        m = again.metadata["metrics"]
+        assert max(m["max_abs_ex"], m["max_abs_ey"]) == row["max_abs_e"] and m["rms_norm"] == row["rms_norm"]
+
+
+def test_grid_points_are_decoded_from_the_index(tmp_path, monkeypatch):
+    """A run's grid point comes from its index digit by digit, in product
+    order, without listing the grid: a million-point grid's last point costs
+    no more memory than its first; the plan is a generator."""
+    import inspect
+    import itertools
+    import tracemalloc
+
+    from mobman_pin.sweep import plan, sweep_from_dict
+    import tomllib
+
+    monkeypatch.setenv("MOBMAN_PIN_MEMORY_BUDGET", "100G")
+    raw = tomllib.loads(GRID)
+    raw["grid"] = {"uncertainty.payload": [0.0, 0.5, 1.0], "controller.kp": [60.0, 80.0, 100.0, 120.0],
+                   "controller.kd": [50.0, 70.0]}
+    small = sweep_from_dict(raw, tmp_path / "small.toml")
+    points = list(itertools.product(*raw["grid"].values()))
+    assert small.n_samples == len(points) == 24
+    for sample, point in enumerate(points):
+        assert small.grid_point(sample) == dict(zip(raw["grid"], point))
+    raw["grid"] = {key: [low + i for i in range(10)] for key, low in
+                   [("controller.kp", 50.0), ("controller.kd", 50.0), ("uncertainty.payload", 0.0),
+                    ("reference.radius", 1.0), ("disturbance.amplitude", 1.0), ("disturbance.duration", 0.01)]}
+    large = sweep_from_dict(raw, tmp_path / "large.toml")
+    assert large.n_samples == 10**6
+    tracemalloc.start()
+    last = large.sampled(10**6 - 1)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert last["parameters"] == {key: values[-1] for key, values in raw["grid"].items()}
+    assert peak < 100_000, peak
+    runs = plan(large)
+    assert inspect.isgenerator(runs) and next(runs)[1]["run"] == 0
+
+
+def test_the_rows_are_estimated_before_anything_runs(tmp_path, monkeypatch):
+    from mobman_pin.budget import MemoryBudgetError
+    from mobman_pin.sweep import PARAMETER_BYTES, ROW_BYTES
+
+    path = write_sweep(tmp_path)
+    path.write_text(path.read_text().replace("samples = 6", "samples = 1000"))
+    needed = 2000 * (ROW_BYTES + 3 * PARAMETER_BYTES)
+    monkeypatch.setenv("MOBMAN_PIN_MEMORY_BUDGET", str(needed - 1))
+    with pytest.raises(MemoryBudgetError, match=r"the rows of 2000 runs .*use fewer samples"):
+        load_sweep(path)
+    monkeypatch.setenv("MOBMAN_PIN_MEMORY_BUDGET", str(needed))
+    assert load_sweep(path).n_runs == 2000
+
+
+def test_workers_are_capped_by_cores_and_memory(tmp_path, capsys, monkeypatch):
+    from mobman_pin.sweep import WORKER_BYTES, worker_count
+
+    cores = os.cpu_count()
+    monkeypatch.setenv("MOBMAN_PIN_MEMORY_BUDGET", str(100 * WORKER_BYTES))
+    assert worker_count(None) == (cores, "")
+    assert worker_count(256)[0] == cores and f"{cores} cores" in worker_count(256)[1]
+    monkeypatch.setenv("MOBMAN_PIN_MEMORY_BUDGET", str(WORKER_BYTES))
+    workers, why = worker_count(256)
+    assert workers == 1 and "holds 1 at about 512.0 MB per worker" in why
+    path = write_sweep(tmp_path)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "256", "--quiet",
+                 "--no-worst"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"mobman: note: {why}"]
+    assert len(read_rows(tmp_path / "out")) == 12
+
+
+def test_a_folder_holds_one_sweep(tmp_path):
+    """sweep.json records the sweep's identity; another sweep is refused
+    with both names and identities, and the folder is left as it was."""
+    from mobman_pin.exceptions import MobmanError
+    from mobman_pin.sweep import read_sweep
+
+    first = load_sweep(write_sweep(tmp_path, duration=0.2))
+    other = load_sweep(write_sweep(tmp_path, duration=0.2, seed=12))
+    out = tmp_path / "out"
+    run(first, out=out, workers=0)
+    assert read_sweep(out).identity == first.identity != other.identity
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file() and p.name != "sweep.lock"}
+    with pytest.raises(MobmanError, match=rf"holds sweep 'small' \({first.identity}\), not this one, "
+                                          rf"'small' \({other.identity}\)"):
+        run(other, out=out, workers=0)
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file() and p.name != "sweep.lock"} == before
+    assert run(first, out=out, workers=0)["computed"] == 0
+
+
+def test_two_sweeps_started_into_one_folder(tmp_path):
+    """Two real mobman sweep processes into one folder: the second is
+    refused while the first holds the folder's lock; the folder's rows and
+    sweep.json are the first's."""
+    import time
+
+    from mobman_pin.sweep import plan, read_sweep
+
+    first, second = write_sweep(tmp_path, duration=3.0), tmp_path / "second.toml"
+    second.write_text(first.read_text().replace("seed = 11", "seed = 12"))
+    out = tmp_path / "out"
+    python = {**os.environ, "MOBMAN_PIN_CORE": "off"}  # Python runs: about 1 s each
+    command = [sys.executable, "-m", "mobman_pin", "sweep", "--out", str(out), "--workers", "0", "--quiet",
+               "--no-worst"]
+    holder = subprocess.Popen(command + [str(first)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                              env=python)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and holder.poll() is None:
+            lock = out / "sweep.lock"
+            if lock.exists() and lock.read_text().strip() == f"pid {holder.pid}":
+                break
+            time.sleep(0.05)
+        refused = subprocess.run(command + [str(second)], capture_output=True, text=True, timeout=120, env=python)
+        assert holder.poll() is None, ("the first sweep ended before the second started", refused.stderr)
+    finally:
+        signal_when_busy(holder, signal.SIGTERM, cpu=3.0)  # stopped by its id, among its runs
+        _, err = holder.communicate(timeout=60)
+    assert refused.returncode == 2, refused.stderr
+    lines = refused.stderr.strip().splitlines()
+    assert len(lines) == 1 and re.search(rf"mobman: error: {out} is in use by another sweep "
+                                         rf"\(pid {holder.pid} holds {out}/sweep.lock\)", lines[0]), lines
+    assert holder.returncode == 143, err
+    sweep = load_sweep(first)
+    assert read_sweep(out).identity == sweep.identity
+    digests = {r["run"]: r["digest"] for _, r in plan(sweep)}
+    rows = read_rows(out)
+    assert rows and all(digests[r["run"]] == r["digest"] for r in rows)
+
+
+def test_the_scheduler_help_says_it_runs_pickled_code(capsys):
+    with pytest.raises(SystemExit):
+        main(["sweep", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "runs pickled code" in text and "connect only to a scheduler you trust" in text
