@@ -303,7 +303,7 @@ class Sweep:
             values["sensors.seed"] = drawn["noise_seed"]
         scenario = self.base.with_values(values)
         table = scenario.to_dict()
-        used = {key: _resolved(table, key) for key in drawn["parameters"]}
+        used = {key: _resolved(table, key, value) for key, value in drawn["parameters"].items()}
         return scenario, {"run": run_index, "sample": sample, "variant": names[variant], "parameters": used,
                           "noise_seed": drawn["noise_seed"]}
 
@@ -320,13 +320,13 @@ class Sweep:
         return low, high
 
 
-def _resolved(table: dict, key: str):
-    """The value of dotted ``key`` in a resolved scenario table; a list of
-    one repeated number (a number applied to every joint) as the number."""
+def _resolved(table: dict, key: str, drawn):
+    """The value of dotted ``key`` in a resolved scenario table; for a drawn
+    number that the scenario holds once per joint, that number."""
     value = table
     for part in key.split("."):
         value = value[part]
-    if isinstance(value, list) and value and all(v == value[0] for v in value) and not isinstance(value[0], list):
+    if isinstance(value, list) and not isinstance(drawn, list) and value and all(v == value[0] for v in value):
         return value[0]
     return value
 
