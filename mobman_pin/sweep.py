@@ -591,6 +591,8 @@ def _read_part(path: Path):
         label, check = _KINDS[kind]
         if not getattr(types, check)(found):
             raise MobmanError(f"{path} is not a sweep table: column {column!r} is {found}, expected {label}")
+        if table.column(column).null_count:
+            raise MobmanError(f"{path} is not a sweep table: column {column!r} has empty cells")
     return table
 
 

@@ -125,6 +125,11 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
     rows = read_rows(folder)
     if not rows:
         raise MobmanError(f"{folder}/rows holds no completed run yet")
+    outside = next((r["run"] for r in rows if not 0 <= r["run"] < sweep.n_runs), None)
+    if outside is not None:
+        raise MobmanError(f"{folder}/rows holds run {outside}, which sweep {sweep.name!r} does not have "
+                          f"(runs 0 to {sweep.n_runs - 1})")
+    by_run = {r["run"]: r for r in rows}
     tolerance = sweep.tolerance if tolerance is None else tolerance
     stats = statistics(rows, tolerance)
     variants = list(stats)
@@ -133,10 +138,10 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
                "variants": stats, "swept": swept}
     if len(variants) >= 2:
         summary["paired"] = {f"{variants[0]} / {variants[1]}": paired_ratios(rows, variants[0], variants[1])}
+    worst = _worst_scenarios(stats, sweep, by_run, folder) if worst_runs else {}  # checked before writing
     figures = {"cdf": _plot_cdf(rows, variants, tolerance, folder / "cdf.png", sweep.name),
-               "parameters": _plot_parameters(rows, variants, swept, folder / "parameters.png")}
-    if worst_runs:
-        figures.update(_worst(stats, sweep, folder / "worst"))
+               "parameters": _plot_parameters(rows, variants, swept, folder / "parameters.png"),
+               **_worst(worst, stats, folder / "worst")}
     summary["figures"] = {k: str(v) for k, v in figures.items() if v is not None}
     text = report_table(stats, tolerance, len(rows), sweep.name)
     if summary.get("paired"):
@@ -145,7 +150,6 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
             text += (f"\n\nPaired by sample ({p['samples']} samples): {label} max error, median "
                      f"{p['median']:.1f}, 5th percentile {p['p5']:.2f}, smallest {p['min']:.2f}; "
                      f"{variants[1]} better on {100 * p['share_second_better']:.1f} % of the samples.")
-    by_run = {r["run"]: r for r in rows}
     for variant, st in stats.items():
         if st["worst_run"] is not None:
             worst = by_run[st["worst_run"]]
@@ -216,20 +220,33 @@ def _plot_parameters(rows, variants, swept: list[str], path: Path) -> Path | Non
     return _save(fig, path)
 
 
-def _worst(stats, sweep: Sweep, folder: Path) -> dict:
-    """Re-simulate, save and record the worst run of each variant."""
-    from .experiment import run, save_run
-
+def _worst_scenarios(stats, sweep: Sweep, by_run: dict, folder: Path) -> dict:
+    """The scenario of each variant's worst run, checked to be the one its
+    row was computed from (the digest the row recorded)."""
     out = {}
     for variant, s in stats.items():
         if s["worst_run"] is None:
             continue
         scenario, _ = sweep.scenario(s["worst_run"])
+        recorded = by_run[s["worst_run"]]["digest"]
+        if scenario.digest() != recorded:
+            raise MobmanError(f"run {s['worst_run']} of {folder}/rows was not computed from its sweep.json: "
+                              f"its scenario's digest is {recorded}, the sweep's {scenario.digest()}")
+        out[variant] = scenario
+    return out
+
+
+def _worst(scenarios: dict, stats, folder: Path) -> dict:
+    """Re-simulate, save and record the worst run of each variant."""
+    from .experiment import run, save_run
+
+    out = {}
+    for variant, scenario in scenarios.items():
         robot = scenario.robot.load()
         result = run(scenario, robot)
         limits = scenario.actuators.limit_vector(robot)
         late = result.window(scenario.timing.window_start)
-        s["worst_run_saturation"] = {
+        stats[variant]["worst_run_saturation"] = {
             "limits_Nm": limits.tolist(),
             "share_of_samples_saturated": (np.abs(result.tau_commanded[late]) > limits).mean(axis=0).tolist(),
             "peak_commanded_Nm": np.abs(result.tau_commanded[late]).max(axis=0).tolist(),

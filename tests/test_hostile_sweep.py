@@ -118,12 +118,34 @@ def _climbing_variant(folder):
     _rewrite_rows(folder, lambda t: _with_column("variant", ["../../../x"] * t.num_rows)(t))
 
 
+def _empty_cell(folder):
+    _rewrite_rows(folder, lambda t: _with_column("run", [None] + t.column("run").to_pylist()[1:])(t))
+
+
+def _foreign_run(folder):
+    _rewrite_rows(folder, lambda t: _with_column("run", [999] + t.column("run").to_pylist()[1:])(t))
+
+
+def _another_scenario(folder):
+    """The worst row's digest is not its scenario's: the row came from another sweep.json."""
+    def change(table):
+        errors = table.column("max_abs_e").to_pylist()
+        worst = errors.index(max(errors))
+        digests = table.column("digest").to_pylist()
+        digests[worst] = "0" * 16
+        return _with_column("digest", digests)(table)
+    _rewrite_rows(folder, change)
+
+
 #: Sweep folders: name -> how the template is damaged (each copied to {d}/<name>).
 FOLDERS = {
     "done": lambda f: None,
     "rows_climbing_out": _climbing_variant,
     "rows_foreign_schema": _foreign_part,
     "rows_wrong_types": _wrong_types,
+    "rows_empty_cell": _empty_cell,
+    "rows_foreign_run": _foreign_run,
+    "rows_another_scenario": _another_scenario,
     "rows_not_parquet": lambda f: (f / "rows" / "part-00099-000000.parquet").write_bytes(b"PAR1 garbage"),
     "info_not_json": lambda f: (f / "sweep.json").write_text("{ not json"),
     "info_partial": lambda f: (f / "sweep.json").write_text('{"name": "small", "tol'),
@@ -194,6 +216,12 @@ CASES = [
      r"part-00099-000000.parquet is not a sweep table: no column 'run'"),
     ("report: rows of wrong types", ["sweep-report", "{d}/rows_wrong_types"],
      r"is not a sweep table: column 'max_abs_e' is string, expected a number"),
+    ("report: rows with an empty cell", ["sweep-report", "{d}/rows_empty_cell"],
+     r"is not a sweep table: column 'run' has empty cells"),
+    ("report: rows of a run the sweep lacks", ["sweep-report", "{d}/rows_foreign_run"],
+     r"rows holds run 999, which sweep 'small' does not have \(runs 0 to 3\)"),
+    ("report: a worst run from another scenario", ["sweep-report", "{d}/rows_another_scenario"],
+     r"was not computed from its sweep.json: its scenario's digest is 0{16}"),
     ("report: rows not Parquet", ["sweep-report", "{d}/rows_not_parquet"], r"is not a sweep table"),
     ("report: sweep.json not JSON", ["sweep-report", "{d}/info_not_json"], r"sweep.json is not JSON"),
     ("report: sweep.json cut short", ["sweep-report", "{d}/info_partial"], r"sweep.json is not JSON"),
@@ -226,6 +254,12 @@ def _prepare(folder, argv):
             damage(folder / name)
 
 
+def _files(folder):
+    """Each file under folder (but the lock, which a sweep takes) with its
+    modification time."""
+    return {p: p.stat().st_mtime_ns for p in folder.rglob("*") if p.is_file() and p.name != LOCK_FILE}
+
+
 @pytest.mark.parametrize("label, argv, message", CASES, ids=[c[0] for c in CASES])
 def test_hostile_sweep_input_gets_one_line_and_exit_2(label, argv, message, tmp_path, capsys):
     folder = tmp_path / "case"
@@ -233,7 +267,7 @@ def test_hostile_sweep_input_gets_one_line_and_exit_2(label, argv, message, tmp_
     _prepare(folder, argv)
     args = [a.format(d=folder) for a in argv]
     before = sorted(p.name for p in tmp_path.parent.iterdir()), sorted(p.name for p in tmp_path.iterdir())
-    inside = {p: p.stat().st_mtime_ns for p in folder.rglob("*") if p.is_file() and p.name != LOCK_FILE}
+    inside = _files(folder)
     try:
         status = main(args)
     except SystemExit as exit_:  # argparse refuses before main's handler
@@ -247,9 +281,7 @@ def test_hostile_sweep_input_gets_one_line_and_exit_2(label, argv, message, tmp_
     after = sorted(p.name for p in tmp_path.parent.iterdir()), sorted(p.name for p in tmp_path.iterdir())
     assert after == before  # nothing written beside the case's folder
     assert not (folder / "o").exists()  # a refused sweep creates no folder
-    changed = [p for p, t in inside.items() if p.exists() and p.stat().st_mtime_ns != t]
-    assert not changed, changed  # a refused command changes nothing it found
-    assert not list(folder.rglob("*.tmp")) and not list(folder.rglob("report.*"))
+    assert _files(folder) == inside  # a refused command writes nothing and changes nothing it found
 
 
 def test_the_campaign_is_large_enough():
