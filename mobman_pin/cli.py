@@ -9,7 +9,6 @@ folders are checked for writing before anything runs.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 import time
@@ -436,14 +435,13 @@ def _scheduler(text: str) -> str:
 
 
 def _tolerance(text: str) -> float:
-    """A tolerance [m]: a finite number > 0."""
+    """A tolerance [m], checked as a sweep file's (:func:`~mobman_pin.sweep.check_tolerance`)."""
+    from .sweep import check_tolerance
+
     try:
-        tolerance = float(text)
-    except ValueError:
-        tolerance = math.nan
-    if not (math.isfinite(tolerance) and tolerance > 0):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number of metres")
-    return tolerance
+        return check_tolerance(float(text))
+    except (ValueError, MobmanError):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number of metres") from None
 
 
 def _port(text: str) -> int:

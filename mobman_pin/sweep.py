@@ -205,9 +205,7 @@ class Sweep:
         file_name("name", self.name, SWEEP_NAME_LENGTH)  # it names every run, NAME_00042
         _whole("seed", self.seed, 0)
         _whole("samples", self.samples, 0 if self.grid else 1)
-        if isinstance(self.tolerance, bool) or not isinstance(self.tolerance, (int, float)) or not (
-                math.isfinite(self.tolerance) and self.tolerance > 0):
-            raise ScenarioError(f"tolerance = {self.tolerance!r}: expected a positive number of metres")
+        check_tolerance(self.tolerance)
         if not self.variants:
             raise ScenarioError("[variants]: expected at least one variant (e.g. PD-DOB = {})")
         varied = "grid" if self.grid else "parameters"
@@ -328,6 +326,17 @@ def _resolved(table: dict, key: str, drawn):
         value = value[part]
     if isinstance(value, list) and not isinstance(drawn, list) and value and all(v == value[0] for v in value):
         return value[0]
+    return value
+
+
+def check_tolerance(value) -> float:
+    """``value`` if it is a tolerance on the max tracking error: a finite number > 0 [m].
+
+    Raises:
+        ScenarioError: Not one.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
+        raise ScenarioError(f"tolerance = {value!r}: expected a positive number of metres")
     return value
 
 
