@@ -4,6 +4,7 @@ interrupt and resume; seeds; bad sweep files."""
 
 import os
 import re
+import shutil
 import signal
 import socket
 import subprocess
@@ -410,7 +411,11 @@ def test_a_folder_holds_one_sweep(tmp_path):
                                           rf"'small' \({other.identity}\)"):
         run(other, out=out, workers=0)
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file() and p.name != "sweep.lock"} == before
-    assert run(first, out=out, workers=0)["computed"] == 0
+    moved = tmp_path / "elsewhere"
+    moved.mkdir()
+    shutil.copy(write_sweep(tmp_path, duration=0.2), moved / "small.toml")
+    again = load_sweep(moved / "small.toml")  # the same sweep read from another path resumes
+    assert again.source != first.source and run(again, out=out, workers=0)["computed"] == 0
 
 
 def test_two_sweeps_started_into_one_folder(tmp_path):
