@@ -78,8 +78,8 @@ SWEEP_KEYS = ("name", "description", "scenario", "samples", "seed", "set", "para
 FLUSH_SECONDS: float = 5.0
 FLUSH_ROWS: int = 50
 
-#: Longest sweep name: a run is named NAME_00042, within a scenario's 100 characters.
-SWEEP_NAME_LENGTH: int = 94
+#: Digits of a run's index in its name, at least: run 42 of NAME is NAME_00042.
+RUN_DIGITS: int = 5
 
 #: Metric columns of a row (from the run's TrackingMetrics), [m] and [N m].
 METRICS = ("max_abs_e", "max_abs_ex", "max_abs_ey", "rms_norm", "torque_noise", "peak_tau")
@@ -202,9 +202,10 @@ class Sweep:
     source: str = ""
 
     def __post_init__(self):
-        file_name("name", self.name, SWEEP_NAME_LENGTH)  # it names every run, NAME_00042
         _whole("seed", self.seed, 0)
         _whole("samples", self.samples, 0 if self.grid else 1)
+        # it names every run, NAME_00042, a file name of at most 100 characters
+        file_name("name", self.name, 100 - len(run_name("", max(self.n_runs - 1, 0))))
         check_tolerance(self.tolerance)
         if not self.variants:
             raise ScenarioError("[variants]: expected at least one variant (e.g. PD-DOB = {})")
@@ -296,7 +297,7 @@ class Sweep:
         names = list(self.variants)
         sample, variant = divmod(run_index, len(names))
         drawn = self.sampled(sample)
-        values = {**drawn["parameters"], **self.variants[names[variant]], "name": f"{self.name}_{run_index:05d}"}
+        values = {**drawn["parameters"], **self.variants[names[variant]], "name": run_name(self.name, run_index)}
         if self.base.sensors.enabled:
             values["sensors.seed"] = drawn["noise_seed"]
         scenario = self.base.with_values(values)
@@ -316,6 +317,12 @@ class Sweep:
             if high is None or value > high[1]:
                 high = (sample, value)
         return low, high
+
+
+def run_name(sweep_name: str, run_index: int) -> str:
+    """The scenario name of a run: the sweep's name, "_" and the index in at
+    least :data:`RUN_DIGITS` digits."""
+    return f"{sweep_name}_{run_index:0{RUN_DIGITS}d}"
 
 
 def _resolved(table: dict, key: str, drawn):

@@ -463,3 +463,17 @@ def test_the_scheduler_help_says_it_runs_pickled_code(capsys):
         main(["sweep", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert "runs pickled code" in text and "connect only to a scheduler you trust" in text
+
+
+def test_a_sweep_name_leaves_room_for_every_run_index(tmp_path):
+    """Runs are named NAME_00042: a name that is a file name for 100,000 runs
+    is one character too long for a million."""
+    from mobman_pin.exceptions import ParameterError
+
+    path = write_sweep(tmp_path)
+    text = path.read_text().replace('name = "small"', f'name = "{"s" * 94}"')
+    path.write_text(text.replace("samples = 6", "samples = 50000"))
+    assert load_sweep(path).scenario(99_999)[0].name == "s" * 94 + "_99999"
+    path.write_text(text.replace("samples = 6", "samples = 500000"))
+    with pytest.raises(ParameterError, match=r"name = 's{94}': must be 1-93 letters"):
+        load_sweep(path)
