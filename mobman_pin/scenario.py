@@ -518,9 +518,8 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scena
     path = Path(path)
     raw = read_toml(path, "scenario file")
     robot = raw.get("robot")
-    if isinstance(robot, dict) and isinstance(robot.get("urdf"), str) and robot["urdf"] not in NAMED_URDFS:
-        # a URDF the file names: relative to the file, and confined (confinement.py)
-        robot["urdf"] = str(confine(robot["urdf"], path, f"the URDF {robot['urdf']!r}"))
+    if isinstance(robot, dict) and isinstance(robot.get("urdf"), str):
+        robot["urdf"] = confine_urdf(robot["urdf"], path)
     apply_overrides(raw, overrides or [])  # --set robot.urdf is the user's own: as given
     return Scenario.from_dict(raw, str(path), source=str(path))
 
@@ -570,6 +569,18 @@ def _parse_toml(text: str) -> dict:
                             "(a scenario or a sweep needs a few levels)") from None
 
 
+def confine_urdf(urdf: str, named_in: str | Path) -> str:
+    """A ``robot.urdf`` written inside the file ``named_in``: a path
+    relative to that file and confined to its roots
+    (:func:`mobman_pin.confinement.confine`); the named robots
+    (:data:`NAMED_URDFS`) as they are.
+
+    Raises:
+        ConfinementError: The path resolves outside the file's roots.
+    """
+    return urdf if urdf in NAMED_URDFS else str(confine(urdf, named_in, f"the URDF {urdf!r}"))
+
+
 def stored_scenario(table: Any, named_in: str | Path, urdf: str | None = None) -> Scenario:
     """The scenario stored inside a file (a result's metadata, a sweep
     folder's ``sweep.json``), whose ``robot.urdf`` is a path that file names:
@@ -587,8 +598,8 @@ def stored_scenario(table: Any, named_in: str | Path, urdf: str | None = None) -
     if isinstance(robot, dict):
         if urdf is not None:
             robot["urdf"] = urdf
-        elif isinstance(robot.get("urdf"), str) and robot["urdf"] not in NAMED_URDFS:
-            robot["urdf"] = str(confine(robot["urdf"], named_in, f"the URDF {robot['urdf']!r}"))
+        elif isinstance(robot.get("urdf"), str):
+            robot["urdf"] = confine_urdf(robot["urdf"], named_in)
     return Scenario.from_dict(table, f"the scenario stored in {named_in}")
 
 

@@ -62,11 +62,12 @@ from typing import Callable, Iterator
 import numpy as np
 
 from .budget import check_memory, format_bytes, memory_budget
+from .confinement import confine
 from .disturbances import DISTURBANCES
 from .exceptions import MobmanError, ScenarioError
 from .interrupts import deferred
 from .results import atomic_write, write_json
-from .scenario import RECORDS, Scenario, load_scenario, scenario_path, tomllib
+from .scenario import RECORDS, Scenario, load_scenario, read_toml, scenario_path
 from .validation import file_name, suggest
 
 SWEEP_DIR = Path(__file__).resolve().parent / "sweeps"
@@ -275,7 +276,9 @@ class Sweep:
     @classmethod
     def from_json(cls, info: dict) -> "Sweep":
         """The sweep written by :meth:`to_json` (e.g. into a sweep folder's
-        sweep.json), checked as a sweep file is.
+        sweep.json), checked as a sweep file is. Its base's URDF is a path
+        the file names: confine it before loading the robot
+        (:func:`mobman_pin.scenario.stored_scenario`, as the report does).
 
         Raises:
             MobmanError: A key missing, or a value that does not validate.
@@ -362,20 +365,23 @@ def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
         ScenarioError: The first problem, naming the key and the value.
     """
     path = Path(path)
-    if not path.is_file():
-        raise ScenarioError(f"sweep file {path} does not exist" if not path.exists() else f"{path} is not a file")
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path} is not a TOML file: {exc}") from None
-    return sweep_from_dict(raw, path, overrides)
+    return sweep_from_dict(read_toml(path, "sweep file"), path, overrides, from_file=True)
 
 
-def sweep_from_dict(raw: dict, path: Path = Path("sweep.toml"), overrides: list[str] | None = None) -> Sweep:
+def sweep_from_dict(raw: dict, path: Path = Path("sweep.toml"), overrides: list[str] | None = None, *,
+                    from_file: bool = False) -> Sweep:
     """Validate a sweep table (as read from TOML); see :func:`load_sweep`.
 
     A key set by ``[set]`` (or ``--set``) and swept is swept: ``[set]``
     changes the base scenario, and every run sets its swept keys over it.
+
+    Args:
+        path: The file the table comes from: a base scenario given as a
+            relative path is relative to it.
+        from_file: The table was read from ``path`` (which may come from
+            someone else): a base scenario given as a path must lie within
+            its roots (:func:`mobman_pin.confinement.confine`). A table built
+            in Python is the user's own.
     """
     where = str(path)
     for key in raw:
@@ -385,7 +391,9 @@ def sweep_from_dict(raw: dict, path: Path = Path("sweep.toml"), overrides: list[
     if not isinstance(base_name, str):
         raise ScenarioError(f"scenario = {base_name!r}: expected the name of a shipped scenario or a path")
     base_file = Path(base_name)
-    if base_file.suffix == ".toml" and not base_file.is_absolute():
+    if base_file.suffix == ".toml" and from_file:
+        base_file = confine(base_file, path, f"the scenario {base_name!r}")
+    elif base_file.suffix == ".toml" and not base_file.is_absolute():
         base_file = path.parent / base_file
     base = load_scenario(scenario_path(str(base_file)), list(overrides or []))
     fixed = _flat("[set]", _table("set", raw.get("set", {})))

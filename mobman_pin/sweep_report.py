@@ -19,6 +19,7 @@ import numpy as np
 
 from .exceptions import MobmanError
 from .results import atomic_write, write_json
+from .scenario import confine_urdf
 from .sweep import METRICS, Sweep, read_rows, read_sweep
 
 #: Metric labels in the report, with their unit scale (mm for errors).
@@ -228,6 +229,7 @@ def _worst_scenarios(stats, sweep: Sweep, by_run: dict, folder: Path) -> dict:
         if s["worst_run"] is None:
             continue
         scenario, _ = sweep.scenario(s["worst_run"])
+        confine_urdf(scenario.robot.urdf, folder / "sweep.json")  # a path sweep.json names: loaded below
         recorded = by_run[s["worst_run"]]["digest"]
         if scenario.digest() != recorded:
             raise MobmanError(f"run {s['worst_run']} of {folder}/rows was not computed from its sweep.json: "
@@ -254,9 +256,9 @@ def _worst(scenarios: dict, stats, folder: Path) -> dict:
         save_run(result, folder, variant)  # variant names are checked as file names when rows are read
         out[f"worst_{variant}"] = folder / f"{variant}.npz"
         try:
-            from .viewer import MeshcatUnavailable, save_html
+            from .viewer import save_html
 
             out[f"worst_{variant}_html"] = save_html(robot, result, folder / f"{variant}.html")
-        except MeshcatUnavailable:
-            pass
+        except MobmanError as exc:  # no Meshcat, a run too short or too long to record: the rest stands
+            out[f"worst_{variant}_html_not_written"] = str(exc)
     return out

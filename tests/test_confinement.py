@@ -98,3 +98,34 @@ def test_a_result_cannot_name_a_urdf_outside_its_folder_but_the_user_can(custom_
 def test_urdf_goes_with_result(capsys, tmp_path):
     assert main(["animate", "--scenario", "paper_impact", "--urdf", "x.urdf", "--html", str(tmp_path / "x.html")]) == 2
     assert "--urdf goes with --result" in capsys.readouterr().err
+
+
+def test_a_sweep_cannot_name_a_scenario_outside_its_folder(layout, capsys):
+    outside = layout["root"] / "outside" / "base.toml"
+    outside.write_text('name = "base"\nduration = 0.05\n')
+    sweep = layout["scenarios"] / "sweep.toml"
+    sweep.write_text('name = "sw"\nscenario = "../../outside/base.toml"\nsamples = 1\n')
+    assert main(["sweep", str(sweep), "--out", str(layout["root"] / "out"), "--workers", "0", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and re.search(r"sweep.toml: the scenario '../../outside/base.toml' resolves to .*outside", err[0])
+    from mobman_pin.sweep import sweep_from_dict
+
+    # a table built in Python is the user's own
+    assert sweep_from_dict({"scenario": str(outside), "samples": 1}).base.name == "base"
+
+
+def test_a_sweep_folder_cannot_name_a_urdf_outside_it(layout, tmp_path, capsys):
+    import json
+
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('name = "sw"\nscenario = "paper_impact"\nsamples = 1\n[set]\nduration = 0.05\n')
+    folder = tmp_path / "sw"
+    assert main(["sweep", str(sweep), "--out", str(folder), "--workers", "0", "--quiet", "--no-worst"]) == 0
+    capsys.readouterr()
+    info = json.loads((folder / "sweep.json").read_text())
+    info["base"]["robot"]["urdf"] = str(layout["robot"])  # a colleague's folder naming a URDF elsewhere
+    (folder / "sweep.json").write_text(json.dumps(info))
+    assert main(["sweep-report", str(folder)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and re.search(r"sweep.json: the URDF .*robot.urdf' resolves to .*outside", err[0]), err
+    assert not (folder / "worst").exists()
