@@ -80,6 +80,15 @@ def deferred():
         raise _interrupt(signum)
 
 
+def raise_if_stopping() -> None:
+    """Raise the interrupt of a signal that was received but swallowed by
+    code outside the package (yourdfpy's XML parsing catches the
+    KeyboardInterrupt a signal raises inside it); nothing while a block is
+    :func:`deferred` or when no signal came."""
+    if _state.stopping is not None and not _state.deferring and _state.pending is None:
+        raise _interrupt(_state.stopping)
+
+
 def _signal_of(interrupt: BaseException | None) -> int:
     if _state.stopping is not None:
         return _state.stopping

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from .exceptions import URDFError
+from .interrupts import raise_if_stopping
 
 
 def paper_robot_urdf() -> Path:
@@ -75,7 +76,7 @@ class URDFSource:
         import yourdfpy
 
         try:
-            return yourdfpy.URDF.load(
+            parsed = yourdfpy.URDF.load(
                 io.BytesIO(self.text.encode("utf-8")),
                 build_scene_graph=False,
                 build_collision_scene_graph=False,
@@ -84,6 +85,8 @@ class URDFSource:
             )
         except Exception as exc:  # yourdfpy raises many kinds; all are the file's fault
             raise URDFError(self.path, f"yourdfpy cannot parse it: {exc}") from exc
+        raise_if_stopping()  # its parser swallows the interrupt of a signal received meanwhile
+        return parsed
 
 
 def read_urdf(path: str | Path) -> URDFSource:

@@ -193,3 +193,30 @@ def test_urdfdom_reason_is_the_error_and_its_lines_are_not_shown(tmp_path, capfd
     with pytest.raises(mp.URDFError, match=r"Joint \[arm_joint_1\] has no known type \[spinning\]"):
         mp.MobileManipulator.from_urdf(path)
     assert capfd.readouterr().err == ""
+
+
+def test_a_signal_that_the_urdf_parser_swallows_is_not_lost(monkeypatch):
+    """yourdfpy's parsing (and the imports it triggers) catch the interrupt
+    a SIGTERM raises inside them; the loader raises it once parsing returns."""
+    import os
+    import signal
+
+    import yourdfpy
+
+    from mobman_pin.interrupts import Terminated, handle_signals
+
+    real_load = yourdfpy.URDF.load
+
+    def swallowing_load(*args, **kwargs):
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)  # delivered here, raised in this frame
+            for _ in range(1000):
+                pass
+        except KeyboardInterrupt:
+            pass  # as the third-party code does
+        return real_load(*args, **kwargs)
+
+    monkeypatch.setattr(yourdfpy.URDF, "load", swallowing_load)
+    with handle_signals():
+        with pytest.raises(Terminated):
+            mp.MobileManipulator.from_urdf()
