@@ -56,7 +56,8 @@ class Worker:
     """The child process that runs the cases (stopped by its pid at the end)."""
 
     def __init__(self, cwd: Path):
-        env = {**os.environ, "PYTHONPATH": str(ROOT), "MOBMAN_PIN_MEMORY_BUDGET": BUDGET}
+        path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
+        env = {**os.environ, "PYTHONPATH": path, "MOBMAN_PIN_MEMORY_BUDGET": BUDGET}
         self.process = subprocess.Popen([sys.executable, str(ROOT / "tests" / "fuzz_worker.py")], cwd=cwd,
                                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
         self.cases = 0
@@ -540,5 +541,6 @@ def test_zz_the_campaign_stays_within_its_memory_bound(arena):
     """Last in the file: the child's peak resident memory over every case above."""
     cases = arena["worker"].cases
     rss = arena["worker"].finish()
+    print(f"\nfuzz campaign: {cases} cases, the child's peak resident memory {rss / 2**20:.0f} MiB")
     assert cases >= 100, f"only {cases} cases ran (run the whole file)"
     assert rss < MAX_RSS, f"the campaign's child peaked at {rss / 2**30:.2f} GiB over {cases} cases"
