@@ -30,6 +30,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from refusals import assert_one_error_line
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -142,13 +143,10 @@ def check(arena, case: Path, argv: list) -> dict:
     answer = arena["worker"].run(argv)
     status, err = answer["status"], answer["stderr"]
     where = f"{argv}\nstatus {status}\nstderr: {err}"
-    assert "Traceback" not in err, where
-    assert status in (0, 2), where
     if status == 2:
-        lines = err.strip().splitlines()
-        assert len(lines) == 1 and lines[0].startswith("mobman: error: "), where
+        assert_one_error_line(status, err, label=where)
     else:
-        assert "mobman: error" not in err, where
+        assert status == 0 and "mobman: error" not in err and "Traceback" not in err, where
     assert _outside(arena, case) == before, f"written outside the case's folder: {where}"
     for path in case.rglob("*"):
         if path.is_file() and not path.is_symlink():  # the case's own planted links are not outputs

@@ -4,12 +4,12 @@ name that becomes a path, a port) and must end in one line naming what was
 wrong, exit status 2, no traceback, and nothing written outside --out.
 Signals are attacked in test_cli.py and test_viewer.py."""
 
-import re
 import zipfile
 
 import numpy as np
 import pytest
 
+from refusals import assert_one_error_line
 from mobman_pin.cli import main
 
 SHORT = 'name = "short"\nduration = 0.2\n'
@@ -138,12 +138,7 @@ def test_hostile_input_gets_one_line_and_exit_2(label, argv, message, tmp_path, 
         args += ["--out", str(folder / "runs")]
     before = sorted(p.name for p in folder.parent.iterdir())
     status = main(args + ["--quiet"] if args[0] in ("simulate", "reproduce", "animate") else args)
-    err = capsys.readouterr().err
-    assert status == 2, (label, status, err)
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("mobman: error: "), err
-    assert re.search(message, lines[0]), lines[0]
-    assert "Traceback" not in err
+    assert_one_error_line(status, capsys.readouterr().err, message, label)
     assert sorted(p.name for p in folder.parent.iterdir()) == before  # nothing written beside the folder
     assert not list(folder.rglob("*.tmp"))
 

@@ -12,7 +12,6 @@ leaves either the whole new set or the whole previous one.
 import errno
 import json
 import os
-import re
 import subprocess
 import sys
 import textwrap
@@ -22,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from refusals import assert_one_error_line
 import mobman_pin as mp
 from mobman_pin import experiment
 from mobman_pin.budget import MemoryBudgetError
@@ -384,12 +384,7 @@ def test_hostile_files_get_one_line_and_exit_2(label, argv, message, tmp_path, c
     before = sorted(tmp_path.iterdir())
     inside = sorted(folder.iterdir())
     status = main(args + ["--quiet"] if args[0] in ("simulate", "compare", "animate") else args)
-    err = capsys.readouterr().err
-    assert status == 2, (label, status, err)
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("mobman: error: "), err
-    assert re.search(message, lines[0]), lines[0]
-    assert "Traceback" not in err
+    assert_one_error_line(status, capsys.readouterr().err, message, label)
     assert sorted(tmp_path.iterdir()) == before  # nothing written beside the folder
     runs = folder / "runs"  # simulate's --out, made before the robot loads: it stays empty
     assert sorted(set(folder.iterdir()) - {runs}) == inside and not (runs.exists() and any(runs.iterdir()))

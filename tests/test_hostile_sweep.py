@@ -16,6 +16,7 @@ pytest.importorskip("pyarrow")
 import pyarrow as pa  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
 
+from refusals import assert_one_error_line
 from mobman_pin.cli import main  # noqa: E402
 from mobman_pin.sweep import LOCK_FILE, load_sweep, run  # noqa: E402
 
@@ -272,12 +273,7 @@ def test_hostile_sweep_input_gets_one_line_and_exit_2(label, argv, message, tmp_
         status = main(args)
     except SystemExit as exit_:  # argparse refuses before main's handler
         status = exit_.code
-    err = capsys.readouterr().err
-    assert status == 2, (label, status, err)
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("mobman: error: "), err
-    assert re.search(message, lines[0]), lines[0]
-    assert "Traceback" not in err
+    assert_one_error_line(status, capsys.readouterr().err, message, label)
     after = sorted(p.name for p in tmp_path.parent.iterdir()), sorted(p.name for p in tmp_path.iterdir())
     assert after == before  # nothing written beside the case's folder
     assert not (folder / "o").exists()  # a refused sweep creates no folder

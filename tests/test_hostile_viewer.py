@@ -5,11 +5,11 @@ build. Every case must end in one line naming what was wrong, exit status 2,
 no traceback, no page written and nothing written outside the folder."""
 
 import os
-import re
 
 import numpy as np
 import pytest
 
+from refusals import assert_one_error_line
 import mobman_pin as mp
 from mobman_pin.budget import BUDGET_ENV
 from mobman_pin.cli import main
@@ -153,11 +153,7 @@ def test_hostile_animate_gets_one_line_and_exit_2(label, argv, message, tmp_path
     inside = sorted(p.name for p in folder.iterdir())
     status = main(args + ["--quiet"])
     captured = capsys.readouterr()
-    assert status == 2, (label, status, captured.err)
-    lines = captured.err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("mobman: error: "), captured.err
-    assert re.search(message, lines[0]), lines[0]
-    assert "Traceback" not in captured.err
+    assert_one_error_line(status, captured.err, message, label)
     assert "Meshcat: open" not in captured.out  # no server was started
     assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written beside the folder
     assert sorted(p.name for p in folder.iterdir()) == inside  # no page, no temporary file
