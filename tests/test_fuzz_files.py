@@ -47,7 +47,8 @@ CASE_TIMEOUT = 120.0
 SECRET = b"MOBMAN-FUZZ-SECRET-0451"
 
 #: Fixed example budget per kind of file; derandomized so CI sees the same cases.
-FUZZ = settings(max_examples=int(os.environ.get("MOBMAN_FUZZ_EXAMPLES", "30")), deadline=None, derandomize=True,
+EXAMPLES = int(os.environ.get("MOBMAN_FUZZ_EXAMPLES", "30"))
+FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
                                        HealthCheck.data_too_large])
 
@@ -540,5 +541,5 @@ def test_zz_the_campaign_stays_within_its_memory_bound(arena):
     cases = arena["worker"].cases
     rss = arena["worker"].finish()
     print(f"\nfuzz campaign: {cases} cases, the child's peak resident memory {rss / 2**20:.0f} MiB")
-    assert cases >= 100, f"only {cases} cases ran (run the whole file)"
+    assert cases >= 6 * EXAMPLES, f"only {cases} cases ran (run the whole file)"
     assert rss < MAX_RSS, f"the campaign's child peaked at {rss / 2**30:.2f} GiB over {cases} cases"
