@@ -135,3 +135,22 @@ def test_a_continuous_wheel_that_is_not_a_unit_pair_is_refused(tiago):
     q[joint.idx_q] = 3.0
     with pytest.raises(mp.ConfigurationError, match="wheel_right_joint"):
         tiago.check_state(q, np.zeros(tiago.k))
+
+
+@pytest.mark.parametrize("name", ["robot", "tiago"])
+def test_the_python_plants_kkt_solve_and_the_cores_cholesky_agree(name, request):
+    """The one quantity the two loops compute by different algorithms in
+    the plant (docs/design.md, section 15): etadot from Pinocchio's
+    constrained (KKT) Cholesky in Python, from a Cholesky of M~ in the core.
+    The difference is bounded here, at random states and torques: 1e-12
+    relative (measured 1.1e-13 on the paper robot, 3.9e-14 on TIAGo)."""
+    robot = request.getfixturevalue(name)
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        q, eta = random_state(robot, rng, speed=3.0)
+        tau = 10.0 * rng.standard_normal(robot.k)
+        rd = robot.reduced_dynamics(q, eta)
+        lower = np.linalg.cholesky(rd.M)
+        cholesky = np.linalg.solve(lower.T, np.linalg.solve(lower, tau - rd.C))
+        kkt = robot.forward_dynamics(q, eta, tau)
+        assert np.max(np.abs(kkt - cholesky)) <= 1e-12 * np.max(np.abs(cholesky))
