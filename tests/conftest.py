@@ -6,6 +6,7 @@ import pytest
 import mobman_pin as mp
 
 TIAGO_ARM = tuple(f"arm_{i}_joint" for i in range(1, 8))
+SPATIAL_ARM = ("arm_joint_1", "arm_joint_2", "arm_joint_3")
 
 
 @pytest.fixture
@@ -30,6 +31,18 @@ def tiago():
         arm=TIAGO_ARM,
         end_effector="arm_tool_link",
     )
+
+
+@pytest.fixture(scope="session")
+def spatial_arm_file(tmp_path_factory):
+    """The URDF of :func:`spatial_arm_urdf`, written once per session."""
+    return spatial_arm_urdf(tmp_path_factory.mktemp("spatial_arm"))
+
+
+@pytest.fixture(scope="session")
+def spatial_robot(spatial_arm_file):
+    """The square three-joint spatial arm on the paper platform, loaded once per session."""
+    return mp.MobileManipulator.from_urdf(spatial_arm_file, arm=SPATIAL_ARM)
 
 
 def random_state(robot, rng, speed=1.0):
