@@ -235,8 +235,11 @@ def scenario_tables(draw, spatial_urdf: str | None = None, max_samples: int = 40
             sensors["pose_noise"] = [draw(_float(0.0, 1e-3)), draw(_float(0.0, 1e-3)), draw(_float(0.0, 1e-3))]
         table["sensors"] = sensors
     if draw(st.booleans()):
+        # limits far below what the initial error asks for leave the loop
+        # out of control for most of a short run, the arm free to be flung
+        # through a singular configuration: no lower than the URDFs' own
         limits = draw(st.one_of(st.sampled_from(("none", "urdf")),
-                                st.lists(_float(3.0 if kind == "tiago" else 5.0, 40.0), min_size=k, max_size=k)))
+                                st.lists(_float(5.0 if kind == "tiago" else 10.0, 40.0), min_size=k, max_size=k)))
         lags = [lag for lag in (0.0, 0.001, 0.002, 0.003, 0.005) if latency + lag <= 6e-3]
         table["actuators"] = {"limits": limits, "lag": draw(st.sampled_from(lags))}
     if draw(st.booleans()):
