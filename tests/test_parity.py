@@ -120,11 +120,7 @@ def assert_parity(scenario: Scenario, robots: dict):
 @given(data=st.data())
 def test_drawn_scenarios_agree(data, robots, spatial_arm_file):
     scenario = data.draw(scenarios(str(spatial_arm_file)), label="scenario")
-    try:
-        assert_parity(scenario, robots)
-    except AssertionError as e:
-        open("/tmp/par_fail.txt","a").write(repr(scenario.to_dict())+"\n#"+str(e).replace("\n"," ")[:2000]+"\n")
-        raise
+    assert_parity(scenario, robots)
 
 
 # --------------------------------------------------------- one per feature
