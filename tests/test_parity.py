@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from strategies import TIAGO_NEAR_SINGULAR_ARM, base_table, scenario_tables, scenarios
 
 from mobman_pin import core
 from mobman_pin.disturbances import Combined, Impact, Vibratory
@@ -33,7 +34,6 @@ from mobman_pin.exceptions import MobmanError
 from mobman_pin.experiment import run
 from mobman_pin.references import ArmCircle, Circle, FigureEight, StraightLine
 from mobman_pin.scenario import Scenario
-from strategies import TIAGO_NEAR_SINGULAR_ARM, base_table, scenario_tables, scenarios
 
 if not core.available():
     if os.environ.get("MOBMAN_PIN_REQUIRE_CORE") == "1":
