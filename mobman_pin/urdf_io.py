@@ -50,6 +50,17 @@ _INERTIA_KEYS = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
 _LIMIT_KEYS = ("lower", "upper", "effort", "velocity")
 _JOINTS_WITHOUT_AXIS = ("fixed", "floating")
 
+#: A number as urdfdom reads it (a C++ stream read to its end): Python's
+#: float() also takes "1.07 ", "1_07" and "inf", which urdfdom refuses and
+#: then drops the whole element silently (nan and inf are read, to be
+#: refused as not finite).
+_NUMBER = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|(?i:nan|inf|infinity))")
+
+#: Longest chain of links from the root, and most links: Pinocchio's parser
+#: recurses down the tree (a chain of 8,000 links overflows its stack).
+MAX_TREE_DEPTH: int = 1000
+MAX_LINKS: int = 10_000
+
 #: Largest URDF file read [bytes]; checked before reading it.
 MAX_URDF_BYTES: int = 50 * 2**20
 
@@ -160,10 +171,11 @@ def _numbers(path: Path, owner: str, element: ElementTree.Element, attribute: st
     where = f"{owner} has <{element.tag} {attribute}={raw!r:.80}>"
     if raw is None:
         raise URDFError(path, f"{owner} has a <{element.tag}> without {attribute}")
-    try:
-        values = [float(part) for part in raw.split()]
-    except ValueError:
-        raise URDFError(path, f"{where}: not a number") from None
+    pieces = [raw] if count == 1 else [piece for piece in raw.split(" ") if piece]
+    if not all(_NUMBER.fullmatch(piece) for piece in pieces):
+        raise URDFError(path, f"{where}: not a number as urdfdom reads one (digits, '.', an exponent; "
+                        "no spaces around a single number, no '_', no other separator than spaces)")
+    values = [float(piece) for piece in pieces]
     if len(values) != count:
         raise URDFError(path, f"{where}: expected {count} number{'s' if count > 1 else ''}")
     if not all(math.isfinite(v) for v in values):
@@ -266,6 +278,8 @@ def _check_tree(path: Path, root: ElementTree.Element) -> None:
     parent and child a link, each link the child of at most one joint,
     exactly one link that is no joint's child (the root), and no loop."""
     links: list[str] = [link.get("name") for link in root.findall("link")]
+    if len(links) > MAX_LINKS:
+        raise URDFError(path, f"{len(links)} links: more than the {MAX_LINKS} a robot description may have")
     for name, count in Counter(links).items():
         if count > 1:
             raise URDFError(path, f"link {name!r} is defined {count} times")
@@ -305,6 +319,18 @@ def _check_tree(path: Path, root: ElementTree.Element) -> None:
             path, f"the robot has {len(roots)} root links ({', '.join(map(repr, roots)) or 'none'}); "
             "exactly one link must be no joint's child",
         )
+    depth = {roots[0]: 0}
+    for name in parent_of:  # every link reaches the root (checked above)
+        chain = []
+        while name not in depth:
+            chain.append(name)
+            name = parent_of[name]
+        for level, link in enumerate(reversed(chain), start=depth[name] + 1):
+            depth[link] = level
+    deepest = max(depth, key=depth.get)
+    if depth[deepest] > MAX_TREE_DEPTH:
+        raise URDFError(path, f"link {deepest!r} hangs {depth[deepest]} joints below the root: more than the "
+                        f"{MAX_TREE_DEPTH} a robot description may have")
 
 
 def example_robot_data_dir() -> Path:

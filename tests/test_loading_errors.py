@@ -220,3 +220,48 @@ def test_a_signal_that_the_urdf_parser_swallows_is_not_lost(monkeypatch):
     with handle_signals():
         with pytest.raises(Terminated):
             mp.MobileManipulator.from_urdf()
+
+
+def _chain_urdf(n: int) -> str:
+    parts = ['<robot name="chain"><link name="l0"/>']
+    for i in range(1, n + 1):
+        parts.append(f'<joint name="j{i}" type="fixed"><parent link="l{i - 1}"/><child link="l{i}"/></joint>'
+                     f'<link name="l{i}"/>')
+    return "".join(parts) + "</robot>"
+
+
+def test_a_tree_too_deep_for_pinocchios_parser_is_refused_before_it_runs():
+    """Pinocchio's parser recurses down the tree: a chain of 8,000 links
+    overflows its stack (the process dies by SIGSEGV)."""
+    from mobman_pin.urdf_io import MAX_TREE_DEPTH, check_urdf_text
+
+    check_urdf_text(_chain_urdf(MAX_TREE_DEPTH))
+    with pytest.raises(mp.URDFError, match=rf"link 'l{MAX_TREE_DEPTH + 1}' hangs {MAX_TREE_DEPTH + 1} joints below"):
+        check_urdf_text(_chain_urdf(MAX_TREE_DEPTH + 1))
+
+
+@pytest.mark.parametrize("value, accepted", [("1.07", True), ("1.07 ", False), (" 1.07", False), ("1_07", False),
+                                              ("+1.07e0", True), (".5", True), ("0x1p0", False)])
+def test_a_mass_is_read_as_urdfdom_reads_it(value, accepted):
+    """urdfdom refuses "1.07 " or "1_07" (which float() takes) and then drops
+    the whole inertial silently: the check must refuse what urdfdom would."""
+    from mobman_pin.urdf_io import check_urdf_text
+
+    text = mp.paper_robot_urdf().read_text().replace('<mass value="1.07"/>', f'<mass value="{value}"/>', 1)
+    assert f'<mass value="{value}"/>' in text
+    if accepted:
+        check_urdf_text(text)
+    else:
+        with pytest.raises(mp.URDFError, match="not a number as urdfdom reads one"):
+            check_urdf_text(text)
+
+
+def test_vectors_are_split_on_spaces_as_urdfdom_splits_them():
+    from mobman_pin.urdf_io import check_urdf_text
+
+    text = mp.paper_robot_urdf().read_text()
+    joint_origin = '<origin xyz="0.508 0 0.04" rpy="0 0 0"/>'  # arm_joint_2's
+    assert joint_origin in text
+    check_urdf_text(text.replace(joint_origin, '<origin xyz=" 0.508  0 0.04 " rpy="0 0 0"/>'))
+    with pytest.raises(mp.URDFError, match="arm_joint_2' has <origin xyz=.*not a number as urdfdom reads one"):
+        check_urdf_text(text.replace(joint_origin, '<origin xyz="0.508,0,0.04" rpy="0 0 0"/>'))
