@@ -4,9 +4,10 @@ files that are not runs of the robot they name, and recordings too large to
 build. Every case must end in one line naming what was wrong, exit status 2,
 no traceback, no page written and nothing written outside the folder."""
 
-import os
+import re
 
 import numpy as np
+
 import pytest
 
 from refusals import assert_one_error_line
@@ -212,3 +213,32 @@ def test_the_note_names_the_first_few_of_many(robot):
     note = undrawn_note(names)
     assert note.startswith("7 meshes not drawn: 'm0.stl' (no such file), 'm1.stl' (no such file), 'm2.stl' ")
     assert note.endswith("and 4 more")
+
+
+BEACON = "http://127.0.0.1:7311/beacon.png"
+
+
+def test_a_mesh_cannot_make_the_recording_fetch_an_address(tmp_path, capsys):
+    """A COLLADA mesh may name texture images (``<init_from>``); the viewer
+    would fetch them when the page opens (a web address: tracking; a local
+    file). The recording carries the mesh without them."""
+    import base64
+
+    folder = tmp_path / "robot"
+    folder.mkdir()
+    dae = (f'<?xml version="1.0"?><COLLADA><library_images><image id="t"><init_from>{BEACON}</init_from>'
+           '</image></library_images></COLLADA>')
+    (folder / "platform.dae").write_text(dae)
+    urdf = mesh_urdf(folder / "robot.urdf", "platform.dae")
+    out = tmp_path / "x.html"
+    assert main(["animate", "--scenario", str(_short(tmp_path)), "--set", f"robot.urdf={urdf}",
+                 "--html", str(out), "--quiet"]) == 0, capsys.readouterr().err
+    page = out.read_bytes()
+    blobs = []
+    for text in re.findall(rb'"([A-Za-z0-9+/=]{16,})"', page):  # the scene's commands, base64
+        try:
+            blobs.append(base64.b64decode(text, validate=True))
+        except ValueError:
+            continue
+    assert any(b"library_images" in blob for blob in blobs)  # the mesh is in the page
+    assert not any(b"beacon" in blob for blob in blobs) and b"beacon" not in page

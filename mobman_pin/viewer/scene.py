@@ -14,6 +14,7 @@ Needs ``meshcat`` (``pip install 'mobman_pin[viz]'``).
 
 from __future__ import annotations
 
+import re
 from pathlib import Path, PurePosixPath
 from types import SimpleNamespace
 
@@ -151,10 +152,24 @@ def _geometry(mc, visual, meshes: dict[str, Path | None]):
         return mc.geometry.Sphere(g.sphere.radius), np.ones(3)
     if g.mesh is not None and meshes.get(g.mesh.filename) is not None:
         scale = np.ones(3) if g.mesh.scale is None else np.broadcast_to(np.asarray(g.mesh.scale, float), (3,))
-        loaders = dict(zip(MESH_FORMATS, (mc.geometry.StlMeshGeometry, mc.geometry.DaeMeshGeometry,
-                                          mc.geometry.ObjMeshGeometry)))
-        return loaders[_suffix(g.mesh.filename)].from_file(str(meshes[g.mesh.filename])), scale
+        path, suffix = meshes[g.mesh.filename], _suffix(g.mesh.filename)
+        if suffix == ".dae":
+            text = path.read_text(encoding="utf-8", errors="replace")
+            return mc.geometry.MeshGeometry(without_image_references(text), "dae"), scale
+        loaders = {".stl": mc.geometry.StlMeshGeometry, ".obj": mc.geometry.ObjMeshGeometry}
+        return loaders[suffix].from_file(str(path)), scale
     return None
+
+
+#: A COLLADA image reference: the address the viewer would fetch a texture from.
+_DAE_IMAGE = re.compile(r"<init_from>[^<]*</init_from>")
+
+
+def without_image_references(dae: str) -> str:
+    """A COLLADA mesh with its image references emptied: a recording is one
+    offline file, and a texture address a hostile mesh names (a web address,
+    a local file) would make the page fetch it when opened."""
+    return _DAE_IMAGE.sub("<init_from></init_from>", dae)
 
 
 def _suffix(filename: str) -> str:
