@@ -25,6 +25,8 @@ from .exceptions import ConfigurationError, MobmanError
 
 _SERIES = ("t", "q", "eta", "tau", "d", "d_hat", "y", "y_des", "ee", "ee_des")
 #: Series a result may lack (files written before they existed): their defaults.
+#: The two implementations of the loop a result can come from (SimulationResult.backend).
+LOOPS: tuple[str, ...] = ("python", "compiled")
 _OPTIONAL = ("tau_commanded", "friction", "q_measured", "eta_measured")
 #: Every time series of a result, by attribute name.
 SERIES = _SERIES + _OPTIONAL
@@ -173,13 +175,15 @@ class SimulationResult:
             raise MobmanError(f"{path} is not a mobman_pin result file: {exc}") from exc
         except Exception as exc:  # zipfile and numpy raise many kinds on a damaged archive
             raise MobmanError(f"{path} is not a mobman_pin result file ({type(exc).__name__}: {exc})") from exc
-        if not isinstance(info, dict) or set(info) - {"joint_names", "backend", "partial", "message", "metadata"}:
-            raise MobmanError(f"{path} is not a mobman_pin result file: unexpected header {info!r:.80}")
+        _check_header(path, info)
         try:
             result = cls(**arrays, **info)
         except (TypeError, ValueError, MobmanError) as exc:
             raise MobmanError(f"{path} is not a mobman_pin result file: {exc}") from exc
         _check_time(path, result.t)
+        if result.joint_names and len(result.joint_names) != result.tau.shape[1]:
+            raise MobmanError(f"{path} is not a mobman_pin result file: {len(result.joint_names)} joint names for "
+                              f"{result.tau.shape[1]} torque columns")
         return result
 
     def to_csv(self, path: str | Path) -> Path:
@@ -265,6 +269,27 @@ def _check_kind(path: Path, name: str, shape: tuple[int, ...], dtype: np.dtype) 
 def _read_member(archive: zipfile.ZipFile, member: str) -> np.ndarray:
     with archive.open(member) as stream:
         return np.lib.format.read_array(stream, allow_pickle=False)
+
+
+#: The header of a saved result: each key and the type its value must have.
+_HEADER: dict[str, type] = {"joint_names": list, "backend": str, "partial": bool, "message": str, "metadata": dict}
+
+
+def _check_header(path: Path, info) -> None:
+    """A result file's header (``info_json``) holds only :data:`_HEADER`'s
+    keys, each of its type; joint names are strings; the backend is one of
+    the two loops."""
+    if not isinstance(info, dict) or set(info) - set(_HEADER):
+        raise MobmanError(f"{path} is not a mobman_pin result file: unexpected header {info!r:.80}")
+    for key, kind in _HEADER.items():
+        if key in info and not isinstance(info[key], kind):
+            raise MobmanError(f"{path} is not a mobman_pin result file: its header's {key} = {info[key]!r:.60} "
+                              f"is not a {kind.__name__}")
+    if not all(isinstance(name, str) for name in info.get("joint_names", [])):
+        raise MobmanError(f"{path} is not a mobman_pin result file: its joint names are not all strings")
+    if info.get("backend", "python") not in LOOPS:
+        raise MobmanError(f"{path} is not a mobman_pin result file: backend {info['backend']!r:.40} is neither "
+                          f"of {', '.join(LOOPS)}")
 
 
 def _check_time(path: Path, t: np.ndarray) -> None:

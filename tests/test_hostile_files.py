@@ -408,3 +408,23 @@ def test_running_out_of_memory_is_one_line_naming_the_command_and_the_budget(mon
     assert err.count("\n") == 1 and "Traceback" not in err
     assert err.startswith("mobman: error: mobman info --urdf robot.urdf ran out of memory.")
     assert "memory budget (50% of the memory available now; MOBMAN_PIN_MEMORY_BUDGET changes it)" in err
+
+
+@pytest.mark.parametrize("label, header, message", [
+    ("metadata a number", {"metadata": 5}, r"its header's metadata = 5 is not a dict"),
+    ("metadata a list", {"metadata": []}, r"its header's metadata = \[\] is not a dict"),
+    ("partial a word", {"partial": "yes"}, r"its header's partial = 'yes' is not a bool"),
+    ("joint names not strings", {"joint_names": [1, 2, 3, 4]}, r"its joint names are not all strings"),
+    ("too many joint names", {"joint_names": [f"j{i}" for i in range(100)]}, r"100 joint names for 4 torque"),
+    ("an unknown backend", {"backend": "gpu"}, r"backend 'gpu' is neither of python, compiled"),
+])
+def test_a_result_header_of_the_wrong_shape_is_refused(tmp_path, label, header, message):
+    """Each header value is checked for its type before it is used (a
+    list as metadata was an AttributeError in animate)."""
+    path = tmp_path / "r.npz"
+    arrays = {name: getattr(small_result(), name) for name in SERIES}
+    info = {"joint_names": ["a", "b", "c", "d"], "backend": "python", "partial": False, "message": "completed",
+            "metadata": {}, **header}
+    np.savez_compressed(path, **arrays, info_json=np.array(json.dumps(info)))
+    with pytest.raises(mp.MobmanError, match=rf"{path} is not a mobman_pin result file: {message}"):
+        SimulationResult.load(path)
