@@ -279,6 +279,9 @@ def cmd_sweep(args) -> int:
             raise MobmanError(f"sweeps need Dask: pip install 'mobman_pin[sweep]' ({exc})") from None
         except (OSError, TimeoutError) as exc:
             raise MobmanError(f"cannot reach the Dask scheduler at {args.scheduler}: {exc}") from None
+        except Exception as exc:  # Dask's comm layers raise many kinds for an address they cannot use
+            raise MobmanError(f"cannot connect to the Dask scheduler at {args.scheduler}: "
+                              f"{type(exc).__name__}: {exc}") from None
     elif workers != 0:
         workers, capped = worker_count(workers)
         if capped:
@@ -440,8 +443,10 @@ def _workers(text: str) -> int:
     return workers
 
 
-#: URL schemes of a remote Dask scheduler's address.
-SCHEDULER_SCHEMES = ("tcp", "tls", "ucx", "ws", "wss")
+#: URL schemes of a remote Dask scheduler's address that need no more
+#: configuration than the address (tls:// needs Dask's security settings and
+#: ucx:// the UCX package: connect to those from Python with a Client).
+SCHEDULER_SCHEMES = ("tcp", "ws")
 
 
 def _scheduler(text: str) -> str:

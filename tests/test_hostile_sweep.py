@@ -205,7 +205,8 @@ CASES = [
     *[(f"scheduler {address!r}", [*SWEEP, "--out", "{d}/o", "--scheduler", address],
        rf"argument --scheduler: {re.escape(repr(address))}: {why}")
       for address, why in [("notanaddress", "expected"), ("tcp://", "no host"), ("tcp://[::1", "Invalid IPv6 URL"),
-                           ("ucx://", "no host"), ("tcp://127.0.0.1:99999", "the port is not a port number"),
+                           ("ucx://", "scheme 'ucx'"), ("tcp://127.0.0.1:99999", "the port is not a port number"),
+                           ("tls://127.0.0.1:1", "scheme 'tls'"), ("ucx://127.0.0.1:1", "scheme 'ucx'"),
                            ("tcp://127.0.0.1", "no port"), ("http://127.0.0.1:8786", "scheme 'http'")]],
     # sweep folders that hold another sweep, or a damaged one
     ("resuming another sweep", ["sweep", "{d}/other_seed.toml", "--out", "{d}/done", "--workers", "0"],
