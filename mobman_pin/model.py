@@ -444,7 +444,11 @@ def _read_wheel_geometry(
         joint_id = model.getJointId(name)
         placement = data.oMi[joint_id]
         # the joint's motion subspace holds its axis in the joint frame
-        axis_local = np.asarray(data.joints[joint_id].S).reshape(6, -1)[3:, 0]
+        motion = np.asarray(data.joints[joint_id].S).reshape(6, -1)
+        if motion.shape[1] != 1 or not np.any(motion[3:, 0]):
+            raise WheelGeometryError(f"wheel joint {name!r} is a {model.joints[joint_id].shortname()}; a wheel "
+                                     "turns about one axis (a revolute or continuous joint)")
+        axis_local = motion[3:, 0]
         centres.append(placement.translation.copy())
         axes.append(placement.rotation @ axis_local)
         links.append(urdf.joint_map[name].child)

@@ -265,3 +265,15 @@ def test_vectors_are_split_on_spaces_as_urdfdom_splits_them():
     check_urdf_text(text.replace(joint_origin, '<origin xyz=" 0.508  0 0.04 " rpy="0 0 0"/>'))
     with pytest.raises(mp.URDFError, match="arm_joint_2' has <origin xyz=.*not a number as urdfdom reads one"):
         check_urdf_text(text.replace(joint_origin, '<origin xyz="0.508,0,0.04" rpy="0 0 0"/>'))
+
+
+def test_a_wheel_that_slides_is_refused_by_name(tmp_path):
+    """A prismatic wheel joint gave numpy warnings and 'Phi_v is singular ...
+    condition number nan' instead of naming the joint."""
+    import re
+
+    text = re.sub(r'(<joint name="right_wheel_joint" type=")\w+(")', r"\1prismatic\2", mp.paper_robot_urdf().read_text())
+    path = tmp_path / "slide.urdf"
+    path.write_text(text)
+    with pytest.raises(mp.WheelGeometryError, match="wheel joint 'right_wheel_joint' is a JointModelPY; a wheel turns"):
+        mp.MobileManipulator.from_urdf(path)
