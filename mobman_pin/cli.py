@@ -76,13 +76,16 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
-def save_partial(result, folder, stem: str) -> None:
-    """Write a partial result and say so only once it is on disk."""
+def save_partial(result, folder, stem: str, say: bool = True) -> Path:
+    """Write a partial result; say so (if ``say``) only once it is on disk.
+    Returns the path of its ``.npz``."""
     from .experiment import save_run
 
     with deferred():
         paths = save_run(result, folder, stem + "_partial")
-    print(f"mobman: run {result.message}; partial result saved to {paths['npz']}", file=sys.stderr)
+    if say:
+        print(f"mobman: run {result.message}; partial result saved to {paths['npz']}", file=sys.stderr)
+    return paths["npz"]
 
 
 def cmd_simulate(args) -> int:
@@ -97,9 +100,11 @@ def cmd_simulate(args) -> int:
         result = run(scenario, progress=factory(stem, scenario.timing.duration) if factory else None,
                      backend=args.backend)
     except SimulationError as exc:
-        if exc.result is not None:
-            save_partial(exc.result, args.out, stem)
-        raise
+        if exc.result is None:
+            raise
+        saved = save_partial(exc.result, args.out, stem, say=False)  # the error's one line says it
+        raise SimulationError(f"{exc}; partial result saved to {saved}", exc.time, exc.quantity,
+                              exc.result) from exc
     if result.partial:
         save_partial(result, args.out, stem)
         return exit_status()

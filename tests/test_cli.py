@@ -105,8 +105,9 @@ def test_blow_up_stops_with_time_and_quantity_and_saves_partial(tmp_path, capsys
     text += "[controller]\nkp = 1e6\nkd = 5e3\n[observer]\nform = \"off\"\n"
     out = tmp_path / "runs"
     assert main(["simulate", str(write(tmp_path, text)), "--out", str(out), "--quiet"]) == 2
-    err = capsys.readouterr().err
-    assert "diverged at t =" in err and "partial result saved" in err
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("mobman: error: the simulation diverged at t = ")
+    assert err[0].endswith(f"partial result saved to {out / 'short_partial.npz'}")
     partial = SimulationResult.load(out / "short_partial.npz")
     assert partial.partial and 0 < len(partial) < 201
 
