@@ -30,8 +30,9 @@ EPILOG = {
     "reproduce": "example:\n  mobman reproduce --out results\n  mobman reproduce --out quick --set duration=12",
     "simulate": "example:\n  mobman simulate my_run.toml --out runs --set observer.form=literal",
     "compare": "example:\n  mobman compare a.toml b.toml --set duration=15",
-    "info": "example:\n  mobman info\n  mobman info --urdf tiago --wheels wheel_right_joint wheel_left_joint "
-    "--arm arm_1_joint arm_2_joint arm_3_joint --end-effector arm_tool_link",
+    "info": "example:\n  mobman info\n  mobman info --urdf tiago            (its joints from the shipped "
+    "tiago_circle scenario)\n  mobman info --urdf tiago --arm arm_1_joint arm_2_joint arm_3_joint "
+    "--end-effector arm_tool_link",
     "animate": "example:\n  mobman animate --scenario paper_impact --html impact.html\n"
     "  mobman animate --result results/runs/impact_pd_dob.npz",
     "sweep": "example:\n  mobman sweep paper_robustness --out robustness\n"
@@ -175,13 +176,17 @@ def _check_distinct_names(paths, scenarios) -> None:
 
 
 def cmd_info(args) -> int:
-    from .scenario import RobotSpec
+    from .scenario import RobotSpec, load_scenario, scenario_path
 
+    # a named robot's joints default to those of its shipped scenario
+    named = {"tiago": load_scenario(scenario_path("tiago_circle")).robot} if args.urdf == "tiago" else {}
+    default = named.get(args.urdf, RobotSpec())
     spec = RobotSpec(
         urdf=args.urdf or "",
-        wheels=tuple(args.wheels or paper.WHEEL_JOINTS),
-        arm=tuple(args.arm or paper.ARM_JOINTS),
-        end_effector=args.end_effector or paper.END_EFFECTOR,
+        wheels=tuple(args.wheels or default.wheels),
+        arm=tuple(args.arm or default.arm),
+        end_effector=args.end_effector or default.end_effector,
+        locked=default.locked if args.urdf in named else (),
     )
     robot = spec.load()
     arm0 = (list(paper.INITIAL_ARM) + [0.0] * robot.k)[: len(robot.arm_joints)]

@@ -28,15 +28,32 @@ class URDFError(MobmanError):
 class UnknownNameError(MobmanError):
     """A joint or frame name that the model does not have."""
 
+    #: Most names a message lists (the rest are counted).
+    LISTED = 12
+
     def __init__(self, kind: str, name: str, available: Sequence[str]):
         self.kind = kind
         self.name = name
         self.available = list(available)
-        close = get_close_matches(name, self.available, n=1)
-        hint = f" Did you mean {close[0]!r}?" if close else ""
+        close = _nearest_name(name, self.available)
+        hint = f" Did you mean {close!r}?" if close else ""
+        listed = ", ".join(self.available[: self.LISTED])
+        more = f" and {len(self.available) - self.LISTED} more" if len(self.available) > self.LISTED else ""
         super().__init__(
-            f"unknown {kind} {name!r}.{hint} The model has: {', '.join(self.available)}"
+            f"unknown {kind} {name!r}.{hint} The model has: {listed or 'none'}{more}"
         )
+
+
+def _nearest_name(name: str, available: Sequence[str]) -> str | None:
+    """The name most like ``name``: one made of the same words in another
+    order first (``wheel_right_joint`` for ``right_wheel_joint``), else the
+    closest spelling."""
+    words = sorted(name.lower().replace("-", "_").split("_"))
+    for candidate in available:
+        if sorted(candidate.lower().replace("-", "_").split("_")) == words:
+            return candidate
+    close = get_close_matches(name, list(available), n=1)
+    return close[0] if close else None
 
 
 class WheelGeometryError(MobmanError):

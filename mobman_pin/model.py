@@ -235,6 +235,10 @@ class MobileManipulator:
         locked = [n for n in joint_names if n not in keep]
         q_ref = pin.neutral(full)
         for name, value in (locked_positions or {}).items():
+            if name in keep:
+                role = "a wheel" if name in wheels else "an arm joint"
+                raise ConfigurationError(f"locked joint {name!r} is {role}: only the joints that are neither wheels "
+                                         f"nor arm joints can be locked ({', '.join(locked) or 'this robot has none'})")
             if name not in locked:
                 raise UnknownNameError("locked joint", name, locked)
             joint = full.joints[full.getJointId(name)]

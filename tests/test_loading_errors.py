@@ -277,3 +277,23 @@ def test_a_wheel_that_slides_is_refused_by_name(tmp_path):
     path.write_text(text)
     with pytest.raises(mp.WheelGeometryError, match="wheel joint 'right_wheel_joint' is a JointModelPY; a wheel turns"):
         mp.MobileManipulator.from_urdf(path)
+
+
+def test_names_are_suggested_by_their_words_and_long_lists_are_cut(tiago):
+    from mobman_pin.exceptions import UnknownNameError
+
+    error = UnknownNameError("joint", "right_wheel_joint", ["wheel_left_joint", "wheel_right_joint",
+                                                            *[f"j{i}" for i in range(40)]])
+    assert "Did you mean 'wheel_right_joint'?" in str(error) and str(error).endswith("and 30 more")
+
+
+def test_locking_an_arm_joint_says_what_can_be_locked():
+    with pytest.raises(mp.ConfigurationError, match=r"locked joint 'arm_joint_1' is an arm joint: .*has none"):
+        mp.MobileManipulator.from_urdf(locked_positions={"arm_joint_1": 0.3})
+
+
+def test_info_on_tiago_takes_its_joints_from_its_scenario(capsys):
+    from mobman_pin.cli import main
+
+    assert main(["info", "--urdf", "tiago"]) == 0
+    assert "eta order: wheel_right_joint, wheel_left_joint, arm_1_joint" in capsys.readouterr().out
