@@ -286,11 +286,26 @@ class Scenario:
         self.controller.vectors(p)
         if self.observer.form != "off" or self.observer.gains is not None:
             self.observer.rates(self.k, self.timing.dt_control)
+        self._check_vibration_below_nyquist()
         self.sensors.per_joint(self.k)
         self.friction.coefficients(self.k)
         if not isinstance(self.actuators.limits, str) and len(self.actuators.limits) != self.k:
             raise ParameterError("actuators.limits", list(self.actuators.limits),
                                  f"expected {self.k} numbers, one per joint")
+
+    def _check_vibration_below_nyquist(self) -> None:
+        """A vibration's frequencies lie below half the plant's sampling rate
+        (the integrator samples the disturbance at dt_plant: a faster one is
+        aliased, or with 2 pi f t overflowing, not a number)."""
+        nyquist = 0.5 / self.timing.dt_plant
+        combined = isinstance(self.disturbance, Combined)
+        for part in self.disturbance.parts if combined else (self.disturbance,):
+            frequencies = getattr(part, "frequencies", ())
+            if any(f >= nyquist for f in frequencies):
+                key = f"disturbance.{_kind_name(DISTURBANCES, part)}.frequencies" if combined else "disturbance.frequencies"
+                raise ParameterError(key, list(frequencies),
+                                     f"must be below {nyquist:g} Hz, half the plant's sampling rate "
+                                     f"(dt_plant = {self.timing.dt_plant:g} s): a faster vibration is aliased")
 
     @property
     def k(self) -> int:

@@ -87,6 +87,12 @@ CASES = [
     ("negative friction", ["simulate", S, "--set", "friction.viscous=-1"], r"friction.viscous = -1"),
     ("friction per joint, wrong count", ["simulate", S, "--set", "friction.coulomb=[1, 2, 3]"],
      r"friction.coulomb .*expected one number or 4"),
+    ("vibration above the plant's Nyquist rate", ["simulate", S, "--set", "disturbance.kind=vibratory", "--set",
+                                                   "disturbance.frequencies=[1e308, 1e308]"],
+     r"disturbance.frequencies = \[1e\+308, 1e\+308\]: must be below 500 Hz"),
+    ("combined vibration above it", ["simulate", S, "--set", "disturbance.kind=combined", "--set",
+                                     "disturbance.vibratory={{frequencies=[1e6], amplitudes=[1]}}"],
+     r"disturbance.vibratory.frequencies = \[1000000.0\]: must be below 500 Hz"),
     ("third-order observer", ["simulate", S, "--set", "observer.order=3"], r"observer.order = 3"),
     # names that become file paths
     ("name climbing out of --out", ["simulate", S, "--set", "name=../../escaped"], r"name = '../../escaped'"),
