@@ -96,6 +96,11 @@ class Timing:
             object.__setattr__(self, name, number(name, getattr(self, name), positive=True))
         control_substeps(self.dt_control, self.dt_plant)
         check_record_every(self.record_every)
+        periods = round(self.duration / self.dt_control)
+        if self.record_every > max(periods, 1):
+            raise ParameterError("record_every", self.record_every,
+                                 f"keeps fewer than two samples of a run of {periods} control periods "
+                                 f"(duration / dt_control); at most {max(periods, 1)}")
         if self.metrics_start is not None:
             start = number("metrics_start", self.metrics_start)
             if not 0 <= start < self.duration:

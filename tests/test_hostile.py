@@ -93,6 +93,8 @@ CASES = [
     ("combined vibration above it", ["simulate", S, "--set", "disturbance.kind=combined", "--set",
                                      "disturbance.vibratory={{frequencies=[1e6], amplitudes=[1]}}"],
      r"disturbance.vibratory.frequencies = \[1000000.0\]: must be below 500 Hz"),
+    ("a record of one sample", ["simulate", S, "--set", "record_every=1000000"],
+     r"record_every = 1000000: keeps fewer than two samples of a run of 200 control periods"),
     ("third-order observer", ["simulate", S, "--set", "observer.order=3"], r"observer.order = 3"),
     # names that become file paths
     ("name climbing out of --out", ["simulate", S, "--set", "name=../../escaped"], r"name = '../../escaped'"),
