@@ -442,3 +442,24 @@ def test_each_keyframe_shows_the_nearest_sample_of_an_uneven_run(robot, tmp_path
             if c["type"] == "set_animation" for a in c["animations"]}["/meshcat/robot/base_link"]
     position = {k["time"]: k["value"][0] for t in clip["tracks"] if t["name"] == ".position" for k in t["keys"]}
     assert [position[n] for n in (0, 1, 2, 15, 16, 17, 30)] == [0.0, 0.0, 1.0, 1.0, 1.0, 2.0, 2.0]
+
+
+def test_a_web_port_of_6000_is_not_taken_by_the_servers_own_zmq_socket():
+    """Meshcat's ZMQ socket searched from port 6000 and took a web --port of
+    6000 first ('Address already in use' though nothing else listened)."""
+    import socket
+
+    with socket.socket() as probe:
+        try:
+            probe.bind(("127.0.0.1", 6000))
+        except OSError:
+            pytest.skip("port 6000 is in use on this machine")
+    live = LiveViewer(port=6000, timeout=20)
+    try:
+        assert live.web_url.startswith("http://127.0.0.1:6000/") and not live.zmq_url.endswith(":6000")
+        assert http_status(6000, "127.0.0.1:6000") == 200
+    finally:
+        live.close()
+        if alive(live.process.pid):
+            os.kill(live.process.pid, signal.SIGKILL)
+        assert wait_gone(live.process.pid, 10)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import os
 import re
 import signal
+import socket
 import sys
 import threading
 import time
@@ -81,12 +82,21 @@ def _exit_with_parent(parent: int) -> None:
     threading.Thread(target=watch, daemon=True).start()
 
 
+def _free_port() -> int:
+    """A port free on loopback now (the system's choice)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind((LOOPBACK, 0))
+        return probe.getsockname()[1]
+
+
 def _serve(port: int | None, parent: int) -> None:
     """Run Meshcat's ZMQ-websocket bridge on 127.0.0.1 (subprocess entry)."""
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     _exit_with_parent(parent)
     try:
-        bridge = _loopback_bridge_class()(host=LOOPBACK, port=port)
+        # the ZMQ socket on a port of its own: Meshcat's default search starts
+        # at 6000 and would take a web --port of 6000 first
+        bridge = _loopback_bridge_class()(zmq_url=f"tcp://{LOOPBACK}:{_free_port()}", host=LOOPBACK, port=port)
     except OSError as exc:
         print(f"cannot listen on {LOOPBACK}:{port}: {exc.strerror}", file=sys.stderr)
         sys.exit(2)
