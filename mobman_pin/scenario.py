@@ -620,7 +620,10 @@ def stored_scenario(table: Any, named_in: str | Path, urdf: str | None = None) -
             robot["urdf"] = urdf
         elif isinstance(robot.get("urdf"), str):
             robot["urdf"] = confine_urdf(robot["urdf"], named_in)
-    return Scenario.from_dict(table, f"the scenario stored in {named_in}")
+    try:
+        return Scenario.from_dict(table, f"the scenario stored in {named_in}")
+    except (ScenarioError, ParameterError) as exc:
+        raise ScenarioError(f"the scenario stored in {named_in}: {exc}") from None
 
 
 def apply_overrides(raw: dict, overrides: list[str]) -> None:

@@ -129,3 +129,12 @@ def test_a_sweep_folder_cannot_name_a_urdf_outside_it(layout, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and re.search(r"sweep.json: the URDF .*robot.urdf' resolves to .*outside", err[0]), err
     assert not (folder / "worst").exists()
+
+
+@pytest.mark.parametrize("table, message", [({"robot": []}, r"\[robot\] must be a table"),
+                                            ({"controller": {"kp": -1}}, r"controller.kp = -1")])
+def test_a_stored_scenario_that_does_not_validate_names_its_file(table, message):
+    from mobman_pin.scenario import ScenarioError, stored_scenario
+
+    with pytest.raises(ScenarioError, match=rf"the scenario stored in /x/r.npz: {message}"):
+        stored_scenario(table, "/x/r.npz")
