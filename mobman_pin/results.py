@@ -176,8 +176,9 @@ class SimulationResult:
         except Exception as exc:  # zipfile and numpy raise many kinds on a damaged archive
             raise MobmanError(f"{path} is not a mobman_pin result file ({type(exc).__name__}: {exc})") from exc
         _check_header(path, info)
+        fields: dict[str, Any] = {**arrays, **info}
         try:
-            result = cls(**arrays, **info)
+            result = cls(**fields)
         except (TypeError, ValueError, MobmanError) as exc:
             raise MobmanError(f"{path} is not a mobman_pin result file: {exc}") from exc
         _check_time(path, result.t)

@@ -277,7 +277,12 @@ def _check_tree(path: Path, root: ElementTree.Element) -> None:
     """The joints make one tree of the links: every link named once, every
     parent and child a link, each link the child of at most one joint,
     exactly one link that is no joint's child (the root), and no loop."""
-    links: list[str] = [link.get("name") for link in root.findall("link")]
+    links: list[str] = []
+    for link in root.findall("link"):
+        name = link.get("name")
+        if not name:
+            raise URDFError(path, "a <link> has no name")
+        links.append(name)
     if len(links) > MAX_LINKS:
         raise URDFError(path, f"{len(links)} links: more than the {MAX_LINKS} a robot description may have")
     for name, count in Counter(links).items():
@@ -290,12 +295,12 @@ def _check_tree(path: Path, root: ElementTree.Element) -> None:
         ends = {}
         for end in ("parent", "child"):
             element = joint.find(end)
-            name = None if element is None else element.get("link")
-            if name is None:
+            link_name = None if element is None else element.get("link")
+            if link_name is None:
                 raise URDFError(path, f"{owner} has no <{end} link=...>")
-            if name not in known:
-                raise URDFError(path, f"{owner} has {end} link {name!r}, which is not a link of the robot")
-            ends[end] = name
+            if link_name not in known:
+                raise URDFError(path, f"{owner} has {end} link {link_name!r}, which is not a link of the robot")
+            ends[end] = link_name
         child = ends["child"]
         if child in parent_of:
             raise URDFError(
@@ -321,13 +326,13 @@ def _check_tree(path: Path, root: ElementTree.Element) -> None:
         )
     depth = {roots[0]: 0}
     for name in parent_of:  # every link reaches the root (checked above)
-        chain = []
+        below: list[str] = []
         while name not in depth:
-            chain.append(name)
+            below.append(name)
             name = parent_of[name]
-        for level, link in enumerate(reversed(chain), start=depth[name] + 1):
-            depth[link] = level
-    deepest = max(depth, key=depth.get)
+        for level, link_name in enumerate(reversed(below), start=depth[name] + 1):
+            depth[link_name] = level
+    deepest = max(depth, key=lambda link_name: depth[link_name])
     if depth[deepest] > MAX_TREE_DEPTH:
         raise URDFError(path, f"link {deepest!r} hangs {depth[deepest]} joints below the root: more than the "
                         f"{MAX_TREE_DEPTH} a robot description may have")
@@ -349,7 +354,7 @@ def example_robot_data_dir() -> Path:
         raise URDFError(
             "example-robot-data", "not installed: pip install example-robot-data"
         ) from exc
-    return Path(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))
+    return Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
 
 
 def tiago_urdf() -> Path:
