@@ -28,6 +28,7 @@ class _State:
     stopping: int | None = None  # the first signal received
     pending: int | None = None  # received while deferring, raised after
     deferring: int = 0
+    handling: bool = False  # inside handle_signals
 
 
 _state = _State()
@@ -60,9 +61,11 @@ def handle_signals():
         return
     previous = {s: signal.signal(s, _handler) for s in HANDLED}
     _state.stopping = _state.pending = None
+    _state.handling = True
     try:
         yield
     finally:
+        _state.handling = False
         for s, handler in previous.items():
             signal.signal(s, handler)
 
@@ -84,8 +87,9 @@ def raise_if_stopping() -> None:
     """Raise the interrupt of a signal that was received but swallowed by
     code outside the package (yourdfpy's XML parsing catches the
     KeyboardInterrupt a signal raises inside it); nothing while a block is
-    :func:`deferred` or when no signal came."""
-    if _state.stopping is not None and not _state.deferring and _state.pending is None:
+    :func:`deferred`, when no signal came, or once :func:`handle_signals` has
+    returned (the signal stopped its command then)."""
+    if _state.handling and _state.stopping is not None and not _state.deferring and _state.pending is None:
         raise _interrupt(_state.stopping)
 
 

@@ -228,3 +228,16 @@ def test_reproduce_writes_both_tables_and_the_tuning_study(tmp_path):
     study = json.loads((tmp_path / "tuning.json").read_text())
     assert len(study["points"]) == 14 and set(study["best"]) == {"1", "2"}
     assert (tmp_path / "results.md").read_text().strip() == text.strip()
+
+
+def test_a_signal_that_stopped_one_command_does_not_stop_the_next():
+    """The signal that stopped a handle_signals block is not raised again by
+    the next URDF parse (raise_if_stopping acts inside the block only)."""
+    from mobman_pin import interrupts
+    from mobman_pin.model import MobileManipulator
+
+    with interrupts.handle_signals():
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)
+    MobileManipulator.from_urdf()
