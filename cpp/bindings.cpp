@@ -12,6 +12,7 @@
 #include <nanobind/stl/shared_ptr.h>
 #include <nanobind/stl/unique_ptr.h>
 #include <nanobind/stl/string.h>
+#include <nanobind/stl/tuple.h>
 #include <nanobind/stl/vector.h>
 
 #include <chrono>
@@ -348,7 +349,17 @@ NB_MODULE(_core, m) {
     .def_prop_ro("condition", [](const PySimulation &p) { return p.sim.condition; })
     .def_prop_ro("failed_q", [](const PySimulation &p) { return p.sim.failed_q; })
     .def_prop_ro("failed_at", [](const PySimulation &p) { return p.sim.failed_at; })
-    .def_prop_ro("damped_samples", [](const PySimulation &p) { return p.sim.controller.damped_samples; });
+    .def_prop_ro("damped_samples", [](const PySimulation &p) { return p.sim.controller.damped_samples; })
+    .def_prop_ro("tau_previous", [](const PySimulation &p) { return p.sim.controller.tau_previous; },
+                 "The torque [N m] the controller's observer takes as held over the last period.")
+    .def_prop_ro("observer_state",
+                 [](const PySimulation &p) {
+                   const Observer *o = p.sim.controller.observer.get();
+                   if (!o) throw std::invalid_argument("the controller has no observer");
+                   const Vec &previous = o->momentum ? o->previous_momentum_term : o->previous_eta;
+                   return std::make_tuple(o->estimate, o->first_stage, previous, o->has_previous);
+                 },
+                 "(estimate, first stage, the last sample's term, whether there is one): the observer's state.");
 
   m.attr("SOURCE_DIGEST") = MOBMAN_SOURCE_DIGEST;
   m.attr("RUNNING") = static_cast<int>(Simulation::kRunning);

@@ -18,13 +18,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import core, paper
+from . import paper
 from .version import __version__
+from .backend import BACKENDS, loop_status
 from .budget import BUDGET_ENV, budget_rule
 from .exceptions import MobmanError, SimulationError
 from .interrupts import deferred, exit_status, handle_signals, signal_name
 from .results import check_writable
-from .simulator import BACKENDS
 
 EPILOG = {
     "reproduce": "example:\n  mobman reproduce --out results\n  mobman reproduce --out quick --set duration=12",
@@ -106,6 +106,7 @@ def cmd_simulate(args) -> int:
     with deferred():
         paths = save_run(result, args.out, stem)
     _print_metrics(stem, result)
+    _print_backend(args, stem, result)
     print(f"written: {', '.join(str(p) for p in paths.values())}")
     return 0
 
@@ -117,6 +118,12 @@ def _print_metrics(name, result):
         f"RMS |e| = {1e3 * m['rms_norm']:.3f} mm (t >= {m['window_start']:g} s); "
         f"wall time {result.metadata['wall_time_s']:.1f} s"
     )
+
+
+def _print_backend(args, name, result) -> None:
+    """With --verbose: which loop ran a run and why, in one line."""
+    if args.verbose:
+        print(f"{name}: {result.backend_reason}")
 
 
 def cmd_compare(args) -> int:
@@ -143,6 +150,7 @@ def cmd_compare(args) -> int:
         if args.out:
             with deferred():
                 save_run(result, args.out, scenario.name)
+        _print_backend(args, scenario.name, result)
         m = result.metadata["metrics"]
         lines.append(
             f"| {scenario.name} | {scenario.observer.form} | {1e3 * m['max_abs_ex']:.3f} | "
@@ -186,7 +194,7 @@ def cmd_info(args) -> int:
     np.set_printoptions(precision=6, suppress=True, linewidth=120)
     print(robot)
     print(f"source: {robot.source.path}")
-    print(f"loop: {core.status()}")
+    print(f"loop: {loop_status()}")
     print(f"eta order: {', '.join(robot.joint_names)}")
     print(f"state: (x, y, phi) = {np.round(paper.INITIAL_BASE, 6)}, arm joints = {np.round(arm0, 6)}, at rest")
     print("S (Pinocchio velocity = S eta; rows vx, vy, omega, then joints in Pinocchio order):")
@@ -344,6 +352,7 @@ def build_parser() -> argparse.ArgumentParser:
     def add_backend(p):
         p.add_argument("--backend", choices=BACKENDS, default="auto",
                        help="the compiled core where it covers the run (auto, the default), or python, or compiled")
+        p.add_argument("--verbose", action="store_true", help="also print which loop ran each run and why")
 
     p = add("reproduce", "run the paper's section 5 (PD and PD-DOB under vibratory and impact disturbances), "
             "the same on a physical robot, and the observer tuning study")

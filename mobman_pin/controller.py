@@ -239,22 +239,17 @@ class DecouplingController:
 
     __call__ = compute
 
-    def core_settings(self) -> dict | None:
-        """This controller for the compiled core (:mod:`mobman_pin.core`), or
-        None if the core cannot run it: a reference of the user's own (no
-        ``core_settings``), or a controller that has run already (the core
-        starts from a reset). Its nominal model is ``self.robot``."""
-        reference = getattr(self.reference, "core_settings", None)
-        arm_reference = getattr(self.arm_reference, "core_settings", None)
-        ran = np.any(self._tau) or (self.observer is not None and not self.observer.fresh)
-        if reference is None or arm_reference is None or ran:
-            return None
+    def core_settings(self) -> dict:
+        """This controller's settings for the compiled core
+        (:mod:`mobman_pin.core`; :mod:`mobman_pin.backend` decides whether
+        it runs there), which starts it from a reset. Its nominal model is
+        ``self.robot``."""
         self.desired(0.0)  # an arm reference the outputs cannot follow fails here, as in Python
         r = self.redundancy
         return {
             "outputs": self.outputs.core_settings(),
-            "reference": reference(),
-            "arm_reference": arm_reference(),
+            "reference": self.reference.core_settings(),
+            "arm_reference": self.arm_reference.core_settings(),
             "kp": self.kp,
             "kd": self.kd,
             "redundancy": {"posture_kp": r.posture_kp, "posture_kd": r.posture_kd, "limit_gain": r.limit_gain,
@@ -264,6 +259,13 @@ class DecouplingController:
             "observe_applied": self.observer_torque == "applied",
             "observer": None if self.observer is None else self.observer.core_settings(),
         }
+
+    def set_state(self, tau_previous: np.ndarray, damped_samples: int) -> None:
+        """Take the state a run of the compiled core ended in: the torque
+        [N m] held over the last period and the damped-sample count (the
+        observer's own is set by :meth:`DisturbanceObserver.set_state`)."""
+        self._tau = np.array(tau_previous, dtype=float)
+        self.damped_samples = int(damped_samples)
 
     def observe_applied(self, tau_applied: np.ndarray) -> None:
         """The torque [N m] that reaches the plant over the coming period."""

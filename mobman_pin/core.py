@@ -160,3 +160,13 @@ def simulation(plant_robot, nominal_robot, robot_reduction: dict, controller: di
 def statuses() -> dict[str, int]:
     """The core's run statuses by name."""
     return {name: getattr(_core, name) for name in ("RUNNING", "COMPLETED", "DIVERGED", "BAD_TORQUE", "SINGULAR")}
+
+
+def write_back(sim, controller) -> None:
+    """Leave a decoupling controller and its observer in the state its
+    compiled run ``sim`` ended in, as the Python loop leaves them."""
+    controller.set_state(np.asarray(sim.tau_previous), sim.damped_samples)
+    observer = controller.observer
+    if observer is not None:
+        state = sim.observer_state
+        observer.set_state(*state[:2], state[2] if state[3] else None)

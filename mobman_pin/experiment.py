@@ -110,6 +110,7 @@ def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: 
         "scenario_file": scenario.source,
         "metrics": metrics,
         "backend": result.backend,
+        "backend_reason": result.backend_reason,
         "theta_star": setup.controller.outputs.theta_star.tolist(),
         "o_star": setup.controller.outputs.o_star.tolist(),
         "redundancy": None if setup.controller.outputs.square else {

@@ -147,10 +147,17 @@ class DisturbanceObserver:
             self._previous_eta = eta.copy()
         return self.estimate
 
-    @property
-    def fresh(self) -> bool:
-        """True until the first update after a reset."""
-        return self._previous_momentum_term is None and self._previous_eta is None
+    def set_state(self, estimate: np.ndarray, first_stage: np.ndarray, previous: np.ndarray | None) -> None:
+        """Take the state a run of the compiled core ended in: the estimate
+        and first stage [N m] and the last sample's term (p / T + beta / 2
+        [N m] of the momentum form, eta [rad/s] of the literal one; None
+        before the first update)."""
+        self.estimate, self._first_stage = np.array(estimate, dtype=float), np.array(first_stage, dtype=float)
+        previous = None if previous is None else np.array(previous, dtype=float)
+        if self.form == "momentum":
+            self._previous_momentum_term = previous
+        else:
+            self._previous_eta = previous
 
     def core_settings(self) -> dict:
         """This observer for the compiled core (:mod:`mobman_pin.core`), from a reset."""

@@ -58,6 +58,9 @@ class SimulationResult:
         joint_names: Names of the k actuated joints in eta order.
         backend: Which implementation of the loop ran: "python" or
             "compiled" (:mod:`mobman_pin.core`).
+        backend_reason: Why that one ran, in one line
+            (:mod:`mobman_pin.backend`); "" when unknown (a loaded file
+            holds it in its metadata).
         partial: True if the run stopped early (interrupted or diverged).
         message: Why the run stopped, "completed" otherwise.
         metadata: Free-form JSON-serialisable information (scenario, versions).
@@ -85,6 +88,7 @@ class SimulationResult:
     eta_measured: np.ndarray | None = None
     joint_names: tuple[str, ...] = ()
     backend: str = "python"
+    backend_reason: str = ""
     partial: bool = False
     message: str = "completed"
     metadata: dict = field(default_factory=dict)

@@ -17,10 +17,12 @@ is then folded into the metrics (:class:`~mobman_pin.metrics.RunningMetrics`)
 as it fills, so the run is still measured over every sample.
 
 The same loop is compiled (:mod:`mobman_pin.core`): ``backend="auto"`` runs
-it there when the core is built and implements every part of the run (the
-decoupling controller, the shipped disturbances and references, the
-physical robot's models), and here otherwise; a user-written policy always
-runs here.
+it there when the core is built and every component of the run has a C++
+twin (:mod:`mobman_pin.backend`, by exact type), and here otherwise, with
+the reason in the result's ``backend_reason``; a user-written policy always
+runs here. Both backends reset the policy first (its ``reset()``), and the
+compiled one writes the controller's and observer's state back at the end,
+so a policy run twice gives the same run on either.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from typing import Callable
 import numpy as np
 
 from . import core
+from .backend import BACKENDS, COVERED, python_reason, refuse
 from .actuation import Actuators
 from .budget import check_memory
 from .disturbances import Disturbance, joint_torques
@@ -49,9 +52,6 @@ BLOW_UP_SPEED: float = 1e4
 
 #: Relative tolerance on dt_control / dt_plant being a whole number.
 PERIOD_RATIO_TOLERANCE: float = 1e-9
-
-#: Which loop runs: the compiled core where it can ("auto"), or one of them.
-BACKENDS = ("auto", "python", "compiled")
 
 #: Most plant steps per control period: a finer plant step is a mistake (and
 #: a run the clock could not interrupt between periods).
@@ -156,16 +156,22 @@ def simulate(
     friction_torque = friction.torque_function(k) if friction is not None and friction.active else None
     _check_run_memory(plant, duration, dt_control, n_samples, record_every, sensing)
     running = RunningMetrics(metrics_start, dt_control, round(NOISE_SEGMENT / dt_control))
-    rec = _Recorder(plant, n_samples, sensing is not None, record_every, running)
-    if backend != "python":
-        compiled = _compiled_run(plant, policy, disturbance, sensing, actuation, friction, k, n_samples)
-        if isinstance(compiled, str):
-            if backend == "compiled":
-                raise ParameterError("backend", backend, f"the compiled core cannot run this: {compiled}")
-        else:
-            timing = {"dt_control": dt_control, "dt_plant": dt_plant, "substeps": substeps,
-                      "n_samples": n_samples, "blow_up_speed": BLOW_UP_SPEED}
-            return _advance_compiled(compiled(timing, rec, q, eta), policy, rec, sensing, dt_control, progress)
+    reason = python_reason(backend, policy, disturbance, sensors, actuators, friction)
+    compiled = None if reason else _compiled_run(plant, policy, disturbance, sensing, actuation, friction, k,
+                                                 backend)
+    if isinstance(compiled, str):
+        if backend == "compiled":
+            refuse(compiled)
+        reason, compiled = f"python: {compiled}", None
+    rec = _Recorder(plant, n_samples, sensing is not None, record_every, running,
+                    reason or COVERED)
+    reset = getattr(policy, "reset", None)
+    if callable(reset):
+        reset()
+    if compiled is not None:
+        timing = {"dt_control": dt_control, "dt_plant": dt_plant, "substeps": substeps,
+                  "n_samples": n_samples, "blow_up_speed": BLOW_UP_SPEED}
+        return _advance_compiled(compiled(timing, rec, q, eta), policy, rec, sensing, dt_control, progress)
     report_applied = getattr(policy, "observe_applied", None)
     held = np.zeros(k)
     state_derivative = plant.state_derivative
@@ -268,20 +274,12 @@ def _check_run_memory(plant, duration: float, dt_control: float, n_samples: int,
                  "(scenario key record_every, --record-every N)")
 
 
-def _compiled_run(plant, policy, disturbance, sensing, actuation, friction, k: int, n_samples: int):
-    """A function (timing, recorder, q0, eta0) -> the core's simulation, or
-    why the core cannot run this (a string)."""
-    why_not = core.unavailable_reason()
-    if why_not:
-        return why_not
-    describe = getattr(policy, "core_settings", None)
-    controller = describe() if describe is not None else None
-    if controller is None:
-        return ("the policy is not a fresh DecouplingController with the shipped references "
-                "(a user-written policy runs in Python)")
-    parts = [] if disturbance is None else getattr(disturbance, "core_parts", lambda: None)()
-    if parts is None:
-        return f"the disturbance {type(disturbance).__name__} is not one the core implements"
+def _compiled_run(plant, policy, disturbance, sensing, actuation, friction, k: int, backend: str):
+    """A function (timing, recorder, q0, eta0) -> the core's simulation of a
+    run whose components all have a twin (:mod:`mobman_pin.backend`), or why
+    the core cannot represent its robots (a string)."""
+    controller = policy.core_settings()
+    parts = [] if disturbance is None else disturbance.core_parts()
     plant_model, nominal_model = core.robot(plant), core.robot(policy.robot)
     for built in (plant_model, nominal_model):
         if isinstance(built, str):
@@ -293,8 +291,11 @@ def _compiled_run(plant, policy, disturbance, sensing, actuation, friction, k: i
 
     def start(timing: dict, rec: "_Recorder", q0: np.ndarray, eta0: np.ndarray):
         rec.allocate_outputs(len(controller["kp"]))
-        return core.simulation(plant_model, nominal_model, reduction, controller, parts, sensors, actuators,
-                               friction_settings, timing, q0, eta0)
+        try:
+            return core.simulation(plant_model, nominal_model, reduction, controller, parts, sensors, actuators,
+                                   friction_settings, timing, q0, eta0)
+        except ValueError as exc:  # a registered component whose settings the core does not take
+            refuse(f"it refused the settings of {type(policy).__name__} and its components: {exc}", backend)
 
     return start
 
@@ -327,8 +328,7 @@ def _advance_compiled(sim, policy, rec: "_Recorder", sensing, dt_control: float,
         rec.n = sim.samples
         message, partial = f"interrupted at t = {sim.samples * dt_control:.4f} s", True
         state = status["RUNNING"]
-    if hasattr(policy, "damped_samples"):
-        policy.damped_samples = int(sim.damped_samples)
+    core.write_back(sim, policy)
     if state == status["SINGULAR"]:
         theta = policy.robot.joint_positions(np.asarray(sim.failed_q))[2:]
         raise SingularConfigurationError("Phi_r", float(sim.condition), f"arm angles {np.round(theta, 6)}")
@@ -371,8 +371,8 @@ class _Recorder:
     """
 
     def __init__(self, plant: MobileManipulator, n: int, measured: bool, record_every: int,
-                 metrics: RunningMetrics):
-        self.plant = plant
+                 metrics: RunningMetrics, backend_reason: str):
+        self.plant, self.backend_reason = plant, backend_reason
         self.data = plant.create_data()
         self.every, self.metrics, self.n_samples = record_every, metrics, n
         self.n = 0  # samples stored
@@ -478,6 +478,6 @@ class _Recorder:
         kept = -(-self.n // self.every)
         return SimulationResult(
             **{name: array[:kept] for name, array in series.items()}, joint_names=self.plant.joint_names,
-            backend=backend, partial=partial, message=message, samples=self.n,
+            backend=backend, backend_reason=self.backend_reason, partial=partial, message=message, samples=self.n,
             metrics=self.metrics.result() if self.scratch is not None and self.n else None,
         )

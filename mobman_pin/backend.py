@@ -1,0 +1,124 @@
+"""Which loop runs a simulation: the compiled core's twins of the Python components.
+
+Every component the compiled core (:mod:`mobman_pin.core`, ``cpp/``)
+implements is listed in :data:`TWINS` by its EXACT type, with the C++ code
+that stands for it: a subclass is not its parent (it may override what the
+core would compute instead), and a component that is not listed, a
+user-written policy included, has no twin. ``backend="auto"`` runs the
+compiled core only when every component of the run has a twin and the core
+is built; otherwise the Python loop runs and the result's
+``backend_reason`` says why in one line. ``backend="compiled"`` refuses
+such a run with a ParameterError that names the component.
+"""
+
+from __future__ import annotations
+
+from . import core
+from .actuation import Actuators
+from .controller import DecouplingController
+from .disturbances import Combined, Impact, NoDisturbance, Vibratory
+from .exceptions import ParameterError
+from .friction import Friction
+from .observer import DisturbanceObserver
+from .outputs import DecouplingOutputs
+from .references import ArmCircle, Circle, FigureEight, HoldArm, StraightLine
+from .sensing import Sensors
+
+#: Which loop runs: the compiled core where it can ("auto"), or one of them.
+BACKENDS = ("auto", "python", "compiled")
+
+#: The C++ twin of each Python component type the compiled core implements,
+#: by exact type (cpp/control.hpp, cpp/signals.hpp, cpp/physical.hpp).
+TWINS: dict[type, str] = {
+    DecouplingController: "Controller",
+    DecouplingOutputs: "Outputs",
+    DisturbanceObserver: "Observer",
+    Circle: "PlanarReference::kCircle",
+    FigureEight: "PlanarReference::kFigureEight",
+    StraightLine: "PlanarReference::kLine",
+    HoldArm: "ArmReference (hold)",
+    ArmCircle: "ArmReference",
+    NoDisturbance: "Disturbance (no part)",
+    Vibratory: "DisturbancePart::kSines",
+    Impact: "DisturbancePart::kPulses",
+    Combined: "Disturbance (the sum of its parts)",
+    Sensors: "Sensors",
+    Actuators: "Actuators",
+    Friction: "Friction",
+}
+
+#: backend_reason of a run on the compiled core.
+COVERED = "compiled: every component of the run has a twin in the compiled core"
+
+#: backend_reason of a run asked to run in Python.
+ASKED_FOR_PYTHON = 'python: backend="python" was asked for'
+
+
+def components(policy, disturbance=None, sensors=None, actuators=None, friction=None) -> list[tuple[str, object]]:
+    """(role, component) of every part of a run the compiled core would have
+    to implement: the policy and, for a decoupling controller, its outputs,
+    observer and references; the disturbance and each part of a sum; the
+    physical robot's models that are switched on."""
+    found = [("policy", policy)]
+    if type(policy) is DecouplingController:
+        found += [("outputs", policy.outputs), ("reference", policy.reference),
+                  ("arm reference", policy.arm_reference)]
+        if policy.observer is not None:
+            found.append(("observer", policy.observer))
+    pending = [] if disturbance is None else [disturbance]
+    while pending:
+        part = pending.pop(0)
+        found.append(("disturbance", part))
+        if type(part) is Combined:
+            pending.extend(part.parts)
+    if sensors is not None and getattr(sensors, "enabled", True):
+        found.append(("sensors", sensors))
+    if actuators is not None and getattr(actuators, "active", True):
+        found.append(("actuators", actuators))
+    if friction is not None and getattr(friction, "active", True):
+        found.append(("friction", friction))
+    return found
+
+
+def missing_twin(policy, disturbance=None, sensors=None, actuators=None, friction=None) -> str:
+    """Why the compiled core cannot run these components ("" when every one
+    has a twin): the first without one, named by its role and class."""
+    for role, component in components(policy, disturbance, sensors, actuators, friction):
+        if type(component) not in TWINS:
+            name = type(component).__qualname__
+            if role == "policy":
+                return (f"the policy {name} is not a DecouplingController (a user-written policy or a "
+                        "subclass runs in Python)")
+            return f"the {role} {name} has no twin in the compiled core (only the shipped types, not subclasses)"
+    return ""
+
+
+def python_reason(requested: str, policy, disturbance=None, sensors=None, actuators=None, friction=None) -> str:
+    """Why the Python loop runs ("" when the compiled core runs), in one line.
+
+    Raises:
+        ParameterError: ``requested`` is "compiled" and the core cannot run
+            this (it names the component, or says why the core is unusable).
+    """
+    if requested == "python":
+        return ASKED_FOR_PYTHON
+    why = missing_twin(policy, disturbance, sensors, actuators, friction)
+    if not why and core.unavailable_reason():
+        why = f"the compiled core is not usable ({core.unavailable_reason()})"
+    if why and requested == "compiled":
+        refuse(why)
+    return f"python: {why}" if why else ""
+
+
+def refuse(why: str, requested: str = "compiled"):
+    """Raise the ParameterError of a run the compiled core cannot run."""
+    raise ParameterError("backend", requested, f"the compiled core cannot run this: {why}")
+
+
+def loop_status() -> str:
+    """One line for ``mobman info``: which loop runs a run under backend="auto"."""
+    why = core.unavailable_reason()
+    if why:
+        return f"the Python loop runs every run ({core.status()})"
+    return (f"the compiled core runs every run whose components have a twin, the Python loop the rest "
+            f"(user-written policies, subclasses; {core.status()})")

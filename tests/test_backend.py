@@ -1,0 +1,166 @@
+"""Which loop runs: the registry of the compiled core's twins, by exact type.
+
+A subclass of a shipped component may compute something else than the core
+would, so it runs in Python under backend="auto" (the result says why) and
+is refused under backend="compiled"; both backends reset the policy first
+and leave it in the state its run ended in, so one controller run twice
+gives the same run on either.
+"""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from mobman_pin import backend, core
+from mobman_pin.cli import main
+from mobman_pin.controller import DecouplingController
+from mobman_pin.disturbances import Combined, Impact, Vibratory
+from mobman_pin.exceptions import MobmanError, ParameterError
+from mobman_pin.experiment import build, run, save_run
+from mobman_pin.references import Circle
+from mobman_pin.results import SERIES
+from mobman_pin.scenario import load_scenario, paper_scenario
+from mobman_pin.simulator import simulate
+
+needs_core = pytest.mark.skipif(not core.available() and os.environ.get("MOBMAN_PIN_REQUIRE_CORE") != "1",
+                                reason=f"the compiled core is not usable: {core.status()}")
+
+
+class ClippedController(DecouplingController):
+    """The decoupling controller with its torque clipped to +-1 N m."""
+
+    def compute(self, t, q, eta):
+        step = super().compute(t, q, eta)
+        step.tau = np.clip(step.tau, -1.0, 1.0)
+        return step
+
+    __call__ = compute
+
+
+class Spiral(Circle):
+    """A reference with settings for the core but no C++ branch."""
+
+    def core_settings(self):
+        return {**super().core_settings(), "kind": "spiral"}
+
+
+def setup_of(overrides=("duration=0.3",), name="paper_impact"):
+    return build(load_scenario(paper_scenario(name), list(overrides)))
+
+
+def clipped(setup):
+    c = setup.controller
+    return ClippedController(c.robot, c.reference, outputs=c.outputs, observer=c.observer)
+
+
+def run_with(setup, policy, which, **options):
+    return simulate(setup.plant, setup.q0, setup.eta0, 0.3, policy, disturbance=setup.disturbance,
+                    backend=which, **options)
+
+
+def test_every_twin_is_a_type_and_a_subclass_of_each_has_none():
+    setup = setup_of()
+    assert backend.missing_twin(setup.controller, setup.disturbance) == ""
+    for shipped in backend.TWINS:
+        assert isinstance(shipped, type)
+        sub = type(f"My{shipped.__name__}", (shipped,), {})
+        assert type(sub) is type and sub not in backend.TWINS
+    sub_disturbance = type("MyImpact", (Impact,), {})()
+    why = backend.missing_twin(setup.controller, Combined((Vibratory(), sub_disturbance)))
+    assert why.startswith("the disturbance MyImpact has no twin"), why
+    why = backend.missing_twin(clipped(setup))
+    assert "ClippedController" in why and "subclass" in why
+
+
+@needs_core
+def test_a_subclass_runs_in_python_under_auto_and_says_why():
+    setup = setup_of()
+    result = run_with(setup, clipped(setup), "auto")
+    assert result.backend == "python"
+    assert result.backend_reason.startswith("python: the policy ClippedController")
+    assert "\n" not in result.backend_reason
+    assert np.max(np.abs(result.tau)) <= 1.0  # the override ran (the core gives 60.8 N m)
+
+
+def test_compiled_refuses_a_subclass_naming_it():
+    setup = setup_of()
+    with pytest.raises(ParameterError, match="backend.*ClippedController"):
+        run_with(setup, clipped(setup), "compiled")
+
+
+def test_a_reference_subclass_is_not_its_parent():
+    setup = setup_of()
+    c = setup.controller
+    policy = DecouplingController(c.robot, Spiral(), outputs=c.outputs, observer=c.observer)
+    with pytest.raises(ParameterError, match="the reference Spiral has no twin"):
+        run_with(setup, policy, "compiled")
+
+
+@needs_core
+@pytest.mark.parametrize("which", ["auto", "compiled"])
+def test_settings_the_core_has_no_branch_for_are_a_clear_error(which, monkeypatch):
+    monkeypatch.setitem(backend.TWINS, Spiral, "PlanarReference (none)")  # registered, no C++ branch
+    setup = setup_of()
+    c = setup.controller
+    policy = DecouplingController(c.robot, Spiral(), outputs=c.outputs, observer=c.observer)
+    with pytest.raises(MobmanError, match=f"backend = '{which}'.*refused.*no reference spiral"):
+        run_with(setup, policy, which)
+
+
+def assert_identical(a, b):
+    for name in SERIES:
+        assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
+
+
+@pytest.mark.parametrize("which", ["python", pytest.param("compiled", marks=needs_core)])
+def test_one_controller_run_twice_gives_the_same_run(which):
+    setup = setup_of()
+    first = run_with(setup, setup.controller, which)
+    second = run_with(setup, setup.controller, which)
+    assert first.backend == second.backend == which
+    assert_identical(first, second)
+    assert not np.any(second.d_hat[0]) and np.any(second.d_hat[1])  # the observer starts from zero again
+
+
+@needs_core
+def test_the_core_leaves_the_controller_and_observer_where_python_does():
+    setup = setup_of(("duration=0.3",))
+    run_with(setup, setup.controller, "python")
+    c, o = setup.controller, setup.controller.observer
+    python_state = (c._tau.copy(), o.estimate.copy(), o._previous_momentum_term.copy())
+    compiled = run_with(setup, setup.controller, "compiled")
+    assert compiled.backend == "compiled" and compiled.backend_reason == backend.COVERED
+    for got, want in zip((c._tau, o.estimate, o._previous_momentum_term), python_state):
+        assert np.allclose(got, want, rtol=1e-9, atol=1e-9 * np.max(np.abs(want))), (got, want)
+    assert c.damped_samples == 0
+    after = run_with(setup, setup.controller, "python")  # a Python run after a compiled one starts afresh
+    assert after.backend == "python"
+    assert np.allclose(after.tau, compiled.tau, rtol=0, atol=1e-9 * np.max(np.abs(compiled.tau)))
+
+
+def test_without_the_core_the_reason_says_so(python_only):
+    setup = setup_of()
+    result = run_with(setup, setup.controller, "auto")
+    assert result.backend == "python" and "not usable (turned off by the test)" in result.backend_reason
+    assert run_with(setup, setup.controller, "python").backend_reason == backend.ASKED_FOR_PYTHON
+
+
+def test_the_runs_json_records_the_reason(tmp_path):
+    result = run(load_scenario(paper_scenario("paper_impact"), ["duration=0.1"]), backend="python")
+    paths = save_run(result, tmp_path, "r")
+    assert json.loads(paths["json"].read_text())["backend_reason"] == backend.ASKED_FOR_PYTHON
+
+
+def test_the_command_line_says_which_loop_runs(tmp_path, capsys):
+    scenario = tmp_path / "s.toml"
+    scenario.write_text('name = "short"\nduration = 0.1\nmetrics_start = 0.0\n')
+    assert main(["simulate", str(scenario), "--out", str(tmp_path), "--quiet", "--backend", "python",
+                 "--verbose"]) == 0
+    assert f"short: {backend.ASKED_FOR_PYTHON}\n" in capsys.readouterr().out
+    assert main(["compare", str(scenario), "--quiet", "--backend", "python"]) == 0
+    assert "asked for" not in capsys.readouterr().out  # only with --verbose
+    assert main(["info"]) == 0
+    assert "loop: the compiled core runs every run whose components have a twin" in capsys.readouterr().out \
+        or not core.available()
