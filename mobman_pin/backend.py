@@ -15,9 +15,9 @@ from __future__ import annotations
 
 from . import core
 from .actuation import Actuators
+from .compiled import refuse
 from .controller import DecouplingController
 from .disturbances import Combined, Impact, NoDisturbance, Vibratory
-from .exceptions import ParameterError
 from .friction import Friction
 from .observer import DisturbanceObserver
 from .outputs import DecouplingOutputs
@@ -108,11 +108,6 @@ def python_reason(requested: str, policy, disturbance=None, sensors=None, actuat
     if why and requested == "compiled":
         refuse(why)
     return f"python: {why}" if why else ""
-
-
-def refuse(why: str, requested: str = "compiled"):
-    """Raise the ParameterError of a run the compiled core cannot run."""
-    raise ParameterError("backend", requested, f"the compiled core cannot run this: {why}")
 
 
 def loop_status() -> str:

@@ -3,9 +3,9 @@
 ``pip install .`` builds the extension ``mobman_pin._core`` from ``cpp/``
 (CMakeLists.txt, scikit-build-core, nanobind) where a C++ compiler is present,
 and installs the pure-Python package where the build fails. This module finds
-the extension and translates the Python objects of a run for it; the
-simulator (:func:`mobman_pin.simulator.simulate`, ``backend=``) decides which
-loop runs. The Python loop stays the readable reference: the core implements
+the extension and translates the Python objects of a run for it;
+:mod:`mobman_pin.backend` decides which loop runs and
+:mod:`mobman_pin.compiled` drives a compiled run. The Python loop stays the readable reference: the core implements
 the same algorithms in the same order, and the tests compare both on every
 shipped scenario.
 

@@ -52,7 +52,7 @@ from .observer import OBSERVER_FORMS, check_observer_gains, check_order, paper_o
 from .outputs import OUTPUT_KINDS, output_rows
 from .references import ARM_REFERENCES, REFERENCES, Circle, HoldArm
 from .sensing import Sensors
-from .simulator import check_record_every, control_substeps
+from .timing import check_record_every, control_substeps
 from .uncertainty import ModelUncertainty
 from .urdf_io import tiago_urdf
 from .validation import NAME_PATTERN, check_positive, choice, file_name, names, number, numbers, suggest, text

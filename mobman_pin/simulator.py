@@ -22,7 +22,8 @@ twin (:mod:`mobman_pin.backend`, by exact type), and here otherwise, with
 the reason in the result's ``backend_reason``; a user-written policy always
 runs here. Both backends reset the policy first (its ``reset()``), and the
 compiled one writes the controller's and observer's state back at the end,
-so a policy run twice gives the same run on either.
+so a policy run twice gives the same run on either. :mod:`mobman_pin.compiled`
+drives a compiled run into this module's recorder.
 """
 
 from __future__ import annotations
@@ -32,12 +33,13 @@ from typing import Callable
 
 import numpy as np
 
-from . import core
-from .backend import BACKENDS, COVERED, python_reason, refuse
+from . import compiled
 from .actuation import Actuators
+from .backend import BACKENDS, COVERED, python_reason
 from .budget import check_memory
 from .disturbances import Disturbance, joint_torques
-from .exceptions import ParameterError, SimulationError, SingularConfigurationError
+from .exceptions import SimulationError
+from .failures import bad_torque, diverged, first_bad
 from .friction import Friction
 from .integrators import rkmk4_step
 from .metrics import NOISE_SEGMENT, RunningMetrics, working_bytes
@@ -45,45 +47,12 @@ from .model import MobileManipulator
 from .policy import ControlStep, Policy
 from .results import SERIES, SimulationResult
 from .sensing import Sensors
+from .timing import check_record_every, control_substeps
 from .validation import check_positive, choice
-
-#: Velocity bound beyond which a run is declared to have blown up [rad/s].
-BLOW_UP_SPEED: float = 1e4
-
-#: Relative tolerance on dt_control / dt_plant being a whole number.
-PERIOD_RATIO_TOLERANCE: float = 1e-9
-
-#: Most plant steps per control period: a finer plant step is a mistake (and
-#: a run the clock could not interrupt between periods).
-MAX_SUBSTEPS: int = 10**5
 
 #: Samples a run holds at full resolution at a time (a window): the compiled
 #: core writes them, the metrics fold them, every record_every-th is kept.
 WINDOW_SAMPLES: int = 2**14
-
-
-def control_substeps(dt_control: float, dt_plant: float) -> int:
-    """Number of plant steps per control period; they must divide evenly,
-    at most :data:`MAX_SUBSTEPS` of them.
-
-    Raises:
-        ParameterError: A period that is not positive, a control period
-            that is not a whole multiple of the plant step, or more than
-            :data:`MAX_SUBSTEPS` plant steps in one.
-    """
-    for name, value in (("dt_control", dt_control), ("dt_plant", dt_plant)):
-        check_positive(name, value, "must be a positive number of seconds")
-    ratio = dt_control / dt_plant
-    n = round(ratio)
-    if n < 1 or abs(ratio - n) > PERIOD_RATIO_TOLERANCE * max(1.0, ratio):
-        raise ParameterError(
-            "dt_control", dt_control, f"must be a whole multiple of dt_plant = {dt_plant}"
-        )
-    if n > MAX_SUBSTEPS:
-        raise ParameterError("dt_plant", dt_plant, f"gives {n} plant steps per control period of "
-                             f"{dt_control:g} s; at most {MAX_SUBSTEPS} are allowed (dt_plant >= "
-                             f"{dt_control / MAX_SUBSTEPS:g} s)")
-    return n
 
 
 def simulate(
@@ -157,21 +126,20 @@ def simulate(
     _check_run_memory(plant, duration, dt_control, n_samples, record_every, sensing)
     running = RunningMetrics(metrics_start, dt_control, round(NOISE_SEGMENT / dt_control))
     reason = python_reason(backend, policy, disturbance, sensors, actuators, friction)
-    compiled = None if reason else _compiled_run(plant, policy, disturbance, sensing, actuation, friction, k,
-                                                 backend)
-    if isinstance(compiled, str):
+    start = None if reason else compiled.prepare(plant, policy, disturbance, sensing, actuation, friction, backend)
+    if isinstance(start, str):
         if backend == "compiled":
-            refuse(compiled)
-        reason, compiled = f"python: {compiled}", None
+            compiled.refuse(start)
+        reason, start = f"python: {start}", None
     rec = _Recorder(plant, n_samples, sensing is not None, record_every, running,
                     reason or COVERED)
     reset = getattr(policy, "reset", None)
     if callable(reset):
         reset()
-    if compiled is not None:
-        timing = {"dt_control": dt_control, "dt_plant": dt_plant, "substeps": substeps,
-                  "n_samples": n_samples, "blow_up_speed": BLOW_UP_SPEED}
-        return _advance_compiled(compiled(timing, rec, q, eta), policy, rec, sensing, dt_control, progress)
+    if start is not None:
+        sim = start({"dt_control": dt_control, "dt_plant": dt_plant, "substeps": substeps, "n_samples": n_samples},
+                    rec, q, eta)
+        return compiled.advance(sim, policy, rec, sensing, dt_control, progress)
     report_applied = getattr(policy, "observe_applied", None)
     held = np.zeros(k)
     state_derivative = plant.state_derivative
@@ -197,10 +165,7 @@ def simulate(
                 step = ControlStep(tau=np.asarray(step, dtype=float))
             commanded = step.tau
             if commanded.shape != (k,) or not math.isfinite(float(commanded.sum())):
-                raise SimulationError(
-                    f"the controller returned non-finite or misshaped torques {commanded} at t = {t:.4f} s",
-                    t, "tau",
-                )
+                raise bad_torque(commanded, t)
             held = commanded if actuation is None else actuation.apply(commanded)
             if report_applied is not None:
                 report_applied(held)
@@ -213,12 +178,9 @@ def simulate(
                 break
             for j in range(substeps):
                 q, eta = rkmk4_step(plant.model, dynamics, t + j * dt_plant, q, eta, dt_plant)
-            bad = _first_bad(q, eta)
+            bad = first_bad(q, eta)
             if bad:
-                raise SimulationError(
-                    f"the simulation diverged at t = {t + dt_control:.4f} s: {bad}",
-                    t + dt_control, bad.split()[0],
-                )
+                raise diverged(t + dt_control, bad)
             if progress is not None:
                 progress(t + dt_control)
     except KeyboardInterrupt:
@@ -227,17 +189,6 @@ def simulate(
         exc.result = rec.result(partial=True, message=str(exc))
         raise
     return rec.result(partial=partial, message=message)
-
-
-def check_record_every(record_every) -> int:
-    """record_every: a whole number >= 1.
-
-    Raises:
-        ParameterError: Anything else.
-    """
-    if not (isinstance(record_every, int) and not isinstance(record_every, bool) and record_every >= 1):
-        raise ParameterError("record_every", record_every, "expected a whole number >= 1 (1: every sample)")
-    return record_every
 
 
 def run_bytes(plant: MobileManipulator, n_samples: int, record_every: int, measured: bool,
@@ -272,92 +223,6 @@ def _check_run_memory(plant, duration: float, dt_control: float, n_samples: int,
                  f"record_every = {record_every})", needed,
                  "shorten the duration, or keep fewer samples with a larger record_every "
                  "(scenario key record_every, --record-every N)")
-
-
-def _compiled_run(plant, policy, disturbance, sensing, actuation, friction, k: int, backend: str):
-    """A function (timing, recorder, q0, eta0) -> the core's simulation of a
-    run whose components all have a twin (:mod:`mobman_pin.backend`), or why
-    the core cannot represent its robots (a string)."""
-    controller = policy.core_settings()
-    parts = [] if disturbance is None else disturbance.core_parts()
-    plant_model, nominal_model = core.robot(plant), core.robot(policy.robot)
-    for built in (plant_model, nominal_model):
-        if isinstance(built, str):
-            return built
-    reduction = core.reduction(plant)
-    sensors = None if sensing is None else sensing.core_settings()
-    actuators = None if actuation is None else actuation.core_settings()
-    friction_settings = None if friction is None or not friction.active else friction.core_settings(k)
-
-    def start(timing: dict, rec: "_Recorder", q0: np.ndarray, eta0: np.ndarray):
-        rec.allocate_outputs(len(controller["kp"]))
-        try:
-            return core.simulation(plant_model, nominal_model, reduction, controller, parts, sensors, actuators,
-                                   friction_settings, timing, q0, eta0)
-        except ValueError as exc:  # a registered component whose settings the core does not take
-            refuse(f"it refused the settings of {type(policy).__name__} and its components: {exc}", backend)
-
-    return start
-
-
-def _advance_compiled(sim, policy, rec: "_Recorder", sensing, dt_control: float, progress) -> SimulationResult:
-    """Run a compiled simulation slice by slice and window by window (Ctrl-C
-    and SIGTERM are handled between slices) and turn its end into the
-    Python path's result or error."""
-    status = core.statuses()
-    message, partial = "completed", False
-
-    def give_window():  # the sensors' noise of its readings, drawn in the Python loop's order
-        readings = rec.window_end - rec.first - (rec.first == 0)
-        noise = None if sensing is None else sensing.draw_noise(readings)
-        sim.set_window(rec.buffers(), rec.first, rec.window_end - rec.first, noise)
-
-    give_window()
-    try:
-        while True:
-            state = sim.advance(core.SLICE_SECONDS)
-            rec.n = sim.samples
-            if state != status["RUNNING"]:
-                break
-            if rec.n == rec.window_end:
-                rec.next_window()
-                give_window()
-            if progress is not None:
-                progress(sim.samples * dt_control)
-    except KeyboardInterrupt:
-        rec.n = sim.samples
-        message, partial = f"interrupted at t = {sim.samples * dt_control:.4f} s", True
-        state = status["RUNNING"]
-    core.write_back(sim, policy)
-    if state == status["SINGULAR"]:
-        theta = policy.robot.joint_positions(np.asarray(sim.failed_q))[2:]
-        raise SingularConfigurationError("Phi_r", float(sim.condition), f"arm angles {np.round(theta, 6)}")
-    if state in (status["DIVERGED"], status["BAD_TORQUE"]):
-        t = sim.failed_at
-        if state == status["DIVERGED"]:
-            bad = _first_bad(np.asarray(sim.q), np.asarray(sim.eta))
-            error = SimulationError(f"the simulation diverged at t = {t:.4f} s: {bad}", t, bad.split()[0])
-        else:
-            error = SimulationError(
-                f"the controller returned non-finite or misshaped torques {np.asarray(sim.bad_tau)} at t = {t:.4f} s",
-                t, "tau")
-        error.result = rec.result(partial=True, message=str(error), backend="compiled")
-        raise error
-    if progress is not None and not partial:
-        progress((sim.samples - 1) * dt_control)
-    return rec.result(partial=partial, message=message, backend="compiled")
-
-
-def _first_bad(q: np.ndarray, eta: np.ndarray) -> str:
-    """Why the state is unusable, or "" (one cheap test on the common path)."""
-    speed2 = float(eta @ eta)
-    if math.isfinite(speed2 + float(q.sum())) and speed2 <= BLOW_UP_SPEED**2:
-        return ""
-    if not np.all(np.isfinite(q)):
-        return "q is not finite"
-    if not np.all(np.isfinite(eta)):
-        return "eta is not finite"
-    return f"eta exceeds {BLOW_UP_SPEED:g} rad/s (max |eta| = {np.max(np.abs(eta)):.3g})"
 
 
 class _Recorder:

@@ -1,0 +1,96 @@
+"""The compiled driver: a run of the simulator on the compiled core.
+
+:func:`prepare` hands the core (:mod:`mobman_pin.core`) the settings of a
+run whose every component has a C++ twin (:mod:`mobman_pin.backend`
+decides that); :func:`advance` runs it slice by slice of wall time into the
+simulator's recorder, so Python keeps control of time (progress, Ctrl-C,
+SIGTERM between slices), and fails with the Python loop's own words
+(:mod:`mobman_pin.failures`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import core
+from .exceptions import ParameterError, SingularConfigurationError
+from .failures import BLOW_UP_SPEED, bad_torque, diverged, first_bad
+from .results import SimulationResult
+
+
+def refuse(why: str, requested: str = "compiled"):
+    """Raise the ParameterError of a run the compiled core cannot run (``why``, one line)."""
+    raise ParameterError("backend", requested, f"the compiled core cannot run this: {why}")
+
+
+def prepare(plant, policy, disturbance, sensing, actuation, friction, backend: str):
+    """A function (timing, recorder, q0, eta0) -> the core's simulation of a
+    run whose components all have a twin (:mod:`mobman_pin.backend`), or why
+    the core cannot represent its robots (a string). ``timing`` holds
+    dt_control and dt_plant [s], the plant steps per period and the samples."""
+    controller = policy.core_settings()
+    parts = [] if disturbance is None else disturbance.core_parts()
+    plant_model, nominal_model = core.robot(plant), core.robot(policy.robot)
+    for built in (plant_model, nominal_model):
+        if isinstance(built, str):
+            return built
+    reduction = core.reduction(plant)
+    sensors = None if sensing is None else sensing.core_settings()
+    actuators = None if actuation is None else actuation.core_settings()
+    friction_settings = None if friction is None or not friction.active else friction.core_settings(plant.k)
+
+    def start(timing: dict, rec, q0: np.ndarray, eta0: np.ndarray):
+        rec.allocate_outputs(len(controller["kp"]))
+        try:
+            return core.simulation(plant_model, nominal_model, reduction, controller, parts, sensors, actuators,
+                                   friction_settings, {**timing, "blow_up_speed": BLOW_UP_SPEED}, q0, eta0)
+        except ValueError as exc:  # a registered component whose settings the core does not take
+            refuse(f"it refused the settings of {type(policy).__name__} and its components: {exc}", backend)
+
+    return start
+
+
+def advance(sim, policy, rec, sensing, dt_control: float, progress) -> SimulationResult:
+    """Run a compiled simulation slice by slice and window by window into
+    the simulator's recorder ``rec`` (Ctrl-C and SIGTERM are handled between
+    slices), leave the controller in the state the run ended in, and turn
+    its end into the Python loop's result or error."""
+    status = core.statuses()
+    message, partial = "completed", False
+
+    def give_window():  # the sensors' noise of its readings, drawn in the Python loop's order
+        readings = rec.window_end - rec.first - (rec.first == 0)
+        noise = None if sensing is None else sensing.draw_noise(readings)
+        sim.set_window(rec.buffers(), rec.first, rec.window_end - rec.first, noise)
+
+    give_window()
+    try:
+        while True:
+            state = sim.advance(core.SLICE_SECONDS)
+            rec.n = sim.samples
+            if state != status["RUNNING"]:
+                break
+            if rec.n == rec.window_end:
+                rec.next_window()
+                give_window()
+            if progress is not None:
+                progress(sim.samples * dt_control)
+    except KeyboardInterrupt:
+        rec.n = sim.samples
+        message, partial = f"interrupted at t = {sim.samples * dt_control:.4f} s", True
+        state = status["RUNNING"]
+    core.write_back(sim, policy)
+    if state == status["SINGULAR"]:
+        theta = policy.robot.joint_positions(np.asarray(sim.failed_q))[2:]
+        raise SingularConfigurationError("Phi_r", float(sim.condition), f"arm angles {np.round(theta, 6)}")
+    if state in (status["DIVERGED"], status["BAD_TORQUE"]):
+        t = sim.failed_at
+        if state == status["DIVERGED"]:
+            error = diverged(t, first_bad(np.asarray(sim.q), np.asarray(sim.eta)))
+        else:
+            error = bad_torque(np.asarray(sim.bad_tau), t)
+        error.result = rec.result(partial=True, message=str(error), backend="compiled")
+        raise error
+    if progress is not None and not partial:
+        progress((sim.samples - 1) * dt_control)
+    return rec.result(partial=partial, message=message, backend="compiled")
