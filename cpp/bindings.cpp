@@ -1,13 +1,16 @@
 // Python bindings of the compiled core (nanobind): mobman_pin._core.
 //
-// Python builds everything (mobman_pin/core.py) and passes plain numbers and
-// arrays: the robot's joints, each component's settings as a dict, and,
-// window by window, the arrays the run is recorded into and the sensors'
-// noise. advance() runs for a slice of wall time (or until the window is
-// full) and returns, so Ctrl-C and SIGTERM are handled by Python between slices.
+// Python builds everything (mobman_pin/core.py) and fills the bound settings
+// structs below field by field (typed: a wrong type is refused by the
+// binding, a missing or unknown field by core.py); window by window, it
+// hands over the arrays the run is recorded into, in the order of kSeries,
+// and the sensors' noise. advance() runs for a slice of wall time (or until
+// the window is full) and returns, so Ctrl-C and SIGTERM are handled by
+// Python between slices.
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
+#include <nanobind/stl/optional.h>
 #include <nanobind/stl/pair.h>
 #include <nanobind/stl/shared_ptr.h>
 #include <nanobind/stl/unique_ptr.h>
@@ -27,146 +30,47 @@ using namespace mobman;
 
 namespace {
 
-template<typename T> T get(const nb::dict &d, const char *key) {
-  if (!d.contains(key)) throw std::invalid_argument(std::string("core settings lack '") + key + "'");
-  try {
-    return nb::cast<T>(d[key]);
-  } catch (const std::exception &) {
-    throw std::invalid_argument(std::string("core setting '") + key + "' has the wrong type");
-  }
+using Flags = Eigen::Array<bool, Eigen::Dynamic, 1>;
+
+/// A flag array read and written as integers (0: false).
+template<typename T> void def_flags(nb::class_<T> &cls, const char *name, Flags T::*member) {
+  cls.def_prop_rw(
+    name, [member](const T &self) -> Eigen::VectorXi { return (self.*member).template cast<int>(); },
+    [member](T &self, const Eigen::VectorXi &value) { self.*member = value.array() != 0; });
 }
 
-nb::dict table(const nb::dict &d, const char *key) { return get<nb::dict>(d, key); }
-
-Eigen::Array<bool, Eigen::Dynamic, 1> flags(const nb::dict &d, const char *key) {
-  return get<Eigen::VectorXi>(d, key).array() != 0;
+/// A two-number array (x, y) [m] or [m/s].
+template<typename T> void def_pair(nb::class_<T> &cls, const char *name, double (T::*member)[2]) {
+  cls.def_prop_rw(
+    name, [member](const T &self) { return Eigen::Vector2d((self.*member)[0], (self.*member)[1]); },
+    [member](T &self, const Eigen::Vector2d &value) { (self.*member)[0] = value[0], (self.*member)[1] = value[1]; });
 }
 
-Reduction make_reduction(const nb::dict &d) {
-  Reduction r;
-  r.S = get<Mat>(d, "S");
-  r.q_index = get<Eigen::VectorXi>(d, "q_index");
-  r.continuous = flags(d, "continuous");
-  r.q_neutral = get<Vec>(d, "q_neutral");
-  return r;
-}
-
-PlanarReference make_reference(const nb::dict &d) {
-  PlanarReference r;
-  const auto kind = get<std::string>(d, "kind");
-  if (kind == "circle") {
-    r.kind = PlanarReference::kCircle;
-    r.radius = get<double>(d, "radius"), r.rate = get<double>(d, "rate"), r.phase = get<double>(d, "phase");
-  } else if (kind == "figure_eight") {
-    r.kind = PlanarReference::kFigureEight;
-    r.size = get<double>(d, "size"), r.rate = get<double>(d, "rate");
-  } else if (kind == "line") {
-    r.kind = PlanarReference::kLine;
-    const Vec start = get<Vec>(d, "start"), velocity = get<Vec>(d, "velocity");
-    for (int i = 0; i < 2; ++i) r.start[i] = start[i], r.velocity[i] = velocity[i];
-    return r;
-  } else {
-    throw std::invalid_argument("the compiled core has no reference " + kind);
-  }
-  const Vec center = get<Vec>(d, "center");
-  r.center[0] = center[0], r.center[1] = center[1];
-  return r;
-}
-
-ArmReference make_arm_reference(const nb::dict &d) {
-  ArmReference r;
-  r.hold = get<bool>(d, "hold");
-  if (!r.hold) {
-    r.radius = get<double>(d, "radius"), r.rate = get<double>(d, "rate"), r.phase = get<double>(d, "phase");
-    r.first = get<int>(d, "first"), r.second = get<int>(d, "second");
-  }
-  return r;
-}
-
-Disturbance make_disturbance(const nb::list &parts) {
-  Disturbance out;
-  for (nb::handle h : parts) {
-    const nb::dict d = nb::cast<nb::dict>(h);
-    DisturbancePart part;
-    const auto kind = get<std::string>(d, "kind");
-    if (kind == "sines") {
-      part.kind = DisturbancePart::kSines;
-      part.amplitudes = get<std::vector<double>>(d, "amplitudes");
-      part.frequencies = get<std::vector<double>>(d, "frequencies");
-      part.phases = get<std::vector<double>>(d, "phases");
-    } else if (kind == "pulses") {
-      part.kind = DisturbancePart::kPulses;
-      part.instants = get<std::vector<double>>(d, "instants");
-      part.amplitude = get<double>(d, "amplitude");
-      part.duration = get<double>(d, "duration");
-      part.half_sine = get<bool>(d, "half_sine");
-    } else {
-      throw std::invalid_argument("the compiled core has no disturbance " + kind);
-    }
-    out.parts.push_back(part);
-  }
-  return out;
-}
-
-void setup_controller(Controller &c, const Robot &nominal, const nb::dict &d, const Reduction &reduction) {
+void setup_controller(Controller &c, const Robot &nominal, const ControllerSettings &d, const Reduction &reduction) {
   c.robot = &nominal;
   c.reduction = reduction;
-  const nb::dict o = table(d, "outputs");
-  c.outputs.pose = get<bool>(o, "pose");
-  c.outputs.p2 = get<int>(o, "p2");
-  c.outputs.position_rows = get<int>(o, "position_rows");
-  c.outputs.o_star = get<Vec>(o, "o_star");
-  c.outputs.o_star_z = get<double>(o, "o_star_z");
-  c.outputs.rotation_star_t = get<Mat3>(o, "rotation_star_t");
-  c.outputs.point_jacobian_body = get<Eigen::Matrix2d>(o, "point_jacobian_body");
-  c.outputs.max_condition = get<double>(o, "max_condition");
-  c.outputs.arm_columns = get<Eigen::VectorXi>(o, "arm_columns");
-  c.reference = make_reference(table(d, "reference"));
-  c.arm_reference = make_arm_reference(table(d, "arm_reference"));
-  c.kp = get<Vec>(d, "kp"), c.kd = get<Vec>(d, "kd");
-  const nb::dict r = table(d, "redundancy");
-  c.redundancy.posture_kp = get<double>(r, "posture_kp");
-  c.redundancy.posture_kd = get<double>(r, "posture_kd");
-  c.redundancy.limit_gain = get<double>(r, "limit_gain");
-  c.redundancy.damping = get<double>(r, "damping");
-  c.redundancy.singular_condition = get<double>(r, "singular_condition");
-  c.redundancy.posture = get<Vec>(r, "posture");
-  c.redundancy.limit_low = get<Vec>(r, "limit_low");
-  c.redundancy.limit_high = get<Vec>(r, "limit_high");
-  c.observe_applied = get<bool>(d, "observe_applied");
-  if (!d["observer"].is_none()) {
-    const nb::dict b = table(d, "observer");
-    auto observer = std::make_unique<Observer>();
-    observer->momentum = get<bool>(b, "momentum");
-    observer->order = get<int>(b, "order");
-    observer->blend = get<Vec>(b, "blend");
-    observer->inv_dt = get<double>(b, "inv_dt");
+  c.outputs = d.outputs;
+  c.reference = d.reference;
+  c.arm_reference = d.arm_reference;
+  c.kp = d.kp, c.kd = d.kd;
+  c.redundancy = d.redundancy;
+  c.observe_applied = d.observe_applied;
+  if (d.observer) {
+    auto observer = std::make_unique<Observer>(*d.observer);
     const Vec zero = Vec::Zero(reduction.k());
     observer->estimate = observer->first_stage = zero;
+    observer->has_previous = false;
     c.observer = std::move(observer);
   }
 }
 
-std::unique_ptr<Sensors> make_sensors(const nb::dict &d, int k) {
-  auto s = std::make_unique<Sensors>();
-  s->quantized = flags(d, "quantized");
-  s->continuous = flags(d, "continuous");
-  s->step = get<Vec>(d, "step"), s->divisor = get<Vec>(d, "divisor");
-  s->position_noise = get<Vec>(d, "position_noise"), s->velocity_noise = get<Vec>(d, "velocity_noise");
+std::unique_ptr<Sensors> make_sensors(const Sensors &settings, int k) {
+  auto s = std::make_unique<Sensors>(settings);
   s->any_position_noise = s->position_noise.any();
   s->any_velocity_noise = s->velocity_noise.any();
-  s->external = get<bool>(d, "external");
-  s->pose_noise = get<Vec3>(d, "pose_noise");
-  s->filter_blend = get<double>(d, "filter_blend");
-  s->dt = get<double>(d, "dt");
-  s->twist = get<Mat>(d, "twist");
-  s->wrapped = get<Vec>(d, "wrapped"), s->angles_true = get<Vec>(d, "angles_true");
-  s->angles = get<Vec>(d, "angles"), s->rates = get<Vec>(d, "rates");
-  s->pose = get<Vec3>(d, "pose");
-  const nb::list line_q = get<nb::list>(d, "line_q"), line_eta = get<nb::list>(d, "line_eta");
-  for (nb::handle h : line_q) s->line_q.push_back(nb::cast<Vec>(h));
-  for (nb::handle h : line_eta) s->line_eta.push_back(nb::cast<Vec>(h));
-  if (s->line_q.empty() || s->line_q.size() != s->line_eta.size() || s->step.size() != k)
+  s->line_head = 0, s->reading = 0;
+  if (s->line_q.empty() || s->line_q.size() != s->line_eta.size() || s->step.size() != k ||
+      s->quantized.size() != k || s->continuous.size() != k)
     throw std::invalid_argument("inconsistent sensor settings");
   return s;
 }
@@ -177,45 +81,31 @@ using Array = nb::ndarray<double, nb::c_contig, nb::device::cpu>;
 struct PySimulation {
   std::shared_ptr<Robot> plant_robot, nominal_robot;
   Simulation sim;
-  std::vector<nb::object> keep;
+  std::vector<Array> keep;  // the window's arrays, kept alive while the core writes into them
 };
 
 std::unique_ptr<PySimulation> make_simulation(std::shared_ptr<Robot> plant, std::shared_ptr<Robot> nominal,
-                                              const nb::dict &reduction, const nb::dict &controller,
-                                              const nb::list &disturbance, nb::object sensors,
-                                              nb::object actuators, nb::object friction, const nb::dict &timing,
-                                              const Vec &q0, const Vec &eta0) {
+                                              Reduction r, const ControllerSettings &controller,
+                                              const std::vector<DisturbancePart> &disturbance, const Sensors *sensors,
+                                              const Actuators *actuators, const Friction *friction,
+                                              const Timing &timing, const Vec &q0, const Vec &eta0) {
   auto py = std::make_unique<PySimulation>();
   py->plant_robot = plant, py->nominal_robot = nominal;
   Simulation &s = py->sim;
-  const Reduction r = make_reduction(reduction);
   if (r.S.rows() != plant->nv() || r.S.rows() != nominal->nv() || q0.size() != plant->nq() ||
-      eta0.size() != r.k())
+      eta0.size() != r.k() || r.q_index.size() != r.k() || r.continuous.size() != r.k())
     throw std::invalid_argument("the state and the reduction do not fit the models");
   s.plant.robot = plant.get();
   s.plant.reduction = r;
   setup_controller(s.controller, *nominal, controller, r);
-  s.disturbance = make_disturbance(disturbance);
-  if (!sensors.is_none()) s.sensors = make_sensors(nb::cast<nb::dict>(sensors), r.k());
-  if (!actuators.is_none()) {
-    const nb::dict a = nb::cast<nb::dict>(actuators);
-    s.actuators = std::make_unique<Actuators>();
-    s.actuators->limits = get<Vec>(a, "limits");
-    s.actuators->blend = get<double>(a, "blend");
+  s.disturbance.parts = disturbance;
+  if (sensors) s.sensors = make_sensors(*sensors, r.k());
+  if (actuators) {
+    s.actuators = std::make_unique<Actuators>(*actuators);
     s.actuators->lagged = Vec::Zero(r.k());
   }
-  if (!friction.is_none()) {
-    const nb::dict f = nb::cast<nb::dict>(friction);
-    s.friction = std::make_unique<Friction>();
-    s.friction->viscous = get<Vec>(f, "viscous");
-    s.friction->coulomb = get<Vec>(f, "coulomb");
-    s.friction->smoothing_speed = get<double>(f, "smoothing_speed");
-  }
-  s.dt_control = get<double>(timing, "dt_control");
-  s.dt_plant = get<double>(timing, "dt_plant");
-  s.substeps = get<int>(timing, "substeps");
-  s.n_samples = get<long>(timing, "n_samples");
-  s.blow_up_speed = get<double>(timing, "blow_up_speed");
+  if (friction) s.friction = std::make_unique<Friction>(*friction);
+  s.timing = timing;
   s.start(q0, eta0);
   return py;
 }
@@ -223,25 +113,31 @@ std::unique_ptr<PySimulation> make_simulation(std::shared_ptr<Robot> plant, std:
 /// The next window of samples [first, first + rows): the arrays it is
 /// recorded into (at least `rows` rows each) and, with sensors, the noise of
 /// its readings (one row per sample after the first of the run).
-void set_window(PySimulation &py, const nb::dict &buffers, long first, long rows, nb::object noise) {
+void set_window(PySimulation &py, const std::vector<Array> &buffers, long first, long rows, nb::object noise) {
   Simulation &s = py.sim;
-  if (first != s.samples || rows < 1 || first + rows > s.n_samples)
+  if (first != s.samples || rows < 1 || first + rows > s.timing.n_samples)
     throw std::invalid_argument("the window does not start at the next sample or runs past the end");
-  std::vector<nb::object> keep;
-  auto buffer = [&](const char *key) -> double * {
-    nb::object obj = buffers[key];
-    const Array array = nb::cast<Array>(obj);
-    if (array.ndim() < 1 || static_cast<long>(array.shape(0)) < rows)
-      throw std::invalid_argument(std::string("the window's array '") + key + "' has fewer rows than the window");
-    keep.push_back(obj);
-    return array.data();
-  };
+  constexpr std::size_t n_series = sizeof(kSeries) / sizeof(kSeries[0]);
+  if (buffers.size() != n_series) throw std::invalid_argument("set_window takes one array per series of SERIES");
+  const long nq = s.plant.robot->nq(), k = s.plant.reduction.k();
+  const long p = s.controller.outputs.p(), measured = s.sensors ? 1 : 0;
+  // floats per row of each series, in kSeries order (-1: t, one-dimensional)
+  const long widths[n_series] = {-1, nq, k, k, k, k, p, p, 3, 3, k, k, measured * nq, measured * k};
+  double *data[n_series];
+  for (std::size_t i = 0; i < n_series; ++i) {
+    const Array &array = buffers[i];
+    const bool fits = widths[i] < 0 ? array.ndim() == 1
+                                     : array.ndim() == 2 && static_cast<long>(array.shape(1)) == widths[i];
+    if (!fits || static_cast<long>(array.shape(0)) < rows)
+      throw std::invalid_argument(std::string("the window's array '") + kSeries[i] +
+                                  "' does not have the series' width or the window's rows");
+    data[i] = array.data();
+  }
   Recording rec;
-  rec.t = buffer("t"), rec.q = buffer("q"), rec.eta = buffer("eta"), rec.tau = buffer("tau");
-  rec.tau_commanded = buffer("tau_commanded"), rec.friction = buffer("friction");
-  rec.q_measured = buffer("q_measured"), rec.eta_measured = buffer("eta_measured"), rec.d = buffer("d");
-  rec.d_hat = buffer("d_hat"), rec.ee = buffer("ee"), rec.ee_des = buffer("ee_des");
-  rec.y = buffer("y"), rec.y_des = buffer("y_des");
+  double **fields[n_series] = {&rec.t, &rec.q, &rec.eta, &rec.tau, &rec.d, &rec.d_hat, &rec.y, &rec.y_des,
+                               &rec.ee, &rec.ee_des, &rec.tau_commanded, &rec.friction, &rec.q_measured,
+                               &rec.eta_measured};
+  for (std::size_t i = 0; i < n_series; ++i) *fields[i] = data[i];
   rec.first = first, rec.rows = rows;
   if (s.sensors) {
     using Table = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
@@ -253,20 +149,7 @@ void set_window(PySimulation &py, const nb::dict &buffers, long first, long rows
     s.sensors->reading = 0;
   }
   s.recording = rec;
-  py.keep = std::move(keep);
-}
-
-JointSpec make_joint(nb::handle h) {
-  const nb::dict d = nb::cast<nb::dict>(h);
-  JointSpec j;
-  j.type = get<std::string>(d, "type");
-  j.parent = get<int>(d, "parent");
-  j.placement = get<Eigen::Matrix4d>(d, "placement");
-  j.axis = get<Vec3>(d, "axis");
-  j.mass = get<double>(d, "mass");
-  j.lever = get<Vec3>(d, "lever");
-  j.inertia = get<Mat3>(d, "inertia");
-  return j;
+  py.keep = buffers;
 }
 
 /// Mean wall time [us] of each call of the Robot interface over `repeats` calls.
@@ -299,14 +182,18 @@ nb::dict time_calls(const Robot &r, const Vec &q, const Vec &v, int repeats) {
 
 NB_MODULE(_core, m) {
   m.doc() = "mobman_pin's compiled closed loop (see mobman_pin/core.py)";
+  nb::class_<JointSpec>(m, "JointSpec")
+    .def(nb::init<>())
+    .def_rw("type", &JointSpec::type)
+    .def_rw("parent", &JointSpec::parent)
+    .def_rw("placement", &JointSpec::placement)
+    .def_rw("axis", &JointSpec::axis)
+    .def_rw("mass", &JointSpec::mass)
+    .def_rw("lever", &JointSpec::lever)
+    .def_rw("inertia", &JointSpec::inertia);
+
   nb::class_<Robot>(m, "Robot")
-    .def("__init__",
-         [](Robot *self, const nb::list &joints, int ee_parent, const Eigen::Matrix4d &ee_placement,
-            const Vec3 &gravity, const Vec &armature) {
-           std::vector<JointSpec> specs;
-           for (nb::handle h : joints) specs.push_back(make_joint(h));
-           new (self) Robot(specs, ee_parent, ee_placement, gravity, armature);
-         },
+    .def(nb::init<const std::vector<JointSpec> &, int, const Eigen::Matrix4d &, const Vec3 &, const Vec &>(),
          "joints"_a, "end_effector_parent"_a, "end_effector_placement"_a, "gravity"_a, "armature"_a)
     .def_prop_ro("nq", &Robot::nq)
     .def_prop_ro("nv", &Robot::nv)
@@ -335,10 +222,138 @@ NB_MODULE(_core, m) {
     .def("time_calls", &time_calls, "q"_a, "v"_a, "repeats"_a,
          "Median-free mean time [us] of each Pinocchio call the loop makes, timed in C++ (benchmarks/core.py).");
 
+  auto reduction = nb::class_<Reduction>(m, "Reduction")
+    .def(nb::init<>())
+    .def_rw("S", &Reduction::S)
+    .def_rw("q_index", &Reduction::q_index)
+    .def_rw("q_neutral", &Reduction::q_neutral);
+  def_flags(reduction, "continuous", &Reduction::continuous);
+
+  nb::enum_<PlanarReference::Kind>(m, "ReferenceKind")
+    .value("circle", PlanarReference::kCircle)
+    .value("figure_eight", PlanarReference::kFigureEight)
+    .value("line", PlanarReference::kLine);
+  auto reference = nb::class_<PlanarReference>(m, "PlanarReference")
+    .def(nb::init<>())
+    .def_rw("kind", &PlanarReference::kind)
+    .def_rw("radius", &PlanarReference::radius)
+    .def_rw("rate", &PlanarReference::rate)
+    .def_rw("phase", &PlanarReference::phase)
+    .def_rw("size", &PlanarReference::size);
+  def_pair(reference, "center", &PlanarReference::center);
+  def_pair(reference, "start", &PlanarReference::start);
+  def_pair(reference, "velocity", &PlanarReference::velocity);
+
+  nb::class_<ArmReference>(m, "ArmReference")
+    .def(nb::init<>())
+    .def_rw("hold", &ArmReference::hold)
+    .def_rw("radius", &ArmReference::radius)
+    .def_rw("rate", &ArmReference::rate)
+    .def_rw("phase", &ArmReference::phase)
+    .def_rw("first", &ArmReference::first)
+    .def_rw("second", &ArmReference::second);
+
+  nb::enum_<DisturbancePart::Kind>(m, "DisturbanceKind")
+    .value("sines", DisturbancePart::kSines)
+    .value("pulses", DisturbancePart::kPulses);
+  nb::class_<DisturbancePart>(m, "DisturbancePart")
+    .def(nb::init<>())
+    .def_rw("kind", &DisturbancePart::kind)
+    .def_rw("amplitudes", &DisturbancePart::amplitudes)
+    .def_rw("frequencies", &DisturbancePart::frequencies)
+    .def_rw("phases", &DisturbancePart::phases)
+    .def_rw("instants", &DisturbancePart::instants)
+    .def_rw("amplitude", &DisturbancePart::amplitude)
+    .def_rw("duration", &DisturbancePart::duration)
+    .def_rw("half_sine", &DisturbancePart::half_sine);
+
+  nb::class_<Outputs>(m, "Outputs")
+    .def(nb::init<>())
+    .def_rw("pose", &Outputs::pose)
+    .def_rw("p2", &Outputs::p2)
+    .def_rw("position_rows", &Outputs::position_rows)
+    .def_rw("o_star", &Outputs::o_star)
+    .def_rw("o_star_z", &Outputs::o_star_z)
+    .def_rw("rotation_star_t", &Outputs::rotation_star_t)
+    .def_rw("point_jacobian_body", &Outputs::point_jacobian_body)
+    .def_rw("max_condition", &Outputs::max_condition)
+    .def_rw("arm_columns", &Outputs::arm_columns);
+
+  nb::class_<Redundancy>(m, "Redundancy")
+    .def(nb::init<>())
+    .def_rw("posture_kp", &Redundancy::posture_kp)
+    .def_rw("posture_kd", &Redundancy::posture_kd)
+    .def_rw("limit_gain", &Redundancy::limit_gain)
+    .def_rw("damping", &Redundancy::damping)
+    .def_rw("singular_condition", &Redundancy::singular_condition)
+    .def_rw("posture", &Redundancy::posture)
+    .def_rw("limit_low", &Redundancy::limit_low)
+    .def_rw("limit_high", &Redundancy::limit_high);
+
+  nb::class_<Observer>(m, "Observer")
+    .def(nb::init<>())
+    .def_rw("momentum", &Observer::momentum)
+    .def_rw("order", &Observer::order)
+    .def_rw("blend", &Observer::blend)
+    .def_rw("inv_dt", &Observer::inv_dt);
+
+  nb::class_<ControllerSettings>(m, "ControllerSettings")
+    .def(nb::init<>())
+    .def_rw("outputs", &ControllerSettings::outputs)
+    .def_rw("reference", &ControllerSettings::reference)
+    .def_rw("arm_reference", &ControllerSettings::arm_reference)
+    .def_rw("kp", &ControllerSettings::kp)
+    .def_rw("kd", &ControllerSettings::kd)
+    .def_rw("redundancy", &ControllerSettings::redundancy)
+    .def_rw("observe_applied", &ControllerSettings::observe_applied)
+    .def_rw("observer", &ControllerSettings::observer);
+
+  auto sensors = nb::class_<Sensors>(m, "Sensors")
+    .def(nb::init<>())
+    .def_rw("step", &Sensors::step)
+    .def_rw("divisor", &Sensors::divisor)
+    .def_rw("position_noise", &Sensors::position_noise)
+    .def_rw("velocity_noise", &Sensors::velocity_noise)
+    .def_rw("external", &Sensors::external)
+    .def_rw("pose_noise", &Sensors::pose_noise)
+    .def_rw("filter_blend", &Sensors::filter_blend)
+    .def_rw("dt", &Sensors::dt)
+    .def_rw("small_rotation", &Sensors::small_rotation)
+    .def_rw("twist", &Sensors::twist)
+    .def_rw("wrapped", &Sensors::wrapped)
+    .def_rw("angles_true", &Sensors::angles_true)
+    .def_rw("angles", &Sensors::angles)
+    .def_rw("rates", &Sensors::rates)
+    .def_rw("pose", &Sensors::pose)
+    .def_rw("line_q", &Sensors::line_q)
+    .def_rw("line_eta", &Sensors::line_eta);
+  def_flags(sensors, "quantized", &Sensors::quantized);
+  def_flags(sensors, "continuous", &Sensors::continuous);
+
+  nb::class_<Actuators>(m, "Actuators")
+    .def(nb::init<>())
+    .def_rw("limits", &Actuators::limits)
+    .def_rw("blend", &Actuators::blend);
+
+  nb::class_<Friction>(m, "Friction")
+    .def(nb::init<>())
+    .def_rw("viscous", &Friction::viscous)
+    .def_rw("coulomb", &Friction::coulomb)
+    .def_rw("smoothing_speed", &Friction::smoothing_speed);
+
+  nb::class_<Timing>(m, "Timing")
+    .def(nb::init<>())
+    .def_rw("dt_control", &Timing::dt_control)
+    .def_rw("dt_plant", &Timing::dt_plant)
+    .def_rw("substeps", &Timing::substeps)
+    .def_rw("n_samples", &Timing::n_samples)
+    .def_rw("blow_up_speed", &Timing::blow_up_speed)
+    .def_rw("series_switch", &Timing::series_switch);
+
   nb::class_<PySimulation>(m, "Simulation")
     .def(nb::new_(&make_simulation), "plant"_a, "nominal"_a, "reduction"_a, "controller"_a, "disturbance"_a,
          "sensors"_a.none(), "actuators"_a.none(), "friction"_a.none(), "timing"_a, "q0"_a, "eta0"_a)
-    .def("set_window", &set_window, "buffers"_a, "first"_a, "rows"_a, "noise"_a.none(),
+    .def("set_window", &set_window, "buffers"_a.noconvert(), "first"_a, "rows"_a, "noise"_a.none(),
          "Record the samples [first, first + rows) into buffers (advance returns when they are done).")
     .def("advance", [](PySimulation &p, double budget) { return static_cast<int>(p.sim.advance(budget)); },
          "budget"_a)
@@ -361,6 +376,9 @@ NB_MODULE(_core, m) {
                  },
                  "(estimate, first stage, the last sample's term, whether there is one): the observer's state.");
 
+  nb::list series;
+  for (const char *name : kSeries) series.append(name);
+  m.attr("SERIES") = nb::tuple(series);
   m.attr("SOURCE_DIGEST") = MOBMAN_SOURCE_DIGEST;
   m.attr("RUNNING") = static_cast<int>(Simulation::kRunning);
   m.attr("COMPLETED") = static_cast<int>(Simulation::kCompleted);

@@ -4,6 +4,7 @@
 
 #include <Eigen/Cholesky>
 #include <memory>
+#include <optional>
 #include <utility>
 #include <vector>
 
@@ -46,14 +47,14 @@ struct OutputState {
 
 /// The outputs of eq. 12 (mobman_pin/outputs.py, DecouplingOutputs).
 struct Outputs {
-  bool pose = false;             // the "pose" kind (orientation rows)
-  int p2 = 2;                    // rows of y2
-  int position_rows = 2;         // of them, position rows
+  bool pose;                     // the "pose" kind (orientation rows)
+  int p2;                        // rows of y2
+  int position_rows;             // of them, position rows
   Vec o_star;                    // (position_rows,) [m]
-  double o_star_z = 0.0;         // [m]
+  double o_star_z;               // [m]
   Mat3 rotation_star_t;          // R*^T
   Eigen::Matrix2d point_jacobian_body;
-  double max_condition = 1e6;
+  double max_condition;
   Eigen::VectorXi arm_columns;   // velocity indices of the arm joints
 
   int p() const { return 2 + p2; }
@@ -70,10 +71,10 @@ struct Outputs {
 
 /// The sampled disturbance observer (mobman_pin/observer.py).
 struct Observer {
-  bool momentum = true;   // else the literal form (eq. 20)
-  int order = 1;
+  bool momentum;          // else the literal form (eq. 20)
+  int order;
   Vec blend;              // 1 - exp(-l_i T)
-  double inv_dt = 1e3;
+  double inv_dt;          // [1/s]
   Vec estimate, first_stage, previous_momentum_term, previous_eta;
   bool has_previous = false;
   Vec half_beta, scaled_p, etadot, lumped;  // scratch
@@ -86,8 +87,8 @@ struct Observer {
 
 /// The redundant arm's posture and limits (mobman_pin/controller.py, Redundancy).
 struct Redundancy {
-  double posture_kp = 25.0, posture_kd = 10.0, limit_gain = 100.0, damping = 0.05;
-  double singular_condition = 1e3;
+  double posture_kp, posture_kd, limit_gain, damping;  // [1/s^2], [1/s], [1/s^2], [-]
+  double singular_condition;
   Vec posture, limit_low, limit_high;  // (n_arm,)
 };
 
@@ -96,6 +97,17 @@ struct ControlStep {
   Vec tau, y, y_des, d_hat;
   Vec3 ee_des;
   double condition = 0.0;  // > 0: Phi_r was singular, nothing else is set
+};
+
+/// Everything Python sets of a controller (mobman_pin/controller.py, core_settings).
+struct ControllerSettings {
+  Outputs outputs;
+  PlanarReference reference;
+  ArmReference arm_reference;
+  Vec kp, kd;
+  Redundancy redundancy;
+  bool observe_applied;
+  std::optional<Observer> observer;  // none: PD
 };
 
 /// The decoupling controller (eqs. 16-18), PD or PD-DOB.
@@ -108,7 +120,7 @@ struct Controller {
   Vec kp, kd;
   Redundancy redundancy;
   std::unique_ptr<Observer> observer;  // null: PD
-  bool observe_applied = true;         // the observer uses the applied torque
+  bool observe_applied;               // the observer uses the applied torque
   long damped_samples = 0;
   RobotDataPtr data, output_data;
   Vec tau_previous;

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "robot.hpp"
+#include "signals.hpp"
 
 namespace mobman {
 
@@ -18,9 +19,11 @@ struct Sensors {
   Eigen::Array<bool, Eigen::Dynamic, 1> quantized, continuous;
   Vec step, divisor;                 // quantization step [rad]; the divisor (the step, or 1)
   Vec position_noise, velocity_noise;
-  bool any_position_noise = false, any_velocity_noise = false, external = false;
-  Vec3 pose_noise = Vec3::Zero();
-  double filter_blend = 1.0, dt = 1e-3;
+  bool any_position_noise = false, any_velocity_noise = false;  // derived here from the noise levels
+  bool external;
+  Vec3 pose_noise;
+  double filter_blend, dt;
+  double small_rotation;  // |dphi| [rad] below which odometry's arc is a series (mobman_pin/sensing.py)
   Eigen::Matrix<double, 3, 2> twist;  // wheel increments -> body displacement of B
   // (readings, m) N(0, 1) draws for the readings of the recording's window
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> noise;
@@ -38,9 +41,9 @@ struct Sensors {
     for (int i = 0; i < k; ++i) {
       double step_i = joint_positions[i] - wrapped[i];
       if (continuous[i]) {
-        double r = std::fmod(step_i + M_PI, 2.0 * M_PI);
-        if (r < 0.0) r += 2.0 * M_PI;
-        step_i = r - M_PI;
+        double r = std::fmod(step_i + kPi, 2.0 * kPi);
+        if (r < 0.0) r += 2.0 * kPi;
+        step_i = r - kPi;
         angles_true[i] += step_i;
       } else {
         angles_true[i] = joint_positions[i];
@@ -90,7 +93,7 @@ struct Sensors {
   void compose(const Vec3 &increment) {
     const double dx = increment[0], dy = increment[1], dphi = increment[2];
     double ax, ay;
-    if (std::abs(dphi) < 1e-9) {
+    if (std::abs(dphi) < small_rotation) {
       ax = dx - 0.5 * dphi * dy, ay = dy + 0.5 * dphi * dx;
     } else {
       const double s = std::sin(dphi), c = std::cos(dphi);
@@ -104,7 +107,7 @@ struct Sensors {
 /// A first-order lag sampled exactly, then saturation (mobman_pin/actuation.py).
 struct Actuators {
   Vec limits;           // [N m], inf where none
-  double blend = 1.0;   // 1 - exp(-T / t_a), 1 for no lag
+  double blend;         // 1 - exp(-T / t_a), 1 for no lag
   Vec lagged;
 
   void apply(const Vec &commanded, Vec &applied) {
@@ -116,7 +119,7 @@ struct Actuators {
 /// Viscous and smooth Coulomb friction, -(b eta + F tanh(eta / w_s)) (mobman_pin/friction.py).
 struct Friction {
   Vec viscous, coulomb;  // [N m s/rad], [N m]
-  double smoothing_speed = 0.01;
+  double smoothing_speed;  // [rad/s]
 
   void torque(const Vec &eta, Vec &out) const {
     out = -(viscous.array() * eta.array() + coulomb.array() * (eta.array() / smoothing_speed).tanh()).matrix();

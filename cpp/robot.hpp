@@ -23,10 +23,10 @@ using VecRef = Eigen::Ref<const Vec>;  // a vector or a contiguous segment, with
 /// One joint of the Python model, in Pinocchio's order (universe excluded).
 struct JointSpec {
   std::string type;          // Pinocchio's shortname: JointModelRZ, JointModelPlanar, ...
-  int parent = 0;            // parent joint index (0: the universe)
+  int parent;                // parent joint index (0: the universe)
   Eigen::Matrix4d placement; // joint placement in its parent's frame (homogeneous)
   Vec3 axis;                 // axis of an unaligned joint (unused otherwise)
-  double mass = 0.0;         // [kg]
+  double mass;               // [kg]
   Vec3 lever;                // centre of mass in the joint frame [m]
   Mat3 inertia;              // rotational inertia about the centre of mass [kg m^2]
 };

@@ -8,25 +8,28 @@
 
 namespace mobman {
 
+/// pi, to the last bit of a double.
+constexpr double kPi = 3.14159265358979323846;
+
 /// One disturbance of a sum: Vibratory (sum of sines) or Impact (pulses, the
 /// first pulse that covers t counts).
 struct DisturbancePart {
-  enum Kind { kSines, kPulses } kind = kSines;
+  enum Kind { kSines, kPulses } kind;
   std::vector<double> amplitudes, frequencies, phases;  // sines: [N m], [Hz], [rad]
   std::vector<double> instants;                         // pulses: starts [s]
-  double amplitude = 0.0, duration = 1.0;               // [N m], [s]
-  bool half_sine = true;                                // else a rectangle
+  double amplitude, duration;                           // [N m], [s]
+  bool half_sine;                                       // else a rectangle
 
   double operator()(double t) const {
     if (kind == kSines) {
       double sum = 0.0;
       for (std::size_t i = 0; i < amplitudes.size(); ++i)
-        sum += amplitudes[i] * std::sin(2.0 * M_PI * frequencies[i] * t + phases[i]);
+        sum += amplitudes[i] * std::sin(2.0 * kPi * frequencies[i] * t + phases[i]);
       return sum;
     }
     for (double start : instants) {
       const double s = (t - start) / duration;
-      if (0.0 <= s && s < 1.0) return amplitude * (half_sine ? std::sin(M_PI * s) : 1.0);
+      if (0.0 <= s && s < 1.0) return amplitude * (half_sine ? std::sin(kPi * s) : 1.0);
     }
     return 0.0;
   }
@@ -46,10 +49,10 @@ struct Disturbance {
 
 /// y1's reference in the world plane: position, velocity, acceleration.
 struct PlanarReference {
-  enum Kind { kCircle, kFigureEight, kLine } kind = kCircle;
-  double center[2] = {0.0, 0.0}, radius = 1.0, rate = 1.0, phase = 0.0;  // circle
-  double size = 1.0;                                                      // figure eight (and its rate)
-  double start[2] = {0.0, 0.0}, velocity[2] = {0.0, 0.0};                // line
+  enum Kind { kCircle, kFigureEight, kLine } kind;
+  double center[2], radius, rate, phase;  // circle [m], [m], [rad/s], [rad]
+  double size;                            // figure eight [m] (and its rate)
+  double start[2], velocity[2];           // line [m], [m/s]
 
   void operator()(double t, double p[2], double v[2], double a[2]) const {
     if (kind == kCircle) {
@@ -71,9 +74,9 @@ struct PlanarReference {
 
 /// y2's reference relative to o* in B: held at zero, or a circle in a plane.
 struct ArmReference {
-  bool hold = true;
-  double radius = 0.0, rate = 0.0, phase = 0.0;
-  int first = 1, second = 2;  // the plane's rows
+  bool hold;
+  double radius, rate, phase;  // [m], [rad/s], [rad]
+  int first, second;           // the plane's rows
 
   /// Writes `rows` entries of p, v, a (zero but for the circle's plane).
   void operator()(double t, int rows, double *p, double *v, double *a) const {

@@ -37,10 +37,10 @@ void Plant::derivative(const Vec &q, const Vec &eta, const Vec &torque, Vec &out
   out.tail(k) = rhs;
 }
 
-void se2_pull_back(const Vec &step, Vec &v) {
+void se2_pull_back(const Vec &step, Vec &v, double series_switch) {
   const double r1 = step[0], r2 = step[1], t = step[2];
   double half_cot, c1, c2;
-  if (std::abs(t) < 1e-3) {  // series, truncation below 1e-15
+  if (std::abs(t) < series_switch) {  // series, truncation below 1e-15
     const double t2 = t * t;
     half_cot = 1.0 - t2 / 12.0 - t2 * t2 / 720.0;
     c1 = r1 * (t / 6.0 - t * t2 / 120.0) - r2 * (0.5 - t2 / 24.0);
@@ -75,17 +75,17 @@ void Simulation::rkmk4(double t, double h) {
   robot.integrate(q, z_.head(nv), q_stage_);
   eta_stage_ = eta + z_.tail(k);
   dynamics(t + half, q_stage_, eta_stage_, k2_);
-  se2_pull_back(z_, k2_);
+  se2_pull_back(z_, k2_, timing.series_switch);
   z_ = half * k2_;
   robot.integrate(q, z_.head(nv), q_stage_);
   eta_stage_ = eta + z_.tail(k);
   dynamics(t + half, q_stage_, eta_stage_, k3_);
-  se2_pull_back(z_, k3_);
+  se2_pull_back(z_, k3_, timing.series_switch);
   z_ = h * k3_;
   robot.integrate(q, z_.head(nv), q_stage_);
   eta_stage_ = eta + z_.tail(k);
   dynamics(t + h, q_stage_, eta_stage_, k4_);
-  se2_pull_back(z_, k4_);
+  se2_pull_back(z_, k4_, timing.series_switch);
   z_ = (h / 6.0) * (k1_ + k4_ + 2.0 * (k2_ + k3_));
   robot.integrate(q, z_.head(nv), q_stage_);
   q.swap(q_stage_);
@@ -135,7 +135,7 @@ void Simulation::store(long i, double t, const Vec &seen_q, const Vec &seen_eta)
 
 Simulation::Status Simulation::sample() {
   const long i = samples;
-  const double t = i * dt_control;
+  const double t = i * timing.dt_control;
   if (sensors) {
     if (i > 0) sensors->measure(plant.reduction.joint_positions(q),
                                 Vec3(q[0], q[1], std::atan2(q[3], q[2])),
@@ -165,27 +165,27 @@ Simulation::Status Simulation::sample() {
   else
     store(i, t, q, eta);
   samples = i + 1;
-  return samples == n_samples ? kCompleted : kRunning;
+  return samples == timing.n_samples ? kCompleted : kRunning;
 }
 
 Simulation::Status Simulation::advance(double budget) {
   using clock = std::chrono::steady_clock;
   const auto deadline = clock::now() + std::chrono::duration<double>(budget);
-  while (samples < n_samples) {
+  while (samples < timing.n_samples) {
     if (substep_ == 0) {  // at a sample
       if (samples == recording.first + recording.rows) return kRunning;  // the window is full
       const Status status = sample();
       if (status != kRunning) return status;
     }
-    const double t = (samples - 1) * dt_control;  // the period after the last sample
-    while (substep_ < substeps) {
-      rkmk4(t + substep_ * dt_plant, dt_plant);
-      if (++substep_ < substeps && clock::now() >= deadline) return kRunning;  // resumed here
+    const double t = (samples - 1) * timing.dt_control;  // the period after the last sample
+    while (substep_ < timing.substeps) {
+      rkmk4(t + substep_ * timing.dt_plant, timing.dt_plant);
+      if (++substep_ < timing.substeps && clock::now() >= deadline) return kRunning;  // resumed here
     }
     substep_ = 0;
     const double speed2 = eta.squaredNorm();
-    if (!(std::isfinite(speed2 + q.sum()) && speed2 <= blow_up_speed * blow_up_speed)) {
-      failed_at = t + dt_control;
+    if (!(std::isfinite(speed2 + q.sum()) && speed2 <= timing.blow_up_speed * timing.blow_up_speed)) {
+      failed_at = t + timing.dt_control;
       return kDiverged;
     }
     if (clock::now() >= deadline) return kRunning;

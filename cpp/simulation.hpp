@@ -25,7 +25,22 @@ struct Plant {
 };
 
 /// The SE(2) pull-back of an RKMK4 stage velocity (mobman_pin/integrators.py, se2_pull_back).
-void se2_pull_back(const Vec &step, Vec &v);
+/// Below |step[2]| = series_switch [rad] the series form (mobman_pin/integrators.py).
+void se2_pull_back(const Vec &step, Vec &v, double series_switch);
+
+/// The run's timing (mobman_pin/simulator.py) and the integrator's series switch.
+struct Timing {
+  double dt_control, dt_plant;  // [s]
+  int substeps;                 // plant steps per control period
+  long n_samples;
+  double blow_up_speed;         // [rad/s] (mobman_pin/failures.py)
+  double series_switch;         // [rad] (mobman_pin/integrators.py)
+};
+
+/// The names of the series Recording writes, in the order set_window takes
+/// them (mobman_pin/results.py, SERIES, checks it).
+inline const char *const kSeries[] = {"t", "q", "eta", "tau", "d", "d_hat", "y", "y_des", "ee", "ee_des",
+                                      "tau_commanded", "friction", "q_measured", "eta_measured"};
 
 /// Row-major views of the caller's (numpy) arrays: one row per sample of the
 /// window [first, first + rows) of samples they hold.
@@ -48,9 +63,7 @@ public:
   std::unique_ptr<Friction> friction;
   Recording recording;
   RobotDataPtr recorder_data;
-  double dt_control = 1e-3, dt_plant = 1e-3, blow_up_speed = 1e4;
-  int substeps = 1;
-  long n_samples = 0;
+  Timing timing;
 
   // progress, read by the caller between calls of advance
   long samples = 0;   // stored so far

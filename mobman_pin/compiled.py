@@ -15,6 +15,7 @@ import numpy as np
 from . import core
 from .exceptions import ParameterError, SingularConfigurationError
 from .failures import BLOW_UP_SPEED, bad_torque, diverged, first_bad
+from .integrators import SERIES_SWITCH
 from .results import SimulationResult
 
 
@@ -43,8 +44,8 @@ def prepare(plant, policy, disturbance, sensing, actuation, friction, backend: s
         rec.allocate_outputs(len(controller["kp"]))
         try:
             return core.simulation(plant_model, nominal_model, reduction, controller, parts, sensors, actuators,
-                                   friction_settings, {**timing, "blow_up_speed": BLOW_UP_SPEED}, q0, eta0)
-        except ValueError as exc:  # a registered component whose settings the core does not take
+                                   friction_settings, {**timing, "blow_up_speed": BLOW_UP_SPEED, "series_switch": SERIES_SWITCH}, q0, eta0)
+        except ValueError as exc:  # settings the core does not take: a registered component without a C++ branch
             refuse(f"it refused the settings of {type(policy).__name__} and its components: {exc}", backend)
 
     return start

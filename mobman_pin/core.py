@@ -31,6 +31,7 @@ import numpy as np
 import pinocchio as pin
 
 from .model import MobileManipulator
+from .results import SERIES
 
 #: The environment variable that turns the compiled core off ("off", "0", "no").
 CORE_ENV: str = "MOBMAN_PIN_CORE"
@@ -87,6 +88,8 @@ def _load():
     digest = _source_digest()
     if digest is not None and digest != module.SOURCE_DIGEST:
         return None, "built from other sources than cpp/ holds now: rebuild it with pip install ."
+    if tuple(module.SERIES) != SERIES:
+        return None, f"it writes the series {tuple(module.SERIES)}, not results.SERIES {SERIES}"
     return module, ""
 
 
@@ -110,6 +113,47 @@ def unavailable_reason() -> str:
     return _why_not
 
 
+def fields(kind) -> tuple[str, ...]:
+    """The fields of one of the core's bound settings structs (``_core.Outputs``, ...)."""
+    return tuple(sorted(name for name, value in vars(kind).items() if isinstance(value, property)))
+
+
+def fill(kind, values: dict, what: str):
+    """A bound settings struct of the core filled field by field from the
+    settings a component hands over; nested tables fill nested structs.
+    Fields left out keep zero (the fields of another kind of a reference
+    or disturbance); a ``kind`` names a value of the struct's kind enum.
+
+    Raises:
+        ValueError: A field the struct lacks, a value of the wrong type or
+            shape (refused by the binding), or a kind the core has no
+            branch for; the message names ``what`` and the field.
+    """
+    out = kind()
+    known = fields(kind)
+    for name, value in values.items():
+        if name not in known:
+            raise ValueError(f"the core's {kind.__name__} has no field {name!r} ({what})")
+        current = getattr(out, name)
+        if name == "kind":
+            members = type(current).__members__
+            if value not in members:
+                raise ValueError(f"the compiled core has no {what.split('.')[-1]} {value}")
+            value = members[value]
+        elif isinstance(value, dict):
+            value = fill(getattr(_core, _NESTED[name]), value, f"{what}.{name}")
+        try:
+            setattr(out, name, value)
+        except TypeError as exc:
+            raise ValueError(f"{what}.{name} does not fit the core's {kind.__name__}: {exc}") from exc
+    return out
+
+
+#: The bound struct of each nested table of the controller's settings.
+_NESTED = {"outputs": "Outputs", "reference": "PlanarReference", "arm_reference": "ArmReference",
+           "redundancy": "Redundancy", "observer": "Observer"}
+
+
 def robot(robot: MobileManipulator):
     """The C++ model of a robot (its joints, placements, inertias, the end
     effector), or a string saying why the core cannot represent it."""
@@ -119,11 +163,11 @@ def robot(robot: MobileManipulator):
         joint = model.joints[j]
         inertia = model.inertias[j]
         axis = np.asarray(getattr(joint.extract(), "axis", np.zeros(3)), dtype=float).reshape(3)
-        joints.append({
+        joints.append(fill(_core.JointSpec, {
             "type": joint.shortname(), "parent": int(model.parents[j]),
             "placement": model.jointPlacements[j].homogeneous, "axis": axis,
             "mass": float(inertia.mass), "lever": np.array(inertia.lever), "inertia": np.array(inertia.inertia),
-        })
+        }, f"joint {model.names[j]}"))
     frame = model.frames[robot.end_effector_id]
     try:
         built = _core.Robot(joints, int(frame.parentJoint), frame.placement.homogeneous,
@@ -146,15 +190,42 @@ def reduction(robot: MobileManipulator) -> dict:
     }
 
 
+def structs(robot_reduction: dict, controller: dict, disturbance: list, sensors: dict | None,
+            actuators: dict | None, friction: dict | None, timing: dict) -> dict:
+    """The core's bound settings structs of a run, by the name
+    ``_core.Simulation`` takes them, from the components' settings.
+
+    Raises:
+        ValueError: As :func:`fill`.
+    """
+    optional = {"sensors": ("Sensors", sensors), "actuators": ("Actuators", actuators),
+                "friction": ("Friction", friction)}
+    return {
+        "reduction": fill(_core.Reduction, robot_reduction, "reduction"),
+        "controller": fill(_core.ControllerSettings, controller, "controller"),
+        "disturbance": [fill(_core.DisturbancePart, part, "disturbance") for part in disturbance],
+        **{name: None if values is None else fill(getattr(_core, kind), values, name)
+           for name, (kind, values) in optional.items()},
+        "timing": fill(_core.Timing, timing, "timing"),
+    }
+
+
 def simulation(plant_robot, nominal_robot, robot_reduction: dict, controller: dict, disturbance: list,
                sensors: dict | None, actuators: dict | None, friction: dict | None, timing: dict,
                q0: np.ndarray, eta0: np.ndarray):
     """A compiled run, ready to advance once it is given its first window of
     samples: ``set_window(buffers, first, rows, noise)``, the recorder's
-    arrays for the samples [first, first + rows) (one row each) and the
-    sensors' noise of their readings; ``advance`` returns when they are done."""
-    return _core.Simulation(plant_robot, nominal_robot, robot_reduction, controller, disturbance, sensors,
-                            actuators, friction, timing, q0, eta0)
+    arrays for the samples [first, first + rows) in the order of
+    :data:`~mobman_pin.results.SERIES` (one row each; their widths are
+    checked) and the sensors' noise of their readings; ``advance`` returns
+    when they are done.
+
+    Raises:
+        ValueError: Settings the core does not take (:func:`fill`).
+    """
+    return _core.Simulation(plant_robot, nominal_robot,
+                            **structs(robot_reduction, controller, disturbance, sensors, actuators, friction, timing),
+                            q0=q0, eta0=eta0)
 
 
 def statuses() -> dict[str, int]:

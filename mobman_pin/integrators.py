@@ -26,6 +26,11 @@ import pinocchio as pin
 Dynamics = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
 
+#: |theta| [rad] of an SE(2) step below which the pull-back uses its series
+#: (truncation below 1e-15); the compiled core takes it from here.
+SERIES_SWITCH: float = 1e-3
+
+
 def se2_pull_back(step: np.ndarray, v: np.ndarray) -> np.ndarray:
     """dU/dt such that integrate(q, U(t)) has body velocity v at U = step.
 
@@ -46,7 +51,7 @@ def se2_pull_back(step: np.ndarray, v: np.ndarray) -> np.ndarray:
     finite differences of pin.integrate.
     """
     r1, r2, t = step[:3].tolist()
-    if abs(t) < 1e-3:  # series, truncation below 1e-15
+    if abs(t) < SERIES_SWITCH:  # series, truncation below 1e-15
         t2 = t * t
         half_cot = 1.0 - t2 / 12.0 - t2 * t2 / 720.0
         c1 = r1 * (t / 6.0 - t * t2 / 120.0) - r2 * (0.5 - t2 / 24.0)

@@ -41,6 +41,11 @@ POSE_SOURCES = ("odometry", "external")
 DEFAULT_COUNTS: int = 2**17
 
 
+#: |dphi| [rad] of an odometry increment below which its arc is a series
+#: (the compiled core takes it from here).
+SMALL_ROTATION: float = 1e-9
+
+
 @dataclass(frozen=True)
 class Sensors:
     """The robot's sensing, off by default (then the controller sees the
@@ -201,7 +206,7 @@ class SensorModel:
             "quantized": self._quantized.astype(int), "continuous": self.continuous.astype(int),
             "step": self.step, "divisor": self._divisor, "position_noise": self.position_noise,
             "velocity_noise": self.velocity_noise, "external": self.external, "pose_noise": self.pose_noise,
-            "filter_blend": self.filter_blend, "dt": self.dt, "twist": self.twist,
+            "filter_blend": self.filter_blend, "dt": self.dt, "small_rotation": SMALL_ROTATION, "twist": self.twist,
             "wrapped": self._wrapped, "angles_true": self._angles, "angles": self.angles, "rates": self.rates,
             "pose": self.pose, "line_q": [q for q, _ in self.line], "line_eta": [e for _, e in self.line],
         }
@@ -211,7 +216,7 @@ def _compose(pose: np.ndarray, increment: np.ndarray) -> np.ndarray:
     """pose (x, y, phi) composed with the SE(2) exponential of a body
     increment (dx, dy, dphi): the arc a constant twist over the period covers."""
     dx, dy, dphi = increment
-    if abs(dphi) < 1e-9:
+    if abs(dphi) < SMALL_ROTATION:
         ax, ay = dx - 0.5 * dphi * dy, dy + 0.5 * dphi * dx
     else:
         s, c = math.sin(dphi), math.cos(dphi)

@@ -329,9 +329,9 @@ class _Recorder:
                 series["y"], series["y_des"] = np.full((rows, p), np.nan), np.full((rows, p), np.nan)
         self._set_window(self.first)
 
-    def buffers(self) -> dict[str, np.ndarray]:
-        """The window's series by name, for the compiled core to write into."""
-        return {name: self.window[name] for name in SERIES}
+    def buffers(self) -> list[np.ndarray]:
+        """The window's series in the order of SERIES, for the compiled core to write into."""
+        return [self.window[name] for name in SERIES]
 
     def result(self, partial: bool, message: str, backend: str = "python") -> SimulationResult:
         """The kept samples so far; when they are not every sample, with the

@@ -1,0 +1,145 @@
+"""The typed boundary between Python and the compiled core.
+
+Every setting a component hands over is written into a bound C++ struct
+field by field, and must read back unchanged from it; every field of those
+structs is set by some shipped component; the series the core writes are
+results.SERIES; the arrays it writes into are checked before it writes.
+"""
+
+import os
+
+import numpy as np
+import pytest
+
+from mobman_pin import compiled, core
+from mobman_pin.experiment import build, run
+from mobman_pin.metrics import RunningMetrics
+from mobman_pin.results import SERIES
+from mobman_pin.scenario import load_scenario, paper_scenario, shipped_scenarios
+from mobman_pin.simulator import _Recorder
+
+if not core.available():
+    if os.environ.get("MOBMAN_PIN_REQUIRE_CORE") == "1":
+        raise RuntimeError(f"MOBMAN_PIN_REQUIRE_CORE=1 but the compiled core is not usable: {core.status()}")
+    pytest.skip(f"the compiled core is not usable: {core.status()}", allow_module_level=True)
+
+_core = core._core
+
+#: Runs that between them use every kind of every component the core has.
+RUNS = [(name, []) for name in shipped_scenarios()] + [
+    ("paper_impact", ["reference.kind=figure_eight"]),
+    ("paper_impact", ["reference.kind=line", "disturbance.kind=none"]),
+    ("paper_impact", ["observer.form=literal", "observer.order=2"]),
+    ("paper_impact", ["sensors.enabled=true", "sensors.position_noise=1e-4", "sensors.pose=external",
+                      "sensors.pose_noise=[1e-3, 1e-3, 1e-3]", "actuators.limits=[3.0, 3.0, 2.0, 2.0]",
+                      "actuators.lag=0.01", "friction.coulomb=0.2"]),
+    ("tiago_circle", ["task.output=pose"]),
+]
+
+
+def handed_over(monkeypatch):
+    """Run RUNS on the core briefly; the settings each handed over and the structs made of them."""
+    seen = []
+    structs = core.structs
+
+    def spy(*settings):
+        made = structs(*settings)
+        names = ("reduction", "controller", "disturbance", "sensors", "actuators", "friction", "timing")
+        seen.extend((made[name], given) for name, given in zip(names, settings))
+        return made
+
+    monkeypatch.setattr(core, "structs", spy)
+    for name, overrides in RUNS:
+        result = run(load_scenario(paper_scenario(name), overrides + ["duration=0.01", "metrics_start=0"]), backend="compiled")
+        assert result.backend == "compiled", (name, overrides)
+    return seen
+
+
+def walk(struct, given, used: dict):
+    """Check every value of ``given`` reads back from ``struct``; note the fields set, per struct type."""
+    if given is None:
+        assert struct is None
+        return
+    if isinstance(given, list):
+        assert len(struct) == len(given)
+        for s, g in zip(struct, given):
+            walk(s, g, used)
+        return
+    used.setdefault(type(struct).__name__, set()).update(given)
+    for name, value in given.items():
+        read = getattr(struct, name)
+        if isinstance(value, dict):
+            walk(read, value, used)
+        elif name == "kind":
+            assert read.name == value, (type(struct).__name__, name)
+        elif isinstance(value, list) and value and isinstance(value[0], np.ndarray):
+            assert all(np.array_equal(r, v) for r, v in zip(read, value)) and len(read) == len(value), name
+        else:
+            assert np.array_equal(np.asarray(read), np.asarray(value)), (type(struct).__name__, name, read, value)
+
+
+def test_every_setting_reaches_the_core_and_every_field_is_set(monkeypatch):
+    used = {}
+    for struct, given in handed_over(monkeypatch):
+        walk(struct, given, used)
+    bound = {"Reduction", "ControllerSettings", "Outputs", "PlanarReference", "ArmReference", "Redundancy",
+             "Observer", "DisturbancePart", "Sensors", "Actuators", "Friction", "Timing"}
+    assert set(used) == bound
+    for name in bound:
+        assert used[name] == set(core.fields(getattr(_core, name))), name
+
+
+def test_the_robots_joints_reach_the_core(robot):
+    model = robot.model
+    spec = core.fill(_core.JointSpec, {"type": "JointModelRZ", "parent": 3, "mass": 2.5,
+                                       "placement": model.jointPlacements[2].homogeneous}, "joint")
+    assert (spec.type, spec.parent, spec.mass) == ("JointModelRZ", 3, 2.5)
+    assert np.array_equal(spec.placement, model.jointPlacements[2].homogeneous)
+    assert set(core.fields(_core.JointSpec)) == {"type", "parent", "placement", "axis", "mass", "lever", "inertia"}
+
+
+def test_a_field_the_core_lacks_or_a_wrong_type_is_refused_by_name():
+    with pytest.raises(ValueError, match="Friction has no field 'stiction'"):
+        core.fill(_core.Friction, {"viscous": np.zeros(4), "stiction": 1.0}, "friction")
+    with pytest.raises(ValueError, match="timing.substeps does not fit"):
+        core.fill(_core.Timing, {"substeps": "ten"}, "timing")
+    with pytest.raises(ValueError, match="the compiled core has no disturbance noise"):
+        core.fill(_core.DisturbancePart, {"kind": "noise"}, "disturbance")
+
+
+def test_the_cores_series_are_results_series():
+    assert tuple(_core.SERIES) == SERIES
+
+
+def window_of(overrides=()):
+    """A compiled simulation of paper_impact and the recorder it writes into."""
+    scenario = load_scenario(paper_scenario("paper_impact"), ["duration=0.01", "metrics_start=0", *overrides])
+    setup = build(scenario)
+    start = compiled.prepare(setup.plant, setup.controller, setup.disturbance, None, None, None, "compiled")
+    n = 11
+    rec = _Recorder(setup.plant, n, False, 1, RunningMetrics(0.0, 1e-3, 100), "")
+    sim = start({"dt_control": 1e-3, "dt_plant": 1e-3, "substeps": 1, "n_samples": n}, rec, setup.q0, setup.eta0)
+    return sim, rec
+
+
+def test_a_window_is_checked_before_the_core_writes_into_it():
+    sim, rec = window_of()
+    good = rec.buffers()
+    index = SERIES.index
+    narrow = list(good)
+    narrow[index("eta")] = np.zeros((11, 3))
+    with pytest.raises(ValueError, match="'eta' does not have the series' width"):
+        sim.set_window(narrow, 0, 11, None)
+    short = list(good)
+    short[index("ee")] = np.zeros((5, 3))
+    with pytest.raises(ValueError, match="'ee' .* rows"):
+        sim.set_window(short, 0, 11, None)
+    with pytest.raises(ValueError, match="one array per series"):
+        sim.set_window(good[:-1], 0, 11, None)
+    for bad in (np.zeros((11, 4), dtype=np.float32), np.zeros((4, 11)).T, [[0.0] * 4] * 11):
+        wrong = list(good)
+        wrong[index("tau")] = bad
+        with pytest.raises(TypeError):  # no silent copy the core would write into instead
+            sim.set_window(wrong, 0, 11, None)
+    sim.set_window(good, 0, 11, None)
+    assert sim.advance(1.0) == _core.COMPLETED and np.all(rec.window["t"] == np.arange(11) * 1e-3)
