@@ -55,6 +55,10 @@ nanobind_add_module(_core NB_STATIC
   cpp/bindings.cpp cpp/control.cpp cpp/simulation.cpp $<TARGET_OBJECTS:mobman_robot>)
 target_include_directories(_core SYSTEM PRIVATE ${MOBMAN_HEADER_DIRS})
 target_compile_definitions(_core PRIVATE MOBMAN_SOURCE_DIGEST="${MOBMAN_SOURCE_DIGEST}")
+# the package's own sources compile without warnings (the headers of Pinocchio,
+# Eigen and Boost are SYSTEM includes, nanobind's are its own)
+target_compile_options(_core PRIVATE -Wall -Wextra)
+target_compile_options(mobman_robot PRIVATE -Wall -Wextra)
 # link-time optimization lets the loop inline the Robot calls (5 % of a step here)
 include(CheckIPOSupported)
 check_ipo_supported(RESULT MOBMAN_IPO OUTPUT MOBMAN_IPO_WHY)

@@ -56,9 +56,9 @@ struct RobotData {
   explicit RobotData(const Model &model) : data(model), zero(Vec::Zero(model.nv)) {}
   Data data;
   Vec zero;
-  // momentum_drift's per-body sums (world frame)
-  PINOCCHIO_ALIGNED_STD_VECTOR(pinocchio::Force) momenta, weights;
-  PINOCCHIO_ALIGNED_STD_VECTOR(pinocchio::Motion) velocities;
+  // momentum_drift's per-body sums (world frame); C++17's allocator aligns them
+  std::vector<pinocchio::Force> momenta, weights;
+  std::vector<pinocchio::Motion> velocities;
 };
 
 void RobotDataDeleter::operator()(RobotData *p) const { delete p; }

@@ -87,8 +87,8 @@ def missing_twin(policy, disturbance=None, sensors=None, actuators=None, frictio
         if type(component) not in TWINS:
             name = type(component).__qualname__
             if role == "policy":
-                return (f"the policy {name} is not a DecouplingController (a user-written policy or a "
-                        "subclass runs in Python)")
+                return (f"the policy {name} has no twin in the compiled core (a user-written policy or a "
+                        "subclass of DecouplingController runs in Python)")
             return f"the {role} {name} has no twin in the compiled core (only the shipped types, not subclasses)"
     return ""
 

@@ -25,7 +25,7 @@ import time
 import numpy as np
 import pytest
 
-from mobman_pin import core
+from mobman_pin import core, results
 from mobman_pin.exceptions import ParameterError, SimulationError
 from mobman_pin.experiment import build, run
 from mobman_pin.interrupts import handle_signals
@@ -43,8 +43,8 @@ QUANTIZED_TOLERANCE = 1e-8
 #: The friction torque series: its smooth sign has a slope F / w_s = 30 N m s/rad
 #: at rest, which turns eta's 2e-12 differences into 1e-10 of its own scale.
 FRICTION_TOLERANCE = 1e-9
-SERIES = ("q", "eta", "tau", "tau_commanded", "d", "d_hat", "y", "y_des", "ee", "ee_des", "friction",
-          "q_measured", "eta_measured")
+#: Every series but time (results.SERIES, which the core writes).
+SERIES = tuple(name for name in results.SERIES if name != "t")
 
 
 def both(name_or_scenario, overrides=()):
