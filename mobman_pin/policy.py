@@ -37,6 +37,8 @@ class Policy(Protocol):
     what the policy may know: the plant's state, or its measurement when
     sensors are modelled. A policy may also define ``observe_applied(tau)``:
     the simulator then reports the torque that reaches the plant over the
-    coming period (after the actuators' lag and saturation)."""
+    coming period (after the actuators' lag and saturation), and ``reset()``:
+    the simulator calls it before a run's first sample, so a policy run twice
+    gives the same run twice."""
 
     def __call__(self, t: float, q: np.ndarray, eta: np.ndarray) -> ControlStep | np.ndarray: ...

@@ -81,7 +81,8 @@ def simulate(
         eta0: Initial reduced velocity (k,).
         duration: Simulated time in [s].
         policy: Called at every control sample as ``policy(t, q, eta)``;
-            returns torques (k,) [N m] or a :class:`ControlStep`.
+            returns torques (k,) [N m] or a :class:`ControlStep`. Its
+            ``reset()``, if it has one, is called before the first sample.
         disturbance: Torques d(t) [N m] added on the actuated joints: a
             float (every joint) or (k,); see :mod:`mobman_pin.disturbances`.
         dt_control: Control period in [s] (zero-order hold).
@@ -91,9 +92,11 @@ def simulate(
         actuators: Lag and torque limits between policy and plant (None or
             inactive: the commanded torque reaches the plant).
         friction: Joint friction of the plant (None or zero: none).
-        backend: "auto" (the compiled core when it is built and covers the
-            run, else Python), "python", or "compiled" (ParameterError if it
-            cannot run this). The result's ``backend`` says which ran.
+        backend: "auto" (the compiled core when it is built and every
+            component has a twin there, :mod:`mobman_pin.backend`, else
+            Python), "python", or "compiled" (ParameterError naming what it
+            cannot run). The result's ``backend`` says which ran and its
+            ``backend_reason`` why.
         record_every: Keep every Nth sample (t = 0, N dt_control, ...); the
             run itself uses every sample.
         metrics_start: Start [s] of the metrics window of a run with
