@@ -6,16 +6,22 @@ structs is set by some shipped component; the series the core writes are
 results.SERIES; the arrays it writes into are checked before it writes.
 """
 
+import dataclasses
 import os
 
 import numpy as np
 import pytest
 
-from mobman_pin import compiled, core
+from mobman_pin import backend, compiled, core
+from mobman_pin.actuation import Actuators
+from mobman_pin.disturbances import Combined, Impact, Vibratory
 from mobman_pin.experiment import build, run
+from mobman_pin.friction import Friction
 from mobman_pin.metrics import RunningMetrics
+from mobman_pin.references import ArmCircle, Circle, FigureEight, StraightLine
 from mobman_pin.results import SERIES
 from mobman_pin.scenario import load_scenario, paper_scenario, shipped_scenarios
+from mobman_pin.sensing import Sensors
 from mobman_pin.simulator import _Recorder
 
 if not core.available():
@@ -143,3 +149,60 @@ def test_a_window_is_checked_before_the_core_writes_into_it():
             sim.set_window(wrong, 0, 11, None)
     sim.set_window(good, 0, 11, None)
     assert sim.advance(1.0) == _core.COMPLETED and np.all(rec.window["t"] == np.arange(11) * 1e-3)
+
+
+#: Each settings record with a twin, from a base value, and another valid value of each of its fields.
+RECORDS = {
+    Circle: (Circle(), {"center": (1.0, 2.0), "radius": 1.5, "angular_rate": 0.7, "phase": 0.3}),
+    FigureEight: (FigureEight(), {"center": (1.0, 2.0), "size": 1.5, "angular_rate": 0.7}),
+    StraightLine: (StraightLine(), {"start": (1.0, 2.0), "velocity": (0.1, 0.2)}),
+    ArmCircle: (ArmCircle(), {"radius": 0.1, "angular_rate": 2.0, "plane": "xy", "phase": 0.3}),
+    Vibratory: (Vibratory((1.0, 1.0), (1.0, 1.0), (0.0, 0.0)),
+                {"amplitudes": (1.0, 2.0), "frequencies": (3.0, 4.0), "phases": (0.1, 0.2)}),
+    Impact: (Impact((12.0,), 5.0, 0.3, "rectangle"),
+             {"instants": (1.0,), "amplitude": 2.0, "duration": 0.1, "shape": "half_sine"}),
+    Friction: (Friction(), {"viscous": 0.1, "coulomb": 0.2, "smoothing_speed": 0.05}),
+    Actuators: (Actuators(), {"limits": (3.0, 3.0, 2.0, 2.0), "lag": 0.01}),
+    Sensors: (Sensors(enabled=True), {"counts": 1024, "velocity_cutoff": 50.0, "position_noise": 1e-4,
+                                      "velocity_noise": 1e-3, "delay": 2, "pose": "external",
+                                      "pose_noise": (1e-3, 1e-3, 1e-3)}),
+}
+#: Fields that reach the core another way: whether sensors are modelled at
+#: all, and the seed of the noise table each window brings.
+ELSEWHERE = {Sensors: {"enabled", "seed"}}
+
+
+def core_form(record, robot):
+    """What a record hands the core for a run of ``robot`` at 1 ms from rest."""
+    if isinstance(record, Sensors):
+        q0 = robot.configuration(0.0, 0.0, 0.0, [0.1] * robot.k)
+        return record.model(robot, q0, np.zeros(robot.k), 1e-3).core_settings()
+    if isinstance(record, Actuators):
+        return record.model(robot, 1e-3).core_settings()
+    if isinstance(record, Friction):
+        return record.core_settings(robot.k)
+    return record.core_parts() if hasattr(record, "core_parts") else record.core_settings()
+
+
+def same(a, b) -> bool:
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
+    if isinstance(a, list) and a and not isinstance(a[0], float):
+        return isinstance(b, list) and len(a) == len(b) and all(same(x, y) for x, y in zip(a, b))
+    return np.shape(a) == np.shape(b) and np.array_equal(a, b)
+
+
+def test_every_record_with_a_twin_is_walked_below():
+    for kind in backend.TWINS:
+        if dataclasses.is_dataclass(kind) and dataclasses.fields(kind) and kind is not Combined:
+            assert kind in RECORDS, kind
+
+
+@pytest.mark.parametrize("kind", list(RECORDS), ids=lambda kind: kind.__name__)
+def test_every_field_of_a_record_changes_what_the_core_gets(kind, robot):
+    """A record's new field fails here until it reaches the core (or says where it goes)."""
+    base, changed = RECORDS[kind]
+    assert {f.name for f in dataclasses.fields(kind)} == set(changed) | ELSEWHERE.get(kind, set())
+    before = core_form(base, robot)
+    for name, value in changed.items():
+        assert not same(before, core_form(dataclasses.replace(base, **{name: value}), robot)), name
