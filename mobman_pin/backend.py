@@ -112,8 +112,7 @@ def python_reason(requested: str, policy, disturbance=None, sensors=None, actuat
 
 def loop_status() -> str:
     """One line for ``mobman info``: which loop runs a run under backend="auto"."""
-    why = core.unavailable_reason()
-    if why:
-        return f"the Python loop runs every run ({core.status()})"
-    return (f"the compiled core runs every run whose components have a twin, the Python loop the rest "
-            f"(user-written policies, subclasses; {core.status()})")
+    if core.unavailable_reason():
+        return core.status("the Python loop runs every run")
+    return core.status("it runs every run whose components all have a C++ twin; the Python loop runs "
+                       "user-written policies and subclasses")

@@ -101,11 +101,13 @@ def available() -> bool:
     return _core is not None
 
 
-def status() -> str:
-    """One line for ``mobman info``: where the core is, or why it is not used."""
+def status(note: str = "") -> str:
+    """One line for ``mobman info``: where the core is, or why it is not
+    used, with a ``note`` inside the parentheses."""
+    note = f"; {note}" if note else ""
     if _core is None:
-        return f"python only ({_why_not})"
-    return f"compiled core available ({Path(_core.__file__).name})"
+        return f"python only ({_why_not}{note})"
+    return f"compiled core available ({Path(_core.__file__).name}{note})"
 
 
 def unavailable_reason() -> str:

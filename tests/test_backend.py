@@ -162,5 +162,6 @@ def test_the_command_line_says_which_loop_runs(tmp_path, capsys):
     assert main(["compare", str(scenario), "--quiet", "--backend", "python"]) == 0
     assert "asked for" not in capsys.readouterr().out  # only with --verbose
     assert main(["info"]) == 0
-    assert "loop: the compiled core runs every run whose components have a twin" in capsys.readouterr().out \
-        or not core.available()
+    line = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("loop: "))
+    assert ("components all have a C++ twin; the Python loop runs user-written policies and subclasses)" in line
+            if core.available() else "the Python loop runs every run)" in line), line
