@@ -37,7 +37,7 @@ def control_substeps(dt_control: float, dt_plant: float) -> int:
         )
     if n > MAX_SUBSTEPS:
         raise ParameterError("dt_plant", dt_plant, f"gives {n} plant steps per control period of "
-                             f"{dt_control:g} s; at most {MAX_SUBSTEPS} are allowed (dt_plant >= "
+                             f"dt_control = {dt_control:g} s; at most {MAX_SUBSTEPS} are allowed (dt_plant >= "
                              f"{dt_control / MAX_SUBSTEPS:g} s)")
     return n
 
