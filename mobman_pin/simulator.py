@@ -17,10 +17,13 @@ is then folded into the metrics (:class:`~mobman_pin.metrics.RunningMetrics`)
 as it fills, so the run is still measured over every sample.
 
 The same loop is compiled (:mod:`mobman_pin.core`): ``backend="auto"`` runs
-it there when the core is built and implements every part of the run (the
-decoupling controller, the shipped disturbances and references, the
-physical robot's models), and here otherwise; a user-written policy always
-runs here.
+it there when the core is built and every component of the run has a C++
+twin (:mod:`mobman_pin.backend`, by exact type), and here otherwise, with
+the reason in the result's ``backend_reason``; a user-written policy always
+runs here. Both backends reset the policy first (its ``reset()``), and the
+compiled one writes the controller's and observer's state back at the end,
+so a policy run twice gives the same run on either. :mod:`mobman_pin.compiled`
+drives a compiled run into this module's recorder.
 """
 
 from __future__ import annotations
@@ -30,11 +33,13 @@ from typing import Callable
 
 import numpy as np
 
-from . import core
+from . import compiled
 from .actuation import Actuators
+from .backend import BACKENDS, COVERED, python_reason
 from .budget import check_memory
 from .disturbances import Disturbance, joint_torques
-from .exceptions import ParameterError, SimulationError, SingularConfigurationError
+from .exceptions import SimulationError
+from .failures import bad_torque, diverged, first_bad
 from .friction import Friction
 from .integrators import rkmk4_step
 from .metrics import NOISE_SEGMENT, RunningMetrics, working_bytes
@@ -42,48 +47,12 @@ from .model import MobileManipulator
 from .policy import ControlStep, Policy
 from .results import SERIES, SimulationResult
 from .sensing import Sensors
+from .timing import check_record_every, control_substeps
 from .validation import check_positive, choice
-
-#: Velocity bound beyond which a run is declared to have blown up [rad/s].
-BLOW_UP_SPEED: float = 1e4
-
-#: Relative tolerance on dt_control / dt_plant being a whole number.
-PERIOD_RATIO_TOLERANCE: float = 1e-9
-
-#: Which loop runs: the compiled core where it can ("auto"), or one of them.
-BACKENDS = ("auto", "python", "compiled")
-
-#: Most plant steps per control period: a finer plant step is a mistake (and
-#: a run the clock could not interrupt between periods).
-MAX_SUBSTEPS: int = 10**5
 
 #: Samples a run holds at full resolution at a time (a window): the compiled
 #: core writes them, the metrics fold them, every record_every-th is kept.
 WINDOW_SAMPLES: int = 2**14
-
-
-def control_substeps(dt_control: float, dt_plant: float) -> int:
-    """Number of plant steps per control period; they must divide evenly,
-    at most :data:`MAX_SUBSTEPS` of them.
-
-    Raises:
-        ParameterError: A period that is not positive, a control period
-            that is not a whole multiple of the plant step, or more than
-            :data:`MAX_SUBSTEPS` plant steps in one.
-    """
-    for name, value in (("dt_control", dt_control), ("dt_plant", dt_plant)):
-        check_positive(name, value, "must be a positive number of seconds")
-    ratio = dt_control / dt_plant
-    n = round(ratio)
-    if n < 1 or abs(ratio - n) > PERIOD_RATIO_TOLERANCE * max(1.0, ratio):
-        raise ParameterError(
-            "dt_control", dt_control, f"must be a whole multiple of dt_plant = {dt_plant}"
-        )
-    if n > MAX_SUBSTEPS:
-        raise ParameterError("dt_plant", dt_plant, f"gives {n} plant steps per control period of "
-                             f"{dt_control:g} s; at most {MAX_SUBSTEPS} are allowed (dt_plant >= "
-                             f"{dt_control / MAX_SUBSTEPS:g} s)")
-    return n
 
 
 def simulate(
@@ -112,7 +81,8 @@ def simulate(
         eta0: Initial reduced velocity (k,).
         duration: Simulated time in [s].
         policy: Called at every control sample as ``policy(t, q, eta)``;
-            returns torques (k,) [N m] or a :class:`ControlStep`.
+            returns torques (k,) [N m] or a :class:`ControlStep`. Its
+            ``reset()``, if it has one, is called before the first sample.
         disturbance: Torques d(t) [N m] added on the actuated joints: a
             float (every joint) or (k,); see :mod:`mobman_pin.disturbances`.
         dt_control: Control period in [s] (zero-order hold).
@@ -122,9 +92,11 @@ def simulate(
         actuators: Lag and torque limits between policy and plant (None or
             inactive: the commanded torque reaches the plant).
         friction: Joint friction of the plant (None or zero: none).
-        backend: "auto" (the compiled core when it is built and covers the
-            run, else Python), "python", or "compiled" (ParameterError if it
-            cannot run this). The result's ``backend`` says which ran.
+        backend: "auto" (the compiled core when it is built and every
+            component has a twin there, :mod:`mobman_pin.backend`, else
+            Python), "python", or "compiled" (ParameterError naming what it
+            cannot run). The result's ``backend`` says which ran and its
+            ``backend_reason`` why.
         record_every: Keep every Nth sample (t = 0, N dt_control, ...); the
             run itself uses every sample.
         metrics_start: Start [s] of the metrics window of a run with
@@ -156,16 +128,21 @@ def simulate(
     friction_torque = friction.torque_function(k) if friction is not None and friction.active else None
     _check_run_memory(plant, duration, dt_control, n_samples, record_every, sensing)
     running = RunningMetrics(metrics_start, dt_control, round(NOISE_SEGMENT / dt_control))
-    rec = _Recorder(plant, n_samples, sensing is not None, record_every, running)
-    if backend != "python":
-        compiled = _compiled_run(plant, policy, disturbance, sensing, actuation, friction, k, n_samples)
-        if isinstance(compiled, str):
-            if backend == "compiled":
-                raise ParameterError("backend", backend, f"the compiled core cannot run this: {compiled}")
-        else:
-            timing = {"dt_control": dt_control, "dt_plant": dt_plant, "substeps": substeps,
-                      "n_samples": n_samples, "blow_up_speed": BLOW_UP_SPEED}
-            return _advance_compiled(compiled(timing, rec, q, eta), policy, rec, sensing, dt_control, progress)
+    reason = python_reason(backend, policy, disturbance, sensors, actuators, friction)
+    start = None if reason else compiled.prepare(plant, policy, disturbance, sensing, actuation, friction, backend)
+    if isinstance(start, str):
+        if backend == "compiled":
+            compiled.refuse(start)
+        reason, start = f"python: {start}", None
+    rec = _Recorder(plant, n_samples, sensing is not None, record_every, running,
+                    reason or COVERED)
+    reset = getattr(policy, "reset", None)
+    if callable(reset):
+        reset()
+    if start is not None:
+        sim = start({"dt_control": dt_control, "dt_plant": dt_plant, "substeps": substeps, "n_samples": n_samples},
+                    rec, q, eta)
+        return compiled.advance(sim, policy, rec, sensing, dt_control, progress)
     report_applied = getattr(policy, "observe_applied", None)
     held = np.zeros(k)
     state_derivative = plant.state_derivative
@@ -191,10 +168,7 @@ def simulate(
                 step = ControlStep(tau=np.asarray(step, dtype=float))
             commanded = step.tau
             if commanded.shape != (k,) or not math.isfinite(float(commanded.sum())):
-                raise SimulationError(
-                    f"the controller returned non-finite or misshaped torques {commanded} at t = {t:.4f} s",
-                    t, "tau",
-                )
+                raise bad_torque(commanded, t)
             held = commanded if actuation is None else actuation.apply(commanded)
             if report_applied is not None:
                 report_applied(held)
@@ -207,12 +181,9 @@ def simulate(
                 break
             for j in range(substeps):
                 q, eta = rkmk4_step(plant.model, dynamics, t + j * dt_plant, q, eta, dt_plant)
-            bad = _first_bad(q, eta)
+            bad = first_bad(q, eta)
             if bad:
-                raise SimulationError(
-                    f"the simulation diverged at t = {t + dt_control:.4f} s: {bad}",
-                    t + dt_control, bad.split()[0],
-                )
+                raise diverged(t + dt_control, bad)
             if progress is not None:
                 progress(t + dt_control)
     except KeyboardInterrupt:
@@ -221,17 +192,6 @@ def simulate(
         exc.result = rec.result(partial=True, message=str(exc))
         raise
     return rec.result(partial=partial, message=message)
-
-
-def check_record_every(record_every) -> int:
-    """record_every: a whole number >= 1.
-
-    Raises:
-        ParameterError: Anything else.
-    """
-    if not (isinstance(record_every, int) and not isinstance(record_every, bool) and record_every >= 1):
-        raise ParameterError("record_every", record_every, "expected a whole number >= 1 (1: every sample)")
-    return record_every
 
 
 def run_bytes(plant: MobileManipulator, n_samples: int, record_every: int, measured: bool,
@@ -268,98 +228,6 @@ def _check_run_memory(plant, duration: float, dt_control: float, n_samples: int,
                  "(scenario key record_every, --record-every N)")
 
 
-def _compiled_run(plant, policy, disturbance, sensing, actuation, friction, k: int, n_samples: int):
-    """A function (timing, recorder, q0, eta0) -> the core's simulation, or
-    why the core cannot run this (a string)."""
-    why_not = core.unavailable_reason()
-    if why_not:
-        return why_not
-    describe = getattr(policy, "core_settings", None)
-    controller = describe() if describe is not None else None
-    if controller is None:
-        return ("the policy is not a fresh DecouplingController with the shipped references "
-                "(a user-written policy runs in Python)")
-    parts = [] if disturbance is None else getattr(disturbance, "core_parts", lambda: None)()
-    if parts is None:
-        return f"the disturbance {type(disturbance).__name__} is not one the core implements"
-    plant_model, nominal_model = core.robot(plant), core.robot(policy.robot)
-    for built in (plant_model, nominal_model):
-        if isinstance(built, str):
-            return built
-    reduction = core.reduction(plant)
-    sensors = None if sensing is None else sensing.core_settings()
-    actuators = None if actuation is None else actuation.core_settings()
-    friction_settings = None if friction is None or not friction.active else friction.core_settings(k)
-
-    def start(timing: dict, rec: "_Recorder", q0: np.ndarray, eta0: np.ndarray):
-        rec.allocate_outputs(len(controller["kp"]))
-        return core.simulation(plant_model, nominal_model, reduction, controller, parts, sensors, actuators,
-                               friction_settings, timing, q0, eta0)
-
-    return start
-
-
-def _advance_compiled(sim, policy, rec: "_Recorder", sensing, dt_control: float, progress) -> SimulationResult:
-    """Run a compiled simulation slice by slice and window by window (Ctrl-C
-    and SIGTERM are handled between slices) and turn its end into the
-    Python path's result or error."""
-    status = core.statuses()
-    message, partial = "completed", False
-
-    def give_window():  # the sensors' noise of its readings, drawn in the Python loop's order
-        readings = rec.window_end - rec.first - (rec.first == 0)
-        noise = None if sensing is None else sensing.draw_noise(readings)
-        sim.set_window(rec.buffers(), rec.first, rec.window_end - rec.first, noise)
-
-    give_window()
-    try:
-        while True:
-            state = sim.advance(core.SLICE_SECONDS)
-            rec.n = sim.samples
-            if state != status["RUNNING"]:
-                break
-            if rec.n == rec.window_end:
-                rec.next_window()
-                give_window()
-            if progress is not None:
-                progress(sim.samples * dt_control)
-    except KeyboardInterrupt:
-        rec.n = sim.samples
-        message, partial = f"interrupted at t = {sim.samples * dt_control:.4f} s", True
-        state = status["RUNNING"]
-    if hasattr(policy, "damped_samples"):
-        policy.damped_samples = int(sim.damped_samples)
-    if state == status["SINGULAR"]:
-        theta = policy.robot.joint_positions(np.asarray(sim.failed_q))[2:]
-        raise SingularConfigurationError("Phi_r", float(sim.condition), f"arm angles {np.round(theta, 6)}")
-    if state in (status["DIVERGED"], status["BAD_TORQUE"]):
-        t = sim.failed_at
-        if state == status["DIVERGED"]:
-            bad = _first_bad(np.asarray(sim.q), np.asarray(sim.eta))
-            error = SimulationError(f"the simulation diverged at t = {t:.4f} s: {bad}", t, bad.split()[0])
-        else:
-            error = SimulationError(
-                f"the controller returned non-finite or misshaped torques {np.asarray(sim.bad_tau)} at t = {t:.4f} s",
-                t, "tau")
-        error.result = rec.result(partial=True, message=str(error), backend="compiled")
-        raise error
-    if progress is not None and not partial:
-        progress((sim.samples - 1) * dt_control)
-    return rec.result(partial=partial, message=message, backend="compiled")
-
-
-def _first_bad(q: np.ndarray, eta: np.ndarray) -> str:
-    """Why the state is unusable, or "" (one cheap test on the common path)."""
-    speed2 = float(eta @ eta)
-    if math.isfinite(speed2 + float(q.sum())) and speed2 <= BLOW_UP_SPEED**2:
-        return ""
-    if not np.all(np.isfinite(q)):
-        return "q is not finite"
-    if not np.all(np.isfinite(eta)):
-        return "eta is not finite"
-    return f"eta exceeds {BLOW_UP_SPEED:g} rad/s (max |eta| = {np.max(np.abs(eta)):.3g})"
-
-
 class _Recorder:
     """The time series of a run: the kept samples (every record_every-th),
     written window by window (:data:`WINDOW_SAMPLES` samples at full
@@ -371,8 +239,8 @@ class _Recorder:
     """
 
     def __init__(self, plant: MobileManipulator, n: int, measured: bool, record_every: int,
-                 metrics: RunningMetrics):
-        self.plant = plant
+                 metrics: RunningMetrics, backend_reason: str):
+        self.plant, self.backend_reason = plant, backend_reason
         self.data = plant.create_data()
         self.every, self.metrics, self.n_samples = record_every, metrics, n
         self.n = 0  # samples stored
@@ -464,9 +332,9 @@ class _Recorder:
                 series["y"], series["y_des"] = np.full((rows, p), np.nan), np.full((rows, p), np.nan)
         self._set_window(self.first)
 
-    def buffers(self) -> dict[str, np.ndarray]:
-        """The window's series by name, for the compiled core to write into."""
-        return {name: self.window[name] for name in SERIES}
+    def buffers(self) -> list[np.ndarray]:
+        """The window's series in the order of SERIES, for the compiled core to write into."""
+        return [self.window[name] for name in SERIES]
 
     def result(self, partial: bool, message: str, backend: str = "python") -> SimulationResult:
         """The kept samples so far; when they are not every sample, with the
@@ -478,6 +346,6 @@ class _Recorder:
         kept = -(-self.n // self.every)
         return SimulationResult(
             **{name: array[:kept] for name, array in series.items()}, joint_names=self.plant.joint_names,
-            backend=backend, partial=partial, message=message, samples=self.n,
+            backend=backend, backend_reason=self.backend_reason, partial=partial, message=message, samples=self.n,
             metrics=self.metrics.result() if self.scratch is not None and self.n else None,
         )
