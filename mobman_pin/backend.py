@@ -22,10 +22,11 @@ from .friction import Friction
 from .observer import DisturbanceObserver
 from .outputs import DecouplingOutputs
 from .references import ArmCircle, Circle, FigureEight, HoldArm, StraightLine
+from .results import LOOPS
 from .sensing import Sensors
 
 #: Which loop runs: the compiled core where it can ("auto"), or one of them.
-BACKENDS = ("auto", "python", "compiled")
+BACKENDS = ("auto", *LOOPS)
 
 #: The C++ twin of each Python component type the compiled core implements,
 #: by exact type (cpp/control.hpp, cpp/signals.hpp, cpp/physical.hpp).

@@ -30,9 +30,8 @@ EPILOG = {
     "reproduce": "example:\n  mobman reproduce --out results\n  mobman reproduce --out quick --set duration=12",
     "simulate": "example:\n  mobman simulate my_run.toml --out runs --set observer.form=literal",
     "compare": "example:\n  mobman compare a.toml b.toml --set duration=15",
-    "info": "example:\n  mobman info\n  mobman info --urdf tiago            (its joints from the shipped "
-    "tiago_circle scenario)\n  mobman info --urdf tiago --arm arm_1_joint arm_2_joint arm_3_joint "
-    "--end-effector arm_tool_link",
+    "info": "example:\n  mobman info\n  mobman info --urdf tiago\n  mobman info --urdf tiago --arm arm_1_joint "
+    "arm_2_joint arm_3_joint --end-effector arm_tool_link",
     "animate": "example:\n  mobman animate --scenario paper_impact --html impact.html\n"
     "  mobman animate --result results/runs/impact_pd_dob.npz",
     "sweep": "example:\n  mobman sweep paper_robustness --out robustness\n"
@@ -395,7 +394,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_compare)
 
     p = add("info", "print the reduced model of a robot at the paper's initial state")
-    p.add_argument("--urdf", default=None, help="URDF file (default: the shipped paper robot)")
+    p.add_argument("--urdf", default=None, help="URDF file, or tiago (its joints from the shipped tiago_circle scenario); "
+                   "default: the shipped paper robot")
     p.add_argument("--wheels", nargs=2, metavar=("RIGHT", "LEFT"), help="wheel joint names")
     p.add_argument("--arm", nargs="+", help="arm joint names, base outwards")
     p.add_argument("--end-effector", help="end-effector frame name")

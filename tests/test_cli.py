@@ -47,7 +47,7 @@ def test_info_help_examples_run_as_written(capsys):
     from mobman_pin.cli import EPILOG
 
     examples = [line.strip() for line in EPILOG["info"].splitlines()[1:]]
-    assert len(examples) == 2
+    assert len(examples) == 3
     for line in examples:
         assert main(shlex.split(line)[1:]) == 0, line
         assert "M~ = S^T M S" in capsys.readouterr().out
