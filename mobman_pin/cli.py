@@ -474,8 +474,8 @@ def _scheduler(text: str) -> str:
 
 
 def _tolerance(text: str) -> float:
-    """A tolerance [m], checked as a sweep file's (:func:`~mobman_pin.sweep.check_tolerance`)."""
-    from .sweep import check_tolerance
+    """A tolerance [m], checked as a sweep file's (:func:`~mobman_pin.sweep_file.check_tolerance`)."""
+    from .sweep_file import check_tolerance
 
     try:
         return check_tolerance(float(text))

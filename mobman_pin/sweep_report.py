@@ -20,7 +20,8 @@ import numpy as np
 from .exceptions import MobmanError
 from .results import atomic_write, write_json
 from .scenario import confine_urdf
-from .sweep import METRICS, Sweep, read_rows, read_sweep
+from .sweep_file import Sweep
+from .sweep_store import METRICS, read_rows, read_sweep
 
 #: Metric labels in the report, with their unit scale (mm for errors).
 LABELS = {"max_abs_e": ("max abs e (x, y) [mm]", 1e3), "rms_norm": ("RMS abs e [mm]", 1e3),

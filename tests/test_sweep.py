@@ -110,12 +110,12 @@ def dask_cluster(tmp_path_factory):
 def test_a_real_cluster_gives_the_serial_rows_to_the_bit(tmp_path, serial_rows, dask_cluster, monkeypatch):
     """... with the runs handed over a window at a time: the scheduler never
     holds more than a window's tasks (and one released late) of the 12."""
-    from mobman_pin import sweep as sweeps
+    from mobman_pin import sweep_run
 
     client, scheduler, workers = dask_cluster
     for pid in (scheduler.pid, *[w.pid for w in workers]):
         assert all(address == "127.0.0.1" for address, _, _ in listening_sockets(pid))
-    monkeypatch.setattr(sweeps, "SUBMIT_PER_THREAD", 1)  # a window of 2 runs on 2 single-threaded workers
+    monkeypatch.setattr(sweep_run, "SUBMIT_PER_THREAD", 1)  # a window of 2 runs on 2 single-threaded workers
     held = []
 
     def progress(done, total):

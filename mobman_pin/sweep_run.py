@@ -1,0 +1,233 @@
+"""Running a sweep: each run's row (:func:`run_one`), the lazy plan
+(:func:`plan`), and :func:`run`, serially or on Dask.
+
+:func:`run` executes the runs serially (``workers=0``), on a
+``dask.distributed.LocalCluster`` it starts (one single-threaded worker
+process per core, dashboard on loopback) or on any Dask scheduler
+(``client``), a bounded window of runs at a time. A run that raises
+(divergence, singularity) is a row with its status and message. Ctrl-C or
+SIGTERM keeps every completed row.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import time
+from itertools import chain, islice
+from pathlib import Path
+from typing import Callable, Iterator
+
+from .budget import format_bytes, memory_budget
+from .exceptions import MobmanError
+from .scenario import Scenario
+from .sweep_file import Sweep
+from .sweep_store import METRICS, RowStore, claim, locked
+
+#: Memory of one LocalCluster worker process [bytes] (measured: 220 MB peak
+#: resident after runs of the shipped sweep, 15 s compiled; the rest is
+#: room for longer runs' records).
+WORKER_BYTES: int = 512 * 2**20
+
+#: Runs handed to Dask at a time, per worker thread: enough to keep each
+#: busy while results come back, few enough that a huge sweep holds no more
+#: than this many futures.
+SUBMIT_PER_THREAD: int = 4
+
+
+# ------------------------------------------------------------------ one run
+@functools.lru_cache(maxsize=4)
+def _robot(spec):
+    return spec.load()
+
+
+def run_one(table: dict, run: dict) -> dict:
+    """Run one resolved scenario (as its table) and return its row. Runs on
+    a worker; it never raises for a run that fails: the row says why."""
+    from .experiment import run as run_scenario
+
+    started = time.perf_counter()
+    row = {"run": run["run"], "sample": run["sample"], "variant": run["variant"], "digest": run["digest"],
+           "backend": "", **{f"param.{k}": _scalar(v) for k, v in run["parameters"].items()}}
+    try:
+        scenario = Scenario.from_dict(table)
+        result = run_scenario(scenario, _robot(scenario.robot))
+        if result.partial:  # a signal stopped the simulation: stop the sweep, record no half run
+            raise KeyboardInterrupt
+        metrics = result.metadata["metrics"]
+        row.update(status="ok", message=result.message, backend=result.backend)
+    except MobmanError as exc:
+        partial = getattr(exc, "result", None)
+        metrics = getattr(partial, "metadata", {}).get("metrics") or {}
+        row["backend"] = getattr(partial, "backend", "")
+        row.update(status="diverged" if "diverged" in str(exc) else "error", message=str(exc))
+    row.update(_metric_columns(metrics))
+    row["wall_time_s"] = time.perf_counter() - started
+    return row
+
+
+def _scalar(value):
+    if isinstance(value, (list, tuple)):
+        return json.dumps(list(value))
+    return value
+
+
+def _metric_columns(metrics: dict) -> dict:
+    if not metrics:
+        return {name: float("nan") for name in METRICS}
+    worst = max(metrics["max_abs_ex"], metrics["max_abs_ey"])
+    return {"max_abs_e": worst, "max_abs_ex": metrics["max_abs_ex"], "max_abs_ey": metrics["max_abs_ey"],
+            "rms_norm": metrics["rms_norm"], "torque_noise": metrics["torque_noise"],
+            "peak_tau": max(metrics["peak_tau"])}
+
+
+# --------------------------------------------------------------------- runs
+def plan(sweep: Sweep) -> Iterator[tuple[dict, dict]]:
+    """(resolved scenario table, run description with its digest) of each
+    run in turn, built from the run's index alone when it is asked for."""
+    for index in range(sweep.n_runs):
+        scenario, run = sweep.scenario(index)
+        run["digest"] = scenario.digest()
+        yield scenario.to_dict(), run
+
+
+def run(
+    sweep: Sweep,
+    client=None,
+    out: str | Path = "sweep",
+    workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict:
+    """Run (or resume) a sweep into ``out``, holding its lock; returns a summary.
+
+    Args:
+        sweep: A validated sweep (:func:`load_sweep`).
+        client: A ``dask.distributed.Client``; None starts a LocalCluster of
+            ``workers`` processes (see :func:`worker_count`), or with
+            ``workers=0`` runs serially in this process without Dask.
+        out: The sweep's folder (rows, summary, report).
+        progress: Called with (done, total) after each run.
+
+    Returns:
+        {"computed": runs computed now, "skipped": runs found done, "total": ...}
+
+    Raises:
+        MobmanError: ``out`` holds another sweep, or another process runs one in it.
+    """
+    out = Path(out)
+    with locked(out):
+        claim(out, sweep)
+        store = RowStore(out)
+        done = store.existing()
+        todo = ((table, r) for table, r in plan(sweep) if (r["run"], r["digest"]) not in done)
+        total, started = sweep.n_runs, time.perf_counter()
+        counter = _Counter(len(done), total, progress)
+        first = next(todo, None)  # nothing left to run: no cluster to start
+        todo = chain([first], todo) if first is not None else iter(())
+        try:
+            if first is None:
+                pass
+            elif client is None and workers == 0:
+                for table, r in todo:
+                    store.add(run_one(table, r))
+                    counter.step()
+            else:
+                _run_dask(todo, client, workers, store, counter)
+        finally:
+            store.flush()
+    return {"computed": counter.computed, "skipped": total - counter.computed, "total": total,
+            "wall_time_s": time.perf_counter() - started}
+
+
+class _Counter:
+    """Runs computed now, and the progress callback over all runs."""
+
+    def __init__(self, found: int, total: int, progress: Callable[[int, int], None] | None):
+        self.found, self.total, self.progress, self.computed = found, total, progress, 0
+        if progress:
+            progress(found, total)
+
+    def step(self) -> None:
+        self.computed += 1
+        if self.progress:
+            self.progress(self.found + self.computed, self.total)
+
+
+def worker_count(requested: int | None = None) -> tuple[int, str]:
+    """LocalCluster worker processes: ``requested`` (None: one per core), at
+    most one per core and as many as the memory budget holds at
+    :data:`WORKER_BYTES` each.
+
+    Returns:
+        (workers, why fewer than requested; "" when not capped)
+    """
+    cores = os.cpu_count() or 1
+    budget = memory_budget()
+    by_memory = max(1, budget // WORKER_BYTES)
+    wanted = requested or cores
+    workers = min(wanted, cores, by_memory)
+    if workers == wanted:
+        return workers, ""
+    return workers, (f"{wanted} workers capped to {workers}: {cores} cores, and the memory budget of "
+                     f"{format_bytes(budget)} holds {by_memory} at about {format_bytes(WORKER_BYTES)} per worker")
+
+
+def local_cluster(workers: int | None = None):
+    """A LocalCluster on loopback: single-threaded worker processes, as many
+    as :func:`worker_count` allows."""
+    from dask.distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=worker_count(workers)[0], threads_per_worker=1, processes=True,
+                           host="127.0.0.1", dashboard_address="127.0.0.1:0", scheduler_port=0)
+    return Client(cluster)
+
+
+def _run_dask(todo: Iterator, client, workers, store: RowStore, counter: _Counter) -> None:
+    """Run ``todo`` on Dask, :data:`SUBMIT_PER_THREAD` runs per worker
+    thread in flight at a time, each result stored as it completes."""
+    from dask.distributed import as_completed
+
+    own = client is None
+    if own:
+        client = local_cluster(workers)
+    try:
+        window = SUBMIT_PER_THREAD * max(1, sum(client.nthreads().values()))
+        flying = set()
+
+        def submit(batch):
+            futures = [client.submit(run_one, table, r, key=f"mobman-run-{r['run']}-{r['digest']}", pure=False)
+                       for table, r in batch]
+            flying.update(futures)
+            return futures
+
+        completed = as_completed(submit(islice(todo, window)))
+        try:
+            for future in completed:
+                flying.discard(future)
+                store.add(future.result())
+                counter.step()
+                for new in submit(islice(todo, 1)):
+                    completed.add(new)
+        except BaseException:
+            client.cancel(list(flying))
+            raise
+    finally:
+        if own:
+            close_cluster(client)
+
+
+def close_cluster(client) -> None:
+    """Close a client and the LocalCluster it drives, without the workers'
+    connection-closed chatter that the shutdown logs."""
+    import logging
+
+    cluster = client.cluster
+    quiet = logging.getLogger("distributed")
+    level = quiet.level
+    quiet.setLevel(logging.CRITICAL)
+    try:
+        client.close()
+        cluster.close()
+    finally:
+        quiet.setLevel(level)
