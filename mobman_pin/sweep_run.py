@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Callable, Iterator
 
 from .budget import format_bytes, memory_budget
-from .exceptions import MobmanError
+from .exceptions import MobmanError, SimulationError
 from .scenario import Scenario
 from .sweep_file import Sweep
 from .sweep_store import METRICS, RowStore, claim, locked
@@ -44,7 +44,10 @@ def _robot(spec):
 
 def run_one(table: dict, run: dict) -> dict:
     """Run one resolved scenario (as its table) and return its row. Runs on
-    a worker; it never raises for a run that fails: the row says why."""
+    a worker; it never raises for a run that fails: the row says why, by the
+    exception's type: a :class:`~mobman_pin.exceptions.SimulationError` is
+    status "diverged" (with the metrics of its partial result, if any), any
+    other :class:`~mobman_pin.exceptions.MobmanError` is "error"."""
     from .experiment import run as run_scenario
 
     started = time.perf_counter()
@@ -57,11 +60,12 @@ def run_one(table: dict, run: dict) -> dict:
             raise KeyboardInterrupt
         metrics = result.metadata["metrics"]
         row.update(status="ok", message=result.message, backend=result.backend)
-    except MobmanError as exc:
-        partial = getattr(exc, "result", None)
-        metrics = getattr(partial, "metadata", {}).get("metrics") or {}
-        row["backend"] = getattr(partial, "backend", "")
-        row.update(status="diverged" if "diverged" in str(exc) else "error", message=str(exc))
+    except SimulationError as exc:  # the run diverged: its partial result says how far it came
+        metrics = getattr(exc.result, "metadata", {}).get("metrics") or {}
+        row.update(status="diverged", message=str(exc), backend=getattr(exc.result, "backend", ""))
+    except MobmanError as exc:  # any other refusal (a singular arm, a bad value): an error, no result
+        metrics = {}
+        row.update(status="error", message=str(exc))
     row.update(_metric_columns(metrics))
     row["wall_time_s"] = time.perf_counter() - started
     return row

@@ -477,3 +477,35 @@ def test_a_sweep_name_leaves_room_for_every_run_index(tmp_path):
     path.write_text(text.replace("samples = 6", "samples = 500000"))
     with pytest.raises(ParameterError, match=r"name = 's{94}': must be 1-93 letters"):
         load_sweep(path)
+
+
+def test_a_runs_status_comes_from_the_exception_type(tmp_path, monkeypatch):
+    """A SimulationError is "diverged", with its partial result's metrics
+    and backend, whatever its message says; any other MobmanError is
+    "error" with no metrics, even one whose message says "diverged"."""
+    import math
+    from types import SimpleNamespace
+
+    from mobman_pin import experiment
+    from mobman_pin.exceptions import ParameterError, SimulationError
+    from mobman_pin.sweep import plan, run_one
+
+    table_, info = next(plan(load_sweep(write_sweep(tmp_path))))
+    metrics = {"max_abs_ex": 0.5, "max_abs_ey": 0.25, "rms_norm": 0.125, "torque_noise": 1.0, "peak_tau": [2.0, 3.0]}
+    partial = SimpleNamespace(metadata={"metrics": metrics}, backend="compiled", partial=True)
+    raised = {"error": None}
+
+    def fake_run(scenario, robot=None):
+        raise raised["error"]
+
+    monkeypatch.setattr(experiment, "run", fake_run)
+    raised["error"] = SimulationError("the controller returned non-finite torques at t = 0.1 s", 0.1, "tau", partial)
+    row = run_one(table_, info)
+    assert (row["status"], row["backend"], row["max_abs_e"], row["peak_tau"]) == ("diverged", "compiled", 0.5, 3.0)
+    assert row["message"] == "the controller returned non-finite torques at t = 0.1 s"
+    raised["error"] = SimulationError("the simulation diverged at t = 0.2 s: q", 0.2, "q")  # no partial result
+    row = run_one(table_, info)
+    assert row["status"] == "diverged" and row["backend"] == "" and math.isnan(row["max_abs_e"])
+    raised["error"] = ParameterError("observer.bandwidth", 1e9, "a bandwidth the run has not diverged at")
+    row = run_one(table_, info)
+    assert row["status"] == "error" and "diverged" in row["message"] and math.isnan(row["max_abs_e"])
