@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from mobman_pin import core  # noqa: E402
 from mobman_pin.experiment import build, versions  # noqa: E402
 from mobman_pin.results import write_json  # noqa: E402
-from mobman_pin.scenario import load_scenario, paper_scenario  # noqa: E402
+from mobman_pin.scenario import load_scenario, shipped_scenario  # noqa: E402
 from mobman_pin.simulator import simulate  # noqa: E402
 from run import RESULTS, machine  # noqa: E402
 
@@ -76,9 +76,9 @@ def main(argv=None) -> int:
         print(f"benchmarks/core.py: the compiled core is not usable: {core.status()}", file=sys.stderr)
         return 1
     repeat = 1 if args.quick else 5
-    paper = load_scenario(paper_scenario("paper_impact"), ["duration=2" if args.quick else "duration=20"])
+    paper = load_scenario(shipped_scenario("paper_impact"), ["duration=2" if args.quick else "duration=20"])
     paper_short = paper.with_overrides(["duration=2"])
-    tiago = load_scenario(paper_scenario("tiago_circle"), ["duration=2" if args.quick else "duration=10"])
+    tiago = load_scenario(shipped_scenario("tiago_circle"), ["duration=2" if args.quick else "duration=10"])
 
     medians = interleaved({"compiled": (paper, "compiled"), "python": (paper_short, "python"),
                            "tiago": (tiago, "compiled")}, repeat)

@@ -35,7 +35,7 @@ import mobman_pin as mp  # noqa: E402
 from mobman_pin.experiment import build, run, versions  # noqa: E402
 from mobman_pin.integrators import rkmk4_step  # noqa: E402
 from mobman_pin.results import atomic_write, write_json  # noqa: E402
-from mobman_pin.scenario import load_scenario, paper_scenario  # noqa: E402
+from mobman_pin.scenario import load_scenario, shipped_scenario  # noqa: E402
 from plain_reference import PlainController, PlainPlant  # noqa: E402
 from planar_arms import load_planar_arm  # noqa: E402
 
@@ -99,7 +99,7 @@ def closed_loop(controller, plant_step, q, eta, steps, record):
 
 def paper_benchmarks(quick: bool) -> tuple[list, dict]:
     n, r = (200, 5) if quick else (2000, 15)
-    scenario = load_scenario(paper_scenario("paper_impact"), ["duration=20"])
+    scenario = load_scenario(shipped_scenario("paper_impact"), ["duration=20"])
     setup = build(scenario)
     plant, nominal, controller = setup.plant, setup.nominal, setup.controller
     warm = mp.simulator.simulate(plant, setup.q0, setup.eta0, 2.0, controller, dt_control=DT, backend="python")
@@ -339,7 +339,7 @@ def robots_closed_loop(quick: bool) -> dict:
     n, r = (100, 3) if quick else (500, 9)
     loops = {}
     for name in ("paper_impact", "tiago_circle"):
-        setup = build(load_scenario(paper_scenario(name)))
+        setup = build(load_scenario(shipped_scenario(name)))
         plant, controller = setup.plant, setup.controller
         data = plant.create_data()
         q0, eta0 = setup.q0, setup.eta0

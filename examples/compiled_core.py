@@ -14,9 +14,9 @@ import numpy as np
 
 from mobman_pin import core
 from mobman_pin.experiment import run
-from mobman_pin.scenario import load_scenario, paper_scenario
+from mobman_pin.scenario import load_scenario, shipped_scenario
 
-scenario = load_scenario(paper_scenario("paper_impact"), ["duration=10"])
+scenario = load_scenario(shipped_scenario("paper_impact"), ["duration=10"])
 print(f"loop: {core.status()}")
 backends = ["python", "compiled"] if core.available() else ["python"]
 results = {}

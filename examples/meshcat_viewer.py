@@ -11,10 +11,10 @@ import time
 from pathlib import Path
 
 from mobman_pin.experiment import run
-from mobman_pin.scenario import load_scenario, paper_scenario
+from mobman_pin.scenario import load_scenario, shipped_scenario
 from mobman_pin.viewer import LiveViewer, Scene, save_html
 
-scenario = load_scenario(paper_scenario("paper_impact"), ["duration=14"])
+scenario = load_scenario(shipped_scenario("paper_impact"), ["duration=14"])
 robot = scenario.robot.load()
 result = run(scenario, robot)
 

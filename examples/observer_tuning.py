@@ -13,7 +13,7 @@ About 90 s on two cores.
 import argparse
 from pathlib import Path
 
-from mobman_pin.scenario import load_scenario, paper_scenario
+from mobman_pin.scenario import load_scenario, shipped_scenario
 from mobman_pin.tuning import BANDWIDTHS, observer_tuning, tuning_table, write_study
 
 parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -22,7 +22,7 @@ parser.add_argument("--bandwidths", type=float, nargs="+", default=list(BANDWIDT
 parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="scenario override")
 args = parser.parse_args()
 
-study = observer_tuning(load_scenario(paper_scenario("physical_impact"), args.set), args.bandwidths)
+study = observer_tuning(load_scenario(shipped_scenario("physical_impact"), args.set), args.bandwidths)
 paths = write_study(study, args.out)
 print(tuning_table(study))
 best = study["best"]

@@ -13,7 +13,7 @@ import numpy as np
 
 from mobman_pin.experiment import run
 from mobman_pin.reproduce import controller_variants
-from mobman_pin.scenario import load_scenario, paper_scenario
+from mobman_pin.scenario import load_scenario, shipped_scenario
 
 EXACT = ["uncertainty.base_mass_scale=1.0", "uncertainty.arm_mass_scale=1.0", "uncertainty.payload=0.0"]
 CASES = [
@@ -40,7 +40,7 @@ def main():
     print("| case | PD max abs e [mm] | PD-DOB max abs e [mm] | PD / PD-DOB |")
     print("|---|---|---|---|")
     for label, name, overrides in CASES:
-        scenario = load_scenario(paper_scenario(name), overrides)
+        scenario = load_scenario(shipped_scenario(name), overrides)
         robot = robot or scenario.robot.load()
         start = scenario.timing.window_start
         errors = {k: worst(run(s, robot), start) for k, s in controller_variants(scenario).items()}

@@ -20,7 +20,7 @@ from .experiment import run, save_run, versions
 from .interrupts import deferred
 from .metrics import TrackingMetrics, tracking_metrics
 from .results import SimulationResult, atomic_write, write_json
-from .scenario import ObserverSettings, Scenario, load_scenario, paper_scenario
+from .scenario import ObserverSettings, Scenario, load_scenario, shipped_scenario
 
 EXPERIMENTS = (("vibratory", "paper_vibratory", (3, 4, 5)), ("impact", "paper_impact", (6, 7, 8)))
 PHYSICAL = "physical_impact"
@@ -89,7 +89,7 @@ def reproduce(
         return results
 
     for label, scenario_name, numbers in EXPERIMENTS:
-        scenario = load_scenario(paper_scenario(scenario_name), overrides)
+        scenario = load_scenario(shipped_scenario(scenario_name), overrides)
         robot = robot or scenario.robot.load()
         window = scenario.timing.window_start
         results = run_all(label, controller_variants(scenario), window, robot)
@@ -113,7 +113,7 @@ def reproduce(
         if html and label == "impact":
             figures["html"] = _recording(robot, dob, out / "impact_pd_dob.html")
 
-    physical = load_scenario(paper_scenario(PHYSICAL), overrides)
+    physical = load_scenario(shipped_scenario(PHYSICAL), overrides)
     physical_window = physical.timing.window_start
     results = run_all("physical", physical_variants(physical), physical_window, robot)
     figures["physical_errors"] = plots.plot_tracking_errors(
@@ -127,7 +127,7 @@ def reproduce(
         results["PD-DOB tuned"], out / "physical_disturbances.png",
         "Physical robot: impacts and the tuned observer's estimate (impacts + friction + model error)",
     )
-    tiago = load_scenario(paper_scenario(TIAGO), overrides)
+    tiago = load_scenario(shipped_scenario(TIAGO), overrides)
     tiago_robot = tiago.robot.load()
     tiago_window = tiago.timing.window_start
     results = run_all("tiago", controller_variants(tiago), tiago_window, tiago_robot)

@@ -651,8 +651,12 @@ def shipped_scenarios() -> list[str]:
     return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
 
 
-def paper_scenario(name: str) -> Path:
-    """Path of a shipped scenario by name, e.g. "paper_vibratory" or "paper_impact"."""
+def shipped_scenario(name: str) -> Path:
+    """Path of a shipped scenario by name, e.g. "paper_impact", "physical_combined" or "tiago_circle".
+
+    Raises:
+        ScenarioError: No shipped scenario has that name (the message lists them).
+    """
     path = SCENARIO_DIR / f"{name}.toml"
     if not path.is_file():
         shipped = shipped_scenarios()
@@ -660,8 +664,18 @@ def paper_scenario(name: str) -> Path:
     return path
 
 
+def paper_scenario(name: str) -> Path:
+    """Deprecated alias of :func:`shipped_scenario` (the name of 0.2): it
+    returns any shipped scenario, not only the paper's, and warns."""
+    import warnings
+
+    warnings.warn("paper_scenario() is deprecated: use shipped_scenario(), which it calls", DeprecationWarning,
+                  stacklevel=2)
+    return shipped_scenario(name)
+
+
 def scenario_path(name_or_path: str) -> Path:
     """A scenario file given by path, or a shipped one given by name."""
     path = Path(name_or_path)
-    return path if path.suffix == ".toml" or path.exists() else paper_scenario(name_or_path)
+    return path if path.suffix == ".toml" or path.exists() else shipped_scenario(name_or_path)
 

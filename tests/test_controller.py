@@ -133,11 +133,11 @@ def test_pd_dob_beats_pd_by_five_under_the_default_disturbances(paper_runs):
 def paper_runs(robot):
     from mobman_pin.experiment import run
     from mobman_pin.reproduce import controller_variants
-    from mobman_pin.scenario import load_scenario, paper_scenario
+    from mobman_pin.scenario import load_scenario, shipped_scenario
 
     runs = {}
     for label in ("vibratory", "impact"):
-        scenario = load_scenario(paper_scenario(f"paper_{label}"))
+        scenario = load_scenario(shipped_scenario(f"paper_{label}"))
         runs[label] = {name: run(s, robot) for name, s in controller_variants(scenario).items()}
     return runs
 

@@ -16,7 +16,7 @@ from mobman_pin.cli import main
 from mobman_pin.exceptions import ParameterError, ScenarioError
 from mobman_pin.experiment import build, run
 from mobman_pin.metrics import tracking_metrics
-from mobman_pin.scenario import Timing, load_scenario, paper_scenario
+from mobman_pin.scenario import Timing, load_scenario, shipped_scenario
 from mobman_pin.simulator import run_bytes, simulate
 
 needs_core = pytest.mark.skipif(not core.available(), reason=f"the compiled core is not usable: {core.status()}")
@@ -28,7 +28,7 @@ SUMS = ("rms_ex", "rms_ey", "rms_norm", "rms_ez")
 
 
 def impact(*overrides):
-    return load_scenario(paper_scenario("paper_impact"), list(overrides))
+    return load_scenario(shipped_scenario("paper_impact"), list(overrides))
 
 
 @pytest.fixture
@@ -77,7 +77,7 @@ def test_a_hundred_thousand_seconds_fit_in_a_gigabyte_when_every_hundredth_sampl
 def test_the_command_line_refuses_it_in_one_line_and_writes_nothing(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv(BUDGET_ENV, "50M")
     out = tmp_path / "runs"
-    status = main(["simulate", str(paper_scenario("paper_impact")), "--set", "duration=100000", "--out", str(out),
+    status = main(["simulate", str(shipped_scenario("paper_impact")), "--set", "duration=100000", "--out", str(out),
                    "--quiet"])
     err = capsys.readouterr().err
     assert status == 2 and err.count("\n") == 1 and err.startswith("mobman: error: a run of 100000 s"), err
@@ -175,7 +175,7 @@ def test_the_streaming_torque_noise_stays_near_the_whole_window_value(name):
     """Over 60 s (50 s of window: five segments of 10 s) the segmented
     high-pass is within 1e-3 of the whole-window one (measured: 1.4e-6 on
     paper_impact, 1e-4 on physical_impact, whose encoders make the noise)."""
-    scenario = load_scenario(paper_scenario(name), ["duration=60"])
+    scenario = load_scenario(shipped_scenario(name), ["duration=60"])
     full, decimated = (run(scenario.with_values({"record_every": n}), backend="compiled") for n in (1, 10))
     exact, streamed = full.metadata["metrics"]["torque_noise"], decimated.metrics.torque_noise
     assert exact > 0 and abs(streamed - exact) < 1e-3 * exact, (exact, streamed)
@@ -191,7 +191,7 @@ def test_a_long_compiled_run_stays_small_in_memory():
     process's own size at the fork."""
     code = ("from pathlib import Path; from mobman_pin.experiment import run;"
             " from mobman_pin.scenario import load_scenario;"
-            f"r = run(load_scenario({str(paper_scenario('paper_impact'))!r}, ['duration=2000', 'record_every=100']),"
+            f"r = run(load_scenario({str(shipped_scenario('paper_impact'))!r}, ['duration=2000', 'record_every=100']),"
             " backend='compiled'); assert len(r) == 20001 and r.samples == 2000001, (len(r), r.samples);"
             " peak = [l.split()[1] for l in Path('/proc/self/status').read_text().splitlines() if l.startswith('VmHWM')];"
             " print(r.metrics.max_abs_ex, peak[0])")
@@ -205,13 +205,13 @@ def test_a_long_compiled_run_stays_small_in_memory():
 
 def test_record_every_on_the_command_line(tmp_path, capsys):
     out = tmp_path / "runs"
-    status = main(["simulate", str(paper_scenario("paper_impact")), "--set", "duration=2", "--record-every", "10",
+    status = main(["simulate", str(shipped_scenario("paper_impact")), "--set", "duration=2", "--record-every", "10",
                    "--backend", "python", "--out", str(out), "--quiet"])
     assert status == 0, capsys.readouterr().err
     summary = json.loads((out / "paper_impact.json").read_text())
     assert summary["scenario"]["record_every"] == 10 and summary["samples_simulated"] == 2001
     assert summary["simulated_time_s"] == 2.0
-    status = main(["simulate", str(paper_scenario("paper_impact")), "--record-every", "0", "--out", str(out)])
+    status = main(["simulate", str(shipped_scenario("paper_impact")), "--record-every", "0", "--out", str(out)])
     err = capsys.readouterr().err
     assert status == 2 and err.count("\n") == 1 and "record_every = 0" in err, err
 

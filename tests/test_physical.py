@@ -14,7 +14,7 @@ from mobman_pin.experiment import run
 from mobman_pin.friction import Friction
 from mobman_pin.observer import DisturbanceObserver
 from mobman_pin.references import Circle
-from mobman_pin.scenario import load_scenario, paper_scenario
+from mobman_pin.scenario import load_scenario, shipped_scenario
 from mobman_pin.sensing import Sensors
 from mobman_pin.simulator import simulate
 
@@ -38,7 +38,7 @@ def start(robot):
 def test_without_sensors_limits_or_friction_results_are_unchanged_to_the_bit(name, form):
     if (pin.__version__, np.__version__) != ("4.1.0", "2.4.6"):
         pytest.skip("the fingerprints were taken with Pinocchio 4.1.0 and numpy 2.4.6")
-    scenario = load_scenario(paper_scenario(name), ["duration=2.0", f"observer.form={form}"])
+    scenario = load_scenario(shipped_scenario(name), ["duration=2.0", f"observer.form={form}"])
     assert not scenario.sensors.enabled and not scenario.actuators.active and not scenario.friction.active
     result = run(scenario, backend="python")  # the reference loop, bit for bit
     digest = hashlib.sha256()
@@ -85,7 +85,7 @@ def test_noise_statistics_and_seeds(robot):
     assert abs(errors.std() - sigma) < 5 * sigma / math.sqrt(2 * n)
 
     def observed(seed):
-        s = load_scenario(paper_scenario("physical_impact"), ["duration=0.5", f"sensors.seed={seed}",
+        s = load_scenario(shipped_scenario("physical_impact"), ["duration=0.5", f"sensors.seed={seed}",
                                                               "sensors.velocity_noise=0.01"])
         return run(s)
 
@@ -119,7 +119,7 @@ def test_a_delay_of_n_periods_shows_the_state_n_periods_old(robot):
 def test_odometry_follows_the_true_pose(robot):
     """With fine encoders the wheel odometry stays within a millimetre of the
     true pose over 30 s of the paper's task (the plant does not slip)."""
-    s = load_scenario(paper_scenario("paper_impact"), EXACT + ["sensors.enabled=true", "duration=30"])
+    s = load_scenario(shipped_scenario("paper_impact"), EXACT + ["sensors.enabled=true", "duration=30"])
     result = run(s)
     measured = np.array([result.q_measured[i, :2] for i in range(len(result))])
     drift = np.abs(measured - result.q[:, :2]).max()
@@ -146,7 +146,7 @@ def test_applied_torque_never_exceeds_its_limit_and_the_observer_stays_unbiased(
 
 
 def test_the_shipped_physical_scenario_stays_within_the_urdf_limits(robot):
-    s = load_scenario(paper_scenario("physical_impact"), ["duration=4"])
+    s = load_scenario(shipped_scenario("physical_impact"), ["duration=4"])
     result = run(s, robot)
     limits = np.array(robot.model.effortLimit)[robot.eta_velocity_indices]
     assert np.all(np.abs(result.tau) <= limits + 1e-12)
@@ -183,7 +183,7 @@ def test_friction_grows_pd_error_and_the_observer_removes_it():
     common = EXACT + ["duration=16", "metrics_start=10"]
 
     def worst(extra):
-        m = run(load_scenario(paper_scenario("paper_vibratory"), common + ["disturbance.amplitudes=[0.0, 0.0]"]
+        m = run(load_scenario(shipped_scenario("paper_vibratory"), common + ["disturbance.amplitudes=[0.0, 0.0]"]
                               + extra)).metadata["metrics"]
         return max(m["max_abs_ex"], m["max_abs_ey"])
 

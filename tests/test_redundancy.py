@@ -125,9 +125,9 @@ def test_tiago_task_error_obeys_the_pd_ode_up_to_the_hold(tiago):
 def tiago_runs():
     from mobman_pin.experiment import run
     from mobman_pin.reproduce import controller_variants
-    from mobman_pin.scenario import load_scenario, paper_scenario
+    from mobman_pin.scenario import load_scenario, shipped_scenario
 
-    scenario = load_scenario(paper_scenario("tiago_circle"))
+    scenario = load_scenario(shipped_scenario("tiago_circle"))
     robot = scenario.robot.load()
     return robot, {name: run(s, robot) for name, s in controller_variants(scenario).items()}
 

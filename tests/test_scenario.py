@@ -19,7 +19,7 @@ from mobman_pin.scenario import (
     Scenario,
     apply_overrides,
     load_scenario,
-    paper_scenario,
+    shipped_scenario,
     shipped_scenarios,
 )
 
@@ -30,14 +30,14 @@ def validate(raw):
 
 def test_shipped_scenarios_validate():
     for name in shipped_scenarios():
-        s = load_scenario(paper_scenario(name))
+        s = load_scenario(shipped_scenario(name))
         assert s.name == name and s.source.endswith(f"{name}.toml")
     for name in ("paper_vibratory", "paper_impact"):
-        s = load_scenario(paper_scenario(name))
+        s = load_scenario(shipped_scenario(name))
         assert s.initial.base[2] == pytest.approx(math.pi / 2)
         assert s.initial.arm == pytest.approx([-math.pi / 4, math.pi / 4])
         assert s.observer_gains.tolist() == [20.0, 20.0, 100.0, 100.0]
-    assert isinstance(load_scenario(paper_scenario("paper_impact")).disturbance, Impact)
+    assert isinstance(load_scenario(shipped_scenario("paper_impact")).disturbance, Impact)
 
 
 def test_defaults_are_the_paper_setting():
@@ -54,7 +54,7 @@ def test_shipped_files_say_only_what_differs_from_the_defaults():
 
     defaults = validate({}).to_dict()
     for name in ("paper_vibratory", "paper_impact"):
-        raw = tomllib.loads(paper_scenario(name).read_text())
+        raw = tomllib.loads(shipped_scenario(name).read_text())
         for key, value in raw.items():
             if key in ("name", "description"):
                 continue
@@ -159,7 +159,7 @@ def test_combined_disturbance_from_a_file():
 
 
 def test_round_trip_and_digest():
-    s = load_scenario(paper_scenario("paper_impact"), ["controller.kp=[100, 100, 90, 90]"])
+    s = load_scenario(shipped_scenario("paper_impact"), ["controller.kp=[100, 100, 90, 90]"])
     again = Scenario.from_dict(s.to_dict())
     assert again.to_dict() == s.to_dict() and again.digest() == s.digest()
     assert s.with_overrides(["uncertainty.payload=0.7"]).digest() != s.digest()
@@ -174,7 +174,15 @@ def test_default_metrics_window_adapts_to_short_runs():
 
 def test_unknown_shipped_scenario():
     with pytest.raises(ScenarioError, match="did you mean 'paper_impact'"):
-        paper_scenario("paper_impakt")
+        shipped_scenario("paper_impakt")
+
+
+def test_paper_scenario_is_a_deprecated_alias_of_shipped_scenario():
+    """0.2's name still answers (any shipped scenario, not only the paper's), with a DeprecationWarning."""
+    from mobman_pin.scenario import paper_scenario
+
+    with pytest.warns(DeprecationWarning, match=r"use shipped_scenario\(\)"):
+        assert paper_scenario("tiago_circle") == shipped_scenario("tiago_circle")
 
 
 def test_relative_urdf_is_relative_to_the_scenario_file(tmp_path):

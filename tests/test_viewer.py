@@ -26,9 +26,9 @@ from mobman_pin.viewer import LiveViewer, MeshcatUnavailable, Scene, save_html  
 @pytest.fixture(scope="module")
 def short_run(robot):
     from mobman_pin.experiment import run
-    from mobman_pin.scenario import load_scenario, paper_scenario
+    from mobman_pin.scenario import load_scenario, shipped_scenario
 
-    scenario = load_scenario(paper_scenario("paper_impact"), ["duration=4", "disturbance.instants=[1.0, 2.5]",
+    scenario = load_scenario(shipped_scenario("paper_impact"), ["duration=4", "disturbance.instants=[1.0, 2.5]",
                                                                "metrics_start=1"])
     return run(scenario, robot)
 
