@@ -20,13 +20,6 @@ NOISE_CUTOFF: float = 50.0
 NOISE_SEGMENT: float = 10.0
 
 
-def high_frequency_rms(signal: np.ndarray, dt: float, cutoff: float = NOISE_CUTOFF) -> float:
-    """RMS over time of the norm across columns of the part of ``signal``
-    (N, m) above ``cutoff`` [Hz], sampled every dt [s] (an ideal FFT high-pass)."""
-    power, count = _high_frequency_power(signal, dt, cutoff)
-    return math.sqrt(power / count) if count else 0.0
-
-
 def _high_frequency_power(signal: np.ndarray, dt: float, cutoff: float = NOISE_CUTOFF) -> tuple[float, int]:
     """(sum over time of the squared norm of the part of ``signal`` above
     ``cutoff`` [Hz], number of samples); zero power below four samples."""

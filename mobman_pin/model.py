@@ -303,10 +303,6 @@ class MobileManipulator:
         out[self.continuous_joints] = np.arctan2(q[self._continuous_q + 1], q[self._continuous_q])
         return out
 
-    def generalized_coordinates(self, q: np.ndarray) -> np.ndarray:
-        """The paper's q = (x, y, phi, actuated joints), (3 + k,)."""
-        return np.concatenate([self.base_pose(q), self.joint_positions(q)])
-
     def velocity(self, eta: np.ndarray) -> np.ndarray:
         """Pinocchio velocity v = S eta (eq. 3), (nv,)."""
         return self.S @ eta

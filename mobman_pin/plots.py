@@ -14,7 +14,12 @@ from .exceptions import MobmanError
 from .results import SimulationResult, atomic_write
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib's pyplot on the Agg backend (files only, no display).
+
+    Raises:
+        MobmanError: matplotlib is not installed.
+    """
     try:
         import matplotlib
 
@@ -25,9 +30,10 @@ def _pyplot():
     return plt
 
 
-def _save(fig, path: Path) -> Path:
+def save_figure(fig, path: Path) -> Path:
+    """Write ``fig`` to ``path`` as a PNG (atomically, 110 dpi) and close it; returns the path."""
     atomic_write(Path(path), lambda handle: fig.savefig(handle, format="png", dpi=110), binary=True)
-    _pyplot().close(fig)
+    pyplot().close(fig)
     return Path(path)
 
 
@@ -43,7 +49,7 @@ def _labels(result: SimulationResult) -> list[str]:
 
 def _per_joint_figure(result: SimulationResult, title: str, draw, path: Path) -> Path:
     """One panel per actuated joint; ``draw(ax, i)`` fills panel i."""
-    plt = _pyplot()
+    plt = pyplot()
     k = result.tau.shape[1]
     fig, axes = plt.subplots(k, 1, figsize=(8, 1.6 * k + 1), sharex=True)
     axes = np.atleast_1d(axes)
@@ -55,7 +61,7 @@ def _per_joint_figure(result: SimulationResult, title: str, draw, path: Path) ->
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(title)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_disturbances(result: SimulationResult, path: Path, title: str) -> Path:
@@ -87,7 +93,7 @@ def plot_tracking_errors(results: dict[str, SimulationResult], path: Path, title
     """Figures 4 and 7: end-effector tracking error in x and y (``axes_shown
     = "xyz"`` adds z) of each run (PD against PD-DOB), over the whole run and
     zoomed on the window after the transient."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(len(axes_shown), 2, figsize=(11, 3 * len(axes_shown)), sharex="col")
     for row, axis in enumerate(axes_shown):
         for col, start in enumerate((0.0, window_start)):
@@ -104,7 +110,7 @@ def plot_tracking_errors(results: dict[str, SimulationResult], path: Path, title
         ax.set_xlabel("t [s]")
     fig.suptitle(title)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_torques(results: dict[str, SimulationResult], path: Path, title: str, window_start: float) -> Path:
@@ -122,7 +128,7 @@ def plot_torques(results: dict[str, SimulationResult], path: Path, title: str, w
 def plot_joint_positions(result: SimulationResult, angles: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                          names: list[str], path: Path, title: str) -> Path:
     """The arm's joint positions (N, n_arm) [rad] against their URDF limits."""
-    plt = _pyplot()
+    plt = pyplot()
     n = angles.shape[1]
     fig, axes = plt.subplots(n, 1, figsize=(8, 1.35 * n + 1), sharex=True)
     for i, ax in enumerate(np.atleast_1d(axes)):
@@ -136,12 +142,12 @@ def plot_joint_positions(result: SimulationResult, angles: np.ndarray, lower: np
     np.atleast_1d(axes)[-1].set_xlabel("t [s]")
     fig.suptitle(title)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_paths(results: dict[str, SimulationResult], path: Path, title: str) -> Path:
     """Desired and actual end-effector paths in the plane, and the platform."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
     first = next(iter(results.values()))
     ax.plot(first.ee_des[:, 0], first.ee_des[:, 1], color="black", lw=2.5, alpha=0.35, label="desired end effector")
@@ -156,4 +162,4 @@ def plot_paths(results: dict[str, SimulationResult], path: Path, title: str) -> 
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title(title)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)

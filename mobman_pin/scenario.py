@@ -55,7 +55,7 @@ from .sensing import Sensors
 from .simulator import check_record_every, control_substeps
 from .uncertainty import ModelUncertainty
 from .urdf_io import tiago_urdf
-from .validation import NAME_PATTERN, check_positive, choice, file_name, names, number, numbers, suggest, text
+from .validation import check_positive, choice, file_name, names, number, numbers, suggest, text
 
 try:  # Python 3.11+
     import tomllib

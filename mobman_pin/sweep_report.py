@@ -175,9 +175,9 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
 
 
 def _plot_cdf(rows, variants, tolerance, path: Path, name: str) -> Path:
-    from .plots import COLORS, _pyplot, _save
+    from .plots import COLORS, pyplot, save_figure
 
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for variant, color in zip(variants, COLORS):
         errors = np.sort([1e3 * r["max_abs_e"] for r in rows if r["variant"] == variant and r["status"] == "ok"])
@@ -192,16 +192,16 @@ def _plot_cdf(rows, variants, tolerance, path: Path, name: str) -> Path:
     ax.legend(fontsize=8)
     ax.set_title(f"Sweep {name}: distribution of the max tracking error")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _plot_parameters(rows, variants, swept: list[str], path: Path) -> Path | None:
-    from .plots import COLORS, _pyplot, _save
+    from .plots import COLORS, pyplot, save_figure
 
     numeric = [k for k in swept if all(isinstance(r.get(f"param.{k}"), (int, float)) for r in rows)]
     if not numeric:
         return None
-    plt = _pyplot()
+    plt = pyplot()
     columns = min(3, len(numeric))
     lines = math.ceil(len(numeric) / columns)
     fig, axes = plt.subplots(lines, columns, figsize=(4.2 * columns, 3.3 * lines), squeeze=False)
@@ -219,7 +219,7 @@ def _plot_parameters(rows, variants, swept: list[str], path: Path) -> Path | Non
     axes.flat[0].legend(fontsize=8)
     fig.suptitle("Max tracking error against each swept parameter")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _worst_scenarios(stats, sweep: Sweep, by_run: dict, folder: Path) -> dict:

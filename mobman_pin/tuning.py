@@ -123,9 +123,9 @@ def plot_tuning(study: dict, path: str | Path) -> Path:
     """Two panels against the bandwidth (log axes): max tracking error and
     torque noise, both orders, the best bandwidths, the budget and the paper's
     gains marked."""
-    from .plots import _pyplot, _save
+    from .plots import pyplot, save_figure
 
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     colors = {1: "tab:red", 2: "tab:green"}
     for order in (1, 2):
@@ -157,7 +157,7 @@ def plot_tuning(study: dict, path: str | Path) -> Path:
         ax.legend(fontsize=8)
     fig.suptitle("Observer bandwidth under the physical robot's sensors (* best within the noise budget)")
     fig.tight_layout()
-    return _save(fig, Path(path))
+    return save_figure(fig, Path(path))
 
 
 def write_study(study: dict, folder: str | Path) -> dict[str, Path]:

@@ -4,8 +4,6 @@ files that are not runs of the robot they name, and recordings too large to
 build. Every case must end in one line naming what was wrong, exit status 2,
 no traceback, no page written and nothing written outside the folder."""
 
-import os
-
 import numpy as np
 import pytest
 

@@ -17,7 +17,7 @@ import threading
 import sys
 import time
 
-from .scene import MeshcatUnavailable, Scene, _meshcat
+from .scene import MeshcatUnavailable, Scene, meshcat_modules
 
 #: The only address the live viewer binds.
 LOOPBACK: str = "127.0.0.1"
@@ -34,7 +34,7 @@ class LiveViewer:
     """
 
     def __init__(self, port: int | None = None, timeout: float = 15.0):
-        _meshcat()
+        meshcat_modules()
         import zmq
 
         if port is not None and not _port_free(port):

@@ -70,7 +70,12 @@ class MeshcatUnavailable(MobmanError):
     """Meshcat is not installed, or its server cannot be started."""
 
 
-def _meshcat():
+def meshcat_modules():
+    """(meshcat, umsgpack), the modules a scene is written with, imported on first use.
+
+    Raises:
+        MeshcatUnavailable: meshcat or umsgpack is not installed.
+    """
     try:
         import meshcat.animation
         import meshcat.commands
@@ -293,7 +298,7 @@ class Scene:
             raise MobmanError(f"fps = {fps}: must be between 1 and 240 keyframes per second")
         if not (np.isfinite(speed) and speed > 0):
             raise MobmanError(f"speed = {speed}: must be positive")
-        self.mc, self.msgpack = _meshcat()
+        self.mc, self.msgpack = meshcat_modules()
         self.robot = robot
         self.data = robot.create_data()  # the viewer's own
         self.fps = float(fps)
