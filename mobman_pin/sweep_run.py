@@ -30,10 +30,17 @@ from .sweep_store import METRICS, RowStore, claim, locked
 #: room for longer runs' records).
 WORKER_BYTES: int = 512 * 2**20
 
-#: Runs handed to Dask at a time, per worker thread: enough to keep each
+#: Tasks handed to Dask at a time, per worker thread: enough to keep each
 #: busy while results come back, few enough that a huge sweep holds no more
 #: than this many futures.
 SUBMIT_PER_THREAD: int = 4
+
+#: Runs per Dask task, at most: a task of several runs spreads the
+#: scheduler's cost of a task (milliseconds, in the process that also plans
+#: and stores) over runs of about 0.1 s each, and its rows still come back
+#: within a second or so. Tasks shrink to one run as the sweep ends, so
+#: that no worker is left with a long tail.
+RUNS_PER_TASK: int = 8
 
 
 # ------------------------------------------------------------------ one run
@@ -69,6 +76,11 @@ def run_one(table: dict, run: dict) -> dict:
     row.update(_metric_columns(metrics))
     row["wall_time_s"] = time.perf_counter() - started
     return row
+
+
+def run_batch(batch: list[tuple[dict, dict]]) -> list[dict]:
+    """The rows of several runs, each by :func:`run_one` in turn: one Dask task."""
+    return [run_one(table, run) for table, run in batch]
 
 
 def _scalar(value):
@@ -137,7 +149,7 @@ def run(
                     store.add(run_one(table, r))
                     counter.step()
             else:
-                _run_dask(todo, client, workers, store, counter)
+                _run_dask(todo, total - len(done), client, workers, store, counter)
         finally:
             store.flush()
     return {"computed": counter.computed, "skipped": total - counter.computed, "total": total,
@@ -187,9 +199,17 @@ def local_cluster(workers: int | None = None):
     return Client(cluster)
 
 
-def _run_dask(todo: Iterator, client, workers, store: RowStore, counter: _Counter) -> None:
-    """Run ``todo`` on Dask, :data:`SUBMIT_PER_THREAD` runs per worker
-    thread in flight at a time, each result stored as it completes."""
+def task_size(left: int, window: int) -> int:
+    """Runs in the next task: :data:`RUNS_PER_TASK`, fewer when fewer than
+    ``window`` tasks of that size are left (``left`` runs not yet handed
+    over), down to one: the last tasks are short."""
+    return min(RUNS_PER_TASK, max(1, -(-left // window)))
+
+
+def _run_dask(todo: Iterator, left: int, client, workers, store: RowStore, counter: _Counter) -> None:
+    """Run ``todo`` (about ``left`` runs) on Dask in tasks of several runs
+    (:func:`task_size`), :data:`SUBMIT_PER_THREAD` tasks per worker thread
+    in flight at a time; each task's rows are stored as it completes."""
     from dask.distributed import as_completed
 
     own = client is None
@@ -199,19 +219,28 @@ def _run_dask(todo: Iterator, client, workers, store: RowStore, counter: _Counte
         window = SUBMIT_PER_THREAD * max(1, sum(client.nthreads().values()))
         flying = set()
 
-        def submit(batch):
-            futures = [client.submit(run_one, table, r, key=f"mobman-run-{r['run']}-{r['digest']}", pure=False)
-                       for table, r in batch]
+        def submit(tasks: int) -> list:
+            nonlocal left
+            futures = []
+            for _ in range(tasks):
+                batch = list(islice(todo, task_size(left, window)))
+                if not batch:
+                    break
+                left -= len(batch)
+                first = batch[0][1]
+                futures.append(client.submit(run_batch, batch, pure=False,
+                                             key=f"mobman-runs-{first['run']}-{len(batch)}-{first['digest']}"))
             flying.update(futures)
             return futures
 
-        completed = as_completed(submit(islice(todo, window)))
+        completed = as_completed(submit(window))
         try:
             for future in completed:
                 flying.discard(future)
-                store.add(future.result())
-                counter.step()
-                for new in submit(islice(todo, 1)):
+                for row in future.result():
+                    store.add(row)
+                    counter.step()
+                for new in submit(1):
                     completed.add(new)
         except BaseException:
             client.cancel(list(flying))

@@ -509,3 +509,25 @@ def test_a_runs_status_comes_from_the_exception_type(tmp_path, monkeypatch):
     raised["error"] = ParameterError("observer.bandwidth", 1e9, "a bandwidth the run has not diverged at")
     row = run_one(table_, info)
     assert row["status"] == "error" and "diverged" in row["message"] and math.isnan(row["max_abs_e"])
+
+
+def test_dask_tasks_hold_several_runs_and_shrink_as_the_sweep_ends(tmp_path):
+    """A task holds RUNS_PER_TASK runs while more than a window of such tasks
+    is left, then fewer, down to one; a task's rows are its runs' rows."""
+    from mobman_pin.sweep import plan, run_one
+    from mobman_pin.sweep_run import RUNS_PER_TASK, run_batch, task_size
+
+    window = 8
+    assert RUNS_PER_TASK > 1
+    assert task_size(1000, window) == RUNS_PER_TASK
+    assert task_size(window * RUNS_PER_TASK, window) == RUNS_PER_TASK
+    assert task_size(window * 3 - 1, window) == 3 and task_size(window, window) == 1
+    assert task_size(1, window) == 1 and task_size(0, window) == 1
+    left, sizes = 1000, []
+    while left > 0:
+        sizes.append(task_size(left, window))
+        left -= sizes[-1]
+    assert sum(sizes) == 1000 and sizes == sorted(sizes, reverse=True) and sizes[-window:] == [1] * window
+    items = [item for _, item in zip(range(3), plan(load_sweep(write_sweep(tmp_path))))]
+    rows = run_batch(items)
+    assert [{k: r[k] for k in KEYS} for r in rows] == [{k: r[k] for k in KEYS} for r in (run_one(*i) for i in items)]
