@@ -22,6 +22,7 @@ from .model import MobileManipulator
 from .observer import paper_observer_gains
 from .results import atomic_write
 from .scenario import ObserverSettings, Scenario
+from .tables import markdown_table
 
 #: Observer bandwidths of the study [1/s].
 BANDWIDTHS: tuple[float, ...] = (5.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0)
@@ -101,21 +102,20 @@ def tuning_table(study: dict) -> str:
         f"(RMS above the noise cut-off); budget {study['noise_budget_factor']:g} x PD's "
         f"{study['pd']['torque_noise']:.3f} N m = {study['budget_Nm']:.3f} N m.",
         "",
-        "| bandwidth l [1/s] | order 1: max abs e [mm] | order 1: torque noise [N m] "
-        "| order 2: max abs e [mm] | order 2: torque noise [N m] |",
-        "|---|---|---|---|---|",
     ]
     by = {(p["order"], p["bandwidth"]): p for p in study["points"]}
-    bandwidths = sorted({p["bandwidth"] for p in study["points"]})
-    for l in bandwidths:
-        cells = []
+    cells = []
+    for l in sorted({p["bandwidth"] for p in study["points"]}):
+        row = [f"{l:g}"]
         for order in (1, 2):
             p = by[(order, l)]
             mark = " **(best)**" if study["best"][order] and study["best"][order]["bandwidth"] == l else ""
-            cells += [f"{1e3 * p['max_error']:.2f}{mark}", f"{p['torque_noise']:.3f}"]
-        lines.append(f"| {l:g} | " + " | ".join(cells) + " |")
+            row += [f"{1e3 * p['max_error']:.2f}{mark}", f"{p['torque_noise']:.3f}"]
+        cells.append(row)
     pd = study["pd"]
-    lines.append(f"| PD, no observer | {1e3 * pd['max_error']:.2f} | {pd['torque_noise']:.3f} | | |")
+    cells.append(["PD, no observer", f"{1e3 * pd['max_error']:.2f}", f"{pd['torque_noise']:.3f}", "", ""])
+    lines += markdown_table(["bandwidth l [1/s]", "order 1: max abs e [mm]", "order 1: torque noise [N m]",
+                             "order 2: max abs e [mm]", "order 2: torque noise [N m]"], cells)
     return "\n".join(lines)
 
 

@@ -132,7 +132,7 @@ def test_pd_dob_beats_pd_by_five_under_the_default_disturbances(paper_runs):
 @pytest.fixture(scope="module")
 def paper_runs(robot):
     from mobman_pin.experiment import run
-    from mobman_pin.reproduce import controller_variants
+    from mobman_pin.reproduce_runs import controller_variants
     from mobman_pin.scenario import load_scenario, shipped_scenario
 
     runs = {}

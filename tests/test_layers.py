@@ -84,7 +84,7 @@ def test_the_check_sees_an_upward_import(tmp_path):
     """The parser finds a relative import inside a function (as the package writes them)."""
     path = PACKAGE / "model.py"
     assert "urdf_io" in imported_modules(path) and "paper" in imported_modules(path)
-    assert "plots" in imported_modules(PACKAGE / "reproduce.py")  # imported inside reproduce()
+    assert "plots" in imported_modules(PACKAGE / "reproduce_paper.py")  # imported inside run_paper()
     assert "model" in imported_modules(PACKAGE / "viewer" / "scene.py")  # from ..model
 
 

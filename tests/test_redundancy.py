@@ -124,7 +124,7 @@ def test_tiago_task_error_obeys_the_pd_ode_up_to_the_hold(tiago):
 @pytest.fixture(scope="module")
 def tiago_runs():
     from mobman_pin.experiment import run
-    from mobman_pin.reproduce import controller_variants
+    from mobman_pin.reproduce_runs import controller_variants
     from mobman_pin.scenario import load_scenario, shipped_scenario
 
     scenario = load_scenario(shipped_scenario("tiago_circle"))
