@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from . import core, paper
+from .kinematics import configuration
 from .version import __version__
 from .budget import BUDGET_ENV, budget_rule
 from .exceptions import MobmanError, SimulationError
@@ -180,7 +181,7 @@ def cmd_info(args) -> int:
     )
     robot = spec.load()
     arm0 = (list(paper.INITIAL_ARM) + [0.0] * robot.k)[: len(robot.arm_joints)]
-    q = robot.configuration(*paper.INITIAL_BASE, list(paper.INITIAL_WHEELS) + arm0)
+    q = configuration(robot, *paper.INITIAL_BASE, list(paper.INITIAL_WHEELS) + arm0)
     eta = np.zeros(robot.k)
     rd = robot.reduced_dynamics(q, eta)
     np.set_printoptions(precision=6, suppress=True, linewidth=120)

@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import core
+from .kinematics import configuration
 from .version import __version__
 from .controller import DecouplingController
 from .metrics import tracking_metrics
@@ -49,7 +50,7 @@ def build(scenario: Scenario, robot: MobileManipulator | None = None) -> Setup:
     nominal = robot if robot is not None else scenario.robot.load()
     plant = scenario.uncertainty.apply(nominal)
     initial = scenario.initial
-    q0 = plant.configuration(*initial.base, initial.wheels + initial.arm)
+    q0 = configuration(plant, *initial.base, initial.wheels + initial.arm)
     eta0 = scenario.eta0
     dt = scenario.timing.dt_control
     form = scenario.observer.form

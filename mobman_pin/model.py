@@ -37,7 +37,7 @@ from typing import Mapping, Sequence
 import numpy as np
 import pinocchio as pin
 
-from . import paper
+from . import kinematics, paper
 from .constraints import WheelGeometry, wheel_geometry_from_axes
 from .exceptions import ConfigurationError, UnknownNameError, URDFError, WheelGeometryError
 from .urdf_io import URDFSource, paper_robot_urdf, read_urdf
@@ -170,9 +170,11 @@ class MobileManipulator:
         self.joint_q_indices = np.array([j.idx_q for j in joints], dtype=int)
         #: Which actuated joints are continuous (stored as (cos, sin) in q), eta order.
         self.continuous_joints = np.array([j.nq != 1 for j in joints])
-        self._single = ~self.continuous_joints
-        self._single_q = self.joint_q_indices[self._single]
-        self._continuous_q = self.joint_q_indices[self.continuous_joints]
+        #: Which actuated joints are not continuous (one number in q), and where.
+        self.single_joints = ~self.continuous_joints
+        self.single_q_indices = self.joint_q_indices[self.single_joints]
+        #: Where each continuous joint's cos is in q (its sin next).
+        self.continuous_q_indices = self.joint_q_indices[self.continuous_joints]
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -269,39 +271,16 @@ class MobileManipulator:
         return self.wheel_joints + self.arm_joints
 
     def configuration(self, x: float, y: float, phi: float, joints: Sequence[float]) -> np.ndarray:
-        """Pinocchio configuration from the paper's generalized coordinates.
-
-        Args:
-            x, y: Position of the base frame origin in the world, in [m].
-            phi: Heading of the base in [rad].
-            joints: Actuated joint positions in eta order (wheels then arm),
-                in [rad] (or [m] for prismatic joints).
-
-        Returns:
-            q, (nq,).
-        """
-        pose = check_finite_vector("base pose (x, y, phi)", [x, y, phi], 3)
-        joints = check_finite_vector("joint positions", joints, self.k)
-        q = pin.neutral(self.model)
-        q[0:4] = pose[0], pose[1], np.cos(pose[2]), np.sin(pose[2])
-        for joint_id, angle in zip(self.actuated_joint_ids, joints):
-            joint = self.model.joints[joint_id]
-            if joint.nq == 1:
-                q[joint.idx_q] = angle
-            else:  # continuous joint stored as (cos, sin)
-                q[joint.idx_q : joint.idx_q + 2] = np.cos(angle), np.sin(angle)
-        return q
+        """q from the paper's generalized coordinates: :func:`mobman_pin.kinematics.configuration`."""
+        return kinematics.configuration(self, x, y, phi, joints)
 
     def base_pose(self, q: np.ndarray) -> np.ndarray:
-        """(x [m], y [m], phi [rad]) of the base frame in the world."""
-        return np.array([q[0], q[1], np.arctan2(q[3], q[2])])
+        """(x [m], y [m], phi [rad]) of the base: :func:`mobman_pin.kinematics.base_pose`."""
+        return kinematics.base_pose(q)
 
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
-        """Actuated joint positions (k,) in eta order; continuous joints in (-pi, pi]."""
-        out = np.empty(self.k)
-        out[self._single] = q[self._single_q]
-        out[self.continuous_joints] = np.arctan2(q[self._continuous_q + 1], q[self._continuous_q])
-        return out
+        """Actuated joint positions (k,): :func:`mobman_pin.kinematics.joint_positions`."""
+        return kinematics.joint_positions(self, q)
 
     def velocity(self, eta: np.ndarray) -> np.ndarray:
         """Pinocchio velocity v = S eta (eq. 3), (nv,)."""
@@ -411,12 +390,8 @@ class MobileManipulator:
 
     # --------------------------------------------------------------- kinematics
     def end_effector_position(self, q: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
-        """End-effector position in the world (3,) in [m]; q is checked
-        unless the caller passes its own ``data`` (a loop on trusted states)."""
-        if data is None:
-            q, data = self.check_configuration(q), self.data
-        pin.framesForwardKinematics(self.model, data, q)
-        return data.oMf[self.end_effector_id].translation.copy()
+        """End-effector position (3,) [m]: :func:`mobman_pin.kinematics.end_effector_position`."""
+        return kinematics.end_effector_position(self, q, data)
 
     def __repr__(self) -> str:
         return (

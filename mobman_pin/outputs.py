@@ -30,6 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 from .exceptions import ConfigurationError, SingularConfigurationError
+from .kinematics import configuration, end_effector_position, joint_positions
 from .model import MobileManipulator
 
 #: Condition number above which Phi_v or Phi_r counts as singular.
@@ -207,7 +208,7 @@ def _arm_jacobian(robot: MobileManipulator, theta: np.ndarray, kind: str = "posi
     world's origin, LOCAL_WORLD_ALIGNED is B): the y2 position rows, and for
     a pose output the angular velocity rows."""
     rows = arm_jacobian_rows(len(robot.arm_joints))
-    q = robot.configuration(0.0, 0.0, 0.0, np.concatenate([np.zeros(2), theta]))
+    q = configuration(robot, 0.0, 0.0, 0.0, np.concatenate([np.zeros(2), theta]))
     data = robot.create_data()
     J = pin.computeFrameJacobian(robot.model, data, q, robot.end_effector_id, _LWA)
     columns = robot.eta_velocity_indices[2:]
@@ -259,10 +260,10 @@ class DecouplingOutputs:
             if theta_star is None
             else np.asarray(theta_star, dtype=float)
         )
-        q_star = robot.configuration(0.0, 0.0, 0.0, np.concatenate([np.zeros(2), self.theta_star]))
+        q_star = configuration(robot, 0.0, 0.0, 0.0, np.concatenate([np.zeros(2), self.theta_star]))
         self.model = robot.model
         self.data = robot.create_data()  # private: the controller's own pass
-        ee_star = robot.end_effector_position(q_star, self.data)
+        ee_star = end_effector_position(robot, q_star, self.data)
         self.o_star = ee_star[self.rows].copy()
         self.o_star_z = float(ee_star[2])
         self.rotation_star = self.data.oMf[robot.end_effector_id].rotation.copy()
@@ -349,7 +350,7 @@ class DecouplingOutputs:
         if check:
             cond = condition_number(Jb)
             if not cond < MAX_CONDITION:
-                theta = self.robot.joint_positions(q)[2:]
+                theta = joint_positions(self.robot, q)[2:]
                 raise SingularConfigurationError("Phi_r", cond, f"arm angles {np.round(theta, 6)}")
         y2dot = (Jb @ eta[2:]).tolist()
         return OutputState(

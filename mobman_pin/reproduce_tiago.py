@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .kinematics import joint_positions
 from .reproduce_runs import Runs, controller_variants, recording
 from .results import SimulationResult
 from .scenario import Scenario, load_scenario, shipped_scenario
@@ -63,7 +64,7 @@ def joint_report(robot, result: SimulationResult) -> dict:
     from .outputs import arm_limits
 
     lower, upper = arm_limits(robot)
-    angles = np.array([robot.joint_positions(q)[2:] for q in result.q])
+    angles = np.array([joint_positions(robot, q)[2:] for q in result.q])
     margin = np.minimum(angles - lower, upper - angles).min(axis=0)
     worst = int(np.argmin(margin))
     return {"angles": angles, "lower": lower, "upper": upper, "closest": float(margin[worst]),

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .exceptions import ParameterError
+from .kinematics import base_pose, configuration, joint_positions
 from .validation import choice, number, numbers, per_joint
 
 POSE_SOURCES = ("odometry", "external")
@@ -130,11 +131,11 @@ class SensorModel:
         self.continuous = robot.continuous_joints
         self.twist = robot.S[0:3, 0:2]  # wheel increments -> body displacement of B
         # the truth side: joint angles counted through full turns
-        self._wrapped = robot.joint_positions(q0)
+        self._wrapped = joint_positions(robot, q0)
         self._angles = self._wrapped.copy()
         self.angles = self._read()
         self.rates = np.array(eta0, dtype=float)
-        self.pose = robot.base_pose(q0)
+        self.pose = base_pose(q0)
         self.line = deque([(self._configuration(self.pose, self.angles), self.rates.copy())],
                           maxlen=sensors.delay + 1)
         while len(self.line) < self.line.maxlen:
@@ -154,13 +155,13 @@ class SensorModel:
         return self.line[0]
 
     def _configuration(self, pose: np.ndarray, angles: np.ndarray) -> np.ndarray:
-        return self.robot.configuration(pose[0], pose[1], pose[2], angles)
+        return configuration(self.robot, pose[0], pose[1], pose[2], angles)
 
     def measure(self, q: np.ndarray, eta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Read the sensors at the plant's state (q, eta); returns what the
         controller sees now: (q_measured (nq,), eta_measured (k,)), ``delay``
         periods old."""
-        wrapped = self.robot.joint_positions(q)
+        wrapped = joint_positions(self.robot, q)
         step = wrapped - self._wrapped
         step = np.where(self.continuous, (step + math.pi) % (2.0 * math.pi) - math.pi, step)
         self._wrapped = wrapped
@@ -172,7 +173,7 @@ class SensorModel:
         if np.any(self.velocity_noise):
             rates = rates + self.velocity_noise * self.rng.standard_normal(len(rates))
         if self.external:
-            self.pose = self.robot.base_pose(q) + self.pose_noise * self.rng.standard_normal(3)
+            self.pose = base_pose(q) + self.pose_noise * self.rng.standard_normal(3)
         else:
             self.pose = _compose(self.pose, self.twist @ (self.angles[:2] - previous[:2]))
         self.line.append((self._configuration(self.pose, self.angles), rates))

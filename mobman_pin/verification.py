@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import paper
+from .kinematics import base_pose, configuration
 from .simulator import simulate
 
 # Table 1 restated on purpose, in SI units (inertias read as kg m^2, see
@@ -127,7 +128,7 @@ def kkt_forward_dynamics(robot, q, eta, tau, d):
     model, data = robot.model, robot.create_data()
     v = robot.velocity(eta)
     pin.computeJointJacobiansTimeVariation(model, data, q, v)
-    phi = robot.base_pose(q)[2]
+    phi = base_pose(q)[2]
     heading = np.array([[np.cos(phi), np.sin(phi)], [-np.sin(phi), np.cos(phi)]])
     rows, drift = [], []
     p = pin.skew(np.array([0.0, 0.0, -robot.wheels.radius]))
@@ -149,7 +150,7 @@ def convergence_orders(robot) -> np.ndarray:
     """Measured orders of the plant integrator on the paper robot in free,
     turning motion: errors at h = 5, 2.5, 1.25 ms against h = 0.078 ms, as
     log2 of successive error ratios (4 for a fourth-order method)."""
-    q0 = robot.configuration(*paper.INITIAL_BASE, [*paper.INITIAL_WHEELS, *paper.INITIAL_ARM])
+    q0 = configuration(robot, *paper.INITIAL_BASE, [*paper.INITIAL_WHEELS, *paper.INITIAL_ARM])
     eta0 = np.array([4.0, -3.0, 1.0, -1.0])  # turning, so SE(2) matters
 
     def free(t, q, eta):
@@ -171,7 +172,7 @@ def lateral_slip(robot, result) -> tuple[np.ndarray, np.ndarray]:
     position, projected on the heading's normal (not S eta, which has no
     slip by construction). Also returns the forward speeds, for scale."""
     w = robot.wheels
-    pose = np.array([robot.base_pose(q) for q in result.q])
+    pose = np.array([base_pose(q) for q in result.q])
     offset = np.array([w.axle_x, 0.5 * (w.right_y + w.left_y)])  # P0 in B
     c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
     p0 = pose[:, :2] + np.column_stack([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]])

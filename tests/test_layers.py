@@ -49,13 +49,8 @@ def imported_modules(path: Path) -> set[str]:
                 target = node.module.split(".")[1:]
             else:
                 continue
-            candidates = [".".join(target + [alias.name]) for alias in node.names]
-            for candidate in candidates:
-                if candidate in known:
-                    found.add(candidate)
-                    break
-            else:
-                found.add(".".join(target) or "__init__")
+            modules = [c for c in (".".join(target + [alias.name]) for alias in node.names) if c in known]
+            found.update(modules or [".".join(target) or "__init__"])  # from . import a, b: both
         elif isinstance(node, ast.Import):
             for alias in node.names:
                 if alias.name.startswith("mobman_pin"):
@@ -83,7 +78,7 @@ def test_imports_only_go_down():
 def test_the_check_sees_an_upward_import(tmp_path):
     """The parser finds a relative import inside a function (as the package writes them)."""
     path = PACKAGE / "model.py"
-    assert "urdf_io" in imported_modules(path) and "paper" in imported_modules(path)
+    assert "urdf_io" in imported_modules(path) and {"paper", "kinematics"} <= imported_modules(path)
     assert "plots" in imported_modules(PACKAGE / "reproduce_paper.py")  # imported inside run_paper()
     assert "model" in imported_modules(PACKAGE / "viewer" / "scene.py")  # from ..model
 

@@ -22,6 +22,7 @@ import pinocchio as pin
 
 from ..budget import check_memory, format_bytes
 from ..exceptions import ConfigurationError, MobmanError, URDFError
+from ..kinematics import end_effector_position
 from ..model import MobileManipulator
 from ..results import SimulationResult
 from ..confinement import confine
@@ -415,7 +416,7 @@ class Scene:
         self._property("/Background", "bottom_color", [0.85, 0.88, 0.92])
 
     def _trace_height(self, result: SimulationResult) -> float:
-        return float(self.robot.end_effector_position(result.q[0], self.data)[2])
+        return float(end_effector_position(self.robot, result.q[0], self.data)[2])
 
     def _line(self, path: str, xyz: np.ndarray, z: float, color: int) -> None:
         """A polyline through the points (N, 2) at height z, or (N, 3) at their own
