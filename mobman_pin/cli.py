@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from . import paper
+from .kinematics import configuration
 from .version import __version__
 from .backend import BACKENDS, loop_status
 from .budget import BUDGET_ENV, budget_rule
@@ -197,7 +198,7 @@ def cmd_info(args) -> int:
     )
     robot = spec.load()
     arm0 = (list(paper.INITIAL_ARM) + [0.0] * robot.k)[: len(robot.arm_joints)]
-    q = robot.configuration(*paper.INITIAL_BASE, list(paper.INITIAL_WHEELS) + arm0)
+    q = configuration(robot, *paper.INITIAL_BASE, list(paper.INITIAL_WHEELS) + arm0)
     eta = np.zeros(robot.k)
     rd = robot.reduced_dynamics(q, eta)
     np.set_printoptions(precision=6, suppress=True, linewidth=120)
@@ -498,8 +499,8 @@ def _scheduler(text: str) -> str:
 
 
 def _tolerance(text: str) -> float:
-    """A tolerance [m], checked as a sweep file's (:func:`~mobman_pin.sweep.check_tolerance`)."""
-    from .sweep import check_tolerance
+    """A tolerance [m], checked as a sweep file's (:func:`~mobman_pin.sweep_file.check_tolerance`)."""
+    from .sweep_file import check_tolerance
 
     try:
         return check_tolerance(float(text))

@@ -21,7 +21,7 @@ from mobman_pin.exceptions import MobmanError, ParameterError
 from mobman_pin.experiment import build, run, save_run
 from mobman_pin.references import Circle
 from mobman_pin.results import SERIES
-from mobman_pin.scenario import load_scenario, paper_scenario
+from mobman_pin.scenario import load_scenario, shipped_scenario
 from mobman_pin.simulator import simulate
 
 needs_core = pytest.mark.skipif(not core.available() and os.environ.get("MOBMAN_PIN_REQUIRE_CORE") != "1",
@@ -47,7 +47,7 @@ class Spiral(Circle):
 
 
 def setup_of(overrides=("duration=0.3",), name="paper_impact"):
-    return build(load_scenario(paper_scenario(name), list(overrides)))
+    return build(load_scenario(shipped_scenario(name), list(overrides)))
 
 
 def clipped(setup):
@@ -148,7 +148,7 @@ def test_without_the_core_the_reason_says_so(python_only):
 
 
 def test_the_runs_json_records_the_reason(tmp_path):
-    result = run(load_scenario(paper_scenario("paper_impact"), ["duration=0.1"]), backend="python")
+    result = run(load_scenario(shipped_scenario("paper_impact"), ["duration=0.1"]), backend="python")
     paths = save_run(result, tmp_path, "r")
     assert json.loads(paths["json"].read_text())["backend_reason"] == backend.ASKED_FOR_PYTHON
 

@@ -20,7 +20,7 @@ from mobman_pin.friction import Friction
 from mobman_pin.metrics import RunningMetrics
 from mobman_pin.references import ArmCircle, Circle, FigureEight, StraightLine
 from mobman_pin.results import SERIES
-from mobman_pin.scenario import load_scenario, paper_scenario, shipped_scenarios
+from mobman_pin.scenario import load_scenario, shipped_scenario, shipped_scenarios
 from mobman_pin.sensing import Sensors
 from mobman_pin.simulator import _Recorder
 
@@ -56,7 +56,7 @@ def handed_over(monkeypatch):
 
     monkeypatch.setattr(core, "structs", spy)
     for name, overrides in RUNS:
-        result = run(load_scenario(paper_scenario(name), overrides + ["duration=0.01", "metrics_start=0"]), backend="compiled")
+        result = run(load_scenario(shipped_scenario(name), overrides + ["duration=0.01", "metrics_start=0"]), backend="compiled")
         assert result.backend == "compiled", (name, overrides)
     return seen
 
@@ -119,7 +119,7 @@ def test_the_cores_series_are_results_series():
 
 def window_of(overrides=()):
     """A compiled simulation of paper_impact and the recorder it writes into."""
-    scenario = load_scenario(paper_scenario("paper_impact"), ["duration=0.01", "metrics_start=0", *overrides])
+    scenario = load_scenario(shipped_scenario("paper_impact"), ["duration=0.01", "metrics_start=0", *overrides])
     setup = build(scenario)
     start = compiled.prepare(setup.plant, setup.controller, setup.disturbance, None, None, None, "compiled")
     n = 11

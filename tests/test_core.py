@@ -30,7 +30,7 @@ from mobman_pin.exceptions import ParameterError, SimulationError
 from mobman_pin.experiment import build, run
 from mobman_pin.interrupts import handle_signals
 from mobman_pin.metrics import tracking_metrics
-from mobman_pin.scenario import load_scenario, paper_scenario, shipped_scenarios
+from mobman_pin.scenario import load_scenario, shipped_scenario, shipped_scenarios
 from mobman_pin.simulator import simulate
 
 if not core.available():
@@ -48,7 +48,7 @@ SERIES = tuple(name for name in results.SERIES if name != "t")
 
 
 def both(name_or_scenario, overrides=()):
-    scenario = (load_scenario(paper_scenario(name_or_scenario), list(overrides))
+    scenario = (load_scenario(shipped_scenario(name_or_scenario), list(overrides))
                 if isinstance(name_or_scenario, str) else name_or_scenario)
     return run(scenario, backend="python"), run(scenario, backend="compiled")
 
@@ -87,14 +87,14 @@ def printed(result, window):
 def test_the_paper_runs_agree_and_print_the_same_table(name, form):
     python, compiled = both(name, [f"observer.form={form}"])
     assert_same(python, compiled)
-    window = load_scenario(paper_scenario(name)).timing.window_start
+    window = load_scenario(shipped_scenario(name)).timing.window_start
     assert printed(python, window) == printed(compiled, window)
 
 
 def test_tiago_agrees_and_prints_the_same_table():
     python, compiled = both("tiago_circle")
     assert_same(python, compiled)
-    window = load_scenario(paper_scenario("tiago_circle")).timing.window_start
+    window = load_scenario(shipped_scenario("tiago_circle")).timing.window_start
     assert printed(python, window) == printed(compiled, window)
 
 
@@ -112,7 +112,7 @@ def test_the_physical_robot_agrees_until_a_reading_differs_by_a_count(name):
     first = int(np.argmax(differs)) if differs.any() else len(python)
     assert first > 1000, f"a count differs already at t = {python.t[first]} s"
     assert_same(python, compiled, upto=first, tolerance=QUANTIZED_TOLERANCE)
-    window = load_scenario(paper_scenario(name)).timing.window_start
+    window = load_scenario(shipped_scenario(name)).timing.window_start
     a, b = tracking_metrics(python, window).as_dict(), tracking_metrics(compiled, window).as_dict()
     for key in ("rms_norm", "max_abs_ex", "max_abs_ey"):
         assert b[key] == pytest.approx(a[key], rel=0.05), (key, a[key], b[key])
@@ -185,7 +185,7 @@ def test_a_pose_output_on_tiago_agrees():
 
 
 def test_a_divergence_stops_both_at_the_same_sample_with_the_same_error():
-    scenario = load_scenario(paper_scenario("paper_impact"), ["disturbance.amplitude=1e7", "duration=20"])
+    scenario = load_scenario(shipped_scenario("paper_impact"), ["disturbance.amplitude=1e7", "duration=20"])
     errors = {}
     for backend in ("python", "compiled"):
         with pytest.raises(SimulationError) as info:
@@ -205,7 +205,7 @@ def test_a_divergence_stops_both_at_the_same_sample_with_the_same_error():
 ])
 def test_bad_input_is_refused_the_same_way_before_the_core_runs(bad):
     bad = dict(bad)
-    setup = build(load_scenario(paper_scenario("paper_impact"), ["duration=0.1"]))
+    setup = build(load_scenario(shipped_scenario("paper_impact"), ["duration=0.1"]))
     q0 = {"wrong length": setup.q0[:-1], "unnormalized": 1.1 * setup.q0}.get(bad.pop("q0", None), setup.q0)
     eta0 = bad.pop("eta0", setup.eta0)
     duration = bad.pop("duration", 0.1)
@@ -220,7 +220,7 @@ def test_bad_input_is_refused_the_same_way_before_the_core_runs(bad):
 
 
 def test_compiled_refuses_what_it_does_not_implement(robot):
-    setup = build(load_scenario(paper_scenario("paper_impact"), ["duration=0.1"]))
+    setup = build(load_scenario(shipped_scenario("paper_impact"), ["duration=0.1"]))
 
     def policy(t, q, eta):  # a user-written policy
         return setup.controller(t, q, eta)
@@ -237,12 +237,12 @@ def test_compiled_refuses_what_it_does_not_implement(robot):
 
 
 def test_auto_uses_the_core_and_the_json_says_so():
-    result = run(load_scenario(paper_scenario("paper_impact"), ["duration=0.5"]))
+    result = run(load_scenario(shipped_scenario("paper_impact"), ["duration=0.5"]))
     assert result.backend == "compiled" and result.metadata["backend"] == "compiled"
 
 
 def test_without_the_core_auto_runs_python_and_compiled_is_refused(python_only):
-    scenario = load_scenario(paper_scenario("paper_impact"), ["duration=0.2"])
+    scenario = load_scenario(shipped_scenario("paper_impact"), ["duration=0.2"])
     assert run(scenario).backend == "python"
     with pytest.raises(ParameterError, match="turned off"):
         run(scenario, backend="compiled")
@@ -254,7 +254,7 @@ def interrupted_run(overrides, signum):
     from the signal to simulate's return). The sender prints when it sent
     (the same clock here); the metrics run() computes afterwards are not
     part of stopping."""
-    scenario = load_scenario(paper_scenario("paper_impact"), overrides)
+    scenario = load_scenario(shipped_scenario("paper_impact"), overrides)
     setup = build(scenario)
     sender = {}
 
@@ -294,7 +294,7 @@ def test_sigterm_stops_a_compiled_run_inside_a_long_control_period():
 def test_sigterm_on_the_command_line_keeps_the_partial_compiled_run(tmp_path):
     from processes import signal_when_busy
 
-    proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "simulate", str(paper_scenario("paper_impact")),
+    proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "simulate", str(shipped_scenario("paper_impact")),
                              "--set", "duration=2000", "--backend", "compiled", "--out", str(tmp_path), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     signal_when_busy(proc, signal.SIGTERM, cpu=4.0)

@@ -110,12 +110,12 @@ def dask_cluster(tmp_path_factory):
 def test_a_real_cluster_gives_the_serial_rows_to_the_bit(tmp_path, serial_rows, dask_cluster, monkeypatch):
     """... with the runs handed over a window at a time: the scheduler never
     holds more than a window's tasks (and one released late) of the 12."""
-    from mobman_pin import sweep as sweeps
+    from mobman_pin import sweep_run
 
     client, scheduler, workers = dask_cluster
     for pid in (scheduler.pid, *[w.pid for w in workers]):
         assert all(address == "127.0.0.1" for address, _, _ in listening_sockets(pid))
-    monkeypatch.setattr(sweeps, "SUBMIT_PER_THREAD", 1)  # a window of 2 runs on 2 single-threaded workers
+    monkeypatch.setattr(sweep_run, "SUBMIT_PER_THREAD", 1)  # a window of 2 runs on 2 single-threaded workers
     held = []
 
     def progress(done, total):
@@ -477,3 +477,57 @@ def test_a_sweep_name_leaves_room_for_every_run_index(tmp_path):
     path.write_text(text.replace("samples = 6", "samples = 500000"))
     with pytest.raises(ParameterError, match=r"name = 's{94}': must be 1-93 letters"):
         load_sweep(path)
+
+
+def test_a_runs_status_comes_from_the_exception_type(tmp_path, monkeypatch):
+    """A SimulationError is "diverged", with its partial result's metrics
+    and backend, whatever its message says; any other MobmanError is
+    "error" with no metrics, even one whose message says "diverged"."""
+    import math
+    from types import SimpleNamespace
+
+    from mobman_pin import experiment
+    from mobman_pin.exceptions import ParameterError, SimulationError
+    from mobman_pin.sweep import plan, run_one
+
+    table_, info = next(plan(load_sweep(write_sweep(tmp_path))))
+    metrics = {"max_abs_ex": 0.5, "max_abs_ey": 0.25, "rms_norm": 0.125, "torque_noise": 1.0, "peak_tau": [2.0, 3.0]}
+    partial = SimpleNamespace(metadata={"metrics": metrics}, backend="compiled", partial=True)
+    raised = {"error": None}
+
+    def fake_run(scenario, robot=None):
+        raise raised["error"]
+
+    monkeypatch.setattr(experiment, "run", fake_run)
+    raised["error"] = SimulationError("the controller returned non-finite torques at t = 0.1 s", 0.1, "tau", partial)
+    row = run_one(table_, info)
+    assert (row["status"], row["backend"], row["max_abs_e"], row["peak_tau"]) == ("diverged", "compiled", 0.5, 3.0)
+    assert row["message"] == "the controller returned non-finite torques at t = 0.1 s"
+    raised["error"] = SimulationError("the simulation diverged at t = 0.2 s: q", 0.2, "q")  # no partial result
+    row = run_one(table_, info)
+    assert row["status"] == "diverged" and row["backend"] == "" and math.isnan(row["max_abs_e"])
+    raised["error"] = ParameterError("observer.bandwidth", 1e9, "a bandwidth the run has not diverged at")
+    row = run_one(table_, info)
+    assert row["status"] == "error" and "diverged" in row["message"] and math.isnan(row["max_abs_e"])
+
+
+def test_dask_tasks_hold_several_runs_and_shrink_as_the_sweep_ends(tmp_path):
+    """A task holds RUNS_PER_TASK runs while more than a window of such tasks
+    is left, then fewer, down to one; a task's rows are its runs' rows."""
+    from mobman_pin.sweep import plan, run_one
+    from mobman_pin.sweep_run import RUNS_PER_TASK, run_batch, task_size
+
+    window = 8
+    assert RUNS_PER_TASK > 1
+    assert task_size(1000, window) == RUNS_PER_TASK
+    assert task_size(window * RUNS_PER_TASK, window) == RUNS_PER_TASK
+    assert task_size(window * 3 - 1, window) == 3 and task_size(window, window) == 1
+    assert task_size(1, window) == 1 and task_size(0, window) == 1
+    left, sizes = 1000, []
+    while left > 0:
+        sizes.append(task_size(left, window))
+        left -= sizes[-1]
+    assert sum(sizes) == 1000 and sizes == sorted(sizes, reverse=True) and sizes[-window:] == [1] * window
+    items = [item for _, item in zip(range(3), plan(load_sweep(write_sweep(tmp_path))))]
+    rows = run_batch(items)
+    assert [{k: r[k] for k in KEYS} for r in rows] == [{k: r[k] for k in KEYS} for r in (run_one(*i) for i in items)]

@@ -23,6 +23,7 @@ import pinocchio as pin
 
 from ..budget import check_memory, format_bytes
 from ..exceptions import ConfigurationError, MobmanError, URDFError
+from ..kinematics import end_effector_position
 from ..model import MobileManipulator
 from ..results import SimulationResult
 from ..confinement import confine
@@ -71,7 +72,12 @@ class MeshcatUnavailable(MobmanError):
     """Meshcat is not installed, or its server cannot be started."""
 
 
-def _meshcat():
+def meshcat_modules():
+    """(meshcat, umsgpack), the modules a scene is written with, imported on first use.
+
+    Raises:
+        MeshcatUnavailable: meshcat or umsgpack is not installed.
+    """
     try:
         import meshcat.animation
         import meshcat.commands
@@ -308,7 +314,7 @@ class Scene:
             raise MobmanError(f"fps = {fps}: must be between 1 and 240 keyframes per second")
         if not (np.isfinite(speed) and speed > 0):
             raise MobmanError(f"speed = {speed}: must be positive")
-        self.mc, self.msgpack = _meshcat()
+        self.mc, self.msgpack = meshcat_modules()
         self.robot = robot
         self.data = robot.create_data()  # the viewer's own
         self.fps = float(fps)
@@ -425,7 +431,7 @@ class Scene:
         self._property("/Background", "bottom_color", [0.85, 0.88, 0.92])
 
     def _trace_height(self, result: SimulationResult) -> float:
-        return float(self.robot.end_effector_position(result.q[0], self.data)[2])
+        return float(end_effector_position(self.robot, result.q[0], self.data)[2])
 
     def _line(self, path: str, xyz: np.ndarray, z: float, color: int) -> None:
         """A polyline through the points (N, 2) at height z, or (N, 3) at their own
