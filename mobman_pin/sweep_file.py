@@ -41,7 +41,7 @@ from .budget import check_memory
 from .confinement import confine
 from .disturbances import DISTURBANCES
 from .exceptions import ScenarioError
-from .scenario import RECORDS, Scenario, load_scenario, read_toml, scenario_path
+from .scenario import RECORDS, Scenario, confine_urdf, load_scenario, read_toml, scenario_path
 from .validation import file_name, suggest
 
 SWEEP_DIR = Path(__file__).resolve().parent / "sweeps"
@@ -339,21 +339,20 @@ def sweep_from_dict(raw: dict, path: Path = Path("sweep.toml"), overrides: list[
     base_name = raw.get("scenario")
     if not isinstance(base_name, str):
         raise ScenarioError(f"scenario = {base_name!r}: expected the name of a shipped scenario or a path")
-    base_file = Path(base_name)
-    if base_file.suffix == ".toml" and from_file:
-        base_file = confine(base_file, path, f"the scenario {base_name!r}")
-    elif base_file.suffix == ".toml" and not base_file.is_absolute():
-        base_file = path.parent / base_file
-    base = load_scenario(scenario_path(str(base_file)), list(overrides or []))
-    fixed = _flat("[set]", _table("set", raw.get("set", {})))
+    base = load_scenario(_base_file(base_name, path, from_file), list(overrides or []))
+    # a robot.urdf the file sets anywhere is a path it names: confined like the base's (a table built in
+    # Python is the user's own)
+    urdf = (lambda value: confine_urdf(value, path) if isinstance(value, str) else value) if from_file else None
+    fixed = _confined(_flat("[set]", _table("set", raw.get("set", {}))), urdf)
     if fixed:
         base = _with(base, fixed, "set")
     has_grid, has_parameters = "grid" in raw, "parameters" in raw
     if has_grid and (has_parameters or "samples" in raw):
         raise ScenarioError(f"{where}: a [grid] and samples/[parameters] at once; a sweep is one or the other")
-    grid = _grid(raw["grid"]) if has_grid else {}
-    distributions = () if has_grid else _distributions(raw.get("parameters", {}))
-    variants = _table("variants", raw.get("variants", {"default": {}}))
+    grid = _grid(raw["grid"], urdf) if has_grid else {}
+    distributions = () if has_grid else _distributions(raw.get("parameters", {}), urdf)
+    variants = {name: _confined(_table(f"variants.{name}", table), urdf)
+                for name, table in _table("variants", raw.get("variants", {"default": {}})).items()}
     sweep = Sweep(name=raw.get("name", path.stem), base=base, samples=0 if has_grid else raw.get("samples", 1),
                   seed=raw.get("seed", 0), variants=variants, distributions=distributions, grid=grid,
                   tolerance=raw.get("tolerance", 0.01), description=str(raw.get("description", "")),
@@ -376,24 +375,50 @@ def sweep_from_dict(raw: dict, path: Path = Path("sweep.toml"), overrides: list[
     return sweep
 
 
-def _grid(table) -> dict:
-    """The ``[grid]`` table: a non-empty list of values per key."""
+#: The scenario key whose value is a path: a sweep file that sets it names a file.
+URDF_KEY = "robot.urdf"
+
+
+def _base_file(base_name: str, path: Path, from_file: bool) -> Path:
+    """The base scenario's file: a shipped one by name, or a path (relative
+    to the sweep file), confined when the sweep was read from a file (any
+    path, whatever its suffix)."""
+    named = Path(base_name)
+    if named.suffix != ".toml" and not named.is_absolute() and not (path.parent / named).exists():
+        return scenario_path(base_name)  # a shipped name (a misspelt one is told the nearest)
+    if from_file:
+        return confine(named, path, f"the scenario {base_name!r}")
+    return named if named.is_absolute() else path.parent / named
+
+
+def _confined(table: dict, urdf) -> dict:
+    """``table`` (dotted keys to values) with its robot.urdf passed through
+    ``urdf`` (None: as it is)."""
+    if urdf is None or URDF_KEY not in table:
+        return table
+    return {**table, URDF_KEY: urdf(table[URDF_KEY])}
+
+
+def _grid(table, urdf=None) -> dict:
+    """The ``[grid]`` table: a non-empty list of values per key (robot.urdf's through ``urdf``)."""
     grid = {}
     for key, values in _flat("[grid]", _table("grid", table)).items():
         if not isinstance(values, list) or not values:
             raise ScenarioError(f"grid.{key!r} = {values!r}: expected a non-empty list of values")
-        grid[key] = list(values)
+        grid[key] = [urdf(v) for v in values] if key == URDF_KEY and urdf is not None else list(values)
     return grid
 
 
-def _distributions(table) -> tuple[Distribution, ...]:
-    """The ``[parameters]`` table: one distribution per key."""
+def _distributions(table, urdf=None) -> tuple[Distribution, ...]:
+    """The ``[parameters]`` table: one distribution per key (robot.urdf's choices through ``urdf``)."""
     out = []
     for key, spec in _flat("[parameters]", _table("parameters", table)).items():
         if not isinstance(spec, dict) or len(spec) != 1:
             raise ScenarioError(f"parameters.{key!r} = {spec!r}: expected one distribution, "
                                 f"e.g. {{ uniform = [0.8, 1.2] }}")
         (kind, params), = spec.items()
+        if key == URDF_KEY and urdf is not None and isinstance(params, list):
+            params = [urdf(v) for v in params]
         out.append(Distribution(key, kind, params))
     return tuple(out)
 

@@ -12,6 +12,7 @@ animation (``worst/VARIANT.html``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -21,7 +22,7 @@ from .exceptions import MobmanError
 from .results import atomic_write, write_json
 from .scenario import confine_urdf
 from .sweep_file import Sweep
-from .sweep_store import METRICS, read_rows, read_sweep
+from .sweep_store import METRICS, own, read_rows, read_sweep
 
 #: Metric labels in the report, with their unit scale (mm for errors).
 LABELS = {"max_abs_e": ("max abs e (x, y) [mm]", 1e3), "rms_norm": ("RMS abs e [mm]", 1e3),
@@ -116,6 +117,32 @@ def paired_ratios(rows: list[dict], first: str, second: str) -> dict | None:
             "p5": float(np.percentile(ratios, 5)), "share_second_better": float(np.mean(ratios > 1.0))}
 
 
+def check_rows(rows: list[dict], sweep: Sweep, folder: Path) -> None:
+    """Rows that are this sweep's: each run one of its runs, with the
+    sample and variant its index implies (run r is sample r // V of variant
+    r % V), and a completed run's metrics finite and not negative (a
+    folder may come from someone else; its numbers go into the report).
+
+    Raises:
+        MobmanError: The first row that is not, naming its run and column.
+    """
+    names = list(sweep.variants)
+    for row in rows:
+        run = row["run"]
+        if not 0 <= run < sweep.n_runs:
+            raise MobmanError(f"{folder}/rows holds run {run}, which sweep {sweep.name!r} does not have "
+                              f"(runs 0 to {sweep.n_runs - 1})")
+        sample, variant = divmod(run, len(names))
+        if row["sample"] != sample or row["variant"] != names[variant]:
+            raise MobmanError(f"{folder}/rows: run {run} is recorded as sample {row['sample']} of variant "
+                              f"{row['variant']!r}; in sweep {sweep.name!r} it is sample {sample} of {names[variant]!r}")
+        if row["status"] == "ok":
+            bad = next((m for m in METRICS if not (math.isfinite(row[m]) and row[m] >= 0)), None)
+            if bad is not None:
+                raise MobmanError(f"{folder}/rows: run {run} completed with {bad} = {row[bad]!r}; a completed "
+                                  "run's metrics are finite and not negative")
+
+
 def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool = True) -> dict:
     """Write the report of the sweep in ``folder``; returns its summary.
 
@@ -127,10 +154,7 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
     rows = read_rows(folder)
     if not rows:
         raise MobmanError(f"{folder}/rows holds no completed run yet")
-    outside = next((r["run"] for r in rows if not 0 <= r["run"] < sweep.n_runs), None)
-    if outside is not None:
-        raise MobmanError(f"{folder}/rows holds run {outside}, which sweep {sweep.name!r} does not have "
-                          f"(runs 0 to {sweep.n_runs - 1})")
+    check_rows(rows, sweep, folder)
     by_run = {r["run"]: r for r in rows}
     tolerance = sweep.tolerance if tolerance is None else tolerance
     stats = statistics(rows, tolerance)
@@ -143,7 +167,7 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
     worst = _worst_scenarios(stats, sweep, by_run, folder) if worst_runs else {}  # checked before writing
     figures = {"cdf": _plot_cdf(rows, variants, tolerance, folder / "cdf.png", sweep.name),
                "parameters": _plot_parameters(rows, variants, swept, folder / "parameters.png"),
-               **_worst(worst, stats, folder / "worst")}
+               **_worst(worst, stats, own(folder / "worst", "worst-run folder"))}
     summary["figures"] = {k: str(v) for k, v in figures.items() if v is not None}
     text = report_table(stats, tolerance, len(rows), sweep.name)
     if summary.get("paired"):
@@ -230,12 +254,12 @@ def _worst_scenarios(stats, sweep: Sweep, by_run: dict, folder: Path) -> dict:
         if s["worst_run"] is None:
             continue
         scenario, _ = sweep.scenario(s["worst_run"])
-        confine_urdf(scenario.robot.urdf, folder / "sweep.json")  # a path sweep.json names: loaded below
         recorded = by_run[s["worst_run"]]["digest"]
         if scenario.digest() != recorded:
             raise MobmanError(f"run {s['worst_run']} of {folder}/rows was not computed from its sweep.json: "
                               f"its scenario's digest is {recorded}, the sweep's {scenario.digest()}")
-        out[variant] = scenario
+        urdf = confine_urdf(scenario.robot.urdf, folder / "sweep.json")  # a path sweep.json names
+        out[variant] = scenario.replace(robot=dataclasses.replace(scenario.robot, urdf=urdf))  # the one loaded
     return out
 
 

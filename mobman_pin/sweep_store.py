@@ -17,14 +17,16 @@ import fcntl
 import io
 import json
 import os
+import stat
 import time
 from contextlib import contextmanager
 from pathlib import Path
 
+from .budget import check_memory
 from .exceptions import MobmanError
 from .interrupts import deferred
 from .results import atomic_write, write_json
-from .sweep_file import Sweep
+from .sweep_file import PARAMETER_BYTES, ROW_BYTES, Sweep
 from .validation import file_name
 
 #: Rows are flushed to a Parquet part at least this often [s] and every this many runs.
@@ -43,12 +45,27 @@ SWEEP_FILE = "sweep.json"
 LOCK_FILE = "sweep.lock"
 
 
+def own(path: Path, what: str) -> Path:
+    """``path``, an entry of a sweep folder, if it is no symbolic link: a
+    folder may come from someone else, and a link in it (``rows/``,
+    ``worst/``, a part, ``sweep.json``, the lock) would make the package
+    read or write elsewhere.
+
+    Raises:
+        MobmanError: It is a link (naming where it points).
+    """
+    if path.is_symlink():
+        raise MobmanError(f"{path} is a symbolic link (to {os.readlink(path)}): a sweep folder's {what} must be "
+                          "its own, not a link elsewhere")
+    return path
+
+
 # ------------------------------------------------------------------- tables
 class RowStore:
     """The sweep's table in ``folder/rows``: Parquet parts written atomically."""
 
     def __init__(self, folder: Path):
-        self.folder = Path(folder) / "rows"
+        self.folder = own(Path(folder) / "rows", "rows folder")
         self.folder.mkdir(parents=True, exist_ok=True)
         self.pending: list[dict] = []
         self.last_flush = time.monotonic()
@@ -93,10 +110,11 @@ def read_rows(folder: str | Path) -> list[dict]:
     """
     import pyarrow as pa
 
-    rows_folder = Path(folder) / "rows"
-    parts = sorted(rows_folder.glob("part-*.parquet"))
+    rows_folder = own(Path(folder) / "rows", "rows folder")
+    parts = [own(p, "row part") for p in sorted(rows_folder.glob("part-*.parquet"))]
     if not parts:
         return []
+    _check_rows_size(rows_folder, parts)
     tables = [_read_part(p) for p in parts]
     try:
         table = pa.concat_tables(tables, promote_options="default")
@@ -108,6 +126,25 @@ def read_rows(folder: str | Path) -> list[dict]:
     for variant in dict.fromkeys(r["variant"] for r in rows.values()):
         file_name(f"{rows_folder}: variant", variant)
     return [rows[k] for k in sorted(rows)]
+
+
+def _check_rows_size(rows_folder: Path, parts: list[Path]) -> None:
+    """The rows the parts declare (their Parquet footers, read alone) fit
+    the memory budget as the report holds them (a few KB of zstd can declare
+    millions of identical rows)."""
+    import pyarrow.parquet as pq
+
+    rows = columns = 0
+    for path in parts:
+        try:
+            metadata = pq.ParquetFile(path).metadata
+        except Exception as exc:  # pyarrow raises many kinds for a damaged file
+            raise MobmanError(f"{path} is not a sweep table: {exc}") from exc
+        rows += metadata.num_rows
+        columns = max(columns, metadata.num_columns)
+    parameters = max(columns - len(ROW_COLUMNS), 0)
+    check_memory(f"the {rows} rows of {rows_folder}", rows * (ROW_BYTES + PARAMETER_BYTES * parameters),
+                 "these parts declare more rows than a sweep folder of this size can hold: check where it came from")
 
 
 _KINDS = {"int": ("a whole number", "is_integer"), "text": ("text", "is_string"),
@@ -143,7 +180,7 @@ def read_sweep(folder: str | Path) -> Sweep:
     Raises:
         MobmanError: No sweep.json, or one that is not JSON or not a sweep's.
     """
-    path = Path(folder) / SWEEP_FILE
+    path = own(Path(folder) / SWEEP_FILE, SWEEP_FILE)
     if not path.is_file():
         raise MobmanError(f"{folder} holds no sweep: {path} is missing (run mobman sweep first)")
     try:
@@ -173,8 +210,15 @@ def locked(folder: str | Path):
     if key in _HELD:
         yield
         return
-    path = folder / LOCK_FILE
-    handle = open(path, "a+", encoding="utf-8")
+    path = own(folder / LOCK_FILE, "lock file")
+    try:  # never through a link (O_NOFOLLOW), never truncated before it is held
+        descriptor = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    except OSError as exc:
+        raise MobmanError(f"cannot open the lock file {path}: {exc.strerror or exc}") from None
+    handle = os.fdopen(descriptor, "r+", encoding="utf-8")
+    if not stat.S_ISREG(os.fstat(descriptor).st_mode):
+        handle.close()
+        raise MobmanError(f"{path} is not a file: a sweep folder's lock file must be a file of its own")
     try:
         fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:

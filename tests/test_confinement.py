@@ -115,16 +115,14 @@ def test_a_sweep_cannot_name_a_scenario_outside_its_folder(layout, capsys):
 
 
 def test_a_sweep_folder_cannot_name_a_urdf_outside_it(layout, tmp_path, capsys):
-    import json
-
+    """A colleague's sweep folder whose runs used a URDF of theirs: its
+    report re-simulates nothing from a URDF outside the folder."""
     sweep = tmp_path / "s.toml"
     sweep.write_text('name = "sw"\nscenario = "paper_impact"\nsamples = 1\n[set]\nduration = 0.05\n')
     folder = tmp_path / "sw"
-    assert main(["sweep", str(sweep), "--out", str(folder), "--workers", "0", "--quiet", "--no-worst"]) == 0
+    assert main(["sweep", str(sweep), "--out", str(folder), "--workers", "0", "--quiet", "--no-worst",
+                 "--set", f"robot.urdf={layout['robot']}"]) == 0  # the user's own path: allowed
     capsys.readouterr()
-    info = json.loads((folder / "sweep.json").read_text())
-    info["base"]["robot"]["urdf"] = str(layout["robot"])  # a colleague's folder naming a URDF elsewhere
-    (folder / "sweep.json").write_text(json.dumps(info))
     assert main(["sweep-report", str(folder)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and re.search(r"sweep.json: the URDF .*robot.urdf' resolves to .*outside", err[0]), err
