@@ -22,27 +22,35 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from run import RESULTS, machine  # noqa: E402
+
 from mobman_pin import core  # noqa: E402
 from mobman_pin.experiment import build, versions  # noqa: E402
 from mobman_pin.results import write_json  # noqa: E402
 from mobman_pin.scenario import load_scenario, shipped_scenario  # noqa: E402
 from mobman_pin.simulator import simulate  # noqa: E402
-from run import RESULTS, machine  # noqa: E402
 
 #: Pinocchio calls per closed-loop step with the momentum observer: the
 #: plant's four RKMK4 stages and the controller's M~ and C~ (CRBA + RNEA),
 #: the outputs' kinematics with the observer's drift, the recorder's end
 #: effector, four integrations.
-CALLS_PER_STEP = {"mass_and_bias": 5, "end_effector_motion_and_drift": 1, "end_effector_position": 1,
-                  "integrate": 4}
+CALLS_PER_STEP = {"mass_and_bias": 5, "end_effector_motion_and_drift": 1, "end_effector_position": 1, "integrate": 4}
 
 
 def one_run(scenario, backend: str) -> tuple[float, float]:
     """(us per closed-loop step inside simulate, s for the simulate call) of one run."""
     setup = build(scenario)
     start = time.perf_counter()
-    result = simulate(setup.plant, setup.q0, setup.eta0, scenario.timing.duration, setup.controller,
-                      disturbance=setup.disturbance, dt_control=scenario.timing.dt_control, backend=backend)
+    result = simulate(
+        setup.plant,
+        setup.q0,
+        setup.eta0,
+        scenario.timing.duration,
+        setup.controller,
+        disturbance=setup.disturbance,
+        dt_control=scenario.timing.dt_control,
+        backend=backend,
+    )
     wall = time.perf_counter() - start
     assert result.backend == backend and not result.partial
     return wall / (len(result) - 1) * 1e6, wall
@@ -55,8 +63,7 @@ def interleaved(runs: dict, repeat: int) -> dict:
     for _ in range(repeat):
         for name, (scenario, backend) in runs.items():
             samples[name].append(one_run(scenario, backend))
-    return {name: tuple(float(np.median([s[i] for s in values])) for i in (0, 1))
-            for name, values in samples.items()}
+    return {name: tuple(float(np.median([s[i] for s in values])) for i in (0, 1)) for name, values in samples.items()}
 
 
 def pinocchio_floor(scenario) -> tuple[float, dict]:
@@ -80,38 +87,63 @@ def main(argv=None) -> int:
     paper_short = paper.with_overrides(["duration=2"])
     tiago = load_scenario(shipped_scenario("tiago_circle"), ["duration=2" if args.quick else "duration=10"])
 
-    medians = interleaved({"compiled": (paper, "compiled"), "python": (paper_short, "python"),
-                           "tiago": (tiago, "compiled")}, repeat)
+    medians = interleaved(
+        {"compiled": (paper, "compiled"), "python": (paper_short, "python"), "tiago": (tiago, "compiled")}, repeat
+    )
     (compiled_us, paper_wall), (python_us, _), (tiago_us, _) = (medians[n] for n in ("compiled", "python", "tiago"))
     floor_us, calls = pinocchio_floor(paper)
     tiago_floor_us, _ = pinocchio_floor(tiago)
     rows = [
         ("compiled closed-loop step, paper robot", f"{compiled_us:.2f} us", "1"),
         ("Python closed-loop step, paper robot", f"{python_us:.1f} us", f"{python_us / compiled_us:.1f}x the compiled"),
-        ("its Pinocchio calls in C++ (sum per step)", f"{floor_us:.2f} us",
-         f"{floor_us / compiled_us:.2f} of the compiled step"),
+        (
+            "its Pinocchio calls in C++ (sum per step)",
+            f"{floor_us:.2f} us",
+            f"{floor_us / compiled_us:.2f} of the compiled step",
+        ),
         ("compiled closed-loop step, TIAGo", f"{tiago_us:.2f} us", f"{tiago_us / compiled_us:.2f}x the paper robot's"),
-        ("TIAGo's Pinocchio calls in C++ (sum per step)", f"{tiago_floor_us:.2f} us",
-         f"{tiago_floor_us / tiago_us:.2f} of its compiled step"),
-        (f"paper scenario end to end, {paper.timing.duration:g} s simulated (simulate call)",
-         f"{paper_wall * 1e3:.0f} ms", f"{paper.timing.duration / paper_wall:.0f}x real time"),
+        (
+            "TIAGo's Pinocchio calls in C++ (sum per step)",
+            f"{tiago_floor_us:.2f} us",
+            f"{tiago_floor_us / tiago_us:.2f} of its compiled step",
+        ),
+        (
+            f"paper scenario end to end, {paper.timing.duration:g} s simulated (simulate call)",
+            f"{paper_wall * 1e3:.0f} ms",
+            f"{paper.timing.duration / paper_wall:.0f}x real time",
+        ),
     ]
     m = machine()
-    print(f"machine: {m.get('cpu', m['processor'])}, {m['cores']} cores; Pinocchio {m['pinocchio']}, "
-          f"numpy {m['numpy']}; medians of {repeat} runs{' (quick: not a measurement)' if args.quick else ''}\n")
+    print(
+        f"machine: {m.get('cpu', m['processor'])}, {m['cores']} cores; Pinocchio {m['pinocchio']}, "
+        f"numpy {m['numpy']}; medians of {repeat} runs{' (quick: not a measurement)' if args.quick else ''}\n"
+    )
     print("| compiled core | time | ratio |\n|---|---:|---:|")
     for row in rows:
         print("| " + " | ".join(row) + " |")
-    print("\nPinocchio calls of one step (us each, C++): "
-          + ", ".join(f"{CALLS_PER_STEP[n]} x {n} {calls[n]:.3f}" for n in CALLS_PER_STEP))
+    print(
+        "\nPinocchio calls of one step (us each, C++): "
+        + ", ".join(f"{CALLS_PER_STEP[n]} x {n} {calls[n]:.3f}" for n in CALLS_PER_STEP)
+    )
     out = RESULTS / "quick" if args.quick else RESULTS
     out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "core.json", {
-        "machine": m, "versions": versions(), "compiled_step_us": compiled_us, "python_step_us": python_us,
-        "speedup": python_us / compiled_us, "pinocchio_floor_us": floor_us, "pinocchio_calls_us": calls,
-        "tiago_step_us": tiago_us, "tiago_floor_us": tiago_floor_us, "tiago_over_paper": tiago_us / compiled_us,
-        "paper_end_to_end_s": paper_wall, "paper_duration_s": paper.timing.duration,
-    })
+    write_json(
+        out / "core.json",
+        {
+            "machine": m,
+            "versions": versions(),
+            "compiled_step_us": compiled_us,
+            "python_step_us": python_us,
+            "speedup": python_us / compiled_us,
+            "pinocchio_floor_us": floor_us,
+            "pinocchio_calls_us": calls,
+            "tiago_step_us": tiago_us,
+            "tiago_floor_us": tiago_floor_us,
+            "tiago_over_paper": tiago_us / compiled_us,
+            "paper_end_to_end_s": paper_wall,
+            "paper_duration_s": paper.timing.duration,
+        },
+    )
     print(f"\nwritten: {out / 'core.json'}")
     return 0
 

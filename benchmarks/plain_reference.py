@@ -94,8 +94,10 @@ class PlainController:
         Phi_r = (R3.T @ pin.getFrameJacobian(m, d, self.ee, LWA)[:3, self.arm])[:2]
         omega = pin.getFrameVelocity(m, d, self.base, LWA).angular
         r_dot = pin.getFrameVelocity(m, d, self.ee, LWA).linear - pin.getFrameVelocity(m, d, self.base, LWA).linear
-        r_ddot = (pin.getFrameClassicalAcceleration(m, d, self.ee, LWA).linear
-                  - pin.getFrameClassicalAcceleration(m, d, self.base, LWA).linear)
+        r_ddot = (
+            pin.getFrameClassicalAcceleration(m, d, self.ee, LWA).linear
+            - pin.getFrameClassicalAcceleration(m, d, self.base, LWA).linear
+        )
         drift2 = (R3.T @ (r_ddot - 2 * np.cross(omega, r_dot) + np.cross(omega, np.cross(omega, r))))[:2]
         for block in (Phi_v, Phi_r):
             if np.linalg.cond(block) > 1e6:

@@ -31,13 +31,14 @@ import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from plain_reference import PlainController, PlainPlant  # noqa: E402
+from planar_arms import load_planar_arm  # noqa: E402
+
 import mobman_pin as mp  # noqa: E402
 from mobman_pin.experiment import build, run, versions  # noqa: E402
 from mobman_pin.integrators import rkmk4_step  # noqa: E402
 from mobman_pin.results import atomic_write, write_json  # noqa: E402
 from mobman_pin.scenario import load_scenario, shipped_scenario  # noqa: E402
-from plain_reference import PlainController, PlainPlant  # noqa: E402
-from planar_arms import load_planar_arm  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
@@ -51,8 +52,13 @@ def measure(fn, number: int, repeat: int) -> dict:
     """Per-call time of fn in [us]: median and interquartile range over repeats."""
     fn()
     samples = np.array(timeit.Timer(fn).repeat(repeat=repeat, number=number)) / number * 1e6
-    return {"median_us": float(np.median(samples)), "p25_us": float(np.percentile(samples, 25)),
-            "p75_us": float(np.percentile(samples, 75)), "repeats": repeat, "number": number}
+    return {
+        "median_us": float(np.median(samples)),
+        "p25_us": float(np.percentile(samples, 25)),
+        "p75_us": float(np.percentile(samples, 75)),
+        "repeats": repeat,
+        "number": number,
+    }
 
 
 def machine() -> dict:
@@ -119,7 +125,9 @@ def paper_benchmarks(quick: bool) -> tuple[list, dict]:
     floor = {
         "crba": measure(lambda: pin.crba(m, d, q), n * 10, r),
         "nonLinearEffects": measure(lambda: pin.nonLinearEffects(m, d, q, v), n * 10, r),
-        "forwardDynamics (KKT on M, nle)": measure(lambda: pin.forwardDynamics(m, d, generalized, plant.A, drift), n * 10, r),
+        "forwardDynamics (KKT on M, nle)": measure(
+            lambda: pin.forwardDynamics(m, d, generalized, plant.A, drift), n * 10, r
+        ),
         "integrate": measure(lambda: pin.integrate(m, q, v), n * 10, r),
         "forwardKinematics (q, v, a)": measure(lambda: pin.forwardKinematics(m, d, q, v, zero_a), n * 10, r),
         "computeJointJacobians": measure(lambda: pin.computeJointJacobians(m, d), n * 10, r),
@@ -131,16 +139,24 @@ def paper_benchmarks(quick: bool) -> tuple[list, dict]:
         "computeGeneralizedGravity": measure(lambda: pin.computeGeneralizedGravity(m, d, q), n * 10, r),
         "framesForwardKinematics": measure(lambda: pin.framesForwardKinematics(m, d, q), n * 10, r),
         "forwardDynamics (computeAllTerms + KKT)": measure(
-            lambda: pin.forwardDynamics(m, d, q, v, generalized, plant.A, drift), n * 10, r),
+            lambda: pin.forwardDynamics(m, d, q, v, generalized, plant.A, drift), n * 10, r
+        ),
     }
     f = {k: floor[k]["median_us"] for k in floor}
     # the Pinocchio calls one closed-loop step makes, with their counts
     calls = {
         "plant (RKMK4, 4 stages)": 4 * (f["crba"] + f["nonLinearEffects"] + f["forwardDynamics (KKT on M, nle)"])
         + 4 * f["integrate"],
-        "controller": f["forwardKinematics (q, v, a)"] + f["computeJointJacobians"] + f["updateFramePlacement"]
-        + f["getFrameJacobian"] + f["getFrameVelocity"] + f["getFrameClassicalAcceleration"]
-        + f["crba"] + f["nonLinearEffects"] + f["computeCoriolisMatrix"] + f["computeGeneralizedGravity"],
+        "controller": f["forwardKinematics (q, v, a)"]
+        + f["computeJointJacobians"]
+        + f["updateFramePlacement"]
+        + f["getFrameJacobian"]
+        + f["getFrameVelocity"]
+        + f["getFrameClassicalAcceleration"]
+        + f["crba"]
+        + f["nonLinearEffects"]
+        + f["computeCoriolisMatrix"]
+        + f["computeGeneralizedGravity"],
         "recording": f["framesForwardKinematics"],
     }
     floor_step = sum(calls.values())
@@ -151,6 +167,7 @@ def paper_benchmarks(quick: bool) -> tuple[list, dict]:
     def package_plant(q_, eta_, tau_):
         def f_(t, qq, ee_):
             return dynamics(qq, ee_, tau_)
+
         return rkmk4_step(m, f_, 0.0, q_, eta_, DT)
 
     kkt = kkt_state_derivative(plant)
@@ -161,8 +178,9 @@ def paper_benchmarks(quick: bool) -> tuple[list, dict]:
     # the plain reference, checked to compute the same thing first
     o = controller.outputs
     plain_plant = PlainPlant(plant)
-    plain_controller = PlainController(nominal, controller.reference, o.theta_star, o.o_star,
-                                       controller.observer.gains, DT)
+    plain_controller = PlainController(
+        nominal, controller.reference, o.theta_star, o.o_star, controller.observer.gains, DT
+    )
     check = _agreement(setup, plain_plant, plain_controller, package_plant)
 
     record_q = np.zeros((n + 1, m.nq))
@@ -179,33 +197,56 @@ def paper_benchmarks(quick: bool) -> tuple[list, dict]:
         def loop():
             reset()
             closed_loop(policy, step, q, eta, n, record)
+
         return loop
 
     package_policy = lambda *x: controller.compute(*x).tau  # noqa: E731
     groups = {  # quantity -> {implementation: (fn, calls per timing)}; timed interleaved
         "reduced dynamics M~, C~ (public, checked)": {
             "package": (lambda: plant.reduced_dynamics(q, eta), n),
-            "plain": (lambda: plain_plant.reduced(q, eta), n)},
+            "plain": (lambda: plain_plant.reduced(q, eta), n),
+        },
         "forward reduced dynamics": {
             "package": (lambda: plant.state_derivative(q, eta, tau), n),
             "plain": (lambda: plain_plant.forward_dynamics(q, eta, tau), n),
-            "kkt": (lambda: kkt(q, eta, tau), n)},
+            "kkt": (lambda: kkt(q, eta, tau), n),
+        },
         "outputs y, Phi, Phidot eta": {"package": (lambda: o.evaluate(q, eta), n)},
         "controller step (outputs, decoupling, torque, observer)": {
             "package": (lambda: controller.compute(1.0, q, eta), n),
-            "plain": (lambda: plain_controller.compute(1.0, q, eta), n)},
+            "plain": (lambda: plain_controller.compute(1.0, q, eta), n),
+        },
         "plant step (RKMK4, 1 ms)": {
             "package": (lambda: package_plant(q, eta, tau), n),
             "plain": (lambda: plain_plant.step(q, eta, tau, DT), n),
-            "kkt": (lambda: kkt_plant(q, eta, tau), n)},
+            "kkt": (lambda: kkt_plant(q, eta, tau), n),
+        },
         CLOSED_LOOP: {
             "package": (minimal_loop(package_policy, package_plant, controller.reset), 1),
-            "plain": (minimal_loop(plain_controller.compute, lambda a, b, c: plain_plant.step(a, b, c, DT),
-                                   plain_controller.reset), 1),
-            "kkt": (minimal_loop(package_policy, kkt_plant, controller.reset), 1)},
+            "plain": (
+                minimal_loop(
+                    plain_controller.compute, lambda a, b, c: plain_plant.step(a, b, c, DT), plain_controller.reset
+                ),
+                1,
+            ),
+            "kkt": (minimal_loop(package_policy, kkt_plant, controller.reset), 1),
+        },
         SIMULATOR_LOOP: {
-            "package": (lambda: (controller.reset(), mp.simulator.simulate(plant, q, eta, n * DT, controller, backend="python")), 1),
-            "kkt": (lambda: (controller.reset(), mp.simulator.simulate(kkt_robot, q, eta, n * DT, controller, backend="python")), 1)},
+            "package": (
+                lambda: (
+                    controller.reset(),
+                    mp.simulator.simulate(plant, q, eta, n * DT, controller, backend="python"),
+                ),
+                1,
+            ),
+            "kkt": (
+                lambda: (
+                    controller.reset(),
+                    mp.simulator.simulate(kkt_robot, q, eta, n * DT, controller, backend="python"),
+                ),
+                1,
+            ),
+        },
     }
     cells = {}
     for name, fns in groups.items():
@@ -215,15 +256,18 @@ def paper_benchmarks(quick: bool) -> tuple[list, dict]:
     controller.reset()
     plain_controller.reset()
     scenario_rows = _scenario_runs(scenario, setup, plain_plant, plain_controller, quick)
-    table = [{
-        "quantity": name,
-        "package_us": cell["package"]["median_us"],
-        "package_iqr_us": [cell["package"]["p25_us"], cell["package"]["p75_us"]],
-        "plain_us": cell.get("plain", {}).get("median_us"),
-        "plain_over_package": cell.get("plain", {}).get("ratio_to_package"),
-        "kkt_plant_us": cell.get("kkt", {}).get("median_us"),
-        "kkt_over_package": cell.get("kkt", {}).get("ratio_to_package"),
-    } for name, cell in cells.items()]
+    table = [
+        {
+            "quantity": name,
+            "package_us": cell["package"]["median_us"],
+            "package_iqr_us": [cell["package"]["p25_us"], cell["package"]["p75_us"]],
+            "plain_us": cell.get("plain", {}).get("median_us"),
+            "plain_over_package": cell.get("plain", {}).get("ratio_to_package"),
+            "kkt_plant_us": cell.get("kkt", {}).get("median_us"),
+            "kkt_over_package": cell.get("kkt", {}).get("ratio_to_package"),
+        }
+        for name, cell in cells.items()
+    ]
     summary = {
         "floor_us": {k: v["median_us"] for k, v in floor.items()},
         "floor_closed_loop_step_us": floor_step,
@@ -260,9 +304,12 @@ def interleaved(fns: dict, repeat: int, steps_per_call: int) -> dict:
     out = {}
     for name, values in samples.items():
         values = np.array(values)
-        out[name] = {"median_us": float(np.median(values)), "p25_us": float(np.percentile(values, 25)),
-                     "p75_us": float(np.percentile(values, 75)),
-                     "ratio_to_package": float(np.median(values / np.array(samples["package"])))}
+        out[name] = {
+            "median_us": float(np.median(values)),
+            "p25_us": float(np.percentile(values, 25)),
+            "p75_us": float(np.percentile(values, 75)),
+            "ratio_to_package": float(np.median(values / np.array(samples["package"]))),
+        }
     return out
 
 
@@ -302,16 +349,29 @@ def _scenario_runs(scenario, setup, plain_plant, plain_controller, quick):
         if i < steps:
             q, eta = plain_plant.step(q, eta, tau, DT)
     plain_wall = time.perf_counter() - start
-    return {"duration_s": duration, "package_wall_s": package_wall, "package_real_time_factor": duration / package_wall,
-            "plain_wall_s": plain_wall, "plain_real_time_factor": duration / plain_wall}
+    return {
+        "duration_s": duration,
+        "package_wall_s": package_wall,
+        "package_real_time_factor": duration / package_wall,
+        "plain_wall_s": plain_wall,
+        "plain_real_time_factor": duration / plain_wall,
+    }
 
 
 def scaling(quick: bool, folder: Path) -> list[dict]:
     n, r = (100, 3) if quick else (1000, 9)
     robots = [(f"planar arm, {k} links", load_planar_arm(k, folder)) for k in (2, 4, 8, 16)]
-    robots.append(("TIAGo (7-DOF arm, 39 joints locked)", mp.MobileManipulator.from_urdf(
-        mp.tiago_urdf(), wheels=("wheel_right_joint", "wheel_left_joint"),
-        arm=[f"arm_{i}_joint" for i in range(1, 8)], end_effector="arm_tool_link")))
+    robots.append(
+        (
+            "TIAGo (7-DOF arm, 39 joints locked)",
+            mp.MobileManipulator.from_urdf(
+                mp.tiago_urdf(),
+                wheels=("wheel_right_joint", "wheel_left_joint"),
+                arm=[f"arm_{i}_joint" for i in range(1, 8)],
+                end_effector="arm_tool_link",
+            ),
+        )
+    )
     rows = []
     for name, robot in robots:
         rng = np.random.default_rng(0)
@@ -322,13 +382,17 @@ def scaling(quick: bool, folder: Path) -> list[dict]:
         def step():
             return rkmk4_step(robot.model, lambda t, qq, ee: robot.state_derivative(qq, ee, tau), 0.0, q, eta, DT)
 
-        rows.append({
-            "robot": name, "nv": robot.model.nv, "k": robot.k,
-            "crba_us": measure(lambda: pin.crba(robot.model, robot.data, q), n * 10, r)["median_us"],
-            "forward_dynamics_us": measure(lambda: robot.state_derivative(q, eta, tau), n, r)["median_us"],
-            "plant_step_us": measure(step, n, r)["median_us"],
-            "plain_plant_step_us": measure(lambda: plain.step(q, eta, tau, DT), n, r)["median_us"],
-        })
+        rows.append(
+            {
+                "robot": name,
+                "nv": robot.model.nv,
+                "k": robot.k,
+                "crba_us": measure(lambda: pin.crba(robot.model, robot.data, q), n * 10, r)["median_us"],
+                "forward_dynamics_us": measure(lambda: robot.state_derivative(q, eta, tau), n, r)["median_us"],
+                "plant_step_us": measure(step, n, r)["median_us"],
+                "plain_plant_step_us": measure(lambda: plain.step(q, eta, tau, DT), n, r)["median_us"],
+            }
+        )
     return rows
 
 
@@ -345,8 +409,9 @@ def robots_closed_loop(quick: bool) -> dict:
         q0, eta0 = setup.q0, setup.eta0
 
         def plant_step(q_, eta_, tau_, plant=plant, data=data):
-            return rkmk4_step(plant.model, lambda t, qq, ee: plant.state_derivative(qq, ee, tau_, data), 0.0, q_, eta_,
-                              DT)
+            return rkmk4_step(
+                plant.model, lambda t, qq, ee: plant.state_derivative(qq, ee, tau_, data), 0.0, q_, eta_, DT
+            )
 
         def loop(controller=controller, plant_step=plant_step, q0=q0, eta0=eta0):
             controller.reset()
@@ -354,8 +419,11 @@ def robots_closed_loop(quick: bool) -> dict:
 
         loops[name] = (loop, 1)
     cells = interleaved({"package": loops["paper_impact"], "tiago": loops["tiago_circle"]}, r, steps_per_call=n)
-    return {"paper_us": cells["package"]["median_us"], "tiago_us": cells["tiago"]["median_us"],
-            "tiago_over_paper": cells["tiago"]["ratio_to_package"]}
+    return {
+        "paper_us": cells["package"]["median_us"],
+        "tiago_us": cells["tiago"]["median_us"],
+        "tiago_over_paper": cells["tiago"]["ratio_to_package"],
+    }
 
 
 def plot_scaling(rows, path: Path):
@@ -369,10 +437,12 @@ def plot_scaling(rows, path: Path):
     arms = [row for row in rows if row["robot"].startswith("planar")]
     others = [row for row in rows if not row["robot"].startswith("planar")]
     fig, ax = plt.subplots(figsize=(6.5, 4.2))
-    for key, label, style, color in (("plant_step_us", "plant step, mobman_pin", "o-", "tab:blue"),
-                                     ("plain_plant_step_us", "plant step, plain numpy glue", "s--", "tab:orange"),
-                                     ("forward_dynamics_us", "forward reduced dynamics", "^-", "tab:green"),
-                                     ("crba_us", "pin.crba alone", "x:", "tab:red")):
+    for key, label, style, color in (
+        ("plant_step_us", "plant step, mobman_pin", "o-", "tab:blue"),
+        ("plain_plant_step_us", "plant step, plain numpy glue", "s--", "tab:orange"),
+        ("forward_dynamics_us", "forward reduced dynamics", "^-", "tab:green"),
+        ("crba_us", "pin.crba alone", "x:", "tab:red"),
+    ):
         ax.plot([r["nv"] for r in arms], [r[key] for r in arms], style, color=color, label=label)
         ax.plot([r["nv"] for r in others], [r[key] for r in others], "*", color=color, ms=11)
     for row in others:
@@ -394,47 +464,73 @@ def _cell(value) -> str:
 
 
 def markdown(table, summary, scale) -> str:
-    lines = ["| quantity | mobman_pin [us] | (IQR) | plain [us] | plain / mobman_pin | KKT plant [us] |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        "| quantity | mobman_pin [us] | (IQR) | plain [us] | plain / mobman_pin | KKT plant [us] |",
+        "|---|---|---|---|---|---|",
+    ]
     for row in table:
         plain, kkt = row["plain_us"], row["kkt_plant_us"]
         ratio = "" if plain is None else f"{row['plain_over_package']:.2f}"
         low, high = row["package_iqr_us"]
-        lines.append(f"| {row['quantity']} | {row['package_us']:.1f} | {low:.1f}-{high:.1f} | {_cell(plain)} | "
-                     f"{ratio} | {_cell(kkt)} |")
-    lines.append(f"| Pinocchio calls of one closed-loop step (floor) | {summary['floor_closed_loop_step_us']:.1f} | | | | |")
+        lines.append(
+            f"| {row['quantity']} | {row['package_us']:.1f} | {low:.1f}-{high:.1f} | {_cell(plain)} | "
+            f"{ratio} | {_cell(kkt)} |"
+        )
+    lines.append(
+        f"| Pinocchio calls of one closed-loop step (floor) | {summary['floor_closed_loop_step_us']:.1f} | | | | |"
+    )
     s = summary["scenario_20s"]
-    lines += ["", f"Paper scenario, {s['duration_s']:g} s simulated at 1 kHz: mobman_pin {s['package_wall_s']:.2f} s "
-              f"(real-time factor {s['package_real_time_factor']:.1f}), plain {s['plain_wall_s']:.2f} s "
-              f"(real-time factor {s['plain_real_time_factor']:.1f})."]
+    lines += [
+        "",
+        f"Paper scenario, {s['duration_s']:g} s simulated at 1 kHz: mobman_pin {s['package_wall_s']:.2f} s "
+        f"(real-time factor {s['package_real_time_factor']:.1f}), plain {s['plain_wall_s']:.2f} s "
+        f"(real-time factor {s['plain_real_time_factor']:.1f}).",
+    ]
     ratio = summary["ratios"]
-    lines += [f"Ratios: closed-loop step / floor = {ratio['closed_loop / floor']:.2f} (inside simulate "
-              f"{ratio['simulator loop / floor']:.2f}); plain / mobman_pin (closed loop) = "
-              f"{ratio['plain / package, closed loop']:.2f}; KKT plant / mobman_pin plant = {ratio['kkt plant / package plant']:.2f}."]
-    lines += ["", "Floor (each Pinocchio call alone, median us): " + ", ".join(
-        f"{k} {v:.2f}" for k, v in summary["floor_us"].items())]
-    lines += ["", "| robot | nv | pin.crba [us] | forward reduced dynamics [us] | plant step [us] | plain plant step [us] |",
-              "|---|---|---|---|---|---|"]
+    lines += [
+        f"Ratios: closed-loop step / floor = {ratio['closed_loop / floor']:.2f} (inside simulate "
+        f"{ratio['simulator loop / floor']:.2f}); plain / mobman_pin (closed loop) = "
+        f"{ratio['plain / package, closed loop']:.2f}; "
+        f"KKT plant / mobman_pin plant = {ratio['kkt plant / package plant']:.2f}."
+    ]
+    lines += [
+        "",
+        "Floor (each Pinocchio call alone, median us): "
+        + ", ".join(f"{k} {v:.2f}" for k, v in summary["floor_us"].items()),
+    ]
+    lines += [
+        "",
+        "| robot | nv | pin.crba [us] | forward reduced dynamics [us] | plant step [us] | plain plant step [us] |",
+        "|---|---|---|---|---|---|",
+    ]
     for row in scale:
-        lines.append(f"| {row['robot']} | {row['nv']} | {row['crba_us']:.2f} | {row['forward_dynamics_us']:.1f} | "
-                     f"{row['plant_step_us']:.1f} | {row['plain_plant_step_us']:.1f} |")
+        lines.append(
+            f"| {row['robot']} | {row['nv']} | {row['crba_us']:.2f} | {row['forward_dynamics_us']:.1f} | "
+            f"{row['plant_step_us']:.1f} | {row['plain_plant_step_us']:.1f} |"
+        )
     two = next(r for r in scale if r["robot"] == "planar arm, 2 links")
     sixteen = next(r for r in scale if r["robot"] == "planar arm, 16 links")
     lines.append(f"\nPlant step, 16 links / 2 links = {sixteen['plant_step_us'] / two['plant_step_us']:.2f}.")
     loops = summary.get("robots_closed_loop")
     if loops:
-        lines += ["", "| closed-loop step (controller with observer + plant step) | [us] |", "|---|---|",
-                  f"| paper robot (`paper_impact`) | {loops['paper_us']:.1f} |",
-                  f"| TIAGo, 7-joint arm, posture in the null space (`tiago_circle`) | {loops['tiago_us']:.1f} |",
-                  "", f"TIAGo / paper robot, closed-loop step = {loops['tiago_over_paper']:.2f}."]
+        lines += [
+            "",
+            "| closed-loop step (controller with observer + plant step) | [us] |",
+            "|---|---|",
+            f"| paper robot (`paper_impact`) | {loops['paper_us']:.1f} |",
+            f"| TIAGo, 7-joint arm, posture in the null space (`tiago_circle`) | {loops['tiago_us']:.1f} |",
+            "",
+            f"TIAGo / paper robot, closed-loop step = {loops['tiago_over_paper']:.2f}.",
+        ]
     return "\n".join(lines)
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="few repeats (a smoke test, not a measurement)")
-    parser.add_argument("--out", default=None,
-                        help=f"output folder (default: {RESULTS.relative_to(ROOT)}, or its quick/ with --quick)")
+    parser.add_argument(
+        "--out", default=None, help=f"output folder (default: {RESULTS.relative_to(ROOT)}, or its quick/ with --quick)"
+    )
     args = parser.parse_args(argv)
     out = Path(args.out) if args.out else (RESULTS / "quick" if args.quick else RESULTS)
     if args.quick and out.resolve() == RESULTS.resolve():
@@ -455,8 +551,10 @@ def main(argv=None) -> int:
     write_json(out / "benchmark.json", summary)
     atomic_write(out / "benchmark.md", lambda handle: handle.write(text + "\n"), binary=False)
     m = summary["machine"]
-    print(f"machine: {m.get('cpu', m['processor'])}, {m['cores']} cores; Pinocchio {m['pinocchio']}, "
-          f"numpy {m['numpy']}, Python {m['python']}\n")
+    print(
+        f"machine: {m.get('cpu', m['processor'])}, {m['cores']} cores; Pinocchio {m['pinocchio']}, "
+        f"numpy {m['numpy']}, Python {m['python']}\n"
+    )
     print(text)
     print(f"\nwritten: {out / 'benchmark.json'}, {out / 'benchmark.md'}" + (f", {plot}" if plot else ""))
     return 0

@@ -24,11 +24,12 @@ for backend in backends:
     start = time.perf_counter()
     results[backend] = run(scenario, backend=backend)
     wall = time.perf_counter() - start
-    print(f"{backend:>8}: {len(results[backend])} samples in {wall:.2f} s "
-          f"(build included), RMS error {1e3 * results[backend].metadata['metrics']['rms_norm']:.3f} mm")
+    print(
+        f"{backend:>8}: {len(results[backend])} samples in {wall:.2f} s "
+        f"(build included), RMS error {1e3 * results[backend].metadata['metrics']['rms_norm']:.3f} mm"
+    )
 if len(results) == 2:
     python, compiled = results["python"], results["compiled"]
     for name in ("q", "eta", "tau", "d_hat"):
         a, b = getattr(python, name), getattr(compiled, name)
-        print(f"  {name:>5}: max |python - compiled| / max |python| = "
-              f"{np.max(np.abs(a - b)) / np.max(np.abs(a)):.1e}")
+        print(f"  {name:>5}: max |python - compiled| / max |python| = {np.max(np.abs(a - b)) / np.max(np.abs(a)):.1e}")

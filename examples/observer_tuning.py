@@ -28,6 +28,9 @@ print(tuning_table(study))
 best = study["best"]
 for order in (1, 2):
     if best[order]:
-        print(f"order {order}: best l = {best[order]['bandwidth']:g} 1/s, max error {1e3 * best[order]['max_error']:.2f} mm")
+        print(
+            f"order {order}: best l = {best[order]['bandwidth']:g} 1/s, "
+            f"max error {1e3 * best[order]['max_error']:.2f} mm"
+        )
 print(f"the paper's L at this rate: {study['paper_gains']} 1/s")
 print("written: " + ", ".join(str(p) for p in paths.values()))

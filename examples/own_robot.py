@@ -29,7 +29,11 @@ scenario = Scenario(
 )
 result = run(scenario)
 m = result.metadata["metrics"]
-print(f"th* = {[round(a, 3) for a in result.metadata['theta_star']]} rad, o* = "
-      f"{[round(a, 3) for a in result.metadata['o_star']]} m")
-print(f"t >= {m['window_start']:g} s: max |e| = {1e3 * m['max_abs_ex']:.2f}, {1e3 * m['max_abs_ey']:.2f}, "
-      f"{1e3 * m['max_abs_ez']:.2f} mm (x, y, z); damped samples: {result.metadata['redundancy']['damped_samples']}")
+print(
+    f"th* = {[round(a, 3) for a in result.metadata['theta_star']]} rad, o* = "
+    f"{[round(a, 3) for a in result.metadata['o_star']]} m"
+)
+print(
+    f"t >= {m['window_start']:g} s: max |e| = {1e3 * m['max_abs_ex']:.2f}, {1e3 * m['max_abs_ey']:.2f}, "
+    f"{1e3 * m['max_abs_ez']:.2f} mm (x, y, z); damped samples: {result.metadata['redundancy']['damped_samples']}"
+)

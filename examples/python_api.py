@@ -23,12 +23,13 @@ from mobman_pin.uncertainty import ModelUncertainty
 DT = 1e-3  # control period [s]
 OUTPUT = Path(__file__).resolve().parent / "output"
 
-nominal = mp.MobileManipulator.from_urdf()                      # the controller's model
+nominal = mp.MobileManipulator.from_urdf()  # the controller's model
 plant = ModelUncertainty(base_mass_scale=1.3, payload=1.0).apply(nominal)  # the "real" robot
 
 q0 = plant.configuration(3.0, 2.0, 0.0, [0.0, 0.0, -np.pi / 4, np.pi / 4])
-disturbance = Combined((Vibratory(amplitudes=(0.3,), frequencies=(1.5,)),
-                        Impact(instants=(8.0,), amplitude=3.0, duration=0.2)))
+disturbance = Combined(
+    (Vibratory(amplitudes=(0.3,), frequencies=(1.5,)), Impact(instants=(8.0,), amplitude=3.0, duration=0.2))
+)
 
 for name, observer in (("PD", None), ("PD-DOB", DisturbanceObserver(nominal, paper_observer_gains(DT), DT))):
     controller = DecouplingController(
@@ -40,6 +41,8 @@ for name, observer in (("PD", None), ("PD-DOB", DisturbanceObserver(nominal, pap
     )
     result = simulate(plant, q0, np.zeros(plant.k), 16.0, controller, disturbance=disturbance, dt_control=DT)
     m = tracking_metrics(result, window_start=6.0)
-    print(f"{name:7s} max |e_x| = {1e3 * m.max_abs_ex:7.3f} mm, max |e_y| = {1e3 * m.max_abs_ey:7.3f} mm, "
-          f"RMS |e| = {1e3 * m.rms_norm:6.3f} mm  (t >= 6 s)")
+    print(
+        f"{name:7s} max |e_x| = {1e3 * m.max_abs_ex:7.3f} mm, max |e_y| = {1e3 * m.max_abs_ey:7.3f} mm, "
+        f"RMS |e| = {1e3 * m.rms_norm:6.3f} mm  (t >= 6 s)"
+    )
     result.save(OUTPUT / f"figure_eight_{name.lower().replace('-', '_')}.npz")

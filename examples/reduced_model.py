@@ -1,6 +1,6 @@
 """The reduced nonholonomic model of the shipped robot and of TIAGo.
 
-    python examples/reduced_model.py
+python examples/reduced_model.py
 """
 
 import numpy as np

@@ -20,8 +20,11 @@ CASES = [
     ("exact model, no disturbance", "paper_vibratory", EXACT + ["disturbance.amplitudes=[0.0, 0.0]"]),
     ("model uncertainty only (default plant)", "paper_vibratory", ["disturbance.amplitudes=[0.0, 0.0]"]),
     ("exact model, vibratory default (0.5 @ 1 Hz + 0.25 @ 2.5 Hz)", "paper_vibratory", EXACT),
-    ("exact model, vibratory 0.5 N m @ 5 Hz", "paper_vibratory",
-     EXACT + ["disturbance.amplitudes=[0.5]", "disturbance.frequencies=[5.0]"]),
+    (
+        "exact model, vibratory 0.5 N m @ 5 Hz",
+        "paper_vibratory",
+        EXACT + ["disturbance.amplitudes=[0.5]", "disturbance.frequencies=[5.0]"],
+    ),
     ("exact model, impact 5 N m x 0.1 s", "paper_impact", EXACT + ["disturbance.duration=0.1"]),
     ("exact model, impact default 5 N m x 0.3 s", "paper_impact", EXACT),
     ("default plant, impact 5 N m x 0.1 s", "paper_impact", ["disturbance.duration=0.1"]),
@@ -44,8 +47,11 @@ def main():
         robot = robot or scenario.robot.load()
         start = scenario.timing.window_start
         errors = {k: worst(run(s, robot), start) for k, s in controller_variants(scenario).items()}
-        print(f"| {label} | {1e3 * errors['PD']:.4f} | {1e3 * errors['PD-DOB']:.4f} | "
-              f"{errors['PD'] / errors['PD-DOB']:.1f} |", flush=True)
+        print(
+            f"| {label} | {1e3 * errors['PD']:.4f} | {1e3 * errors['PD-DOB']:.4f} | "
+            f"{errors['PD'] / errors['PD-DOB']:.1f} |",
+            flush=True,
+        )
     print(f"\nmax abs e: largest |e_x| or |e_y| for t >= 10 s; wall time {time.perf_counter() - started:.0f} s")
 
 

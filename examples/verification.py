@@ -12,8 +12,12 @@ from mobman_pin.simulator import simulate
 from mobman_pin.verification import convergence_orders, kkt_forward_dynamics, lagrangian_reduced_model, lateral_slip
 
 robot = mp.MobileManipulator.from_urdf()
-tiago = mp.MobileManipulator.from_urdf(mp.tiago_urdf(), wheels=("wheel_right_joint", "wheel_left_joint"),
-                                       arm=[f"arm_{i}_joint" for i in range(1, 8)], end_effector="arm_tool_link")
+tiago = mp.MobileManipulator.from_urdf(
+    mp.tiago_urdf(),
+    wheels=("wheel_right_joint", "wheel_left_joint"),
+    arm=[f"arm_{i}_joint" for i in range(1, 8)],
+    end_effector="arm_tool_link",
+)
 rng = np.random.default_rng(0)
 
 reference = lagrangian_reduced_model()
@@ -33,19 +37,23 @@ for name, r in (("paper robot", robot), ("TIAGo", tiago)):
         eta, tau, d = rng.standard_normal((3, r.k))
         a_kkt, _ = kkt_forward_dynamics(r, q, eta, tau, d)
         worst = max(worst, np.abs(a_kkt - r.S @ r.forward_dynamics(q, eta, tau, d)).max() / max(1, np.abs(a_kkt).max()))
-    print(f"{name}: reduced forward dynamics vs Pinocchio KKT (contact-point constraints), 100 states: "
-          f"max relative difference {worst:.1e}")
+    print(
+        f"{name}: reduced forward dynamics vs Pinocchio KKT (contact-point constraints), 100 states: "
+        f"max relative difference {worst:.1e}"
+    )
 
 q0 = robot.configuration(6.0, 4.0, np.pi / 2, [0.0, 0.0, -np.pi / 4, np.pi / 4])
 free = simulate(robot, q0, np.array([3.0, 1.0, 0.5, -1.0]), 10.0, lambda t, q, e: np.zeros(4), dt_control=1e-3)
 T = np.array([robot.kinetic_energy(q, e) for q, e in zip(free.q, free.eta)])
 print(f"free motion, 10 s at h = 1 ms: kinetic energy relative drift {np.abs(T - T[0]).max() / T[0]:.1e}")
 slip, forward = lateral_slip(robot, free)
-print(f"same run: max lateral velocity of P0 from differences of the recorded poses {slip.max():.1e} m/s "
-      f"(forward speed up to {forward.max():.2f} m/s)")
+print(
+    f"same run: max lateral velocity of P0 from differences of the recorded poses {slip.max():.1e} m/s "
+    f"(forward speed up to {forward.max():.2f} m/s)"
+)
 print("RKMK4 measured orders (h = 5, 2.5, 1.25 ms): " + ", ".join(f"{o:.2f}" for o in convergence_orders(robot)))
 
-import mobman_pin.integrators as integrators
+import mobman_pin.integrators as integrators  # noqa: E402  (the RKMK4 ablation below patches it)
 
 integrators.se2_pull_back = lambda step, v: v
 print("without the SE(2) pull-back: " + ", ".join(f"{o:.2f}" for o in convergence_orders(robot)))

@@ -22,7 +22,6 @@ from .model import MobileManipulator, ReducedDynamics
 from .urdf_io import example_robot_data_dir, paper_robot_urdf, tiago_urdf
 from .version import __version__
 
-
 __all__ = [
     "ConfigurationError",
     "MobileManipulator",

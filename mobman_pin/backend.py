@@ -62,8 +62,7 @@ def components(policy, disturbance=None, sensors=None, actuators=None, friction=
     physical robot's models that are switched on."""
     found = [("policy", policy)]
     if type(policy) is DecouplingController:
-        found += [("outputs", policy.outputs), ("reference", policy.reference),
-                  ("arm reference", policy.arm_reference)]
+        found += [("outputs", policy.outputs), ("reference", policy.reference), ("arm reference", policy.arm_reference)]
         if policy.observer is not None:
             found.append(("observer", policy.observer))
     pending = [] if disturbance is None else [disturbance]
@@ -88,8 +87,10 @@ def missing_twin(policy, disturbance=None, sensors=None, actuators=None, frictio
         if type(component) not in TWINS:
             name = type(component).__qualname__
             if role == "policy":
-                return (f"the policy {name} has no twin in the compiled core (a user-written policy or a "
-                        "subclass of DecouplingController runs in Python)")
+                return (
+                    f"the policy {name} has no twin in the compiled core (a user-written policy or a "
+                    "subclass of DecouplingController runs in Python)"
+                )
             return f"the {role} {name} has no twin in the compiled core (only the shipped types, not subclasses)"
     return ""
 
@@ -115,5 +116,7 @@ def loop_status() -> str:
     """One line for ``mobman info``: which loop runs a run under backend="auto"."""
     if core.unavailable_reason():
         return core.status("the Python loop runs every run")
-    return core.status("it runs every run whose components all have a C++ twin; the Python loop runs "
-                       "user-written policies and subclasses")
+    return core.status(
+        "it runs every run whose components all have a C++ twin; the Python loop runs "
+        "user-written policies and subclasses"
+    )

@@ -19,13 +19,13 @@ from pathlib import Path
 import numpy as np
 
 from . import paper
-from .kinematics import configuration
-from .version import __version__
 from .backend import BACKENDS, loop_status
 from .budget import BUDGET_ENV, budget_rule
 from .exceptions import MobmanError, SimulationError
 from .interrupts import deferred, exit_status, handle_signals, signal_name
+from .kinematics import configuration
 from .results import check_writable
+from .version import __version__
 
 EPILOG = {
     "reproduce": "example:\n  mobman reproduce --out results\n  mobman reproduce --out quick --set duration=12",
@@ -53,8 +53,14 @@ def _progress_factory(quiet: bool):
 
     def factory(label: str, total: float):
         # delay: only runs longer than about a second of wall time show a bar
-        bar = tqdm(total=total, desc=label, unit="s", leave=False, delay=1.0,
-                   bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s simulated [{elapsed}<{remaining}]")
+        bar = tqdm(
+            total=total,
+            desc=label,
+            unit="s",
+            leave=False,
+            delay=1.0,
+            bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s simulated [{elapsed}<{remaining}]",
+        )
 
         def update(t: float):
             bar.update(t - bar.n)
@@ -70,8 +76,9 @@ def cmd_reproduce(args) -> int:
     from .reproduce import reproduce, results_table
 
     check_writable(args.out)
-    summary = reproduce(args.out, args.set, progress=_progress_factory(args.quiet), html=not args.no_html,
-                        tuning=not args.no_tuning)
+    summary = reproduce(
+        args.out, args.set, progress=_progress_factory(args.quiet), html=not args.no_html, tuning=not args.no_tuning
+    )
     print(results_table(summary))
     print(f"\nfigures, table and runs written to {Path(args.out).resolve()}")
     return 0
@@ -98,14 +105,14 @@ def cmd_simulate(args) -> int:
     factory = _progress_factory(args.quiet)
     stem = scenario.name
     try:
-        result = run(scenario, progress=factory(stem, scenario.timing.duration) if factory else None,
-                     backend=args.backend)
+        result = run(
+            scenario, progress=factory(stem, scenario.timing.duration) if factory else None, backend=args.backend
+        )
     except SimulationError as exc:
         if exc.result is None:
             raise
         saved = save_partial(exc.result, args.out, stem, say=False)  # the error's one line says it
-        raise SimulationError(f"{exc}; partial result saved to {saved}", exc.time, exc.quantity,
-                              exc.result) from exc
+        raise SimulationError(f"{exc}; partial result saved to {saved}", exc.time, exc.quantity, exc.result) from exc
     if result.partial:
         save_partial(result, args.out, stem)
         return exit_status()
@@ -146,8 +153,11 @@ def cmd_compare(args) -> int:
         "|---|---|---|---|---|---|",
     ]
     for scenario in scenarios:
-        result = run(scenario, progress=factory(scenario.name, scenario.timing.duration) if factory else None,
-                     backend=args.backend)
+        result = run(
+            scenario,
+            progress=factory(scenario.name, scenario.timing.duration) if factory else None,
+            backend=args.backend,
+        )
         if result.partial:
             if args.out:
                 save_partial(result, args.out, scenario.name)
@@ -284,7 +294,9 @@ def cmd_sweep(args) -> int:
         from .validation import suggest
 
         shipped = sorted(p.stem for p in SWEEP_DIR.glob("*.toml"))
-        raise MobmanError(f"no shipped sweep {args.sweep!r}{suggest(args.sweep, shipped)}; shipped: {', '.join(shipped)}")
+        raise MobmanError(
+            f"no shipped sweep {args.sweep!r}{suggest(args.sweep, shipped)}; shipped: {', '.join(shipped)}"
+        )
     sweep = load_sweep(path, args.set)  # validated whole before anything runs
     check_writable(args.out)
     client, workers = None, args.workers
@@ -298,18 +310,22 @@ def cmd_sweep(args) -> int:
         except (OSError, TimeoutError) as exc:
             raise MobmanError(f"cannot reach the Dask scheduler at {args.scheduler}: {exc}") from None
         except Exception as exc:  # Dask's comm layers raise many kinds for an address they cannot use
-            raise MobmanError(f"cannot connect to the Dask scheduler at {args.scheduler}: "
-                              f"{type(exc).__name__}: {exc}") from None
+            raise MobmanError(
+                f"cannot connect to the Dask scheduler at {args.scheduler}: {type(exc).__name__}: {exc}"
+            ) from None
     elif workers != 0:
         workers, capped = worker_count(workers)
         if capped:
             print(f"mobman: note: {capped}", file=sys.stderr)
     try:
         with locked(args.out):  # the sweep and its report, one process at a time
-            summary = run(sweep, client=client, out=args.out, workers=workers,
-                          progress=_run_bar(args.quiet, sweep.name))
-            print(f"{sweep.name}: {summary['computed']} runs computed, {summary['skipped']} already done, "
-                  f"{summary['total']} in all ({summary['wall_time_s']:.1f} s)")
+            summary = run(
+                sweep, client=client, out=args.out, workers=workers, progress=_run_bar(args.quiet, sweep.name)
+            )
+            print(
+                f"{sweep.name}: {summary['computed']} runs computed, {summary['skipped']} already done, "
+                f"{summary['total']} in all ({summary['wall_time_s']:.1f} s)"
+            )
             result = report(args.out, worst_runs=not args.no_worst)
     finally:
         if client is not None:
@@ -349,26 +365,47 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def add(name, help_text):
-        p = sub.add_parser(name, help=help_text, description=help_text, epilog=EPILOG[name],
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        p = sub.add_parser(
+            name,
+            help=help_text,
+            description=help_text,
+            epilog=EPILOG[name],
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
         return p
 
     def add_set(p):
-        p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                       help="override a scenario key, e.g. observer.form=literal (repeatable)")
+        p.add_argument(
+            "--set",
+            action="append",
+            default=[],
+            metavar="KEY=VALUE",
+            help="override a scenario key, e.g. observer.form=literal (repeatable)",
+        )
 
     def add_record_every(p):
-        p.add_argument("--record-every", action=_RecordEvery, metavar="N",
-                       help="keep every Nth sample (the scenario key record_every; metrics use every sample)")
+        p.add_argument(
+            "--record-every",
+            action=_RecordEvery,
+            metavar="N",
+            help="keep every Nth sample (the scenario key record_every; metrics use every sample)",
+        )
 
     def add_backend(p):
-        p.add_argument("--backend", choices=BACKENDS, default="auto",
-                       help="the compiled core where it covers the run (auto, the default), or python, or compiled")
+        p.add_argument(
+            "--backend",
+            choices=BACKENDS,
+            default="auto",
+            help="the compiled core where it covers the run (auto, the default), or python, or compiled",
+        )
         p.add_argument("--verbose", action="store_true", help="also print which loop ran each run and why")
 
-    p = add("reproduce", "run the paper's section 5 (PD and PD-DOB under vibratory and impact disturbances), "
-            "the same on a physical robot, and the observer tuning study")
+    p = add(
+        "reproduce",
+        "run the paper's section 5 (PD and PD-DOB under vibratory and impact disturbances), "
+        "the same on a physical robot, and the observer tuning study",
+    )
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.add_argument("--no-html", action="store_true", help="do not write the Meshcat HTML recording")
     p.add_argument("--no-tuning", action="store_true", help="skip the observer tuning study (15 of the 22 runs)")
@@ -395,8 +432,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_compare)
 
     p = add("info", "print the reduced model of a robot at the paper's initial state")
-    p.add_argument("--urdf", default=None, help="URDF file, or tiago (its joints from the shipped tiago_circle scenario); "
-                   "default: the shipped paper robot")
+    p.add_argument(
+        "--urdf",
+        default=None,
+        help="URDF file, or tiago (its joints from the shipped tiago_circle scenario); "
+        "default: the shipped paper robot",
+    )
     p.add_argument("--wheels", nargs=2, metavar=("RIGHT", "LEFT"), help="wheel joint names")
     p.add_argument("--arm", nargs="+", help="arm joint names, base outwards")
     p.add_argument("--end-effector", help="end-effector frame name")
@@ -404,33 +445,51 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add("animate", "play a run in Meshcat in the browser, or record it to one HTML file")
     source = p.add_mutually_exclusive_group()
-    source.add_argument("--scenario", default="paper_impact",
-                        help="scenario file, or the name of a shipped one (default: paper_impact)")
+    source.add_argument(
+        "--scenario", default="paper_impact", help="scenario file, or the name of a shipped one (default: paper_impact)"
+    )
     source.add_argument("--result", help="a saved result (.npz) to play instead of simulating")
-    p.add_argument("--urdf", default=None,
-                   help="with --result: the robot's URDF, instead of the one the result names (a result may name "
-                        "only a URDF beside it, in the package's data or in MOBMAN_PIN_ROOTS)")
+    p.add_argument(
+        "--urdf",
+        default=None,
+        help="with --result: the robot's URDF, instead of the one the result names (a result may name "
+        "only a URDF beside it, in the package's data or in MOBMAN_PIN_ROOTS)",
+    )
     add_set(p)
     add_record_every(p)
     p.add_argument("--speed", type=float, default=1.0, help="playback speed factor (default 1.0)")
     p.add_argument("--fps", type=float, default=30.0, help="keyframes per second of the recording (default 30)")
     p.add_argument("--html", default=None, help="write a self-contained HTML recording here and exit")
-    p.add_argument("--port", type=_port, default=None, help="Meshcat server port on 127.0.0.1 (default: first free from 7000)")
-    p.add_argument("--no-browser-wait", action="store_true",
-                   help="send the scene to the server and exit (for scripted checks) instead of serving")
+    p.add_argument(
+        "--port", type=_port, default=None, help="Meshcat server port on 127.0.0.1 (default: first free from 7000)"
+    )
+    p.add_argument(
+        "--no-browser-wait",
+        action="store_true",
+        help="send the scene to the server and exit (for scripted checks) instead of serving",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_animate)
 
     p = add("sweep", "run (or resume) a robustness sweep on Dask and write its table and report")
     p.add_argument("sweep", help="sweep TOML file, or the name of a shipped one (paper_robustness)")
     p.add_argument("--out", default="sweep", help="output folder; a rerun into it computes only missing runs")
-    p.add_argument("--scheduler", type=_scheduler, default=None, metavar="ADDRESS",
-                   help="an existing Dask scheduler (tcp://HOST:PORT); default: a LocalCluster on loopback. "
-                   "A scheduler runs pickled code on its workers and sends pickled results back: connect only "
-                   "to a scheduler you trust (it is trusted by design)")
-    p.add_argument("--workers", type=_workers, default=None,
-                   help="LocalCluster worker processes (default: one per core; at most one per core and as many "
-                   "as the memory budget holds; 0: serial, without Dask)")
+    p.add_argument(
+        "--scheduler",
+        type=_scheduler,
+        default=None,
+        metavar="ADDRESS",
+        help="an existing Dask scheduler (tcp://HOST:PORT); default: a LocalCluster on loopback. "
+        "A scheduler runs pickled code on its workers and sends pickled results back: connect only "
+        "to a scheduler you trust (it is trusted by design)",
+    )
+    p.add_argument(
+        "--workers",
+        type=_workers,
+        default=None,
+        help="LocalCluster worker processes (default: one per core; at most one per core and as many "
+        "as the memory budget holds; 0: serial, without Dask)",
+    )
     p.add_argument("--connect-timeout", type=float, default=10.0, help=argparse.SUPPRESS)
     p.add_argument("--no-worst", action="store_true", help="do not re-simulate the worst run of each variant")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -439,8 +498,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add("sweep-report", "write the report of a sweep folder: statistics per variant, CDF, worst runs")
     p.add_argument("folder", help="the sweep's --out folder")
-    p.add_argument("--tolerance", type=_tolerance, default=None,
-                   help="max error counted as within tolerance [m] (default: the sweep's)")
+    p.add_argument(
+        "--tolerance",
+        type=_tolerance,
+        default=None,
+        help="max error counted as within tolerance [m] (default: the sweep's)",
+    )
     p.add_argument("--no-worst", action="store_true", help="do not re-simulate the worst run of each variant")
     p.set_defaults(func=cmd_sweep_report)
     return parser
@@ -535,8 +598,7 @@ def main(argv: list[str] | None = None) -> int:
         with handle_signals():
             return args.func(args)
     except KeyboardInterrupt as interrupt:
-        print(f"mobman: stopped by {signal_name(interrupt)}; every result computed before it is saved",
-              file=sys.stderr)
+        print(f"mobman: stopped by {signal_name(interrupt)}; every result computed before it is saved", file=sys.stderr)
         return exit_status(interrupt)
     except BrokenPipeError:  # output piped into head and closed: not an error
         sys.stdout = open(os.devnull, "w")
@@ -554,8 +616,9 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # a bug: say so, with the traceback on request
         if debug:
             traceback.print_exc()
-        print(f"mobman: internal error ({type(exc).__name__}: {exc}); rerun with --debug and report it",
-              file=sys.stderr)
+        print(
+            f"mobman: internal error ({type(exc).__name__}: {exc}); rerun with --debug and report it", file=sys.stderr
+        )
         return 1
 
 

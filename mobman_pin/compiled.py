@@ -43,8 +43,19 @@ def prepare(plant, policy, disturbance, sensing, actuation, friction, backend: s
     def start(timing: dict, rec, q0: np.ndarray, eta0: np.ndarray):
         rec.allocate_outputs(len(controller["kp"]))
         try:
-            return core.simulation(plant_model, nominal_model, reduction, controller, parts, sensors, actuators,
-                                   friction_settings, {**timing, "blow_up_speed": BLOW_UP_SPEED, "series_switch": SERIES_SWITCH}, q0, eta0)
+            return core.simulation(
+                plant_model,
+                nominal_model,
+                reduction,
+                controller,
+                parts,
+                sensors,
+                actuators,
+                friction_settings,
+                {**timing, "blow_up_speed": BLOW_UP_SPEED, "series_switch": SERIES_SWITCH},
+                q0,
+                eta0,
+            )
         except ValueError as exc:  # settings the core does not take: a registered component without a C++ branch
             refuse(f"it refused the settings of {type(policy).__name__} and its components: {exc}", backend)
 

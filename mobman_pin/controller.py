@@ -106,16 +106,18 @@ class Redundancy:
         if margin >= 0.5:
             raise ParameterError("redundancy.limit_margin", self.limit_margin, "must be below 0.5 (of the range)")
         object.__setattr__(self, "limit_margin", margin)
-        object.__setattr__(self, "singular_condition",
-                           number("redundancy.singular_condition", self.singular_condition, positive=True))
+        object.__setattr__(
+            self, "singular_condition", number("redundancy.singular_condition", self.singular_condition, positive=True)
+        )
         if self.singular_condition <= 1.0:
             raise ParameterError("redundancy.singular_condition", self.singular_condition, "must be > 1")
 
     def check_posture(self, n_arm: int) -> None:
         """Raises ParameterError if a posture is given with the wrong length."""
         if self.posture is not None and len(self.posture) != n_arm:
-            raise ParameterError("redundancy.posture", list(self.posture),
-                                 f"expected {n_arm} numbers, one per arm joint")
+            raise ParameterError(
+                "redundancy.posture", list(self.posture), f"expected {n_arm} numbers, one per arm joint"
+            )
 
 
 def dynamically_consistent_inverse(Phi: np.ndarray, M: np.ndarray, damping: float = 0.0):
@@ -234,8 +236,7 @@ class DecouplingController:
             d_hat = self.observer.update(q, eta, M, C, self._tau)
             tau -= d_hat
         self._tau = tau  # replaced by the applied torque when the simulator reports it
-        return ControlStep(tau=tau, y=out.y, y_des=yd, ee_des=out.end_effector(yd, self.outputs.o_star_z),
-                           d_hat=d_hat)
+        return ControlStep(tau=tau, y=out.y, y_des=yd, ee_des=out.end_effector(yd, self.outputs.o_star_z), d_hat=d_hat)
 
     __call__ = compute
 
@@ -252,10 +253,16 @@ class DecouplingController:
             "arm_reference": self.arm_reference.core_settings(),
             "kp": self.kp,
             "kd": self.kd,
-            "redundancy": {"posture_kp": r.posture_kp, "posture_kd": r.posture_kd, "limit_gain": r.limit_gain,
-                           "damping": r.damping, "singular_condition": r.singular_condition,
-                           "posture": np.asarray(self.posture, dtype=float),
-                           "limit_low": self._limit_low, "limit_high": self._limit_high},
+            "redundancy": {
+                "posture_kp": r.posture_kp,
+                "posture_kd": r.posture_kd,
+                "limit_gain": r.limit_gain,
+                "damping": r.damping,
+                "singular_condition": r.singular_condition,
+                "posture": np.asarray(self.posture, dtype=float),
+                "limit_low": self._limit_low,
+                "limit_high": self._limit_high,
+            },
             "observe_applied": self.observer_torque == "applied",
             "observer": None if self.observer is None else self.observer.core_settings(),
         }

@@ -152,8 +152,13 @@ def fill(kind, values: dict, what: str):
 
 
 #: The bound struct of each nested table of the controller's settings.
-_NESTED = {"outputs": "Outputs", "reference": "PlanarReference", "arm_reference": "ArmReference",
-           "redundancy": "Redundancy", "observer": "Observer"}
+_NESTED = {
+    "outputs": "Outputs",
+    "reference": "PlanarReference",
+    "arm_reference": "ArmReference",
+    "redundancy": "Redundancy",
+    "observer": "Observer",
+}
 
 
 def robot(robot: MobileManipulator):
@@ -165,15 +170,30 @@ def robot(robot: MobileManipulator):
         joint = model.joints[j]
         inertia = model.inertias[j]
         axis = np.asarray(getattr(joint.extract(), "axis", np.zeros(3)), dtype=float).reshape(3)
-        joints.append(fill(_core.JointSpec, {
-            "type": joint.shortname(), "parent": int(model.parents[j]),
-            "placement": model.jointPlacements[j].homogeneous, "axis": axis,
-            "mass": float(inertia.mass), "lever": np.array(inertia.lever), "inertia": np.array(inertia.inertia),
-        }, f"joint {model.names[j]}"))
+        joints.append(
+            fill(
+                _core.JointSpec,
+                {
+                    "type": joint.shortname(),
+                    "parent": int(model.parents[j]),
+                    "placement": model.jointPlacements[j].homogeneous,
+                    "axis": axis,
+                    "mass": float(inertia.mass),
+                    "lever": np.array(inertia.lever),
+                    "inertia": np.array(inertia.inertia),
+                },
+                f"joint {model.names[j]}",
+            )
+        )
     frame = model.frames[robot.end_effector_id]
     try:
-        built = _core.Robot(joints, int(frame.parentJoint), frame.placement.homogeneous,
-                            np.array(model.gravity.linear), np.array(model.armature, dtype=float))
+        built = _core.Robot(
+            joints,
+            int(frame.parentJoint),
+            frame.placement.homogeneous,
+            np.array(model.gravity.linear),
+            np.array(model.armature, dtype=float),
+        )
     except ValueError as exc:
         return str(exc)
     layout = [(model.joints[j].idx_q, model.joints[j].nq) for j in range(1, model.njoints)]
@@ -192,29 +212,51 @@ def reduction(robot: MobileManipulator) -> dict:
     }
 
 
-def structs(robot_reduction: dict, controller: dict, disturbance: list, sensors: dict | None,
-            actuators: dict | None, friction: dict | None, timing: dict) -> dict:
+def structs(
+    robot_reduction: dict,
+    controller: dict,
+    disturbance: list,
+    sensors: dict | None,
+    actuators: dict | None,
+    friction: dict | None,
+    timing: dict,
+) -> dict:
     """The core's bound settings structs of a run, by the name
     ``_core.Simulation`` takes them, from the components' settings.
 
     Raises:
         ValueError: As :func:`fill`.
     """
-    optional = {"sensors": ("Sensors", sensors), "actuators": ("Actuators", actuators),
-                "friction": ("Friction", friction)}
+    optional = {
+        "sensors": ("Sensors", sensors),
+        "actuators": ("Actuators", actuators),
+        "friction": ("Friction", friction),
+    }
     return {
         "reduction": fill(_core.Reduction, robot_reduction, "reduction"),
         "controller": fill(_core.ControllerSettings, controller, "controller"),
         "disturbance": [fill(_core.DisturbancePart, part, "disturbance") for part in disturbance],
-        **{name: None if values is None else fill(getattr(_core, kind), values, name)
-           for name, (kind, values) in optional.items()},
+        **{
+            name: None if values is None else fill(getattr(_core, kind), values, name)
+            for name, (kind, values) in optional.items()
+        },
         "timing": fill(_core.Timing, timing, "timing"),
     }
 
 
-def simulation(plant_robot, nominal_robot, robot_reduction: dict, controller: dict, disturbance: list,
-               sensors: dict | None, actuators: dict | None, friction: dict | None, timing: dict,
-               q0: np.ndarray, eta0: np.ndarray):
+def simulation(
+    plant_robot,
+    nominal_robot,
+    robot_reduction: dict,
+    controller: dict,
+    disturbance: list,
+    sensors: dict | None,
+    actuators: dict | None,
+    friction: dict | None,
+    timing: dict,
+    q0: np.ndarray,
+    eta0: np.ndarray,
+):
     """A compiled run, ready to advance once it is given its first window of
     samples: ``set_window(buffers, first, rows, noise)``, the recorder's
     arrays for the samples [first, first + rows) in the order of
@@ -225,9 +267,13 @@ def simulation(plant_robot, nominal_robot, robot_reduction: dict, controller: di
     Raises:
         ValueError: Settings the core does not take (:func:`fill`).
     """
-    return _core.Simulation(plant_robot, nominal_robot,
-                            **structs(robot_reduction, controller, disturbance, sensors, actuators, friction, timing),
-                            q0=q0, eta0=eta0)
+    return _core.Simulation(
+        plant_robot,
+        nominal_robot,
+        **structs(robot_reduction, controller, disturbance, sensors, actuators, friction, timing),
+        q0=q0,
+        eta0=eta0,
+    )
 
 
 def statuses() -> dict[str, int]:

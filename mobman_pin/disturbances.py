@@ -80,7 +80,8 @@ class Vibratory:
         )
         if not len(amplitudes) == len(frequencies) == len(phases):
             raise ParameterError(
-                "disturbance.frequencies", frequencies,
+                "disturbance.frequencies",
+                frequencies,
                 f"needs one frequency (and phase) per amplitude ({len(amplitudes)})",
             )
         object.__setattr__(self, "amplitudes", amplitudes)
@@ -89,14 +90,19 @@ class Vibratory:
 
     def __call__(self, t: float) -> float:
         return sum(
-            a * math.sin(2.0 * math.pi * f * t + p)
-            for a, f, p in zip(self.amplitudes, self.frequencies, self.phases)
+            a * math.sin(2.0 * math.pi * f * t + p) for a, f, p in zip(self.amplitudes, self.frequencies, self.phases)
         )
 
     def core_parts(self) -> list[dict]:
         """This disturbance for the compiled core (:mod:`mobman_pin.core`)."""
-        return [{"kind": "sines", "amplitudes": list(self.amplitudes), "frequencies": list(self.frequencies),
-                 "phases": list(self.phases)}]
+        return [
+            {
+                "kind": "sines",
+                "amplitudes": list(self.amplitudes),
+                "frequencies": list(self.frequencies),
+                "phases": list(self.phases),
+            }
+        ]
 
 
 @dataclass(frozen=True)
@@ -121,8 +127,11 @@ class Impact:
     def __post_init__(self):
         object.__setattr__(self, "instants", numbers("disturbance.instants", self.instants, allow_scalar=True))
         object.__setattr__(self, "amplitude", number("disturbance.amplitude", self.amplitude))
-        object.__setattr__(self, "duration", check_positive(
-            "disturbance.duration", self.duration, "must be a positive number of seconds"))
+        object.__setattr__(
+            self,
+            "duration",
+            check_positive("disturbance.duration", self.duration, "must be a positive number of seconds"),
+        )
         choice("disturbance.shape", self.shape, IMPACT_SHAPES)
 
     def __call__(self, t: float) -> float:
@@ -134,8 +143,15 @@ class Impact:
 
     def core_parts(self) -> list[dict]:
         """This disturbance for the compiled core (:mod:`mobman_pin.core`)."""
-        return [{"kind": "pulses", "instants": list(self.instants), "amplitude": self.amplitude,
-                 "duration": self.duration, "half_sine": self.shape == "half_sine"}]
+        return [
+            {
+                "kind": "pulses",
+                "instants": list(self.instants),
+                "amplitude": self.amplitude,
+                "duration": self.duration,
+                "half_sine": self.shape == "half_sine",
+            }
+        ]
 
 
 IMPACT_SHAPES = ("half_sine", "rectangle")

@@ -39,9 +39,7 @@ class UnknownNameError(MobmanError):
         hint = f" Did you mean {close!r}?" if close else ""
         listed = ", ".join(self.available[: self.LISTED])
         more = f" and {len(self.available) - self.LISTED} more" if len(self.available) > self.LISTED else ""
-        super().__init__(
-            f"unknown {kind} {name!r}.{hint} The model has: {listed or 'none'}{more}"
-        )
+        super().__init__(f"unknown {kind} {name!r}.{hint} The model has: {listed or 'none'}{more}")
 
 
 def _nearest_name(name: str, available: Sequence[str]) -> str | None:
@@ -73,10 +71,7 @@ class SingularConfigurationError(MobmanError):
         self.which = which
         self.condition_number = condition_number
         at = f" at {where}" if where else ""
-        super().__init__(
-            f"decoupling matrix {which} is singular{at}: condition number "
-            f"{condition_number:.3g}"
-        )
+        super().__init__(f"decoupling matrix {which} is singular{at}: condition number {condition_number:.3g}")
 
 
 class ParameterError(MobmanError):

@@ -1,7 +1,7 @@
 """Running a scenario, and writing what a run produced.
 
-:func:`build` turns a :class:`~mobman_pin.scenario.Scenario` into the objects of the Python API, :func:`run` simulates it, and
-:func:`save_run` writes the result, a CSV and a JSON summary, as one unit.
+:func:`build` turns a :class:`~mobman_pin.scenario.Scenario` into the objects of the
+Python API, :func:`run` simulates it, and :func:`save_run` writes the result, a CSV and a JSON summary, as one unit.
 """
 
 from __future__ import annotations
@@ -19,17 +19,17 @@ import numpy as np
 import pinocchio as pin
 
 from . import core
-from .kinematics import configuration
-from .version import __version__
 from .controller import DecouplingController
+from .exceptions import MobmanError
+from .kinematics import configuration
 from .metrics import tracking_metrics
 from .model import MobileManipulator
 from .observer import DisturbanceObserver
 from .outputs import DecouplingOutputs
-from .exceptions import MobmanError
 from .results import SimulationResult, write_json
 from .scenario import Scenario
 from .simulator import simulate
+from .version import __version__
 
 
 @dataclass
@@ -54,19 +54,28 @@ def build(scenario: Scenario, robot: MobileManipulator | None = None) -> Setup:
     eta0 = scenario.eta0
     dt = scenario.timing.dt_control
     form = scenario.observer.form
-    observer = (None if form == "off"
-                else DisturbanceObserver(nominal, scenario.observer_gains, dt, form, scenario.observer.order))
+    observer = (
+        None
+        if form == "off"
+        else DisturbanceObserver(nominal, scenario.observer_gains, dt, form, scenario.observer.order)
+    )
     outputs = DecouplingOutputs(nominal, np.array(initial.arm), kind=scenario.task.output)
     outputs.evaluate(q0, eta0)  # a singular start fails here, before any torque
     controller = DecouplingController(
-        nominal, scenario.reference, outputs=outputs, gains=scenario.controller, observer=observer,
-        arm_reference=scenario.arm_reference, redundancy=scenario.redundancy,
+        nominal,
+        scenario.reference,
+        outputs=outputs,
+        gains=scenario.controller,
+        observer=observer,
+        arm_reference=scenario.arm_reference,
+        redundancy=scenario.redundancy,
     )
     return Setup(nominal, plant, controller, scenario.disturbance, q0, eta0)
 
 
-def run(scenario: Scenario, robot: MobileManipulator | None = None, progress=None,
-        backend: str = "auto") -> SimulationResult:
+def run(
+    scenario: Scenario, robot: MobileManipulator | None = None, progress=None, backend: str = "auto"
+) -> SimulationResult:
     """Simulate a scenario; the result's metadata holds the resolved
     scenario, the metrics (over every sample, whatever its record_every
     keeps), the backend that ran, the versions and the wall time.
@@ -114,7 +123,9 @@ def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: 
         "backend_reason": result.backend_reason,
         "theta_star": setup.controller.outputs.theta_star.tolist(),
         "o_star": setup.controller.outputs.o_star.tolist(),
-        "redundancy": None if setup.controller.outputs.square else {
+        "redundancy": None
+        if setup.controller.outputs.square
+        else {
             "damping": scenario.redundancy.damping,
             "singular_condition": scenario.redundancy.singular_condition,
             "damped_samples": int(setup.controller.damped_samples),
@@ -188,8 +199,9 @@ def _staging_folder(folder: Path, stem: str) -> Path:
         raise MobmanError(f"cannot write to {folder}: {exc.strerror or exc}") from exc
 
 
-def _write_run_files(result: SimulationResult, stem: str, targets: dict[str, Path], staging: Path,
-                     kept: str) -> dict[str, Path]:
+def _write_run_files(
+    result: SimulationResult, stem: str, targets: dict[str, Path], staging: Path, kept: str
+) -> dict[str, Path]:
     """Write every file of the run into ``staging``; returns their paths by suffix."""
     summary = _summary(result, stem)
     writers = {"npz": result.save, "csv": result.to_csv, "json": lambda path: write_json(path, summary)}

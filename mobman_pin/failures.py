@@ -32,5 +32,4 @@ def diverged(t: float, bad: str) -> SimulationError:
 
 def bad_torque(tau: np.ndarray, t: float) -> SimulationError:
     """The error of a controller that returned torques [N m] it cannot have at t [s]."""
-    return SimulationError(
-        f"the controller returned non-finite or misshaped torques {tau} at t = {t:.4f} s", t, "tau")
+    return SimulationError(f"the controller returned non-finite or misshaped torques {tau} at t = {t:.4f} s", t, "tau")

@@ -38,11 +38,17 @@ class Friction:
     def __post_init__(self):
         for name in ("viscous", "coulomb"):
             value = getattr(self, name)
-            checked = (numbers(f"friction.{name}", value, nonnegative=True)
-                       if isinstance(value, (list, tuple)) else number(f"friction.{name}", value, nonnegative=True))
+            checked = (
+                numbers(f"friction.{name}", value, nonnegative=True)
+                if isinstance(value, (list, tuple))
+                else number(f"friction.{name}", value, nonnegative=True)
+            )
             object.__setattr__(self, name, checked)
-        object.__setattr__(self, "smoothing_speed",
-                           number("friction.smoothing_speed", self.smoothing_speed, positive=True, unit=" rad/s"))
+        object.__setattr__(
+            self,
+            "smoothing_speed",
+            number("friction.smoothing_speed", self.smoothing_speed, positive=True, unit=" rad/s"),
+        )
 
     @property
     def active(self) -> bool:

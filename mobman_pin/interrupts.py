@@ -41,14 +41,18 @@ def _interrupt(signum: int) -> KeyboardInterrupt:
 def _handler(signum, frame):
     name = signal.Signals(signum).name
     if _state.stopping is not None:
-        print(f"mobman: {name} received; already stopping, saving what was computed "
-              "(SIGKILL abandons it)", file=sys.stderr, flush=True)
+        print(
+            f"mobman: {name} received; already stopping, saving what was computed (SIGKILL abandons it)",
+            file=sys.stderr,
+            flush=True,
+        )
         return
     _state.stopping = signum
     if _state.deferring:
         _state.pending = signum
-        print(f"mobman: {name} received while writing a result; stopping once it is on disk",
-              file=sys.stderr, flush=True)
+        print(
+            f"mobman: {name} received while writing a result; stopping once it is on disk", file=sys.stderr, flush=True
+        )
         return
     raise _interrupt(signum)
 
@@ -106,5 +110,5 @@ def exit_status(interrupt: BaseException | None = None) -> int:
 
 
 def signal_name(interrupt: BaseException | None = None) -> str:
-    """"SIGTERM" or "SIGINT": the signal that stopped the command."""
+    """ "SIGTERM" or "SIGINT": the signal that stopped the command."""
     return signal.Signals(_signal_of(interrupt)).name

@@ -86,9 +86,12 @@ def tracking_metrics(result: SimulationResult, window_start: float) -> TrackingM
     measured = result.metrics
     if measured is not None:
         if abs(measured.window_start - window_start) > 1e-12:
-            raise ParameterError("window_start", window_start,
-                                 f"this run kept every Nth sample and was measured over t >= "
-                                 f"{measured.window_start:g} s only (simulate's metrics_start)")
+            raise ParameterError(
+                "window_start",
+                window_start,
+                f"this run kept every Nth sample and was measured over t >= "
+                f"{measured.window_start:g} s only (simulate's metrics_start)",
+            )
         return measured
     running = RunningMetrics(window_start, _period(result), segment=None)
     running.fold(result.t, result.ee_error, result.tau, result.tau_commanded)
@@ -113,13 +116,13 @@ class RunningMetrics:
         """window_start [s]; dt: the sampling period [s]; segment: samples per high-pass."""
         self.window_start, self.dt, self.segment = float(window_start), float(dt), segment
         self._count = 0
-        self._max = np.zeros(3)       # max |e_x|, |e_y|, |e_z| in the window
-        self._squares = np.zeros(4)   # sums of e_x^2, e_y^2, |(e_x, e_y)|^2, e_z^2
-        self._ez = True               # e_z exists and is finite in the window so far
+        self._max = np.zeros(3)  # max |e_x|, |e_y|, |e_z| in the window
+        self._squares = np.zeros(4)  # sums of e_x^2, e_y^2, |(e_x, e_y)|^2, e_z^2
+        self._ez = True  # e_z exists and is finite in the window so far
         self._peak = self._peak_all = None
         self._pending: list[np.ndarray] = []  # window torques not yet high-passed
-        self._noise = [0.0, 0]        # high-passed power, samples
-        self._last = None             # the last sample: the window when none is in it
+        self._noise = [0.0, 0]  # high-passed power, samples
+        self._last = None  # the last sample: the window when none is in it
 
     def fold(self, t: np.ndarray, error: np.ndarray, tau: np.ndarray, tau_commanded: np.ndarray) -> None:
         """Add the next samples: times t (n,) [s], end-effector errors (n, 3)
@@ -154,7 +157,7 @@ class RunningMetrics:
         size = len(pending) if final or self.segment is None else self.segment
         start = 0
         while len(pending) - start >= size > 0:
-            power, count = _high_frequency_power(pending[start:start + size], self.dt)
+            power, count = _high_frequency_power(pending[start : start + size], self.dt)
             self._noise[0] += power
             self._noise[1] += count
             start += size

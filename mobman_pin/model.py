@@ -142,9 +142,7 @@ class MobileManipulator:
         names = self.wheel_joints + self.arm_joints
         self.actuated_joint_ids = tuple(model.getJointId(n) for n in names)
         self.k = len(names)
-        self.eta_velocity_indices = np.array(
-            [model.joints[j].idx_v for j in self.actuated_joint_ids], dtype=int
-        )
+        self.eta_velocity_indices = np.array([model.joints[j].idx_v for j in self.actuated_joint_ids], dtype=int)
         root = model.joints[model.getJointId(ROOT_JOINT)]
         if root.idx_v != 0 or model.nv != 3 + self.k:
             raise ConfigurationError(
@@ -239,19 +237,17 @@ class MobileManipulator:
         for name, value in (locked_positions or {}).items():
             if name in keep:
                 role = "a wheel" if name in wheels else "an arm joint"
-                raise ConfigurationError(f"locked joint {name!r} is {role}: only the joints that are neither wheels "
-                                         f"nor arm joints can be locked ({', '.join(locked) or 'this robot has none'})")
+                raise ConfigurationError(
+                    f"locked joint {name!r} is {role}: only the joints that are neither wheels "
+                    f"nor arm joints can be locked ({', '.join(locked) or 'this robot has none'})"
+                )
             if name not in locked:
                 raise UnknownNameError("locked joint", name, locked)
             joint = full.joints[full.getJointId(name)]
             if joint.nq != 1:
                 raise ConfigurationError(f"locked joint {name!r} is not a single-DOF joint")
             q_ref[joint.idx_q] = float(value)
-        model = (
-            pin.buildReducedModel(full, [full.getJointId(n) for n in locked], q_ref)
-            if locked
-            else full
-        )
+        model = pin.buildReducedModel(full, [full.getJointId(n) for n in locked], q_ref) if locked else full
         geometry = _read_wheel_geometry(model, source, wheels, wheel_radius)
         return cls(model, geometry, wheels, arm, end_effector, source, locked)
 
@@ -421,8 +417,10 @@ def _read_wheel_geometry(
         # the joint's motion subspace holds its axis in the joint frame
         motion = np.asarray(data.joints[joint_id].S).reshape(6, -1)
         if motion.shape[1] != 1 or not np.any(motion[3:, 0]):
-            raise WheelGeometryError(f"wheel joint {name!r} is a {model.joints[joint_id].shortname()}; a wheel "
-                                     "turns about one axis (a revolute or continuous joint)")
+            raise WheelGeometryError(
+                f"wheel joint {name!r} is a {model.joints[joint_id].shortname()}; a wheel "
+                "turns about one axis (a revolute or continuous joint)"
+            )
         axis_local = motion[3:, 0]
         centres.append(placement.translation.copy())
         axes.append(placement.rotation @ axis_local)
@@ -431,8 +429,7 @@ def _read_wheel_geometry(
         radii = [_cylinder_radius(urdf, link) for link in links]
         if abs(radii[0] - radii[1]) > 1e-9:
             raise WheelGeometryError(
-                f"the wheels have different radii {radii[0]} m and {radii[1]} m; "
-                "pass wheel_radius to choose one"
+                f"the wheels have different radii {radii[0]} m and {radii[1]} m; pass wheel_radius to choose one"
             )
         wheel_radius = radii[0]
     return wheel_geometry_from_axes(wheel_radius, centres[0], axes[0], centres[1], axes[1])
@@ -447,6 +444,5 @@ def _cylinder_radius(urdf, link_name: str) -> float:
             if shape.geometry is not None and shape.geometry.cylinder is not None:
                 return float(shape.geometry.cylinder.radius)
     raise WheelGeometryError(
-        f"no wheel radius to read: link {link_name!r} has no collision or visual cylinder; "
-        "pass wheel_radius=... in [m]"
+        f"no wheel radius to read: link {link_name!r} has no collision or visual cylinder; pass wheel_radius=... in [m]"
     )

@@ -75,7 +75,8 @@ def check_observer_gains(gains, k: int, dt: float) -> np.ndarray:
         raise ParameterError("observer.gains", list(values), "every l_i must be > 0 [1/s]")
     if any(g * dt > 1.0 for g in values):
         raise ParameterError(
-            "observer.gains", list(values),
+            "observer.gains",
+            list(values),
             f"every l_i * dt_control must be <= 1 (l_i <= {1.0 / dt:g} 1/s at dt_control = {dt} s)",
         )
     return np.array(values)
@@ -161,8 +162,7 @@ class DisturbanceObserver:
 
     def core_settings(self) -> dict:
         """This observer for the compiled core (:mod:`mobman_pin.core`), from a reset."""
-        return {"momentum": self.form == "momentum", "order": self.order, "blend": self.blend,
-                "inv_dt": self._inv_dt}
+        return {"momentum": self.form == "momentum", "order": self.order, "blend": self.blend, "inv_dt": self._inv_dt}
 
     def _filter(self, lumped: np.ndarray) -> None:
         """One sample of the Q-filter (eq. 23 discretised) on the lumped disturbance."""

@@ -178,12 +178,7 @@ def optimal_arm_configuration(
         raise SingularConfigurationError("Phi_r", np.inf, f"the initial arm angles {theta}")
     h = 1e-6
     for _ in range(max_iterations):
-        grad = np.array(
-            [
-                (objective(theta + h * e) - objective(theta - h * e)) / (2 * h)
-                for e in np.eye(len(theta))
-            ]
-        )
+        grad = np.array([(objective(theta + h * e) - objective(theta - h * e)) / (2 * h) for e in np.eye(len(theta))])
         if np.linalg.norm(grad) < tolerance:
             break
         step = 1.0
@@ -276,9 +271,7 @@ class DecouplingOutputs:
         # body-frame Jacobian of the point o* w.r.t. the wheel rates (constant):
         # velocity of o* in B = (v_x - omega o_y, v_y + omega o_x)
         B = robot.S[0:3, 0:2]
-        self.point_jacobian_body = np.vstack(
-            [B[0] - self.o_star[1] * B[2], B[1] + self.o_star[0] * B[2]]
-        )
+        self.point_jacobian_body = np.vstack([B[0] - self.o_star[1] * B[2], B[1] + self.o_star[0] * B[2]])
         # Phi_v = R(phi) J_o*: a rotation times a constant, so its condition
         # number is J_o*'s, checked once here rather than at every sample
         cond = condition_number(self.point_jacobian_body)
@@ -287,10 +280,17 @@ class DecouplingOutputs:
 
     def core_settings(self) -> dict:
         """These outputs for the compiled core (:mod:`mobman_pin.core`)."""
-        return {"pose": self.kind == "pose", "p2": self.p2, "position_rows": len(self.o_star),
-                "o_star": self.o_star, "o_star_z": self.o_star_z, "rotation_star_t": self._rotation_star_t,
-                "point_jacobian_body": self.point_jacobian_body, "max_condition": MAX_CONDITION,
-                "arm_columns": np.asarray(self.arm_columns, dtype=np.int32)}
+        return {
+            "pose": self.kind == "pose",
+            "p2": self.p2,
+            "position_rows": len(self.o_star),
+            "o_star": self.o_star,
+            "o_star_z": self.o_star_z,
+            "rotation_star_t": self._rotation_star_t,
+            "point_jacobian_body": self.point_jacobian_body,
+            "max_condition": MAX_CONDITION,
+            "arm_columns": np.asarray(self.arm_columns, dtype=np.int32),
+        }
 
     def evaluate(self, q: np.ndarray, eta: np.ndarray, check: bool = True) -> OutputState:
         """y, Phi eta, Phi and Phidot eta at the state (q, eta).

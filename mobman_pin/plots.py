@@ -72,8 +72,14 @@ def plot_disturbances(result: SimulationResult, path: Path, title: str) -> Path:
         ax.plot(result.t, result.d[:, i], color="black", lw=1.0, label="applied d")
         series = [result.d[:, i]]
         if np.any(result.d_hat[:, i]):
-            ax.plot(result.t, result.d_hat[:, i], color="tab:red", lw=0.9, ls="--",
-                    label="DOB estimate (disturbance + model error)")
+            ax.plot(
+                result.t,
+                result.d_hat[:, i],
+                color="tab:red",
+                lw=0.9,
+                ls="--",
+                label="DOB estimate (disturbance + model error)",
+            )
             series.append(result.d_hat[:, i])
         # scale to t >= 1 s: the estimate's start-up spike would hide the rest
         late = result.t >= min(1.0, result.t[-1])
@@ -88,8 +94,9 @@ def plot_disturbances(result: SimulationResult, path: Path, title: str) -> Path:
 COLORS = ("tab:blue", "tab:red", "tab:green", "tab:purple")
 
 
-def plot_tracking_errors(results: dict[str, SimulationResult], path: Path, title: str, window_start: float,
-                         axes_shown: str = "xy") -> Path:
+def plot_tracking_errors(
+    results: dict[str, SimulationResult], path: Path, title: str, window_start: float, axes_shown: str = "xy"
+) -> Path:
     """Figures 4 and 7: end-effector tracking error in x and y (``axes_shown
     = "xyz"`` adds z) of each run (PD against PD-DOB), over the whole run and
     zoomed on the window after the transient."""
@@ -125,8 +132,15 @@ def plot_torques(results: dict[str, SimulationResult], path: Path, title: str, w
     return _per_joint_figure(next(iter(results.values())), title, draw, path)
 
 
-def plot_joint_positions(result: SimulationResult, angles: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                         names: list[str], path: Path, title: str) -> Path:
+def plot_joint_positions(
+    result: SimulationResult,
+    angles: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    names: list[str],
+    path: Path,
+    title: str,
+) -> Path:
     """The arm's joint positions (N, n_arm) [rad] against their URDF limits."""
     plt = pyplot()
     n = angles.shape[1]

@@ -65,8 +65,13 @@ class Circle:
 
     def core_settings(self) -> dict:
         """This reference for the compiled core (:mod:`mobman_pin.core`)."""
-        return {"kind": "circle", "center": np.array(self.center), "radius": self.radius,
-                "rate": self.angular_rate, "phase": self.phase}
+        return {
+            "kind": "circle",
+            "center": np.array(self.center),
+            "radius": self.radius,
+            "rate": self.angular_rate,
+            "phase": self.phase,
+        }
 
 
 @dataclass(frozen=True)
@@ -184,8 +189,9 @@ class ArmCircle:
     def __call__(self, t: float, rows: int):
         first, second = ARM_PLANES[self.plane]
         if max(first, second) >= min(rows, 3):
-            raise ParameterError("arm_reference.plane", self.plane,
-                                 f"needs the z row, which a {rows}-row arm output lacks; use 'xy'")
+            raise ParameterError(
+                "arm_reference.plane", self.plane, f"needs the z row, which a {rows}-row arm output lacks; use 'xy'"
+            )
         w, a, r = self.angular_rate, self.angular_rate * t + self.phase, self.radius
         c, s = math.cos(a), math.sin(a)
         p, v, acc = np.zeros(rows), np.zeros(rows), np.zeros(rows)
@@ -197,8 +203,14 @@ class ArmCircle:
     def core_settings(self) -> dict:
         """This arm reference for the compiled core (:mod:`mobman_pin.core`)."""
         first, second = ARM_PLANES[self.plane]
-        return {"hold": False, "radius": self.radius, "rate": self.angular_rate, "phase": self.phase,
-                "first": first, "second": second}
+        return {
+            "hold": False,
+            "radius": self.radius,
+            "rate": self.angular_rate,
+            "phase": self.phase,
+            "first": first,
+            "second": second,
+        }
 
 
 #: Arm reference kinds by the name a scenario file uses.

@@ -31,16 +31,21 @@ def run_paper(runs: Runs, overrides: list[str] | None, html: bool) -> tuple[floa
         dob = results["PD-DOB"]
         f_d, f_e, f_t = numbers
         figures[f"fig{f_d}"] = plots.plot_disturbances(
-            dob, out / f"fig{f_d}_{label}_disturbances.png",
+            dob,
+            out / f"fig{f_d}_{label}_disturbances.png",
             f"Fig. {f_d}: {label} disturbances at the wheels and joints",
         )
         figures[f"fig{f_e}"] = plots.plot_tracking_errors(
-            results, out / f"fig{f_e}_{label}_tracking_errors.png",
-            f"Fig. {f_e}: end-effector tracking errors, {label} disturbances", window,
+            results,
+            out / f"fig{f_e}_{label}_tracking_errors.png",
+            f"Fig. {f_e}: end-effector tracking errors, {label} disturbances",
+            window,
         )
         figures[f"fig{f_t}"] = plots.plot_torques(
-            results, out / f"fig{f_t}_{label}_torques.png",
-            f"Fig. {f_t}: input torques, {label} disturbances", window,
+            results,
+            out / f"fig{f_t}_{label}_torques.png",
+            f"Fig. {f_t}: input torques, {label} disturbances",
+            window,
         )
         figures[f"path_{label}"] = plots.plot_paths(
             results, out / f"path_{label}.png", f"End-effector path, {label} disturbances"
@@ -58,20 +63,43 @@ def paper_table(summary: dict) -> list[str]:
     for r in paper_rows:
         torques = ", ".join(f"{v:.2f}" for v in r["peak_tau_after_transient_Nm"])
         torques_all = ", ".join(f"{v:.1f}" for v in r["peak_tau_whole_run_Nm"])
-        cells.append([r["disturbance"], r["controller"], f"{1e3 * r['max_abs_ex_m']:.3f}",
-                      f"{1e3 * r['max_abs_ey_m']:.3f}", f"{1e3 * r['rms_ex_m']:.3f}", f"{1e3 * r['rms_ey_m']:.3f}",
-                      torques, torques_all, f"{1e3 * r['paper_max_ex_m']:.2f}, {1e3 * r['paper_max_ey_m']:.2f}"])
+        cells.append(
+            [
+                r["disturbance"],
+                r["controller"],
+                f"{1e3 * r['max_abs_ex_m']:.3f}",
+                f"{1e3 * r['max_abs_ey_m']:.3f}",
+                f"{1e3 * r['rms_ex_m']:.3f}",
+                f"{1e3 * r['rms_ey_m']:.3f}",
+                torques,
+                torques_all,
+                f"{1e3 * r['paper_max_ex_m']:.2f}, {1e3 * r['paper_max_ey_m']:.2f}",
+            ]
+        )
     lines = [
         "The paper's setting. End-effector tracking error after the initial transient "
         f"(t >= {window:g} s); torque peaks per joint (right wheel, left wheel, joint 1, joint 2).",
         "",
-        *markdown_table(["disturbance", "controller", "max abs e_x [mm]", "max abs e_y [mm]", "RMS e_x [mm]",
-                         "RMS e_y [mm]", "peak abs tau, t >= window [N m]", "peak abs tau, whole run [N m]",
-                         "paper: e_x, e_y [mm]"], cells),
+        *markdown_table(
+            [
+                "disturbance",
+                "controller",
+                "max abs e_x [mm]",
+                "max abs e_y [mm]",
+                "RMS e_x [mm]",
+                "RMS e_y [mm]",
+                "peak abs tau, t >= window [N m]",
+                "peak abs tau, whole run [N m]",
+                "paper: e_x, e_y [mm]",
+            ],
+            cells,
+        ),
     ]
     ratios = []
     for label in ("vibratory", "impact"):
         pd = find_row(paper_rows, label, "PD")
-        ratios.append(f"{label}: PD / PD-DOB max error = "
-                      f"{worst_error(pd) / worst_error(find_row(paper_rows, label, 'PD-DOB')):.1f}")
+        ratios.append(
+            f"{label}: PD / PD-DOB max error = "
+            f"{worst_error(pd) / worst_error(find_row(paper_rows, label, 'PD-DOB')):.1f}"
+        )
     return lines + ["", "; ".join(ratios) + "."]

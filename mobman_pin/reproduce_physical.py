@@ -35,14 +35,20 @@ def run_physical(runs: Runs, overrides: list[str] | None, robot) -> tuple[Scenar
     results = runs.run_all("physical", physical_variants(physical), window, robot)
     figures = {}
     figures["physical_errors"] = plots.plot_tracking_errors(
-        results, out / "physical_tracking_errors.png",
-        "Physical robot (encoders, delay, torque limits, lag, friction): tracking errors, impacts", window,
+        results,
+        out / "physical_tracking_errors.png",
+        "Physical robot (encoders, delay, torque limits, lag, friction): tracking errors, impacts",
+        window,
     )
     figures["physical_torques"] = plots.plot_torques(
-        results, out / "physical_torques.png", "Physical robot: torques reaching the plant, impacts", window,
+        results,
+        out / "physical_torques.png",
+        "Physical robot: torques reaching the plant, impacts",
+        window,
     )
     figures["physical_disturbances"] = plots.plot_disturbances(
-        results["PD-DOB tuned"], out / "physical_disturbances.png",
+        results["PD-DOB tuned"],
+        out / "physical_disturbances.png",
         "Physical robot: impacts and the tuned observer's estimate (impacts + friction + model error)",
     )
     return physical, window, figures
@@ -53,13 +59,18 @@ def physical_setup(scenario: Scenario, robot) -> str:
     sensors, actuators = scenario.sensors, scenario.actuators
     counts = sorted(set(np.atleast_1d(sensors.counts).tolist()))
     bits = ", ".join(f"2^{int(np.log2(c))}" if c and 2 ** int(np.log2(c)) == c else f"{c}" for c in counts)
-    rates = (f"rates differenced and filtered at {sensors.velocity_cutoff:g} Hz" if sensors.velocity_cutoff
-             else "rates differenced")
+    rates = (
+        f"rates differenced and filtered at {sensors.velocity_cutoff:g} Hz"
+        if sensors.velocity_cutoff
+        else "rates differenced"
+    )
     delay = {0: "no delay", 1: "one period of delay"}.get(sensors.delay, f"{sensors.delay} periods of delay")
     limits = "/".join(f"{v:g}" for v in actuators.limit_vector(robot))
     friction = "friction" if scenario.friction.active else "no friction"
-    return (f"`{scenario.name}`: {bits}-count encoders, {rates}, {sensors.pose}, {delay}, torque limits {limits} N m, "
-            f"{1e3 * actuators.lag:g} ms lag, {friction}")
+    return (
+        f"`{scenario.name}`: {bits}-count encoders, {rates}, {sensors.pose}, {delay}, torque limits {limits} N m, "
+        f"{1e3 * actuators.lag:g} ms lag, {friction}"
+    )
 
 
 def physical_table(summary: dict) -> list[str]:
@@ -69,18 +80,36 @@ def physical_table(summary: dict) -> list[str]:
         return []
     observer = summary["physical_observer"]
     gains = ", ".join(f"{g:g}" for g in sorted(set(observer["gains"])))
-    cells = [[r["controller"], f"{1e3 * r['max_abs_ex_m']:.3f}", f"{1e3 * r['max_abs_ey_m']:.3f}",
-              f"{1e3 * r['rms_ex_m']:.3f}", f"{1e3 * r['rms_ey_m']:.3f}",
-              ", ".join(f"{v:.2f}" for v in r["peak_tau_after_transient_Nm"]), f"{r['torque_noise_Nm']:.3f}"]
-             for r in physical]
+    cells = [
+        [
+            r["controller"],
+            f"{1e3 * r['max_abs_ex_m']:.3f}",
+            f"{1e3 * r['max_abs_ey_m']:.3f}",
+            f"{1e3 * r['rms_ex_m']:.3f}",
+            f"{1e3 * r['rms_ey_m']:.3f}",
+            ", ".join(f"{v:.2f}" for v in r["peak_tau_after_transient_Nm"]),
+            f"{r['torque_noise_Nm']:.3f}",
+        ]
+        for r in physical
+    ]
     pd = worst_error(find_row(physical, "physical", "PD"))
     return [
         "",
         f"With a physical robot's sensors and actuators ({summary['physical_setup']}); the tuned observer is "
         f"of order {observer['order']} with l = {gains} 1/s. t >= {summary['physical_window_start_s']:g} s.",
         "",
-        *markdown_table(["controller", "max abs e_x [mm]", "max abs e_y [mm]", "RMS e_x [mm]", "RMS e_y [mm]",
-                         "peak abs tau, t >= window [N m]", "torque noise [N m]"], cells),
+        *markdown_table(
+            [
+                "controller",
+                "max abs e_x [mm]",
+                "max abs e_y [mm]",
+                "RMS e_x [mm]",
+                "RMS e_y [mm]",
+                "peak abs tau, t >= window [N m]",
+                "torque noise [N m]",
+            ],
+            cells,
+        ),
         "",
         f"PD / PD-DOB paper max error = {pd / worst_error(find_row(physical, 'physical', 'PD-DOB paper')):.1f}; "
         f"PD / PD-DOB tuned = {pd / worst_error(find_row(physical, 'physical', 'PD-DOB tuned')):.1f}.",

@@ -53,8 +53,9 @@ class Runs:
             with deferred():
                 save_run(results[controller], self.out / "runs", tag)
             self.runs[tag] = str(self.out / "runs" / f"{tag}.npz")
-            self.rows.append(results_row(label, controller, tracking_metrics(results[controller], window),
-                                         results[controller]))
+            self.rows.append(
+                results_row(label, controller, tracking_metrics(results[controller], window), results[controller])
+            )
         return results
 
 

@@ -99,9 +99,12 @@ class SimulationResult:
 
     def __post_init__(self):
         n = len(self.t)
-        defaults = {"tau_commanded": lambda: np.array(self.tau, dtype=float),
-                    "friction": lambda: np.zeros(np.shape(self.tau)),
-                    "q_measured": lambda: np.zeros((n, 0)), "eta_measured": lambda: np.zeros((n, 0))}
+        defaults = {
+            "tau_commanded": lambda: np.array(self.tau, dtype=float),
+            "friction": lambda: np.zeros(np.shape(self.tau)),
+            "q_measured": lambda: np.zeros((n, 0)),
+            "eta_measured": lambda: np.zeros((n, 0)),
+        }
         for name in _OPTIONAL:
             if getattr(self, name) is None:
                 setattr(self, name, defaults[name]())
@@ -109,8 +112,7 @@ class SimulationResult:
             value = np.asarray(getattr(self, name), dtype=float)
             if value.shape[:1] != (n,):
                 raise ConfigurationError(
-                    f"SimulationResult.{name} has shape {value.shape}; time must run along "
-                    f"axis 0 with {n} samples"
+                    f"SimulationResult.{name} has shape {value.shape}; time must run along axis 0 with {n} samples"
                 )
             setattr(self, name, value)
         self.joint_names = tuple(self.joint_names)
@@ -187,8 +189,10 @@ class SimulationResult:
             raise MobmanError(f"{path} is not a mobman_pin result file: {exc}") from exc
         _check_time(path, result.t)
         if result.joint_names and len(result.joint_names) != result.tau.shape[1]:
-            raise MobmanError(f"{path} is not a mobman_pin result file: {len(result.joint_names)} joint names for "
-                              f"{result.tau.shape[1]} torque columns")
+            raise MobmanError(
+                f"{path} is not a mobman_pin result file: {len(result.joint_names)} joint names for "
+                f"{result.tau.shape[1]} torque columns"
+            )
         return result
 
     def to_csv(self, path: str | Path) -> Path:
@@ -253,22 +257,29 @@ def _check_declared(path: Path, archive: zipfile.ZipFile, members: dict[str, str
         _check_kind(path, name, shape, dtype)
         count = math.prod(shape)
         needed += count * dtype.itemsize + (0 if dtype == np.float64 else 8 * count)
-    check_memory(f"loading {path}", needed,
-                 "if the file is genuine, load it where more memory is free or raise the budget; "
-                 "a damaged or hostile file declares such sizes")
+    check_memory(
+        f"loading {path}",
+        needed,
+        "if the file is genuine, load it where more memory is free or raise the budget; "
+        "a damaged or hostile file declares such sizes",
+    )
 
 
 def _check_kind(path: Path, name: str, shape: tuple[int, ...], dtype: np.dtype) -> None:
     """A series holds numbers; ``info_json`` is one text of at most :data:`MAX_INFO_BYTES`."""
     if name != "info_json":
         if dtype.kind not in "biuf":
-            raise MobmanError(f"{path} is not a mobman_pin result file: {name} holds {dtype} "
-                              f"({'Python objects, never unpickled' if dtype.hasobject else 'not numbers'})")
+            raise MobmanError(
+                f"{path} is not a mobman_pin result file: {name} holds {dtype} "
+                f"({'Python objects, never unpickled' if dtype.hasobject else 'not numbers'})"
+            )
     elif dtype.kind != "U" or shape != ():
         raise MobmanError(f"{path} is not a mobman_pin result file: its header is {dtype} {shape}, not text")
     elif dtype.itemsize > MAX_INFO_BYTES:
-        raise MobmanError(f"{path} is not a mobman_pin result file: its header declares "
-                          f"{dtype.itemsize} bytes, more than the {MAX_INFO_BYTES} a result's header takes")
+        raise MobmanError(
+            f"{path} is not a mobman_pin result file: its header declares "
+            f"{dtype.itemsize} bytes, more than the {MAX_INFO_BYTES} a result's header takes"
+        )
 
 
 def _read_member(archive: zipfile.ZipFile, member: str) -> np.ndarray:
@@ -288,13 +299,16 @@ def _check_header(path: Path, info) -> None:
         raise MobmanError(f"{path} is not a mobman_pin result file: unexpected header {info!r:.80}")
     for key, kind in _HEADER.items():
         if key in info and not isinstance(info[key], kind):
-            raise MobmanError(f"{path} is not a mobman_pin result file: its header's {key} = {info[key]!r:.60} "
-                              f"is not a {kind.__name__}")
+            raise MobmanError(
+                f"{path} is not a mobman_pin result file: its header's {key} = {info[key]!r:.60} "
+                f"is not a {kind.__name__}"
+            )
     if not all(isinstance(name, str) for name in info.get("joint_names", [])):
         raise MobmanError(f"{path} is not a mobman_pin result file: its joint names are not all strings")
     if info.get("backend", "python") not in LOOPS:
-        raise MobmanError(f"{path} is not a mobman_pin result file: backend {info['backend']!r:.40} is neither "
-                          f"of {', '.join(LOOPS)}")
+        raise MobmanError(
+            f"{path} is not a mobman_pin result file: backend {info['backend']!r:.40} is neither of {', '.join(LOOPS)}"
+        )
 
 
 def _check_time(path: Path, t: np.ndarray) -> None:
@@ -307,8 +321,10 @@ def _check_time(path: Path, t: np.ndarray) -> None:
     steps = np.diff(t) <= 0.0
     if steps.any():
         i = int(np.argmax(steps)) + 1
-        raise MobmanError(f"{path} is not a mobman_pin result file: time must increase from sample to sample; "
-                          f"t[{i}] = {t[i]:g} after t[{i - 1}] = {t[i - 1]:g}")
+        raise MobmanError(
+            f"{path} is not a mobman_pin result file: time must increase from sample to sample; "
+            f"t[{i}] = {t[i]:g} after t[{i - 1}] = {t[i - 1]:g}"
+        )
 
 
 def atomic_write(path: Path, write: Callable, binary: bool) -> None:
@@ -391,4 +407,3 @@ def _json_default(value):
     if isinstance(value, Path):
         return str(value)
     raise TypeError(f"{type(value).__name__} is not JSON serialisable")
-

@@ -98,14 +98,18 @@ class Timing:
         check_record_every(self.record_every)
         periods = round(self.duration / self.dt_control)
         if self.record_every > max(periods, 1):
-            raise ParameterError("record_every", self.record_every,
-                                 f"keeps fewer than two samples of a run of {periods} control periods "
-                                 f"(duration / dt_control); at most {max(periods, 1)}")
+            raise ParameterError(
+                "record_every",
+                self.record_every,
+                f"keeps fewer than two samples of a run of {periods} control periods "
+                f"(duration / dt_control); at most {max(periods, 1)}",
+            )
         if self.metrics_start is not None:
             start = number("metrics_start", self.metrics_start)
             if not 0 <= start < self.duration:
-                raise ParameterError("metrics_start", self.metrics_start,
-                                     f"must be in [0, duration = {self.duration:g})")
+                raise ParameterError(
+                    "metrics_start", self.metrics_start, f"must be in [0, duration = {self.duration:g})"
+                )
             object.__setattr__(self, "metrics_start", start)
 
     @property
@@ -155,14 +159,19 @@ class RobotSpec:
         object.__setattr__(self, "arm", arm)
         object.__setattr__(self, "end_effector", text("robot.end_effector", self.end_effector))
         if self.wheel_radius is not None:
-            object.__setattr__(self, "wheel_radius", check_positive(
-                "robot.wheel_radius", self.wheel_radius, "must be > 0 [m] (omit it to read the URDF)"))
+            object.__setattr__(
+                self,
+                "wheel_radius",
+                check_positive("robot.wheel_radius", self.wheel_radius, "must be > 0 [m] (omit it to read the URDF)"),
+            )
         locked = tuple(self.locked.items()) if isinstance(self.locked, dict) else self.locked
         if not isinstance(locked, tuple) or not all(isinstance(p, tuple) and len(p) == 2 for p in locked):
             raise ParameterError("robot.locked", self.locked, "expected a table of joint = position")
-        object.__setattr__(self, "locked", tuple(
-            (text("robot.locked", name), number(f"robot.locked.{name}", value)) for name, value in locked
-        ))
+        object.__setattr__(
+            self,
+            "locked",
+            tuple((text("robot.locked", name), number(f"robot.locked.{name}", value)) for name, value in locked),
+        )
 
     @property
     def urdf_path(self) -> Path | None:
@@ -174,8 +183,12 @@ class RobotSpec:
     def load(self) -> MobileManipulator:
         """Load the robot (URDF errors are the package's own)."""
         return MobileManipulator.from_urdf(
-            self.urdf_path, wheels=self.wheels, arm=self.arm, end_effector=self.end_effector,
-            wheel_radius=self.wheel_radius, locked_positions=dict(self.locked),
+            self.urdf_path,
+            wheels=self.wheels,
+            arm=self.arm,
+            end_effector=self.end_effector,
+            wheel_radius=self.wheel_radius,
+            locked_positions=dict(self.locked),
         )
 
 
@@ -277,11 +290,13 @@ class Scenario:
         text("description", self.description)
         n_arm = len(self.robot.arm)
         if len(self.initial.arm) != n_arm:
-            raise ParameterError("initial.arm", list(self.initial.arm),
-                                 f"expected {n_arm} numbers, one per arm joint, got {len(self.initial.arm)}")
+            raise ParameterError(
+                "initial.arm",
+                list(self.initial.arm),
+                f"expected {n_arm} numbers, one per arm joint, got {len(self.initial.arm)}",
+            )
         if self.initial.eta and len(self.initial.eta) != self.k:
-            raise ParameterError("initial.eta", list(self.initial.eta),
-                                 f"expected {self.k} numbers, or [] for rest")
+            raise ParameterError("initial.eta", list(self.initial.eta), f"expected {self.k} numbers, or [] for rest")
         try:
             p = 2 + output_rows(n_arm, self.task.output)
         except MobmanError as exc:
@@ -295,8 +310,9 @@ class Scenario:
         self.sensors.per_joint(self.k)
         self.friction.coefficients(self.k)
         if not isinstance(self.actuators.limits, str) and len(self.actuators.limits) != self.k:
-            raise ParameterError("actuators.limits", list(self.actuators.limits),
-                                 f"expected {self.k} numbers, one per joint")
+            raise ParameterError(
+                "actuators.limits", list(self.actuators.limits), f"expected {self.k} numbers, one per joint"
+            )
 
     def _check_vibration_below_nyquist(self) -> None:
         """A vibration's frequencies lie below half the plant's sampling rate
@@ -307,10 +323,17 @@ class Scenario:
         for part in self.disturbance.parts if combined else (self.disturbance,):
             frequencies = getattr(part, "frequencies", ())
             if any(f >= nyquist for f in frequencies):
-                key = f"disturbance.{_kind_name(DISTURBANCES, part)}.frequencies" if combined else "disturbance.frequencies"
-                raise ParameterError(key, list(frequencies),
-                                     f"must be below {nyquist:g} Hz, half the plant's sampling rate "
-                                     f"(dt_plant = {self.timing.dt_plant:g} s): a faster vibration is aliased")
+                key = (
+                    f"disturbance.{_kind_name(DISTURBANCES, part)}.frequencies"
+                    if combined
+                    else "disturbance.frequencies"
+                )
+                raise ParameterError(
+                    key,
+                    list(frequencies),
+                    f"must be below {nyquist:g} Hz, half the plant's sampling rate "
+                    f"(dt_plant = {self.timing.dt_plant:g} s): a faster vibration is aliased",
+                )
 
     @property
     def k(self) -> int:
@@ -353,32 +376,51 @@ class Scenario:
     def to_dict(self) -> dict:
         """The resolved scenario as a TOML-shaped table of plain values."""
         t = self.timing
-        out: dict[str, Any] = {"name": self.name, "description": self.description,
-                               "duration": t.duration, "dt_control": t.dt_control, "dt_plant": t.dt_plant}
+        out: dict[str, Any] = {
+            "name": self.name,
+            "description": self.description,
+            "duration": t.duration,
+            "dt_control": t.dt_control,
+            "dt_plant": t.dt_plant,
+        }
         if t.metrics_start is not None:
             out["metrics_start"] = t.metrics_start
         if t.record_every != 1:
             out["record_every"] = t.record_every
-        robot = {"urdf": self.robot.urdf, "wheels": list(self.robot.wheels), "arm": list(self.robot.arm),
-                 "end_effector": self.robot.end_effector}
+        robot = {
+            "urdf": self.robot.urdf,
+            "wheels": list(self.robot.wheels),
+            "arm": list(self.robot.arm),
+            "end_effector": self.robot.end_effector,
+        }
         if self.robot.wheel_radius is not None:
             robot["wheel_radius"] = self.robot.wheel_radius
         if self.robot.locked:
             robot["locked"] = dict(self.robot.locked)
         out["robot"] = robot
-        out["initial"] = {"base": list(self.initial.base), "wheels": list(self.initial.wheels),
-                          "arm": list(self.initial.arm), "eta": self.eta0.tolist()}
+        out["initial"] = {
+            "base": list(self.initial.base),
+            "wheels": list(self.initial.wheels),
+            "arm": list(self.initial.arm),
+            "eta": self.eta0.tolist(),
+        }
         out["reference"] = {"kind": _kind_name(REFERENCES, self.reference), **_plain(_fields(self.reference))}
         out["task"] = _plain(_fields(self.task))
-        out["arm_reference"] = {"kind": _kind_name(ARM_REFERENCES, self.arm_reference),
-                                **_plain(_fields(self.arm_reference))}
+        out["arm_reference"] = {
+            "kind": _kind_name(ARM_REFERENCES, self.arm_reference),
+            **_plain(_fields(self.arm_reference)),
+        }
         out["redundancy"] = _plain(_fields(self.redundancy))
         out["controller"] = _plain({"kp": self.controller.kp, "kd": self.controller.kd})
-        out["observer"] = {"form": self.observer.form,
-                           "gains": self.observer.rates(self.k, t.dt_control).tolist(),
-                           "order": self.observer.order}
-        out["disturbance"] = {"kind": _kind_name(DISTURBANCES, self.disturbance),
-                              **_plain(_disturbance_fields(self.disturbance))}
+        out["observer"] = {
+            "form": self.observer.form,
+            "gains": self.observer.rates(self.k, t.dt_control).tolist(),
+            "order": self.observer.order,
+        }
+        out["disturbance"] = {
+            "kind": _kind_name(DISTURBANCES, self.disturbance),
+            **_plain(_disturbance_fields(self.disturbance)),
+        }
         out["uncertainty"] = _plain(_fields(self.uncertainty))
         for section in ("sensors", "actuators", "friction"):
             out[section] = _plain(_fields(getattr(self, section)))
@@ -429,8 +471,9 @@ class Scenario:
             description=raw.get("description", ""),
             timing=timing,
             reference=_build_kind("reference", REFERENCES, _table("reference", raw.get("reference", {})), "circle"),
-            arm_reference=_build_kind("arm_reference", ARM_REFERENCES,
-                                      _table("arm_reference", raw.get("arm_reference", {})), "hold"),
+            arm_reference=_build_kind(
+                "arm_reference", ARM_REFERENCES, _table("arm_reference", raw.get("arm_reference", {})), "hold"
+            ),
             disturbance=_build_disturbance(_table("disturbance", raw.get("disturbance", {}))),
             source=source,
             **records,
@@ -438,9 +481,18 @@ class Scenario:
 
 
 TIMING_KEYS = tuple(f.name for f in fields(Timing))
-RECORDS = {"robot": RobotSpec, "initial": InitialState, "task": Task, "redundancy": Redundancy, "controller": PDGains,
-           "observer": ObserverSettings, "uncertainty": ModelUncertainty, "sensors": Sensors,
-           "actuators": Actuators, "friction": Friction}
+RECORDS = {
+    "robot": RobotSpec,
+    "initial": InitialState,
+    "task": Task,
+    "redundancy": Redundancy,
+    "controller": PDGains,
+    "observer": ObserverSettings,
+    "uncertainty": ModelUncertainty,
+    "sensors": Sensors,
+    "actuators": Actuators,
+    "friction": Friction,
+}
 TOP_LEVEL_KEYS = ("name", "description", *TIMING_KEYS, *RECORDS, "reference", "arm_reference", "disturbance")
 
 
@@ -487,11 +539,15 @@ def _build_disturbance(table: dict):
                 f"allowed: {', '.join(parts_allowed)} (one sub-table each)"
             )
         try:
-            parts.append(_build_kind(f"disturbance.{key}", DISTURBANCES, {**_table(f"disturbance.{key}", value),
-                                                                          "kind": key}, key))
+            parts.append(
+                _build_kind(
+                    f"disturbance.{key}", DISTURBANCES, {**_table(f"disturbance.{key}", value), "kind": key}, key
+                )
+            )
         except ParameterError as exc:  # the part's record names its fields disturbance.<field>
-            raise ParameterError(exc.name.replace("disturbance.", f"disturbance.{key}.", 1),
-                                 exc.value, exc.allowed) from None
+            raise ParameterError(
+                exc.name.replace("disturbance.", f"disturbance.{key}.", 1), exc.value, exc.allowed
+            ) from None
     return Combined(tuple(parts))
 
 
@@ -585,8 +641,9 @@ def _parse_toml(text: str) -> dict:
     try:
         return tomllib.loads(text)
     except RecursionError:
-        raise ScenarioError("arrays or tables nested too deep for the TOML parser "
-                            "(a scenario or a sweep needs a few levels)") from None
+        raise ScenarioError(
+            "arrays or tables nested too deep for the TOML parser (a scenario or a sweep needs a few levels)"
+        ) from None
 
 
 def confine_urdf(urdf: str, named_in: str | Path) -> str:
@@ -692,8 +749,9 @@ def paper_scenario(name: str) -> Path:
     returns any shipped scenario, not only the paper's, and warns."""
     import warnings
 
-    warnings.warn("paper_scenario() is deprecated: use shipped_scenario(), which it calls", DeprecationWarning,
-                  stacklevel=2)
+    warnings.warn(
+        "paper_scenario() is deprecated: use shipped_scenario(), which it calls", DeprecationWarning, stacklevel=2
+    )
     return shipped_scenario(name)
 
 
@@ -701,4 +759,3 @@ def scenario_path(name_or_path: str) -> Path:
     """A scenario file given by path, or a shipped one given by name."""
     path = Path(name_or_path)
     return path if path.suffix == ".toml" or path.exists() else shipped_scenario(name_or_path)
-

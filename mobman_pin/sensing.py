@@ -86,12 +86,18 @@ class Sensors:
             raise ParameterError("sensors.counts", counts, "expected whole numbers >= 0 (0: no quantization)")
         if isinstance(counts, list):
             object.__setattr__(self, "counts", tuple(counts))
-        object.__setattr__(self, "velocity_cutoff",
-                           number("sensors.velocity_cutoff", self.velocity_cutoff, nonnegative=True, unit=" Hz"))
+        object.__setattr__(
+            self,
+            "velocity_cutoff",
+            number("sensors.velocity_cutoff", self.velocity_cutoff, nonnegative=True, unit=" Hz"),
+        )
         for name in ("position_noise", "velocity_noise"):
             value = getattr(self, name)
-            checked = (numbers(f"sensors.{name}", value, nonnegative=True) if isinstance(value, (list, tuple))
-                       else number(f"sensors.{name}", value, nonnegative=True))
+            checked = (
+                numbers(f"sensors.{name}", value, nonnegative=True)
+                if isinstance(value, (list, tuple))
+                else number(f"sensors.{name}", value, nonnegative=True)
+            )
             object.__setattr__(self, name, checked)
         if not (isinstance(self.delay, int) and not isinstance(self.delay, bool) and 0 <= self.delay <= 1000):
             raise ParameterError("sensors.delay", self.delay, "expected a whole number of control periods, 0-1000")
@@ -106,8 +112,10 @@ class Sensors:
         Raises:
             ParameterError: A per-joint list whose length is not k.
         """
-        return {name: per_joint(f"sensors.{name}", getattr(self, name), k)
-                for name in ("counts", "position_noise", "velocity_noise")}
+        return {
+            name: per_joint(f"sensors.{name}", getattr(self, name), k)
+            for name in ("counts", "position_noise", "velocity_noise")
+        }
 
     def model(self, robot, q0: np.ndarray, eta0: np.ndarray, dt: float) -> "SensorModel":
         """The running sensors of a robot from the state (q0, eta0), sampled every dt [s]."""
@@ -129,8 +137,11 @@ class SensorModel:
         self._divisor = np.where(self._quantized, self.step, 1.0)  # the step, 1 where nothing is quantized
         self.position_noise = per_joint["position_noise"]
         self.velocity_noise = per_joint["velocity_noise"]
-        self.filter_blend = (1.0 if sensors.velocity_cutoff == 0.0
-                             else 1.0 - math.exp(-2.0 * math.pi * sensors.velocity_cutoff * self.dt))
+        self.filter_blend = (
+            1.0
+            if sensors.velocity_cutoff == 0.0
+            else 1.0 - math.exp(-2.0 * math.pi * sensors.velocity_cutoff * self.dt)
+        )
         self.external = sensors.pose == "external"
         self.pose_noise = np.array(sensors.pose_noise)
         self.continuous = robot.continuous_joints
@@ -141,8 +152,7 @@ class SensorModel:
         self.angles = self._read()
         self.rates = np.array(eta0, dtype=float)
         self.pose = base_pose(q0)
-        self.line = deque([(self._configuration(self.pose, self.angles), self.rates.copy())],
-                          maxlen=sensors.delay + 1)
+        self.line = deque([(self._configuration(self.pose, self.angles), self.rates.copy())], maxlen=sensors.delay + 1)
         while len(self.line) < self.line.maxlen:
             self.line.append(self.line[0])
 
@@ -204,12 +214,25 @@ class SensorModel:
         (:mod:`mobman_pin.core`); their noise comes with each window
         (:meth:`draw_noise`)."""
         return {
-            "quantized": self._quantized.astype(int), "continuous": self.continuous.astype(int),
-            "step": self.step, "divisor": self._divisor, "position_noise": self.position_noise,
-            "velocity_noise": self.velocity_noise, "external": self.external, "pose_noise": self.pose_noise,
-            "filter_blend": self.filter_blend, "dt": self.dt, "small_rotation": SMALL_ROTATION, "twist": self.twist,
-            "wrapped": self._wrapped, "angles_true": self._angles, "angles": self.angles, "rates": self.rates,
-            "pose": self.pose, "line_q": [q for q, _ in self.line], "line_eta": [e for _, e in self.line],
+            "quantized": self._quantized.astype(int),
+            "continuous": self.continuous.astype(int),
+            "step": self.step,
+            "divisor": self._divisor,
+            "position_noise": self.position_noise,
+            "velocity_noise": self.velocity_noise,
+            "external": self.external,
+            "pose_noise": self.pose_noise,
+            "filter_blend": self.filter_blend,
+            "dt": self.dt,
+            "small_rotation": SMALL_ROTATION,
+            "twist": self.twist,
+            "wrapped": self._wrapped,
+            "angles_true": self._angles,
+            "angles": self.angles,
+            "rates": self.rates,
+            "pose": self.pose,
+            "line_q": [q for q, _ in self.line],
+            "line_eta": [e for _, e in self.line],
         }
 
 

@@ -134,14 +134,14 @@ def simulate(
         if backend == "compiled":
             compiled.refuse(start)
         reason, start = f"python: {start}", None
-    rec = _Recorder(plant, n_samples, sensing is not None, record_every, running,
-                    reason or COVERED)
+    rec = _Recorder(plant, n_samples, sensing is not None, record_every, running, reason or COVERED)
     reset = getattr(policy, "reset", None)
     if callable(reset):
         reset()
     if start is not None:
-        sim = start({"dt_control": dt_control, "dt_plant": dt_plant, "substeps": substeps, "n_samples": n_samples},
-                    rec, q, eta)
+        sim = start(
+            {"dt_control": dt_control, "dt_plant": dt_plant, "substeps": substeps, "n_samples": n_samples}, rec, q, eta
+        )
         return compiled.advance(sim, policy, rec, sensing, dt_control, progress)
     report_applied = getattr(policy, "observe_applied", None)
     held = np.zeros(k)
@@ -172,9 +172,17 @@ def simulate(
             held = commanded if actuation is None else actuation.apply(commanded)
             if report_applied is not None:
                 report_applied(held)
-            rec.store(i, t, q, eta, step, held, no_disturbance if undisturbed else disturbance_torques(t),
-                      None if friction_torque is None else friction_torque(eta),
-                      None if sensing is None else seen)
+            rec.store(
+                i,
+                t,
+                q,
+                eta,
+                step,
+                held,
+                no_disturbance if undisturbed else disturbance_torques(t),
+                None if friction_torque is None else friction_torque(eta),
+                None if sensing is None else seen,
+            )
             if rec.n == rec.window_end:
                 rec.next_window()
             if i == n_samples - 1:
@@ -194,8 +202,9 @@ def simulate(
     return rec.result(partial=partial, message=message)
 
 
-def run_bytes(plant: MobileManipulator, n_samples: int, record_every: int, measured: bool,
-              noise_width: int, dt_control: float) -> int:
+def run_bytes(
+    plant: MobileManipulator, n_samples: int, record_every: int, measured: bool, noise_width: int, dt_control: float
+) -> int:
     """Estimated memory [bytes] a run of ``n_samples`` samples allocates: the
     kept samples of every series, the window the run is written into when
     it is not the record itself, the sensors' noise table of a window
@@ -213,19 +222,22 @@ def run_bytes(plant: MobileManipulator, n_samples: int, record_every: int, measu
     return 8 * (kept * row + window * noise_width) + working_bytes(folded, plant.k)
 
 
-def _check_run_memory(plant, duration: float, dt_control: float, n_samples: int, record_every: int,
-                      sensing) -> None:
+def _check_run_memory(plant, duration: float, dt_control: float, n_samples: int, record_every: int, sensing) -> None:
     """Refuse a run whose arrays would not fit the memory budget, before any is allocated.
 
     Raises:
         MemoryBudgetError: The estimate of :func:`run_bytes` exceeds the budget.
     """
-    needed = run_bytes(plant, n_samples, record_every, sensing is not None,
-                       0 if sensing is None else sensing.noise_width, dt_control)
-    check_memory(f"a run of {duration:g} s at dt_control = {dt_control:g} s ({n_samples} samples, "
-                 f"record_every = {record_every})", needed,
-                 "shorten the duration, or keep fewer samples with a larger record_every "
-                 "(scenario key record_every, --record-every N)")
+    needed = run_bytes(
+        plant, n_samples, record_every, sensing is not None, 0 if sensing is None else sensing.noise_width, dt_control
+    )
+    check_memory(
+        f"a run of {duration:g} s at dt_control = {dt_control:g} s ({n_samples} samples, "
+        f"record_every = {record_every})",
+        needed,
+        "shorten the duration, or keep fewer samples with a larger record_every "
+        "(scenario key record_every, --record-every N)",
+    )
 
 
 class _Recorder:
@@ -238,8 +250,15 @@ class _Recorder:
     scratch storage whose every record_every-th row is copied into the record.
     """
 
-    def __init__(self, plant: MobileManipulator, n: int, measured: bool, record_every: int,
-                 metrics: RunningMetrics, backend_reason: str):
+    def __init__(
+        self,
+        plant: MobileManipulator,
+        n: int,
+        measured: bool,
+        record_every: int,
+        metrics: RunningMetrics,
+        backend_reason: str,
+    ):
         self.plant, self.backend_reason = plant, backend_reason
         self.data = plant.create_data()
         self.every, self.metrics, self.n_samples = record_every, metrics, n
@@ -250,8 +269,11 @@ class _Recorder:
 
     def _series(self, rows: int, measured: bool) -> dict[str, np.ndarray]:
         """Zeroed series of ``rows`` samples (ee_des NaN; y and y_des wait for their width)."""
-        series = {name: np.zeros(rows) if name == "t" else np.zeros((rows, width))
-                  for name, width in self.widths(self.plant, measured).items() if name not in ("y", "y_des")}
+        series = {
+            name: np.zeros(rows) if name == "t" else np.zeros((rows, width))
+            for name, width in self.widths(self.plant, measured).items()
+            if name not in ("y", "y_des")
+        }
         series["ee_des"][:] = np.nan
         series["y"] = series["y_des"] = None
         return series
@@ -262,8 +284,7 @@ class _Recorder:
         are given k columns: a decoupling controller has at most k outputs."""
         nq, k = plant.model.nq, plant.k
         widths = dict.fromkeys(SERIES, k)
-        widths.update(t=1, q=nq, ee=3, ee_des=3, q_measured=nq if measured else 0,
-                      eta_measured=k if measured else 0)
+        widths.update(t=1, q=nq, ee=3, ee_des=3, q_measured=nq if measured else 0, eta_measured=k if measured else 0)
         return widths
 
     def _set_window(self, first: int) -> None:
@@ -273,8 +294,9 @@ class _Recorder:
         if self.scratch is not None:
             self.window = self.scratch
         else:
-            self.window = {name: None if array is None else array[first:self.window_end]
-                           for name, array in self.record.items()}
+            self.window = {
+                name: None if array is None else array[first : self.window_end] for name, array in self.record.items()
+            }
 
     def next_window(self) -> None:
         """The window is full: fold it, keep its samples, start the next one."""
@@ -294,12 +316,22 @@ class _Recorder:
         start = (self.first + offset) // self.every
         for name, array in w.items():
             if array is not None:
-                part = array[offset::self.every]
-                self.record[name][start:start + len(part)] = part
+                part = array[offset :: self.every]
+                self.record[name][start : start + len(part)] = part
         self.first = self.n  # folded: a second flush adds nothing
 
-    def store(self, i, t, q, eta, step: ControlStep, applied: np.ndarray, d: np.ndarray,
-              friction: np.ndarray | None, seen: tuple | None):
+    def store(
+        self,
+        i,
+        t,
+        q,
+        eta,
+        step: ControlStep,
+        applied: np.ndarray,
+        d: np.ndarray,
+        friction: np.ndarray | None,
+        seen: tuple | None,
+    ):
         w, r = self.window, i - self.first
         w["t"][r] = t
         w["q"][r] = q
@@ -345,7 +377,12 @@ class _Recorder:
             series["y"] = series["y_des"] = np.full((len(series["t"]), 0), np.nan)
         kept = -(-self.n // self.every)
         return SimulationResult(
-            **{name: array[:kept] for name, array in series.items()}, joint_names=self.plant.joint_names,
-            backend=backend, backend_reason=self.backend_reason, partial=partial, message=message, samples=self.n,
+            **{name: array[:kept] for name, array in series.items()},
+            joint_names=self.plant.joint_names,
+            backend=backend,
+            backend_reason=self.backend_reason,
+            partial=partial,
+            message=message,
+            samples=self.n,
             metrics=self.metrics.result() if self.scratch is not None and self.n else None,
         )

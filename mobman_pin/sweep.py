@@ -18,14 +18,63 @@ A typical use::
     summary = run(load_sweep("my_sweep.toml"), out="sweep", workers=0)
 """
 
-from .sweep_file import (DISTRIBUTIONS, PARAMETER_BYTES, ROW_BYTES, RUN_DIGITS, SWEEP_DIR, Distribution, Sweep,
-                         check_tolerance, load_sweep, run_name, sweep_from_dict)
-from .sweep_run import (SUBMIT_PER_THREAD, WORKER_BYTES, close_cluster, local_cluster, plan, run, run_one,
-                        worker_count)
-from .sweep_store import (FLUSH_ROWS, FLUSH_SECONDS, LOCK_FILE, METRICS, ROW_COLUMNS, SWEEP_FILE, RowStore, claim,
-                          locked, read_rows, read_sweep)
+from .sweep_file import (
+    DISTRIBUTIONS,
+    PARAMETER_BYTES,
+    ROW_BYTES,
+    RUN_DIGITS,
+    SWEEP_DIR,
+    Distribution,
+    Sweep,
+    check_tolerance,
+    load_sweep,
+    run_name,
+    sweep_from_dict,
+)
+from .sweep_run import SUBMIT_PER_THREAD, WORKER_BYTES, close_cluster, local_cluster, plan, run, run_one, worker_count
+from .sweep_store import (
+    FLUSH_ROWS,
+    FLUSH_SECONDS,
+    LOCK_FILE,
+    METRICS,
+    ROW_COLUMNS,
+    SWEEP_FILE,
+    RowStore,
+    claim,
+    locked,
+    read_rows,
+    read_sweep,
+)
 
-__all__ = ["DISTRIBUTIONS", "FLUSH_ROWS", "FLUSH_SECONDS", "LOCK_FILE", "METRICS", "PARAMETER_BYTES", "ROW_BYTES",
-           "ROW_COLUMNS", "RUN_DIGITS", "SUBMIT_PER_THREAD", "SWEEP_DIR", "SWEEP_FILE", "WORKER_BYTES", "Distribution",
-           "RowStore", "Sweep", "check_tolerance", "claim", "close_cluster", "load_sweep", "local_cluster", "locked",
-           "plan", "read_rows", "read_sweep", "run", "run_name", "run_one", "sweep_from_dict", "worker_count"]
+__all__ = [
+    "DISTRIBUTIONS",
+    "FLUSH_ROWS",
+    "FLUSH_SECONDS",
+    "LOCK_FILE",
+    "METRICS",
+    "PARAMETER_BYTES",
+    "ROW_BYTES",
+    "ROW_COLUMNS",
+    "RUN_DIGITS",
+    "SUBMIT_PER_THREAD",
+    "SWEEP_DIR",
+    "SWEEP_FILE",
+    "WORKER_BYTES",
+    "Distribution",
+    "RowStore",
+    "Sweep",
+    "check_tolerance",
+    "claim",
+    "close_cluster",
+    "load_sweep",
+    "local_cluster",
+    "locked",
+    "plan",
+    "read_rows",
+    "read_sweep",
+    "run",
+    "run_name",
+    "run_one",
+    "sweep_from_dict",
+    "worker_count",
+]

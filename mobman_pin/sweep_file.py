@@ -46,8 +46,18 @@ from .validation import file_name, suggest
 
 SWEEP_DIR = Path(__file__).resolve().parent / "sweeps"
 DISTRIBUTIONS = ("uniform", "normal", "loguniform", "choice")
-SWEEP_KEYS = ("name", "description", "scenario", "samples", "seed", "set", "parameters", "grid", "variants",
-              "tolerance")
+SWEEP_KEYS = (
+    "name",
+    "description",
+    "scenario",
+    "samples",
+    "seed",
+    "set",
+    "parameters",
+    "grid",
+    "variants",
+    "tolerance",
+)
 
 #: Digits of a run's index in its name, at least: run 42 of NAME is NAME_00042.
 RUN_DIGITS: int = 5
@@ -85,15 +95,18 @@ class Distribution:
         params = self.parameters
         object.__setattr__(self, "parameters", tuple(params) if isinstance(params, (list, tuple)) else (params,))
         if self.kind not in DISTRIBUTIONS:
-            raise ScenarioError(f"{where}: unknown distribution {self.kind!r}{suggest(self.kind, DISTRIBUTIONS)}; "
-                                f"allowed: {', '.join(DISTRIBUTIONS)}")
+            raise ScenarioError(
+                f"{where}: unknown distribution {self.kind!r}{suggest(self.kind, DISTRIBUTIONS)}; "
+                f"allowed: {', '.join(DISTRIBUTIONS)}"
+            )
         p = self.parameters
         if self.kind == "choice":
             if not p:
                 raise ScenarioError(f"{where}: choice needs at least one value, got {list(p)}")
             return
-        if len(p) != 2 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-                                  for v in p):
+        if len(p) != 2 or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in p
+        ):
             raise ScenarioError(f"{where}: {self.kind} takes two finite numbers, got {list(p)}")
         a, b = p
         if self.kind in ("uniform", "loguniform") and not a < b:
@@ -165,11 +178,15 @@ class Sweep:
             for key in _flat(f"variants.{variant}", _table(f"variants.{variant}", table)):
                 for swept in self.swept_keys:
                     if key == swept or key.startswith(swept + ".") or swept.startswith(key + "."):
-                        raise ScenarioError(f"variants.{variant} sets {key!r}, which the sweep varies ([{varied}] "
-                                            f"{swept!r}): a key is either swept or set by a variant, not both")
-        check_memory(f"the rows of {self.n_runs} runs", self.n_runs * (ROW_BYTES + PARAMETER_BYTES *
-                                                                       len(self.swept_keys)),
-                     "use fewer samples (or fewer grid values)")
+                        raise ScenarioError(
+                            f"variants.{variant} sets {key!r}, which the sweep varies ([{varied}] "
+                            f"{swept!r}): a key is either swept or set by a variant, not both"
+                        )
+        check_memory(
+            f"the rows of {self.n_runs} runs",
+            self.n_runs * (ROW_BYTES + PARAMETER_BYTES * len(self.swept_keys)),
+            "use fewer samples (or fewer grid values)",
+        )
 
     @property
     def n_samples(self) -> int:
@@ -206,10 +223,19 @@ class Sweep:
         return {key: point[key] for key in self.grid}
 
     def _description(self) -> dict:
-        return {"name": self.name, "description": self.description, "base": self.base.to_dict(),
-                "samples": self.samples, "seed": self.seed, "variants": self.variants, "tolerance": self.tolerance,
-                "grid": self.grid, "parameters": {d.key: {d.kind: list(d.parameters)} for d in self.distributions},
-                "runs": self.n_runs, "swept": self.swept_keys}
+        return {
+            "name": self.name,
+            "description": self.description,
+            "base": self.base.to_dict(),
+            "samples": self.samples,
+            "seed": self.seed,
+            "variants": self.variants,
+            "tolerance": self.tolerance,
+            "grid": self.grid,
+            "parameters": {d.key: {d.kind: list(d.parameters)} for d in self.distributions},
+            "runs": self.n_runs,
+            "swept": self.swept_keys,
+        }
 
     @property
     def identity(self) -> str:
@@ -235,11 +261,18 @@ class Sweep:
         for key in ("name", "base", "samples", "seed", "variants", "tolerance", "grid", "parameters"):
             if key not in info:
                 raise ScenarioError(f"no key {key!r}")
-        return cls(name=info["name"], base=Scenario.from_dict(info["base"], "base"), samples=info["samples"],
-                   seed=info["seed"], variants=_table("variants", info["variants"]),
-                   tolerance=info["tolerance"], grid=_grid(info["grid"]),
-                   distributions=_distributions(info["parameters"]),
-                   description=str(info.get("description", "")), source=str(info.get("source", "")))
+        return cls(
+            name=info["name"],
+            base=Scenario.from_dict(info["base"], "base"),
+            samples=info["samples"],
+            seed=info["seed"],
+            variants=_table("variants", info["variants"]),
+            tolerance=info["tolerance"],
+            grid=_grid(info["grid"]),
+            distributions=_distributions(info["parameters"]),
+            description=str(info.get("description", "")),
+            source=str(info.get("source", "")),
+        )
 
     def scenario(self, run_index: int) -> tuple[Scenario, dict]:
         """The resolved scenario of a run and its description (sample,
@@ -255,8 +288,13 @@ class Sweep:
         scenario = self.base.with_values(values)
         table = scenario.to_dict()
         used = {key: _resolved(table, key, value) for key, value in drawn["parameters"].items()}
-        return scenario, {"run": run_index, "sample": sample, "variant": names[variant], "parameters": used,
-                          "noise_seed": drawn["noise_seed"]}
+        return scenario, {
+            "run": run_index,
+            "sample": sample,
+            "variant": names[variant],
+            "parameters": used,
+            "noise_seed": drawn["noise_seed"],
+        }
 
     def drawn_range(self, key: str) -> tuple[tuple[int, float], tuple[int, float]]:
         """(sample, value) of the smallest and of the largest draw of ``key``
@@ -317,8 +355,9 @@ def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
     return sweep_from_dict(read_toml(path, "sweep file"), path, overrides, from_file=True)
 
 
-def sweep_from_dict(raw: dict, path: Path = Path("sweep.toml"), overrides: list[str] | None = None, *,
-                    from_file: bool = False) -> Sweep:
+def sweep_from_dict(
+    raw: dict, path: Path = Path("sweep.toml"), overrides: list[str] | None = None, *, from_file: bool = False
+) -> Sweep:
     """Validate a sweep table (as read from TOML); see :func:`load_sweep`.
 
     A key set by ``[set]`` (or ``--set``) and swept is swept: ``[set]``
@@ -335,7 +374,9 @@ def sweep_from_dict(raw: dict, path: Path = Path("sweep.toml"), overrides: list[
     where = str(path)
     for key in raw:
         if key not in SWEEP_KEYS:
-            raise ScenarioError(f"{where}: unknown key {key!r}{suggest(key, SWEEP_KEYS)}; allowed: {', '.join(SWEEP_KEYS)}")
+            raise ScenarioError(
+                f"{where}: unknown key {key!r}{suggest(key, SWEEP_KEYS)}; allowed: {', '.join(SWEEP_KEYS)}"
+            )
     base_name = raw.get("scenario")
     if not isinstance(base_name, str):
         raise ScenarioError(f"scenario = {base_name!r}: expected the name of a shipped scenario or a path")
@@ -351,12 +392,22 @@ def sweep_from_dict(raw: dict, path: Path = Path("sweep.toml"), overrides: list[
         raise ScenarioError(f"{where}: a [grid] and samples/[parameters] at once; a sweep is one or the other")
     grid = _grid(raw["grid"], urdf) if has_grid else {}
     distributions = () if has_grid else _distributions(raw.get("parameters", {}), urdf)
-    variants = {name: _confined(_table(f"variants.{name}", table), urdf)
-                for name, table in _table("variants", raw.get("variants", {"default": {}})).items()}
-    sweep = Sweep(name=raw.get("name", path.stem), base=base, samples=0 if has_grid else raw.get("samples", 1),
-                  seed=raw.get("seed", 0), variants=variants, distributions=distributions, grid=grid,
-                  tolerance=raw.get("tolerance", 0.01), description=str(raw.get("description", "")),
-                  source=str(path))
+    variants = {
+        name: _confined(_table(f"variants.{name}", table), urdf)
+        for name, table in _table("variants", raw.get("variants", {"default": {}})).items()
+    }
+    sweep = Sweep(
+        name=raw.get("name", path.stem),
+        base=base,
+        samples=0 if has_grid else raw.get("samples", 1),
+        seed=raw.get("seed", 0),
+        variants=variants,
+        distributions=distributions,
+        grid=grid,
+        tolerance=raw.get("tolerance", 0.01),
+        description=str(raw.get("description", "")),
+        source=str(path),
+    )
     # every key and range is tried before anything runs: each variant with
     # each end of every distribution (or every grid value), and with the
     # smallest and largest of a normal distribution's actual draws
@@ -364,13 +415,14 @@ def sweep_from_dict(raw: dict, path: Path = Path("sweep.toml"), overrides: list[
     drawn = {key: sweep.drawn_range(key) for key in normal}
     for variant, table in variants.items():
         trial = _with(base, table, f"variants.{variant}")
-        for key, values in (grid.items() if grid else ((d.key, d.extremes()) for d in distributions)):
+        for key, values in grid.items() if grid else ((d.key, d.extremes()) for d in distributions):
             for value in values:
                 _with(trial, {key: value}, f"{'grid' if grid else 'parameters'}.{key!r}")
         for key, draws in drawn.items():
             for sample, value in draws:
-                _with(trial, {key: value}, f"parameters.{key!r} = {normal[key].spec()}: sample {sample} draws "
-                                           f"{value!r}")
+                _with(
+                    trial, {key: value}, f"parameters.{key!r} = {normal[key].spec()}: sample {sample} draws {value!r}"
+                )
     sweep.scenario(0)
     return sweep
 
@@ -414,9 +466,10 @@ def _distributions(table, urdf=None) -> tuple[Distribution, ...]:
     out = []
     for key, spec in _flat("[parameters]", _table("parameters", table)).items():
         if not isinstance(spec, dict) or len(spec) != 1:
-            raise ScenarioError(f"parameters.{key!r} = {spec!r}: expected one distribution, "
-                                f"e.g. {{ uniform = [0.8, 1.2] }}")
-        (kind, params), = spec.items()
+            raise ScenarioError(
+                f"parameters.{key!r} = {spec!r}: expected one distribution, e.g. {{ uniform = [0.8, 1.2] }}"
+            )
+        ((kind, params),) = spec.items()
         if key == URDF_KEY and urdf is not None and isinstance(params, list):
             params = [urdf(v) for v in params]
         out.append(Distribution(key, kind, params))
@@ -436,8 +489,10 @@ def _flat(where: str, table: dict) -> dict:
     whole section)."""
     for key, value in table.items():
         if isinstance(value, dict) and key in SECTIONS:
-            raise ScenarioError(f"{where}: {key} = {value!r} reads as a table: TOML splits an unquoted dotted key "
-                                f"into tables; quote it: \"{_dotted(key, value)}\" = ...")
+            raise ScenarioError(
+                f"{where}: {key} = {value!r} reads as a table: TOML splits an unquoted dotted key "
+                f'into tables; quote it: "{_dotted(key, value)}" = ...'
+            )
     return table
 
 

@@ -25,8 +25,12 @@ from .sweep_file import Sweep
 from .sweep_store import METRICS, own, read_rows, read_sweep
 
 #: Metric labels in the report, with their unit scale (mm for errors).
-LABELS = {"max_abs_e": ("max abs e (x, y) [mm]", 1e3), "rms_norm": ("RMS abs e [mm]", 1e3),
-          "torque_noise": ("torque noise [N m]", 1.0), "peak_tau": ("peak abs tau [N m]", 1.0)}
+LABELS = {
+    "max_abs_e": ("max abs e (x, y) [mm]", 1e3),
+    "rms_norm": ("RMS abs e [mm]", 1e3),
+    "torque_noise": ("torque noise [N m]", 1.0),
+    "peak_tau": ("peak abs tau [N m]", 1.0),
+}
 
 
 def statistics(rows: list[dict], tolerance: float) -> dict:
@@ -35,14 +39,26 @@ def statistics(rows: list[dict], tolerance: float) -> dict:
     for variant in dict.fromkeys(r["variant"] for r in rows):
         mine = [r for r in rows if r["variant"] == variant]
         ok = [r for r in mine if r["status"] == "ok"]
-        stats = {"runs": len(mine), "ok": len(ok), "failed": len(mine) - len(ok),
-                 "failures": [{"run": r["run"], "status": r["status"], "message": r["message"]}
-                              for r in mine if r["status"] != "ok"][:20]}
+        stats = {
+            "runs": len(mine),
+            "ok": len(ok),
+            "failed": len(mine) - len(ok),
+            "failures": [
+                {"run": r["run"], "status": r["status"], "message": r["message"]} for r in mine if r["status"] != "ok"
+            ][:20],
+        }
         for metric in METRICS:
             values = np.array([r[metric] for r in ok], dtype=float)
             values = values[np.isfinite(values)]
-            stats[metric] = ({"median": float(np.median(values)), "p95": float(np.percentile(values, 95)),
-                              "worst": float(values.max())} if len(values) else None)
+            stats[metric] = (
+                {
+                    "median": float(np.median(values)),
+                    "p95": float(np.percentile(values, 95)),
+                    "worst": float(values.max()),
+                }
+                if len(values)
+                else None
+            )
         errors = np.array([r["max_abs_e"] if r["status"] == "ok" else np.inf for r in mine], dtype=float)
         stats["within_tolerance"] = float(np.mean(errors <= tolerance)) if len(errors) else float("nan")
         worst = max(ok, key=lambda r: r["max_abs_e"]) if ok else None
@@ -53,18 +69,27 @@ def statistics(rows: list[dict], tolerance: float) -> dict:
 
 def report_table(stats: dict, tolerance: float, n_runs: int, name: str) -> str:
     """The statistics as markdown."""
-    lines = [f"Sweep `{name}`: {n_runs} runs. Median, 95th percentile and worst over the runs that completed; "
-             f"within tolerance: share of all runs with max abs e <= {1e3 * tolerance:g} mm.", "",
-             "| variant | runs | failed | " + " | ".join(f"{LABELS[m][0]}: median, p95, worst" for m in LABELS)
-             + " | within tolerance |", "|---" * (4 + len(LABELS)) + "|"]
+    lines = [
+        f"Sweep `{name}`: {n_runs} runs. Median, 95th percentile and worst over the runs that completed; "
+        f"within tolerance: share of all runs with max abs e <= {1e3 * tolerance:g} mm.",
+        "",
+        "| variant | runs | failed | "
+        + " | ".join(f"{LABELS[m][0]}: median, p95, worst" for m in LABELS)
+        + " | within tolerance |",
+        "|---" * (4 + len(LABELS)) + "|",
+    ]
     for variant, s in stats.items():
         cells = []
         for metric, (_, scale) in LABELS.items():
             m = s[metric]
-            cells.append("-" if m is None else f"{scale * m['median']:.3g}, {scale * m['p95']:.3g}, "
-                                               f"{scale * m['worst']:.3g}")
-        lines.append(f"| {variant} | {s['runs']} | {s['failed']} | " + " | ".join(cells)
-                     + f" | {100 * s['within_tolerance']:.1f} % |")
+            cells.append(
+                "-" if m is None else f"{scale * m['median']:.3g}, {scale * m['p95']:.3g}, {scale * m['worst']:.3g}"
+            )
+        lines.append(
+            f"| {variant} | {s['runs']} | {s['failed']} | "
+            + " | ".join(cells)
+            + f" | {100 * s['within_tolerance']:.1f} % |"
+        )
     return "\n".join(lines)
 
 
@@ -83,24 +108,37 @@ def sensitivity(rows: list[dict], swept: list[str], tolerance: float) -> dict:
                 continue
             x = np.array(values, dtype=float)
             edges = np.linspace(x.min(), x.max(), 4)
-            thirds = [float(np.mean(errors[(x >= lo) & (x <= hi)] <= tolerance)) if np.any((x >= lo) & (x <= hi))
-                      else float("nan") for lo, hi in zip(edges[:-1], edges[1:])]
+            thirds = [
+                float(np.mean(errors[(x >= lo) & (x <= hi)] <= tolerance))
+                if np.any((x >= lo) & (x <= hi))
+                else float("nan")
+                for lo, hi in zip(edges[:-1], edges[1:])
+            ]
             correlation = float(np.corrcoef(x, np.log(errors))[0, 1]) if np.ptp(x) > 0 else float("nan")
-            out[variant][key] = {"log_error_correlation": correlation, "within_tolerance_by_third": thirds,
-                                 "thirds": edges.tolist()}
+            out[variant][key] = {
+                "log_error_correlation": correlation,
+                "within_tolerance_by_third": thirds,
+                "thirds": edges.tolist(),
+            }
     return out
 
 
 def sensitivity_table(sens: dict, tolerance: float) -> str:
-    lines = [f"Sensitivity: correlation of log(max error) with each parameter, and the share of runs within "
-             f"{1e3 * tolerance:g} mm in the lower, middle and upper third of its range.", "",
-             "| variant | parameter | corr(log e) | within tolerance by third |", "|---|---|---|---|"]
+    lines = [
+        f"Sensitivity: correlation of log(max error) with each parameter, and the share of runs within "
+        f"{1e3 * tolerance:g} mm in the lower, middle and upper third of its range.",
+        "",
+        "| variant | parameter | corr(log e) | within tolerance by third |",
+        "|---|---|---|---|",
+    ]
     for variant, by_key in sens.items():
         for key, v in by_key.items():
             thirds = ", ".join(f"{100 * t:.0f} %" for t in v["within_tolerance_by_third"])
             edges = v["thirds"]
-            lines.append(f"| {variant} | {key} ({edges[0]:.3g} to {edges[-1]:.3g}) | {v['log_error_correlation']:.2f} "
-                         f"| {thirds} |")
+            lines.append(
+                f"| {variant} | {key} ({edges[0]:.3g} to {edges[-1]:.3g}) | {v['log_error_correlation']:.2f} "
+                f"| {thirds} |"
+            )
     return "\n".join(lines)
 
 
@@ -113,8 +151,13 @@ def paired_ratios(rows: list[dict], first: str, second: str) -> dict | None:
     ratios = np.array([v[first] / v[second] for v in by.values() if first in v and second in v and v[second] > 0])
     if not len(ratios):
         return None
-    return {"samples": int(len(ratios)), "median": float(np.median(ratios)), "min": float(ratios.min()),
-            "p5": float(np.percentile(ratios, 5)), "share_second_better": float(np.mean(ratios > 1.0))}
+    return {
+        "samples": int(len(ratios)),
+        "median": float(np.median(ratios)),
+        "min": float(ratios.min()),
+        "p5": float(np.percentile(ratios, 5)),
+        "share_second_better": float(np.mean(ratios > 1.0)),
+    }
 
 
 def check_rows(rows: list[dict], sweep: Sweep, folder: Path) -> None:
@@ -130,17 +173,23 @@ def check_rows(rows: list[dict], sweep: Sweep, folder: Path) -> None:
     for row in rows:
         run = row["run"]
         if not 0 <= run < sweep.n_runs:
-            raise MobmanError(f"{folder}/rows holds run {run}, which sweep {sweep.name!r} does not have "
-                              f"(runs 0 to {sweep.n_runs - 1})")
+            raise MobmanError(
+                f"{folder}/rows holds run {run}, which sweep {sweep.name!r} does not have "
+                f"(runs 0 to {sweep.n_runs - 1})"
+            )
         sample, variant = divmod(run, len(names))
         if row["sample"] != sample or row["variant"] != names[variant]:
-            raise MobmanError(f"{folder}/rows: run {run} is recorded as sample {row['sample']} of variant "
-                              f"{row['variant']!r}; in sweep {sweep.name!r} it is sample {sample} of {names[variant]!r}")
+            raise MobmanError(
+                f"{folder}/rows: run {run} is recorded as sample {row['sample']} of variant "
+                f"{row['variant']!r}; in sweep {sweep.name!r} it is sample {sample} of {names[variant]!r}"
+            )
         if row["status"] == "ok":
             bad = next((m for m in METRICS if not (math.isfinite(row[m]) and row[m] >= 0)), None)
             if bad is not None:
-                raise MobmanError(f"{folder}/rows: run {run} completed with {bad} = {row[bad]!r}; a completed "
-                                  "run's metrics are finite and not negative")
+                raise MobmanError(
+                    f"{folder}/rows: run {run} completed with {bad} = {row[bad]!r}; a completed "
+                    "run's metrics are finite and not negative"
+                )
 
 
 def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool = True) -> dict:
@@ -160,36 +209,53 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
     stats = statistics(rows, tolerance)
     variants = list(stats)
     swept = sweep.swept_keys
-    summary = {"name": sweep.name, "runs_planned": sweep.n_runs, "runs_done": len(rows), "tolerance_m": tolerance,
-               "variants": stats, "swept": swept}
+    summary = {
+        "name": sweep.name,
+        "runs_planned": sweep.n_runs,
+        "runs_done": len(rows),
+        "tolerance_m": tolerance,
+        "variants": stats,
+        "swept": swept,
+    }
     if len(variants) >= 2:
         summary["paired"] = {f"{variants[0]} / {variants[1]}": paired_ratios(rows, variants[0], variants[1])}
     worst = _worst_scenarios(stats, sweep, by_run, folder) if worst_runs else {}  # checked before writing
-    figures = {"cdf": _plot_cdf(rows, variants, tolerance, folder / "cdf.png", sweep.name),
-               "parameters": _plot_parameters(rows, variants, swept, folder / "parameters.png"),
-               **_worst(worst, stats, own(folder / "worst", "worst-run folder"))}
+    figures = {
+        "cdf": _plot_cdf(rows, variants, tolerance, folder / "cdf.png", sweep.name),
+        "parameters": _plot_parameters(rows, variants, swept, folder / "parameters.png"),
+        **_worst(worst, stats, own(folder / "worst", "worst-run folder")),
+    }
     summary["figures"] = {k: str(v) for k, v in figures.items() if v is not None}
     text = report_table(stats, tolerance, len(rows), sweep.name)
     if summary.get("paired"):
-        (label, p), = summary["paired"].items()
+        ((label, p),) = summary["paired"].items()
         if p:
-            text += (f"\n\nPaired by sample ({p['samples']} samples): {label} max error, median "
-                     f"{p['median']:.1f}, 5th percentile {p['p5']:.2f}, smallest {p['min']:.2f}; "
-                     f"{variants[1]} better on {100 * p['share_second_better']:.1f} % of the samples.")
+            text += (
+                f"\n\nPaired by sample ({p['samples']} samples): {label} max error, median "
+                f"{p['median']:.1f}, 5th percentile {p['p5']:.2f}, smallest {p['min']:.2f}; "
+                f"{variants[1]} better on {100 * p['share_second_better']:.1f} % of the samples."
+            )
     for variant, st in stats.items():
         if st["worst_run"] is not None:
             worst = by_run[st["worst_run"]]
-            params = ", ".join(f"{k} = {worst[f'param.{k}']:.3g}" if isinstance(worst[f"param.{k}"], float)
-                               else f"{k} = {worst[f'param.{k}']}" for k in swept)
-            text += (f"\n\nWorst {variant} run: {st['worst_run']} ({1e3 * worst['max_abs_e']:.1f} mm): "
-                     f"{params}.")
+            params = ", ".join(
+                f"{k} = {worst[f'param.{k}']:.3g}"
+                if isinstance(worst[f"param.{k}"], float)
+                else f"{k} = {worst[f'param.{k}']}"
+                for k in swept
+            )
+            text += f"\n\nWorst {variant} run: {st['worst_run']} ({1e3 * worst['max_abs_e']:.1f} mm): {params}."
             saturation = st.get("worst_run_saturation")
             if saturation and np.isfinite(saturation["limits_Nm"]).any():
-                text += (" Re-simulated, its commanded torque exceeds the limits ("
-                         + ", ".join(f"{v:g}" for v in saturation["limits_Nm"]) + " N m) in "
-                         + ", ".join(f"{100 * v:.1f} %" for v in saturation["share_of_samples_saturated"])
-                         + " of the samples after the transient (peaks "
-                         + ", ".join(f"{v:.1f}" for v in saturation["peak_commanded_Nm"]) + " N m).")
+                text += (
+                    " Re-simulated, its commanded torque exceeds the limits ("
+                    + ", ".join(f"{v:g}" for v in saturation["limits_Nm"])
+                    + " N m) in "
+                    + ", ".join(f"{100 * v:.1f} %" for v in saturation["share_of_samples_saturated"])
+                    + " of the samples after the transient (peaks "
+                    + ", ".join(f"{v:.1f}" for v in saturation["peak_commanded_Nm"])
+                    + " N m)."
+                )
     summary["sensitivity"] = sensitivity(rows, swept, tolerance)
     text += "\n\n" + sensitivity_table(summary["sensitivity"], tolerance)
     summary["table"] = text
@@ -206,8 +272,13 @@ def _plot_cdf(rows, variants, tolerance, path: Path, name: str) -> Path:
     for variant, color in zip(variants, COLORS):
         errors = np.sort([1e3 * r["max_abs_e"] for r in rows if r["variant"] == variant and r["status"] == "ok"])
         if len(errors):
-            ax.step(errors, np.arange(1, len(errors) + 1) / len(errors), where="post", color=color,
-                    label=f"{variant} ({len(errors)} runs)")
+            ax.step(
+                errors,
+                np.arange(1, len(errors) + 1) / len(errors),
+                where="post",
+                color=color,
+                label=f"{variant} ({len(errors)} runs)",
+            )
     ax.axvline(1e3 * tolerance, color="black", ls="--", lw=0.8, label=f"tolerance {1e3 * tolerance:g} mm")
     ax.set_xscale("log")
     ax.set_xlabel("max abs tracking error after the transient [mm]")
@@ -232,13 +303,19 @@ def _plot_parameters(rows, variants, swept: list[str], path: Path) -> Path | Non
     for ax, key in zip(axes.flat, numeric):
         for variant, color in zip(variants, COLORS):
             mine = [r for r in rows if r["variant"] == variant and r["status"] == "ok"]
-            ax.scatter([r[f"param.{key}"] for r in mine], [1e3 * r["max_abs_e"] for r in mine], s=6, alpha=0.5,
-                       color=color, label=variant)
+            ax.scatter(
+                [r[f"param.{key}"] for r in mine],
+                [1e3 * r["max_abs_e"] for r in mine],
+                s=6,
+                alpha=0.5,
+                color=color,
+                label=variant,
+            )
         ax.set_yscale("log")
         ax.set_xlabel(key, fontsize=8)
         ax.set_ylabel("max abs e [mm]", fontsize=8)
         ax.grid(alpha=0.3, which="both")
-    for ax in list(axes.flat)[len(numeric):]:
+    for ax in list(axes.flat)[len(numeric) :]:
         ax.axis("off")
     axes.flat[0].legend(fontsize=8)
     fig.suptitle("Max tracking error against each swept parameter")
@@ -256,8 +333,10 @@ def _worst_scenarios(stats, sweep: Sweep, by_run: dict, folder: Path) -> dict:
         scenario, _ = sweep.scenario(s["worst_run"])
         recorded = by_run[s["worst_run"]]["digest"]
         if scenario.digest() != recorded:
-            raise MobmanError(f"run {s['worst_run']} of {folder}/rows was not computed from its sweep.json: "
-                              f"its scenario's digest is {recorded}, the sweep's {scenario.digest()}")
+            raise MobmanError(
+                f"run {s['worst_run']} of {folder}/rows was not computed from its sweep.json: "
+                f"its scenario's digest is {recorded}, the sweep's {scenario.digest()}"
+            )
         urdf = confine_urdf(scenario.robot.urdf, folder / "sweep.json")  # a path sweep.json names
         out[variant] = scenario.replace(robot=dataclasses.replace(scenario.robot, urdf=urdf))  # the one loaded
     return out

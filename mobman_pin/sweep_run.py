@@ -58,8 +58,14 @@ def run_one(table: dict, run: dict) -> dict:
     from .experiment import run as run_scenario
 
     started = time.perf_counter()
-    row = {"run": run["run"], "sample": run["sample"], "variant": run["variant"], "digest": run["digest"],
-           "backend": "", **{f"param.{k}": _scalar(v) for k, v in run["parameters"].items()}}
+    row = {
+        "run": run["run"],
+        "sample": run["sample"],
+        "variant": run["variant"],
+        "digest": run["digest"],
+        "backend": "",
+        **{f"param.{k}": _scalar(v) for k, v in run["parameters"].items()},
+    }
     try:
         scenario = Scenario.from_dict(table)
         result = run_scenario(scenario, _robot(scenario.robot))
@@ -93,9 +99,14 @@ def _metric_columns(metrics: dict) -> dict:
     if not metrics:
         return {name: float("nan") for name in METRICS}
     worst = max(metrics["max_abs_ex"], metrics["max_abs_ey"])
-    return {"max_abs_e": worst, "max_abs_ex": metrics["max_abs_ex"], "max_abs_ey": metrics["max_abs_ey"],
-            "rms_norm": metrics["rms_norm"], "torque_noise": metrics["torque_noise"],
-            "peak_tau": max(metrics["peak_tau"])}
+    return {
+        "max_abs_e": worst,
+        "max_abs_ex": metrics["max_abs_ex"],
+        "max_abs_ey": metrics["max_abs_ey"],
+        "rms_norm": metrics["rms_norm"],
+        "torque_noise": metrics["torque_noise"],
+        "peak_tau": max(metrics["peak_tau"]),
+    }
 
 
 # --------------------------------------------------------------------- runs
@@ -152,8 +163,12 @@ def run(
                 _run_dask(todo, total - len(done), client, workers, store, counter)
         finally:
             store.flush()
-    return {"computed": counter.computed, "skipped": total - counter.computed, "total": total,
-            "wall_time_s": time.perf_counter() - started}
+    return {
+        "computed": counter.computed,
+        "skipped": total - counter.computed,
+        "total": total,
+        "wall_time_s": time.perf_counter() - started,
+    }
 
 
 class _Counter:
@@ -185,8 +200,10 @@ def worker_count(requested: int | None = None) -> tuple[int, str]:
     workers = min(wanted, cores, by_memory)
     if workers == wanted:
         return workers, ""
-    return workers, (f"{wanted} workers capped to {workers}: {cores} cores, and the memory budget of "
-                     f"{format_bytes(budget)} holds {by_memory} at about {format_bytes(WORKER_BYTES)} per worker")
+    return workers, (
+        f"{wanted} workers capped to {workers}: {cores} cores, and the memory budget of "
+        f"{format_bytes(budget)} holds {by_memory} at about {format_bytes(WORKER_BYTES)} per worker"
+    )
 
 
 def local_cluster(workers: int | None = None):
@@ -194,8 +211,14 @@ def local_cluster(workers: int | None = None):
     as :func:`worker_count` allows."""
     from dask.distributed import Client, LocalCluster
 
-    cluster = LocalCluster(n_workers=worker_count(workers)[0], threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address="127.0.0.1:0", scheduler_port=0)
+    cluster = LocalCluster(
+        n_workers=worker_count(workers)[0],
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address="127.0.0.1:0",
+        scheduler_port=0,
+    )
     return Client(cluster)
 
 
@@ -228,8 +251,11 @@ def _run_dask(todo: Iterator, left: int, client, workers, store: RowStore, count
                     break
                 left -= len(batch)
                 first = batch[0][1]
-                futures.append(client.submit(run_batch, batch, pure=False,
-                                             key=f"mobman-runs-{first['run']}-{len(batch)}-{first['digest']}"))
+                futures.append(
+                    client.submit(
+                        run_batch, batch, pure=False, key=f"mobman-runs-{first['run']}-{len(batch)}-{first['digest']}"
+                    )
+                )
             flying.update(futures)
             return futures
 

@@ -37,8 +37,17 @@ FLUSH_ROWS: int = 50
 METRICS = ("max_abs_e", "max_abs_ex", "max_abs_ey", "rms_norm", "torque_noise", "peak_tau")
 
 #: Every column of a row but the parameters, with the kind of value it holds.
-ROW_COLUMNS = {"run": "int", "sample": "int", "variant": "text", "digest": "text", "backend": "text",
-               "status": "text", "message": "text", **{m: "number" for m in METRICS}, "wall_time_s": "number"}
+ROW_COLUMNS = {
+    "run": "int",
+    "sample": "int",
+    "variant": "text",
+    "digest": "text",
+    "backend": "text",
+    "status": "text",
+    "message": "text",
+    **{m: "number" for m in METRICS},
+    "wall_time_s": "number",
+}
 
 #: The folder's description of its sweep, and the lock a running sweep holds.
 SWEEP_FILE = "sweep.json"
@@ -55,8 +64,10 @@ def own(path: Path, what: str) -> Path:
         MobmanError: It is a link (naming where it points).
     """
     if path.is_symlink():
-        raise MobmanError(f"{path} is a symbolic link (to {os.readlink(path)}): a sweep folder's {what} must be "
-                          "its own, not a link elsewhere")
+        raise MobmanError(
+            f"{path} is a symbolic link (to {os.readlink(path)}): a sweep folder's {what} must be "
+            "its own, not a link elsewhere"
+        )
     return path
 
 
@@ -143,12 +154,14 @@ def _check_rows_size(rows_folder: Path, parts: list[Path]) -> None:
         rows += metadata.num_rows
         columns = max(columns, metadata.num_columns)
     parameters = max(columns - len(ROW_COLUMNS), 0)
-    check_memory(f"the {rows} rows of {rows_folder}", rows * (ROW_BYTES + PARAMETER_BYTES * parameters),
-                 "these parts declare more rows than a sweep folder of this size can hold: check where it came from")
+    check_memory(
+        f"the {rows} rows of {rows_folder}",
+        rows * (ROW_BYTES + PARAMETER_BYTES * parameters),
+        "these parts declare more rows than a sweep folder of this size can hold: check where it came from",
+    )
 
 
-_KINDS = {"int": ("a whole number", "is_integer"), "text": ("text", "is_string"),
-          "number": ("a number", "is_floating")}
+_KINDS = {"int": ("a whole number", "is_integer"), "text": ("text", "is_string"), "number": ("a number", "is_floating")}
 
 
 def _read_part(path: Path):
@@ -225,8 +238,9 @@ def locked(folder: str | Path):
         handle.seek(0)
         holder = handle.read().strip() or "another process"
         handle.close()
-        raise MobmanError(f"{folder} is in use by another sweep ({holder} holds {path}); wait for it to end "
-                          "or give another folder") from None
+        raise MobmanError(
+            f"{folder} is in use by another sweep ({holder} holds {path}); wait for it to end or give another folder"
+        ) from None
     try:
         handle.truncate(0)
         handle.write(f"pid {os.getpid()}\n")
@@ -251,8 +265,10 @@ def claim(folder: Path, sweep: Sweep) -> None:
     if (folder / SWEEP_FILE).exists():
         found = read_sweep(folder)
         if found.identity != sweep.identity:
-            raise MobmanError(f"{folder} holds sweep {found.name!r} ({found.identity}), not this one, "
-                              f"{sweep.name!r} ({sweep.identity}): give another folder")
+            raise MobmanError(
+                f"{folder} holds sweep {found.name!r} ({found.identity}), not this one, "
+                f"{sweep.name!r} ({sweep.identity}): give another folder"
+            )
     elif any((folder / "rows").glob("part-*.parquet")):
         raise MobmanError(f"{folder}/rows holds rows but {folder} has no {SWEEP_FILE}: not a sweep to resume")
     else:

@@ -32,13 +32,15 @@ def control_substeps(dt_control: float, dt_plant: float) -> int:
     ratio = dt_control / dt_plant
     n = round(ratio)
     if n < 1 or abs(ratio - n) > PERIOD_RATIO_TOLERANCE * max(1.0, ratio):
-        raise ParameterError(
-            "dt_control", dt_control, f"must be a whole multiple of dt_plant = {dt_plant}"
-        )
+        raise ParameterError("dt_control", dt_control, f"must be a whole multiple of dt_plant = {dt_plant}")
     if n > MAX_SUBSTEPS:
-        raise ParameterError("dt_plant", dt_plant, f"gives {n} plant steps per control period of "
-                             f"dt_control = {dt_control:g} s; at most {MAX_SUBSTEPS} are allowed (dt_plant >= "
-                             f"{dt_control / MAX_SUBSTEPS:g} s)")
+        raise ParameterError(
+            "dt_plant",
+            dt_plant,
+            f"gives {n} plant steps per control period of "
+            f"dt_control = {dt_control:g} s; at most {MAX_SUBSTEPS} are allowed (dt_plant >= "
+            f"{dt_control / MAX_SUBSTEPS:g} s)",
+        )
     return n
 
 

@@ -81,18 +81,34 @@ def observer_tuning(
     points = []
     for order in (1, 2):
         for bandwidth in bandwidths:
-            observer = ObserverSettings(scenario.observer.form if scenario.observer.form != "off" else "momentum",
-                                        (float(bandwidth),) * k, order)
-            points.append(_point(order, float(bandwidth), scenario.replace(observer=observer), robot,
-                                 bar(f"tuning order {order}, l = {bandwidth:g}")))
+            observer = ObserverSettings(
+                scenario.observer.form if scenario.observer.form != "off" else "momentum",
+                (float(bandwidth),) * k,
+                order,
+            )
+            points.append(
+                _point(
+                    order,
+                    float(bandwidth),
+                    scenario.replace(observer=observer),
+                    robot,
+                    bar(f"tuning order {order}, l = {bandwidth:g}"),
+                )
+            )
     budget = NOISE_BUDGET * pd.torque_noise
     best = {}
     for order in (1, 2):
         within = [p for p in points if p.order == order and p.torque_noise <= budget]
         best[order] = asdict(max(within, key=lambda p: p.bandwidth)) if within else None
-    return {"scenario": scenario.name, "points": [asdict(p) for p in points], "pd": asdict(pd),
-            "budget_Nm": budget, "noise_budget_factor": NOISE_BUDGET, "best": best,
-            "paper_gains": paper_observer_gains(dt, k - 2).tolist()}
+    return {
+        "scenario": scenario.name,
+        "points": [asdict(p) for p in points],
+        "pd": asdict(pd),
+        "budget_Nm": budget,
+        "noise_budget_factor": NOISE_BUDGET,
+        "best": best,
+        "paper_gains": paper_observer_gains(dt, k - 2).tolist(),
+    }
 
 
 def tuning_table(study: dict) -> str:
@@ -105,17 +121,25 @@ def tuning_table(study: dict) -> str:
     ]
     by = {(p["order"], p["bandwidth"]): p for p in study["points"]}
     cells = []
-    for l in sorted({p["bandwidth"] for p in study["points"]}):
-        row = [f"{l:g}"]
+    for bandwidth in sorted({p["bandwidth"] for p in study["points"]}):
+        row = [f"{bandwidth:g}"]
         for order in (1, 2):
-            p = by[(order, l)]
-            mark = " **(best)**" if study["best"][order] and study["best"][order]["bandwidth"] == l else ""
+            p = by[(order, bandwidth)]
+            mark = " **(best)**" if study["best"][order] and study["best"][order]["bandwidth"] == bandwidth else ""
             row += [f"{1e3 * p['max_error']:.2f}{mark}", f"{p['torque_noise']:.3f}"]
         cells.append(row)
     pd = study["pd"]
     cells.append(["PD, no observer", f"{1e3 * pd['max_error']:.2f}", f"{pd['torque_noise']:.3f}", "", ""])
-    lines += markdown_table(["bandwidth l [1/s]", "order 1: max abs e [mm]", "order 1: torque noise [N m]",
-                             "order 2: max abs e [mm]", "order 2: torque noise [N m]"], cells)
+    lines += markdown_table(
+        [
+            "bandwidth l [1/s]",
+            "order 1: max abs e [mm]",
+            "order 1: torque noise [N m]",
+            "order 2: max abs e [mm]",
+            "order 2: torque noise [N m]",
+        ],
+        cells,
+    )
     return "\n".join(lines)
 
 
@@ -130,25 +154,27 @@ def plot_tuning(study: dict, path: str | Path) -> Path:
     colors = {1: "tab:red", 2: "tab:green"}
     for order in (1, 2):
         pts = [p for p in study["points"] if p["order"] == order]
-        l = [p["bandwidth"] for p in pts]
+        bandwidths = [p["bandwidth"] for p in pts]
         label = "first order (the paper's)" if order == 1 else "second order (two cascaded stages)"
-        axes[0].loglog(l, [1e3 * p["max_error"] for p in pts], "o-", color=colors[order], label=label)
-        axes[1].loglog(l, [p["torque_noise"] for p in pts], "o-", color=colors[order], label=label)
+        axes[0].loglog(bandwidths, [1e3 * p["max_error"] for p in pts], "o-", color=colors[order], label=label)
+        axes[1].loglog(bandwidths, [p["torque_noise"] for p in pts], "o-", color=colors[order], label=label)
         best = study["best"][order]
         if best:
-            axes[0].loglog(best["bandwidth"], 1e3 * best["max_error"], "*", ms=16, color=colors[order],
-                           markeredgecolor="black")
-            axes[1].loglog(best["bandwidth"], best["torque_noise"], "*", ms=16, color=colors[order],
-                           markeredgecolor="black")
+            axes[0].loglog(
+                best["bandwidth"], 1e3 * best["max_error"], "*", ms=16, color=colors[order], markeredgecolor="black"
+            )
+            axes[1].loglog(
+                best["bandwidth"], best["torque_noise"], "*", ms=16, color=colors[order], markeredgecolor="black"
+            )
     axes[0].axhline(1e3 * study["pd"]["max_error"], color="tab:blue", ls=":", label="PD, no observer")
     axes[1].axhline(study["pd"]["torque_noise"], color="tab:blue", ls=":", label="PD, no observer")
-    axes[1].axhline(study["budget_Nm"], color="black", ls="--", lw=0.8,
-                    label=f"budget: {study['noise_budget_factor']:g} x PD")
+    axes[1].axhline(
+        study["budget_Nm"], color="black", ls="--", lw=0.8, label=f"budget: {study['noise_budget_factor']:g} x PD"
+    )
     for gain in sorted(set(study["paper_gains"])):
         for ax in axes:
             ax.axvline(gain, color="gray", lw=0.8, alpha=0.6)
-    axes[0].text(min(study["paper_gains"]), axes[0].get_ylim()[0], " paper's L", color="gray", fontsize=8,
-                 va="bottom")
+    axes[0].text(min(study["paper_gains"]), axes[0].get_ylim()[0], " paper's L", color="gray", fontsize=8, va="bottom")
     axes[0].set_ylabel("max abs tracking error after the transient [mm]")
     axes[1].set_ylabel("torque noise, RMS above the cut-off [N m]")
     for ax in axes:
@@ -165,8 +191,11 @@ def write_study(study: dict, folder: str | Path) -> dict[str, Path]:
     from .results import write_json
 
     folder = Path(folder)
-    paths = {"figure": plot_tuning(study, folder / "tuning.png"), "table": folder / "tuning.md",
-             "json": folder / "tuning.json"}
+    paths = {
+        "figure": plot_tuning(study, folder / "tuning.png"),
+        "table": folder / "tuning.md",
+        "json": folder / "tuning.json",
+    }
     atomic_write(paths["table"], lambda h: h.write(tuning_table(study) + "\n"), binary=False)
     write_json(paths["json"], study)
     return paths

@@ -162,8 +162,9 @@ def check_urdf_text(text: str, path: str | Path = "<string>") -> URDFSource:
     return URDFSource(path=path, text=text, root=root)
 
 
-def _numbers(path: Path, owner: str, element: ElementTree.Element, attribute: str,
-             count: int, default: str | None = None) -> list[float]:
+def _numbers(
+    path: Path, owner: str, element: ElementTree.Element, attribute: str, count: int, default: str | None = None
+) -> list[float]:
     """The ``count`` finite numbers of ``element``'s ``attribute`` (a
     space-separated list); ``default`` when the attribute is absent (None:
     it is required). ``owner`` names the element's link or joint in errors."""
@@ -173,8 +174,11 @@ def _numbers(path: Path, owner: str, element: ElementTree.Element, attribute: st
         raise URDFError(path, f"{owner} has a <{element.tag}> without {attribute}")
     pieces = [raw] if count == 1 else [piece for piece in raw.split(" ") if piece]
     if not all(_NUMBER.fullmatch(piece) for piece in pieces):
-        raise URDFError(path, f"{where}: not a number as urdfdom reads one (digits, '.', an exponent; "
-                        "no spaces around a single number, no '_', no other separator than spaces)")
+        raise URDFError(
+            path,
+            f"{where}: not a number as urdfdom reads one (digits, '.', an exponent; "
+            "no spaces around a single number, no '_', no other separator than spaces)",
+        )
     values = [float(piece) for piece in pieces]
     if len(values) != count:
         raise URDFError(path, f"{where}: expected {count} number{'s' if count > 1 else ''}")
@@ -223,12 +227,14 @@ def _check_inertial(path: Path, link: ElementTree.Element) -> None:
     listed = ", ".join(f"{key}={value:g}" for key, value in moments.items())
     if principal[0] < -tolerance:
         raise URDFError(
-            path, f"{owner} has an inertia that is not positive definite ({listed}; principal "
+            path,
+            f"{owner} has an inertia that is not positive definite ({listed}; principal "
             f"moments {_format(principal)} kg m^2)",
         )
     if principal[2] > principal[0] + principal[1] + tolerance:
         raise URDFError(
-            path, f"{owner} has an inertia no body can have ({listed}): its principal moments "
+            path,
+            f"{owner} has an inertia no body can have ({listed}): its principal moments "
             f"{_format(principal)} kg m^2 break the triangle inequality (each must be at most "
             "the sum of the other two)",
         )
@@ -237,9 +243,7 @@ def _check_inertial(path: Path, link: ElementTree.Element) -> None:
 def _inertia_matrix(moments: dict[str, float]) -> np.ndarray:
     """The symmetric 3x3 tensor [kg m^2] from URDF's six moments."""
     m = moments
-    return np.array([[m["ixx"], m["ixy"], m["ixz"]],
-                     [m["ixy"], m["iyy"], m["iyz"]],
-                     [m["ixz"], m["iyz"], m["izz"]]])
+    return np.array([[m["ixx"], m["ixy"], m["ixz"]], [m["ixy"], m["iyy"], m["iyz"]], [m["ixz"], m["iyz"], m["izz"]]])
 
 
 def _inertia_tolerance(principal: np.ndarray) -> float:
@@ -268,7 +272,8 @@ def _check_joint(path: Path, joint: ElementTree.Element) -> None:
         bounds = {key: _numbers(path, owner, limit, key, 1, "0")[0] for key in _LIMIT_KEYS}
         if bounds["lower"] > bounds["upper"]:
             raise URDFError(
-                path, f"{owner} has <limit lower={limit.get('lower')!r} upper={limit.get('upper')!r}>: "
+                path,
+                f"{owner} has <limit lower={limit.get('lower')!r} upper={limit.get('upper')!r}>: "
                 "lower must not exceed upper",
             )
 
@@ -304,7 +309,8 @@ def _check_tree(path: Path, root: ElementTree.Element) -> None:
         child = ends["child"]
         if child in parent_of:
             raise URDFError(
-                path, f"link {child!r} has two parents: {parent_of[child]!r} and {ends['parent']!r} "
+                path,
+                f"link {child!r} has two parents: {parent_of[child]!r} and {ends['parent']!r} "
                 f"({owner}); each link hangs from at most one joint",
             )
         parent_of[child] = ends["parent"]
@@ -314,14 +320,15 @@ def _check_tree(path: Path, root: ElementTree.Element) -> None:
         chain: dict[str, None] = {}
         while name not in reaches_root:
             if name in chain:
-                loop = [*list(chain)[list(chain).index(name):], name]
+                loop = [*list(chain)[list(chain).index(name) :], name]
                 raise URDFError(path, f"the joints make a loop: {' -> '.join(loop)}; a URDF is a tree")
             chain[name] = None
             name = parent_of[name]
         reaches_root.update(chain)
     if len(roots) != 1:
         raise URDFError(
-            path, f"the robot has {len(roots)} root links ({', '.join(map(repr, roots)) or 'none'}); "
+            path,
+            f"the robot has {len(roots)} root links ({', '.join(map(repr, roots)) or 'none'}); "
             "exactly one link must be no joint's child",
         )
     depth = {roots[0]: 0}
@@ -334,8 +341,11 @@ def _check_tree(path: Path, root: ElementTree.Element) -> None:
             depth[link_name] = level
     deepest = max(depth, key=lambda link_name: depth[link_name])
     if depth[deepest] > MAX_TREE_DEPTH:
-        raise URDFError(path, f"link {deepest!r} hangs {depth[deepest]} joints below the root: more than the "
-                        f"{MAX_TREE_DEPTH} a robot description may have")
+        raise URDFError(
+            path,
+            f"link {deepest!r} hangs {depth[deepest]} joints below the root: more than the "
+            f"{MAX_TREE_DEPTH} a robot description may have",
+        )
 
 
 def example_robot_data_dir() -> Path:
@@ -351,9 +361,7 @@ def example_robot_data_dir() -> Path:
     try:
         dist = importlib.metadata.distribution("example-robot-data")
     except importlib.metadata.PackageNotFoundError as exc:
-        raise URDFError(
-            "example-robot-data", "not installed: pip install example-robot-data"
-        ) from exc
+        raise URDFError("example-robot-data", "not installed: pip install example-robot-data") from exc
     return Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
 
 

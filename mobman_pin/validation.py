@@ -19,7 +19,6 @@ import numpy as np
 
 from .exceptions import ConfigurationError, ParameterError
 
-
 #: A name that becomes a file name (NAME.npz, a variant's VARIANT.html, ...):
 #: letters, digits, _ . -, starting with a letter or digit, at most 100 characters.
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")
@@ -28,8 +27,7 @@ NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")
 _ANGLE = re.compile(r"^\s*([+-]?)\s*(\d*\.?\d*)\s*\*?\s*pi\s*(?:/\s*(\d+\.?\d*))?\s*$")
 
 
-def number(name: str, value: object, *, positive: bool = False, nonnegative: bool = False,
-           unit: str = "") -> float:
+def number(name: str, value: object, *, positive: bool = False, nonnegative: bool = False, unit: str = "") -> float:
     """``value`` as a finite float, or ParameterError.
 
     Args:
@@ -62,8 +60,15 @@ def number(name: str, value: object, *, positive: bool = False, nonnegative: boo
     return out
 
 
-def numbers(name: str, value: object, length: int | None = None, *, positive: bool = False,
-            nonnegative: bool = False, allow_scalar: bool = False) -> tuple[float, ...]:
+def numbers(
+    name: str,
+    value: object,
+    length: int | None = None,
+    *,
+    positive: bool = False,
+    nonnegative: bool = False,
+    allow_scalar: bool = False,
+) -> tuple[float, ...]:
     """``value`` (a list or tuple of numbers) as a tuple of finite floats.
 
     Args:
@@ -80,14 +85,15 @@ def numbers(name: str, value: object, length: int | None = None, *, positive: bo
         raise ParameterError(name, value, f"expected {length} numbers, got {len(value)}")
     if length is None and not value:
         raise ParameterError(name, value, "expected at least one number")
-    return tuple(number(f"{name}[{i}]", v, positive=positive, nonnegative=nonnegative)
-                 for i, v in enumerate(value))
+    return tuple(number(f"{name}[{i}]", v, positive=positive, nonnegative=nonnegative) for i, v in enumerate(value))
 
 
 def names(name: str, value: object, length: int | None = None) -> tuple[str, ...]:
     """``value`` (a list of non-empty strings) as a tuple."""
-    if isinstance(value, str) or not isinstance(value, (list, tuple)) or not all(
-        isinstance(v, str) and v for v in value
+    if (
+        isinstance(value, str)
+        or not isinstance(value, (list, tuple))
+        or not all(isinstance(v, str) and v for v in value)
     ):
         raise ParameterError(name, value, "expected a list of names")
     if length is not None and len(value) != length:
@@ -116,8 +122,12 @@ def file_name(name: str, value: object, max_length: int = 100) -> str:
         max_length: The longest name allowed.
     """
     if not isinstance(value, str) or not NAME_PATTERN.fullmatch(value) or len(value) > max_length:
-        raise ParameterError(name, value, f"must be 1-{max_length} letters, digits, '_', '.' or '-', starting "
-                             "with a letter or digit (it names output files)")
+        raise ParameterError(
+            name,
+            value,
+            f"must be 1-{max_length} letters, digits, '_', '.' or '-', starting "
+            "with a letter or digit (it names output files)",
+        )
     return value
 
 

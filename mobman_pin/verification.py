@@ -68,11 +68,16 @@ def lagrangian_reduced_model():
     com2 = joint2 + L2 / 2 * sp.Matrix([sp.cos(a2), sp.sin(a2)])
 
     T = (
-        MC * speed2(point(D, 0)) / 2 + IC * phid**2 / 2
-        + MW * speed2(point(0, -B)) / 2 + MW * speed2(point(0, B)) / 2
-        + IW_AXLE * (thrd**2 + thld**2) / 2 + IW_DIAMETER * 2 * phid**2 / 2
-        + M1 * speed2(com1) / 2 + I1 * (phid + th1d) ** 2 / 2
-        + M2 * speed2(com2) / 2 + I2 * (phid + th1d + th2d) ** 2 / 2
+        MC * speed2(point(D, 0)) / 2
+        + IC * phid**2 / 2
+        + MW * speed2(point(0, -B)) / 2
+        + MW * speed2(point(0, B)) / 2
+        + IW_AXLE * (thrd**2 + thld**2) / 2
+        + IW_DIAMETER * 2 * phid**2 / 2
+        + M1 * speed2(com1) / 2
+        + I1 * (phid + th1d) ** 2 / 2
+        + M2 * speed2(com2) / 2
+        + I2 * (phid + th1d + th2d) ** 2 / 2
     )
     qdv = sp.Matrix(qd)
     M = sp.hessian(T, qd)

@@ -61,8 +61,11 @@ def spatial_arm_urdf(folder):
     text = mp.paper_robot_urdf().read_text()
     base = text[: text.index('  <joint name="arm_joint_1"')]
     parts = [base]
-    specs = [("base_link", "0.100 0 0.200", "0 0 1", 0.05), ("arm_link_1", "0 0 0.05", "0 1 0", 0.4),
-             ("arm_link_2", "0.4 0 0", "0 1 0", 0.4)]
+    specs = [
+        ("base_link", "0.100 0 0.200", "0 0 1", 0.05),
+        ("arm_link_1", "0 0 0.05", "0 1 0", 0.4),
+        ("arm_link_2", "0.4 0 0", "0 1 0", 0.4),
+    ]
     for i, (parent, origin, axis, length) in enumerate(specs, start=1):
         parts.append(f"""  <joint name="arm_joint_{i}" type="revolute">
     <parent link="{parent}"/>
@@ -104,7 +107,8 @@ def check_outputs_against_finite_differences(robot, outputs, q, eta, etadot, ato
 
     state = outputs.evaluate(q, eta, check=False)
     np.testing.assert_allclose(state.ydot, (y_at(h) - y_at(-h)) / (2 * h), atol=atol_rate)
-    np.testing.assert_allclose(state.Phi @ etadot + state.phidot_eta, (y_at(h) - 2 * y_at(0) + y_at(-h)) / h**2,
-                               atol=atol_acceleration)
+    np.testing.assert_allclose(
+        state.Phi @ etadot + state.phidot_eta, (y_at(h) - 2 * y_at(0) + y_at(-h)) / h**2, atol=atol_acceleration
+    )
     np.testing.assert_allclose(state.end_effector(), robot.end_effector_position(q)[:2], atol=1e-12)
     return state

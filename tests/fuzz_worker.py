@@ -40,8 +40,11 @@ def run_case(argv: list[str]) -> dict:
             os.close(saved[1])
         out.seek(0)
         err.seek(0)
-        return {"status": status, "stdout": out.read().decode("utf-8", "replace")[-2000:],
-                "stderr": err.read().decode("utf-8", "replace")[-4000:]}
+        return {
+            "status": status,
+            "stdout": out.read().decode("utf-8", "replace")[-2000:],
+            "stderr": err.read().decode("utf-8", "replace")[-4000:],
+        }
 
 
 def serve(answers) -> None:

@@ -31,8 +31,8 @@ def _hex_address(text: str, v6: bool) -> str:
     raw = bytes.fromhex(text)
     if not v6:
         return ".".join(str(b) for b in raw[::-1])
-    words = [raw[i:i + 4][::-1].hex() for i in range(0, 16, 4)]
-    return ":".join("".join(words)[i:i + 4] for i in range(0, 32, 4))
+    words = [raw[i : i + 4][::-1].hex() for i in range(0, 16, 4)]
+    return ":".join("".join(words)[i : i + 4] for i in range(0, 32, 4))
 
 
 def listening_sockets(pid: int) -> list[tuple[str, int, int]]:

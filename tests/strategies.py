@@ -61,8 +61,7 @@ def robot_table(kind: str, spatial_urdf: str | None = None) -> dict:
             raise ValueError("the spatial arm needs its URDF path (conftest.spatial_arm_urdf writes one)")
         return {"urdf": str(spatial_urdf), "arm": list(SPATIAL_ARM)}
     if kind == "tiago":
-        return {"urdf": "tiago", "wheels": list(TIAGO_WHEELS), "arm": list(TIAGO_ARM),
-                "end_effector": "arm_tool_link"}
+        return {"urdf": "tiago", "wheels": list(TIAGO_WHEELS), "arm": list(TIAGO_ARM), "end_effector": "arm_tool_link"}
     raise ValueError(f"unknown robot kind {kind!r}; one of {ROBOT_KINDS}")
 
 
@@ -111,12 +110,21 @@ def _reference(draw) -> tuple[dict, tuple[float, float]]:
     center = [draw(_float(-5.0, 5.0)), draw(_float(-5.0, 5.0))]
     if kind == "circle":
         radius, phase = draw(_float(0.5, 3.0)), draw(_float(-math.pi, math.pi))
-        table = {"kind": kind, "center": center, "radius": radius, "angular_rate": draw(_float(0.1, 1.0)),
-                 "phase": phase}
+        table = {
+            "kind": kind,
+            "center": center,
+            "radius": radius,
+            "angular_rate": draw(_float(0.1, 1.0)),
+            "phase": phase,
+        }
         return table, (center[0] + radius * math.cos(phase), center[1] + radius * math.sin(phase))
     if kind == "figure_eight":
-        return {"kind": kind, "center": center, "size": draw(_float(0.5, 3.0)),
-                "angular_rate": draw(_float(0.1, 0.8))}, tuple(center)
+        return {
+            "kind": kind,
+            "center": center,
+            "size": draw(_float(0.5, 3.0)),
+            "angular_rate": draw(_float(0.1, 0.8)),
+        }, tuple(center)
     velocity = [draw(_float(-0.6, 0.6)), draw(_float(-0.6, 0.6))]
     return {"kind": kind, "start": center, "velocity": velocity}, tuple(center)
 
@@ -141,14 +149,20 @@ def _disturbance(draw, samples: int, dt: float, scale: float) -> dict:
 
     def vibratory():
         n = draw(st.integers(1, 3))
-        return {"amplitudes": [draw(_float(-1.0, 1.0)) * scale for _ in range(n)],
-                "frequencies": [draw(_float(0.5, 8.0)) for _ in range(n)],
-                "phases": [draw(_float(-math.pi, math.pi)) for _ in range(n)]}
+        return {
+            "amplitudes": [draw(_float(-1.0, 1.0)) * scale for _ in range(n)],
+            "frequencies": [draw(_float(0.5, 8.0)) for _ in range(n)],
+            "phases": [draw(_float(-math.pi, math.pi)) for _ in range(n)],
+        }
 
     def impact():
         instants = sorted(draw(st.lists(_float(0.0, 0.9 * duration), min_size=1, max_size=3)))
-        return {"instants": instants, "amplitude": draw(_float(-4.0, 4.0)) * scale,
-                "duration": draw(_float(0.005, 0.15)), "shape": draw(st.sampled_from(("rectangle", "half_sine")))}
+        return {
+            "instants": instants,
+            "amplitude": draw(_float(-4.0, 4.0)) * scale,
+            "duration": draw(_float(0.005, 0.15)),
+            "shape": draw(st.sampled_from(("rectangle", "half_sine"))),
+        }
 
     kind = draw(st.sampled_from(("none", "vibratory", "impact", "combined")))
     if kind == "none":
@@ -161,8 +175,9 @@ def _disturbance(draw, samples: int, dt: float, scale: float) -> dict:
 
 
 @st.composite
-def scenario_tables(draw, spatial_urdf: str | None = None, max_samples: int = 400,
-                    robots: tuple[str, ...] = ROBOT_KINDS) -> dict:
+def scenario_tables(
+    draw, spatial_urdf: str | None = None, max_samples: int = 400, robots: tuple[str, ...] = ROBOT_KINDS
+) -> dict:
     """Valid scenario tables (see the module's docstring). The spatial arm is
     drawn only when its URDF path is given."""
     kinds = tuple(r for r in robots if r != "spatial" or spatial_urdf is not None)
@@ -176,15 +191,24 @@ def scenario_tables(draw, spatial_urdf: str | None = None, max_samples: int = 40
     dt = draw(st.sampled_from((1e-3, 2e-3)))
     substeps = draw(st.integers(1, 4))
     samples = draw(st.integers(50, max_samples if dt == 1e-3 else max_samples // 2))
-    table: dict = {"name": "drawn", "duration": samples * dt, "dt_control": dt, "dt_plant": dt / substeps,
-                   "robot": robot_table(kind, spatial_urdf), "task": {"output": output}}
+    table: dict = {
+        "name": "drawn",
+        "duration": samples * dt,
+        "dt_control": dt,
+        "dt_plant": dt / substeps,
+        "robot": robot_table(kind, spatial_urdf),
+        "task": {"output": output},
+    }
 
     reference, start = _reference(draw)
     table["reference"] = reference
     offset, bearing = draw(_float(0.0, 1.0)), draw(_float(-math.pi, math.pi))
     table["initial"] = {
-        "base": [start[0] + offset * math.cos(bearing), start[1] + offset * math.sin(bearing),
-                 draw(_float(-math.pi, math.pi))],
+        "base": [
+            start[0] + offset * math.cos(bearing),
+            start[1] + offset * math.sin(bearing),
+            draw(_float(-math.pi, math.pi)),
+        ],
         "wheels": [draw(_float(-math.pi, math.pi)), draw(_float(-math.pi, math.pi))],
         "arm": _initial_arm(draw, kind),
         "eta": draw(st.one_of(st.just([]), st.lists(_float(-0.5, 0.5), min_size=k, max_size=k))),
@@ -192,18 +216,27 @@ def scenario_tables(draw, spatial_urdf: str | None = None, max_samples: int = 40
     if draw(st.booleans()):
         table["arm_reference"] = {"kind": "hold"}
     else:
-        table["arm_reference"] = {"kind": "circle", "radius": draw(_float(0.01, 0.08)),
-                                  "angular_rate": draw(_float(-2.0, 2.0)),
-                                  "plane": draw(st.sampled_from(arm_planes(kind, output))),
-                                  "phase": draw(_float(-math.pi, math.pi))}
+        table["arm_reference"] = {
+            "kind": "circle",
+            "radius": draw(_float(0.01, 0.08)),
+            "angular_rate": draw(_float(-2.0, 2.0)),
+            "plane": draw(st.sampled_from(arm_planes(kind, output))),
+            "phase": draw(_float(-math.pi, math.pi)),
+        }
     if draw(st.booleans()):
-        table["controller"] = {"kp": _per_joint(draw, p, 50.0, 150.0, allow_zero=False),
-                               "kd": _per_joint(draw, p, 30.0, 90.0, allow_zero=False)}
+        table["controller"] = {
+            "kp": _per_joint(draw, p, 50.0, 150.0, allow_zero=False),
+            "kd": _per_joint(draw, p, 30.0, 90.0, allow_zero=False),
+        }
     if kind == "tiago":
-        table["redundancy"] = {"damping": draw(_float(0.01, 0.2)),
-                               "singular_condition": draw(st.sampled_from((1e3, 100.0, 20.0, 3.0))),
-                               "posture_kp": draw(_float(5.0, 50.0)), "posture_kd": draw(_float(2.0, 20.0)),
-                               "limit_margin": draw(_float(0.0, 0.2)), "limit_gain": draw(_float(0.0, 200.0))}
+        table["redundancy"] = {
+            "damping": draw(_float(0.01, 0.2)),
+            "singular_condition": draw(st.sampled_from((1e3, 100.0, 20.0, 3.0))),
+            "posture_kp": draw(_float(5.0, 50.0)),
+            "posture_kd": draw(_float(2.0, 20.0)),
+            "limit_margin": draw(_float(0.0, 0.2)),
+            "limit_gain": draw(_float(0.0, 200.0)),
+        }
 
     form = draw(st.sampled_from(("off", "momentum", "literal")))
     observer: dict = {"form": form, "order": draw(st.sampled_from((1, 2)))}
@@ -212,8 +245,11 @@ def scenario_tables(draw, spatial_urdf: str | None = None, max_samples: int = 40
     table["observer"] = observer
     scale = 0.5 if kind == "tiago" else 1.0  # TIAGo's wrist joints are light (arm_5_joint takes 3 N m)
     table["disturbance"] = _disturbance(draw, samples, dt, scale)
-    table["uncertainty"] = {"base_mass_scale": draw(_float(0.8, 1.3)), "arm_mass_scale": draw(_float(0.8, 1.4)),
-                            "payload": draw(_float(0.0, 0.5 if kind == "tiago" else 1.0))}
+    table["uncertainty"] = {
+        "base_mass_scale": draw(_float(0.8, 1.3)),
+        "arm_mass_scale": draw(_float(0.8, 1.4)),
+        "payload": draw(_float(0.0, 0.5 if kind == "tiago" else 1.0)),
+    }
 
     # Latency (the sensors' delay and rate filter, the actuators' lag, half a
     # period of hold) costs the PD loop phase at its crossover near Kd: the
@@ -225,12 +261,16 @@ def scenario_tables(draw, spatial_urdf: str | None = None, max_samples: int = 40
         latency += delay * dt
         cutoff = draw(st.sampled_from((0.0, 100.0, 300.0) if latency <= 3e-3 else (0.0, 300.0)))
         latency += 1.0 / (2.0 * math.pi * cutoff) if cutoff else 0.0
-        sensors = {"enabled": True, "counts": 0, "velocity_cutoff": cutoff,
-                   "position_noise": _per_joint(draw, k, 0.0, 1e-4),
-                   "velocity_noise": _per_joint(draw, k, 0.0, 1e-3),
-                   "delay": delay,
-                   "pose": draw(st.sampled_from(("odometry", "external"))),
-                   "seed": draw(st.integers(0, 2**31))}
+        sensors = {
+            "enabled": True,
+            "counts": 0,
+            "velocity_cutoff": cutoff,
+            "position_noise": _per_joint(draw, k, 0.0, 1e-4),
+            "velocity_noise": _per_joint(draw, k, 0.0, 1e-3),
+            "delay": delay,
+            "pose": draw(st.sampled_from(("odometry", "external"))),
+            "seed": draw(st.integers(0, 2**31)),
+        }
         if sensors["pose"] == "external":
             sensors["pose_noise"] = [draw(_float(0.0, 1e-3)), draw(_float(0.0, 1e-3)), draw(_float(0.0, 1e-3))]
         table["sensors"] = sensors
@@ -238,18 +278,26 @@ def scenario_tables(draw, spatial_urdf: str | None = None, max_samples: int = 40
         # limits far below what the initial error asks for leave the loop
         # out of control for most of a short run, the arm free to be flung
         # through a singular configuration: no lower than the URDFs' own
-        limits = draw(st.one_of(st.sampled_from(("none", "urdf")),
-                                st.lists(_float(5.0 if kind == "tiago" else 10.0, 40.0), min_size=k, max_size=k)))
+        limits = draw(
+            st.one_of(
+                st.sampled_from(("none", "urdf")),
+                st.lists(_float(5.0 if kind == "tiago" else 10.0, 40.0), min_size=k, max_size=k),
+            )
+        )
         lags = [lag for lag in (0.0, 0.001, 0.002, 0.003, 0.005) if latency + lag <= 6e-3]
         table["actuators"] = {"limits": limits, "lag": draw(st.sampled_from(lags))}
     if draw(st.booleans()):
-        table["friction"] = {"viscous": _per_joint(draw, k, 0.0, 0.1), "coulomb": _per_joint(draw, k, 0.0, 0.4),
-                             "smoothing_speed": draw(_float(0.01, 0.2))}
+        table["friction"] = {
+            "viscous": _per_joint(draw, k, 0.0, 0.1),
+            "coulomb": _per_joint(draw, k, 0.0, 0.4),
+            "smoothing_speed": draw(_float(0.01, 0.2)),
+        }
     return table
 
 
-def scenarios(spatial_urdf: str | None = None, max_samples: int = 400,
-              robots: tuple[str, ...] = ROBOT_KINDS) -> st.SearchStrategy[Scenario]:
+def scenarios(
+    spatial_urdf: str | None = None, max_samples: int = 400, robots: tuple[str, ...] = ROBOT_KINDS
+) -> st.SearchStrategy[Scenario]:
     """Valid :class:`Scenario` records (``Scenario.from_dict`` of
     :func:`scenario_tables`)."""
     return scenario_tables(spatial_urdf, max_samples, robots).map(Scenario.from_dict)

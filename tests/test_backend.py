@@ -24,8 +24,10 @@ from mobman_pin.results import SERIES
 from mobman_pin.scenario import load_scenario, shipped_scenario
 from mobman_pin.simulator import simulate
 
-needs_core = pytest.mark.skipif(not core.available() and os.environ.get("MOBMAN_PIN_REQUIRE_CORE") != "1",
-                                reason=f"the compiled core is not usable: {core.status()}")
+needs_core = pytest.mark.skipif(
+    not core.available() and os.environ.get("MOBMAN_PIN_REQUIRE_CORE") != "1",
+    reason=f"the compiled core is not usable: {core.status()}",
+)
 
 
 class ClippedController(DecouplingController):
@@ -56,8 +58,9 @@ def clipped(setup):
 
 
 def run_with(setup, policy, which, **options):
-    return simulate(setup.plant, setup.q0, setup.eta0, 0.3, policy, disturbance=setup.disturbance,
-                    backend=which, **options)
+    return simulate(
+        setup.plant, setup.q0, setup.eta0, 0.3, policy, disturbance=setup.disturbance, backend=which, **options
+    )
 
 
 def test_every_twin_is_a_type_and_a_subclass_of_each_has_none():
@@ -156,12 +159,14 @@ def test_the_runs_json_records_the_reason(tmp_path):
 def test_the_command_line_says_which_loop_runs(tmp_path, capsys):
     scenario = tmp_path / "s.toml"
     scenario.write_text('name = "short"\nduration = 0.1\nmetrics_start = 0.0\n')
-    assert main(["simulate", str(scenario), "--out", str(tmp_path), "--quiet", "--backend", "python",
-                 "--verbose"]) == 0
+    assert main(["simulate", str(scenario), "--out", str(tmp_path), "--quiet", "--backend", "python", "--verbose"]) == 0
     assert f"short: {backend.ASKED_FOR_PYTHON}\n" in capsys.readouterr().out
     assert main(["compare", str(scenario), "--quiet", "--backend", "python"]) == 0
     assert "asked for" not in capsys.readouterr().out  # only with --verbose
     assert main(["info"]) == 0
     line = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("loop: "))
-    assert ("components all have a C++ twin; the Python loop runs user-written policies and subclasses)" in line
-            if core.available() else "the Python loop runs every run)" in line), line
+    assert (
+        "components all have a C++ twin; the Python loop runs user-written policies and subclasses)" in line
+        if core.available()
+        else "the Python loop runs every run)" in line
+    ), line

@@ -36,9 +36,18 @@ RUNS = [(name, []) for name in shipped_scenarios()] + [
     ("paper_impact", ["reference.kind=figure_eight"]),
     ("paper_impact", ["reference.kind=line", "disturbance.kind=none"]),
     ("paper_impact", ["observer.form=literal", "observer.order=2"]),
-    ("paper_impact", ["sensors.enabled=true", "sensors.position_noise=1e-4", "sensors.pose=external",
-                      "sensors.pose_noise=[1e-3, 1e-3, 1e-3]", "actuators.limits=[3.0, 3.0, 2.0, 2.0]",
-                      "actuators.lag=0.01", "friction.coulomb=0.2"]),
+    (
+        "paper_impact",
+        [
+            "sensors.enabled=true",
+            "sensors.position_noise=1e-4",
+            "sensors.pose=external",
+            "sensors.pose_noise=[1e-3, 1e-3, 1e-3]",
+            "actuators.limits=[3.0, 3.0, 2.0, 2.0]",
+            "actuators.lag=0.01",
+            "friction.coulomb=0.2",
+        ],
+    ),
     ("tiago_circle", ["task.output=pose"]),
 ]
 
@@ -56,7 +65,9 @@ def handed_over(monkeypatch):
 
     monkeypatch.setattr(core, "structs", spy)
     for name, overrides in RUNS:
-        result = run(load_scenario(shipped_scenario(name), overrides + ["duration=0.01", "metrics_start=0"]), backend="compiled")
+        result = run(
+            load_scenario(shipped_scenario(name), overrides + ["duration=0.01", "metrics_start=0"]), backend="compiled"
+        )
         assert result.backend == "compiled", (name, overrides)
     return seen
 
@@ -88,8 +99,20 @@ def test_every_setting_reaches_the_core_and_every_field_is_set(monkeypatch):
     used = {}
     for struct, given in handed_over(monkeypatch):
         walk(struct, given, used)
-    bound = {"Reduction", "ControllerSettings", "Outputs", "PlanarReference", "ArmReference", "Redundancy",
-             "Observer", "DisturbancePart", "Sensors", "Actuators", "Friction", "Timing"}
+    bound = {
+        "Reduction",
+        "ControllerSettings",
+        "Outputs",
+        "PlanarReference",
+        "ArmReference",
+        "Redundancy",
+        "Observer",
+        "DisturbancePart",
+        "Sensors",
+        "Actuators",
+        "Friction",
+        "Timing",
+    }
     assert set(used) == bound
     for name in bound:
         assert used[name] == set(core.fields(getattr(_core, name))), name
@@ -97,8 +120,11 @@ def test_every_setting_reaches_the_core_and_every_field_is_set(monkeypatch):
 
 def test_the_robots_joints_reach_the_core(robot):
     model = robot.model
-    spec = core.fill(_core.JointSpec, {"type": "JointModelRZ", "parent": 3, "mass": 2.5,
-                                       "placement": model.jointPlacements[2].homogeneous}, "joint")
+    spec = core.fill(
+        _core.JointSpec,
+        {"type": "JointModelRZ", "parent": 3, "mass": 2.5, "placement": model.jointPlacements[2].homogeneous},
+        "joint",
+    )
     assert (spec.type, spec.parent, spec.mass) == ("JointModelRZ", 3, 2.5)
     assert np.array_equal(spec.placement, model.jointPlacements[2].homogeneous)
     assert set(core.fields(_core.JointSpec)) == {"type", "parent", "placement", "axis", "mass", "lever", "inertia"}
@@ -157,15 +183,28 @@ RECORDS = {
     FigureEight: (FigureEight(), {"center": (1.0, 2.0), "size": 1.5, "angular_rate": 0.7}),
     StraightLine: (StraightLine(), {"start": (1.0, 2.0), "velocity": (0.1, 0.2)}),
     ArmCircle: (ArmCircle(), {"radius": 0.1, "angular_rate": 2.0, "plane": "xy", "phase": 0.3}),
-    Vibratory: (Vibratory((1.0, 1.0), (1.0, 1.0), (0.0, 0.0)),
-                {"amplitudes": (1.0, 2.0), "frequencies": (3.0, 4.0), "phases": (0.1, 0.2)}),
-    Impact: (Impact((12.0,), 5.0, 0.3, "rectangle"),
-             {"instants": (1.0,), "amplitude": 2.0, "duration": 0.1, "shape": "half_sine"}),
+    Vibratory: (
+        Vibratory((1.0, 1.0), (1.0, 1.0), (0.0, 0.0)),
+        {"amplitudes": (1.0, 2.0), "frequencies": (3.0, 4.0), "phases": (0.1, 0.2)},
+    ),
+    Impact: (
+        Impact((12.0,), 5.0, 0.3, "rectangle"),
+        {"instants": (1.0,), "amplitude": 2.0, "duration": 0.1, "shape": "half_sine"},
+    ),
     Friction: (Friction(), {"viscous": 0.1, "coulomb": 0.2, "smoothing_speed": 0.05}),
     Actuators: (Actuators(), {"limits": (3.0, 3.0, 2.0, 2.0), "lag": 0.01}),
-    Sensors: (Sensors(enabled=True), {"counts": 1024, "velocity_cutoff": 50.0, "position_noise": 1e-4,
-                                      "velocity_noise": 1e-3, "delay": 2, "pose": "external",
-                                      "pose_noise": (1e-3, 1e-3, 1e-3)}),
+    Sensors: (
+        Sensors(enabled=True),
+        {
+            "counts": 1024,
+            "velocity_cutoff": 50.0,
+            "position_noise": 1e-4,
+            "velocity_noise": 1e-3,
+            "delay": 2,
+            "pose": "external",
+            "pose_noise": (1e-3, 1e-3, 1e-3),
+        },
+    ),
 }
 #: Fields that reach the core another way: whether sensors are modelled at
 #: all, and the seed of the noise table each window brings.

@@ -30,9 +30,24 @@ def test_a_failed_core_build_falls_back_to_the_pure_python_package(tmp_path):
             (source / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(ROOT / name, source / name)
     env = {**os.environ, "CXX": str(tmp_path / "no-such-compiler")}
-    done = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-build-isolation", "--no-deps", "-v",
-                           str(source), "-w", str(tmp_path / "wheels")], capture_output=True, text=True, env=env,
-                          timeout=300)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-build-isolation",
+            "--no-deps",
+            "-v",
+            str(source),
+            "-w",
+            str(tmp_path / "wheels"),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     assert "retrying due to override" in done.stdout + done.stderr
     (wheel,) = (tmp_path / "wheels").glob("mobman_pin-*.whl")

@@ -10,11 +10,11 @@ import time
 
 import numpy as np
 import pytest
+from processes import signal_when_busy
 
 from mobman_pin import __version__
 from mobman_pin.cli import main
 from mobman_pin.results import SimulationResult
-from processes import signal_when_busy
 
 SHORT = """
 name = "short"
@@ -81,7 +81,7 @@ def test_set_overrides_are_validated(tmp_path, capsys):
 
 
 def test_singular_initial_arm(tmp_path, capsys):
-    path = write(tmp_path, SHORT + '[initial]\narm = [0.3, 0.0]\n')
+    path = write(tmp_path, SHORT + "[initial]\narm = [0.3, 0.0]\n")
     assert main(["simulate", str(path), "--out", str(tmp_path)]) == 2
     assert "Phi_r is singular" in capsys.readouterr().err
 
@@ -102,7 +102,7 @@ def test_output_folder_that_cannot_be_written(tmp_path, capsys):
 def test_blow_up_stops_with_time_and_quantity_and_saves_partial(tmp_path, capsys):
     # gains far beyond what a 10 ms sample can hold: the loop diverges
     text = SHORT.replace("duration = 0.5", "duration = 2.0\ndt_control = 1e-2\ndt_plant = 1e-3")
-    text += "[controller]\nkp = 1e6\nkd = 5e3\n[observer]\nform = \"off\"\n"
+    text += '[controller]\nkp = 1e6\nkd = 5e3\n[observer]\nform = "off"\n'
     out = tmp_path / "runs"
     assert main(["simulate", str(write(tmp_path, text)), "--out", str(out), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -143,8 +143,23 @@ def test_a_signal_saves_a_partial_result(tmp_path, signum, status):
     out = tmp_path / "runs"
     # the Python loop: its 600 s run is surely underway when the signal lands
     # (tests/test_core.py interrupts compiled runs)
-    proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "simulate", str(long), "--out", str(out), "--quiet",
-                             "--backend", "python"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mobman_pin",
+            "simulate",
+            str(long),
+            "--out",
+            str(out),
+            "--quiet",
+            "--backend",
+            "python",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     _, err = interrupt_when_busy(proc, signum)
     assert proc.returncode == status, err
     assert "partial result saved to" in err
@@ -157,10 +172,24 @@ def test_a_signal_saves_a_partial_result(tmp_path, signum, status):
 
 def test_sigterm_stops_reproduce_and_keeps_the_partial_run(tmp_path):
     out = tmp_path / "results"
-    proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "reproduce", "--out", str(out), "--quiet",
-                             "--no-html", "--set", "duration=600"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "MOBMAN_PIN_CORE": "off"})  # the Python loop, surely underway
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mobman_pin",
+            "reproduce",
+            "--out",
+            str(out),
+            "--quiet",
+            "--no-html",
+            "--set",
+            "duration=600",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "MOBMAN_PIN_CORE": "off"},
+    )  # the Python loop, surely underway
     _, err = interrupt_when_busy(proc, signal.SIGTERM)
     assert proc.returncode == 143, err
     assert SimulationResult.load(out / "runs" / "vibratory_pd_partial.npz").partial
@@ -173,8 +202,23 @@ def test_a_second_signal_while_saving_loses_nothing(tmp_path):
     message that says so comes after it is on disk."""
     long = write(tmp_path, SHORT.replace("duration = 0.5", "duration = 600.0"))
     out = tmp_path / "runs"
-    proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "simulate", str(long), "--out", str(out), "--quiet",
-                             "--backend", "python"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mobman_pin",
+            "simulate",
+            str(long),
+            "--out",
+            str(out),
+            "--quiet",
+            "--backend",
+            "python",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     signal_when_busy(proc, signal.SIGINT, cpu=6.0)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and proc.poll() is None and not list(out.glob(".short_partial.*")):
@@ -192,8 +236,21 @@ def test_output_folder_is_checked_before_running(tmp_path):
     long = write(tmp_path, SHORT.replace("duration = 0.5", "duration = 600.0"))
     (tmp_path / "file").write_text("not a folder")
     started = time.monotonic()
-    done = subprocess.run([sys.executable, "-m", "mobman_pin", "simulate", str(long), "--out",
-                           str(tmp_path / "file" / "runs"), "--quiet"], capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mobman_pin",
+            "simulate",
+            str(long),
+            "--out",
+            str(tmp_path / "file" / "runs"),
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 2 and "cannot write to" in done.stderr and "Traceback" not in done.stderr
     assert time.monotonic() - started < 30
 
@@ -208,8 +265,13 @@ def test_a_full_disk_names_the_file_and_leaves_no_temporary(tmp_path):
         resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
 
     out = tmp_path / "runs"
-    done = subprocess.run([sys.executable, "-m", "mobman_pin", "simulate", str(write(tmp_path, SHORT)), "--out",
-                           str(out), "--quiet"], capture_output=True, text=True, timeout=120, preexec_fn=small_disk)
+    done = subprocess.run(
+        [sys.executable, "-m", "mobman_pin", "simulate", str(write(tmp_path, SHORT)), "--out", str(out), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        preexec_fn=small_disk,
+    )
     assert done.returncode == 2, done.stderr
     assert re.search(r"cannot write .*short\.npz: File too large; nothing was written", done.stderr)
     assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr

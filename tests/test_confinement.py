@@ -32,8 +32,7 @@ def scenario_naming(folder, urdf: str):
     return path
 
 
-@pytest.mark.parametrize("urdf", ["../../outside/robot.urdf", "{root}/outside/robot.urdf", "link.urdf",
-                                  "/etc/passwd"])
+@pytest.mark.parametrize("urdf", ["../../outside/robot.urdf", "{root}/outside/robot.urdf", "link.urdf", "/etc/passwd"])
 def test_a_scenario_cannot_name_a_urdf_outside_its_folder(layout, urdf):
     path = scenario_naming(layout["scenarios"], urdf.format(root=layout["root"]))
     with pytest.raises(ConfinementError, match=r"the URDF .* resolves to .*outside the folders"):
@@ -90,8 +89,10 @@ def test_a_result_cannot_name_a_urdf_outside_its_folder_but_the_user_can(custom_
     assert len(err) == 1 and re.search(r"custom.npz: the URDF .*robot.urdf' resolves to .*outside the folders", err[0])
     assert not html.exists()
     # the same URDF given on the command line is the user's own
-    assert main(["animate", "--result", str(custom_robot_result), "--urdf", str(layout["robot"]),
-                 "--html", str(html)]) == 0
+    assert (
+        main(["animate", "--result", str(custom_robot_result), "--urdf", str(layout["robot"]), "--html", str(html)])
+        == 0
+    )
     assert html.stat().st_size > 0
 
 
@@ -107,7 +108,9 @@ def test_a_sweep_cannot_name_a_scenario_outside_its_folder(layout, capsys):
     sweep.write_text('name = "sw"\nscenario = "../../outside/base.toml"\nsamples = 1\n')
     assert main(["sweep", str(sweep), "--out", str(layout["root"] / "out"), "--workers", "0", "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and re.search(r"sweep.toml: the scenario '../../outside/base.toml' resolves to .*outside", err[0])
+    assert len(err) == 1 and re.search(
+        r"sweep.toml: the scenario '../../outside/base.toml' resolves to .*outside", err[0]
+    )
     from mobman_pin.sweep import sweep_from_dict
 
     # a table built in Python is the user's own
@@ -120,8 +123,23 @@ def test_a_sweep_folder_cannot_name_a_urdf_outside_it(layout, tmp_path, capsys):
     sweep = tmp_path / "s.toml"
     sweep.write_text('name = "sw"\nscenario = "paper_impact"\nsamples = 1\n[set]\nduration = 0.05\n')
     folder = tmp_path / "sw"
-    assert main(["sweep", str(sweep), "--out", str(folder), "--workers", "0", "--quiet", "--no-worst",
-                 "--set", f"robot.urdf={layout['robot']}"]) == 0  # the user's own path: allowed
+    assert (
+        main(
+            [
+                "sweep",
+                str(sweep),
+                "--out",
+                str(folder),
+                "--workers",
+                "0",
+                "--quiet",
+                "--no-worst",
+                "--set",
+                f"robot.urdf={layout['robot']}",
+            ]
+        )
+        == 0
+    )  # the user's own path: allowed
     capsys.readouterr()
     assert main(["sweep-report", str(folder)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -129,8 +147,10 @@ def test_a_sweep_folder_cannot_name_a_urdf_outside_it(layout, tmp_path, capsys):
     assert not (folder / "worst").exists()
 
 
-@pytest.mark.parametrize("table, message", [({"robot": []}, r"\[robot\] must be a table"),
-                                            ({"controller": {"kp": -1}}, r"controller.kp = -1")])
+@pytest.mark.parametrize(
+    "table, message",
+    [({"robot": []}, r"\[robot\] must be a table"), ({"controller": {"kp": -1}}, r"controller.kp = -1")],
+)
 def test_a_stored_scenario_that_does_not_validate_names_its_file(table, message):
     from mobman_pin.scenario import ScenarioError, stored_scenario
 

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from conftest import check_outputs_against_finite_differences
 
 import mobman_pin as mp
-from conftest import check_outputs_against_finite_differences
 from mobman_pin.controller import DecouplingController, PDGains
 from mobman_pin.disturbances import NoDisturbance
 from mobman_pin.observer import DisturbanceObserver, paper_observer_gains
@@ -47,8 +47,15 @@ def test_phi_and_phidot_match_finite_differences(robot, outputs):
 def closed_loop(robot, duration, dt=1e-3, observer=None, disturbance=None, plant=None, reference=None):
     controller = DecouplingController(robot, reference or Circle(), observer=observer, theta_start=THETA0)
     plant = plant or robot
-    return simulate(plant, paper_start(plant), np.zeros(4), duration, controller,
-                    disturbance=disturbance or NoDisturbance(), dt_control=dt)
+    return simulate(
+        plant,
+        paper_start(plant),
+        np.zeros(4),
+        duration,
+        controller,
+        disturbance=disturbance or NoDisturbance(),
+        dt_control=dt,
+    )
 
 
 def pd_error_solution(e0, de0, t, kp=100.0, kd=70.0):

@@ -48,8 +48,11 @@ SERIES = tuple(name for name in results.SERIES if name != "t")
 
 
 def both(name_or_scenario, overrides=()):
-    scenario = (load_scenario(shipped_scenario(name_or_scenario), list(overrides))
-                if isinstance(name_or_scenario, str) else name_or_scenario)
+    scenario = (
+        load_scenario(shipped_scenario(name_or_scenario), list(overrides))
+        if isinstance(name_or_scenario, str)
+        else name_or_scenario
+    )
     return run(scenario, backend="python"), run(scenario, backend="compiled")
 
 
@@ -77,13 +80,24 @@ def assert_same(a, b, upto=None, tolerance=TOLERANCE):
 def printed(result, window):
     """The digits `mobman reproduce` prints for a run (errors in mm, torques in N m)."""
     m = tracking_metrics(result, window)
-    return ([f"{1e3 * v:.3f}" for v in (m.max_abs_ex, m.max_abs_ey, m.rms_ex, m.rms_ey, m.max_abs_ez, m.rms_ez)]
-            + [f"{v:.2f}" for v in m.peak_tau] + [f"{v:.1f}" for v in m.peak_tau_all] + [f"{m.torque_noise:.3f}"])
+    return (
+        [f"{1e3 * v:.3f}" for v in (m.max_abs_ex, m.max_abs_ey, m.rms_ex, m.rms_ey, m.max_abs_ez, m.rms_ez)]
+        + [f"{v:.2f}" for v in m.peak_tau]
+        + [f"{v:.1f}" for v in m.peak_tau_all]
+        + [f"{m.torque_noise:.3f}"]
+    )
 
 
-@pytest.mark.parametrize("name, form", [("paper_vibratory", "off"), ("paper_vibratory", "momentum"),
-                                        ("paper_vibratory", "literal"), ("paper_impact", "momentum"),
-                                        ("paper_impact", "literal")])  # PD once: the same path on both
+@pytest.mark.parametrize(
+    "name, form",
+    [
+        ("paper_vibratory", "off"),
+        ("paper_vibratory", "momentum"),
+        ("paper_vibratory", "literal"),
+        ("paper_impact", "momentum"),
+        ("paper_impact", "literal"),
+    ],
+)  # PD once: the same path on both
 def test_the_paper_runs_agree_and_print_the_same_table(name, form):
     python, compiled = both(name, [f"observer.form={form}"])
     assert_same(python, compiled)
@@ -124,8 +138,8 @@ def test_the_rebuilt_cpp_model_is_pinocchios(which, request):
     and inertias (mobman_pin/core.py), gives Pinocchio's M, C v + g and end
     effector at random states; so does a perturbed plant's."""
     import pinocchio as pin
-
     from conftest import random_state
+
     from mobman_pin.uncertainty import ModelUncertainty
 
     robot = request.getfixturevalue(which)
@@ -138,8 +152,9 @@ def test_the_rebuilt_cpp_model_is_pinocchios(which, request):
             M, b = compiled.mass_and_bias(q, v)
             np.testing.assert_allclose(M, pin.crba(model_robot.model, data, q), rtol=0, atol=1e-12)
             np.testing.assert_allclose(b, pin.nonLinearEffects(model_robot.model, data, q, v), rtol=0, atol=1e-10)
-            np.testing.assert_allclose(compiled.end_effector_position(q), model_robot.end_effector_position(q),
-                                       rtol=0, atol=1e-14)
+            np.testing.assert_allclose(
+                compiled.end_effector_position(q), model_robot.end_effector_position(q), rtol=0, atol=1e-14
+            )
 
 
 @pytest.mark.parametrize("which", ["robot", "tiago"])
@@ -148,7 +163,6 @@ def test_the_observers_drift_without_the_coriolis_matrix_is_pinocchios(which, re
     kinematics (cpp/robot.cpp); Pinocchio's Coriolis matrix is the reference,
     at random states and velocities that need not satisfy the constraints."""
     import pinocchio as pin
-
     from conftest import random_state
 
     robot = request.getfixturevalue(which)
@@ -158,24 +172,41 @@ def test_the_observers_drift_without_the_coriolis_matrix_is_pinocchios(which, re
         q, _ = random_state(robot, rng)
         v = 2.0 * rng.standard_normal(robot.model.nv)
         expected = pin.computeCoriolisMatrix(robot.model, data, q, v).T @ v - pin.computeGeneralizedGravity(
-            robot.model, data, q)
+            robot.model, data, q
+        )
         assert np.allclose(compiled.momentum_drift(q, v), expected, rtol=0, atol=1e-12 * np.abs(expected).max())
 
 
 def test_every_shipped_scenario_is_covered_above():
-    assert set(shipped_scenarios()) == {"paper_vibratory", "paper_impact", "physical_impact", "physical_combined",
-                                        "tiago_circle"}
+    assert set(shipped_scenarios()) == {
+        "paper_vibratory",
+        "paper_impact",
+        "physical_impact",
+        "physical_combined",
+        "tiago_circle",
+    }
 
 
-@pytest.mark.parametrize("overrides", [
-    ["reference.kind=figure_eight", "duration=4"],
-    ["reference.kind=line", "duration=4", "disturbance.kind=none"],
-    ["sensors.enabled=true", "sensors.counts=0", "sensors.position_noise=1e-4", "sensors.velocity_noise=1e-3",
-     "sensors.pose=external", "sensors.pose_noise=[1e-3, 1e-3, 1e-3]", "sensors.delay=2", "duration=3",
-     "observer.order=2"],
-    ["actuators.limits=[3.0, 3.0, 2.0, 2.0]", "actuators.lag=0.01", "friction.coulomb=0.2", "duration=4"],
-    ["dt_plant=0.00025", "duration=2"],
-])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ["reference.kind=figure_eight", "duration=4"],
+        ["reference.kind=line", "duration=4", "disturbance.kind=none"],
+        [
+            "sensors.enabled=true",
+            "sensors.counts=0",
+            "sensors.position_noise=1e-4",
+            "sensors.velocity_noise=1e-3",
+            "sensors.pose=external",
+            "sensors.pose_noise=[1e-3, 1e-3, 1e-3]",
+            "sensors.delay=2",
+            "duration=3",
+            "observer.order=2",
+        ],
+        ["actuators.limits=[3.0, 3.0, 2.0, 2.0]", "actuators.lag=0.01", "friction.coulomb=0.2", "duration=4"],
+        ["dt_plant=0.00025", "duration=2"],
+    ],
+)
 def test_the_other_parts_agree(overrides):
     assert_same(*both("paper_impact", overrides))
 
@@ -198,11 +229,19 @@ def test_a_divergence_stops_both_at_the_same_sample_with_the_same_error():
     assert compiled.result.backend == "compiled"
 
 
-@pytest.mark.parametrize("bad", [
-    {"q0": "wrong length"}, {"q0": "unnormalized"}, {"eta0": [np.nan, 0.0, 0.0, 0.0]}, {"duration": -1.0},
-    {"duration": float("inf")}, {"dt_control": 1e-3, "dt_plant": 3e-4}, {"dt_control": 0.0},
-    {"disturbance": lambda t: [1.0, 2.0]},
-])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"q0": "wrong length"},
+        {"q0": "unnormalized"},
+        {"eta0": [np.nan, 0.0, 0.0, 0.0]},
+        {"duration": -1.0},
+        {"duration": float("inf")},
+        {"dt_control": 1e-3, "dt_plant": 3e-4},
+        {"dt_control": 0.0},
+        {"disturbance": lambda t: [1.0, 2.0]},
+    ],
+)
 def test_bad_input_is_refused_the_same_way_before_the_core_runs(bad):
     bad = dict(bad)
     setup = build(load_scenario(shipped_scenario("paper_impact"), ["duration=0.1"]))
@@ -228,8 +267,9 @@ def test_compiled_refuses_what_it_does_not_implement(robot):
     with pytest.raises(ParameterError, match="backend.*user-written policy"):
         simulate(setup.plant, setup.q0, setup.eta0, 0.1, policy, backend="compiled")
     with pytest.raises(ParameterError, match="backend.*disturbance"):
-        simulate(setup.plant, setup.q0, setup.eta0, 0.1, setup.controller, disturbance=lambda t: 0.1,
-                 backend="compiled")
+        simulate(
+            setup.plant, setup.q0, setup.eta0, 0.1, setup.controller, disturbance=lambda t: 0.1, backend="compiled"
+        )
     with pytest.raises(ParameterError, match="backend"):
         simulate(setup.plant, setup.q0, setup.eta0, 0.1, setup.controller, backend="fortran")
     auto = simulate(setup.plant, setup.q0, setup.eta0, 0.1, policy)  # auto: the Python loop
@@ -260,14 +300,24 @@ def interrupted_run(overrides, signum):
 
     def progress(t):  # the core is running: the signal comes 0.5 s later
         if not sender:
-            code = (f"import os, time; time.sleep(0.5); t = time.time(); os.kill({os.getpid()}, {int(signum)}); "
-                    "print(repr(t))")
+            code = (
+                f"import os, time; time.sleep(0.5); t = time.time(); os.kill({os.getpid()}, {int(signum)}); "
+                "print(repr(t))"
+            )
             sender["proc"] = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
 
     with handle_signals():
-        result = simulate(setup.plant, setup.q0, setup.eta0, scenario.timing.duration, setup.controller,
-                          disturbance=setup.disturbance, dt_plant=scenario.timing.dt_plant, backend="compiled",
-                          progress=progress)
+        result = simulate(
+            setup.plant,
+            setup.q0,
+            setup.eta0,
+            scenario.timing.duration,
+            setup.controller,
+            disturbance=setup.disturbance,
+            dt_plant=scenario.timing.dt_plant,
+            backend="compiled",
+            progress=progress,
+        )
         stopped = time.time()
     out, _ = sender["proc"].communicate(timeout=30)
     assert sender["proc"].returncode == 0
@@ -294,9 +344,25 @@ def test_sigterm_stops_a_compiled_run_inside_a_long_control_period():
 def test_sigterm_on_the_command_line_keeps_the_partial_compiled_run(tmp_path):
     from processes import signal_when_busy
 
-    proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "simulate", str(shipped_scenario("paper_impact")),
-                             "--set", "duration=2000", "--backend", "compiled", "--out", str(tmp_path), "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mobman_pin",
+            "simulate",
+            str(shipped_scenario("paper_impact")),
+            "--set",
+            "duration=2000",
+            "--backend",
+            "compiled",
+            "--out",
+            str(tmp_path),
+            "--quiet",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     signal_when_busy(proc, signal.SIGTERM, cpu=4.0)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 143, err

@@ -48,9 +48,12 @@ SECRET = b"MOBMAN-FUZZ-SECRET-0451"
 
 #: Fixed example budget per kind of file; derandomized so CI sees the same cases.
 EXAMPLES = int(os.environ.get("MOBMAN_FUZZ_EXAMPLES", "30"))
-FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=True,
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
-                                       HealthCheck.data_too_large])
+FUZZ = settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture, HealthCheck.data_too_large],
+)
 
 
 # ------------------------------------------------------------- the child
@@ -60,8 +63,14 @@ class Worker:
     def __init__(self, cwd: Path):
         path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
         env = {**os.environ, "PYTHONPATH": path, "MOBMAN_PIN_MEMORY_BUDGET": BUDGET}
-        self.process = subprocess.Popen([sys.executable, str(ROOT / "tests" / "fuzz_worker.py")], cwd=cwd,
-                                        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
+        self.process = subprocess.Popen(
+            [sys.executable, str(ROOT / "tests" / "fuzz_worker.py")],
+            cwd=cwd,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
         self.cases = 0
 
     def _answer(self) -> dict:
@@ -177,17 +186,59 @@ def toml_value(value) -> str:
 
 def toml_text(pairs: dict[str, object]) -> str:
     """Dotted keys (each part quoted) = values, one a line."""
-    return "".join(".".join(json.dumps(p) for p in key.split(".")) + f" = {toml_value(value)}\n"
-                   for key, value in pairs.items())
+    return "".join(
+        ".".join(json.dumps(p) for p in key.split(".")) + f" = {toml_value(value)}\n" for key, value in pairs.items()
+    )
 
 
 # ------------------------------------------------------- strategies
-HOSTILE_TEXTS = ["../../escaped", "/etc/passwd", "file:///etc/passwd", "<script>alert(1)</script>",
-                 "x</title><script>document.title='PWNED'</script>", "pi/2", "-pi/4", "", " ", "a" * 300,
-                 "tiago", "momentum", "literal", "off", "impact", "combined", "circle", "figure_eight", "\u202e",
-                 "nan", "1e400", "..", ".hidden", "NUL\u0000"]
-HOSTILE_NUMBERS = [0, -1, 1, 2, 3, 7, 1e-12, 1e-9, 1e-3, 0.5, 1e300, -1e300, float("nan"), float("inf"),
-                   float("-inf"), 2**63, -(2**63), 10**30, 5e-324]
+HOSTILE_TEXTS = [
+    "../../escaped",
+    "/etc/passwd",
+    "file:///etc/passwd",
+    "<script>alert(1)</script>",
+    "x</title><script>document.title='PWNED'</script>",
+    "pi/2",
+    "-pi/4",
+    "",
+    " ",
+    "a" * 300,
+    "tiago",
+    "momentum",
+    "literal",
+    "off",
+    "impact",
+    "combined",
+    "circle",
+    "figure_eight",
+    "\u202e",
+    "nan",
+    "1e400",
+    "..",
+    ".hidden",
+    "NUL\u0000",
+]
+HOSTILE_NUMBERS = [
+    0,
+    -1,
+    1,
+    2,
+    3,
+    7,
+    1e-12,
+    1e-9,
+    1e-3,
+    0.5,
+    1e300,
+    -1e300,
+    float("nan"),
+    float("inf"),
+    float("-inf"),
+    2**63,
+    -(2**63),
+    10**30,
+    5e-324,
+]
 TIMING_POOL = [0, -1, 1e-12, 1e-9, 1e-7, 1e-3, 2e-3, 0.01, 0.5, 3, float("nan"), float("inf"), 1e300, "x", True]
 
 numbers = st.one_of(st.sampled_from(HOSTILE_NUMBERS), st.floats(-1e6, 1e6), st.integers(-10, 10))
@@ -215,9 +266,20 @@ def _scenario_keys() -> list[str]:
                 walk(dotted + ".", value)
 
     walk("", Scenario().to_dict())
-    return sorted(set(keys) | {"reference.kind", "disturbance.kind", "arm_reference.kind", "disturbance.impact",
-                               "disturbance.impact.amplitude", "record_every", "robot.locked.x", "unknown",
-                               "a.b.c"})
+    return sorted(
+        set(keys)
+        | {
+            "reference.kind",
+            "disturbance.kind",
+            "arm_reference.kind",
+            "disturbance.impact",
+            "disturbance.impact.amplitude",
+            "record_every",
+            "robot.locked.x",
+            "unknown",
+            "a.b.c",
+        }
+    )
 
 
 SCENARIO_KEYS = _scenario_keys()
@@ -242,8 +304,13 @@ def test_scenario_files(arena, changes):
     check(arena, case, ["simulate", path, "--out", case / "out", "--quiet", "--set", "duration=0.02"])
 
 
-@given(edits=st.lists(st.tuples(st.integers(0, 10**6), st.sampled_from(list('="[]{}.\n#\\\'0x-,') + ["\x00", "é"])),
-                      min_size=1, max_size=6))
+@given(
+    edits=st.lists(
+        st.tuples(st.integers(0, 10**6), st.sampled_from(list("=\"[]{}.\n#\\'0x-,") + ["\x00", "é"])),
+        min_size=1,
+        max_size=6,
+    )
+)
 @FUZZ
 def test_scenario_text_mutations(arena, edits):
     case = new_case(arena)
@@ -257,28 +324,56 @@ def test_scenario_text_mutations(arena, edits):
 
 
 # ------------------------------------------------------- sweep files
-SWEEP_KEYS = ["uncertainty.payload", "uncertainty.base_mass_scale", "controller.kp", "observer.form",
-              "disturbance.amplitude", "observer.gains", "initial.base", "name", "robot.urdf", "sensors.seed"]
+SWEEP_KEYS = [
+    "uncertainty.payload",
+    "uncertainty.base_mass_scale",
+    "controller.kp",
+    "observer.form",
+    "disturbance.amplitude",
+    "observer.gains",
+    "initial.base",
+    "name",
+    "robot.urdf",
+    "sensors.seed",
+]
 
 
 @st.composite
 def sweep_texts(draw):
-    lines = [f"name = {toml_value(draw(st.sampled_from(['fz', 'fz', '../fz', '<b>fz</b>', 'a' * 120])))}",
-             'scenario = "paper_impact"', f"samples = {draw(st.sampled_from([1, 2, 0, -1, 2.5, True]))}",
-             f"seed = {toml_value(draw(st.sampled_from([0, 1, -1, 2**70])))}", "[set]", "duration = 0.02"]
+    lines = [
+        f"name = {toml_value(draw(st.sampled_from(['fz', 'fz', '../fz', '<b>fz</b>', 'a' * 120])))}",
+        'scenario = "paper_impact"',
+        f"samples = {draw(st.sampled_from([1, 2, 0, -1, 2.5, True]))}",
+        f"seed = {toml_value(draw(st.sampled_from([0, 1, -1, 2**70])))}",
+        "[set]",
+        "duration = 0.02",
+    ]
     lines.append("[parameters]" if draw(st.booleans()) else "[grid]")
     for key in draw(st.lists(st.sampled_from(SWEEP_KEYS), max_size=2, unique=True)):
-        spec = draw(st.one_of(st.builds(lambda k, p: {k: p}, st.sampled_from(["uniform", "normal", "loguniform",
-                                                                                 "choice", "beta"]),
-                                        st.lists(numbers, max_size=3)),
-                              st.lists(values, max_size=3), values))
+        spec = draw(
+            st.one_of(
+                st.builds(
+                    lambda k, p: {k: p},
+                    st.sampled_from(["uniform", "normal", "loguniform", "choice", "beta"]),
+                    st.lists(numbers, max_size=3),
+                ),
+                st.lists(values, max_size=3),
+                values,
+            )
+        )
         quoted = draw(st.booleans())
         lines.append(f"{json.dumps(key) if quoted else key} = {toml_value(spec)}")
     lines.append("[variants]")
-    for variant in draw(st.lists(st.sampled_from(["PD", "PD-DOB", "../../up", "<i>x</i>", ".v", "ok"]),
-                                 min_size=0, max_size=2, unique=True)):
-        table = draw(st.dictionaries(st.sampled_from(["observer.form", "controller.kp", "uncertainty.payload"]),
-                                     values, max_size=1))
+    for variant in draw(
+        st.lists(
+            st.sampled_from(["PD", "PD-DOB", "../../up", "<i>x</i>", ".v", "ok"]), min_size=0, max_size=2, unique=True
+        )
+    ):
+        table = draw(
+            st.dictionaries(
+                st.sampled_from(["observer.form", "controller.kp", "uncertainty.payload"]), values, max_size=1
+            )
+        )
         lines.append(f"{json.dumps(variant)} = {toml_value(table)}")
     return "\n".join(lines) + "\n"
 
@@ -289,8 +384,11 @@ def test_sweep_files(arena, text):
     case = new_case(arena)
     path = case / "fuzzed_sweep.toml"
     path.write_text(text, encoding="utf-8")
-    check(arena, case, ["sweep", path, "--out", case / "sweep", "--workers", "0", "--no-worst", "--quiet",
-                        "--set", "duration=0.02"])
+    check(
+        arena,
+        case,
+        ["sweep", path, "--out", case / "sweep", "--workers", "0", "--no-worst", "--quiet", "--set", "duration=0.02"],
+    )
 
 
 # ------------------------------------------------------- URDF files
@@ -298,28 +396,73 @@ def _shipped_urdf() -> ElementTree.Element:
     return ElementTree.fromstring((ROOT / "urdf" / "mobile_manipulator.urdf").read_text())
 
 
-NUMERIC_ATTRIBUTES = [("mass", "value"), ("inertia", "ixx"), ("inertia", "iyy"), ("inertia", "izz"),
-                      ("inertia", "ixy"), ("origin", "xyz"), ("origin", "rpy"), ("axis", "xyz"),
-                      ("limit", "effort"), ("limit", "lower"), ("limit", "upper"), ("cylinder", "radius"),
-                      ("cylinder", "length")]
+NUMERIC_ATTRIBUTES = [
+    ("mass", "value"),
+    ("inertia", "ixx"),
+    ("inertia", "iyy"),
+    ("inertia", "izz"),
+    ("inertia", "ixy"),
+    ("origin", "xyz"),
+    ("origin", "rpy"),
+    ("axis", "xyz"),
+    ("limit", "effort"),
+    ("limit", "lower"),
+    ("limit", "upper"),
+    ("cylinder", "radius"),
+    ("cylinder", "length"),
+]
 NUMBER_TEXTS = ["nan", "inf", "-inf", "-1", "0", "1e308", "abc", "", "0 0 0", "1 2", "1e-300", "-0.0"]
-MESHES = ["meshes/evil.obj", "../secret/secret.obj", "{secret}/secret.obj", "file://{secret}/secret.stl",
-          "package://../../{secret_name}/secret.obj", "package://example-robot-data/../../../../etc/passwd.obj",
-          "missing.obj", "meshes/evil.dae", "meshes/evil.stl"]
+MESHES = [
+    "meshes/evil.obj",
+    "../secret/secret.obj",
+    "{secret}/secret.obj",
+    "file://{secret}/secret.stl",
+    "package://../../{secret_name}/secret.obj",
+    "package://example-robot-data/../../../../etc/passwd.obj",
+    "missing.obj",
+    "meshes/evil.dae",
+    "meshes/evil.stl",
+]
 
 
 @st.composite
 def urdf_mutations(draw):
-    return draw(st.lists(st.one_of(
-        st.tuples(st.just("number"), st.sampled_from(NUMERIC_ATTRIBUTES), st.integers(0, 50),
-                  st.sampled_from(NUMBER_TEXTS)),
-        st.tuples(st.just("name"), st.sampled_from(["robot", "link", "joint"]), st.integers(0, 50),
-                  st.sampled_from(HOSTILE_TEXTS[:6] + ["base_link", "right_wheel", "arm_link_1"])),
-        st.tuples(st.just("mesh"), st.integers(0, 50), st.sampled_from(MESHES)),
-        st.tuples(st.just("structure"), st.sampled_from(["cycle", "two_parents", "drop_link", "drop_joint",
-                                                         "unknown_parent", "duplicate_link", "zero_axis"]),
-                  st.integers(0, 50)),
-    ), min_size=1, max_size=3))
+    return draw(
+        st.lists(
+            st.one_of(
+                st.tuples(
+                    st.just("number"),
+                    st.sampled_from(NUMERIC_ATTRIBUTES),
+                    st.integers(0, 50),
+                    st.sampled_from(NUMBER_TEXTS),
+                ),
+                st.tuples(
+                    st.just("name"),
+                    st.sampled_from(["robot", "link", "joint"]),
+                    st.integers(0, 50),
+                    st.sampled_from(HOSTILE_TEXTS[:6] + ["base_link", "right_wheel", "arm_link_1"]),
+                ),
+                st.tuples(st.just("mesh"), st.integers(0, 50), st.sampled_from(MESHES)),
+                st.tuples(
+                    st.just("structure"),
+                    st.sampled_from(
+                        [
+                            "cycle",
+                            "two_parents",
+                            "drop_link",
+                            "drop_joint",
+                            "unknown_parent",
+                            "duplicate_link",
+                            "zero_axis",
+                        ]
+                    ),
+                    st.integers(0, 50),
+                ),
+            ),
+            min_size=1,
+            max_size=3,
+        )
+    )
 
 
 def apply_urdf_mutation(root: ElementTree.Element, mutation, secret: Path) -> None:
@@ -401,8 +544,23 @@ def clean_result(arena):
         return {name: archive[name] for name in archive.files}
 
 
-RESULT_MUTATIONS = ["nan", "reverse_t", "repeat_t", "scale_cos", "drop", "shape", "empty", "one_sample",
-                    "object", "ints", "huge_t", "info_garbage", "info_scenario", "info_urdf", "info_deep"]
+RESULT_MUTATIONS = [
+    "nan",
+    "reverse_t",
+    "repeat_t",
+    "scale_cos",
+    "drop",
+    "shape",
+    "empty",
+    "one_sample",
+    "object",
+    "ints",
+    "huge_t",
+    "info_garbage",
+    "info_scenario",
+    "info_urdf",
+    "info_deep",
+]
 
 
 def mutate_result(arrays: dict, mutation: str, name: str, case: Path, arena) -> dict:
@@ -444,21 +602,25 @@ def mutate_result(arrays: dict, mutation: str, name: str, case: Path, arena) -> 
             table["robot"]["urdf"] = str(urdf)
         text = json.dumps(info)
         if mutation == "info_deep":  # JSON nested 50,000 deep (json.dumps cannot write it)
-            text = text.replace('"controller": {', '"controller": ' + '{"a": ' * 50_000 + "{}" + "}" * 50_000
-                                + ', "controller_": {', 1)
+            text = text.replace(
+                '"controller": {', '"controller": ' + '{"a": ' * 50_000 + "{}" + "}" * 50_000 + ', "controller_": {', 1
+            )
         arrays["info_json"] = np.array(text)
     return arrays
 
 
-@given(mutation=st.sampled_from(RESULT_MUTATIONS),
-       name=st.sampled_from(["t", "q", "eta", "tau", "d", "ee", "ee_des", "y", "tau_commanded"]))
+@given(
+    mutation=st.sampled_from(RESULT_MUTATIONS),
+    name=st.sampled_from(["t", "q", "eta", "tau", "d", "ee", "ee_des", "y", "tau_commanded"]),
+)
 @FUZZ
 def test_result_files(arena, clean_result, mutation, name):
     case = new_case(arena)
     arrays = mutate_result(clean_result, mutation, name, case, arena)
     path = case / "mutated.npz"
     np.savez_compressed(path, allow_pickle=True, **arrays) if mutation == "object" else np.savez_compressed(
-        path, **arrays)
+        path, **arrays
+    )
     check(arena, case, ["animate", "--result", path, "--html", case / "out" / "x.html"])
 
 
@@ -468,22 +630,37 @@ def clean_sweep(arena):
     """A real sweep folder of four short runs (two samples, two variants)."""
     case = new_case(arena)
     path = case / "tiny.toml"
-    path.write_text('name = "tiny"\nscenario = "paper_impact"\nsamples = 2\nseed = 3\n[set]\nduration = 0.05\n'
-                    '[parameters]\n"uncertainty.payload" = { uniform = [0.0, 0.5] }\n'
-                    '[variants]\nPD = { "observer.form" = "off" }\nPD-DOB = {}\n')
-    answer = check(arena, case, ["sweep", path, "--out", case / "sweep", "--workers", "0", "--no-worst",
-                                 "--quiet"])
+    path.write_text(
+        'name = "tiny"\nscenario = "paper_impact"\nsamples = 2\nseed = 3\n[set]\nduration = 0.05\n'
+        '[parameters]\n"uncertainty.payload" = { uniform = [0.0, 0.5] }\n'
+        '[variants]\nPD = { "observer.form" = "off" }\nPD-DOB = {}\n'
+    )
+    answer = check(arena, case, ["sweep", path, "--out", case / "sweep", "--workers", "0", "--no-worst", "--quiet"])
     assert answer["status"] == 0, answer
     return case / "sweep"
 
 
-FOLDER_MUTATIONS = ["variant", "drop_column", "wrong_type", "extra_column", "json_garbage", "json_partial",
-                    "json_variant", "json_runs", "json_base", "json_empty", "no_rows", "part_garbage"]
+FOLDER_MUTATIONS = [
+    "variant",
+    "drop_column",
+    "wrong_type",
+    "extra_column",
+    "json_garbage",
+    "json_partial",
+    "json_variant",
+    "json_runs",
+    "json_base",
+    "json_empty",
+    "no_rows",
+    "part_garbage",
+]
 
 
-@given(mutation=st.sampled_from(FOLDER_MUTATIONS),
-       text=st.sampled_from(["../../../escaped", "<img src=x onerror=alert(1)>", ".hidden", "ok", "", "a/b"]),
-       worst=st.booleans())
+@given(
+    mutation=st.sampled_from(FOLDER_MUTATIONS),
+    text=st.sampled_from(["../../../escaped", "<img src=x onerror=alert(1)>", ".hidden", "ok", "", "a/b"]),
+    worst=st.booleans(),
+)
 @FUZZ
 def test_sweep_folders(arena, clean_sweep, mutation, text, worst):
     import shutil

@@ -8,8 +8,8 @@ import zipfile
 
 import numpy as np
 import pytest
-
 from refusals import assert_one_error_line
+
 from mobman_pin.cli import main
 
 SHORT = 'name = "short"\nduration = 0.2\n'
@@ -35,9 +35,11 @@ def _files(tmp_path):
     np.savez(tmp_path / "wrong_arrays.npz", a=np.zeros(3))
     with zipfile.ZipFile(tmp_path / "truncated.npz", "w") as archive:
         archive.writestr("t.npy", b"\x93NUMPY garbage")
-    np.savez(tmp_path / "pickled.npz", **{k: np.zeros(2) for k in ("t", "q", "eta", "tau", "d", "d_hat", "y",
-                                                                   "y_des", "ee", "ee_des")},
-             info_json=np.array([{"a": 1}], dtype=object))
+    np.savez(
+        tmp_path / "pickled.npz",
+        **{k: np.zeros(2) for k in ("t", "q", "eta", "tau", "d", "d_hat", "y", "y_des", "ee", "ee_des")},
+        info_json=np.array([{"a": 1}], dtype=object),
+    )
     return tmp_path
 
 
@@ -49,8 +51,11 @@ CASES = [
     ("infinite duration", ["simulate", S, "--set", "duration=inf"], r"duration = inf: must be finite"),
     ("overflowing number", ["simulate", S, "--set", "duration=1e400"], r"duration = inf: must be finite"),
     ("periods that do not divide", ["simulate", S, "--set", "dt_plant=7e-4"], r"whole multiple of dt_plant"),
-    ("observer faster than a sample", ["simulate", S, "--set", "observer.gains=[1e9, 1, 1, 1]"],
-     r"l_i \* dt_control must be <= 1"),
+    (
+        "observer faster than a sample",
+        ["simulate", S, "--set", "observer.gains=[1e9, 1, 1, 1]"],
+        r"l_i \* dt_control must be <= 1",
+    ),
     ("observer gains as text", ["simulate", S, "--set", "observer.gains=abc"], r"observer.gains = 'abc'"),
     ("too many PD gains", ["simulate", S, "--set", "controller.kp=[1, 2]"], r"expected one number or 4"),
     ("boolean gain", ["simulate", S, "--set", "controller.kd=true"], r"controller.kd = True: expected a number"),
@@ -58,12 +63,21 @@ CASES = [
     ("arm angle as a word", ["simulate", S, "--set", 'initial.arm=["x", 0]'], r"initial.arm\[0\] = 'x'"),
     ("unknown reference kind", ["simulate", S, "--set", "reference.kind=spiral"], r"reference.kind = 'spiral'"),
     ("zero radius", ["simulate", S, "--set", "reference.radius=0"], r"reference.radius = 0: must be > 0"),
-    ("no impact instants", ["simulate", S, "--set", "disturbance.kind=impact", "--set", "disturbance.instants=[]"],
-     r"disturbance.instants .*at least one"),
-    ("impact shape as a number", ["simulate", S, "--set", "disturbance.kind=impact", "--set",
-                                  "disturbance.shape=1"], r"disturbance.shape = 1"),
-    ("combined part not a table", ["simulate", S, "--set", "disturbance.kind=combined", "--set",
-                                   "disturbance.impact=3"], r"\[disturbance.impact\] must be a table"),
+    (
+        "no impact instants",
+        ["simulate", S, "--set", "disturbance.kind=impact", "--set", "disturbance.instants=[]"],
+        r"disturbance.instants .*at least one",
+    ),
+    (
+        "impact shape as a number",
+        ["simulate", S, "--set", "disturbance.kind=impact", "--set", "disturbance.shape=1"],
+        r"disturbance.shape = 1",
+    ),
+    (
+        "combined part not a table",
+        ["simulate", S, "--set", "disturbance.kind=combined", "--set", "disturbance.impact=3"],
+        r"\[disturbance.impact\] must be a table",
+    ),
     ("zero mass scale", ["simulate", S, "--set", "uncertainty.base_mass_scale=0"], r"base_mass_scale = 0"),
     ("negative wheel radius", ["simulate", S, "--set", "robot.wheel_radius=-0.05"], r"robot.wheel_radius"),
     ("empty arm", ["simulate", S, "--set", "robot.arm=[]"], r"initial.arm .*expected 0 numbers"),
@@ -79,22 +93,42 @@ CASES = [
     ("enabled as a word", ["simulate", S, "--set", "sensors.enabled=yes"], r"sensors.enabled = 'yes'"),
     ("unknown pose source", ["simulate", S, "--set", "sensors.pose=gps"], r"sensors.pose = 'gps'"),
     ("negative seed", ["simulate", S, "--set", "sensors.seed=-3"], r"sensors.seed = -3"),
-    ("noise per joint, wrong count", ["simulate", S, "--set", "sensors.velocity_noise=[0.1, 0.1]"],
-     r"sensors.velocity_noise .*expected one number or 4"),
+    (
+        "noise per joint, wrong count",
+        ["simulate", S, "--set", "sensors.velocity_noise=[0.1, 0.1]"],
+        r"sensors.velocity_noise .*expected one number or 4",
+    ),
     ("limits as a word", ["simulate", S, "--set", "actuators.limits=abc"], r"actuators.limits = 'abc'"),
     ("zero torque limit", ["simulate", S, "--set", "actuators.limits=[1, 1, 0, 1]"], r"actuators.limits\[2\] = 0"),
     ("negative lag", ["simulate", S, "--set", "actuators.lag=-0.1"], r"actuators.lag = -0.1"),
     ("negative friction", ["simulate", S, "--set", "friction.viscous=-1"], r"friction.viscous = -1"),
-    ("friction per joint, wrong count", ["simulate", S, "--set", "friction.coulomb=[1, 2, 3]"],
-     r"friction.coulomb .*expected one number or 4"),
-    ("vibration above the plant's Nyquist rate", ["simulate", S, "--set", "disturbance.kind=vibratory", "--set",
-                                                   "disturbance.frequencies=[1e308, 1e308]"],
-     r"disturbance.frequencies = \[1e\+308, 1e\+308\]: must be below 500 Hz"),
-    ("combined vibration above it", ["simulate", S, "--set", "disturbance.kind=combined", "--set",
-                                     "disturbance.vibratory={{frequencies=[1e6], amplitudes=[1]}}"],
-     r"disturbance.vibratory.frequencies = \[1000000.0\]: must be below 500 Hz"),
-    ("a record of one sample", ["simulate", S, "--set", "record_every=1000000"],
-     r"record_every = 1000000: keeps fewer than two samples of a run of 200 control periods"),
+    (
+        "friction per joint, wrong count",
+        ["simulate", S, "--set", "friction.coulomb=[1, 2, 3]"],
+        r"friction.coulomb .*expected one number or 4",
+    ),
+    (
+        "vibration above the plant's Nyquist rate",
+        ["simulate", S, "--set", "disturbance.kind=vibratory", "--set", "disturbance.frequencies=[1e308, 1e308]"],
+        r"disturbance.frequencies = \[1e\+308, 1e\+308\]: must be below 500 Hz",
+    ),
+    (
+        "combined vibration above it",
+        [
+            "simulate",
+            S,
+            "--set",
+            "disturbance.kind=combined",
+            "--set",
+            "disturbance.vibratory={{frequencies=[1e6], amplitudes=[1]}}",
+        ],
+        r"disturbance.vibratory.frequencies = \[1000000.0\]: must be below 500 Hz",
+    ),
+    (
+        "a record of one sample",
+        ["simulate", S, "--set", "record_every=1000000"],
+        r"record_every = 1000000: keeps fewer than two samples of a run of 200 control periods",
+    ),
     ("third-order observer", ["simulate", S, "--set", "observer.order=3"], r"observer.order = 3"),
     # names that become file paths
     ("name climbing out of --out", ["simulate", S, "--set", "name=../../escaped"], r"name = '../../escaped'"),
@@ -105,24 +139,42 @@ CASES = [
     ("unknown wheel joint", ["simulate", S, "--set", 'robot.wheels=["a", "b"]'], r"unknown joint 'a'"),
     ("unknown end effector", ["simulate", S, "--set", "robot.end_effector=nowhere"], r"unknown frame 'nowhere'"),
     ("missing URDF", ["simulate", S, "--set", "robot.urdf=/nonexistent/robot.urdf"], r"no such file"),
-    ("a wheel used as an arm joint", ["simulate", S, "--set", 'robot.arm=["right_wheel_joint", "arm_joint_2"]'],
-     r"named twice"),
+    (
+        "a wheel used as an arm joint",
+        ["simulate", S, "--set", 'robot.arm=["right_wheel_joint", "arm_joint_2"]'],
+        r"named twice",
+    ),
     ("singular start", ["simulate", S, "--set", "initial.arm=[0.3, 0.0]"], r"Phi_r is singular"),
     # files the package reads
     ("scenario that is a folder", ["simulate", "{d}/folder.toml"], r"is not a file"),
     ("scenario not in UTF-8", ["simulate", "{d}/latin1.toml"], r"is not a TOML file"),
     ("missing scenario", ["simulate", "{d}/none.toml"], r"does not exist"),
-    ("unknown shipped scenario", ["animate", "--scenario", "paper_impakt", "--html", "{d}/x.html"],
-     r"did you mean 'paper_impact'"),
+    (
+        "unknown shipped scenario",
+        ["animate", "--scenario", "paper_impakt", "--html", "{d}/x.html"],
+        r"did you mean 'paper_impact'",
+    ),
     *[(f"URDF: {name}", ["info", "--urdf", f"{{d}}/{name}.urdf"], r"URDF .*" + name) for name in URDF_CASES],
-    ("result of random bytes", ["animate", "--result", "{d}/noise.npz", "--html", "{d}/x.html"],
-     r"is not a mobman_pin result file"),
-    ("result without its arrays", ["animate", "--result", "{d}/wrong_arrays.npz", "--html", "{d}/x.html"],
-     r"is not a mobman_pin result file"),
-    ("truncated result", ["animate", "--result", "{d}/truncated.npz", "--html", "{d}/x.html"],
-     r"is not a mobman_pin result file"),
-    ("result holding a pickle", ["animate", "--result", "{d}/pickled.npz", "--html", "{d}/x.html"],
-     r"is not a mobman_pin result file"),
+    (
+        "result of random bytes",
+        ["animate", "--result", "{d}/noise.npz", "--html", "{d}/x.html"],
+        r"is not a mobman_pin result file",
+    ),
+    (
+        "result without its arrays",
+        ["animate", "--result", "{d}/wrong_arrays.npz", "--html", "{d}/x.html"],
+        r"is not a mobman_pin result file",
+    ),
+    (
+        "truncated result",
+        ["animate", "--result", "{d}/truncated.npz", "--html", "{d}/x.html"],
+        r"is not a mobman_pin result file",
+    ),
+    (
+        "result holding a pickle",
+        ["animate", "--result", "{d}/pickled.npz", "--html", "{d}/x.html"],
+        r"is not a mobman_pin result file",
+    ),
     ("missing result", ["animate", "--result", "{d}/none.npz", "--html", "{d}/x.html"], r"does not exist"),
     # output paths
     ("--out under a file", ["simulate", S, "--out", "{d}/a_file/runs"], r"cannot write to"),

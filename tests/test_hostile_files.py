@@ -20,14 +20,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from refusals import assert_one_error_line
+
 import mobman_pin as mp
 from mobman_pin import experiment
 from mobman_pin.budget import MemoryBudgetError
-from mobman_pin.results import SERIES, SimulationResult
-
 from mobman_pin.cli import main
+from mobman_pin.results import SERIES, SimulationResult
 
 RUN_FILES = ("npz", "csv", "json")
 ROOT = Path(__file__).resolve().parents[1]
@@ -37,8 +36,9 @@ def small_result(n=3, marker=0.0, **changes):
     """A result of n samples, every series filled with ``marker``."""
     k = 4
     widths = {"t": None, "q": 7, "ee": 3, "ee_des": 3, "y": 2, "y_des": 2, "q_measured": 0, "eta_measured": 0}
-    arrays = {name: (np.arange(n) * 0.01 if name == "t" else np.full((n, widths.get(name, k)), marker))
-              for name in SERIES}
+    arrays = {
+        name: (np.arange(n) * 0.01 if name == "t" else np.full((n, widths.get(name, k)), marker)) for name in SERIES
+    }
     arrays.update(changes)
     return SimulationResult(**arrays, joint_names=("a", "b", "c", "d"))
 
@@ -46,6 +46,7 @@ def small_result(n=3, marker=0.0, **changes):
 # ------------------------------------------------------ a run's files, one unit
 def _fail_at(monkeypatch, kind):
     """Make the write of the ``kind`` file fail as on a full disk."""
+
     def full_disk(*args, **kwargs):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
@@ -137,8 +138,11 @@ def test_a_zip_bomb_is_refused_from_its_headers(tmp_path, monkeypatch):
     bomb = zip_bomb(tmp_path / "bomb.npz", 64)
     assert bomb.stat().st_size < 2**20
     monkeypatch.setenv("MOBMAN_PIN_MEMORY_BUDGET", "16M")
-    with pytest.raises(MemoryBudgetError, match=r"loading .*bomb.npz would take about 64\.0 MB, more than the "
-                       r"memory budget of 16\.0 MB \(set by MOBMAN_PIN_MEMORY_BUDGET\)"):
+    with pytest.raises(
+        MemoryBudgetError,
+        match=r"loading .*bomb.npz would take about 64\.0 MB, more than the "
+        r"memory budget of 16\.0 MB \(set by MOBMAN_PIN_MEMORY_BUDGET\)",
+    ):
         SimulationResult.load(bomb)
 
 
@@ -170,30 +174,41 @@ def test_loading_a_zip_bomb_keeps_the_memory_small(tmp_path):
     assert measured["after_kb"] - measured["before_kb"] < 8 * 1024, measured  # under 8 MB of the 256 declared
 
 
-@pytest.mark.parametrize("label, changes, message", [
-    ("no samples", dict(n=0), r"holds no samples"),
-    ("all NaN", dict(t=np.full(3, np.nan), marker=np.nan), r"t\[0\] = nan: time must be finite"),
-    ("time running back", dict(t=np.array([0.0, 0.02, 0.01])), r"t\[2\] = 0.01 after t\[1\] = 0.02"),
-    ("a series one sample short", dict(q=np.zeros((2, 7))), r"SimulationResult.q has shape \(2, 7\)"),
-])
+@pytest.mark.parametrize(
+    "label, changes, message",
+    [
+        ("no samples", dict(n=0), r"holds no samples"),
+        ("all NaN", dict(t=np.full(3, np.nan), marker=np.nan), r"t\[0\] = nan: time must be finite"),
+        ("time running back", dict(t=np.array([0.0, 0.02, 0.01])), r"t\[2\] = 0.01 after t\[1\] = 0.02"),
+        ("a series one sample short", dict(q=np.zeros((2, 7))), r"SimulationResult.q has shape \(2, 7\)"),
+    ],
+)
 def test_result_files_that_hold_no_run_name_the_file(tmp_path, label, changes, message):
     path = tmp_path / "r.npz"
     n, marker = changes.pop("n", 3), changes.pop("marker", 0.0)
     arrays = {name: getattr(small_result(n=max(n, 1), marker=marker), name)[:n] for name in SERIES}
     arrays.update(changes)
-    info = {"joint_names": ["a", "b", "c", "d"], "backend": "python", "partial": False, "message": "completed",
-            "metadata": {}}
+    info = {
+        "joint_names": ["a", "b", "c", "d"],
+        "backend": "python",
+        "partial": False,
+        "message": "completed",
+        "metadata": {},
+    }
     np.savez_compressed(path, **arrays, info_json=np.array(json.dumps(info)))
     with pytest.raises(mp.MobmanError, match=rf"{path} .*{message}"):
         SimulationResult.load(path)
 
 
-@pytest.mark.parametrize("label, member, array, message", [
-    ("objects", "d", np.array([None, 1], dtype=object), r"d holds object \(Python objects, never unpickled\)"),
-    ("text where numbers go", "tau", np.array(["a", "b", "c"]), r"tau holds <U1 \(not numbers\)"),
-    ("a header that is no text", "info_json", np.zeros(3), r"its header is float64 \(3,\), not text"),
-    ("a header of megabytes", "info_json", np.array("x" * (2**18 + 1)), r"its header declares 1048580 bytes"),
-])
+@pytest.mark.parametrize(
+    "label, member, array, message",
+    [
+        ("objects", "d", np.array([None, 1], dtype=object), r"d holds object \(Python objects, never unpickled\)"),
+        ("text where numbers go", "tau", np.array(["a", "b", "c"]), r"tau holds <U1 \(not numbers\)"),
+        ("a header that is no text", "info_json", np.zeros(3), r"its header is float64 \(3,\), not text"),
+        ("a header of megabytes", "info_json", np.array("x" * (2**18 + 1)), r"its header declares 1048580 bytes"),
+    ],
+)
 def test_result_members_are_refused_from_their_headers(tmp_path, label, member, array, message):
     path = small_result().save(tmp_path / "r.npz")
     with zipfile.ZipFile(path) as archive:
@@ -227,7 +242,7 @@ URDF_MUTATIONS = {
     "nan_inertia": ('ixx="2.6e-4"', 'ixx="nan"'),
     "infinite_mass": ('<mass value="1.07"/>', '<mass value="inf"/>'),
     "mass_as_a_word": ('<mass value="1.07"/>', '<mass value="heavy"/>'),
-    "inertial_without_mass": ('<mass value="1.07"/>', ''),
+    "inertial_without_mass": ('<mass value="1.07"/>', ""),
     "inertia_missing_a_moment": ('ixy="0" ixz="0" iyy="2.6e-4"', 'ixz="0" iyy="2.6e-4"'),
     "not_positive_definite": (ARM_1_INERTIA, ARM_1_INERTIA.replace('ixy="0"', 'ixy="5e-4"')),
     "negative_moment": (ARM_1_INERTIA, ARM_1_INERTIA.replace('ixx="2.6e-4"', 'ixx="-2.6e-4"')),
@@ -247,14 +262,19 @@ URDF_MUTATIONS = {
     "loop": (ARM_1_JOINT, ARM_1_JOINT.replace("base_link", "end_effector")),
     "two_roots": ('  <joint name="end_effector_joint"', '  <link name="spare"/>\n  <joint name="end_effector_joint"'),
     "link_twice": ('<link name="end_effector">', '<link name="arm_link_2">'),
-    "joint_without_parent": ('<parent link="arm_link_2"/>', ''),
+    "joint_without_parent": ('<parent link="arm_link_2"/>', ""),
     "unknown_joint_type": ('type="revolute"', 'type="spinning"'),
 }
 
 SHORT = 'name = "short"\nduration = 0.2\n'
 DEEP = "[" * 50_000 + "]" * 50_000
-INFO = {"joint_names": ["a", "b", "c", "d"], "backend": "python", "partial": False, "message": "completed",
-        "metadata": {}}
+INFO = {
+    "joint_names": ["a", "b", "c", "d"],
+    "backend": "python",
+    "partial": False,
+    "message": "completed",
+    "metadata": {},
+}
 
 
 def _urdf(old_new):
@@ -262,6 +282,7 @@ def _urdf(old_new):
         old, new = old_new
         assert old in PAPER, old
         path.write_text(PAPER.replace(old, new, 1))
+
     return make
 
 
@@ -270,6 +291,7 @@ def _result(n=3, **changes):
         arrays = {name: getattr(small_result(n=max(n, 1)), name)[:n] for name in SERIES}
         arrays.update(changes)
         np.savez_compressed(path, **arrays, info_json=np.array(json.dumps(INFO)))
+
     return make
 
 
@@ -284,6 +306,7 @@ def _member(member, array):
                     archive.writestr(name, data)
             with archive.open(f"{member}.npy", "w") as stream:
                 np.lib.format.write_array(stream, array, allow_pickle=True)
+
     return make
 
 
@@ -291,6 +314,7 @@ def _sparse(size):
     def make(path):
         with open(path, "wb") as handle:
             handle.truncate(size)  # sparse: the size is declared, not written
+
     return make
 
 
@@ -320,52 +344,105 @@ HOSTILE_FILES = [
     ("NaN moment of inertia", ["info", "--urdf", U % "nan_inertia"], r"link 'arm_link_1' has <inertia ixx='nan'>"),
     ("infinite mass", ["info", "--urdf", U % "infinite_mass"], r"link 'arm_link_1' has <mass value='inf'>"),
     ("mass as a word", ["info", "--urdf", U % "mass_as_a_word"], r"<mass value='heavy'>: not a number"),
-    ("an inertial without mass", ["info", "--urdf", U % "inertial_without_mass"],
-     r"link 'arm_link_1' has an <inertial> without <mass>"),
+    (
+        "an inertial without mass",
+        ["info", "--urdf", U % "inertial_without_mass"],
+        r"link 'arm_link_1' has an <inertial> without <mass>",
+    ),
     ("inertia missing a moment", ["info", "--urdf", U % "inertia_missing_a_moment"], r"<inertia> without ixy"),
-    ("inertia not positive definite", ["info", "--urdf", U % "not_positive_definite"],
-     r"link 'arm_link_1' has an inertia that is not positive definite \(ixx=0.00026, .*ixy=0.0005"),
-    ("negative moment", ["info", "--urdf", U % "negative_moment"], r"ixx=-0.00026.*not positive definite|"
-     r"not positive definite.*ixx=-0.00026"),
-    ("triangle inequality", ["info", "--urdf", U % "triangle_inequality"],
-     r"link 'arm_link_1' .*\(0.00026, 0.00026, 0.0009\) kg m\^2 break the triangle inequality"),
-    ("origin as words", ["info", "--urdf", U % "origin_as_words"], r"joint 'arm_joint_2' has <origin xyz='0.508 up 0.04'>"),
+    (
+        "inertia not positive definite",
+        ["info", "--urdf", U % "not_positive_definite"],
+        r"link 'arm_link_1' has an inertia that is not positive definite \(ixx=0.00026, .*ixy=0.0005",
+    ),
+    (
+        "negative moment",
+        ["info", "--urdf", U % "negative_moment"],
+        r"ixx=-0.00026.*not positive definite|"
+        r"not positive definite.*ixx=-0.00026",
+    ),
+    (
+        "triangle inequality",
+        ["info", "--urdf", U % "triangle_inequality"],
+        r"link 'arm_link_1' .*\(0.00026, 0.00026, 0.0009\) kg m\^2 break the triangle inequality",
+    ),
+    (
+        "origin as words",
+        ["info", "--urdf", U % "origin_as_words"],
+        r"joint 'arm_joint_2' has <origin xyz='0.508 up 0.04'>",
+    ),
     ("infinite rpy", ["info", "--urdf", U % "infinite_rpy"], r"joint 'arm_joint_2' has <origin rpy='0 0 -inf'>"),
-    ("zero axis", ["info", "--urdf", U % "zero_axis"], r"joint 'arm_joint_1' has <axis xyz='0 0 0'>: an axis must not be zero"),
+    (
+        "zero axis",
+        ["info", "--urdf", U % "zero_axis"],
+        r"joint 'arm_joint_1' has <axis xyz='0 0 0'>: an axis must not be zero",
+    ),
     ("NaN axis", ["info", "--urdf", U % "nan_axis"], r"joint 'arm_joint_1' has <axis xyz='nan 0 1'>"),
     ("axis of two numbers", ["info", "--urdf", U % "short_axis"], r"<axis xyz='0 1'>: expected 3 numbers"),
-    ("limits crossed", ["info", "--urdf", U % "limits_crossed"], r"joint 'arm_joint_1' has <limit lower='1' upper='-1'>"),
+    (
+        "limits crossed",
+        ["info", "--urdf", U % "limits_crossed"],
+        r"joint 'arm_joint_1' has <limit lower='1' upper='-1'>",
+    ),
     ("infinite effort", ["info", "--urdf", U % "infinite_effort"], r"joint 'arm_joint_1' has <limit effort='inf'>"),
     ("NaN velocity limit", ["info", "--urdf", U % "nan_velocity"], r"joint 'arm_joint_1' has <limit velocity='nan'>"),
     # URDF names and structure
-    ("unknown parent link", ["info", "--urdf", U % "unknown_parent"], r"joint 'arm_joint_2' has parent link 'arm_link_7'"),
+    (
+        "unknown parent link",
+        ["info", "--urdf", U % "unknown_parent"],
+        r"joint 'arm_joint_2' has parent link 'arm_link_7'",
+    ),
     ("unknown child link", ["info", "--urdf", U % "unknown_child"], r"joint 'arm_joint_2' has child link 'arm_link_8'"),
     ("a link with two parents", ["info", "--urdf", U % "two_parents"], r"link 'arm_link_1' has two parents"),
     ("a joint loop", ["info", "--urdf", U % "loop"], r"the joints make a loop: arm_link_1 -> end_effector -> "),
     ("two root links", ["info", "--urdf", U % "two_roots"], r"2 root links \('base_link', 'spare'\)"),
     ("a link defined twice", ["info", "--urdf", U % "link_twice"], r"link 'arm_link_2' is defined 2 times"),
-    ("a joint without parent", ["info", "--urdf", U % "joint_without_parent"], r"joint 'end_effector_joint' has no <parent link=...>"),
-    ("unknown joint type", ["info", "--urdf", U % "unknown_joint_type"],
-     r"Pinocchio cannot build a model: Joint \[arm_joint_1\] has no known type \[spinning\]"),
-    ("a URDF of 51 MB", ["info", "--urdf", "{d}/huge.urdf"], r"huge.urdf: is 51.0 MB; a robot description is at most 50 MB"),
+    (
+        "a joint without parent",
+        ["info", "--urdf", U % "joint_without_parent"],
+        r"joint 'end_effector_joint' has no <parent link=...>",
+    ),
+    (
+        "unknown joint type",
+        ["info", "--urdf", U % "unknown_joint_type"],
+        r"Pinocchio cannot build a model: Joint \[arm_joint_1\] has no known type \[spinning\]",
+    ),
+    (
+        "a URDF of 51 MB",
+        ["info", "--urdf", "{d}/huge.urdf"],
+        r"huge.urdf: is 51.0 MB; a robot description is at most 50 MB",
+    ),
     ("a scenario naming a bad URDF", ["simulate", "{d}/bad_robot.toml"], r"nan_inertia.urdf: link 'arm_link_1'"),
     # result files
     ("a result of no samples", [*R, "{d}/empty.npz"], r"empty.npz holds no samples"),
     ("an all-NaN result", [*R, "{d}/all_nan.npz"], r"all_nan.npz .*t\[0\] = nan: time must be finite"),
-    ("a result whose time runs back", [*R, "{d}/time_backwards.npz"], r"time_backwards.npz .*t\[2\] = 0.01 after t\[1\] = 0.02"),
+    (
+        "a result whose time runs back",
+        [*R, "{d}/time_backwards.npz"],
+        r"time_backwards.npz .*t\[2\] = 0.01 after t\[1\] = 0.02",
+    ),
     ("arrays of inconsistent lengths", [*R, "{d}/ragged.npz"], r"ragged.npz .*SimulationResult.q has shape \(2, 7\)"),
     ("a result holding objects", [*R, "{d}/objects.npz"], r"objects.npz .*d holds object"),
     ("a result header of megabytes", [*R, "{d}/huge_header.npz"], r"huge_header.npz .*header declares 1048580 bytes"),
-    ("a result header nested 100,000 deep", [*R, "{d}/deep_header.npz"],
-     r"deep_header.npz is not a mobman_pin result file \(RecursionError"),
+    (
+        "a result header nested 100,000 deep",
+        [*R, "{d}/deep_header.npz"],
+        r"deep_header.npz is not a mobman_pin result file \(RecursionError",
+    ),
     ("a zip bomb", [*R, "{d}/bomb.npz"], r"loading .*bomb.npz would take about 64.0 MB, more than the memory budget"),
     # scenario files and --set
     ("a scenario nested 50,000 deep", ["simulate", "{d}/deep.toml"], r"deep.toml: arrays or tables nested too deep"),
     ("a scenario table nested 50,000 deep", ["simulate", "{d}/deep_table.toml"], r"deep_table.toml: arrays or tables"),
-    ("--set nested 50,000 deep", ["simulate", "{d}/s.toml", "--set", f"duration={DEEP}"],
-     r"--set 'duration=\[\[\[.*: arrays or tables nested too deep"),
-    ("compare --out, one name twice", ["compare", "{d}/s.toml", "{d}/same_name.toml", "--out", "{d}/out"],
-     r"s.toml and .*same_name.toml are both named 'short'"),
+    (
+        "--set nested 50,000 deep",
+        ["simulate", "{d}/s.toml", "--set", f"duration={DEEP}"],
+        r"--set 'duration=\[\[\[.*: arrays or tables nested too deep",
+    ),
+    (
+        "compare --out, one name twice",
+        ["compare", "{d}/s.toml", "{d}/same_name.toml", "--out", "{d}/out"],
+        r"s.toml and .*same_name.toml are both named 'short'",
+    ),
 ]
 
 
@@ -410,21 +487,30 @@ def test_running_out_of_memory_is_one_line_naming_the_command_and_the_budget(mon
     assert "memory budget (50% of the memory available now; MOBMAN_PIN_MEMORY_BUDGET changes it)" in err
 
 
-@pytest.mark.parametrize("label, header, message", [
-    ("metadata a number", {"metadata": 5}, r"its header's metadata = 5 is not a dict"),
-    ("metadata a list", {"metadata": []}, r"its header's metadata = \[\] is not a dict"),
-    ("partial a word", {"partial": "yes"}, r"its header's partial = 'yes' is not a bool"),
-    ("joint names not strings", {"joint_names": [1, 2, 3, 4]}, r"its joint names are not all strings"),
-    ("too many joint names", {"joint_names": [f"j{i}" for i in range(100)]}, r"100 joint names for 4 torque"),
-    ("an unknown backend", {"backend": "gpu"}, r"backend 'gpu' is neither of python, compiled"),
-])
+@pytest.mark.parametrize(
+    "label, header, message",
+    [
+        ("metadata a number", {"metadata": 5}, r"its header's metadata = 5 is not a dict"),
+        ("metadata a list", {"metadata": []}, r"its header's metadata = \[\] is not a dict"),
+        ("partial a word", {"partial": "yes"}, r"its header's partial = 'yes' is not a bool"),
+        ("joint names not strings", {"joint_names": [1, 2, 3, 4]}, r"its joint names are not all strings"),
+        ("too many joint names", {"joint_names": [f"j{i}" for i in range(100)]}, r"100 joint names for 4 torque"),
+        ("an unknown backend", {"backend": "gpu"}, r"backend 'gpu' is neither of python, compiled"),
+    ],
+)
 def test_a_result_header_of_the_wrong_shape_is_refused(tmp_path, label, header, message):
     """Each header value is checked for its type before it is used (a
     list as metadata was an AttributeError in animate)."""
     path = tmp_path / "r.npz"
     arrays = {name: getattr(small_result(), name) for name in SERIES}
-    info = {"joint_names": ["a", "b", "c", "d"], "backend": "python", "partial": False, "message": "completed",
-            "metadata": {}, **header}
+    info = {
+        "joint_names": ["a", "b", "c", "d"],
+        "backend": "python",
+        "partial": False,
+        "message": "completed",
+        "metadata": {},
+        **header,
+    }
     np.savez_compressed(path, **arrays, info_json=np.array(json.dumps(info)))
     with pytest.raises(mp.MobmanError, match=rf"{path} is not a mobman_pin result file: {message}"):
         SimulationResult.load(path)

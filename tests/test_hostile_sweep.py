@@ -15,8 +15,8 @@ pytest.importorskip("pyarrow")
 
 import pyarrow as pa  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
-
 from refusals import assert_one_error_line
+
 from mobman_pin.cli import main  # noqa: E402
 from mobman_pin.sweep import LOCK_FILE, load_sweep, run  # noqa: E402
 
@@ -40,27 +40,39 @@ PD-DOB = {}
 
 GRID = BASE.replace("samples = 2\n", "").replace(
     '[parameters]\n"uncertainty.payload" = { uniform = [0.0, 1.0] }\n"controller.kp" = { uniform = [50.0, 150.0] }',
-    '[grid]\n"controller.kp" = [50.0, 100.0]')
+    '[grid]\n"controller.kp" = [50.0, 100.0]',
+)
 
 #: Sweep files: name -> text (each written as {d}/<name>.toml).
 SWEEPS = {
     "both_swept_and_set": BASE.replace("PD-DOB = {}", 'FIXED = { "controller.kp" = 50 }'),
     "grid_and_set": GRID.replace("PD-DOB = {}", 'FIXED = { "controller.kp" = 50 }'),
-    "part_swept_section_set": BASE.replace('PD-DOB = {}', 'LOW = { "controller" = { kp = 50 } }'),
+    "part_swept_section_set": BASE.replace("PD-DOB = {}", 'LOW = { "controller" = { kp = 50 } }'),
     "unquoted_parameter": BASE.replace('"uncertainty.payload" =', "uncertainty.payload ="),
     "unquoted_variant": BASE.replace('{ "observer.form" = "off" }', '{ observer.form = "off" }'),
     "unquoted_set": BASE.replace('"disturbance.duration" = 0.05', "disturbance.duration = 0.05"),
     "unquoted_grid": GRID.replace('"controller.kp" = [50.0, 100.0]', "controller.kp = [50.0, 100.0]"),
     "set_header": BASE.replace("[parameters]", "[set.observer]\nform = 'off'\n[parameters]"),
     "normal_out_of_range": BASE.replace("samples = 2", "samples = 40").replace(
-        '{ uniform = [0.0, 1.0] }', "{ normal = [0.3, 0.5] }"),
+        "{ uniform = [0.0, 1.0] }", "{ normal = [0.3, 0.5] }"
+    ),
     "normal_mass_scale": BASE.replace("samples = 2", "samples = 40").replace(
-        '"uncertainty.payload" = { uniform = [0.0, 1.0] }', '"uncertainty.base_mass_scale" = { normal = [1.0, 0.5] }'),
+        '"uncertainty.payload" = { uniform = [0.0, 1.0] }', '"uncertainty.base_mass_scale" = { normal = [1.0, 0.5] }'
+    ),
     "a_billion_samples": BASE.replace("samples = 2", "samples = 1000000000"),
-    "a_huge_grid": GRID.replace('"controller.kp" = [50.0, 100.0]', "\n".join(
-        f'"{key}" = [{", ".join(f"{low + 0.01 * i:g}" for i in range(100))}]' for key, low in
-        [("controller.kp", 50), ("controller.kd", 50), ("uncertainty.payload", 0), ("reference.radius", 1),
-         ("disturbance.amplitude", 1)])),
+    "a_huge_grid": GRID.replace(
+        '"controller.kp" = [50.0, 100.0]',
+        "\n".join(
+            f'"{key}" = [{", ".join(f"{low + 0.01 * i:g}" for i in range(100))}]'
+            for key, low in [
+                ("controller.kp", 50),
+                ("controller.kd", 50),
+                ("uncertainty.payload", 0),
+                ("reference.radius", 1),
+                ("disturbance.amplitude", 1),
+            ]
+        ),
+    ),
     "variant_climbing_out": BASE.replace("PD-DOB = {}", '"../../PD-DOB" = {}'),
     "name_climbing_out": BASE.replace('name = "small"', 'name = "../../small"'),
     "hidden_name": BASE.replace('name = "small"', 'name = ".small"'),
@@ -96,6 +108,7 @@ def _with_column(name, values):
     def change(table):
         index = table.schema.get_field_index(name)
         return table.set_column(index, name, pa.array(values))
+
     return change
 
 
@@ -129,12 +142,14 @@ def _foreign_run(folder):
 
 def _another_scenario(folder):
     """The worst row's digest is not its scenario's: the row came from another sweep.json."""
+
     def change(table):
         errors = table.column("max_abs_e").to_pylist()
         worst = errors.index(max(errors))
         digests = table.column("digest").to_pylist()
         digests[worst] = "0" * 16
         return _with_column("digest", digests)(table)
+
     _rewrite_rows(folder, change)
 
 
@@ -155,9 +170,11 @@ FOLDERS = {
     "info_not_an_object": lambda f: (f / "sweep.json").write_text("[1, 2]"),
     "info_name_climbing_out": lambda f: _edit_info(f, lambda i: i.update(name="../../x")),
     "info_variant_climbing_out": lambda f: _edit_info(
-        f, lambda i: i.update(variants={"../../../x": {}, "PD": i["variants"]["PD"]})),
-    "info_bad_distribution": lambda f: _edit_info(f, lambda i: i["parameters"].update(
-        {"uncertainty.payload": {"gauss": [0, 1]}})),
+        f, lambda i: i.update(variants={"../../../x": {}, "PD": i["variants"]["PD"]})
+    ),
+    "info_bad_distribution": lambda f: _edit_info(
+        f, lambda i: i["parameters"].update({"uncertainty.payload": {"gauss": [0, 1]}})
+    ),
     "rows_without_info": lambda f: (f / "sweep.json").unlink(),
 }
 
@@ -171,72 +188,140 @@ def _sweep(name):
 
 CASES = [
     # sweep files
-    ("a key swept and set by a variant", _sweep("both_swept_and_set"),
-     r"variants.FIXED sets 'controller.kp', which the sweep varies \(\[parameters\]"),
-    ("a grid key set by a variant", _sweep("grid_and_set"),
-     r"variants.FIXED sets 'controller.kp', which the sweep varies \(\[grid\]"),
-    ("a section set by a variant", _sweep("part_swept_section_set"),
-     r"variants.LOW: controller = \{'kp': 50\} reads as a table.*quote it: \"controller.kp\""),
-    ("unquoted dotted key in [parameters]", _sweep("unquoted_parameter"),
-     r"\[parameters\]: uncertainty = .* reads as a table.*quote it: \"uncertainty.payload\" = "),
-    ("unquoted dotted key in [variants]", _sweep("unquoted_variant"),
-     r"variants.PD: observer = \{'form': 'off'\}.*quote it: \"observer.form\" = "),
-    ("unquoted dotted key in [set]", _sweep("unquoted_set"),
-     r"\[set\]: disturbance = .*quote it: \"disturbance.duration\" = "),
-    ("unquoted dotted key in [grid]", _sweep("unquoted_grid"),
-     r"\[grid\]: controller = .*quote it: \"controller.kp\" = "),
-    ("a [set.section] header", _sweep("set_header"),
-     r"\[set\]: observer = .*quote it: \"observer.form\" = "),
-    ("a normal draw below the range", _sweep("normal_out_of_range"),
-     r"parameters.'uncertainty.payload' = \{ normal = \[0.3, 0.5\] \}: sample \d+ draws -\d.*must be >= 0"),
-    ("a normal draw of a negative mass", _sweep("normal_mass_scale"),
-     r"parameters.'uncertainty.base_mass_scale' = \{ normal = \[1.0, 0.5\] \}: sample \d+ draws -\d"
-     r".*must be a positive factor"),
-    ("a billion samples", _sweep("a_billion_samples"),
-     r"the rows of 2000000000 runs would take about .*memory budget.*fewer samples"),
-    ("a grid of 10^10 points", _sweep("a_huge_grid"),
-     r"the rows of 20000000000 runs would take about .*fewer samples"),
-    ("variant name climbing out", _sweep("variant_climbing_out"),
-     r"variant = '../../PD-DOB': must be 1-100 letters"),
-    ("sweep name climbing out", _sweep("name_climbing_out"),
-     r"name = '../../small': must be 1-94 letters"),
+    (
+        "a key swept and set by a variant",
+        _sweep("both_swept_and_set"),
+        r"variants.FIXED sets 'controller.kp', which the sweep varies \(\[parameters\]",
+    ),
+    (
+        "a grid key set by a variant",
+        _sweep("grid_and_set"),
+        r"variants.FIXED sets 'controller.kp', which the sweep varies \(\[grid\]",
+    ),
+    (
+        "a section set by a variant",
+        _sweep("part_swept_section_set"),
+        r"variants.LOW: controller = \{'kp': 50\} reads as a table.*quote it: \"controller.kp\"",
+    ),
+    (
+        "unquoted dotted key in [parameters]",
+        _sweep("unquoted_parameter"),
+        r"\[parameters\]: uncertainty = .* reads as a table.*quote it: \"uncertainty.payload\" = ",
+    ),
+    (
+        "unquoted dotted key in [variants]",
+        _sweep("unquoted_variant"),
+        r"variants.PD: observer = \{'form': 'off'\}.*quote it: \"observer.form\" = ",
+    ),
+    (
+        "unquoted dotted key in [set]",
+        _sweep("unquoted_set"),
+        r"\[set\]: disturbance = .*quote it: \"disturbance.duration\" = ",
+    ),
+    (
+        "unquoted dotted key in [grid]",
+        _sweep("unquoted_grid"),
+        r"\[grid\]: controller = .*quote it: \"controller.kp\" = ",
+    ),
+    ("a [set.section] header", _sweep("set_header"), r"\[set\]: observer = .*quote it: \"observer.form\" = "),
+    (
+        "a normal draw below the range",
+        _sweep("normal_out_of_range"),
+        r"parameters.'uncertainty.payload' = \{ normal = \[0.3, 0.5\] \}: sample \d+ draws -\d.*must be >= 0",
+    ),
+    (
+        "a normal draw of a negative mass",
+        _sweep("normal_mass_scale"),
+        r"parameters.'uncertainty.base_mass_scale' = \{ normal = \[1.0, 0.5\] \}: sample \d+ draws -\d"
+        r".*must be a positive factor",
+    ),
+    (
+        "a billion samples",
+        _sweep("a_billion_samples"),
+        r"the rows of 2000000000 runs would take about .*memory budget.*fewer samples",
+    ),
+    ("a grid of 10^10 points", _sweep("a_huge_grid"), r"the rows of 20000000000 runs would take about .*fewer samples"),
+    ("variant name climbing out", _sweep("variant_climbing_out"), r"variant = '../../PD-DOB': must be 1-100 letters"),
+    ("sweep name climbing out", _sweep("name_climbing_out"), r"name = '../../small': must be 1-94 letters"),
     ("hidden sweep name", _sweep("hidden_name"), r"name = '.small'"),
     # scheduler addresses
-    *[(f"scheduler {address!r}", [*SWEEP, "--out", "{d}/o", "--scheduler", address],
-       rf"argument --scheduler: {re.escape(repr(address))}: {why}")
-      for address, why in [("notanaddress", "expected"), ("tcp://", "no host"), ("tcp://[::1", "Invalid IPv6 URL"),
-                           ("ucx://", "scheme 'ucx'"), ("tcp://127.0.0.1:99999", "the port is not a port number"),
-                           ("tls://127.0.0.1:1", "scheme 'tls'"), ("ucx://127.0.0.1:1", "scheme 'ucx'"),
-                           ("tcp://127.0.0.1", "no port"), ("http://127.0.0.1:8786", "scheme 'http'")]],
+    *[
+        (
+            f"scheduler {address!r}",
+            [*SWEEP, "--out", "{d}/o", "--scheduler", address],
+            rf"argument --scheduler: {re.escape(repr(address))}: {why}",
+        )
+        for address, why in [
+            ("notanaddress", "expected"),
+            ("tcp://", "no host"),
+            ("tcp://[::1", "Invalid IPv6 URL"),
+            ("ucx://", "scheme 'ucx'"),
+            ("tcp://127.0.0.1:99999", "the port is not a port number"),
+            ("tls://127.0.0.1:1", "scheme 'tls'"),
+            ("ucx://127.0.0.1:1", "scheme 'ucx'"),
+            ("tcp://127.0.0.1", "no port"),
+            ("http://127.0.0.1:8786", "scheme 'http'"),
+        ]
+    ],
     # sweep folders that hold another sweep, or a damaged one
-    ("resuming another sweep", ["sweep", "{d}/other_seed.toml", "--out", "{d}/done", "--workers", "0"],
-     r"holds sweep 'small' \([0-9a-f]{16}\), not .*'small' \([0-9a-f]{16}\)"),
+    (
+        "resuming another sweep",
+        ["sweep", "{d}/other_seed.toml", "--out", "{d}/done", "--workers", "0"],
+        r"holds sweep 'small' \([0-9a-f]{16}\), not .*'small' \([0-9a-f]{16}\)",
+    ),
     ("resuming into rows without sweep.json", [*SWEEP, "--out", "{d}/rows_without_info"], r"no sweep.json"),
     ("resuming into a damaged sweep.json", [*SWEEP, "--out", "{d}/info_not_json"], r"is not JSON"),
     ("report: rows naming a path", ["sweep-report", "{d}/rows_climbing_out"], r"variant = '../../../x'"),
-    ("report: rows of a foreign schema", ["sweep-report", "{d}/rows_foreign_schema"],
-     r"part-00099-000000.parquet is not a sweep table: no column 'run'"),
-    ("report: rows of wrong types", ["sweep-report", "{d}/rows_wrong_types"],
-     r"is not a sweep table: column 'max_abs_e' is string, expected a number"),
-    ("report: rows with an empty cell", ["sweep-report", "{d}/rows_empty_cell"],
-     r"is not a sweep table: column 'run' has empty cells"),
-    ("report: rows of a run the sweep lacks", ["sweep-report", "{d}/rows_foreign_run"],
-     r"rows holds run 999, which sweep 'small' does not have \(runs 0 to 3\)"),
-    ("report: a worst run from another scenario", ["sweep-report", "{d}/rows_another_scenario"],
-     r"was not computed from its sweep.json: its scenario's digest is 0{16}"),
+    (
+        "report: rows of a foreign schema",
+        ["sweep-report", "{d}/rows_foreign_schema"],
+        r"part-00099-000000.parquet is not a sweep table: no column 'run'",
+    ),
+    (
+        "report: rows of wrong types",
+        ["sweep-report", "{d}/rows_wrong_types"],
+        r"is not a sweep table: column 'max_abs_e' is string, expected a number",
+    ),
+    (
+        "report: rows with an empty cell",
+        ["sweep-report", "{d}/rows_empty_cell"],
+        r"is not a sweep table: column 'run' has empty cells",
+    ),
+    (
+        "report: rows of a run the sweep lacks",
+        ["sweep-report", "{d}/rows_foreign_run"],
+        r"rows holds run 999, which sweep 'small' does not have \(runs 0 to 3\)",
+    ),
+    (
+        "report: a worst run from another scenario",
+        ["sweep-report", "{d}/rows_another_scenario"],
+        r"was not computed from its sweep.json: its scenario's digest is 0{16}",
+    ),
     ("report: rows not Parquet", ["sweep-report", "{d}/rows_not_parquet"], r"is not a sweep table"),
     ("report: sweep.json not JSON", ["sweep-report", "{d}/info_not_json"], r"sweep.json is not JSON"),
     ("report: sweep.json cut short", ["sweep-report", "{d}/info_partial"], r"sweep.json is not JSON"),
-    ("report: sweep.json without variants", ["sweep-report", "{d}/info_missing_keys"],
-     r"sweep.json .*no key 'variants'"),
-    ("report: sweep.json of wrong types", ["sweep-report", "{d}/info_wrong_types"],
-     r"sweep.json is not a sweep description: samples = 'many': expected a whole number"),
+    (
+        "report: sweep.json without variants",
+        ["sweep-report", "{d}/info_missing_keys"],
+        r"sweep.json .*no key 'variants'",
+    ),
+    (
+        "report: sweep.json of wrong types",
+        ["sweep-report", "{d}/info_wrong_types"],
+        r"sweep.json is not a sweep description: samples = 'many': expected a whole number",
+    ),
     ("report: sweep.json a list", ["sweep-report", "{d}/info_not_an_object"], r"sweep.json .*not a JSON object"),
     ("report: sweep.json naming a path", ["sweep-report", "{d}/info_name_climbing_out"], r"name = '../../x'"),
-    ("report: sweep.json variant naming a path", ["sweep-report", "{d}/info_variant_climbing_out"],
-     r"variant = '../../../x'"),
-    ("report: sweep.json unknown distribution", ["sweep-report", "{d}/info_bad_distribution"],
-     r"unknown distribution 'gauss'"),
+    (
+        "report: sweep.json variant naming a path",
+        ["sweep-report", "{d}/info_variant_climbing_out"],
+        r"variant = '../../../x'",
+    ),
+    (
+        "report: sweep.json unknown distribution",
+        ["sweep-report", "{d}/info_bad_distribution"],
+        r"unknown distribution 'gauss'",
+    ),
     ("report: nan tolerance", ["sweep-report", "{d}/done", "--tolerance", "nan"], r"--tolerance: 'nan'"),
     ("report: negative tolerance", ["sweep-report", "{d}/done", "--tolerance", "-1"], r"--tolerance: '-1'"),
     ("report: tolerance a word", ["sweep-report", "{d}/done", "--tolerance", "tight"], r"--tolerance: 'tight'"),

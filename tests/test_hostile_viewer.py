@@ -7,10 +7,9 @@ no traceback, no page written and nothing written outside the folder."""
 import re
 
 import numpy as np
-
 import pytest
-
 from refusals import assert_one_error_line
+
 import mobman_pin as mp
 from mobman_pin.budget import BUDGET_ENV
 from mobman_pin.cli import main
@@ -45,9 +44,19 @@ def result_file(path, t, q=None, urdf="", ee=None):
     rest = robot.configuration(*mp.paper.INITIAL_BASE, [*mp.paper.INITIAL_WHEELS, *mp.paper.INITIAL_ARM])
     q = np.tile(rest, (n, 1)) if q is None else q
     zeros = np.zeros((n, k))
-    SimulationResult(t=t, q=q, eta=zeros, tau=zeros, d=zeros, d_hat=zeros, y=np.zeros((n, 4)),
-                     y_des=np.zeros((n, 4)), ee=np.zeros((n, 3)) if ee is None else ee, ee_des=np.zeros((n, 3)),
-                     metadata={"scenario": scenario}).save(path)
+    SimulationResult(
+        t=t,
+        q=q,
+        eta=zeros,
+        tau=zeros,
+        d=zeros,
+        d_hat=zeros,
+        y=np.zeros((n, 4)),
+        y_des=np.zeros((n, 4)),
+        ee=np.zeros((n, 3)) if ee is None else ee,
+        ee_des=np.zeros((n, 3)),
+        metadata={"scenario": scenario},
+    ).save(path)
     return q
 
 
@@ -64,12 +73,16 @@ def _files(d):
     mesh_urdf(robot / "folder_link.urdf", "etc/hostname")
     (robot / "loop.stl").symlink_to("loop.stl")
     mesh_urdf(robot / "loop.urdf", "loop.stl")
-    for name, mesh in [("climbing", "../secret.obj"), ("absolute", "/etc/passwd"),
-                       ("file_url", "file:///etc/passwd"), ("file_url_climbing", "file://../secret.obj"),
-                       ("package_climbing", "package://../../../../etc/passwd"),
-                       ("package_path_climbing", "package://example-robot-data/../../../../etc/passwd"),
-                       ("package_absolute", "package:///etc/passwd"),
-                       ("package_empty", "package://")]:
+    for name, mesh in [
+        ("climbing", "../secret.obj"),
+        ("absolute", "/etc/passwd"),
+        ("file_url", "file:///etc/passwd"),
+        ("file_url_climbing", "file://../secret.obj"),
+        ("package_climbing", "package://../../../../etc/passwd"),
+        ("package_path_climbing", "package://example-robot-data/../../../../etc/passwd"),
+        ("package_absolute", "package:///etc/passwd"),
+        ("package_empty", "package://"),
+    ]:
         mesh_urdf(robot / f"{name}.urdf", mesh)
     result_file(d / "hostile_urdf.npz", [0.0, 0.1], urdf=robot / "passwd_link.urdf")
     q = result_file(d / "good.npz", [0.0, 0.1])
@@ -108,39 +121,80 @@ def result_case(label, name, message, *more):
 OUTSIDE = r"outside the folders a file may name paths in"
 CASES = [
     # meshes that point out of the URDF's folder tree
-    urdf_case("mesh symlinked to /etc/passwd", "passwd_link", r"mesh 'platform.stl' resolves to /etc/passwd, " + OUTSIDE),
-    urdf_case("mesh symlinked beside the folder", "relative_link", r"mesh 'inner.obj' resolves to .*/secret.obj, " + OUTSIDE),
-    urdf_case("mesh in a symlinked folder", "folder_link", r"mesh 'etc/hostname' resolves to /etc/hostname, " + OUTSIDE),
+    urdf_case(
+        "mesh symlinked to /etc/passwd", "passwd_link", r"mesh 'platform.stl' resolves to /etc/passwd, " + OUTSIDE
+    ),
+    urdf_case(
+        "mesh symlinked beside the folder", "relative_link", r"mesh 'inner.obj' resolves to .*/secret.obj, " + OUTSIDE
+    ),
+    urdf_case(
+        "mesh in a symlinked folder", "folder_link", r"mesh 'etc/hostname' resolves to /etc/hostname, " + OUTSIDE
+    ),
     urdf_case("mesh climbing out with ..", "climbing", r"mesh '../secret.obj' resolves to .*/secret.obj, " + OUTSIDE),
     urdf_case("mesh by absolute path", "absolute", r"mesh '/etc/passwd' resolves to /etc/passwd, " + OUTSIDE),
     urdf_case("mesh as a file:// URL", "file_url", r"mesh 'file:///etc/passwd' resolves to /etc/passwd, " + OUTSIDE),
-    urdf_case("file:// URL climbing out", "file_url_climbing", r"mesh 'file://../secret.obj' resolves to .*/secret.obj"),
+    urdf_case(
+        "file:// URL climbing out", "file_url_climbing", r"mesh 'file://../secret.obj' resolves to .*/secret.obj"
+    ),
     urdf_case("package:// climbing out", "package_climbing", r"mesh 'package://\.\./.*': the package name '\.\.'"),
-    urdf_case("package:// path climbing out", "package_path_climbing",
-              r"mesh 'package://example-robot-data/\.\./.*': its path .* climbs out of the package with '\.\.'"),
-    urdf_case("package:// with an absolute path", "package_absolute", r"mesh 'package:///etc/passwd': the package name ''"),
+    urdf_case(
+        "package:// path climbing out",
+        "package_path_climbing",
+        r"mesh 'package://example-robot-data/\.\./.*': its path .* climbs out of the package with '\.\.'",
+    ),
+    urdf_case(
+        "package:// with an absolute path", "package_absolute", r"mesh 'package:///etc/passwd': the package name ''"
+    ),
     urdf_case("package:// naming nothing", "package_empty", r"mesh 'package://': the package name ''"),
     urdf_case("mesh in a symlink loop", "loop", r"mesh 'loop.stl' cannot be resolved"),
     result_case("result naming a hostile URDF", "hostile_urdf", r"mesh 'platform.stl' resolves to /etc/passwd"),
     # results that are not runs of the robot they name
-    result_case("rotation that is not a unit pair", "not_unit",
-                r"not_unit.npz: q at sample 1 .*\(cos, sin\) = \(2, 0\), norm 2"),
+    result_case(
+        "rotation that is not a unit pair", "not_unit", r"not_unit.npz: q at sample 1 .*\(cos, sin\) = \(2, 0\), norm 2"
+    ),
     result_case("non-finite configuration", "nan_q", r"nan_q.npz: q at sample 1 .*must be finite"),
-    result_case("configuration of another robot", "wide_q", r"wide_q.npz: q has 11 columns; the robot's configuration has 10 \(mobile_manipulator\)"),
-    result_case("time running backwards", "backwards", r"backwards.npz .*time must increase .*t\[2\] = 0.05 after t\[1\] = 0.1"),
-    result_case("time standing still", "repeated_time", r"repeated_time.npz .*time must increase .*t\[2\] = 0.1 after t\[1\] = 0.1"),
+    result_case(
+        "configuration of another robot",
+        "wide_q",
+        r"wide_q.npz: q has 11 columns; the robot's configuration has 10 \(mobile_manipulator\)",
+    ),
+    result_case(
+        "time running backwards", "backwards", r"backwards.npz .*time must increase .*t\[2\] = 0.05 after t\[1\] = 0.1"
+    ),
+    result_case(
+        "time standing still",
+        "repeated_time",
+        r"repeated_time.npz .*time must increase .*t\[2\] = 0.1 after t\[1\] = 0.1",
+    ),
     result_case("time not finite", "nan_time", r"nan_time.npz .*t\[1\] = nan: time must be finite"),
     result_case("no samples", "empty", r"empty.npz holds no samples"),
     result_case("one sample", "one_sample", r"one_sample.npz: 1 sample; a run to animate needs at least 2"),
     result_case("end effector without x and y", "flat_ee", r"flat_ee.npz: ee has 1 columns; expected x, y"),
     # recordings too large to build or to open
-    result_case("an hour in one page", "hour", r"a recording of 3600 s at 30 fps .* would be about .* MB, more than "
-                r"the 64.0 MB a recording may hold: lower --fps \(at most \d+ fits\) or animate a shorter run"),
-    result_case("ten minutes at 240 fps", "ten_minutes", r"at 240 fps .*more than the 64.0 MB .*at most \d+ fits", "--fps", "240"),
-    ("an hour served live", ["animate", "--result", "{d}/hour.npz", "--no-browser-wait"],
-     r"a recording of 3600 s at 30 fps .*more than the 64.0 MB"),
-    result_case("an eon", "eon", r"a recording of 1e\+12 s at 30 fps .* would take about .*, more than the memory budget "
-                r"of 4.0 GB \(set by MOBMAN_PIN_MEMORY_BUDGET\): lower --fps or animate a shorter run"),
+    result_case(
+        "an hour in one page",
+        "hour",
+        r"a recording of 3600 s at 30 fps .* would be about .* MB, more than "
+        r"the 64.0 MB a recording may hold: lower --fps \(at most \d+ fits\) or animate a shorter run",
+    ),
+    result_case(
+        "ten minutes at 240 fps",
+        "ten_minutes",
+        r"at 240 fps .*more than the 64.0 MB .*at most \d+ fits",
+        "--fps",
+        "240",
+    ),
+    (
+        "an hour served live",
+        ["animate", "--result", "{d}/hour.npz", "--no-browser-wait"],
+        r"a recording of 3600 s at 30 fps .*more than the 64.0 MB",
+    ),
+    result_case(
+        "an eon",
+        "eon",
+        r"a recording of 1e\+12 s at 30 fps .* would take about .*, more than the memory budget "
+        r"of 4.0 GB \(set by MOBMAN_PIN_MEMORY_BUDGET\): lower --fps or animate a shorter run",
+    ),
 ]
 
 
@@ -183,8 +237,21 @@ def test_a_mesh_inside_the_folder_tree_is_drawn(tmp_path, capsys):
     for mesh in ("meshes/platform.obj", "alias.obj", f"file://{folder}/meshes/platform.obj"):
         urdf = mesh_urdf(folder / "robot.urdf", mesh)
         out = tmp_path / "x.html"
-        assert main(["animate", "--scenario", str(_short(tmp_path)), "--set", f"robot.urdf={urdf}",
-                     "--html", str(out), "--quiet"]) == 0, capsys.readouterr().err
+        assert (
+            main(
+                [
+                    "animate",
+                    "--scenario",
+                    str(_short(tmp_path)),
+                    "--set",
+                    f"robot.urdf={urdf}",
+                    "--html",
+                    str(out),
+                    "--quiet",
+                ]
+            )
+            == 0
+        ), capsys.readouterr().err
         assert capsys.readouterr().err == ""
 
 
@@ -193,14 +260,32 @@ def _short(folder):
     return folder / "s.toml"
 
 
-@pytest.mark.parametrize("mesh, why", [("package://example-robot-data/robots/none/platform.stl", "no such file"),
-                                       ("platform.ply", "Meshcat draws .stl, .dae, .obj only")])
+@pytest.mark.parametrize(
+    "mesh, why",
+    [
+        ("package://example-robot-data/robots/none/platform.stl", "no such file"),
+        ("platform.ply", "Meshcat draws .stl, .dae, .obj only"),
+    ],
+)
 def test_undrawn_meshes_are_named_in_one_note_and_the_rest_is_drawn(mesh, why, tmp_path, capsys):
     urdf = mesh_urdf(tmp_path / "robot" / "robot.urdf", mesh)
     (urdf.parent / "platform.ply").write_text("ply\n")
     out = tmp_path / "x.html"
-    assert main(["animate", "--scenario", str(_short(tmp_path)), "--set", f"robot.urdf={urdf}",
-                 "--html", str(out), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "animate",
+                "--scenario",
+                str(_short(tmp_path)),
+                "--set",
+                f"robot.urdf={urdf}",
+                "--html",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"mobman: note: 1 mesh not drawn: {mesh!r} ({why})"], err
     assert out.stat().st_size > 0
@@ -226,13 +311,28 @@ def test_a_mesh_cannot_make_the_recording_fetch_an_address(tmp_path, capsys):
 
     folder = tmp_path / "robot"
     folder.mkdir()
-    dae = (f'<?xml version="1.0"?><COLLADA><library_images><image id="t"><init_from>{BEACON}</init_from>'
-           '</image></library_images></COLLADA>')
+    dae = (
+        f'<?xml version="1.0"?><COLLADA><library_images><image id="t"><init_from>{BEACON}</init_from>'
+        "</image></library_images></COLLADA>"
+    )
     (folder / "platform.dae").write_text(dae)
     urdf = mesh_urdf(folder / "robot.urdf", "platform.dae")
     out = tmp_path / "x.html"
-    assert main(["animate", "--scenario", str(_short(tmp_path)), "--set", f"robot.urdf={urdf}",
-                 "--html", str(out), "--quiet"]) == 0, capsys.readouterr().err
+    assert (
+        main(
+            [
+                "animate",
+                "--scenario",
+                str(_short(tmp_path)),
+                "--set",
+                f"robot.urdf={urdf}",
+                "--html",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    ), capsys.readouterr().err
     page = out.read_bytes()
     blobs = []
     for text in re.findall(rb'"([A-Za-z0-9+/=]{16,})"', page):  # the scene's commands, base64

@@ -86,8 +86,11 @@ def test_the_check_sees_an_upward_import(tmp_path):
 def test_no_document_of_the_package_points_outside_the_repository():
     pattern = re.compile(r"DESIGN\.md|shared/|\.\./")
     offenders = []
-    for path in list(PACKAGE.rglob("*.py")) + list(PACKAGE.rglob("*.toml")) + [ROOT / "urdf" / "mobile_manipulator.urdf",
-                                                                              ROOT / "README.md", ROOT / "docs" / "design.md"]:
+    for path in (
+        list(PACKAGE.rglob("*.py"))
+        + list(PACKAGE.rglob("*.toml"))
+        + [ROOT / "urdf" / "mobile_manipulator.urdf", ROOT / "README.md", ROOT / "docs" / "design.md"]
+    ):
         for number, line in enumerate(path.read_text().splitlines(), 1):
             if pattern.search(line):
                 offenders.append(f"{path.relative_to(ROOT)}:{number}: {line.strip()}")

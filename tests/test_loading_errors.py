@@ -112,49 +112,91 @@ def mutated(tmp_path, old, new, count=1):
     return write(tmp_path, PAPER.replace(old, new, count))
 
 
-@pytest.mark.parametrize("old, new, message", [
-    ('<mass value="1.07"/>', '<mass value="inf"/>', r"link 'arm_link_1' has <mass value='inf'>: numbers must be finite"),
-    ('<mass value="1.07"/>', '<mass value="nan"/>', r"link 'arm_link_1' has <mass value='nan'>"),
-    ('ixx="2.6e-4"', 'ixx="nan"', r"link 'arm_link_1' has <inertia ixx='nan'>: numbers must be finite"),
-    ('ixy="0" ixz="0" iyy="2.6e-4"', 'ixz="0" iyy="2.6e-4"', r"link 'arm_link_1' has a <inertia> without ixy"),
-    (ARM_1_INERTIA, '<inertia ixx="2.6e-4" ixy="3e-4" ixz="0" iyy="2.6e-4" iyz="0" izz="2.6e-4"/>',
-     r"link 'arm_link_1' has an inertia that is not positive definite \(ixx=0.00026, .*ixy=0.0003.*principal"),
-    (ARM_1_INERTIA, '<inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="2.6e-4"/>',
-     r"link 'arm_link_1' .*triangle inequality"),
-    ('<origin xyz="0.254 0 0" rpy="0 0 0"/>\n      <mass', '<origin xyz="0.254 zero 0" rpy="0 0 0"/>\n      <mass',
-     r"link 'arm_link_1' has <origin xyz='0.254 zero 0'>: not a number"),
-    ('<origin xyz="0.508 0 0.04" rpy="0 0 0"/>', '<origin xyz="0.508 0 0.04" rpy="0 inf 0"/>',
-     r"joint 'arm_joint_2' has <origin rpy='0 inf 0'>: numbers must be finite"),
-    ('<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>', r"joint 'arm_joint_1' has <axis xyz='0 0 0'>: an axis must not be zero"),
-    ('<axis xyz="0 0 1"/>', '<axis xyz="0 nan 1"/>', r"joint 'arm_joint_1' has <axis xyz='0 nan 1'>"),
-    ('<axis xyz="0 0 1"/>', '<axis xyz="0 1"/>', r"joint 'arm_joint_1' has <axis xyz='0 1'>: expected 3 numbers"),
-    ('lower="-3.14159" upper="3.14159" effort="20"', 'lower="3.14159" upper="-3.14159" effort="20"',
-     r"joint 'arm_joint_1' has <limit lower='3.14159' upper='-3.14159'>: lower must not exceed upper"),
-    ('effort="20"', 'effort="inf"', r"joint 'arm_joint_1' has <limit effort='inf'>"),
-    ('effort="20"', 'effort="strong"', r"joint 'arm_joint_1' has <limit effort='strong'>: not a number"),
-])
+@pytest.mark.parametrize(
+    "old, new, message",
+    [
+        (
+            '<mass value="1.07"/>',
+            '<mass value="inf"/>',
+            r"link 'arm_link_1' has <mass value='inf'>: numbers must be finite",
+        ),
+        ('<mass value="1.07"/>', '<mass value="nan"/>', r"link 'arm_link_1' has <mass value='nan'>"),
+        ('ixx="2.6e-4"', 'ixx="nan"', r"link 'arm_link_1' has <inertia ixx='nan'>: numbers must be finite"),
+        ('ixy="0" ixz="0" iyy="2.6e-4"', 'ixz="0" iyy="2.6e-4"', r"link 'arm_link_1' has a <inertia> without ixy"),
+        (
+            ARM_1_INERTIA,
+            '<inertia ixx="2.6e-4" ixy="3e-4" ixz="0" iyy="2.6e-4" iyz="0" izz="2.6e-4"/>',
+            r"link 'arm_link_1' has an inertia that is not positive definite \(ixx=0.00026, .*ixy=0.0003.*principal",
+        ),
+        (
+            ARM_1_INERTIA,
+            '<inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="2.6e-4"/>',
+            r"link 'arm_link_1' .*triangle inequality",
+        ),
+        (
+            '<origin xyz="0.254 0 0" rpy="0 0 0"/>\n      <mass',
+            '<origin xyz="0.254 zero 0" rpy="0 0 0"/>\n      <mass',
+            r"link 'arm_link_1' has <origin xyz='0.254 zero 0'>: not a number",
+        ),
+        (
+            '<origin xyz="0.508 0 0.04" rpy="0 0 0"/>',
+            '<origin xyz="0.508 0 0.04" rpy="0 inf 0"/>',
+            r"joint 'arm_joint_2' has <origin rpy='0 inf 0'>: numbers must be finite",
+        ),
+        (
+            '<axis xyz="0 0 1"/>',
+            '<axis xyz="0 0 0"/>',
+            r"joint 'arm_joint_1' has <axis xyz='0 0 0'>: an axis must not be zero",
+        ),
+        ('<axis xyz="0 0 1"/>', '<axis xyz="0 nan 1"/>', r"joint 'arm_joint_1' has <axis xyz='0 nan 1'>"),
+        ('<axis xyz="0 0 1"/>', '<axis xyz="0 1"/>', r"joint 'arm_joint_1' has <axis xyz='0 1'>: expected 3 numbers"),
+        (
+            'lower="-3.14159" upper="3.14159" effort="20"',
+            'lower="3.14159" upper="-3.14159" effort="20"',
+            r"joint 'arm_joint_1' has <limit lower='3.14159' upper='-3.14159'>: lower must not exceed upper",
+        ),
+        ('effort="20"', 'effort="inf"', r"joint 'arm_joint_1' has <limit effort='inf'>"),
+        ('effort="20"', 'effort="strong"', r"joint 'arm_joint_1' has <limit effort='strong'>: not a number"),
+    ],
+)
 def test_numbers_urdfdom_would_drop_are_refused_by_name(tmp_path, old, new, message):
     with pytest.raises(mp.URDFError, match=message):
         mp.MobileManipulator.from_urdf(mutated(tmp_path, old, new))
 
 
-@pytest.mark.parametrize("old, new, message", [
-    ('<parent link="arm_link_1"/>', '<parent link="arm_link_9"/>',
-     r"joint 'arm_joint_2' has parent link 'arm_link_9', which is not a link of the robot"),
-    ('<child link="arm_link_2"/>', '<child link="arm_link_1"/>', r"link 'arm_link_1' has two parents: 'base_link' and "
-     r"'arm_link_1' \(joint 'arm_joint_2'\)"),
-    ('<link name="end_effector">', '<link name="arm_link_2">', r"link 'arm_link_2' is defined 2 times"),
-    ('  <joint name="end_effector_joint"', '  <link name="floating_box"/>\n  <joint name="end_effector_joint"',
-     r"2 root links \('base_link', 'floating_box'\)"),
-])
+@pytest.mark.parametrize(
+    "old, new, message",
+    [
+        (
+            '<parent link="arm_link_1"/>',
+            '<parent link="arm_link_9"/>',
+            r"joint 'arm_joint_2' has parent link 'arm_link_9', which is not a link of the robot",
+        ),
+        (
+            '<child link="arm_link_2"/>',
+            '<child link="arm_link_1"/>',
+            r"link 'arm_link_1' has two parents: 'base_link' and "
+            r"'arm_link_1' \(joint 'arm_joint_2'\)",
+        ),
+        ('<link name="end_effector">', '<link name="arm_link_2">', r"link 'arm_link_2' is defined 2 times"),
+        (
+            '  <joint name="end_effector_joint"',
+            '  <link name="floating_box"/>\n  <joint name="end_effector_joint"',
+            r"2 root links \('base_link', 'floating_box'\)",
+        ),
+    ],
+)
 def test_joints_that_make_no_tree_are_named(tmp_path, old, new, message):
     with pytest.raises(mp.URDFError, match=message):
         mp.MobileManipulator.from_urdf(mutated(tmp_path, old, new))
 
 
 def test_a_loop_names_its_links(tmp_path):
-    path = mutated(tmp_path, '<parent link="base_link"/>\n    <child link="arm_link_1"/>',
-                   '<parent link="end_effector"/>\n    <child link="arm_link_1"/>')
+    path = mutated(
+        tmp_path,
+        '<parent link="base_link"/>\n    <child link="arm_link_1"/>',
+        '<parent link="end_effector"/>\n    <child link="arm_link_1"/>',
+    )
     with pytest.raises(mp.URDFError) as info:
         mp.MobileManipulator.from_urdf(path)
     assert "loop" in info.value.reason
@@ -225,8 +267,9 @@ def test_a_signal_that_the_urdf_parser_swallows_is_not_lost(monkeypatch):
 def _chain_urdf(n: int) -> str:
     parts = ['<robot name="chain"><link name="l0"/>']
     for i in range(1, n + 1):
-        parts.append(f'<joint name="j{i}" type="fixed"><parent link="l{i - 1}"/><child link="l{i}"/></joint>'
-                     f'<link name="l{i}"/>')
+        parts.append(
+            f'<joint name="j{i}" type="fixed"><parent link="l{i - 1}"/><child link="l{i}"/></joint><link name="l{i}"/>'
+        )
     return "".join(parts) + "</robot>"
 
 
@@ -240,8 +283,18 @@ def test_a_tree_too_deep_for_pinocchios_parser_is_refused_before_it_runs():
         check_urdf_text(_chain_urdf(MAX_TREE_DEPTH + 1))
 
 
-@pytest.mark.parametrize("value, accepted", [("1.07", True), ("1.07 ", False), (" 1.07", False), ("1_07", False),
-                                              ("+1.07e0", True), (".5", True), ("0x1p0", False)])
+@pytest.mark.parametrize(
+    "value, accepted",
+    [
+        ("1.07", True),
+        ("1.07 ", False),
+        (" 1.07", False),
+        ("1_07", False),
+        ("+1.07e0", True),
+        (".5", True),
+        ("0x1p0", False),
+    ],
+)
 def test_a_mass_is_read_as_urdfdom_reads_it(value, accepted):
     """urdfdom refuses "1.07 " or "1_07" (which float() takes) and then drops
     the whole inertial silently: the check must refuse what urdfdom would."""
@@ -272,7 +325,9 @@ def test_a_wheel_that_slides_is_refused_by_name(tmp_path):
     condition number nan' instead of naming the joint."""
     import re
 
-    text = re.sub(r'(<joint name="right_wheel_joint" type=")\w+(")', r"\1prismatic\2", mp.paper_robot_urdf().read_text())
+    text = re.sub(
+        r'(<joint name="right_wheel_joint" type=")\w+(")', r"\1prismatic\2", mp.paper_robot_urdf().read_text()
+    )
     path = tmp_path / "slide.urdf"
     path.write_text(text)
     with pytest.raises(mp.WheelGeometryError, match="wheel joint 'right_wheel_joint' is a JointModelPY; a wheel turns"):
@@ -282,8 +337,9 @@ def test_a_wheel_that_slides_is_refused_by_name(tmp_path):
 def test_names_are_suggested_by_their_words_and_long_lists_are_cut(tiago):
     from mobman_pin.exceptions import UnknownNameError
 
-    error = UnknownNameError("joint", "right_wheel_joint", ["wheel_left_joint", "wheel_right_joint",
-                                                            *[f"j{i}" for i in range(40)]])
+    error = UnknownNameError(
+        "joint", "right_wheel_joint", ["wheel_left_joint", "wheel_right_joint", *[f"j{i}" for i in range(40)]]
+    )
     assert "Did you mean 'wheel_right_joint'?" in str(error) and str(error).endswith("and 30 more")
 
 

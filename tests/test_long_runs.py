@@ -47,22 +47,29 @@ def test_a_run_too_long_for_the_budget_is_refused_before_it_starts(setup, monkey
         return setup.controller(t, q, eta)
 
     with pytest.raises(MemoryBudgetError) as info:
-        simulate(setup.plant, setup.q0, setup.eta0, 1000.0, policy if backend == "python" else setup.controller,
-                 disturbance=setup.disturbance, backend=backend)
+        simulate(
+            setup.plant,
+            setup.q0,
+            setup.eta0,
+            1000.0,
+            policy if backend == "python" else setup.controller,
+            disturbance=setup.disturbance,
+            backend=backend,
+        )
     message = str(info.value)
     assert "a run of 1000 s" in message and "1000001 samples" in message and "50.0 MB" in message, message
     assert "record_every" in message and info.value.needed > 50 * 2**20 and not calls
     # the same run fits when it keeps every 100th sample, and so does a shorter one
     assert run_bytes(setup.plant, 1000001, 100, False, 0, 1e-3) < 50 * 2**20
-    result = simulate(setup.plant, setup.q0, setup.eta0, 0.5, setup.controller,
-                      disturbance=setup.disturbance, backend=backend)
+    result = simulate(
+        setup.plant, setup.q0, setup.eta0, 0.5, setup.controller, disturbance=setup.disturbance, backend=backend
+    )
     assert len(result) == 501
 
 
 def test_the_estimate_counts_every_series_and_the_sensors_noise(robot):
     plain, measured = run_bytes(robot, 1000, 1, False, 0, 1e-3), run_bytes(robot, 1000, 1, True, 11, 1e-3)
-    result = simulate(robot, robot.configuration(0, 0, 0, [0.0] * 4), np.zeros(4), 0.999,
-                      lambda t, q, e: np.zeros(4))
+    result = simulate(robot, robot.configuration(0, 0, 0, [0.0] * 4), np.zeros(4), 0.999, lambda t, q, e: np.zeros(4))
     recorded = sum(getattr(result, name).nbytes for name in simulator.SERIES)
     assert plain > recorded  # the record (y, y_des are empty here) and the metrics' arrays
     assert measured - plain == 1000 * 8 * (robot.model.nq + robot.k + 11)
@@ -77,8 +84,9 @@ def test_a_hundred_thousand_seconds_fit_in_a_gigabyte_when_every_hundredth_sampl
 def test_the_command_line_refuses_it_in_one_line_and_writes_nothing(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv(BUDGET_ENV, "50M")
     out = tmp_path / "runs"
-    status = main(["simulate", str(shipped_scenario("paper_impact")), "--set", "duration=100000", "--out", str(out),
-                   "--quiet"])
+    status = main(
+        ["simulate", str(shipped_scenario("paper_impact")), "--set", "duration=100000", "--out", str(out), "--quiet"]
+    )
     err = capsys.readouterr().err
     assert status == 2 and err.count("\n") == 1 and err.startswith("mobman: error: a run of 100000 s"), err
     assert not out.exists() or not any(out.iterdir())
@@ -137,14 +145,30 @@ def test_an_interrupted_decimated_run_keeps_what_it_measured(backend, monkeypatc
         if t >= 1.0:
             raise KeyboardInterrupt
 
-    result = simulate(setup.plant, setup.q0, setup.eta0, 5.0, setup.controller, disturbance=setup.disturbance,
-                      backend=backend, record_every=10, progress=progress)
+    result = simulate(
+        setup.plant,
+        setup.q0,
+        setup.eta0,
+        5.0,
+        setup.controller,
+        disturbance=setup.disturbance,
+        backend=backend,
+        record_every=10,
+        progress=progress,
+    )
     assert result.partial and 1000 <= result.samples < 5001
     assert len(result) == -(-result.samples // 10) and result.t[-1] == pytest.approx((len(result) - 1) * 1e-2)
     assert result.metrics is not None and np.all(np.isfinite(result.q))
     fresh = build(impact("duration=5"))
-    full = simulate(fresh.plant, fresh.q0, fresh.eta0, (result.samples - 1) * 1e-3, fresh.controller,
-                    disturbance=fresh.disturbance, backend=backend)
+    full = simulate(
+        fresh.plant,
+        fresh.q0,
+        fresh.eta0,
+        (result.samples - 1) * 1e-3,
+        fresh.controller,
+        disturbance=fresh.disturbance,
+        backend=backend,
+    )
     assert full.samples == result.samples
     assert tracking_metrics(full, 0.0).max_abs_ex == result.metrics.max_abs_ex
 
@@ -154,9 +178,17 @@ def test_both_backends_agree_on_a_decimated_run_with_noisy_sensors(monkeypatch):
     """The sensors' noise is drawn window by window for the core, in the
     Python loop's order: the same seed gives the same run."""
     monkeypatch.setattr(simulator, "WINDOW_SAMPLES", 700)
-    scenario = impact("duration=3", "record_every=7", "sensors.enabled=true", "sensors.counts=0",
-                      "sensors.position_noise=1e-4", "sensors.velocity_noise=1e-3", "sensors.pose=external",
-                      "sensors.pose_noise=[1e-3, 1e-3, 1e-3]", "sensors.delay=2")
+    scenario = impact(
+        "duration=3",
+        "record_every=7",
+        "sensors.enabled=true",
+        "sensors.counts=0",
+        "sensors.position_noise=1e-4",
+        "sensors.velocity_noise=1e-3",
+        "sensors.pose=external",
+        "sensors.pose_noise=[1e-3, 1e-3, 1e-3]",
+        "sensors.delay=2",
+    )
     python, compiled = run(scenario, backend="python"), run(scenario, backend="compiled")
     assert len(python) == len(compiled) == 429
     for name in simulator.SERIES:
@@ -189,14 +221,21 @@ def test_a_long_compiled_run_stays_small_in_memory():
     imports). The child reports its own peak, VmHWM, as it ends: Linux
     carries ru_maxrss over exec, so getrusage would count this test
     process's own size at the fork."""
-    code = ("from pathlib import Path; from mobman_pin.experiment import run;"
-            " from mobman_pin.scenario import load_scenario;"
-            f"r = run(load_scenario({str(shipped_scenario('paper_impact'))!r}, ['duration=2000', 'record_every=100']),"
-            " backend='compiled'); assert len(r) == 20001 and r.samples == 2000001, (len(r), r.samples);"
-            " peak = [l.split()[1] for l in Path('/proc/self/status').read_text().splitlines() if l.startswith('VmHWM')];"
-            " print(r.metrics.max_abs_ex, peak[0])")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
-                          env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    code = (
+        "from pathlib import Path; from mobman_pin.experiment import run;"
+        " from mobman_pin.scenario import load_scenario;"
+        f"r = run(load_scenario({str(shipped_scenario('paper_impact'))!r}, ['duration=2000', 'record_every=100']),"
+        " backend='compiled'); assert len(r) == 20001 and r.samples == 2000001, (len(r), r.samples);"
+        " peak = [l.split()[1] for l in Path('/proc/self/status').read_text().splitlines() if l.startswith('VmHWM')];"
+        " print(r.metrics.max_abs_ex, peak[0])"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
+    )
     assert proc.returncode == 0, proc.stderr
     error, peak = proc.stdout.split()
     assert int(peak) < 300 * 1024, peak  # [KB]
@@ -205,8 +244,21 @@ def test_a_long_compiled_run_stays_small_in_memory():
 
 def test_record_every_on_the_command_line(tmp_path, capsys):
     out = tmp_path / "runs"
-    status = main(["simulate", str(shipped_scenario("paper_impact")), "--set", "duration=2", "--record-every", "10",
-                   "--backend", "python", "--out", str(out), "--quiet"])
+    status = main(
+        [
+            "simulate",
+            str(shipped_scenario("paper_impact")),
+            "--set",
+            "duration=2",
+            "--record-every",
+            "10",
+            "--backend",
+            "python",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert status == 0, capsys.readouterr().err
     summary = json.loads((out / "paper_impact.json").read_text())
     assert summary["scenario"]["record_every"] == 10 and summary["samples_simulated"] == 2001

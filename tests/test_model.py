@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from conftest import random_state
 
 import mobman_pin as mp
-from conftest import random_state
 from mobman_pin.verification import contact_jacobians, kkt_forward_dynamics
 
 
@@ -119,9 +119,12 @@ def test_a_rotation_that_is_not_a_unit_pair_is_refused(robot):
 
     q = robot.configuration(1.0, 2.0, 0.0, [0.0, 0.0, 0.1, 0.2])
     q[2:4] = [2.0, 0.0]
-    for call in (lambda: robot.check_state(q, np.zeros(4)), lambda: robot.end_effector_position(q),
-                 lambda: robot.reduced_dynamics(q, np.zeros(4)),
-                 lambda: simulate(robot, q, np.zeros(4), 0.1, lambda t, q_, e: np.zeros(4))):
+    for call in (
+        lambda: robot.check_state(q, np.zeros(4)),
+        lambda: robot.end_effector_position(q),
+        lambda: robot.reduced_dynamics(q, np.zeros(4)),
+        lambda: simulate(robot, q, np.zeros(4), 0.1, lambda t, q_, e: np.zeros(4)),
+    ):
         with pytest.raises(mp.ConfigurationError, match=r"root_joint \(cos, sin\) = \(2, 0\), norm 2"):
             call()
     q[2:4] = [np.cos(0.3), np.sin(0.3)]

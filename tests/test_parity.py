@@ -42,8 +42,22 @@ if not core.available():
 
 TOLERANCE = 1e-10
 EXAMPLES = int(os.environ.get("MOBMAN_PIN_PARITY_EXAMPLES", "25"))
-SERIES = ("t", "q", "eta", "tau", "tau_commanded", "d", "d_hat", "y", "y_des", "ee", "ee_des", "friction",
-          "q_measured", "eta_measured")
+SERIES = (
+    "t",
+    "q",
+    "eta",
+    "tau",
+    "tau_commanded",
+    "d",
+    "d_hat",
+    "y",
+    "y_des",
+    "ee",
+    "ee_des",
+    "friction",
+    "q_measured",
+    "eta_measured",
+)
 
 
 @pytest.fixture(scope="session")
@@ -115,8 +129,13 @@ def assert_parity(scenario: Scenario, robots: dict):
 
 
 # ------------------------------------------------------------ drawn scenarios
-@settings(max_examples=EXAMPLES, derandomize=True, deadline=None, database=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(
+    max_examples=EXAMPLES,
+    derandomize=True,
+    deadline=None,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 @given(data=st.data())
 def test_drawn_scenarios_agree(data, robots, spatial_arm_file):
     scenario = data.draw(scenarios(str(spatial_arm_file)), label="scenario")
@@ -128,59 +147,139 @@ def scenario_of(kind, spatial_arm_file, **values):
     return Scenario.from_dict(base_table(kind, str(spatial_arm_file), **values))
 
 
-HALF_SINE = {"disturbance.kind": "impact", "disturbance.instants": [0.05, 0.2], "disturbance.amplitude": 5.0,
-             "disturbance.duration": 0.1, "disturbance.shape": "half_sine"}
+HALF_SINE = {
+    "disturbance.kind": "impact",
+    "disturbance.instants": [0.05, 0.2],
+    "disturbance.amplitude": 5.0,
+    "disturbance.duration": 0.1,
+    "disturbance.shape": "half_sine",
+}
 FEATURES = {
     "half-sine impacts": ("paper", HALF_SINE),
     "half-sine impacts, literal observer": ("paper", {**HALF_SINE, "observer.form": "literal"}),
     "rectangular impacts": ("paper", {**HALF_SINE, "disturbance.shape": "rectangle"}),
-    "vibratory": ("paper", {"disturbance.kind": "vibratory", "disturbance.amplitudes": [0.5, 0.25],
-                            "disturbance.frequencies": [3.0, 7.5], "disturbance.phases": [0.3, -1.0]}),
-    "combined": ("paper", {"disturbance.kind": "combined",
-                           "disturbance.vibratory": {"amplitudes": [0.5], "frequencies": [4.0]},
-                           "disturbance.impact": {"instants": [0.1], "amplitude": -3.0, "duration": 0.08,
-                                                  "shape": "half_sine"}}),
-    "figure eight": ("paper", {"reference": {"kind": "figure_eight", "center": [5.5, 3.5], "size": 1.5,
-                                             "angular_rate": 0.5}}),
+    "vibratory": (
+        "paper",
+        {
+            "disturbance.kind": "vibratory",
+            "disturbance.amplitudes": [0.5, 0.25],
+            "disturbance.frequencies": [3.0, 7.5],
+            "disturbance.phases": [0.3, -1.0],
+        },
+    ),
+    "combined": (
+        "paper",
+        {
+            "disturbance.kind": "combined",
+            "disturbance.vibratory": {"amplitudes": [0.5], "frequencies": [4.0]},
+            "disturbance.impact": {"instants": [0.1], "amplitude": -3.0, "duration": 0.08, "shape": "half_sine"},
+        },
+    ),
+    "figure eight": (
+        "paper",
+        {"reference": {"kind": "figure_eight", "center": [5.5, 3.5], "size": 1.5, "angular_rate": 0.5}},
+    ),
     "line": ("paper", {"reference": {"kind": "line", "start": [5.5, 3.5], "velocity": [0.3, -0.2]}}),
-    "planar arm circle (xy)": ("paper", {"arm_reference": {"kind": "circle", "radius": 0.05, "plane": "xy",
-                                                           "angular_rate": 2.0}}),
+    "planar arm circle (xy)": (
+        "paper",
+        {"arm_reference": {"kind": "circle", "radius": 0.05, "plane": "xy", "angular_rate": 2.0}},
+    ),
     "square 3-joint arm": ("spatial", HALF_SINE),
-    "square 3-joint arm, circle in xy": ("spatial", {"arm_reference": {"kind": "circle", "radius": 0.05,
-                                                                       "plane": "xy", "angular_rate": 2.0}}),
-    "square 3-joint arm, circle in xz": ("spatial", {"arm_reference": {"kind": "circle", "radius": 0.05,
-                                                                       "plane": "xz", "angular_rate": 2.0}}),
-    "square 3-joint arm, circle in yz": ("spatial", {"arm_reference": {"kind": "circle", "radius": 0.05,
-                                                                       "plane": "yz", "angular_rate": 2.0}}),
-    "TIAGo position, circle in xz": ("tiago", {"arm_reference": {"kind": "circle", "radius": 0.05, "plane": "xz"},
-                                               "disturbance": {"kind": "impact", "instants": [0.1],
-                                                               "amplitude": 2.0, "shape": "half_sine",
-                                                               "duration": 0.1}}),
-    "TIAGo pose, circle in xy": ("tiago", {"task.output": "pose",
-                                           "arm_reference": {"kind": "circle", "radius": 0.05, "plane": "xy"}}),
-    "TIAGo, damping on at every sample": ("tiago", {"redundancy.singular_condition": 1.5,
-                                                    "redundancy.damping": 0.1}),
-    "literal observer of order 2": ("paper", {"observer.form": "literal", "observer.order": 2,
-                                              "disturbance.kind": "vibratory"}),
+    "square 3-joint arm, circle in xy": (
+        "spatial",
+        {"arm_reference": {"kind": "circle", "radius": 0.05, "plane": "xy", "angular_rate": 2.0}},
+    ),
+    "square 3-joint arm, circle in xz": (
+        "spatial",
+        {"arm_reference": {"kind": "circle", "radius": 0.05, "plane": "xz", "angular_rate": 2.0}},
+    ),
+    "square 3-joint arm, circle in yz": (
+        "spatial",
+        {"arm_reference": {"kind": "circle", "radius": 0.05, "plane": "yz", "angular_rate": 2.0}},
+    ),
+    "TIAGo position, circle in xz": (
+        "tiago",
+        {
+            "arm_reference": {"kind": "circle", "radius": 0.05, "plane": "xz"},
+            "disturbance": {
+                "kind": "impact",
+                "instants": [0.1],
+                "amplitude": 2.0,
+                "shape": "half_sine",
+                "duration": 0.1,
+            },
+        },
+    ),
+    "TIAGo pose, circle in xy": (
+        "tiago",
+        {"task.output": "pose", "arm_reference": {"kind": "circle", "radius": 0.05, "plane": "xy"}},
+    ),
+    "TIAGo, damping on at every sample": ("tiago", {"redundancy.singular_condition": 1.5, "redundancy.damping": 0.1}),
+    "literal observer of order 2": (
+        "paper",
+        {"observer.form": "literal", "observer.order": 2, "disturbance.kind": "vibratory"},
+    ),
     "momentum observer of order 2": ("paper", {"observer.order": 2, **HALF_SINE}),
     "no observer": ("paper", {"observer.form": "off", **HALF_SINE}),
-    "external pose with a delay": ("paper", {"sensors": {
-        "enabled": True, "counts": 0, "pose": "external", "pose_noise": [1e-3, 1e-3, 1e-3], "delay": 3,
-        "position_noise": 1e-4, "velocity_noise": 1e-3, "seed": 7}, "observer.order": 2, **HALF_SINE}),
-    "odometry with filtered rates": ("paper", {"sensors": {
-        "enabled": True, "counts": 0, "velocity_cutoff": 100.0, "delay": 1, "position_noise": 1e-5, "seed": 3},
-        **HALF_SINE}),
-    "lag + limits + Coulomb friction": ("paper", {"actuators": {"limits": [3.0, 3.0, 2.0, 2.0], "lag": 0.01},
-                                                  "friction": {"viscous": 0.05, "coulomb": 0.2}, **HALF_SINE}),
-    "URDF limits, per-joint friction": ("paper", {"actuators": {"limits": "urdf", "lag": 0.002},
-                                                  "friction": {"viscous": [0.02, 0.02, 0.05, 0.05],
-                                                               "coulomb": [0.2, 0.2, 0.3, 0.3]}, **HALF_SINE}),
+    "external pose with a delay": (
+        "paper",
+        {
+            "sensors": {
+                "enabled": True,
+                "counts": 0,
+                "pose": "external",
+                "pose_noise": [1e-3, 1e-3, 1e-3],
+                "delay": 3,
+                "position_noise": 1e-4,
+                "velocity_noise": 1e-3,
+                "seed": 7,
+            },
+            "observer.order": 2,
+            **HALF_SINE,
+        },
+    ),
+    "odometry with filtered rates": (
+        "paper",
+        {
+            "sensors": {
+                "enabled": True,
+                "counts": 0,
+                "velocity_cutoff": 100.0,
+                "delay": 1,
+                "position_noise": 1e-5,
+                "seed": 3,
+            },
+            **HALF_SINE,
+        },
+    ),
+    "lag + limits + Coulomb friction": (
+        "paper",
+        {
+            "actuators": {"limits": [3.0, 3.0, 2.0, 2.0], "lag": 0.01},
+            "friction": {"viscous": 0.05, "coulomb": 0.2},
+            **HALF_SINE,
+        },
+    ),
+    "URDF limits, per-joint friction": (
+        "paper",
+        {
+            "actuators": {"limits": "urdf", "lag": 0.002},
+            "friction": {"viscous": [0.02, 0.02, 0.05, 0.05], "coulomb": [0.2, 0.2, 0.3, 0.3]},
+            **HALF_SINE,
+        },
+    ),
     "dt_plant = dt_control / 4": ("paper", {"dt_plant": 0.00025, **HALF_SINE}),
     "dt_plant = dt_control / 3 at 2 ms": ("paper", {"dt_control": 0.002, "dt_plant": 0.002 / 3, **HALF_SINE}),
-    "the physical robot's parts on TIAGo": ("tiago", {
-        "sensors": {"enabled": True, "counts": 0, "velocity_cutoff": 100.0, "delay": 1, "seed": 1},
-        "actuators": {"limits": "urdf", "lag": 0.002}, "friction": {"viscous": 0.02, "coulomb": 0.1},
-        "observer.order": 2, "dt_plant": 0.0005}),
+    "the physical robot's parts on TIAGo": (
+        "tiago",
+        {
+            "sensors": {"enabled": True, "counts": 0, "velocity_cutoff": 100.0, "delay": 1, "seed": 1},
+            "actuators": {"limits": "urdf", "lag": 0.002},
+            "friction": {"viscous": 0.02, "coulomb": 0.1},
+            "observer.order": 2,
+            "dt_plant": 0.0005,
+        },
+    ),
 }
 
 
@@ -200,8 +299,9 @@ def test_the_damped_inverse_switches_on_near_a_singularity_and_agrees(robots, sp
     from mobman_pin.experiment import build
     from mobman_pin.outputs import condition_number
 
-    scenario = scenario_of("tiago", spatial_arm_file, **{"task.output": "pose",
-                                                          "initial.arm": list(TIAGO_NEAR_SINGULAR_ARM)})
+    scenario = scenario_of(
+        "tiago", spatial_arm_file, **{"task.output": "pose", "initial.arm": list(TIAGO_NEAR_SINGULAR_ARM)}
+    )
     setup = build(scenario, robots["tiago"])
     start = setup.controller.outputs.evaluate(setup.q0, setup.eta0, check=False)
     assert condition_number(start.blocks[1]) > scenario.redundancy.singular_condition
@@ -231,28 +331,37 @@ def test_a_divergence_stops_both_at_the_same_sample_with_the_same_error(robots, 
 #: loop against itself with x0 moved by one ulp differs by 1.3e-9 and 4.5e-10:
 #: the scenario amplifies rounding, neither backend is wrong.
 ILL_CONDITIONED = {
-    "duration": 0.1, "dt_control": 0.002, "dt_plant": 0.002,
+    "duration": 0.1,
+    "dt_control": 0.002,
+    "dt_plant": 0.002,
     "reference": {"kind": "circle", "center": [0.0, 0.0], "radius": 1.0, "angular_rate": 1.0, "phase": 0.0},
     "initial": {"base": [1.0, 0.0, 0.0], "wheels": [0.0, 0.0], "arm": [1.0, -0.5]},
     "arm_reference": {"kind": "circle", "radius": 0.0625, "angular_rate": 0.0, "plane": "xy"},
     "controller": {"kp": [50.0, 51.0, 76.0, 50.0], "kd": [33.0, 33.0, 30.0, 30.0]},
-    "observer": {"form": "off"}, "disturbance": {"kind": "none"},
+    "observer": {"form": "off"},
+    "disturbance": {"kind": "none"},
     "uncertainty": {"base_mass_scale": 1.0, "arm_mass_scale": 1.0, "payload": 0.0},
-    "sensors": {"enabled": True, "counts": 0}, "actuators": {"limits": [5.0, 5.0, 5.0, 5.0]},
+    "sensors": {"enabled": True, "counts": 0},
+    "actuators": {"limits": [5.0, 5.0, 5.0, 5.0]},
 }
 
 
-@pytest.mark.xfail(strict=True, reason="ill-conditioned, not a backend difference: the saturated loop rings at "
-                   "t = 0.07 s and amplifies the backends' 4e-13 to 5.0e-10 of tau's scale; one ulp in x0 "
-                   "moves the Python loop against itself by 1.3e-9 (see ILL_CONDITIONED)")
+@pytest.mark.xfail(
+    strict=True,
+    reason="ill-conditioned, not a backend difference: the saturated loop rings at "
+    "t = 0.07 s and amplifies the backends' 4e-13 to 5.0e-10 of tau's scale; one ulp in x0 "
+    "moves the Python loop against itself by 1.3e-9 (see ILL_CONDITIONED)",
+)
 def test_a_ringing_saturated_loop_amplifies_rounding_past_the_tolerance(robots):
     assert_parity(Scenario.from_dict(ILL_CONDITIONED), robots)
 
 
 def test_the_ringing_saturated_loop_amplifies_a_one_ulp_change_in_python_alone(robots):
     """The cause of the xfail above, measured on the Python loop alone."""
-    table = {**ILL_CONDITIONED, "initial": {**ILL_CONDITIONED["initial"], "base": [float(np.nextafter(1.0, 2.0)),
-                                                                                    0.0, 0.0]}}
+    table = {
+        **ILL_CONDITIONED,
+        "initial": {**ILL_CONDITIONED["initial"], "base": [float(np.nextafter(1.0, 2.0)), 0.0, 0.0]},
+    }
     a = run(Scenario.from_dict(ILL_CONDITIONED), robot=robots[""], backend="python")
     b = run(Scenario.from_dict(table), robot=robots[""], backend="python")
     assert np.abs(a.tau - b.tau).max() / np.abs(a.tau).max() > TOLERANCE
@@ -278,11 +387,13 @@ COVERED = {
     "observer off": lambda s: s.observer.form == "off",
     "momentum of order 2": lambda s: s.observer.form == "momentum" and s.observer.order == 2,
     "literal of order 2": lambda s: s.observer.form == "literal" and s.observer.order == 2,
-    "noisy sensors": lambda s: s.sensors.enabled and np.any(s.sensors.position_noise) and np.any(
-        s.sensors.velocity_noise),
+    "noisy sensors": lambda s: (
+        s.sensors.enabled and np.any(s.sensors.position_noise) and np.any(s.sensors.velocity_noise)
+    ),
     "external pose with a delay": lambda s: s.sensors.enabled and s.sensors.pose == "external" and s.sensors.delay,
-    "odometry with filtered rates": lambda s: s.sensors.enabled and s.sensors.pose == "odometry"
-    and s.sensors.velocity_cutoff > 0,
+    "odometry with filtered rates": lambda s: (
+        s.sensors.enabled and s.sensors.pose == "odometry" and s.sensors.velocity_cutoff > 0
+    ),
     "lag and limits": lambda s: s.actuators.lag > 0 and s.actuators.limits != "none",
     "viscous and Coulomb friction": lambda s: np.any(s.friction.viscous) and np.any(s.friction.coulomb),
     "dt_plant = dt_control / 4": lambda s: round(s.timing.dt_control / s.timing.dt_plant) == 4,
@@ -297,8 +408,13 @@ def test_the_strategy_draws_valid_short_quantization_free_scenarios_with_every_f
     (generated only: nothing runs here)."""
     seen = set()
 
-    @settings(max_examples=300, derandomize=True, database=None, deadline=None,
-              suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+    @settings(
+        max_examples=300,
+        derandomize=True,
+        database=None,
+        deadline=None,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+    )
     @given(scenario_tables(str(spatial_arm_file)))
     def check(table):
         scenario = Scenario.from_dict(table)

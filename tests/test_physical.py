@@ -74,8 +74,7 @@ def test_noise_statistics_and_seeds(robot):
     truth = free_motion(robot, 20.0)
     sigma = 1e-3
     errors = []
-    model = Sensors(enabled=True, counts=0, position_noise=sigma, seed=7).model(robot, truth.q[0], truth.eta[0],
-                                                                                 1e-3)
+    model = Sensors(enabled=True, counts=0, position_noise=sigma, seed=7).model(robot, truth.q[0], truth.eta[0], 1e-3)
     for q, eta in zip(truth.q[1:], truth.eta[1:]):
         model.measure(q, eta)
         errors.append(model.angles - model._angles)
@@ -85,8 +84,9 @@ def test_noise_statistics_and_seeds(robot):
     assert abs(errors.std() - sigma) < 5 * sigma / math.sqrt(2 * n)
 
     def observed(seed):
-        s = load_scenario(shipped_scenario("physical_impact"), ["duration=0.5", f"sensors.seed={seed}",
-                                                              "sensors.velocity_noise=0.01"])
+        s = load_scenario(
+            shipped_scenario("physical_impact"), ["duration=0.5", f"sensors.seed={seed}", "sensors.velocity_noise=0.01"]
+        )
         return run(s)
 
     a, b, c = observed(3), observed(3), observed(4)
@@ -134,8 +134,9 @@ def test_applied_torque_never_exceeds_its_limit_and_the_observer_stays_unbiased(
     estimates = {}
     for torque in ("applied", "commanded"):
         observer = DisturbanceObserver(robot, [20.0, 20.0, 100.0, 100.0], 1e-3)
-        controller = DecouplingController(robot, Circle(), observer=observer, theta_start=THETA0,
-                                          observer_torque=torque)
+        controller = DecouplingController(
+            robot, Circle(), observer=observer, theta_start=THETA0, observer_torque=torque
+        )
         result = simulate(robot, start(robot), np.zeros(4), 3.0, controller, actuators=Actuators(limits=limits))
         assert np.all(np.abs(result.tau) <= np.array(limits) + 1e-12)
         saturated = np.abs(result.tau_commanded) > np.array(limits)
@@ -166,8 +167,9 @@ def test_friction_only_dissipates(robot):
     rng = np.random.default_rng(3)
     for eta in rng.standard_normal((1000, 4)) * rng.choice([1e-4, 1e-2, 1.0, 10.0], (1000, 1)):
         assert eta @ torque(eta) <= 0.0
-    result = simulate(robot, start(robot), np.array([4.0, -3.0, 1.0, -1.0]), 2.0,
-                      lambda t, q, e: np.zeros(4), friction=friction)
+    result = simulate(
+        robot, start(robot), np.array([4.0, -3.0, 1.0, -1.0]), 2.0, lambda t, q, e: np.zeros(4), friction=friction
+    )
     power = np.einsum("ij,ij->i", result.friction, result.eta)
     assert np.all(power <= 0.0) and power.min() < -0.1
     # and the robot, left alone, slows down
@@ -183,8 +185,9 @@ def test_friction_grows_pd_error_and_the_observer_removes_it():
     common = EXACT + ["duration=16", "metrics_start=10"]
 
     def worst(extra):
-        m = run(load_scenario(shipped_scenario("paper_vibratory"), common + ["disturbance.amplitudes=[0.0, 0.0]"]
-                              + extra)).metadata["metrics"]
+        m = run(
+            load_scenario(shipped_scenario("paper_vibratory"), common + ["disturbance.amplitudes=[0.0, 0.0]"] + extra)
+        ).metadata["metrics"]
         return max(m["max_abs_ex"], m["max_abs_ey"])
 
     pd_clean = worst(["observer.form=off"])
@@ -200,14 +203,14 @@ def test_observer_step_response_matches_its_transfer_function(robot, order):
     estimate follows 1 - e^{-l t} (order 1) or 1 - (1 + l t) e^{-l t} (order 2)
     within 3 % of the step, reaches half of it within 3 % of the documented
     time and does not overshoot by more than 3 %."""
-    l = 20.0
-    observer = DisturbanceObserver(robot, [l] * 4, 1e-3, order=order)
+    rate = 20.0  # l [1/s]
+    observer = DisturbanceObserver(robot, [rate] * 4, 1e-3, order=order)
     controller = DecouplingController(robot, Circle(), observer=observer, theta_start=THETA0)
     result = simulate(robot, start(robot), np.zeros(4), 1.0, controller, disturbance=lambda t: 1.0)
     t = result.t
-    expected = 1 - np.exp(-l * t) if order == 1 else 1 - (1 + l * t) * np.exp(-l * t)
+    expected = 1 - np.exp(-rate * t) if order == 1 else 1 - (1 + rate * t) * np.exp(-rate * t)
     assert np.abs(result.d_hat - expected[:, None]).max() < 0.03
-    half = {1: math.log(2) / l, 2: 1.6783469900166608 / l}[order]  # 1 - (1 + x) e^-x = 1/2 at x = 1.678...
+    half = {1: math.log(2) / rate, 2: 1.6783469900166608 / rate}[order]  # 1 - (1 + x) e^-x = 1/2 at x = 1.678...
     for j in range(4):
         crossing = t[np.argmax(result.d_hat[:, j] >= 0.5)]
         assert abs(crossing - half) < 0.03 * half + 1e-3, (j, crossing, half)

@@ -3,9 +3,9 @@ the posture in the null space, TIAGo under control."""
 
 import numpy as np
 import pytest
+from conftest import check_outputs_against_finite_differences
 
 import mobman_pin as mp
-from conftest import check_outputs_against_finite_differences
 from mobman_pin.controller import DecouplingController, PDGains, Redundancy, dynamically_consistent_inverse
 from mobman_pin.outputs import DecouplingOutputs, arm_limits, manipulability
 from mobman_pin.references import ArmCircle, Circle
@@ -42,8 +42,7 @@ def test_phi_and_phidot_match_finite_differences_for_pose_outputs(tiago, tiago_o
     rng = np.random.default_rng(21)
     for _ in range(8):
         q, eta = tiago_state(tiago, rng)
-        check_outputs_against_finite_differences(tiago, tiago_outputs, q, eta, rng.standard_normal(tiago.k),
-                                                 2e-7, 5e-6)
+        check_outputs_against_finite_differences(tiago, tiago_outputs, q, eta, rng.standard_normal(tiago.k), 2e-7, 5e-6)
 
 
 def test_the_null_space_projector(tiago, tiago_outputs):
@@ -75,10 +74,12 @@ def test_commanded_torque_produces_zeta_for_any_posture_gain(tiago, tiago_output
     output acceleration zeta, whatever the posture does (it acts in the null
     space), with position and with pose outputs."""
     rng = np.random.default_rng(23)
-    redundancy = Redundancy(posture_kp=posture_kp, posture_kd=posture_kd,
-                            posture=tuple(rng.uniform(-0.5, 0.5, 7) + TIAGO_START))
-    controller = DecouplingController(tiago, Circle(), outputs=tiago_outputs, redundancy=redundancy,
-                                      arm_reference=ArmCircle(radius=0.05))
+    redundancy = Redundancy(
+        posture_kp=posture_kp, posture_kd=posture_kd, posture=tuple(rng.uniform(-0.5, 0.5, 7) + TIAGO_START)
+    )
+    controller = DecouplingController(
+        tiago, Circle(), outputs=tiago_outputs, redundancy=redundancy, arm_reference=ArmCircle(radius=0.05)
+    )
     checked = 0
     for _ in range(12):
         q, eta = tiago_state(tiago, rng)
@@ -109,8 +110,12 @@ def test_tiago_task_error_obeys_the_pd_ode_up_to_the_hold(tiago):
     the deviation is the zero-order hold's, and halves with the period."""
     deviations = []
     for dt in (1e-3, 5e-4):
-        controller = DecouplingController(tiago, Circle(center=(3.6, 3.6), radius=2.4, angular_rate=0.25),
-                                          theta_start=TIAGO_START, arm_reference=ArmCircle(radius=0.05))
+        controller = DecouplingController(
+            tiago,
+            Circle(center=(3.6, 3.6), radius=2.4, angular_rate=0.25),
+            theta_start=TIAGO_START,
+            arm_reference=ArmCircle(radius=0.05),
+        )
         q0 = tiago.configuration(7.2, 4.8, np.pi / 2, [0.0, 0.0, *TIAGO_START])
         result = simulate(tiago, q0, np.zeros(tiago.k), 1.5, controller, dt_control=dt)
         e = result.y - result.y_des
@@ -151,9 +156,15 @@ def test_pd_dob_beats_pd_on_tiago(tiago_runs):
 
 def test_bad_redundant_inputs_are_clear(tiago, robot):
     with pytest.raises(mp.ConfigurationError, match="not downstream of the arm joint"):
-        DecouplingOutputs(tiago.__class__.from_urdf(
-            mp.tiago_urdf(), wheels=("wheel_right_joint", "wheel_left_joint"),
-            arm=[f"arm_{i}_joint" for i in range(1, 8)], end_effector="head_2_link"), TIAGO_START)
+        DecouplingOutputs(
+            tiago.__class__.from_urdf(
+                mp.tiago_urdf(),
+                wheels=("wheel_right_joint", "wheel_left_joint"),
+                arm=[f"arm_{i}_joint" for i in range(1, 8)],
+                end_effector="head_2_link",
+            ),
+            TIAGO_START,
+        )
     with pytest.raises(mp.ConfigurationError, match="pose output .* at least 6 joints"):
         DecouplingOutputs(robot, np.array([-np.pi / 4, np.pi / 4]), kind="pose")
     with pytest.raises(mp.ParameterError, match=r"redundancy.posture .*expected 7 numbers"):

@@ -95,8 +95,10 @@ def test_shipped_files_say_only_what_differs_from_the_defaults():
         ({"disturbance": {"kind": "earthquake"}}, r"disturbance.kind = 'earthquake': unknown kind"),
         ({"disturbance": {"kind": "impact", "duration": 0}}, r"disturbance.duration = 0: must be a positive"),
         ({"disturbance": {"kind": "impact", "shape": "square"}}, r"disturbance.shape = 'square'"),
-        ({"disturbance": {"kind": "combined", "impact": {"amplitude": "x"}}},
-         r"disturbance.impact.amplitude = 'x': expected a number"),
+        (
+            {"disturbance": {"kind": "combined", "impact": {"amplitude": "x"}}},
+            r"disturbance.impact.amplitude = 'x': expected a number",
+        ),
         ({"disturbance": {"kind": "combined", "wind": {}}}, r"disturbance.wind: unknown part"),
         ({"uncertainty": {"payload": -1}}, r"uncertainty.payload = -1: must be >= 0 kg"),
         ({"robot": {"wheels": ["a"]}}, r"robot.wheels .*expected 2 names"),
@@ -135,8 +137,9 @@ def test_not_toml(tmp_path):
 
 def test_overrides():
     raw = {}
-    apply_overrides(raw, ["observer.form=literal", "duration=12", "disturbance.kind=impact",
-                          "disturbance.instants=[1.0, 2.0]"])
+    apply_overrides(
+        raw, ["observer.form=literal", "duration=12", "disturbance.kind=impact", "disturbance.instants=[1.0, 2.0]"]
+    )
     s = validate(raw)
     assert s.observer.form == "literal" and s.timing.duration == 12.0
     assert s.disturbance.instants == (1.0, 2.0)
@@ -149,8 +152,9 @@ def test_overrides():
 
 
 def test_combined_disturbance_from_a_file():
-    s = validate({"disturbance": {"kind": "combined", "vibratory": {"frequencies": [5.0, 6.0]},
-                                  "impact": {"amplitude": 2.0}}})
+    s = validate(
+        {"disturbance": {"kind": "combined", "vibratory": {"frequencies": [5.0, 6.0]}, "impact": {"amplitude": 2.0}}}
+    )
     assert isinstance(s.disturbance, Combined)
     vib, imp = s.disturbance.parts
     assert isinstance(vib, Vibratory) and vib.frequencies == (5.0, 6.0) and imp.amplitude == 2.0
@@ -199,19 +203,55 @@ def _section_keys():
 
     keys = [(k,) for k in TIMING_KEYS + ("name", "description")]
     keys += [(section, f.name) for section, record in RECORDS.items() for f in fields(record)]
-    keys += [("reference", k) for k in ("kind", "center", "radius", "angular_rate", "phase", "size", "start",
-                                        "velocity")]
-    keys += [("disturbance", k) for k in ("kind", "amplitudes", "frequencies", "phases", "instants", "amplitude",
-                                          "duration", "shape", "impact", "vibratory")]
+    keys += [
+        ("reference", k) for k in ("kind", "center", "radius", "angular_rate", "phase", "size", "start", "velocity")
+    ]
+    keys += [
+        ("disturbance", k)
+        for k in (
+            "kind",
+            "amplitudes",
+            "frequencies",
+            "phases",
+            "instants",
+            "amplitude",
+            "duration",
+            "shape",
+            "impact",
+            "vibratory",
+        )
+    ]
     keys += [("arm_reference", k) for k in ("kind", "radius", "angular_rate", "plane", "phase")]
     return keys + [("bogus",), ("robot", "bogus"), ("controller", "kp", "x")]
 
 
 _scalars = st.one_of(
-    st.none(), st.booleans(), st.integers(-10**30, 10**30), st.floats(allow_nan=True, allow_infinity=True),
-    st.text(max_size=8), st.sampled_from(["pi/2", "-pi/4", "circle", "impact", "combined", "off", "literal",
-                                          "rectangle", "momentum", "arm_joint_1", "tiago", "", "1e400", "pose",
-                                          "yz", "hold", "urdf"]),
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**30), 10**30),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=8),
+    st.sampled_from(
+        [
+            "pi/2",
+            "-pi/4",
+            "circle",
+            "impact",
+            "combined",
+            "off",
+            "literal",
+            "rectangle",
+            "momentum",
+            "arm_joint_1",
+            "tiago",
+            "",
+            "1e400",
+            "pose",
+            "yz",
+            "hold",
+            "urdf",
+        ]
+    ),
 )
 _values = st.recursive(
     _scalars.filter(lambda v: v is not None),

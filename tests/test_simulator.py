@@ -40,9 +40,7 @@ def test_power_balance_with_torques(name, request):
 
     dt = 1e-4
     result = simulate(robot, q0, eta0, 2.0, torque, dt_control=dt)
-    energy = np.array(
-        [robot.kinetic_energy(q, e) + robot.potential_energy(q) for q, e in zip(result.q, result.eta)]
-    )
+    energy = np.array([robot.kinetic_energy(q, e) + robot.potential_energy(q) for q, e in zip(result.q, result.eta)])
     # tau is held over each period: its work there is tau_k . mean(eta) dt
     power = np.einsum("ij,ij->i", result.tau[:-1], 0.5 * (result.eta[1:] + result.eta[:-1]))
     work = np.concatenate([[0.0], np.cumsum(power * dt)])

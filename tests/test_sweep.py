@@ -15,9 +15,10 @@ import pytest
 pytest.importorskip("dask.distributed")
 pytest.importorskip("pyarrow")
 
+from processes import listening_sockets, signal_when_busy, wait_gone  # noqa: E402
+
 from mobman_pin.cli import main  # noqa: E402
 from mobman_pin.sweep import load_sweep, read_rows, run  # noqa: E402
-from processes import listening_sockets, signal_when_busy, wait_gone  # noqa: E402
 
 SWEEP = """
 name = "small"
@@ -38,9 +39,22 @@ PD = {{ "observer.form" = "off" }}
 PD-DOB = {{}}
 """
 
-KEYS = ("run", "sample", "variant", "digest", "status", "max_abs_e", "max_abs_ex", "max_abs_ey", "rms_norm",
-        "torque_noise", "peak_tau", "param.uncertainty.payload", "param.uncertainty.base_mass_scale",
-        "param.disturbance.amplitude")
+KEYS = (
+    "run",
+    "sample",
+    "variant",
+    "digest",
+    "status",
+    "max_abs_e",
+    "max_abs_ex",
+    "max_abs_ey",
+    "rms_norm",
+    "torque_noise",
+    "peak_tau",
+    "param.uncertainty.payload",
+    "param.uncertainty.base_mass_scale",
+    "param.disturbance.amplitude",
+)
 
 
 def write_sweep(folder, duration=0.3, seed=11):
@@ -84,11 +98,30 @@ def dask_cluster(tmp_path_factory):
     port = free_port()
     address = f"tcp://127.0.0.1:{port}"
     common = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "start_new_session": True}
-    scheduler = subprocess.Popen([*dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                                  "--dashboard-address", "127.0.0.1:0"], **common)
-    workers = [subprocess.Popen([*dask, "worker", address, "--nworkers", "1", "--nthreads", "1",
-                                 "--host", "127.0.0.1", "--dashboard-address", "127.0.0.1:0", "--name", f"w{i}"], **common)
-               for i in range(2)]
+    scheduler = subprocess.Popen(
+        [*dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--dashboard-address", "127.0.0.1:0"], **common
+    )
+    workers = [
+        subprocess.Popen(
+            [
+                *dask,
+                "worker",
+                address,
+                "--nworkers",
+                "1",
+                "--nthreads",
+                "1",
+                "--host",
+                "127.0.0.1",
+                "--dashboard-address",
+                "127.0.0.1:0",
+                "--name",
+                f"w{i}",
+            ],
+            **common,
+        )
+        for i in range(2)
+    ]
     from dask.distributed import Client
 
     client = Client(address, timeout=60)
@@ -169,17 +202,49 @@ def test_interrupt_and_resume_compute_only_the_missing_runs(tmp_path, python_onl
     path = write_sweep(tmp_path, duration=3.0)  # about 10 s of Python runs: SIGTERM lands among them
     out = tmp_path / "out"
     python = {**os.environ, "MOBMAN_PIN_CORE": "off"}
-    proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "sweep", str(path), "--out", str(out),
-                             "--workers", "0", "--quiet", "--no-worst"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=python)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mobman_pin",
+            "sweep",
+            str(path),
+            "--out",
+            str(out),
+            "--workers",
+            "0",
+            "--quiet",
+            "--no-worst",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=python,
+    )
     signal_when_busy(proc, signal.SIGTERM, cpu=4.0)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 143, err
     kept = read_rows(out)
     assert 0 < len(kept) < 12, len(kept)
-    done = subprocess.run([sys.executable, "-m", "mobman_pin", "sweep", str(path), "--out", str(out),
-                           "--workers", "0", "--quiet", "--no-worst"], capture_output=True, text=True, timeout=300,
-                          env=python)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mobman_pin",
+            "sweep",
+            str(path),
+            "--out",
+            str(out),
+            "--workers",
+            "0",
+            "--quiet",
+            "--no-worst",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=python,
+    )
     assert done.returncode == 0, done.stderr
     assert f"{12 - len(kept)} runs computed, {len(kept)} already done" in done.stdout
     assert sorted(raw_run_indices(out)) == list(range(12))
@@ -205,20 +270,23 @@ def test_samples_do_not_depend_on_the_number_of_workers(tmp_path):
     assert table(tmp_path / "one") == table(tmp_path / "two")
 
 
-@pytest.mark.parametrize("change, message", [
-    (('samples = 6', 'samples = 6\nsampels = 3'), r"unknown key 'sampels' \(did you mean 'samples'\?\)"),
-    (('{ uniform = [0.0, 1.0] }', '{ uniform = [1.0, 0.0] }'), r"uncertainty.payload.*needs low < high"),
-    (('{ uniform = [0.0, 1.0] }', '{ uniform = [0.0] }'), r"uniform takes two finite numbers"),
-    (('{ normal = [1.0, 0.1] }', '{ gauss = [1.0, 0.1] }'), r"unknown distribution 'gauss'"),
-    (('samples = 6', 'samples = -3'), r"samples = -3: expected a whole number >= 1"),
-    (('samples = 6', 'samples = 6\n[grid]\n"uncertainty.payload" = [0.0, 1.0]'), r"a \[grid\] and samples"),
-    (('"uncertainty.payload"', '"uncertainty.paylod"'), r"uncertainty.paylod: unknown key"),
-    (('{ uniform = [0.0, 1.0] }', '{ uniform = [-1.0, 1.0] }'), r"uncertainty.payload = -1.0: must be >= 0"),
-    (('scenario = "paper_impact"', 'scenario = "paper_impakt"'), r"did you mean 'paper_impact'"),
-    (('seed = 11', 'seed = -1'), r"seed = -1"),
-    (('PD = {', '"../PD" = {'), r"variant = '../PD': must be 1-100 letters"),
-    (('name = "small"', 'name = "a/b"'), r"name = 'a/b': must be 1-94 letters"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (("samples = 6", "samples = 6\nsampels = 3"), r"unknown key 'sampels' \(did you mean 'samples'\?\)"),
+        (("{ uniform = [0.0, 1.0] }", "{ uniform = [1.0, 0.0] }"), r"uncertainty.payload.*needs low < high"),
+        (("{ uniform = [0.0, 1.0] }", "{ uniform = [0.0] }"), r"uniform takes two finite numbers"),
+        (("{ normal = [1.0, 0.1] }", "{ gauss = [1.0, 0.1] }"), r"unknown distribution 'gauss'"),
+        (("samples = 6", "samples = -3"), r"samples = -3: expected a whole number >= 1"),
+        (("samples = 6", 'samples = 6\n[grid]\n"uncertainty.payload" = [0.0, 1.0]'), r"a \[grid\] and samples"),
+        (('"uncertainty.payload"', '"uncertainty.paylod"'), r"uncertainty.paylod: unknown key"),
+        (("{ uniform = [0.0, 1.0] }", "{ uniform = [-1.0, 1.0] }"), r"uncertainty.payload = -1.0: must be >= 0"),
+        (('scenario = "paper_impact"', 'scenario = "paper_impakt"'), r"did you mean 'paper_impact'"),
+        (("seed = 11", "seed = -1"), r"seed = -1"),
+        (("PD = {", '"../PD" = {'), r"variant = '../PD': must be 1-100 letters"),
+        (('name = "small"', 'name = "a/b"'), r"name = 'a/b': must be 1-94 letters"),
+    ],
+)
 def test_bad_sweep_files_name_the_key(tmp_path, capsys, change, message):
     import re
 
@@ -254,11 +322,24 @@ def test_sweep_command_errors(tmp_path, capsys):
     path = write_sweep(tmp_path)
     cases = [
         (["sweep", str(tmp_path / "none.toml")], r"does not exist"),
-        (["sweep", str(path), "--out", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9",
-          "--connect-timeout", "1"], r"cannot reach the Dask scheduler at tcp://127.0.0.1:9"),
+        (
+            [
+                "sweep",
+                str(path),
+                "--out",
+                str(tmp_path / "o"),
+                "--scheduler",
+                "tcp://127.0.0.1:9",
+                "--connect-timeout",
+                "1",
+            ],
+            r"cannot reach the Dask scheduler at tcp://127.0.0.1:9",
+        ),
         (["sweep-report", str(tmp_path)], r"holds no sweep"),
-        (["sweep", str(path), "--out", str(tmp_path / "o2"), "--set", "duration=-1", "--workers", "0"],
-         r"duration = -1: must be > 0"),
+        (
+            ["sweep", str(path), "--out", str(tmp_path / "o2"), "--set", "duration=-1", "--workers", "0"],
+            r"duration = -1: must be > 0",
+        ),
     ]
     import re
 
@@ -307,6 +388,7 @@ def test_rows_record_the_values_that_ran(tmp_path):
     it; and each row run again from its recorded values alone gives its
     metrics to the bit."""
     import math
+
     import tomllib
 
     from mobman_pin.experiment import run as run_scenario
@@ -322,7 +404,7 @@ def test_rows_record_the_values_that_ran(tmp_path):
     raw = tomllib.loads(GRID)
     base = load_scenario(scenario_path(raw["scenario"])).with_values(raw["set"])
     for row in rows[::3]:
-        params = {k[len("param."):]: v for k, v in row.items() if k.startswith("param.")}
+        params = {k[len("param.") :]: v for k, v in row.items() if k.startswith("param.")}
         again = run_scenario(base.with_values({**params, **raw["variants"][row["variant"]]}))
         m = again.metadata["metrics"]
         assert max(m["max_abs_ex"], m["max_abs_ey"]) == row["max_abs_e"] and m["rms_norm"] == row["rms_norm"]
@@ -336,21 +418,33 @@ def test_grid_points_are_decoded_from_the_index(tmp_path, monkeypatch):
     import itertools
     import tracemalloc
 
-    from mobman_pin.sweep import plan, sweep_from_dict
     import tomllib
+
+    from mobman_pin.sweep import plan, sweep_from_dict
 
     monkeypatch.setenv("MOBMAN_PIN_MEMORY_BUDGET", "100G")
     raw = tomllib.loads(GRID)
-    raw["grid"] = {"uncertainty.payload": [0.0, 0.5, 1.0], "controller.kp": [60.0, 80.0, 100.0, 120.0],
-                   "controller.kd": [50.0, 70.0]}
+    raw["grid"] = {
+        "uncertainty.payload": [0.0, 0.5, 1.0],
+        "controller.kp": [60.0, 80.0, 100.0, 120.0],
+        "controller.kd": [50.0, 70.0],
+    }
     small = sweep_from_dict(raw, tmp_path / "small.toml")
     points = list(itertools.product(*raw["grid"].values()))
     assert small.n_samples == len(points) == 24
     for sample, point in enumerate(points):
         assert small.grid_point(sample) == dict(zip(raw["grid"], point))
-    raw["grid"] = {key: [low + i for i in range(10)] for key, low in
-                   [("controller.kp", 50.0), ("controller.kd", 50.0), ("uncertainty.payload", 0.0),
-                    ("reference.radius", 1.0), ("disturbance.amplitude", 1.0), ("disturbance.duration", 0.01)]}
+    raw["grid"] = {
+        key: [low + i for i in range(10)]
+        for key, low in [
+            ("controller.kp", 50.0),
+            ("controller.kd", 50.0),
+            ("uncertainty.payload", 0.0),
+            ("reference.radius", 1.0),
+            ("disturbance.amplitude", 1.0),
+            ("disturbance.duration", 0.01),
+        ]
+    }
     large = sweep_from_dict(raw, tmp_path / "large.toml")
     assert large.n_samples == 10**6
     tracemalloc.start()
@@ -388,8 +482,7 @@ def test_workers_are_capped_by_cores_and_memory(tmp_path, capsys, monkeypatch):
     workers, why = worker_count(256)
     assert workers == 1 and "holds 1 at about 512.0 MB per worker" in why
     path = write_sweep(tmp_path)
-    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "256", "--quiet",
-                 "--no-worst"]) == 0
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "256", "--quiet", "--no-worst"]) == 0
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"mobman: note: {why}"]
     assert len(read_rows(tmp_path / "out")) == 12
@@ -407,8 +500,11 @@ def test_a_folder_holds_one_sweep(tmp_path):
     run(first, out=out, workers=0)
     assert read_sweep(out).identity == first.identity != other.identity
     before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file() and p.name != "sweep.lock"}
-    with pytest.raises(MobmanError, match=rf"holds sweep 'small' \({first.identity}\), not this one, "
-                                          rf"'small' \({other.identity}\)"):
+    with pytest.raises(
+        MobmanError,
+        match=rf"holds sweep 'small' \({first.identity}\), not this one, "
+        rf"'small' \({other.identity}\)",
+    ):
         run(other, out=out, workers=0)
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file() and p.name != "sweep.lock"} == before
     moved = tmp_path / "elsewhere"
@@ -430,10 +526,21 @@ def test_two_sweeps_started_into_one_folder(tmp_path):
     second.write_text(first.read_text().replace("seed = 11", "seed = 12"))
     out = tmp_path / "out"
     python = {**os.environ, "MOBMAN_PIN_CORE": "off"}  # Python runs: about 1 s each
-    command = [sys.executable, "-m", "mobman_pin", "sweep", "--out", str(out), "--workers", "0", "--quiet",
-               "--no-worst"]
-    holder = subprocess.Popen(command + [str(first)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                              env=python)
+    command = [
+        sys.executable,
+        "-m",
+        "mobman_pin",
+        "sweep",
+        "--out",
+        str(out),
+        "--workers",
+        "0",
+        "--quiet",
+        "--no-worst",
+    ]
+    holder = subprocess.Popen(
+        command + [str(first)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=python
+    )
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and holder.poll() is None:
@@ -448,8 +555,11 @@ def test_two_sweeps_started_into_one_folder(tmp_path):
         _, err = holder.communicate(timeout=60)
     assert refused.returncode == 2, refused.stderr
     lines = refused.stderr.strip().splitlines()
-    assert len(lines) == 1 and re.search(rf"mobman: error: {out} is in use by another sweep "
-                                         rf"\(pid {holder.pid} holds {out}/sweep.lock\)", lines[0]), lines
+    assert len(lines) == 1 and re.search(
+        rf"mobman: error: {out} is in use by another sweep "
+        rf"\(pid {holder.pid} holds {out}/sweep.lock\)",
+        lines[0],
+    ), lines
     assert holder.returncode == 143, err
     sweep = load_sweep(first)
     assert read_sweep(out).identity == sweep.identity

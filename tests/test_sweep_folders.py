@@ -20,8 +20,9 @@ def done(tmp_path, capsys):
     """A real folder of a finished one-run sweep, and the secret beside it."""
     (tmp_path / "sw.toml").write_text(SWEEP)
     folder = tmp_path / "fold"
-    assert main(["sweep", str(tmp_path / "sw.toml"), "--out", str(folder), "--workers", "0", "--no-worst",
-                 "--quiet"]) == 0
+    assert (
+        main(["sweep", str(tmp_path / "sw.toml"), "--out", str(folder), "--workers", "0", "--no-worst", "--quiet"]) == 0
+    )
     capsys.readouterr()
     (tmp_path / "precious.txt").write_text("precious")
     (tmp_path / "victim").mkdir()
@@ -38,8 +39,11 @@ def test_a_lock_file_that_is_a_link_is_refused_and_its_target_untouched(tmp_path
     folder = tmp_path / "shared"
     folder.mkdir()
     (folder / "sweep.lock").symlink_to(tmp_path / "precious.txt")
-    refused(capsys, ["sweep", str(tmp_path / "sw.toml"), "--out", str(folder), "--workers", "0", "--quiet"],
-            r"sweep.lock is a symbolic link .*lock file must be its own")
+    refused(
+        capsys,
+        ["sweep", str(tmp_path / "sw.toml"), "--out", str(folder), "--workers", "0", "--quiet"],
+        r"sweep.lock is a symbolic link .*lock file must be its own",
+    )
     assert (tmp_path / "precious.txt").read_text() == "precious"
 
 
@@ -76,14 +80,23 @@ def test_a_base_scenario_outside_the_sweep_file_is_refused_whatever_its_suffix(t
     sweeps = tmp_path / "sweeps"
     sweeps.mkdir()
     (sweeps / "s.toml").write_text(SWEEP.replace('"paper_impact"', f'"{secret / "notes"}"'))
-    refused(capsys, ["sweep", str(sweeps / "s.toml"), "--out", str(tmp_path / "o"), "--workers", "0", "--quiet"],
-            r"the scenario '.*/notes' resolves to .*outside the folders")
+    refused(
+        capsys,
+        ["sweep", str(sweeps / "s.toml"), "--out", str(tmp_path / "o"), "--workers", "0", "--quiet"],
+        r"the scenario '.*/notes' resolves to .*outside the folders",
+    )
     assert not (tmp_path / "o").exists()
 
 
-@pytest.mark.parametrize("where", ['[set]\n"robot.urdf" = "{u}"', '[variants]\nA = {{ "robot.urdf" = "{u}" }}',
-                                   '[grid]\n"robot.urdf" = ["{u}"]',
-                                   '[parameters]\n"robot.urdf" = {{ choice = ["{u}"] }}'])
+@pytest.mark.parametrize(
+    "where",
+    [
+        '[set]\n"robot.urdf" = "{u}"',
+        '[variants]\nA = {{ "robot.urdf" = "{u}" }}',
+        '[grid]\n"robot.urdf" = ["{u}"]',
+        '[parameters]\n"robot.urdf" = {{ choice = ["{u}"] }}',
+    ],
+)
 def test_a_urdf_a_sweep_file_sets_anywhere_is_confined(tmp_path, capsys, where):
     import mobman_pin as mp
 
@@ -94,8 +107,21 @@ def test_a_urdf_a_sweep_file_sets_anywhere_is_confined(tmp_path, capsys, where):
     sweeps.mkdir()
     text = 'name = "s"\nscenario = "paper_impact"\n' + ("" if "grid" in where else "samples = 1\n")
     (sweeps / "s.toml").write_text(text + where.format(u=outside / "robot.urdf") + "\n")
-    refused(capsys, ["sweep", str(sweeps / "s.toml"), "--out", str(tmp_path / "o"), "--workers", "0", "--quiet",
-                     "--set", "duration=0.05"], r"the URDF '.*robot.urdf' resolves to .*outside the folders")
+    refused(
+        capsys,
+        [
+            "sweep",
+            str(sweeps / "s.toml"),
+            "--out",
+            str(tmp_path / "o"),
+            "--workers",
+            "0",
+            "--quiet",
+            "--set",
+            "duration=0.05",
+        ],
+        r"the URDF '.*robot.urdf' resolves to .*outside the folders",
+    )
     assert not (tmp_path / "o").exists()
 
 
@@ -111,11 +137,14 @@ def test_parts_that_declare_more_rows_than_the_budget_are_refused_before_reading
     refused(capsys, ["sweep-report", str(done), "--no-worst"], r"the 200000 rows of .* would take about")
 
 
-@pytest.mark.parametrize("column, value, message", [
-    ("max_abs_e", float("nan"), r"run 0 completed with max_abs_e = nan"),
-    ("max_abs_e", -1.0, r"run 0 completed with max_abs_e = -1.0"),
-    ("sample", 999999, r"run 0 is recorded as sample 999999 of variant 'default'; .* it is sample 0"),
-])
+@pytest.mark.parametrize(
+    "column, value, message",
+    [
+        ("max_abs_e", float("nan"), r"run 0 completed with max_abs_e = nan"),
+        ("max_abs_e", -1.0, r"run 0 completed with max_abs_e = -1.0"),
+        ("sample", 999999, r"run 0 is recorded as sample 999999 of variant 'default'; .* it is sample 0"),
+    ],
+)
 def test_rows_whose_numbers_are_not_a_runs_are_refused(done, capsys, column, value, message):
     import pyarrow as pa
     import pyarrow.parquet as pq

@@ -5,5 +5,9 @@ from mobman_pin.tables import markdown_table
 
 def test_a_table_is_its_header_its_rule_and_its_rows():
     assert markdown_table(["a", "b [mm]", "c"], [["1", "2.50", ""], ["x", "", "y"]]) == [
-        "| a | b [mm] | c |", "|---|---|---|", "| 1 | 2.50 | |", "| x | | y |"]
+        "| a | b [mm] | c |",
+        "|---|---|---|",
+        "| 1 | 2.50 | |",
+        "| x | | y |",
+    ]
     assert markdown_table(["only"], []) == ["| only |", "|---|"]

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from processes import alive, listening_sockets, wait_gone
 
 import mobman_pin as mp
-from processes import alive, listening_sockets, wait_gone
 
 meshcat = pytest.importorskip("meshcat")
 umsgpack = pytest.importorskip("umsgpack")
@@ -28,8 +28,9 @@ def short_run(robot):
     from mobman_pin.experiment import run
     from mobman_pin.scenario import load_scenario, shipped_scenario
 
-    scenario = load_scenario(shipped_scenario("paper_impact"), ["duration=4", "disturbance.instants=[1.0, 2.5]",
-                                                               "metrics_start=1"])
+    scenario = load_scenario(
+        shipped_scenario("paper_impact"), ["duration=4", "disturbance.instants=[1.0, 2.5]", "metrics_start=1"]
+    )
     return run(scenario, robot)
 
 
@@ -78,14 +79,29 @@ def screenshot(browser, page, out, budget_ms, netlog=None, attempts=2):
     is started once more with a fresh profile before the test fails."""
     for attempt in range(attempts):
         with tempfile.TemporaryDirectory() as profile:
-            cmd = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                   "--disable-component-update", "--no-first-run", f"--user-data-dir={profile}",
-                   "--window-size=900,650", f"--virtual-time-budget={budget_ms}", f"--screenshot={out}"]
+            cmd = [
+                browser,
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--no-first-run",
+                f"--user-data-dir={profile}",
+                "--window-size=900,650",
+                f"--virtual-time-budget={budget_ms}",
+                f"--screenshot={out}",
+            ]
             if netlog:
                 cmd.append(f"--log-net-log={netlog}")
             try:
-                subprocess.run(cmd + [Path(page).as_uri()], check=True, timeout=120,
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                subprocess.run(
+                    cmd + [Path(page).as_uri()],
+                    check=True,
+                    timeout=120,
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                )
                 return out
             except subprocess.TimeoutExpired:
                 if attempt == attempts - 1:
@@ -143,8 +159,11 @@ def test_the_request_check_sees_a_leaking_page(tmp_path):
 
 def test_tiago_is_drawn_with_its_meshes(tiago):
     scene = Scene(tiago)
-    kinds = {c.object.geometry.__class__.__name__ for c in scene.commands
-             if c.__class__.__name__ == "SetObject" and hasattr(c.object, "geometry")}
+    kinds = {
+        c.object.geometry.__class__.__name__
+        for c in scene.commands
+        if c.__class__.__name__ == "SetObject" and hasattr(c.object, "geometry")
+    }
     assert "MeshGeometry" in kinds and "base_link" in scene.links  # STL/DAE meshes
 
 
@@ -170,11 +189,26 @@ def test_live_page_shows_the_robot_in_a_real_browser(robot, short_run, tmp_path)
     with LiveViewer(timeout=20) as live:
         live.send_scene(Scene(robot, short_run))
         with tempfile.TemporaryDirectory() as profile:
-            subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu",
-                            "--disable-background-networking", "--disable-component-update", "--no-first-run",
-                            f"--user-data-dir={profile}", "--window-size=900,650", "--virtual-time-budget=3000",
-                            f"--screenshot={tmp_path / 'live.png'}", live.web_url],
-                           check=True, timeout=120, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            subprocess.run(
+                [
+                    browser,
+                    "--headless",
+                    "--no-sandbox",
+                    "--disable-gpu",
+                    "--disable-background-networking",
+                    "--disable-component-update",
+                    "--no-first-run",
+                    f"--user-data-dir={profile}",
+                    "--window-size=900,650",
+                    "--virtual-time-budget=3000",
+                    f"--screenshot={tmp_path / 'live.png'}",
+                    live.web_url,
+                ],
+                check=True,
+                timeout=120,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
     image = load_png(tmp_path / "live.png")
     assert ((image.max(axis=2) - image.min(axis=2)) > 0.35).sum() > 50  # the robot's colours arrived over the websocket
 
@@ -214,9 +248,24 @@ def start_animate(tmp_path):
     """``mobman animate`` serving a 1 s run live; returns (process, server pid)."""
     import sys
 
-    proc = subprocess.Popen([sys.executable, "-m", "mobman_pin", "animate", "--scenario", "paper_impact",
-                             "--set", "duration=1", "--set", "metrics_start=0.5", "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mobman_pin",
+            "animate",
+            "--scenario",
+            "paper_impact",
+            "--set",
+            "duration=1",
+            "--set",
+            "metrics_start=0.5",
+            "--quiet",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     line = proc.stdout.readline()  # printed once the scene is on the server
     servers = [p for p in process_tree_of(proc.pid) if p != proc.pid]
     if "Meshcat: open http://127.0.0.1:" not in line or len(servers) != 1:
@@ -297,7 +346,10 @@ def test_markup_in_a_name_is_text_in_the_page(marked_robot):
 
     page = html_page(Scene(marked_robot), title=MARKUP)
     head = page[: page.index("<script>")]
-    assert "<title>x&lt;/title&gt;&lt;script&gt;document.title=&#x27;PWNED&#x27;&lt;/script&gt;&lt;title&gt;</title>" in head
+    assert (
+        "<title>x&lt;/title&gt;&lt;script&gt;document.title=&#x27;PWNED&#x27;&lt;/script&gt;&lt;title&gt;</title>"
+        in head
+    )
     assert page.count("<title>") == 1 and page.count("</script>") == 2  # only the page's own two scripts
 
 
@@ -314,10 +366,25 @@ def test_markup_in_names_does_not_run_in_a_real_browser(marked_robot, tmp_path):
     browser = chromium()
     page = save_html(marked_robot, _rest_run(marked_robot), tmp_path / "marked.html")
     with tempfile.TemporaryDirectory() as profile:
-        dom = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                              "--disable-component-update", "--no-first-run", f"--user-data-dir={profile}",
-                              "--virtual-time-budget=2000", "--dump-dom", page.as_uri()],
-                             check=True, timeout=120, capture_output=True, text=True).stdout
+        dom = subprocess.run(
+            [
+                browser,
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--no-first-run",
+                f"--user-data-dir={profile}",
+                "--virtual-time-budget=2000",
+                "--dump-dom",
+                page.as_uri(),
+            ],
+            check=True,
+            timeout=120,
+            capture_output=True,
+            text=True,
+        ).stdout
     title = re.search(r"<title>(.*?)</title>", dom, re.S).group(1)
     assert title == "mobman_pin: x&lt;/title&gt;&lt;script&gt;document.title='PWNED'&lt;/script&gt;&lt;title&gt;", title
     # Meshcat's controls list the link by name, as text: no element was made of it
@@ -331,9 +398,18 @@ def _rest_run(robot):
     n, k = 31, robot.k
     q = robot.configuration(*mp.paper.INITIAL_BASE, [*mp.paper.INITIAL_WHEELS, *mp.paper.INITIAL_ARM])
     zeros = np.zeros((n, k))
-    return SimulationResult(t=np.linspace(0.0, 1.0, n), q=np.tile(q, (n, 1)), eta=zeros, tau=zeros, d=zeros,
-                            d_hat=zeros, y=np.zeros((n, 4)), y_des=np.zeros((n, 4)), ee=np.zeros((n, 3)),
-                            ee_des=np.zeros((n, 3)))
+    return SimulationResult(
+        t=np.linspace(0.0, 1.0, n),
+        q=np.tile(q, (n, 1)),
+        eta=zeros,
+        tau=zeros,
+        d=zeros,
+        d_hat=zeros,
+        y=np.zeros((n, 4)),
+        y_des=np.zeros((n, 4)),
+        ee=np.zeros((n, 3)),
+        ee_des=np.zeros((n, 3)),
+    )
 
 
 @pytest.fixture
@@ -357,8 +433,12 @@ def http_status(port, host, path="/static/", headers=()):
         return int(s.recv(64).split(b" ", 2)[1])
 
 
-WEBSOCKET = ("Upgrade: websocket", "Connection: Upgrade", "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==",
-             "Sec-WebSocket-Version: 13")
+WEBSOCKET = (
+    "Upgrade: websocket",
+    "Connection: Upgrade",
+    "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==",
+    "Sec-WebSocket-Version: 13",
+)
 
 
 def test_the_live_server_answers_loopback_hosts_only(live_server):
@@ -367,8 +447,16 @@ def test_the_live_server_answers_loopback_hosts_only(live_server):
     live, port = live_server
     for host in (f"127.0.0.1:{port}", f"localhost:{port}", f"LOCALHOST:{port}", f"[::1]:{port}"):
         assert http_status(port, host) == 200, host
-    for host in (f"evil.example:{port}", "evil.example", f"127.0.0.1:{port + 1}", "127.0.0.1", f"127.0.0.1.evil:{port}",
-                 f"localhost.evil.example:{port}", f"[::2]:{port}", ""):
+    for host in (
+        f"evil.example:{port}",
+        "evil.example",
+        f"127.0.0.1:{port + 1}",
+        "127.0.0.1",
+        f"127.0.0.1.evil:{port}",
+        f"localhost.evil.example:{port}",
+        f"[::2]:{port}",
+        "",
+    ):
         assert http_status(port, host) == 403, host
         assert http_status(port, host, "/static/main.min.js") == 403, host
         origin = (f"Origin: http://{host}",)
@@ -394,12 +482,19 @@ def test_tiago_without_its_mesh_files_is_drawn_from_the_rest(tiago, tmp_path, mo
     monkeypatch.setattr(scene_module, "example_robot_data_dir", lambda: share)
     monkeypatch.setenv("MOBMAN_PIN_ROOTS", str(tmp_path / "share"))  # that share folder, as a known root
     scene = Scene(tiago)
-    meshes = {v.geometry.mesh.filename for link in tiago.source.yourdfpy().robot.links for v in link.visuals
-              if v.geometry.mesh is not None}
+    meshes = {
+        v.geometry.mesh.filename
+        for link in tiago.source.yourdfpy().robot.links
+        for v in link.visuals
+        if v.geometry.mesh is not None
+    }
     assert len(meshes) > 10 and sorted(scene.undrawn) == sorted((name, "no such file") for name in meshes)
     assert {"base_link", "arm_1_link", "arm_4_link"} <= set(scene.links)
-    kinds = {c.object.geometry.__class__.__name__ for c in scene.commands
-             if c.__class__.__name__ == "SetObject" and hasattr(c.object, "geometry")}
+    kinds = {
+        c.object.geometry.__class__.__name__
+        for c in scene.commands
+        if c.__class__.__name__ == "SetObject" and hasattr(c.object, "geometry")
+    }
     assert "MeshGeometry" not in kinds and kinds  # its boxes and cylinders are drawn
 
 
@@ -435,11 +530,19 @@ def test_each_keyframe_shows_the_nearest_sample_of_an_uneven_run(robot, tmp_path
     0.1 s (the nearest), not the one a uniform period of 0.1 s would pick."""
     run = _rest_run(robot)
     keep = [0, 3, 30]
-    run = type(run)(**{name: getattr(run, name)[keep] for name in ("t", "q", "eta", "tau", "d", "d_hat", "y",
-                                                                  "y_des", "ee", "ee_des")})
+    run = type(run)(
+        **{
+            name: getattr(run, name)[keep]
+            for name in ("t", "q", "eta", "tau", "d", "d_hat", "y", "y_des", "ee", "ee_des")
+        }
+    )
     run.q[:, 0] = [0.0, 1.0, 2.0]  # the platform's x at each sample
-    clip = {a["path"]: a["clip"] for c in commands(save_html(robot, run, tmp_path / "uneven.html"))
-            if c["type"] == "set_animation" for a in c["animations"]}["/meshcat/robot/base_link"]
+    clip = {
+        a["path"]: a["clip"]
+        for c in commands(save_html(robot, run, tmp_path / "uneven.html"))
+        if c["type"] == "set_animation"
+        for a in c["animations"]
+    }["/meshcat/robot/base_link"]
     position = {k["time"]: k["value"][0] for t in clip["tracks"] if t["name"] == ".position" for k in t["keys"]}
     assert [position[n] for n in (0, 1, 2, 15, 16, 17, 30)] == [0.0, 0.0, 1.0, 1.0, 1.0, 2.0, 2.0]
 

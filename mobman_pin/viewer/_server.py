@@ -108,12 +108,12 @@ def _serve(port: int | None, parent: int) -> None:
         pass
 
 
-
-
 if __name__ == "__main__":
     import argparse
 
-    parser = argparse.ArgumentParser(description="Meshcat server on loopback (started by mobman_pin.viewer.live.LiveViewer)")
+    parser = argparse.ArgumentParser(
+        description="Meshcat server on loopback (started by mobman_pin.viewer.live.LiveViewer)"
+    )
     parser.add_argument("--serve", action="store_true", required=True)
     parser.add_argument("--port", type=int, default=None)
     parser.add_argument("--parent", type=int, default=os.getppid())

@@ -13,8 +13,8 @@ from __future__ import annotations
 import os
 import socket
 import subprocess
-import threading
 import sys
+import threading
 import time
 
 from .scene import MeshcatUnavailable, Scene, meshcat_modules
@@ -24,6 +24,7 @@ LOOPBACK: str = "127.0.0.1"
 
 #: How often the server checks that its parent is alive [s].
 PARENT_POLL: float = 0.5
+
 
 class LiveViewer:
     """A Meshcat server on loopback and a client with bounded waits.
@@ -42,8 +43,9 @@ class LiveViewer:
         self.timeout = timeout
         cmd = [sys.executable, "-m", "mobman_pin.viewer._server", "--serve", "--parent", str(os.getpid())]
         cmd += [] if port is None else ["--port", str(port)]
-        self.process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                        start_new_session=True)
+        self.process = subprocess.Popen(
+            cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+        )
         self.zmq_url, self.web_url = self._read_urls()
         self.socket = zmq.Context.instance().socket(zmq.REQ)
         self.socket.setsockopt(zmq.RCVTIMEO, int(timeout * 1000))
@@ -53,7 +55,7 @@ class LiveViewer:
 
     def _read_urls(self) -> tuple[str, str]:
         import queue
-        
+
         lines: queue.Queue = queue.Queue()
 
         def pump():

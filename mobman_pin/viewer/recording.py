@@ -74,8 +74,9 @@ def save_scene(scene: Scene, path: str | Path) -> Path:
     return Path(path)
 
 
-def save_html(robot: MobileManipulator, result: SimulationResult, path: str | Path,
-              fps: float = 30.0, speed: float = 1.0) -> Path:
+def save_html(
+    robot: MobileManipulator, result: SimulationResult, path: str | Path, fps: float = 30.0, speed: float = 1.0
+) -> Path:
     """Write a self-contained HTML recording of ``result`` (atomically).
 
     Returns:

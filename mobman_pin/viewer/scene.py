@@ -22,11 +22,11 @@ import numpy as np
 import pinocchio as pin
 
 from ..budget import check_memory, format_bytes
+from ..confinement import confine
 from ..exceptions import ConfigurationError, MobmanError, URDFError
 from ..kinematics import end_effector_position
 from ..model import MobileManipulator
 from ..results import SimulationResult
-from ..confinement import confine
 from ..urdf_io import example_robot_data_dir
 from ..validation import NAME_PATTERN
 
@@ -84,9 +84,7 @@ def meshcat_modules():
         import meshcat.geometry
         import umsgpack
     except ImportError as exc:
-        raise MeshcatUnavailable(
-            f"visualisation needs meshcat ({exc}): pip install 'mobman_pin[viz]'"
-        ) from exc
+        raise MeshcatUnavailable(f"visualisation needs meshcat ({exc}): pip install 'mobman_pin[viz]'") from exc
     return meshcat, umsgpack
 
 
@@ -124,15 +122,16 @@ def _mesh_candidates(filename: str, urdf_path: Path) -> list[Path]:
         # package://<package>/<rest>: one of example-robot-data's robots
         # (robots/<package>), example-robot-data itself (share/<package>), or
         # a package beside the URDF's folder
-        package, _, rest = filename[len("package://"):].partition("/")
+        package, _, rest = filename[len("package://") :].partition("/")
         if not NAME_PATTERN.fullmatch(package):
             raise URDFError(urdf_path, f"mesh {filename!r}: the package name {package!r} is not a plain name")
         if PurePosixPath(rest).is_absolute() or ".." in PurePosixPath(rest).parts:
-            raise URDFError(urdf_path, f"mesh {filename!r}: its path {rest!r} climbs out of the package with '..'"
-                            " or is absolute")
+            raise URDFError(
+                urdf_path, f"mesh {filename!r}: its path {rest!r} climbs out of the package with '..' or is absolute"
+            )
         robots = example_robot_data_dir()
         return [root / package / rest for root in (robots, robots.parent.parent, urdf_path.parent.parent)]
-    path = Path(filename[len("file://"):] if filename.startswith("file://") else filename)
+    path = Path(filename[len("file://") :] if filename.startswith("file://") else filename)
     return [path if path.is_absolute() else urdf_path.parent / path]
 
 
@@ -187,8 +186,9 @@ def _resolve_meshes(links, urdf_path: Path) -> tuple[dict[str, Path | None], lis
     (:func:`resolve_mesh`; None: not drawn), and (name, why) of those not drawn."""
     meshes: dict[str, Path | None] = {}
     undrawn: list[tuple[str, str]] = []
-    for name in dict.fromkeys(v.geometry.mesh.filename for link in links for v in link.visuals
-                              if v.geometry.mesh is not None):
+    for name in dict.fromkeys(
+        v.geometry.mesh.filename for link in links for v in link.visuals if v.geometry.mesh is not None
+    ):
         meshes[name] = resolve_mesh(name, urdf_path)
         if meshes[name] is None:
             undrawn.append((name, "no such file"))
@@ -222,8 +222,10 @@ def check_result(robot: MobileManipulator, result: SimulationResult, source: str
     if n < 2:
         raise ConfigurationError(f"{source}: {n} sample{'' if n == 1 else 's'}; a run to animate needs at least 2")
     if q.ndim != 2 or q.shape[1] != robot.model.nq:
-        raise ConfigurationError(f"{source}: q has {q.shape[1] if q.ndim == 2 else 0} columns; the robot's configuration has "
-                                 f"{robot.model.nq} ({robot.model.name})")
+        raise ConfigurationError(
+            f"{source}: q has {q.shape[1] if q.ndim == 2 else 0} columns; the robot's configuration has "
+            f"{robot.model.nq} ({robot.model.name})"
+        )
     for name in ("ee", "ee_des"):
         series = getattr(result, name)
         width = series.shape[1] if series.ndim == 2 else 0
@@ -271,15 +273,25 @@ def check_recording_size(duration: float, fps: float, nodes: int, samples: int, 
             the message names the highest fps that fits.
     """
     memory, page = recording_size(duration, fps, nodes, samples, mesh_bytes)
-    what = (f"a recording of {duration:g} s at {fps:g} fps ({keyframe_count(duration, fps)} keyframes of {nodes} "
-            "moving nodes)")
+    what = (
+        f"a recording of {duration:g} s at {fps:g} fps ({keyframe_count(duration, fps)} keyframes of {nodes} "
+        "moving nodes)"
+    )
     check_memory(what, memory, "lower --fps or animate a shorter run")
     if page > MAX_RECORDING_BYTES:
-        fits = next((f for f in range(int(fps), 0, -1)
-                     if recording_size(duration, f, nodes, samples, mesh_bytes)[1] <= MAX_RECORDING_BYTES), 0)
+        fits = next(
+            (
+                f
+                for f in range(int(fps), 0, -1)
+                if recording_size(duration, f, nodes, samples, mesh_bytes)[1] <= MAX_RECORDING_BYTES
+            ),
+            0,
+        )
         lower = f"lower --fps (at most {fits} fits) or animate a shorter run" if fits else "animate a shorter run"
-        raise MobmanError(f"{what} would be about {format_bytes(page)}, more than the "
-                          f"{format_bytes(MAX_RECORDING_BYTES)} a recording may hold: {lower}")
+        raise MobmanError(
+            f"{what} would be about {format_bytes(page)}, more than the "
+            f"{format_bytes(MAX_RECORDING_BYTES)} a recording may hold: {lower}"
+        )
 
 
 _CYLINDER_FIX = np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], dtype=float)
@@ -308,8 +320,14 @@ class Scene:
             there, or a format Meshcat does not read (the rest is drawn).
     """
 
-    def __init__(self, robot: MobileManipulator, result: SimulationResult | None = None,
-                 fps: float = 30.0, speed: float = 1.0, source: str = "the run"):
+    def __init__(
+        self,
+        robot: MobileManipulator,
+        result: SimulationResult | None = None,
+        fps: float = 30.0,
+        speed: float = 1.0,
+        source: str = "the run",
+    ):
         if not (np.isfinite(fps) and 1.0 <= fps <= 240.0):
             raise MobmanError(f"fps = {fps}: must be between 1 and 240 keyframes per second")
         if not (np.isfinite(speed) and speed > 0):
@@ -327,8 +345,13 @@ class Scene:
         meshes, self.undrawn = _resolve_meshes(drawn, robot.source.path)
         if result is not None:
             check_result(robot, result, source)
-            check_recording_size(float(result.t[-1] - result.t[0]), self.fps, self.moving_nodes, len(result.t),
-                                 _mesh_bytes(drawn, meshes))
+            check_recording_size(
+                float(result.t[-1] - result.t[0]),
+                self.fps,
+                self.moving_nodes,
+                len(result.t),
+                _mesh_bytes(drawn, meshes),
+            )
         self._add_robot(urdf, drawn, meshes)
         if result is not None:
             self._add_run(result)
@@ -347,8 +370,7 @@ class Scene:
                 if material is not None and material.color is None and material.name in named:
                     material = named[material.name]
                 color, opacity = _color(material)
-                material = mc.geometry.MeshLambertMaterial(color=color, opacity=opacity,
-                                                           transparent=opacity < 1.0)
+                material = mc.geometry.MeshLambertMaterial(color=color, opacity=opacity, transparent=opacity < 1.0)
                 path = f"/meshcat/robot/{link.name}/v{i}"
                 origin = np.eye(4) if visual.origin is None else np.asarray(visual.origin, float)
                 if visual.geometry.cylinder is not None:
@@ -385,7 +407,7 @@ class Scene:
                 continue
             span = np.arange(idx[0], min(idx[-1] + 2, len(result.t)))
             path = f"/meshcat/trace/s{j:03d}"
-            self._line(path, result.ee[span], z, 0xd62728)
+            self._line(path, result.ee[span], z, 0xD62728)
             self._property(path, "visible", False)
             frame_on = int(np.searchsorted(frames, idx[0]))
             with animation.at_frame(_viz(mc, path), 0) as f:
@@ -393,9 +415,13 @@ class Scene:
             with animation.at_frame(_viz(mc, path), max(frame_on, 1)) as f:
                 f.set_property("visible", "boolean", True)
         marker = "/meshcat/disturbance_marker"
-        self._send(mc.commands.SetObject(mc.geometry.Sphere(0.08),
-                                         mc.geometry.MeshLambertMaterial(color=0xffcc00, opacity=0.8, transparent=True),
-                                         _p(mc, marker)))
+        self._send(
+            mc.commands.SetObject(
+                mc.geometry.Sphere(0.08),
+                mc.geometry.MeshLambertMaterial(color=0xFFCC00, opacity=0.8, transparent=True),
+                _p(mc, marker),
+            )
+        )
         magnitude = np.abs(result.d).max(axis=1)
         threshold = 0.5 * magnitude.max() if magnitude.max() > 0 else np.inf
         for n, i in enumerate(frames):
@@ -439,9 +465,15 @@ class Scene:
         mc = self.mc
         heights = xyz[:, 2] if xyz.shape[1] > 2 and np.all(np.isfinite(xyz[:, 2])) else np.full(len(xyz), z)
         points = np.vstack([xyz[:, 0], xyz[:, 1], heights]).astype(np.float32)
-        self._send(mc.commands.SetObject(
-            mc.geometry.Line(mc.geometry.PointsGeometry(points), mc.geometry.LineBasicMaterial(color=color, linewidth=2)),
-            None, _p(mc, path)))
+        self._send(
+            mc.commands.SetObject(
+                mc.geometry.Line(
+                    mc.geometry.PointsGeometry(points), mc.geometry.LineBasicMaterial(color=color, linewidth=2)
+                ),
+                None,
+                _p(mc, path),
+            )
+        )
 
     def _property(self, path: str, key: str, value) -> None:
         self._send(self.mc.commands.SetProperty(key, value, _p(self.mc, path)))
@@ -473,5 +505,3 @@ def _nearest(t: np.ndarray, times: np.ndarray) -> np.ndarray:
     """Index of the sample of ``t`` (increasing, 2 samples or more) nearest to each of ``times``."""
     i = np.clip(np.searchsorted(t, times), 1, len(t) - 1)
     return np.where(times - t[i - 1] <= t[i] - times, i - 1, i)
-
-
