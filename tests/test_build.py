@@ -55,3 +55,12 @@ def test_a_failed_core_build_falls_back_to_the_pure_python_package(tmp_path):
     names = zipfile.ZipFile(wheel).namelist()
     assert "mobman_pin/core.py" in names and "mobman_pin/urdf/mobile_manipulator.urdf" in names
     assert not any(Path(n).name.startswith("_core.") for n in names)
+
+
+def test_ci_runs_the_readmes_test_line_verbatim():
+    """The README starts with the two command lines; .ci/run runs the second
+    one as written (after the system packages the tests need)."""
+    readme = (ROOT / "README.md").read_text().split("```bash\n", 1)[1].split("```", 1)[0].strip().splitlines()
+    assert len(readme) == 2 and readme[0].startswith("pip install '.[all]'")
+    ci = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
+    assert readme[1] in ci
