@@ -341,6 +341,7 @@ def test_sigterm_stops_a_compiled_run_inside_a_long_control_period():
     assert latency < 0.1, latency
 
 
+@pytest.mark.slow
 def test_sigterm_on_the_command_line_keeps_the_partial_compiled_run(tmp_path):
     from processes import signal_when_busy
 

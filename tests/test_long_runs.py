@@ -213,6 +213,7 @@ def test_the_streaming_torque_noise_stays_near_the_whole_window_value(name):
     assert exact > 0 and abs(streamed - exact) < 1e-3 * exact, (exact, streamed)
 
 
+@pytest.mark.slow
 @needs_core
 def test_a_long_compiled_run_stays_small_in_memory():
     """2000 s at record_every = 100 in a child process: its peak RSS stays

@@ -128,6 +128,7 @@ def assert_parity(scenario: Scenario, robots: dict):
     return python, compiled
 
 
+@pytest.mark.slow
 # ------------------------------------------------------------ drawn scenarios
 @settings(
     max_examples=EXAMPLES,

@@ -198,6 +198,7 @@ def test_a_killed_worker_is_rescheduled_and_every_run_appears_once(tmp_path, das
     client.wait_for_workers(2, timeout=60)  # the nanny brought it back for the tests after this one
 
 
+@pytest.mark.slow
 def test_interrupt_and_resume_compute_only_the_missing_runs(tmp_path, python_only):
     path = write_sweep(tmp_path, duration=3.0)  # about 10 s of Python runs: SIGTERM lands among them
     out = tmp_path / "out"
