@@ -15,6 +15,7 @@ import sys
 import time
 import traceback
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -183,7 +184,7 @@ def _check_distinct_names(paths, scenarios) -> None:
     Raises:
         MobmanError: Two scenarios share a name (both files named).
     """
-    first = {}
+    first: dict[str, object] = {}
     for path, scenario in zip(paths, scenarios):
         if scenario.name in first:
             raise MobmanError(
@@ -273,7 +274,7 @@ def _run_bar(quiet: bool, label: str):
         from tqdm import tqdm
     except ImportError:
         return None
-    state = {}
+    state: dict[str, Any] = {}
 
     def update(done: int, total: int):
         bar = state.setdefault("bar", tqdm(total=total, initial=done, desc=label, unit="run", leave=False))

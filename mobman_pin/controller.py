@@ -28,6 +28,7 @@ when actuators are modelled; the commanded torque otherwise).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 
@@ -250,7 +251,8 @@ class DecouplingController:
         return {
             "outputs": self.outputs.core_settings(),
             "reference": self.reference.core_settings(),
-            "arm_reference": self.arm_reference.core_settings(),
+            # backend.components lets only a reference with core_settings reach the core
+            "arm_reference": cast(Any, self.arm_reference).core_settings(),
             "kp": self.kp,
             "kd": self.kd,
             "redundancy": {

@@ -77,7 +77,7 @@ def _load():
     if os.environ.get(CORE_ENV, "").strip().lower() in ("off", "0", "no", "false"):
         return None, f"turned off by {CORE_ENV}={os.environ[CORE_ENV]}"
     try:
-        from . import _core as module  # type: ignore[attr-defined]
+        from . import _core as module
     except ImportError:
         try:
             module = _installed_extension()

@@ -89,12 +89,14 @@ class Vibratory:
         object.__setattr__(self, "phases", phases)
 
     def __call__(self, t: float) -> float:
+        assert self.phases is not None  # __post_init__ sets them
         return sum(
             a * math.sin(2.0 * math.pi * f * t + p) for a, f, p in zip(self.amplitudes, self.frequencies, self.phases)
         )
 
     def core_parts(self) -> list[dict]:
         """This disturbance for the compiled core (:mod:`mobman_pin.core`)."""
+        assert self.phases is not None  # __post_init__ sets them
         return [
             {
                 "kind": "sines",
@@ -178,8 +180,8 @@ class Combined:
     def core_parts(self) -> list[dict] | None:
         """The parts for the compiled core (:mod:`mobman_pin.core`), or None
         if one of them is not a kind the core implements."""
-        parts = [getattr(part, "core_parts", lambda: None)() for part in self.parts]
-        return None if any(p is None for p in parts) else [d for p in parts for d in p]
+        parts: list[list[dict] | None] = [getattr(part, "core_parts", lambda: None)() for part in self.parts]
+        return None if any(p is None for p in parts) else [d for p in parts if p is not None for d in p]
 
 
 #: Disturbance kinds by the name a scenario file uses.

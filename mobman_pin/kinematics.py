@@ -8,7 +8,7 @@ the model keeps methods of the same names that call these, for its callers.
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Iterable
 
 import numpy as np
 import pinocchio as pin
@@ -16,7 +16,7 @@ import pinocchio as pin
 from .validation import check_finite_vector
 
 
-def configuration(robot, x: float, y: float, phi: float, joints: Sequence[float]) -> np.ndarray:
+def configuration(robot, x: float, y: float, phi: float, joints: Iterable[float]) -> np.ndarray:
     """Pinocchio configuration from the paper's generalized coordinates.
 
     Args:
@@ -33,10 +33,10 @@ def configuration(robot, x: float, y: float, phi: float, joints: Sequence[float]
         ConfigurationError: A number that is not finite, or not k joint positions.
     """
     pose = check_finite_vector("base pose (x, y, phi)", [x, y, phi], 3)
-    joints = check_finite_vector("joint positions", joints, robot.k)
+    angles = check_finite_vector("joint positions", joints, robot.k)
     q = pin.neutral(robot.model)
     q[0:4] = pose[0], pose[1], np.cos(pose[2]), np.sin(pose[2])
-    for joint_id, angle in zip(robot.actuated_joint_ids, joints):
+    for joint_id, angle in zip(robot.actuated_joint_ids, angles):
         joint = robot.model.joints[joint_id]
         if joint.nq == 1:
             q[joint.idx_q] = angle

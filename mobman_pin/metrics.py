@@ -94,6 +94,7 @@ def tracking_metrics(result: SimulationResult, window_start: float) -> TrackingM
             )
         return measured
     running = RunningMetrics(window_start, _period(result), segment=None)
+    assert result.tau_commanded is not None  # SimulationResult.__post_init__ fills it
     running.fold(result.t, result.ee_error, result.tau, result.tau_commanded)
     return running.result()
 
@@ -119,10 +120,13 @@ class RunningMetrics:
         self._max = np.zeros(3)  # max |e_x|, |e_y|, |e_z| in the window
         self._squares = np.zeros(4)  # sums of e_x^2, e_y^2, |(e_x, e_y)|^2, e_z^2
         self._ez = True  # e_z exists and is finite in the window so far
-        self._peak = self._peak_all = None
+        self._peak: np.ndarray | None = None
+        self._peak_all: np.ndarray | None = None
         self._pending: list[np.ndarray] = []  # window torques not yet high-passed
         self._noise = [0.0, 0]  # high-passed power, samples
-        self._last = None  # the last sample: the window when none is in it
+        self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = (
+            None  # the last sample: the window when none is in it
+        )
 
     def fold(self, t: np.ndarray, error: np.ndarray, tau: np.ndarray, tau_commanded: np.ndarray) -> None:
         """Add the next samples: times t (n,) [s], end-effector errors (n, 3)
@@ -166,10 +170,12 @@ class RunningMetrics:
     def result(self) -> TrackingMetrics:
         """The metrics of every sample folded so far (at least one)."""
         if not self._count:  # a window after the last sample: the last sample
+            assert self._last is not None, "RunningMetrics.result needs at least one sample folded"
             self._fold_window(*self._last)
         if self._pending:
             self._high_pass(final=True)
         n = self._count
+        assert self._peak is not None and self._peak_all is not None  # a sample was folded in the window
         ex, ey, norm, ez = self._squares
         return TrackingMetrics(
             window_start=self.window_start,

@@ -114,8 +114,8 @@ class DisturbanceObserver:
         """Forget the past: the next update only initialises."""
         self.estimate = np.zeros(self.robot.k)
         self._first_stage = np.zeros(self.robot.k)  # order 2: the first stage's output
-        self._previous_momentum_term = None  # p_{k-1} / T + beta_{k-1} / 2 ("momentum")
-        self._previous_eta = None  # eta_{k-1} ("literal")
+        self._previous_momentum_term: np.ndarray | None = None  # p_{k-1} / T + beta_{k-1} / 2 ("momentum")
+        self._previous_eta: np.ndarray | None = None  # eta_{k-1} ("literal")
 
     def _beta(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """S^T (C(q, v)^T v - g(q)) = Mdot~ eta - C~ [N m], with C(q, v) the

@@ -5,16 +5,22 @@ end-effector paths and the first results table."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .reproduce_runs import Runs, controller_variants, find_row, recording, worst_error
 from .scenario import load_scenario, shipped_scenario
 from .tables import markdown_table
 
+if TYPE_CHECKING:
+    from .model import MobileManipulator
+
 #: (label, shipped scenario, figure numbers of its disturbances, errors and torques).
 EXPERIMENTS = (("vibratory", "paper_vibratory", (3, 4, 5)), ("impact", "paper_impact", (6, 7, 8)))
 
 
-def run_paper(runs: Runs, overrides: list[str] | None, html: bool) -> tuple[float, object, dict]:
+def run_paper(
+    runs: Runs, overrides: list[str] | None, html: bool
+) -> tuple[float, MobileManipulator | None, dict[str, Path | None]]:
     """The paper's four runs and their figures in ``runs.out``.
 
     Returns:
@@ -22,7 +28,9 @@ def run_paper(runs: Runs, overrides: list[str] | None, html: bool) -> tuple[floa
     """
     from . import plots
 
-    out, robot, figures = runs.out, None, {}
+    out = runs.out
+    robot: MobileManipulator | None = None
+    figures: dict[str, Path | None] = {}
     for label, scenario_name, numbers in EXPERIMENTS:
         scenario = load_scenario(shipped_scenario(scenario_name), overrides)
         robot = robot or scenario.robot.load()

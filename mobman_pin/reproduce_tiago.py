@@ -4,6 +4,8 @@ closest approach to a joint limit and its results table."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from .kinematics import joint_positions
@@ -30,7 +32,7 @@ def run_tiago(runs: Runs, overrides: list[str] | None, html: bool) -> tuple[Scen
     robot = tiago.robot.load()
     window = tiago.timing.window_start
     results = runs.run_all("tiago", controller_variants(tiago), window, robot)
-    figures = {}
+    figures: dict[str, Path | None] = {}
     figures["tiago_errors"] = plots.plot_tracking_errors(
         results,
         out / "tiago_tracking_errors.png",

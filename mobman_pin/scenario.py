@@ -34,6 +34,7 @@ import copy
 import dataclasses
 import hashlib
 import json
+import sys
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -57,9 +58,9 @@ from .uncertainty import ModelUncertainty
 from .urdf_io import tiago_urdf
 from .validation import check_positive, choice, file_name, names, number, numbers, suggest, text
 
-try:  # Python 3.11+
+if sys.version_info >= (3, 11):
     import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
@@ -387,7 +388,7 @@ class Scenario:
             out["metrics_start"] = t.metrics_start
         if t.record_every != 1:
             out["record_every"] = t.record_every
-        robot = {
+        robot: dict[str, object] = {
             "urdf": self.robot.urdf,
             "wheels": list(self.robot.wheels),
             "arm": list(self.robot.arm),

@@ -152,8 +152,9 @@ class SensorModel:
         self.angles = self._read()
         self.rates = np.array(eta0, dtype=float)
         self.pose = base_pose(q0)
-        self.line = deque([(self._configuration(self.pose, self.angles), self.rates.copy())], maxlen=sensors.delay + 1)
-        while len(self.line) < self.line.maxlen:
+        length = sensors.delay + 1
+        self.line = deque([(self._configuration(self.pose, self.angles), self.rates.copy())], maxlen=length)
+        while len(self.line) < length:
             self.line.append(self.line[0])
 
     def _read(self) -> np.ndarray:

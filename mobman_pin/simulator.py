@@ -29,7 +29,7 @@ drives a compiled run into this module's recorder.
 from __future__ import annotations
 
 import math
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -121,7 +121,6 @@ def simulate(
     n_samples = int(round(duration / dt_control)) + 1
     k = plant.k
     disturbance_torques = joint_torques(disturbance, k)  # (k,) arrays from here on
-    undisturbed = disturbance_torques is None
     no_disturbance = np.zeros(k)
     sensing = sensors.model(plant, q, eta, dt_control) if sensors is not None and sensors.enabled else None
     actuation = actuators.model(plant, dt_control) if actuators is not None and actuators.active else None
@@ -149,7 +148,7 @@ def simulate(
     plant_data = plant.create_data()  # the plant's own
 
     def dynamics(t: float, q_: np.ndarray, eta_: np.ndarray):
-        torque = held if undisturbed else held + disturbance_torques(t)
+        torque = held if disturbance_torques is None else held + disturbance_torques(t)
         if friction_torque is not None:
             torque = torque + friction_torque(eta_)
         return state_derivative(q_, eta_, torque, plant_data)
@@ -179,7 +178,7 @@ def simulate(
                 eta,
                 step,
                 held,
-                no_disturbance if undisturbed else disturbance_torques(t),
+                no_disturbance if disturbance_torques is None else disturbance_torques(t),
                 None if friction_torque is None else friction_torque(eta),
                 None if sensing is None else seen,
             )
@@ -267,9 +266,11 @@ class _Recorder:
         self.scratch = None if record_every == 1 else self._series(min(n, WINDOW_SAMPLES), measured)
         self._set_window(0)
 
-    def _series(self, rows: int, measured: bool) -> dict[str, np.ndarray]:
+    def _series(self, rows: int, measured: bool) -> dict[str, Any]:
         """Zeroed series of ``rows`` samples (ee_des NaN; y and y_des wait for their width)."""
-        series = {
+        # arrays, but y and y_des are None until a step gives their width: typed
+        # Any, since every write below happens after that width is known
+        series: dict[str, Any] = {
             name: np.zeros(rows) if name == "t" else np.zeros((rows, width))
             for name, width in self.widths(self.plant, measured).items()
             if name not in ("y", "y_des")
@@ -310,7 +311,7 @@ class _Recorder:
         if self.scratch is None or self.n == self.first:
             return
         rows = self.n - self.first
-        w = {name: None if array is None else array[:rows] for name, array in self.scratch.items()}
+        w: dict[str, Any] = {name: None if array is None else array[:rows] for name, array in self.scratch.items()}
         self.metrics.fold(w["t"], w["ee"] - w["ee_des"], w["tau"], w["tau_commanded"])
         offset = -self.first % self.every  # the window's first kept row
         start = (self.first + offset) // self.every

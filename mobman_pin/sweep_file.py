@@ -299,13 +299,15 @@ class Sweep:
     def drawn_range(self, key: str) -> tuple[tuple[int, float], tuple[int, float]]:
         """(sample, value) of the smallest and of the largest draw of ``key``
         over the sweep's samples (each sample drawn in turn, none kept)."""
-        low = high = None
+        low: tuple[int, float] | None = None
+        high: tuple[int, float] | None = None
         for sample in range(self.n_samples):
             value = self.sampled(sample)["parameters"][key]
             if low is None or value < low[1]:
                 low = (sample, value)
             if high is None or value > high[1]:
                 high = (sample, value)
+        assert low is not None and high is not None  # a sweep has at least one sample
         return low, high
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -97,7 +98,7 @@ def sensitivity(rows: list[dict], swept: list[str], tolerance: float) -> dict:
     """Per variant and numeric swept parameter: the correlation of log(max
     error) with the parameter, and the share within tolerance in the lower,
     middle and upper third of the parameter's sampled range."""
-    out = {}
+    out: dict[str, dict[str, dict[str, object]]] = {}
     for variant in dict.fromkeys(r["variant"] for r in rows):
         mine = [r for r in rows if r["variant"] == variant and r["status"] == "ok" and r["max_abs_e"] > 0]
         errors = np.array([r["max_abs_e"] for r in mine])
@@ -144,7 +145,7 @@ def sensitivity_table(sens: dict, tolerance: float) -> str:
 
 def paired_ratios(rows: list[dict], first: str, second: str) -> dict | None:
     """For samples run with both variants: first's error / second's."""
-    by = {}
+    by: dict[object, dict[str, float]] = {}
     for r in rows:
         if r["status"] == "ok":
             by.setdefault(r["sample"], {})[r["variant"]] = r["max_abs_e"]
@@ -209,7 +210,7 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
     stats = statistics(rows, tolerance)
     variants = list(stats)
     swept = sweep.swept_keys
-    summary = {
+    summary: dict[str, Any] = {
         "name": sweep.name,
         "runs_planned": sweep.n_runs,
         "runs_done": len(rows),
@@ -346,12 +347,13 @@ def _worst(scenarios: dict, stats, folder: Path) -> dict:
     """Re-simulate, save and record the worst run of each variant."""
     from .experiment import run, save_run
 
-    out = {}
+    out: dict[str, Path | str] = {}
     for variant, scenario in scenarios.items():
         robot = scenario.robot.load()
         result = run(scenario, robot)
         limits = scenario.actuators.limit_vector(robot)
         late = result.window(scenario.timing.window_start)
+        assert result.tau_commanded is not None  # SimulationResult.__post_init__ fills it
         stats[variant]["worst_run_saturation"] = {
             "limits_Nm": limits.tolist(),
             "share_of_samples_saturated": (np.abs(result.tau_commanded[late]) > limits).mean(axis=0).tolist(),

@@ -147,7 +147,9 @@ def run(
         claim(out, sweep)
         store = RowStore(out)
         done = store.existing()
-        todo = ((table, r) for table, r in plan(sweep) if (r["run"], r["digest"]) not in done)
+        todo: Iterator[tuple[dict, dict]] = (
+            (table, r) for table, r in plan(sweep) if (r["run"], r["digest"]) not in done
+        )
         total, started = sweep.n_runs, time.perf_counter()
         counter = _Counter(len(done), total, progress)
         first = next(todo, None)  # nothing left to run: no cluster to start

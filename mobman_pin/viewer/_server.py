@@ -35,7 +35,7 @@ def host_allowed(host: str, port: int) -> bool:
     :data:`LOOPBACK_HOSTS` and the server's own port (80 when none is given,
     as a browser does)."""
     match = _HOST.fullmatch(host)
-    return bool(match) and match["name"].lower() in LOOPBACK_HOSTS and int(match["port"] or 80) == port
+    return match is not None and match["name"].lower() in LOOPBACK_HOSTS and int(match["port"] or 80) == port
 
 
 def _loopback_bridge_class():

@@ -47,7 +47,7 @@ class LiveViewer:
             cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
         )
         self.zmq_url, self.web_url = self._read_urls()
-        self.socket = zmq.Context.instance().socket(zmq.REQ)
+        self.socket: zmq.Socket[bytes] | None = zmq.Context.instance().socket(zmq.REQ)
         self.socket.setsockopt(zmq.RCVTIMEO, int(timeout * 1000))
         self.socket.setsockopt(zmq.SNDTIMEO, int(timeout * 1000))
         self.socket.setsockopt(zmq.LINGER, 0)
@@ -64,7 +64,8 @@ class LiveViewer:
             lines.put(None)
 
         threading.Thread(target=pump, daemon=True).start()
-        urls, deadline = {}, time.monotonic() + self.timeout
+        urls: dict[str, str] = {}
+        deadline = time.monotonic() + self.timeout
         while len(urls) < 2:
             try:
                 line = lines.get(timeout=max(deadline - time.monotonic(), 0.0))
@@ -73,6 +74,7 @@ class LiveViewer:
                 raise MeshcatUnavailable(f"the Meshcat server did not start within {self.timeout:g} s") from None
             if line is None:
                 self.process.wait(5)
+                assert self.process.stderr is not None  # opened with stderr=PIPE
                 error = self.process.stderr.read().strip().splitlines()
                 self.close()
                 raise MeshcatUnavailable(f"the Meshcat server exited: {error[-1] if error else 'no message'}")
@@ -85,17 +87,20 @@ class LiveViewer:
         """Send every command of the scene; raises if the server stops answering."""
         import zmq
 
+        zmq_socket = self.socket
+        assert zmq_socket is not None, "the viewer is closed"
         for command, blob in zip(scene.commands, scene.packed()):
             data = command.lower()
             try:
-                self.socket.send_multipart([data["type"].encode(), data["path"].encode(), blob])
-                self.socket.recv()
+                zmq_socket.send_multipart([data["type"].encode(), data["path"].encode(), blob])
+                zmq_socket.recv()
             except zmq.Again as exc:
                 raise MeshcatUnavailable(f"the Meshcat server did not answer within {self.timeout:g} s") from exc
 
     def close(self) -> None:
-        if getattr(self, "socket", None) is not None:
-            self.socket.close(0)
+        zmq_socket = getattr(self, "socket", None)  # None when __init__ failed before it
+        if zmq_socket is not None:
+            zmq_socket.close(0)
             self.socket = None
         if self.process.poll() is None:
             self.process.terminate()

@@ -158,6 +158,7 @@ def _geometry(mc, visual, meshes: dict[str, Path | None]):
     if g.mesh is not None and meshes.get(g.mesh.filename) is not None:
         scale = np.ones(3) if g.mesh.scale is None else np.broadcast_to(np.asarray(g.mesh.scale, float), (3,))
         path, suffix = meshes[g.mesh.filename], _suffix(g.mesh.filename)
+        assert path is not None  # checked above
         if suffix == ".dae":
             text = path.read_text(encoding="utf-8", errors="replace")
             return mc.geometry.MeshGeometry(without_image_references(text), "dae"), scale
