@@ -55,7 +55,13 @@ COVERED = "compiled: every component of the run has a twin in the compiled core"
 ASKED_FOR_PYTHON = 'python: backend="python" was asked for'
 
 
-def components(policy, disturbance=None, sensors=None, actuators=None, friction=None) -> list[tuple[str, object]]:
+def components(
+    policy: object,
+    disturbance: object = None,
+    sensors: object = None,
+    actuators: object = None,
+    friction: object = None,
+) -> list[tuple[str, object]]:
     """(role, component) of every part of a run the compiled core would have
     to implement: the policy and, for a decoupling controller, its outputs,
     observer and references; the disturbance and each part of a sum; the
@@ -80,7 +86,13 @@ def components(policy, disturbance=None, sensors=None, actuators=None, friction=
     return found
 
 
-def missing_twin(policy, disturbance=None, sensors=None, actuators=None, friction=None) -> str:
+def missing_twin(
+    policy: object,
+    disturbance: object = None,
+    sensors: object = None,
+    actuators: object = None,
+    friction: object = None,
+) -> str:
     """Why the compiled core cannot run these components ("" when every one
     has a twin): the first without one, named by its role and class."""
     for role, component in components(policy, disturbance, sensors, actuators, friction):
@@ -95,7 +107,14 @@ def missing_twin(policy, disturbance=None, sensors=None, actuators=None, frictio
     return ""
 
 
-def python_reason(requested: str, policy, disturbance=None, sensors=None, actuators=None, friction=None) -> str:
+def python_reason(
+    requested: str,
+    policy: object,
+    disturbance: object = None,
+    sensors: object = None,
+    actuators: object = None,
+    friction: object = None,
+) -> str:
     """Why the Python loop runs ("" when the compiled core runs), in one line.
 
     Raises:

@@ -44,7 +44,7 @@ def control_substeps(dt_control: float, dt_plant: float) -> int:
     return n
 
 
-def check_record_every(record_every) -> int:
+def check_record_every(record_every: object) -> int:
     """record_every: a whole number >= 1 (keep every Nth sample).
 
     Raises:

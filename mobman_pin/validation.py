@@ -153,7 +153,7 @@ def check_positive(name: str, value: object, allowed: str = "must be > 0") -> fl
         raise ParameterError(name, value, allowed) from None
 
 
-def per_joint(name: str, value, k: int) -> np.ndarray:
+def per_joint(name: str, value: object, k: int) -> np.ndarray:
     """A checked number or list of numbers as a (k,) array: one number is
     used for every joint, a list must have k entries.
 
