@@ -6,7 +6,8 @@ In one process: the closed-loop step (controller at 1 kHz, RKMK4 plant step,
 recording) of the compiled core and of the Python loop on the paper's impact
 scenario, the summed cost of the Pinocchio calls one compiled step makes
 (timed in C++, :meth:`mobman_pin._core.Robot.time_calls`), the paper's 20 s
-scenario end to end, and TIAGo's compiled step. Prints a markdown table
+scenario end to end, TIAGo's compiled step, and what calling a Python
+policy back costs the compiled plant per sample (:func:`callback_overhead`). Prints a markdown table
 and writes benchmarks/results/core.json (--quick: benchmarks/results/quick/).
 Times are medians over repeats; compare the ratios, measured in the same run.
 """
@@ -75,6 +76,52 @@ def pinocchio_floor(scenario) -> tuple[float, dict]:
     return sum(CALLS_PER_STEP[name] * calls[name] for name in CALLS_PER_STEP), calls
 
 
+def callback_overhead(scenario, repeat: int) -> dict:
+    """What calling a Python policy back costs the compiled plant per sample
+    beyond the policy's own time [us]: a trivial policy (it returns a
+    preallocated zero array) on the compiled plant, with one and with two
+    plant steps per period, gives a sample's cost without its plant steps
+    (2 T1 - T2: the call back, its conversions, the sample's record); the
+    same number of bare calls of the policy from Python is its own time.
+    Medians over ``repeat`` interleaved runs."""
+    setup = build(scenario)
+    zero = np.zeros(setup.plant.k)
+
+    def trivial(t, q, eta):
+        return zero
+
+    dt = scenario.timing.dt_control
+
+    def per_sample(dt_plant: float) -> tuple[float, int]:
+        start = time.perf_counter()
+        result = simulate(
+            setup.plant, setup.q0, setup.eta0, scenario.timing.duration, trivial, dt_control=dt, dt_plant=dt_plant
+        )
+        wall = time.perf_counter() - start
+        assert result.backend == "compiled" and result.backend_reason.startswith("compiled plant, Python policy")
+        return wall / len(result) * 1e6, len(result)
+
+    one, two, bare = [], [], []
+    for _ in range(repeat):
+        t1, n = per_sample(dt)
+        one.append(t1)
+        two.append(per_sample(dt / 2)[0])
+        q, eta = setup.q0, setup.eta0
+        start = time.perf_counter()
+        for i in range(n):
+            trivial(i * dt, q, eta)
+        bare.append((time.perf_counter() - start) / n * 1e6)
+    t1, t2, own = (float(np.median(x)) for x in (one, two, bare))
+    sample = 2 * t1 - t2
+    return {
+        "sample_us": t1,
+        "plant_step_us": t2 - t1,
+        "without_plant_us": sample,
+        "policy_us": own,
+        "overhead_us": sample - own,
+    }
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="a smoke run (writes benchmarks/results/quick/)")
@@ -91,6 +138,7 @@ def main(argv=None) -> int:
         {"compiled": (paper, "compiled"), "python": (paper_short, "python"), "tiago": (tiago, "compiled")}, repeat
     )
     (compiled_us, paper_wall), (python_us, _), (tiago_us, _) = (medians[n] for n in ("compiled", "python", "tiago"))
+    callback = callback_overhead(paper_short, 3 if args.quick else 9)
     floor_us, calls = pinocchio_floor(paper)
     tiago_floor_us, _ = pinocchio_floor(tiago)
     rows = [
@@ -106,6 +154,11 @@ def main(argv=None) -> int:
             "TIAGo's Pinocchio calls in C++ (sum per step)",
             f"{tiago_floor_us:.2f} us",
             f"{tiago_floor_us / tiago_us:.2f} of its compiled step",
+        ),
+        (
+            "a trivial Python policy on the compiled plant: per sample beyond the policy's own time",
+            f"{callback['overhead_us']:.2f} us",
+            f"{callback['overhead_us'] / compiled_us:.2f} of the compiled step",
         ),
         (
             f"paper scenario end to end, {paper.timing.duration:g} s simulated (simulate call)",
@@ -140,6 +193,7 @@ def main(argv=None) -> int:
             "tiago_step_us": tiago_us,
             "tiago_floor_us": tiago_floor_us,
             "tiago_over_paper": tiago_us / compiled_us,
+            "callback": callback,
             "paper_end_to_end_s": paper_wall,
             "paper_duration_s": paper.timing.duration,
         },

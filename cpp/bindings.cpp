@@ -120,7 +120,7 @@ void set_window(PySimulation &py, const std::vector<Array> &buffers, long first,
   constexpr std::size_t n_series = sizeof(kSeries) / sizeof(kSeries[0]);
   if (buffers.size() != n_series) throw std::invalid_argument("set_window takes one array per series of SERIES");
   const long nq = s.plant.robot->nq(), k = s.plant.reduction.k();
-  const long p = s.controller.outputs.p(), measured = s.sensors ? 1 : 0;
+  const long p = s.policy ? s.policy->outputs : s.controller.outputs.p(), measured = s.sensors ? 1 : 0;
   // floats per row of each series, in kSeries order (-1: t, one-dimensional)
   const long widths[n_series] = {-1, nq, k, k, k, k, p, p, 3, 3, k, k, measured * nq, measured * k};
   double *data[n_series];
@@ -150,6 +150,77 @@ void set_window(PySimulation &py, const std::vector<Array> &buffers, long first,
   }
   s.recording = rec;
   py.keep = buffers;
+}
+
+/// A Python policy called back by the core once per control sample, with
+/// the GIL held (advance is called from Python): policy(t, q, eta) with
+/// copies of the state or the sensors' readings, returning torques (k,) or
+/// a ControlStep. A float array of k torques is read directly; anything
+/// else goes through `torque` (mobman_pin/compiled.py), which converts it
+/// as the Python loop does or raises its error. An exception raised by the
+/// policy (KeyboardInterrupt included) leaves the sample unstored and
+/// propagates out of advance.
+struct PyPolicy : ExternalPolicy {
+  PySimulation *owner = nullptr;
+  nb::object call, observe, step_type, torque, allocate;
+  int k = 0;
+
+  static Vec vector(nb::handle h) { return nb::cast<Vec>(h); }
+
+  void compute(double t, const Vec &q, const Vec &eta, ControlStep &step) override {
+    nb::object out = call(t, nb::cast(q, nb::rv_policy::copy), nb::cast(eta, nb::rv_policy::copy));
+    const bool is_step = nb::isinstance(out, step_type);
+    nb::object tau = is_step ? nb::object(out.attr("tau")) : out;
+    using Torque = nb::ndarray<const double, nb::ndim<1>, nb::device::cpu>;
+    Torque array;
+    if (!(nb::try_cast(tau, array, false) && static_cast<int>(array.shape(0)) == k))
+      array = nb::cast<Torque>(torque(tau, t, is_step), false);
+    step.tau.resize(k);
+    auto view = array.view();
+    for (int j = 0; j < k; ++j) step.tau[j] = view(j);
+    has_y = has_y_des = has_d_hat = false, ee_des_size = 0;
+    if (!is_step) return;
+    nb::object y = out.attr("y"), y_des = out.attr("y_des"), ee_des = out.attr("ee_des"), d_hat = out.attr("d_hat");
+    if (!d_hat.is_none()) {
+      step.d_hat = vector(d_hat), has_d_hat = true;
+      if (step.d_hat.size() != k) throw std::invalid_argument("the policy's d_hat does not have one entry per joint");
+    }
+    if (!ee_des.is_none()) {
+      const Vec e = vector(ee_des);
+      if (e.size() > 3) throw std::invalid_argument("the policy's ee_des has more than 3 entries");
+      ee_des_size = static_cast<int>(e.size());
+      for (int j = 0; j < ee_des_size; ++j) step.ee_des[j] = e[j];
+    }
+    if (!y.is_none()) {
+      step.y = vector(y), has_y = true;
+      if (!outputs) {  // the first outputs of the run: the recorder allocates their series
+        nb::tuple arrays = nb::cast<nb::tuple>(allocate(step.y.size()));
+        Array y_array = nb::cast<Array>(arrays[0], false), y_des_array = nb::cast<Array>(arrays[1], false);
+        owner->sim.recording.y = y_array.data(), owner->sim.recording.y_des = y_des_array.data();
+        owner->keep.push_back(y_array), owner->keep.push_back(y_des_array);
+        outputs = step.y.size();
+      }
+      if (step.y.size() != outputs) throw std::invalid_argument("the policy's y changed its width during the run");
+      if (!y_des.is_none()) {
+        step.y_des = vector(y_des), has_y_des = true;
+        if (step.y_des.size() != outputs) throw std::invalid_argument("the policy's y_des does not match its y");
+      }
+    }
+  }
+
+  void applied(const Vec &tau) override {
+    if (!observe.is_none()) observe(nb::cast(tau, nb::rv_policy::copy));
+  }
+};
+
+/// Run the Python `policy` instead of the compiled controller (before the first window).
+void use_policy(PySimulation &py, nb::object policy, nb::object observe, nb::object step_type, nb::object torque,
+                nb::object allocate) {
+  if (py.sim.samples) throw std::invalid_argument("the policy is set before the run starts");
+  auto p = std::make_unique<PyPolicy>();
+  p->owner = &py, p->k = py.sim.plant.reduction.k();
+  p->call = policy, p->observe = observe, p->step_type = step_type, p->torque = torque, p->allocate = allocate;
+  py.sim.policy = std::move(p);
 }
 
 /// Mean wall time [us] of each call of the Robot interface over `repeats` calls.
@@ -355,6 +426,10 @@ NB_MODULE(_core, m) {
          "sensors"_a.none(), "actuators"_a.none(), "friction"_a.none(), "timing"_a, "q0"_a, "eta0"_a)
     .def("set_window", &set_window, "buffers"_a.noconvert(), "first"_a, "rows"_a, "noise"_a.none(),
          "Record the samples [first, first + rows) into buffers (advance returns when they are done).")
+    .def("use_policy", &use_policy, "policy"_a, "observe"_a.none(), "step_type"_a, "torque"_a, "allocate"_a,
+         "Call the Python policy back once per control sample instead of the compiled controller.")
+    .def("release_policy", [](PySimulation &p) { p.sim.policy.reset(); },
+         "Drop the references to the Python policy (the run has ended): the garbage collector cannot see them.")
     .def("advance", [](PySimulation &p, double budget) { return static_cast<int>(p.sim.advance(budget)); },
          "budget"_a)
     .def_prop_ro("samples", [](const PySimulation &p) { return p.sim.samples; })

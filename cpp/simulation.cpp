@@ -127,6 +127,18 @@ void Simulation::store(long i, double t, const Vec &seen_q, const Vec &seen_eta)
     row(recording.eta_measured, k) = seen_eta;
   }
   row(recording.ee, 3) = plant.robot->end_effector_position(*recorder_data, q);
+  if (policy) {  // what the policy gave, as the Python loop's recorder stores it
+    if (policy->has_d_hat) row(recording.d_hat, k) = step_.d_hat;
+    for (int j = 0; j < policy->ee_des_size; ++j) recording.ee_des[r * 3 + j] = step_.ee_des[j];
+    if (policy->has_y) {
+      row(recording.y, p) = step_.y;
+      if (policy->has_y_des)
+        row(recording.y_des, p) = step_.y_des;
+      else
+        row(recording.y_des, p).setConstant(std::nan(""));
+    }
+    return;
+  }
   if (controller.observer) row(recording.d_hat, k) = step_.d_hat;
   row(recording.ee_des, 3) = step_.ee_des;
   row(recording.y, p) = step_.y;
@@ -142,7 +154,12 @@ Simulation::Status Simulation::sample() {
                                 [this](const Vec3 &pose, const Vec &angles) {
                                   return plant.reduction.configuration(pose, angles);
                                 });
-    controller.compute(t, sensors->seen_q(), sensors->seen_eta(), step_);
+    if (policy)
+      policy->compute(t, sensors->seen_q(), sensors->seen_eta(), step_);
+    else
+      controller.compute(t, sensors->seen_q(), sensors->seen_eta(), step_);
+  } else if (policy) {
+    policy->compute(t, q, eta, step_);
   } else {
     controller.compute(t, q, eta, step_);
   }
@@ -159,7 +176,10 @@ Simulation::Status Simulation::sample() {
     actuators->apply(commanded_, held_);
   else
     held_ = commanded_;
-  controller.applied(held_);
+  if (policy)
+    policy->applied(held_);
+  else
+    controller.applied(held_);
   if (sensors)
     store(i, t, sensors->seen_q(), sensors->seen_eta());
   else

@@ -51,6 +51,18 @@ struct Recording {
   long first = 0, rows = 0;
 };
 
+/// A policy outside the core (a Python callable, cpp/bindings.cpp), called
+/// once per control sample in place of the controller; it fills step.tau
+/// (k,) and says which of y, y_des, ee_des and d_hat it gave.
+struct ExternalPolicy {
+  virtual ~ExternalPolicy() = default;
+  virtual void compute(double t, const Vec &q, const Vec &eta, ControlStep &step) = 0;
+  virtual void applied(const Vec &tau) = 0;  // observe_applied, when the policy has it
+  bool has_y = false, has_y_des = false, has_d_hat = false;
+  int ee_des_size = 0;  // entries of step.ee_des it gave
+  long outputs = 0;     // columns of the recording's y and y_des (0: not allocated yet)
+};
+
 class Simulation {
 public:
   enum Status { kRunning, kCompleted, kDiverged, kBadTorque, kSingular };
@@ -61,6 +73,7 @@ public:
   std::unique_ptr<Sensors> sensors;
   std::unique_ptr<Actuators> actuators;
   std::unique_ptr<Friction> friction;
+  std::unique_ptr<ExternalPolicy> policy;  // set: it runs instead of the controller
   Recording recording;
   RobotDataPtr recorder_data;
   Timing timing;

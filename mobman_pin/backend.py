@@ -5,8 +5,10 @@ implements is listed in :data:`TWINS` by its EXACT type, with the C++ code
 that stands for it: a subclass is not its parent (it may override what the
 core would compute instead), and a component that is not listed, a
 user-written policy included, has no twin. ``backend="auto"`` runs the
-compiled core only when every component of the run has a twin and the core
-is built; otherwise the Python loop runs and the result's
+compiled core when every component of the run has a twin and the core
+is built, and the compiled plant with the policy called back in Python when
+only the policy's components lack one (:func:`callback_reason`); otherwise
+the Python loop runs and the result's
 ``backend_reason`` says why in one line. ``backend="compiled"`` refuses
 such a run with a ParameterError that names the component.
 """
@@ -101,9 +103,49 @@ def missing_twin(
             if role == "policy":
                 return (
                     f"the policy {name} has no twin in the compiled core (a user-written policy or a "
-                    "subclass of DecouplingController runs in Python)"
+                    'subclass of DecouplingController runs on the compiled plant only under backend="auto")'
                 )
             return f"the {role} {name} has no twin in the compiled core (only the shipped types, not subclasses)"
+    return ""
+
+
+#: The roles of the components a called-back Python policy brings with it.
+POLICY_ROLES = frozenset({"policy", "outputs", "reference", "arm reference", "observer"})
+
+
+def callback_reason(
+    requested: str,
+    policy: object,
+    disturbance: object = None,
+    sensors: object = None,
+    actuators: object = None,
+    friction: object = None,
+) -> str:
+    """The backend_reason of a run on the compiled plant whose policy the
+    core calls back in Python ("" when the run is not one): under
+    backend="auto", with the core usable, when the only components without
+    a twin are the policy's (a user-written policy, a subclass, or a
+    decoupling controller with a component of its own)."""
+    if requested != "auto" or core.unavailable_reason():
+        return ""
+    missing = [(r, c) for r, c in components(policy, disturbance, sensors, actuators, friction) if type(c) not in TWINS]
+    if not missing or any(role not in POLICY_ROLES for role, _ in missing):
+        return ""
+    role, component = missing[0]
+    return (
+        f"compiled plant, Python policy: the {role} {type(component).__qualname__} has no twin in the compiled "
+        "core, which calls the policy back once per control sample"
+    )
+
+
+def _plant_missing_twin(disturbance: object, sensors: object, actuators: object, friction: object) -> str:
+    """As :func:`missing_twin`, over the components of the run but its policy's."""
+    for role, component in components(None, disturbance, sensors, actuators, friction)[1:]:
+        if type(component) not in TWINS:
+            return (
+                f"the {role} {type(component).__qualname__} has no twin in the compiled core "
+                "(only the shipped types, not subclasses)"
+            )
     return ""
 
 
@@ -124,6 +166,10 @@ def python_reason(
     if requested == "python":
         return ASKED_FOR_PYTHON
     why = missing_twin(policy, disturbance, sensors, actuators, friction)
+    if why and requested == "auto":  # name the plant's component first: the policy alone would be called back
+        why = _plant_missing_twin(disturbance, sensors, actuators, friction) or why
+    if why and callback_reason(requested, policy, disturbance, sensors, actuators, friction):
+        return ""  # the compiled plant, calling the policy back
     if not why and core.unavailable_reason():
         why = f"the compiled core is not usable ({core.unavailable_reason()})"
     if why and requested == "compiled":
@@ -136,6 +182,6 @@ def loop_status() -> str:
     if core.unavailable_reason():
         return core.status("the Python loop runs every run")
     return core.status(
-        "it runs every run whose components all have a C++ twin; the Python loop runs "
-        "user-written policies and subclasses"
+        "it runs every run whose components all have a C++ twin, and calls a user-written policy "
+        "or subclass back in Python on the compiled plant"
     )

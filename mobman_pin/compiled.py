@@ -13,9 +13,10 @@ from __future__ import annotations
 import numpy as np
 
 from . import core
-from .exceptions import ParameterError, SingularConfigurationError
+from .exceptions import ParameterError, SimulationError, SingularConfigurationError
 from .failures import BLOW_UP_SPEED, bad_torque, diverged, first_bad
 from .integrators import SERIES_SWITCH
+from .policy import ControlStep
 from .results import SimulationResult
 
 
@@ -24,14 +25,17 @@ def refuse(why: str, requested: str = "compiled"):
     raise ParameterError("backend", requested, f"the compiled core cannot run this: {why}")
 
 
-def prepare(plant, policy, disturbance, sensing, actuation, friction, backend: str):
+def prepare(plant, policy, disturbance, sensing, actuation, friction, backend: str, callback: bool = False):
     """A function (timing, recorder, q0, eta0) -> the core's simulation of a
     run whose components all have a twin (:mod:`mobman_pin.backend`), or why
     the core cannot represent its robots (a string). ``timing`` holds
-    dt_control and dt_plant [s], the plant steps per period and the samples."""
-    controller = policy.core_settings()
+    dt_control and dt_plant [s], the plant steps per period and the samples.
+    With ``callback``, the policy is a Python callable the core calls back
+    once per control sample instead of its compiled controller."""
+    controller = {} if callback else policy.core_settings()
     parts = [] if disturbance is None else disturbance.core_parts()
-    plant_model, nominal_model = core.robot(plant), core.robot(policy.robot)
+    plant_model = core.robot(plant)
+    nominal_model = plant_model if callback else core.robot(policy.robot)
     for built in (plant_model, nominal_model):
         if isinstance(built, str):
             return built
@@ -41,9 +45,10 @@ def prepare(plant, policy, disturbance, sensing, actuation, friction, backend: s
     friction_settings = None if friction is None or not friction.active else friction.core_settings(plant.k)
 
     def start(timing: dict, rec, q0: np.ndarray, eta0: np.ndarray):
-        rec.allocate_outputs(len(controller["kp"]))
+        if not callback:
+            rec.allocate_outputs(len(controller["kp"]))
         try:
-            return core.simulation(
+            sim = core.simulation(
                 plant_model,
                 nominal_model,
                 reduction,
@@ -58,22 +63,63 @@ def prepare(plant, policy, disturbance, sensing, actuation, friction, backend: s
             )
         except ValueError as exc:  # settings the core does not take: a registered component without a C++ branch
             refuse(f"it refused the settings of {type(policy).__name__} and its components: {exc}", backend)
+        if callback:
+            sim.use_policy(
+                policy, getattr(policy, "observe_applied", None), ControlStep, _torque(plant.k), _outputs(rec)
+            )
+        return sim
 
     return start
 
 
-def advance(sim, policy, rec, sensing, dt_control: float, progress) -> SimulationResult:
+def _torque(k: int):
+    """What the core calls with a policy's torques that are not a float
+    array of k (``tau``, at t [s], whether they came in a ControlStep): them
+    as such an array, converted as the Python loop converts them, or its error."""
+
+    def torque(tau, t: float, is_step: bool) -> np.ndarray:
+        commanded = tau if is_step else np.asarray(tau, dtype=float)
+        if commanded.shape != (k,):
+            raise bad_torque(commanded, t)
+        return np.ascontiguousarray(commanded, dtype=float)
+
+    return torque
+
+
+def _outputs(rec):
+    """What the core calls at a policy's first outputs y (p of them): the
+    recorder's y and y_des series of the window, allocated for p."""
+
+    def allocate(p: int) -> tuple[np.ndarray, np.ndarray]:
+        rec.allocate_outputs(p)
+        return rec.window["y"], rec.window["y_des"]
+
+    return allocate
+
+
+def advance(sim, policy, rec, sensing, dt_control: float, progress, callback: bool = False) -> SimulationResult:
     """Run a compiled simulation slice by slice and window by window into
     the simulator's recorder ``rec`` (Ctrl-C and SIGTERM are handled between
-    slices), leave the controller in the state the run ended in, and turn
+    slices, and inside a called-back policy), leave the controller in the
+    state the run ended in (a called-back policy kept its own), and turn
     its end into the Python loop's result or error."""
+    try:
+        return _run(sim, policy, rec, sensing, dt_control, progress, callback)
+    finally:
+        if callback:  # a cycle through the core's references to Python would never be collected
+            sim.release_policy()
+
+
+def _run(sim, policy, rec, sensing, dt_control: float, progress, callback: bool) -> SimulationResult:
+    """:func:`advance`, the run itself."""
     status = core.statuses()
     message, partial = "completed", False
 
     def give_window():  # the sensors' noise of its readings, drawn in the Python loop's order
-        readings = rec.window_end - rec.first - (rec.first == 0)
-        noise = None if sensing is None else sensing.draw_noise(readings)
-        sim.set_window(rec.buffers(), rec.first, rec.window_end - rec.first, noise)
+        rows = rec.window_end - rec.first
+        buffers = [np.zeros((rows, 0)) if b is None else b for b in rec.buffers()]  # y of a policy yet to give it
+        noise = None if sensing is None else sensing.draw_noise(rows - (rec.first == 0))
+        sim.set_window(buffers, rec.first, rows, noise)
 
     give_window()
     try:
@@ -91,7 +137,12 @@ def advance(sim, policy, rec, sensing, dt_control: float, progress) -> Simulatio
         rec.n = sim.samples
         message, partial = f"interrupted at t = {sim.samples * dt_control:.4f} s", True
         state = status["RUNNING"]
-    core.write_back(sim, policy)
+    except SimulationError as exc:  # raised by a called-back policy, or its torques' check
+        rec.n = sim.samples
+        exc.result = rec.result(partial=True, message=str(exc), backend="compiled")
+        raise
+    if not callback:
+        core.write_back(sim, policy)
     if state == status["SINGULAR"]:
         theta = policy.robot.joint_positions(np.asarray(sim.failed_q))[2:]
         raise SingularConfigurationError("Phi_r", float(sim.condition), f"arm angles {np.round(theta, 6)}")

@@ -19,8 +19,10 @@ as it fills, so the run is still measured over every sample.
 The same loop is compiled (:mod:`mobman_pin.core`): ``backend="auto"`` runs
 it there when the core is built and every component of the run has a C++
 twin (:mod:`mobman_pin.backend`, by exact type), and here otherwise, with
-the reason in the result's ``backend_reason``; a user-written policy always
-runs here. Both backends reset the policy first (its ``reset()``), and the
+the reason in the result's ``backend_reason``; a user-written policy (or a
+subclass) whose other components all have twins runs on the compiled plant,
+called back once per control sample (``backend_reason`` "compiled plant,
+Python policy: ..."), and here with backend="python". Both backends reset the policy first (its ``reset()``), and the
 compiled one writes the controller's and observer's state back at the end,
 so a policy run twice gives the same run on either. :mod:`mobman_pin.compiled`
 drives a compiled run into this module's recorder.
@@ -35,7 +37,7 @@ import numpy as np
 
 from . import compiled
 from .actuation import Actuators
-from .backend import BACKENDS, COVERED, python_reason
+from .backend import BACKENDS, COVERED, callback_reason, python_reason
 from .budget import check_memory
 from .disturbances import Disturbance, joint_torques
 from .exceptions import SimulationError
@@ -128,12 +130,17 @@ def simulate(
     _check_run_memory(plant, duration, dt_control, n_samples, record_every, sensing)
     running = RunningMetrics(metrics_start, dt_control, round(NOISE_SEGMENT / dt_control))
     reason = python_reason(backend, policy, disturbance, sensors, actuators, friction)
-    start = None if reason else compiled.prepare(plant, policy, disturbance, sensing, actuation, friction, backend)
+    callback = "" if reason else callback_reason(backend, policy, disturbance, sensors, actuators, friction)
+    start = (
+        None
+        if reason
+        else compiled.prepare(plant, policy, disturbance, sensing, actuation, friction, backend, bool(callback))
+    )
     if isinstance(start, str):
         if backend == "compiled":
             compiled.refuse(start)
         reason, start = f"python: {start}", None
-    rec = _Recorder(plant, n_samples, sensing is not None, record_every, running, reason or COVERED)
+    rec = _Recorder(plant, n_samples, sensing is not None, record_every, running, reason or callback or COVERED)
     reset = getattr(policy, "reset", None)
     if callable(reset):
         reset()
@@ -141,7 +148,7 @@ def simulate(
         sim = start(
             {"dt_control": dt_control, "dt_plant": dt_plant, "substeps": substeps, "n_samples": n_samples}, rec, q, eta
         )
-        return compiled.advance(sim, policy, rec, sensing, dt_control, progress)
+        return compiled.advance(sim, policy, rec, sensing, dt_control, progress, bool(callback))
     report_applied = getattr(policy, "observe_applied", None)
     held = np.zeros(k)
     state_derivative = plant.state_derivative

@@ -1,8 +1,9 @@
 """Which loop runs: the registry of the compiled core's twins, by exact type.
 
 A subclass of a shipped component may compute something else than the core
-would, so it runs in Python under backend="auto" (the result says why) and
-is refused under backend="compiled"; both backends reset the policy first
+would: a policy's is called back in Python from the compiled plant under
+backend="auto" (the result says why), another component's runs the Python
+loop, and both are refused under backend="compiled"; both backends reset the policy first
 and leave it in the state its run ended in, so one controller run twice
 gives the same run on either.
 """
@@ -78,11 +79,11 @@ def test_every_twin_is_a_type_and_a_subclass_of_each_has_none():
 
 
 @needs_core
-def test_a_subclass_runs_in_python_under_auto_and_says_why():
+def test_a_subclass_runs_on_the_compiled_plant_under_auto_and_says_why():
     setup = setup_of()
     result = run_with(setup, clipped(setup), "auto")
-    assert result.backend == "python"
-    assert result.backend_reason.startswith("python: the policy ClippedController")
+    assert result.backend == "compiled"
+    assert result.backend_reason.startswith("compiled plant, Python policy: the policy ClippedController")
     assert "\n" not in result.backend_reason
     assert np.max(np.abs(result.tau)) <= 1.0  # the override ran (the core gives 60.8 N m)
 
@@ -166,7 +167,8 @@ def test_the_command_line_says_which_loop_runs(tmp_path, capsys):
     assert main(["info"]) == 0
     line = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("loop: "))
     assert (
-        "components all have a C++ twin; the Python loop runs user-written policies and subclasses)" in line
+        "components all have a C++ twin, and calls a user-written policy or subclass back in Python on the "
+        "compiled plant)" in line
         if core.available()
         else "the Python loop runs every run)" in line
     ), line

@@ -272,8 +272,9 @@ def test_compiled_refuses_what_it_does_not_implement(robot):
         )
     with pytest.raises(ParameterError, match="backend"):
         simulate(setup.plant, setup.q0, setup.eta0, 0.1, setup.controller, backend="fortran")
-    auto = simulate(setup.plant, setup.q0, setup.eta0, 0.1, policy)  # auto: the Python loop
-    assert auto.backend == "python" and not auto.partial
+    auto = simulate(setup.plant, setup.q0, setup.eta0, 0.1, policy)  # auto: the compiled plant calls it back
+    assert auto.backend == "compiled" and auto.backend_reason.startswith("compiled plant, Python policy")
+    assert not auto.partial
 
 
 def test_auto_uses_the_core_and_the_json_says_so():
