@@ -18,6 +18,7 @@
 #include <nanobind/stl/tuple.h>
 #include <nanobind/stl/vector.h>
 
+#include <algorithm>
 #include <chrono>
 #include <memory>
 #include <stdexcept>
@@ -167,8 +168,25 @@ struct PyPolicy : ExternalPolicy {
 
   static Vec vector(nb::handle h) { return nb::cast<Vec>(h); }
 
+  /// A new numpy array holding `values`: written into a numpy array made
+  /// once, then copied by numpy (faster than exporting a fresh array).
+  struct Fresh {
+    nb::object copy;  // the bound method copy() of the array written into
+    double *data = nullptr;
+    nb::object operator()(const Vec &values) {
+      if (!data) {
+        nb::object array = nb::cast(values, nb::rv_policy::copy);
+        data = nb::cast<Array>(array, false).data();
+        copy = array.attr("copy");
+      }
+      std::copy(values.data(), values.data() + values.size(), data);
+      return copy();
+    }
+  };
+  Fresh fresh_q, fresh_eta, fresh_tau;
+
   void compute(double t, const Vec &q, const Vec &eta, ControlStep &step) override {
-    nb::object out = call(t, nb::cast(q, nb::rv_policy::copy), nb::cast(eta, nb::rv_policy::copy));
+    nb::object out = call(t, fresh_q(q), fresh_eta(eta));
     const bool is_step = nb::isinstance(out, step_type);
     nb::object tau = is_step ? nb::object(out.attr("tau")) : out;
     using Torque = nb::ndarray<const double, nb::ndim<1>, nb::device::cpu>;
@@ -209,7 +227,7 @@ struct PyPolicy : ExternalPolicy {
   }
 
   void applied(const Vec &tau) override {
-    if (!observe.is_none()) observe(nb::cast(tau, nb::rv_policy::copy));
+    if (!observe.is_none()) observe(fresh_tau(tau));
   }
 };
 
