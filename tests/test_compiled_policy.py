@@ -238,3 +238,30 @@ def test_python_is_still_python_and_compiled_still_refuses_a_user_policy():
     # a component of the plant without a twin: the Python loop, which says so
     result = simulate(setup.plant, setup.q0, setup.eta0, 0.05, PD(setup.plant), disturbance=lambda t: 0.0)
     assert result.backend == "python" and "disturbance" in result.backend_reason
+
+
+class Signalling(PD):
+    """A PD that sends its own process a signal at t = 0.2 s (Ctrl-C or SIGTERM from outside)."""
+
+    def __init__(self, robot, signum):
+        super().__init__(robot)
+        self.signum = signum
+
+    def __call__(self, t, q, eta):
+        if abs(t - 0.2) < 1e-9:
+            os.kill(os.getpid(), self.signum)
+        return super().__call__(t, q, eta)
+
+
+@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
+def test_a_signal_stops_a_called_back_run_as_a_partial_result(signame):
+    import signal
+
+    from mobman_pin.interrupts import handle_signals
+
+    scenario, setup = setup_of(duration="2.0")
+    with handle_signals():
+        result = run(scenario, setup, Signalling(setup.plant, getattr(signal, signame)), "auto")
+    assert result.backend == "compiled" and result.partial
+    assert result.message.startswith("interrupted at t = ")
+    assert 200 <= result.samples < 2001  # stopped at the signal, not at the end
