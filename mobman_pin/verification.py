@@ -151,10 +151,13 @@ def kkt_forward_dynamics(robot, q, eta, tau, d):
     return a, A
 
 
-def convergence_orders(robot) -> np.ndarray:
+def convergence_orders(robot, backend: str = "python") -> np.ndarray:
     """Measured orders of the plant integrator on the paper robot in free,
     turning motion: errors at h = 5, 2.5, 1.25 ms against h = 0.078 ms, as
-    log2 of successive error ratios (4 for a fourth-order method)."""
+    log2 of successive error ratios (4 for a fourth-order method). The
+    Python loop's integrator by default, the readable reference (its policy
+    is a Python callable, which "auto" would call back from the compiled
+    plant)."""
     q0 = configuration(robot, *paper.INITIAL_BASE, [*paper.INITIAL_WHEELS, *paper.INITIAL_ARM])
     eta0 = np.array([4.0, -3.0, 1.0, -1.0])  # turning, so SE(2) matters
 
@@ -162,10 +165,10 @@ def convergence_orders(robot) -> np.ndarray:
         return np.zeros(len(eta))
 
     period = 0.04
-    reference = simulate(robot, q0, eta0, 1.0, free, dt_control=period, dt_plant=period / 512)
+    reference = simulate(robot, q0, eta0, 1.0, free, dt_control=period, dt_plant=period / 512, backend=backend)
     errors = []
     for divisions in (8, 16, 32):
-        res = simulate(robot, q0, eta0, 1.0, free, dt_control=period, dt_plant=period / divisions)
+        res = simulate(robot, q0, eta0, 1.0, free, dt_control=period, dt_plant=period / divisions, backend=backend)
         dq = pin.difference(robot.model, reference.q[-1], res.q[-1])
         errors.append(np.linalg.norm(np.concatenate([dq, res.eta[-1] - reference.eta[-1]])))
     return np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
