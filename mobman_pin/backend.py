@@ -99,14 +99,19 @@ def missing_twin(
     has a twin): the first without one, named by its role and class."""
     for role, component in components(policy, disturbance, sensors, actuators, friction):
         if type(component) not in TWINS:
-            name = type(component).__qualname__
-            if role == "policy":
-                return (
-                    f"the policy {name} has no twin in the compiled core (a user-written policy or a "
-                    'subclass of DecouplingController runs on the compiled plant only under backend="auto")'
-                )
-            return f"the {role} {name} has no twin in the compiled core (only the shipped types, not subclasses)"
+            return _no_twin(role, component)
     return ""
+
+
+def _no_twin(role: str, component: object) -> str:
+    """That ``component``, in its ``role``, has no twin in the compiled core."""
+    name = type(component).__qualname__
+    if role == "policy":
+        return (
+            f"the policy {name} has no twin in the compiled core (a user-written policy or a "
+            'subclass of DecouplingController runs on the compiled plant only under backend="auto")'
+        )
+    return f"the {role} {name} has no twin in the compiled core (only the shipped types, not subclasses)"
 
 
 #: The roles of the components a called-back Python policy brings with it.
@@ -142,10 +147,7 @@ def _plant_missing_twin(disturbance: object, sensors: object, actuators: object,
     """As :func:`missing_twin`, over the components of the run but its policy's."""
     for role, component in components(None, disturbance, sensors, actuators, friction)[1:]:
         if type(component) not in TWINS:
-            return (
-                f"the {role} {type(component).__qualname__} has no twin in the compiled core "
-                "(only the shipped types, not subclasses)"
-            )
+            return _no_twin(role, component)
     return ""
 
 
