@@ -97,10 +97,13 @@ def missing_twin(
 ) -> str:
     """Why the compiled core cannot run these components ("" when every one
     has a twin): the first without one, named by its role and class."""
-    for role, component in components(policy, disturbance, sensors, actuators, friction):
-        if type(component) not in TWINS:
-            return _no_twin(role, component)
-    return ""
+    missing = _without_twin(components(policy, disturbance, sensors, actuators, friction))
+    return _no_twin(*missing[0]) if missing else ""
+
+
+def _without_twin(found: list[tuple[str, object]]) -> list[tuple[str, object]]:
+    """The (role, component) pairs of ``found`` whose type has no twin in :data:`TWINS`."""
+    return [(role, component) for role, component in found if type(component) not in TWINS]
 
 
 def _no_twin(role: str, component: object) -> str:
@@ -133,7 +136,7 @@ def callback_reason(
     decoupling controller with a component of its own)."""
     if requested != "auto" or core.unavailable_reason():
         return ""
-    missing = [(r, c) for r, c in components(policy, disturbance, sensors, actuators, friction) if type(c) not in TWINS]
+    missing = _without_twin(components(policy, disturbance, sensors, actuators, friction))
     if not missing or any(role not in POLICY_ROLES for role, _ in missing):
         return ""
     role, component = missing[0]
@@ -145,10 +148,8 @@ def callback_reason(
 
 def _plant_missing_twin(disturbance: object, sensors: object, actuators: object, friction: object) -> str:
     """As :func:`missing_twin`, over the components of the run but its policy's."""
-    for role, component in components(None, disturbance, sensors, actuators, friction)[1:]:
-        if type(component) not in TWINS:
-            return _no_twin(role, component)
-    return ""
+    missing = _without_twin(components(None, disturbance, sensors, actuators, friction)[1:])
+    return _no_twin(*missing[0]) if missing else ""
 
 
 def python_reason(
