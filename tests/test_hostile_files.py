@@ -188,14 +188,7 @@ def test_result_files_that_hold_no_run_name_the_file(tmp_path, label, changes, m
     n, marker = changes.pop("n", 3), changes.pop("marker", 0.0)
     arrays = {name: getattr(small_result(n=max(n, 1), marker=marker), name)[:n] for name in SERIES}
     arrays.update(changes)
-    info = {
-        "joint_names": ["a", "b", "c", "d"],
-        "backend": "python",
-        "partial": False,
-        "message": "completed",
-        "metadata": {},
-    }
-    np.savez_compressed(path, **arrays, info_json=np.array(json.dumps(info)))
+    np.savez_compressed(path, **arrays, info_json=np.array(json.dumps(INFO)))
     with pytest.raises(mp.MobmanError, match=rf"{path} .*{message}"):
         SimulationResult.load(path)
 
@@ -503,14 +496,6 @@ def test_a_result_header_of_the_wrong_shape_is_refused(tmp_path, label, header, 
     list as metadata was an AttributeError in animate)."""
     path = tmp_path / "r.npz"
     arrays = {name: getattr(small_result(), name) for name in SERIES}
-    info = {
-        "joint_names": ["a", "b", "c", "d"],
-        "backend": "python",
-        "partial": False,
-        "message": "completed",
-        "metadata": {},
-        **header,
-    }
-    np.savez_compressed(path, **arrays, info_json=np.array(json.dumps(info)))
+    np.savez_compressed(path, **arrays, info_json=np.array(json.dumps({**INFO, **header})))
     with pytest.raises(mp.MobmanError, match=rf"{path} is not a mobman_pin result file: {message}"):
         SimulationResult.load(path)
