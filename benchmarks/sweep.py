@@ -1,6 +1,7 @@
 """Sweep throughput on the shipped sweep's runs: serial against Dask with 1 and 2 worker processes.
 
-    python benchmarks/sweep.py [--runs 60] [--repeat 1]
+    python benchmarks/sweep.py [--runs 60] [--repeat 1] [--executors serial,1,2]
+    python benchmarks/sweep.py --runs 1000 --executors 2     # the whole shipped sweep on 2 workers
 
 Runs the first ``--runs`` runs of the shipped sweep
 (``mobman_pin/sweeps/paper_robustness.toml``, at their real length, on the
@@ -12,7 +13,14 @@ all in one process so that the ratios compare like with like. Prints each
 executor's wall time and runs per minute, the scaling efficiency (rate with
 2 workers / twice the rate with 1), Dask's overhead per run against the
 serial loop, the time per run each executor spends outside runs, and the
-shipped 1,000-run sweep's wall time on 2 workers that these rates give.
+shipped 1,000-run sweep's wall time on 2 workers that these rates give
+(measured, not projected, with ``--runs 1000``).
+
+Wall times on a shared machine move with its load, so each executor's CPU
+time is counted too, by process (``time.process_time`` in this process, in
+each worker and in the scheduler, before and after): per run, the workers'
+CPU against the serial loop's is the dispatch's cost in the workers, and the
+client's and the scheduler's CPU is what they take from the two cores.
 Writes benchmarks/results/sweep.json and sweep.md (or --out).
 """
 
@@ -44,10 +52,47 @@ def shipped_runs(runs: int):
     return raw, sweep_from_dict(raw, SHIPPED)
 
 
+#: The executors, by their name on the command line: (label, LocalCluster workers; 0 serial).
+EXECUTORS = {"serial": ("serial", 0), "1": ("1 worker", 1), "2": ("2 workers", 2)}
+
+
+def _process_seconds() -> float:
+    return time.process_time()
+
+
+def _worker_threads() -> dict:
+    """A worker's numeric-library thread settings and its thread count (Linux)."""
+    names = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+    tasks = Path("/proc/self/task")
+    return {
+        **{name: os.environ.get(name, "") for name in names},
+        "threads": len(list(tasks.iterdir())) if tasks.is_dir() else -1,
+    }
+
+
+def cpu_seconds(client) -> tuple[float, float, float]:
+    """(this process, the workers added up, the scheduler) CPU time so far [s]."""
+    if client is None:
+        return _process_seconds(), 0.0, 0.0
+    workers = sum(client.run(_process_seconds).values())
+    return _process_seconds(), workers, client.run_on_scheduler(_process_seconds)
+
+
+def parse_executors(text: str) -> list[str]:
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    bad = [name for name in names if name not in EXECUTORS]
+    if bad or not names:
+        raise SystemExit(f"--executors: {text!r}: expected a comma-separated list of {', '.join(EXECUTORS)}")
+    return names
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--runs", type=int, default=60)
+    parser.add_argument("--runs", type=int, default=60, help="the first RUNS runs of the shipped sweep (1000: all)")
     parser.add_argument("--repeat", type=int, default=1)
+    parser.add_argument(
+        "--executors", default="serial,1,2", help="which to time, in turn: serial, 1 and/or 2 (workers)"
+    )
     parser.add_argument(
         "--runs-per-task",
         type=int,
@@ -56,84 +101,125 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
     args = parser.parse_args(argv)
+    executors = [EXECUTORS[name] for name in parse_executors(args.executors)]
     sweep_run.RUNS_PER_TASK = args.runs_per_task
     raw, sweep = shipped_runs(args.runs)
     full_runs = read_toml(SHIPPED, "sweep file")["samples"] * len(raw["variants"])
-    started, clients = {}, {}
+    started, clients, threads = {}, {}, {}
     warm = shipped_runs(1)[1]
-    for workers in (1, 2):
+    for _, workers in executors:
+        if workers == 0:
+            continue
         t = time.perf_counter()
         clients[workers] = local_cluster(workers)
         clients[workers].wait_for_workers(workers)
         started[workers] = time.perf_counter() - t
         with tempfile.TemporaryDirectory() as folder:  # each worker loads the robot once, as in a long sweep
             run(warm, client=clients[workers], out=folder)
-    walls = {"serial": [], "1 worker": [], "2 workers": []}
-    idle = {"serial": [], "1 worker": [], "2 workers": []}  # [s] per run: wall x workers not spent in a run
+        threads[workers] = list(clients[workers].run(_worker_threads).values())
+    labels = [label for label, _ in executors]
+    walls: dict[str, list[float]] = {k: [] for k in labels}
+    idle: dict[str, list[float]] = {k: [] for k in labels}  # [s] per run: wall x workers not spent in a run
+    cpu: dict[str, list[tuple[float, ...]]] = {k: [] for k in labels}  # [s] per run: client, workers, scheduler
     backends = set()
     load = os.getloadavg()[0]
     try:
         for _ in range(args.repeat):
-            for label, client, workers in (
-                ("serial", None, 0),
-                ("1 worker", clients[1], None),
-                ("2 workers", clients[2], None),
-            ):
+            for label, workers in executors:
+                client = clients.get(workers)
                 with tempfile.TemporaryDirectory() as folder:
+                    before = cpu_seconds(client)
                     t = time.perf_counter()
-                    run(sweep, client=client, out=folder, workers=workers)
+                    run(sweep, client=client, out=folder, workers=0 if client is None else None)
                     walls[label].append(time.perf_counter() - t)
+                    after = cpu_seconds(client)
                     rows = read_rows(folder)
                     backends |= {row["backend"] for row in rows}
                     busy = sum(row["wall_time_s"] for row in rows)
-                    idle[label].append(
-                        (walls[label][-1] * max(1, len(client.nthreads()) if client else 1) - busy) / len(rows)
-                    )
+                    idle[label].append((walls[label][-1] * max(1, workers) - busy) / len(rows))
+                    cpu[label].append(tuple((b - a) / len(rows) for a, b in zip(before, after)))
     finally:
         for client in clients.values():
             close_cluster(client)
+    load_after = os.getloadavg()[0]
     n = sweep.n_runs
     wall = {k: float(np.median(v)) for k, v in walls.items()}
     rate = {k: 60.0 * n / v for k, v in wall.items()}
-    efficiency = rate["2 workers"] / (2.0 * rate["1 worker"])
-    overhead = (wall["1 worker"] - wall["serial"]) / n
-    full = full_runs * wall["2 workers"] / n
     lost = {k: float(np.median(v)) for k, v in idle.items()}
+    spent = {k: [float(np.median([c[i] for c in v])) for i in range(3)] for k, v in cpu.items()}
+    in_runs = {k: spent[k][0] if k == "serial" else spent[k][1] for k in spent}  # [s] per run, where runs run
+    efficiency = rate["2 workers"] / (2.0 * rate["1 worker"]) if {"1 worker", "2 workers"} <= set(wall) else None
+    overhead = (wall["1 worker"] - wall["serial"]) / n if {"serial", "1 worker"} <= set(wall) else None
+    fastest = "2 workers" if "2 workers" in wall else min(wall, key=wall.get)
+    full = full_runs * wall[fastest] / n
     summary = {
-        "sweep": str(SHIPPED.relative_to(ROOT)),
+        "sweep": SHIPPED.relative_to(SWEEP_DIR.parents[1]).as_posix(),
         "runs": n,
         "runs_per_task": args.runs_per_task,
+        "repeat": args.repeat,
         "backends": sorted(backends),
         "wall_s": wall,
         "runs_per_minute": rate,
-        "serial_s_per_run": wall["serial"] / n,
+        "serial_s_per_run": wall["serial"] / n if "serial" in wall else None,
         "scaling_efficiency": efficiency,
         "dask_overhead_per_run_s": overhead,
+        "cpu_per_run_s": {
+            k: {"in_runs": in_runs[k], "client": v[0], "workers": v[1], "scheduler": v[2]} for k, v in spent.items()
+        },
         "full_sweep_runs": full_runs,
-        "full_sweep_on_2_workers_s": full,
+        "full_sweep_executor": fastest,
+        "full_sweep_s": full,
+        "full_sweep_measured": n == full_runs,
         "cluster_start_s": started,
+        "worker_threads": threads,
         "idle_per_run_s": lost,
-        "load_average_1min": load,
+        "load_average_1min": [load, load_after],
+        "cores": os.cpu_count(),
     }
     lines = [
         f"The first {n} runs of the shipped sweep (paper_robustness, physical_combined, PD and PD-DOB; "
         f"backend {', '.join(sorted(backends))}; at most {args.runs_per_task} runs per Dask task), "
         f"median of {args.repeat}:",
         "",
-        "| executor | wall [s] | runs per minute | idle per run [ms] |",
-        "|---|---|---|---|",
+        "| executor | wall [s] | runs per minute | idle per run [ms] | CPU per run in the runs' process [ms] "
+        "| client CPU per run [ms] | scheduler CPU per run [ms] |",
+        "|---|---|---|---|---|---|---|",
     ]
-    lines += [f"| {k} | {wall[k]:.2f} | {rate[k]:.1f} | {1e3 * lost[k]:.1f} |" for k in wall]
     lines += [
-        "",
-        f"A run: {1e3 * wall['serial'] / n:.0f} ms serially.",
-        f"Scaling efficiency, 2 workers against 1: {100 * efficiency:.0f} %.",
-        f"Dask's overhead per run (1 worker against the serial loop): {1e3 * overhead:.1f} ms.",
-        f"The shipped {full_runs}-run sweep on 2 workers at this rate: {full:.0f} s.",
-        f"Cluster start-up: {started[1]:.1f} s (1 worker), {started[2]:.1f} s (2 workers).",
-        f"Idle per run: wall time times workers less the time spent in runs, per run (the dispatch's "
-        f"cost). Load average when it started: {load:.1f} on {os.cpu_count()} cores (a loaded machine "
-        f"slows every executor and spreads the ratios).",
+        f"| {k} | {wall[k]:.2f} | {rate[k]:.1f} | {1e3 * lost[k]:.1f} | {1e3 * in_runs[k]:.1f} | "
+        + (f"{1e3 * spent[k][0]:.1f} | {1e3 * spent[k][2]:.1f} |" if k != "serial" else "- | - |")
+        for k in wall
+    ]
+    lines.append("")
+    if "serial" in wall:
+        lines.append(f"A run: {1e3 * wall['serial'] / n:.0f} ms serially ({1e3 * in_runs['serial']:.0f} ms of CPU).")
+    if efficiency is not None:
+        lines.append(f"Scaling efficiency, 2 workers against 1: {100 * efficiency:.0f} %.")
+    if overhead is not None:
+        lines.append(f"Dask's overhead per run (1 worker against the serial loop): {1e3 * overhead:.1f} ms.")
+    lines += [
+        (
+            f"The shipped {full_runs}-run sweep on {fastest}: {full:.1f} s (measured)."
+            if n == full_runs
+            else f"The shipped {full_runs}-run sweep on {fastest} at this rate: {full:.0f} s."
+        ),
+        "Cluster start-up: " + ", ".join(f"{v:.1f} s ({k} worker{'s' * (k > 1)})" for k, v in started.items()) + ".",
+        "Worker threads: "
+        + "; ".join(
+            f"{k} worker{'s' * (k > 1)}: "
+            + ", ".join(
+                f"{t['threads']} threads (OMP/OPENBLAS/MKL {t['OMP_NUM_THREADS']}/"
+                f"{t['OPENBLAS_NUM_THREADS']}/{t['MKL_NUM_THREADS']})"
+                for t in v
+            )
+            for k, v in threads.items()
+        )
+        + ".",
+        "Idle per run: wall time times workers less the time spent in runs, per run (the dispatch's "
+        "cost). CPU per run: process time of the process that ran the runs (this one serially, the "
+        "workers added up on Dask), of this process (planning, storing) and of the scheduler.",
+        f"Load average: {load:.1f} when it started, {load_after:.1f} when it ended, on {os.cpu_count()} cores "
+        "(a loaded machine slows every executor and spreads the ratios).",
     ]
     text = "\n".join(lines)
     print(text)

@@ -44,9 +44,11 @@ class Setup:
     eta0: np.ndarray
 
 
-def build(scenario: Scenario, robot: MobileManipulator | None = None) -> Setup:
+def build(scenario: Scenario, robot: MobileManipulator | None = None, theta_star: np.ndarray | None = None) -> Setup:
     """Build the controller's model, the plant and the controller of a
-    scenario. ``robot`` reuses an already loaded nominal model."""
+    scenario. ``robot`` reuses an already loaded nominal model, and
+    ``theta_star`` the optimal arm angles [rad] already found for it from
+    the scenario's initial arm angles (None: searched here)."""
     nominal = robot if robot is not None else scenario.robot.load()
     plant = scenario.uncertainty.apply(nominal)
     initial = scenario.initial
@@ -59,7 +61,7 @@ def build(scenario: Scenario, robot: MobileManipulator | None = None) -> Setup:
         if form == "off"
         else DisturbanceObserver(nominal, scenario.observer_gains, dt, form, scenario.observer.order)
     )
-    outputs = DecouplingOutputs(nominal, np.array(initial.arm), kind=scenario.task.output)
+    outputs = DecouplingOutputs(nominal, np.array(initial.arm), theta_star, kind=scenario.task.output)
     outputs.evaluate(q0, eta0)  # a singular start fails here, before any torque
     controller = DecouplingController(
         nominal,
@@ -74,13 +76,18 @@ def build(scenario: Scenario, robot: MobileManipulator | None = None) -> Setup:
 
 
 def run(
-    scenario: Scenario, robot: MobileManipulator | None = None, progress=None, backend: str = "auto"
+    scenario: Scenario,
+    robot: MobileManipulator | None = None,
+    progress=None,
+    backend: str = "auto",
+    theta_star: np.ndarray | None = None,
 ) -> SimulationResult:
     """Simulate a scenario; the result's metadata holds the resolved
     scenario, the metrics (over every sample, whatever its record_every
     keeps), the backend that ran, the versions and the wall time.
-    ``backend`` is passed to :func:`simulate`."""
-    setup = build(scenario, robot)
+    ``backend`` is passed to :func:`simulate`; ``robot`` and ``theta_star``
+    to :func:`build`."""
+    setup = build(scenario, robot, theta_star)
     timing = scenario.timing
     start = time.perf_counter()
     try:

@@ -12,6 +12,7 @@ SIGTERM keeps every completed row.
 from __future__ import annotations
 
 import functools
+import hashlib
 import json
 import os
 import time
@@ -19,11 +20,16 @@ from itertools import chain, islice
 from pathlib import Path
 from typing import Callable, Iterator
 
+import numpy as np
+
 from .budget import format_bytes, memory_budget
 from .exceptions import MobmanError, SimulationError
-from .scenario import Scenario
+from .model import MobileManipulator
+from .outputs import optimal_arm_configuration
+from .scenario import RobotSpec, Scenario
 from .sweep_file import Sweep
 from .sweep_store import METRICS, RowStore, claim, locked
+from .urdf_io import paper_robot_urdf
 
 #: Memory of one LocalCluster worker process [bytes] (measured: 220 MB peak
 #: resident after runs of the shipped sweep, 15 s compiled; the rest is
@@ -44,9 +50,49 @@ RUNS_PER_TASK: int = 8
 
 
 # ------------------------------------------------------------------ one run
+def urdf_digest(spec: RobotSpec) -> str:
+    """SHA-256 of the URDF file a robot is loaded from ("" when it cannot be
+    read: loading it then fails with the package's own error)."""
+    try:
+        path = spec.urdf_path or paper_robot_urdf()
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except (OSError, MobmanError):
+        return ""
+
+
 @functools.lru_cache(maxsize=4)
-def _robot(spec):
+def cached_robot(spec: RobotSpec, digest: str) -> MobileManipulator:
+    """The nominal robot of ``spec`` loaded once per process for each
+    content of its URDF (``digest``, :func:`urdf_digest`): an edited file is
+    loaded anew. Nothing a run does changes it: the plant is a perturbed
+    copy (``ModelUncertainty.apply``) and every component that computes on
+    the nominal model keeps its own Pinocchio data."""
     return spec.load()
+
+
+@functools.lru_cache(maxsize=64)
+def _optimal_arm(spec: RobotSpec, digest: str, theta_start: tuple[float, ...], kind: str) -> tuple[float, ...]:
+    return tuple(optimal_arm_configuration(cached_robot(spec, digest), np.array(theta_start), kind=kind))
+
+
+def known_theta_star(scenario: Scenario, digest: str) -> np.ndarray | None:
+    """The manipulability-optimal arm angles th* [rad] of a scenario's nominal
+    robot from its initial arm angles, for its output kind, searched once
+    per process for each (robot, URDF content, start, kind): the search
+    (``optimal_arm_configuration``, about 7 ms) depends on nothing a sweep
+    varies. None where the search fails: the run's build then repeats it
+    and fails at its own point, with its own message."""
+    try:
+        angles = _optimal_arm(scenario.robot, digest, tuple(scenario.initial.arm), scenario.task.output)
+    except MobmanError:
+        return None
+    return np.array(angles)
+
+
+def clear_caches() -> None:
+    """Forget this process's robots and optimal arm angles (the next run loads and searches anew)."""
+    cached_robot.cache_clear()
+    _optimal_arm.cache_clear()
 
 
 def run_one(table: dict, run: dict) -> dict:
@@ -54,7 +100,11 @@ def run_one(table: dict, run: dict) -> dict:
     a worker; it never raises for a run that fails: the row says why, by the
     exception's type: a :class:`~mobman_pin.exceptions.SimulationError` is
     status "diverged" (with the metrics of its partial result, if any), any
-    other :class:`~mobman_pin.exceptions.MobmanError` is "error"."""
+    other :class:`~mobman_pin.exceptions.MobmanError` is "error".
+
+    The nominal robot and its optimal arm angles come from this process's
+    caches (:func:`cached_robot`, :func:`known_theta_star`): a worker loads
+    a robot once, not once a run, and a run gives the row it gives alone."""
     from .experiment import run as run_scenario
 
     started = time.perf_counter()
@@ -68,7 +118,9 @@ def run_one(table: dict, run: dict) -> dict:
     }
     try:
         scenario = Scenario.from_dict(table)
-        result = run_scenario(scenario, _robot(scenario.robot))
+        digest = urdf_digest(scenario.robot)
+        robot = cached_robot(scenario.robot, digest)
+        result = run_scenario(scenario, robot, theta_star=known_theta_star(scenario, digest))
         if result.partial:  # a signal stopped the simulation: stop the sweep, record no half run
             raise KeyboardInterrupt
         metrics = result.metadata["metrics"]
@@ -208,19 +260,45 @@ def worker_count(requested: int | None = None) -> tuple[int, str]:
     )
 
 
+#: Dask settings of the LocalCluster :func:`local_cluster` starts (its
+#: scheduler, nannies and workers read them when they start). Dask's
+#: defaults poll for an interactive session: idle, a cluster of two workers
+#: took about 20 % of one core (measured: the client's process, which holds
+#: the scheduler and the nannies, 5 to 8 %, each worker 5 to 6 %), taken
+#: from the runs on a machine with a core per worker; with these, under 3 %.
+#: One numeric-library thread per worker process: a worker is one run at a
+#: time on one core (Dask's own default too, written here so that a user's
+#: Dask configuration cannot undo it).
+CLUSTER_CONFIG: dict[str, object] = {
+    # the workers' statistical profiler samples the running task's stack every 10 ms
+    "distributed.worker.profile.enabled": False,
+    # every process checks every 20 ms that its event loop is not blocked
+    "distributed.admin.tick.interval": "1s",
+    # every process samples its CPU and memory every 0.5 s, for the dashboard's plots
+    "distributed.admin.system-monitor.interval": "2s",
+    # a nanny checks its worker's memory every 0.1 s (against the worker's memory limit)
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.nanny.pre-spawn-environ.OMP_NUM_THREADS": 1,
+    "distributed.nanny.pre-spawn-environ.OPENBLAS_NUM_THREADS": 1,
+    "distributed.nanny.pre-spawn-environ.MKL_NUM_THREADS": 1,
+}
+
+
 def local_cluster(workers: int | None = None):
     """A LocalCluster on loopback: single-threaded worker processes, as many
-    as :func:`worker_count` allows."""
+    as :func:`worker_count` allows, with :data:`CLUSTER_CONFIG`."""
+    import dask
     from dask.distributed import Client, LocalCluster
 
-    cluster = LocalCluster(
-        n_workers=worker_count(workers)[0],
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address="127.0.0.1:0",
-        scheduler_port=0,
-    )
+    with dask.config.set(CLUSTER_CONFIG):
+        cluster = LocalCluster(
+            n_workers=worker_count(workers)[0],
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address="127.0.0.1:0",
+            scheduler_port=0,
+        )
     return Client(cluster)
 
 

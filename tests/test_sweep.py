@@ -170,10 +170,20 @@ def test_a_local_cluster_gives_the_serial_rows_to_the_bit(tmp_path, serial_rows)
         sockets = listening_sockets(os.getpid())
         assert len(sockets) >= 4 and all(address == "127.0.0.1" for address, _, _ in sockets), sockets
         summary = run(load_sweep(write_sweep(tmp_path)), client=client, out=tmp_path / "out")
+        settings = client.run(_worker_settings)
     finally:
         close_cluster(client)
     assert summary["computed"] == 12
     assert table(tmp_path / "out") == serial_rows
+    assert len(settings) == 2  # one numeric thread each, and Dask's sampling profiler off
+    assert all(s == {"OMP": "1", "OPENBLAS": "1", "MKL": "1", "profile": False} for s in settings.values()), settings
+
+
+def _worker_settings():
+    import dask
+
+    threads = {name: os.environ.get(f"{name}_NUM_THREADS") for name in ("OMP", "OPENBLAS", "MKL")}
+    return {**threads, "profile": dask.config.get("distributed.worker.profile.enabled")}
 
 
 def test_a_killed_worker_is_rescheduled_and_every_run_appears_once(tmp_path, dask_cluster):
@@ -642,3 +652,46 @@ def test_dask_tasks_hold_several_runs_and_shrink_as_the_sweep_ends(tmp_path):
     items = [item for _, item in zip(range(3), plan(load_sweep(write_sweep(tmp_path))))]
     rows = run_batch(items)
     assert [{k: r[k] for k in KEYS} for r in rows] == [{k: r[k] for k in KEYS} for r in (run_one(*i) for i in items)]
+
+
+def test_a_workers_cached_robot_gives_the_rows_of_runs_that_load_it_anew(tmp_path):
+    """Runs one after another in one process (its robot loaded and its arm's
+    optimum searched once) give, to the bit, the rows of the same runs each
+    in a fresh process's state (both caches emptied before it)."""
+    from mobman_pin import sweep_run
+    from mobman_pin.sweep import plan, run_one
+
+    items = list(plan(load_sweep(write_sweep(tmp_path))))[:6]  # both variants, three samples
+    sweep_run.clear_caches()
+    cached = [run_one(*item) for item in items]
+    assert sweep_run.cached_robot.cache_info().misses == 1 and sweep_run.cached_robot.cache_info().hits >= 5
+    fresh = []
+    for item in items:
+        sweep_run.clear_caches()
+        fresh.append(run_one(*item))
+    assert all(row["status"] == "ok" for row in cached)
+    drop = {"wall_time_s"}
+    assert [{k: v for k, v in r.items() if k not in drop} for r in cached] == [
+        {k: v for k, v in r.items() if k not in drop} for r in fresh
+    ]
+
+
+def test_an_edited_urdf_is_loaded_anew_by_a_worker(tmp_path):
+    import mobman_pin as mp
+    from mobman_pin.scenario import RobotSpec
+    from mobman_pin.sweep_run import cached_robot, urdf_digest
+
+    urdf = tmp_path / "robot.urdf"
+    text = mp.paper_robot_urdf().read_text()
+    urdf.write_text(text)
+    spec = RobotSpec(urdf=str(urdf))
+    before = cached_robot(spec, urdf_digest(spec))
+    assert cached_robot(spec, urdf_digest(spec)) is before
+    mass = re.search(r'<mass value="([0-9.]+)"', text)
+    assert mass is not None
+    urdf.write_text(text.replace(mass.group(0), f'<mass value="{2 * float(mass.group(1))}"', 1))
+    after = cached_robot(spec, urdf_digest(spec))
+    assert after is not before
+    masses = [sum(i.mass for i in robot.model.inertias) for robot in (before, after)]
+    assert masses[1] == pytest.approx(masses[0] + float(mass.group(1)))
+    assert urdf_digest(RobotSpec(urdf=str(tmp_path / "missing.urdf"))) == ""
