@@ -2,6 +2,7 @@
 
     python benchmarks/sweep.py [--runs 60] [--repeat 1] [--executors serial,1,2]
     python benchmarks/sweep.py --runs 1000 --executors 2     # the whole shipped sweep on 2 workers
+    python benchmarks/sweep.py --command                     # ... as the command line runs it
 
 Runs the first ``--runs`` runs of the shipped sweep
 (``mobman_pin/sweeps/paper_robustness.toml``, at their real length, on the
@@ -17,17 +18,28 @@ shipped 1,000-run sweep's wall time on 2 workers that these rates give
 (measured, not projected, with ``--runs 1000``).
 
 Wall times on a shared machine move with its load, so each executor's CPU
-time is counted too, by process (``time.process_time`` in this process, in
-each worker and in the scheduler, before and after): per run, the workers'
-CPU against the serial loop's is the dispatch's cost in the workers, and the
-client's and the scheduler's CPU is what they take from the two cores.
-Writes benchmarks/results/sweep.json and sweep.md (or --out).
+time is counted too, by process (``time.process_time`` in this process and
+in each worker, before and after): per run, the workers' CPU against the
+serial loop's is the dispatch's cost in the workers, and this process's
+(the plan, the rows' storing, and a LocalCluster's scheduler and nannies,
+which run in it) is what it takes from the same cores. A shared virtual
+machine inflates CPU time too (contention, stolen time): compare CPU
+times of one benchmark run, not across runs.
+``--command`` times instead the command a user types for the whole shipped
+sweep, ``python -m mobman_pin sweep mobman_pin/sweeps/paper_robustness.toml
+--quiet`` (a LocalCluster of one worker per core, then the report, which
+re-simulates each variant's worst run), end to end in a new process, with
+the sweep's own wall time as it prints it.
+Writes benchmarks/results/sweep.json and sweep.md (or --out; --command:
+sweep_command.json and .md).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import re
+import subprocess
 import sys
 import tempfile
 import time
@@ -70,12 +82,11 @@ def _worker_threads() -> dict:
     }
 
 
-def cpu_seconds(client) -> tuple[float, float, float]:
-    """(this process, the workers added up, the scheduler) CPU time so far [s]."""
+def cpu_seconds(client) -> tuple[float, float]:
+    """(this process, the workers added up) CPU time so far [s]."""
     if client is None:
-        return _process_seconds(), 0.0, 0.0
-    workers = sum(client.run(_process_seconds).values())
-    return _process_seconds(), workers, client.run_on_scheduler(_process_seconds)
+        return _process_seconds(), 0.0
+    return _process_seconds(), sum(client.run(_process_seconds).values())
 
 
 def parse_executors(text: str) -> list[str]:
@@ -84,6 +95,47 @@ def parse_executors(text: str) -> list[str]:
     if bad or not names:
         raise SystemExit(f"--executors: {text!r}: expected a comma-separated list of {', '.join(EXECUTORS)}")
     return names
+
+
+def time_command(out: Path) -> tuple[dict, str]:
+    """Run the whole shipped sweep as a user does, in a new process; its
+    summary and the lines that say it."""
+    with tempfile.TemporaryDirectory() as folder:
+        command = [sys.executable, "-m", "mobman_pin", "sweep", str(SHIPPED), "--out", folder, "--quiet"]
+        load = os.getloadavg()[0]
+        t = time.perf_counter()
+        done = subprocess.run(command, capture_output=True, text=True, cwd=folder)
+        wall = time.perf_counter() - t
+        load_after = os.getloadavg()[0]
+        if done.returncode:
+            raise SystemExit(f"the sweep command failed ({done.returncode}): {done.stderr.strip()}")
+        rows = read_rows(folder)
+    said = re.search(r"(\d+) runs computed.*\(([0-9.]+) s\)", done.stdout)
+    if said is None:
+        raise SystemExit(f"the sweep command did not say how long it took: {done.stdout[:200]!r}")
+    runs, sweep_wall = int(said.group(1)), float(said.group(2))
+    summary = {
+        "command": "python -m mobman_pin sweep mobman_pin/sweeps/paper_robustness.toml --quiet",
+        "runs": runs,
+        "backends": sorted({row["backend"] for row in rows}),
+        "statuses": {s: sum(row["status"] == s for row in rows) for s in sorted({row["status"] for row in rows})},
+        "command_wall_s": wall,
+        "sweep_wall_s": sweep_wall,
+        "load_average_1min": [load, load_after],
+        "cores": os.cpu_count(),
+    }
+    text = "\n".join(
+        [
+            f"`{summary['command']}` (backend {', '.join(summary['backends'])}; {runs} runs, "
+            + ", ".join(f"{n} {s}" for s, n in summary["statuses"].items())
+            + "):",
+            "",
+            f"The sweep, as the command prints it: {sweep_wall:.1f} s ({60 * runs / sweep_wall:.0f} runs per minute).",
+            f"The command end to end (start-up, cluster, sweep, report): {wall:.1f} s.",
+            f"Load average: {load:.1f} when it started, {load_after:.1f} when it ended, on {os.cpu_count()} cores.",
+        ]
+    )
+    return summary, text
 
 
 def main(argv=None) -> int:
@@ -99,8 +151,17 @@ def main(argv=None) -> int:
         default=sweep_run.RUNS_PER_TASK,
         help="runs in one Dask task at most (1: one task per run, as before batches)",
     )
+    parser.add_argument(
+        "--command", action="store_true", help="time the whole shipped sweep's command line instead (see above)"
+    )
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
     args = parser.parse_args(argv)
+    if args.command:
+        summary, text = time_command(Path(args.out))
+        print(text)
+        write_json(Path(args.out) / "sweep_command.json", summary)
+        atomic_write(Path(args.out) / "sweep_command.md", lambda h: h.write(text + "\n"), binary=False)
+        return 0
     executors = [EXECUTORS[name] for name in parse_executors(args.executors)]
     sweep_run.RUNS_PER_TASK = args.runs_per_task
     raw, sweep = shipped_runs(args.runs)
@@ -120,7 +181,7 @@ def main(argv=None) -> int:
     labels = [label for label, _ in executors]
     walls: dict[str, list[float]] = {k: [] for k in labels}
     idle: dict[str, list[float]] = {k: [] for k in labels}  # [s] per run: wall x workers not spent in a run
-    cpu: dict[str, list[tuple[float, ...]]] = {k: [] for k in labels}  # [s] per run: client, workers, scheduler
+    cpu: dict[str, list[tuple[float, ...]]] = {k: [] for k in labels}  # [s] per run: this process, workers
     backends = set()
     load = os.getloadavg()[0]
     try:
@@ -146,7 +207,7 @@ def main(argv=None) -> int:
     wall = {k: float(np.median(v)) for k, v in walls.items()}
     rate = {k: 60.0 * n / v for k, v in wall.items()}
     lost = {k: float(np.median(v)) for k, v in idle.items()}
-    spent = {k: [float(np.median([c[i] for c in v])) for i in range(3)] for k, v in cpu.items()}
+    spent = {k: [float(np.median([c[i] for c in v])) for i in range(2)] for k, v in cpu.items()}
     in_runs = {k: spent[k][0] if k == "serial" else spent[k][1] for k in spent}  # [s] per run, where runs run
     efficiency = rate["2 workers"] / (2.0 * rate["1 worker"]) if {"1 worker", "2 workers"} <= set(wall) else None
     overhead = (wall["1 worker"] - wall["serial"]) / n if {"serial", "1 worker"} <= set(wall) else None
@@ -163,9 +224,7 @@ def main(argv=None) -> int:
         "serial_s_per_run": wall["serial"] / n if "serial" in wall else None,
         "scaling_efficiency": efficiency,
         "dask_overhead_per_run_s": overhead,
-        "cpu_per_run_s": {
-            k: {"in_runs": in_runs[k], "client": v[0], "workers": v[1], "scheduler": v[2]} for k, v in spent.items()
-        },
+        "cpu_per_run_s": {k: {"in_runs": in_runs[k], "this_process": v[0], "workers": v[1]} for k, v in spent.items()},
         "full_sweep_runs": full_runs,
         "full_sweep_executor": fastest,
         "full_sweep_s": full,
@@ -182,12 +241,12 @@ def main(argv=None) -> int:
         f"median of {args.repeat}:",
         "",
         "| executor | wall [s] | runs per minute | idle per run [ms] | CPU per run in the runs' process [ms] "
-        "| client CPU per run [ms] | scheduler CPU per run [ms] |",
-        "|---|---|---|---|---|---|---|",
+        "| this process's CPU per run (client, scheduler, nannies) [ms] |",
+        "|---|---|---|---|---|---|",
     ]
     lines += [
         f"| {k} | {wall[k]:.2f} | {rate[k]:.1f} | {1e3 * lost[k]:.1f} | {1e3 * in_runs[k]:.1f} | "
-        + (f"{1e3 * spent[k][0]:.1f} | {1e3 * spent[k][2]:.1f} |" if k != "serial" else "- | - |")
+        + (f"{1e3 * spent[k][0]:.1f} |" if k != "serial" else "- |")
         for k in wall
     ]
     lines.append("")
@@ -217,7 +276,8 @@ def main(argv=None) -> int:
         + ".",
         "Idle per run: wall time times workers less the time spent in runs, per run (the dispatch's "
         "cost). CPU per run: process time of the process that ran the runs (this one serially, the "
-        "workers added up on Dask), of this process (planning, storing) and of the scheduler.",
+        "workers added up on Dask), and of this process on Dask (planning, storing rows, the "
+        "LocalCluster's scheduler and nannies).",
         f"Load average: {load:.1f} when it started, {load_after:.1f} when it ended, on {os.cpu_count()} cores "
         "(a loaded machine slows every executor and spreads the ratios).",
     ]
