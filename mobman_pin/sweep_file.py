@@ -279,6 +279,12 @@ class Sweep:
         variant, and the swept keys' values as the resolved scenario holds
         them: an angle written "pi/8" as its number, a number the scenario
         applies to every joint as that number)."""
+        scenario, _, run = self.resolved(run_index)
+        return scenario, run
+
+    def resolved(self, run_index: int) -> tuple[Scenario, dict, dict]:
+        """:meth:`scenario` with the scenario's table (``Scenario.to_dict``)
+        that the description was read from: (scenario, table, description)."""
         names = list(self.variants)
         sample, variant = divmod(run_index, len(names))
         drawn = self.sampled(sample)
@@ -288,7 +294,7 @@ class Sweep:
         scenario = self.base.with_values(values)
         table = scenario.to_dict()
         used = {key: _resolved(table, key, value) for key, value in drawn["parameters"].items()}
-        return scenario, {
+        return scenario, table, {
             "run": run_index,
             "sample": sample,
             "variant": names[variant],

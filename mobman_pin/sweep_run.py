@@ -166,9 +166,9 @@ def plan(sweep: Sweep) -> Iterator[tuple[dict, dict]]:
     """(resolved scenario table, run description with its digest) of each
     run in turn, built from the run's index alone when it is asked for."""
     for index in range(sweep.n_runs):
-        scenario, run = sweep.scenario(index)
+        scenario, table, run = sweep.resolved(index)
         run["digest"] = scenario.digest()
-        yield scenario.to_dict(), run
+        yield table, run
 
 
 def run(
