@@ -616,7 +616,7 @@ def test_a_runs_status_comes_from_the_exception_type(tmp_path, monkeypatch):
     partial = SimpleNamespace(metadata={"metrics": metrics}, backend="compiled", partial=True)
     raised = {"error": None}
 
-    def fake_run(scenario, robot=None):
+    def fake_run(scenario, robot=None, theta_star=None):
         raise raised["error"]
 
     monkeypatch.setattr(experiment, "run", fake_run)
