@@ -294,13 +294,17 @@ class Sweep:
         scenario = self.base.with_values(values)
         table = scenario.to_dict()
         used = {key: _resolved(table, key, value) for key, value in drawn["parameters"].items()}
-        return scenario, table, {
-            "run": run_index,
-            "sample": sample,
-            "variant": names[variant],
-            "parameters": used,
-            "noise_seed": drawn["noise_seed"],
-        }
+        return (
+            scenario,
+            table,
+            {
+                "run": run_index,
+                "sample": sample,
+                "variant": names[variant],
+                "parameters": used,
+                "noise_seed": drawn["noise_seed"],
+            },
+        )
 
     def drawn_range(self, key: str) -> tuple[tuple[int, float], tuple[int, float]]:
         """(sample, value) of the smallest and of the largest draw of ``key``
