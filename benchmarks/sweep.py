@@ -1,6 +1,6 @@
 """Sweep throughput on the shipped sweep's runs: serial against Dask with 1 and 2 worker processes.
 
-    python benchmarks/sweep.py [--runs 60] [--repeat 1] [--executors serial,1,2]
+    python benchmarks/sweep.py [--runs 60] [--repeat 1] [--executors serial,1,2] [--idle]
     python benchmarks/sweep.py --runs 1000 --executors 2     # the whole shipped sweep on 2 workers
     python benchmarks/sweep.py --command                     # ... as the command line runs it
 
@@ -22,7 +22,9 @@ time is counted too, by process (``time.process_time`` in this process and
 in each worker, before and after): per run, the workers' CPU against the
 serial loop's is the dispatch's cost in the workers, and this process's
 (the plan, the rows' storing, and a LocalCluster's scheduler and nannies,
-which run in it) is what it takes from the same cores. A shared virtual
+which run in it) is what it takes from the same cores; ``--idle`` counts
+what an idle 2-worker LocalCluster takes, with Dask's default settings and
+with the package's (``sweep_run.CLUSTER_CONFIG``). A shared virtual
 machine inflates CPU time too (contention, stolen time): compare CPU
 times of one benchmark run, not across runs.
 ``--command`` times instead the command a user types for the whole shipped
@@ -67,6 +69,9 @@ def shipped_runs(runs: int):
 #: The executors, by their name on the command line: (label, LocalCluster workers; 0 serial).
 EXECUTORS = {"serial": ("serial", 0), "1": ("1 worker", 1), "2": ("2 workers", 2)}
 
+#: How long [s] an idle cluster's CPU is counted (``--idle``).
+IDLE_SECONDS: float = 10.0
+
 
 def _process_seconds() -> float:
     return time.process_time()
@@ -87,6 +92,49 @@ def cpu_seconds(client) -> tuple[float, float]:
     if client is None:
         return _process_seconds(), 0.0
     return _process_seconds(), sum(client.run(_process_seconds).values())
+
+
+def idle_share(client, seconds: float = IDLE_SECONDS) -> float:
+    """CPU time this process and the workers take while the cluster has
+    nothing to run, as a share of one core."""
+    before = cpu_seconds(client)
+    t = time.perf_counter()
+    time.sleep(seconds)
+    after = cpu_seconds(client)
+    return (sum(after) - sum(before)) / (time.perf_counter() - t)
+
+
+def idle_cost(workers: int) -> dict[str, float]:
+    """Idle CPU (share of one core) of a LocalCluster of ``workers`` as
+    :func:`local_cluster` starts it, and of the same cluster with Dask's
+    default settings."""
+    from dask.distributed import Client, LocalCluster
+
+    shares = {}
+    for name, start in (
+        (
+            "Dask's defaults",
+            lambda: Client(
+                LocalCluster(
+                    n_workers=workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    dashboard_address="127.0.0.1:0",
+                    scheduler_port=0,
+                )
+            ),
+        ),
+        ("CLUSTER_CONFIG", lambda: local_cluster(workers)),
+    ):
+        client = start()
+        try:
+            client.wait_for_workers(workers)
+            time.sleep(1.0)  # past the start-up
+            shares[name] = idle_share(client)
+        finally:
+            close_cluster(client)
+    return shares
 
 
 def parse_executors(text: str) -> list[str]:
@@ -154,6 +202,11 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--command", action="store_true", help="time the whole shipped sweep's command line instead (see above)"
     )
+    parser.add_argument(
+        "--idle",
+        action="store_true",
+        help="also count the CPU an idle 2-worker LocalCluster takes, with Dask's defaults and the package's",
+    )
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
     args = parser.parse_args(argv)
     if args.command:
@@ -178,6 +231,7 @@ def main(argv=None) -> int:
         with tempfile.TemporaryDirectory() as folder:  # each worker loads the robot once, as in a long sweep
             run(warm, client=clients[workers], out=folder)
         threads[workers] = list(clients[workers].run(_worker_threads).values())
+    idle_cpu = idle_cost(2) if args.idle else {}
     labels = [label for label, _ in executors]
     walls: dict[str, list[float]] = {k: [] for k in labels}
     idle: dict[str, list[float]] = {k: [] for k in labels}  # [s] per run: wall x workers not spent in a run
@@ -232,6 +286,7 @@ def main(argv=None) -> int:
         "cluster_start_s": started,
         "worker_threads": threads,
         "idle_per_run_s": lost,
+        "idle_cluster_cpu_share_of_a_core": idle_cpu,
         "load_average_1min": [load, load_after],
         "cores": os.cpu_count(),
     }
@@ -274,6 +329,14 @@ def main(argv=None) -> int:
             for k, v in threads.items()
         )
         + ".",
+        *(
+            [
+                f"An idle 2-worker LocalCluster, CPU over {IDLE_SECONDS:.0f} s (this process and the workers, "
+                "share of one core): " + ", ".join(f"{100 * v:.1f} % with {k}" for k, v in idle_cpu.items()) + "."
+            ]
+            if idle_cpu
+            else []
+        ),
         "Idle per run: wall time times workers less the time spent in runs, per run (the dispatch's "
         "cost). CPU per run: process time of the process that ran the runs (this one serially, the "
         "workers added up on Dask), and of this process on Dask (planning, storing rows, the "

@@ -263,9 +263,9 @@ def worker_count(requested: int | None = None) -> tuple[int, str]:
 #: Dask settings of the LocalCluster :func:`local_cluster` starts (its
 #: scheduler, nannies and workers read them when they start). Dask's
 #: defaults poll for an interactive session: idle, a cluster of two workers
-#: took about 20 % of one core (measured: the client's process, which holds
-#: the scheduler and the nannies, 5 to 8 %, each worker 5 to 6 %), taken
-#: from the runs on a machine with a core per worker; with these, under 3 %.
+#: took 16.4 % of one core (the client's process, which holds the scheduler
+#: and the nannies, and both workers; ``benchmarks/sweep.py --idle``), taken
+#: from the runs on a machine with a core per worker; with these, 4.4 %.
 #: One numeric-library thread per worker process: a worker is one run at a
 #: time on one core (Dask's own default too, written here so that a user's
 #: Dask configuration cannot undo it).
