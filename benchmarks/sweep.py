@@ -317,18 +317,26 @@ def main(argv=None) -> int:
             if n == full_runs
             else f"The shipped {full_runs}-run sweep on {fastest} at this rate: {full:.0f} s."
         ),
-        "Cluster start-up: " + ", ".join(f"{v:.1f} s ({k} worker{'s' * (k > 1)})" for k, v in started.items()) + ".",
-        "Worker threads: "
-        + "; ".join(
-            f"{k} worker{'s' * (k > 1)}: "
-            + ", ".join(
-                f"{t['threads']} threads (OMP/OPENBLAS/MKL {t['OMP_NUM_THREADS']}/"
-                f"{t['OPENBLAS_NUM_THREADS']}/{t['MKL_NUM_THREADS']})"
-                for t in v
-            )
-            for k, v in threads.items()
-        )
-        + ".",
+        *(
+            [
+                "Cluster start-up: "
+                + ", ".join(f"{v:.1f} s ({k} worker{'s' * (k > 1)})" for k, v in started.items())
+                + ".",
+                "Worker threads: "
+                + "; ".join(
+                    f"{k} worker{'s' * (k > 1)}: "
+                    + ", ".join(
+                        f"{t['threads']} threads (OMP/OPENBLAS/MKL {t['OMP_NUM_THREADS']}/"
+                        f"{t['OPENBLAS_NUM_THREADS']}/{t['MKL_NUM_THREADS']})"
+                        for t in v
+                    )
+                    for k, v in threads.items()
+                )
+                + ".",
+            ]
+            if started
+            else []
+        ),
         *(
             [
                 f"An idle 2-worker LocalCluster, CPU over {IDLE_SECONDS:.0f} s (this process and the workers, "
