@@ -21,10 +21,8 @@ compiler).
 from __future__ import annotations
 
 import hashlib
-import importlib.machinery
-import importlib.util
 import os
-import sys
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +38,12 @@ CORE_ENV: str = "MOBMAN_PIN_CORE"
 #: handles Ctrl-C and SIGTERM and reports progress.
 SLICE_SECONDS: float = 0.02
 
+#: How a user builds the core: installing the package from its sources.
+BUILD_HINT: str = "pip install ."
+
+#: How a contributor rebuilds the core of an editable install after cpp/ changed.
+REBUILD_HINT: str = "pip install -e '.[test]'"
+
 _SOURCES = Path(__file__).resolve().parent.parent / "cpp"
 
 
@@ -53,41 +57,24 @@ def _source_digest() -> str | None:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _installed_extension():
-    """``_core`` from an installed mobman_pin on sys.path, for a source
-    checkout that comes first there (``python -m pytest`` in the repository)."""
-    here = Path(__file__).resolve().parent
-    for entry in sys.path:
-        folder = Path(entry or ".").resolve() / "mobman_pin"
-        if folder == here or not folder.is_dir():
-            continue
-        for suffix in importlib.machinery.EXTENSION_SUFFIXES:
-            path = folder / f"_core{suffix}"
-            if path.is_file():
-                spec = importlib.util.spec_from_file_location("mobman_pin._core", path)
-                module = importlib.util.module_from_spec(spec)
-                spec.loader.exec_module(module)
-                sys.modules["mobman_pin._core"] = module
-                return module
-    return None
-
-
 def _load():
     """(module, "") or (None, why the core cannot be used)."""
     if os.environ.get(CORE_ENV, "").strip().lower() in ("off", "0", "no", "false"):
         return None, f"turned off by {CORE_ENV}={os.environ[CORE_ENV]}"
     try:
         from . import _core as module
-    except ImportError:
-        try:
-            module = _installed_extension()
-        except ImportError as exc:
-            return None, f"the installed core does not load: {exc}"
-        if module is None:
-            return None, "not built (pip install . builds it where a C++ compiler is present)"
+    except ModuleNotFoundError as exc:
+        if exc.name != f"{__package__}._core":
+            return None, f"the core does not load: {exc}"
+        return None, f"not built ({BUILD_HINT} builds it where a C++ compiler is present)"
+    except subprocess.CalledProcessError as exc:
+        command = " ".join(exc.cmd) if isinstance(exc.cmd, list) else str(exc.cmd)
+        return None, f"the editable install's rebuild failed ({command} exited with {exc.returncode})"
+    except (ImportError, OSError) as exc:
+        return None, f"the core does not load: {exc}"
     digest = _source_digest()
     if digest is not None and digest != module.SOURCE_DIGEST:
-        return None, "built from other sources than cpp/ holds now: rebuild it with pip install ."
+        return None, f"built from other sources than cpp/ holds now: rebuild it with {REBUILD_HINT}"
     if tuple(module.SERIES) != SERIES:
         return None, f"it writes the series {tuple(module.SERIES)}, not results.SERIES {SERIES}"
     return module, ""
