@@ -2,8 +2,11 @@
 
 ``pip install .`` builds the extension ``mobman_pin._core`` from ``cpp/``
 (CMakeLists.txt, scikit-build-core, nanobind) where a C++ compiler is present,
-and installs the pure-Python package where the build fails. This module finds
-the extension and translates the Python objects of a run for it;
+and installs the pure-Python package where the build fails; ``pip install -e
+'.[test]'`` does the same for an editable install, whose import redirect
+serves the modules from the checkout and ``_core`` from the environment. This
+module imports the extension from the package (nowhere else) and translates
+the Python objects of a run for it;
 :mod:`mobman_pin.backend` decides which loop runs and
 :mod:`mobman_pin.compiled` drives a compiled run. The Python loop stays the readable reference: the core implements
 the same algorithms in the same order, and the tests compare both on every
@@ -13,6 +16,11 @@ The C++ model is rebuilt here from the Python model's joints, placements,
 inertias, gravity and armature, so the Pinocchio whose headers the core was
 compiled with need not be the one that runs.
 
+In a source checkout (an editable install) the core must have been built
+from the sources ``cpp/`` holds now: its ``SOURCE_DIGEST`` is compared with
+the digest of ``cpp/*.hpp`` and ``cpp/*.cpp``, and a core built from other
+sources is not used ("built from other sources than cpp/ holds now").
+
 ``MOBMAN_PIN_CORE=off`` in the environment makes the core count as not built
 (the whole package then runs on the Python path, as on a machine without a
 compiler).
@@ -21,6 +29,7 @@ compiler).
 from __future__ import annotations
 
 import hashlib
+import importlib
 import os
 import subprocess
 from pathlib import Path
@@ -41,7 +50,8 @@ SLICE_SECONDS: float = 0.02
 #: How a user builds the core: installing the package from its sources.
 BUILD_HINT: str = "pip install ."
 
-#: How a contributor rebuilds the core of an editable install after cpp/ changed.
+#: How a contributor rebuilds the core of an editable install after cpp/ changed
+#: (README, "Contributing").
 REBUILD_HINT: str = "pip install -e '.[test]'"
 
 _SOURCES = Path(__file__).resolve().parent.parent / "cpp"
@@ -62,7 +72,7 @@ def _load():
     if os.environ.get(CORE_ENV, "").strip().lower() in ("off", "0", "no", "false"):
         return None, f"turned off by {CORE_ENV}={os.environ[CORE_ENV]}"
     try:
-        from . import _core as module
+        module = importlib.import_module(f"{__package__}._core")
     except ModuleNotFoundError as exc:
         if exc.name != f"{__package__}._core":
             return None, f"the core does not load: {exc}"

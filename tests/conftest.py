@@ -1,4 +1,11 @@
-"""Shared fixtures: the paper robot and TIAGo, loaded once per session."""
+"""Shared fixtures: the paper robot and TIAGo, loaded once per session.
+
+The tests import the package as ``python -m pytest`` finds it from the
+repository root: the checkout, with the compiled core of its editable install
+(``pip install -e '.[test]'``, README "Contributing"); without one, the
+checkout runs on the Python loop and the core's tests skip (or fail, with
+MOBMAN_PIN_REQUIRE_CORE=1).
+"""
 
 import numpy as np
 import pytest
