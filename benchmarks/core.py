@@ -28,7 +28,7 @@ from run import RESULTS, machine  # noqa: E402
 from mobman_pin import core  # noqa: E402
 from mobman_pin.experiment import build, versions  # noqa: E402
 from mobman_pin.results import write_json  # noqa: E402
-from mobman_pin.scenario import load_scenario, shipped_scenario  # noqa: E402
+from mobman_pin.scenario import load_scenario, shipped_scenario, with_overrides  # noqa: E402
 from mobman_pin.simulator import simulate  # noqa: E402
 
 #: Pinocchio calls per closed-loop step with the momentum observer: the
@@ -131,7 +131,7 @@ def main(argv=None) -> int:
         return 1
     repeat = 1 if args.quick else 5
     paper = load_scenario(shipped_scenario("paper_impact"), ["duration=2" if args.quick else "duration=20"])
-    paper_short = paper.with_overrides(["duration=2"])
+    paper_short = with_overrides(paper, ["duration=2"])
     tiago = load_scenario(shipped_scenario("tiago_circle"), ["duration=2" if args.quick else "duration=10"])
 
     medians = interleaved(

@@ -38,7 +38,7 @@ import mobman_pin as mp  # noqa: E402
 from mobman_pin.experiment import build, run, versions  # noqa: E402
 from mobman_pin.integrators import rkmk4_step  # noqa: E402
 from mobman_pin.results import atomic_write, write_json  # noqa: E402
-from mobman_pin.scenario import load_scenario, shipped_scenario  # noqa: E402
+from mobman_pin.scenario import load_scenario, shipped_scenario, with_overrides  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
@@ -333,7 +333,7 @@ def _agreement(setup, plain_plant, plain_controller, package_plant, steps=300):
 
 def _scenario_runs(scenario, setup, plain_plant, plain_controller, quick):
     duration = 2.0 if quick else 20.0
-    scenario = scenario.with_overrides([f"duration={duration}", "metrics_start=0.0"])
+    scenario = with_overrides(scenario, [f"duration={duration}", "metrics_start=0.0"])
     start = time.perf_counter()
     run(scenario, setup.nominal, backend="python")
     package_wall = time.perf_counter() - start

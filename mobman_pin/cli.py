@@ -195,7 +195,8 @@ def _check_distinct_names(paths, scenarios) -> None:
 
 
 def cmd_info(args) -> int:
-    from .scenario import RobotSpec, load_scenario, scenario_path
+    from .scenario import load_scenario, scenario_path
+    from .scenario_records import RobotSpec
 
     # a named robot's joints default to those of its shipped scenario
     named = {"tiago": load_scenario(scenario_path("tiago_circle")).robot} if args.urdf == "tiago" else {}

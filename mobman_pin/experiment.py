@@ -27,7 +27,8 @@ from .model import MobileManipulator
 from .observer import DisturbanceObserver
 from .outputs import DecouplingOutputs
 from .results import SimulationResult, write_json
-from .scenario import Scenario
+from .scenario import scenario_table
+from .scenario_records import Scenario
 from .simulator import simulate
 from .version import __version__
 
@@ -116,7 +117,7 @@ def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: 
         metrics["window_rule"] = scenario.timing.window_rule
     simulated = (result.samples - 1) * scenario.timing.dt_control if result.samples else 0.0
     return {
-        "scenario": scenario.to_dict(),
+        "scenario": scenario_table(scenario),
         "scenario_file": scenario.source,
         "metrics": metrics,
         "backend": result.backend,

@@ -21,6 +21,7 @@ from .reproduce_physical import physical_setup, physical_table, run_physical
 from .reproduce_runs import Runs
 from .reproduce_tiago import run_tiago, tiago_setup, tiago_table
 from .results import atomic_write, write_json
+from .scenario import scenario_table
 
 
 def reproduce(
@@ -63,7 +64,7 @@ def reproduce(
     summary = {
         "window_start_s": window,
         "physical_window_start_s": physical_window,
-        "physical_observer": physical.to_dict()["observer"],
+        "physical_observer": scenario_table(physical)["observer"],
         "physical_setup": physical_setup(physical, robot),
         "tiago_setup": tiago_setup(tiago),
         "tiago_window_start_s": tiago_window,

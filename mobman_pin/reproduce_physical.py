@@ -8,7 +8,8 @@ from __future__ import annotations
 import numpy as np
 
 from .reproduce_runs import Runs, controller_variants, find_row, worst_error
-from .scenario import ObserverSettings, Scenario, load_scenario, shipped_scenario
+from .scenario import load_scenario, shipped_scenario
+from .scenario_records import ObserverSettings, Scenario
 from .tables import markdown_table
 
 PHYSICAL = "physical_impact"

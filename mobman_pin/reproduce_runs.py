@@ -12,7 +12,7 @@ from .experiment import run, save_run
 from .interrupts import deferred
 from .metrics import TrackingMetrics, tracking_metrics
 from .results import SimulationResult
-from .scenario import ObserverSettings, Scenario
+from .scenario_records import ObserverSettings, Scenario
 
 
 def controller_variants(scenario: Scenario) -> dict[str, Scenario]:

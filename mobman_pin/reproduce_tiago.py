@@ -11,7 +11,8 @@ import numpy as np
 from .kinematics import joint_positions
 from .reproduce_runs import Runs, controller_variants, recording
 from .results import SimulationResult
-from .scenario import Scenario, load_scenario, shipped_scenario
+from .scenario import load_scenario, shipped_scenario
+from .scenario_records import Scenario
 from .tables import markdown_table
 
 TIAGO = "tiago_circle"

@@ -41,7 +41,17 @@ from .budget import check_memory
 from .confinement import confine
 from .disturbances import DISTURBANCES
 from .exceptions import ScenarioError
-from .scenario import RECORDS, Scenario, confine_urdf, load_scenario, read_toml, scenario_path
+from .scenario import (
+    RECORDS,
+    confine_urdf,
+    load_scenario,
+    read_toml,
+    scenario_from_table,
+    scenario_path,
+    scenario_table,
+    with_values,
+)
+from .scenario_records import Scenario
 from .validation import file_name, suggest
 
 SWEEP_DIR = Path(__file__).resolve().parent / "sweeps"
@@ -226,7 +236,7 @@ class Sweep:
         return {
             "name": self.name,
             "description": self.description,
-            "base": self.base.to_dict(),
+            "base": scenario_table(self.base),
             "samples": self.samples,
             "seed": self.seed,
             "variants": self.variants,
@@ -263,7 +273,7 @@ class Sweep:
                 raise ScenarioError(f"no key {key!r}")
         return cls(
             name=info["name"],
-            base=Scenario.from_dict(info["base"], "base"),
+            base=scenario_from_table(info["base"], "base"),
             samples=info["samples"],
             seed=info["seed"],
             variants=_table("variants", info["variants"]),
@@ -285,8 +295,8 @@ class Sweep:
         values = {**drawn["parameters"], **self.variants[names[variant]], "name": run_name(self.name, run_index)}
         if self.base.sensors.enabled:
             values["sensors.seed"] = drawn["noise_seed"]
-        scenario = self.base.with_values(values)
-        table = scenario.to_dict()
+        scenario = with_values(self.base, values)
+        table = scenario_table(scenario)
         used = {key: _resolved(table, key, value) for key, value in drawn["parameters"].items()}
         return scenario, {
             "run": run_index,
@@ -508,6 +518,6 @@ def _dotted(key: str, value) -> str:
 
 def _with(scenario: Scenario, table: dict, where: str) -> Scenario:
     try:
-        return scenario.with_values(table)
+        return with_values(scenario, table)
     except ScenarioError as exc:
         raise ScenarioError(f"{where}: {exc}") from None

@@ -21,7 +21,7 @@ import numpy as np
 
 from .exceptions import MobmanError
 from .results import atomic_write, write_json
-from .scenario import confine_urdf
+from .scenario import confine_urdf, scenario_digest
 from .sweep_file import Sweep
 from .sweep_store import METRICS, own, read_rows, read_sweep
 
@@ -333,10 +333,10 @@ def _worst_scenarios(stats, sweep: Sweep, by_run: dict, folder: Path) -> dict:
             continue
         scenario, _ = sweep.scenario(s["worst_run"])
         recorded = by_run[s["worst_run"]]["digest"]
-        if scenario.digest() != recorded:
+        if scenario_digest(scenario) != recorded:
             raise MobmanError(
                 f"run {s['worst_run']} of {folder}/rows was not computed from its sweep.json: "
-                f"its scenario's digest is {recorded}, the sweep's {scenario.digest()}"
+                f"its scenario's digest is {recorded}, the sweep's {scenario_digest(scenario)}"
             )
         urdf = confine_urdf(scenario.robot.urdf, folder / "sweep.json")  # a path sweep.json names
         out[variant] = scenario.replace(robot=dataclasses.replace(scenario.robot, urdf=urdf))  # the one loaded

@@ -21,7 +21,7 @@ from typing import Callable, Iterator
 
 from .budget import format_bytes, memory_budget
 from .exceptions import MobmanError, SimulationError
-from .scenario import Scenario
+from .scenario import scenario_digest, scenario_from_table, scenario_table
 from .sweep_file import Sweep
 from .sweep_store import METRICS, RowStore, claim, locked
 
@@ -67,7 +67,7 @@ def run_one(table: dict, run: dict) -> dict:
         **{f"param.{k}": _scalar(v) for k, v in run["parameters"].items()},
     }
     try:
-        scenario = Scenario.from_dict(table)
+        scenario = scenario_from_table(table)
         result = run_scenario(scenario, _robot(scenario.robot))
         if result.partial:  # a signal stopped the simulation: stop the sweep, record no half run
             raise KeyboardInterrupt
@@ -115,8 +115,8 @@ def plan(sweep: Sweep) -> Iterator[tuple[dict, dict]]:
     run in turn, built from the run's index alone when it is asked for."""
     for index in range(sweep.n_runs):
         scenario, run = sweep.scenario(index)
-        run["digest"] = scenario.digest()
-        yield scenario.to_dict(), run
+        run["digest"] = scenario_digest(scenario)
+        yield scenario_table(scenario), run
 
 
 def run(

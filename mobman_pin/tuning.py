@@ -21,7 +21,7 @@ from .experiment import run
 from .model import MobileManipulator
 from .observer import paper_observer_gains
 from .results import atomic_write
-from .scenario import ObserverSettings, Scenario
+from .scenario_records import ObserverSettings, Scenario
 from .tables import markdown_table
 
 #: Observer bandwidths of the study [1/s].

@@ -2,7 +2,7 @@
 
 :func:`scenario_tables` draws TOML-shaped tables (as a scenario file holds
 them) and :func:`scenarios` the :class:`~mobman_pin.scenario.Scenario` built
-from them with ``Scenario.from_dict``, so every draw passes the records' own
+from them with ``scenario_from_table``, so every draw passes the records' own
 validation. A draw covers, independently:
 
 - the robot: the paper's 2-joint planar arm, a square 3-joint spatial arm
@@ -36,7 +36,8 @@ import math
 
 from hypothesis import strategies as st
 
-from mobman_pin.scenario import Scenario, set_key
+from mobman_pin.scenario import set_key
+from mobman_pin.scenario_records import Scenario
 
 TIAGO_WHEELS = ("wheel_right_joint", "wheel_left_joint")
 TIAGO_ARM = tuple(f"arm_{i}_joint" for i in range(1, 8))
@@ -298,6 +299,6 @@ def scenario_tables(
 def scenarios(
     spatial_urdf: str | None = None, max_samples: int = 400, robots: tuple[str, ...] = ROBOT_KINDS
 ) -> st.SearchStrategy[Scenario]:
-    """Valid :class:`Scenario` records (``Scenario.from_dict`` of
+    """Valid :class:`Scenario` records (``scenario_from_table`` of
     :func:`scenario_tables`)."""
     return scenario_tables(spatial_urdf, max_samples, robots).map(Scenario.from_dict)

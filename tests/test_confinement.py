@@ -75,9 +75,9 @@ def custom_robot_result(layout, tmp_path):
     """A saved result of a short run of a robot whose URDF lies outside the
     result's folder (as the user's own results often are)."""
     from mobman_pin.experiment import run, save_run
-    from mobman_pin.scenario import Scenario
+    from mobman_pin.scenario import scenario_from_table
 
-    scenario = Scenario.from_dict({"name": "custom", "duration": 0.05, "robot": {"urdf": str(layout["robot"])}})
+    scenario = scenario_from_table({"name": "custom", "duration": 0.05, "robot": {"urdf": str(layout["robot"])}})
     folder = tmp_path / "results"
     return save_run(run(scenario), folder, "custom")["npz"]
 

@@ -254,7 +254,8 @@ values = st.one_of(
 
 
 def _scenario_keys() -> list[str]:
-    from mobman_pin.scenario import Scenario
+    from mobman_pin.scenario import scenario_table
+    from mobman_pin.scenario_records import Scenario
 
     keys = []
 
@@ -265,7 +266,7 @@ def _scenario_keys() -> list[str]:
             if isinstance(value, dict):
                 walk(dotted + ".", value)
 
-    walk("", Scenario().to_dict())
+    walk("", scenario_table(Scenario()))
     return sorted(
         set(keys)
         | {

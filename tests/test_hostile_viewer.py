@@ -14,7 +14,7 @@ import mobman_pin as mp
 from mobman_pin.budget import BUDGET_ENV
 from mobman_pin.cli import main
 from mobman_pin.results import SimulationResult
-from mobman_pin.scenario import load_scenario, shipped_scenario
+from mobman_pin.scenario import load_scenario, scenario_table, shipped_scenario
 
 pytest.importorskip("meshcat")
 
@@ -37,7 +37,7 @@ def result_file(path, t, q=None, urdf="", ee=None):
     """A result of the paper robot at rest (or with the given q), whose
     stored scenario names ``urdf``."""
     robot = mp.MobileManipulator.from_urdf()
-    scenario = load_scenario(shipped_scenario("paper_impact")).to_dict()
+    scenario = scenario_table(load_scenario(shipped_scenario("paper_impact")))
     scenario["robot"]["urdf"] = str(urdf)
     t = np.asarray(t, dtype=float)
     n, k = len(t), robot.k

@@ -16,7 +16,15 @@ from mobman_pin.cli import main
 from mobman_pin.exceptions import ParameterError, ScenarioError
 from mobman_pin.experiment import build, run
 from mobman_pin.metrics import tracking_metrics
-from mobman_pin.scenario import Timing, load_scenario, shipped_scenario
+from mobman_pin.scenario import (
+    load_scenario,
+    scenario_digest,
+    scenario_from_table,
+    scenario_table,
+    shipped_scenario,
+    with_values,
+)
+from mobman_pin.scenario_records import Timing
 from mobman_pin.simulator import run_bytes, simulate
 
 needs_core = pytest.mark.skipif(not core.available(), reason=f"the compiled core is not usable: {core.status()}")
@@ -102,10 +110,10 @@ def test_record_every_must_be_a_whole_number_of_samples(value):
 
 
 def test_record_every_is_in_the_resolved_scenario_only_when_it_is_not_one():
-    assert "record_every" not in impact().to_dict()
+    assert "record_every" not in scenario_table(impact())
     decimated = impact("record_every=10")
-    assert decimated.to_dict()["record_every"] == 10 and decimated.digest() != impact().digest()
-    assert type(decimated).from_dict(decimated.to_dict()).timing == decimated.timing
+    assert scenario_table(decimated)["record_every"] == 10 and scenario_digest(decimated) != scenario_digest(impact())
+    assert scenario_from_table(scenario_table(decimated)).timing == decimated.timing
 
 
 def assert_same_metrics(full, decimated, noise_tolerance):
@@ -208,7 +216,7 @@ def test_the_streaming_torque_noise_stays_near_the_whole_window_value(name):
     high-pass is within 1e-3 of the whole-window one (measured: 1.4e-6 on
     paper_impact, 1e-4 on physical_impact, whose encoders make the noise)."""
     scenario = load_scenario(shipped_scenario(name), ["duration=60"])
-    full, decimated = (run(scenario.with_values({"record_every": n}), backend="compiled") for n in (1, 10))
+    full, decimated = (run(with_values(scenario, {"record_every": n}), backend="compiled") for n in (1, 10))
     exact, streamed = full.metadata["metrics"]["torque_noise"], decimated.metrics.torque_noise
     assert exact > 0 and abs(streamed - exact) < 1e-3 * exact, (exact, streamed)
 

@@ -33,7 +33,8 @@ from mobman_pin.disturbances import Combined, Impact, Vibratory
 from mobman_pin.exceptions import MobmanError
 from mobman_pin.experiment import run
 from mobman_pin.references import ArmCircle, Circle, FigureEight, StraightLine
-from mobman_pin.scenario import Scenario
+from mobman_pin.scenario import scenario_from_table
+from mobman_pin.scenario_records import Scenario
 
 if not core.available():
     if os.environ.get("MOBMAN_PIN_REQUIRE_CORE") == "1":
@@ -145,7 +146,7 @@ def test_drawn_scenarios_agree(data, robots, spatial_arm_file):
 
 # --------------------------------------------------------- one per feature
 def scenario_of(kind, spatial_arm_file, **values):
-    return Scenario.from_dict(base_table(kind, str(spatial_arm_file), **values))
+    return scenario_from_table(base_table(kind, str(spatial_arm_file), **values))
 
 
 HALF_SINE = {
@@ -354,7 +355,7 @@ ILL_CONDITIONED = {
     "moves the Python loop against itself by 1.3e-9 (see ILL_CONDITIONED)",
 )
 def test_a_ringing_saturated_loop_amplifies_rounding_past_the_tolerance(robots):
-    assert_parity(Scenario.from_dict(ILL_CONDITIONED), robots)
+    assert_parity(scenario_from_table(ILL_CONDITIONED), robots)
 
 
 def test_the_ringing_saturated_loop_amplifies_a_one_ulp_change_in_python_alone(robots):
@@ -363,8 +364,8 @@ def test_the_ringing_saturated_loop_amplifies_a_one_ulp_change_in_python_alone(r
         **ILL_CONDITIONED,
         "initial": {**ILL_CONDITIONED["initial"], "base": [float(np.nextafter(1.0, 2.0)), 0.0, 0.0]},
     }
-    a = run(Scenario.from_dict(ILL_CONDITIONED), robot=robots[""], backend="python")
-    b = run(Scenario.from_dict(table), robot=robots[""], backend="python")
+    a = run(scenario_from_table(ILL_CONDITIONED), robot=robots[""], backend="python")
+    b = run(scenario_from_table(table), robot=robots[""], backend="python")
     assert np.abs(a.tau - b.tau).max() / np.abs(a.tau).max() > TOLERANCE
 
 
@@ -404,7 +405,7 @@ COVERED = {
 
 
 def test_the_strategy_draws_valid_short_quantization_free_scenarios_with_every_feature(spatial_arm_file):
-    """Every draw is a valid scenario (Scenario.from_dict validates it),
+    """Every draw is a valid scenario (scenario_from_table validates it),
     short and free of quantization, and every feature of COVERED is drawn
     (generated only: nothing runs here)."""
     seen = set()
@@ -418,7 +419,7 @@ def test_the_strategy_draws_valid_short_quantization_free_scenarios_with_every_f
     )
     @given(scenario_tables(str(spatial_arm_file)))
     def check(table):
-        scenario = Scenario.from_dict(table)
+        scenario = scenario_from_table(table)
         assert scenario.timing.duration < 0.5
         assert not scenario.sensors.enabled or not np.any(scenario.sensors.per_joint(scenario.k)["counts"])
         seen.update(feature for feature, holds in COVERED.items() if holds(scenario))

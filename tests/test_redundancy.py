@@ -177,14 +177,14 @@ def test_bad_redundant_inputs_are_clear(tiago, robot):
 
 def test_scenario_errors_for_redundant_setups():
     from mobman_pin.exceptions import ScenarioError
-    from mobman_pin.scenario import Scenario
+    from mobman_pin.scenario import scenario_from_table
 
     with pytest.raises(ScenarioError, match="task.output = 'pose'.*at least 6 joints"):
-        Scenario.from_dict({"task": {"output": "pose"}})
+        scenario_from_table({"task": {"output": "pose"}})
     with pytest.raises(ScenarioError, match="arm_reference.plane = 'yz'.*lacks"):
-        Scenario.from_dict({"arm_reference": {"kind": "circle", "plane": "yz"}})
+        scenario_from_table({"arm_reference": {"kind": "circle", "plane": "yz"}})
     with pytest.raises(ScenarioError, match="redundancy.posture .*expected 2 numbers"):
-        Scenario.from_dict({"redundancy": {"posture": [0.1]}})
+        scenario_from_table({"redundancy": {"posture": [0.1]}})
 
 
 def test_the_fast_condition_check_agrees_with_the_svd():

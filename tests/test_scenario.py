@@ -16,16 +16,19 @@ from mobman_pin.references import Circle
 from mobman_pin.scenario import (
     RECORDS,
     TIMING_KEYS,
-    Scenario,
     apply_overrides,
     load_scenario,
+    scenario_digest,
+    scenario_from_table,
+    scenario_table,
     shipped_scenario,
     shipped_scenarios,
+    with_overrides,
 )
 
 
 def validate(raw):
-    return Scenario.from_dict(raw)
+    return scenario_from_table(raw)
 
 
 def test_shipped_scenarios_validate():
@@ -52,7 +55,7 @@ def test_shipped_files_say_only_what_differs_from_the_defaults():
     """Every key a shipped paper file sets either is a name or changes a default."""
     import tomllib
 
-    defaults = validate({}).to_dict()
+    defaults = scenario_table(validate({}))
     for name in ("paper_vibratory", "paper_impact"):
         raw = tomllib.loads(shipped_scenario(name).read_text())
         for key, value in raw.items():
@@ -159,14 +162,14 @@ def test_combined_disturbance_from_a_file():
     vib, imp = s.disturbance.parts
     assert isinstance(vib, Vibratory) and vib.frequencies == (5.0, 6.0) and imp.amplitude == 2.0
     assert s.disturbance(12.1) == pytest.approx(vib(12.1) + 2.0)
-    assert Scenario.from_dict(s.to_dict()).disturbance == s.disturbance
+    assert scenario_from_table(scenario_table(s)).disturbance == s.disturbance
 
 
 def test_round_trip_and_digest():
     s = load_scenario(shipped_scenario("paper_impact"), ["controller.kp=[100, 100, 90, 90]"])
-    again = Scenario.from_dict(s.to_dict())
-    assert again.to_dict() == s.to_dict() and again.digest() == s.digest()
-    assert s.with_overrides(["uncertainty.payload=0.7"]).digest() != s.digest()
+    again = scenario_from_table(scenario_table(s))
+    assert scenario_table(again) == scenario_table(s) and scenario_digest(again) == scenario_digest(s)
+    assert scenario_digest(with_overrides(s, ["uncertainty.payload=0.7"])) != scenario_digest(s)
 
 
 def test_default_metrics_window_adapts_to_short_runs():
@@ -277,7 +280,7 @@ def test_any_toml_value_validates_or_names_its_key(assignments):
         node[path[-1]] = value
         written.append(path)
     try:
-        s = Scenario.from_dict(raw)
+        s = scenario_from_table(raw)
     except ScenarioError as exc:
         message = str(exc)
         named = [".".join(p) for p in written] + [p[0] for p in written] + [f"[{p[0]}]" for p in written]
@@ -286,4 +289,4 @@ def test_any_toml_value_validates_or_names_its_key(assignments):
         return
     except MobmanError as exc:  # pragma: no cover - the assertion below reports it
         pytest.fail(f"{type(exc).__name__} instead of ScenarioError: {exc} for {raw!r}")
-    assert Scenario.from_dict(s.to_dict()).to_dict() == s.to_dict()
+    assert scenario_table(scenario_from_table(scenario_table(s))) == scenario_table(s)

@@ -393,7 +393,7 @@ def test_rows_record_the_values_that_ran(tmp_path):
     import tomllib
 
     from mobman_pin.experiment import run as run_scenario
-    from mobman_pin.scenario import load_scenario, scenario_path
+    from mobman_pin.scenario import load_scenario, scenario_path, with_values
 
     path = tmp_path / "grid.toml"
     path.write_text(GRID)
@@ -403,10 +403,10 @@ def test_rows_record_the_values_that_ran(tmp_path):
     assert {r["param.uncertainty.payload"] for r in rows} == {math.pi / 8, 0.5}
     assert {r["param.controller.kp"] for r in rows} == {80, 120}  # the grid's, not [set]'s 50
     raw = tomllib.loads(GRID)
-    base = load_scenario(scenario_path(raw["scenario"])).with_values(raw["set"])
+    base = with_values(load_scenario(scenario_path(raw["scenario"])), raw["set"])
     for row in rows[::3]:
         params = {k[len("param.") :]: v for k, v in row.items() if k.startswith("param.")}
-        again = run_scenario(base.with_values({**params, **raw["variants"][row["variant"]]}))
+        again = run_scenario(with_values(base, {**params, **raw["variants"][row["variant"]]}))
         m = again.metadata["metrics"]
         assert max(m["max_abs_ex"], m["max_abs_ey"]) == row["max_abs_e"] and m["rms_norm"] == row["rms_norm"]
 
