@@ -26,7 +26,7 @@ from .budget import format_bytes, memory_budget
 from .exceptions import MobmanError, SimulationError
 from .model import MobileManipulator
 from .outputs import optimal_arm_configuration
-from .scenario import RobotSpec, Scenario
+from .scenario import RobotSpec, Scenario, scenario_digest, scenario_from_table
 from .sweep_file import Sweep
 from .sweep_store import METRICS, RowStore, claim, locked
 from .urdf_io import paper_robot_urdf
@@ -117,7 +117,7 @@ def run_one(table: dict, run: dict) -> dict:
         **{f"param.{k}": _scalar(v) for k, v in run["parameters"].items()},
     }
     try:
-        scenario = Scenario.from_dict(table)
+        scenario = scenario_from_table(table)
         digest = urdf_digest(scenario.robot)
         robot = cached_robot(scenario.robot, digest)
         result = run_scenario(scenario, robot, theta_star=known_theta_star(scenario, digest))
@@ -167,7 +167,7 @@ def plan(sweep: Sweep) -> Iterator[tuple[dict, dict]]:
     run in turn, built from the run's index alone when it is asked for."""
     for index in range(sweep.n_runs):
         scenario, table, run = sweep.resolved(index)
-        run["digest"] = scenario.digest()
+        run["digest"] = scenario_digest(scenario)
         yield table, run
 
 
