@@ -51,7 +51,9 @@ target_compile_definitions(mobman_robot PRIVATE
   BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS BOOST_MPL_LIMIT_LIST_SIZE=30
   BOOST_MPL_LIMIT_VECTOR_SIZE=30 BOOST_FUSION_INVOKE_MAX_ARITY=12)
 
-nanobind_add_module(_core NB_STATIC
+# NOMINSIZE: nanobind would compile the module's own sources with -Os, the
+# closed loop (control.cpp, simulation.cpp) included; they take -O3 like robot.cpp.
+nanobind_add_module(_core NB_STATIC NOMINSIZE
   cpp/bindings.cpp cpp/control.cpp cpp/simulation.cpp $<TARGET_OBJECTS:mobman_robot>)
 target_include_directories(_core SYSTEM PRIVATE ${MOBMAN_HEADER_DIRS})
 target_compile_definitions(_core PRIVATE MOBMAN_SOURCE_DIGEST="${MOBMAN_SOURCE_DIGEST}")
