@@ -245,8 +245,7 @@ void use_policy(PySimulation &py, nb::object policy, nb::object observe, nb::obj
 nb::dict time_calls(const Robot &r, const Vec &q, const Vec &v, int repeats) {
   using clock = std::chrono::steady_clock;
   auto data = r.make_data();
-  Mat M;
-  Vec b, drift, out;
+  Vec drift, out;
   EndEffectorMotion motion;
   volatile double sink = 0.0;
   auto time = [&](auto &&call) {
@@ -256,7 +255,10 @@ nb::dict time_calls(const Robot &r, const Vec &q, const Vec &v, int repeats) {
     return std::chrono::duration<double, std::micro>(clock::now() - start).count() / repeats;
   };
   nb::dict result;
-  result["mass_and_bias"] = time([&] { r.mass_and_bias(*data, q, v, M, b); sink = sink + M(0, 0); });
+  result["mass_and_bias"] = time([&] {  // as the loop calls it: M's upper triangle and b, not copied
+    const Robot::MassAndBias passes = r.mass_and_bias(*data, q, v);
+    sink = sink + passes.upper(0, 0) + passes.bias[0];
+  });
   result["end_effector_motion_and_drift"] = time([&] {
     r.end_effector_motion(*data, q, v, motion, &drift);
     sink = sink + drift[0];

@@ -10,39 +10,50 @@
 namespace mobman {
 
 Vec Reduction::joint_positions(const Vec &q) const {
-  Vec out(k());
+  Vec out;
+  joint_positions(q, out);
+  return out;
+}
+
+void Reduction::joint_positions(const Vec &q, Vec &out) const {
+  out.resize(k());
   for (int i = 0; i < k(); ++i)
     out[i] = continuous[i] ? std::atan2(q[q_index[i] + 1], q[q_index[i]]) : q[q_index[i]];
-  return out;
 }
 
 void Reduction::prepare() {
   columns.assign(k(), {});
+  nonzeros.clear();
   for (int j = 0; j < k(); ++j)
     for (int a = 0; a < S.rows(); ++a)
-      if (S(a, j) != 0.0) columns[j].emplace_back(a, S(a, j));
+      if (S(a, j) != 0.0) columns[j].emplace_back(a, S(a, j)), nonzeros.push_back({a, j, S(a, j)});
+  // M~'s entries as flat lists of terms, in the order the sums take them
+  const int nv = static_cast<int>(S.rows());
+  mass_terms.clear(), mass_entries.clear();
+  for (int i = 0; i < k(); ++i)
+    for (int j = i; j < k(); ++j) {
+      const int first = static_cast<int>(mass_terms.size());
+      for (const auto &[a, sa] : columns[i])
+        for (const auto &[b, sb] : columns[j]) mass_terms.push_back({std::max(a, b) * nv + std::min(a, b), sa, sb});
+      mass_entries.push_back({i, j, first, static_cast<int>(mass_terms.size())});
+    }
 }
 
 void Reduction::velocity(const Vec &eta, Vec &v) const {
   v.setZero(S.rows());
-  for (int j = 0; j < k(); ++j)
-    for (const auto &[a, s] : columns[j]) v[a] += s * eta[j];
+  for (const Nonzero &n : nonzeros) v[n.row] += n.value * eta[n.column];
 }
 
 void Reduction::reduce(const Mat &M, const Vec &b, Mat &Mt, Vec &Ct) const {
+  project(b, Ct);
   const int n = k();
   Mt.resize(n, n);
-  Ct.resize(n);
-  for (int i = 0; i < n; ++i) {
-    double c = 0.0;
-    for (const auto &[a, sa] : columns[i]) c += sa * b[a];
-    Ct[i] = c;
-    for (int j = i; j < n; ++j) {
-      double m = 0.0;
-      for (const auto &[a, sa] : columns[i])
-        for (const auto &[bb, sb] : columns[j]) m += sa * M(a, bb) * sb;
-      Mt(i, j) = Mt(j, i) = m;
-    }
+  const double *m = M.data();
+  const MassTerm *terms = mass_terms.data();
+  for (const MassEntry &e : mass_entries) {
+    double sum = 0.0;
+    for (int t = e.first; t < e.last; ++t) sum += terms[t].sa * m[terms[t].offset] * terms[t].sb;
+    Mt(e.i, e.j) = Mt(e.j, e.i) = sum;
   }
 }
 
@@ -84,9 +95,10 @@ double condition_number(const Mat &block) {
   return s[s.size() - 1] == 0.0 ? std::numeric_limits<double>::infinity() : s[0] / s[s.size() - 1];
 }
 
-/// Whether cond(block) > limit, with the determinant bound first (outputs.exceeds_condition).
-bool exceeds_condition(const Mat &block, double limit) {
-  const Mat gram = block * block.transpose();
+/// Whether cond(block) > limit, with the determinant bound first
+/// (outputs.exceeds_condition); `gram` is scratch for block block^T.
+bool exceeds_condition(const Mat &block, double limit, Mat &gram) {
+  gram = block * block.transpose();
   const double det = gram.determinant();
   if (det > 0.0 && std::pow(gram.trace(), static_cast<double>(gram.rows())) < limit * limit * det) return false;
   return condition_number(block) > limit;
@@ -209,7 +221,6 @@ const Vec &Observer::update(const Reduction &reduction, const Vec &eta, const Ma
 
 void Controller::start() {
   data = robot->make_data();
-  output_data = robot->make_data();
   tau_previous = Vec::Zero(reduction.k());
   damped_samples = 0;
 }
@@ -218,7 +229,7 @@ void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &st
   const int k = reduction.k(), n_arm = k - 2, p = outputs.p();
   const bool square = outputs.square(n_arm);
   const bool momentum = observer && observer->momentum;  // its drift comes with the outputs' kinematics
-  step.condition = outputs.evaluate(*robot, *output_data, reduction, q, eta, square, out, motion,
+  step.condition = outputs.evaluate(*robot, *data, reduction, q, eta, square, out, motion,
                                     momentum ? &drift : nullptr);
   if (step.condition > 0.0) return;
 
@@ -228,8 +239,9 @@ void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &st
   arm_reference(t, outputs.p2, yd.data() + 2, yd_dot.data() + 2, yd_ddot.data() + 2);
   zeta = yd_ddot - kd.cwiseProduct(out.ydot - yd_dot) - kp.cwiseProduct(out.y - yd);  // eq. 18
 
-  robot->mass_and_bias(*data, q, out.v, M, nle);  // out.v = S eta, from the outputs' pass
-  reduction.reduce(M, nle, Mt, Ct);
+  // out.v = S eta, from the outputs' pass, whose results are all out of data now
+  const Robot::MassAndBias passes = robot->mass_and_bias(*data, q, out.v);
+  reduction.reduce(passes.upper, passes.bias, Mt, Ct);
   rhs = zeta - out.phidot_eta;
   if (square) {  // eqs. 16-17, block by block
     u.head<2>() = solve2(out.Phi_v, rhs.head<2>());
@@ -238,7 +250,7 @@ void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &st
     else
       u.tail(n_arm) = out.Phi_r.partialPivLu().solve(rhs.tail(n_arm));
   } else {  // the dynamically consistent inverse, a posture in the null space
-    const bool damped = exceeds_condition(out.Phi_r, redundancy.singular_condition);
+    const bool damped = exceeds_condition(out.Phi_r, redundancy.singular_condition, gram);
     damped_samples += damped;
     Phi.setZero(p, k);
     Phi.topLeftCorner<2, 2>() = out.Phi_v;
@@ -249,16 +261,19 @@ void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &st
     A.noalias() = Phi.lazyProduct(Minv_PhiT);
     if (damping != 0.0) A.diagonal().array() += damping * damping * A.trace() / p;
     llt_A.compute(A);
-    Phi_sharp = llt_A.solve(Minv_PhiT.transpose()).transpose();
+    PhiT_sharp = llt_A.solve(Minv_PhiT.transpose());
+    Phi_sharp = PhiT_sharp.transpose();
     if (damping == 0.0) {  // one Newton step on Phi Phi# = I
       residual.noalias() = -Phi.lazyProduct(Phi_sharp);
       residual.diagonal().array() += 2.0;
-      Phi_sharp = Phi_sharp.lazyProduct(residual).eval();
+      product.noalias() = Phi_sharp.lazyProduct(residual);
+      Phi_sharp.swap(product);
     }
     N.noalias() = -Phi_sharp.lazyProduct(Phi);
     N.diagonal().array() += 1.0;
     // u0: a PD toward the posture plus the push back from the limits
-    const Vec theta = reduction.joint_positions(q).tail(n_arm);
+    reduction.joint_positions(q, angles);
+    const auto theta = angles.tail(n_arm);
     u0.setZero(k);
     for (int i = 0; i < n_arm; ++i) {
       double arm = redundancy.posture_kp * (redundancy.posture[i] - theta[i]) - redundancy.posture_kd * eta[2 + i];

@@ -25,13 +25,33 @@ struct Reduction {
   void prepare();
   /// v = S eta (nv,).
   void velocity(const Vec &eta, Vec &v) const;
-  /// M~ = S^T M S (k, k) and C~ = S^T b (k,) (eq. 4), from S's few nonzeros.
+  /// M~ = S^T M S (k, k) and C~ = S^T b (k,) (eq. 4), from S's few nonzeros;
+  /// M is read in its upper triangle only (Robot::MassAndBias).
   void reduce(const Mat &M, const Vec &b, Mat &Mt, Vec &Ct) const;
   /// S^T x (k,).
   void project(const Vec &x, Vec &out) const;
   std::vector<std::vector<std::pair<int, double>>> columns;  // per column of S: (row, value)
+  /// One product s_a M(a, b) s_b of an entry of S^T M S, M(a, b) at `offset`
+  /// in M's column-major storage, taken from the upper triangle.
+  struct MassTerm {
+    int offset;
+    double sa, sb;
+  };
+  /// The entry (i, j), i <= j, of M~: the sum of terms [first, last).
+  struct MassEntry {
+    int i, j, first, last;
+  };
+  std::vector<MassTerm> mass_terms;
+  std::vector<MassEntry> mass_entries;
+  /// S's nonzeros (row, column, value), column by column.
+  struct Nonzero {
+    int row, column;
+    double value;
+  };
+  std::vector<Nonzero> nonzeros;
   /// Actuated joint angles (k,), continuous joints in (-pi, pi].
   Vec joint_positions(const Vec &q) const;
+  void joint_positions(const Vec &q, Vec &out) const;
   /// q from the base pose (x, y, phi) and the actuated joint angles.
   Vec configuration(const Vec3 &pose, const Vec &angles) const;
 };
@@ -122,16 +142,17 @@ struct Controller {
   std::unique_ptr<Observer> observer;  // null: PD
   bool observe_applied;               // the observer uses the applied torque
   long damped_samples = 0;
-  RobotDataPtr data, output_data;
+  RobotDataPtr data;  // the outputs' kinematics pass, then the mass matrix and bias
   Vec tau_previous;
   // scratch
   OutputState out;
   EndEffectorMotion motion;
-  Mat M, Mt;
+  Mat Mt;
   Mat Phi, Minv_PhiT, A, Phi_sharp, residual, N;  // the redundant arm's inverse
   Eigen::LLT<Mat> llt_M, llt_A;
-  Vec u0;
-  Vec nle, drift, Ct, yd, yd_dot, yd_ddot, zeta, rhs, u;
+  Mat PhiT_sharp, product, gram;  // Phi#^T, a product's result, Phi_r Phi_r^T
+  Vec u0, angles;
+  Vec drift, Ct, yd, yd_dot, yd_ddot, zeta, rhs, u;
 
   void start();  // allocate the Data and scratch once the robot is set
   void compute(double t, const Vec &q, const Vec &eta, ControlStep &step);

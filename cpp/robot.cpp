@@ -133,11 +133,16 @@ std::vector<std::pair<int, int>> Robot::joint_layout() const {
 RobotDataPtr Robot::make_data() const { return RobotDataPtr(new RobotData(impl_->model)); }
 
 void Robot::mass_and_bias(RobotData &d, const Vec &q, const VecRef &v, Mat &M, Vec &b) const {
+  const MassAndBias passes = mass_and_bias(d, q, v);
+  M = passes.upper;  // no allocation once M has its size
+  M.triangularView<Eigen::StrictlyLower>() = M.transpose().triangularView<Eigen::StrictlyLower>();
+  b = passes.bias;
+}
+
+Robot::MassAndBias Robot::mass_and_bias(RobotData &d, const Vec &q, const VecRef &v) const {
   const Model &model = impl_->model;
-  pinocchio::crba(model, d.data, q);
-  d.data.M.triangularView<Eigen::StrictlyLower>() = d.data.M.transpose().triangularView<Eigen::StrictlyLower>();
-  M = d.data.M;  // no allocation once M has its size
-  b = pinocchio::nonLinearEffects(model, d.data, q, v);
+  const Mat &M = pinocchio::crba(model, d.data, q);
+  return {M, pinocchio::nonLinearEffects(model, d.data, q, v)};
 }
 
 void Robot::end_effector_motion(RobotData &d, const Vec &q, const VecRef &v, EndEffectorMotion &out,

@@ -69,6 +69,13 @@ public:
 
   /// M(q) (nv, nv, symmetric) by CRBA and b = C(q, v) v + g(q) by RNEA.
   void mass_and_bias(RobotData &data, const Vec &q, const VecRef &v, Mat &M, Vec &b) const;
+  /// The same two passes without copies: M's upper triangle (CRBA leaves the
+  /// strictly lower part unset) and b, in `data`, valid until its next use.
+  struct MassAndBias {
+    const Mat &upper;  // M(q), read where row <= column
+    const Vec &bias;   // C(q, v) v + g(q)
+  };
+  MassAndBias mass_and_bias(RobotData &data, const Vec &q, const VecRef &v) const;
   /// The end effector's placement, Jacobian, velocity and acceleration at zero
   /// joint acceleration; with `drift`, also C(q, v)^T v - g(q) (nv,) from the
   /// same kinematics pass (see robot.cpp: O(n), without the Coriolis matrix).

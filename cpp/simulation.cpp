@@ -9,8 +9,8 @@ namespace mobman {
 void Plant::derivative(const Vec &q, const Vec &eta, const Vec &torque, Vec &out) {
   const int nv = static_cast<int>(reduction.S.rows()), k = reduction.k();
   reduction.velocity(eta, v);
-  robot->mass_and_bias(*data, q, v, M, nle);
-  reduction.reduce(M, nle, Mt, Ct);
+  const Robot::MassAndBias passes = robot->mass_and_bias(*data, q, v);
+  reduction.reduce(passes.upper, passes.bias, Mt, Ct);
   // etadot = M~^-1 (torque - C~): Cholesky in place (M~ is small and positive definite)
   rhs = torque - Ct;
   for (int j = 0; j < k; ++j) {
@@ -98,7 +98,6 @@ void Simulation::start(const Vec &q0, const Vec &eta0) {
   plant.data = plant.robot->make_data();
   plant.reduction.prepare();
   controller.reduction.prepare();
-  recorder_data = plant.robot->make_data();
   controller.start();
   held_ = friction_now_ = Vec::Zero(k);
   samples = 0, substep_ = 0;
@@ -126,7 +125,8 @@ void Simulation::store(long i, double t, const Vec &seen_q, const Vec &seen_eta)
     row(recording.q_measured, nq) = seen_q;
     row(recording.eta_measured, k) = seen_eta;
   }
-  row(recording.ee, 3) = plant.robot->end_effector_position(*recorder_data, q);
+  // the plant's Data: the next plant step recomputes everything it holds
+  row(recording.ee, 3) = plant.robot->end_effector_position(*plant.data, q);
   if (policy) {  // what the policy gave, as the Python loop's recorder stores it
     if (policy->has_d_hat) row(recording.d_hat, k) = step_.d_hat;
     for (int j = 0; j < policy->ee_des_size; ++j) recording.ee_des[r * 3 + j] = step_.ee_des[j];

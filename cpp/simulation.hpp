@@ -17,8 +17,8 @@ struct Plant {
   const Robot *robot = nullptr;
   Reduction reduction;
   RobotDataPtr data;
-  Mat M, Mt;  // M, S^T M S
-  Vec v, nle, Ct, rhs;
+  Mat Mt;  // S^T M S
+  Vec v, Ct, rhs;
 
   /// [v = S eta (nv,), etadot (k,)] stacked.
   void derivative(const Vec &q, const Vec &eta, const Vec &torque, Vec &out);
@@ -75,7 +75,6 @@ public:
   std::unique_ptr<Friction> friction;
   std::unique_ptr<ExternalPolicy> policy;  // set: it runs instead of the controller
   Recording recording;
-  RobotDataPtr recorder_data;
   Timing timing;
 
   // progress, read by the caller between calls of advance
