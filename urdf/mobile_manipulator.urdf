@@ -31,10 +31,27 @@
   about 2.3e-2 kg m^2). They are read here as kg m^2 about each body's own centre
   of mass and the yaw axis (izz). Only yaw inertias and the wheels' inertias
   matter: the motion is planar and the arm joint axes are vertical, so the
-  other moments (set equal to izz for the platform and links, so that the
-  tensors are physically valid) never enter the reduced dynamics.
+  other moments never enter the reduced dynamics. For the links they are set
+  equal to izz, so that the tensors are physically valid.
+  The platform's roll and pitch moments matter on a free-floating base (the
+  MuJoCo plant, docs/design.md "The MuJoCo plant"): they come from its box
+  (0.46 x 0.28 x 0.10 m, 17.25 kg), whose own moments would be
+  ixx = m (0.28^2 + 0.10^2) / 12 = 0.1271 and iyy = m (0.46^2 + 0.10^2) / 12
+  = 0.3186 kg m^2. With the paper's izz = 3e-5 the triangle inequality of
+  principal moments (ixx + izz >= iyy, iyy + izz >= ixx) allows
+  |ixx - iyy| <= 3e-5 only, so both are set to the box's mean,
+  ixx = iyy = m (0.28^2 + 0.46^2 + 2 0.10^2) / 24 = 0.2228125 kg m^2 (the box's
+  sum ixx + iyy kept): the body of these moments is a vertical rod, the only
+  one whose yaw moment is that small.
   Wheels are uniform discs: mw r^2 / 2 = 1.3005e-4 about the axle (iyy) and
   mw r^2 / 4 = 6.5025e-5 about a diameter (ixx, izz).
+
+  Casters: two frictionless spheres of radius 0.025 m under the platform's
+  box, front (x = 0.25 m) and rear (x = -0.13 m) on its centre line, touching
+  the ground plane, keep a free-floating platform level. Their links carry no
+  inertial and hang from fixed joints, so Pinocchio's model (masses,
+  inertias, joints) is the same with or without them; only the MuJoCo plant
+  collides them with the ground.
 -->
 <robot name="mobile_manipulator">
   <material name="platform_grey"><color rgba="0.55 0.57 0.60 1.0"/></material>
@@ -47,7 +64,7 @@
     <inertial>
       <origin xyz="0.100 0 0.120" rpy="0 0 0"/>
       <mass value="17.25"/>
-      <inertia ixx="3e-5" ixy="0" ixz="0" iyy="3e-5" iyz="0" izz="3e-5"/>
+      <inertia ixx="0.2228125" ixy="0" ixz="0" iyy="0.2228125" iyz="0" izz="3e-5"/>
     </inertial>
     <visual>
       <origin xyz="0.060 0 0.120" rpy="0 0 0"/>
@@ -116,6 +133,42 @@
     <collision>
       <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
       <geometry><cylinder radius="0.051" length="0.03"/></geometry>
+    </collision>
+  </link>
+
+  <joint name="front_caster_joint" type="fixed">
+    <parent link="base_link"/>
+    <child link="front_caster"/>
+    <origin xyz="0.250 0 0.025" rpy="0 0 0"/>
+  </joint>
+  <link name="front_caster">
+    <!-- no inertial: a massless frame in Pinocchio -->
+    <visual>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.025"/></geometry>
+      <material name="wheel_black"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.025"/></geometry>
+    </collision>
+  </link>
+
+  <joint name="rear_caster_joint" type="fixed">
+    <parent link="base_link"/>
+    <child link="rear_caster"/>
+    <origin xyz="-0.130 0 0.025" rpy="0 0 0"/>
+  </joint>
+  <link name="rear_caster">
+    <!-- no inertial: a massless frame in Pinocchio -->
+    <visual>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.025"/></geometry>
+      <material name="wheel_black"/>
+    </visual>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.025"/></geometry>
     </collision>
   </link>
 
