@@ -47,11 +47,17 @@
   mw r^2 / 4 = 6.5025e-5 about a diameter (ixx, izz).
 
   Casters: two frictionless spheres of radius 0.025 m under the platform's
-  box, front (x = 0.25 m) and rear (x = -0.13 m) on its centre line, touching
-  the ground plane, keep a free-floating platform level. Their links carry no
-  inertial and hang from fixed joints, so Pinocchio's model (masses,
-  inertias, joints) is the same with or without them; only the MuJoCo plant
-  collides them with the ground.
+  box on its centre line keep a free-floating platform level. The front one
+  (x = 0.25 m) touches the ground: with the wheels it makes a tripod, whose
+  loads statics alone decides (the centre of mass is ahead of the axle, so
+  the front caster carries a share of the weight whatever the contacts'
+  stiffness). The rear one (x = -0.13 m) is 2 mm clear of the ground, a stop
+  that touches only when the platform pitches back by more than 15 mrad: a
+  fourth support on the ground would make the loads depend on the contact
+  model's compliance and take weight, so traction, off the wheels. Their
+  links carry no inertial and hang from fixed joints, so Pinocchio's model
+  (masses, inertias, joints) is the same with or without them; only the
+  MuJoCo plant collides them with the ground.
 -->
 <robot name="mobile_manipulator">
   <material name="platform_grey"><color rgba="0.55 0.57 0.60 1.0"/></material>
@@ -157,7 +163,7 @@
   <joint name="rear_caster_joint" type="fixed">
     <parent link="base_link"/>
     <child link="rear_caster"/>
-    <origin xyz="-0.130 0 0.025" rpy="0 0 0"/>
+    <origin xyz="-0.130 0 0.027" rpy="0 0 0"/>
   </joint>
   <link name="rear_caster">
     <!-- no inertial: a massless frame in Pinocchio -->

@@ -1,0 +1,434 @@
+"""The MuJoCo model of a mobile manipulator, built with ``mujoco.MjSpec``.
+
+:func:`build_spec` turns a :class:`~mobman_pin.model.MobileManipulator`
+(its Pinocchio model and its checked URDF) into an ``MjSpec``, element by
+element; no MJCF is written or read. docs/design.md, "The MuJoCo plant",
+gives the reasons for every choice below.
+
+- **Bodies.** One MuJoCo body per Pinocchio joint, in Pinocchio's order: the
+  root body B (the URDF's root link, with everything rigidly attached to it,
+  locked joints included) hangs from a free joint; every other body sits at
+  Pinocchio's joint placement and carries Pinocchio's inertia (mass, centre
+  of mass, full tensor about it), so masses and inertias are Pinocchio's by
+  construction. Hinge or slide axes are read from each joint's motion
+  subspace; arm limits are the URDF's (Pinocchio's position limits).
+- **Contact geometry.** Only the ground, the wheels and the casters collide.
+  Each wheel's URDF collision cylinders become MuJoCo cylinders (MuJoCo's
+  analytic plane-cylinder collider; see the design notes for the contact
+  points it returns). Casters are the collision spheres fixed to B whose
+  lowest point is on the ground (within :data:`CASTER_TOLERANCE`) when the
+  wheels touch it; they are frictionless (condim 1).
+- **Actuators.** A direct torque motor (gear 1) on each wheel and arm joint,
+  in eta order, its ``ctrlrange`` the URDF effort limit (MuJoCo clamps the
+  command there) unless ``effort_limits=False``.
+- **Joint friction.** The package's :class:`~mobman_pin.friction.Friction`
+  maps onto MuJoCo's joint ``damping`` (viscous b_i [N m s/rad]) and
+  ``frictionloss`` (Coulomb F_i [N m]).
+
+``mujoco`` is imported by the caller (:mod:`mobman_pin.mujoco_plant`) and
+passed in, so that importing this module does not need it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import ConfigurationError, URDFError
+from .friction import Friction
+from .model import ROOT_JOINT, MobileManipulator
+from .validation import choice, number
+
+#: MuJoCo time step [s]: four steps per contact time constant, two per
+#: millisecond control period.
+TIMESTEP: float = 5e-4
+
+#: MuJoCo integrator: implicit in the velocity-dependent forces (joint
+#: damping, the friction record's viscous part) without their Coriolis
+#: derivatives, MuJoCo's recommended default.
+INTEGRATOR: str = "implicitfast"
+
+#: Contact softness (solref): time constant [s] and damping ratio of the
+#: contact's mass-spring-damper, 2 ms (four TIMESTEPs; MuJoCo needs at least
+#: two) and critically damped: a stiff, non-bouncing contact, whose static
+#: penetration under the robot's weight is some 10 um.
+CONTACT_SOLREF: tuple[float, float] = (0.002, 1.0)
+
+#: Contact impedance (solimp): d0, dwidth [-], width [m], midpoint, power;
+#: the impedance rises from 0.95 to 0.99 over 1 mm of penetration.
+CONTACT_SOLIMP: tuple[float, float, float, float, float] = (0.95, 0.99, 0.001, 0.5, 2.0)
+
+#: Friction cone: elliptic (isotropic in the ground plane, |f_t| <= mu f_n
+#: exactly), and the ratio of frictional to normal constraint impedance.
+CONE: str = "elliptic"
+IMPRATIO: float = 10.0
+
+#: Iterations of MuJoCo's no-slip pass: it removes the creep that soft
+#: friction constraints allow inside the cone (the cone itself stays, so
+#: wheels beyond mu f_n still slide).
+NOSLIP_ITERATIONS: int = 20
+
+#: Largest gap [m] between a collision sphere fixed to the base and the
+#: ground (with the wheels on it) for the sphere to count as a caster.
+CASTER_TOLERANCE: float = 5e-3
+
+#: Joint limits and effort limits beyond this magnitude mean "none" (URDF
+#: readers store a missing limit as the largest double).
+UNLIMITED: float = 1e10
+
+#: How a wheel's collision cylinder touches the ground: "ellipsoid" (the
+#: default) replaces it by the ellipsoid inscribed in it, semi-axes r, r and
+#: half its width, a rounded tyre touching the ground at one point on the
+#: wheel's mid-plane, as the rolling-constraint model's wheel does;
+#: "cylinder" keeps MuJoCo's cylinder, which a flat ground touches along a
+#: line and MuJoCo's plane-cylinder collider at the line's two ends (the
+#: rims), so a turning wheel scrubs (docs/design.md, "The MuJoCo plant").
+WHEEL_SHAPES: tuple[str, ...] = ("ellipsoid", "cylinder")
+WHEEL_SHAPE: str = "ellipsoid"
+
+#: Name of the free joint of the base in the MuJoCo model.
+FREE_JOINT: str = "base_free_joint"
+
+#: Name of the ground plane geom.
+GROUND: str = "ground"
+
+#: Suffix of the joint equality that holds each joint at its reset position
+#: while the contacts settle (inactive otherwise).
+HOLD_SUFFIX: str = "_hold"
+
+
+@dataclass(frozen=True)
+class ContactGeom:
+    """A geom that touches the ground.
+
+    Attributes:
+        name: The MuJoCo geom's name.
+        link: The URDF link it comes from.
+        kind: "wheel" or "caster".
+        radius: Cylinder or sphere radius [m].
+    """
+
+    name: str
+    link: str
+    kind: str
+    radius: float
+
+
+@dataclass(frozen=True)
+class Layout:
+    """What :func:`build_spec` put where, for the plant to read back.
+
+    Attributes:
+        joints: MuJoCo joint names of the Pinocchio joints after the root, in
+            Pinocchio's order (they are Pinocchio's names).
+        actuated: Names of the actuated joints, eta order.
+        wheels: The two wheels' contact geoms (right, left).
+        casters: The casters' contact geoms.
+        ground_height: z of the ground in the base frame B when the wheels
+            touch it and B is level [m] (0 when B is on the ground).
+        effort_limits: The ctrlrange half-widths [N m] in eta order (inf
+            where a joint has none or the limits are off).
+    """
+
+    joints: tuple[str, ...]
+    actuated: tuple[str, ...]
+    wheels: tuple[ContactGeom, ContactGeom]
+    casters: tuple[ContactGeom, ...]
+    ground_height: float
+    effort_limits: np.ndarray
+
+
+def check_ground_friction(friction: object) -> float:
+    """The ground's Coulomb coefficient mu [-] as a float: finite and >= 0.
+
+    Raises:
+        ParameterError: Not a number, not finite, or negative.
+    """
+    return number("friction", friction, nonnegative=True)
+
+
+def build_spec(
+    mujoco: Any,
+    robot: MobileManipulator,
+    *,
+    friction: float,
+    joint_friction: Friction | None = None,
+    timestep: float = TIMESTEP,
+    effort_limits: bool = True,
+    wheel_shape: str = WHEEL_SHAPE,
+) -> tuple[Any, Layout]:
+    """The robot on a ground plane, as an ``mujoco.MjSpec`` (not compiled).
+
+    Args:
+        mujoco: The imported ``mujoco`` module.
+        robot: The robot; its Pinocchio model gives the bodies, its URDF the
+            wheel and caster collision geometry.
+        friction: Ground friction coefficient mu [-] of the wheels' contacts.
+        joint_friction: Viscous and Coulomb friction of the actuated joints,
+            or None for none.
+        timestep: MuJoCo time step [s].
+        effort_limits: Clamp each motor's command at the URDF effort limit.
+
+    Returns:
+        (the spec, its :class:`Layout`).
+
+    Raises:
+        ParameterError: A negative or non-finite friction or time step, or a
+            friction record whose per-joint lists do not fit the robot.
+        URDFError: A wheel link without a collision cylinder (or with one
+            whose radius is not the robot's), or no caster.
+    """
+    mu = check_ground_friction(friction)
+    wheel_shape = choice("wheel_shape", wheel_shape, WHEEL_SHAPES)
+    timestep = number("timestep", timestep, positive=True, unit=" s")
+    model = robot.model
+    spec = mujoco.MjSpec()
+    spec.modelname = f"{model.name}_on_ground"
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    spec.compiler.autolimits = True
+    spec.compiler.degree = False  # joint ranges in radians, as in the URDF
+    option = spec.option
+    option.timestep = timestep
+    option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    option.impratio = IMPRATIO
+    option.noslip_iterations = NOSLIP_ITERATIONS
+    option.gravity = np.asarray(model.gravity.linear, dtype=float)
+
+    ground = spec.worldbody.add_geom()
+    ground.name = GROUND
+    ground.type = mujoco.mjtGeom.mjGEOM_PLANE
+    ground.size = [0.0, 0.0, 1.0]  # infinite plane
+    ground.contype, ground.conaffinity = 0, 1
+    ground.friction = [mu, 0.0, 0.0]
+    ground.condim = 3
+
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    bodies: dict[int, Any] = {}
+    root_id = model.getJointId(ROOT_JOINT)
+    base = spec.worldbody.add_body()
+    base.name = model.names[root_id]
+    joint = base.add_freejoint()
+    joint.name = FREE_JOINT
+    _set_inertial(base, model.inertias[root_id])
+    bodies[root_id] = base
+    names = []
+    for joint_id in range(root_id + 1, model.njoints):
+        parent = bodies[model.parents[joint_id]]
+        body = parent.add_body()
+        body.name = model.names[joint_id]
+        placement = model.jointPlacements[joint_id]
+        body.pos = placement.translation
+        body.quat = _quaternion(placement.rotation)
+        _set_inertial(body, model.inertias[joint_id])
+        _add_joint(mujoco, body, model, data, joint_id)
+        hold = spec.add_equality()  # holds the joint while the contacts settle (reset)
+        hold.name = f"{model.names[joint_id]}{HOLD_SUFFIX}"
+        hold.type = mujoco.mjtEq.mjEQ_JOINT
+        hold.objtype = mujoco.mjtObj.mjOBJ_JOINT
+        hold.name1 = model.names[joint_id]
+        hold.active = False
+        bodies[joint_id] = body
+        names.append(model.names[joint_id])
+
+    b, F = (joint_friction or Friction()).coefficients(robot.k)
+    limits = np.full(robot.k, np.inf)
+    for i, name in enumerate(robot.joint_names):
+        joint = spec.joint(name)
+        joint.damping = [float(b[i]), 0.0, 0.0]  # linear term only (MuJoCo 4 takes a polynomial)
+        joint.frictionloss = float(F[i])
+        motor = spec.add_actuator()
+        motor.name = f"{name}_motor"
+        motor.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        motor.target = name
+        motor.gear = [1.0, 0, 0, 0, 0, 0]
+        effort = float(model.effortLimit[robot.eta_velocity_indices[i]])
+        if effort_limits and 0.0 < effort < UNLIMITED:
+            motor.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            motor.ctrlrange = [-effort, effort]
+            limits[i] = effort
+        else:
+            motor.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+
+    urdf = robot.source.yourdfpy()
+    wheels, ground_height = _add_wheels(mujoco, robot, urdf, data, bodies, mu, wheel_shape)
+    casters = _add_casters(mujoco, robot, urdf, bodies, ground_height)
+    layout = Layout(
+        joints=tuple(names),
+        actuated=robot.joint_names,
+        wheels=wheels,
+        casters=casters,
+        ground_height=ground_height,
+        effort_limits=limits,
+    )
+    return spec, layout
+
+
+def _quaternion(rotation: np.ndarray) -> list[float]:
+    """MuJoCo's (w, x, y, z) of a rotation matrix."""
+    x, y, z, w = pin.Quaternion(np.asarray(rotation)).coeffs()
+    return [float(w), float(x), float(y), float(z)]
+
+
+def _set_inertial(body: Any, inertia: pin.Inertia) -> None:
+    """Pinocchio's inertia on a MuJoCo body: mass [kg], centre of mass in the
+    body frame [m], full tensor about it [kg m^2] (MuJoCo's order xx, yy, zz,
+    xy, xz, yz)."""
+    tensor = np.asarray(inertia.inertia)
+    body.explicitinertial = True
+    body.mass = float(inertia.mass)
+    body.ipos = np.asarray(inertia.lever, dtype=float)
+    body.fullinertia = [tensor[0, 0], tensor[1, 1], tensor[2, 2], tensor[0, 1], tensor[0, 2], tensor[1, 2]]
+
+
+def _add_joint(mujoco: Any, body: Any, model: pin.Model, data: pin.Data, joint_id: int) -> None:
+    """The MuJoCo joint of a one-DOF Pinocchio joint at the body's origin:
+    hinge or slide, its axis from the motion subspace, its URDF limits."""
+    joint_model = model.joints[joint_id]
+    motion = np.asarray(data.joints[joint_id].S).reshape(6, -1)
+    if motion.shape[1] != 1:
+        raise ConfigurationError(
+            f"joint {model.names[joint_id]!r} has {motion.shape[1]} degrees of freedom; the MuJoCo plant "
+            "builds one-DOF joints only"
+        )
+    linear, angular = motion[:3, 0], motion[3:, 0]
+    joint = body.add_joint()
+    joint.name = model.names[joint_id]
+    revolute = bool(np.any(angular))
+    joint.type = mujoco.mjtJoint.mjJNT_HINGE if revolute else mujoco.mjtJoint.mjJNT_SLIDE
+    joint.axis = angular if revolute else linear
+    joint.armature = float(model.armature[joint_model.idx_v])
+    if joint_model.nq == 1:  # a continuous joint (cos, sin) has no limits
+        lower = float(model.lowerPositionLimit[joint_model.idx_q])
+        upper = float(model.upperPositionLimit[joint_model.idx_q])
+        if lower < upper and max(abs(lower), abs(upper)) < UNLIMITED:
+            joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+            joint.range = [lower, upper]
+            return
+    joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+
+
+def _link_placement(model: pin.Model, link: str) -> tuple[int, pin.SE3] | None:
+    """(parent joint, placement in that joint's frame) of a URDF link's
+    Pinocchio frame, or None if the reduced model has no such frame."""
+    if not model.existFrame(link, pin.FrameType.BODY):
+        return None
+    frame = model.frames[model.getFrameId(link, pin.FrameType.BODY)]
+    return frame.parentJoint, frame.placement
+
+
+def _origin(shape: Any) -> pin.SE3:
+    """A yourdfpy collision's origin as an SE3 (identity when absent)."""
+    if shape.origin is None:
+        return pin.SE3.Identity()
+    matrix = np.asarray(shape.origin, dtype=float)
+    return pin.SE3(matrix[:3, :3], matrix[:3, 3])
+
+
+def _contact_geom(mujoco: Any, body: Any, name: str, pose: pin.SE3) -> Any:
+    """A geom of the robot that collides with the ground only, with the
+    package's contact softness and its own parameters (priority 1)."""
+    geom = body.add_geom()
+    geom.name = name
+    geom.pos = pose.translation
+    geom.quat = _quaternion(pose.rotation)
+    geom.contype, geom.conaffinity = 1, 0  # robot-ground only: no self-collision
+    geom.priority = 1  # this geom's condim, friction, solref and solimp win
+    geom.solref = list(CONTACT_SOLREF)
+    geom.solimp = list(CONTACT_SOLIMP)
+    return geom
+
+
+def _add_wheels(
+    mujoco: Any, robot: MobileManipulator, urdf: Any, data: pin.Data, bodies: dict, mu: float, wheel_shape: str
+) -> tuple[tuple[ContactGeom, ContactGeom], float]:
+    """Each wheel's URDF collision cylinders (``urdf`` as yourdfpy parsed
+    it) as MuJoCo contact geoms of ``wheel_shape``; returns the wheels'
+    geoms and the ground's height in B [m]."""
+    model = robot.model
+    wheels = []
+    heights = []
+    for joint_name in robot.wheel_joints:
+        link = urdf.joint_map[joint_name].child
+        found = _link_placement(model, link)
+        cylinders = [c for c in urdf.link_map[link].collisions if c.geometry is not None and c.geometry.cylinder]
+        if found is None or not cylinders:
+            raise URDFError(
+                robot.source.path,
+                f"wheel link {link!r} has no collision cylinder: the MuJoCo plant needs one to roll it on the ground",
+            )
+        parent, placement = found
+        for i, shape in enumerate(cylinders):
+            radius, length = float(shape.geometry.cylinder.radius), float(shape.geometry.cylinder.length)
+            if abs(radius - robot.wheels.radius) > 1e-9:
+                raise URDFError(
+                    robot.source.path,
+                    f"wheel link {link!r} has a collision cylinder of radius {radius} m but the robot's wheel "
+                    f"radius is {robot.wheels.radius} m: the MuJoCo plant rolls the cylinder",
+                )
+            name = f"{link}_collision_{i}"
+            geom = _contact_geom(mujoco, bodies[parent], name, placement * _origin(shape))
+            if wheel_shape == "cylinder":
+                geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
+                geom.size = [radius, 0.5 * length, 0.0]
+            else:  # the cylinder's rounded tyre: one contact point, on the wheel's mid-plane
+                geom.type = mujoco.mjtGeom.mjGEOM_ELLIPSOID
+                geom.size = [radius, radius, 0.5 * length]
+            geom.condim = 3
+            geom.friction = [mu, 0.0, 0.0]
+        wheels.append(ContactGeom(name=f"{link}_collision_0", link=link, kind="wheel", radius=robot.wheels.radius))
+        centre = data.oMi[model.getJointId(joint_name)].translation
+        heights.append(float(centre[2]) - robot.wheels.radius)
+    return (wheels[0], wheels[1]), float(np.mean(heights))
+
+
+def _add_casters(
+    mujoco: Any, robot: MobileManipulator, urdf: Any, bodies: dict, ground_height: float
+) -> tuple[ContactGeom, ...]:
+    """The collision spheres fixed to B that reach the ground, as
+    frictionless MuJoCo spheres."""
+    model = robot.model
+    root_id = model.getJointId(ROOT_JOINT)
+    casters = []
+    for link in urdf.robot.links:
+        found = _link_placement(model, link.name)
+        if found is None or found[0] != root_id:
+            continue
+        for i, shape in enumerate(link.collisions):
+            if shape.geometry is None or shape.geometry.sphere is None:
+                continue
+            pose = found[1] * _origin(shape)
+            radius = float(shape.geometry.sphere.radius)
+            if abs(pose.translation[2] - radius - ground_height) > CASTER_TOLERANCE:
+                continue
+            name = f"{link.name}_collision_{i}"
+            geom = _contact_geom(mujoco, bodies[root_id], name, pose)
+            geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
+            geom.size = [radius, 0.0, 0.0]
+            geom.condim = 1  # frictionless: normal force only
+            geom.friction = [0.0, 0.0, 0.0]
+            casters.append(ContactGeom(name=name, link=link.name, kind="caster", radius=radius))
+    if not casters:
+        raise URDFError(
+            robot.source.path,
+            "no caster: no collision sphere fixed to the base reaches the ground (within "
+            f"{CASTER_TOLERANCE * 1e3:g} mm) when the wheels touch it; the MuJoCo plant needs casters "
+            "to keep the platform level",
+        )
+    return tuple(casters)
+
+
+def rest_height(layout: Layout) -> float:
+    """z [m] of B's origin above the ground when the wheels just touch it
+    and B is level (before the contacts' static penetration)."""
+    return -layout.ground_height
+
+
+def heading(rotation: np.ndarray) -> float:
+    """Yaw [rad] of a body: the angle of its x axis projected on the ground."""
+    return math.atan2(float(rotation[1, 0]), float(rotation[0, 0]))

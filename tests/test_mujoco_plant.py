@@ -1,0 +1,348 @@
+"""The MuJoCo plant (mobman_pin.mujoco_plant, mobman_pin.mujoco_model)
+against the package's rolling-constraint plant: the model equals
+Pinocchio's (mass, centre of mass, arm mass matrix), one open-loop torque
+profile gives the same trajectories within the bounds derived in
+docs/design.md ("The MuJoCo plant"), a slipping robot is seen to slip, and
+bad input gets one clear error.
+
+Without mujoco these tests skip, unless MOBMAN_PIN_REQUIRE_MUJOCO=1, when
+they fail (the CI installs the test extra, which brings mujoco)."""
+
+import importlib
+import math
+import os
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import mobman_pin as mp
+from mobman_pin import mujoco_model
+from mobman_pin.exceptions import ConfigurationError, MobmanError, ParameterError, URDFError
+from mobman_pin.friction import Friction
+from mobman_pin.simulator import simulate
+from mobman_pin.urdf_io import paper_robot_urdf
+
+try:
+    import mujoco
+except ImportError:
+    mujoco = None
+
+needs_mujoco = pytest.mark.skipif(
+    mujoco is None and os.environ.get("MOBMAN_PIN_REQUIRE_MUJOCO") != "1",
+    reason="mujoco is not installed (pip install 'mobman_pin[mujoco]'); MOBMAN_PIN_REQUIRE_MUJOCO=1 fails instead",
+)
+
+
+def plant(robot, **options):
+    from mobman_pin.mujoco_plant import MujocoPlant
+
+    options.setdefault("friction", 1.0)
+    return MujocoPlant(robot, **options)
+
+
+def placed(p, q):
+    """MuJoCo's data at the package's q: B level at its rest height, no settling."""
+    d = p.data
+    mujoco.mj_resetData(p.model, d)
+    x, y, phi = p.robot.base_pose(q)
+    d.qpos[0:7] = x, y, mujoco_model.rest_height(p.layout), math.cos(phi / 2), 0, 0, math.sin(phi / 2)
+    d.qpos[p._joint_q] = p._pinocchio_joint_positions(q)
+    mujoco.mj_forward(p.model, d)
+    return d
+
+
+# ------------------------------------------------------------ (i) the model
+@needs_mujoco
+@pytest.mark.parametrize("which", ["robot", "tiago"])
+def test_mass_centre_of_mass_and_mass_matrix_are_pinocchios(which, request):
+    robot = request.getfixturevalue(which)
+    p = plant(robot)
+    rng = np.random.default_rng(3)
+    total = sum(inertia.mass for inertia in robot.model.inertias)
+    assert p.total_mass() == pytest.approx(total, rel=1e-12)
+    for _ in range(3):
+        q = robot.configuration(*rng.uniform(-2, 2, 3), rng.uniform(-1.5, 1.5, robot.k))
+        d = placed(p, q)
+        com = pin.centerOfMass(robot.model, robot.data, q)
+        np.testing.assert_allclose(d.subtree_com[p._base_body], com, atol=1e-12)
+        full = np.zeros((p.model.nv, p.model.nv))
+        mujoco.mj_fullM(p.model, d, full)
+        M = pin.crba(robot.model, robot.data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        arm_pin, arm_mj = robot.eta_velocity_indices[2:], p.qvel_indices[2:]
+        np.testing.assert_allclose(full[np.ix_(arm_mj, arm_mj)], M[np.ix_(arm_pin, arm_pin)], atol=1e-12)
+        # the whole planar block (base x, y, yaw and every joint) too, at a heading of 0
+    q = robot.configuration(0.0, 0.0, 0.0, rng.uniform(-1.5, 1.5, robot.k))
+    d = placed(p, q)
+    mujoco.mj_fullM(p.model, d, full)
+    M = pin.crba(robot.model, robot.data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    mj = [0, 1, 5, *p._joint_v]
+    pn = [0, 1, 2, *(robot.model.joints[robot.model.getJointId(n)].idx_v for n in p.layout.joints)]
+    np.testing.assert_allclose(full[np.ix_(mj, mj)], M[np.ix_(pn, pn)], atol=1e-12)
+
+
+@needs_mujoco
+def test_tiago_rests_on_its_own_four_casters(tiago):
+    p = plant(tiago)
+    assert sorted(c.link for c in p.layout.casters) == sorted(
+        f"caster_{end}_{side}_2_link" for end in ("front", "back") for side in ("right", "left")
+    )
+    q0 = tiago.configuration(0, 0, 0, np.zeros(tiago.k))
+    p.reset(q0, np.zeros(tiago.k))
+    # released, the arm would fall and unload the ground: hold it with Pinocchio's gravity torques
+    gravity = pin.computeGeneralizedGravity(tiago.model, tiago.data, q0)[tiago.eta_velocity_indices]
+    for _ in range(20):
+        p.step(gravity, 1e-3)
+    forces = p.contact_forces()
+    assert sum(forces.values()) == pytest.approx(p.total_mass() * 9.81, rel=1e-3)
+    assert all(f > 0 for f in forces.values())
+    assert np.abs(p.eta()).max() < 1e-3
+
+
+def test_the_platform_roll_and_pitch_inertias_leave_pinocchios_dynamics_unchanged(tmp_path, robot):
+    """ixx = iyy from the box (triangle inequality with the paper's izz) and
+    the massless casters: the reduced dynamics are bit for bit those of the
+    URDF without them (izz only enters the planar model)."""
+    text = paper_robot_urdf().read_text()
+    match = re.search(r'<link name="base_link">.*?<inertia ixx="([^"]+)".*?iyy="([^"]+)".*?izz="([^"]+)"', text, re.S)
+    ixx, iyy, izz = (float(v) for v in match.groups())
+    mass, (length, width, height) = 17.25, (0.46, 0.28, 0.10)
+    assert izz == 3e-5  # the paper's
+    assert ixx == iyy == pytest.approx(mass * (length**2 + width**2 + 2 * height**2) / 24, rel=1e-12)
+    box_ixx, box_iyy = mass * (width**2 + height**2) / 12, mass * (length**2 + height**2) / 12
+    assert ixx + iyy == pytest.approx(box_ixx + box_iyy, rel=1e-12)
+    assert ixx + izz >= iyy and iyy + izz >= ixx and ixx + iyy >= izz
+    assert not box_ixx + izz >= box_iyy  # why the box's own pair cannot be used
+    old = text.replace(f'ixx="{match.group(1)}"', 'ixx="3e-5"', 1).replace(f'iyy="{match.group(2)}"', 'iyy="3e-5"', 1)
+    old = re.sub(r'\s*<joint name="(front|rear)_caster_joint".*?</link>', "", old, flags=re.S)
+    assert "caster" not in old.split("-->", 1)[1]
+    (tmp_path / "old.urdf").write_text(old)
+    before = mp.MobileManipulator.from_urdf(tmp_path / "old.urdf")
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        q = robot.configuration(*rng.uniform(-3, 3, 3), rng.uniform(-3, 3, robot.k))
+        eta, tau = rng.uniform(-2, 2, robot.k), rng.uniform(-5, 5, robot.k)
+        assert np.array_equal(robot.state_derivative(q, eta, tau), before.state_derivative(q, eta, tau))
+
+
+# ---------------------------------------------------- contacts and motors
+@needs_mujoco
+def test_contact_parameters_are_the_documented_ones(robot):
+    p = plant(robot, friction=0.7)
+    m = p.model
+    assert m.opt.timestep == mujoco_model.TIMESTEP
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    assert m.opt.impratio == mujoco_model.IMPRATIO
+    assert m.opt.noslip_iterations == mujoco_model.NOSLIP_ITERATIONS
+    for contact in (*p.layout.wheels, *p.layout.casters):
+        g = p._geom_ids[contact.name]
+        np.testing.assert_array_equal(m.geom_solref[g], mujoco_model.CONTACT_SOLREF)
+        np.testing.assert_array_equal(m.geom_solimp[g], mujoco_model.CONTACT_SOLIMP)
+        assert m.geom_priority[g] > m.geom_priority[p._ground]
+        if contact.kind == "wheel":
+            assert (m.geom_type[g], m.geom_condim[g], m.geom_friction[g][0]) == (
+                mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+                3,
+                0.7,
+            )
+        else:
+            assert (m.geom_condim[g], m.geom_friction[g][0]) == (1, 0.0)
+    assert [c.link for c in p.layout.casters] == ["front_caster", "rear_caster"]
+    cylinder = plant(robot, wheel_shape="cylinder")
+    assert (
+        cylinder.model.geom_type[cylinder._geom_ids[cylinder.layout.wheels[0].name]] == mujoco.mjtGeom.mjGEOM_CYLINDER
+    )
+
+
+@needs_mujoco
+def test_reset_settles_on_the_ground_and_reads_back_the_state(robot):
+    p = plant(robot)
+    q0 = robot.configuration(1.0, -2.0, 0.7, [0.3, -0.2, -0.785, 0.785])
+    eta0 = np.array([2.0, 1.0, 0.3, -0.2])
+    p.reset(q0, eta0)
+    np.testing.assert_allclose(p.q(), q0, atol=1e-12)
+    np.testing.assert_array_equal(p.eta(), eta0)
+    np.testing.assert_allclose(p.base_twist(), robot.S[0:3] @ eta0, atol=1e-12)
+    np.testing.assert_allclose(p.wheel_slip(), 0.0, atol=1e-4)  # rolling, but for the compressed radius
+    z, roll, pitch = p.base_pose()[2:5]
+    assert -1e-4 < z < 0 and abs(roll) < 1e-3 and abs(pitch) < 1e-3
+    forces = p.contact_forces()
+    assert sum(forces.values()) == pytest.approx(p.total_mass() * 9.81, rel=1e-3)
+    assert forces["rear_caster_collision_0"] == 0.0  # the tip-over stop is clear of the ground
+    # the front caster carries what statics gives a tripod (centre of mass ahead of the axle)
+    x_com = placed(p, q0).subtree_com[p._base_body]
+    p.reset(q0, np.zeros(robot.k))
+    forward = np.array([math.cos(0.7), math.sin(0.7)])
+    caster_x = 0.25
+    share = ((x_com[:2] - q0[:2]) @ forward) / caster_x
+    assert p.contact_forces()["front_caster_collision_0"] / (p.total_mass() * 9.81) == pytest.approx(share, rel=0.02)
+
+
+@needs_mujoco
+def test_motors_clamp_at_the_urdf_effort_limits_and_disturbances_are_added(robot):
+    p = plant(robot)
+    efforts = [robot.model.effortLimit[i] for i in robot.eta_velocity_indices]
+    np.testing.assert_array_equal(p.layout.effort_limits, efforts)
+    np.testing.assert_array_equal(p.model.actuator_ctrlrange[p.actuator_ids, 1], efforts)
+    q0, rest = robot.configuration(0, 0, 0, [0, 0, -0.785, 0.785]), np.zeros(robot.k)
+    p.reset(q0, rest)
+    p.step([100.0, -100.0, 0.0, 5.0], 1e-3)
+    np.testing.assert_array_equal(p.applied_torque(), [12.0, -12.0, 0.0, 5.0])
+    free = plant(robot, effort_limits=False)
+    free.reset(q0, rest)
+    free.step([100.0, 0.0, 0.0, 0.0], 1e-3)
+    assert free.applied_torque()[0] == 100.0
+    # a disturbance is a generalized force on the same joints: tau + d, never clamped
+    a, b = plant(robot, effort_limits=False), plant(robot, effort_limits=False)
+    for one in (a, b):
+        one.reset(q0, rest)
+    a.step([1.0, 0.5, 0.2, 0.1], 2e-3)
+    b.step([0.0, 0.0, 0.0, 0.0], 2e-3, disturbance=[1.0, 0.5, 0.2, 0.1])
+    np.testing.assert_allclose(a.data.qpos, b.data.qpos, atol=1e-15)
+
+
+@needs_mujoco
+def test_the_friction_record_maps_onto_joint_damping_and_frictionloss(robot):
+    record = Friction(viscous=(0.1, 0.2, 0.3, 0.4), coulomb=(0.5, 0.6, 0.7, 0.8))
+    p = plant(robot, joint_friction=record)
+    np.testing.assert_array_equal(p.model.dof_damping[p.qvel_indices], record.viscous)
+    np.testing.assert_array_equal(p.model.dof_frictionloss[p.qvel_indices], record.coulomb)
+
+
+# ------------------------------------------ (ii) against the package's plant
+#: The open-loop test (docs/design.md, "The MuJoCo plant"): T, the torque
+#: profile's amplitudes [N m], viscous joint friction on both plants.
+DURATION = 5.0
+VISCOUS = (0.05, 0.05, 0.2, 0.2)  # N m s/rad: wheels, arm
+#: Stated bounds: wheel slip velocity [m/s] (either component) and the
+#: platform's tilt [rad] with mu = 1 and the package's stiff contact.
+SLIP_BOUND = 5e-4
+TILT_BOUND = 2e-4
+
+
+def profile(t):
+    """The open-loop torque profile [N m]: forward and back with some turning, the arm swinging."""
+    w = 2 * np.pi * t
+    common = 0.5 * np.sin(0.4 * w)
+    return np.array(
+        [common + 0.15 * np.sin(1.1 * w), common - 0.15 * np.sin(0.7 * w), 0.3 * np.sin(w), 0.15 * np.cos(1.5 * w)]
+    )
+
+
+def open_loop(p, q0, dt=1e-3):
+    """The MuJoCo run: q, slip (N, 2, 2) and tilt (N,) at every sample."""
+    p.reset(q0, np.zeros(p.robot.k))
+    qs, slips, tilts = [p.q()], [p.wheel_slip()], [0.0]
+    for i in range(int(round(DURATION / dt))):
+        p.step(profile(i * dt), dt)
+        qs.append(p.q())
+        slips.append(p.wheel_slip())
+        tilts.append(float(np.hypot(*p.base_pose()[3:5])))
+    return np.array(qs), np.array(slips), np.array(tilts)
+
+
+@needs_mujoco
+def test_one_torque_profile_gives_the_same_trajectories_on_both_plants(robot):
+    q0 = robot.configuration(0.0, 0.0, 0.3, [0.0, 0.0, -0.785, 0.785])
+    reference = simulate(
+        robot, q0, np.zeros(robot.k), DURATION, lambda t, q, eta: profile(t), friction=Friction(viscous=VISCOUS)
+    )
+    qs, slips, tilts = open_loop(plant(robot, friction=1.0, joint_friction=Friction(viscous=VISCOUS)), q0)
+    assert len(qs) == len(reference.q)
+    assert np.abs(slips).max() < SLIP_BOUND  # longitudinal and lateral, both wheels
+    assert tilts.max() < TILT_BOUND
+    # the bounds of docs/design.md: heading from the wheels' slip, position from
+    # slip and heading, the arm from heading and the gravity torque of the tilt
+    b = robot.wheels.half_track
+    heading_bound = SLIP_BOUND * DURATION / b
+    travel = np.sum(np.linalg.norm(np.diff(reference.q[:, :2], axis=0), axis=1))
+    position_bound = SLIP_BOUND * DURATION + travel * heading_bound
+    arm_mass = sum(robot.model.inertias[robot.model.getJointId(n)].mass for n in robot.arm_joints)
+    reach = 0.508  # m: the arm's centre of mass from joint 1, stretched ((l1/2 + l1 + l2/2) / 2)
+    arm_bound = heading_bound + arm_mass * 9.81 * reach * TILT_BOUND * DURATION / VISCOUS[2]
+    pose_mj = np.array([robot.base_pose(q) for q in qs])
+    pose_pin = np.array([robot.base_pose(q) for q in reference.q])
+    position = np.linalg.norm(pose_mj[:, :2] - pose_pin[:, :2], axis=1).max()
+    heading = np.abs(np.angle(np.exp(1j * (pose_mj[:, 2] - pose_pin[:, 2])))).max()
+    arm = max(
+        np.abs(robot.joint_positions(a)[2:] - robot.joint_positions(c)[2:]).max() for a, c in zip(qs, reference.q)
+    )
+    assert travel > 0.5 and heading > 0 and position > 0  # the robot went somewhere, and the plants differ
+    assert position < position_bound
+    assert heading < heading_bound
+    assert arm < arm_bound
+
+
+@needs_mujoco
+def test_at_low_friction_the_wheels_are_seen_to_slip(robot):
+    """The negative control: mu = 0.05 gives each wheel some mu N = 3 N of
+    traction, 0.15 N m at the ground; 2 N m spins them."""
+    p = plant(robot, friction=0.05)
+    p.reset(robot.configuration(0, 0, 0, [0, 0, -0.785, 0.785]), np.zeros(robot.k))
+    for _ in range(200):
+        p.step([2.0, 1.0, 0.0, 0.0], 1e-3)
+    slip = p.wheel_slip()
+    assert np.abs(slip[:, 0]).min() > 100 * SLIP_BOUND  # both wheels spin
+    assert np.abs(slip).max() > 1.0  # m/s
+
+
+# ---------------------------------------------------------------- bad input
+@needs_mujoco
+@pytest.mark.parametrize("friction", [-0.1, float("nan"), float("inf"), "high", None])
+def test_a_bad_ground_friction_is_one_clear_error(robot, friction):
+    with pytest.raises(ParameterError, match=r"^friction = .*: (must be|expected)") as error:
+        plant(robot, friction=friction)
+    assert "\n" not in str(error.value)
+
+
+@needs_mujoco
+def test_bad_steps_are_refused(robot):
+    p = plant(robot)
+    p.reset(robot.configuration(0, 0, 0, np.zeros(robot.k)), np.zeros(robot.k))
+    with pytest.raises(ParameterError, match="dt = 0.0007: must be a whole number of MuJoCo time steps of 0.0005 s"):
+        p.step(np.zeros(robot.k), 7e-4)
+    with pytest.raises(ConfigurationError, match="tau must have 4 entries"):
+        p.step(np.zeros(3), 1e-3)
+    with pytest.raises(ParameterError, match="wheel_shape"):
+        plant(robot, wheel_shape="torus")
+
+
+@needs_mujoco
+def test_wheels_without_collision_geometry_and_a_robot_without_casters_are_refused(tmp_path):
+    text = paper_robot_urdf().read_text()
+    bare = re.sub(r'(<link name="right_wheel">.*?)<collision>.*?</collision>', r"\1", text, count=1, flags=re.S)
+    (tmp_path / "bare.urdf").write_text(bare)
+    robot = mp.MobileManipulator.from_urdf(tmp_path / "bare.urdf")  # the radius comes from the visual
+    with pytest.raises(URDFError, match="wheel link 'right_wheel' has no collision cylinder"):
+        plant(robot)
+    uncastered = re.sub(r'\s*<joint name="(front|rear)_caster_joint".*?</link>', "", text, flags=re.S)
+    (tmp_path / "uncastered.urdf").write_text(uncastered)
+    with pytest.raises(URDFError, match="no caster"):
+        plant(mp.MobileManipulator.from_urdf(tmp_path / "uncastered.urdf"))
+
+
+def test_without_mujoco_the_error_names_the_extra(robot, monkeypatch):
+    from mobman_pin import mujoco_plant
+
+    real = importlib.import_module
+
+    def missing(name, *args):
+        if name == "mujoco":
+            raise ImportError("No module named 'mujoco'")
+        return real(name, *args)
+
+    monkeypatch.setattr(importlib, "import_module", missing)
+    with pytest.raises(MobmanError, match=r"pip install 'mobman_pin\[mujoco\]'"):
+        mujoco_plant.MujocoPlant(robot, friction=1.0)
+
+
+def test_the_package_imports_without_mujoco():
+    code = "import sys; sys.modules['mujoco'] = None; import mobman_pin, mobman_pin.mujoco_plant; print('ok')"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.stdout.strip() == "ok", done.stderr
