@@ -79,6 +79,20 @@ class MujocoPlant:
         MobmanError: mujoco is not installed.
         ParameterError: A negative or non-finite friction or time step.
         URDFError: A wheel without a collision cylinder, or no caster.
+
+    Attributes:
+        robot: The robot the plant was built from.
+        layout: What the model holds where (:class:`~mobman_pin.mujoco_model.Layout`).
+        spec, model, data: MuJoCo's MjSpec, its compiled MjModel and the MjData stepped.
+        timestep: MuJoCo's time step [s].
+        qpos_indices, qvel_indices: Where the actuated joints are in MuJoCo's
+            qpos and qvel, eta order.
+        joint_qpos_indices, joint_qvel_indices: Where every joint after the
+            free one is, in Pinocchio's joint order (``layout.joints``).
+        actuator_ids: The motors, eta order.
+        base_body: MuJoCo's body id of B.
+        contact_geom_ids: Geom id of each wheel and caster contact geom, by name.
+        ground_geom: Geom id of the ground plane.
     """
 
     def __init__(
@@ -103,7 +117,6 @@ class MujocoPlant:
             effort_limits=effort_limits,
             wheel_shape=wheel_shape,
         )
-        self.friction = float(friction)
         self.spec = spec
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
@@ -113,21 +126,21 @@ class MujocoPlant:
         free = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, FREE_JOINT)
         self._free_q = int(m.jnt_qposadr[free])
         self._free_v = int(m.jnt_dofadr[free])
-        self._base_body = int(m.jnt_bodyid[free])
+        self.base_body = int(m.jnt_bodyid[free])
         actuated = [joint_id[name] for name in robot.joint_names]
         #: qpos and qvel addresses of the actuated joints, eta order.
         self.qpos_indices = np.array([m.jnt_qposadr[j] for j in actuated], dtype=int)
         self.qvel_indices = np.array([m.jnt_dofadr[j] for j in actuated], dtype=int)
         #: qpos and qvel addresses of every joint after the free one.
-        self._joint_q = np.array([m.jnt_qposadr[joint_id[n]] for n in self.layout.joints], dtype=int)
-        self._joint_v = np.array([m.jnt_dofadr[joint_id[n]] for n in self.layout.joints], dtype=int)
+        self.joint_qpos_indices = np.array([m.jnt_qposadr[joint_id[n]] for n in self.layout.joints], dtype=int)
+        self.joint_qvel_indices = np.array([m.jnt_dofadr[joint_id[n]] for n in self.layout.joints], dtype=int)
         self.actuator_ids = np.array(
             [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{n}_motor") for n in robot.joint_names], dtype=int
         )
         contacts = (*self.layout.wheels, *self.layout.casters)
-        self._geom_ids = {c.name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, c.name) for c in contacts}
-        self._ground = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, GROUND)
-        self._wheel_bodies = [int(m.geom_bodyid[self._geom_ids[w.name]]) for w in self.layout.wheels]
+        self.contact_geom_ids = {c.name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, c.name) for c in contacts}
+        self.ground_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, GROUND)
+        self._wheel_bodies = [int(m.geom_bodyid[self.contact_geom_ids[w.name]]) for w in self.layout.wheels]
         self._wheel_axes = [np.asarray(m.jnt_axis[joint_id[name]], dtype=float).copy() for name in robot.wheel_joints]
         self._wheel_joint_pos = [
             np.asarray(m.jnt_pos[joint_id[name]], dtype=float).copy() for name in robot.wheel_joints
@@ -157,12 +170,12 @@ class MujocoPlant:
         q0, eta0 = robot.check_state(q0, eta0)
         mj, m, d = self._mj, self.model, self.data
         x, y, phi = kinematics.base_pose(q0)
-        joints = self._pinocchio_joint_positions(q0)
+        joints = self.pinocchio_joint_positions(q0)
         mj.mj_resetData(m, d)
         f = self._free_q
         d.qpos[f : f + 3] = x, y, rest_height(self.layout)
         d.qpos[f + 3 : f + 7] = math.cos(phi / 2), 0.0, 0.0, math.sin(phi / 2)
-        d.qpos[self._joint_q] = joints
+        d.qpos[self.joint_qpos_indices] = joints
         m.eq_data[self._holds, 0] = joints  # joint = c0: each joint held at q0
         d.eq_active[self._holds] = 1
         mj.mj_step(m, d, nstep=int(round(SETTLE_TIME / self.timestep)))
@@ -171,7 +184,7 @@ class MujocoPlant:
         roll, pitch = _roll_pitch(settled[3:])
         d.qpos[f : f + 3] = x, y, settled[2]
         d.qpos[f + 3 : f + 7] = _quaternion_from_euler(roll, pitch, phi)
-        d.qpos[self._joint_q] = joints
+        d.qpos[self.joint_qpos_indices] = joints
         d.qvel[:] = 0.0
         twist = robot.S[0:3] @ eta0  # (v_x, v_y, omega) of B in its own frame
         c, s = math.cos(phi), math.sin(phi)
@@ -235,14 +248,14 @@ class MujocoPlant:
     def base_pose(self) -> np.ndarray:
         """(x, y, z [m], roll, pitch, yaw [rad]) of B in the world (yaw-pitch-roll angles)."""
         f = self._free_q
-        rotation = self.data.xmat[self._base_body].reshape(3, 3)
+        rotation = self.data.xmat[self.base_body].reshape(3, 3)
         roll, pitch = _roll_pitch(self.data.qpos[f + 3 : f + 7])
         return np.array([*self.data.qpos[f : f + 3], roll, pitch, heading(rotation)])
 
     def base_twist(self) -> np.ndarray:
         """(v_x, v_y [m/s], omega [rad/s]) of B's origin: its ground velocity
         along its heading and to its left, and its yaw rate (world z)."""
-        rotation = self.data.xmat[self._base_body].reshape(3, 3)
+        rotation = self.data.xmat[self.base_body].reshape(3, 3)
         v = self._free_v
         linear = self.data.qvel[v : v + 3]
         omega = rotation @ self.data.qvel[v + 3 : v + 6]
@@ -258,11 +271,11 @@ class MujocoPlant:
         """Normal force [N] from the ground on each wheel and caster geom, by
         geom name (:attr:`layout`), summed over its contact points."""
         mj, m, d = self._mj, self.model, self.data
-        out = dict.fromkeys(self._geom_ids, 0.0)
-        names = {g: name for name, g in self._geom_ids.items()}
+        out = dict.fromkeys(self.contact_geom_ids, 0.0)
+        names = {g: name for name, g in self.contact_geom_ids.items()}
         for i in range(d.ncon):
             contact = d.contact[i]
-            geom = contact.geom[1] if contact.geom[0] == self._ground else contact.geom[0]
+            geom = contact.geom[1] if contact.geom[0] == self.ground_geom else contact.geom[0]
             if geom in names:
                 mj.mj_contactForce(m, d, i, self._force)
                 out[names[geom]] += float(self._force[0])
@@ -274,7 +287,7 @@ class MujocoPlant:
         ground). The velocity of the wheel's material point at its lowest
         point; zero for rolling without slip."""
         mj, m, d = self._mj, self.model, self.data
-        yaw = heading(d.xmat[self._base_body].reshape(3, 3))
+        yaw = heading(d.xmat[self.base_body].reshape(3, 3))
         directions = np.array([[math.cos(yaw), math.sin(yaw), 0.0], [-math.sin(yaw), math.cos(yaw), 0.0]])
         out = np.empty((2, 2))
         for i, (body, wheel) in enumerate(zip(self._wheel_bodies, self.layout.wheels)):
@@ -293,7 +306,7 @@ class MujocoPlant:
         return float(np.sum(self.model.body_mass))
 
     # -------------------------------------------------------------- internals
-    def _pinocchio_joint_positions(self, q: np.ndarray) -> np.ndarray:
+    def pinocchio_joint_positions(self, q: np.ndarray) -> np.ndarray:
         """Positions of every joint after the root (Pinocchio's order) from q."""
         model = self.robot.model
         out = []

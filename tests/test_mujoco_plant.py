@@ -50,7 +50,7 @@ def placed(p, q):
     mujoco.mj_resetData(p.model, d)
     x, y, phi = p.robot.base_pose(q)
     d.qpos[0:7] = x, y, mujoco_model.rest_height(p.layout), math.cos(phi / 2), 0, 0, math.sin(phi / 2)
-    d.qpos[p._joint_q] = p._pinocchio_joint_positions(q)
+    d.qpos[p.joint_qpos_indices] = p.pinocchio_joint_positions(q)
     mujoco.mj_forward(p.model, d)
     return d
 
@@ -68,7 +68,7 @@ def test_mass_centre_of_mass_and_mass_matrix_are_pinocchios(which, request):
         q = robot.configuration(*rng.uniform(-2, 2, 3), rng.uniform(-1.5, 1.5, robot.k))
         d = placed(p, q)
         com = pin.centerOfMass(robot.model, robot.data, q)
-        np.testing.assert_allclose(d.subtree_com[p._base_body], com, atol=1e-12)
+        np.testing.assert_allclose(d.subtree_com[p.base_body], com, atol=1e-12)
         full = np.zeros((p.model.nv, p.model.nv))
         mujoco.mj_fullM(p.model, d, full)
         M = pin.crba(robot.model, robot.data, q)
@@ -81,7 +81,7 @@ def test_mass_centre_of_mass_and_mass_matrix_are_pinocchios(which, request):
     mujoco.mj_fullM(p.model, d, full)
     M = pin.crba(robot.model, robot.data, q)
     M = np.triu(M) + np.triu(M, 1).T
-    mj = [0, 1, 5, *p._joint_v]
+    mj = [0, 1, 5, *p.joint_qvel_indices]
     pn = [0, 1, 2, *(robot.model.joints[robot.model.getJointId(n)].idx_v for n in p.layout.joints)]
     np.testing.assert_allclose(full[np.ix_(mj, mj)], M[np.ix_(pn, pn)], atol=1e-12)
 
@@ -141,10 +141,10 @@ def test_contact_parameters_are_the_documented_ones(robot):
     assert m.opt.impratio == mujoco_model.IMPRATIO
     assert m.opt.noslip_iterations == mujoco_model.NOSLIP_ITERATIONS
     for contact in (*p.layout.wheels, *p.layout.casters):
-        g = p._geom_ids[contact.name]
+        g = p.contact_geom_ids[contact.name]
         np.testing.assert_array_equal(m.geom_solref[g], mujoco_model.CONTACT_SOLREF)
         np.testing.assert_array_equal(m.geom_solimp[g], mujoco_model.CONTACT_SOLIMP)
-        assert m.geom_priority[g] > m.geom_priority[p._ground]
+        assert m.geom_priority[g] > m.geom_priority[p.ground_geom]
         if contact.kind == "wheel":
             assert (m.geom_type[g], m.geom_condim[g], m.geom_friction[g][0]) == (
                 mujoco.mjtGeom.mjGEOM_ELLIPSOID,
@@ -156,7 +156,8 @@ def test_contact_parameters_are_the_documented_ones(robot):
     assert [c.link for c in p.layout.casters] == ["front_caster", "rear_caster"]
     cylinder = plant(robot, wheel_shape="cylinder")
     assert (
-        cylinder.model.geom_type[cylinder._geom_ids[cylinder.layout.wheels[0].name]] == mujoco.mjtGeom.mjGEOM_CYLINDER
+        cylinder.model.geom_type[cylinder.contact_geom_ids[cylinder.layout.wheels[0].name]]
+        == mujoco.mjtGeom.mjGEOM_CYLINDER
     )
 
 
@@ -176,7 +177,7 @@ def test_reset_settles_on_the_ground_and_reads_back_the_state(robot):
     assert sum(forces.values()) == pytest.approx(p.total_mass() * 9.81, rel=1e-3)
     assert forces["rear_caster_collision_0"] == 0.0  # the tip-over stop is clear of the ground
     # the front caster carries what statics gives a tripod (centre of mass ahead of the axle)
-    x_com = placed(p, q0).subtree_com[p._base_body]
+    x_com = placed(p, q0).subtree_com[p.base_body]
     p.reset(q0, np.zeros(robot.k))
     forward = np.array([math.cos(0.7), math.sin(0.7)])
     caster_x = 0.25
@@ -281,15 +282,18 @@ def test_one_torque_profile_gives_the_same_trajectories_on_both_plants(robot):
 
 @needs_mujoco
 def test_at_low_friction_the_wheels_are_seen_to_slip(robot):
-    """The negative control: mu = 0.05 gives each wheel some mu N = 3 N of
-    traction, 0.15 N m at the ground; 2 N m spins them."""
-    p = plant(robot, friction=0.05)
-    p.reset(robot.configuration(0, 0, 0, [0, 0, -0.785, 0.785]), np.zeros(robot.k))
-    for _ in range(200):
-        p.step([2.0, 1.0, 0.0, 0.0], 1e-3)
-    slip = p.wheel_slip()
-    assert np.abs(slip[:, 0]).min() > 100 * SLIP_BOUND  # both wheels spin
-    assert np.abs(slip).max() > 1.0  # m/s
+    """The negative control: mu = 0.05 gives each wheel some mu N = 1-3 N of
+    traction, at most 0.15 N m at the ground; 0.5 and 0.3 N m demand more and
+    spin the wheels, which roll at mu = 1."""
+    slips = {}
+    for mu in (0.05, 1.0):
+        p = plant(robot, friction=mu)
+        p.reset(robot.configuration(0, 0, 0, [0, 0, -0.785, 0.785]), np.zeros(robot.k))
+        for _ in range(50):
+            p.step([0.5, 0.3, 0.0, 0.0], 1e-3)
+        slips[mu] = p.wheel_slip()
+    assert np.abs(slips[0.05][:, 0]).min() > 100 * SLIP_BOUND  # both wheels spin: metres per second
+    assert np.abs(slips[1.0]).max() < SLIP_BOUND
 
 
 # ---------------------------------------------------------------- bad input
