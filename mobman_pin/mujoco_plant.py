@@ -26,6 +26,7 @@ import math
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from . import kinematics
 from .exceptions import MobmanError, ParameterError, SimulationError
@@ -149,6 +150,7 @@ class MujocoPlant:
             [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, f"{n}{HOLD_SUFFIX}") for n in self.layout.joints],
             dtype=int,
         )
+        self._neutral = pin.neutral(robot.model)  # q is written over this
         self._force = np.zeros(6)
         self._jacobian = np.zeros((3, m.nv))
 
@@ -238,8 +240,18 @@ class MujocoPlant:
     def q(self) -> np.ndarray:
         """The package's configuration (nq,): B's x, y and heading projected on
         the ground, the actuated joints' angles (locked joints are not in q)."""
-        x, y, _, _, _, yaw = self.base_pose()
-        return kinematics.configuration(self.robot, x, y, yaw, self.data.qpos[self.qpos_indices])
+        robot, d = self.robot, self.data
+        f = self._free_q
+        rotation = d.xmat[self.base_body]
+        norm = math.hypot(rotation[0], rotation[3])  # B's x axis on the ground: (xmat[0], xmat[3])
+        q = self._neutral.copy()
+        q[0:4] = d.qpos[f], d.qpos[f + 1], rotation[0] / norm, rotation[3] / norm
+        angles = d.qpos[self.qpos_indices]
+        q[robot.single_q_indices] = angles[robot.single_joints]
+        continuous = angles[robot.continuous_joints]
+        q[robot.continuous_q_indices] = np.cos(continuous)
+        q[robot.continuous_q_indices + 1] = np.sin(continuous)
+        return q
 
     def eta(self) -> np.ndarray:
         """The actuated joints' rates (k,), eta order [rad/s]: the hinges' own."""
