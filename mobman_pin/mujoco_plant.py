@@ -227,9 +227,21 @@ class MujocoPlant:
         d.qfrc_applied[:] = 0.0
         if disturbance is not None:
             d.qfrc_applied[self.qvel_indices] = check_finite_vector("disturbance", disturbance, self.robot.k)
+        warnings = self._warnings()
         self._mj.mj_step(self.model, d, nstep=steps)
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
-            raise SimulationError(f"the MuJoCo plant diverged at t = {d.time:.6g} s", d.time, "mujoco state")
+        # MuJoCo zeroes a huge command and resets a state whose accelerations blow up, and counts both
+        if self._warnings() != warnings or not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            raise SimulationError(
+                f"the MuJoCo plant diverged at t = {d.time:.6g} s (a torque or an acceleration beyond "
+                f"MuJoCo's {self._mj.mjMAXVAL:g}, or a non-finite state)",
+                d.time,
+                "mujoco state",
+            )
+
+    def _warnings(self) -> tuple[int, int]:
+        """MuJoCo's counts of refused commands and blown-up accelerations."""
+        warning, kinds = self.data.warning, self._mj.mjtWarning
+        return int(warning[kinds.mjWARN_BADCTRL].number), int(warning[kinds.mjWARN_BADQACC].number)
 
     # --------------------------------------------------------------- readings
     @property

@@ -21,7 +21,7 @@ import pytest
 
 import mobman_pin as mp
 from mobman_pin import mujoco_model
-from mobman_pin.exceptions import ConfigurationError, MobmanError, ParameterError, URDFError
+from mobman_pin.exceptions import ConfigurationError, MobmanError, ParameterError, SimulationError, URDFError
 from mobman_pin.friction import Friction
 from mobman_pin.simulator import simulate
 from mobman_pin.urdf_io import paper_robot_urdf
@@ -315,6 +315,17 @@ def test_bad_steps_are_refused(robot):
         p.step(np.zeros(3), 1e-3)
     with pytest.raises(ParameterError, match="wheel_shape"):
         plant(robot, wheel_shape="torus")
+
+
+@needs_mujoco
+def test_a_blow_up_is_a_simulation_error(robot):
+    p = plant(robot, effort_limits=False)
+    p.reset(robot.configuration(0, 0, 0, np.zeros(robot.k)), np.zeros(robot.k))
+    with pytest.raises(SimulationError, match="the MuJoCo plant diverged at t = "):
+        p.step([0.0, 0.0, 0.0, 1e300], 1e-3)  # MuJoCo would zero it
+    p.reset(robot.configuration(0, 0, 0, np.zeros(robot.k)), np.zeros(robot.k))
+    with pytest.raises(SimulationError, match="the MuJoCo plant diverged at t = "):
+        p.step(np.zeros(robot.k), 1e-3, disturbance=[0.0, 0.0, 0.0, 1e12])
 
 
 @needs_mujoco
