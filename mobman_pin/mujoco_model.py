@@ -13,11 +13,12 @@ gives the reasons for every choice below.
   construction. Hinge or slide axes are read from each joint's motion
   subspace; arm limits are the URDF's (Pinocchio's position limits).
 - **Contact geometry.** Only the ground, the wheels and the casters collide.
-  Each wheel's URDF collision cylinders become MuJoCo cylinders (MuJoCo's
-  analytic plane-cylinder collider; see the design notes for the contact
-  points it returns). Casters are the collision spheres fixed to B whose
-  lowest point is on the ground (within :data:`CASTER_TOLERANCE`) when the
-  wheels touch it; they are frictionless (condim 1).
+  Each wheel's URDF collision cylinder becomes the ellipsoid inscribed in
+  it (one contact point on the wheel's mid-plane, as the rolling-constraint
+  model's wheel has), or MuJoCo's cylinder itself, which touches a plane at
+  both rims (:data:`WHEEL_SHAPES`). Casters are the collision spheres fixed
+  to B whose lowest point is on the ground (within :data:`CASTER_TOLERANCE`)
+  when the wheels touch it; they are frictionless (condim 1).
 - **Actuators.** A direct torque motor (gear 1) on each wheel and arm joint,
   in eta order, its ``ctrlrange`` the URDF effort limit (MuJoCo clamps the
   command there) unless ``effort_limits=False``.
@@ -73,7 +74,8 @@ IMPRATIO: float = 10.0
 NOSLIP_ITERATIONS: int = 20
 
 #: Largest gap [m] between a collision sphere fixed to the base and the
-#: ground (with the wheels on it) for the sphere to count as a caster.
+#: ground (with the wheels on it) for the sphere to count as a caster (the
+#: shipped robot's rear caster is a stop 2 mm clear of the ground).
 CASTER_TOLERANCE: float = 5e-3
 
 #: Joint limits and effort limits beyond this magnitude mean "none" (URDF
