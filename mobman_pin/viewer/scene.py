@@ -340,8 +340,10 @@ class Scene:
         self.speed = float(speed)
         self.commands: list = []
         urdf = robot.source.yourdfpy()
-        drawn = [link for link in urdf.robot.links if link.visuals and robot.model.existFrame(link.name)]
-        self.links = {link.name: robot.model.getFrameId(link.name) for link in drawn}
+        # a link's frame by type: a fixed joint may have a link's name (Pinocchio then has both)
+        body = pin.FrameType.BODY
+        drawn = [link for link in urdf.robot.links if link.visuals and robot.model.existFrame(link.name, body)]
+        self.links = {link.name: robot.model.getFrameId(link.name, body) for link in drawn}
         self.moving_nodes = len(self.links) + 1 + len(WORLD_NODES)
         meshes, self.undrawn = _resolve_meshes(drawn, robot.source.path)
         if result is not None:
