@@ -188,3 +188,18 @@ def loop_status() -> str:
         "it runs every run whose components all have a C++ twin, and calls a user-written policy "
         "or subclass back in Python on the compiled plant"
     )
+
+
+#: backend_reason of a run on the MuJoCo plant (:mod:`mobman_pin.mujoco_loop`).
+MUJOCO_PLANT = "python: the MuJoCo plant runs in the Python loop (the compiled core steps only the rolling plant)"
+
+
+def mujoco_reason(requested: str) -> str:
+    """The backend_reason of a run on the MuJoCo plant, which only the Python loop runs.
+
+    Raises:
+        ParameterError: ``requested`` is "compiled".
+    """
+    if requested == "compiled":
+        refuse("the MuJoCo plant has no twin there (it steps only the rolling-constraint plant); use auto or python")
+    return MUJOCO_PLANT

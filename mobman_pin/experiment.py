@@ -1,7 +1,10 @@
 """Running a scenario, and writing what a run produced.
 
 :func:`build` turns a :class:`~mobman_pin.scenario.Scenario` into the objects of the
-Python API, :func:`run` simulates it, and :func:`save_run` writes the result, a CSV and a JSON summary, as one unit.
+Python API, :func:`run` simulates it (on the plant its ``[plant]`` names:
+:func:`mobman_pin.simulator.simulate` on the rolling plant,
+:func:`mobman_pin.mujoco_loop.simulate_mujoco` on MuJoCo's), and
+:func:`save_run` writes the result, a CSV and a JSON summary, as one unit.
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 import pinocchio as pin
@@ -24,6 +27,8 @@ from .exceptions import MobmanError
 from .kinematics import configuration
 from .metrics import tracking_metrics
 from .model import MobileManipulator
+from .mujoco_loop import simulate_mujoco
+from .mujoco_plant import MujocoPlant
 from .observer import DisturbanceObserver
 from .outputs import DecouplingOutputs
 from .results import SimulationResult, write_json
@@ -43,6 +48,29 @@ class Setup:
     disturbance: Callable
     q0: np.ndarray
     eta0: np.ndarray
+    mujoco: MujocoPlant | None = None
+
+
+def mujoco_plant(scenario: Scenario, plant: MobileManipulator) -> MujocoPlant:
+    """The MuJoCo plant of a scenario (``plant.kind = "mujoco"``): the
+    perturbed robot ``plant`` on the ground of friction
+    ``plant.ground_friction``, at MuJoCo's ``plant.timestep``, with the
+    scenario's joint friction as MuJoCo joint damping and frictionloss, and
+    the motors clamped at the URDF effort limits when ``actuators.limits =
+    "urdf"`` (the rolling plant applies any torque the actuators pass).
+
+    Raises:
+        MobmanError: mujoco is not installed (the message names the extra).
+    """
+    settings = scenario.plant
+    assert settings.ground_friction is not None and settings.timestep is not None  # resolved for mujoco
+    return MujocoPlant(
+        plant,
+        friction=settings.ground_friction,
+        joint_friction=scenario.friction if scenario.friction.active else None,
+        timestep=settings.timestep,
+        effort_limits=scenario.actuators.limits == "urdf",
+    )
 
 
 def build(scenario: Scenario, robot: MobileManipulator | None = None, theta_star: np.ndarray | None = None) -> Setup:
@@ -73,7 +101,8 @@ def build(scenario: Scenario, robot: MobileManipulator | None = None, theta_star
         arm_reference=scenario.arm_reference,
         redundancy=scenario.redundancy,
     )
-    return Setup(nominal, plant, controller, scenario.disturbance, q0, eta0)
+    mujoco = mujoco_plant(scenario, plant) if scenario.plant.mujoco else None
+    return Setup(nominal, plant, controller, scenario.disturbance, q0, eta0, mujoco)
 
 
 def run(
@@ -90,25 +119,31 @@ def run(
     to :func:`build`."""
     setup = build(scenario, robot, theta_star)
     timing = scenario.timing
+    common: dict[str, Any] = dict(
+        disturbance=setup.disturbance,
+        dt_control=timing.dt_control,
+        dt_plant=timing.dt_plant,
+        progress=progress,
+        sensors=scenario.sensors,
+        actuators=scenario.actuators,
+        backend=backend,
+        record_every=timing.record_every,
+        metrics_start=timing.window_start,
+    )
     start = time.perf_counter()
     try:
-        result = simulate(
-            setup.plant,
-            setup.q0,
-            setup.eta0,
-            timing.duration,
-            setup.controller,
-            disturbance=setup.disturbance,
-            dt_control=timing.dt_control,
-            dt_plant=timing.dt_plant,
-            progress=progress,
-            sensors=scenario.sensors,
-            actuators=scenario.actuators,
-            friction=scenario.friction,
-            backend=backend,
-            record_every=timing.record_every,
-            metrics_start=timing.window_start,
-        )
+        if setup.mujoco is not None:
+            result = simulate_mujoco(setup.mujoco, setup.q0, setup.eta0, timing.duration, setup.controller, **common)
+        else:
+            result = simulate(
+                setup.plant,
+                setup.q0,
+                setup.eta0,
+                timing.duration,
+                setup.controller,
+                friction=scenario.friction,
+                **common,
+            )
     except Exception as exc:
         partial = getattr(exc, "result", None)
         if partial is not None:
@@ -129,6 +164,7 @@ def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: 
         "metrics": metrics,
         "backend": result.backend,
         "backend_reason": result.backend_reason,
+        "plant": scenario.plant.kind,
         "theta_star": setup.controller.outputs.theta_star.tolist(),
         "o_star": setup.controller.outputs.o_star.tolist(),
         "redundancy": None

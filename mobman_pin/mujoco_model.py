@@ -48,6 +48,10 @@ from .validation import choice, number
 #: millisecond control period.
 TIMESTEP: float = 5e-4
 
+#: Ground friction coefficient mu [-] of a scenario on the MuJoCo plant that
+#: names none (scenario key ``plant.ground_friction``): rubber on a dry floor.
+GROUND_FRICTION: float = 1.0
+
 #: MuJoCo integrator: implicit in the velocity-dependent forces (joint
 #: damping, the friction record's viscous part) without their Coriolis
 #: derivatives, MuJoCo's recommended default.

@@ -238,6 +238,14 @@ class MujocoPlant:
                 "mujoco state",
             )
 
+    def refresh(self) -> None:
+        """Recompute what MuJoCo derives from the state (positions of the
+        bodies, contacts and their forces, joint friction) at the current
+        state: after :meth:`step` they are those of the state one MuJoCo
+        step earlier, the last step's start. The state is unchanged and so
+        is the next step (MuJoCo's warm start is set by the step alone)."""
+        self._mj.mj_forward(self.model, self.data)
+
     def _warnings(self) -> tuple[int, int]:
         """MuJoCo's counts of refused commands and blown-up accelerations."""
         warning, kinds = self.data.warning, self._mj.mjtWarning
@@ -290,6 +298,19 @@ class MujocoPlant:
     def applied_torque(self) -> np.ndarray:
         """The motors' torques (k,) [N m] in the last step, after clamping."""
         return self.data.actuator_force[self.actuator_ids].copy()
+
+    def joint_friction(self) -> np.ndarray:
+        """The joint friction torques (k,) [N m] on the actuated joints, eta
+        order: MuJoCo's joint damping (the viscous part) plus its frictionloss
+        constraint forces (the Coulomb part), as last computed (:meth:`refresh`)."""
+        d = self.data
+        out = d.qfrc_damper[self.qvel_indices].copy()
+        rows = np.flatnonzero(d.efc_type[: d.nefc] == self._mj.mjtConstraint.mjCNSTR_FRICTION_DOF)
+        if rows.size:
+            forces = np.zeros(self.model.nv)
+            np.add.at(forces, d.efc_id[rows], d.efc_force[rows])
+            out += forces[self.qvel_indices]
+        return out
 
     def contact_forces(self) -> dict[str, float]:
         """Normal force [N] from the ground on each wheel and caster geom, by

@@ -31,6 +31,18 @@ _OPTIONAL = ("tau_commanded", "friction", "q_measured", "eta_measured")
 #: Every time series of a result, by attribute name.
 SERIES = _SERIES + _OPTIONAL
 
+#: Series only a run on the MuJoCo plant has (None on a run of the rolling
+#: plant, and absent from its file), with their widths: the 6-DOF base, the
+#: normal force on each contact geom (``contact_names``) and each wheel's slip.
+PLANT_SERIES: tuple[str, ...] = ("base_pose", "contact_force", "wheel_slip")
+
+#: Columns of base_pose: B's position [m] and yaw-pitch-roll angles [rad] in the world.
+BASE_POSE_COLUMNS: tuple[str, ...] = ("x", "y", "z", "roll", "pitch", "yaw")
+
+#: Columns of wheel_slip [m/s]: right and left wheel, longitudinal (along B's
+#: heading) and lateral (along B's y).
+WHEEL_SLIP_COLUMNS: tuple[str, ...] = ("right_long", "right_lat", "left_long", "left_lat")
+
 
 @dataclass
 class SimulationResult:
@@ -57,6 +69,13 @@ class SimulationResult:
         friction: Joint friction torque at each sample (N, k) [N m].
         q_measured, eta_measured: What the controller saw (N, nq) and (N, k)
             when sensors are modelled; (N, 0) when it saw the exact state.
+        base_pose: MuJoCo run only (None otherwise): B's pose (N, 6), x, y, z
+            [m], roll, pitch, yaw [rad] (:data:`BASE_POSE_COLUMNS`).
+        contact_force: MuJoCo run only: the ground's normal force [N] on
+            each wheel and caster (N, c), columns named by ``contact_names``.
+        wheel_slip: MuJoCo run only: each wheel's slip velocity (N, 4) [m/s]
+            at its contact point (:data:`WHEEL_SLIP_COLUMNS`).
+        contact_names: The contact geoms of ``contact_force``'s columns.
         joint_names: Names of the k actuated joints in eta order.
         backend: Which implementation of the loop ran: "python" or
             "compiled" (:mod:`mobman_pin.core`).
@@ -88,6 +107,10 @@ class SimulationResult:
     friction: np.ndarray | None = None
     q_measured: np.ndarray | None = None
     eta_measured: np.ndarray | None = None
+    base_pose: np.ndarray | None = None
+    contact_force: np.ndarray | None = None
+    wheel_slip: np.ndarray | None = None
+    contact_names: tuple[str, ...] = ()
     joint_names: tuple[str, ...] = ()
     backend: str = "python"
     backend_reason: str = ""
@@ -116,6 +139,36 @@ class SimulationResult:
                 )
             setattr(self, name, value)
         self.joint_names = tuple(self.joint_names)
+        self.contact_names = tuple(self.contact_names)
+        self._check_plant_series()
+
+    def _check_plant_series(self) -> None:
+        """The MuJoCo series are all there or none is, each of its width."""
+        present = [name for name in PLANT_SERIES if getattr(self, name) is not None]
+        if not present:
+            if self.contact_names:
+                raise ConfigurationError("SimulationResult.contact_names are given without contact_force")
+            return
+        if len(present) != len(PLANT_SERIES):
+            missing = next(name for name in PLANT_SERIES if getattr(self, name) is None)
+            raise ConfigurationError(
+                f"SimulationResult.{missing} is missing: a MuJoCo run has {', '.join(PLANT_SERIES)}"
+            )
+        widths = {"base_pose": len(BASE_POSE_COLUMNS), "contact_force": len(self.contact_names)}
+        widths["wheel_slip"] = len(WHEEL_SLIP_COLUMNS)
+        for name in PLANT_SERIES:
+            value = np.asarray(getattr(self, name), dtype=float)
+            if value.ndim != 2 or value.shape != (len(self.t), widths[name]):
+                raise ConfigurationError(
+                    f"SimulationResult.{name} has shape {value.shape}; expected ({len(self.t)}, {widths[name]})"
+                    + (" (one column per contact name)" if name == "contact_force" else "")
+                )
+            setattr(self, name, value)
+
+    @property
+    def plant(self) -> str:
+        """Which plant ran: "mujoco" when the result has the MuJoCo series, else "pinocchio"."""
+        return "pinocchio" if self.base_pose is None else "mujoco"
 
     # ---------------------------------------------------------------- metrics
     @property
@@ -132,6 +185,7 @@ class SimulationResult:
         """Save as a compressed .npz (written atomically); returns the path."""
         path = Path(path)
         arrays = {name: getattr(self, name) for name in SERIES}
+        arrays.update({name: getattr(self, name) for name in PLANT_SERIES if getattr(self, name) is not None})
         info = {
             "joint_names": list(self.joint_names),
             "backend": self.backend,
@@ -139,6 +193,8 @@ class SimulationResult:
             "message": self.message,
             "metadata": self.metadata,
         }
+        if self.contact_names:
+            info["contact_names"] = list(self.contact_names)
         arrays["info_json"] = np.array(json.dumps(info, default=_json_default))
 
         def write(handle):
@@ -196,13 +252,22 @@ class SimulationResult:
         return result
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write the main signals as CSV (atomically): t, ee, ee_des, tau, d, d_hat."""
+        """Write the main signals as CSV (atomically): t, ee, ee_des, tau, d,
+        d_hat; a MuJoCo run's also base_x ... base_yaw, contact_<name> and
+        slip_<wheel>_<direction>."""
         names = list(self.joint_names) or [f"j{i}" for i in range(self.tau.shape[1])]
         columns = [("t", self.t[:, None])]
         for label, series in (("ee", self.ee), ("ee_des", self.ee_des)):
             columns += [(f"{label}_{axis}", series[:, i : i + 1]) for i, axis in enumerate("xyz"[: series.shape[1]])]
         for label, series in (("tau", self.tau), ("d", self.d), ("d_hat", self.d_hat)):
             columns += [(f"{label}_{n}", series[:, i : i + 1]) for i, n in enumerate(names)]
+        if self.base_pose is not None and self.contact_force is not None and self.wheel_slip is not None:
+            for label, series, labels in (
+                ("base", self.base_pose, BASE_POSE_COLUMNS),
+                ("contact", self.contact_force, self.contact_names),
+                ("slip", self.wheel_slip, WHEEL_SLIP_COLUMNS),
+            ):
+                columns += [(f"{label}_{n}", series[:, i : i + 1]) for i, n in enumerate(labels)]
         header = ",".join(label for label, _ in columns)
         table = np.hstack([c for _, c in columns])
 
@@ -228,11 +293,11 @@ def _result_members(archive: zipfile.ZipFile) -> dict[str, str]:
     required ones must be there (KeyError otherwise)."""
     present = set(archive.namelist())
     members = {}
-    for name in (*_SERIES, *_OPTIONAL, "info_json"):
+    for name in (*_SERIES, *_OPTIONAL, *PLANT_SERIES, "info_json"):
         member = f"{name}.npy"
         if member in present:
             members[name] = member
-        elif name not in _OPTIONAL:
+        elif name not in _OPTIONAL and name not in PLANT_SERIES:
             raise KeyError(f"{name} is not in the file")
     return members
 
@@ -288,7 +353,14 @@ def _read_member(archive: zipfile.ZipFile, member: str) -> np.ndarray:
 
 
 #: The header of a saved result: each key and the type its value must have.
-_HEADER: dict[str, type] = {"joint_names": list, "backend": str, "partial": bool, "message": str, "metadata": dict}
+_HEADER: dict[str, type] = {
+    "joint_names": list,
+    "backend": str,
+    "partial": bool,
+    "message": str,
+    "metadata": dict,
+    "contact_names": list,
+}
 
 
 def _check_header(path: Path, info) -> None:
@@ -303,8 +375,11 @@ def _check_header(path: Path, info) -> None:
                 f"{path} is not a mobman_pin result file: its header's {key} = {info[key]!r:.60} "
                 f"is not a {kind.__name__}"
             )
-    if not all(isinstance(name, str) for name in info.get("joint_names", [])):
-        raise MobmanError(f"{path} is not a mobman_pin result file: its joint names are not all strings")
+    for key in ("joint_names", "contact_names"):
+        if not all(isinstance(name, str) for name in info.get(key, [])):
+            raise MobmanError(
+                f"{path} is not a mobman_pin result file: its {key.replace('_', ' ')} are not all strings"
+            )
     if info.get("backend", "python") not in LOOPS:
         raise MobmanError(
             f"{path} is not a mobman_pin result file: backend {info['backend']!r:.40} is neither of {', '.join(LOOPS)}"

@@ -35,6 +35,7 @@ from .scenario_records import (
     NAMED_URDFS,
     InitialState,
     ObserverSettings,
+    PlantSettings,
     RobotSpec,
     Scenario,
     Task,
@@ -53,6 +54,7 @@ else:  # pragma: no cover - Python 3.10
 __all__ = [
     "InitialState",
     "ObserverSettings",
+    "PlantSettings",
     "RobotSpec",
     "Scenario",
     "Task",
@@ -131,6 +133,8 @@ def scenario_table(scenario: Scenario) -> dict:
     out["uncertainty"] = _plain(_fields(scenario.uncertainty))
     for section in ("sensors", "actuators", "friction"):
         out[section] = _plain(_fields(getattr(scenario, section)))
+    if scenario.plant.mujoco:  # the default plant is left out: a scenario's digest is what it was before [plant]
+        out["plant"] = _plain(_fields(scenario.plant))
     return out
 
 
@@ -200,6 +204,7 @@ RECORDS = {
     "sensors": Sensors,
     "actuators": Actuators,
     "friction": Friction,
+    "plant": PlantSettings,
 }
 TOP_LEVEL_KEYS = ("name", "description", *TIMING_KEYS, *RECORDS, "reference", "arm_reference", "disturbance")
 

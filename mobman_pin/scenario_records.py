@@ -14,7 +14,10 @@ validates itself when it is built:
   the sensing (``[sensors]``, :class:`~mobman_pin.sensing.Sensors`), the
   actuators (``[actuators]``, :class:`~mobman_pin.actuation.Actuators`) and
   the joint friction (``[friction]``, :class:`~mobman_pin.friction.Friction`)
-  are the records the Python API uses; the last three are off by default.
+  are the records the Python API uses; the last three are off by default;
+- :class:`PlantSettings` (``[plant]``) chooses the plant the run steps: the
+  package's rolling-constraint Pinocchio plant (the default) or MuJoCo's
+  (:mod:`mobman_pin.mujoco_plant`).
 
 The scenario itself checks only what spans two records (the number of arm
 joints against the initial angles, the gains and the observer rates). Every
@@ -40,6 +43,7 @@ from .disturbances import DISTURBANCES, Combined, NoDisturbance
 from .exceptions import MobmanError, ParameterError
 from .friction import Friction
 from .model import MobileManipulator
+from .mujoco_model import CONTACT_SOLREF, GROUND_FRICTION, TIMESTEP
 from .observer import OBSERVER_FORMS, check_observer_gains, check_order, paper_observer_gains
 from .outputs import OUTPUT_KINDS, output_rows
 from .references import Circle, HoldArm
@@ -50,6 +54,10 @@ from .urdf_io import tiago_urdf
 from .validation import check_positive, choice, file_name, names, number, numbers, text
 
 OBSERVER_CHOICES = ("off", *OBSERVER_FORMS)
+
+#: The plants a scenario can run on (``plant.kind``): the package's own
+#: rolling-constraint model, or the robot in MuJoCo with wheel contacts.
+PLANT_KINDS = ("pinocchio", "mujoco")
 
 #: ``robot.urdf`` names that are not paths: "" the shipped robot, "tiago" TIAGo
 #: from example-robot-data.
@@ -247,6 +255,60 @@ class Task:
 
 
 @dataclass(frozen=True)
+class PlantSettings:
+    """Which plant a scenario's run steps.
+
+    Attributes:
+        kind: "pinocchio" (the rolling-constraint plant, eq. 5, the default)
+            or "mujoco" (the robot in MuJoCo on the ground: free base, wheel
+            and caster contacts; ``pip install 'mobman_pin[mujoco]'``).
+        ground_friction: Ground friction coefficient mu [-] at the wheels,
+            >= 0; MuJoCo only (the rolling plant cannot slip). None: the
+            MuJoCo default, :data:`~mobman_pin.mujoco_model.GROUND_FRICTION`.
+        timestep: MuJoCo's time step [s]; dt_plant must be a whole number of
+            them. None: :data:`~mobman_pin.mujoco_model.TIMESTEP` (0.5 ms).
+    """
+
+    kind: str = "pinocchio"
+    ground_friction: float | None = None
+    timestep: float | None = None
+
+    def __post_init__(self):
+        choice("plant.kind", self.kind, PLANT_KINDS)
+        if self.kind == "pinocchio":
+            for name in ("ground_friction", "timestep"):
+                if getattr(self, name) is not None:
+                    raise ParameterError(
+                        f"plant.{name}",
+                        getattr(self, name),
+                        "is a MuJoCo setting: the pinocchio plant rolls without slip on a rigid ground and is "
+                        'integrated at dt_plant (set plant.kind = "mujoco", or drop the key)',
+                    )
+            return
+        mu = GROUND_FRICTION if self.ground_friction is None else self.ground_friction
+        object.__setattr__(self, "ground_friction", number("plant.ground_friction", mu, nonnegative=True))
+        step = TIMESTEP if self.timestep is None else self.timestep
+        object.__setattr__(self, "timestep", number("plant.timestep", step, positive=True, unit=" s"))
+        if self.timestep > MAX_MUJOCO_TIMESTEP:
+            raise ParameterError(
+                "plant.timestep",
+                self.timestep,
+                f"must be at most {MAX_MUJOCO_TIMESTEP:g} s: MuJoCo's contacts need at least two steps per "
+                "contact time constant (mujoco_model.CONTACT_SOLREF)",
+            )
+
+    @property
+    def mujoco(self) -> bool:
+        """Whether the run steps the MuJoCo plant."""
+        return self.kind == "mujoco"
+
+
+#: Largest MuJoCo time step [s] a scenario may set: half the contact's time
+#: constant (mujoco_model.CONTACT_SOLREF), as MuJoCo needs.
+MAX_MUJOCO_TIMESTEP: float = 0.5 * CONTACT_SOLREF[0]
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One experiment: robot, start, task, controller, observer, disturbance,
     uncertainty and timing. Build it directly from the records, or from a file
@@ -270,6 +332,7 @@ class Scenario:
     sensors: Sensors = field(default_factory=Sensors)
     actuators: Actuators = field(default_factory=Actuators)
     friction: Friction = field(default_factory=Friction)
+    plant: PlantSettings = field(default_factory=PlantSettings)
     source: str = ""
 
     def __post_init__(self):
@@ -294,6 +357,7 @@ class Scenario:
         if self.observer.form != "off" or self.observer.gains is not None:
             self.observer.rates(self.k, self.timing.dt_control)
         self._check_vibration_below_nyquist()
+        self._check_mujoco_steps()
         self.sensors.per_joint(self.k)
         self.friction.coefficients(self.k)
         if not isinstance(self.actuators.limits, str) and len(self.actuators.limits) != self.k:
@@ -321,6 +385,19 @@ class Scenario:
                     f"must be below {nyquist:g} Hz, half the plant's sampling rate "
                     f"(dt_plant = {self.timing.dt_plant:g} s): a faster vibration is aliased",
                 )
+
+    def _check_mujoco_steps(self) -> None:
+        """On MuJoCo, the plant step dt_plant is a whole number of MuJoCo time steps."""
+        if not self.plant.mujoco:
+            return
+        step = self.plant.timestep
+        n = round(self.timing.dt_plant / step)
+        if n < 1 or abs(n * step - self.timing.dt_plant) > 1e-9 * self.timing.dt_plant:
+            raise ParameterError(
+                "plant.timestep",
+                step,
+                f"must divide dt_plant = {self.timing.dt_plant:g} s into whole MuJoCo steps",
+            )
 
     @property
     def k(self) -> int:

@@ -123,11 +123,10 @@ def simulate(
     n_samples = int(round(duration / dt_control)) + 1
     k = plant.k
     disturbance_torques = joint_torques(disturbance, k)  # (k,) arrays from here on
-    no_disturbance = np.zeros(k)
     sensing = sensors.model(plant, q, eta, dt_control) if sensors is not None and sensors.enabled else None
     actuation = actuators.model(plant, dt_control) if actuators is not None and actuators.active else None
     friction_torque = friction.torque_function(k) if friction is not None and friction.active else None
-    _check_run_memory(plant, duration, dt_control, n_samples, record_every, sensing)
+    check_run_memory(plant, duration, dt_control, n_samples, record_every, sensing)
     running = RunningMetrics(metrics_start, dt_control, round(NOISE_SEGMENT / dt_control))
     reason = python_reason(backend, policy, disturbance, sensors, actuators, friction)
     callback = "" if reason else callback_reason(backend, policy, disturbance, sensors, actuators, friction)
@@ -140,7 +139,7 @@ def simulate(
         if backend == "compiled":
             compiled.refuse(start)
         reason, start = f"python: {start}", None
-    rec = _Recorder(plant, n_samples, sensing is not None, record_every, running, reason or callback or COVERED)
+    rec = Recorder(plant, n_samples, sensing is not None, record_every, running, reason or callback or COVERED)
     reset = getattr(policy, "reset", None)
     if callable(reset):
         reset()
@@ -149,10 +148,9 @@ def simulate(
             {"dt_control": dt_control, "dt_plant": dt_plant, "substeps": substeps, "n_samples": n_samples}, rec, q, eta
         )
         return compiled.advance(sim, policy, rec, sensing, dt_control, progress, bool(callback))
-    report_applied = getattr(policy, "observe_applied", None)
-    held = np.zeros(k)
     state_derivative = plant.state_derivative
     plant_data = plant.create_data()  # the plant's own
+    held = np.zeros(k)  # the torque the integrator's stages see: the loop's last applied one
 
     def dynamics(t: float, q_: np.ndarray, eta_: np.ndarray):
         torque = held if disturbance_torques is None else held + disturbance_torques(t)
@@ -160,64 +158,133 @@ def simulate(
             torque = torque + friction_torque(eta_)
         return state_derivative(q_, eta_, torque, plant_data)
 
-    message, partial = "completed", False
-    t = 0.0
-    try:
-        for i in range(n_samples):
-            t = i * dt_control
-            if sensing is None:
-                step = policy(t, q, eta)
-            else:
-                seen = sensing.current() if i == 0 else sensing.measure(q, eta)
-                step = policy(t, *seen)
-            if not isinstance(step, ControlStep):
-                step = ControlStep(tau=np.asarray(step, dtype=float))
-            commanded = step.tau
-            if commanded.shape != (k,) or not math.isfinite(float(commanded.sum())):
-                raise bad_torque(commanded, t)
-            held = commanded if actuation is None else actuation.apply(commanded)
-            if report_applied is not None:
-                report_applied(held)
-            rec.store(
-                i,
-                t,
-                q,
-                eta,
-                step,
-                held,
-                no_disturbance if disturbance_torques is None else disturbance_torques(t),
-                None if friction_torque is None else friction_torque(eta),
-                None if sensing is None else seen,
-            )
-            if rec.n == rec.window_end:
-                rec.next_window()
-            if i == n_samples - 1:
-                break
-            for j in range(substeps):
-                q, eta = rkmk4_step(plant.model, dynamics, t + j * dt_plant, q, eta, dt_plant)
-            bad = first_bad(q, eta)
-            if bad:
-                raise diverged(t + dt_control, bad)
-            if progress is not None:
-                progress(t + dt_control)
-    except KeyboardInterrupt:
-        message, partial = f"interrupted at t = {t:.4f} s", True
-    except SimulationError as exc:
-        exc.result = rec.result(partial=True, message=str(exc))
-        raise
-    return rec.result(partial=partial, message=message)
+    def advance(t: float, applied: np.ndarray, q_: np.ndarray, eta_: np.ndarray):
+        nonlocal held
+        held = applied
+        for j in range(substeps):
+            q_, eta_ = rkmk4_step(plant.model, dynamics, t + j * dt_plant, q_, eta_, dt_plant)
+        return q_, eta_
+
+    loop = Loop(rec, policy, dt_control, sensing, actuation, disturbance_torques, progress)
+    return loop.run(q, eta, advance, friction_torque)
+
+
+class Loop:
+    """The body of the Python loop, whatever the plant: every control sample
+    it senses, calls the policy, checks its torque (:mod:`mobman_pin.failures`),
+    passes it through the actuators, stores the sample and hands the applied
+    torque to the plant for one control period (zero-order hold), then checks
+    the new state. :func:`simulate` runs it on the rolling-constraint plant,
+    :func:`mobman_pin.mujoco_loop.simulate_mujoco` on MuJoCo's.
+
+    Args:
+        recorder: Where the samples go (:func:`recorder`).
+        policy: ``policy(t, q, eta)`` -> torques (k,) or a ControlStep.
+        dt_control: Control period [s].
+        sensing: The running sensors, or None (the policy sees the state).
+        actuation: The running actuators, or None.
+        disturbance_torques: t -> d(t) (k,) [N m], or None; recorded at each sample.
+        progress: Called with the simulated time after every sample, or None.
+    """
+
+    def __init__(self, recorder, policy: Policy, dt_control: float, sensing, actuation, disturbance_torques, progress):
+        self.rec, self.policy, self.dt_control = recorder, policy, dt_control
+        self.sensing, self.actuation, self.disturbance_torques = sensing, actuation, disturbance_torques
+        self.progress = progress
+
+    def run(
+        self,
+        q: np.ndarray,
+        eta: np.ndarray,
+        advance: Callable[[float, np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
+        friction_of: Callable[[np.ndarray], np.ndarray] | None,
+        readings: Callable[[], dict[str, np.ndarray]] | None = None,
+    ) -> SimulationResult:
+        """Run from (q, eta) to the end.
+
+        Args:
+            advance: (t, applied torque (k,), q, eta) -> the plant's (q, eta)
+                one control period later.
+            friction_of: eta -> the plant's joint friction torque (k,) [N m]
+                to record at a sample, or None for none.
+            readings: () -> the plant's own series at a sample (the MuJoCo
+                plant's base pose, contact forces and slip), or None.
+
+        Raises:
+            SimulationError: A torque the controller cannot have, or a
+                state that blew up; the partial result is attached.
+        """
+        rec, policy, sensing, actuation = self.rec, self.policy, self.sensing, self.actuation
+        disturbance_torques, progress, dt_control = self.disturbance_torques, self.progress, self.dt_control
+        k = len(eta)
+        no_disturbance = np.zeros(k)
+        report_applied = getattr(policy, "observe_applied", None)
+        n_samples = rec.n_samples
+        message, partial = "completed", False
+        t = 0.0
+        try:
+            for i in range(n_samples):
+                t = i * dt_control
+                if sensing is None:
+                    step = policy(t, q, eta)
+                else:
+                    seen = sensing.current() if i == 0 else sensing.measure(q, eta)
+                    step = policy(t, *seen)
+                if not isinstance(step, ControlStep):
+                    step = ControlStep(tau=np.asarray(step, dtype=float))
+                commanded = step.tau
+                if commanded.shape != (k,) or not math.isfinite(float(commanded.sum())):
+                    raise bad_torque(commanded, t)
+                held = commanded if actuation is None else actuation.apply(commanded)
+                if report_applied is not None:
+                    report_applied(held)
+                rec.store(
+                    i,
+                    t,
+                    q,
+                    eta,
+                    step,
+                    held,
+                    no_disturbance if disturbance_torques is None else disturbance_torques(t),
+                    None if friction_of is None else friction_of(eta),
+                    None if sensing is None else seen,
+                    None if readings is None else readings(),
+                )
+                if rec.n == rec.window_end:
+                    rec.next_window()
+                if i == n_samples - 1:
+                    break
+                q, eta = advance(t, held, q, eta)
+                bad = first_bad(q, eta)
+                if bad:
+                    raise diverged(t + dt_control, bad)
+                if progress is not None:
+                    progress(t + dt_control)
+        except KeyboardInterrupt:
+            message, partial = f"interrupted at t = {t:.4f} s", True
+        except SimulationError as exc:
+            exc.result = rec.result(partial=True, message=str(exc))
+            raise
+        return rec.result(partial=partial, message=message)
 
 
 def run_bytes(
-    plant: MobileManipulator, n_samples: int, record_every: int, measured: bool, noise_width: int, dt_control: float
+    plant: MobileManipulator,
+    n_samples: int,
+    record_every: int,
+    measured: bool,
+    noise_width: int,
+    dt_control: float,
+    plant_columns: int = 0,
 ) -> int:
     """Estimated memory [bytes] a run of ``n_samples`` samples allocates: the
     kept samples of every series, the window the run is written into when
     it is not the record itself, the sensors' noise table of a window
     (``noise_width`` draws per reading) and the metrics' working arrays
     (over the whole window of an undecimated run, or a window and a noise
-    segment of a decimated one)."""
-    row = sum(_Recorder.widths(plant, measured).values())
+    segment of a decimated one); ``plant_columns`` floats more per sample
+    for a plant's own series (the MuJoCo plant's)."""
+    row = sum(Recorder.widths(plant, measured).values()) + plant_columns
     window = min(n_samples, WINDOW_SAMPLES)
     kept = -(-n_samples // record_every)
     if record_every == 1:
@@ -228,14 +295,23 @@ def run_bytes(
     return 8 * (kept * row + window * noise_width) + working_bytes(folded, plant.k)
 
 
-def _check_run_memory(plant, duration: float, dt_control: float, n_samples: int, record_every: int, sensing) -> None:
-    """Refuse a run whose arrays would not fit the memory budget, before any is allocated.
+def check_run_memory(
+    plant, duration: float, dt_control: float, n_samples: int, record_every: int, sensing, plant_columns: int = 0
+) -> None:
+    """Refuse a run whose arrays would not fit the memory budget, before any is allocated
+    (``plant_columns`` as :func:`run_bytes` takes them).
 
     Raises:
         MemoryBudgetError: The estimate of :func:`run_bytes` exceeds the budget.
     """
     needed = run_bytes(
-        plant, n_samples, record_every, sensing is not None, 0 if sensing is None else sensing.noise_width, dt_control
+        plant,
+        n_samples,
+        record_every,
+        sensing is not None,
+        0 if sensing is None else sensing.noise_width,
+        dt_control,
+        plant_columns,
     )
     check_memory(
         f"a run of {duration:g} s at dt_control = {dt_control:g} s ({n_samples} samples, "
@@ -246,7 +322,7 @@ def _check_run_memory(plant, duration: float, dt_control: float, n_samples: int,
     )
 
 
-class _Recorder:
+class Recorder:
     """The time series of a run: the kept samples (every record_every-th),
     written window by window (:data:`WINDOW_SAMPLES` samples at full
     resolution, folded into the running metrics); it owns the Pinocchio data
@@ -264,8 +340,11 @@ class _Recorder:
         record_every: int,
         metrics: RunningMetrics,
         backend_reason: str,
+        plant_series: dict[str, int] | None = None,
+        contact_names: tuple[str, ...] = (),
     ):
         self.plant, self.backend_reason = plant, backend_reason
+        self.plant_series, self.contact_names = dict(plant_series or {}), tuple(contact_names)
         self.data = plant.create_data()
         self.every, self.metrics, self.n_samples = record_every, metrics, n
         self.n = 0  # samples stored
@@ -279,7 +358,7 @@ class _Recorder:
         # Any, since every write below happens after that width is known
         series: dict[str, Any] = {
             name: np.zeros(rows) if name == "t" else np.zeros((rows, width))
-            for name, width in self.widths(self.plant, measured).items()
+            for name, width in {**self.widths(self.plant, measured), **self.plant_series}.items()
             if name not in ("y", "y_des")
         }
         series["ee_des"][:] = np.nan
@@ -339,6 +418,7 @@ class _Recorder:
         d: np.ndarray,
         friction: np.ndarray | None,
         seen: tuple | None,
+        readings: dict[str, np.ndarray] | None = None,
     ):
         w, r = self.window, i - self.first
         w["t"][r] = t
@@ -351,6 +431,9 @@ class _Recorder:
             w["friction"][r] = friction
         if seen is not None:
             w["q_measured"][r], w["eta_measured"][r] = seen
+        if readings is not None:
+            for name, value in readings.items():
+                w[name][r] = value
         w["ee"][r] = self.plant.end_effector_position(q, self.data)
         if step.d_hat is not None:
             w["d_hat"][r] = step.d_hat
@@ -387,6 +470,7 @@ class _Recorder:
         return SimulationResult(
             **{name: array[:kept] for name, array in series.items()},
             joint_names=self.plant.joint_names,
+            contact_names=self.contact_names,
             backend=backend,
             backend_reason=self.backend_reason,
             partial=partial,

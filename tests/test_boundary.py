@@ -22,7 +22,7 @@ from mobman_pin.references import ArmCircle, Circle, FigureEight, StraightLine
 from mobman_pin.results import SERIES
 from mobman_pin.scenario import load_scenario, shipped_scenario, shipped_scenarios
 from mobman_pin.sensing import Sensors
-from mobman_pin.simulator import _Recorder
+from mobman_pin.simulator import Recorder
 
 if not core.available():
     if os.environ.get("MOBMAN_PIN_REQUIRE_CORE") == "1":
@@ -149,7 +149,7 @@ def window_of(overrides=()):
     setup = build(scenario)
     start = compiled.prepare(setup.plant, setup.controller, setup.disturbance, None, None, None, "compiled")
     n = 11
-    rec = _Recorder(setup.plant, n, False, 1, RunningMetrics(0.0, 1e-3, 100), "")
+    rec = Recorder(setup.plant, n, False, 1, RunningMetrics(0.0, 1e-3, 100), "")
     sim = start({"dt_control": 1e-3, "dt_plant": 1e-3, "substeps": 1, "n_samples": n}, rec, setup.q0, setup.eta0)
     return sim, rec
 

@@ -1,0 +1,129 @@
+"""The simulation loop on the MuJoCo plant: the same loop, another plant.
+
+:func:`simulate_mujoco` runs the loop body of :mod:`mobman_pin.simulator`
+(:class:`~mobman_pin.simulator.Loop`: the same sensing, policy, torque
+checks, actuators, recorder and failure rules) against a
+:class:`~mobman_pin.mujoco_plant.MujocoPlant` instead of the
+rolling-constraint plant. Each control period the applied torque is held
+(zero-order hold) over dt_control / dt_plant plant steps, each of which
+MuJoCo integrates in dt_plant / timestep steps of its own, with the
+disturbance torques d(t) evaluated at the start of each plant step and
+applied as generalized forces on the actuated joints (``qfrc_applied``).
+The joint friction is the plant's (MuJoCo joint damping and frictionloss,
+set when it is built), recorded as MuJoCo computes it.
+
+The policy sees MuJoCo's state through the package's coordinates
+(:meth:`~mobman_pin.mujoco_plant.MujocoPlant.q`,
+:meth:`~mobman_pin.mujoco_plant.MujocoPlant.eta`): with sensors, the
+encoders read MuJoCo's joint angles, odometry integrates them (it drifts
+when the wheels slip) and the external pose is MuJoCo's true base pose
+plus its noise. The result also holds the plant's own series
+(:data:`~mobman_pin.results.PLANT_SERIES`): the 6-DOF base, the contact
+normal forces and the wheels' slip.
+
+The compiled core steps only the rolling plant: a MuJoCo run always runs
+here (:func:`mobman_pin.backend.mujoco_reason`).
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from .actuation import Actuators
+from .backend import BACKENDS, mujoco_reason
+from .disturbances import Disturbance, joint_torques
+from .metrics import NOISE_SEGMENT, RunningMetrics
+from .mujoco_plant import MujocoPlant
+from .policy import Policy
+from .results import BASE_POSE_COLUMNS, WHEEL_SLIP_COLUMNS, SimulationResult
+from .sensing import Sensors
+from .simulator import Loop, Recorder, check_run_memory
+from .timing import check_record_every, control_substeps
+from .validation import check_positive, choice
+
+
+def simulate_mujoco(
+    plant: MujocoPlant,
+    q0: np.ndarray,
+    eta0: np.ndarray,
+    duration: float,
+    policy: Policy,
+    *,
+    disturbance: Disturbance | None = None,
+    dt_control: float = 1e-3,
+    dt_plant: float | None = None,
+    progress: Callable[[float], None] | None = None,
+    sensors: Sensors | None = None,
+    actuators: Actuators | None = None,
+    backend: str = "auto",
+    record_every: int = 1,
+    metrics_start: float = 0.0,
+) -> SimulationResult:
+    """Simulate the MuJoCo plant under a sampled policy.
+
+    The arguments are :func:`mobman_pin.simulator.simulate`'s, but for the
+    plant (its joint friction is its own, given when it was built) and:
+
+    Args:
+        plant: The robot in MuJoCo; it is reset to (q0, eta0) first
+            (:meth:`~mobman_pin.mujoco_plant.MujocoPlant.reset`).
+        dt_plant: The zero-order hold of the disturbance [s], a whole
+            number of the plant's MuJoCo time steps (default dt_control).
+        backend: "auto" or "python" run here; "compiled" is a
+            ParameterError (the core has no MuJoCo plant).
+
+    Returns:
+        The result, with ``base_pose``, ``contact_force`` (columns
+        ``contact_names``) and ``wheel_slip`` besides the usual series.
+
+    Raises:
+        SimulationError: MuJoCo's state became non-finite, the state blew
+            up, or the policy returned an unusable torque; the partial
+            result is attached as ``error.result``.
+    """
+    choice("backend", backend, BACKENDS)
+    reason = mujoco_reason(backend)
+    robot = plant.robot
+    q, eta = robot.check_state(q0, eta0)
+    check_positive("duration", duration, "must be a positive number of seconds")
+    check_record_every(record_every)
+    dt_plant = dt_control if dt_plant is None else dt_plant
+    substeps = control_substeps(dt_control, dt_plant)
+    n_samples = int(round(duration / dt_control)) + 1
+    disturbance_torques = joint_torques(disturbance, robot.k)
+    sensing = sensors.model(robot, q, eta, dt_control) if sensors is not None and sensors.enabled else None
+    actuation = actuators.model(robot, dt_control) if actuators is not None and actuators.active else None
+    names = tuple(plant.contact_geom_ids)
+    widths = {"base_pose": len(BASE_POSE_COLUMNS), "contact_force": len(names), "wheel_slip": len(WHEEL_SLIP_COLUMNS)}
+    check_run_memory(robot, duration, dt_control, n_samples, record_every, sensing, sum(widths.values()))
+    running = RunningMetrics(metrics_start, dt_control, round(NOISE_SEGMENT / dt_control))
+    rec = Recorder(robot, n_samples, sensing is not None, record_every, running, reason, widths, names)
+    plant.reset(q, eta)
+    q, eta = plant.q(), plant.eta()
+    reset = getattr(policy, "reset", None)
+    if callable(reset):
+        reset()
+
+    def advance(t: float, applied: np.ndarray, q_: np.ndarray, eta_: np.ndarray):
+        for j in range(substeps):
+            plant.step(
+                applied, dt_plant, None if disturbance_torques is None else disturbance_torques(t + j * dt_plant)
+            )
+        plant.refresh()  # the readings at the new state
+        return plant.q(), plant.eta()
+
+    def friction_of(eta_: np.ndarray) -> np.ndarray:
+        return plant.joint_friction()
+
+    def readings() -> dict[str, np.ndarray]:
+        forces = plant.contact_forces()
+        return {
+            "base_pose": plant.base_pose(),
+            "contact_force": np.array([forces[name] for name in names]),
+            "wheel_slip": plant.wheel_slip().ravel(),
+        }
+
+    loop = Loop(rec, policy, dt_control, sensing, actuation, disturbance_torques, progress)
+    return loop.run(q, eta, advance, friction_of, readings)
