@@ -29,14 +29,21 @@ from .results import check_writable
 from .version import __version__
 
 EPILOG = {
-    "reproduce": "example:\n  mobman reproduce --out results\n  mobman reproduce --out quick --set duration=12",
-    "simulate": "example:\n  mobman simulate my_run.toml --out runs --set observer.form=literal",
-    "compare": "example:\n  mobman compare a.toml b.toml --set duration=15",
+    "reproduce": "example:\n  mobman reproduce --out results\n  mobman reproduce --out quick --set duration=12\n"
+    "  mobman reproduce --out mujoco --set plant.kind=mujoco   (every run on the MuJoCo plant)",
+    "simulate": "example:\n  mobman simulate my_run.toml --out runs --set observer.form=literal\n"
+    "  mobman simulate paper_impact --set plant.kind=mujoco --set plant.ground_friction=0.8\n\n"
+    "plant.kind chooses the plant: pinocchio (the rolling-constraint model, default) or mujoco\n"
+    "(pip install 'mobman_pin[mujoco]'; keys plant.ground_friction, plant.timestep).",
+    "compare": "example:\n  mobman compare a.toml b.toml --set duration=15\n"
+    "  mobman compare paper_impact paper_vibratory --set plant.kind=mujoco",
     "info": "example:\n  mobman info\n  mobman info --urdf tiago\n  mobman info --urdf tiago --arm arm_1_joint "
     "arm_2_joint arm_3_joint --end-effector arm_tool_link",
     "animate": "example:\n  mobman animate --scenario paper_impact --html impact.html\n"
-    "  mobman animate --result results/runs/impact_pd_dob.npz",
+    "  mobman animate --result results/runs/impact_pd_dob.npz\n"
+    "  mobman animate --scenario paper_impact --set plant.kind=mujoco --html impact_mujoco.html",
     "sweep": "example:\n  mobman sweep paper_robustness --out robustness\n"
+    "  mobman sweep paper_robustness --out robustness_mujoco --set plant.kind=mujoco\n"
     "  mobman sweep my_sweep.toml --out runs/sweep --scheduler tcp://127.0.0.1:8786",
     "sweep-report": "example:\n  mobman sweep-report robustness --tolerance 0.005",
 }
@@ -99,9 +106,9 @@ def save_partial(result, folder, stem: str, say: bool = True) -> Path:
 
 def cmd_simulate(args) -> int:
     from .experiment import run, save_run
-    from .scenario import load_scenario
+    from .scenario import load_scenario, scenario_path
 
-    scenario = load_scenario(args.scenario, args.set)
+    scenario = load_scenario(scenario_path(args.scenario), args.set)
     check_writable(args.out)
     factory = _progress_factory(args.quiet)
     stem = scenario.name
@@ -142,9 +149,9 @@ def _print_backend(args, name, result) -> None:
 
 def cmd_compare(args) -> int:
     from .experiment import run, save_run
-    from .scenario import load_scenario
+    from .scenario import load_scenario, scenario_path
 
-    scenarios = [load_scenario(path, args.set) for path in args.scenarios]  # all validated first
+    scenarios = [load_scenario(scenario_path(path), args.set) for path in args.scenarios]  # all validated first
     if args.out:
         _check_distinct_names(args.scenarios, scenarios)
         check_writable(args.out)
@@ -416,7 +423,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_reproduce)
 
     p = add("simulate", "run one scenario file and save its result, CSV and JSON summary")
-    p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument("scenario", help="scenario TOML file, or the name of a shipped one (paper_impact)")
     p.add_argument("--out", default="runs", help="output folder (default: runs)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_set(p)
@@ -425,7 +432,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_simulate)
 
     p = add("compare", "run several scenario files and print one table")
-    p.add_argument("scenarios", nargs="+", help="scenario TOML files")
+    p.add_argument("scenarios", nargs="+", help="scenario TOML files, or names of shipped ones")
     p.add_argument("--out", default=None, help="also save each run into this folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_set(p)

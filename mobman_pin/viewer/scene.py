@@ -429,6 +429,9 @@ class Scene:
         threshold = 0.5 * magnitude.max() if magnitude.max() > 0 else np.inf
         for n, i in enumerate(frames):
             transforms = self.link_transforms(result.q[i])
+            if result.base_pose is not None:  # a MuJoCo run: the free base's height, roll and pitch too
+                lift = free_base_correction(result.q[i], result.base_pose[i])
+                transforms = {name: lift @ matrix for name, matrix in transforms.items()}
             for name, matrix in transforms.items():
                 with animation.at_frame(_viz(mc, f"/meshcat/robot/{name}"), n) as f:
                     f.set_transform(matrix)
@@ -487,6 +490,23 @@ class Scene:
     def packed(self) -> list[bytes]:
         """Every command as the msgpack bytes Meshcat's viewer reads."""
         return [self.msgpack.packb(c.lower()) for c in self.commands]
+
+
+def free_base_correction(q: np.ndarray, base_pose: np.ndarray) -> np.ndarray:
+    """The world transform (4x4) that moves a link drawn at the planar
+    configuration q (B on the ground at q's x, y and heading) to where a free
+    base at ``base_pose`` (x, y, z [m], roll, pitch, yaw [rad]) carries it:
+    T_free inv(T_planar), so the drawing shows the MuJoCo base's height,
+    roll and pitch."""
+    x, y, z, roll, pitch, yaw = (float(v) for v in base_pose)
+    free = np.eye(4)
+    free[:3, :3] = pin.rpy.rpyToMatrix(roll, pitch, yaw)
+    free[:3, 3] = x, y, z
+    planar = np.eye(4)
+    c, s = float(q[2]), float(q[3])  # (cos, sin) of the heading
+    planar[:2, :2] = [[c, -s], [s, c]]
+    planar[:2, 3] = q[0], q[1]
+    return free @ np.linalg.inv(planar)
 
 
 def _p(mc, path: str):
