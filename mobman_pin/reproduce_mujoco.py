@@ -26,7 +26,6 @@ from .kinematics import base_pose, joint_positions
 from .metrics import tracking_metrics
 from .model import MobileManipulator
 from .references import Circle
-from .reproduce_paper import EXPERIMENTS
 from .reproduce_runs import controller_variants, worst_error
 from .scenario import load_scenario, shipped_scenario, with_values
 from .scenario_records import Scenario, kind_name
@@ -76,10 +75,20 @@ def warm_start(scenario: Scenario, robot: MobileManipulator, t0: float) -> tuple
         if isinstance(part, Impact):
             values[prefix + "instants"] = [t - t0 for t in part.instants]
         if isinstance(part, Vibratory):
+            assert part.phases is not None  # set by the record
             values[prefix + "phases"] = [p + 2 * np.pi * f * t0 for p, f in zip(part.phases, part.frequencies)]
     theta_star = np.array(first.metadata["theta_star"])
     return with_values(scenario, values), theta_star
 
+
+#: The experiments: (label, shipped scenario, values set on it). The
+#: paper's impact pulses (5 N m) exceed the wheels' traction (mu N r: 1.4
+#: and 3.0 N m at mu = 1); the third experiment's 1 N m pulses do not.
+EXPERIMENTS: tuple[tuple[str, str, dict], ...] = (
+    ("vibratory", "paper_vibratory", {}),
+    ("impact", "paper_impact", {}),
+    ("impact, 1 N m", "paper_impact", {"disturbance.amplitude": 1.0}),
+)
 
 #: The starts compared: (label, circle rate w [rad/s] or None for the
 #: scenario's, warm start). The paper's start asks for traction no wheel
@@ -111,8 +120,8 @@ def plant_comparison(
     """
     rows = []
     robot = None
-    for label, name, _ in EXPERIMENTS:
-        shipped = load_scenario(shipped_scenario(name), overrides)
+    for label, name, values in EXPERIMENTS:
+        shipped = with_values(load_scenario(shipped_scenario(name), overrides), values)
         robot = robot or shipped.robot.load()
         t0 = shipped.timing.window_start
         for start, rate, warm in STARTS:

@@ -391,6 +391,7 @@ class Scenario:
         if not self.plant.mujoco:
             return
         step = self.plant.timestep
+        assert step is not None  # resolved for mujoco
         n = round(self.timing.dt_plant / step)
         if n < 1 or abs(n * step - self.timing.dt_plant) > 1e-9 * self.timing.dt_plant:
             raise ParameterError(
