@@ -278,6 +278,17 @@ def test_the_help_texts_show_how_to_choose_the_plant(capsys):
 
 
 # ------------------------------------------------------------------ viewer
+@needs_mujoco
+def test_a_mujoco_run_is_drawn_on_its_free_base(robot):
+    pytest.importorskip("meshcat")
+    from mobman_pin.viewer import Scene
+
+    scenario, theta_star = gentle(robot, duration=0.1)
+    result = experiment.run(scenario, robot, theta_star=theta_star)
+    scene = Scene(robot, result, fps=30)
+    assert scene.commands and result.base_pose[:, 2].min() < 0.0  # B sinks into the compliant ground
+
+
 def test_the_viewer_lifts_links_onto_the_free_base(robot):
     from mobman_pin.viewer.scene import free_base_correction
 
