@@ -36,7 +36,7 @@ import math
 
 from hypothesis import strategies as st
 
-from mobman_pin.scenario import set_key
+from mobman_pin.scenario import scenario_from_table, set_key
 from mobman_pin.scenario_records import Scenario
 
 TIAGO_WHEELS = ("wheel_right_joint", "wheel_left_joint")
@@ -301,4 +301,4 @@ def scenarios(
 ) -> st.SearchStrategy[Scenario]:
     """Valid :class:`Scenario` records (``scenario_from_table`` of
     :func:`scenario_tables`)."""
-    return scenario_tables(spatial_urdf, max_samples, robots).map(Scenario.from_dict)
+    return scenario_tables(spatial_urdf, max_samples, robots).map(scenario_from_table)

@@ -562,7 +562,9 @@ def test_two_sweeps_started_into_one_folder(tmp_path):
         refused = subprocess.run(command + [str(second)], capture_output=True, text=True, timeout=120, env=python)
         assert holder.poll() is None, ("the first sweep ended before the second started", refused.stderr)
     finally:
-        signal_when_busy(holder, signal.SIGTERM, cpu=3.0)  # stopped by its id, among its runs
+        # stopped by its id, among its runs: 8 s of CPU is its imports and a few
+        # of its twelve Python runs (1 to 3 s each), on a fast machine or a slow one
+        signal_when_busy(holder, signal.SIGTERM, cpu=8.0)
         _, err = holder.communicate(timeout=60)
     assert refused.returncode == 2, refused.stderr
     lines = refused.stderr.strip().splitlines()
