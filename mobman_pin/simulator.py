@@ -178,7 +178,7 @@ class Loop:
     :func:`mobman_pin.mujoco_loop.simulate_mujoco` on MuJoCo's.
 
     Args:
-        recorder: Where the samples go (:func:`recorder`).
+        recorder: Where the samples go (a :class:`Recorder`).
         policy: ``policy(t, q, eta)`` -> torques (k,) or a ControlStep.
         dt_control: Control period [s].
         sensing: The running sensors, or None (the policy sees the state).
