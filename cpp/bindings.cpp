@@ -58,9 +58,7 @@ void setup_controller(Controller &c, const Robot &nominal, const ControllerSetti
   c.observe_applied = d.observe_applied;
   if (d.observer) {
     auto observer = std::make_unique<Observer>(*d.observer);
-    const Vec zero = Vec::Zero(reduction.k());
-    observer->estimate = observer->first_stage = zero;
-    observer->has_previous = false;
+    observer->reset(reduction.k());
     c.observer = std::move(observer);
   }
 }
@@ -239,6 +237,123 @@ void use_policy(PySimulation &py, nb::object policy, nb::object observe, nb::obj
   p->owner = &py, p->k = py.sim.plant.reduction.k();
   p->call = policy, p->observe = observe, p->step_type = step_type, p->torque = torque, p->allocate = allocate;
   py.sim.policy = std::move(p);
+}
+
+/// One-dimensional float arrays a Python loop passes in (converted if need be).
+using Input = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+
+/// The decoupling controller on its own: a policy a Python loop calls once
+/// per control sample (mobman_pin/compiled_controller.py). It writes every
+/// step into the numpy arrays set_outputs gave (no allocation per call) and
+/// returns cond(Phi_r) when Phi_r is singular (nothing is written then).
+struct PyController {
+  std::shared_ptr<Robot> nominal;
+  Controller controller;
+  ControlStep step;
+  Vec q, eta, applied;  // the inputs, copied into storage of the right size
+  std::vector<Array> keep;  // tau, y, y_des, d_hat, ee_des: written after every step
+  int k = 0, p = 0;
+
+  static void check_input(const Input &a, long size, const char *name) {
+    if (static_cast<long>(a.shape(0)) != size)
+      throw std::invalid_argument(std::string(name) + " has " + std::to_string(a.shape(0)) + " entries, not " +
+                                  std::to_string(size));
+  }
+
+  double compute(double t, const Input &q_in, const Input &eta_in) {
+    if (keep.empty()) throw std::invalid_argument("set_outputs is called before the first compute");
+    check_input(q_in, q.size(), "q"), check_input(eta_in, k, "eta");
+    std::copy(q_in.data(), q_in.data() + q.size(), q.data());
+    std::copy(eta_in.data(), eta_in.data() + k, eta.data());
+    controller.compute(t, q, eta, step);
+    if (step.condition > 0.0) return step.condition;
+    std::copy(step.tau.data(), step.tau.data() + k, keep[0].data());
+    std::copy(step.y.data(), step.y.data() + p, keep[1].data());
+    std::copy(step.y_des.data(), step.y_des.data() + p, keep[2].data());
+    if (controller.observer) std::copy(step.d_hat.data(), step.d_hat.data() + k, keep[3].data());
+    std::copy(step.ee_des.data(), step.ee_des.data() + 3, keep[4].data());
+    return 0.0;
+  }
+
+  void observe(const Input &tau) {
+    check_input(tau, k, "tau");
+    std::copy(tau.data(), tau.data() + k, applied.data());
+    controller.applied(applied);
+  }
+};
+
+std::unique_ptr<PyController> make_controller(std::shared_ptr<Robot> nominal, const Reduction &r,
+                                              const ControllerSettings &settings) {
+  const long k = r.k(), n_arm = k - 2, p = settings.outputs.p();
+  auto fits = [](long size, long expected, const char *what) {
+    if (size != expected)
+      throw std::invalid_argument(std::string("the controller's ") + what + " has " + std::to_string(size) +
+                                  " entries, not " + std::to_string(expected));
+  };
+  if (r.S.rows() != nominal->nv() || k < 3) throw std::invalid_argument("the reduction does not fit the nominal model");
+  fits(r.q_index.size(), k, "reduction.q_index");
+  fits(r.continuous.size(), k, "reduction.continuous");
+  fits(r.q_neutral.size(), nominal->nq(), "reduction.q_neutral");
+  const Outputs &o = settings.outputs;
+  fits(o.arm_columns.size(), n_arm, "outputs.arm_columns");
+  fits(o.o_star.size(), o.position_rows, "outputs.o_star");
+  fits(o.p2, o.position_rows + (o.pose ? 3 : 0), "outputs.p2 (position rows and orientation rows)");
+  fits(settings.kp.size(), p, "kp"), fits(settings.kd.size(), p, "kd");
+  const Redundancy &red = settings.redundancy;
+  fits(red.posture.size(), n_arm, "redundancy.posture");
+  fits(red.limit_low.size(), n_arm, "redundancy.limit_low");
+  fits(red.limit_high.size(), n_arm, "redundancy.limit_high");
+  if (settings.observer) {
+    fits(settings.observer->blend.size(), k, "observer.blend");
+    if (settings.observer->order != 1 && settings.observer->order != 2)
+      throw std::invalid_argument("the controller's observer.order is " + std::to_string(settings.observer->order) +
+                                  ", not 1 or 2");
+  }
+  auto py = std::make_unique<PyController>();
+  py->nominal = nominal;
+  setup_controller(py->controller, *nominal, settings, r);
+  py->controller.reduction.prepare();
+  py->controller.start();
+  py->k = static_cast<int>(k), py->p = static_cast<int>(p);
+  py->q = Vec::Zero(nominal->nq()), py->eta = Vec::Zero(k), py->applied = Vec::Zero(k);
+  return py;
+}
+
+/// The arrays every step is written into: tau (k,), y (p,), y_des (p,),
+/// d_hat (k,), ee_des (3,), float64 and C-contiguous (not copied).
+void set_outputs(PyController &c, const std::vector<Array> &arrays) {
+  const char *names[] = {"tau", "y", "y_des", "d_hat", "ee_des"};
+  const long widths[] = {c.k, c.p, c.p, c.k, 3};
+  if (arrays.size() != 5) throw std::invalid_argument("set_outputs takes five arrays: tau, y, y_des, d_hat, ee_des");
+  for (std::size_t i = 0; i < 5; ++i)
+    if (arrays[i].ndim() != 1 || static_cast<long>(arrays[i].shape(0)) != widths[i])
+      throw std::invalid_argument(std::string("the output array '") + names[i] + "' is not one-dimensional with " +
+                                  std::to_string(widths[i]) + " entries");
+  c.keep = arrays;
+}
+
+/// (estimate, first stage, the last sample's term, whether there is one): the observer's state.
+std::tuple<Vec, Vec, Vec, bool> observer_state(const Controller &c) {
+  const Observer *o = c.observer.get();
+  if (!o) throw std::invalid_argument("the controller has no observer");
+  const Vec &previous = o->momentum ? o->previous_momentum_term : o->previous_eta;
+  return std::make_tuple(o->estimate, o->first_stage, previous, o->has_previous);
+}
+
+/// Take a Python controller's state (DecouplingController.state, DisturbanceObserver.state).
+void set_state(PyController &py, const Vec &tau_previous, long damped_samples, nb::object observer) {
+  Controller &c = py.controller;
+  if (tau_previous.size() != py.k) throw std::invalid_argument("tau_previous does not have one entry per joint");
+  c.tau_previous = tau_previous, c.damped_samples = damped_samples;
+  if (observer.is_none() != !c.observer)
+    throw std::invalid_argument("the state's observer does not match the controller's");
+  if (observer.is_none()) return;
+  auto [estimate, first_stage, previous] = nb::cast<std::tuple<Vec, Vec, std::optional<Vec>>>(observer);
+  Observer &o = *c.observer;
+  if (estimate.size() != py.k || first_stage.size() != py.k || (previous && previous->size() != py.k))
+    throw std::invalid_argument("the observer's state does not have one entry per joint");
+  o.estimate = estimate, o.first_stage = first_stage, o.has_previous = previous.has_value();
+  if (previous) (o.momentum ? o.previous_momentum_term : o.previous_eta) = *previous;
 }
 
 /// Mean wall time [us] of each call of the Robot interface over `repeats` calls.
@@ -462,13 +577,30 @@ NB_MODULE(_core, m) {
     .def_prop_ro("damped_samples", [](const PySimulation &p) { return p.sim.controller.damped_samples; })
     .def_prop_ro("tau_previous", [](const PySimulation &p) { return p.sim.controller.tau_previous; },
                  "The torque [N m] the controller's observer takes as held over the last period.")
-    .def_prop_ro("observer_state",
-                 [](const PySimulation &p) {
-                   const Observer *o = p.sim.controller.observer.get();
-                   if (!o) throw std::invalid_argument("the controller has no observer");
-                   const Vec &previous = o->momentum ? o->previous_momentum_term : o->previous_eta;
-                   return std::make_tuple(o->estimate, o->first_stage, previous, o->has_previous);
-                 },
+    .def_prop_ro("observer_state", [](const PySimulation &p) { return observer_state(p.sim.controller); },
+                 "(estimate, first stage, the last sample's term, whether there is one): the observer's state.");
+
+  nb::class_<PyController>(m, "ControllerPolicy")
+    .def(nb::new_(&make_controller), "nominal"_a, "reduction"_a, "controller"_a,
+         "The decoupling controller on the nominal model, from the settings a whole loop takes.")
+    .def("set_outputs", &set_outputs, "arrays"_a.noconvert(),
+         "The arrays every step is written into: tau (k,), y (p,), y_des (p,), d_hat (k,), ee_des (3,).")
+    .def("compute", &PyController::compute, "t"_a, "q"_a, "eta"_a,
+         "One control step at t [s] from (q, eta): 0, or cond(Phi_r) when Phi_r is singular (nothing written).")
+    .def("observe_applied", &PyController::observe, "tau"_a,
+         "The torque [N m] that reaches the plant over the coming period (kept when the observer uses it).")
+    .def("reset", [](PyController &c) { c.controller.reset(); },
+         "Restart: no torque held, no damped sample, the observer's past forgotten.")
+    .def("set_state", &set_state, "tau_previous"_a, "damped_samples"_a, "observer"_a.none(),
+         "Take a Python controller's state: (estimate, first stage, the last sample's term or None) of its observer.")
+    .def_prop_ro("k", [](const PyController &c) { return c.k; })
+    .def_prop_ro("p", [](const PyController &c) { return c.p; })
+    .def_prop_ro("nq", [](const PyController &c) { return static_cast<int>(c.q.size()); })
+    .def_prop_ro("has_observer", [](const PyController &c) { return static_cast<bool>(c.controller.observer); })
+    .def_prop_ro("damped_samples", [](const PyController &c) { return c.controller.damped_samples; })
+    .def_prop_ro("tau_previous", [](const PyController &c) { return c.controller.tau_previous; },
+                 "The torque [N m] the observer takes as held over the last period.")
+    .def_prop_ro("observer_state", [](const PyController &c) { return observer_state(c.controller); },
                  "(estimate, first stage, the last sample's term, whether there is one): the observer's state.");
 
   nb::list series;

@@ -184,6 +184,11 @@ Vec3 Outputs::end_effector(const OutputState &state, const Vec &y) const {
   return Vec3(xy[0], xy[1], o_star_z + (p2 >= 3 ? y[4] : 0.0));
 }
 
+void Observer::reset(int k) {
+  estimate = first_stage = Vec::Zero(k);
+  has_previous = false;
+}
+
 void Observer::filter(const Vec &lumped) {
   if (order == 2) {
     first_stage = first_stage + blend.cwiseProduct(lumped - first_stage);
@@ -221,8 +226,13 @@ const Vec &Observer::update(const Reduction &reduction, const Vec &eta, const Ma
 
 void Controller::start() {
   data = robot->make_data();
+  reset();
+}
+
+void Controller::reset() {
   tau_previous = Vec::Zero(reduction.k());
   damped_samples = 0;
+  if (observer) observer->reset(reduction.k());
 }
 
 void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &step) {

@@ -99,6 +99,8 @@ struct Observer {
   bool has_previous = false;
   Vec half_beta, scaled_p, etadot, lumped;  // scratch
 
+  /// Forget the past (DisturbanceObserver.reset): the next update only initialises.
+  void reset(int k);
   void filter(const Vec &lumped);
   /// The new estimate; `drift` is C^T v - g (nv,) at this state (the momentum form's).
   const Vec &update(const Reduction &reduction, const Vec &eta, const Mat &M, const Vec &C, const Vec &drift,
@@ -154,7 +156,9 @@ struct Controller {
   Vec u0, angles;
   Vec drift, Ct, yd, yd_dot, yd_ddot, zeta, rhs, u;
 
-  void start();  // allocate the Data and scratch once the robot is set
+  void start();  // allocate the Data and scratch once the robot is set, then reset
+  /// Restart (DecouplingController.reset): no torque held, no damped sample, the observer's past forgotten.
+  void reset();
   void compute(double t, const Vec &q, const Vec &eta, ControlStep &step);
   void applied(const Vec &tau) {
     if (observe_applied) tau_previous = tau;

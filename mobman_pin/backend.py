@@ -117,6 +117,23 @@ def _no_twin(role: str, component: object) -> str:
     return f"the {role} {name} has no twin in the compiled core (only the shipped types, not subclasses)"
 
 
+def controller_missing_twin(controller: object) -> str:
+    """Why the compiled core has no twin of this controller to run as a
+    policy of a Python loop (:mod:`mobman_pin.compiled_controller`; "" when
+    it has one): the controller itself or the first of its outputs,
+    references and observer without a twin, by exact type."""
+    missing = _without_twin(components(controller))
+    if not missing:
+        return ""
+    role, component = missing[0]
+    if role == "policy":
+        return (
+            f"the policy {type(component).__qualname__} has no twin in the compiled core "
+            "(only DecouplingController itself, not a subclass or another policy)"
+        )
+    return _no_twin(role, component)
+
+
 #: The roles of the components a called-back Python policy brings with it.
 POLICY_ROLES = frozenset({"policy", "outputs", "reference", "arm reference", "observer"})
 

@@ -276,6 +276,12 @@ class DecouplingController:
         self._tau = np.array(tau_previous, dtype=float)
         self.damped_samples = int(damped_samples)
 
+    def state(self) -> tuple[np.ndarray, int]:
+        """(the torque [N m] held over the last period, the damped-sample
+        count): what :meth:`set_state` takes (the observer's own is
+        :meth:`DisturbanceObserver.state`)."""
+        return self._tau.copy(), self.damped_samples
+
     def observe_applied(self, tau_applied: np.ndarray) -> None:
         """The torque [N m] that reaches the plant over the coming period."""
         if self.observer_torque == "applied":

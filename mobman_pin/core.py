@@ -273,6 +273,24 @@ def simulation(
     )
 
 
+def controller_policy(nominal_robot, robot_reduction: dict, controller: dict):
+    """The compiled decoupling controller on its own (``_core.ControllerPolicy``),
+    on the C++ model ``nominal_robot`` (:func:`robot`), from the reduction's
+    and the controller's settings (:func:`reduction`,
+    ``DecouplingController.core_settings``), from a reset: a policy any
+    Python loop calls once per sample (:mod:`mobman_pin.compiled_controller`).
+
+    Raises:
+        ValueError: Settings the core does not take (:func:`fill`) or whose
+            sizes do not fit each other (named by the core).
+    """
+    return _core.ControllerPolicy(
+        nominal_robot,
+        fill(_core.Reduction, robot_reduction, "reduction"),
+        fill(_core.ControllerSettings, controller, "controller"),
+    )
+
+
 def statuses() -> dict[str, int]:
     """The core's run statuses by name."""
     return {name: getattr(_core, name) for name in ("RUNNING", "COMPLETED", "DIVERGED", "BAD_TORQUE", "SINGULAR")}

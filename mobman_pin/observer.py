@@ -160,6 +160,12 @@ class DisturbanceObserver:
         else:
             self._previous_eta = previous
 
+    def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """(estimate, first stage, the last sample's term or None): what
+        :meth:`set_state` takes, copied."""
+        previous = self._previous_momentum_term if self.form == "momentum" else self._previous_eta
+        return self.estimate.copy(), self._first_stage.copy(), None if previous is None else previous.copy()
+
     def core_settings(self) -> dict:
         """This observer for the compiled core (:mod:`mobman_pin.core`), from a reset."""
         return {"momentum": self.form == "momentum", "order": self.order, "blend": self.blend, "inv_dt": self._inv_dt}

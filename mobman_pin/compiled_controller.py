@@ -1,0 +1,158 @@
+"""The compiled decoupling controller as a policy of any Python loop.
+
+``compiled_policy(controller)`` gives a :class:`CompiledController`: the
+C++ twin of a :class:`~mobman_pin.controller.DecouplingController` (eqs.
+16-18, PD or PD-DOB with its observer, eqs. 19-24; ``cpp/control.hpp``),
+built from the same typed settings the whole compiled loop takes
+(:func:`mobman_pin.core.controller_policy`), behind the
+:class:`~mobman_pin.policy.Policy` interface: ``policy(t, q, eta)`` returns
+a :class:`~mobman_pin.policy.ControlStep`, with ``reset()`` and
+``observe_applied(tau)``. The Python loop of :mod:`mobman_pin.simulator`,
+the MuJoCo loop or a user's own loop calls it unchanged, once per control
+sample, where it would call the controller.
+
+It exists only for a controller whose every component has a C++ twin by
+exact type (:func:`mobman_pin.backend.controller_missing_twin`): a subclass
+or a component of the user's own gives None, and :func:`compile_controller`
+says why. It starts from the Python controller's state and writes its own
+back into the Python controller after every sample (the held torque, the
+damped-sample count, the observer's estimate, first stage and last term),
+so when a run ends, however it ends, the controller holds the state the
+compiled one ended in, as after a compiled run (:func:`mobman_pin.core.write_back`):
+one controller run twice gives the same run either way.
+
+The core writes each step into arrays made once; the step handed to the
+loop holds copies of them, since a loop may keep what a policy returns.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import core
+from .backend import controller_missing_twin
+from .exceptions import ConfigurationError, SingularConfigurationError
+from .policy import ControlStep
+
+
+class CompiledController:
+    """The C++ twin of a decoupling controller, called as its policy.
+
+    Build it with :func:`compiled_policy` (or :func:`compile_controller`),
+    which refuse a controller without a twin.
+
+    Attributes:
+        controller: The Python controller it stands for, which holds its
+            state after every sample.
+    """
+
+    def __init__(self, controller, twin):
+        self.controller = controller
+        self._twin = twin  # it keeps its C++ nominal model alive
+        k, p = twin.k, twin.p
+        self._tau, self._y, self._y_des = np.zeros(k), np.zeros(p), np.zeros(p)
+        self._d_hat, self._ee_des = np.zeros(k), np.zeros(3)
+        twin.set_outputs([self._tau, self._y, self._y_des, self._d_hat, self._ee_des])
+        self._observer = controller.observer
+        tau_previous, damped_samples = controller.state()
+        twin.set_state(tau_previous, damped_samples, None if self._observer is None else self._observer.state())
+        self._compute = twin.compute
+
+    def __call__(self, t: float, q: np.ndarray, eta: np.ndarray) -> ControlStep:
+        """The torque [N m] to hold until the next sample at t [s] from the
+        state (or reading) (q, eta), with the signals behind it, as
+        :meth:`DecouplingController.compute` returns them.
+
+        Raises:
+            SingularConfigurationError: Phi_r is singular (a square arm), as
+                the Python controller raises it.
+            ConfigurationError: q or eta is not a float array of nq or k entries.
+        """
+        try:
+            condition = self._compute(t, q, eta)
+        except (TypeError, ValueError) as exc:
+            raise self._bad_state(q, eta) from exc
+        if condition:
+            theta = self.controller.robot.joint_positions(np.asarray(q, dtype=float))[2:]
+            raise SingularConfigurationError("Phi_r", float(condition), f"arm angles {np.round(theta, 6)}")
+        step = ControlStep(
+            tau=self._tau.copy(),
+            y=self._y.copy(),
+            y_des=self._y_des.copy(),
+            ee_des=self._ee_des.copy(),
+            d_hat=None if self._observer is None else self._d_hat.copy(),
+        )
+        self.write_back(step.tau)
+        return step
+
+    compute = __call__
+
+    def observe_applied(self, tau_applied: np.ndarray) -> None:
+        """The torque [N m] that reaches the plant over the coming period
+        (kept for the observer when the controller's observer_torque is "applied")."""
+        try:
+            self._twin.observe_applied(tau_applied)
+        except (TypeError, ValueError) as exc:
+            raise ConfigurationError(
+                f"the applied torque must be a float array of {self._twin.k} entries: got {_shape(tau_applied)}"
+            ) from exc
+        self.controller.observe_applied(tau_applied)
+
+    def reset(self) -> None:
+        """Restart both: no torque held, no damped sample, the observer's past forgotten."""
+        self._twin.reset()
+        self.controller.reset()
+
+    def write_back(self, tau_previous: np.ndarray | None = None) -> None:
+        """Leave the Python controller and its observer in the compiled
+        one's state (done after every sample; ``tau_previous`` is the held
+        torque when the caller has a copy of it)."""
+        twin = self._twin
+        held = np.asarray(twin.tau_previous) if tau_previous is None else tau_previous
+        self.controller.set_state(held, twin.damped_samples)
+        if self._observer is not None:
+            estimate, first_stage, previous, has_previous = twin.observer_state
+            self._observer.set_state(estimate, first_stage, previous if has_previous else None)
+
+    def _bad_state(self, q, eta) -> ConfigurationError:
+        """The error of a state the twin refused."""
+        twin = self._twin
+        return ConfigurationError(
+            f"the compiled controller takes q and eta as float arrays of {twin.nq} and {twin.k} entries: "
+            f"got q {_shape(q)}, eta {_shape(eta)}"
+        )
+
+
+def _shape(value) -> str:
+    """A value's shape and dtype, or its type, for an error message."""
+    if isinstance(value, np.ndarray):
+        return f"of shape {value.shape} and dtype {value.dtype}"
+    return f"a {type(value).__name__}"
+
+
+def compile_controller(controller) -> tuple[CompiledController | None, str]:
+    """(the compiled twin of ``controller`` as a policy, "") or (None, why
+    there is none, in one line): the core is not usable, the controller or
+    one of its components has no twin by exact type, the core cannot
+    represent its nominal model, or it refuses its settings."""
+    why = core.unavailable_reason()
+    if why:
+        return None, f"the compiled core is not usable ({why})"
+    why = controller_missing_twin(controller)
+    if why:
+        return None, why
+    nominal = core.robot(controller.robot)
+    if isinstance(nominal, str):
+        return None, f"the compiled core cannot represent the nominal model: {nominal}"
+    try:
+        twin = core.controller_policy(nominal, core.reduction(controller.robot), controller.core_settings())
+    except ValueError as exc:
+        return None, f"the compiled core refused the settings of {type(controller).__name__}: {exc}"
+    return CompiledController(controller, twin), ""
+
+
+def compiled_policy(controller) -> CompiledController | None:
+    """The compiled twin of a decoupling controller as a policy of any
+    Python loop, or None where there is none (:func:`compile_controller`
+    says why): ``policy = compiled_policy(controller) or controller``."""
+    return compile_controller(controller)[0]
