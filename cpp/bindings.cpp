@@ -251,7 +251,9 @@ struct PyController {
   Controller controller;
   ControlStep step;
   Vec q, eta, applied;  // the inputs, copied into storage of the right size
-  std::vector<Array> keep;  // tau, y, y_des, d_hat, ee_des: written after every step
+  // tau, y, y_des, d_hat, ee_des and the observer's first stage and last
+  // sample's term: written after every step
+  std::vector<Array> keep;
   int k = 0, p = 0;
 
   static void check_input(const Input &a, long size, const char *name) {
@@ -270,8 +272,13 @@ struct PyController {
     std::copy(step.tau.data(), step.tau.data() + k, keep[0].data());
     std::copy(step.y.data(), step.y.data() + p, keep[1].data());
     std::copy(step.y_des.data(), step.y_des.data() + p, keep[2].data());
-    if (controller.observer) std::copy(step.d_hat.data(), step.d_hat.data() + k, keep[3].data());
     std::copy(step.ee_des.data(), step.ee_des.data() + 3, keep[4].data());
+    if (const Observer *o = controller.observer.get()) {  // d_hat is its estimate
+      const Vec &previous = o->momentum ? o->previous_momentum_term : o->previous_eta;
+      std::copy(o->estimate.data(), o->estimate.data() + k, keep[3].data());
+      std::copy(o->first_stage.data(), o->first_stage.data() + k, keep[5].data());
+      std::copy(previous.data(), previous.data() + k, keep[6].data());
+    }
     return 0.0;
   }
 
@@ -320,12 +327,15 @@ std::unique_ptr<PyController> make_controller(std::shared_ptr<Robot> nominal, co
 }
 
 /// The arrays every step is written into: tau (k,), y (p,), y_des (p,),
-/// d_hat (k,), ee_des (3,), float64 and C-contiguous (not copied).
+/// d_hat (k,), ee_des (3,), and the observer's first stage (k,) and last
+/// sample's term (k,), float64 and C-contiguous (not copied).
 void set_outputs(PyController &c, const std::vector<Array> &arrays) {
-  const char *names[] = {"tau", "y", "y_des", "d_hat", "ee_des"};
-  const long widths[] = {c.k, c.p, c.p, c.k, 3};
-  if (arrays.size() != 5) throw std::invalid_argument("set_outputs takes five arrays: tau, y, y_des, d_hat, ee_des");
-  for (std::size_t i = 0; i < 5; ++i)
+  constexpr std::size_t n = 7;
+  const char *names[n] = {"tau", "y", "y_des", "d_hat", "ee_des", "first_stage", "previous"};
+  const long widths[n] = {c.k, c.p, c.p, c.k, 3, c.k, c.k};
+  if (arrays.size() != n)
+    throw std::invalid_argument("set_outputs takes seven arrays: tau, y, y_des, d_hat, ee_des, first_stage, previous");
+  for (std::size_t i = 0; i < n; ++i)
     if (arrays[i].ndim() != 1 || static_cast<long>(arrays[i].shape(0)) != widths[i])
       throw std::invalid_argument(std::string("the output array '") + names[i] + "' is not one-dimensional with " +
                                   std::to_string(widths[i]) + " entries");
@@ -584,7 +594,8 @@ NB_MODULE(_core, m) {
     .def(nb::new_(&make_controller), "nominal"_a, "reduction"_a, "controller"_a,
          "The decoupling controller on the nominal model, from the settings a whole loop takes.")
     .def("set_outputs", &set_outputs, "arrays"_a.noconvert(),
-         "The arrays every step is written into: tau (k,), y (p,), y_des (p,), d_hat (k,), ee_des (3,).")
+         "The arrays every step is written into: tau (k,), y (p,), y_des (p,), d_hat (k,), ee_des (3,), "
+         "the observer's first stage (k,) and last sample's term (k,).")
     .def("compute", &PyController::compute, "t"_a, "q"_a, "eta"_a,
          "One control step at t [s] from (q, eta): 0, or cond(Phi_r) when Phi_r is singular (nothing written).")
     .def("observe_applied", &PyController::observe, "tau"_a,

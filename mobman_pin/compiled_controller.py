@@ -16,10 +16,11 @@ exact type (:func:`mobman_pin.backend.controller_missing_twin`): a subclass
 or a component of the user's own gives None, and :func:`compile_controller`
 says why. It starts from the Python controller's state and writes its own
 back into the Python controller after every sample (the held torque, the
-damped-sample count, the observer's estimate, first stage and last term),
-so when a run ends, however it ends, the controller holds the state the
-compiled one ended in, as after a compiled run (:func:`mobman_pin.core.write_back`):
-one controller run twice gives the same run either way.
+damped-sample count, the observer's estimate, first stage and last term;
+``sync=False`` leaves that to an explicit ``write_back()``), so when a run
+ends, however it ends, the controller holds the state the compiled one
+ended in, as after a compiled run (:func:`mobman_pin.core.write_back`): one
+controller run twice gives the same run either way.
 
 The core writes each step into arrays made once; the step handed to the
 loop holds copies of them, since a loop may keep what a policy returns.
@@ -42,17 +43,21 @@ class CompiledController:
     which refuse a controller without a twin.
 
     Attributes:
-        controller: The Python controller it stands for, which holds its
-            state after every sample.
+        controller: The Python controller it stands for.
+        sync: Whether the Python controller is given the compiled one's
+            state after every sample (else only by :meth:`write_back`).
     """
 
-    def __init__(self, controller, twin):
-        self.controller = controller
+    def __init__(self, controller, twin, sync: bool = True):
+        self.controller, self.sync = controller, sync
         self._twin = twin  # it keeps its C++ nominal model alive
         k, p = twin.k, twin.p
         self._tau, self._y, self._y_des = np.zeros(k), np.zeros(p), np.zeros(p)
         self._d_hat, self._ee_des = np.zeros(k), np.zeros(3)
-        twin.set_outputs([self._tau, self._y, self._y_des, self._d_hat, self._ee_des])
+        self._first_stage, self._previous = np.zeros(k), np.zeros(k)  # the observer's, after a step
+        twin.set_outputs(
+            [self._tau, self._y, self._y_des, self._d_hat, self._ee_des, self._first_stage, self._previous]
+        )
         self._observer = controller.observer
         tau_previous, damped_samples = controller.state()
         twin.set_state(tau_previous, damped_samples, None if self._observer is None else self._observer.state())
@@ -75,14 +80,18 @@ class CompiledController:
         if condition:
             theta = self.controller.robot.joint_positions(np.asarray(q, dtype=float))[2:]
             raise SingularConfigurationError("Phi_r", float(condition), f"arm angles {np.round(theta, 6)}")
+        observer = self._observer
         step = ControlStep(
             tau=self._tau.copy(),
             y=self._y.copy(),
             y_des=self._y_des.copy(),
             ee_des=self._ee_des.copy(),
-            d_hat=None if self._observer is None else self._d_hat.copy(),
+            d_hat=None if observer is None else self._d_hat.copy(),
         )
-        self.write_back(step.tau)
+        if self.sync:  # the state a step leaves, from the arrays the twin wrote
+            self.controller.set_state(step.tau, self._twin.damped_samples)
+            if observer is not None:
+                observer.set_state(step.d_hat, self._first_stage, self._previous)
         return step
 
     compute = __call__
@@ -96,20 +105,19 @@ class CompiledController:
             raise ConfigurationError(
                 f"the applied torque must be a float array of {self._twin.k} entries: got {_shape(tau_applied)}"
             ) from exc
-        self.controller.observe_applied(tau_applied)
+        if self.sync:
+            self.controller.observe_applied(tau_applied)
 
     def reset(self) -> None:
         """Restart both: no torque held, no damped sample, the observer's past forgotten."""
         self._twin.reset()
         self.controller.reset()
 
-    def write_back(self, tau_previous: np.ndarray | None = None) -> None:
+    def write_back(self) -> None:
         """Leave the Python controller and its observer in the compiled
-        one's state (done after every sample; ``tau_previous`` is the held
-        torque when the caller has a copy of it)."""
+        one's state (done after every sample unless ``sync`` is off)."""
         twin = self._twin
-        held = np.asarray(twin.tau_previous) if tau_previous is None else tau_previous
-        self.controller.set_state(held, twin.damped_samples)
+        self.controller.set_state(np.asarray(twin.tau_previous), twin.damped_samples)
         if self._observer is not None:
             estimate, first_stage, previous, has_previous = twin.observer_state
             self._observer.set_state(estimate, first_stage, previous if has_previous else None)
@@ -130,11 +138,12 @@ def _shape(value) -> str:
     return f"a {type(value).__name__}"
 
 
-def compile_controller(controller) -> tuple[CompiledController | None, str]:
+def compile_controller(controller, sync: bool = True) -> tuple[CompiledController | None, str]:
     """(the compiled twin of ``controller`` as a policy, "") or (None, why
     there is none, in one line): the core is not usable, the controller or
     one of its components has no twin by exact type, the core cannot
-    represent its nominal model, or it refuses its settings."""
+    represent its nominal model, or it refuses its settings. ``sync``: see
+    :class:`CompiledController`."""
     why = core.unavailable_reason()
     if why:
         return None, f"the compiled core is not usable ({why})"
@@ -148,11 +157,13 @@ def compile_controller(controller) -> tuple[CompiledController | None, str]:
         twin = core.controller_policy(nominal, core.reduction(controller.robot), controller.core_settings())
     except ValueError as exc:
         return None, f"the compiled core refused the settings of {type(controller).__name__}: {exc}"
-    return CompiledController(controller, twin), ""
+    return CompiledController(controller, twin, sync), ""
 
 
-def compiled_policy(controller) -> CompiledController | None:
+def compiled_policy(controller, sync: bool = True) -> CompiledController | None:
     """The compiled twin of a decoupling controller as a policy of any
     Python loop, or None where there is none (:func:`compile_controller`
-    says why): ``policy = compiled_policy(controller) or controller``."""
-    return compile_controller(controller)[0]
+    says why): ``policy = compiled_policy(controller) or controller``.
+    With ``sync`` off, the loop calls the policy's ``write_back()`` when
+    its run ends (a few microseconds less per sample)."""
+    return compile_controller(controller, sync)[0]

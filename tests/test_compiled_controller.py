@@ -355,3 +355,18 @@ def test_a_singular_square_arm_fails_as_in_python(paper_setup):
         errors.append(str(info.value))
     prefix = "decoupling matrix Phi_r is singular at arm angles [0.3 0. ]"
     assert all(e.startswith(prefix) for e in errors), errors
+
+
+def test_without_sync_the_state_is_written_back_on_demand(paper_setup):
+    setup = paper_setup
+    run = {"disturbance": setup.disturbance, "backend": "python"}
+    synced = compiled_policy(setup.controller)
+    simulate(setup.plant, setup.q0, setup.eta0, 0.1, synced, **run)
+    expected = controller_state(setup.controller)
+    policy = compiled_policy(setup.controller, sync=False)
+    assert policy is not None and not policy.sync
+    simulate(setup.plant, setup.q0, setup.eta0, 0.1, policy, **run)
+    reset = controller_state(setup.controller)  # simulate's reset, nothing since
+    assert reset[1] == 0 and not np.any(reset[0]) and reset[-1] is None
+    policy.write_back()
+    assert_same_state(expected, controller_state(setup.controller))
