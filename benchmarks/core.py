@@ -6,8 +6,10 @@ In one process: the closed-loop step (controller at 1 kHz, RKMK4 plant step,
 recording) of the compiled core and of the Python loop on the paper's impact
 scenario, the summed cost of the Pinocchio calls one compiled step makes
 (timed in C++, :meth:`mobman_pin._core.Robot.time_calls`), the paper's 20 s
-scenario end to end, TIAGo's compiled step, and what calling a Python
-policy back costs the compiled plant per sample (:func:`callback_overhead`). Prints a markdown table
+scenario end to end, TIAGo's compiled step, what calling a Python
+policy back costs the compiled plant per sample (:func:`callback_overhead`),
+and what the compiled controller costs the Python loop per sample as its
+policy against the Python controller (:func:`policy_cost`). Prints a markdown table
 and writes benchmarks/results/core.json (--quick: benchmarks/results/quick/).
 Times are medians over repeats; compare the ratios, measured in the same run.
 """
@@ -26,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from run import RESULTS, machine  # noqa: E402
 
 from mobman_pin import core  # noqa: E402
+from mobman_pin.compiled_controller import compiled_policy  # noqa: E402
 from mobman_pin.experiment import build, versions  # noqa: E402
 from mobman_pin.results import write_json  # noqa: E402
 from mobman_pin.scenario import load_scenario, shipped_scenario, with_overrides  # noqa: E402
@@ -122,6 +125,68 @@ def callback_overhead(scenario, repeat: int) -> dict:
     }
 
 
+class Timed:
+    """A policy timed in the loop: the wall time [s] of its calls and of
+    its observe_applied, summed."""
+
+    def __init__(self, policy):
+        self.policy, self.seconds, self.calls = policy, 0.0, 0
+
+    def reset(self) -> None:
+        self.policy.reset()
+
+    def __call__(self, t, q, eta):
+        start = time.perf_counter()
+        step = self.policy(t, q, eta)
+        self.seconds += time.perf_counter() - start
+        self.calls += 1
+        return step
+
+    def observe_applied(self, tau) -> None:
+        start = time.perf_counter()
+        self.policy.observe_applied(tau)
+        self.seconds += time.perf_counter() - start
+
+
+def policy_cost(scenario, repeat: int) -> dict:
+    """The cost per control sample [us] of the decoupling controller as the
+    policy of the Python loop (simulate, backend="python"): the Python
+    controller, and its compiled twin (``compiled_policy``, its state
+    handed back every sample, and with sync off), each call and its
+    observe_applied timed in the loop, and the loop's whole step under
+    each. Medians over ``repeat`` interleaved runs."""
+    setup = build(scenario)
+    policies = {
+        "python": setup.controller,
+        "compiled": compiled_policy(setup.controller),
+        "compiled_unsynced": compiled_policy(setup.controller, sync=False),
+    }
+    own: dict[str, list] = {name: [] for name in policies}
+    step: dict[str, list] = {name: [] for name in policies}
+    for _ in range(repeat):
+        for name, policy in policies.items():
+            timed = Timed(policy)
+            start = time.perf_counter()
+            result = simulate(
+                setup.plant,
+                setup.q0,
+                setup.eta0,
+                scenario.timing.duration,
+                timed,
+                disturbance=setup.disturbance,
+                dt_control=scenario.timing.dt_control,
+                backend="python",
+            )
+            wall = time.perf_counter() - start
+            assert result.backend == "python" and not result.partial
+            own[name].append(timed.seconds / timed.calls * 1e6)
+            step[name].append(wall / len(result) * 1e6)
+    out = {f"{name}_us": float(np.median(own[name])) for name in policies}
+    out.update({f"{name}_loop_step_us": float(np.median(step[name])) for name in policies})
+    out["speedup"] = out["python_us"] / out["compiled_us"]
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="a smoke run (writes benchmarks/results/quick/)")
@@ -139,6 +204,11 @@ def main(argv=None) -> int:
     )
     (compiled_us, paper_wall), (python_us, _), (tiago_us, _) = (medians[n] for n in ("compiled", "python", "tiago"))
     callback = callback_overhead(paper_short, 3 if args.quick else 9)
+    quick_policy = with_overrides(paper_short, ["duration=0.5" if args.quick else "duration=1"])
+    policy = policy_cost(quick_policy, 1 if args.quick else 5)
+    tiago_policy = policy_cost(
+        with_overrides(tiago, ["duration=0.5" if args.quick else "duration=1"]), 1 if args.quick else 3
+    )
     floor_us, calls = pinocchio_floor(paper)
     tiago_floor_us, _ = pinocchio_floor(tiago)
     rows = [
@@ -159,6 +229,26 @@ def main(argv=None) -> int:
             "a trivial Python policy on the compiled plant: per sample beyond the policy's own time",
             f"{callback['overhead_us']:.2f} us",
             f"{callback['overhead_us'] / compiled_us:.2f} of the compiled step",
+        ),
+        (
+            "the Python controller as the Python loop's policy, per sample, paper robot",
+            f"{policy['python_us']:.1f} us",
+            f"{policy['python_loop_step_us']:.1f} us the loop's step",
+        ),
+        (
+            "its compiled twin (compiled_policy) there, state handed back every sample",
+            f"{policy['compiled_us']:.2f} us",
+            f"{policy['speedup']:.1f}x faster; {policy['compiled_loop_step_us']:.1f} us the loop's step",
+        ),
+        (
+            "its compiled twin with sync=False",
+            f"{policy['compiled_unsynced_us']:.2f} us",
+            f"{policy['python_us'] / policy['compiled_unsynced_us']:.1f}x faster",
+        ),
+        (
+            "the same on TIAGo: Python controller, compiled twin",
+            f"{tiago_policy['python_us']:.1f} us, {tiago_policy['compiled_us']:.2f} us",
+            f"{tiago_policy['speedup']:.1f}x faster",
         ),
         (
             f"paper scenario end to end, {paper.timing.duration:g} s simulated (simulate call)",
@@ -194,6 +284,8 @@ def main(argv=None) -> int:
             "tiago_floor_us": tiago_floor_us,
             "tiago_over_paper": tiago_us / compiled_us,
             "callback": callback,
+            "policy": policy,
+            "tiago_policy": tiago_policy,
             "paper_end_to_end_s": paper_wall,
             "paper_duration_s": paper.timing.duration,
         },
