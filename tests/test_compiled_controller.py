@@ -121,7 +121,8 @@ def run_loop(scenario, robot, compiled: bool, adjust=None):
 
 def assert_parity(scenario, robots, adjust=None):
     """Both policies run the scenario the same way in the Python loop and
-    leave the controller in the same state; returns the two outcomes."""
+    leave the controller in the same state; returns the two results (None
+    when both failed without one) and the state."""
     robot = robots[scenario.robot.urdf]
     (python, python_state), (compiled, compiled_state) = (
         run_loop(scenario, robot, compiled, adjust) for compiled in (False, True)
@@ -133,13 +134,13 @@ def assert_parity(scenario, robots, adjust=None):
         python, compiled = getattr(python, "result", None), getattr(compiled, "result", None)
         assert (python is None) == (compiled is None)
         if python is None:
-            return None, None
+            return None, None, python_state
     assert (python.backend, compiled.backend) == ("python", "python")
     assert (python.message, python.partial, len(python)) == (compiled.message, compiled.partial, len(compiled))
     worst = worst_differences(python, compiled)
     assert max(worst.values()) < TOLERANCE, {k: f"{v:.2e}" for k, v in worst.items()}
     assert_same_state(python_state, compiled_state)
-    return python, compiled
+    return python, compiled, python_state
 
 
 def scenario_of(kind, spatial_arm_file, **values):
@@ -215,7 +216,7 @@ FEATURES = {
 @pytest.mark.parametrize("feature", list(FEATURES))
 def test_each_feature_agrees(feature, robots, spatial_arm_file):
     kind, values = FEATURES[feature]
-    python, _ = assert_parity(scenario_of(kind, spatial_arm_file, **values), robots)
+    python, _, _ = assert_parity(scenario_of(kind, spatial_arm_file, **values), robots)
     assert python is not None and python.message == "completed"
 
 
@@ -227,7 +228,7 @@ def test_the_observer_takes_the_applied_or_the_commanded_torque_alike(torque, ro
     def adjust(controller):
         controller.observer_torque = torque
 
-    python, _ = assert_parity(scenario, robots, adjust)
+    python, _, _ = assert_parity(scenario, robots, adjust)
     saturated = np.abs(python.tau_commanded - python.tau).max()
     assert saturated > 0.1, saturated
 
@@ -236,9 +237,7 @@ def test_the_damped_inverse_switches_on_near_a_singularity_alike(robots, spatial
     scenario = scenario_of(
         "tiago", spatial_arm_file, **{"task.output": "pose", "initial.arm": list(TIAGO_NEAR_SINGULAR_ARM)}
     )
-    robot = robots["tiago"]
-    _, state = run_loop(scenario, robot, compiled=True)
-    python, compiled = assert_parity(scenario, robots)
+    python, _, state = assert_parity(scenario, robots)
     assert 0 < state[1] < len(python), state[1]
 
 
