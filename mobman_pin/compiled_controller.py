@@ -40,7 +40,8 @@ class CompiledController:
     """The C++ twin of a decoupling controller, called as its policy.
 
     Build it with :func:`compiled_policy` (or :func:`compile_controller`),
-    which refuse a controller without a twin.
+    which refuse a controller without a twin. The controller's settings are
+    read once, when it is built: build it again after changing them.
 
     Attributes:
         controller: The Python controller it stands for.
