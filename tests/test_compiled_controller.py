@@ -3,12 +3,14 @@
 ``compiled_policy(controller)`` as the policy is the run with the
 controller itself to 1e-10 on every series, feature by feature and on
 drawn scenarios (tests/strategies.py), and leaves the controller in the
-same state; a controller without a twin gets none, with the reason.
+same state; the MuJoCo loop takes it unchanged, with the same run; a
+controller without a twin gets none, with the reason.
 
 MOBMAN_PIN_CONTROLLER_EXAMPLES sets the number of drawn scenarios (8); the
 draws are derandomized.
 """
 
+import importlib.util
 import os
 
 import numpy as np
@@ -23,7 +25,7 @@ from mobman_pin.controller import DecouplingController
 from mobman_pin.exceptions import ConfigurationError, MobmanError, SingularConfigurationError
 from mobman_pin.experiment import build
 from mobman_pin.references import Circle
-from mobman_pin.scenario import scenario_from_table
+from mobman_pin.scenario import load_scenario, scenario_from_table, shipped_scenario, with_values
 from mobman_pin.simulator import simulate
 
 if not core.available():
@@ -369,3 +371,28 @@ def test_without_sync_the_state_is_written_back_on_demand(paper_setup):
     assert reset[1] == 0 and not np.any(reset[0]) and reset[-1] is None
     policy.write_back()
     assert_same_state(expected, controller_state(setup.controller))
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("mujoco") is None and os.environ.get("MOBMAN_PIN_REQUIRE_MUJOCO") != "1",
+    reason="mujoco is not installed; MOBMAN_PIN_REQUIRE_MUJOCO=1 fails instead",
+)
+def test_the_mujoco_loop_takes_it_unchanged(robot):
+    """The MuJoCo loop with the compiled policy is its run with the Python
+    controller, from a warm start on a slow circle (the paper's own start
+    loses traction on MuJoCo, and its contacts then amplify rounding)."""
+    from mobman_pin.mujoco_loop import simulate_mujoco
+    from mobman_pin.mujoco_plant import MujocoPlant
+    from mobman_pin.reproduce_mujoco import warm_start
+
+    shipped = with_values(load_scenario(shipped_scenario("paper_impact")), {"reference.angular_rate": 0.25})
+    scenario, theta_star = warm_start(shipped, robot, 10.0)
+    setup = build(scenario, robot, theta_star)
+    plant = MujocoPlant(setup.plant, friction=0.8)
+    python, compiled = (
+        simulate_mujoco(plant, setup.q0, setup.eta0, 1.0, policy, disturbance=setup.disturbance)
+        for policy in (setup.controller, compiled_policy(setup.controller))
+    )
+    assert python.message == compiled.message == "completed"
+    worst = worst_differences(python, compiled)
+    assert max(worst.values()) < TOLERANCE, {k: f"{v:.2e}" for k, v in worst.items()}
