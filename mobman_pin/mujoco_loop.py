@@ -22,7 +22,12 @@ plus its noise. The result also holds the plant's own series
 normal forces and the wheels' slip.
 
 The compiled core steps only the rolling plant: a MuJoCo run always runs
-here (:func:`mobman_pin.backend.mujoco_reason`).
+here (:func:`mobman_pin.backend.mujoco_reason`). Under ``backend="auto"`` a
+decoupling controller whose every component has a C++ twin is called as its
+compiled twin (:func:`mobman_pin.compiled_controller.compile_controller`,
+which writes its state back into the controller after every sample); any
+other policy, and every policy under ``backend="python"``, is called as
+given. The result's ``backend_reason`` says which.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ import numpy as np
 
 from .actuation import Actuators
 from .backend import BACKENDS, mujoco_reason
+from .compiled_controller import CompiledController, compile_controller
 from .disturbances import Disturbance, joint_torques
 from .metrics import NOISE_SEGMENT, RunningMetrics
 from .mujoco_plant import MujocoPlant
@@ -42,6 +48,9 @@ from .sensing import Sensors
 from .simulator import Loop, Recorder, check_run_memory
 from .timing import check_record_every, control_substeps
 from .validation import check_positive, choice
+
+#: What a MuJoCo run's backend_reason adds when its controller ran as its compiled twin.
+COMPILED_TWIN: str = "the controller is its compiled twin"
 
 
 def simulate_mujoco(
@@ -71,7 +80,8 @@ def simulate_mujoco(
             (:meth:`~mobman_pin.mujoco_plant.MujocoPlant.reset`).
         dt_plant: The zero-order hold of the disturbance [s], a whole
             number of the plant's MuJoCo time steps (default dt_control).
-        backend: "auto" or "python" run here; "compiled" is a
+        backend: "auto" (the policy's compiled twin where it has one) or
+            "python" (the policy as given) run here; "compiled" is a
             ParameterError (the core has no MuJoCo plant).
 
     Returns:
@@ -85,6 +95,12 @@ def simulate_mujoco(
     """
     choice("backend", backend, BACKENDS)
     reason = mujoco_reason(backend)
+    if backend == "auto" and not isinstance(policy, CompiledController):
+        twin, why_not = compile_controller(policy)
+        if twin is not None:
+            policy, reason = twin, f"{reason}; {COMPILED_TWIN}"
+        else:
+            reason = f"{reason}; the policy runs in Python: {why_not}"
     robot = plant.robot
     q, eta = robot.check_state(q0, eta0)
     check_positive("duration", duration, "must be a positive number of seconds")

@@ -390,7 +390,7 @@ def test_the_mujoco_loop_takes_it_unchanged(robot):
     setup = build(scenario, robot, theta_star)
     plant = MujocoPlant(setup.plant, friction=0.8)
     python, compiled = (
-        simulate_mujoco(plant, setup.q0, setup.eta0, 1.0, policy, disturbance=setup.disturbance)
+        simulate_mujoco(plant, setup.q0, setup.eta0, 1.0, policy, disturbance=setup.disturbance, backend="python")
         for policy in (setup.controller, compiled_policy(setup.controller))
     )
     assert python.message == compiled.message == "completed"

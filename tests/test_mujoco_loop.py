@@ -13,7 +13,7 @@ import os
 import numpy as np
 import pytest
 
-from mobman_pin import backend, experiment
+from mobman_pin import backend, experiment, mujoco_loop
 from mobman_pin.cli import main
 from mobman_pin.exceptions import MobmanError, ParameterError, ScenarioError, SimulationError
 from mobman_pin.reproduce_mujoco import warm_start
@@ -73,6 +73,34 @@ def odometry_error(result):
 
 # ------------------------------------------------------------------ the loop
 @needs_mujoco
+def test_auto_calls_the_compiled_controller_and_gives_the_python_run(robot):
+    """Under auto a MuJoCo run calls the controller's compiled twin (and says
+    so); the run is the one the Python controller gives under backend="python"."""
+    scenario, theta_star = gentle(robot, duration=0.4, **{"disturbance.instants": [0.1], "disturbance.amplitude": 0.5})
+    runs = {name: experiment.run(scenario, robot, theta_star=theta_star, backend=name) for name in ("auto", "python")}
+    assert runs["auto"].backend_reason == f"{backend.MUJOCO_PLANT}; {mujoco_loop.COMPILED_TWIN}"
+    assert runs["python"].backend_reason == backend.MUJOCO_PLANT
+    for name in ("q", "eta", "tau", "d_hat", "base_pose", "wheel_slip"):
+        a, b = getattr(runs["auto"], name), getattr(runs["python"], name)
+        assert np.abs(a - b).max() < 1e-10, (name, np.abs(a - b).max())
+
+
+@needs_mujoco
+def test_a_policy_without_a_twin_runs_in_python_and_says_why(robot):
+    from mobman_pin.controller import DecouplingController
+
+    class Clipped(DecouplingController):
+        pass
+
+    scenario, theta_star = gentle(robot, duration=0.05)
+    setup = experiment.build(scenario, robot, theta_star)
+    setup.controller.__class__ = Clipped
+    result = mujoco_loop.simulate_mujoco(setup.mujoco, setup.q0, setup.eta0, 0.05, setup.controller)
+    assert result.backend_reason.startswith(f"{backend.MUJOCO_PLANT}; the policy runs in Python: ")
+    assert "Clipped" in result.backend_reason
+
+
+@needs_mujoco
 def test_the_loop_runs_mujoco_with_sensors_actuators_and_disturbances(robot):
     scenario, theta_star = gentle(
         robot,
@@ -90,7 +118,8 @@ def test_the_loop_runs_mujoco_with_sensors_actuators_and_disturbances(robot):
     )
     result = experiment.run(scenario, robot, theta_star=theta_star)
     assert result.plant == "mujoco" and result.metadata["plant"] == "mujoco"
-    assert result.backend == "python" and result.backend_reason == backend.MUJOCO_PLANT
+    assert result.backend == "python"
+    assert result.backend_reason == f"{backend.MUJOCO_PLANT}; {mujoco_loop.COMPILED_TWIN}"
     n = len(result)
     assert n == 601 and result.base_pose.shape == (n, 6) and result.wheel_slip.shape == (n, 4)
     assert len(result.contact_names) == result.contact_force.shape[1] == 4
