@@ -52,6 +52,13 @@ def spatial_robot(spatial_arm_file):
     return mp.MobileManipulator.from_urdf(spatial_arm_file, arm=SPATIAL_ARM)
 
 
+@pytest.fixture(scope="session")
+def robots(robot, tiago, spatial_robot, spatial_arm_file):
+    """The loaded nominal models by a scenario's robot.urdf ("" the shipped
+    robot, "tiago", the square spatial arm's file)."""
+    return {"": robot, "tiago": tiago, str(spatial_arm_file): spatial_robot}
+
+
 def random_state(robot, rng, speed=1.0):
     """A random (q, eta) with joint angles in [-pi, pi] and rates of the given scale."""
     pose = rng.uniform([-5, -5, -np.pi], [5, 5, np.pi])

@@ -7,10 +7,10 @@ results.SERIES; the arrays it writes into are checked before it writes.
 """
 
 import dataclasses
-import os
 
 import numpy as np
 import pytest
+from twins import require_core
 
 from mobman_pin import backend, compiled, core
 from mobman_pin.actuation import Actuators
@@ -24,10 +24,7 @@ from mobman_pin.scenario import load_scenario, shipped_scenario, shipped_scenari
 from mobman_pin.sensing import Sensors
 from mobman_pin.simulator import Recorder
 
-if not core.available():
-    if os.environ.get("MOBMAN_PIN_REQUIRE_CORE") == "1":
-        raise RuntimeError(f"MOBMAN_PIN_REQUIRE_CORE=1 but the compiled core is not usable: {core.status()}")
-    pytest.skip(f"the compiled core is not usable: {core.status()}", allow_module_level=True)
+require_core()
 
 _core = core._core
 

@@ -18,8 +18,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from strategies import TIAGO_NEAR_SINGULAR_ARM, base_table, scenarios
+from twins import relative_differences, require_core
 
-from mobman_pin import core
 from mobman_pin.compiled_controller import CompiledController, compile_controller, compiled_policy
 from mobman_pin.controller import DecouplingController
 from mobman_pin.exceptions import ConfigurationError, MobmanError, SingularConfigurationError
@@ -28,50 +28,10 @@ from mobman_pin.references import Circle
 from mobman_pin.scenario import load_scenario, scenario_from_table, shipped_scenario, with_values
 from mobman_pin.simulator import simulate
 
-if not core.available():
-    if os.environ.get("MOBMAN_PIN_REQUIRE_CORE") == "1":
-        raise RuntimeError(f"MOBMAN_PIN_REQUIRE_CORE=1 but the compiled core is not usable: {core.status()}")
-    pytest.skip(f"the compiled core is not usable: {core.status()}", allow_module_level=True)
+require_core()
 
 TOLERANCE = 1e-10
 EXAMPLES = int(os.environ.get("MOBMAN_PIN_CONTROLLER_EXAMPLES", "8"))
-SERIES = (
-    "t",
-    "q",
-    "eta",
-    "tau",
-    "tau_commanded",
-    "d",
-    "d_hat",
-    "y",
-    "y_des",
-    "ee",
-    "ee_des",
-    "friction",
-    "q_measured",
-    "eta_measured",
-)
-
-
-@pytest.fixture(scope="session")
-def robots(robot, tiago, spatial_robot, spatial_arm_file):
-    """The loaded nominal models by a scenario's robot.urdf."""
-    return {"": robot, "tiago": tiago, str(spatial_arm_file): spatial_robot}
-
-
-def worst_differences(a, b) -> dict[str, float]:
-    """max |a - b| / max |a| per series; NaNs must stand in the same places."""
-    out = {}
-    for name in SERIES:
-        x, y = getattr(a, name), getattr(b, name)
-        assert x.shape == y.shape, (name, x.shape, y.shape)
-        if x.size == 0 or np.all(np.isnan(x)):
-            continue
-        assert np.array_equal(np.isnan(x), np.isnan(y)), f"{name}: NaN in different places"
-        scale = float(np.nanmax(np.abs(x)))
-        difference = float(np.nanmax(np.abs(x - y)))
-        out[name] = difference / scale if scale > 0 else difference
-    return out
 
 
 def controller_state(controller) -> list:
@@ -139,7 +99,7 @@ def assert_parity(scenario, robots, adjust=None):
             return None, None, python_state
     assert (python.backend, compiled.backend) == ("python", "python")
     assert (python.message, python.partial, len(python)) == (compiled.message, compiled.partial, len(compiled))
-    worst = worst_differences(python, compiled)
+    worst = relative_differences(python, compiled)
     assert max(worst.values()) < TOLERANCE, {k: f"{v:.2e}" for k, v in worst.items()}
     assert_same_state(python_state, compiled_state)
     return python, compiled, python_state
@@ -270,7 +230,7 @@ def test_one_controller_run_twice_gives_the_same_run_either_way(paper_setup):
         for p in (policy, setup.controller, policy)
     ]
     assert np.array_equal(runs[0].tau, runs[2].tau)
-    assert max(worst_differences(runs[0], runs[1]).values()) < TOLERANCE
+    assert max(relative_differences(runs[0], runs[1]).values()) < TOLERANCE
 
 
 def test_it_takes_over_the_controllers_state_and_hands_it_back(paper_setup):
@@ -394,5 +354,5 @@ def test_the_mujoco_loop_takes_it_unchanged(robot):
         for policy in (setup.controller, compiled_policy(setup.controller))
     )
     assert python.message == compiled.message == "completed"
-    worst = worst_differences(python, compiled)
+    worst = relative_differences(python, compiled)
     assert max(worst.values()) < TOLERANCE, {k: f"{v:.2e}" for k, v in worst.items()}

@@ -24,6 +24,7 @@ import time
 
 import numpy as np
 import pytest
+from twins import require_core
 
 from mobman_pin import core, results
 from mobman_pin.exceptions import ParameterError, SimulationError
@@ -33,10 +34,7 @@ from mobman_pin.metrics import tracking_metrics
 from mobman_pin.scenario import load_scenario, shipped_scenario, shipped_scenarios
 from mobman_pin.simulator import simulate
 
-if not core.available():
-    if os.environ.get("MOBMAN_PIN_REQUIRE_CORE") == "1":
-        raise RuntimeError(f"MOBMAN_PIN_REQUIRE_CORE=1 but the compiled core is not usable: {core.status()}")
-    pytest.skip(f"the compiled core is not usable: {core.status()}", allow_module_level=True)
+require_core()
 
 TOLERANCE = 1e-10
 QUANTIZED_TOLERANCE = 1e-8

@@ -27,8 +27,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from strategies import TIAGO_NEAR_SINGULAR_ARM, base_table, scenario_tables, scenarios
+from twins import relative_differences, require_core
 
-from mobman_pin import core
 from mobman_pin.disturbances import Combined, Impact, Vibratory
 from mobman_pin.exceptions import MobmanError
 from mobman_pin.experiment import run
@@ -36,53 +36,10 @@ from mobman_pin.references import ArmCircle, Circle, FigureEight, StraightLine
 from mobman_pin.scenario import scenario_from_table
 from mobman_pin.scenario_records import Scenario
 
-if not core.available():
-    if os.environ.get("MOBMAN_PIN_REQUIRE_CORE") == "1":
-        raise RuntimeError(f"MOBMAN_PIN_REQUIRE_CORE=1 but the compiled core is not usable: {core.status()}")
-    pytest.skip(f"the compiled core is not usable: {core.status()}", allow_module_level=True)
+require_core()
 
 TOLERANCE = 1e-10
 EXAMPLES = int(os.environ.get("MOBMAN_PIN_PARITY_EXAMPLES", "25"))
-SERIES = (
-    "t",
-    "q",
-    "eta",
-    "tau",
-    "tau_commanded",
-    "d",
-    "d_hat",
-    "y",
-    "y_des",
-    "ee",
-    "ee_des",
-    "friction",
-    "q_measured",
-    "eta_measured",
-)
-
-
-@pytest.fixture(scope="session")
-def robots(robot, tiago, spatial_robot, spatial_arm_file):
-    """The loaded nominal models by a scenario's robot.urdf."""
-    return {"": robot, "tiago": tiago, str(spatial_arm_file): spatial_robot}
-
-
-def relative_differences(a, b) -> dict[str, float]:
-    """max |a - b| / max |a| per series (0 for a series that is 0 on both);
-    the NaNs (outputs not yet stored) must stand in the same places."""
-    out = {}
-    for name in SERIES:
-        x, y = getattr(a, name), getattr(b, name)
-        assert x.shape == y.shape, (name, x.shape, y.shape)
-        if x.size == 0:
-            continue
-        assert np.array_equal(np.isnan(x), np.isnan(y)), f"{name}: NaN in different places"
-        if np.all(np.isnan(x)):
-            continue
-        difference = float(np.nanmax(np.abs(x - y)))
-        scale = float(np.nanmax(np.abs(x)))
-        out[name] = difference / scale if scale > 0 else difference
-    return out
 
 
 def assert_same_results(python, compiled, tolerance=TOLERANCE):
