@@ -15,12 +15,16 @@ such a run with a ParameterError that names the component.
 
 from __future__ import annotations
 
+import functools
+import types
+
 from . import core
 from .actuation import Actuators
 from .compiled import refuse
 from .controller import DecouplingController
 from .disturbances import Combined, Impact, NoDisturbance, Vibratory
 from .friction import Friction
+from .model import MobileManipulator
 from .observer import DisturbanceObserver
 from .outputs import DecouplingOutputs
 from .references import ArmCircle, Circle, FigureEight, HoldArm, StraightLine
@@ -48,6 +52,7 @@ TWINS: dict[type, str] = {
     Sensors: "Sensors",
     Actuators: "Actuators",
     Friction: "Friction",
+    MobileManipulator: "Robot",
 }
 
 #: backend_reason of a run on the compiled core.
@@ -63,6 +68,7 @@ def components(
     sensors: object = None,
     actuators: object = None,
     friction: object = None,
+    plant: object = None,
 ) -> list[tuple[str, object]]:
     """(role, component) of every part of a run the compiled core would have
     to implement: the policy and, for a decoupling controller, its outputs,
@@ -70,9 +76,16 @@ def components(
     physical robot's models that are switched on."""
     found = [("policy", policy)]
     if type(policy) is DecouplingController:
-        found += [("outputs", policy.outputs), ("reference", policy.reference), ("arm reference", policy.arm_reference)]
+        found += [
+            ("nominal model", policy.robot),
+            ("outputs", policy.outputs),
+            ("reference", policy.reference),
+            ("arm reference", policy.arm_reference),
+        ]
         if policy.observer is not None:
             found.append(("observer", policy.observer))
+            if policy.observer.robot is not policy.robot:  # the core's observer uses the controller's model
+                found.append(("observer's model (not the controller's)", ForeignModel()))
     pending = [] if disturbance is None else [disturbance]
     while pending:
         part = pending.pop(0)
@@ -85,6 +98,8 @@ def components(
         found.append(("actuators", actuators))
     if friction is not None and getattr(friction, "active", True):
         found.append(("friction", friction))
+    if plant is not None:
+        found.append(("plant", plant))
     return found
 
 
@@ -94,21 +109,46 @@ def missing_twin(
     sensors: object = None,
     actuators: object = None,
     friction: object = None,
+    plant: object = None,
 ) -> str:
     """Why the compiled core cannot run these components ("" when every one
     has a twin): the first without one, named by its role and class."""
-    missing = _without_twin(components(policy, disturbance, sensors, actuators, friction))
+    missing = _without_twin(components(policy, disturbance, sensors, actuators, friction, plant))
     return _no_twin(*missing[0]) if missing else ""
 
 
+class ForeignModel:
+    """Stands for an observer built on another model than its controller's,
+    which the compiled core has no twin of (it runs both on one model)."""
+
+
+def patched(component: object) -> bool:
+    """Whether an instance carries a function of its own (a method replaced
+    on the instance, which the core's twin of its type would not run)."""
+    return (
+        any(
+            isinstance(value, (types.FunctionType, types.MethodType, functools.partial))
+            for value in vars(component).values()
+        )
+        if hasattr(component, "__dict__")
+        else False
+    )
+
+
+def described(component: object) -> str:
+    """A component's class, and whether a method of it is replaced on the instance."""
+    return type(component).__qualname__ + (" with a method replaced on the instance" if patched(component) else "")
+
+
 def _without_twin(found: list[tuple[str, object]]) -> list[tuple[str, object]]:
-    """The (role, component) pairs of ``found`` whose type has no twin in :data:`TWINS`."""
-    return [(role, component) for role, component in found if type(component) not in TWINS]
+    """The (role, component) pairs of ``found`` whose type has no twin in
+    :data:`TWINS`, or that carry a function of their own (:func:`patched`)."""
+    return [(role, component) for role, component in found if type(component) not in TWINS or patched(component)]
 
 
 def _no_twin(role: str, component: object) -> str:
     """That ``component``, in its ``role``, has no twin in the compiled core."""
-    name = type(component).__qualname__
+    name = described(component)
     if role == "policy":
         return (
             f"the policy {name} has no twin in the compiled core (a user-written policy or a "
@@ -135,7 +175,17 @@ def controller_missing_twin(controller: object) -> str:
 
 
 #: The roles of the components a called-back Python policy brings with it.
-POLICY_ROLES = frozenset({"policy", "outputs", "reference", "arm reference", "observer"})
+POLICY_ROLES = frozenset(
+    {
+        "policy",
+        "nominal model",
+        "outputs",
+        "reference",
+        "arm reference",
+        "observer",
+        "observer's model (not the controller's)",
+    }
+)
 
 
 def callback_reason(
@@ -145,6 +195,7 @@ def callback_reason(
     sensors: object = None,
     actuators: object = None,
     friction: object = None,
+    plant: object = None,
 ) -> str:
     """The backend_reason of a run on the compiled plant whose policy the
     core calls back in Python ("" when the run is not one): under
@@ -153,19 +204,21 @@ def callback_reason(
     decoupling controller with a component of its own)."""
     if requested != "auto" or core.unavailable_reason():
         return ""
-    missing = _without_twin(components(policy, disturbance, sensors, actuators, friction))
+    missing = _without_twin(components(policy, disturbance, sensors, actuators, friction, plant))
     if not missing or any(role not in POLICY_ROLES for role, _ in missing):
         return ""
     role, component = missing[0]
     return (
-        f"compiled plant, Python policy: the {role} {type(component).__qualname__} has no twin in the compiled "
+        f"compiled plant, Python policy: the {role} {described(component)} has no twin in the compiled "
         "core, which calls the policy back once per control sample"
     )
 
 
-def _plant_missing_twin(disturbance: object, sensors: object, actuators: object, friction: object) -> str:
+def _plant_missing_twin(
+    disturbance: object, sensors: object, actuators: object, friction: object, plant: object = None
+) -> str:
     """As :func:`missing_twin`, over the components of the run but its policy's."""
-    missing = _without_twin(components(None, disturbance, sensors, actuators, friction)[1:])
+    missing = _without_twin(components(None, disturbance, sensors, actuators, friction, plant)[1:])
     return _no_twin(*missing[0]) if missing else ""
 
 
@@ -176,6 +229,7 @@ def python_reason(
     sensors: object = None,
     actuators: object = None,
     friction: object = None,
+    plant: object = None,
 ) -> str:
     """Why the Python loop runs ("" when the compiled core runs), in one line.
 
@@ -185,10 +239,10 @@ def python_reason(
     """
     if requested == "python":
         return ASKED_FOR_PYTHON
-    why = missing_twin(policy, disturbance, sensors, actuators, friction)
+    why = missing_twin(policy, disturbance, sensors, actuators, friction, plant)
     if why and requested == "auto":  # name the plant's component first: the policy alone would be called back
-        why = _plant_missing_twin(disturbance, sensors, actuators, friction) or why
-    if why and callback_reason(requested, policy, disturbance, sensors, actuators, friction):
+        why = _plant_missing_twin(disturbance, sensors, actuators, friction, plant) or why
+    if why and callback_reason(requested, policy, disturbance, sensors, actuators, friction, plant):
         return ""  # the compiled plant, calling the policy back
     if not why and core.unavailable_reason():
         why = f"the compiled core is not usable ({core.unavailable_reason()})"

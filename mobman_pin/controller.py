@@ -239,7 +239,9 @@ class DecouplingController:
         self._tau = tau  # replaced by the applied torque when the simulator reports it
         return ControlStep(tau=tau, y=out.y, y_des=yd, ee_des=out.end_effector(yd, self.outputs.o_star_z), d_hat=d_hat)
 
-    __call__ = compute
+    def __call__(self, t: float, q: np.ndarray, eta: np.ndarray) -> ControlStep:
+        """The policy's call: :meth:`compute` (a subclass's own, where it has one)."""
+        return self.compute(t, q, eta)
 
     def core_settings(self) -> dict:
         """This controller's settings for the compiled core

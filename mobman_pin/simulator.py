@@ -128,8 +128,8 @@ def simulate(
     friction_torque = friction.torque_function(k) if friction is not None and friction.active else None
     check_run_memory(plant, duration, dt_control, n_samples, record_every, sensing)
     running = RunningMetrics(metrics_start, dt_control, round(NOISE_SEGMENT / dt_control))
-    reason = python_reason(backend, policy, disturbance, sensors, actuators, friction)
-    callback = "" if reason else callback_reason(backend, policy, disturbance, sensors, actuators, friction)
+    reason = python_reason(backend, policy, disturbance, sensors, actuators, friction, plant)
+    callback = "" if reason else callback_reason(backend, policy, disturbance, sensors, actuators, friction, plant)
     start = (
         None
         if reason

@@ -8,6 +8,7 @@ and leave it in the state its run ended in, so one controller run twice
 gives the same run on either.
 """
 
+import copy
 import json
 import os
 
@@ -172,3 +173,69 @@ def test_the_command_line_says_which_loop_runs(tmp_path, capsys):
         if core.available()
         else "the Python loop runs every run)" in line
     ), line
+
+
+# ------------------------------------------- what an exact type does not see
+def _simulate(setup, backend_name="auto"):
+    return simulate(
+        setup.plant, setup.q0, setup.eta0, 0.3, setup.controller, disturbance=setup.disturbance, backend=backend_name
+    )
+
+
+@needs_core
+def test_a_subclass_overriding_only_compute_is_honoured_on_both_backends():
+    """The policy's call is its class's compute: a subclass that overrides
+    compute alone (not __call__) clips the torque on either loop."""
+    setup = setup_of()
+    setup.controller.__class__ = type("OnlyCompute", (DecouplingController,), {"compute": clipped_compute})
+    for name in ("auto", "python"):
+        assert np.abs(_simulate(setup, name).tau).max() <= 1.0
+
+
+def clipped_compute(self, t, q, eta):
+    step = DecouplingController.compute(self, t, q, eta)
+    step.tau = np.clip(step.tau, -1.0, 1.0)
+    return step
+
+
+@needs_core
+def test_a_plant_or_nominal_model_of_another_type_runs_in_python():
+    setup = setup_of()
+    setup.plant.__class__ = type("OwnPlant", (type(setup.plant),), {})
+    result = _simulate(setup)
+    assert result.backend == "python" and "the plant OwnPlant has no twin" in result.backend_reason
+    with pytest.raises(ParameterError, match="the plant OwnPlant has no twin"):
+        _simulate(setup, "compiled")
+    setup = setup_of()
+    own = copy.copy(setup.controller.robot)
+    own.__class__ = type("OwnModel", (type(own),), {})
+    setup.controller.robot = own
+    assert "the nominal model OwnModel has no twin" in backend.missing_twin(setup.controller)
+
+
+@needs_core
+def test_a_method_replaced_on_an_instance_is_not_run_as_its_type():
+    """A controller whose method is replaced on the instance is called back
+    in Python under auto (its own function runs) and refused by compiled."""
+    setup = setup_of()
+    python = _simulate(setup_of(), "python")
+    original = setup.controller.desired
+    setup.controller.desired = lambda t: original(t + 0.5)  # another reference timing
+    result = _simulate(setup)
+    assert result.backend == "compiled" and "with a method replaced on the instance" in result.backend_reason
+    assert np.abs(result.y_des - python.y_des)[1:].max() > 1e-3  # its own function ran
+    with pytest.raises(ParameterError, match="with a method replaced on the instance"):
+        _simulate(setup, "compiled")
+
+
+@needs_core
+def test_an_observer_on_another_model_than_its_controller_runs_in_python():
+    from mobman_pin.observer import DisturbanceObserver
+
+    setup = setup_of()
+    observer = setup.controller.observer
+    heavy = copy.copy(setup.controller.robot)  # another model object, as a heavier one would be
+    setup.controller.observer = DisturbanceObserver(heavy, observer.gains, observer.dt, observer.form, observer.order)
+    reason = backend.missing_twin(setup.controller)
+    assert "observer's model (not the controller's)" in reason
+    assert _simulate(setup).backend_reason.startswith("compiled plant, Python policy: the observer's model")
