@@ -262,15 +262,15 @@ def simulation(
     when they are done.
 
     Raises:
-        ValueError: Settings the core does not take (:func:`fill`).
+        ValueError: Settings the core does not take (:func:`fill`), or a
+            controller's settings whose sizes do not fit each other or the
+            model (checked by the compiled controller's own constructor,
+            ``_core.ControllerPolicy``, the one rule for both).
     """
-    return _core.Simulation(
-        plant_robot,
-        nominal_robot,
-        **structs(robot_reduction, controller, disturbance, sensors, actuators, friction, timing),
-        q0=q0,
-        eta0=eta0,
-    )
+    settings = structs(robot_reduction, controller, disturbance, sensors, actuators, friction, timing)
+    if controller:  # not a called-back policy: the sizes the core would index by, checked before it runs
+        _core.ControllerPolicy(nominal_robot, settings["reduction"], settings["controller"])
+    return _core.Simulation(plant_robot, nominal_robot, **settings, q0=q0, eta0=eta0)
 
 
 def controller_policy(nominal_robot, robot_reduction: dict, controller: dict):

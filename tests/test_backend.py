@@ -239,3 +239,15 @@ def test_an_observer_on_another_model_than_its_controller_runs_in_python():
     reason = backend.missing_twin(setup.controller)
     assert "observer's model (not the controller's)" in reason
     assert _simulate(setup).backend_reason.startswith("compiled plant, Python policy: the observer's model")
+
+
+@needs_core
+@pytest.mark.parametrize("length", [1, 3, 8])
+def test_a_controller_changed_after_it_was_built_is_checked_before_the_core_indexes_it(length):
+    """A gain vector of the wrong length set after construction is refused
+    by the compiled run with the compiled controller's own size check (it
+    was truncated or read past its end without a word)."""
+    setup = setup_of()
+    setup.controller.kd = np.full(length, 70.0)
+    with pytest.raises(ParameterError, match=f"the controller's kd has {length} entries, not 4"):
+        _simulate(setup, "compiled")
