@@ -209,6 +209,20 @@ def reduction(robot: MobileManipulator) -> dict:
     }
 
 
+def check_part(part: dict) -> dict:
+    """A disturbance part whose sines' lists the core reads side by side
+    (cpp/signals.hpp) have one length.
+
+    Raises:
+        ValueError: They do not (a record changed past its own checks).
+    """
+    if part.get("kind") == "sines":
+        lengths = {name: len(part[name]) for name in ("amplitudes", "frequencies", "phases")}
+        if len(set(lengths.values())) != 1:
+            raise ValueError(f"the disturbance's sines have {lengths} entries, which must be equal")
+    return part
+
+
 def structs(
     robot_reduction: dict,
     controller: dict,
@@ -232,7 +246,7 @@ def structs(
     return {
         "reduction": fill(_core.Reduction, robot_reduction, "reduction"),
         "controller": fill(_core.ControllerSettings, controller, "controller"),
-        "disturbance": [fill(_core.DisturbancePart, part, "disturbance") for part in disturbance],
+        "disturbance": [fill(_core.DisturbancePart, check_part(part), "disturbance") for part in disturbance],
         **{
             name: None if values is None else fill(getattr(_core, kind), values, name)
             for name, (kind, values) in optional.items()

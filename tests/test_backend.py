@@ -251,3 +251,16 @@ def test_a_controller_changed_after_it_was_built_is_checked_before_the_core_inde
     setup.controller.kd = np.full(length, 70.0)
     with pytest.raises(ParameterError, match=f"the controller's kd has {length} entries, not 4"):
         _simulate(setup, "compiled")
+
+
+@needs_core
+def test_sines_of_unequal_lengths_never_reach_the_core():
+    """A vibration whose phases were emptied past its own checks (a frozen
+    record changed with object.__setattr__) crashed the compiled run; the
+    boundary refuses it."""
+    setup = setup_of()
+    vibration = Vibratory(amplitudes=(0.3,), frequencies=(1.5,))
+    object.__setattr__(vibration, "phases", ())
+    setup.disturbance = vibration
+    with pytest.raises(ParameterError, match="the disturbance's sines have"):
+        _simulate(setup, "compiled")
