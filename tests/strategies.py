@@ -302,3 +302,18 @@ def scenarios(
     """Valid :class:`Scenario` records (``scenario_from_table`` of
     :func:`scenario_tables`)."""
     return scenario_tables(spatial_urdf, max_samples, robots).map(scenario_from_table)
+
+
+def scenario_of(kind: str, spatial_arm_file, **values) -> Scenario:
+    """The record of :func:`base_table` with ``values`` set (one feature's case)."""
+    return scenario_from_table(base_table(kind, str(spatial_arm_file), **values))
+
+
+#: Two half-sine pulses of 5 N m, 0.1 s each: the impacts' second shape.
+HALF_SINE = {
+    "disturbance.kind": "impact",
+    "disturbance.instants": [0.05, 0.2],
+    "disturbance.amplitude": 5.0,
+    "disturbance.duration": 0.1,
+    "disturbance.shape": "half_sine",
+}

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from strategies import TIAGO_NEAR_SINGULAR_ARM, base_table, scenarios
+from strategies import HALF_SINE, TIAGO_NEAR_SINGULAR_ARM, scenario_of, scenarios
 from twins import relative_differences, require_core
 
 from mobman_pin.compiled_controller import CompiledController, compile_controller, compiled_policy
@@ -25,7 +25,7 @@ from mobman_pin.controller import DecouplingController
 from mobman_pin.exceptions import ConfigurationError, MobmanError, SingularConfigurationError
 from mobman_pin.experiment import build
 from mobman_pin.references import Circle
-from mobman_pin.scenario import load_scenario, scenario_from_table, shipped_scenario, with_values
+from mobman_pin.scenario import load_scenario, shipped_scenario, with_values
 from mobman_pin.simulator import simulate
 
 require_core()
@@ -105,17 +105,6 @@ def assert_parity(scenario, robots, adjust=None):
     return python, compiled, python_state
 
 
-def scenario_of(kind, spatial_arm_file, **values):
-    return scenario_from_table(base_table(kind, str(spatial_arm_file), **values))
-
-
-HALF_SINE = {
-    "disturbance.kind": "impact",
-    "disturbance.instants": [0.05, 0.2],
-    "disturbance.amplitude": 5.0,
-    "disturbance.duration": 0.1,
-    "disturbance.shape": "half_sine",
-}
 NOISY = {
     "enabled": True,
     "counts": 0,

@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from strategies import TIAGO_NEAR_SINGULAR_ARM, base_table, scenario_tables, scenarios
+from strategies import HALF_SINE, TIAGO_NEAR_SINGULAR_ARM, scenario_of, scenario_tables, scenarios
 from twins import relative_differences, require_core
 
 from mobman_pin.disturbances import Combined, Impact, Vibratory
@@ -102,17 +102,6 @@ def test_drawn_scenarios_agree(data, robots, spatial_arm_file):
 
 
 # --------------------------------------------------------- one per feature
-def scenario_of(kind, spatial_arm_file, **values):
-    return scenario_from_table(base_table(kind, str(spatial_arm_file), **values))
-
-
-HALF_SINE = {
-    "disturbance.kind": "impact",
-    "disturbance.instants": [0.05, 0.2],
-    "disturbance.amplitude": 5.0,
-    "disturbance.duration": 0.1,
-    "disturbance.shape": "half_sine",
-}
 FEATURES = {
     "half-sine impacts": ("paper", HALF_SINE),
     "half-sine impacts, literal observer": ("paper", {**HALF_SINE, "observer.form": "literal"}),
