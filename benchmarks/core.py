@@ -223,7 +223,7 @@ def qp_solve_time(scenario, repeat: int) -> dict:
     qp = setup.controller.qp
     assert qp is not None and calls, "the scenario never saturates"
     k = qp.k
-    inputs = [(*args[:6], np.zeros(k) if args[6] is None else args[6]) for args in calls]
+    inputs = [(*args[:6], np.zeros(k) if args[6] is None else args[6], args[7]) for args in calls]
     times: dict[str, list] = {"python": [], "compiled": [], "compiled_cold": []}
     iterations = 0
     for _ in range(repeat):

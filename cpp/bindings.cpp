@@ -653,6 +653,7 @@ NB_MODULE(_core, m) {
     .def(nb::init<>())
     .def_rw("tau_min", &QPSettings::tau_min)
     .def_rw("tau_max", &QPSettings::tau_max)
+    .def_rw("rate_step", &QPSettings::rate_step)
     .def_rw("weights", &QPSettings::weights)
     .def_rw("p", &QPSettings::p)
     .def_rw("redundant", &QPSettings::redundant)
@@ -667,22 +668,29 @@ NB_MODULE(_core, m) {
     .def(nb::init<const QPSettings &>(), "settings"_a,
          "The torque-limited QP's stages (mobman_pin/torque_qp.py), from its settings.")
     .def("reset", &TorqueQP::reset, "Forget the previous solutions: the next solve starts cold.")
-    .def("within", &TorqueQP::within, "tau"_a, "Whether tau (k,) lies within the bounds.")
+    .def(
+        "within",
+        [](const TorqueQP &qp, const Vec &tau, const Vec &tau_previous) {
+          if (tau.size() != qp.k() || tau_previous.size() != qp.k())
+            throw std::invalid_argument("TorqueQP.within: tau, tau_previous (k,)");
+          return qp.within(tau, tau_previous);
+        },
+        "tau"_a, "tau_previous"_a, "Whether tau (k,) lies within the sample's box.")
     .def(
         "solve",
         [](TorqueQP &qp, const Mat &M, const Vec &C, const Vec &d_hat, const Mat &Phi, const Vec &phidot_eta,
-           const Vec &zeta, const Vec &posture) {
+           const Vec &zeta, const Vec &posture, const Vec &tau_previous) {
           const int k = qp.k(), p = qp.settings().p;
           if (M.rows() != k || M.cols() != k || C.size() != k || d_hat.size() != k || Phi.rows() != p ||
-              Phi.cols() != k || phidot_eta.size() != p || zeta.size() != p ||
+              Phi.cols() != k || phidot_eta.size() != p || zeta.size() != p || tau_previous.size() != k ||
               (qp.settings().redundant && posture.size() != k))
             throw std::invalid_argument("TorqueQP.solve: M (k, k), C, d_hat (k,), Phi (p, k), phidot_eta, zeta (p,), "
-                                        "posture (k,) for a redundant arm");
+                                        "posture (k,) for a redundant arm, tau_previous (k,)");
           QPSolution out;
-          qp.solve(M, C, d_hat, Phi, phidot_eta, zeta, posture, out);
+          qp.solve(M, C, d_hat, Phi, phidot_eta, zeta, posture, tau_previous, out);
           return nb::make_tuple(out.tau, out.etadot, out.active, out.deficit, out.iterations, out.solved);
         },
-        "M"_a, "C"_a, "d_hat"_a, "Phi"_a, "phidot_eta"_a, "zeta"_a, "posture"_a,
+        "M"_a, "C"_a, "d_hat"_a, "Phi"_a, "phidot_eta"_a, "zeta"_a, "posture"_a, "tau_previous"_a,
         "(tau, etadot, active, deficit, iterations, solved) of one sample.")
     .def_prop_ro("k", &TorqueQP::k);
 

@@ -303,7 +303,7 @@ void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &st
     step.tau -= step.d_hat;
   }
   if (qp) {  // DecouplingController.compute: the law's torque when within the bounds, else the QP's
-    if (qp->within(step.tau)) {
+    if (qp->within(step.tau, tau_previous)) {
       step.qp_active.setZero(k);
       step.qp_deficit.setZero(2);
     } else {
@@ -312,7 +312,7 @@ void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &st
       qp_Phi.bottomRightCorner(outputs.p2, n_arm) = out.Phi_r;
       if (square) u0.setZero(k);  // read by a redundant arm's stage only
       if (!observer) step.d_hat.setZero(k);
-      qp->solve(Mt, Ct, step.d_hat, qp_Phi, out.phidot_eta, zeta, u0, qp_solution);
+      qp->solve(Mt, Ct, step.d_hat, qp_Phi, out.phidot_eta, zeta, u0, tau_previous, qp_solution);
       unsolved_samples += !qp_solution.solved;
       step.tau = qp_solution.tau;
       step.qp_active = qp_solution.active;

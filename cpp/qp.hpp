@@ -1,7 +1,8 @@
 // The torque-limited decoupling QP (mobman_pin/torque_qp.py; docs/design.md,
 // section 17): the lexicographic stages y1 > y2 (> posture for a redundant
-// arm), each one dense proxsuite QP in x = (etadot, tau), warm-started from
-// its previous sample. proxsuite is included by qp.cpp only.
+// arm), each one dense proxsuite QP in the torque tau alone (etadot follows
+// from the model), warm-started from its previous sample. proxsuite is
+// included by qp.cpp only.
 #pragma once
 
 #include <memory>
@@ -14,6 +15,7 @@ namespace mobman {
 /// Everything Python sets of the QP (TorqueQP's constructor arguments and its constants).
 struct QPSettings {
   Eigen::VectorXd tau_min, tau_max;  // (k,) [N m], +-inf: no bound
+  Eigen::VectorXd rate_step;         // (k,) [N m] per sample, inf: no rate bound
   Eigen::VectorXd weights;           // (p,) [-]
   int p;                             // output rows, y1's two first
   bool redundant;                    // adds the posture stage
@@ -40,12 +42,15 @@ class TorqueQP {
 
   /// Forget the previous solutions: the next solve starts cold.
   void reset();
-  /// Whether tau (k,) lies within the bounds.
-  bool within(const Eigen::VectorXd &tau) const;
+  /// The sample's box (lo, hi) (k,): the bounds, within rate_step of the
+  /// torque held over the last period where a joint has a rate bound.
+  void box(const Eigen::VectorXd &tau_previous, Eigen::VectorXd &lo, Eigen::VectorXd &hi) const;
+  /// Whether tau (k,) lies within the sample's box.
+  bool within(const Eigen::VectorXd &tau, const Eigen::VectorXd &tau_previous) const;
   /// The stages at one sample (posture: u0 (k,), read for a redundant arm only).
   void solve(const Eigen::MatrixXd &M, const Eigen::VectorXd &C, const Eigen::VectorXd &d_hat,
              const Eigen::MatrixXd &Phi, const Eigen::VectorXd &phidot_eta, const Eigen::VectorXd &zeta,
-             const Eigen::VectorXd &posture, QPSolution &out);
+             const Eigen::VectorXd &posture, const Eigen::VectorXd &tau_previous, QPSolution &out);
   const QPSettings &settings() const { return settings_; }
   int k() const { return static_cast<int>(settings_.tau_min.size()); }
 
@@ -53,6 +58,7 @@ class TorqueQP {
   struct Stages;
   QPSettings settings_;
   std::vector<int> bounded_;
+  bool rate_bound_ = false;  // some joint has a finite rate_step
   std::unique_ptr<Stages> stages_;
 };
 

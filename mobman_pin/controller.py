@@ -39,7 +39,7 @@ from .observer import DisturbanceObserver
 from .outputs import DecouplingOutputs, arm_limits, exceeds_condition
 from .policy import ControlStep
 from .references import ArmReference, HoldArm
-from .torque_qp import CONTROLLER_KINDS, QPSolution, TorqueQP, check_bounds
+from .torque_qp import CONTROLLER_KINDS, RATE_FROM_LAG, QPSolution, TorqueQP, check_bounds
 from .validation import choice, number, numbers, per_joint
 
 
@@ -56,6 +56,10 @@ class PDGains:
         tau_min, tau_max: The QP's torque bounds [N m], one per joint in eta
             order; None: -+ the actuators' limits (``actuators.limits``).
         weights: The QP's weight of each output row [-] (one number: all).
+        tau_rate: The QP's torque-rate bound [N m/s], one or one per joint;
+            "lag": each joint's range over the actuators' time constant,
+            (tau_max - tau_min) / actuators.lag, the fastest a first-order
+            lag driven within the bounds changes; None: no rate bound.
     """
 
     kp: float | tuple[float, ...] = paper.KP
@@ -64,9 +68,17 @@ class PDGains:
     tau_min: tuple[float, ...] | None = None
     tau_max: tuple[float, ...] | None = None
     weights: float | tuple[float, ...] = 1.0
+    tau_rate: float | tuple[float, ...] | str | None = None
 
     def __post_init__(self):
         choice("controller.kind", self.kind, CONTROLLER_KINDS)
+        rate = self.tau_rate
+        if isinstance(rate, str):
+            choice("controller.tau_rate", rate, (RATE_FROM_LAG,))
+        elif isinstance(rate, (list, tuple, np.ndarray)):
+            object.__setattr__(self, "tau_rate", numbers("controller.tau_rate", rate, positive=True))
+        elif rate is not None:
+            object.__setattr__(self, "tau_rate", number("controller.tau_rate", rate, positive=True))
         for name in ("tau_min", "tau_max"):
             value = getattr(self, name)
             if value is not None:
@@ -80,9 +92,9 @@ class PDGains:
             else number("controller.weights", weights, positive=True)
         )
         object.__setattr__(self, "weights", checked)
-        if self.kind != "qp" and (self.tau_min, self.tau_max, self.weights) != (None, None, 1.0):
+        if self.kind != "qp" and (self.tau_min, self.tau_max, self.weights, self.tau_rate) != (None, None, 1.0, None):
             raise ParameterError(
-                "controller.kind", self.kind, "tau_min, tau_max and weights are settings of kind = 'qp'"
+                "controller.kind", self.kind, "tau_min, tau_max, weights and tau_rate are settings of kind = 'qp'"
             )
         for name in ("kp", "kd"):
             value = getattr(self, name)
@@ -108,6 +120,24 @@ class PDGains:
             if len(value) != k:
                 raise ParameterError(name, value.tolist(), f"expected {k} numbers, one per joint")
         return check_bounds(lo, hi)
+
+    def rates(self, tau_min: np.ndarray, tau_max: np.ndarray, lag: float) -> np.ndarray | None:
+        """The QP's torque-rate bound (k,) [N m/s] for its bounds (k,) [N m]
+        and the actuators' time constant ``lag`` [s], or None without one.
+
+        Raises:
+            ParameterError: "lag" without a lag or with a joint unbounded.
+        """
+        if self.tau_rate is None:
+            return None
+        if self.tau_rate != RATE_FROM_LAG:
+            return np.array(self.tau_rate, dtype=float)
+        if lag <= 0.0:
+            raise ParameterError("controller.tau_rate", RATE_FROM_LAG, "needs actuators.lag > 0 [s]")
+        span = np.asarray(tau_max, dtype=float) - np.asarray(tau_min, dtype=float)
+        if not np.isfinite(span).all():
+            raise ParameterError("controller.tau_rate", RATE_FROM_LAG, "needs finite bounds at every joint")
+        return span / lag
 
     def vectors(self, p: int) -> tuple[np.ndarray, np.ndarray]:
         """(Kp, Kd) as (p,) vectors.
@@ -301,11 +331,11 @@ class DecouplingController:
             tau -= d_hat
         step = ControlStep(tau=tau, y=out.y, y_des=yd, ee_des=out.end_effector(yd, self.outputs.o_star_z), d_hat=d_hat)
         if self.qp is not None:
-            if self.qp.within(tau):  # the law's torque is every stage's optimum: no QP to solve
+            if self.qp.within(tau, self._tau):  # the law's torque is every stage's optimum: no QP to solve
                 solution = self.qp.unconstrained(tau, u)
             else:
                 disturbance = np.zeros(self.robot.k) if d_hat is None else d_hat
-                solution = self.qp.solve(M, C, disturbance, out.Phi, out.phidot_eta, zeta, posture)
+                solution = self.qp.solve(M, C, disturbance, out.Phi, out.phidot_eta, zeta, posture, self._tau)
                 self.unsolved_samples += not solution.solved
             self.last_qp = solution
             step.tau, step.qp_active, step.qp_deficit = solution.tau, solution.active, solution.deficit

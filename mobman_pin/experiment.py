@@ -87,7 +87,15 @@ def torque_qp(scenario: Scenario, nominal: MobileManipulator, outputs: Decouplin
     if settings.kind != "qp":
         return None
     tau_min, tau_max = settings.bounds(nominal.k, scenario.actuators.limit_vector(nominal))
-    return TorqueQP(tau_min, tau_max, outputs.p, settings.weights, redundant=not outputs.square)
+    return TorqueQP(
+        tau_min,
+        tau_max,
+        outputs.p,
+        settings.weights,
+        redundant=not outputs.square,
+        rate=settings.rates(tau_min, tau_max, scenario.actuators.lag),
+        dt=scenario.timing.dt_control,
+    )
 
 
 def build(scenario: Scenario, robot: MobileManipulator | None = None, theta_star: np.ndarray | None = None) -> Setup:

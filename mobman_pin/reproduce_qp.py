@@ -18,17 +18,21 @@ import numpy as np
 from .exceptions import SimulationError
 from .experiment import run
 from .metrics import tracking_metrics
+from .reproduce_mujoco import warm_start
 from .reproduce_runs import print_table, table_parser
 from .scenario import load_scenario, shipped_scenario, with_overrides, with_values
 from .tables import markdown_table
 
-#: The experiments: (label, shipped scenario, values set on it). TIAGo's
-#: run is cut to 12 s (the QP costs some 2 ms a sample there and does not
-#: converge, design section 17), its metrics over t >= 10 s as everywhere.
-EXPERIMENTS: tuple[tuple[str, str, dict], ...] = (
-    ("physical_impact", "physical_impact", {}),
-    ("physical_combined", "physical_combined", {}),
-    ("tiago_circle, URDF limits, 12 s", "tiago_circle", {"actuators.limits": "urdf", "duration": 12.0}),
+#: The experiments: (label, shipped scenario, values set on it, the time
+#: [s] of the clipped law's run whose state both controllers start from;
+#: 0: the scenario's own start). TIAGo's start, 1.7 m behind a reference
+#: moving at 0.6 m/s, asks some 200 m/s^2 of the platform, 35 times what
+#: its 6 N m wheels give: there the QP's one-sample optimum throws the arm
+#: and diverges (design section 17), so TIAGo runs from t = 10 s on.
+EXPERIMENTS: tuple[tuple[str, str, dict, float], ...] = (
+    ("physical_impact", "physical_impact", {}, 0.0),
+    ("physical_combined", "physical_combined", {}, 0.0),
+    ("tiago_circle, URDF limits", "tiago_circle", {"actuators.limits": "urdf"}, 10.0),
 )
 
 #: The controllers compared: the paper's law with the actuators clipping
@@ -39,7 +43,7 @@ LAWS: tuple[tuple[str, str], ...] = (("PD-DOB, clipped", "decoupling"), ("PD-DOB
 def qp_comparison(
     overrides: list[str] | None = None,
     progress: Callable[[str, float], Callable[[float], None]] | None = None,
-    experiments: tuple[tuple[str, str, dict], ...] = EXPERIMENTS,
+    experiments: tuple[tuple[str, str, dict, float], ...] = EXPERIMENTS,
 ) -> list[dict]:
     """Run each of ``experiments`` (:data:`EXPERIMENTS`) under both
     :data:`LAWS` (the scenario's observer).
@@ -52,7 +56,7 @@ def qp_comparison(
         mean task-acceleration deficits of y1 and y2 [m/s^2 or rad/s^2].
     """
     rows = []
-    for label, name, values in experiments:
+    for label, name, values, start in experiments:
         # the experiment's values first, the user's overrides over them (duration=... shortens TIAGo's too);
         # a shorter duration takes the default window unless the user sets one (a file's metrics_start
         # is for the file's duration)
@@ -61,13 +65,18 @@ def qp_comparison(
             values = {**values, "metrics_start": None}
         base = with_overrides(with_values(load_scenario(shipped_scenario(name)), values), overrides or [])
         robot = base.robot.load()
+        theta_star = None
+        if start > 0.0:  # the metrics window is then the whole warm run (the original's t >= start)
+            start = min(start, 0.5 * base.timing.duration)  # a shortened run (duration=...) starts halfway
+            label = f"{label}, from t = {start:g} s"
+            base, theta_star = warm_start(base, robot, start)
         limits = base.actuators.limit_vector(robot)
         for controller, kind in LAWS:
             scenario = with_values(base, {"controller.kind": kind})
             bar = progress(f"qp {label} {controller}", scenario.timing.duration) if progress else None
             row: dict = {"experiment": label, "controller": controller, "ended": "completed"}
             try:
-                result = run(scenario, robot, bar)
+                result = run(scenario, robot, bar, theta_star=theta_star)
             except SimulationError as exc:
                 row.update(ended=f"failed at t = {exc.time:.3f} s: {exc}", max_abs_e_m=None)
                 rows.append(row)

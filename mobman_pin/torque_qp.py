@@ -3,25 +3,30 @@
 The decoupling law (eqs. 16-17 with computed torque) finds one torque vector
 and the actuators then clip each joint on its own, which mixes the outputs'
 errors. This QP keeps the law's model and puts the torque limits inside it.
-Decision variables x = (etadot [rad/s^2], tau [N m]), k each:
+The model M~ etadot + C~ - d_hat = tau fixes the acceleration of a torque,
 
-    M~ etadot + C~ - d_hat = tau              (the model the law inverts)
-    tau_min <= tau <= tau_max                 (finite bounds only)
+    etadot = M~^-1 (tau + d_hat - C~)        [rad/s^2]
 
-and the outputs' accelerations Phi_i etadot + Phidot_i eta (y1: the rows of
-the platform output, y2: the arm's) should be zeta_i (eq. 18). The priority
-of y1 over y2 is strict, by a lexicographic solve:
+so the decision variable is tau [N m] alone (k of them), within its box
 
-    stage 1:  a1* = Phi1 etadot of  min ||W1 (Phi1 etadot + h1 - zeta1)||^2
-    stage 2:  a2* = Phi2 etadot of  min ||W2 (Phi2 etadot + h2 - zeta2)||^2
-                                     s.t. Phi1 etadot = a1*
-    stage 3 (redundant arm only):   min (etadot - u0)^T M~ (etadot - u0)
-                                     s.t. Phi1 etadot = a1*, Phi2 etadot = a2*
+    lo <= tau <= hi,   lo = max(tau_min, tau_prev - r T),  hi = min(tau_max, tau_prev + r T)
 
-with h = Phidot eta, W = diag(weights) and u0 the posture acceleration. When
-no bound is active, stage 3's minimiser is etadot = Phi# (zeta - h) + N u0
-(Phi# the dynamically consistent inverse): the decoupling law itself. Each
-stage is one dense proxsuite QP, warm-started from its previous solution.
+(r: the optional torque-rate bound [N m/s], T the control period, tau_prev
+the torque held over the last period), and the outputs' accelerations
+Phi_i etadot + Phidot_i eta should be zeta_i (eq. 18; y1: the platform
+output's rows, y2: the arm's). With J_i = Phi_i M~^-1 the output error is
+affine in tau, e_i = J_i tau + r_i. The priority of y1 over y2 is strict,
+by a lexicographic solve:
+
+    stage 1:  min ||W1 e_1||^2                               -> a1* = J_1 tau
+    stage 2:  min ||W2 e_2||^2   s.t. J_1 tau = a1*          -> a2* = J_2 tau
+    stage 3 (redundant arm only):
+              min (etadot - u0)^T M~ (etadot - u0)   s.t. J tau = (a1*, a2*)
+
+with W = diag(weights) and u0 the posture acceleration. When no bound is
+active, stage 3's minimiser is etadot = Phi# (zeta - h) + N u0 (Phi# the
+dynamically consistent inverse): the decoupling law itself. Each stage is
+one dense proxsuite QP, warm-started from its previous solution.
 """
 
 from __future__ import annotations
@@ -38,6 +43,9 @@ QP_EXTRA = "qp"
 #: Controller kinds (``controller.kind``): the paper's decoupling law, or the
 #: torque-limited QP around it.
 CONTROLLER_KINDS = ("decoupling", "qp")
+
+#: ``controller.tau_rate = "lag"``: the rate bound from the actuators' lag.
+RATE_FROM_LAG = "lag"
 
 #: proxsuite's absolute tolerance on the KKT residual of each stage.
 QP_TOLERANCE = 1e-9
@@ -113,6 +121,24 @@ def check_weights(weights, p: int) -> np.ndarray:
     return values
 
 
+def check_rate(rate, dt: float | None, k: int) -> np.ndarray:
+    """The largest torque change per sample (k,) [N m], rate * dt, inf where
+    a joint has no rate bound (None: none has), or ParameterError
+    ``controller.tau_rate`` (a rate <= 0, NaN, a wrong length, no period)."""
+    if rate is None:
+        return np.full(k, np.inf)
+    values = np.atleast_1d(np.array(rate, dtype=float))
+    if values.size == 1:
+        values = np.full(k, values[0])
+    if values.ndim != 1 or values.size != k:
+        raise ParameterError("controller.tau_rate", values.tolist(), f"expected 1 or {k} numbers, one per joint")
+    if np.isnan(values).any() or not (values > 0).all():
+        raise ParameterError("controller.tau_rate", values.tolist(), "every rate must be > 0 [N m/s] (inf: none)")
+    if dt is None or not np.isfinite(dt) or dt <= 0:
+        raise ParameterError("dt", dt, "a torque-rate bound needs the control period > 0 [s]")
+    return values * float(dt)
+
+
 @dataclass
 class QPSolution:
     """One sample of the QP.
@@ -147,6 +173,10 @@ class TorqueQP:
         redundant: Whether Phi has more columns than rows (adds stage 3).
         warm_start: Start each stage from its previous sample's solution.
         tolerance: proxsuite's eps_abs.
+        rate: The torque-rate bound (k,) [N m/s], > 0, inf where a joint has
+            none; None: no rate bound. The box of a sample is then within
+            rate * dt of the torque held over the last period.
+        dt: The control period [s] (needed with ``rate``).
     """
 
     def __init__(
@@ -158,6 +188,8 @@ class TorqueQP:
         redundant: bool = False,
         warm_start: bool = True,
         tolerance: float = QP_TOLERANCE,
+        rate=None,
+        dt: float | None = None,
     ):
         self.tau_min, self.tau_max = check_bounds(tau_min, tau_max)
         self.k = len(self.tau_min)
@@ -168,15 +200,18 @@ class TorqueQP:
         self.redundant = bool(redundant)
         self.warm_start = bool(warm_start)
         self.tolerance = float(tolerance)
-        self.bounded = np.flatnonzero(np.isfinite(self.tau_min) | np.isfinite(self.tau_max))
+        self.rate_step = check_rate(rate, dt, self.k)
+        self.bounded = np.flatnonzero(
+            np.isfinite(self.tau_min) | np.isfinite(self.tau_max) | np.isfinite(self.rate_step)
+        )
         self._proxsuite = proxsuite_module()
-        k, n = self.k, 2 * self.k
-        self._C = np.zeros((len(self.bounded), n))
-        self._C[np.arange(len(self.bounded)), k + self.bounded] = 1.0
-        self._l, self._u = self.tau_min[self.bounded], self.tau_max[self.bounded]
-        rows = [k, k + Y1_ROWS] + ([k + p] if self.redundant else [])
-        self._stages = [self._new_qp(n, n_eq) for n_eq in rows]
-        self._started = [False] * len(rows)
+        self._C = np.zeros((len(self.bounded), self.k))
+        self._C[np.arange(len(self.bounded)), self.bounded] = 1.0
+        self.reset()
+
+    def _equalities(self) -> list[int]:
+        """Each stage's equality rows: none, y1's, then y1's and y2's."""
+        return [0, Y1_ROWS] + ([self.p] if self.redundant else [])
 
     def _new_qp(self, n: int, n_eq: int):
         dense = self._proxsuite.proxqp.dense
@@ -185,10 +220,10 @@ class TorqueQP:
         qp.settings.eps_rel = 0.0
         qp.settings.max_iter = QP_MAX_ITERATIONS
         qp.settings.max_iter_in = QP_MAX_INNER_ITERATIONS
-        # every stage is feasible by construction (tau is free within its box and
-        # etadot follows from it; a later stage's targets are an earlier one's
-        # solution), but on a thin feasible set (y1 saturated) proxsuite's default
-        # 1e-4 would call it infeasible: its infeasibility checks are kept out of the way
+        # every stage is feasible by construction (tau is free within its box; a
+        # later stage's targets are an earlier one's solution), but on a thin
+        # feasible set (y1 saturated) proxsuite's default 1e-4 would call it
+        # infeasible: its infeasibility checks are kept out of the way
         qp.settings.eps_primal_inf = INFEASIBILITY_TOLERANCE
         qp.settings.eps_dual_inf = INFEASIBILITY_TOLERANCE
         guess = self._proxsuite.proxqp.InitialGuess
@@ -199,9 +234,8 @@ class TorqueQP:
 
     def reset(self) -> None:
         """Forget the previous solutions: the next solve starts cold."""
-        k, n = self.k, 2 * self.k
-        rows = [k, k + Y1_ROWS] + ([k + self.p] if self.redundant else [])
-        self._stages = [self._new_qp(n, n_eq) for n_eq in rows]
+        rows = self._equalities()
+        self._stages = [self._new_qp(self.k, n_eq) for n_eq in rows]
         self._started = [False] * len(rows)
 
     def core_settings(self) -> dict:
@@ -209,6 +243,7 @@ class TorqueQP:
         return {
             "tau_min": self.tau_min,
             "tau_max": self.tau_max,
+            "rate_step": self.rate_step,
             "weights": self.weights,
             "p": self.p,
             "redundant": self.redundant,
@@ -220,28 +255,42 @@ class TorqueQP:
             "active_tolerance": ACTIVE_TOLERANCE,
         }
 
-    def within(self, tau: np.ndarray) -> bool:
-        """Whether a torque (k,) [N m] lies within the bounds."""
-        return bool(np.all(tau >= self.tau_min) and np.all(tau <= self.tau_max))
+    def box(self, tau_previous: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) (k,) [N m] of one sample: the bounds, narrowed to within
+        the rate step of ``tau_previous`` (the torque held over the last
+        period) when a rate bound is set, and always within the bounds (a
+        previous torque outside them gives the bound nearest it)."""
+        if tau_previous is None or not np.isfinite(self.rate_step).any():
+            return self.tau_min, self.tau_max
+        previous = np.asarray(tau_previous, dtype=float)
+        lo = np.clip(previous - self.rate_step, self.tau_min, self.tau_max)
+        hi = np.clip(previous + self.rate_step, self.tau_min, self.tau_max)
+        return lo, hi
+
+    def within(self, tau: np.ndarray, tau_previous: np.ndarray | None = None) -> bool:
+        """Whether a torque (k,) [N m] lies within the sample's box (:meth:`box`)."""
+        lo, hi = self.box(tau_previous)
+        return bool(np.all(tau >= lo) and np.all(tau <= hi))
 
     def unconstrained(self, tau: np.ndarray, etadot: np.ndarray) -> QPSolution:
         """The solution when the decoupling law's torque is within the bounds:
         that torque itself (every stage's optimum, with no bound active)."""
         return QPSolution(tau, etadot, np.zeros(self.k), np.zeros(2), 0, True)
 
-    def _run(self, stage: int, H, g, A, b) -> tuple[np.ndarray, int, bool]:
+    def _run(self, stage: int, H, g, A, b, lo, hi) -> tuple[np.ndarray, int, bool]:
         qp = self._stages[stage]
+        lower, upper = lo[self.bounded], hi[self.bounded]  # A, b: None for the first stage
         if self._started[stage]:
-            qp.update(H, g, A, b, self._C, self._l, self._u)
+            qp.update(H, g, A, b, self._C, lower, upper)
         else:
-            qp.init(H, g, A, b, self._C, self._l, self._u)
+            qp.init(H, g, A, b, self._C, lower, upper)
             self._started[stage] = True
         qp.solve()
         info = qp.results.info
         solved = info.status == self._proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         return np.array(qp.results.x), int(info.iter), bool(solved)
 
-    def solve(self, M, C, d_hat, Phi, phidot_eta, zeta, posture=None) -> QPSolution:
+    def solve(self, M, C, d_hat, Phi, phidot_eta, zeta, posture=None, tau_previous=None) -> QPSolution:
         """Solve the stages at one sample.
 
         Args:
@@ -250,60 +299,51 @@ class TorqueQP:
             Phi, phidot_eta: The outputs' Jacobian (p, k) and drift (p,).
             zeta: The commanded output accelerations (p,) (eq. 18).
             posture: u0 (k,) [rad/s^2] of a redundant arm (stage 3).
+            tau_previous: The torque held over the last period (k,) [N m],
+                read with a rate bound only.
         """
-        k, n, p1 = self.k, 2 * self.k, Y1_ROWS
-        A0 = np.hstack([M, -np.eye(k)])
+        k, p1 = self.k, Y1_ROWS
+        lo, hi = self.box(tau_previous)
+        M_inv = np.linalg.inv(M)
+        M_inv = 0.5 * (M_inv + M_inv.T)
         b0 = d_hat - C
+        drift = M_inv @ b0  # etadot at tau = 0
+        J = Phi @ M_inv
         w = self.weights * self.weights
-        residual = phidot_eta - zeta
-        Phi1, Phi2 = Phi[:p1], Phi[p1:]
+        residual = Phi @ drift + phidot_eta - zeta  # e at tau = 0
+        J1, J2 = J[:p1], J[p1:]
         iterations, solved = 0, True
 
-        def task_objective(rows: slice, J: np.ndarray):
-            H = np.zeros((n, n))
-            H[:k, :k] = 2.0 * J.T @ (w[rows, None] * J)
-            g = np.zeros(n)
-            g[:k] = 2.0 * J.T @ (w[rows] * residual[rows])
-            return H, g
+        def task_objective(rows: slice):
+            Jw = J[rows].T * w[rows]
+            return 2.0 * Jw @ J[rows], 2.0 * Jw @ residual[rows]
 
-        def feasible(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            """(etadot, tau) of a stage's solution made exactly feasible: tau
-            clipped to its bounds (the solver's tolerance may cross one by
-            ~1e-10) and etadot = M~^-1 (tau - C~ + d_hat), so the next stage's
-            targets are reachable to rounding, not merely to the tolerance."""
-            tau = np.clip(x[k:], self.tau_min, self.tau_max)
-            return np.linalg.solve(M, tau + b0), tau
-
+        # each stage's torque is clipped to its box (the tolerance may cross a
+        # bound by ~1e-10), so the next stage's targets are reachable to rounding;
         # a stage that does not reach its tolerance keeps the previous stage's
-        # (feasible) solution; a redundant arm's posture stage runs whatever the
+        # (feasible) torque; a redundant arm's posture stage runs whatever the
         # earlier ones did, so the null space is never left to a stage that does
         # not weigh it
-        H, g = task_objective(slice(0, p1), Phi1)
-        x, it, solved = self._run(0, H, g, A0, b0)
-        iterations += it
-        etadot, tau = feasible(x)
-        a1 = Phi1 @ etadot
-        H, g = task_objective(slice(p1, None), Phi2)
-        A1 = np.vstack([A0, np.hstack([Phi1, np.zeros((p1, k))])])
-        x, it, ok = self._run(1, H, g, A1, np.concatenate([b0, a1]))
+        H, g = task_objective(slice(0, p1))
+        x, iterations, solved = self._run(0, H, g, None, None, lo, hi)
+        tau = np.clip(x, lo, hi)
+        a1 = J1 @ tau
+        H, g = task_objective(slice(p1, None))
+        x, it, ok = self._run(1, H, g, J1, a1, lo, hi)
         iterations, solved = iterations + it, solved and ok
         if ok:
-            etadot, tau = feasible(x)
+            tau = np.clip(x, lo, hi)
         if self.redundant:
             u0 = np.zeros(k) if posture is None else np.asarray(posture, dtype=float)
-            H = np.zeros((n, n))
-            H[:k, :k] = 2.0 * M
-            g = np.zeros(n)
-            g[:k] = -2.0 * M @ u0
-            A2 = np.vstack([A0, np.hstack([Phi, np.zeros((self.p, k))])])
-            x, it, ok = self._run(2, H, g, A2, np.concatenate([b0, a1, Phi2 @ etadot]))
+            x, it, ok = self._run(2, 2.0 * M_inv, 2.0 * (drift - u0), J, np.concatenate([a1, J2 @ tau]), lo, hi)
             iterations, solved = iterations + it, solved and ok
             if ok:
-                etadot, tau = feasible(x)
-        scale = ACTIVE_TOLERANCE * (1.0 + np.abs(np.where(np.isfinite(self.tau_max), self.tau_max, 0.0)))
-        active = np.where(tau >= self.tau_max - scale, 1.0, 0.0)
-        scale = ACTIVE_TOLERANCE * (1.0 + np.abs(np.where(np.isfinite(self.tau_min), self.tau_min, 0.0)))
-        active = np.where(tau <= self.tau_min + scale, -1.0, active)
-        error = Phi @ etadot + residual
+                tau = np.clip(x, lo, hi)
+        etadot = np.linalg.solve(M, tau + b0)
+        scale = ACTIVE_TOLERANCE * (1.0 + np.abs(np.where(np.isfinite(hi), hi, 0.0)))
+        active = np.where(tau >= hi - scale, 1.0, 0.0)
+        scale = ACTIVE_TOLERANCE * (1.0 + np.abs(np.where(np.isfinite(lo), lo, 0.0)))
+        active = np.where(tau <= lo + scale, -1.0, active)
+        error = Phi @ etadot + phidot_eta - zeta
         deficit = np.array([np.linalg.norm(error[:p1]), np.linalg.norm(error[p1:])])
         return QPSolution(tau, etadot, active, deficit, iterations, solved)

@@ -14,7 +14,7 @@ from mobman_pin.experiment import run
 from mobman_pin.outputs import DecouplingOutputs
 from mobman_pin.references import Circle
 from mobman_pin.results import SimulationResult
-from mobman_pin.scenario import load_scenario, scenario_digest, scenario_from_table, shipped_scenario
+from mobman_pin.scenario import load_scenario, scenario_digest, scenario_from_table, shipped_scenario, with_values
 from mobman_pin.torque_qp import TorqueQP
 
 pytest.importorskip("proxsuite")
@@ -209,8 +209,20 @@ def test_a_qp_without_twin_runs_in_python_and_says_why(robot):
     assert result.qp_active is not None
 
 
-def qp_inputs(name, overrides, duration):
-    """Every QP solve's inputs along the Python loop's run of a shipped scenario with kind = "qp"."""
+def tiago_past_its_start(duration):
+    """(TIAGo at its URDF limits from its clipped run's state at t = 10 s on,
+    for ``duration`` [s] with the impacts, kind = "qp"; theta* of the
+    original start): past the start's transient, whose accelerations the QP
+    cannot follow (docs/design.md, section 17)."""
+    from mobman_pin.reproduce_mujoco import warm_start
+
+    base = load_scenario(shipped_scenario("tiago_circle"), ['actuators.limits="urdf"', f"duration={10.0 + duration}"])
+    scenario, theta_star = warm_start(base, base.robot.load(), 10.0)
+    return with_values(scenario, {"controller.kind": "qp"}), theta_star
+
+
+def qp_inputs(scenario, theta_star=None):
+    """Every QP solve's inputs along the Python loop's run of a scenario with kind = "qp"."""
     calls = []
     solve = TorqueQP.solve
 
@@ -219,46 +231,40 @@ def qp_inputs(name, overrides, duration):
         calls.append((qp, args, solution))
         return solution
 
-    scenario = load_scenario(shipped_scenario(name), [f"duration={duration}", 'controller.kind="qp"', *overrides])
     try:
         TorqueQP.solve = spy
-        run(scenario, backend="python")
+        run(scenario, backend="python", theta_star=theta_star)
     finally:
         TorqueQP.solve = solve
     return calls
 
 
 @needs_core
-@pytest.mark.parametrize(
-    "name, overrides", [("physical_impact", []), ("tiago_circle", ['actuators.limits="urdf"'])], ids=["paper", "tiago"]
-)
-def test_the_compiled_qp_solves_as_the_python_one(name, overrides):
-    """The paper robot's to 1e-8 relative (measured 6e-12 N m). On TIAGo the
-    1e-12 by which the two builds of proxsuite differ grows, through stages
-    solved to a KKT residual of 1e-9, to the solutions' own accuracy: 1e-5
-    relative (measured 4e-7, 7.5e-6 N m on 17.9 N m)."""
-    tolerance = 1e-8 if name == "physical_impact" else 1e-5
-    calls = qp_inputs(name, overrides, 2.0 if name == "physical_impact" else 1.0)
+@pytest.mark.parametrize("which", ["paper", "tiago"])
+def test_the_compiled_qp_solves_as_the_python_one(which):
+    """Every solve of a run, in the run's order (the same warm starts), to
+    1e-8 relative (measured 6e-12 N m on the paper robot, 5e-15 relative on
+    TIAGo)."""
+    if which == "paper":
+        scenario = load_scenario(shipped_scenario("physical_impact"), ["duration=2.0", 'controller.kind="qp"'])
+        calls = qp_inputs(scenario)
+    else:
+        calls = qp_inputs(*tiago_past_its_start(3.0))
+    tolerance = 1e-8
     assert len(calls) > 5
     qp = calls[0][0]
     twin = core.torque_qp(qp.core_settings())
-    compared = 0
-    for _, (M, C, d, Phi, h, zeta, posture), solution in calls:  # in the run's order: the same warm starts
+    for _, (M, C, d, Phi, h, zeta, posture, previous), solution in calls:
         tau, etadot, active, deficit, _, solved = twin.solve(
-            M, C, d, Phi, h, zeta, np.zeros(qp.k) if posture is None else posture
+            M, C, d, Phi, h, zeta, np.zeros(qp.k) if posture is None else posture, previous
         )
-        if not (solved and solution.solved):  # a stage stopped at its iteration limit: where differs
-            continue
-        compared += 1
+        assert solved and solution.solved
         # a joint within the tolerance of its bound may count as held by one twin and not the other
         scale = tolerance * (1 + np.abs(tau).max())
         at_bound = (np.abs(tau - qp.tau_max) < scale) | (np.abs(tau - qp.tau_min) < scale)
         assert np.array_equal(active[~at_bound], solution.active[~at_bound])
         assert np.abs(tau - solution.tau).max() < scale
         assert np.abs(deficit - solution.deficit).max() < tolerance * (1 + deficit.max())
-    # TIAGo at its URDF limits holds bounds at every sample of this second, and one twin or the other
-    # stops a stage at its iteration limit at 22 % of them (measured: 781 of 1001 solved by both)
-    assert compared >= (0.9 if name == "physical_impact" else 0.7) * len(calls)
 
 
 @needs_core
@@ -329,3 +335,48 @@ def test_weights_outside_the_solvers_range_are_refused():
         with pytest.raises(ParameterError, match=r"controller.weights.*must lie in \[1e-06, 1e\+06\]"):
             check_weights(weights, 4)
     np.testing.assert_array_equal(check_weights(WEIGHT_RANGE[0], 4), np.full(4, WEIGHT_RANGE[0]))
+
+
+def test_a_rate_bound_keeps_every_change_of_torque_within_its_step():
+    """controller.tau_rate = 500 N m/s at T = 1 ms: no torque moves more than
+    0.5 N m from one sample to the next (from 0 at the start), in both
+    twins; without a lag the actuators pass the QP's torque unchanged."""
+    overrides = ["duration=1.0", 'controller.kind="qp"', "controller.tau_rate=500", "actuators.lag=0", "record_every=1"]
+    scenario = load_scenario(shipped_scenario("physical_impact"), overrides)
+    step = 500.0 * scenario.timing.dt_control
+    runs = [run(scenario, backend="python")]
+    if core.available():
+        runs.append(run(scenario, backend="compiled"))
+    for result in runs:
+        tau = np.vstack([np.zeros(4), result.tau_commanded])
+        assert np.abs(np.diff(tau, axis=0)).max() <= step * (1 + 1e-9)
+        assert np.isclose(np.abs(np.diff(tau, axis=0)), step).any()  # the bound does bind
+    if len(runs) == 2:
+        python, compiled = runs
+        assert np.abs(python.tau - compiled.tau).max() < 1e-8 * (1 + np.abs(python.tau).max())
+        assert np.array_equal(python.qp_active, compiled.qp_active)
+
+
+def test_the_rate_bound_from_the_lag_is_each_joints_span_over_the_time_constant():
+    gains = PDGains(kind="qp", tau_rate="lag")
+    np.testing.assert_allclose(gains.rates(-np.array([12.0, 20.0]), np.array([12.0, 20.0]), 0.002), [12e3, 20e3])
+    with pytest.raises(ParameterError, match=r"controller.tau_rate = 'lag': needs actuators.lag > 0"):
+        gains.rates(-np.ones(2), np.ones(2), 0.0)
+    with pytest.raises(ParameterError, match=r"controller.tau_rate = 'lag': needs finite bounds"):
+        gains.rates(-np.ones(2), np.array([1.0, np.inf]), 0.002)
+    with pytest.raises(ParameterError, match=r"controller.tau_rate.*'slow'"):
+        PDGains(kind="qp", tau_rate="slow")
+    with pytest.raises(ParameterError, match=r"controller.tau_rate.*must be > 0"):
+        PDGains(kind="qp", tau_rate=-1.0)
+    with pytest.raises(ParameterError, match=r"controller.kind.*tau_rate are settings of kind = 'qp'"):
+        PDGains(tau_rate=100.0)
+    with pytest.raises(ParameterError, match=r"controller.tau_rate.*expected 1 or 4 numbers"):
+        TorqueQP(-np.ones(4), np.ones(4), 4, rate=[1.0, 2.0], dt=1e-3)
+    with pytest.raises(ParameterError, match=r"dt = None: a torque-rate bound needs the control period"):
+        TorqueQP(-np.ones(4), np.ones(4), 4, rate=10.0)
+    # the whole run: a lagged robot's QP takes the rate its lag implies
+    scenario = load_scenario(shipped_scenario("physical_impact"), ['controller.kind="qp"', 'controller.tau_rate="lag"'])
+    from mobman_pin.experiment import build
+
+    qp = build(scenario).controller.qp
+    np.testing.assert_allclose(qp.rate_step, 2 * np.array([12.0, 12.0, 20.0, 10.0]) / 0.002 * 1e-3)
