@@ -32,6 +32,7 @@ from run import RESULTS, machine  # noqa: E402
 from mobman_pin import core  # noqa: E402
 from mobman_pin.compiled_controller import compiled_policy  # noqa: E402
 from mobman_pin.experiment import build, versions  # noqa: E402
+from mobman_pin.reproduce_mujoco import warm_start  # noqa: E402
 from mobman_pin.results import write_json  # noqa: E402
 from mobman_pin.scenario import load_scenario, shipped_scenario, with_overrides  # noqa: E402
 from mobman_pin.simulator import simulate  # noqa: E402
@@ -189,12 +190,14 @@ def policy_cost(scenario, repeat: int) -> dict:
     return out
 
 
-def qp_solve_time(scenario, repeat: int) -> dict:
+def qp_solve_time(scenario, repeat: int, theta_star=None) -> dict:
     """The torque QP's solve time per saturated sample [us]: the Python
-    loop runs ``scenario`` (controller.kind = "qp") once, recording the
-    inputs of every sample at which the law's torque left the bounds; each
-    twin then solves that sequence in order, warm-started as in the run
-    (and the compiled one cold too). Medians over ``repeat`` passes."""
+    loop runs ``scenario`` (controller.kind = "qp"; ``theta_star`` for
+    :func:`build`) once, recording the inputs of every sample at which the
+    law's torque left the bounds; each twin then solves that sequence in
+    order, warm-started as in the run (and the compiled one cold too), one
+    Python call a sample (the compiled time includes the binding's
+    conversion of its eight arrays). Medians over ``repeat`` passes."""
     from mobman_pin.torque_qp import TorqueQP
 
     calls: list = []
@@ -204,7 +207,7 @@ def qp_solve_time(scenario, repeat: int) -> dict:
         calls.append(args)
         return solve(qp, *args)
 
-    setup = build(scenario)
+    setup = build(scenario, theta_star=theta_star)
     TorqueQP.solve = spy
     try:
         simulate(
@@ -272,12 +275,10 @@ def main(argv=None) -> int:
         ),
         1 if args.quick else 5,
     )
-    qp_tiago = qp_solve_time(
-        with_overrides(
-            tiago, ["duration=2" if args.quick else "duration=10", 'controller.kind="qp"', 'actuators.limits="urdf"']
-        ),
-        1 if args.quick else 5,
-    )
+    # TIAGo from its state at t = 10 s: the start's transient is beyond the QP (docs/design.md, section 17)
+    tiago_limited = with_overrides(tiago, ["duration=11" if args.quick else "duration=13", 'actuators.limits="urdf"'])
+    tiago_warm, tiago_theta = warm_start(tiago_limited, tiago_limited.robot.load(), 10.0)
+    qp_tiago = qp_solve_time(with_overrides(tiago_warm, ['controller.kind="qp"']), 1 if args.quick else 5, tiago_theta)
     floor_us, calls = pinocchio_floor(paper)
     tiago_floor_us, _ = pinocchio_floor(tiago)
     rows = [
@@ -327,7 +328,8 @@ def main(argv=None) -> int:
             f"{qp_paper['mean_iterations']:.1f} iterations",
         ),
         (
-            f"torque QP, per saturated sample, TIAGo (tiago_circle, URDF limits, {qp_tiago['samples']} samples)",
+            f"torque QP, per saturated sample, TIAGo (tiago_circle, URDF limits, from t = 10 s, "
+            f"{qp_tiago['samples']} samples)",
             f"{qp_tiago['compiled_us']:.1f} us, {qp_tiago['compiled_cold_us']:.1f} us; {qp_tiago['python_us']:.0f} us",
             f"{qp_tiago['python_us'] / qp_tiago['compiled_us']:.1f}x faster; "
             f"{qp_tiago['mean_iterations']:.1f} iterations",

@@ -260,6 +260,9 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
                     + ", ".join(f"{v:.1f}" for v in saturation["peak_commanded_Nm"])
                     + " N m)."
                 )
+                held = saturation.get("share_of_samples_at_a_qp_bound")
+                if held is not None:
+                    text += " Its QP holds a bound in " + ", ".join(f"{100 * v:.1f} %" for v in held) + " of them."
     summary["sensitivity"] = sensitivity(rows, swept, tolerance)
     text += "\n\n" + sensitivity_table(summary["sensitivity"], tolerance)
     summary["table"] = text
@@ -369,6 +372,9 @@ def _worst(scenarios: dict, stats, folder: Path) -> dict:
             "share_of_samples_saturated": (np.abs(result.tau_commanded[late]) > limits).mean(axis=0).tolist(),
             "peak_commanded_Nm": np.abs(result.tau_commanded[late]).max(axis=0).tolist(),
         }
+        if result.qp_active is not None:  # the QP's torque never exceeds a limit: say where it held one
+            held = result.qp_active[late] != 0
+            stats[variant]["worst_run_saturation"]["share_of_samples_at_a_qp_bound"] = held.mean(axis=0).tolist()
         save_run(result, folder, variant)  # variant names are checked as file names when rows are read
         out[f"worst_{variant}"] = folder / f"{variant}.npz"
         try:

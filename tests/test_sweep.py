@@ -727,3 +727,22 @@ def test_the_users_set_wins_over_the_sweep_files_set(tmp_path):
     assert load_sweep(path).base.timing.duration == 30.0
     assert load_sweep(path, ["duration=0.5"]).base.timing.duration == 0.5
     assert load_sweep(path, ["metrics_start=0.1"]).base.timing.duration == 30.0  # [set] still holds elsewhere
+
+
+def test_a_qp_variants_worst_run_says_where_its_qp_held_a_bound(tmp_path):
+    """The QP's torque never exceeds a limit, so its worst run's line says
+    per joint how often the QP held a bound instead."""
+    pytest.importorskip("proxsuite")
+    from mobman_pin.sweep_report import report
+
+    text = SWEEP.format(duration=0.3).replace("samples = 6", "samples = 1")
+    variants = 'PD = { "observer.form" = "off" }\nPD-DOB = {}'
+    assert variants in text
+    qp = 'QP = { "controller.kind" = "qp", "actuators.limits" = [3.0, 3.0, 3.0, 3.0] }'
+    path = tmp_path / "qp.toml"
+    path.write_text(text.replace(variants, qp))
+    run(load_sweep(path), out=tmp_path / "out", workers=0)
+    summary = report(tmp_path / "out")
+    held = summary["variants"]["QP"]["worst_run_saturation"]["share_of_samples_at_a_qp_bound"]
+    assert len(held) == 4 and max(held) > 0
+    assert "Its QP holds a bound in " in summary["table"]
