@@ -18,6 +18,7 @@ using Vec = Eigen::VectorXd;
 struct TorqueQP::Stages {
   std::vector<dense::QP<double>> qp;
   std::vector<char> started;  // per stage: initialised
+  std::vector<Vec> guess;     // per stage: its last active set (-1, 0, +1 per joint); empty: none
   Mat C;       // (bounded, k): the rows selecting the bounded torques
   // scratch
   Mat M_inv, J, J1, Jw, H;
@@ -57,6 +58,7 @@ void TorqueQP::reset() {
                                      : InitialGuessStatus::EQUALITY_CONSTRAINED_INITIAL_GUESS;
   }
   stages->started.assign(rows.size(), 0);
+  stages->guess.assign(rows.size(), Vec());
   stages->C = Mat::Zero(m, k);
   for (int r = 0; r < m; ++r) stages->C(r, bounded_[r]) = 1.0;
   stages_ = std::move(stages);
@@ -81,10 +83,11 @@ bool TorqueQP::within(const Vec &tau, const Vec &tau_previous) const {
 
 namespace {
 
-/// One stage: init the first time, update after; (iterations, solved).
+/// One stage by proxsuite: init the first time, update after; (iterations, solved).
 /// A stage without equalities (the first) passes A = b = nullptr.
-std::pair<long, bool> run(dense::QP<double> &qp, char &started, const Mat &H, const Vec &g, const Mat *A,
-                          const Vec *b, const Mat &C, const Vec &l, const Vec &u, Vec &x) {
+std::pair<long, bool> proxsuite_run(dense::QP<double> &qp, char &started, const Mat &H, const Vec &g,
+                                    const Mat *A, const Vec *b, const Mat &C, const Vec &l, const Vec &u,
+                                    Vec &x) {
   using proxsuite::nullopt;
   if (A) {
     if (started) qp.update(H, g, *A, *b, C, l, u);
@@ -97,6 +100,65 @@ std::pair<long, bool> run(dense::QP<double> &qp, char &started, const Mat &H, co
   qp.solve();
   x = qp.results.x;
   return {static_cast<long>(qp.results.info.iter), qp.results.info.status == QPSolverOutput::PROXQP_SOLVED};
+}
+
+/// The stage's optimum from its last active set, checked by the KKT
+/// conditions (torque_qp.py, TorqueQP._from_active_set); false if the check fails.
+bool from_active_set(const Vec &guess, const Mat &H, const Vec &g, const Mat *A, const Vec *b, const Vec &lo,
+                     const Vec &hi, Vec &x) {
+  constexpr double kRegularization = 1e-10, kTolerance = 1e-12;  // ACTIVE_SET_REGULARIZATION, _TOLERANCE
+  constexpr int kSteps = 3;                                       // ACTIVE_SET_STEPS
+  const int k = static_cast<int>(guess.size()), n_eq = A ? static_cast<int>(A->rows()) : 0;
+  std::vector<int> free, held;
+  x.resize(k);
+  for (int j = 0; j < k; ++j) {
+    if (guess[j] > 0) x[j] = hi[j];
+    else if (guess[j] < 0) x[j] = lo[j];
+    else x[j] = 0.0;
+    (guess[j] != 0 ? held : free).push_back(j);
+  }
+  const int n_free = static_cast<int>(free.size());
+  Mat K = Mat::Zero(n_free + n_eq, n_free + n_eq);
+  Vec rhs(n_free + n_eq);
+  double scale = 0.0;
+  for (int a = 0; a < n_free; ++a) scale = std::max(scale, std::abs(H(free[a], free[a])));
+  scale = std::max(scale, 1.0);
+  for (int a = 0; a < n_free; ++a) {
+    for (int c = 0; c < n_free; ++c) K(a, c) = H(free[a], free[c]);
+    K(a, a) += kRegularization * scale;
+    double r = g[free[a]];
+    for (int j : held) r += H(free[a], j) * x[j];
+    rhs[a] = -r;
+  }
+  for (int e = 0; e < n_eq; ++e) {
+    double r = (*b)[e];
+    for (int j : held) r -= (*A)(e, j) * x[j];
+    rhs[n_free + e] = r;
+    for (int a = 0; a < n_free; ++a) {
+      K(a, n_free + e) = (*A)(e, free[a]);
+      K(n_free + e, a) = (*A)(e, free[a]);
+    }
+  }
+  const Eigen::PartialPivLU<Mat> lu(K);
+  Vec solution = lu.solve(rhs), shifted;
+  for (int step = 0; step < kSteps; ++step) {  // proximal steps from the last solution
+    shifted = rhs;
+    shifted.head(n_free) += kRegularization * scale * solution.head(n_free);
+    solution = lu.solve(shifted);
+  }
+  if (!solution.allFinite()) return false;
+  for (int a = 0; a < n_free; ++a) x[free[a]] = solution[a];
+  const Vec Hx = H * x;
+  Vec gradient = Hx + g;
+  if (n_eq) gradient += A->transpose() * solution.tail(n_eq);
+  const double dual = kTolerance * (1.0 + Hx.cwiseAbs().maxCoeff() + g.cwiseAbs().maxCoeff());
+  const double primal = kTolerance * (1.0 + x.cwiseAbs().maxCoeff());
+  for (int j : free)
+    if (std::abs(gradient[j]) > dual || x[j] < lo[j] - primal || x[j] > hi[j] + primal) return false;
+  for (int j : held)  // at an upper bound the multiplier -gradient is >= 0, at a lower one gradient is
+    if ((guess[j] > 0 && gradient[j] > dual) || (guess[j] < 0 && gradient[j] < -dual)) return false;
+  if (n_eq && ((*A) * x - *b).cwiseAbs().maxCoeff() > primal * (1.0 + b->cwiseAbs().maxCoeff())) return false;
+  return true;
 }
 
 }  // namespace
@@ -131,16 +193,34 @@ void TorqueQP::solve(const Mat &M, const Vec &C, const Vec &d_hat, const Mat &Ph
     st.g.noalias() = 2.0 * st.Jw * st.residual.segment(first, rows);
   };
   auto clip = [&]() { out.tau = st.x.cwiseMax(st.lo).cwiseMin(st.hi); };
+  // one stage: from its last active set where the KKT check passes, else proxsuite (torque_qp.py, _run)
+  auto run = [&](int stage, const Mat *A, const Vec *b) -> std::pair<long, bool> {
+    std::pair<long, bool> result{0, true};
+    Vec &guess = st.guess[stage];
+    if (!(s.warm_start && guess.size() == k && from_active_set(guess, st.H, st.g, A, b, st.lo, st.hi, st.x)))
+      result = proxsuite_run(st.qp[stage], st.started[stage], st.H, st.g, A, b, st.C, st.l, st.u, st.x);
+    if (!result.second) {
+      guess.resize(0);
+      return result;
+    }
+    guess = Vec::Zero(k);
+    for (int j : bounded_) {
+      const double t = std::min(std::max(st.x[j], st.lo[j]), st.hi[j]);
+      if (t >= st.hi[j] - s.active_tolerance * (1.0 + std::abs(st.hi[j]))) guess[j] = 1.0;
+      else if (t <= st.lo[j] + s.active_tolerance * (1.0 + std::abs(st.lo[j]))) guess[j] = -1.0;
+    }
+    return result;
+  };
 
   task(0, p1);
-  auto [it0, ok0] = run(st.qp[0], st.started[0], st.H, st.g, nullptr, nullptr, st.C, st.l, st.u, st.x);
+  auto [it0, ok0] = run(0, nullptr, nullptr);
   out.iterations += it0;
   out.solved = ok0;
   clip();
   st.a1.noalias() = st.J.topRows(p1) * out.tau;
   task(p1, p2);
   st.J1 = st.J.topRows(p1);
-  auto [it1, ok1] = run(st.qp[1], st.started[1], st.H, st.g, &st.J1, &st.a1, st.C, st.l, st.u, st.x);
+  auto [it1, ok1] = run(1, &st.J1, &st.a1);
   out.iterations += it1;
   out.solved = out.solved && ok1;
   if (ok1) clip();
@@ -150,7 +230,7 @@ void TorqueQP::solve(const Mat &M, const Vec &C, const Vec &d_hat, const Mat &Ph
     st.a.resize(s.p);
     st.a.head(p1) = st.a1;
     st.a.tail(p2) = st.J.bottomRows(p2) * out.tau;
-    auto [it2, ok2] = run(st.qp[2], st.started[2], st.H, st.g, &st.J, &st.a, st.C, st.l, st.u, st.x);
+    auto [it2, ok2] = run(2, &st.J, &st.a);
     out.iterations += it2;
     out.solved = out.solved && ok2;
     if (ok2) clip();

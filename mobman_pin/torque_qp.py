@@ -63,6 +63,16 @@ Y1_ROWS = 2
 #: A torque within this of a bound [N m] (relative to 1 + |bound|) counts as holding it.
 ACTIVE_TOLERANCE = 1e-7
 
+#: The active-set warm start's proximal term on the free joints' block of a
+#: stage's Hessian, relative to its largest diagonal entry [-]: it makes the
+#: KKT system regular where the stage's torque is not unique (its output's
+#: acceleration always is); ACTIVE_SET_STEPS proximal steps take its bias
+#: away, and the KKT test, to ACTIVE_SET_TOLERANCE relative to the stage's
+#: scale (rounding, not the solver's 1e-9), accepts the result or not.
+ACTIVE_SET_REGULARIZATION = 1e-10
+ACTIVE_SET_STEPS = 3
+ACTIVE_SET_TOLERANCE = 1e-12
+
 
 def proxsuite_module():
     """The proxsuite package, or MobmanError naming the extra that installs it."""
@@ -237,6 +247,7 @@ class TorqueQP:
         rows = self._equalities()
         self._stages = [self._new_qp(self.k, n_eq) for n_eq in rows]
         self._started = [False] * len(rows)
+        self._guess: list[np.ndarray | None] = [None] * len(rows)  # each stage's last active set
 
     def core_settings(self) -> dict:
         """This QP for its compiled twin (:func:`mobman_pin.core.torque_qp`), from a reset."""
@@ -278,6 +289,77 @@ class TorqueQP:
         return QPSolution(tau, etadot, np.zeros(self.k), np.zeros(2), 0, True)
 
     def _run(self, stage: int, H, g, A, b, lo, hi) -> tuple[np.ndarray, int, bool]:
+        """A stage's (torque, proxsuite's iterations, solved): from the last
+        sample's active set where it passes the KKT test, else proxsuite's."""
+        x = self._from_active_set(stage, H, g, A, b, lo, hi) if self.warm_start else None
+        iterations, solved = 0, True
+        if x is None:
+            x, iterations, solved = self._proxsuite_run(stage, H, g, A, b, lo, hi)
+        clipped = np.clip(x, lo, hi)
+        guess = np.zeros(self.k)
+        guess[self.bounded] = np.where(
+            clipped[self.bounded] >= hi[self.bounded] - ACTIVE_TOLERANCE * (1.0 + np.abs(hi[self.bounded])),
+            1.0,
+            np.where(
+                clipped[self.bounded] <= lo[self.bounded] + ACTIVE_TOLERANCE * (1.0 + np.abs(lo[self.bounded])),
+                -1.0,
+                0.0,
+            ),
+        )
+        self._guess[stage] = guess if solved else None
+        return x, iterations, solved
+
+    def _from_active_set(self, stage: int, H, g, A, b, lo, hi) -> np.ndarray | None:
+        """The stage's optimum with the joints its last solution held at a
+        bound held at that bound again and the rest free: the equality-
+        constrained QP's KKT system, solved, then accepted only if the KKT
+        conditions of the whole stage hold to the solver's tolerance (the
+        free joints within their box, each held joint's multiplier of the
+        right sign); None otherwise, or without a last active set."""
+        guess = self._guess[stage]
+        if guess is None:
+            return None
+        held, free = guess != 0, guess == 0
+        x = np.where(guess > 0, hi, np.where(guess < 0, lo, 0.0))
+        n_free, n_eq = int(free.sum()), 0 if A is None else len(A)
+        K = np.zeros((n_free + n_eq, n_free + n_eq))
+        H_free = H[np.ix_(free, free)]
+        scale = max(float(np.abs(np.diag(H_free)).max(initial=0.0)), 1.0)
+        K[:n_free, :n_free] = H_free + ACTIVE_SET_REGULARIZATION * scale * np.eye(n_free)
+        rhs = np.empty(n_free + n_eq)
+        rhs[:n_free] = -(g[free] + H[np.ix_(free, held)] @ x[held])
+        if n_eq:
+            K[:n_free, n_free:] = A[:, free].T
+            K[n_free:, :n_free] = A[:, free]
+            rhs[n_free:] = b - A[:, held] @ x[held]
+        try:
+            solution = np.linalg.solve(K, rhs)
+            for _ in range(ACTIVE_SET_STEPS):  # proximal steps: min f + rho/2 ||x - x_i||^2 from x_i
+                shifted = rhs.copy()
+                shifted[:n_free] += ACTIVE_SET_REGULARIZATION * scale * solution[:n_free]
+                solution = np.linalg.solve(K, shifted)
+        except np.linalg.LinAlgError:
+            return None
+        if not np.isfinite(solution).all():
+            return None
+        x[free] = solution[:n_free]
+        gradient = H @ x + g
+        if n_eq:
+            gradient += A.T @ solution[n_free:]
+        dual = ACTIVE_SET_TOLERANCE * (1.0 + np.abs(H @ x).max() + np.abs(g).max())
+        primal = ACTIVE_SET_TOLERANCE * (1.0 + np.abs(x).max())
+        if (
+            np.abs(gradient[free]).max(initial=0.0) > dual
+            or (gradient[guess > 0] > dual).any()  # at an upper bound the multiplier -gradient is >= 0
+            or (gradient[guess < 0] < -dual).any()
+            or (x[free] < lo[free] - primal).any()
+            or (x[free] > hi[free] + primal).any()
+            or (n_eq and np.abs(A @ x - b).max() > primal * (1.0 + np.abs(b).max()))
+        ):
+            return None
+        return x
+
+    def _proxsuite_run(self, stage: int, H, g, A, b, lo, hi) -> tuple[np.ndarray, int, bool]:
         qp = self._stages[stage]
         lower, upper = lo[self.bounded], hi[self.bounded]  # A, b: None for the first stage
         if self._started[stage]:

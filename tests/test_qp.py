@@ -314,7 +314,7 @@ def test_reproduce_compares_clipping_and_the_qp_on_the_same_limits():
     QP holds its bounds and records its deficits, and the table says so."""
     from mobman_pin.reproduce_qp import qp_comparison, qp_table
 
-    tight = (("physical_impact, 4 N m", "physical_impact", {"actuators.limits": [4.0, 4.0, 4.0, 4.0]}),)
+    tight = (("physical_impact, 4 N m", "physical_impact", {"actuators.limits": [4.0, 4.0, 4.0, 4.0]}, 0.0),)
     rows = qp_comparison(["duration=1.0", "metrics_start=0.5"], None, tight)
     clipped, qp = rows
     assert (clipped["controller"], qp["controller"]) == ("PD-DOB, clipped", "PD-DOB-QP")
