@@ -55,7 +55,7 @@ target_compile_definitions(mobman_robot PRIVATE
 # NOMINSIZE: nanobind would compile the module's own sources with -Os, the
 # closed loop (control.cpp, simulation.cpp) included; they take -O3 like robot.cpp.
 nanobind_add_module(_core NB_STATIC NOMINSIZE
-  cpp/bindings.cpp cpp/control.cpp cpp/qp.cpp cpp/simulation.cpp $<TARGET_OBJECTS:mobman_robot>)
+  cpp/bindings.cpp cpp/control.cpp cpp/laws.cpp cpp/qp.cpp cpp/simulation.cpp $<TARGET_OBJECTS:mobman_robot>)
 target_include_directories(_core SYSTEM PRIVATE ${MOBMAN_HEADER_DIRS})
 target_compile_definitions(_core PRIVATE MOBMAN_SOURCE_DIGEST="${MOBMAN_SOURCE_DIGEST}")
 # the package's own sources compile without warnings (the headers of Pinocchio,

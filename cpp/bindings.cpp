@@ -68,6 +68,23 @@ void setup_controller(Controller &c, const Robot &nominal, const ControllerSetti
       throw std::invalid_argument("the controller's qp does not fit its joints and outputs");
     c.qp = std::make_unique<TorqueQP>(*d.qp);
   }
+  if (d.law) {
+    c.law = std::make_unique<Law>();
+    c.law->settings = *d.law;
+    c.law->reset(d.outputs.p());
+  }
+}
+
+/// The law's memory (empty without one, or for a law without memory).
+Vec law_state(const Controller &c) { return c.law ? c.law->memory : Vec(); }
+
+/// Take a Python law's memory (OuterLoop.state).
+void set_law_state(Controller &c, const Vec &memory) {
+  const long size = c.law ? c.law->memory.size() : 0;
+  if (memory.size() != size)
+    throw std::invalid_argument("the law's state has " + std::to_string(memory.size()) + " entries, not " +
+                                std::to_string(size));
+  if (c.law) c.law->memory = memory;
 }
 
 std::unique_ptr<Sensors> make_sensors(const Sensors &settings, int k) {
@@ -336,6 +353,12 @@ std::unique_ptr<PyController> make_controller(std::shared_ptr<Robot> nominal, co
   fits(red.posture.size(), n_arm, "redundancy.posture");
   fits(red.limit_low.size(), n_arm, "redundancy.limit_low");
   fits(red.limit_high.size(), n_arm, "redundancy.limit_high");
+  if (settings.law) {
+    const std::string why = settings.law->misfit(p);
+    if (!why.empty()) throw std::invalid_argument("the controller's " + why);
+    if (settings.law->has_memory() && !(settings.law->dt > 0.0))
+      throw std::invalid_argument("the controller's law.dt is not a positive control period");
+  }
   if (settings.observer) {
     fits(settings.observer->blend.size(), k, "observer.blend");
     if (settings.observer->order != 1 && settings.observer->order != 2)
@@ -542,6 +565,24 @@ NB_MODULE(_core, m) {
     .def_rw("blend", &Observer::blend)
     .def_rw("inv_dt", &Observer::inv_dt);
 
+  nb::enum_<LawSettings::Kind>(m, "LawKind")
+    .value("pid", LawSettings::kPid)
+    .value("smc", LawSettings::kSlidingMode)
+    .value("super_twisting", LawSettings::kSuperTwisting);
+  nb::class_<LawSettings>(m, "LawSettings")
+    .def(nb::init<>())
+    .def_rw("kind", &LawSettings::kind)
+    .def_rw("kp", &LawSettings::kp)
+    .def_rw("kd", &LawSettings::kd)
+    .def_rw("ki", &LawSettings::ki)
+    .def_rw("integral_limit", &LawSettings::integral_limit)
+    .def_rw("slope", &LawSettings::slope)
+    .def_rw("gain", &LawSettings::gain)
+    .def_rw("layer", &LawSettings::layer)
+    .def_rw("k1", &LawSettings::k1)
+    .def_rw("k2", &LawSettings::k2)
+    .def_rw("dt", &LawSettings::dt);
+
   nb::class_<ControllerSettings>(m, "ControllerSettings")
     .def(nb::init<>())
     .def_rw("outputs", &ControllerSettings::outputs)
@@ -552,7 +593,8 @@ NB_MODULE(_core, m) {
     .def_rw("redundancy", &ControllerSettings::redundancy)
     .def_rw("observe_applied", &ControllerSettings::observe_applied)
     .def_rw("observer", &ControllerSettings::observer)
-    .def_rw("qp", &ControllerSettings::qp);
+    .def_rw("qp", &ControllerSettings::qp)
+    .def_rw("law", &ControllerSettings::law);
 
   auto sensors = nb::class_<Sensors>(m, "Sensors")
     .def(nb::init<>())
@@ -621,7 +663,9 @@ NB_MODULE(_core, m) {
     .def_prop_ro("tau_previous", [](const PySimulation &p) { return p.sim.controller.tau_previous; },
                  "The torque [N m] the controller's observer takes as held over the last period.")
     .def_prop_ro("observer_state", [](const PySimulation &p) { return observer_state(p.sim.controller); },
-                 "(estimate, first stage, the last sample's term, whether there is one): the observer's state.");
+                 "(estimate, first stage, the last sample's term, whether there is one): the observer's state.")
+    .def_prop_ro("law_state", [](const PySimulation &p) { return law_state(p.sim.controller); },
+                 "The control law's memory (empty for the PD outer loop or a law without one).");
 
   nb::class_<PyController>(m, "ControllerPolicy")
     .def(nb::new_(&make_controller), "nominal"_a, "reduction"_a, "controller"_a,
@@ -647,7 +691,11 @@ NB_MODULE(_core, m) {
     .def_prop_ro("tau_previous", [](const PyController &c) { return c.controller.tau_previous; },
                  "The torque [N m] the observer takes as held over the last period.")
     .def_prop_ro("observer_state", [](const PyController &c) { return observer_state(c.controller); },
-                 "(estimate, first stage, the last sample's term, whether there is one): the observer's state.");
+                 "(estimate, first stage, the last sample's term, whether there is one): the observer's state.")
+    .def_prop_ro("law_state", [](const PyController &c) { return law_state(c.controller); },
+                 "The control law's memory (empty for the PD outer loop or a law without one).")
+    .def("set_law_state", [](PyController &c, const Vec &memory) { set_law_state(c.controller, memory); },
+         "memory"_a, "Take a Python law's memory (OuterLoop.state).");
 
   nb::class_<QPSettings>(m, "QPSettings")
     .def(nb::init<>())

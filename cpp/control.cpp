@@ -235,6 +235,7 @@ void Controller::reset() {
   if (observer) observer->reset(reduction.k());
   unsolved_samples = 0;
   if (qp) qp->reset();
+  if (law) law->reset(outputs.p());
 }
 
 void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &step) {
@@ -249,7 +250,10 @@ void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &st
   yd.resize(p), yd_dot.resize(p), yd_ddot.resize(p), u.resize(k);
   reference(t, yd.data(), yd_dot.data(), yd_ddot.data());
   arm_reference(t, outputs.p2, yd.data() + 2, yd_dot.data() + 2, yd_ddot.data() + 2);
-  zeta = yd_ddot - kd.cwiseProduct(out.ydot - yd_dot) - kp.cwiseProduct(out.y - yd);  // eq. 18
+  if (law)  // the law in place of eq. 18 (OuterLoop.zeta)
+    law->zeta(out.y, out.ydot, yd, yd_dot, yd_ddot, zeta);
+  else
+    zeta = yd_ddot - kd.cwiseProduct(out.ydot - yd_dot) - kp.cwiseProduct(out.y - yd);  // eq. 18
 
   // out.v = S eta, from the outputs' pass, whose results are all out of data now
   const Robot::MassAndBias passes = robot->mass_and_bias(*data, q, out.v);

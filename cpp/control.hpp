@@ -8,6 +8,7 @@
 #include <utility>
 #include <vector>
 
+#include "laws.hpp"
 #include "qp.hpp"
 #include "robot.hpp"
 #include "signals.hpp"
@@ -133,6 +134,7 @@ struct ControllerSettings {
   bool observe_applied;
   std::optional<Observer> observer;  // none: PD
   std::optional<QPSettings> qp;      // none: the decoupling law alone
+  std::optional<LawSettings> law;    // none: the PD outer loop, eq. 18 with kp, kd
 };
 
 /// The decoupling controller (eqs. 16-18), PD or PD-DOB.
@@ -148,6 +150,7 @@ struct Controller {
   bool observe_applied;               // the observer uses the applied torque
   long damped_samples = 0;
   std::unique_ptr<TorqueQP> qp;  // null: the decoupling law alone (torque_qp.py)
+  std::unique_ptr<Law> law;      // null: the PD outer loop (eq. 18)
   long unsolved_samples = 0;     // samples at which a QP stage missed its tolerance
   QPSolution qp_solution;
   Mat qp_Phi;                    // Phi (p, k) for the QP

@@ -26,10 +26,13 @@ from .disturbances import Combined, Impact, NoDisturbance, Vibratory
 from .friction import Friction
 from .model import MobileManipulator
 from .observer import DisturbanceObserver
+from .outer_loop import PDLaw
 from .outputs import DecouplingOutputs
+from .pid import PIDLaw
 from .references import ArmCircle, Circle, FigureEight, HoldArm, StraightLine
 from .results import LOOPS
 from .sensing import Sensors
+from .sliding_mode import SlidingModeLaw, SuperTwistingLaw
 from .torque_qp import TorqueQP
 
 #: Which loop runs: the compiled core where it can ("auto"), or one of them.
@@ -42,6 +45,10 @@ TWINS: dict[type, str] = {
     DecouplingOutputs: "Outputs",
     DisturbanceObserver: "Observer",
     TorqueQP: "TorqueQP",
+    PDLaw: "Controller (kp, kd: eq. 18)",
+    PIDLaw: "Law::kPid",
+    SlidingModeLaw: "Law::kSlidingMode",
+    SuperTwistingLaw: "Law::kSuperTwisting",
     Circle: "PlanarReference::kCircle",
     FigureEight: "PlanarReference::kFigureEight",
     StraightLine: "PlanarReference::kLine",
@@ -74,7 +81,7 @@ def components(
 ) -> list[tuple[str, object]]:
     """(role, component) of every part of a run the compiled core would have
     to implement: the policy and, for a decoupling controller, its outputs,
-    observer and references; the disturbance and each part of a sum; the
+    observer, references and control law; the disturbance and each part of a sum; the
     physical robot's models that are switched on."""
     found = [("policy", policy)]
     if type(policy) is DecouplingController:
@@ -83,6 +90,7 @@ def components(
             ("outputs", policy.outputs),
             ("reference", policy.reference),
             ("arm reference", policy.arm_reference),
+            ("control law", policy.law),
         ]
         if policy.qp is not None:  # without a twin, the Python loop (a called-back policy's QP series are not kept)
             found.append(("torque QP", policy.qp))
@@ -186,6 +194,7 @@ POLICY_ROLES = frozenset(
         "outputs",
         "reference",
         "arm reference",
+        "control law",
         "observer",
         "observer's model (not the controller's)",
     }

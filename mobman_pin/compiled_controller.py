@@ -16,7 +16,8 @@ exact type (:func:`mobman_pin.backend.controller_missing_twin`): a subclass
 or a component of the user's own gives None, and :func:`compile_controller`
 says why. It starts from the Python controller's state and writes its own
 back into the Python controller after every sample (the held torque, the
-damped-sample count, the observer's estimate, first stage and last term;
+damped-sample count, the control law's memory, the observer's estimate,
+first stage and last term;
 ``sync=False`` leaves that to an explicit ``write_back()``), so when a run
 ends, however it ends, the controller holds the state the compiled one
 ended in, as after a compiled run (:func:`mobman_pin.core.write_back`): one
@@ -71,6 +72,9 @@ class CompiledController:
         self._observer = controller.observer
         tau_previous, damped_samples = controller.state()
         twin.set_state(tau_previous, damped_samples, None if self._observer is None else self._observer.state())
+        self._law = controller.law
+        twin.set_law_state(self._law.state())
+        self._law_memory = twin.law_state.size > 0  # the law's state, written back after each step
         self._compute = twin.compute
 
     def __call__(self, t: float, q: np.ndarray, eta: np.ndarray) -> ControlStep:
@@ -111,6 +115,8 @@ class CompiledController:
                 self.controller.unsolved_samples = self._twin.unsolved_samples
             if observer is not None:
                 observer.set_state(step.d_hat, self._first_stage, self._previous)
+            if self._law_memory:
+                self._law.set_state(self._twin.law_state)
         return step
 
     compute = __call__
@@ -137,6 +143,7 @@ class CompiledController:
         one's state (done after every sample unless ``sync`` is off)."""
         twin = self._twin
         self.controller.set_state(np.asarray(twin.tau_previous), twin.damped_samples)
+        self._law.set_state(np.asarray(twin.law_state))
         if self._qp_active is not None:
             self.controller.unsolved_samples = twin.unsolved_samples
         if self._observer is not None:

@@ -34,8 +34,10 @@ import numpy as np
 
 from . import paper
 from .exceptions import ParameterError
+from .laws import LAW_KINDS, build_law, check_keys
 from .model import MobileManipulator
 from .observer import DisturbanceObserver
+from .outer_loop import OuterLoop, PDLaw
 from .outputs import DecouplingOutputs, arm_limits, exceeds_condition
 from .policy import ControlStep
 from .references import ArmReference, HoldArm
@@ -51,11 +53,22 @@ class PDGains:
     Attributes:
         kp: Proportional gain(s) in [1/s^2]; the paper's 100.
         kd: Derivative gain(s) in [1/s]; the paper's 70.
-        kind: "decoupling" (the paper's law, eqs. 16-17) or "qp" (the
-            torque-limited QP around it, :mod:`mobman_pin.torque_qp`).
+        kind: "decoupling" (the paper's law, eqs. 16-17), "qp" (the
+            torque-limited QP around it, :mod:`mobman_pin.torque_qp`), or
+            a law of :data:`~mobman_pin.laws.LAW_KINDS` in place of eq. 18:
+            "pid" (:mod:`mobman_pin.pid`), "smc" or "super_twisting"
+            (:mod:`mobman_pin.sliding_mode`); docs/design.md, section 18.
         tau_min, tau_max: The QP's torque bounds [N m], one per joint in eta
             order; None: -+ the actuators' limits (``actuators.limits``).
         weights: The QP's weight of each output row [-] (one number: all).
+        ki: "pid": Ki [1/s^3] (one or one per output, >= 0); None: 36.1.
+        integral_limit: "pid": the clamp on |integral of e| [m s] (> 0);
+            None: no clamp.
+        surface_slope: "smc", "super_twisting": Lambda [1/s] (> 0); None: 1.46.
+        switching_gain: "smc": K [m/s^2] (> 0); None: 10.
+        boundary_layer: "smc": phi [m/s] (> 0); None: 0.146.
+        k1, k2: "super_twisting": k1 [m^(1/2)/s^2] and k2 [m/s^3] (> 0, given
+            together); None: 15 and 110.
     """
 
     kp: float | tuple[float, ...] = paper.KP
@@ -64,9 +77,16 @@ class PDGains:
     tau_min: tuple[float, ...] | None = None
     tau_max: tuple[float, ...] | None = None
     weights: float | tuple[float, ...] = 1.0
+    ki: float | tuple[float, ...] | None = None
+    integral_limit: float | tuple[float, ...] | None = None
+    surface_slope: float | tuple[float, ...] | None = None
+    switching_gain: float | tuple[float, ...] | None = None
+    boundary_layer: float | tuple[float, ...] | None = None
+    k1: float | tuple[float, ...] | None = None
+    k2: float | tuple[float, ...] | None = None
 
     def __post_init__(self):
-        choice("controller.kind", self.kind, CONTROLLER_KINDS)
+        choice("controller.kind", self.kind, (*CONTROLLER_KINDS, *LAW_KINDS))
         for name in ("tau_min", "tau_max"):
             value = getattr(self, name)
             if value is not None:
@@ -93,6 +113,16 @@ class PDGains:
                 else number(key, value, positive=True)
             )
             object.__setattr__(self, name, checked)
+        check_keys(self)
+
+    def law(self, p: int, dt: float | None) -> OuterLoop:
+        """The control law ``kind`` names, for p outputs at the control
+        period dt [s] (:func:`mobman_pin.laws.build_law`).
+
+        Raises:
+            ParameterError: A gain with neither 1 nor p entries.
+        """
+        return build_law(self, p, dt, *self.vectors(p))
 
     def bounds(self, k: int, limits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The QP's (tau_min, tau_max) (k,) [N m]: as given, or -+ the
@@ -199,6 +229,12 @@ class DecouplingController:
         qp: A :class:`~mobman_pin.torque_qp.TorqueQP` that keeps the torque
             within its bounds and y1's priority over y2 (docs/design.md,
             section 17); None: the decoupling law alone (the paper's).
+        law: The control law that computes zeta (an
+            :class:`~mobman_pin.outer_loop.OuterLoop`); None: the one
+            ``gains.kind`` names (the paper's PD, eq. 18, for "decoupling"
+            and "qp"), built for ``dt_control``.
+        dt_control: The control period [s] a law with memory (``pid``,
+            ``super_twisting``) integrates at.
 
     Attributes:
         damped_samples: Samples at which the damped inverse was used.
@@ -219,6 +255,8 @@ class DecouplingController:
         redundancy: Redundancy = Redundancy(),
         output: str = "position",
         qp: TorqueQP | None = None,
+        law: OuterLoop | None = None,
+        dt_control: float | None = None,
     ):
         self.robot = robot
         self.reference = reference
@@ -236,6 +274,11 @@ class DecouplingController:
         self._limit_low, self._limit_high = lower + margin, upper - margin  # +-inf where a joint has no limits
         self.damped_samples = 0
         self.kp, self.kd = gains.vectors(outputs.p)
+        self.law = gains.law(outputs.p, dt_control) if law is None else law
+        if getattr(self.law, "p", outputs.p) != outputs.p:
+            raise ParameterError("law", type(self.law).__name__, f"is built for p = {self.law.p}, not {outputs.p}")
+        if type(self.law) is PDLaw:  # the compiled controller computes eq. 18 with these
+            self.kp, self.kd = self.law.kp, self.law.kd
         self.observer = observer
         self.observer_torque = choice("observer_torque", observer_torque, ("applied", "commanded"))
         self._data = robot.create_data()  # the controller's own, for M~ and C~
@@ -249,8 +292,9 @@ class DecouplingController:
         self.unsolved_samples = 0
 
     def reset(self) -> None:
-        """Restart: forget the last torque, the observer's state and the QP's warm start."""
+        """Restart: forget the last torque, the law's, the observer's state and the QP's warm start."""
         self._tau = np.zeros(self.robot.k)
+        self.law.reset()
         self.damped_samples = 0
         self.unsolved_samples = 0
         self.last_qp = None
@@ -283,8 +327,9 @@ class DecouplingController:
         square = self.outputs.square
         out = self.outputs.evaluate(q, eta, check=square)  # a redundant arm is damped instead
         yd, yd_dot, yd_ddot = self.desired(t)
-        zeta = yd_ddot - self.kd * (out.ydot - yd_dot) - self.kp * (out.y - yd)  # eq. 18
-        M, C = self.robot.mass_and_bias(q, eta, self._data)
+        zeta = self.law.zeta(t, out.y, out.ydot, yd, yd_dot, yd_ddot, self._tau)  # eq. 18 for the paper's PD
+        M_nominal, C_nominal = self.robot.mass_and_bias(q, eta, self._data)
+        M, C = self.law.torque_model(M_nominal, C_nominal, eta, self._tau)
         posture = None
         if square:
             u = solve_block_diagonal(out.blocks, zeta - out.phidot_eta)  # eqs. 16-17
@@ -297,7 +342,7 @@ class DecouplingController:
         tau = M @ u + C
         d_hat = None
         if self.observer is not None:
-            d_hat = self.observer.update(q, eta, M, C, self._tau)
+            d_hat = self.observer.update(q, eta, M_nominal, C_nominal, self._tau)
             tau -= d_hat
         step = ControlStep(tau=tau, y=out.y, y_des=yd, ee_des=out.end_effector(yd, self.outputs.o_star_z), d_hat=d_hat)
         if self.qp is not None:
@@ -309,6 +354,7 @@ class DecouplingController:
                 self.unsolved_samples += not solution.solved
             self.last_qp = solution
             step.tau, step.qp_active, step.qp_deficit = solution.tau, solution.active, solution.deficit
+        self.law.record(out, M_nominal, C_nominal)
         self._tau = step.tau  # replaced by the applied torque when the simulator reports it
         return step
 
@@ -342,6 +388,7 @@ class DecouplingController:
             },
             "observe_applied": self.observer_torque == "applied",
             "observer": None if self.observer is None else self.observer.core_settings(),
+            "law": self.law.core_settings(),
             "qp": None if self.qp is None else self.qp.core_settings(),
         }
 

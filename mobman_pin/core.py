@@ -156,6 +156,7 @@ _NESTED = {
     "redundancy": "Redundancy",
     "observer": "Observer",
     "qp": "QPSettings",
+    "law": "LawSettings",
 }
 
 
@@ -323,9 +324,10 @@ def statuses() -> dict[str, int]:
 
 
 def write_back(sim, controller) -> None:
-    """Leave a decoupling controller and its observer in the state its
-    compiled run ``sim`` ended in, as the Python loop leaves them."""
+    """Leave a decoupling controller, its control law and its observer in
+    the state its compiled run ``sim`` ended in, as the Python loop leaves them."""
     controller.set_state(np.asarray(sim.tau_previous), sim.damped_samples)
+    controller.law.set_state(np.asarray(sim.law_state))
     if getattr(controller, "qp", None) is not None:
         controller.unsolved_samples = int(sim.unsolved_samples)
     observer = controller.observer

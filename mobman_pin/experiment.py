@@ -101,11 +101,10 @@ def build(scenario: Scenario, robot: MobileManipulator | None = None, theta_star
     q0 = configuration(plant, *initial.base, initial.wheels + initial.arm)
     eta0 = scenario.eta0
     dt = scenario.timing.dt_control
-    form = scenario.observer.form
     observer = (
-        None
-        if form == "off"
-        else DisturbanceObserver(nominal, scenario.observer_gains, dt, form, scenario.observer.order)
+        DisturbanceObserver(nominal, scenario.observer_gains, dt, scenario.observer.form, scenario.observer.order)
+        if scenario.observer_on
+        else None
     )
     outputs = DecouplingOutputs(nominal, np.array(initial.arm), theta_star, kind=scenario.task.output)
     outputs.evaluate(q0, eta0)  # a singular start fails here, before any torque
@@ -118,6 +117,7 @@ def build(scenario: Scenario, robot: MobileManipulator | None = None, theta_star
         arm_reference=scenario.arm_reference,
         redundancy=scenario.redundancy,
         qp=torque_qp(scenario, nominal, outputs),
+        dt_control=dt,
     )
     mujoco = mujoco_plant(scenario, plant) if scenario.plant.mujoco else None
     return Setup(nominal, plant, controller, scenario.disturbance, q0, eta0, mujoco)

@@ -31,6 +31,7 @@ from .disturbances import DISTURBANCES, Combined
 from .docstrings import attribute_docs
 from .exceptions import ParameterError, ScenarioError
 from .friction import Friction
+from .laws import LAW_KINDS
 from .references import ARM_REFERENCES, REFERENCES
 from .scenario_records import (
     NAMED_URDFS,
@@ -129,6 +130,8 @@ def scenario_table(scenario: Scenario) -> dict:
         "gains": scenario.observer.rates(scenario.k, t.dt_control).tolist(),
         "order": scenario.observer.order,
     }
+    if scenario.controller.kind in LAW_KINDS and scenario.observer == ObserverSettings():
+        del out["observer"]  # a law runs alone: the default observer is not run (Scenario.observer_on)
     out["disturbance"] = {
         "kind": kind_name(DISTURBANCES, scenario.disturbance),
         **_plain(_disturbance_fields(scenario.disturbance)),
@@ -311,6 +314,7 @@ def with_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
     :func:`apply_overrides`), validated again."""
     raw = scenario_table(scenario)
     apply_overrides(raw, overrides)
+    law_alone(raw, [item.split("=", 1)[0].strip() for item in overrides])
     return scenario_from_table(raw, scenario.source or "scenario", source=scenario.source)
 
 
@@ -320,6 +324,7 @@ def with_values(scenario: Scenario, values: dict) -> Scenario:
     raw = scenario_table(scenario)
     for key, value in values.items():
         set_key(raw, key, value)
+    law_alone(raw, list(values))
     return scenario_from_table(raw, scenario.source or "scenario", source=scenario.source)
 
 
@@ -448,6 +453,19 @@ def apply_overrides(raw: dict, overrides: list[str]) -> None:
             set_key(raw, key, override_value(value_text))
         except ScenarioError as exc:
             raise ScenarioError(f"--set {item!r:.80}: {exc}") from None
+
+
+def law_alone(raw: dict, keys: list[str]) -> None:
+    """Drop the resolved [observer] table of ``raw`` (in place) when the
+    keys just set make ``controller.kind`` a law of LAW_KINDS and set no
+    ``observer`` key: a law runs alone, so switching a PD-DOB scenario to
+    one turns its observer off instead of refusing it."""
+    controller = raw.get("controller", {})
+    kind = controller.get("kind") if isinstance(controller, dict) else None
+    if kind in LAW_KINDS and not any(key.split(".", 1)[0] == "observer" for key in keys):
+        observer = raw.get("observer")
+        if isinstance(observer, dict) and observer.get("form") != "off":
+            del raw["observer"]
 
 
 def override_value(text: str) -> Any:

@@ -42,6 +42,7 @@ from .controller import PDGains, Redundancy
 from .disturbances import DISTURBANCES, Combined, NoDisturbance
 from .exceptions import MobmanError, ParameterError
 from .friction import Friction
+from .laws import LAW_KINDS
 from .model import MobileManipulator
 from .mujoco_model import CONTACT_SOLREF, GROUND_FRICTION, TIMESTEP, GroundPatch, check_ground_friction, check_timestep
 from .observer import OBSERVER_FORMS, check_observer_gains, check_order, paper_observer_gains
@@ -386,7 +387,8 @@ class Scenario:
             raise ParameterError("task.output", self.task.output, str(exc)) from None
         self.arm_reference(0.0, p - 2)
         self.redundancy.check_posture(n_arm)
-        self.controller.vectors(p)
+        self.controller.law(p, self.timing.dt_control)
+        self._check_law_alone()
         if self.controller.kind == "qp":
             self.controller.bounds(self.k, np.full(self.k, np.inf))
             check_weights(self.controller.weights, p)
@@ -400,6 +402,24 @@ class Scenario:
             raise ParameterError(
                 "actuators.limits", list(self.actuators.limits), f"expected {self.k} numbers, one per joint"
             )
+
+    def _check_law_alone(self) -> None:
+        """A law of LAW_KINDS runs without the disturbance observer: an
+        [observer] other than the default one (which it leaves off) is refused."""
+        kind = self.controller.kind
+        if kind in LAW_KINDS and self.observer != ObserverSettings() and self.observer.form != "off":
+            raise ParameterError(
+                "observer.form",
+                self.observer.form,
+                f"controller.kind = {kind!r} runs without the disturbance observer (each law alone): "
+                "leave [observer] out or set form = 'off'",
+            )
+
+    @property
+    def observer_on(self) -> bool:
+        """Whether the run has the disturbance observer: its form is not
+        "off" and the controller's kind is not a law of LAW_KINDS."""
+        return self.observer.form != "off" and self.controller.kind not in LAW_KINDS
 
     def _check_vibration_below_nyquist(self) -> None:
         """A vibration's frequencies lie below half the plant's sampling rate

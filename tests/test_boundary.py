@@ -46,6 +46,9 @@ RUNS = [(name, []) for name in shipped_scenarios()] + [
         ],
     ),
     ("tiago_circle", ["task.output=pose"]),
+    ("paper_impact", ["controller.kind=pid", "controller.integral_limit=0.5"]),
+    ("paper_impact", ["controller.kind=smc"]),
+    ("paper_impact", ["controller.kind=super_twisting"]),
 ]
 
 
@@ -104,6 +107,7 @@ def test_every_setting_reaches_the_core_and_every_field_is_set(monkeypatch):
         "ArmReference",
         "Redundancy",
         "Observer",
+        "LawSettings",
         "DisturbancePart",
         "Sensors",
         "Actuators",
