@@ -25,6 +25,7 @@ from mobman_pin.exceptions import MobmanError, ParameterError
 from mobman_pin.experiment import build, run
 from mobman_pin.outer_loop import OuterLoop, PDLaw
 from mobman_pin.pid import KI, PIDLaw, critical_ki
+from mobman_pin.references import StraightLine
 from mobman_pin.scenario import load_scenario, scenario_digest, shipped_scenario, with_values
 from mobman_pin.simulator import simulate
 from mobman_pin.sliding_mode import BOUNDARY_LAYER, SURFACE_SLOPE, SWITCHING_GAIN, SlidingModeLaw, SuperTwistingLaw
@@ -132,3 +133,195 @@ def test_the_paper_pd_is_a_law_with_the_controllers_gains(robot):
     setup = build(load_scenario(shipped_scenario("paper_impact")), robot)
     law = setup.controller.law
     assert type(law) is PDLaw and law.kp is setup.controller.kp and law.core_settings() is None
+
+
+# ------------------------------------------------------------------ physics
+#: The paper robot on its exact model, no disturbance, the platform point
+#: held at a fixed point: a step offset of y1 (y2 starts and stays at 0).
+EXACT = ["uncertainty.base_mass_scale=1.0", "uncertainty.arm_mass_scale=1.0", "uncertainty.payload=0.0"]
+OFFSET = np.array([0.05, -0.03])  # e(0) of y1 [m]
+
+
+def step_offset(robot, kind: str, duration: float, offset=OFFSET, extra=()):
+    """(t, e (n, p)) of a run of ``kind`` from rest with e(0) = (offset, y2(0)) and e'(0) = 0."""
+    base = load_scenario(
+        shipped_scenario("paper_impact"),
+        [*EXACT, "disturbance.kind=none", f"duration={duration}", "metrics_start=0", f"controller.kind={kind}"],
+    )
+    setup = build(base, robot)
+    y0 = setup.controller.outputs.evaluate(setup.q0, setup.eta0).y
+    target = (y0[:2] - offset).tolist()
+    scenario = with_values(base.replace(reference=StraightLine(tuple(target), (0.0, 0.0))), dict(extra))
+    result = run(scenario, robot=robot)
+    e = result.y - result.y_des
+    assert np.allclose(e[0, :2], offset) and np.all(e[0, 2:] != 0.0)  # y2 starts off th* too
+    return result.t, e
+
+
+def test_pid_error_follows_its_third_order_equation(robot):
+    t, e = step_offset(robot, "pid", 3.0)
+    kp, kd, ki = paper.KP, paper.KD, KI
+
+    def rhs(_, x):  # x = (I, e, e') per row: e''' + Kd e'' + Kp e' + Ki e = 0
+        i, err, rate = x.reshape(3, -1)
+        return np.concatenate([err, rate, -kd * rate - kp * err - ki * i])
+
+    p = e.shape[1]
+    x0 = np.concatenate([np.zeros(p), e[0], np.zeros(p)])
+    predicted = solve_ivp(rhs, (0.0, t[-1]), x0, t_eval=t, rtol=1e-10, atol=1e-12).y[p : 2 * p].T
+    miss = np.max(np.abs(e - predicted) / np.abs(e[0]))
+    assert miss < 0.01, miss
+    # the same run is far from the PD's own prediction: the check sees the integral
+    pd = (
+        solve_ivp(
+            lambda _, x: np.concatenate([x[p:], -kd * x[p:] - kp * x[:p]]),
+            (0.0, t[-1]),
+            np.concatenate([e[0], np.zeros(p)]),
+            t_eval=t,
+            rtol=1e-10,
+        )
+        .y[:p]
+        .T
+    )
+    assert np.max(np.abs(e - pd) / np.abs(e[0])) > 10 * miss
+
+
+def test_the_default_ki_keeps_every_pole_real_and_is_the_largest_that_does():
+    poles = np.roots([1.0, paper.KD, paper.KP, KI])
+    assert np.max(np.abs(poles.imag)) < 1e-3 and np.all(poles.real < 0)
+    assert np.max(np.abs(np.roots([1.0, paper.KD, paper.KP, 1.01 * KI]).imag)) > 0.05
+    assert critical_ki(paper.KP, paper.KD) == KI
+
+
+#: Sliding-mode gains of the physics tests: Lambda [1/s], K [m/s^2], phi [m/s].
+SLOPE, K, PHI = 5.0, 2.0, 0.05
+BIG_OFFSET = np.array([0.1, -0.06])
+
+
+def test_sliding_mode_reaches_its_layer_in_the_predicted_time_then_decays_at_lambda(robot):
+    keys = {"controller.surface_slope": SLOPE, "controller.switching_gain": K, "controller.boundary_layer": PHI}
+    t, e = step_offset(robot, "smc", 1.5, BIG_OFFSET, keys.items())
+    e_dot = np.gradient(e, t, axis=0)
+    s = e_dot + SLOPE * e
+    p = e.shape[1]
+    s0 = SLOPE * np.abs(e[0])
+    for row in range(p):
+        inside = np.flatnonzero(np.abs(s[:, row]) <= PHI)
+        reached = t[inside[0]]
+        # outside the layer s' = -K sign(s) exactly (no disturbance): (|s0| - phi) / K, within |s0| / (K - 0)
+        assert abs(reached - (s0[row] - PHI) / K) < 3e-3 and reached <= s0[row] / K
+        assert np.all(np.abs(s[inside[0] :, row]) <= PHI * 1.01)  # it stays in
+
+    # independent prediction of the whole error: e'' = -Lambda e' - K sat((e' + Lambda e) / phi)
+    def rhs(_, x):
+        err, rate = x[:p], x[p:]
+        return np.concatenate([rate, -SLOPE * rate - K * np.clip((rate + SLOPE * err) / PHI, -1, 1)])
+
+    predicted = solve_ivp(rhs, (0, t[-1]), np.concatenate([e[0], np.zeros(p)]), t_eval=t, rtol=1e-10, max_step=1e-3)
+    assert np.max(np.abs(e - predicted.y[:p].T) / np.abs(e[0])) < 0.01
+    late = t > 1.0  # s has settled: e' = -Lambda e
+    rate = np.polyfit(t[late], np.log(np.abs(e[late, 0])), 1)[0]
+    assert rate == pytest.approx(-SLOPE, rel=0.03)
+
+
+def test_super_twisting_converges_in_finite_time_then_decays_at_lambda(robot):
+    k1, k2 = 2.0, 3.0
+    keys = {"controller.surface_slope": SLOPE, "controller.k1": k1, "controller.k2": k2}
+    t, e = step_offset(robot, "super_twisting", 2.0, BIG_OFFSET, keys.items())
+    s = np.gradient(e, t, axis=0) + SLOPE * e
+
+    p = e.shape[1]
+    # s' = -k1 |s|^1/2 sign(s) + w, w' = -k2 sign(s) per row, by Euler steps of 10 us (a discontinuous
+    # right-hand side: an adaptive solver only shrinks its step at every crossing)
+    h, s0 = 1e-5, SLOPE * e[0]
+    s_, w = s0.copy(), np.zeros(p)
+    last_above = np.zeros(p)
+    small = 1e-2 * np.abs(s0)
+    for step in range(1, int(t[-1] / h) + 1):
+        sign = np.sign(s_)
+        s_, w = s_ + h * (-k1 * np.sqrt(np.abs(s_)) * sign + w), w - h * k2 * sign
+        last_above[np.abs(s_) > small] = step * h
+    for row in range(p):
+        expected = last_above[row]  # the last time |s| is above 1 % of |s0|
+        measured = t[np.flatnonzero(np.abs(s[:, row]) > small[row])[-1]]
+        assert expected < 1.6 and measured == pytest.approx(expected, abs=0.005)
+    late = t > 1.0  # s = 0 on row 0: e' = -Lambda e
+    rate = np.polyfit(t[late], np.log(np.abs(e[late, 0])), 1)[0]
+    assert rate == pytest.approx(-SLOPE, rel=0.03)
+
+
+# --------------------------------------------------------------------- keys
+BAD_KEYS = [
+    ({"kind": "pid", "ki": -1.0}, "controller.ki", "must be >= 0"),
+    ({"kind": "pid", "ki": float("nan")}, "controller.ki", "must be finite"),
+    ({"kind": "pid", "ki": [1.0, 2.0, 3.0]}, "controller.ki", "expected one number or 4"),
+    ({"kind": "pid", "ki": True}, "controller.ki", "expected a number"),
+    ({"kind": "pid", "integral_limit": 0.0}, "controller.integral_limit", "must be > 0"),
+    ({"kind": "smc", "boundary_layer": 0.0}, "controller.boundary_layer", "must be > 0"),
+    ({"kind": "smc", "boundary_layer": -0.1}, "controller.boundary_layer", "must be > 0"),
+    ({"kind": "smc", "switching_gain": float("inf")}, "controller.switching_gain", "must be finite"),
+    ({"kind": "smc", "surface_slope": [1.0, 2.0]}, "controller.surface_slope", "expected one number or 4"),
+    ({"kind": "smc", "k1": 1.0}, "controller.k1", "is a setting of kind = 'super_twisting', not of 'smc'"),
+    ({"kind": "smc", "kp": 50.0}, "controller.kp", "is not read by kind = 'smc'"),
+    ({"kind": "super_twisting", "k2": 10.0}, "controller.k2", "is given without controller.k1"),
+    ({"kind": "super_twisting", "k1": 10.0}, "controller.k1", "is given without controller.k2"),
+    ({"kind": "super_twisting", "k1": 1.0, "k2": 0.0}, "controller.k2", "must be > 0"),
+    ({"kind": "decoupling", "ki": 1.0}, "controller.ki", "is a setting of kind = 'pid', not of 'decoupling'"),
+    ({"kind": "qp", "boundary_layer": 1.0}, "controller.boundary_layer", "is a setting of kind = 'smc'"),
+    ({"kind": "pid", "weights": 2.0}, "controller.kind", "settings of kind = 'qp'"),
+    ({"kind": "pd"}, "controller.kind", "allowed: decoupling, qp, pid, smc, super_twisting"),
+]
+
+
+@pytest.mark.parametrize(("values", "key", "why"), BAD_KEYS, ids=[f"{k}-{v}" for v, k, _ in BAD_KEYS])
+def test_a_bad_gain_is_one_error_naming_it(values, key, why):
+    table = {f"controller.{name}": value for name, value in values.items()}
+    with pytest.raises(MobmanError) as info:
+        with_values(load_scenario(shipped_scenario("paper_impact")), table)
+    message = str(info.value)
+    assert key in message and why in message and "\n" not in message, message
+
+
+def test_a_law_refuses_the_observer_and_runs_without_the_default_one(tmp_path):
+    file = tmp_path / "pid.toml"
+    file.write_text('name = "pid"\n[controller]\nkind = "pid"\n[observer]\nform = "literal"\n')
+    with pytest.raises(
+        MobmanError, match=r"observer.form = 'literal': controller.kind = 'pid' runs without the disturbance"
+    ):
+        load_scenario(file)
+    file.write_text('name = "pid"\n[controller]\nkind = "pid"\n')
+    scenario = load_scenario(file)
+    assert build(scenario).controller.observer is None and not scenario.observer_on
+    switched = load_scenario(shipped_scenario("paper_impact"), ["controller.kind=smc"])  # a PD-DOB file, switched
+    assert not switched.observer_on
+    again = with_values(switched, {"controller.kind": "pid"})  # the resolved table of a law, switched again
+    assert again.controller.kind == "pid" and not again.observer_on
+
+
+def test_a_scenario_without_the_new_keys_keeps_its_digest_and_a_law_changes_it():
+    paper_impact = load_scenario(shipped_scenario("paper_impact"))
+    assert scenario_digest(paper_impact) == "91016e683bf27619"  # before the laws
+    digests = {scenario_digest(with_values(paper_impact, {"controller.kind": kind})) for kind in LAWS}
+    assert len(digests) == 3 and scenario_digest(paper_impact) not in digests
+    pid = with_values(paper_impact, {"controller.kind": "pid"})
+    assert scenario_digest(with_values(pid, {"controller.ki": KI})) != scenario_digest(pid)  # a key given is recorded
+
+
+def test_the_integral_clamp_holds_the_integral_and_the_laws_default_gains(robot):
+    law = PIDLaw(np.full(4, paper.KP), np.full(4, paper.KD), KI, 0.01, 1e-3)
+    zero = np.zeros(4)
+    for _ in range(100):
+        law.zeta(0.0, np.full(4, 1.0), zero, zero, zero, zero, zero)
+    assert np.array_equal(law.state(), np.full(4, 0.01))
+    law.reset()
+    assert not np.any(law.state())
+    smc = SlidingModeLaw(4)
+    assert smc.layer[0] == pytest.approx(smc.gain[0] / (paper.KD - SURFACE_SLOPE))
+    assert SURFACE_SLOPE * (paper.KD - SURFACE_SLOPE) == pytest.approx(paper.KP)  # the PD's poles inside the layer
+    assert (SWITCHING_GAIN, BOUNDARY_LAYER) == (smc.gain[0], smc.layer[0])
+    st = SuperTwistingLaw(4)
+    assert (st.k1[0], st.k2[0]) == pytest.approx((30.0, 440.0))
+    with pytest.raises(ParameterError, match="keeps 4 numbers"):
+        st.set_state(np.zeros(3))
+    with pytest.raises(ParameterError, match="dt_control"):
+        PDGains(kind="pid").law(4, None)
