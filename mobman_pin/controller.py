@@ -23,6 +23,12 @@ no observer (PD) d_hat = 0; with one (PD-DOB) d_hat comes from it, fed with
 the torque that reached the plant over the last period: the simulator reports
 it through :meth:`DecouplingController.observe_applied` (saturated and lagged
 when actuators are modelled; the commanded torque otherwise).
+
+zeta comes from the controller's control law (``law``, an
+:class:`~mobman_pin.outer_loop.OuterLoop` composed into it): eq. 18 by
+default (:class:`~mobman_pin.outer_loop.PDLaw`), or the law
+``controller.kind`` names (:mod:`mobman_pin.laws`: PID, sliding mode,
+super-twisting; docs/design.md, section 18).
 """
 
 from __future__ import annotations
@@ -211,7 +217,7 @@ def dynamically_consistent_inverse(Phi: np.ndarray, M: np.ndarray, damping: floa
 
 
 class DecouplingController:
-    """PD (observer None) or PD-DOB decoupling controller.
+    """PD (observer None) or PD-DOB decoupling controller, or another law's (``law``).
 
     Args:
         robot: The controller's nominal model.
