@@ -94,15 +94,21 @@ def test_each_law_runs_the_same_in_python_and_on_the_core(kind, name, robots):
         assert np.any(python_controller.law.state() != 0.0)
 
 
-@pytest.mark.parametrize("kind", ["pid", "super_twisting"])
-def test_the_compiled_controller_runs_each_law_as_a_policy_of_the_python_loop(kind, robot):
-    scenario = short("paper_impact", kind, ["duration=1.5"])
+@pytest.mark.parametrize(
+    ("kind", "extra"),
+    [("pid", ["controller.integral_limit=0.02"]), ("super_twisting", [])],
+    ids=["pid-clamped", "super_twisting"],
+)
+def test_the_compiled_controller_runs_each_law_as_a_policy_of_the_python_loop(kind, extra, robot):
+    scenario = short("paper_impact", kind, ["duration=1.5", *extra])
     python, python_controller = run_setup(scenario, robot, "python")
     twin, twin_controller = run_setup(scenario, robot, "python", policy_of=lambda c: compiled_policy(c))
     assert twin.backend == "python"
     worst = relative_differences(python, twin)
     assert max(worst.values()) < TOLERANCE, worst
     assert_same_law_state(python_controller, twin_controller)
+    if extra:  # the clamp held the integral in both
+        assert np.max(np.abs(twin_controller.law.state())) == 0.02
 
 
 class HalfPD(OuterLoop):
