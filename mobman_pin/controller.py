@@ -71,14 +71,18 @@ class PDGains:
             "lag": each joint's range over the actuators' time constant,
             (tau_max - tau_min) / actuators.lag, the fastest a first-order
             lag driven within the bounds changes; None: no rate bound.
-        ki: "pid": Ki [1/s^3] (one or one per output, >= 0); None: 36.1.
+        ki: "pid": Ki [1/s^3] (one or one per output, >= 0); None:
+            :data:`mobman_pin.pid.KI` (36.1).
         integral_limit: "pid": the clamp on |integral of e| [m s] (> 0);
             None: no clamp.
-        surface_slope: "smc", "super_twisting": Lambda [1/s] (> 0); None: 1.46.
-        switching_gain: "smc": K [m/s^2] (> 0); None: 10.
-        boundary_layer: "smc": phi [m/s] (> 0); None: 0.146.
+        surface_slope: "smc", "super_twisting": Lambda [1/s] (> 0); None:
+            :data:`mobman_pin.sliding_mode.SURFACE_SLOPE` (1.46).
+        switching_gain: "smc": K [m/s^2] (> 0); None: 50
+            (:data:`mobman_pin.sliding_mode.SWITCHING_GAIN`).
+        boundary_layer: "smc": phi [m/s] (> 0); None: 0.73
+            (:data:`mobman_pin.sliding_mode.BOUNDARY_LAYER`).
         k1, k2: "super_twisting": k1 [m^(1/2)/s^2] and k2 [m/s^3] (> 0, given
-            together); None: 15 and 110.
+            together); None: 30 and 440 (:data:`mobman_pin.sliding_mode.K1`, ``K2``).
     """
 
     kp: float | tuple[float, ...] = paper.KP

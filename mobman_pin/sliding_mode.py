@@ -20,8 +20,8 @@ s' = -(K / phi) s + delta: the error obeys
 e'' + (Lambda + K / phi) e' + (K Lambda / phi) e = 0 without delta. The
 defaults put those poles where the paper's PD has its own: Lambda and K / phi
 are the roots 1.46 and 68.5 1/s of x^2 - Kd x + Kp (Kp = 100, Kd = 70), so
-that inside the layer the law is the paper's PD; K = 10 m/s^2 sets how large
-an |s| stays linear (phi = K / 68.5 = 0.146 m/s).
+that inside the layer the law is the paper's PD; K = 50 m/s^2 sets how large
+an |s| stays linear (phi = K / 68.5 = 0.73 m/s).
 
 **Super-twisting** (A. Levant, "Sliding order and sliding accuracy in
 sliding mode control", Int. J. Control 58(6), 1993; gains after
@@ -34,7 +34,7 @@ so s' = -k1 |s|^(1/2) sign(s) + w + delta: with |delta'| <= L the pair (s, s')
 reaches 0 in finite time for k1 = 1.5 sqrt(L), k2 = 1.1 L (Levant's rule),
 and the discontinuity acts on w', not on zeta: zeta stays continuous.
 Sampled, w_{k+1} = w_k - k2 T sign(s_k) (the state, reset and written back
-like the observer's). The defaults take L = 100 m/s^3 (k1 = 15, k2 = 110).
+like the observer's). The defaults take L = 400 m/s^3 (k1 = 30, k2 = 440).
 """
 
 from __future__ import annotations
