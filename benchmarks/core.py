@@ -195,9 +195,10 @@ def qp_solve_time(scenario, repeat: int, theta_star=None) -> dict:
     loop runs ``scenario`` (controller.kind = "qp"; ``theta_star`` for
     :func:`build`) once, recording the inputs of every sample at which the
     law's torque left the bounds; each twin then solves that sequence in
-    order, warm-started as in the run (and the compiled one cold too), one
-    Python call a sample (the compiled time includes the binding's
-    conversion of its eight arrays). Medians over ``repeat`` passes."""
+    order, warm-started as in the run (and the compiled one cold too: no
+    active-set warm start, proxsuite from its equality-constrained guess),
+    the compiled one timed in C++ over the whole sequence. Medians over
+    ``repeat`` passes."""
     from mobman_pin.torque_qp import TorqueQP
 
     calls: list = []
@@ -237,11 +238,9 @@ def qp_solve_time(scenario, repeat: int, theta_star=None) -> dict:
         times["python"].append((time.perf_counter() - start) / len(calls) * 1e6)
         for name, warm in (("compiled", True), ("compiled_cold", False)):
             twin = core.torque_qp({**qp.core_settings(), "warm_start": warm})
-            start = time.perf_counter()
-            for args in inputs:
-                out = twin.solve(*args)
-                iterations += out[4] if warm else 0
-            times[name].append((time.perf_counter() - start) / len(inputs) * 1e6)
+            seconds, solver_iterations = twin.time_solves(inputs)  # timed in C++, the inputs converted first
+            iterations += solver_iterations if warm else 0
+            times[name].append(seconds / len(inputs) * 1e6)
     result = {f"{name}_us": float(np.median(values)) for name, values in times.items()}
     result.update(samples=len(calls), mean_iterations=iterations / (repeat * len(calls)))
     return result

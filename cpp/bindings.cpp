@@ -740,6 +740,28 @@ NB_MODULE(_core, m) {
         },
         "M"_a, "C"_a, "d_hat"_a, "Phi"_a, "phidot_eta"_a, "zeta"_a, "posture"_a, "tau_previous"_a,
         "(tau, etadot, active, deficit, iterations, solved) of one sample.")
+    .def(
+        "time_solves",
+        [](TorqueQP &qp, const std::vector<std::tuple<Mat, Vec, Vec, Mat, Vec, Vec, Vec, Vec>> &inputs) {
+          // the inputs converted first, so the clock sees the solves alone (benchmarks/core.py)
+          const int k = qp.k(), p = qp.settings().p;
+          for (const auto &[M, C, d_hat, Phi, phidot_eta, zeta, posture, tau_previous] : inputs)
+            if (M.rows() != k || M.cols() != k || C.size() != k || d_hat.size() != k || Phi.rows() != p ||
+                Phi.cols() != k || phidot_eta.size() != p || zeta.size() != p || posture.size() != k ||
+                tau_previous.size() != k)
+              throw std::invalid_argument("TorqueQP.time_solves: tuples as solve's arguments, posture (k,)");
+          QPSolution out;
+          long iterations = 0;
+          const auto start = std::chrono::steady_clock::now();
+          for (const auto &[M, C, d_hat, Phi, phidot_eta, zeta, posture, tau_previous] : inputs) {
+            qp.solve(M, C, d_hat, Phi, phidot_eta, zeta, posture, tau_previous, out);
+            iterations += out.iterations;
+          }
+          const std::chrono::duration<double> elapsed = std::chrono::steady_clock::now() - start;
+          return nb::make_tuple(elapsed.count(), iterations);
+        },
+        "inputs"_a,
+        "(seconds, proxsuite's iterations) of solving each tuple of solve's arguments in turn, timed in C++.")
     .def_prop_ro("k", &TorqueQP::k);
 
   nb::list series;

@@ -380,3 +380,19 @@ def test_the_rate_bound_from_the_lag_is_each_joints_span_over_the_time_constant(
 
     qp = build(scenario).controller.qp
     np.testing.assert_allclose(qp.rate_step, 2 * np.array([12.0, 12.0, 20.0, 10.0]) / 0.002 * 1e-3)
+
+
+@needs_core
+def test_the_benchmarks_timer_solves_what_solve_solves(robot):
+    """TorqueQP.time_solves (benchmarks/core.py) runs the same solves, in
+    order, as calling solve on each: the same iterations from a reset."""
+    scenario = load_scenario(shipped_scenario("physical_impact"), ["duration=2.0", 'controller.kind="qp"'])
+    calls = qp_inputs(scenario)
+    qp = calls[0][0]
+    inputs = [(*args[:6], np.zeros(qp.k) if args[6] is None else args[6], args[7]) for _, args, _ in calls]
+    one_by_one = core.torque_qp(qp.core_settings())
+    iterations = sum(one_by_one.solve(*args)[4] for args in inputs)
+    seconds, timed_iterations = core.torque_qp(qp.core_settings()).time_solves(inputs)
+    assert seconds > 0 and timed_iterations == iterations
+    with pytest.raises(ValueError, match="time_solves"):
+        core.torque_qp(qp.core_settings()).time_solves([inputs[0][:6] + (np.zeros(2), inputs[0][7])])
