@@ -2,8 +2,9 @@
 the same impact experiment on a physical robot
 (:mod:`~mobman_pin.reproduce_physical`), TIAGo's redundant arm under the same
 controller (:mod:`~mobman_pin.reproduce_tiago`), the observer tuning
-study behind the physical robot's tuning (:mod:`~mobman_pin.tuning`) and
+study behind the physical robot's tuning (:mod:`~mobman_pin.tuning`),
 clipping against the torque-limited QP (:mod:`~mobman_pin.reproduce_qp`),
+every control law tuned to one noise budget (:mod:`~mobman_pin.reproduce_laws`),
 the MuJoCo section (the slip study, :mod:`~mobman_pin.reproduce_slip`;
 skipped with one printed line without ``mujoco``), in turn, into one
 folder; ``results.json`` and the results tables, each section written by
@@ -72,6 +73,9 @@ def reproduce(
     from .reproduce_qp import qp_comparison
 
     torque_limits = qp_comparison(overrides, progress)
+    from .reproduce_laws import law_comparison
+
+    laws = law_comparison(overrides, progress)
     section = None
     if mujoco:
         section, shown = run_mujoco(out, overrides, progress)
@@ -93,6 +97,7 @@ def reproduce(
         "rows": runs.rows,
         "tuning": study,
         "torque_limits": torque_limits,
+        "laws": laws,
         "mujoco": section,
         "figures": {k: str(v) for k, v in figures.items() if v is not None},
         "runs": runs.runs,
@@ -174,6 +179,10 @@ def results_table(summary: dict) -> str:
         from .reproduce_qp import qp_table
 
         lines += ["", *qp_table(summary["torque_limits"])]
+    if summary.get("laws"):
+        from .reproduce_laws import law_table
+
+        lines += ["", *law_table(summary["laws"])]
     lines += mujoco_table(summary)
     lines += ["", f"Wall time {summary['wall_time_s']:.1f} s."]
     return "\n".join(lines)

@@ -1,0 +1,132 @@
+"""Every control law side by side: the paper's PD and PD-DOB against the
+field's alternatives (docs/design.md, section 18), each tuned by one rule
+to one noise budget (:mod:`mobman_pin.law_tuning`, the shipped
+``tuned_laws.toml``), on the paper's two experiments, the physical robot and
+TIAGo. ``reproduce`` writes the table::
+
+    python -m mobman_pin.reproduce_laws [--set key=value ...]
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Callable
+
+from .exceptions import SimulationError, SingularConfigurationError
+from .experiment import run
+from .law_tuning import law_values, tuned_values
+from .reproduce_runs import print_table, table_parser
+from .scenario import load_scenario, shipped_scenario, with_overrides, with_values
+from .tables import markdown_table
+
+#: The experiments: (label, shipped scenario).
+EXPERIMENTS: tuple[tuple[str, str], ...] = (
+    ("paper, vibratory", "paper_vibratory"),
+    ("paper, impacts", "paper_impact"),
+    ("physical robot, impacts", "physical_impact"),
+    ("TIAGo", "tiago_circle"),
+)
+
+#: The paper's two controllers: PD (no observer) and PD-DOB (the scenario's observer).
+PAPER_CONTROLLERS: tuple[tuple[str, dict], ...] = (("PD", {"observer.form": "off"}), ("PD-DOB", {}))
+
+
+def controllers(tuned: dict[str, dict] | None = None) -> list[tuple[str, dict]]:
+    """(label, scenario values) of every controller compared: PD, PD-DOB,
+    then each law with its tuned gains (``tuned``: :func:`tuned_values`)."""
+    tuned = tuned_values() if tuned is None else tuned
+    return [*PAPER_CONTROLLERS, *((kind, law_values(kind, keys)) for kind, keys in tuned.items())]
+
+
+def law_comparison(
+    overrides: list[str] | None = None,
+    progress: Callable[[str, float], Callable[[float], None]] | None = None,
+    experiments: tuple[tuple[str, str], ...] = EXPERIMENTS,
+    tuned: dict[str, dict] | None = None,
+) -> list[dict]:
+    """Run every controller of :func:`controllers` on every experiment.
+
+    Returns:
+        One row per experiment and controller: "max_abs_e_m" (the largest
+        of max |e_x|, |e_y| (and |e_z| on TIAGo) over the metrics window
+        [m]), "rms_e_m", "torque_noise_Nm", "peak_tau_Nm" (the largest
+        joint's), "ratio_to_pd" (max abs e over PD's on the same
+        experiment), or "ended" saying how a run failed.
+    """
+    rows = []
+    for label, name in experiments:
+        base = with_overrides(load_scenario(shipped_scenario(name)), overrides or [])
+        robot = base.robot.load()
+        pd_error = math.nan
+        for controller, values in controllers(tuned):
+            scenario = with_values(base, values)
+            bar = progress(f"laws {label} {controller}", scenario.timing.duration) if progress else None
+            row: dict = {"experiment": label, "controller": controller, "ended": "completed"}
+            try:
+                result = run(scenario, robot, bar)
+            except (SimulationError, SingularConfigurationError) as exc:
+                row.update(ended=f"failed: {exc}", max_abs_e_m=None)
+                rows.append(row)
+                continue
+            m = result.metadata["metrics"]
+            axes = [m["max_abs_ex"], m["max_abs_ey"]] + ([m["max_abs_ez"]] if math.isfinite(m["max_abs_ez"]) else [])
+            error = max(axes)
+            if controller == "PD":
+                pd_error = error
+            row.update(
+                max_abs_e_m=error,
+                rms_e_m=m["rms_norm"],
+                torque_noise_Nm=m["torque_noise"],
+                peak_tau_Nm=max(m["peak_tau"]),
+                ratio_to_pd=error / pd_error,
+            )
+            rows.append(row)
+    return rows
+
+
+def law_table(rows: list[dict]) -> list[str]:
+    """The comparison as markdown lines: errors in mm, torques in N m."""
+    cells = []
+    for r in rows:
+        if r["max_abs_e_m"] is None:
+            cells.append([r["experiment"], r["controller"], r["ended"], "", "", "", ""])
+            continue
+        cells.append(
+            [
+                r["experiment"],
+                r["controller"],
+                f"{1e3 * r['max_abs_e_m']:.3g}",
+                f"{1e3 * r['rms_e_m']:.3g}",
+                f"{r['torque_noise_Nm']:.3f}",
+                f"{r['peak_tau_Nm']:.3g}",
+                f"{r['ratio_to_pd']:.3g}",
+            ]
+        )
+    return [
+        "Control laws: the paper's PD and PD-DOB against the alternatives, each tuned to the same torque-noise "
+        "budget on the physical robot (mobman_pin/tuned_laws.toml); over each scenario's metrics window.",
+        "",
+        *markdown_table(
+            [
+                "experiment",
+                "controller",
+                "max abs e [mm]",
+                "RMS abs e [mm]",
+                "torque noise [N m]",
+                "peak abs tau [N m]",
+                "max abs e / PD's",
+            ],
+            cells,
+        ),
+    ]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the table of :func:`law_comparison` (``--set key=value`` overrides every run)."""
+    args = table_parser("reproduce_laws", __doc__).parse_args(argv)
+    return print_table(lambda: law_table(law_comparison(args.set)))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

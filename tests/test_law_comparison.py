@@ -1,0 +1,100 @@
+"""One tuning rule for every control law, and the comparison built on it
+(mobman_pin/law_tuning.py, mobman_pin/reproduce_laws.py)."""
+
+import dataclasses
+import math
+
+import pytest
+
+from mobman_pin.exceptions import ScenarioError
+from mobman_pin.law_tuning import (
+    KNOBS,
+    SWEEP_FILE,
+    TUNING_SCENARIO,
+    law_tuning,
+    law_values,
+    sweep_file_text,
+    tuned_file_text,
+    tuned_values,
+)
+from mobman_pin.reproduce_laws import controllers, law_comparison, law_table
+from mobman_pin.scenario import load_scenario, shipped_scenario
+from mobman_pin.tuning import NOISE_BUDGET
+
+
+def knob_index(knob, values):
+    """The grid index whose keys are the shipped values."""
+    matches = [i for i, v in enumerate(knob.grid) if knob.keys(v) == values]
+    assert len(matches) == 1, (knob.kind, values)
+    return matches[0]
+
+
+@pytest.mark.slow
+def test_the_shipped_gains_are_what_the_rule_chooses():
+    """Re-run the study around each shipped choice: the chosen value keeps
+    its torque noise within 2 x PD's and the next, more aggressive value on
+    the grid does not (or loses the robot); a law shipped over the budget
+    has no completed value within it on the whole grid, and none quieter."""
+    tuned = tuned_values()
+    assert set(tuned) == {knob.kind for knob in KNOBS}
+    for knob in KNOBS:
+        i = knob_index(knob, tuned[knob.kind])
+        study = law_tuning(knobs=(dataclasses.replace(knob, grid=knob.grid[i : i + 2]),))
+        budget = NOISE_BUDGET * study["pd"]["torque_noise"]
+        chosen, *after = study["laws"][knob.kind]["points"]
+        if chosen["completed"] and chosen["torque_noise"] <= budget:
+            assert all(not p["completed"] or p["torque_noise"] > budget for p in after)
+            continue
+        law = law_tuning(knobs=(knob,))["laws"][knob.kind]  # over the budget: the whole grid
+        completed = [p for p in law["points"] if p["completed"]]
+        assert not law["within_budget"] and all(p["torque_noise"] > budget for p in completed)
+        assert law["values"] == tuned[knob.kind]
+        assert law["best"]["torque_noise"] == min(p["torque_noise"] for p in completed)
+
+
+def test_the_comparison_sweep_runs_every_tuned_law_alone():
+    from mobman_pin.sweep import load_sweep
+
+    tuned = tuned_values()
+    sweep = load_sweep(SWEEP_FILE)
+    assert SWEEP_FILE.read_text() == sweep_file_text(tuned)  # written from the shipped gains
+    names = list(sweep.variants)
+    assert names[:2] == ["PD", "PD-DOB"] and set(names[2:]) == set(tuned)
+    paper = load_sweep(SWEEP_FILE.with_name("paper_robustness.toml"))
+    assert (sweep.samples, sweep.seed, sweep.base.name) == (paper.samples, paper.seed, paper.base.name)
+    assert sweep.distributions == paper.distributions  # the same 500 samples
+
+
+def test_law_values_switch_the_observer_off():
+    values = law_values("pid", {"ki": 30.0})
+    assert values == {"controller.kind": "pid", "observer.form": "off", "controller.ki": 30.0}
+    labels = [label for label, _ in controllers({"pid": {"ki": 30.0}})]
+    assert labels == ["PD", "PD-DOB", "pid"]
+
+
+def test_the_comparison_table_has_every_controller_on_a_short_run():
+    rows = law_comparison(["duration=1.0", "metrics_start=0.5"], None, (("paper, impacts", "paper_impact"),))
+    assert [r["controller"] for r in rows] == [label for label, _ in controllers()]
+    pd = next(r for r in rows if r["controller"] == "PD")
+    assert pd["ratio_to_pd"] == 1.0
+    for r in rows:
+        if r["max_abs_e_m"] is not None:
+            assert math.isfinite(r["torque_noise_Nm"]) and r["peak_tau_Nm"] > 0
+    lines = law_table(rows)
+    assert lines[0].startswith("Control laws:") and sum(line.startswith("| paper, impacts |") for line in lines) == len(
+        rows
+    )
+
+
+def test_a_bad_tuned_gains_file_is_one_clear_error(tmp_path):
+    path = tmp_path / "tuned.toml"
+    path.write_text("pid = 3\n")
+    with pytest.raises(ScenarioError, match=r"'pid' is not a table of controller keys"):
+        tuned_values(path)
+    with pytest.raises(ScenarioError, match=r"does not exist"):
+        tuned_values(tmp_path / "none.toml")
+
+
+def test_the_tuning_scenario_has_the_physical_robots_encoders():
+    scenario = load_scenario(shipped_scenario(TUNING_SCENARIO))
+    assert scenario.sensors.enabled and scenario.sensors.counts is not None
