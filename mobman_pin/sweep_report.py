@@ -221,8 +221,11 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
         "variants": stats,
         "swept": swept,
     }
-    if len(variants) >= 2:
-        summary["paired"] = {f"{variants[0]} / {variants[1]}": paired_ratios(rows, variants[0], variants[1])}
+    if len(variants) >= 2:  # every other variant against the second (the sweeps' reference: PD-DOB)
+        reference = variants[1]
+        summary["paired"] = {
+            f"{v} / {reference}": paired_ratios(rows, v, reference) for v in variants if v != reference
+        }
     worst = _worst_scenarios(stats, sweep, by_run, folder) if worst_runs else {}  # checked before writing
     figures = {
         "cdf": _plot_cdf(rows, variants, tolerance, folder / "cdf.png", sweep.name),
@@ -231,12 +234,11 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
     }
     summary["figures"] = {k: str(v) for k, v in figures.items() if v is not None}
     text = report_table(stats, tolerance, len(rows), sweep.name)
-    if summary.get("paired"):
-        ((label, p),) = summary["paired"].items()
+    for label, p in summary.get("paired", {}).items():
         if p:
             text += (
                 f"\n\nPaired by sample ({p['samples']} samples): {label} max error, median "
-                f"{p['median']:.1f}, 5th percentile {p['p5']:.2f}, smallest {p['min']:.2f}; "
+                f"{p['median']:.3g}, 5th percentile {p['p5']:.3g}, smallest {p['min']:.3g}; "
                 f"{variants[1]} better on {100 * p['share_second_better']:.1f} % of the samples."
             )
     for variant, st in stats.items():
