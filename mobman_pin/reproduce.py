@@ -48,7 +48,9 @@ def reproduce(
             callback (called with the simulated time), or None for none.
         html: Also write Meshcat HTML recordings of the PD-DOB impact run and
             of TIAGo (skipped if meshcat is not installed).
-        tuning: Also run the observer tuning study (15 runs).
+        tuning: Also run the observer tuning study (15 runs) and the control
+            laws' (:func:`~mobman_pin.law_tuning.law_tuning`, one run per
+            knob value), which says whether the shipped gains are its choice.
         mujoco: Also run the MuJoCo section (:func:`run_mujoco`, 36 runs of
             30 s on MuJoCo's plant).
 
@@ -75,6 +77,15 @@ def reproduce(
     torque_limits = qp_comparison(overrides, progress)
     from .reproduce_laws import law_comparison
 
+    law_study = None
+    if tuning:
+        from .law_tuning import law_tuning, tuned_values
+
+        law_study = law_tuning(physical, progress=progress)
+        shipped = tuned_values()
+        law_study["matches_shipped"] = {
+            kind: law["values"] == shipped.get(kind) for kind, law in law_study["laws"].items()
+        }
     laws = law_comparison(overrides, progress)
     section = None
     if mujoco:
@@ -98,6 +109,7 @@ def reproduce(
         "tuning": study,
         "torque_limits": torque_limits,
         "laws": laws,
+        "law_tuning": law_study,
         "mujoco": section,
         "figures": {k: str(v) for k, v in figures.items() if v is not None},
         "runs": runs.runs,
@@ -179,6 +191,18 @@ def results_table(summary: dict) -> str:
         from .reproduce_qp import qp_table
 
         lines += ["", *qp_table(summary["torque_limits"])]
+    if summary.get("law_tuning"):
+        from .law_tuning import law_tuning_table
+
+        study = summary["law_tuning"]
+        differ = [kind for kind, same in study["matches_shipped"].items() if not same]
+        lines += ["", *law_tuning_table(study), ""]
+        lines.append(
+            "The shipped gains (mobman_pin/tuned_laws.toml) are this study's choice."
+            if not differ
+            else f"This study chose otherwise than the shipped gains for {', '.join(differ)} "
+            "(python -m mobman_pin.law_tuning --write ships its choice); the comparison below ran the shipped gains."
+        )
     if summary.get("laws"):
         from .reproduce_laws import law_table
 

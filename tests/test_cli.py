@@ -287,6 +287,8 @@ def test_reproduce_writes_both_tables_and_the_tuning_study(tmp_path):
     text = results_table(summary)
     assert "The paper's setting" in text and "With a physical robot's sensors and actuators" in text
     assert "| PD-DOB tuned |" in text and "Observer tuning on `physical_impact`" in text
+    assert "Control laws tuned on `physical_impact`" in text and "| TIAGo | super_twisting |" in text
+    assert "the comparison below ran the shipped gains" in text or "are this study's choice" in text
     assert (tmp_path / "tuning.png").stat().st_size > 10_000 and (tmp_path / "physical_tracking_errors.png").exists()
     study = json.loads((tmp_path / "tuning.json").read_text())
     assert len(study["points"]) == 14 and set(study["best"]) == {"1", "2"}

@@ -14,7 +14,6 @@ from mobman_pin.law_tuning import (
     law_tuning,
     law_values,
     sweep_file_text,
-    tuned_file_text,
     tuned_values,
 )
 from mobman_pin.reproduce_laws import controllers, law_comparison, law_table
