@@ -204,9 +204,9 @@ def results_table(summary: dict) -> str:
             "(python -m mobman_pin.law_tuning --write ships its choice); the comparison below ran the shipped gains."
         )
     if summary.get("laws"):
-        from .reproduce_laws import law_table
+        from .reproduce_laws import law_summary_table, law_table
 
-        lines += ["", *law_table(summary["laws"])]
+        lines += ["", *law_summary_table(summary["laws"]), "", *law_table(summary["laws"])]
     lines += mujoco_table(summary)
     lines += ["", f"Wall time {summary['wall_time_s']:.1f} s."]
     return "\n".join(lines)

@@ -122,10 +122,39 @@ def law_table(rows: list[dict]) -> list[str]:
     ]
 
 
+def law_summary_table(rows: list[dict]) -> list[str]:
+    """The comparison at a glance, as markdown lines: one row per
+    controller, one column per experiment, each cell the max abs e [mm]
+    and, in brackets, the torque noise [N m] (a failed run: "failed")."""
+    experiments = list(dict.fromkeys(r["experiment"] for r in rows))
+    by = {(r["experiment"], r["controller"]): r for r in rows}
+    cells = []
+    for controller in dict.fromkeys(r["controller"] for r in rows):
+        row = [controller]
+        for experiment in experiments:
+            r = by.get((experiment, controller))
+            if r is None or r["max_abs_e_m"] is None:
+                row.append("failed" if r is not None else "")
+            else:
+                row.append(f"{1e3 * r['max_abs_e_m']:.3g} ({r['torque_noise_Nm']:.3f})")
+        cells.append(row)
+    return [
+        "Control laws at a glance: max abs e [mm] (torque noise [N m]) over each scenario's metrics window; "
+        "every law tuned to the same noise budget (mobman_pin/tuned_laws.toml).",
+        "",
+        *markdown_table(["controller", *experiments], cells),
+    ]
+
+
 def main(argv: list[str] | None = None) -> int:
     """Print the table of :func:`law_comparison` (``--set key=value`` overrides every run)."""
     args = table_parser("reproduce_laws", __doc__).parse_args(argv)
-    return print_table(lambda: law_table(law_comparison(args.set)))
+
+    def lines() -> list[str]:
+        rows = law_comparison(args.set)
+        return [*law_summary_table(rows), "", *law_table(rows)]
+
+    return print_table(lines)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ from mobman_pin.law_tuning import (
     sweep_file_text,
     tuned_values,
 )
-from mobman_pin.reproduce_laws import controllers, law_comparison, law_table
+from mobman_pin.reproduce_laws import controllers, law_comparison, law_summary_table, law_table
 from mobman_pin.scenario import load_scenario, shipped_scenario
 from mobman_pin.tuning import NOISE_BUDGET
 
@@ -79,6 +79,9 @@ def test_the_comparison_table_has_every_controller_on_a_short_run():
     for r in rows:
         if r["max_abs_e_m"] is not None:
             assert math.isfinite(r["torque_noise_Nm"]) and r["peak_tau_Nm"] > 0
+    summary = law_summary_table(rows)
+    assert summary[0].startswith("Control laws at a glance") and len(summary) == 4 + len(rows)
+    assert summary[4].startswith(f"| PD | {1e3 * pd['max_abs_e_m']:.3g} (")
     lines = law_table(rows)
     assert lines[0].startswith("Control laws:") and sum(line.startswith("| paper, impacts |") for line in lines) == len(
         rows
