@@ -710,6 +710,7 @@ NB_MODULE(_core, m) {
     .def_rw("infeasibility", &QPSettings::infeasibility)
     .def_rw("max_iterations", &QPSettings::max_iterations)
     .def_rw("max_inner_iterations", &QPSettings::max_inner_iterations)
+    .def_rw("retry_iterations", &QPSettings::retry_iterations)
     .def_rw("active_tolerance", &QPSettings::active_tolerance);
 
   nb::class_<TorqueQP>(m, "TorqueQP")

@@ -4,6 +4,7 @@
 
 #include <Eigen/LU>
 #include <cmath>
+#include <limits>
 #include <proxsuite/proxqp/dense/dense.hpp>
 #include <stdexcept>
 
@@ -29,6 +30,16 @@ TorqueQP::TorqueQP(const QPSettings &s) : settings_(s) {
   const int k = this->k();
   if (s.tau_max.size() != k || s.rate_step.size() != k || s.weights.size() != s.p || s.p < 3 || s.p > k)
     throw std::invalid_argument("TorqueQP: tau_min, tau_max, rate_step (k,), weights (p,) with 2 < p <= k");
+  // torque_qp.py checks these for its own settings; a settings object made by hand is checked here
+  for (int j = 0; j < k; ++j)
+    if (std::isnan(s.tau_min[j]) || std::isnan(s.tau_max[j]) || s.tau_min[j] > s.tau_max[j] ||
+        !(s.rate_step[j] > 0.0))
+      throw std::invalid_argument("TorqueQP: tau_min <= tau_max (not NaN) and rate_step > 0 at every joint");
+  if (!(s.weights.array() > 0.0).all() || !s.weights.allFinite())
+    throw std::invalid_argument("TorqueQP: every weight finite and > 0");
+  if (!(s.tolerance > 0.0) || !std::isfinite(s.tolerance) || !(s.infeasibility > 0.0) ||
+      !(s.active_tolerance >= 0.0) || s.max_iterations < 1 || s.max_inner_iterations < 1 || s.retry_iterations < 1)
+    throw std::invalid_argument("TorqueQP: tolerances > 0 and iteration limits >= 1");
   for (int j = 0; j < k; ++j) {
     rate_bound_ = rate_bound_ || std::isfinite(s.rate_step[j]);
     if (std::isfinite(s.tau_min[j]) || std::isfinite(s.tau_max[j]) || std::isfinite(s.rate_step[j]))
@@ -83,23 +94,50 @@ bool TorqueQP::within(const Vec &tau, const Vec &tau_previous) const {
 
 namespace {
 
-/// One stage by proxsuite: init the first time, update after; (iterations, solved).
-/// A stage without equalities (the first) passes A = b = nullptr.
-std::pair<long, bool> proxsuite_run(dense::QP<double> &qp, char &started, const Mat &H, const Vec &g,
-                                    const Mat *A, const Vec *b, const Mat &C, const Vec &l, const Vec &u,
-                                    Vec &x) {
+/// One stage by proxsuite: init the first time, update after, warm-started;
+/// if that misses the tolerance, once more from a fresh start (torque_qp.py,
+/// _proxsuite_run); (iterations, solved). A stage without equalities (the
+/// first) passes A = b = nullptr.
+/// usable: solved, or stopped at the iteration limit with its primal and
+/// dual residuals within USABLE_RESIDUAL (torque_qp.py, _outcome).
+struct StageOutcome {
+  long iterations = 0;
+  bool solved = true, usable = true;
+};
+
+StageOutcome proxsuite_run(dense::QP<double> &qp, char &started, const QPSettings &s, const Mat &H, const Vec &g,
+                           const Mat *A, const Vec *b, const Mat &C, const Vec &l, const Vec &u, Vec &x) {
+  constexpr double kUsableResidual = 1e-6;  // USABLE_RESIDUAL
   using proxsuite::nullopt;
-  if (A) {
-    if (started) qp.update(H, g, *A, *b, C, l, u);
-    else qp.init(H, g, *A, *b, C, l, u);
-  } else {
-    if (started) qp.update(H, g, nullopt, nullopt, C, l, u);
-    else qp.init(H, g, nullopt, nullopt, C, l, u);
-  }
+  auto load = [&](bool first) {
+    if (A) {
+      if (first) qp.init(H, g, *A, *b, C, l, u);
+      else qp.update(H, g, *A, *b, C, l, u);
+    } else {
+      if (first) qp.init(H, g, nullopt, nullopt, C, l, u);
+      else qp.update(H, g, nullopt, nullopt, C, l, u);
+    }
+  };
+  load(!started);
   started = 1;
   qp.solve();
+  long iterations = static_cast<long>(qp.results.info.iter);
+  bool solved = qp.results.info.status == QPSolverOutput::PROXQP_SOLVED;
+  if (!solved && s.warm_start) {
+    qp.settings.initial_guess = InitialGuessStatus::EQUALITY_CONSTRAINED_INITIAL_GUESS;
+    qp.settings.max_iter = s.retry_iterations;
+    load(true);
+    qp.solve();
+    qp.settings.initial_guess = InitialGuessStatus::WARM_START_WITH_PREVIOUS_RESULT;
+    qp.settings.max_iter = s.max_iterations;
+    iterations += static_cast<long>(qp.results.info.iter);
+    solved = qp.results.info.status == QPSolverOutput::PROXQP_SOLVED;
+  }
   x = qp.results.x;
-  return {static_cast<long>(qp.results.info.iter), qp.results.info.status == QPSolverOutput::PROXQP_SOLVED};
+  const bool near = std::max(qp.results.info.pri_res, qp.results.info.dua_res) <= kUsableResidual;
+  const bool stopped = qp.results.info.status == QPSolverOutput::PROXQP_MAX_ITER_REACHED;  // not infeasible
+  const bool usable = solved || (stopped && x.allFinite() && near);
+  return {iterations, solved, usable};
 }
 
 /// The stage's optimum from its last active set, checked by the KKT
@@ -168,6 +206,18 @@ void TorqueQP::solve(const Mat &M, const Vec &C, const Vec &d_hat, const Mat &Ph
   const QPSettings &s = settings_;
   const int k = this->k(), p1 = 2, p2 = s.p - 2, m = static_cast<int>(bounded_.size());
   Stages &st = *stages_;
+  // a diverging run's inputs: NaN torques, no solve, no warm start touched (torque_qp.py, not_finite)
+  auto not_finite = [&]() {
+    out.tau = Vec::Constant(k, std::numeric_limits<double>::quiet_NaN());
+    out.etadot = out.tau;
+    out.active = Vec::Zero(k);
+    out.deficit = Vec::Constant(2, std::numeric_limits<double>::quiet_NaN());
+    out.iterations = 0;
+    out.solved = false;
+  };
+  if (!M.allFinite() || !C.allFinite() || !d_hat.allFinite() || !Phi.allFinite() || !phidot_eta.allFinite() ||
+      !zeta.allFinite() || (s.redundant && !posture.allFinite()) || !tau_previous.allFinite())
+    return not_finite();
   box(tau_previous, st.lo, st.hi);
   st.l.resize(m);
   st.u.resize(m);
@@ -177,6 +227,7 @@ void TorqueQP::solve(const Mat &M, const Vec &C, const Vec &d_hat, const Mat &Ph
   }
   // as torque_qp.py: M~^-1 by LU (numpy's inv), symmetrised
   st.M_inv = M.partialPivLu().inverse();
+  if (!st.M_inv.allFinite()) return not_finite();  // numpy's inv raises there
   st.M_inv = 0.5 * (st.M_inv + st.M_inv.transpose()).eval();
   st.b0 = d_hat - C;
   st.drift.noalias() = st.M_inv * st.b0;
@@ -194,12 +245,12 @@ void TorqueQP::solve(const Mat &M, const Vec &C, const Vec &d_hat, const Mat &Ph
   };
   auto clip = [&]() { out.tau = st.x.cwiseMax(st.lo).cwiseMin(st.hi); };
   // one stage: from its last active set where the KKT check passes, else proxsuite (torque_qp.py, _run)
-  auto run = [&](int stage, const Mat *A, const Vec *b) -> std::pair<long, bool> {
-    std::pair<long, bool> result{0, true};
+  auto run = [&](int stage, const Mat *A, const Vec *b) -> StageOutcome {
+    StageOutcome result;
     Vec &guess = st.guess[stage];
     if (!(s.warm_start && guess.size() == k && from_active_set(guess, st.H, st.g, A, b, st.lo, st.hi, st.x)))
-      result = proxsuite_run(st.qp[stage], st.started[stage], st.H, st.g, A, b, st.C, st.l, st.u, st.x);
-    if (!result.second) {
+      result = proxsuite_run(st.qp[stage], st.started[stage], s, st.H, st.g, A, b, st.C, st.l, st.u, st.x);
+    if (!result.usable) {
       guess.resize(0);
       return result;
     }
@@ -213,27 +264,27 @@ void TorqueQP::solve(const Mat &M, const Vec &C, const Vec &d_hat, const Mat &Ph
   };
 
   task(0, p1);
-  auto [it0, ok0] = run(0, nullptr, nullptr);
-  out.iterations += it0;
-  out.solved = ok0;
+  const StageOutcome first = run(0, nullptr, nullptr);
+  out.iterations += first.iterations;
+  out.solved = first.solved;
   clip();
   st.a1.noalias() = st.J.topRows(p1) * out.tau;
   task(p1, p2);
   st.J1 = st.J.topRows(p1);
-  auto [it1, ok1] = run(1, &st.J1, &st.a1);
-  out.iterations += it1;
-  out.solved = out.solved && ok1;
-  if (ok1) clip();
+  const StageOutcome second = run(1, &st.J1, &st.a1);
+  out.iterations += second.iterations;
+  out.solved = out.solved && second.solved;
+  if (second.usable) clip();
   if (s.redundant) {  // the posture stage runs whatever the earlier ones did (torque_qp.py)
     st.H = 2.0 * st.M_inv;
     st.g = 2.0 * (st.drift - posture);
     st.a.resize(s.p);
     st.a.head(p1) = st.a1;
     st.a.tail(p2) = st.J.bottomRows(p2) * out.tau;
-    auto [it2, ok2] = run(2, &st.J, &st.a);
-    out.iterations += it2;
-    out.solved = out.solved && ok2;
-    if (ok2) clip();
+    const StageOutcome third = run(2, &st.J, &st.a);
+    out.iterations += third.iterations;
+    out.solved = out.solved && third.solved;
+    if (third.usable) clip();
   }
   out.etadot = M.partialPivLu().solve(out.tau + st.b0);
   out.active = Vec::Zero(k);

@@ -22,6 +22,7 @@ struct QPSettings {
   bool warm_start;
   double tolerance, infeasibility;   // eps_abs; eps_primal_inf = eps_dual_inf
   int max_iterations, max_inner_iterations;
+  int retry_iterations;              // the outer iterations of a stage's second, fresh try
   double active_tolerance;           // relative, for the active set
 };
 

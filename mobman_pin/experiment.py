@@ -185,6 +185,8 @@ def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: 
         metrics["window_rule"] = scenario.timing.window_rule
         if result.saturated_share is not None:  # over the kept samples
             metrics["qp_saturated_share"] = result.saturated_share
+            # samples at which a stage kept the previous stage's torque (design section 17)
+            metrics["qp_unsolved_samples"] = int(setup.controller.unsolved_samples)
     simulated = (result.samples - 1) * scenario.timing.dt_control if result.samples else 0.0
     return {
         "scenario": scenario_table(scenario),

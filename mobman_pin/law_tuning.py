@@ -226,12 +226,30 @@ def tuned_values(path: Path = TUNED_FILE) -> dict[str, dict]:
     """The shipped tuned gains: {kind: {key: value}}.
 
     Raises:
-        ScenarioError: The file is missing, not TOML, or not tables of keys.
+        ScenarioError: The file is missing, not TOML, empty, or a table is
+            not a law's, a key not its kind's or a value not valid for it
+            (each named with the file).
     """
+    from .controller import PDGains
+    from .laws import KEYS, LAW_KINDS
+
     table = read_toml(path, "tuned gains file")
-    bad = [kind for kind, keys in table.items() if not isinstance(keys, dict)]
-    if bad:
-        raise ScenarioError(f"{path}: {bad[0]!r} is not a table of controller keys")
+    if not table:
+        raise ScenarioError(f"{path} holds no law's gains")
+    for kind, keys in table.items():
+        if kind not in LAW_KINDS:
+            raise ScenarioError(f"{path}: [{kind}] is not a control law ({', '.join(LAW_KINDS)})")
+        if not isinstance(keys, dict):
+            raise ScenarioError(f"{path}: {kind!r} is not a table of controller keys")
+        unknown = [key for key in keys if key not in KEYS[kind]]
+        if unknown:
+            raise ScenarioError(
+                f"{path}: [{kind}] {unknown[0]} is not a key of kind {kind!r} ({', '.join(KEYS[kind])})"
+            )
+        try:
+            PDGains(kind=kind, **{key: tuple(v) if isinstance(v, list) else v for key, v in keys.items()})
+        except (MobmanError, TypeError, ValueError) as exc:
+            raise ScenarioError(f"{path}: [{kind}] {exc}") from None
     return {kind: dict(keys) for kind, keys in table.items()}
 
 

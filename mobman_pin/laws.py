@@ -69,7 +69,7 @@ def check_keys(gains) -> None:
         )
     if kind in SLIDING_KINDS:
         for key, default in (("kp", paper.KP), ("kd", paper.KD)):
-            if getattr(gains, key) != default:
+            if not np.all(np.asarray(getattr(gains, key), dtype=float) == default):  # one number or one per output
                 raise ParameterError(
                     f"controller.{key}",
                     getattr(gains, key),

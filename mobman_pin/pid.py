@@ -32,6 +32,7 @@ import math
 import numpy as np
 
 from . import paper
+from .exceptions import ParameterError
 from .outer_loop import OuterLoop, checked_state, control_period, law_gains
 
 KIND = "pid"
@@ -73,6 +74,15 @@ class PIDLaw(OuterLoop):
         super().__init__(len(kp))
         self.kp, self.kd = np.asarray(kp, dtype=float), np.asarray(kd, dtype=float)
         self.ki = law_gains("controller.ki", ki, self.p, positive=False)
+        unstable = np.flatnonzero(self.ki >= self.kp * self.kd)
+        if unstable.size:  # Routh: the error of each output grows there
+            i = int(unstable[0])
+            raise ParameterError(
+                "controller.ki",
+                ki,
+                f"must be below Kp Kd = {self.kp[i] * self.kd[i]:g} 1/s^3 (output {i}): above it the error "
+                "of e''' + Kd e'' + Kp e' + Ki e = 0 grows (Routh)",
+            )
         self.limit = (
             np.full(self.p, np.inf)
             if integral_limit is None

@@ -409,10 +409,10 @@ class Scenario:
         kind = self.controller.kind
         if kind in LAW_KINDS and self.observer != ObserverSettings() and self.observer.form != "off":
             raise ParameterError(
-                "observer.form",
-                self.observer.form,
-                f"controller.kind = {kind!r} runs without the disturbance observer (each law alone): "
-                "leave [observer] out or set form = 'off'",
+                "controller.kind",
+                kind,
+                "runs without the disturbance observer (each law alone), and this scenario has an [observer] "
+                f"of its own (form {self.observer.form!r}): leave [observer] out or add --set observer.form=off",
             )
 
     @property

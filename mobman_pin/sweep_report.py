@@ -262,9 +262,14 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
                     + ", ".join(f"{v:.1f}" for v in saturation["peak_commanded_Nm"])
                     + " N m)."
                 )
-                held = saturation.get("share_of_samples_at_a_qp_bound")
-                if held is not None:
-                    text += " Its QP holds a bound in " + ", ".join(f"{100 * v:.1f} %" for v in held) + " of them."
+            held = saturation.get("share_of_samples_at_a_qp_bound") if saturation else None
+            if held is not None:
+                bounds = ", ".join(f"{lo:g}..{hi:g}" for lo, hi in zip(*saturation["qp_bounds_Nm"]))
+                text += (
+                    f" Its QP (bounds {bounds} N m) holds one in "
+                    + ", ".join(f"{100 * v:.1f} %" for v in held)
+                    + " of the samples after the transient."
+                )
     summary["sensitivity"] = sensitivity(rows, swept, tolerance)
     text += "\n\n" + sensitivity_table(summary["sensitivity"], tolerance)
     summary["table"] = text
@@ -377,6 +382,8 @@ def _worst(scenarios: dict, stats, folder: Path) -> dict:
         if result.qp_active is not None:  # the QP's torque never exceeds a limit: say where it held one
             held = result.qp_active[late] != 0
             stats[variant]["worst_run_saturation"]["share_of_samples_at_a_qp_bound"] = held.mean(axis=0).tolist()
+            lo, hi = scenario.controller.bounds(robot.k, limits)
+            stats[variant]["worst_run_saturation"]["qp_bounds_Nm"] = [lo.tolist(), hi.tolist()]
         save_run(result, folder, variant)  # variant names are checked as file names when rows are read
         out[f"worst_{variant}"] = folder / f"{variant}.npz"
         try:

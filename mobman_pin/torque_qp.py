@@ -57,8 +57,19 @@ INFEASIBILITY_TOLERANCE = 1e-12
 QP_MAX_ITERATIONS = 200
 QP_MAX_INNER_ITERATIONS = 200
 
+#: The outer iterations of a stage's second try, from a fresh start.
+RETRY_ITERATIONS = 1000
+
 #: Rows of y1 (the platform output, eq. 12).
 Y1_ROWS = 2
+
+#: The primal and dual residuals under which a stage proxsuite stopped at its
+#: iteration limit is still used (it is counted as unsolved): within them
+#: the torque is within its box, the earlier stages' targets are held and
+#: the stage's optimality is met to that residual, where falling back to the
+#: previous stage's torque would jump, and which of two near-equal runs
+#: falls back would split them.
+USABLE_RESIDUAL = 1e-6
 
 #: A torque within this of a bound [N m] (relative to 1 + |bound|) counts as holding it.
 ACTIVE_TOLERANCE = 1e-7
@@ -263,6 +274,7 @@ class TorqueQP:
             "infeasibility": INFEASIBILITY_TOLERANCE,
             "max_iterations": QP_MAX_ITERATIONS,
             "max_inner_iterations": QP_MAX_INNER_ITERATIONS,
+            "retry_iterations": RETRY_ITERATIONS,
             "active_tolerance": ACTIVE_TOLERANCE,
         }
 
@@ -288,13 +300,21 @@ class TorqueQP:
         that torque itself (every stage's optimum, with no bound active)."""
         return QPSolution(tau, etadot, np.zeros(self.k), np.zeros(2), 0, True)
 
-    def _run(self, stage: int, H, g, A, b, lo, hi) -> tuple[np.ndarray, int, bool]:
-        """A stage's (torque, proxsuite's iterations, solved): from the last
-        sample's active set where it passes the KKT test, else proxsuite's."""
+    def not_finite(self) -> QPSolution:
+        """The solution of a sample whose inputs are not finite (or whose M~
+        is singular): NaN torques, which stop the run where they are applied
+        (a diverging run), and no stage's warm start changed."""
+        nan = np.full(self.k, np.nan)
+        return QPSolution(nan, nan.copy(), np.zeros(self.k), np.full(2, np.nan), 0, False)
+
+    def _run(self, stage: int, H, g, A, b, lo, hi) -> tuple[np.ndarray, int, bool, bool]:
+        """A stage's (torque, proxsuite's iterations, solved to the
+        tolerance, usable): from the last sample's active set where it
+        passes the KKT test, else proxsuite's."""
         x = self._from_active_set(stage, H, g, A, b, lo, hi) if self.warm_start else None
-        iterations, solved = 0, True
+        iterations, solved, usable = 0, True, True
         if x is None:
-            x, iterations, solved = self._proxsuite_run(stage, H, g, A, b, lo, hi)
+            x, iterations, solved, usable = self._proxsuite_run(stage, H, g, A, b, lo, hi)
         clipped = np.clip(x, lo, hi)
         guess = np.zeros(self.k)
         guess[self.bounded] = np.where(
@@ -306,8 +326,8 @@ class TorqueQP:
                 0.0,
             ),
         )
-        self._guess[stage] = guess if solved else None
-        return x, iterations, solved
+        self._guess[stage] = guess if usable else None
+        return x, iterations, solved, usable
 
     def _from_active_set(self, stage: int, H, g, A, b, lo, hi) -> np.ndarray | None:
         """The stage's optimum with the joints its last solution held at a
@@ -359,7 +379,10 @@ class TorqueQP:
             return None
         return x
 
-    def _proxsuite_run(self, stage: int, H, g, A, b, lo, hi) -> tuple[np.ndarray, int, bool]:
+    def _proxsuite_run(self, stage: int, H, g, A, b, lo, hi) -> tuple[np.ndarray, int, bool, bool]:
+        """proxsuite on one stage, warm-started from its last solution; if
+        that misses the tolerance, once more from a fresh start (a warm start
+        on a box that moved, the rate bound's, can stall at the tolerance)."""
         qp = self._stages[stage]
         lower, upper = lo[self.bounded], hi[self.bounded]  # A, b: None for the first stage
         if self._started[stage]:
@@ -368,9 +391,30 @@ class TorqueQP:
             qp.init(H, g, A, b, self._C, lower, upper)
             self._started[stage] = True
         qp.solve()
-        info = qp.results.info
-        solved = info.status == self._proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
-        return np.array(qp.results.x), int(info.iter), bool(solved)
+        x, iterations, solved, usable = self._outcome(qp)
+        if not solved and self.warm_start:
+            guess = self._proxsuite.proxqp.InitialGuess
+            qp.settings.initial_guess = guess.EQUALITY_CONSTRAINED_INITIAL_GUESS
+            qp.settings.max_iter = RETRY_ITERATIONS
+            qp.init(H, g, A, b, self._C, lower, upper)
+            qp.solve()
+            qp.settings.initial_guess = guess.WARM_START_WITH_PREVIOUS_RESULT
+            qp.settings.max_iter = QP_MAX_ITERATIONS
+            x, more, solved, usable = self._outcome(qp)
+            iterations += more
+        return x, iterations, solved, usable
+
+    def _outcome(self, qp) -> tuple[np.ndarray, int, bool, bool]:
+        """(x, iterations, solved to the tolerance, usable: solved, or
+        stopped at the iteration limit with its primal and dual residuals
+        within :data:`USABLE_RESIDUAL`)."""
+        info, status = qp.results.info, self._proxsuite.proxqp.QPSolverOutput
+        solved = bool(info.status == status.PROXQP_SOLVED)
+        x = np.array(qp.results.x)
+        near = max(float(info.pri_res), float(info.dua_res)) <= USABLE_RESIDUAL
+        stopped = info.status == status.PROXQP_MAX_ITER_REACHED  # not an infeasibility verdict: its x is garbage
+        usable = solved or (bool(stopped) and bool(np.isfinite(x).all()) and near)
+        return x, int(info.iter), solved, usable
 
     def solve(self, M, C, d_hat, Phi, phidot_eta, zeta, posture=None, tau_previous=None) -> QPSolution:
         """Solve the stages at one sample.
@@ -385,8 +429,16 @@ class TorqueQP:
                 read with a rate bound only.
         """
         k, p1 = self.k, Y1_ROWS
+        inputs = (M, C, d_hat, Phi, phidot_eta, zeta) + tuple(v for v in (posture, tau_previous) if v is not None)
+        if not all(np.isfinite(v).all() for v in inputs):  # a diverging run: no solve, no warm start touched
+            return self.not_finite()
         lo, hi = self.box(tau_previous)
-        M_inv = np.linalg.inv(M)
+        try:
+            M_inv = np.linalg.inv(M)
+        except np.linalg.LinAlgError:
+            return self.not_finite()
+        if not np.isfinite(M_inv).all():
+            return self.not_finite()
         M_inv = 0.5 * (M_inv + M_inv.T)
         b0 = d_hat - C
         drift = M_inv @ b0  # etadot at tau = 0
@@ -407,18 +459,20 @@ class TorqueQP:
         # earlier ones did, so the null space is never left to a stage that does
         # not weigh it
         H, g = task_objective(slice(0, p1))
-        x, iterations, solved = self._run(0, H, g, None, None, lo, hi)
+        x, iterations, solved, _ = self._run(0, H, g, None, None, lo, hi)
         tau = np.clip(x, lo, hi)
         a1 = J1 @ tau
         H, g = task_objective(slice(p1, None))
-        x, it, ok = self._run(1, H, g, J1, a1, lo, hi)
-        iterations, solved = iterations + it, solved and ok
+        x, it, converged, ok = self._run(1, H, g, J1, a1, lo, hi)
+        iterations, solved = iterations + it, solved and converged
         if ok:
             tau = np.clip(x, lo, hi)
         if self.redundant:
             u0 = np.zeros(k) if posture is None else np.asarray(posture, dtype=float)
-            x, it, ok = self._run(2, 2.0 * M_inv, 2.0 * (drift - u0), J, np.concatenate([a1, J2 @ tau]), lo, hi)
-            iterations, solved = iterations + it, solved and ok
+            x, it, converged, ok = self._run(
+                2, 2.0 * M_inv, 2.0 * (drift - u0), J, np.concatenate([a1, J2 @ tau]), lo, hi
+            )
+            iterations, solved = iterations + it, solved and converged
             if ok:
                 tau = np.clip(x, lo, hi)
         etadot = np.linalg.solve(M, tau + b0)

@@ -292,7 +292,9 @@ def test_a_law_refuses_the_observer_and_runs_without_the_default_one(tmp_path):
     file = tmp_path / "pid.toml"
     file.write_text('name = "pid"\n[controller]\nkind = "pid"\n[observer]\nform = "literal"\n')
     with pytest.raises(
-        MobmanError, match=r"observer.form = 'literal': controller.kind = 'pid' runs without the disturbance"
+        MobmanError,
+        match=r"controller.kind = 'pid': runs without the disturbance observer .* \(form 'literal'\): leave "
+        r"\[observer\] out or add --set observer.form=off",
     ):
         load_scenario(file)
     file.write_text('name = "pid"\n[controller]\nkind = "pid"\n')

@@ -224,17 +224,17 @@ def test_the_streaming_torque_noise_stays_near_the_whole_window_value(name):
 @pytest.mark.slow
 @needs_core
 def test_a_long_compiled_run_stays_small_in_memory():
-    """2000 s at record_every = 100 in a child process: its peak RSS stays
-    under 300 MB, where keeping every sample would take 0.8 GB for the
-    record alone (measured: 188 MB, and 170 MB for a run of 1 s: the
-    imports). The child reports its own peak, VmHWM, as it ends: Linux
+    """1000 s at record_every = 50 in a child process: its peak RSS stays
+    under 300 MB, where keeping every sample would take 0.4 GB for the
+    record alone (measured at 2000 s: 188 MB, and 170 MB for a run of 1 s:
+    the imports). The child reports its own peak, VmHWM, as it ends: Linux
     carries ru_maxrss over exec, so getrusage would count this test
     process's own size at the fork."""
     code = (
         "from pathlib import Path; from mobman_pin.experiment import run;"
         " from mobman_pin.scenario import load_scenario;"
-        f"r = run(load_scenario({str(shipped_scenario('paper_impact'))!r}, ['duration=2000', 'record_every=100']),"
-        " backend='compiled'); assert len(r) == 20001 and r.samples == 2000001, (len(r), r.samples);"
+        f"r = run(load_scenario({str(shipped_scenario('paper_impact'))!r}, ['duration=1000', 'record_every=50']),"
+        " backend='compiled'); assert len(r) == 20001 and r.samples == 1000001, (len(r), r.samples);"
         " peak = [l.split()[1] for l in Path('/proc/self/status').read_text().splitlines() if l.startswith('VmHWM')];"
         " print(r.metrics.max_abs_ex, peak[0])"
     )

@@ -357,6 +357,37 @@ def test_a_rate_bound_keeps_every_change_of_torque_within_its_step():
         assert np.array_equal(python.qp_active, compiled.qp_active)
 
 
+def test_with_a_lag_the_rate_bound_is_around_the_torque_the_drive_delivers():
+    """With the actuators' 2 ms lag the box of a sample is within rate * T
+    of the torque applied over the last period (the lagged one, the
+    observer's input), so a command never leads its drive by more; the twins
+    agree (the encoders' quantization off: a count read differently would
+    split any two runs, tests/test_core.py), and a stage stays unsolved at
+    under 1 % of the samples (a warm start on the moving box that stalls at
+    the tolerance is solved again from a fresh start: it stalled at 376 of
+    1001 before)."""
+    overrides = [
+        "duration=1.0",
+        'controller.kind="qp"',
+        "controller.tau_rate=500",
+        "record_every=1",
+        "sensors.counts=0",
+    ]
+    scenario = load_scenario(shipped_scenario("physical_impact"), overrides)
+    assert scenario.actuators.lag > 0
+    step = 500.0 * scenario.timing.dt_control
+    runs = [run(scenario, backend="python")] + ([run(scenario, backend="compiled")] if core.available() else [])
+    for result in runs:
+        applied_before = np.vstack([np.zeros(4), result.tau[:-1]])
+        assert np.abs(result.tau_commanded - applied_before).max() <= step * (1 + 1e-9)
+        assert result.metadata["metrics"]["qp_unsolved_samples"] < 0.01 * result.samples
+    if len(runs) == 2:
+        python, compiled = runs
+        # to 1e-6: a stage that stops at its iteration limit is used within USABLE_RESIDUAL, where the
+        # twins' last iterates differ (measured 3.7e-7 N m)
+        assert np.abs(python.tau_commanded - compiled.tau_commanded).max() < 1e-6
+
+
 def test_the_rate_bound_from_the_lag_is_each_joints_span_over_the_time_constant():
     gains = PDGains(kind="qp", tau_rate="lag")
     np.testing.assert_allclose(gains.rates(-np.array([12.0, 20.0]), np.array([12.0, 20.0]), 0.002), [12e3, 20e3])
@@ -396,3 +427,39 @@ def test_the_benchmarks_timer_solves_what_solve_solves(robot):
     assert seconds > 0 and timed_iterations == iterations
     with pytest.raises(ValueError, match="time_solves"):
         core.torque_qp(qp.core_settings()).time_solves([inputs[0][:6] + (np.zeros(2), inputs[0][7])])
+
+
+@needs_core
+def test_the_twin_refuses_settings_python_would_and_is_not_poisoned_by_nan(robot):
+    """A QPSettings made by hand is checked as TorqueQP checks its own; a
+    sample whose inputs are not finite gives NaN torques in both twins
+    (the run stops there) and leaves the next sample's solve as it was."""
+    bounds = np.array([3.0, 3.0, 5.0, 2.0])
+    qp = TorqueQP(-bounds, bounds, 4)
+    for key, value in (
+        ("tau_min", np.array([4.0, -3, -5, -2])),
+        ("weights", np.zeros(4)),
+        ("rate_step", -np.ones(4)),
+        ("tolerance", 0.0),
+        ("max_iterations", 0),
+    ):
+        with pytest.raises(ValueError, match="TorqueQP"):
+            core.torque_qp({**qp.core_settings(), key: value})
+    scenario = load_scenario(shipped_scenario("physical_impact"), ["duration=1.0", 'controller.kind="qp"'])
+    calls = qp_inputs(scenario)
+    python = calls[0][0]
+    python.reset()
+    twin = core.torque_qp(python.core_settings())
+    inputs = [(*args[:6], np.zeros(4) if args[6] is None else args[6], args[7]) for _, args, _ in calls]
+    for args in inputs[:3]:
+        python.solve(*args), twin.solve(*args)
+    poisoned = list(inputs[3])
+    poisoned[7] = np.full(4, np.nan)
+    assert np.isnan(python.solve(*poisoned).tau).all() and np.isnan(twin.solve(*poisoned)[0]).all()
+    reference = TorqueQP(python.tau_min, python.tau_max, 4)  # the same, never given the NaN
+    for args in inputs[:3]:
+        reference.solve(*args)
+    after = python.solve(*inputs[3])
+    assert after.solved and np.allclose(after.tau, reference.solve(*inputs[3]).tau, atol=1e-9)
+    tau, *_, solved = twin.solve(*inputs[3])
+    assert solved and np.allclose(tau, after.tau, atol=1e-9)

@@ -745,4 +745,4 @@ def test_a_qp_variants_worst_run_says_where_its_qp_held_a_bound(tmp_path):
     summary = report(tmp_path / "out")
     held = summary["variants"]["QP"]["worst_run_saturation"]["share_of_samples_at_a_qp_bound"]
     assert len(held) == 4 and max(held) > 0
-    assert "Its QP holds a bound in " in summary["table"]
+    assert "Its QP (bounds -3..3, -3..3, -3..3, -3..3 N m) holds one in " in summary["table"]
