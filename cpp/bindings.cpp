@@ -71,7 +71,7 @@ void setup_controller(Controller &c, const Robot &nominal, const ControllerSetti
   if (d.law) {
     c.law = std::make_unique<Law>();
     c.law->settings = *d.law;
-    c.law->reset(d.outputs.p());
+    c.law->reset(d.outputs.p(), reduction.k());
   }
 }
 
@@ -354,7 +354,7 @@ std::unique_ptr<PyController> make_controller(std::shared_ptr<Robot> nominal, co
   fits(red.limit_low.size(), n_arm, "redundancy.limit_low");
   fits(red.limit_high.size(), n_arm, "redundancy.limit_high");
   if (settings.law) {
-    const std::string why = settings.law->misfit(p);
+    const std::string why = settings.law->misfit(p, k);
     if (!why.empty()) throw std::invalid_argument("the controller's " + why);
     if (settings.law->has_memory() && !(settings.law->dt > 0.0))
       throw std::invalid_argument("the controller's law.dt is not a positive control period");
@@ -568,7 +568,9 @@ NB_MODULE(_core, m) {
   nb::enum_<LawSettings::Kind>(m, "LawKind")
     .value("pid", LawSettings::kPid)
     .value("smc", LawSettings::kSlidingMode)
-    .value("super_twisting", LawSettings::kSuperTwisting);
+    .value("super_twisting", LawSettings::kSuperTwisting)
+    .value("tde", LawSettings::kTimeDelay)
+    .value("adrc", LawSettings::kADRC);
   nb::class_<LawSettings>(m, "LawSettings")
     .def(nb::init<>())
     .def_rw("kind", &LawSettings::kind)
@@ -581,6 +583,12 @@ NB_MODULE(_core, m) {
     .def_rw("layer", &LawSettings::layer)
     .def_rw("k1", &LawSettings::k1)
     .def_rw("k2", &LawSettings::k2)
+    .def_rw("m_bar", &LawSettings::m_bar)
+    .def_rw("m_bar_scale", &LawSettings::m_bar_scale)
+    .def_rw("omega_c", &LawSettings::omega_c)
+    .def_rw("eso_transition", &LawSettings::eso_transition)
+    .def_rw("eso_input", &LawSettings::eso_input)
+    .def_rw("eso_gain", &LawSettings::eso_gain)
     .def_rw("dt", &LawSettings::dt);
 
   nb::class_<ControllerSettings>(m, "ControllerSettings")

@@ -235,7 +235,7 @@ void Controller::reset() {
   if (observer) observer->reset(reduction.k());
   unsolved_samples = 0;
   if (qp) qp->reset();
-  if (law) law->reset(outputs.p());
+  if (law) law->reset(outputs.p(), reduction.k());
 }
 
 void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &step) {
@@ -251,13 +251,17 @@ void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &st
   reference(t, yd.data(), yd_dot.data(), yd_ddot.data());
   arm_reference(t, outputs.p2, yd.data() + 2, yd_dot.data() + 2, yd_ddot.data() + 2);
   if (law)  // the law in place of eq. 18 (OuterLoop.zeta)
-    law->zeta(out.y, out.ydot, yd, yd_dot, yd_ddot, zeta);
+    law->zeta(out.y, out.ydot, yd, yd_dot, yd_ddot, tau_previous, zeta);
   else
     zeta = yd_ddot - kd.cwiseProduct(out.ydot - yd_dot) - kp.cwiseProduct(out.y - yd);  // eq. 18
 
   // out.v = S eta, from the outputs' pass, whose results are all out of data now
   const Robot::MassAndBias passes = robot->mass_and_bias(*data, q, out.v);
   reduction.reduce(passes.upper, passes.bias, Mt, Ct);
+  // the torque model (OuterLoop.torque_model): (M~, C~), or the law's (tde: M_bar, H_hat)
+  const bool own_model = law && law->torque_model(Mt, Ct, eta, tau_previous);
+  const Mat &M_model = own_model ? law->M : Mt;
+  const Vec &C_model = own_model ? law->H : Ct;
   rhs = zeta - out.phidot_eta;
   if (square) {  // eqs. 16-17, block by block
     u.head<2>() = solve2(out.Phi_v, rhs.head<2>());
@@ -272,7 +276,7 @@ void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &st
     Phi.topLeftCorner<2, 2>() = out.Phi_v;
     Phi.bottomRightCorner(outputs.p2, n_arm) = out.Phi_r;
     const double damping = damped ? redundancy.damping : 0.0;
-    llt_M.compute(Mt);  // M~ and A are symmetric positive definite
+    llt_M.compute(M_model);  // M~ (or M_bar) and A are symmetric positive definite
     Minv_PhiT = llt_M.solve(Phi.transpose());
     A.noalias() = Phi.lazyProduct(Minv_PhiT);
     if (damping != 0.0) A.diagonal().array() += damping * damping * A.trace() / p;
@@ -300,8 +304,8 @@ void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &st
     u.noalias() = Phi_sharp.lazyProduct(rhs);
     u.noalias() += N.lazyProduct(u0);
   }
-  step.tau.noalias() = Mt.lazyProduct(u);
-  step.tau += Ct;
+  step.tau.noalias() = M_model.lazyProduct(u);
+  step.tau += C_model;
   if (observer) {
     step.d_hat = observer->update(reduction, eta, Mt, Ct, drift, tau_previous);
     step.tau -= step.d_hat;
@@ -316,13 +320,14 @@ void Controller::compute(double t, const Vec &q, const Vec &eta, ControlStep &st
       qp_Phi.bottomRightCorner(outputs.p2, n_arm) = out.Phi_r;
       if (square) u0.setZero(k);  // read by a redundant arm's stage only
       if (!observer) step.d_hat.setZero(k);
-      qp->solve(Mt, Ct, step.d_hat, qp_Phi, out.phidot_eta, zeta, u0, tau_previous, qp_solution);
+      qp->solve(M_model, C_model, step.d_hat, qp_Phi, out.phidot_eta, zeta, u0, tau_previous, qp_solution);
       unsolved_samples += !qp_solution.solved;
       step.tau = qp_solution.tau;
       step.qp_active = qp_solution.active;
       step.qp_deficit = qp_solution.deficit;
     }
   }
+  if (law) law->record(out.Phi_v, out.Phi_r, out.phidot_eta, Mt, Ct);  // OuterLoop.record
   tau_previous = step.tau;
   step.y = out.y;
   step.y_des = yd;

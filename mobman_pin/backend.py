@@ -20,6 +20,7 @@ import types
 
 from . import core
 from .actuation import Actuators
+from .adrc import ADRCLaw
 from .compiled import refuse
 from .controller import DecouplingController
 from .disturbances import Combined, Impact, NoDisturbance, Vibratory
@@ -33,6 +34,7 @@ from .references import ArmCircle, Circle, FigureEight, HoldArm, StraightLine
 from .results import LOOPS
 from .sensing import Sensors
 from .sliding_mode import SlidingModeLaw, SuperTwistingLaw
+from .tde import TimeDelayLaw
 from .torque_qp import TorqueQP
 
 #: Which loop runs: the compiled core where it can ("auto"), or one of them.
@@ -49,6 +51,8 @@ TWINS: dict[type, str] = {
     PIDLaw: "Law::kPid",
     SlidingModeLaw: "Law::kSlidingMode",
     SuperTwistingLaw: "Law::kSuperTwisting",
+    TimeDelayLaw: "Law::kTimeDelay",
+    ADRCLaw: "Law::kADRC",
     Circle: "PlanarReference::kCircle",
     FigureEight: "PlanarReference::kFigureEight",
     StraightLine: "PlanarReference::kLine",

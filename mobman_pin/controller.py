@@ -28,7 +28,7 @@ zeta comes from the controller's control law (``law``, an
 :class:`~mobman_pin.outer_loop.OuterLoop` composed into it): eq. 18 by
 default (:class:`~mobman_pin.outer_loop.PDLaw`), or the law
 ``controller.kind`` names (:mod:`mobman_pin.laws`: PID, sliding mode,
-super-twisting; docs/design.md, section 18).
+super-twisting, time-delay estimation, ADRC; docs/design.md, section 18).
 """
 
 from __future__ import annotations
@@ -63,7 +63,8 @@ class PDGains:
             torque-limited QP around it, :mod:`mobman_pin.torque_qp`), or
             a law of :data:`~mobman_pin.laws.LAW_KINDS` in place of eq. 18:
             "pid" (:mod:`mobman_pin.pid`), "smc" or "super_twisting"
-            (:mod:`mobman_pin.sliding_mode`); docs/design.md, section 18.
+            (:mod:`mobman_pin.sliding_mode`), "tde" (:mod:`mobman_pin.tde`),
+            "adrc" (:mod:`mobman_pin.adrc`); docs/design.md, section 18.
         tau_min, tau_max: The QP's torque bounds [N m], one per joint in eta
             order; None: -+ the actuators' limits (``actuators.limits``).
         weights: The QP's weight of each output row [-] (one number: all).
@@ -83,6 +84,18 @@ class PDGains:
             (:data:`mobman_pin.sliding_mode.BOUNDARY_LAYER`).
         k1, k2: "super_twisting": k1 [m^(1/2)/s^2] and k2 [m/s^3] (> 0, given
             together); None: 30 and 440 (:data:`mobman_pin.sliding_mode.K1`, ``K2``).
+        m_bar: "tde": M_bar's diagonal [kg m^2] (one or one per joint, > 0);
+            None: ``m_bar_scale`` mu diag M~ at the first sample, mu =
+            lambda_min(D^-1/2 M~ D^-1/2), D = diag M~ (:func:`mobman_pin.tde.rule`).
+        m_bar_scale: "tde": that rule's scale [-] (> 0; < 2 keeps the
+            stability condition at M~); None: 0.15
+            (:data:`mobman_pin.tde.M_BAR_SCALE`).
+        omega_c: "adrc": the controller's bandwidth [rad/s] (> 0); None:
+            sqrt(Kp) / 2 = 5 (:data:`mobman_pin.adrc.OMEGA_C`).
+        omega_o: "adrc": the observer's bandwidth [rad/s] (> 0); None:
+            50 omega_c = 250 (:data:`mobman_pin.adrc.OMEGA_O`).
+        order: "adrc": the observer's extended states m, an integer 1..4
+            (1: the extended state observer, > 1: GPI); None: 1.
     """
 
     kp: float | tuple[float, ...] = paper.KP
@@ -99,6 +112,11 @@ class PDGains:
     boundary_layer: float | tuple[float, ...] | None = None
     k1: float | tuple[float, ...] | None = None
     k2: float | tuple[float, ...] | None = None
+    m_bar: float | tuple[float, ...] | None = None
+    m_bar_scale: float | None = None
+    omega_c: float | tuple[float, ...] | None = None
+    omega_o: float | tuple[float, ...] | None = None
+    order: int | None = None
 
     def __post_init__(self):
         choice("controller.kind", self.kind, (*CONTROLLER_KINDS, *LAW_KINDS))
@@ -137,14 +155,14 @@ class PDGains:
             object.__setattr__(self, name, checked)
         check_keys(self)
 
-    def law(self, p: int, dt: float | None) -> OuterLoop:
-        """The control law ``kind`` names, for p outputs at the control
-        period dt [s] (:func:`mobman_pin.laws.build_law`).
+    def law(self, p: int, dt: float | None, k: int | None = None) -> OuterLoop:
+        """The control law ``kind`` names, for p outputs and k joints at the
+        control period dt [s] (:func:`mobman_pin.laws.build_law`).
 
         Raises:
-            ParameterError: A gain with neither 1 nor p entries.
+            ParameterError: A gain with neither 1 nor p (k: m_bar) entries.
         """
-        return build_law(self, p, dt, *self.vectors(p))
+        return build_law(self, p, dt, *self.vectors(p), k)
 
     def bounds(self, k: int, limits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The QP's (tau_min, tau_max) (k,) [N m]: as given, or -+ the
@@ -314,7 +332,7 @@ class DecouplingController:
         self._limit_low, self._limit_high = lower + margin, upper - margin  # +-inf where a joint has no limits
         self.damped_samples = 0
         self.kp, self.kd = gains.vectors(outputs.p)
-        self.law = gains.law(outputs.p, dt_control) if law is None else law
+        self.law = gains.law(outputs.p, dt_control, robot.k) if law is None else law
         if getattr(self.law, "p", outputs.p) != outputs.p:
             raise ParameterError("law", type(self.law).__name__, f"is built for p = {self.law.p}, not {outputs.p}")
         if type(self.law) is PDLaw:  # the compiled controller computes eq. 18 with these

@@ -3,8 +3,8 @@
 The kinds "decoupling" (the paper's PD, eq. 18) and "qp" (the torque QP
 around it) use :class:`~mobman_pin.outer_loop.PDLaw`; each kind of
 :data:`LAW_KINDS` has a module of its own (:mod:`mobman_pin.pid`,
-:mod:`mobman_pin.sliding_mode`) and is registered here: its keys with their
-defaults in :data:`KEYS`, its constructor in :func:`build_law`. A key of
+:mod:`mobman_pin.sliding_mode`, :mod:`mobman_pin.tde`, :mod:`mobman_pin.adrc`)
+and is registered here: its keys with their defaults in :data:`KEYS`, its constructor in :func:`build_law`. A key of
 another kind's is refused by name, and so is a law kind combined with the
 disturbance observer (docs/design.md, section 18: each law runs alone).
 """
@@ -14,23 +14,33 @@ from __future__ import annotations
 import numpy as np
 
 from . import paper
+from .adrc import KEYS as ADRC_KEYS
+from .adrc import ADRCLaw
 from .exceptions import ParameterError
 from .outer_loop import OuterLoop, PDLaw
 from .pid import KEYS as PID_KEYS
 from .pid import PIDLaw
 from .sliding_mode import SMC_KEYS, SUPER_TWISTING_KEYS, SlidingModeLaw, SuperTwistingLaw
+from .tde import KEYS as TDE_KEYS
+from .tde import TimeDelayLaw
 
 #: The kinds of ``controller.kind`` that replace the paper's PD outer loop.
-LAW_KINDS = ("pid", "smc", "super_twisting")
+LAW_KINDS = ("pid", "smc", "super_twisting", "tde", "adrc")
 
 #: Each law kind's ``[controller]`` keys with their defaults (None: off).
-KEYS: dict[str, dict] = {"pid": PID_KEYS, "smc": SMC_KEYS, "super_twisting": SUPER_TWISTING_KEYS}
+KEYS: dict[str, dict] = {
+    "pid": PID_KEYS,
+    "smc": SMC_KEYS,
+    "super_twisting": SUPER_TWISTING_KEYS,
+    "tde": TDE_KEYS,
+    "adrc": ADRC_KEYS,
+}
 
 #: Every law key, in a stable order (PDGains has one field for each).
 LAW_KEYS: tuple[str, ...] = tuple(dict.fromkeys(key for keys in KEYS.values() for key in keys))
 
-#: The sliding-mode kinds, which do not read kp and kd.
-SLIDING_KINDS = ("smc", "super_twisting")
+#: The kinds that do not read kp and kd (their gains are their own keys).
+OWN_GAIN_KINDS = ("smc", "super_twisting", "adrc")
 
 
 def given(gains) -> dict:
@@ -48,8 +58,8 @@ def resolved(gains) -> dict:
 
 def check_keys(gains) -> None:
     """Each law key belongs to ``gains.kind``, super-twisting's k1 and k2
-    come as a pair, the sliding-mode kinds keep the paper's kp and kd (they
-    do not read them), and every value is valid for some number of outputs.
+    come as a pair, the kinds with gains of their own (sliding modes, ADRC) keep the
+    paper's kp and kd (they do not read them), and every value is valid for some number of outputs.
 
     Raises:
         ParameterError: The first key that breaks a rule, with its value.
@@ -67,7 +77,7 @@ def check_keys(gains) -> None:
             f"is given without controller.{other}: the super-twisting gains go as a pair "
             "(k1 = 1.5 sqrt(L), k2 = 1.1 L)",
         )
-    if kind in SLIDING_KINDS:
+    if kind in OWN_GAIN_KINDS:
         for key, default in (("kp", paper.KP), ("kd", paper.KD)):
             if getattr(gains, key) != default:
                 raise ParameterError(
@@ -76,15 +86,19 @@ def check_keys(gains) -> None:
                     f"is not read by kind = {kind!r}; its gains are {', '.join(KEYS[kind])}",
                 )
     if kind in LAW_KINDS:
-        lengths = [len(v) for v in resolved(gains).values() if isinstance(v, (list, tuple, np.ndarray))]
+        lengths = [
+            len(v) for key, v in resolved(gains).items() if key != "m_bar" and isinstance(v, (list, tuple, np.ndarray))
+        ]
         p = max(lengths, default=1)
-        build_law(gains, p, paper.CONTROL_PERIOD, np.full(p, paper.KP), np.full(p, paper.KD))
+        k = max([len(v) for v in (gains.m_bar,) if isinstance(v, (list, tuple, np.ndarray))], default=p)
+        build_law(gains, p, paper.CONTROL_PERIOD, np.full(p, paper.KP), np.full(p, paper.KD), k)
 
 
-def build_law(gains, p: int, dt: float | None, kp: np.ndarray, kd: np.ndarray) -> OuterLoop:
-    """The law ``gains.kind`` names for p outputs at control period dt [s]
-    (None: only the paper's PD, which has no memory), with the checked PD
-    gains kp, kd (p,).
+def build_law(gains, p: int, dt: float | None, kp: np.ndarray, kd: np.ndarray, k: int | None = None) -> OuterLoop:
+    """The law ``gains.kind`` names for p outputs and k joints at control
+    period dt [s] (None: only the paper's PD, which has no memory), with the
+    checked PD gains kp, kd (p,); k (eta's size) is needed by the laws in
+    joint space ("tde", "adrc").
 
     Raises:
         ParameterError: A key's value does not fit (wrong sign, not finite,
@@ -98,4 +112,8 @@ def build_law(gains, p: int, dt: float | None, kp: np.ndarray, kd: np.ndarray) -
         return SlidingModeLaw(p, values["surface_slope"], values["switching_gain"], values["boundary_layer"])
     if kind == "super_twisting":
         return SuperTwistingLaw(p, values["surface_slope"], values["k1"], values["k2"], dt)
+    if kind == "tde":
+        return TimeDelayLaw(kp, kd, k, values.get("m_bar"), values["m_bar_scale"], dt)
+    if kind == "adrc":
+        return ADRCLaw(p, k, values["omega_c"], values["omega_o"], values["order"], dt)
     return PDLaw(kp, kd)

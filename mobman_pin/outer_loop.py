@@ -27,7 +27,8 @@ change more than zeta (docs/design.md, section 18):
 The paper's law is :class:`PDLaw`: zeta = yd'' - Kd (ydot - yd') - Kp (y - yd)
 (eq. 18), which the compiled controller computes itself (``core_settings``
 None). Each other law lives in a module of its own (:mod:`mobman_pin.pid`,
-:mod:`mobman_pin.sliding_mode`) and :mod:`mobman_pin.laws` builds the one
+:mod:`mobman_pin.sliding_mode`, :mod:`mobman_pin.tde`, :mod:`mobman_pin.adrc`)
+and :mod:`mobman_pin.laws` builds the one
 ``controller.kind`` names.
 """
 
@@ -57,6 +58,14 @@ def law_gains(name: str, value, p: int, positive: bool = True) -> np.ndarray:
             raise ParameterError(name, list(values), f"expected one number or {p}, one per output")
         return np.broadcast_to(np.array(values, dtype=float), (p,)).copy()
     return np.full(p, number(name, value, positive=positive, nonnegative=not positive))
+
+
+def joints(k) -> int:
+    """The number of joints k (eta's size) a law that works in joint space
+    is built for, or ParameterError ``k``."""
+    if k is None or isinstance(k, bool) or int(k) != k or k < 1:
+        raise ParameterError("k", k, "a law in joint space needs the number of joints (eta's size)")
+    return int(k)
 
 
 def checked_state(law, state, size: int) -> np.ndarray:

@@ -387,7 +387,7 @@ class Scenario:
             raise ParameterError("task.output", self.task.output, str(exc)) from None
         self.arm_reference(0.0, p - 2)
         self.redundancy.check_posture(n_arm)
-        self.controller.law(p, self.timing.dt_control)
+        self.controller.law(p, self.timing.dt_control, self.k)
         self._check_law_alone()
         if self.controller.kind == "qp":
             self.controller.bounds(self.k, np.full(self.k, np.inf))
