@@ -49,6 +49,9 @@ RUNS = [(name, []) for name in shipped_scenarios()] + [
     ("paper_impact", ["controller.kind=pid", "controller.integral_limit=0.5"]),
     ("paper_impact", ["controller.kind=smc"]),
     ("paper_impact", ["controller.kind=super_twisting"]),
+    ("paper_impact", ["controller.kind=tde", "controller.m_bar=[0.004, 0.003, 0.06, 0.007]"]),
+    ("tiago_circle", ["controller.kind=tde"]),
+    ("tiago_circle", ["controller.kind=adrc", "controller.order=2"]),
 ]
 
 

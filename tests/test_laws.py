@@ -1,6 +1,7 @@
 """The control laws in place of the PD outer loop (docs/design.md, section 18):
 PID (mobman_pin/pid.py), the boundary-layer sliding mode and super-twisting
-(mobman_pin/sliding_mode.py).
+(mobman_pin/sliding_mode.py), time-delay estimation (mobman_pin/tde.py) and
+ADRC with the extended state or GPI observer (mobman_pin/adrc.py).
 
 - Parity: the Python loop and the compiled core run each law to 1e-10 on the
   paper robot (impact scenario, an impact moved into the first seconds) and
@@ -13,12 +14,15 @@ PID (mobman_pin/pid.py), the boundary-layer sliding mode and super-twisting
   observer; a scenario without the new keys keeps its digest.
 """
 
+import math
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 from twins import relative_differences, require_core
 
 from mobman_pin import paper
+from mobman_pin.adrc import OMEGA_C, OMEGA_O, ADRCLaw, chain, observer_gain
 from mobman_pin.compiled_controller import compile_controller, compiled_policy
 from mobman_pin.controller import PDGains
 from mobman_pin.exceptions import MobmanError, ParameterError
@@ -29,11 +33,12 @@ from mobman_pin.references import StraightLine
 from mobman_pin.scenario import load_scenario, scenario_digest, shipped_scenario, with_values
 from mobman_pin.simulator import simulate
 from mobman_pin.sliding_mode import BOUNDARY_LAYER, SURFACE_SLOPE, SWITCHING_GAIN, SlidingModeLaw, SuperTwistingLaw
+from mobman_pin.tde import M_BAR_SCALE, TimeDelayLaw, rule
 
 require_core()
 
 TOLERANCE = 1e-10
-LAWS = ("pid", "smc", "super_twisting")
+LAWS = ("pid", "smc", "super_twisting", "tde", "adrc")
 
 #: Short runs of each shipped robot with an impact inside them.
 SHORT = {
@@ -72,8 +77,19 @@ def assert_close(python, compiled):
     assert max(worst.values()) < TOLERANCE, {k: f"{v:.2e}" for k, v in worst.items()}
 
 
+def comparable_state(law) -> np.ndarray:
+    """The law's state; ADRC's observer states z_j (m/s^j) times T^j, each in
+    metres over one period (its derivative estimates carry the rounding of y
+    times gains up to omega_o^n T)."""
+    state = law.state()
+    if isinstance(law, ADRCLaw):
+        z = state[1 : 1 + law.p * law.n].reshape(law.p, law.n) * law.dt ** np.arange(law.n)
+        state = np.concatenate([state[:1], z.reshape(-1), state[1 + law.p * law.n :]])
+    return state
+
+
 def assert_same_law_state(a, b):
-    x, y = a.law.state(), b.law.state()
+    x, y = comparable_state(a.law), comparable_state(b.law)
     assert x.shape == y.shape
     assert np.max(np.abs(x - y), initial=0.0) <= TOLERANCE * max(1.0, float(np.max(np.abs(x), initial=0.0)))
 
@@ -94,10 +110,27 @@ def test_each_law_runs_the_same_in_python_and_on_the_core(kind, name, robots):
         assert np.any(python_controller.law.state() != 0.0)
 
 
+@pytest.mark.parametrize("name", list(SHORT))
+def test_the_gpi_observer_runs_the_same_in_python_and_on_the_core(name, robots):
+    scenario = short(name, "adrc", ["controller.order=2"])
+    robot = robots[scenario.robot.urdf]
+    python, python_controller = run_setup(scenario, robot, "python")
+    compiled, compiled_controller = run_setup(scenario, robot, "compiled")
+    assert compiled.backend == "compiled"
+    assert_close(python, compiled)
+    assert python_controller.law.n == 4
+    assert_same_law_state(python_controller, compiled_controller)
+
+
 @pytest.mark.parametrize(
     ("kind", "extra"),
-    [("pid", ["controller.integral_limit=0.02"]), ("super_twisting", [])],
-    ids=["pid-clamped", "super_twisting"],
+    [
+        ("pid", ["controller.integral_limit=0.02"]),
+        ("super_twisting", []),
+        ("tde", ["controller.m_bar=[0.004, 0.003, 0.06, 0.007]"]),
+        ("adrc", ["controller.order=2"]),
+    ],
+    ids=["pid-clamped", "super_twisting", "tde-m_bar", "adrc-gpi"],
 )
 def test_the_compiled_controller_runs_each_law_as_a_policy_of_the_python_loop(kind, extra, robot):
     scenario = short("paper_impact", kind, ["duration=1.5", *extra])
@@ -107,8 +140,10 @@ def test_the_compiled_controller_runs_each_law_as_a_policy_of_the_python_loop(ki
     worst = relative_differences(python, twin)
     assert max(worst.values()) < TOLERANCE, worst
     assert_same_law_state(python_controller, twin_controller)
-    if extra:  # the clamp held the integral in both
+    if kind == "pid":  # the clamp held the integral in both
         assert np.max(np.abs(twin_controller.law.state())) == 0.02
+    if kind == "tde":  # M_bar as given, in the state
+        assert np.array_equal(twin_controller.law.state()[-4:], [0.004, 0.003, 0.06, 0.007])
 
 
 class HalfPD(OuterLoop):
@@ -256,6 +291,172 @@ def test_super_twisting_converges_in_finite_time_then_decays_at_lambda(robot):
     assert rate == pytest.approx(-SLOPE, rel=0.03)
 
 
+def exact_run(robot, kind: str, dt: float, duration: float, extra=(), patch=None):
+    """(the torques (n, k) of ``kind``, the paper PD's torques at the same
+    samples) on the exact model from the paper's start, no disturbance, at
+    control period dt [s]; ``patch(controller)`` before the run (Python loop)."""
+    scenario = load_scenario(
+        shipped_scenario("paper_impact"),
+        [*EXACT, "disturbance.kind=none", f"duration={duration}", "metrics_start=0", f"dt_control={dt}"]
+        + [f"dt_plant={dt}", f"controller.kind={kind}", *extra],
+    )
+    setup = build(scenario, robot)
+    pd = build(with_values(scenario, {"controller.kind": "decoupling", "observer.form": "off"}), robot).controller
+    assert pd.observer is None
+    if patch is not None:
+        patch(setup.controller)
+    law_torques, pd_torques = [], []
+    compute = setup.controller.compute
+
+    def both(t, q, eta):
+        step = compute(t, q, eta)
+        law_torques.append(step.tau.copy())
+        pd_torques.append(pd.compute(t, q, eta).tau)
+        return step
+
+    setup.controller.compute = both
+    simulate(
+        setup.plant, setup.q0, setup.eta0, duration, setup.controller, dt_control=dt, dt_plant=dt, backend="python"
+    )
+    return np.array(law_torques), np.array(pd_torques)
+
+
+def exact_inertia(controller):
+    """M_bar = the exact M~(q) at each sample (test only: a full matrix)."""
+    controller.law.inertia = lambda M: M
+
+
+def test_tde_with_the_exact_inertia_is_the_decoupling_law_up_to_order_t(robot):
+    misses = []
+    for dt in (1e-3, 5e-4):
+        tde, pd = exact_run(robot, "tde", dt, 0.3, patch=exact_inertia)
+        assert np.array_equal(tde[0], pd[0])  # H_hat = C~ at the first sample
+        misses.append(np.max(np.abs(tde - pd)) / np.max(np.abs(pd)))
+    assert misses[0] < 0.02 and misses[1] / misses[0] == pytest.approx(0.5, abs=0.1), misses
+    default, pd = exact_run(robot, "tde", 1e-3, 0.3)  # the default M_bar: far from M~, a torque of its own
+    assert np.max(np.abs(default - pd)) / np.max(np.abs(pd)) > 10 * misses[0]
+
+
+def pd_prediction(t, e, kp, kd):
+    """The PD's error e'' + kd e' + kp e = 0 from e(0) = e[0], e'(0) = 0, at t."""
+    p = e.shape[1]
+    x0 = np.concatenate([e[0], np.zeros(p)])
+    rhs = lambda _, x: np.concatenate([x[p:], -kd * x[p:] - kp * x[:p]])  # noqa: E731
+    return solve_ivp(rhs, (0.0, t[-1]), x0, t_eval=t, rtol=1e-10, atol=1e-12).y[:p].T
+
+
+def test_tde_error_follows_the_pds_equation_up_to_the_estimations_lag(robot):
+    misses = {}
+    for scale in (M_BAR_SCALE, 1.0):  # the compiled loop
+        t, e = step_offset(robot, "tde", 2.0, extra=[("controller.m_bar_scale", scale)])
+        misses[scale] = np.max(np.abs(e - pd_prediction(t, e, paper.KP, paper.KD)) / np.abs(e[0]))
+    # H_hat lags H by about T M / M_bar: the miss falls as 1 / s (PID's integral misses it by 0.16)
+    assert misses[1.0] < 0.012 and misses[M_BAR_SCALE] < 0.07, misses
+    assert 4.0 < misses[M_BAR_SCALE] / misses[1.0] < 1.0 / M_BAR_SCALE, misses
+
+
+def test_adrc_error_follows_its_design_equation(robot):
+    t, e = step_offset(robot, "adrc", 2.0)  # zeta = yd'' + 2 w e' + w^2 e - f_hat: e'' + 2 w e' + w^2 e = 0
+    miss = np.max(np.abs(e - pd_prediction(t, e, OMEGA_C**2, 2.0 * OMEGA_C)) / np.abs(e[0]))
+    assert miss < 0.02, miss
+    assert np.max(np.abs(e - pd_prediction(t, e, paper.KP, paper.KD)) / np.abs(e[0])) > 10 * miss
+
+
+class Channel:
+    """One output of y'' = v + f with v = the torque (G = 1, g = 0): what the
+    law's record hook keeps of a sample."""
+
+    Phi = np.eye(1)
+    phidot_eta = np.zeros(1)
+
+
+def channel_run(order: int, slope: float, dt: float, duration: float, omega_o: float = 40.0, offset: float = 2.0):
+    """(t, f - f_hat, y) of ADRC on y'' = v + f, f = offset + slope t, from
+    rest at y = yd = 0: each period integrated in closed form (v held)."""
+    law = ADRCLaw(1, 1, omega_c=5.0, omega_o=omega_o, order=order, dt=dt)
+    x, tau, zero = np.zeros(2), np.zeros(1), np.zeros(1)
+    times, misses, ys = [], [], []
+    for k in range(round(duration / dt) + 1):
+        t = k * dt
+        tau = law.zeta(t, x[:1], x[1:], zero, zero, zero, tau)
+        times.append(t), misses.append(offset + slope * t - law.disturbance()[0]), ys.append(x[0])
+        law.record(Channel, np.eye(1), np.zeros(1))
+        a = tau[0] + offset + slope * t  # y'' over the period: a + slope s
+        x = np.array([x[0] + dt * x[1] + dt * dt / 2 * a + slope * dt**3 / 6, x[1] + dt * a + slope * dt * dt / 2])
+    return np.array(times), np.array(misses), np.array(ys)
+
+
+def error_dynamics(order: int, slope: float, t: np.ndarray, omega_o: float = 40.0, offset: float = 2.0):
+    """f - f_hat of the continuous observer with the gains of (s + omega_o)^n,
+    e' = (A - l e_1^T) e + e_n f^(m), from the first sample's error (0, 0, f, f', ...)."""
+    n = order + 2
+    gains = np.array([math.comb(n, i) * omega_o**i for i in range(1, n + 1)])
+    A = np.diag(np.ones(n - 1), 1) - np.outer(gains, np.eye(n)[0])
+    forcing = np.zeros(n)
+    e0 = np.zeros(n)
+    e0[2] = offset
+    if order == 1:
+        forcing[-1] = slope  # f' drives the last state
+    else:
+        e0[3] = slope  # f'' = 0: modelled exactly
+    return solve_ivp(lambda _, x: A @ x + forcing, (0, t[-1]), e0, t_eval=t, rtol=1e-11, atol=1e-13).y[2]
+
+
+@pytest.mark.parametrize("order", [1, 2, 3])
+@pytest.mark.parametrize("slope", [0.0, 3.0], ids=["constant", "ramp"])
+def test_the_observers_error_decays_as_its_design_polynomial_predicts(order, slope):
+    misses = []
+    for dt in (1e-3, 5e-4):
+        t, miss, _ = channel_run(order, slope, dt, 0.8)
+        predicted = error_dynamics(order, slope, t)
+        misses.append(np.max(np.abs(miss - predicted)) / np.max(np.abs(predicted)))
+    assert misses[0] < 0.02 and misses[1] / misses[0] == pytest.approx(0.5, abs=0.1), misses  # O(omega_o T)
+    if slope and order == 1:  # the classic observer lags a ramp by 3 slope / omega_o
+        assert miss[-1] == pytest.approx(3.0 * slope / 40.0, rel=0.01)  # to O(omega_o T)
+    else:
+        assert abs(miss[-1]) < 1e-3 * abs(miss).max()
+
+
+def test_the_gpi_observer_tracks_a_ramp_with_no_steady_error_where_the_eso_does_not():
+    _, _, classic = channel_run(1, 3.0, 1e-3, 8.0)
+    _, _, gpi = channel_run(2, 3.0, 1e-3, 8.0)
+    # order 1: the f lag 3 slope / omega_o leaves y = f_lag / omega_c^2 + the lag of z_1, z_2
+    assert classic[-1] == pytest.approx(classic[-500], rel=1e-3) and abs(classic[-1]) > 1e-3
+    # order 2: f and f' exact, only the hold remains: zeta is held while f ramps, slope T / 2 on average
+    assert gpi[-1] == pytest.approx(gpi[-500], rel=1e-6) and abs(gpi[-1]) < 0.01 * abs(classic[-1])
+    assert gpi[-1] == pytest.approx(3.0 * 1e-3 / 2.0 / 5.0**2, rel=5e-3)
+
+
+def test_the_observer_gains_place_every_pole_at_the_image_of_minus_omega_o():
+    for n in (3, 4, 5):
+        Phi, Gamma = chain(n, 1e-3)
+        L = observer_gain(n, 1e-3, 40.0)
+        closed = Phi - np.outer(Phi @ L, np.eye(n)[0])
+        # the characteristic polynomial (exact, unlike a multiple root's eigenvalues) is (z - beta)^n
+        expected = np.poly(np.full(n, math.exp(-0.04)))
+        assert np.allclose(np.poly(closed), expected, rtol=0, atol=1e-12)
+        assert Gamma[0] == pytest.approx(0.5e-6) and Gamma[1] == 1e-3
+    assert OMEGA_C == 0.5 * math.sqrt(paper.KP) and OMEGA_O == 50.0 * OMEGA_C
+
+
+def test_the_m_bar_rule_meets_the_stability_condition_at_the_start(robots):
+    for name in SHORT:
+        scenario = load_scenario(shipped_scenario(name))
+        setup = build(scenario, robots[scenario.robot.urdf])
+        M, _ = setup.controller.robot.mass_and_bias(setup.q0, setup.eta0, setup.controller.robot.create_data())
+        for scale, inside in ((M_BAR_SCALE, True), (1.0, True), (1.99, True), (2.01, False)):
+            rho = np.max(np.abs(np.linalg.eigvals(np.eye(len(M)) - np.linalg.solve(M, np.diag(rule(M, scale))))))
+            assert (rho < 1.0) == inside, (name, scale, rho)
+        diagonal = np.max(np.abs(np.linalg.eigvals(np.eye(len(M)) - np.linalg.solve(M, np.diag(np.diag(M))))))
+        assert diagonal > 5.0  # diag M~ itself breaks it: the wheels couple through the base
+    law = TimeDelayLaw(np.full(4, paper.KP), np.full(4, paper.KD), 4)
+    assert not np.any(law.state()) and law.state().size == 9
+    with pytest.raises(ParameterError, match="keeps 9 numbers"):
+        law.set_state(np.zeros(4))
+    with pytest.raises(ParameterError, match="needs the number of joints"):
+        PDGains(kind="tde").law(4, 1e-3)
+
+
 # --------------------------------------------------------------------- keys
 BAD_KEYS = [
     ({"kind": "pid", "ki": -1.0}, "controller.ki", "must be >= 0"),
@@ -275,7 +476,29 @@ BAD_KEYS = [
     ({"kind": "decoupling", "ki": 1.0}, "controller.ki", "is a setting of kind = 'pid', not of 'decoupling'"),
     ({"kind": "qp", "boundary_layer": 1.0}, "controller.boundary_layer", "is a setting of kind = 'smc'"),
     ({"kind": "pid", "weights": 2.0}, "controller.kind", "settings of kind = 'qp'"),
-    ({"kind": "pd"}, "controller.kind", "allowed: decoupling, qp, pid, smc, super_twisting"),
+    ({"kind": "pd"}, "controller.kind", "allowed: decoupling, qp, pid, smc, super_twisting, tde, adrc"),
+    ({"kind": "tde", "m_bar": 0.0}, "controller.m_bar", "must be > 0"),
+    ({"kind": "tde", "m_bar": -0.1}, "controller.m_bar", "must be > 0"),
+    ({"kind": "tde", "m_bar": float("nan")}, "controller.m_bar", "must be finite"),
+    ({"kind": "tde", "m_bar": [0.1, 0.2, 0.3]}, "controller.m_bar", "expected one number or 4, one per joint"),
+    ({"kind": "tde", "m_bar_scale": 0.0}, "controller.m_bar_scale", "must be a number > 0"),
+    ({"kind": "tde", "m_bar_scale": float("inf")}, "controller.m_bar_scale", "must be a number > 0"),
+    ({"kind": "tde", "omega_o": 10.0}, "controller.omega_o", "is a setting of kind = 'adrc', not of 'tde'"),
+    ({"kind": "adrc", "omega_o": 0.0}, "controller.omega_o", "must be > 0"),
+    ({"kind": "adrc", "omega_c": -1.0}, "controller.omega_c", "must be > 0"),
+    ({"kind": "adrc", "omega_c": float("nan")}, "controller.omega_c", "must be finite"),
+    ({"kind": "adrc", "omega_o": [1.0, 2.0]}, "controller.omega_o", "expected one number or 4"),
+    ({"kind": "adrc", "order": 0}, "controller.order", "expected an integer from 1 to 4"),
+    ({"kind": "adrc", "order": 5}, "controller.order", "expected an integer from 1 to 4"),
+    ({"kind": "adrc", "order": 1.5}, "controller.order", "expected an integer from 1 to 4"),
+    ({"kind": "adrc", "order": True}, "controller.order", "expected an integer from 1 to 4"),
+    ({"kind": "adrc", "order": "2"}, "controller.order", "expected an integer from 1 to 4"),
+    (
+        {"kind": "adrc", "kd": 20.0},
+        "controller.kd",
+        "is not read by kind = 'adrc'; its gains are omega_c, omega_o, order",
+    ),
+    ({"kind": "adrc", "m_bar": 0.1}, "controller.m_bar", "is a setting of kind = 'tde', not of 'adrc'"),
 ]
 
 
@@ -308,7 +531,7 @@ def test_a_scenario_without_the_new_keys_keeps_its_digest_and_a_law_changes_it()
     paper_impact = load_scenario(shipped_scenario("paper_impact"))
     assert scenario_digest(paper_impact) == "91016e683bf27619"  # before the laws
     digests = {scenario_digest(with_values(paper_impact, {"controller.kind": kind})) for kind in LAWS}
-    assert len(digests) == 3 and scenario_digest(paper_impact) not in digests
+    assert len(digests) == len(LAWS) and scenario_digest(paper_impact) not in digests
     pid = with_values(paper_impact, {"controller.kind": "pid"})
     assert scenario_digest(with_values(pid, {"controller.ki": KI})) != scenario_digest(pid)  # a key given is recorded
 
