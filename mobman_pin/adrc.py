@@ -16,7 +16,7 @@ Z. Gao, "Scaling and bandwidth-parameterization based controller tuning",
 ACC 2003), m > 1 the generalised proportional-integral (GPI) observer, f a
 polynomial of degree m - 1 in time (A. Morales, H. Sira-Ramirez and J. A.
 Somolinos, "Robust control of underactuated wheeled mobile manipulators
-using GPI disturbance observers", Multibody Syst. Dyn. 32, 2014; H.
+using GPI disturbance observers", Multibody System Dynamics, 2013; H.
 Sira-Ramirez et al., *Active Disturbance Rejection Control of Dynamic
 Systems: A Flatness Based Approach*, Butterworth-Heinemann 2017): m = 2
 follows a ramp of f with no lag.

@@ -10,7 +10,7 @@ applied torque and the acceleration are known (K. Youcef-Toumi and O. Ito,
 "A time delay controller for systems with unknown dynamics", ASME J. Dyn.
 Syst. Meas. Control 112(1), 1990; T. C. Hsia and L. S. Gao, "Robot manipulator
 control using decentralized linear time-invariant time-delayed joint
-controllers", IEEE ICRA 1990; on a mobile manipulator: M. Jin, S. H. Kang,
+controllers", IEEE ICRA 1990; a later form for manipulators: M. Jin, S. H. Kang,
 P. H. Chang and J. Lee, "Robust control of robot manipulators using
 inclusive and enhanced time delay control", IEEE/ASME Trans. Mechatronics
 22(5), 2017):
@@ -22,7 +22,7 @@ inclusive and enhanced time delay control", IEEE/ASME Trans. Mechatronics
 with u from the decoupling controller's outputs (u = Phi^-1 (zeta - Phidot
 eta), eqs. 16-17; the dynamically consistent inverse weighted with M_bar for
 a redundant arm) and the paper's PD outer loop zeta = yd'' - Kd e' - Kp e
-(eq. 18; kp, kd apply). On the exact plant, etadot = u + M_bar^-1 (H - H_hat):
+(eq. 18; kp, kd apply). On any plant, etadot = u - M_bar^-1 (H - H_hat):
 the loop is the PD's up to the estimation error H(k) - H(k-1) = O(T) (the
 delay). The closed loop is stable for small T when ||I - M^-1 M_bar|| < 1
 (Youcef-Toumi and Ito's condition: M_bar at most twice M in the sense of
@@ -42,11 +42,11 @@ spectral radius of I - M^-1 M_bar is below 1 exactly when s < 2 (M_bar <
 (0.967 on both shipped robots). The diagonal of M~ itself (s mu = 1)
 breaks the condition on both (M~ is far from diagonal: the wheels couple
 through the base; spectral radius 9.5 and 10.7). M changes along the run:
-on TIAGo, as arm_5 turns by a radian, the spectral radius with s = 1 passes
-1 (0.977 at the start, 1.64 at 0.45 s) and the run diverges; s = 0.15
-keeps a margin of 13 at the start, and both shipped scenarios run their
-30 s (design section 18 has the sweep; s = 1 gives the paper robot 6 mm). At the
-first sample there is no previous eta: H_hat = C~ (the nominal bias), so the
+on TIAGo, as arm_5 turns by a radian, the spectral radius with s = 1 (on
+the plant's M) passes 1 (0.977 at the start, 1.64 at 0.45 s) and the run
+diverges; s = 0.15 keeps a margin of 13 at the start, and both shipped
+scenarios run their 30 s (design section 18 has the sweep; s = 1 gives the
+paper robot 6 mm). At the first sample there is no previous eta: H_hat = C~ (the nominal bias), so the
 first torque is the decoupling law's with M_bar in place of M~.
 
 State: (started, eta(k-1) (k,), M_bar's diagonal (k,)): 1 + 2 k numbers.
