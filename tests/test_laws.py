@@ -514,7 +514,7 @@ def test_a_bad_gain_is_one_error_naming_it(values, key, why):
 @pytest.mark.parametrize("kind", ["tde", "adrc"])
 def test_the_joint_space_laws_refuse_the_observer_too(kind, tmp_path):
     file = tmp_path / f"{kind}.toml"
-    file.write_text(f'name = "{kind}"\n[controller]\nkind = "{kind}"\n[observer]\nform = "momentum"\n')
+    file.write_text(f'name = "{kind}"\n[controller]\nkind = "{kind}"\n[observer]\nform = "literal"\n')
     with pytest.raises(MobmanError, match=rf"controller.kind = '{kind}' runs without the disturbance observer"):
         load_scenario(file)
     assert not load_scenario(shipped_scenario("paper_impact"), [f"controller.kind={kind}"]).observer_on
