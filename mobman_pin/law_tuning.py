@@ -16,7 +16,11 @@ The knobs (each grid in the order of growing aggressiveness):
 - ``smc``: the boundary layer phi [m/s], thinner and thinner (K = 50 m/s^2:
   the gain inside the layer, K / phi, grows);
 - ``super_twisting``: the bound L [m/s^3] its gains are chosen for
-  (k1 = 1.5 sqrt(L), k2 = 1.1 L, Levant's rule).
+  (k1 = 1.5 sqrt(L), k2 = 1.1 L, Levant's rule);
+- ``tde``: the inertia estimate's scale s (M_bar = s mu diag M~, larger:
+  more of the differenced, noisy acceleration in the torque);
+- ``adrc``: the observer's bandwidth omega_o [rad/s] (omega_c = 5 rad/s);
+- ``gpi``: the same with the GPI observer of order 2 (``adrc``, ``order = 2``).
 
 ``python -m mobman_pin.law_tuning --write`` runs the study and writes the
 shipped gains (:data:`TUNED_FILE`) and the comparison sweep's variants
@@ -62,12 +66,14 @@ class Knob:
     """A law's tuning knob.
 
     Attributes:
-        kind: ``controller.kind``.
+        label: The law's name in the study, the comparison and the sweep.
+        kind: Its ``controller.kind``.
         name: What the knob is, with its unit.
         grid: Its values, from the least to the most aggressive.
         keys: The ``controller.*`` values of one knob value.
     """
 
+    label: str
     kind: str
     name: str
     grid: tuple[float, ...]
@@ -76,8 +82,9 @@ class Knob:
 
 #: Every law's knob.
 KNOBS: tuple[Knob, ...] = (
-    Knob("pid", "ki [1/s^3]", (10.0, 30.0, 100.0, 200.0, 300.0, 500.0, 700.0, 1000.0), lambda v: {"ki": v}),
+    Knob("pid", "pid", "ki [1/s^3]", (10.0, 30.0, 100.0, 200.0, 300.0, 500.0, 700.0, 1000.0), lambda v: {"ki": v}),
     Knob(
+        "smc",
         "smc",
         "boundary layer phi [m/s] (K = 50 m/s^2)",
         (0.73, 0.5, 0.35, 0.25, 0.17, 0.12, 0.08, 0.05, 0.03),
@@ -85,11 +92,36 @@ KNOBS: tuple[Knob, ...] = (
     ),
     Knob(
         "super_twisting",
+        "super_twisting",
         "L [m/s^3] (k1 = 1.5 sqrt L, k2 = 1.1 L)",
         (25.0, 50.0, 100.0, 200.0, 300.0, 400.0, 600.0, 800.0, 1200.0),
         _sta_gains,
     ),
+    Knob(
+        "tde",
+        "tde",
+        "M_bar scale s (M_bar = s mu diag M~)",
+        (0.05, 0.1, 0.15, 0.2, 0.3, 0.5, 0.7, 1.0, 1.5),
+        lambda v: {"m_bar_scale": v},
+    ),
+    Knob(
+        "adrc",
+        "adrc",
+        "omega_o [rad/s] (omega_c = 5 rad/s)",
+        (25.0, 50.0, 100.0, 150.0, 250.0, 400.0, 600.0, 1000.0),
+        lambda v: {"omega_o": v},
+    ),
+    Knob(
+        "gpi",
+        "adrc",
+        "omega_o [rad/s] (order 2, omega_c = 5 rad/s)",
+        (25.0, 50.0, 100.0, 150.0, 250.0, 400.0, 600.0, 1000.0),
+        lambda v: {"omega_o": v, "order": 2},
+    ),
 )
+
+#: Each law's ``controller.kind`` by its label.
+KINDS: dict[str, str] = {knob.label: knob.kind for knob in KNOBS}
 
 
 @dataclass(frozen=True)
@@ -137,7 +169,7 @@ def law_tuning(
 
     Returns:
         {"scenario", "pd": PD's point, "budget_Nm", "noise_budget_factor",
-        "laws": {kind: {"knob": name, "points": [LawPoint as dict], "best":
+        "laws": {label: {"knob": name, "points": [LawPoint as dict], "best":
         the chosen point, "within_budget": bool, "values": its
         ``controller.*`` keys}}}.
     """
@@ -153,18 +185,18 @@ def law_tuning(
     for knob in knobs:
         points = [
             _point(
-                knob.kind,
+                knob.label,
                 value,
                 with_values(scenario, law_values(knob.kind, knob.keys(value))),
                 robot,
-                bar(f"law tuning: {knob.kind} {value:g}"),
+                bar(f"law tuning: {knob.label} {value:g}"),
             )
             for value in knob.grid
         ]
         within = [p for p in points if p.completed and p.torque_noise <= budget]
         completed = [p for p in points if p.completed]
         best = within[-1] if within else min(completed, key=lambda p: p.torque_noise) if completed else points[0]
-        laws[knob.kind] = {
+        laws[knob.label] = {
             "knob": knob.name,
             "points": [asdict(p) for p in points],
             "best": asdict(best),
@@ -189,13 +221,13 @@ def law_tuning_table(study: dict) -> list[str]:
         "",
     ]
     cells = []
-    for kind, law in study["laws"].items():
+    for label, law in study["laws"].items():
         for p in law["points"]:
             chosen = p["knob"] == law["best"]["knob"]
             mark = (" **(chosen)**" if law["within_budget"] else " **(chosen, over budget)**") if chosen else ""
             error = f"{1e3 * p['max_error']:.2f}" if p["completed"] else "diverged"
             noise = f"{p['torque_noise']:.3f}" if p["completed"] else ""
-            cells.append([kind, law["knob"], f"{p['knob']:g}{mark}", error, noise])
+            cells.append([label, law["knob"], f"{p['knob']:g}{mark}", error, noise])
     pd = study["pd"]
     cells.append(["PD", "", "", f"{1e3 * pd['max_error']:.2f}", f"{pd['torque_noise']:.3f}"])
     return lines + markdown_table(["law", "knob", "value", "max abs e [mm]", "torque noise [N m]"], cells)
@@ -209,21 +241,22 @@ def _toml_value(value) -> str:
 
 
 def tuned_file_text(study: dict) -> str:
-    """:data:`TUNED_FILE`'s text: one table of ``controller.*`` keys per law."""
+    """:data:`TUNED_FILE`'s text: one table of ``controller.*`` keys per law, by label."""
     lines = [
         "# Written by `python -m mobman_pin.law_tuning --write` (do not edit): each law's knob at the",
         f"# largest value whose torque noise on `{study['scenario']}` stays within "
         f"{study['noise_budget_factor']:g} x PD's ({study['budget_Nm']:.4f} N m).",
         "# docs/design.md, section 18; mobman_pin/law_tuning.py states the rule.",
     ]
-    for kind, law in study["laws"].items():
+    for label, law in study["laws"].items():
         note = "" if law["within_budget"] else "  # no value within the budget: the least noisy run"
-        lines += ["", f"[{kind}]{note}"] + [f"{key} = {_toml_value(v)}" for key, v in law["values"].items()]
+        lines += ["", f"[{label}]{note}"] + [f"{key} = {_toml_value(v)}" for key, v in law["values"].items()]
     return "\n".join(lines) + "\n"
 
 
 def tuned_values(path: Path = TUNED_FILE) -> dict[str, dict]:
-    """The shipped tuned gains: {kind: {key: value}}.
+    """The shipped tuned gains: {label: {key: value}} (:data:`KINDS` gives
+    each label's ``controller.kind``).
 
     Raises:
         ScenarioError: The file is missing, not TOML, empty, or a table is
@@ -231,16 +264,17 @@ def tuned_values(path: Path = TUNED_FILE) -> dict[str, dict]:
             (each named with the file).
     """
     from .controller import PDGains
-    from .laws import KEYS, LAW_KINDS
+    from .laws import KEYS
 
     table = read_toml(path, "tuned gains file")
     if not table:
         raise ScenarioError(f"{path} holds no law's gains")
-    for kind, keys in table.items():
-        if kind not in LAW_KINDS:
-            raise ScenarioError(f"{path}: [{kind}] is not a control law ({', '.join(LAW_KINDS)})")
+    for label, keys in table.items():
+        if label not in KINDS:
+            raise ScenarioError(f"{path}: [{label}] is not a control law of the study ({', '.join(KINDS)})")
         if not isinstance(keys, dict):
-            raise ScenarioError(f"{path}: {kind!r} is not a table of controller keys")
+            raise ScenarioError(f"{path}: {label!r} is not a table of controller keys")
+        kind = KINDS[label]
         unknown = [key for key in keys if key not in KEYS[kind]]
         if unknown:
             raise ScenarioError(
@@ -286,10 +320,10 @@ PD-DOB = {}
 def sweep_file_text(tuned: dict[str, dict]) -> str:
     """:data:`SWEEP_FILE`'s text: PD, PD-DOB, then each tuned law."""
     lines = [SWEEP_HEADER.rstrip("\n")]
-    for kind, keys in tuned.items():
-        values = law_values(kind, keys)
+    for label, keys in tuned.items():
+        values = law_values(KINDS[label], keys)
         inner = ", ".join(f"{json.dumps(key)} = {_toml_value(v)}" for key, v in values.items())
-        lines.append(f"{kind} = {{ {inner} }}")
+        lines.append(f"{label} = {{ {inner} }}")
     return "\n".join(lines) + "\n"
 
 
@@ -310,7 +344,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.write:
         text = tuned_file_text(study)
         atomic_write(TUNED_FILE, lambda h: h.write(text), binary=False)
-        sweep = sweep_file_text({kind: law["values"] for kind, law in study["laws"].items()})
+        sweep = sweep_file_text({label: law["values"] for label, law in study["laws"].items()})
         atomic_write(SWEEP_FILE, lambda h: h.write(sweep), binary=False)
         print(f"written: {TUNED_FILE}, {SWEEP_FILE}")
     return 0

@@ -13,9 +13,9 @@ import math
 import sys
 from typing import Callable
 
-from .exceptions import SimulationError, SingularConfigurationError
+from .exceptions import MobmanError, SimulationError, SingularConfigurationError
 from .experiment import run
-from .law_tuning import law_values, tuned_values
+from .law_tuning import KINDS, TUNING_SCENARIO, law_values, tuned_values
 from .reproduce_runs import print_table, table_parser
 from .scenario import load_scenario, shipped_scenario, with_overrides, with_values
 from .tables import markdown_table
@@ -32,11 +32,24 @@ EXPERIMENTS: tuple[tuple[str, str], ...] = (
 PAPER_CONTROLLERS: tuple[tuple[str, dict], ...] = (("PD", {"observer.form": "off"}), ("PD-DOB", {}))
 
 
-def controllers(tuned: dict[str, dict] | None = None) -> list[tuple[str, dict]]:
+def tuned_observer(k: int) -> dict:
+    """The values of the observer the tuning study chose (the order and the
+    bandwidth of :data:`~mobman_pin.law_tuning.TUNING_SCENARIO`'s own
+    ``[observer]``), for k joints: "PD-DOB tuned"."""
+    observer = load_scenario(shipped_scenario(TUNING_SCENARIO)).observer
+    bandwidths = set(observer.gains or ())
+    if len(bandwidths) != 1:
+        raise MobmanError(f"{TUNING_SCENARIO}'s observer has not one bandwidth on every joint: {observer.gains}")
+    return {"observer.order": observer.order, "observer.gains": [bandwidths.pop()] * k}
+
+
+def controllers(tuned: dict[str, dict] | None = None, k: int | None = None) -> list[tuple[str, dict]]:
     """(label, scenario values) of every controller compared: PD, PD-DOB,
-    then each law with its tuned gains (``tuned``: :func:`tuned_values`)."""
+    with k (the robot's joints) PD-DOB tuned, then each law with its tuned
+    gains (``tuned``: :func:`tuned_values`)."""
     tuned = tuned_values() if tuned is None else tuned
-    return [*PAPER_CONTROLLERS, *((kind, law_values(kind, keys)) for kind, keys in tuned.items())]
+    observers = [*PAPER_CONTROLLERS, *([("PD-DOB tuned", tuned_observer(k))] if k is not None else [])]
+    return [*observers, *((label, law_values(KINDS[label], keys)) for label, keys in tuned.items())]
 
 
 def law_comparison(
@@ -59,7 +72,7 @@ def law_comparison(
         base = with_overrides(load_scenario(shipped_scenario(name)), overrides or [])
         robot = base.robot.load()
         pd_error = math.nan
-        for controller, values in controllers(tuned):
+        for controller, values in controllers(tuned, base.k):
             scenario = with_values(base, values)
             bar = progress(f"laws {label} {controller}", scenario.timing.duration) if progress else None
             row: dict = {"experiment": label, "controller": controller, "ended": "completed"}

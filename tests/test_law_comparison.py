@@ -24,7 +24,7 @@ from mobman_pin.tuning import NOISE_BUDGET
 def knob_index(knob, values):
     """The grid index whose keys are the shipped values."""
     matches = [i for i, v in enumerate(knob.grid) if knob.keys(v) == values]
-    assert len(matches) == 1, (knob.kind, values)
+    assert len(matches) == 1, (knob.label, values)
     return matches[0]
 
 
@@ -35,19 +35,19 @@ def test_the_shipped_gains_are_what_the_rule_chooses():
     the grid does not (or loses the robot); a law shipped over the budget
     has no completed value within it on the whole grid, and none quieter."""
     tuned = tuned_values()
-    assert set(tuned) == {knob.kind for knob in KNOBS}
+    assert set(tuned) == {knob.label for knob in KNOBS}
     for knob in KNOBS:
-        i = knob_index(knob, tuned[knob.kind])
+        i = knob_index(knob, tuned[knob.label])
         study = law_tuning(knobs=(dataclasses.replace(knob, grid=knob.grid[i : i + 2]),))
         budget = NOISE_BUDGET * study["pd"]["torque_noise"]
-        chosen, *after = study["laws"][knob.kind]["points"]
+        chosen, *after = study["laws"][knob.label]["points"]
         if chosen["completed"] and chosen["torque_noise"] <= budget:
             assert all(not p["completed"] or p["torque_noise"] > budget for p in after)
             continue
-        law = law_tuning(knobs=(knob,))["laws"][knob.kind]  # over the budget: the whole grid
+        law = law_tuning(knobs=(knob,))["laws"][knob.label]  # over the budget: the whole grid
         completed = [p for p in law["points"] if p["completed"]]
         assert not law["within_budget"] and all(p["torque_noise"] > budget for p in completed)
-        assert law["values"] == tuned[knob.kind]
+        assert law["values"] == tuned[knob.label]
         assert law["best"]["torque_noise"] == min(p["torque_noise"] for p in completed)
 
 
@@ -69,11 +69,13 @@ def test_law_values_switch_the_observer_off():
     assert values == {"controller.kind": "pid", "observer.form": "off", "controller.ki": 30.0}
     labels = [label for label, _ in controllers({"pid": {"ki": 30.0}})]
     assert labels == ["PD", "PD-DOB", "pid"]
+    tuned = dict(controllers({"pid": {"ki": 30.0}}, k=9))["PD-DOB tuned"]
+    assert tuned == {"observer.order": 2, "observer.gains": [200.0] * 9}
 
 
 def test_the_comparison_table_has_every_controller_on_a_short_run():
     rows = law_comparison(["duration=1.0", "metrics_start=0.5"], None, (("paper, impacts", "paper_impact"),))
-    assert [r["controller"] for r in rows] == [label for label, _ in controllers()]
+    assert [r["controller"] for r in rows] == [label for label, _ in controllers(k=4)]
     pd = next(r for r in rows if r["controller"] == "PD")
     assert pd["ratio_to_pd"] == 1.0
     for r in rows:
