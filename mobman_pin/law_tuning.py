@@ -35,7 +35,7 @@ import math
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from .exceptions import MobmanError, ScenarioError, SimulationError, SingularConfigurationError
 from .experiment import run
@@ -281,7 +281,8 @@ def tuned_values(path: Path = TUNED_FILE) -> dict[str, dict]:
                 f"{path}: [{kind}] {unknown[0]} is not a key of kind {kind!r} ({', '.join(KEYS[kind])})"
             )
         try:
-            PDGains(kind=kind, **{key: tuple(v) if isinstance(v, list) else v for key, v in keys.items()})
+            values: dict[str, Any] = {key: tuple(v) if isinstance(v, list) else v for key, v in keys.items()}
+            PDGains(kind=kind, **values)
         except (MobmanError, TypeError, ValueError) as exc:
             raise ScenarioError(f"{path}: [{kind}] {exc}") from None
     return {kind: dict(keys) for kind, keys in table.items()}
