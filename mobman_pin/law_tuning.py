@@ -278,14 +278,14 @@ def tuned_values(path: Path = TUNED_FILE) -> dict[str, dict]:
         unknown = [key for key in keys if key not in KEYS[kind]]
         if unknown:
             raise ScenarioError(
-                f"{path}: [{kind}] {unknown[0]} is not a key of kind {kind!r} ({', '.join(KEYS[kind])})"
+                f"{path}: [{label}] {unknown[0]} is not a key of kind {kind!r} ({', '.join(KEYS[kind])})"
             )
         try:
             values: dict[str, Any] = {key: tuple(v) if isinstance(v, list) else v for key, v in keys.items()}
             PDGains(kind=kind, **values)
         except (MobmanError, TypeError, ValueError) as exc:
-            raise ScenarioError(f"{path}: [{kind}] {exc}") from None
-    return {kind: dict(keys) for kind, keys in table.items()}
+            raise ScenarioError(f"{path}: [{label}] {exc}") from None
+    return {label: dict(keys) for label, keys in table.items()}
 
 
 #: The comparison sweep's header: the robustness sweep's samples, every law as a variant.
