@@ -102,7 +102,25 @@ def plot_disturbances(result: SimulationResult, path: Path, title: str) -> Path:
     return _per_joint_figure(result, title, draw, path)
 
 
-COLORS = ("tab:blue", "tab:red", "tab:green", "tab:purple")
+COLORS = (
+    "tab:blue",
+    "tab:red",
+    "tab:green",
+    "tab:purple",
+    "tab:orange",
+    "tab:brown",
+    "tab:pink",
+    "tab:gray",
+    "tab:olive",
+    "tab:cyan",
+)
+
+
+def styles(n: int) -> list[tuple[str, str]]:
+    """(color, line style) for n curves: :data:`COLORS` in turn, solid, then
+    again dashed, then dotted, so that no two of up to 30 curves look alike."""
+    dashes = ("-", "--", ":")
+    return [(COLORS[i % len(COLORS)], dashes[(i // len(COLORS)) % len(dashes)]) for i in range(n)]
 
 
 def plot_tracking_errors(

@@ -279,11 +279,11 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
 
 
 def _plot_cdf(rows, variants, tolerance, path: Path, name: str) -> Path:
-    from .plots import COLORS, pyplot, save_figure
+    from .plots import pyplot, save_figure, styles
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.2))
-    for variant, color in zip(variants, COLORS):
+    for variant, (color, dash) in zip(variants, styles(len(variants))):
         errors = np.sort([1e3 * r["max_abs_e"] for r in rows if r["variant"] == variant and r["status"] == "ok"])
         if len(errors):
             ax.step(
@@ -291,6 +291,7 @@ def _plot_cdf(rows, variants, tolerance, path: Path, name: str) -> Path:
                 np.arange(1, len(errors) + 1) / len(errors),
                 where="post",
                 color=color,
+                ls=dash,
                 label=f"{variant} ({len(errors)} runs)",
             )
     ax.axvline(1e3 * tolerance, color="black", ls="--", lw=0.8, label=f"tolerance {1e3 * tolerance:g} mm")
@@ -305,7 +306,7 @@ def _plot_cdf(rows, variants, tolerance, path: Path, name: str) -> Path:
 
 
 def _plot_parameters(rows, variants, swept: list[str], base, path: Path) -> Path | None:
-    from .plots import COLORS, pyplot, save_figure
+    from .plots import pyplot, save_figure, styles
 
     numeric = [k for k in swept if all(isinstance(r.get(f"param.{k}"), (int, float)) for r in rows)]
     if not numeric:
@@ -315,7 +316,7 @@ def _plot_parameters(rows, variants, swept: list[str], base, path: Path) -> Path
     lines = math.ceil(len(numeric) / columns)
     fig, axes = plt.subplots(lines, columns, figsize=(4.2 * columns, 3.3 * lines), squeeze=False)
     for ax, key in zip(axes.flat, numeric):
-        for variant, color in zip(variants, COLORS):
+        for variant, (color, _) in zip(variants, styles(len(variants))):
             mine = [r for r in rows if r["variant"] == variant and r["status"] == "ok"]
             ax.scatter(
                 [r[f"param.{key}"] for r in mine],

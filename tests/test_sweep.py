@@ -746,3 +746,12 @@ def test_a_qp_variants_worst_run_says_where_its_qp_held_a_bound(tmp_path):
     held = summary["variants"]["QP"]["worst_run_saturation"]["share_of_samples_at_a_qp_bound"]
     assert len(held) == 4 and max(held) > 0
     assert "Its QP (bounds -3..3, -3..3, -3..3, -3..3 N m) holds one in " in summary["table"]
+
+
+def test_every_variant_gets_its_own_curve_style():
+    """The report's figures draw each variant: ten colors, then the same
+    dashed and dotted (a sweep of eight control laws lost four curves when
+    the colors ran out)."""
+    from mobman_pin.plots import styles
+
+    assert len(set(styles(30))) == 30 and len(styles(8)) == 8
