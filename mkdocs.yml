@@ -18,6 +18,7 @@ exclude_docs: |
   /griffe_roles.py
   /reproduction/*.md
   /sweep/*.md
+  /sweep_laws/*.md
 validation:
   omitted_files: warn
   absolute_links: warn
@@ -68,6 +69,7 @@ nav:
       - Robustness sweeps: guide/sweeps.md
       - MuJoCo: guide/mujoco.md
       - Torque limits inside the controller: guide/torque-limits.md
+      - Control laws compared: guide/control-laws.md
       - Meshcat: guide/meshcat.md
       - Scenarios and the command line: guide/command-line.md
       - Performance and the compiled core: guide/performance.md

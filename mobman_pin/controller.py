@@ -119,6 +119,8 @@ class PDGains:
     order: int | None = None
 
     def __post_init__(self):
+        if self.kind == "gpi":  # a name of the comparison's tables, not a kind of its own
+            raise ParameterError("controller.kind", self.kind, "the GPI observer is kind = 'adrc' with order = 2")
         choice("controller.kind", self.kind, (*CONTROLLER_KINDS, *LAW_KINDS))
         rate = self.tau_rate
         if isinstance(rate, str):

@@ -110,6 +110,7 @@ def reproduce(
         "torque_limits": torque_limits,
         "laws": laws,
         "law_tuning": law_study,
+        "overrides": list(overrides or []),
         "mujoco": section,
         "figures": {k: str(v) for k, v in figures.items() if v is not None},
         "runs": runs.runs,
@@ -200,8 +201,13 @@ def results_table(summary: dict) -> str:
         lines.append(
             "The shipped gains (mobman_pin/tuned_laws.toml) are this study's choice."
             if not differ
-            else f"This study chose otherwise than the shipped gains for {', '.join(differ)} "
-            "(python -m mobman_pin.law_tuning --write ships its choice); the comparison below ran the shipped gains."
+            else f"This study chose otherwise than the shipped gains for {', '.join(differ)}"
+            + (
+                " because its runs were changed by --set (the shipped gains are the study of the shipped scenario)"
+                if summary.get("overrides")
+                else " (python -m mobman_pin.law_tuning --write ships its choice)"
+            )
+            + "; the comparison below ran the shipped gains."
         )
     if summary.get("laws"):
         from .reproduce_laws import law_summary_table, law_table

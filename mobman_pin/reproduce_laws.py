@@ -118,7 +118,8 @@ def law_table(rows: list[dict]) -> list[str]:
         )
     return [
         "Control laws: the paper's PD and PD-DOB against the alternatives, each tuned to the same torque-noise "
-        "budget on the physical robot (mobman_pin/tuned_laws.toml); over each scenario's metrics window.",
+        "budget on the physical robot (mobman_pin/tuned_laws.toml); over each scenario's metrics window. max abs e: "
+        "the largest of max |e_x|, |e_y| (and |e_z| on TIAGo); peak abs tau: the largest joint's.",
         "",
         *markdown_table(
             [
@@ -152,8 +153,10 @@ def law_summary_table(rows: list[dict]) -> list[str]:
                 row.append(f"{1e3 * r['max_abs_e_m']:.3g} ({r['torque_noise_Nm']:.3f})")
         cells.append(row)
     return [
-        "Control laws at a glance: max abs e [mm] (torque noise [N m]) over each scenario's metrics window; "
-        "every law tuned to the same noise budget (mobman_pin/tuned_laws.toml).",
+        "Control laws at a glance: max abs e [mm] (the largest of max |e_x|, |e_y|, and |e_z| on TIAGo) and, in "
+        "brackets, the torque noise [N m] over each scenario's metrics window; every law tuned to the same noise "
+        "budget (mobman_pin/tuned_laws.toml). PD-DOB is each scenario's own observer (the physical robot's is the "
+        "tuned one), PD-DOB tuned the tuning study's (order 2, l = 200 1/s).",
         "",
         *markdown_table(["controller", *experiments], cells),
     ]

@@ -105,7 +105,8 @@ def qp_table(rows: list[dict]) -> list[str]:
         cells.append([r["experiment"], r["controller"], errors, f"{100 * r['clipped_share']:.2f}", bound, deficit])
     return [
         "Torque limits: the law's torque clipped by the actuators against the torque-limited QP (PD-DOB, the "
-        "scenario's observer); max abs e over t >= 10 s, the shares over the whole run.",
+        "scenario's observer); max abs e over each run's metrics window (t >= 10 s of the shipped scenarios; "
+        "TIAGo's run from its state at t = 10 s: all of it), the shares over the whole run.",
         "",
         *markdown_table(
             [

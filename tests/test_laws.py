@@ -515,7 +515,7 @@ def test_a_bad_gain_is_one_error_naming_it(values, key, why):
 def test_the_joint_space_laws_refuse_the_observer_too(kind, tmp_path):
     file = tmp_path / f"{kind}.toml"
     file.write_text(f'name = "{kind}"\n[controller]\nkind = "{kind}"\n[observer]\nform = "literal"\n')
-    with pytest.raises(MobmanError, match=rf"controller.kind = '{kind}' runs without the disturbance observer"):
+    with pytest.raises(MobmanError, match=rf"controller.kind = '{kind}': runs without the disturbance observer"):
         load_scenario(file)
     assert not load_scenario(shipped_scenario("paper_impact"), [f"controller.kind={kind}"]).observer_on
 
@@ -565,3 +565,12 @@ def test_the_integral_clamp_holds_the_integral_and_the_laws_default_gains(robot)
         st.set_state(np.zeros(3))
     with pytest.raises(ParameterError, match="dt_control"):
         PDGains(kind="pid").law(4, None)
+
+
+def test_gpi_is_named_as_adrc_of_order_two():
+    """'gpi' labels the GPI observer in the comparison's tables; as a kind it
+    points to what it is."""
+    with pytest.raises(
+        ParameterError, match=r"controller.kind = 'gpi': the GPI observer is kind = 'adrc' with order = 2"
+    ):
+        PDGains(kind="gpi")
