@@ -173,10 +173,13 @@ def _print_metrics(name, result):
     m = result.metadata["metrics"]
     ez = m.get("max_abs_ez", float("nan"))
     height = "" if ez is None or not np.isfinite(ez) else f", max |e_z| = {1e3 * ez:.3f} mm"
+    kind = result.metadata.get("scenario", {}).get("controller", {}).get("kind", "decoupling")
+    saturated = m.get("qp_saturated_share")
+    at_bound = "" if saturated is None else f", the QP at a bound {100 * saturated:.2f} % of the samples"
     print(
-        f"{name}: max |e_x| = {1e3 * m['max_abs_ex']:.3f} mm, max |e_y| = {1e3 * m['max_abs_ey']:.3f} mm{height}, "
-        f"RMS |(e_x, e_y)| = {1e3 * m['rms_norm']:.3f} mm (t >= {m['window_start']:g} s); "
-        f"wall time {result.metadata['wall_time_s']:.1f} s"
+        f"{name} ({kind}): max |e_x| = {1e3 * m['max_abs_ex']:.3f} mm, max |e_y| = {1e3 * m['max_abs_ey']:.3f} mm"
+        f"{height}, RMS |(e_x, e_y)| = {1e3 * m['rms_norm']:.3f} mm, torque noise {m['torque_noise']:.3f} N m "
+        f"(t >= {m['window_start']:g} s){at_bound}; wall time {result.metadata['wall_time_s']:.2f} s"
     )
 
 
