@@ -25,8 +25,12 @@ by a lexicographic solve:
 
 with W = diag(weights) and u0 the posture acceleration. When no bound is
 active, stage 3's minimiser is etadot = Phi# (zeta - h) + N u0 (Phi# the
-dynamically consistent inverse): the decoupling law itself. Each stage is
-one dense proxsuite QP, warm-started from its previous solution.
+dynamically consistent inverse): the decoupling law itself. Each stage first
+holds the joints its last solution held at a bound and solves the rest's KKT
+system, kept only if the stage's KKT conditions hold to rounding (an
+active-set warm start, ~95 % of the shipped runs' stages); otherwise it is
+one dense proxsuite QP, warm-started from its previous solution (docs/
+design.md, section 17, has the solver's settings and their reasons).
 """
 
 from __future__ import annotations
