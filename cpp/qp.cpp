@@ -94,6 +94,15 @@ bool TorqueQP::within(const Vec &tau, const Vec &tau_previous) const {
 
 namespace {
 
+/// Whether a torque t [N m] holds a finite bound: within active_tolerance
+/// (1 + |bound|) of it (torque_qp.py, at_bounds; an infinite one never).
+bool at_upper(double t, double hi, double tolerance) {
+  return t >= hi - tolerance * (1.0 + (std::isfinite(hi) ? std::abs(hi) : 0.0));
+}
+bool at_lower(double t, double lo, double tolerance) {
+  return t <= lo + tolerance * (1.0 + (std::isfinite(lo) ? std::abs(lo) : 0.0));
+}
+
 /// One stage by proxsuite: init the first time, update after, warm-started;
 /// if that misses the tolerance, once more from a fresh start (torque_qp.py,
 /// _proxsuite_run); (iterations, solved). A stage without equalities (the
@@ -257,8 +266,8 @@ void TorqueQP::solve(const Mat &M, const Vec &C, const Vec &d_hat, const Mat &Ph
     guess = Vec::Zero(k);
     for (int j : bounded_) {
       const double t = std::min(std::max(st.x[j], st.lo[j]), st.hi[j]);
-      if (t >= st.hi[j] - s.active_tolerance * (1.0 + std::abs(st.hi[j]))) guess[j] = 1.0;
-      else if (t <= st.lo[j] + s.active_tolerance * (1.0 + std::abs(st.lo[j]))) guess[j] = -1.0;
+      if (at_upper(t, st.hi[j], s.active_tolerance)) guess[j] = 1.0;
+      else if (at_lower(t, st.lo[j], s.active_tolerance)) guess[j] = -1.0;
     }
     return result;
   };
@@ -289,11 +298,8 @@ void TorqueQP::solve(const Mat &M, const Vec &C, const Vec &d_hat, const Mat &Ph
   out.etadot = M.partialPivLu().solve(out.tau + st.b0);
   out.active = Vec::Zero(k);
   for (int j = 0; j < k; ++j) {
-    const double hi = st.hi[j], lo = st.lo[j];
-    const double scale_hi = s.active_tolerance * (1.0 + (std::isfinite(hi) ? std::abs(hi) : 0.0));
-    const double scale_lo = s.active_tolerance * (1.0 + (std::isfinite(lo) ? std::abs(lo) : 0.0));
-    if (out.tau[j] >= hi - scale_hi) out.active[j] = 1.0;
-    if (out.tau[j] <= lo + scale_lo) out.active[j] = -1.0;
+    if (at_upper(out.tau[j], st.hi[j], s.active_tolerance)) out.active[j] = 1.0;
+    if (at_lower(out.tau[j], st.lo[j], s.active_tolerance)) out.active[j] = -1.0;
   }
   const Vec error = Phi * out.etadot + phidot_eta - zeta;
   out.deficit.resize(2);

@@ -38,12 +38,11 @@ from pathlib import Path
 from typing import Any, Callable
 
 from .exceptions import MobmanError, ScenarioError, SimulationError, SingularConfigurationError
-from .experiment import run
 from .results import atomic_write
 from .scenario import load_scenario, read_toml, shipped_scenario, with_values
 from .scenario_records import Scenario
 from .tables import markdown_table
-from .tuning import NOISE_BUDGET
+from .tuning import NOISE_BUDGET, study_run
 
 #: The scenario of the study: the physical robot's encoders, delay, limits,
 #: lag and friction under impacts, as for the observer.
@@ -151,13 +150,10 @@ def law_values(kind: str, keys: dict) -> dict:
 
 def _point(kind: str, knob: float, scenario: Scenario, robot, progress) -> LawPoint:
     try:
-        result = run(scenario, robot, progress)
+        m = study_run(scenario, robot, progress)
     except (SimulationError, SingularConfigurationError):  # the law lost the robot: not a candidate
         return LawPoint(kind, knob, False, math.nan, math.nan)
-    if result.partial:  # a signal: stop the study, as reproduce stops
-        raise KeyboardInterrupt
-    m = result.metadata["metrics"]
-    return LawPoint(kind, knob, True, max(m["max_abs_ex"], m["max_abs_ey"]), m["torque_noise"])
+    return LawPoint(kind, knob, True, m["max_error"], m["torque_noise"])
 
 
 def law_tuning(

@@ -164,6 +164,16 @@ def check_rate(rate, dt: float | None, k: int) -> np.ndarray:
     return values * float(dt)
 
 
+def at_bounds(tau: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(at its upper bound, at its lower) per joint of a torque (k,) [N m]:
+    within :data:`ACTIVE_TOLERANCE` (1 + |bound|) of a finite bound of the
+    box (lo, hi) (k,) (an infinite one is never held)."""
+    finite_hi, finite_lo = np.where(np.isfinite(hi), hi, 0.0), np.where(np.isfinite(lo), lo, 0.0)
+    upper = tau >= hi - ACTIVE_TOLERANCE * (1.0 + np.abs(finite_hi))
+    lower = tau <= lo + ACTIVE_TOLERANCE * (1.0 + np.abs(finite_lo))
+    return upper, lower
+
+
 @dataclass
 class QPSolution:
     """One sample of the QP.
@@ -319,18 +329,8 @@ class TorqueQP:
         iterations, solved, usable = 0, True, True
         if x is None:
             x, iterations, solved, usable = self._proxsuite_run(stage, H, g, A, b, lo, hi)
-        clipped = np.clip(x, lo, hi)
-        guess = np.zeros(self.k)
-        guess[self.bounded] = np.where(
-            clipped[self.bounded] >= hi[self.bounded] - ACTIVE_TOLERANCE * (1.0 + np.abs(hi[self.bounded])),
-            1.0,
-            np.where(
-                clipped[self.bounded] <= lo[self.bounded] + ACTIVE_TOLERANCE * (1.0 + np.abs(lo[self.bounded])),
-                -1.0,
-                0.0,
-            ),
-        )
-        self._guess[stage] = guess if usable else None
+        upper, lower = at_bounds(np.clip(x, lo, hi), lo, hi)
+        self._guess[stage] = np.where(upper, 1.0, np.where(lower, -1.0, 0.0)) if usable else None
         return x, iterations, solved, usable
 
     def _from_active_set(self, stage: int, H, g, A, b, lo, hi) -> np.ndarray | None:
@@ -480,10 +480,8 @@ class TorqueQP:
             if ok:
                 tau = np.clip(x, lo, hi)
         etadot = np.linalg.solve(M, tau + b0)
-        scale = ACTIVE_TOLERANCE * (1.0 + np.abs(np.where(np.isfinite(hi), hi, 0.0)))
-        active = np.where(tau >= hi - scale, 1.0, 0.0)
-        scale = ACTIVE_TOLERANCE * (1.0 + np.abs(np.where(np.isfinite(lo), lo, 0.0)))
-        active = np.where(tau <= lo + scale, -1.0, active)
+        upper, lower = at_bounds(tau, lo, hi)
+        active = np.where(lower, -1.0, np.where(upper, 1.0, 0.0))
         error = Phi @ etadot + phidot_eta - zeta
         deficit = np.array([np.linalg.norm(error[:p1]), np.linalg.norm(error[p1:])])
         return QPSolution(tau, etadot, active, deficit, iterations, solved)

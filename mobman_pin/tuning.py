@@ -50,12 +50,20 @@ class TuningPoint:
     torque_noise: float
 
 
-def _point(order: int, bandwidth: float, scenario: Scenario, robot, progress) -> TuningPoint:
+def study_run(scenario: Scenario, robot, progress) -> dict:
+    """One run of a tuning study: its metrics, with ``max_error``, the
+    larger of max |e_x| and |e_y| [m]; a signal stops the study
+    (KeyboardInterrupt), as reproduce stops."""
     result = run(scenario, robot, progress)
-    if result.partial:  # a signal: stop the study, as reproduce stops
+    if result.partial:
         raise KeyboardInterrupt
     m = result.metadata["metrics"]
-    return TuningPoint(order, bandwidth, max(m["max_abs_ex"], m["max_abs_ey"]), m["rms_norm"], m["torque_noise"])
+    return {**m, "max_error": max(m["max_abs_ex"], m["max_abs_ey"])}
+
+
+def _point(order: int, bandwidth: float, scenario: Scenario, robot, progress) -> TuningPoint:
+    m = study_run(scenario, robot, progress)
+    return TuningPoint(order, bandwidth, m["max_error"], m["rms_norm"], m["torque_noise"])
 
 
 def observer_tuning(
