@@ -97,6 +97,19 @@ def test_a_bad_tuned_gains_file_is_one_clear_error(tmp_path):
         tuned_values(path)
     with pytest.raises(ScenarioError, match=r"does not exist"):
         tuned_values(tmp_path / "none.toml")
+    for text, why in (
+        ("", r"holds no law's gains"),
+        ("[mpc]\nx = 1\n", r"\[mpc\] is not a control law of the study"),
+        ("[pid]\nkind = 'smc'\n", r"\[pid\] kind is not a key of kind 'pid'"),
+        ("[pid]\nki = -5\n", r"\[pid\] controller.ki = -5: must be >= 0"),
+        ("[pid]\nki = { a = 1 }\n", r"\[pid\] controller.ki = \{'a': 1\}: expected a number"),
+        ("[gpi]\nomega_o = 0\n", r"\[gpi\] controller.omega_o"),
+        ("[pid\n", r"is not a TOML file"),
+    ):
+        path.write_text(text)
+        with pytest.raises(ScenarioError, match=why) as info:
+            tuned_values(path)
+        assert str(path) in str(info.value) and "\n" not in str(info.value)
 
 
 def test_the_tuning_scenario_has_the_physical_robots_encoders():
