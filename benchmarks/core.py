@@ -29,13 +29,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from run import RESULTS, machine  # noqa: E402
 
-from mobman_pin import core  # noqa: E402
-from mobman_pin.compiled_controller import compiled_policy  # noqa: E402
-from mobman_pin.experiment import build, versions  # noqa: E402
-from mobman_pin.reproduce_mujoco import warm_start  # noqa: E402
-from mobman_pin.results import write_json  # noqa: E402
-from mobman_pin.scenario import load_scenario, shipped_scenario, with_overrides  # noqa: E402
-from mobman_pin.simulator import simulate  # noqa: E402
+from mobman_pin.compiled import bridge as core  # noqa: E402
+from mobman_pin.results.result import write_json  # noqa: E402
+from mobman_pin.scenario.experiment import build, versions  # noqa: E402
+from mobman_pin.scenario.files import load_scenario, shipped_scenario, with_overrides  # noqa: E402
+from mobman_pin.sim.compiled_policy import compiled_policy  # noqa: E402
+from mobman_pin.sim.plant import simulate  # noqa: E402
+from mobman_pin.studies.reproduce_mujoco import warm_start  # noqa: E402
 
 #: Pinocchio calls per closed-loop step with the momentum observer: the
 #: plant's four RKMK4 stages and the controller's M~ and C~ (CRBA + RNEA),
@@ -199,7 +199,7 @@ def qp_solve_time(scenario, repeat: int, theta_star=None) -> dict:
     active-set warm start, proxsuite from its equality-constrained guess),
     the compiled one timed in C++ over the whole sequence. Medians over
     ``repeat`` passes."""
-    from mobman_pin.torque_qp import TorqueQP
+    from mobman_pin.control.torque_qp import TorqueQP
 
     calls: list = []
     solve = TorqueQP.solve

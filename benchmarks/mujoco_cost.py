@@ -5,16 +5,16 @@
 The scenario is the paper's robot under PD-DOB with the vibratory
 disturbance on the slow circle (``paper_vibratory`` with
 ``reference.angular_rate = 0.25``) from the rolling plant's state at 10 s
-(:func:`mobman_pin.reproduce_mujoco.warm_start`), a run the wheels can
+(:func:`mobman_pin.studies.reproduce_mujoco.warm_start`), a run the wheels can
 follow on MuJoCo. Per control sample (1 ms): MuJoCo's own steps
 (``mj_step``, two of 0.5 ms) alone and with the refresh (``mj_forward``),
 the plant's hold and refresh (:meth:`MujocoPlant.step`,
 :meth:`~MujocoPlant.refresh`) with and without the readings the loop takes
 (q, eta, joint friction, base pose, contact forces, slip), the whole loop
-(:func:`~mobman_pin.mujoco_loop.simulate_mujoco`) with the compiled
+(:func:`~mobman_pin.mujoco.loop.simulate_mujoco`) with the compiled
 controller twin and with the Python controller, beside the rolling plant's
 loop compiled (``backend="compiled"``) and in Python; then a 30 s run end
-to end (:func:`mobman_pin.experiment.run`, the warm start's own 10 s
+to end (:func:`mobman_pin.scenario.experiment.run`, the warm start's own 10 s
 rolling run not counted) on MuJoCo and on the compiled rolling plant.
 Prints a markdown table and writes benchmarks/results/mujoco.json
 (--quick: short runs into benchmarks/results/quick/, not a measurement).
@@ -36,14 +36,14 @@ sys.path.insert(0, str(HERE))
 
 from run import RESULTS, machine  # noqa: E402
 
-from mobman_pin import core  # noqa: E402
-from mobman_pin.disturbances import joint_torques  # noqa: E402
-from mobman_pin.experiment import build, run, versions  # noqa: E402
-from mobman_pin.mujoco_loop import simulate_mujoco  # noqa: E402
-from mobman_pin.reproduce_mujoco import warm_start  # noqa: E402
-from mobman_pin.results import write_json  # noqa: E402
-from mobman_pin.scenario import load_scenario, shipped_scenario, with_values  # noqa: E402
-from mobman_pin.simulator import simulate  # noqa: E402
+from mobman_pin.compiled import bridge as core  # noqa: E402
+from mobman_pin.mujoco.loop import simulate_mujoco  # noqa: E402
+from mobman_pin.results.result import write_json  # noqa: E402
+from mobman_pin.scenario.experiment import build, run, versions  # noqa: E402
+from mobman_pin.scenario.files import load_scenario, shipped_scenario, with_values  # noqa: E402
+from mobman_pin.sim.disturbances import joint_torques  # noqa: E402
+from mobman_pin.sim.plant import simulate  # noqa: E402
+from mobman_pin.studies.reproduce_mujoco import warm_start  # noqa: E402
 
 #: The warm start's time on the rolling plant [s] and the slow circle's rate [rad/s].
 WARM_START, RATE = 10.0, 0.25

@@ -35,10 +35,10 @@ from plain_reference import PlainController, PlainPlant  # noqa: E402
 from planar_arms import load_planar_arm  # noqa: E402
 
 import mobman_pin as mp  # noqa: E402
-from mobman_pin.experiment import build, run, versions  # noqa: E402
-from mobman_pin.integrators import rkmk4_step  # noqa: E402
-from mobman_pin.results import atomic_write, write_json  # noqa: E402
-from mobman_pin.scenario import load_scenario, shipped_scenario, with_overrides  # noqa: E402
+from mobman_pin.model.integrators import rkmk4_step  # noqa: E402
+from mobman_pin.results.result import atomic_write, write_json  # noqa: E402
+from mobman_pin.scenario.experiment import build, run, versions  # noqa: E402
+from mobman_pin.scenario.files import load_scenario, shipped_scenario, with_overrides  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
@@ -108,7 +108,7 @@ def paper_benchmarks(quick: bool) -> tuple[list, dict]:
     scenario = load_scenario(shipped_scenario("paper_impact"), ["duration=20"])
     setup = build(scenario)
     plant, nominal, controller = setup.plant, setup.nominal, setup.controller
-    warm = mp.simulator.simulate(plant, setup.q0, setup.eta0, 2.0, controller, dt_control=DT, backend="python")
+    warm = mp.simulate(plant, setup.q0, setup.eta0, 2.0, controller, dt_control=DT, backend="python")
     q, eta = warm.q[-1].copy(), warm.eta[-1].copy()
     tau = warm.tau[-1].copy()
     m, d = plant.model, plant.model.createData()
@@ -235,14 +235,14 @@ def paper_benchmarks(quick: bool) -> tuple[list, dict]:
             "package": (
                 lambda: (
                     controller.reset(),
-                    mp.simulator.simulate(plant, q, eta, n * DT, controller, backend="python"),
+                    mp.simulate(plant, q, eta, n * DT, controller, backend="python"),
                 ),
                 1,
             ),
             "kkt": (
                 lambda: (
                     controller.reset(),
-                    mp.simulator.simulate(kkt_robot, q, eta, n * DT, controller, backend="python"),
+                    mp.simulate(kkt_robot, q, eta, n * DT, controller, backend="python"),
                 ),
                 1,
             ),

@@ -49,10 +49,10 @@ from pathlib import Path
 
 import numpy as np
 
-from mobman_pin import sweep_run
-from mobman_pin.results import atomic_write, write_json
-from mobman_pin.scenario import read_toml
+from mobman_pin.results.result import atomic_write, write_json
+from mobman_pin.scenario.files import read_toml
 from mobman_pin.sweep import SWEEP_DIR, close_cluster, local_cluster, read_rows, run, sweep_from_dict
+from mobman_pin.sweep import runner as sweep_run
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = SWEEP_DIR / "paper_robustness.toml"

@@ -1,6 +1,6 @@
 // Python bindings of the compiled core (nanobind): mobman_pin._core.
 //
-// Python builds everything (mobman_pin/core.py) and fills the bound settings
+// Python builds everything (mobman_pin/compiled/bridge.py) and fills the bound settings
 // structs below field by field (typed: a wrong type is refused by the
 // binding, a missing or unknown field by core.py); window by window, it
 // hands over the arrays the run is recorded into, in the order of kSeries,
@@ -194,7 +194,7 @@ void set_qp_window(PySimulation &py, const Array &active, const Array &deficit) 
 /// the GIL held (advance is called from Python): policy(t, q, eta) with
 /// copies of the state or the sensors' readings, returning torques (k,) or
 /// a ControlStep. A float array of k torques is read directly; anything
-/// else goes through `torque` (mobman_pin/compiled.py), which converts it
+/// else goes through `torque` (mobman_pin/compiled/loop.py), which converts it
 /// as the Python loop does or raises its error. An exception raised by the
 /// policy (KeyboardInterrupt included) leaves the sample unstored and
 /// propagates out of advance.
@@ -282,7 +282,7 @@ void use_policy(PySimulation &py, nb::object policy, nb::object observe, nb::obj
 using Input = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 
 /// The decoupling controller on its own: a policy a Python loop calls once
-/// per control sample (mobman_pin/compiled_controller.py). It writes every
+/// per control sample (mobman_pin/sim/compiled_policy.py). It writes every
 /// step into the numpy arrays set_outputs gave (no allocation per call) and
 /// returns cond(Phi_r) when Phi_r is singular (nothing is written then).
 struct PyController {
@@ -449,7 +449,7 @@ nb::dict time_calls(const Robot &r, const Vec &q, const Vec &v, int repeats) {
 }  // namespace
 
 NB_MODULE(_core, m) {
-  m.doc() = "mobman_pin's compiled closed loop (see mobman_pin/core.py)";
+  m.doc() = "mobman_pin's compiled closed loop (see mobman_pin/compiled/bridge.py)";
   nb::class_<JointSpec>(m, "JointSpec")
     .def(nb::init<>())
     .def_rw("type", &JointSpec::type)
@@ -723,7 +723,7 @@ NB_MODULE(_core, m) {
 
   nb::class_<TorqueQP>(m, "TorqueQP")
     .def(nb::init<const QPSettings &>(), "settings"_a,
-         "The torque-limited QP's stages (mobman_pin/torque_qp.py), from its settings.")
+         "The torque-limited QP's stages (mobman_pin/control/torque_qp.py), from its settings.")
     .def("reset", &TorqueQP::reset, "Forget the previous solutions: the next solve starts cold.")
     .def(
         "within",

@@ -1,5 +1,5 @@
 // The decoupling controller with a PD outer loop and the disturbance observer
-// (mobman_pin/outputs.py, controller.py, observer.py; eqs. 12-24).
+// (mobman_pin/control/outputs.py, controller.py, observer.py; eqs. 12-24).
 #pragma once
 
 #include <Eigen/Cholesky>
@@ -58,7 +58,7 @@ struct Reduction {
   Vec configuration(const Vec3 &pose, const Vec &angles) const;
 };
 
-/// y, Phi's blocks and Phidot eta at one state (mobman_pin/outputs.py, OutputState).
+/// y, Phi's blocks and Phidot eta at one state (mobman_pin/control/outputs.py, OutputState).
 struct OutputState {
   Vec y, ydot, phidot_eta;
   Eigen::Matrix2d Phi_v, rotation;
@@ -67,7 +67,7 @@ struct OutputState {
   Mat J, J_angular, Jb;         // scratch: arm columns of the Jacobian, R_B^T J
 };
 
-/// The outputs of eq. 12 (mobman_pin/outputs.py, DecouplingOutputs).
+/// The outputs of eq. 12 (mobman_pin/control/outputs.py, DecouplingOutputs).
 struct Outputs {
   bool pose;                     // the "pose" kind (orientation rows)
   int p2;                        // rows of y2
@@ -91,7 +91,7 @@ struct Outputs {
   Vec3 end_effector(const OutputState &state, const Vec &y) const;
 };
 
-/// The sampled disturbance observer (mobman_pin/observer.py).
+/// The sampled disturbance observer (mobman_pin/control/observer.py).
 struct Observer {
   bool momentum;          // else the literal form (eq. 20)
   int order;
@@ -109,14 +109,14 @@ struct Observer {
                     const Vec &tau_previous);
 };
 
-/// The redundant arm's posture and limits (mobman_pin/controller.py, Redundancy).
+/// The redundant arm's posture and limits (mobman_pin/control/controller.py, Redundancy).
 struct Redundancy {
   double posture_kp, posture_kd, limit_gain, damping;  // [1/s^2], [1/s], [1/s^2], [-]
   double singular_condition;
   Vec posture, limit_low, limit_high;  // (n_arm,)
 };
 
-/// What one control step returns (mobman_pin/policy.py, ControlStep).
+/// What one control step returns (mobman_pin/control/policy.py, ControlStep).
 struct ControlStep {
   Vec tau, y, y_des, d_hat;
   Vec qp_active, qp_deficit;  // the torque QP's (k,) and (2,), when the controller has one
@@ -124,7 +124,7 @@ struct ControlStep {
   double condition = 0.0;  // > 0: Phi_r was singular, nothing else is set
 };
 
-/// Everything Python sets of a controller (mobman_pin/controller.py, core_settings).
+/// Everything Python sets of a controller (mobman_pin/control/controller.py, core_settings).
 struct ControllerSettings {
   Outputs outputs;
   PlanarReference reference;

@@ -1,7 +1,7 @@
 // The control laws that replace the PD outer loop (eq. 18) in the
 // decoupling controller: PID, the boundary-layer sliding mode,
-// super-twisting, time-delay estimation and ADRC (mobman_pin/pid.py,
-// mobman_pin/sliding_mode.py, mobman_pin/tde.py, mobman_pin/adrc.py;
+// super-twisting, time-delay estimation and ADRC (mobman_pin/control/laws/pid.py,
+// mobman_pin/control/laws/sliding_mode.py, mobman_pin/control/laws/tde.py, mobman_pin/control/laws/adrc.py;
 // docs/design.md, section 18). Each computes zeta (p,) from the outputs and
 // their references, in the order of operations of its Python reference.
 #pragma once

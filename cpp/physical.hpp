@@ -1,5 +1,5 @@
 // A physical robot's loop: sensors, actuators, friction
-// (mobman_pin/sensing.py, actuation.py, friction.py). The random numbers are
+// (mobman_pin/sim/sensing.py, actuation.py, friction.py). The random numbers are
 // drawn in Python, by the same generator in the same order, and passed in
 // as a table: one row per reading, a table for each window of samples.
 #pragma once
@@ -13,7 +13,7 @@
 namespace mobman {
 
 /// Encoders, a filtered velocity estimate, noise, odometry or an external
-/// pose sensor, and a delay line (mobman_pin/sensing.py, SensorModel).
+/// pose sensor, and a delay line (mobman_pin/sim/sensing.py, SensorModel).
 struct Sensors {
   // settings, (k,) unless said
   Eigen::Array<bool, Eigen::Dynamic, 1> quantized, continuous;
@@ -23,7 +23,7 @@ struct Sensors {
   bool external;
   Vec3 pose_noise;
   double filter_blend, dt;
-  double small_rotation;  // |dphi| [rad] below which odometry's arc is a series (mobman_pin/sensing.py)
+  double small_rotation;  // |dphi| [rad] below which odometry's arc is a series (mobman_pin/sim/sensing.py)
   Eigen::Matrix<double, 3, 2> twist;  // wheel increments -> body displacement of B
   // (readings, m) N(0, 1) draws for the readings of the recording's window
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> noise;
@@ -104,7 +104,7 @@ struct Sensors {
   }
 };
 
-/// A first-order lag sampled exactly, then saturation (mobman_pin/actuation.py).
+/// A first-order lag sampled exactly, then saturation (mobman_pin/sim/actuation.py).
 struct Actuators {
   Vec limits;           // [N m], inf where none
   double blend;         // 1 - exp(-T / t_a), 1 for no lag
@@ -116,7 +116,7 @@ struct Actuators {
   }
 };
 
-/// Viscous and smooth Coulomb friction, -(b eta + F tanh(eta / w_s)) (mobman_pin/friction.py).
+/// Viscous and smooth Coulomb friction, -(b eta + F tanh(eta / w_s)) (mobman_pin/sim/friction.py).
 struct Friction {
   Vec viscous, coulomb;  // [N m s/rad], [N m]
   double smoothing_speed;  // [rad/s]

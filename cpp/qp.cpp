@@ -1,5 +1,5 @@
 // The torque-limited decoupling QP on proxsuite's dense solver: the same
-// stages, settings and order as mobman_pin/torque_qp.py.
+// stages, settings and order as mobman_pin/control/torque_qp.py.
 #include "qp.hpp"
 
 #include <Eigen/LU>

@@ -1,4 +1,4 @@
-// The torque-limited decoupling QP (mobman_pin/torque_qp.py; docs/design.md,
+// The torque-limited decoupling QP (mobman_pin/control/torque_qp.py; docs/design.md,
 // section 17): the lexicographic stages y1 > y2 (> posture for a redundant
 // arm), each one dense proxsuite QP in the torque tau alone (etadot follows
 // from the model), warm-started from its previous sample. proxsuite is
@@ -26,7 +26,7 @@ struct QPSettings {
   double active_tolerance;           // relative, for the active set
 };
 
-/// One sample's solution (mobman_pin/torque_qp.py, QPSolution).
+/// One sample's solution (mobman_pin/control/torque_qp.py, QPSolution).
 struct QPSolution {
   Eigen::VectorXd tau, etadot, active, deficit;
   long iterations = 0;

@@ -3,7 +3,7 @@
 // Only robot.cpp includes Pinocchio (the slow translation unit to compile);
 // everything else sees a Robot with the calls the closed loop makes. The
 // Pinocchio model is rebuilt from the Python model's joints, placements and
-// inertias (mobman_pin/core.py), so nothing couples the Pinocchio the core was
+// inertias (mobman_pin/compiled/bridge.py), so nothing couples the Pinocchio the core was
 // compiled against to the one that runs.
 #pragma once
 

@@ -1,5 +1,5 @@
 // Functions of time: the disturbances and references the package ships
-// (mobman_pin/disturbances.py, mobman_pin/references.py), computed in the
+// (mobman_pin/sim/disturbances.py, mobman_pin/control/references.py), computed in the
 // same order of operations as the Python reference.
 #pragma once
 

@@ -1,6 +1,6 @@
 // The closed loop: the plant's reduced dynamics integrated by RKMK4 under
 // the sampled controller, with the physical robot's sensors, actuators and
-// friction, written into the caller's arrays (mobman_pin/simulator.py).
+// friction, written into the caller's arrays (mobman_pin/sim/rolling.py).
 #pragma once
 
 #include <memory>
@@ -24,21 +24,21 @@ struct Plant {
   void derivative(const Vec &q, const Vec &eta, const Vec &torque, Vec &out);
 };
 
-/// The SE(2) pull-back of an RKMK4 stage velocity (mobman_pin/integrators.py, se2_pull_back).
-/// Below |step[2]| = series_switch [rad] the series form (mobman_pin/integrators.py).
+/// The SE(2) pull-back of an RKMK4 stage velocity (mobman_pin/model/integrators.py, se2_pull_back).
+/// Below |step[2]| = series_switch [rad] the series form (mobman_pin/model/integrators.py).
 void se2_pull_back(const Vec &step, Vec &v, double series_switch);
 
-/// The run's timing (mobman_pin/simulator.py) and the integrator's series switch.
+/// The run's timing (mobman_pin/sim/rolling.py) and the integrator's series switch.
 struct Timing {
   double dt_control, dt_plant;  // [s]
   int substeps;                 // plant steps per control period
   long n_samples;
-  double blow_up_speed;         // [rad/s] (mobman_pin/failures.py)
-  double series_switch;         // [rad] (mobman_pin/integrators.py)
+  double blow_up_speed;         // [rad/s] (mobman_pin/results/failures.py)
+  double series_switch;         // [rad] (mobman_pin/model/integrators.py)
 };
 
 /// The names of the series Recording writes, in the order set_window takes
-/// them (mobman_pin/results.py, SERIES, checks it).
+/// them (mobman_pin/results/result.py, SERIES, checks it).
 inline const char *const kSeries[] = {"t", "q", "eta", "tau", "d", "d_hat", "y", "y_des", "ee", "ee_des",
                                       "tau_commanded", "friction", "q_measured", "eta_measured"};
 

@@ -3,10 +3,10 @@
 - ``reference/cli.md`` from :func:`mobman_pin.cli.build_parser`: every
   subcommand's usage, description, options and epilog;
 - ``reference/scenario-file.md`` from the scenario records
-  (:mod:`mobman_pin.scenario_records` and the records :mod:`mobman_pin.scenario`
+  (:mod:`mobman_pin.scenario.records` and the records :mod:`mobman_pin.scenario.files`
   maps onto TOML tables): every field's type, default and docstring, and what
   its validation refuses;
-- ``reference/sweep-file.md`` from :mod:`mobman_pin.sweep_file` (``SWEEP_KEYS``,
+- ``reference/sweep-file.md`` from :mod:`mobman_pin.sweep.spec` (``SWEEP_KEYS``,
   ``DISTRIBUTIONS``) and the shipped sweeps;
 - ``reference/api/*.md``: one mkdocstrings page per public module.
 
@@ -27,14 +27,14 @@ import re
 from pathlib import Path
 
 import mobman_pin
-from mobman_pin import scenario as scenario_module
-from mobman_pin import sweep_file
 from mobman_pin.cli import build_parser
-from mobman_pin.disturbances import DISTURBANCES
-from mobman_pin.docstrings import attribute_docs
+from mobman_pin.common.docstrings import attribute_docs
+from mobman_pin.control.references import ARM_REFERENCES, REFERENCES
 from mobman_pin.exceptions import MobmanError, ParameterError
-from mobman_pin.references import ARM_REFERENCES, REFERENCES
-from mobman_pin.scenario_records import Scenario, Timing
+from mobman_pin.scenario import files as scenario_module
+from mobman_pin.scenario.records import Scenario, Timing
+from mobman_pin.sim.disturbances import DISTURBANCES
+from mobman_pin.sweep import spec as sweep_file
 
 
 class MissingDocumentation(RuntimeError):
@@ -217,7 +217,7 @@ def scenario_page() -> str:
         "# Scenario files",
         "",
         "Generated from the scenario records and their validation "
-        "(`mobman_pin.scenario_records`, `mobman_pin.scenario.RECORDS` and the records it maps): "
+        "(`mobman_pin.scenario.records`, `mobman_pin.scenario.files.RECORDS` and the records it maps): "
         "each key's type and default are the record's field, its meaning the record's docstring, "
         "and the last column what the record's own check answers to a value of the wrong kind. "
         "Every key may be left out: the default is the paper's setting. "
@@ -294,7 +294,7 @@ def sweep_page() -> str:
     parts = [
         "# Sweep files",
         "",
-        "Generated from `mobman_pin.sweep_file` (its docstring, `SWEEP_KEYS`, `DISTRIBUTIONS`) "
+        "Generated from `mobman_pin.sweep.spec` (its docstring, `SWEEP_KEYS`, `DISTRIBUTIONS`) "
         "and the shipped sweeps. A sweep file is validated whole (every key, every variant with each "
         "end of every range) before anything runs.",
         "",

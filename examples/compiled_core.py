@@ -12,9 +12,9 @@ import time
 
 import numpy as np
 
-from mobman_pin import core
-from mobman_pin.experiment import run
-from mobman_pin.scenario import load_scenario, shipped_scenario
+from mobman_pin.compiled import bridge as core
+from mobman_pin.scenario.experiment import run
+from mobman_pin.scenario.files import load_scenario, shipped_scenario
 
 scenario = load_scenario(shipped_scenario("paper_impact"), ["duration=10"])
 print(f"loop: {core.status()}")

@@ -10,8 +10,8 @@ import sys
 import time
 from pathlib import Path
 
-from mobman_pin.experiment import run
-from mobman_pin.scenario import load_scenario, shipped_scenario
+from mobman_pin.scenario.experiment import run
+from mobman_pin.scenario.files import load_scenario, shipped_scenario
 from mobman_pin.viewer import LiveViewer, Scene, save_html
 
 scenario = load_scenario(shipped_scenario("paper_impact"), ["duration=14"])

@@ -1,6 +1,6 @@
 """The observer's bandwidth under a physical robot's sensors: error against noise.
 
-Runs the tuning study of mobman_pin.tuning on the shipped physical_impact
+Runs the tuning study of mobman_pin.studies.observer_tuning on the shipped physical_impact
 scenario (encoders, odometry, delay, torque limits, lag, friction): for each
 bandwidth from 5 to 500 1/s and each observer order, the max tracking error
 after the transient and the torque noise; writes tuning.png, tuning.md and
@@ -13,8 +13,8 @@ About 90 s on two cores.
 import argparse
 from pathlib import Path
 
-from mobman_pin.scenario import load_scenario, shipped_scenario
-from mobman_pin.tuning import BANDWIDTHS, observer_tuning, tuning_table, write_study
+from mobman_pin.scenario.files import load_scenario, shipped_scenario
+from mobman_pin.studies.observer_tuning import BANDWIDTHS, observer_tuning, tuning_table, write_study
 
 parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
 parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "output"), help="output folder")

@@ -8,9 +8,9 @@ give the path of its URDF and its joint names.
     python examples/own_robot.py
 """
 
-from mobman_pin.experiment import run
-from mobman_pin.references import ArmCircle, Circle
-from mobman_pin.scenario import InitialState, RobotSpec, Scenario, Task, Timing
+from mobman_pin.control.references import ArmCircle, Circle
+from mobman_pin.scenario.experiment import run
+from mobman_pin.scenario.files import InitialState, RobotSpec, Scenario, Task, Timing
 
 scenario = Scenario(
     name="own_robot",

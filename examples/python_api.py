@@ -14,13 +14,6 @@ from pathlib import Path
 import numpy as np
 
 import mobman_pin as mp
-from mobman_pin.controller import DecouplingController, PDGains
-from mobman_pin.disturbances import Combined, Impact, Vibratory
-from mobman_pin.metrics import tracking_metrics
-from mobman_pin.observer import DisturbanceObserver, paper_observer_gains
-from mobman_pin.references import FigureEight
-from mobman_pin.simulator import simulate
-from mobman_pin.uncertainty import ModelUncertainty
 
 DT = 1e-3  # control period [s]
 parser = argparse.ArgumentParser(description="PD and PD-DOB on a figure eight, from the Python API")
@@ -28,23 +21,23 @@ parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent 
 OUTPUT = parser.parse_args().out
 
 nominal = mp.MobileManipulator.from_urdf()  # the controller's model
-plant = ModelUncertainty(base_mass_scale=1.3, payload=1.0).apply(nominal)  # the "real" robot
+plant = mp.ModelUncertainty(base_mass_scale=1.3, payload=1.0).apply(nominal)  # the "real" robot
 
 q0 = plant.configuration(3.0, 2.0, 0.0, [0.0, 0.0, -np.pi / 4, np.pi / 4])
-disturbance = Combined(
-    (Vibratory(amplitudes=(0.3,), frequencies=(1.5,)), Impact(instants=(8.0,), amplitude=3.0, duration=0.2))
+disturbance = mp.Combined(
+    (mp.Vibratory(amplitudes=(0.3,), frequencies=(1.5,)), mp.Impact(instants=(8.0,), amplitude=3.0, duration=0.2))
 )
 
-for name, observer in (("PD", None), ("PD-DOB", DisturbanceObserver(nominal, paper_observer_gains(DT), DT))):
-    controller = DecouplingController(
+for name, observer in (("PD", None), ("PD-DOB", mp.DisturbanceObserver(nominal, mp.paper_observer_gains(DT), DT))):
+    controller = mp.DecouplingController(
         nominal,
-        FigureEight(center=(3.0, 3.0), size=1.5, angular_rate=0.4),
-        gains=PDGains(kp=100.0, kd=70.0),
+        mp.FigureEight(center=(3.0, 3.0), size=1.5, angular_rate=0.4),
+        gains=mp.PDGains(kp=100.0, kd=70.0),
         observer=observer,
         theta_start=[-np.pi / 4, np.pi / 4],
     )
-    result = simulate(plant, q0, np.zeros(plant.k), 16.0, controller, disturbance=disturbance, dt_control=DT)
-    m = tracking_metrics(result, window_start=6.0)
+    result = mp.simulate(plant, q0, np.zeros(plant.k), 16.0, controller, disturbance=disturbance, dt_control=DT)
+    m = mp.tracking_metrics(result, window_start=6.0)
     print(
         f"{name:7s} max |e_x| = {1e3 * m.max_abs_ex:7.3f} mm, max |e_y| = {1e3 * m.max_abs_ey:7.3f} mm, "
         f"RMS |e| = {1e3 * m.rms_norm:6.3f} mm  (t >= 6 s)"

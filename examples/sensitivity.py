@@ -10,9 +10,9 @@ import time
 
 import numpy as np
 
-from mobman_pin.experiment import run
-from mobman_pin.reproduce_runs import controller_variants
-from mobman_pin.scenario import load_scenario, shipped_scenario
+from mobman_pin.scenario.experiment import run
+from mobman_pin.scenario.files import load_scenario, shipped_scenario
+from mobman_pin.studies.reproduce_runs import controller_variants
 
 EXACT = ["uncertainty.base_mass_scale=1.0", "uncertainty.arm_mass_scale=1.0", "uncertainty.payload=0.0"]
 CASES = [

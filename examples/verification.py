@@ -8,8 +8,8 @@ Needs sympy (the test extra) for the independent Lagrangian model.
 import numpy as np
 
 import mobman_pin as mp
-from mobman_pin.simulator import simulate
-from mobman_pin.verification import (
+from mobman_pin.sim.plant import simulate
+from mobman_pin.sim.verification import (
     convergence_orders,
     kkt_forward_dynamics,
     lagrangian_reduced_model,
@@ -67,7 +67,7 @@ for name, r in (("paper robot", robot), ("TIAGo", tiago)):
     print(f"{name}: power balance, 2 s of sinusoidal torques: |(T + V) change - work| = {mismatch / work:.1e} relative")
 print("RKMK4 measured orders (h = 5, 2.5, 1.25 ms): " + ", ".join(f"{o:.2f}" for o in convergence_orders(robot)))
 
-import mobman_pin.integrators as integrators  # noqa: E402  (the RKMK4 ablation below patches it)
+import mobman_pin.model.integrators as integrators  # noqa: E402  (the RKMK4 ablation below patches it)
 
 integrators.se2_pull_back = lambda step, v: v
 print("without the SE(2) pull-back: " + ", ".join(f"{o:.2f}" for o in convergence_orders(robot)))

@@ -19,14 +19,14 @@ from typing import Any
 
 import numpy as np
 
-from . import paper
-from .backend import BACKENDS, loop_status
-from .budget import BUDGET_ENV, budget_rule
+from .common.budget import BUDGET_ENV, budget_rule
+from .common.interrupts import deferred, exit_status, handle_signals, signal_name
 from .exceptions import MobmanError, SimulationError
-from .interrupts import deferred, exit_status, handle_signals, signal_name
-from .kinematics import configuration
-from .mujoco_model import MUJOCO_INSTALL
-from .results import check_writable
+from .model import paper
+from .model.kinematics import configuration
+from .mujoco.model import MUJOCO_INSTALL
+from .results.result import check_writable
+from .sim.engine import BACKENDS, loop_status
 from .version import __version__
 
 #: On MuJoCo the shipped scenarios' starts ask more of the wheels than they can pass to the ground.
@@ -112,7 +112,7 @@ def _progress_factory(quiet: bool, lines: bool = False):
 
 
 def cmd_reproduce(args) -> int:
-    from .reproduce import reproduce, results_table
+    from .studies.reproduce import reproduce, results_table
 
     check_writable(args.out)
     summary = reproduce(
@@ -132,7 +132,7 @@ def cmd_reproduce(args) -> int:
 def save_partial(result, folder, stem: str, say: bool = True) -> Path:
     """Write a partial result; say so (if ``say``) only once it is on disk.
     Returns the path of its ``.npz``."""
-    from .experiment import save_run
+    from .scenario.experiment import save_run
 
     with deferred():
         paths = save_run(result, folder, stem + "_partial")
@@ -142,8 +142,8 @@ def save_partial(result, folder, stem: str, say: bool = True) -> Path:
 
 
 def cmd_simulate(args) -> int:
-    from .experiment import run, save_run
-    from .scenario import load_scenario, scenario_path
+    from .scenario.experiment import run, save_run
+    from .scenario.files import load_scenario, scenario_path
 
     scenario = load_scenario(scenario_path(args.scenario), args.set)
     check_writable(args.out)
@@ -190,8 +190,8 @@ def _print_backend(args, name, result) -> None:
 
 
 def cmd_compare(args) -> int:
-    from .experiment import run, save_run
-    from .scenario import load_scenario, scenario_path
+    from .scenario.experiment import run, save_run
+    from .scenario.files import load_scenario, scenario_path
 
     scenarios = [load_scenario(scenario_path(path), args.set) for path in args.scenarios]  # all validated first
     if args.out:
@@ -244,8 +244,8 @@ def _check_distinct_names(paths, scenarios) -> None:
 
 
 def cmd_info(args) -> int:
-    from .scenario import load_scenario, scenario_path
-    from .scenario_records import RobotSpec
+    from .scenario.files import load_scenario, scenario_path
+    from .scenario.records import RobotSpec
 
     # a named robot's joints default to those of its shipped scenario
     named = {"tiago": load_scenario(scenario_path("tiago_circle")).robot} if args.urdf == "tiago" else {}
@@ -279,9 +279,9 @@ def cmd_info(args) -> int:
 
 def cmd_animate(args) -> int:
     """Simulate or load a run, then record it to HTML or serve it live."""
-    from .experiment import run
-    from .results import SimulationResult
-    from .scenario import load_scenario, scenario_path, stored_scenario
+    from .results.result import SimulationResult
+    from .scenario.experiment import run
+    from .scenario.files import load_scenario, scenario_path, stored_scenario
     from .viewer import LiveViewer, Scene, save_scene
     from .viewer.scene import undrawn_note
 
@@ -337,12 +337,12 @@ def _run_bar(quiet: bool, label: str):
 
 def cmd_sweep(args) -> int:
     from .sweep import SWEEP_DIR, load_sweep, locked, run, worker_count
-    from .sweep_report import report
+    from .sweep.report import report
 
     source = Path(args.sweep)
     path = source if source.suffix == ".toml" or source.exists() else SWEEP_DIR / f"{args.sweep}.toml"
     if not path.exists() and path.parent == SWEEP_DIR:
-        from .validation import suggest
+        from .common.validation import suggest
 
         shipped = sorted(p.stem for p in SWEEP_DIR.glob("*.toml"))
         raise MobmanError(
@@ -390,7 +390,7 @@ def cmd_sweep(args) -> int:
 def _check_scenario_keys(overrides: list[str]) -> None:
     """``--set`` sets keys of the sweep's base scenario; a sweep file's own
     key there is a mistake worth naming (its options are --samples, --seed)."""
-    from .sweep_file import SWEEP_KEYS
+    from .sweep.spec import SWEEP_KEYS
 
     for item in overrides:
         key = item.partition("=")[0].strip()
@@ -415,7 +415,7 @@ def _sized(sweep, samples: int | None, seed: int | None):
 
 def cmd_scenarios(args) -> int:
     """List the shipped scenarios and sweeps, each with its description."""
-    from .scenario import SCENARIO_DIR, load_scenario
+    from .scenario.files import SCENARIO_DIR, load_scenario
     from .sweep import SWEEP_DIR, load_sweep
 
     print("scenarios (mobman simulate NAME, mobman animate --scenario NAME):")
@@ -429,7 +429,7 @@ def cmd_scenarios(args) -> int:
 
 
 def cmd_sweep_report(args) -> int:
-    from .sweep_report import report
+    from .sweep.report import report
 
     result = report(args.folder, args.tolerance, worst_runs=not args.no_worst)
     print(result["table"])
@@ -685,8 +685,8 @@ def _scheduler(text: str) -> str:
 
 
 def _tolerance(text: str) -> float:
-    """A tolerance [m], checked as a sweep file's (:func:`~mobman_pin.sweep_file.check_tolerance`)."""
-    from .sweep_file import check_tolerance
+    """A tolerance [m], checked as a sweep file's (:func:`~mobman_pin.sweep.spec.check_tolerance`)."""
+    from .sweep.spec import check_tolerance
 
     try:
         return check_tolerance(float(text))

@@ -19,7 +19,7 @@ SPATIAL_ARM = ("arm_joint_1", "arm_joint_2", "arm_joint_3")
 @pytest.fixture
 def python_only(monkeypatch):
     """The compiled core counts as not built (as with MOBMAN_PIN_CORE=off)."""
-    from mobman_pin import core
+    from mobman_pin.compiled import bridge as core
 
     monkeypatch.setattr(core, "_core", None)
     monkeypatch.setattr(core, "_why_not", "turned off by the test")

@@ -1,7 +1,7 @@
 """Hypothesis strategies for valid scenarios, across what the compiled core implements.
 
 :func:`scenario_tables` draws TOML-shaped tables (as a scenario file holds
-them) and :func:`scenarios` the :class:`~mobman_pin.scenario.Scenario` built
+them) and :func:`scenarios` the :class:`~mobman_pin.scenario.files.Scenario` built
 from them with ``scenario_from_table``, so every draw passes the records' own
 validation. A draw covers, independently:
 
@@ -36,8 +36,8 @@ import math
 
 from hypothesis import strategies as st
 
-from mobman_pin.scenario import scenario_from_table, set_key
-from mobman_pin.scenario_records import Scenario
+from mobman_pin.scenario.files import scenario_from_table, set_key
+from mobman_pin.scenario.records import Scenario
 
 TIAGO_WHEELS = ("wheel_right_joint", "wheel_left_joint")
 TIAGO_ARM = tuple(f"arm_{i}_joint" for i in range(1, 8))

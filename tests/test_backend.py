@@ -15,16 +15,17 @@ import os
 import numpy as np
 import pytest
 
-from mobman_pin import backend, core
 from mobman_pin.cli import main
-from mobman_pin.controller import DecouplingController
-from mobman_pin.disturbances import Combined, Impact, Vibratory
+from mobman_pin.compiled import bridge as core
+from mobman_pin.control.controller import DecouplingController
+from mobman_pin.control.references import Circle
 from mobman_pin.exceptions import MobmanError, ParameterError
-from mobman_pin.experiment import build, run, save_run
-from mobman_pin.references import Circle
-from mobman_pin.results import SERIES
-from mobman_pin.scenario import load_scenario, shipped_scenario
-from mobman_pin.simulator import simulate
+from mobman_pin.results.result import SERIES
+from mobman_pin.scenario.experiment import build, run, save_run
+from mobman_pin.scenario.files import load_scenario, shipped_scenario
+from mobman_pin.sim import engine as backend
+from mobman_pin.sim.disturbances import Combined, Impact, Vibratory
+from mobman_pin.sim.plant import simulate
 
 needs_core = pytest.mark.skipif(
     not core.available() and os.environ.get("MOBMAN_PIN_REQUIRE_CORE") != "1",
@@ -230,7 +231,7 @@ def test_a_method_replaced_on_an_instance_is_not_run_as_its_type():
 
 @needs_core
 def test_an_observer_on_another_model_than_its_controller_runs_in_python():
-    from mobman_pin.observer import DisturbanceObserver
+    from mobman_pin.control.observer import DisturbanceObserver
 
     setup = setup_of()
     observer = setup.controller.observer

@@ -12,17 +12,19 @@ import numpy as np
 import pytest
 from twins import require_core
 
-from mobman_pin import backend, compiled, core
-from mobman_pin.actuation import Actuators
-from mobman_pin.disturbances import Combined, Impact, Vibratory
-from mobman_pin.experiment import build, run
-from mobman_pin.friction import Friction
-from mobman_pin.metrics import RunningMetrics
-from mobman_pin.references import ArmCircle, Circle, FigureEight, StraightLine
-from mobman_pin.results import SERIES
-from mobman_pin.scenario import load_scenario, shipped_scenario, shipped_scenarios
-from mobman_pin.sensing import Sensors
-from mobman_pin.simulator import Recorder
+from mobman_pin.compiled import bridge as core
+from mobman_pin.compiled import loop as compiled
+from mobman_pin.control.references import ArmCircle, Circle, FigureEight, StraightLine
+from mobman_pin.results.metrics import RunningMetrics
+from mobman_pin.results.result import SERIES
+from mobman_pin.scenario.experiment import build, run
+from mobman_pin.scenario.files import load_scenario, shipped_scenario, shipped_scenarios
+from mobman_pin.sim import engine as backend
+from mobman_pin.sim.actuation import Actuators
+from mobman_pin.sim.disturbances import Combined, Impact, Vibratory
+from mobman_pin.sim.friction import Friction
+from mobman_pin.sim.rolling import Recorder
+from mobman_pin.sim.sensing import Sensors
 
 require_core()
 

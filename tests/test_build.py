@@ -53,7 +53,7 @@ def test_a_failed_core_build_falls_back_to_the_pure_python_package(tmp_path):
     (wheel,) = (tmp_path / "wheels").glob("mobman_pin-*.whl")
     assert wheel.name.endswith("-py3-none-any.whl")
     names = zipfile.ZipFile(wheel).namelist()
-    assert "mobman_pin/core.py" in names and "mobman_pin/urdf/mobile_manipulator.urdf" in names
+    assert "mobman_pin/compiled/bridge.py" in names and "mobman_pin/urdf/mobile_manipulator.urdf" in names
     assert not any(Path(n).name.startswith("_core.") for n in names)
 
 
@@ -96,7 +96,7 @@ def test_an_editable_install_without_a_compiler_holds_no_core(tmp_path):
     archive = zipfile.ZipFile(wheel)
     (redirect,) = [n for n in archive.namelist() if n.startswith("_editable") and n.endswith(".py")]
     text = archive.read(redirect).decode()
-    assert str(source / "mobman_pin" / "core.py") in text and "mobman_pin._core" not in text
+    assert str(source / "mobman_pin" / "compiled" / "bridge.py") in text and "mobman_pin._core" not in text
 
 
 class _Refusing:
@@ -115,7 +115,7 @@ class _Refusing:
 def fresh_core_import(monkeypatch):
     """``core._load`` imports ``mobman_pin._core`` anew, through the finder it is given."""
     import mobman_pin
-    from mobman_pin import core
+    from mobman_pin.compiled import bridge as core
 
     monkeypatch.delattr(mobman_pin, "_core", raising=False)
     monkeypatch.delitem(sys.modules, "mobman_pin._core", raising=False)
@@ -130,7 +130,7 @@ def fresh_core_import(monkeypatch):
 
 def test_the_core_is_imported_from_the_package_only(fresh_core_import):
     """No other copy of mobman_pin on sys.path is searched for a ``_core``."""
-    from mobman_pin import core
+    from mobman_pin.compiled import bridge as core
 
     error = ModuleNotFoundError("No module named 'mobman_pin._core'", name="mobman_pin._core")
     assert fresh_core_import(_Refusing(error)) == (
@@ -150,7 +150,8 @@ def test_a_failed_editable_rebuild_is_one_reason(fresh_core_import):
 def test_a_core_built_from_other_sources_is_not_used(fresh_core_import):
     import importlib.machinery
 
-    from mobman_pin import core, results
+    from mobman_pin.compiled import bridge as core
+    from mobman_pin.results import result as results
 
     if core._source_digest() is None:
         pytest.skip("not a source checkout")
@@ -175,7 +176,7 @@ def test_a_core_built_from_other_sources_is_not_used(fresh_core_import):
 
 
 def test_the_core_can_be_turned_off(fresh_core_import, monkeypatch):
-    from mobman_pin import core
+    from mobman_pin.compiled import bridge as core
 
     monkeypatch.setenv(core.CORE_ENV, "off")
     assert fresh_core_import(_Refusing(AssertionError("not imported"))) == (None, f"turned off by {core.CORE_ENV}=off")

@@ -14,7 +14,7 @@ from processes import signal_when_busy
 
 from mobman_pin import __version__
 from mobman_pin.cli import main
-from mobman_pin.results import SimulationResult
+from mobman_pin.results.result import SimulationResult
 
 SHORT = """
 name = "short"
@@ -291,7 +291,7 @@ def test_a_full_disk_names_the_file_and_leaves_no_temporary(tmp_path):
 def test_reproduce_writes_both_tables_and_the_tuning_study(tmp_path):
     """The whole job at 1 s per run: the paper's table, the physical robot's,
     the tuning study with its figure."""
-    from mobman_pin.reproduce import reproduce, results_table
+    from mobman_pin.studies.reproduce import reproduce, results_table
 
     summary = reproduce(tmp_path, ["duration=1.0"], html=False, mujoco=False)  # tests/test_slip.py has MuJoCo's
     text = results_table(summary)
@@ -308,8 +308,8 @@ def test_reproduce_writes_both_tables_and_the_tuning_study(tmp_path):
 def test_a_signal_that_stopped_one_command_does_not_stop_the_next():
     """The signal that stopped a handle_signals block is not raised again by
     the next URDF parse (raise_if_stopping acts inside the block only)."""
-    from mobman_pin import interrupts
-    from mobman_pin.model import MobileManipulator
+    from mobman_pin.common import interrupts
+    from mobman_pin.model.robot import MobileManipulator
 
     with interrupts.handle_signals():
         with pytest.raises(KeyboardInterrupt):
@@ -319,7 +319,7 @@ def test_a_signal_that_stopped_one_command_does_not_stop_the_next():
 
 
 def test_scenarios_lists_every_shipped_scenario_and_sweep(capsys):
-    from mobman_pin.scenario import load_scenario, shipped_scenario, shipped_scenarios
+    from mobman_pin.scenario.files import load_scenario, shipped_scenario, shipped_scenarios
 
     assert main(["scenarios"]) == 0
     out = capsys.readouterr().out

@@ -1,5 +1,5 @@
 """The compiled decoupling controller as a policy of the Python loop
-(mobman_pin/compiled_controller.py): simulate(..., backend="python") with
+(mobman_pin/sim/compiled_policy.py): simulate(..., backend="python") with
 ``compiled_policy(controller)`` as the policy is the run with the
 controller itself to 1e-10 on every series, feature by feature and on
 drawn scenarios (tests/strategies.py), and leaves the controller in the
@@ -19,13 +19,13 @@ from hypothesis import strategies as st
 from strategies import HALF_SINE, TIAGO_NEAR_SINGULAR_ARM, scenario_of, scenarios
 from twins import needs_mujoco, relative_differences, require_core
 
-from mobman_pin.compiled_controller import CompiledController, compile_controller, compiled_policy
-from mobman_pin.controller import DecouplingController
+from mobman_pin.control.controller import DecouplingController
+from mobman_pin.control.references import Circle
 from mobman_pin.exceptions import ConfigurationError, MobmanError, SimulationError, SingularConfigurationError
-from mobman_pin.experiment import build
-from mobman_pin.references import Circle
-from mobman_pin.scenario import load_scenario, shipped_scenario, with_values
-from mobman_pin.simulator import simulate
+from mobman_pin.scenario.experiment import build
+from mobman_pin.scenario.files import load_scenario, shipped_scenario, with_values
+from mobman_pin.sim.compiled_policy import CompiledController, compile_controller, compiled_policy
+from mobman_pin.sim.plant import simulate
 
 require_core()
 
@@ -358,9 +358,9 @@ def test_the_mujoco_loop_takes_it_unchanged(robot):
     """The MuJoCo loop with the compiled policy is its run with the Python
     controller, from a warm start on a slow circle (the paper's own start
     loses traction on MuJoCo, and its contacts then amplify rounding)."""
-    from mobman_pin.mujoco_loop import simulate_mujoco
-    from mobman_pin.mujoco_plant import MujocoPlant
-    from mobman_pin.reproduce_mujoco import warm_start
+    from mobman_pin.mujoco.loop import simulate_mujoco
+    from mobman_pin.mujoco.plant import MujocoPlant
+    from mobman_pin.studies.reproduce_mujoco import warm_start
 
     shipped = with_values(load_scenario(shipped_scenario("paper_impact")), {"reference.angular_rate": 0.25})
     scenario, theta_star = warm_start(shipped, robot, 10.0)

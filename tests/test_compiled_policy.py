@@ -8,14 +8,14 @@ import os
 import numpy as np
 import pytest
 
-from mobman_pin import core
-from mobman_pin.controller import DecouplingController
+from mobman_pin.compiled import bridge as core
+from mobman_pin.control.controller import DecouplingController
+from mobman_pin.control.policy import ControlStep
 from mobman_pin.exceptions import SimulationError
-from mobman_pin.experiment import build
-from mobman_pin.policy import ControlStep
-from mobman_pin.results import SERIES
-from mobman_pin.scenario import load_scenario, shipped_scenario
-from mobman_pin.simulator import simulate
+from mobman_pin.results.result import SERIES
+from mobman_pin.scenario.experiment import build
+from mobman_pin.scenario.files import load_scenario, shipped_scenario
+from mobman_pin.sim.plant import simulate
 
 pytestmark = pytest.mark.skipif(
     not core.available() and os.environ.get("MOBMAN_PIN_REQUIRE_CORE") != "1",
@@ -159,7 +159,7 @@ def test_observe_applied_is_called_once_per_sample_after_a_reset():
 
 
 def test_decimated_runs_and_a_window_boundary_agree(monkeypatch):
-    from mobman_pin import simulator
+    from mobman_pin.sim import rolling as simulator
 
     monkeypatch.setattr(simulator, "WINDOW_SAMPLES", 64)
     scenario, setup = setup_of("physical_combined")
@@ -257,7 +257,7 @@ class Signalling(PD):
 def test_a_signal_stops_a_called_back_run_as_a_partial_result(signame):
     import signal
 
-    from mobman_pin.interrupts import handle_signals
+    from mobman_pin.common.interrupts import handle_signals
 
     scenario, setup = setup_of(duration="2.0")
     with handle_signals():

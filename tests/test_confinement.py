@@ -1,5 +1,5 @@
 """Paths named inside a file resolve inside that file's folder, the
-package's data or MOBMAN_PIN_ROOTS (mobman_pin/confinement.py); paths the
+package's data or MOBMAN_PIN_ROOTS (mobman_pin/common/confinement.py); paths the
 user gives on the command line are the user's own."""
 
 import re
@@ -8,8 +8,8 @@ import pytest
 
 import mobman_pin as mp
 from mobman_pin.cli import main
-from mobman_pin.confinement import ROOTS_ENV, ConfinementError, confine
-from mobman_pin.scenario import load_scenario
+from mobman_pin.common.confinement import ROOTS_ENV, ConfinementError, confine
+from mobman_pin.scenario.files import load_scenario
 
 
 @pytest.fixture
@@ -74,8 +74,8 @@ def test_confine_resolves_relative_to_the_naming_file(tmp_path):
 def custom_robot_result(layout, tmp_path):
     """A saved result of a short run of a robot whose URDF lies outside the
     result's folder (as the user's own results often are)."""
-    from mobman_pin.experiment import run, save_run
-    from mobman_pin.scenario import scenario_from_table
+    from mobman_pin.scenario.experiment import run, save_run
+    from mobman_pin.scenario.files import scenario_from_table
 
     scenario = scenario_from_table({"name": "custom", "duration": 0.05, "robot": {"urdf": str(layout["robot"])}})
     folder = tmp_path / "results"
@@ -152,7 +152,7 @@ def test_a_sweep_folder_cannot_name_a_urdf_outside_it(layout, tmp_path, capsys):
     [({"robot": []}, r"\[robot\] must be a table"), ({"controller": {"kp": -1}}, r"controller.kp = -1")],
 )
 def test_a_stored_scenario_that_does_not_validate_names_its_file(table, message):
-    from mobman_pin.scenario import ScenarioError, stored_scenario
+    from mobman_pin.scenario.files import ScenarioError, stored_scenario
 
     with pytest.raises(ScenarioError, match=rf"the scenario stored in /x/r.npz: {message}"):
         stored_scenario(table, "/x/r.npz")

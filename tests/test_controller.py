@@ -5,12 +5,12 @@ import pytest
 from conftest import check_outputs_against_finite_differences
 
 import mobman_pin as mp
-from mobman_pin.controller import DecouplingController, PDGains
-from mobman_pin.disturbances import NoDisturbance
-from mobman_pin.observer import DisturbanceObserver, paper_observer_gains
-from mobman_pin.outputs import DecouplingOutputs, manipulability, optimal_arm_configuration
-from mobman_pin.references import Circle
-from mobman_pin.simulator import simulate
+from mobman_pin.control.controller import DecouplingController, PDGains
+from mobman_pin.control.observer import DisturbanceObserver, paper_observer_gains
+from mobman_pin.control.outputs import DecouplingOutputs, manipulability, optimal_arm_configuration
+from mobman_pin.control.references import Circle
+from mobman_pin.sim.disturbances import NoDisturbance
+from mobman_pin.sim.plant import simulate
 
 THETA0 = np.array([-np.pi / 4, np.pi / 4])
 
@@ -110,7 +110,7 @@ def test_observer_converges_at_the_rate_L_sets(robot, form):
     The robot starts at rest on its target (arm at th*, reference a fixed
     point), so only the disturbance moves it.
     """
-    from mobman_pin.references import StraightLine
+    from mobman_pin.control.references import StraightLine
 
     dt = 1e-3
     gains = np.array([20.0, 10.0, 50.0, 100.0])
@@ -138,9 +138,9 @@ def test_pd_dob_beats_pd_by_five_under_the_default_disturbances(paper_runs):
 
 @pytest.fixture(scope="module")
 def paper_runs(robot):
-    from mobman_pin.experiment import run
-    from mobman_pin.reproduce_runs import controller_variants
-    from mobman_pin.scenario import load_scenario, shipped_scenario
+    from mobman_pin.scenario.experiment import run
+    from mobman_pin.scenario.files import load_scenario, shipped_scenario
+    from mobman_pin.studies.reproduce_runs import controller_variants
 
     runs = {}
     for label in ("vibratory", "impact"):
@@ -186,8 +186,8 @@ def test_paper_gains_reading():
 def test_closed_form_2x2_solve_and_condition_number():
     """The hot path's Cramer solve and closed-form condition number equal
     numpy's, from well conditioned to nearly singular matrices."""
-    from mobman_pin.controller import solve2
-    from mobman_pin.outputs import condition_number
+    from mobman_pin.control.controller import solve2
+    from mobman_pin.control.outputs import condition_number
 
     rng = np.random.default_rng(5)
     for scale in (1.0, 1e-3, 1e-6):

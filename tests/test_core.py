@@ -26,13 +26,14 @@ import numpy as np
 import pytest
 from twins import require_core
 
-from mobman_pin import core, results
+from mobman_pin.common.interrupts import handle_signals
+from mobman_pin.compiled import bridge as core
 from mobman_pin.exceptions import ParameterError, SimulationError
-from mobman_pin.experiment import build, run
-from mobman_pin.interrupts import handle_signals
-from mobman_pin.metrics import tracking_metrics
-from mobman_pin.scenario import load_scenario, shipped_scenario, shipped_scenarios
-from mobman_pin.simulator import simulate
+from mobman_pin.results import result as results
+from mobman_pin.results.metrics import tracking_metrics
+from mobman_pin.scenario.experiment import build, run
+from mobman_pin.scenario.files import load_scenario, shipped_scenario, shipped_scenarios
+from mobman_pin.sim.plant import simulate
 
 require_core()
 
@@ -133,12 +134,12 @@ def test_the_physical_robot_agrees_until_a_reading_differs_by_a_count(name):
 @pytest.mark.parametrize("which", ["robot", "tiago"])
 def test_the_rebuilt_cpp_model_is_pinocchios(which, request):
     """The core's model, rebuilt from the Python model's joints, placements
-    and inertias (mobman_pin/core.py), gives Pinocchio's M, C v + g and end
+    and inertias (mobman_pin/compiled/bridge.py), gives Pinocchio's M, C v + g and end
     effector at random states; so does a perturbed plant's."""
     import pinocchio as pin
     from conftest import random_state
 
-    from mobman_pin.uncertainty import ModelUncertainty
+    from mobman_pin.model.uncertainty import ModelUncertainty
 
     robot = request.getfixturevalue(which)
     rng = np.random.default_rng(3)
@@ -366,7 +367,7 @@ def test_sigterm_on_the_command_line_keeps_the_partial_compiled_run(tmp_path):
     signal_when_busy(proc, signal.SIGTERM, cpu=4.0)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 143, err
-    from mobman_pin.results import SimulationResult
+    from mobman_pin.results.result import SimulationResult
 
     saved = SimulationResult.load(tmp_path / "paper_impact_partial.npz")
     assert saved.partial and saved.backend == "compiled" and len(saved) > 100

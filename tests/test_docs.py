@@ -19,12 +19,12 @@ from pathlib import Path
 
 import pytest
 
-from mobman_pin import scenario as scenario_module
-from mobman_pin import sweep_file
 from mobman_pin.cli import build_parser
-from mobman_pin.disturbances import DISTURBANCES
-from mobman_pin.references import ARM_REFERENCES, REFERENCES
-from mobman_pin.scenario_records import Timing
+from mobman_pin.control.references import ARM_REFERENCES, REFERENCES
+from mobman_pin.scenario import files as scenario_module
+from mobman_pin.scenario.records import Timing
+from mobman_pin.sim.disturbances import DISTURBANCES
+from mobman_pin.sweep import spec as sweep_file
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
@@ -165,14 +165,14 @@ def test_api_pages_hold_each_public_module(site):
     for name in gen.public_modules():
         page = site[0] / "reference" / "api" / name / "index.html"
         assert page.is_file(), name
-    text = _text(site[0], "reference/api/mobman_pin.controller")
+    text = _text(site[0], "reference/api/mobman_pin.control.controller")
     assert "DecouplingController" in text and "PDGains" in text
     roles = re.compile(r":(class|func|meth|mod|data|attr|exc):`")
     for page in (site[0] / "reference" / "api").glob("*/index.html"):
         assert not roles.search(page.read_text(encoding="utf-8")), f"a Sphinx role left as text on {page.parent.name}"
     # a role became a link to the object's own page
-    links = (site[0] / "reference" / "api" / "mobman_pin.scenario_records" / "index.html").read_text(encoding="utf-8")
-    assert 'href="../mobman_pin.controller/#mobman_pin.controller.PDGains"' in links
+    links = (site[0] / "reference" / "api" / "mobman_pin.scenario.records" / "index.html").read_text(encoding="utf-8")
+    assert 'href="../mobman_pin.control.controller/#mobman_pin.control.controller.PDGains"' in links
 
 
 @pytest.mark.slow
@@ -197,18 +197,19 @@ def test_sphinx_roles_become_links_or_code():
     assert spec is not None and spec.loader is not None
     roles = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(roles)
-    here = "mobman_pin.scenario_records"
+    here = "mobman_pin.scenario.records"
     assert (
-        roles.convert(":class:`~mobman_pin.controller.PDGains`", here) == "[`PDGains`][mobman_pin.controller.PDGains]"
+        roles.convert(":class:`~mobman_pin.control.controller.PDGains`", here)
+        == "[`PDGains`][mobman_pin.control.controller.PDGains]"
     )
     # a relative name is looked up from the docstring's module outwards, and linked where it is defined
     assert (
-        roles.convert(":class:`Scenario`", "mobman_pin.scenario")
-        == "[`Scenario`][mobman_pin.scenario_records.Scenario]"
+        roles.convert(":class:`Scenario`", "mobman_pin.scenario.files")
+        == "[`Scenario`][mobman_pin.scenario.records.Scenario]"
     )
-    assert roles.convert(":data:`~mobman_pin.mujoco_model.TIMESTEP`", here) == "`TIMESTEP`"
+    assert roles.convert(":data:`~mobman_pin.mujoco.model.TIMESTEP`", here) == "`TIMESTEP`"
     assert roles.convert(":func:`no_such_function`", here) == "`no_such_function`"
-    assert roles.convert(":mod:`mobman_pin.paper`", here) == "[`mobman_pin.paper`][mobman_pin.paper]"
+    assert roles.convert(":mod:`mobman_pin.model.paper`", here) == "[`mobman_pin.model.paper`][mobman_pin.model.paper]"
 
 
 def test_a_field_without_documentation_stops_the_build():

@@ -1,8 +1,8 @@
 """Reading the records' documented attributes."""
 
-from mobman_pin.docstrings import attribute_docs, unit
-from mobman_pin.metrics import TrackingMetrics
-from mobman_pin.uncertainty import ModelUncertainty
+from mobman_pin.common.docstrings import attribute_docs, unit
+from mobman_pin.model.uncertainty import ModelUncertainty
+from mobman_pin.results.metrics import TrackingMetrics
 
 
 class Documented:

@@ -254,8 +254,8 @@ values = st.one_of(
 
 
 def _scenario_keys() -> list[str]:
-    from mobman_pin.scenario import scenario_table
-    from mobman_pin.scenario_records import Scenario
+    from mobman_pin.scenario.files import scenario_table
+    from mobman_pin.scenario.records import Scenario
 
     keys = []
 

@@ -23,10 +23,10 @@ import pytest
 from refusals import assert_one_error_line
 
 import mobman_pin as mp
-from mobman_pin import experiment
-from mobman_pin.budget import MemoryBudgetError
 from mobman_pin.cli import main
-from mobman_pin.results import SERIES, SimulationResult
+from mobman_pin.common.budget import MemoryBudgetError
+from mobman_pin.results.result import SERIES, SimulationResult
+from mobman_pin.scenario import experiment
 
 RUN_FILES = ("npz", "csv", "json")
 ROOT = Path(__file__).resolve().parents[1]
@@ -154,7 +154,7 @@ def test_loading_a_zip_bomb_keeps_the_memory_small(tmp_path):
         import json, resource
         import mobman_pin
         from mobman_pin import MobmanError
-        from mobman_pin.results import SimulationResult
+        from mobman_pin.results.result import SimulationResult
         before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
         try:
             SimulationResult.load({str(bomb)!r})

@@ -11,10 +11,10 @@ import pytest
 from refusals import assert_one_error_line
 
 import mobman_pin as mp
-from mobman_pin.budget import BUDGET_ENV
 from mobman_pin.cli import main
-from mobman_pin.results import SimulationResult
-from mobman_pin.scenario import load_scenario, scenario_table, shipped_scenario
+from mobman_pin.common.budget import BUDGET_ENV
+from mobman_pin.results.result import SimulationResult
+from mobman_pin.scenario.files import load_scenario, scenario_table, shipped_scenario
 
 pytest.importorskip("meshcat")
 
@@ -41,7 +41,9 @@ def result_file(path, t, q=None, urdf="", ee=None):
     scenario["robot"]["urdf"] = str(urdf)
     t = np.asarray(t, dtype=float)
     n, k = len(t), robot.k
-    rest = robot.configuration(*mp.paper.INITIAL_BASE, [*mp.paper.INITIAL_WHEELS, *mp.paper.INITIAL_ARM])
+    rest = robot.configuration(
+        *mp.model.paper.INITIAL_BASE, [*mp.model.paper.INITIAL_WHEELS, *mp.model.paper.INITIAL_ARM]
+    )
     q = np.tile(rest, (n, 1)) if q is None else q
     zeros = np.zeros((n, k))
     SimulationResult(

@@ -4,7 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mobman_pin.integrators import se2_pull_back
+from mobman_pin.model.integrators import se2_pull_back
 
 
 @pytest.mark.parametrize("yaw", [1.3, -0.4, 2e-4, -3e-6, 0.0, 3.0])

@@ -1,5 +1,5 @@
 """One tuning rule for every control law, and the comparison built on it
-(mobman_pin/law_tuning.py, mobman_pin/reproduce_laws.py)."""
+(mobman_pin/studies/law_tuning.py, mobman_pin/studies/reproduce_laws.py)."""
 
 import dataclasses
 import math
@@ -7,7 +7,8 @@ import math
 import pytest
 
 from mobman_pin.exceptions import ScenarioError
-from mobman_pin.law_tuning import (
+from mobman_pin.scenario.files import load_scenario, shipped_scenario
+from mobman_pin.studies.law_tuning import (
     KNOBS,
     SWEEP_FILE,
     TUNING_SCENARIO,
@@ -16,9 +17,8 @@ from mobman_pin.law_tuning import (
     sweep_file_text,
     tuned_values,
 )
-from mobman_pin.reproduce_laws import controllers, law_comparison, law_summary_table, law_table
-from mobman_pin.scenario import load_scenario, shipped_scenario
-from mobman_pin.tuning import NOISE_BUDGET
+from mobman_pin.studies.observer_tuning import NOISE_BUDGET
+from mobman_pin.studies.reproduce_laws import controllers, law_comparison, law_summary_table, law_table
 
 
 def knob_index(knob, values):

@@ -1,7 +1,7 @@
 """The control laws in place of the PD outer loop (docs/design.md, section 18):
-PID (mobman_pin/pid.py), the boundary-layer sliding mode and super-twisting
-(mobman_pin/sliding_mode.py), time-delay estimation (mobman_pin/tde.py) and
-ADRC with the extended state or GPI observer (mobman_pin/adrc.py).
+PID (mobman_pin/control/laws/pid.py), the boundary-layer sliding mode and super-twisting
+(mobman_pin/control/laws/sliding_mode.py), time-delay estimation (mobman_pin/control/laws/tde.py) and
+ADRC with the extended state or GPI observer (mobman_pin/control/laws/adrc.py).
 
 - Parity: the Python loop and the compiled core run each law to 1e-10 on the
   paper robot (impact scenario, an impact moved into the first seconds) and
@@ -21,19 +21,25 @@ import pytest
 from scipy.integrate import solve_ivp
 from twins import relative_differences, require_core
 
-from mobman_pin import paper
-from mobman_pin.adrc import OMEGA_C, OMEGA_O, ADRCLaw, chain, observer_gain
-from mobman_pin.compiled_controller import compile_controller, compiled_policy
-from mobman_pin.controller import PDGains
+from mobman_pin.control.controller import PDGains
+from mobman_pin.control.laws.adrc import OMEGA_C, OMEGA_O, ADRCLaw, chain, observer_gain
+from mobman_pin.control.laws.base import OuterLoop, PDLaw
+from mobman_pin.control.laws.pid import KI, PIDLaw, critical_ki
+from mobman_pin.control.laws.sliding_mode import (
+    BOUNDARY_LAYER,
+    SURFACE_SLOPE,
+    SWITCHING_GAIN,
+    SlidingModeLaw,
+    SuperTwistingLaw,
+)
+from mobman_pin.control.laws.tde import M_BAR_SCALE, TimeDelayLaw, rule
+from mobman_pin.control.references import StraightLine
 from mobman_pin.exceptions import MobmanError, ParameterError
-from mobman_pin.experiment import build, run
-from mobman_pin.outer_loop import OuterLoop, PDLaw
-from mobman_pin.pid import KI, PIDLaw, critical_ki
-from mobman_pin.references import StraightLine
-from mobman_pin.scenario import load_scenario, scenario_digest, shipped_scenario, with_values
-from mobman_pin.simulator import simulate
-from mobman_pin.sliding_mode import BOUNDARY_LAYER, SURFACE_SLOPE, SWITCHING_GAIN, SlidingModeLaw, SuperTwistingLaw
-from mobman_pin.tde import M_BAR_SCALE, TimeDelayLaw, rule
+from mobman_pin.model import paper
+from mobman_pin.scenario.experiment import build, run
+from mobman_pin.scenario.files import load_scenario, scenario_digest, shipped_scenario, with_values
+from mobman_pin.sim.compiled_policy import compile_controller, compiled_policy
+from mobman_pin.sim.plant import simulate
 
 require_core()
 

@@ -219,7 +219,7 @@ def test_a_point_mass_and_a_disc_are_bodies(tmp_path):
 
 
 def test_a_urdf_too_large_to_be_meant_is_refused_before_reading(tmp_path, monkeypatch):
-    from mobman_pin import urdf_io
+    from mobman_pin.model import urdf_io
 
     path = write(tmp_path, PAPER)
     monkeypatch.setattr(urdf_io, "MAX_URDF_BYTES", len(PAPER.encode()) - 1)
@@ -245,7 +245,7 @@ def test_a_signal_that_the_urdf_parser_swallows_is_not_lost(monkeypatch):
 
     import yourdfpy
 
-    from mobman_pin.interrupts import Terminated, handle_signals
+    from mobman_pin.common.interrupts import Terminated, handle_signals
 
     real_load = yourdfpy.URDF.load
 
@@ -276,7 +276,7 @@ def _chain_urdf(n: int) -> str:
 def test_a_tree_too_deep_for_pinocchios_parser_is_refused_before_it_runs():
     """Pinocchio's parser recurses down the tree: a chain of 8,000 links
     overflows its stack (the process dies by SIGSEGV)."""
-    from mobman_pin.urdf_io import MAX_TREE_DEPTH, check_urdf_text
+    from mobman_pin.model.urdf_io import MAX_TREE_DEPTH, check_urdf_text
 
     check_urdf_text(_chain_urdf(MAX_TREE_DEPTH))
     with pytest.raises(mp.URDFError, match=rf"link 'l{MAX_TREE_DEPTH + 1}' hangs {MAX_TREE_DEPTH + 1} joints below"):
@@ -298,7 +298,7 @@ def test_a_tree_too_deep_for_pinocchios_parser_is_refused_before_it_runs():
 def test_a_mass_is_read_as_urdfdom_reads_it(value, accepted):
     """urdfdom refuses "1.07 " or "1_07" (which float() takes) and then drops
     the whole inertial silently: the check must refuse what urdfdom would."""
-    from mobman_pin.urdf_io import check_urdf_text
+    from mobman_pin.model.urdf_io import check_urdf_text
 
     text = mp.paper_robot_urdf().read_text().replace('<mass value="1.07"/>', f'<mass value="{value}"/>', 1)
     assert f'<mass value="{value}"/>' in text
@@ -310,7 +310,7 @@ def test_a_mass_is_read_as_urdfdom_reads_it(value, accepted):
 
 
 def test_vectors_are_split_on_spaces_as_urdfdom_splits_them():
-    from mobman_pin.urdf_io import check_urdf_text
+    from mobman_pin.model.urdf_io import check_urdf_text
 
     text = mp.paper_robot_urdf().read_text()
     joint_origin = '<origin xyz="0.508 0 0.04" rpy="0 0 0"/>'  # arm_joint_2's

@@ -10,13 +10,13 @@ import sys
 import numpy as np
 import pytest
 
-from mobman_pin import core, simulator
-from mobman_pin.budget import BUDGET_ENV, MemoryBudgetError
 from mobman_pin.cli import main
+from mobman_pin.common.budget import BUDGET_ENV, MemoryBudgetError
+from mobman_pin.compiled import bridge as core
 from mobman_pin.exceptions import ParameterError, ScenarioError
-from mobman_pin.experiment import build, run
-from mobman_pin.metrics import tracking_metrics
-from mobman_pin.scenario import (
+from mobman_pin.results.metrics import tracking_metrics
+from mobman_pin.scenario.experiment import build, run
+from mobman_pin.scenario.files import (
     load_scenario,
     scenario_digest,
     scenario_from_table,
@@ -24,8 +24,10 @@ from mobman_pin.scenario import (
     shipped_scenario,
     with_values,
 )
-from mobman_pin.scenario_records import Timing
-from mobman_pin.simulator import run_bytes, simulate
+from mobman_pin.scenario.records import Timing
+from mobman_pin.sim import rolling as simulator
+from mobman_pin.sim.plant import simulate
+from mobman_pin.sim.rolling import run_bytes
 
 needs_core = pytest.mark.skipif(not core.available(), reason=f"the compiled core is not usable: {core.status()}")
 
@@ -231,8 +233,8 @@ def test_a_long_compiled_run_stays_small_in_memory():
     carries ru_maxrss over exec, so getrusage would count this test
     process's own size at the fork."""
     code = (
-        "from pathlib import Path; from mobman_pin.experiment import run;"
-        " from mobman_pin.scenario import load_scenario;"
+        "from pathlib import Path; from mobman_pin.scenario.experiment import run;"
+        " from mobman_pin.scenario.files import load_scenario;"
         f"r = run(load_scenario({str(shipped_scenario('paper_impact'))!r}, ['duration=1000', 'record_every=50']),"
         " backend='compiled'); assert len(r) == 20001 and r.samples == 1000001, (len(r), r.samples);"
         " peak = [l.split()[1] for l in Path('/proc/self/status').read_text().splitlines() if l.startswith('VmHWM')];"

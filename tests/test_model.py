@@ -5,7 +5,7 @@ import pytest
 from conftest import random_state
 
 import mobman_pin as mp
-from mobman_pin.verification import contact_jacobians, kkt_forward_dynamics
+from mobman_pin.sim.verification import contact_jacobians, kkt_forward_dynamics
 
 
 def test_paper_robot_numbers_come_from_the_urdf(robot):
@@ -59,7 +59,7 @@ def test_reduced_inertia_is_symmetric_positive_definite(name, request):
 def test_agrees_with_closed_form_lagrangian(robot):
     """M~ and C~ from Pinocchio equal a sympy Lagrangian derivation to 1e-9."""
     pytest.importorskip("sympy")
-    from mobman_pin.verification import lagrangian_reduced_model
+    from mobman_pin.sim.verification import lagrangian_reduced_model
 
     reference = lagrangian_reduced_model()
     rng = np.random.default_rng(3)
@@ -115,7 +115,7 @@ def test_configuration_round_trip(robot, tiago):
 
 def test_a_rotation_that_is_not_a_unit_pair_is_refused(robot):
     """(cos, sin) = (2, 0) would move the base twice as far: refused at every boundary."""
-    from mobman_pin.simulator import simulate
+    from mobman_pin.sim.plant import simulate
 
     q = robot.configuration(1.0, 2.0, 0.0, [0.0, 0.0, 0.1, 0.2])
     q[2:4] = [2.0, 0.0]

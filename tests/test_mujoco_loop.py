@@ -1,4 +1,4 @@
-"""The simulation loop on the MuJoCo plant (mobman_pin.mujoco_loop): the
+"""The simulation loop on the MuJoCo plant (mobman_pin.mujoco.loop): the
 same controller, sensors, actuators and disturbances as on the rolling
 plant; the scenario's [plant]; the result's MuJoCo series saved and loaded;
 the command line; the paper's experiments on both plants (validation iii,
@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 from twins import needs_mujoco
 
-from mobman_pin import backend, experiment, mujoco_loop
 from mobman_pin.cli import main
 from mobman_pin.exceptions import MobmanError, ParameterError, ScenarioError, SimulationError
-from mobman_pin.reproduce_mujoco import warm_start
-from mobman_pin.results import SimulationResult
-from mobman_pin.scenario import (
+from mobman_pin.mujoco import loop as mujoco_loop
+from mobman_pin.results.result import SimulationResult
+from mobman_pin.scenario import experiment
+from mobman_pin.scenario.files import (
     load_scenario,
     scenario_digest,
     scenario_from_table,
@@ -26,7 +26,9 @@ from mobman_pin.scenario import (
     shipped_scenario,
     with_values,
 )
-from mobman_pin.sensing import DEFAULT_COUNTS
+from mobman_pin.sim import engine as backend
+from mobman_pin.sim.sensing import DEFAULT_COUNTS
+from mobman_pin.studies.reproduce_mujoco import warm_start
 
 try:
     import mujoco
@@ -82,7 +84,7 @@ def test_auto_calls_the_compiled_controller_and_gives_the_python_run(robot):
 
 @needs_mujoco
 def test_a_policy_without_a_twin_runs_in_python_and_says_why(robot):
-    from mobman_pin.controller import DecouplingController
+    from mobman_pin.control.controller import DecouplingController
 
     class Clipped(DecouplingController):
         pass
@@ -219,7 +221,7 @@ def test_mujoco_warnings_reach_the_result_not_a_file(robot, tmp_path, monkeypatc
     """A completed run says MuJoCo had nothing to say; a torque MuJoCo
     refuses stops the run, its warning in the partial result's metadata and
     no MUJOCO_LOG.TXT in the working folder."""
-    from mobman_pin.mujoco_plant import MujocoPlant
+    from mobman_pin.mujoco.plant import MujocoPlant
 
     monkeypatch.chdir(tmp_path)
     scenario, theta_star = gentle(robot, duration=0.02)

@@ -1,4 +1,4 @@
-"""The MuJoCo plant (mobman_pin.mujoco_plant, mobman_pin.mujoco_model)
+"""The MuJoCo plant (mobman_pin.mujoco.plant, mobman_pin.mujoco.model)
 against the package's rolling-constraint plant: the model equals
 Pinocchio's (mass, centre of mass, arm mass matrix), one open-loop torque
 profile gives the same trajectories within the bounds derived in
@@ -23,11 +23,11 @@ import pytest
 from twins import needs_mujoco
 
 import mobman_pin as mp
-from mobman_pin import mujoco_model
+from mobman_pin.common.locations import paper_robot_urdf
 from mobman_pin.exceptions import ConfigurationError, MobmanError, ParameterError, SimulationError, URDFError
-from mobman_pin.friction import Friction
-from mobman_pin.simulator import simulate
-from mobman_pin.urdf_io import paper_robot_urdf
+from mobman_pin.mujoco import model as mujoco_model
+from mobman_pin.sim.friction import Friction
+from mobman_pin.sim.plant import simulate
 
 try:
     import mujoco
@@ -38,7 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def plant(robot, **options):
-    from mobman_pin.mujoco_plant import MujocoPlant
+    from mobman_pin.mujoco.plant import MujocoPlant
 
     options.setdefault("friction", 1.0)
     return MujocoPlant(robot, **options)
@@ -345,7 +345,7 @@ def test_wheels_without_collision_geometry_and_a_robot_without_casters_are_refus
 
 
 def test_without_mujoco_the_error_names_the_extra(robot, monkeypatch):
-    from mobman_pin import mujoco_plant
+    from mobman_pin.mujoco import plant as mujoco_plant
 
     real = importlib.import_module
 
@@ -360,7 +360,7 @@ def test_without_mujoco_the_error_names_the_extra(robot, monkeypatch):
 
 
 def test_the_package_imports_without_mujoco():
-    code = "import sys; sys.modules['mujoco'] = None; import mobman_pin, mobman_pin.mujoco_plant; print('ok')"
+    code = "import sys; sys.modules['mujoco'] = None; import mobman_pin, mobman_pin.mujoco.plant; print('ok')"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.stdout.strip() == "ok", done.stderr
 
@@ -371,7 +371,7 @@ def test_the_package_imports_without_mujoco():
 def test_a_time_step_below_the_floor_is_refused_before_anything_is_built(robot, timestep):
     """1e-8 s made the reset settle take 3e7 MuJoCo steps in one call, 1e-12 s
     more steps than MuJoCo counts (a TypeError)."""
-    from mobman_pin.scenario_records import PlantSettings
+    from mobman_pin.scenario.records import PlantSettings
 
     with pytest.raises(ParameterError, match=r"^timestep = .*: must be at least 1e-05 s"):
         plant(robot, timestep=timestep)
@@ -385,7 +385,7 @@ def test_a_time_step_below_the_floor_is_refused_before_anything_is_built(robot, 
 def test_a_ground_friction_beyond_the_bound_is_refused(robot, mu):
     """1e100 and beyond overflow MuJoCo's friction constraints while the
     contacts settle (MuJoCo resets the state, the contact forces are NaN)."""
-    from mobman_pin.scenario_records import PlantSettings
+    from mobman_pin.scenario.records import PlantSettings
 
     with pytest.raises(ParameterError, match=r"^friction = .*: must be at most 10"):
         plant(robot, friction=mu)
@@ -414,7 +414,7 @@ def test_the_settle_answers_sigint(robot):
     import signal
     import threading
 
-    from mobman_pin.mujoco_plant import SETTLE_TIME
+    from mobman_pin.mujoco.plant import SETTLE_TIME
 
     p = plant(robot, timestep=mujoco_model.MIN_TIMESTEP)
     q0 = robot.configuration(0.0, 0.0, 0.0, [0.0, 0.0, -math.pi / 4, math.pi / 4])
@@ -438,7 +438,7 @@ def test_an_interrupted_import_of_mujoco_is_an_interrupt_not_a_missing_mujoco(tm
     fake.mkdir()
     (fake / "__init__.py").write_text('raise ImportError("initialization failed") from KeyboardInterrupt()\n')
     code = (
-        "from mobman_pin.mujoco_plant import import_mujoco\n"
+        "from mobman_pin.mujoco.plant import import_mujoco\n"
         "try:\n    import_mujoco()\n"
         "except KeyboardInterrupt:\n    print('interrupt')\n"
         "except Exception as exc:\n    print(type(exc).__name__, exc)\n"

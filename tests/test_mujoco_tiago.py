@@ -13,11 +13,12 @@ import pinocchio as pin
 import pytest
 from twins import needs_mujoco
 
-from mobman_pin import experiment, mujoco_model
-from mobman_pin.metrics import tracking_metrics
-from mobman_pin.reproduce_mujoco import tiago_plant_table, warm_start
-from mobman_pin.reproduce_runs import controller_variants
-from mobman_pin.scenario import load_scenario, shipped_scenario, with_values
+from mobman_pin.mujoco import model as mujoco_model
+from mobman_pin.results.metrics import tracking_metrics
+from mobman_pin.scenario import experiment
+from mobman_pin.scenario.files import load_scenario, shipped_scenario, with_values
+from mobman_pin.studies.reproduce_mujoco import tiago_plant_table, warm_start
+from mobman_pin.studies.reproduce_runs import controller_variants
 
 try:
     import mujoco
@@ -65,7 +66,7 @@ def test_tiagos_sprung_casters_leave_the_wheels_the_load_statics_allows(tiago):
     they carry at least 45 % (measured 58 %), each wheel at least 50 N
     (mu N r = 4.9 N m of traction at mu = 1, beyond the scenario's 2 N m
     pulses)."""
-    from mobman_pin.mujoco_plant import MujocoPlant
+    from mobman_pin.mujoco.plant import MujocoPlant
 
     plant = MujocoPlant(tiago, friction=1.0)
     sliders = [plant.model.joint(f"{c.name}{mujoco_model.SPRING_SUFFIX}") for c in plant.layout.casters]
@@ -87,7 +88,7 @@ def test_tiagos_sprung_casters_leave_the_wheels_the_load_statics_allows(tiago):
 @needs_mujoco
 def test_the_paper_robots_tripod_keeps_its_rigid_casters(robot):
     """Wheels and one front caster are statics' tripod: no springs there."""
-    from mobman_pin.mujoco_plant import MujocoPlant
+    from mobman_pin.mujoco.plant import MujocoPlant
 
     plant = MujocoPlant(robot, friction=1.0)
     assert plant.model.nv == 6 + len(plant.layout.joints)
@@ -128,7 +129,7 @@ def test_the_scenarios_own_start_is_beyond_traction_on_mujoco(tiago):
     the first sample asks the wheels for hundreds of newton-metres against a
     few of traction, and the run on MuJoCo diverges within 50 ms (the table
     says so with its numbers)."""
-    from mobman_pin.reproduce_mujoco import tiago_measured
+    from mobman_pin.studies.reproduce_mujoco import tiago_measured
 
     scenario = with_values(controller_variants(tiago_scenario())["PD"], {"plant.kind": "mujoco", "duration": 0.05})
     out = tiago_measured(scenario, tiago, None, None, 0.0)

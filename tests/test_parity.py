@@ -29,12 +29,12 @@ from hypothesis import strategies as st
 from strategies import HALF_SINE, TIAGO_NEAR_SINGULAR_ARM, scenario_of, scenario_tables, scenarios
 from twins import relative_differences, require_core
 
-from mobman_pin.disturbances import Combined, Impact, Vibratory
+from mobman_pin.control.references import ArmCircle, Circle, FigureEight, StraightLine
 from mobman_pin.exceptions import MobmanError
-from mobman_pin.experiment import run
-from mobman_pin.references import ArmCircle, Circle, FigureEight, StraightLine
-from mobman_pin.scenario import scenario_from_table
-from mobman_pin.scenario_records import Scenario
+from mobman_pin.scenario.experiment import run
+from mobman_pin.scenario.files import scenario_from_table
+from mobman_pin.scenario.records import Scenario
+from mobman_pin.sim.disturbances import Combined, Impact, Vibratory
 
 require_core()
 
@@ -244,8 +244,8 @@ def test_the_damped_inverse_switches_on_near_a_singularity_and_agrees(robots, sp
     """TIAGo's pose output from arm_6_joint = 0 (arm_5 and arm_7 aligned):
     cond(Phi_r) starts above the singular condition, so the damped inverse
     runs on the first samples, on both backends for the same samples."""
-    from mobman_pin.experiment import build
-    from mobman_pin.outputs import condition_number
+    from mobman_pin.control.outputs import condition_number
+    from mobman_pin.scenario.experiment import build
 
     scenario = scenario_of(
         "tiago", spatial_arm_file, **{"task.output": "pose", "initial.arm": list(TIAGO_NEAR_SINGULAR_ARM)}

@@ -8,15 +8,15 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mobman_pin.actuation import Actuators
-from mobman_pin.controller import DecouplingController
-from mobman_pin.experiment import run
-from mobman_pin.friction import Friction
-from mobman_pin.observer import DisturbanceObserver
-from mobman_pin.references import Circle
-from mobman_pin.scenario import load_scenario, shipped_scenario
-from mobman_pin.sensing import Sensors
-from mobman_pin.simulator import simulate
+from mobman_pin.control.controller import DecouplingController
+from mobman_pin.control.observer import DisturbanceObserver
+from mobman_pin.control.references import Circle
+from mobman_pin.scenario.experiment import run
+from mobman_pin.scenario.files import load_scenario, shipped_scenario
+from mobman_pin.sim.actuation import Actuators
+from mobman_pin.sim.friction import Friction
+from mobman_pin.sim.plant import simulate
+from mobman_pin.sim.sensing import Sensors
 
 THETA0 = [-np.pi / 4, np.pi / 4]
 EXACT = ["uncertainty.base_mass_scale=1.0", "uncertainty.arm_mass_scale=1.0", "uncertainty.payload=0.0"]

@@ -1,4 +1,4 @@
-"""The torque-limited decoupling QP (mobman_pin/torque_qp.py, docs/design.md section 17)."""
+"""The torque-limited decoupling QP (mobman_pin/control/torque_qp.py, docs/design.md section 17)."""
 
 import os
 import sys
@@ -6,16 +6,16 @@ import sys
 import numpy as np
 import pytest
 
-from mobman_pin import core
-from mobman_pin.backend import COVERED
-from mobman_pin.controller import DecouplingController, PDGains
+from mobman_pin.compiled import bridge as core
+from mobman_pin.control.controller import DecouplingController, PDGains
+from mobman_pin.control.outputs import DecouplingOutputs
+from mobman_pin.control.references import Circle
+from mobman_pin.control.torque_qp import TorqueQP
 from mobman_pin.exceptions import MobmanError, ParameterError, ScenarioError
-from mobman_pin.experiment import run
-from mobman_pin.outputs import DecouplingOutputs
-from mobman_pin.references import Circle
-from mobman_pin.results import SimulationResult
-from mobman_pin.scenario import load_scenario, scenario_digest, scenario_from_table, shipped_scenario, with_values
-from mobman_pin.torque_qp import TorqueQP
+from mobman_pin.results.result import SimulationResult
+from mobman_pin.scenario.experiment import run
+from mobman_pin.scenario.files import load_scenario, scenario_digest, scenario_from_table, shipped_scenario, with_values
+from mobman_pin.sim.engine import COVERED
 
 pytest.importorskip("proxsuite")
 
@@ -181,8 +181,8 @@ def test_the_observer_does_not_wind_up_while_the_qp_holds_a_bound(robot):
     assert held.mean() > 0.1  # 17 % of the samples, the first 0.25 s at a stretch
     assert np.abs(qp.d_hat).max() < 1e-3  # the momentum form's sampling error at these accelerations
     scenario = scenario_from_table(table)
-    from mobman_pin.experiment import build
-    from mobman_pin.simulator import simulate
+    from mobman_pin.scenario.experiment import build
+    from mobman_pin.sim.plant import simulate
 
     setup = build(scenario, robot)
     setup.controller.observer_torque = "commanded"
@@ -197,8 +197,8 @@ class PatchedQP(TorqueQP):
 
 
 def test_a_qp_without_twin_runs_in_python_and_says_why(robot):
-    from mobman_pin.experiment import build
-    from mobman_pin.simulator import simulate
+    from mobman_pin.scenario.experiment import build
+    from mobman_pin.sim.plant import simulate
 
     scenario = scenario_from_table({"duration": 0.05, "controller": {"kind": "qp"}})
     setup = build(scenario, robot)
@@ -214,7 +214,7 @@ def tiago_past_its_start(duration):
     for ``duration`` [s] with the impacts, kind = "qp"; theta* of the
     original start): past the start's transient, whose accelerations the QP
     cannot follow (docs/design.md, section 17)."""
-    from mobman_pin.reproduce_mujoco import warm_start
+    from mobman_pin.studies.reproduce_mujoco import warm_start
 
     base = load_scenario(shipped_scenario("tiago_circle"), ['actuators.limits="urdf"', f"duration={10.0 + duration}"])
     scenario, theta_star = warm_start(base, base.robot.load(), 10.0)
@@ -281,9 +281,9 @@ def test_a_compiled_qp_run_is_the_python_run():
 
 @needs_core
 def test_the_compiled_controller_policy_carries_the_qp():
-    from mobman_pin.compiled_controller import compiled_policy
-    from mobman_pin.experiment import build
-    from mobman_pin.simulator import simulate
+    from mobman_pin.scenario.experiment import build
+    from mobman_pin.sim.compiled_policy import compiled_policy
+    from mobman_pin.sim.plant import simulate
 
     scenario = load_scenario(shipped_scenario("physical_impact"), ["duration=1.5", 'controller.kind="qp"'])
     setup = build(scenario)
@@ -299,7 +299,7 @@ def test_the_compiled_controller_policy_carries_the_qp():
 
 
 def test_the_qp_settings_go_through_the_scenario_table():
-    from mobman_pin.scenario import scenario_table
+    from mobman_pin.scenario.files import scenario_table
 
     overrides = ['controller.kind="qp"', "controller.tau_max=[5,5,5,5]", "controller.weights=[1,1,2,2]"]
     scenario = load_scenario(shipped_scenario("physical_impact"), overrides)
@@ -312,7 +312,7 @@ def test_reproduce_compares_clipping_and_the_qp_on_the_same_limits():
     """reproduce's torque-limits table: both controllers on one scenario
     with limits tight enough to saturate; the law's torque is clipped, the
     QP holds its bounds and records its deficits, and the table says so."""
-    from mobman_pin.reproduce_qp import qp_comparison, qp_table
+    from mobman_pin.studies.reproduce_qp import qp_comparison, qp_table
 
     tight = (("physical_impact, 4 N m", "physical_impact", {"actuators.limits": [4.0, 4.0, 4.0, 4.0]}, 0.0),)
     rows = qp_comparison(["duration=1.0", "metrics_start=0.5"], None, tight)
@@ -329,7 +329,7 @@ def test_reproduce_compares_clipping_and_the_qp_on_the_same_limits():
 
 def test_weights_outside_the_solvers_range_are_refused():
     """Weights of 1e-50 ran with tau = 0 throughout, 1e200 gave NaN torques."""
-    from mobman_pin.torque_qp import WEIGHT_RANGE, check_weights
+    from mobman_pin.control.torque_qp import WEIGHT_RANGE, check_weights
 
     for weights in (1e-50, 1e200, (1.0, 1.0, 1.0, 1e7)):
         with pytest.raises(ParameterError, match=r"controller.weights.*must lie in \[1e-06, 1e\+06\]"):
@@ -407,7 +407,7 @@ def test_the_rate_bound_from_the_lag_is_each_joints_span_over_the_time_constant(
         TorqueQP(-np.ones(4), np.ones(4), 4, rate=10.0)
     # the whole run: a lagged robot's QP takes the rate its lag implies
     scenario = load_scenario(shipped_scenario("physical_impact"), ['controller.kind="qp"', 'controller.tau_rate="lag"'])
-    from mobman_pin.experiment import build
+    from mobman_pin.scenario.experiment import build
 
     qp = build(scenario).controller.qp
     np.testing.assert_allclose(qp.rate_step, 2 * np.array([12.0, 12.0, 20.0, 10.0]) / 0.002 * 1e-3)

@@ -70,6 +70,8 @@ def test_the_python_snippet_runs(tmp_path):
     assert done.returncode == 0, done.stderr
     assert re.match(r"max \|e_x\| = \d+\.\d\d mm, max \|e_y\| = \d+\.\d\d mm", done.stdout)
     assert (tmp_path / "run.npz").exists()
+    imports = [line for line in snippet.splitlines() if line.startswith(("import ", "from "))]
+    assert imports == ["import numpy as np", "import mobman_pin as mp"], imports  # the public API is enough
 
 
 def test_every_relative_link_and_image_exists():

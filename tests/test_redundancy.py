@@ -6,10 +6,10 @@ import pytest
 from conftest import check_outputs_against_finite_differences
 
 import mobman_pin as mp
-from mobman_pin.controller import DecouplingController, PDGains, Redundancy, dynamically_consistent_inverse
-from mobman_pin.outputs import DecouplingOutputs, arm_limits, manipulability
-from mobman_pin.references import ArmCircle, Circle
-from mobman_pin.simulator import simulate
+from mobman_pin.control.controller import DecouplingController, PDGains, Redundancy, dynamically_consistent_inverse
+from mobman_pin.control.outputs import DecouplingOutputs, arm_limits, manipulability
+from mobman_pin.control.references import ArmCircle, Circle
+from mobman_pin.sim.plant import simulate
 
 TIAGO_START = np.array([1.0, 0.0, -1.0, 1.5, 0.0, 0.5, 0.0])
 
@@ -83,7 +83,7 @@ def test_commanded_torque_produces_zeta_for_any_posture_gain(tiago, tiago_output
     checked = 0
     for _ in range(12):
         q, eta = tiago_state(tiago, rng)
-        if mp.outputs.condition_number(tiago_outputs.evaluate(q, eta, check=False).blocks[1]) > 1e3:
+        if mp.control.outputs.condition_number(tiago_outputs.evaluate(q, eta, check=False).blocks[1]) > 1e3:
             continue  # damped there, by design
         assert _output_acceleration_error(tiago, tiago_outputs, controller, q, eta) < 1e-9
         checked += 1
@@ -128,9 +128,9 @@ def test_tiago_task_error_obeys_the_pd_ode_up_to_the_hold(tiago):
 
 @pytest.fixture(scope="module")
 def tiago_runs():
-    from mobman_pin.experiment import run
-    from mobman_pin.reproduce_runs import controller_variants
-    from mobman_pin.scenario import load_scenario, shipped_scenario
+    from mobman_pin.scenario.experiment import run
+    from mobman_pin.scenario.files import load_scenario, shipped_scenario
+    from mobman_pin.studies.reproduce_runs import controller_variants
 
     scenario = load_scenario(shipped_scenario("tiago_circle"))
     robot = scenario.robot.load()
@@ -177,7 +177,7 @@ def test_bad_redundant_inputs_are_clear(tiago, robot):
 
 def test_scenario_errors_for_redundant_setups():
     from mobman_pin.exceptions import ScenarioError
-    from mobman_pin.scenario import scenario_from_table
+    from mobman_pin.scenario.files import scenario_from_table
 
     with pytest.raises(ScenarioError, match="task.output = 'pose'.*at least 6 joints"):
         scenario_from_table({"task": {"output": "pose"}})
@@ -188,7 +188,7 @@ def test_scenario_errors_for_redundant_setups():
 
 
 def test_the_fast_condition_check_agrees_with_the_svd():
-    from mobman_pin.outputs import condition_number, exceeds_condition
+    from mobman_pin.control.outputs import condition_number, exceeds_condition
 
     rng = np.random.default_rng(25)
     for rows, cols in ((3, 7), (6, 7), (2, 2), (3, 3)):
@@ -203,7 +203,7 @@ def test_the_fast_condition_check_agrees_with_the_svd():
 def test_the_limit_push_is_zero_on_joints_without_limits(tiago, monkeypatch):
     """A continuous arm joint has no limits (-inf, inf): its margins stay
     infinite and its limit term zero, instead of inf - inf = NaN."""
-    import mobman_pin.controller as controller_module
+    import mobman_pin.control.controller as controller_module
 
     lower, upper = arm_limits(tiago)
     lower[3], upper[3] = -np.inf, np.inf

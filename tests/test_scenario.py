@@ -8,12 +8,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mobman_pin import paper
-from mobman_pin.controller import PDGains
-from mobman_pin.disturbances import Combined, Impact, Vibratory
+from mobman_pin.control.controller import PDGains
+from mobman_pin.control.references import Circle
 from mobman_pin.exceptions import MobmanError, ScenarioError
-from mobman_pin.references import Circle
-from mobman_pin.scenario import (
+from mobman_pin.model import paper
+from mobman_pin.scenario.files import (
     RECORDS,
     TIMING_KEYS,
     apply_overrides,
@@ -26,6 +25,7 @@ from mobman_pin.scenario import (
     shipped_scenarios,
     with_overrides,
 )
+from mobman_pin.sim.disturbances import Combined, Impact, Vibratory
 
 
 def validate(raw):
@@ -187,7 +187,7 @@ def test_unknown_shipped_scenario():
 
 def test_paper_scenario_is_a_deprecated_alias_of_shipped_scenario():
     """0.2's name still answers (any shipped scenario, not only the paper's), with a DeprecationWarning."""
-    from mobman_pin.scenario import paper_scenario
+    from mobman_pin.scenario.files import paper_scenario
 
     with pytest.warns(DeprecationWarning, match=r"use shipped_scenario\(\)"):
         assert paper_scenario("tiago_circle") == shipped_scenario("tiago_circle")

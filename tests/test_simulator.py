@@ -4,8 +4,14 @@ import numpy as np
 import pytest
 
 from mobman_pin.exceptions import ParameterError
-from mobman_pin.simulator import simulate
-from mobman_pin.verification import contact_jacobians, convergence_orders, lateral_slip, power_balance, rolling_residual
+from mobman_pin.sim.plant import simulate
+from mobman_pin.sim.verification import (
+    contact_jacobians,
+    convergence_orders,
+    lateral_slip,
+    power_balance,
+    rolling_residual,
+)
 
 ETA0 = np.array([3.0, 1.0, 0.5, -1.0])
 
@@ -74,7 +80,7 @@ def test_integrator_is_fourth_order(robot):
 
 def test_without_the_lie_group_correction_the_order_drops(robot, monkeypatch):
     """The SE(2) pull-back is what makes it fourth order."""
-    import mobman_pin.integrators as integrators
+    import mobman_pin.model.integrators as integrators
 
     monkeypatch.setattr(integrators, "se2_pull_back", lambda step, v: v)
     orders = convergence_orders(robot)
@@ -94,7 +100,7 @@ def test_bad_periods_are_refused(robot):
 
 
 def test_result_saves_and_loads_back(robot, tmp_path):
-    from mobman_pin.results import SimulationResult
+    from mobman_pin.results.result import SimulationResult
 
     result = simulate(robot, start(robot), ETA0, 0.05, free)
     path = result.save(tmp_path / "run.npz")

@@ -1,4 +1,4 @@
-"""The slip study (mobman_pin.reproduce_slip, docs/design.md "The slip
+"""The slip study (mobman_pin.studies.reproduce_slip, docs/design.md "The slip
 study"): the low-friction patch of the MuJoCo ground (the friction a wheel's
 contact gets inside and outside it, a wheel spinning on it under a torque
 that rolls it elsewhere, the tiles agreeing with the plane, bad input), the
@@ -15,11 +15,10 @@ import pytest
 import tomllib
 from twins import needs_mujoco
 
-from mobman_pin import experiment, reproduce, reproduce_slip
 from mobman_pin.exceptions import ScenarioError
-from mobman_pin.mujoco_model import GROUND_EXTENT, PATCH, GroundPatch
-from mobman_pin.reproduce_mujoco import warm_start
-from mobman_pin.scenario import (
+from mobman_pin.mujoco.model import GROUND_EXTENT, PATCH, GroundPatch
+from mobman_pin.scenario import experiment
+from mobman_pin.scenario.files import (
     load_scenario,
     scenario_digest,
     scenario_from_table,
@@ -27,7 +26,9 @@ from mobman_pin.scenario import (
     shipped_scenario,
     with_values,
 )
-from mobman_pin.sensing import DEFAULT_COUNTS
+from mobman_pin.sim.sensing import DEFAULT_COUNTS
+from mobman_pin.studies import reproduce, reproduce_slip
+from mobman_pin.studies.reproduce_mujoco import warm_start
 
 try:
     import mujoco
@@ -41,7 +42,7 @@ ROLLING_SLIP = 5e-4
 
 def plant(robot, mu=1.0, patch=None):
     """A MuJoCo plant of the shipped robot reset at the paper's start, (6, 4) facing +y, at rest."""
-    from mobman_pin.mujoco_plant import MujocoPlant
+    from mobman_pin.mujoco.plant import MujocoPlant
 
     scenario = load_scenario(shipped_scenario("paper_impact"))
     q0 = experiment.build(with_values(scenario, {"duration": 0.01}), robot).q0
@@ -273,7 +274,7 @@ def test_the_mujoco_sweep_runs_on_a_local_cluster(tmp_path):
     pytest.importorskip("dask.distributed")
     pytest.importorskip("pyarrow")
     from mobman_pin.sweep import close_cluster, local_cluster, read_rows, run, sweep_from_dict
-    from mobman_pin.sweep_report import report
+    from mobman_pin.sweep.report import report
 
     path, raw = shipped_sweep()
     raw = {**raw, "samples": 2, "set": {**raw["set"], "duration": 0.3}}

@@ -143,7 +143,7 @@ def dask_cluster(tmp_path_factory):
 def test_a_real_cluster_gives_the_serial_rows_to_the_bit(tmp_path, serial_rows, dask_cluster, monkeypatch):
     """... with the runs handed over a window at a time: the scheduler never
     holds more than a window's tasks (and one released late) of the 12."""
-    from mobman_pin import sweep_run
+    from mobman_pin.sweep import runner as sweep_run
 
     client, scheduler, workers = dask_cluster
     for pid in (scheduler.pid, *[w.pid for w in workers]):
@@ -310,7 +310,7 @@ def test_bad_sweep_files_name_the_key(tmp_path, capsys, change, message):
 
 
 def test_the_report_names_the_worst_runs(tmp_path, serial_rows):
-    from mobman_pin.sweep_report import report
+    from mobman_pin.sweep.report import report
 
     path = write_sweep(tmp_path)
     run(load_sweep(path), out=tmp_path / "out", workers=0)
@@ -322,7 +322,7 @@ def test_the_report_names_the_worst_runs(tmp_path, serial_rows):
         assert (tmp_path / "out" / "worst" / f"{variant}.npz").exists()
     assert (tmp_path / "out" / "cdf.png").exists() and (tmp_path / "out" / "report.md").exists()
     # the worst run re-simulated gives the row's metric again, to the bit
-    from mobman_pin.results import SimulationResult
+    from mobman_pin.results.result import SimulationResult
 
     again = SimulationResult.load(tmp_path / "out" / "worst" / "PD.npz")
     m = again.metadata["metrics"]
@@ -403,8 +403,8 @@ def test_rows_record_the_values_that_ran(tmp_path):
 
     import tomllib
 
-    from mobman_pin.experiment import run as run_scenario
-    from mobman_pin.scenario import load_scenario, scenario_path, with_values
+    from mobman_pin.scenario.experiment import run as run_scenario
+    from mobman_pin.scenario.files import load_scenario, scenario_path, with_values
 
     path = tmp_path / "grid.toml"
     path.write_text(GRID)
@@ -470,7 +470,7 @@ def test_grid_points_are_decoded_from_the_index(tmp_path, monkeypatch):
 
 
 def test_the_rows_are_estimated_before_anything_runs(tmp_path, monkeypatch):
-    from mobman_pin.budget import MemoryBudgetError
+    from mobman_pin.common.budget import MemoryBudgetError
     from mobman_pin.sweep import PARAMETER_BYTES, ROW_BYTES
 
     path = write_sweep(tmp_path)
@@ -610,8 +610,8 @@ def test_a_runs_status_comes_from_the_exception_type(tmp_path, monkeypatch):
     import math
     from types import SimpleNamespace
 
-    from mobman_pin import experiment
     from mobman_pin.exceptions import ParameterError, SimulationError
+    from mobman_pin.scenario import experiment
     from mobman_pin.sweep import plan, run_one
 
     table_, info = next(plan(load_sweep(write_sweep(tmp_path))))
@@ -639,7 +639,7 @@ def test_dask_tasks_hold_several_runs_and_shrink_as_the_sweep_ends(tmp_path):
     """A task holds RUNS_PER_TASK runs while more than a window of such tasks
     is left, then fewer, down to one; a task's rows are its runs' rows."""
     from mobman_pin.sweep import plan, run_one
-    from mobman_pin.sweep_run import RUNS_PER_TASK, run_batch, task_size
+    from mobman_pin.sweep.runner import RUNS_PER_TASK, run_batch, task_size
 
     window = 8
     assert RUNS_PER_TASK > 1
@@ -661,8 +661,8 @@ def test_a_workers_cached_robot_gives_the_rows_of_runs_that_load_it_anew(tmp_pat
     """Runs one after another in one process (its robot loaded and its arm's
     optimum searched once) give, to the bit, the rows of the same runs each
     in a fresh process's state (both caches emptied before it)."""
-    from mobman_pin import sweep_run
     from mobman_pin.sweep import plan, run_one
+    from mobman_pin.sweep import runner as sweep_run
 
     items = list(plan(load_sweep(write_sweep(tmp_path))))[:6]  # both variants, three samples
     sweep_run.clear_caches()
@@ -681,8 +681,8 @@ def test_a_workers_cached_robot_gives_the_rows_of_runs_that_load_it_anew(tmp_pat
 
 def test_an_edited_urdf_is_loaded_anew_by_a_worker(tmp_path):
     import mobman_pin as mp
-    from mobman_pin.scenario import RobotSpec
-    from mobman_pin.sweep_run import cached_robot, urdf_digest
+    from mobman_pin.scenario.files import RobotSpec
+    from mobman_pin.sweep.runner import cached_robot, urdf_digest
 
     urdf = tmp_path / "robot.urdf"
     text = mp.paper_robot_urdf().read_text()
@@ -704,7 +704,7 @@ def test_sensitivity_table_says_no_run_for_an_empty_third():
     """Samples at both ends of a range and none in its middle third."""
     import numpy as np
 
-    from mobman_pin.sweep_report import sensitivity, sensitivity_table
+    from mobman_pin.sweep.report import sensitivity, sensitivity_table
 
     rows = [
         {"variant": "PD", "status": "ok", "max_abs_e": e, "param.payload": x}
@@ -733,7 +733,7 @@ def test_a_qp_variants_worst_run_says_where_its_qp_held_a_bound(tmp_path):
     """The QP's torque never exceeds a limit, so its worst run's line says
     per joint how often the QP held a bound instead."""
     pytest.importorskip("proxsuite")
-    from mobman_pin.sweep_report import report
+    from mobman_pin.sweep.report import report
 
     text = SWEEP.format(duration=0.3).replace("samples = 6", "samples = 1")
     variants = 'PD = { "observer.form" = "off" }\nPD-DOB = {}'
@@ -752,6 +752,6 @@ def test_every_variant_gets_its_own_curve_style():
     """The report's figures draw each variant: ten colors, then the same
     dashed and dotted (a sweep of eight control laws lost four curves when
     the colors ran out)."""
-    from mobman_pin.plots import styles
+    from mobman_pin.results.plots import styles
 
     assert len(set(styles(30))) == 30 and len(styles(8)) == 8

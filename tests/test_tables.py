@@ -1,6 +1,6 @@
 """The one markdown table writer: header, rule, rows; an empty cell is one space."""
 
-from mobman_pin.tables import markdown_table
+from mobman_pin.results.tables import markdown_table
 
 
 def test_a_table_is_its_header_its_rule_and_its_rows():

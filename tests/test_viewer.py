@@ -25,8 +25,8 @@ from mobman_pin.viewer import LiveViewer, MeshcatUnavailable, Scene, save_html  
 
 @pytest.fixture(scope="module")
 def short_run(robot):
-    from mobman_pin.experiment import run
-    from mobman_pin.scenario import load_scenario, shipped_scenario
+    from mobman_pin.scenario.experiment import run
+    from mobman_pin.scenario.files import load_scenario, shipped_scenario
 
     scenario = load_scenario(
         shipped_scenario("paper_impact"), ["duration=4", "disturbance.instants=[1.0, 2.5]", "metrics_start=1"]
@@ -393,10 +393,10 @@ def test_markup_in_names_does_not_run_in_a_real_browser(marked_robot, tmp_path):
 
 def _rest_run(robot):
     """A 1 s result of the robot at rest."""
-    from mobman_pin.results import SimulationResult
+    from mobman_pin.results.result import SimulationResult
 
     n, k = 31, robot.k
-    q = robot.configuration(*mp.paper.INITIAL_BASE, [*mp.paper.INITIAL_WHEELS, *mp.paper.INITIAL_ARM])
+    q = robot.configuration(*mp.model.paper.INITIAL_BASE, [*mp.model.paper.INITIAL_WHEELS, *mp.model.paper.INITIAL_ARM])
     zeros = np.zeros((n, k))
     return SimulationResult(
         t=np.linspace(0.0, 1.0, n),

@@ -10,8 +10,8 @@ import os
 import numpy as np
 import pytest
 
-from mobman_pin import core
-from mobman_pin.results import SERIES
+from mobman_pin.compiled import bridge as core
+from mobman_pin.results.result import SERIES
 
 #: Skips a test without mujoco, or fails it where MOBMAN_PIN_REQUIRE_MUJOCO=1
 #: (the CI installs the test extra, which brings mujoco).

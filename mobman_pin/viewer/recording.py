@@ -13,8 +13,8 @@ import html
 import json
 from pathlib import Path
 
-from ..model import MobileManipulator
-from ..results import SimulationResult, atomic_write
+from ..model.robot import MobileManipulator
+from ..results.result import SimulationResult, atomic_write
 from .scene import DESIRED_COLOR, MARKER_COLOR, TRACE_COLOR, Scene
 
 #: Characters escaped in JSON put into a script: those that could end the

@@ -21,14 +21,14 @@ from types import SimpleNamespace
 import numpy as np
 import pinocchio as pin
 
-from ..budget import check_memory, format_bytes
-from ..confinement import confine
+from ..common.budget import check_memory, format_bytes
+from ..common.confinement import confine
+from ..common.locations import example_robot_data_dir
+from ..common.validation import NAME_PATTERN
 from ..exceptions import ConfigurationError, MobmanError, URDFError
-from ..kinematics import end_effector_position
-from ..model import MobileManipulator
-from ..results import SimulationResult
-from ..urdf_io import example_robot_data_dir
-from ..validation import NAME_PATTERN
+from ..model.kinematics import end_effector_position
+from ..model.robot import MobileManipulator
+from ..results.result import SimulationResult
 
 #: Trace segments revealed one after the other during playback.
 TRACE_SEGMENTS: int = 120
@@ -120,7 +120,7 @@ def resolve_mesh(filename: str, urdf_path: Path) -> Path | None:
     Raises:
         URDFError: A ``package://`` name that climbs out of its package.
         ConfinementError: The name resolves outside the folders the URDF may
-            name paths in (:func:`mobman_pin.confinement.confine`: its own
+            name paths in (:func:`mobman_pin.common.confinement.confine`: its own
             folder, the package's data, example-robot-data, MOBMAN_PIN_ROOTS),
             whether a file is there or not, or cannot be resolved.
     """
@@ -223,7 +223,7 @@ def _mesh_bytes(links, meshes: dict[str, Path | None]) -> int:
 def check_result(robot: MobileManipulator, result: SimulationResult, source: str) -> None:
     """Refuse a result that is not a run of ``robot``: fewer than 2 samples
     (a loaded result's times are checked by ``SimulationResult.load``), a q of another width or one
-    that :meth:`~mobman_pin.model.MobileManipulator.check_configuration`
+    that :meth:`~mobman_pin.model.robot.MobileManipulator.check_configuration`
     refuses (not finite, a (cos, sin) pair not of unit norm), an end-effector
     path without x and y.
 
@@ -279,7 +279,7 @@ def recording_size(duration: float, fps: float, nodes: int, samples: int, mesh_b
 
 def check_recording_size(duration: float, fps: float, nodes: int, samples: int, mesh_bytes: int) -> None:
     """Refuse a recording that would not fit, before anything is built: in
-    memory (:func:`mobman_pin.budget.check_memory`) or in
+    memory (:func:`mobman_pin.common.budget.check_memory`) or in
     :data:`MAX_RECORDING_BYTES`; the arguments are :func:`recording_size`'s.
 
     Raises:

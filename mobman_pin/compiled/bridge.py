@@ -1,0 +1,339 @@
+"""The compiled core: the whole closed loop in C++ on Pinocchio (``mobman_pin._core``).
+
+``pip install .`` builds the extension ``mobman_pin._core`` from ``cpp/``
+(CMakeLists.txt, scikit-build-core, nanobind) where a C++ compiler is present,
+and installs the pure-Python package where the build fails; ``pip install -e
+'.[test]'`` does the same for an editable install, whose import redirect
+serves the modules from the checkout and ``_core`` from the environment. This
+module imports the extension from the package (nowhere else) and translates
+the Python objects of a run for it;
+:mod:`mobman_pin.sim.engine` decides which loop runs and
+:mod:`mobman_pin.compiled.loop` drives a compiled run. The Python loop stays the readable reference: the core implements
+the same algorithms in the same order, and the tests compare both on every
+shipped scenario.
+
+The C++ model is rebuilt here from the Python model's joints, placements,
+inertias, gravity and armature, so the Pinocchio whose headers the core was
+compiled with need not be the one that runs.
+
+In a source checkout (an editable install) the core must have been built
+from the sources ``cpp/`` holds now: its ``SOURCE_DIGEST`` is compared with
+the digest of ``cpp/*.hpp`` and ``cpp/*.cpp``, and a core built from other
+sources is not used ("built from other sources than cpp/ holds now").
+
+``MOBMAN_PIN_CORE=off`` in the environment makes the core count as not built
+(the whole package then runs on the Python path, as on a machine without a
+compiler).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..model.robot import MobileManipulator
+from ..results.result import SERIES
+
+#: The environment variable that turns the compiled core off ("off", "0", "no").
+CORE_ENV: str = "MOBMAN_PIN_CORE"
+
+#: Wall time [s] the core runs before handing back to Python, which then
+#: handles Ctrl-C and SIGTERM and reports progress.
+SLICE_SECONDS: float = 0.02
+
+#: How a user builds the core: installing the package from its sources.
+BUILD_HINT: str = "pip install ."
+
+#: How a contributor rebuilds the core of an editable install after cpp/ changed
+#: (docs/guide/contributing.md).
+REBUILD_HINT: str = "pip install -e '.[test]'"
+
+#: The extension's import name: the top-level package's ``_core``.
+_CORE_MODULE = f"{__package__.partition('.')[0]}._core"
+
+_SOURCES = Path(__file__).resolve().parents[2] / "cpp"
+
+
+def _source_digest() -> str | None:
+    """The digest CMakeLists.txt computes of cpp/*.hpp and cpp/*.cpp, if
+    this is a source checkout (None in an installed package)."""
+    files = sorted(p for p in _SOURCES.glob("*") if p.suffix in (".hpp", ".cpp"))
+    if not files:
+        return None
+    text = "".join(f"{p.name} {hashlib.sha256(p.read_bytes()).hexdigest()}\n" for p in files)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _load():
+    """(module, "") or (None, why the core cannot be used)."""
+    if os.environ.get(CORE_ENV, "").strip().lower() in ("off", "0", "no", "false"):
+        return None, f"turned off by {CORE_ENV}={os.environ[CORE_ENV]}"
+    try:
+        module = importlib.import_module(_CORE_MODULE)
+    except ModuleNotFoundError as exc:
+        if exc.name != _CORE_MODULE:
+            return None, f"the core does not load: {exc}"
+        return None, f"not built ({BUILD_HINT} builds it where a C++ compiler is present)"
+    except subprocess.CalledProcessError as exc:
+        command = " ".join(exc.cmd) if isinstance(exc.cmd, list) else str(exc.cmd)
+        return None, f"the editable install's rebuild failed ({command} exited with {exc.returncode})"
+    except (ImportError, OSError) as exc:
+        return None, f"the core does not load: {exc}"
+    digest = _source_digest()
+    if digest is not None and digest != module.SOURCE_DIGEST:
+        return None, f"built from other sources than cpp/ holds now: rebuild it with {REBUILD_HINT}"
+    if tuple(module.SERIES) != SERIES:
+        return None, f"it writes the series {tuple(module.SERIES)}, not results.SERIES {SERIES}"
+    return module, ""
+
+
+_core, _why_not = _load()
+
+
+def available() -> bool:
+    """Whether the compiled core is built, loads and matches the sources."""
+    return _core is not None
+
+
+def status(note: str = "") -> str:
+    """One line for ``mobman info``: where the core is, or why it is not
+    used, with a ``note`` inside the parentheses."""
+    note = f"; {note}" if note else ""
+    if _core is None:
+        return f"python only ({_why_not}{note})"
+    return f"compiled core available ({Path(_core.__file__).name}{note})"
+
+
+def unavailable_reason() -> str:
+    """Why the core cannot be used ("" when it can)."""
+    return _why_not
+
+
+def fields(kind) -> tuple[str, ...]:
+    """The fields of one of the core's bound settings structs (``_core.Outputs``, ...)."""
+    return tuple(sorted(name for name, value in vars(kind).items() if isinstance(value, property)))
+
+
+def fill(kind, values: dict, what: str):
+    """A bound settings struct of the core filled field by field from the
+    settings a component hands over; nested tables fill nested structs.
+    Fields left out keep zero (the fields of another kind of a reference
+    or disturbance); a ``kind`` names a value of the struct's kind enum.
+
+    Raises:
+        ValueError: A field the struct lacks, a value of the wrong type or
+            shape (refused by the binding), or a kind the core has no
+            branch for; the message names ``what`` and the field.
+    """
+    out = kind()
+    known = fields(kind)
+    for name, value in values.items():
+        if name not in known:
+            raise ValueError(f"the core's {kind.__name__} has no field {name!r} ({what})")
+        current = getattr(out, name)
+        if name == "kind":
+            members = type(current).__members__
+            if value not in members:
+                raise ValueError(f"the compiled core has no {what.split('.')[-1]} {value}")
+            value = members[value]
+        elif isinstance(value, dict):
+            value = fill(getattr(_core, _NESTED[name]), value, f"{what}.{name}")
+        try:
+            setattr(out, name, value)
+        except TypeError as exc:
+            raise ValueError(f"{what}.{name} does not fit the core's {kind.__name__}: {exc}") from exc
+    return out
+
+
+#: The bound struct of each nested table of the controller's settings.
+_NESTED = {
+    "outputs": "Outputs",
+    "reference": "PlanarReference",
+    "arm_reference": "ArmReference",
+    "redundancy": "Redundancy",
+    "observer": "Observer",
+    "qp": "QPSettings",
+    "law": "LawSettings",
+}
+
+
+def robot(robot: MobileManipulator):
+    """The C++ model of a robot (its joints, placements, inertias, the end
+    effector), or a string saying why the core cannot represent it."""
+    model = robot.model
+    joints = []
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        inertia = model.inertias[j]
+        axis = np.asarray(getattr(joint.extract(), "axis", np.zeros(3)), dtype=float).reshape(3)
+        joints.append(
+            fill(
+                _core.JointSpec,
+                {
+                    "type": joint.shortname(),
+                    "parent": int(model.parents[j]),
+                    "placement": model.jointPlacements[j].homogeneous,
+                    "axis": axis,
+                    "mass": float(inertia.mass),
+                    "lever": np.array(inertia.lever),
+                    "inertia": np.array(inertia.inertia),
+                },
+                f"joint {model.names[j]}",
+            )
+        )
+    frame = model.frames[robot.end_effector_id]
+    try:
+        built = _core.Robot(
+            joints,
+            int(frame.parentJoint),
+            frame.placement.homogeneous,
+            np.array(model.gravity.linear),
+            np.array(model.armature, dtype=float),
+        )
+    except ValueError as exc:
+        return str(exc)
+    layout = [(model.joints[j].idx_q, model.joints[j].nq) for j in range(1, model.njoints)]
+    if built.joint_layout() != layout:
+        return "the C++ model's joint layout differs from Pinocchio's in Python"
+    return built
+
+
+def reduction(robot: MobileManipulator) -> dict:
+    """The null-space matrix S and where eta's joints live in q."""
+    return {
+        "S": robot.S,
+        "q_index": robot.joint_q_indices.astype(np.int32),
+        "continuous": robot.continuous_joints.astype(np.int32),
+        "q_neutral": pin.neutral(robot.model),
+    }
+
+
+def check_part(part: dict) -> dict:
+    """A disturbance part whose sines' lists the core reads side by side
+    (cpp/signals.hpp) have one length.
+
+    Raises:
+        ValueError: They do not (a record changed past its own checks).
+    """
+    if part.get("kind") == "sines":
+        lengths = {name: len(part[name]) for name in ("amplitudes", "frequencies", "phases")}
+        if len(set(lengths.values())) != 1:
+            raise ValueError(f"the disturbance's sines have {lengths} entries, which must be equal")
+    return part
+
+
+def structs(
+    robot_reduction: dict,
+    controller: dict,
+    disturbance: list,
+    sensors: dict | None,
+    actuators: dict | None,
+    friction: dict | None,
+    timing: dict,
+) -> dict:
+    """The core's bound settings structs of a run, by the name
+    ``_core.Simulation`` takes them, from the components' settings.
+
+    Raises:
+        ValueError: As :func:`fill`.
+    """
+    optional = {
+        "sensors": ("Sensors", sensors),
+        "actuators": ("Actuators", actuators),
+        "friction": ("Friction", friction),
+    }
+    return {
+        "reduction": fill(_core.Reduction, robot_reduction, "reduction"),
+        "controller": fill(_core.ControllerSettings, controller, "controller"),
+        "disturbance": [fill(_core.DisturbancePart, check_part(part), "disturbance") for part in disturbance],
+        **{
+            name: None if values is None else fill(getattr(_core, kind), values, name)
+            for name, (kind, values) in optional.items()
+        },
+        "timing": fill(_core.Timing, timing, "timing"),
+    }
+
+
+def simulation(
+    plant_robot,
+    nominal_robot,
+    robot_reduction: dict,
+    controller: dict,
+    disturbance: list,
+    sensors: dict | None,
+    actuators: dict | None,
+    friction: dict | None,
+    timing: dict,
+    q0: np.ndarray,
+    eta0: np.ndarray,
+):
+    """A compiled run, ready to advance once it is given its first window of
+    samples: ``set_window(buffers, first, rows, noise)``, the recorder's
+    arrays for the samples [first, first + rows) in the order of
+    :data:`~mobman_pin.results.result.SERIES` (one row each; their widths are
+    checked) and the sensors' noise of their readings; ``advance`` returns
+    when they are done.
+
+    Raises:
+        ValueError: Settings the core does not take (:func:`fill`), or a
+            controller's settings whose sizes do not fit each other or the
+            model (checked by the compiled controller's own constructor,
+            ``_core.ControllerPolicy``, the one rule for both).
+    """
+    settings = structs(robot_reduction, controller, disturbance, sensors, actuators, friction, timing)
+    if controller:  # not a called-back policy: the sizes the core would index by, checked before it runs
+        _core.ControllerPolicy(nominal_robot, settings["reduction"], settings["controller"])
+    return _core.Simulation(plant_robot, nominal_robot, **settings, q0=q0, eta0=eta0)
+
+
+def controller_policy(nominal_robot, robot_reduction: dict, controller: dict):
+    """The compiled decoupling controller on its own (``_core.ControllerPolicy``),
+    on the C++ model ``nominal_robot`` (:func:`robot`), from the reduction's
+    and the controller's settings (:func:`reduction`,
+    ``DecouplingController.core_settings``), from a reset: a policy any
+    Python loop calls once per sample (:mod:`mobman_pin.sim.compiled_policy`).
+
+    Raises:
+        ValueError: Settings the core does not take (:func:`fill`) or whose
+            sizes do not fit each other (named by the core).
+    """
+    return _core.ControllerPolicy(
+        nominal_robot,
+        fill(_core.Reduction, robot_reduction, "reduction"),
+        fill(_core.ControllerSettings, controller, "controller"),
+    )
+
+
+def torque_qp(settings: dict):
+    """The torque QP's compiled twin (``_core.TorqueQP``, cpp/qp.cpp) from
+    ``TorqueQP.core_settings()`` (:mod:`mobman_pin.control.torque_qp`), from a reset.
+
+    Raises:
+        ValueError: Settings the core does not take (:func:`fill`) or whose
+            sizes do not fit each other (named by the core).
+    """
+    return _core.TorqueQP(fill(_core.QPSettings, settings, "torque QP"))
+
+
+def statuses() -> dict[str, int]:
+    """The core's run statuses by name."""
+    return {name: getattr(_core, name) for name in ("RUNNING", "COMPLETED", "DIVERGED", "BAD_TORQUE", "SINGULAR")}
+
+
+def write_back(sim, controller) -> None:
+    """Leave a decoupling controller, its control law and its observer in
+    the state its compiled run ``sim`` ended in, as the Python loop leaves them."""
+    controller.set_state(np.asarray(sim.tau_previous), sim.damped_samples)
+    controller.law.set_state(np.asarray(sim.law_state))
+    if getattr(controller, "qp", None) is not None:
+        controller.unsolved_samples = int(sim.unsolved_samples)
+    observer = controller.observer
+    if observer is not None:
+        state = sim.observer_state
+        observer.set_state(*state[:2], state[2] if state[3] else None)

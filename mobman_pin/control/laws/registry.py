@@ -1,0 +1,119 @@
+"""Which control law ``controller.kind`` names, its ``[controller]`` keys and their checks.
+
+The kinds "decoupling" (the paper's PD, eq. 18) and "qp" (the torque QP
+around it) use :class:`~mobman_pin.control.laws.base.PDLaw`; each kind of
+:data:`LAW_KINDS` has a module of its own (:mod:`mobman_pin.control.laws.pid`,
+:mod:`mobman_pin.control.laws.sliding_mode`, :mod:`mobman_pin.control.laws.tde`, :mod:`mobman_pin.control.laws.adrc`)
+and is registered here: its keys with their defaults in :data:`KEYS`, its constructor in :func:`build_law`. A key of
+another kind's is refused by name, and so is a law kind combined with the
+disturbance observer (docs/design.md, section 18: each law runs alone).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...exceptions import ParameterError
+from ...model import paper
+from .adrc import KEYS as ADRC_KEYS
+from .adrc import ADRCLaw
+from .base import OuterLoop, PDLaw
+from .pid import KEYS as PID_KEYS
+from .pid import PIDLaw
+from .sliding_mode import SMC_KEYS, SUPER_TWISTING_KEYS, SlidingModeLaw, SuperTwistingLaw
+from .tde import KEYS as TDE_KEYS
+from .tde import TimeDelayLaw
+
+#: The kinds of ``controller.kind`` that replace the paper's PD outer loop.
+LAW_KINDS = ("pid", "smc", "super_twisting", "tde", "adrc")
+
+#: Each law kind's ``[controller]`` keys with their defaults (None: off).
+KEYS: dict[str, dict] = {
+    "pid": PID_KEYS,
+    "smc": SMC_KEYS,
+    "super_twisting": SUPER_TWISTING_KEYS,
+    "tde": TDE_KEYS,
+    "adrc": ADRC_KEYS,
+}
+
+#: Every law key, in a stable order (PDGains has one field for each).
+LAW_KEYS: tuple[str, ...] = tuple(dict.fromkeys(key for keys in KEYS.values() for key in keys))
+
+#: The kinds that do not read kp and kd (their gains are their own keys).
+OWN_GAIN_KINDS = ("smc", "super_twisting", "adrc")
+
+
+def given(gains) -> dict:
+    """The law keys ``gains`` sets (not None)."""
+    return {key: getattr(gains, key) for key in LAW_KEYS if getattr(gains, key) is not None}
+
+
+def resolved(gains) -> dict:
+    """The keys of the law ``gains.kind`` names, as given or their defaults
+    (a key whose default is None and that is not given is left out)."""
+    keys = KEYS.get(gains.kind, {})
+    values = {key: given(gains).get(key, default) for key, default in keys.items()}
+    return {key: value for key, value in values.items() if value is not None}
+
+
+def check_keys(gains) -> None:
+    """Each law key belongs to ``gains.kind``, super-twisting's k1 and k2
+    come as a pair, the kinds with gains of their own (sliding modes, ADRC) keep the
+    paper's kp and kd (they do not read them), and every value is valid for some number of outputs.
+
+    Raises:
+        ParameterError: The first key that breaks a rule, with its value.
+    """
+    kind = gains.kind
+    for key, value in given(gains).items():
+        if key not in KEYS.get(kind, {}):
+            owners = " or ".join(repr(k) for k, keys in KEYS.items() if key in keys)
+            raise ParameterError(f"controller.{key}", value, f"is a setting of kind = {owners}, not of {kind!r}")
+    if kind == "super_twisting" and (gains.k1 is None) != (gains.k2 is None):
+        key, other = ("k2", "k1") if gains.k1 is None else ("k1", "k2")
+        raise ParameterError(
+            f"controller.{key}",
+            getattr(gains, key),
+            f"is given without controller.{other}: the super-twisting gains go as a pair "
+            "(k1 = 1.5 sqrt(L), k2 = 1.1 L)",
+        )
+    if kind in OWN_GAIN_KINDS:
+        for key, default in (("kp", paper.KP), ("kd", paper.KD)):
+            if not np.all(np.asarray(getattr(gains, key), dtype=float) == default):  # one number or one per output
+                raise ParameterError(
+                    f"controller.{key}",
+                    getattr(gains, key),
+                    f"is not read by kind = {kind!r}; its gains are {', '.join(KEYS[kind])}",
+                )
+    if kind in LAW_KINDS:
+        lengths = [
+            len(v) for key, v in resolved(gains).items() if key != "m_bar" and isinstance(v, (list, tuple, np.ndarray))
+        ]
+        p = max(lengths, default=1)
+        k = max([len(v) for v in (gains.m_bar,) if isinstance(v, (list, tuple, np.ndarray))], default=p)
+        build_law(gains, p, paper.CONTROL_PERIOD, np.full(p, paper.KP), np.full(p, paper.KD), k)
+
+
+def build_law(gains, p: int, dt: float | None, kp: np.ndarray, kd: np.ndarray, k: int | None = None) -> OuterLoop:
+    """The law ``gains.kind`` names for p outputs and k joints at control
+    period dt [s] (None: only the paper's PD, which has no memory), with the
+    checked PD gains kp, kd (p,); k (eta's size) is needed by the laws in
+    joint space ("tde", "adrc").
+
+    Raises:
+        ParameterError: A key's value does not fit (wrong sign, not finite,
+            neither 1 nor p entries), or a law with memory without dt.
+    """
+    kind = gains.kind
+    values = resolved(gains)
+    if kind == "pid":
+        return PIDLaw(kp, kd, values["ki"], values.get("integral_limit"), dt)
+    if kind == "smc":
+        return SlidingModeLaw(p, values["surface_slope"], values["switching_gain"], values["boundary_layer"])
+    if kind == "super_twisting":
+        return SuperTwistingLaw(p, values["surface_slope"], values["k1"], values["k2"], dt)
+    if kind == "tde":
+        return TimeDelayLaw(kp, kd, k, values.get("m_bar"), values["m_bar_scale"], dt)
+    if kind == "adrc":
+        return ADRCLaw(p, k, values["omega_c"], values["omega_o"], values["order"], dt)
+    return PDLaw(kp, kd)

@@ -1,0 +1,128 @@
+"""What every experiment of ``mobman reproduce`` shares: its controller
+variants, running them into the output folder (each run saved, one results
+row each), the Meshcat recording and the rows' look-ups."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Callable
+
+from ..common.interrupts import deferred
+from ..exceptions import MobmanError
+from ..model import paper
+from ..results.metrics import TrackingMetrics, tracking_metrics
+from ..results.result import SimulationResult
+from ..scenario.experiment import run, save_run
+from ..scenario.records import ObserverSettings, Scenario
+
+
+def controller_variants(scenario: Scenario) -> dict[str, Scenario]:
+    """PD (observer off) and PD-DOB (the scenario's observer) of one scenario."""
+    pd = scenario.replace(observer=ObserverSettings("off", scenario.observer.gains))
+    return {"PD": pd, "PD-DOB": scenario}
+
+
+class Runs:
+    """The runs of one ``reproduce`` into ``out``: each saved as
+    ``out/runs/<label>_<controller>.npz``, with its row of metrics.
+
+    Attributes:
+        rows: One row per run (:func:`results_row`), in the order run.
+        runs: The saved runs' paths by tag.
+    """
+
+    def __init__(self, out: Path, progress: Callable[[str, float], Callable[[float], None]] | None = None):
+        self.out, self.progress = Path(out), progress
+        self.rows: list[dict] = []
+        self.runs: dict[str, str] = {}
+
+    def run_all(self, label: str, variants: dict[str, Scenario], window: float, robot) -> dict[str, SimulationResult]:
+        """Run each variant, save it and add its row (metrics from ``window`` [s] on).
+
+        Raises:
+            KeyboardInterrupt: A signal stopped a run (its partial run is saved first).
+        """
+        results = {}
+        for controller, variant in variants.items():
+            tag = f"{label}_{slug(controller)}"
+            progress = self.progress(tag, variant.timing.duration) if self.progress else None
+            results[controller] = run(variant, robot, progress)
+            if results[controller].partial:  # a signal: keep what was computed, stop the whole job
+                with deferred():
+                    save_run(results[controller], self.out / "runs", f"{tag}_partial")
+                raise KeyboardInterrupt
+            with deferred():
+                save_run(results[controller], self.out / "runs", tag)
+            self.runs[tag] = str(self.out / "runs" / f"{tag}.npz")
+            self.rows.append(
+                results_row(label, controller, tracking_metrics(results[controller], window), results[controller])
+            )
+        return results
+
+
+def slug(text: str) -> str:
+    """A label as part of a file name: "PD-DOB paper" -> "pd_dob_paper"."""
+    return text.lower().replace("-", "_").replace(" ", "_")
+
+
+def recording(robot, result, path: Path) -> Path | None:
+    """The Meshcat recording, or None (with the figures kept) without meshcat."""
+    from ..viewer import MeshcatUnavailable, save_html
+
+    try:
+        return save_html(robot, result, path)
+    except MeshcatUnavailable:
+        return None
+
+
+def results_row(label: str, controller: str, m: TrackingMetrics, result: SimulationResult) -> dict:
+    """One run's row of results.json: errors [m], torques [N m], the paper's reported errors [m], wall time [s]."""
+    reported = paper.REPORTED_ERRORS.get((label, controller), (None, None))
+    return {
+        "disturbance": label,
+        "controller": controller,
+        "max_abs_ex_m": m.max_abs_ex,
+        "max_abs_ey_m": m.max_abs_ey,
+        "rms_ex_m": m.rms_ex,
+        "rms_ey_m": m.rms_ey,
+        "max_abs_ez_m": m.max_abs_ez,
+        "rms_ez_m": m.rms_ez,
+        "peak_tau_after_transient_Nm": list(m.peak_tau),
+        "peak_tau_whole_run_Nm": list(m.peak_tau_all),
+        "torque_noise_Nm": m.torque_noise,
+        "paper_max_ex_m": reported[0],
+        "paper_max_ey_m": reported[1],
+        "wall_time_s": result.metadata.get("wall_time_s"),
+    }
+
+
+def find_row(rows: list[dict], label: str, controller: str) -> dict:
+    """The row of ``controller`` in experiment ``label``."""
+    return next(r for r in rows if r["disturbance"] == label and r["controller"] == controller)
+
+
+def worst_error(row: dict) -> float:
+    """A row's larger max error of x and y [m]."""
+    return max(row["max_abs_ex_m"], row["max_abs_ey_m"])
+
+
+def table_parser(module: str, doc: str | None) -> argparse.ArgumentParser:
+    """The parser of ``python -m mobman_pin.<module>``, a command that prints
+    one experiment's table: described by its module's docstring's first
+    line, with ``--set key=value`` (repeatable) for every run."""
+    parser = argparse.ArgumentParser(prog=f"python -m mobman_pin.{module}", description=(doc or "").split("\n")[0])
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario key")
+    return parser
+
+
+def print_table(lines: Callable[[], list[str]]) -> int:
+    """Print the lines ``lines()`` computes; a user mistake is one line on
+    stderr and exit status 2."""
+    try:
+        print("\n".join(lines()))
+    except MobmanError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0

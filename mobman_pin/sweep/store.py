@@ -1,0 +1,275 @@
+"""A sweep's folder: its rows (Parquet parts, :class:`RowStore`,
+:func:`read_rows`), its description and identity (``sweep.json``,
+:func:`read_sweep`, :func:`claim`) and its lock (:func:`locked`).
+
+Rows are written to ``DIR/rows/part-*.parquet`` in batches as runs complete,
+each part atomically; a run is keyed by its index and the hash of its
+resolved scenario, so running the same sweep into the same folder again
+computes only the missing runs. A folder holds one sweep: ``DIR/sweep.json``
+records it with its identity (a digest of its resolved description), a sweep
+whose identity differs is refused, and ``DIR/sweep.lock`` is held
+(``fcntl.flock``) while a sweep runs in it.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import io
+import json
+import os
+import stat
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+from ..common.budget import check_memory
+from ..common.interrupts import deferred
+from ..common.validation import file_name
+from ..exceptions import MobmanError
+from ..results.result import atomic_write, write_json
+from .spec import PARAMETER_BYTES, ROW_BYTES, Sweep
+
+#: Rows are flushed to a Parquet part at least this often [s] and every this many runs.
+FLUSH_SECONDS: float = 5.0
+FLUSH_ROWS: int = 50
+
+#: Metric columns of a row (from the run's TrackingMetrics), [m] and [N m].
+METRICS = ("max_abs_e", "max_abs_ex", "max_abs_ey", "rms_norm", "torque_noise", "peak_tau")
+
+#: Every column of a row but the parameters, with the kind of value it holds.
+ROW_COLUMNS = {
+    "run": "int",
+    "sample": "int",
+    "variant": "text",
+    "digest": "text",
+    "backend": "text",
+    "status": "text",
+    "message": "text",
+    **{m: "number" for m in METRICS},
+    "wall_time_s": "number",
+}
+
+#: The folder's description of its sweep, and the lock a running sweep holds.
+SWEEP_FILE = "sweep.json"
+LOCK_FILE = "sweep.lock"
+
+
+def own(path: Path, what: str) -> Path:
+    """``path``, an entry of a sweep folder, if it is no symbolic link: a
+    folder may come from someone else, and a link in it (``rows/``,
+    ``worst/``, a part, ``sweep.json``, the lock) would make the package
+    read or write elsewhere.
+
+    Raises:
+        MobmanError: It is a link (naming where it points).
+    """
+    if path.is_symlink():
+        raise MobmanError(
+            f"{path} is a symbolic link (to {os.readlink(path)}): a sweep folder's {what} must be "
+            "its own, not a link elsewhere"
+        )
+    return path
+
+
+# ------------------------------------------------------------------- tables
+class RowStore:
+    """The sweep's table in ``folder/rows``: Parquet parts written atomically."""
+
+    def __init__(self, folder: Path):
+        self.folder = own(Path(folder) / "rows", "rows folder")
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.pending: list[dict] = []
+        self.last_flush = time.monotonic()
+
+    def existing(self) -> dict[tuple[int, str], dict]:
+        """Completed rows already on disk, keyed by (run, digest)."""
+        return {(r["run"], r["digest"]): r for r in read_rows(self.folder.parent)}
+
+    def add(self, row: dict) -> None:
+        self.pending.append(row)
+        if len(self.pending) >= FLUSH_ROWS or time.monotonic() - self.last_flush > FLUSH_SECONDS:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the pending rows as one new part (signals wait for it)."""
+        if not self.pending:
+            return
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        with deferred():
+            table = pa.Table.from_pylist(self.pending)
+            index = len(list(self.folder.glob("part-*.parquet")))
+            path = self.folder / f"part-{index:05d}-{self.pending[0]['run']:06d}.parquet"
+            buffer = io.BytesIO()
+            pq.write_table(table, buffer)
+            atomic_write(path, lambda handle: handle.write(buffer.getvalue()), binary=True)
+            self.pending = []
+            self.last_flush = time.monotonic()
+
+
+def read_rows(folder: str | Path) -> list[dict]:
+    """Every row of a sweep folder, one per run (the last written wins), by run index.
+
+    Each part's columns are checked (:data:`ROW_COLUMNS`), and each variant
+    name is checked as a file name here, where it is read: the report names
+    files after it.
+
+    Raises:
+        MobmanError: A part that is not a sweep table, or a variant that is
+            not a file name.
+    """
+    import pyarrow as pa
+
+    rows_folder = own(Path(folder) / "rows", "rows folder")
+    parts = [own(p, "row part") for p in sorted(rows_folder.glob("part-*.parquet"))]
+    if not parts:
+        return []
+    _check_rows_size(rows_folder, parts)
+    tables = [_read_part(p) for p in parts]
+    try:
+        table = pa.concat_tables(tables, promote_options="default")
+    except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
+        raise MobmanError(f"{rows_folder} holds parts that are not one sweep table: {exc}") from exc
+    rows = {}
+    for row in table.to_pylist():
+        rows[row["run"]] = row
+    for variant in dict.fromkeys(r["variant"] for r in rows.values()):
+        file_name(f"{rows_folder}: variant", variant)
+    return [rows[k] for k in sorted(rows)]
+
+
+def _check_rows_size(rows_folder: Path, parts: list[Path]) -> None:
+    """The rows the parts declare (their Parquet footers, read alone) fit
+    the memory budget as the report holds them (a few KB of zstd can declare
+    millions of identical rows)."""
+    import pyarrow.parquet as pq
+
+    rows = columns = 0
+    for path in parts:
+        try:
+            metadata = pq.ParquetFile(path).metadata
+        except Exception as exc:  # pyarrow raises many kinds for a damaged file
+            raise MobmanError(f"{path} is not a sweep table: {exc}") from exc
+        rows += metadata.num_rows
+        columns = max(columns, metadata.num_columns)
+    parameters = max(columns - len(ROW_COLUMNS), 0)
+    check_memory(
+        f"the {rows} rows of {rows_folder}",
+        rows * (ROW_BYTES + PARAMETER_BYTES * parameters),
+        "these parts declare more rows than a sweep folder of this size can hold: check where it came from",
+    )
+
+
+_KINDS = {"int": ("a whole number", "is_integer"), "text": ("text", "is_string"), "number": ("a number", "is_floating")}
+
+
+def _read_part(path: Path):
+    """One Parquet part, with the columns and types of a sweep's rows."""
+    import pyarrow.parquet as pq
+    import pyarrow.types as types
+
+    try:
+        table = pq.read_table(path)
+    except Exception as exc:  # pyarrow raises many kinds for a damaged file
+        raise MobmanError(f"{path} is not a sweep table: {exc}") from exc
+    for column, kind in ROW_COLUMNS.items():
+        if column not in table.schema.names:
+            raise MobmanError(f"{path} is not a sweep table: no column {column!r}")
+        found = table.schema.field(column).type
+        label, check = _KINDS[kind]
+        if not getattr(types, check)(found):
+            raise MobmanError(f"{path} is not a sweep table: column {column!r} is {found}, expected {label}")
+        if table.column(column).null_count:
+            raise MobmanError(f"{path} is not a sweep table: column {column!r} has empty cells")
+    return table
+
+
+# ------------------------------------------------------------------ folders
+def read_sweep(folder: str | Path) -> Sweep:
+    """The sweep described by a folder's sweep.json, checked as a sweep file
+    is (its name and its variants' names as file names, every number).
+
+    Raises:
+        MobmanError: No sweep.json, or one that is not JSON or not a sweep's.
+    """
+    path = own(Path(folder) / SWEEP_FILE, SWEEP_FILE)
+    if not path.is_file():
+        raise MobmanError(f"{folder} holds no sweep: {path} is missing (run mobman sweep first)")
+    try:
+        info = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise MobmanError(f"{path} is not JSON: {exc}") from None
+    if not isinstance(info, dict):
+        raise MobmanError(f"{path} is not a sweep description: not a JSON object")
+    try:
+        return Sweep.from_json(info)
+    except MobmanError as exc:
+        raise MobmanError(f"{path} is not a sweep description: {exc}") from None
+
+
+@contextmanager
+def locked(folder: str | Path):
+    """Hold the exclusive lock of a sweep folder (``fcntl.flock`` on
+    :data:`LOCK_FILE` in it, with the holder's pid) for the block; in one
+    process the lock is re-entrant.
+
+    Raises:
+        MobmanError: Another process holds it.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    key = folder.resolve()
+    if key in _HELD:
+        yield
+        return
+    path = own(folder / LOCK_FILE, "lock file")
+    try:  # never through a link (O_NOFOLLOW), never truncated before it is held
+        descriptor = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    except OSError as exc:
+        raise MobmanError(f"cannot open the lock file {path}: {exc.strerror or exc}") from None
+    handle = os.fdopen(descriptor, "r+", encoding="utf-8")
+    if not stat.S_ISREG(os.fstat(descriptor).st_mode):
+        handle.close()
+        raise MobmanError(f"{path} is not a file: a sweep folder's lock file must be a file of its own")
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        handle.seek(0)
+        holder = handle.read().strip() or "another process"
+        handle.close()
+        raise MobmanError(
+            f"{folder} is in use by another sweep ({holder} holds {path}); wait for it to end or give another folder"
+        ) from None
+    try:
+        handle.truncate(0)
+        handle.write(f"pid {os.getpid()}\n")
+        handle.flush()
+        _HELD.add(key)
+        yield
+    finally:
+        _HELD.discard(key)
+        handle.close()  # closing releases the lock
+
+
+_HELD: set[Path] = set()
+
+
+def claim(folder: Path, sweep: Sweep) -> None:
+    """Make ``folder`` this sweep's: record it in a new folder, or check
+    that the sweep the folder records is this one (same identity).
+
+    Raises:
+        MobmanError: The folder holds another sweep, or rows without a sweep.json.
+    """
+    if (folder / SWEEP_FILE).exists():
+        found = read_sweep(folder)
+        if found.identity != sweep.identity:
+            raise MobmanError(
+                f"{folder} holds sweep {found.name!r} ({found.identity}), not this one, "
+                f"{sweep.name!r} ({sweep.identity}): give another folder"
+            )
+    elif any((folder / "rows").glob("part-*.parquet")):
+        raise MobmanError(f"{folder}/rows holds rows but {folder} has no {SWEEP_FILE}: not a sweep to resume")
+    else:
+        write_json(folder / SWEEP_FILE, sweep.to_json())
