@@ -596,19 +596,7 @@ def _add_casters(
     (:func:`sprung`) carrying its own links (B's inertia less theirs)."""
     model = robot.model
     root_id = model.getJointId(ROOT_JOINT)
-    found_casters = []
-    for link in urdf.robot.links:
-        found = _link_placement(model, link.name)
-        if found is None or found[0] != root_id:
-            continue
-        for i, shape in enumerate(link.collisions):
-            if shape.geometry is None or shape.geometry.sphere is None:
-                continue
-            pose = found[1] * _origin(shape)
-            radius = float(shape.geometry.sphere.radius)
-            gap = float(pose.translation[2]) - radius - ground_height
-            if abs(gap) <= CASTER_TOLERANCE:
-                found_casters.append((link.name, i, pose, radius, gap))
+    found_casters = caster_spheres(model, urdf, ground_height)
     if not found_casters:
         raise URDFError(
             robot.source.path,
@@ -640,6 +628,31 @@ def _add_casters(
     if springs is not None:
         _set_inertial(base, remaining)  # B less the casters that now ride on their springs
     return tuple(casters)
+
+
+def caster_spheres(model: pin.Model, urdf: Any, ground_height: float) -> list[tuple[str, int, pin.SE3, float, float]]:
+    """The collision spheres fixed to B (``urdf`` as yourdfpy parsed it)
+    whose lowest point is within :data:`CASTER_TOLERANCE` of the ground
+    (``ground_height``, z of the ground in B [m], wheels on it): (link name,
+    index among the link's collisions, the sphere centre's placement in B,
+    radius [m], gap [m] of its lowest point above the ground), in the
+    URDF's link order. Pure: no MuJoCo (:mod:`mobman_pin.support_loads`
+    reads the supports with it)."""
+    root_id = model.getJointId(ROOT_JOINT)
+    out = []
+    for link in urdf.robot.links:
+        found = _link_placement(model, link.name)
+        if found is None or found[0] != root_id:
+            continue
+        for i, shape in enumerate(link.collisions):
+            if shape.geometry is None or shape.geometry.sphere is None:
+                continue
+            pose = found[1] * _origin(shape)
+            radius = float(shape.geometry.sphere.radius)
+            gap = float(pose.translation[2]) - radius - ground_height
+            if abs(gap) <= CASTER_TOLERANCE:
+                out.append((link.name, i, pose, radius, gap))
+    return out
 
 
 def sprung(robot: MobileManipulator, gaps: list[float]) -> CasterSprings | None:
