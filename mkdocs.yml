@@ -68,6 +68,7 @@ nav:
       - The experiments: guide/experiments.md
       - Robustness sweeps: guide/sweeps.md
       - MuJoCo: guide/mujoco.md
+      - Ground forces and traction margins: support_loads_section.md
       - Torque limits inside the controller: guide/torque-limits.md
       - Control laws compared: guide/control-laws.md
       - Meshcat: guide/meshcat.md
