@@ -301,6 +301,30 @@ def held_contact_loads(plant, q0, seconds, average_over=0.0):
 
 
 @needs_mujoco
+@pytest.mark.parametrize("which", ["robot", "tiago"])
+def test_the_supports_are_the_mujoco_models_contact_geoms(which, request):
+    """The layout's supports are the MuJoCo model's wheel and caster geoms
+    (less the stops), each contact point the geom's centre less its radius
+    with B level at the origin and its wheels on the ground."""
+    from mobman_pin.mujoco_plant import MujocoPlant
+
+    robot = request.getfixturevalue(which)
+    plant = MujocoPlant(robot, friction=1.0)
+    layout = support_layout(robot)
+    geoms = (*plant.layout.wheels, *plant.layout.casters)
+    assert set(layout.names) | set(layout.stops) == {g.name for g in geoms}
+    m, d = plant.model, plant.data
+    mujoco.mj_resetData(m, d)
+    d.qpos[2] = mujoco_model.rest_height(plant.layout)
+    mujoco.mj_forward(m, d)
+    radius = {g.name: g.radius for g in geoms}
+    for name, point in zip(layout.names, layout.points):
+        centre = d.geom_xpos[plant.contact_geom_ids[name]] - np.r_[0.0, 0.0, d.qpos[2]]
+        np.testing.assert_allclose(point, centre - np.r_[0.0, 0.0, radius[name]], atol=1e-12)
+    assert plant.layout.ground_height == pytest.approx(layout.ground_height, abs=1e-15)
+
+
+@needs_mujoco
 def test_the_paper_robots_loads_at_rest_are_mujocos(robot):
     """The tripod's loads at rest, arm at four postures, within 10 % of
     MuJoCo's (measured: 1e-4); MuJoCo's rear stop carries nothing."""
