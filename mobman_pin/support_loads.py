@@ -68,8 +68,7 @@ GROUND_FRICTION: float = _MUJOCO_GROUND_FRICTION
 #: "minimum_norm" (more casters, the smallest loads that balance).
 RULES: tuple[str, ...] = ("tripod", "springs", "minimum_norm")
 
-#: Smallest |det| [m] of the tripod's load equations and smallest wheel track
-#: [m] for the loads to be computed; below, the supports are collinear.
+#: Smallest area [m^2] of the support polygon; below, the supports are collinear.
 _DEGENERATE: float = 1e-9
 
 
