@@ -13,6 +13,7 @@ import pinocchio as pin
 import pytest
 from twins import needs_mujoco
 
+from mobman_pin.model import contacts
 from mobman_pin.mujoco import model as mujoco_model
 from mobman_pin.results.metrics import tracking_metrics
 from mobman_pin.scenario import experiment
@@ -92,8 +93,8 @@ def test_the_paper_robots_tripod_keeps_its_rigid_casters(robot):
 
     plant = MujocoPlant(robot, friction=1.0)
     assert plant.model.nv == 6 + len(plant.layout.joints)
-    assert mujoco_model.sprung(robot, [0.0, 0.002]) is None
-    assert mujoco_model.sprung(robot, [0.0, 0.0]) is not None
+    assert contacts.sprung(robot, [0.0, 0.002]) is None
+    assert contacts.sprung(robot, [0.0, 0.0]) is not None
 
 
 @needs_mujoco

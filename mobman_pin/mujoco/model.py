@@ -50,6 +50,15 @@ import pinocchio as pin
 
 from ..common.validation import choice, number, numbers
 from ..exceptions import ConfigurationError, ParameterError, URDFError
+from ..model.contacts import (
+    CASTER_CONTACT,
+    CASTER_TOLERANCE,
+    CasterSprings,
+    caster_spheres,
+    link_placement,
+    shape_origin,
+    sprung,
+)
 from ..model.robot import ROOT_JOINT, MobileManipulator
 from ..sim.friction import Friction
 
@@ -76,9 +85,6 @@ MIN_TIMESTEP: float = 1e-5
 #: resets the state, the contact forces NaN).
 MAX_GROUND_FRICTION: float = 10.0
 
-#: Ground friction coefficient mu [-] of a scenario on the MuJoCo plant that
-#: names none (scenario key ``plant.ground_friction``): rubber on a dry floor.
-GROUND_FRICTION: float = 1.0
 
 #: MuJoCo integrator: implicit in the velocity-dependent forces (joint
 #: damping, the friction record's viscous part) without their Coriolis
@@ -105,23 +111,6 @@ IMPRATIO: float = 10.0
 #: wheels beyond mu f_n still slide).
 NOSLIP_ITERATIONS: int = 20
 
-#: Largest gap [m] between a collision sphere fixed to the base and the
-#: ground (with the wheels on it) for the sphere to count as a caster (the
-#: shipped robot's rear caster is a stop 2 mm clear of the ground).
-CASTER_TOLERANCE: float = 5e-3
-
-#: A caster whose lowest point is within this [m] of the ground (wheels on
-#: it) rests on it; casters that only come near it are stops.
-CASTER_CONTACT: float = 1e-4
-
-#: Share [-] of the robot's weight that sprung casters carry together at
-#: their URDF positions (their springs' preload): docs/design.md, "TIAGo on
-#: MuJoCo".
-CASTER_LOAD_SHARE: float = 0.2
-
-#: Each sprung caster's spring rate [N/m], slide damping [N s/m] and travel
-#: either side of its URDF position [m] (docs/design.md, "TIAGo on MuJoCo").
-CASTER_SUSPENSION: dict[str, float] = {"stiffness": 1e5, "damping": 1e4, "travel": 0.01}
 
 #: Suffix of a sprung caster's body and slide joint names.
 SPRING_SUFFIX: str = "_spring"
@@ -217,25 +206,6 @@ class Layout:
     casters: tuple[ContactGeom, ...]
     ground_height: float
     effort_limits: np.ndarray
-
-
-@dataclass(frozen=True)
-class CasterSprings:
-    """The springs of a robot's sprung casters (:func:`sprung`), one per caster.
-
-    Attributes:
-        preload: Force [N] each spring pushes its caster down with at the
-            caster's URDF position (slide at 0); its free length ends
-            preload / stiffness below it.
-        stiffness: Spring rate k [N/m].
-        damping: Viscous damping [N s/m] of the slide.
-        travel: Slide range [m] either side of the URDF position.
-    """
-
-    preload: float
-    stiffness: float
-    damping: float
-    travel: float
 
 
 @dataclass(frozen=True)
@@ -513,23 +483,6 @@ def _add_joint(mujoco: Any, body: Any, model: pin.Model, data: pin.Data, joint_i
     joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
 
 
-def _link_placement(model: pin.Model, link: str) -> tuple[int, pin.SE3] | None:
-    """(parent joint, placement in that joint's frame) of a URDF link's
-    Pinocchio frame, or None if the reduced model has no such frame."""
-    if not model.existFrame(link, pin.FrameType.BODY):
-        return None
-    frame = model.frames[model.getFrameId(link, pin.FrameType.BODY)]
-    return frame.parentJoint, frame.placement
-
-
-def _origin(shape: Any) -> pin.SE3:
-    """A yourdfpy collision's origin as an SE3 (identity when absent)."""
-    if shape.origin is None:
-        return pin.SE3.Identity()
-    matrix = np.asarray(shape.origin, dtype=float)
-    return pin.SE3(matrix[:3, :3], matrix[:3, 3])
-
-
 def _contact_geom(mujoco: Any, body: Any, name: str, pose: pin.SE3) -> Any:
     """A geom of the robot that collides with the ground only, with the
     package's contact softness and its own parameters (priority 1)."""
@@ -555,7 +508,7 @@ def _add_wheels(
     heights = []
     for joint_name in robot.wheel_joints:
         link = urdf.joint_map[joint_name].child
-        found = _link_placement(model, link)
+        found = link_placement(model, link)
         cylinders = [c for c in urdf.link_map[link].collisions if c.geometry is not None and c.geometry.cylinder]
         if found is None or not cylinders:
             raise URDFError(
@@ -572,7 +525,7 @@ def _add_wheels(
                     f"radius is {robot.wheels.radius} m: the MuJoCo plant rolls the cylinder",
                 )
             name = f"{link}_collision_{i}"
-            geom = _contact_geom(mujoco, bodies[parent], name, placement * _origin(shape))
+            geom = _contact_geom(mujoco, bodies[parent], name, placement * shape_origin(shape))
             if wheel_shape == "cylinder":
                 geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
                 geom.size = [radius, 0.5 * length, 0.0]
@@ -596,19 +549,7 @@ def _add_casters(
     (:func:`sprung`) carrying its own links (B's inertia less theirs)."""
     model = robot.model
     root_id = model.getJointId(ROOT_JOINT)
-    found_casters = []
-    for link in urdf.robot.links:
-        found = _link_placement(model, link.name)
-        if found is None or found[0] != root_id:
-            continue
-        for i, shape in enumerate(link.collisions):
-            if shape.geometry is None or shape.geometry.sphere is None:
-                continue
-            pose = found[1] * _origin(shape)
-            radius = float(shape.geometry.sphere.radius)
-            gap = float(pose.translation[2]) - radius - ground_height
-            if abs(gap) <= CASTER_TOLERANCE:
-                found_casters.append((link.name, i, pose, radius, gap))
+    found_casters = caster_spheres(model, urdf, ground_height)
     if not found_casters:
         raise URDFError(
             robot.source.path,
@@ -642,30 +583,6 @@ def _add_casters(
     return tuple(casters)
 
 
-def sprung(robot: MobileManipulator, gaps: list[float]) -> CasterSprings | None:
-    """The caster springs of a robot whose casters' gaps [m] to the ground
-    (lowest point less the ground's height, wheels on the ground) are
-    ``gaps``, or None when at most one caster rests on the ground (within
-    :data:`CASTER_CONTACT`): wheels and one caster are a tripod whose loads
-    are statics', while two wheels on more casters share the weight by the
-    contacts' compliance. The n resting casters' springs then carry
-    :data:`CASTER_LOAD_SHARE` of the robot's weight m g between them at
-    their URDF positions (preload m g share / n each), and each has the
-    rate, damping and travel of :data:`CASTER_SUSPENSION`; casters clear of
-    the ground (stops) stay fixed to B."""
-    resting = [g for g in gaps if abs(g) <= CASTER_CONTACT]
-    if len(resting) <= 1:
-        return None
-    model = robot.model
-    weight = sum(float(inertia.mass) for inertia in model.inertias) * float(np.linalg.norm(model.gravity.linear))
-    return CasterSprings(
-        preload=CASTER_LOAD_SHARE * weight / len(resting),
-        stiffness=CASTER_SUSPENSION["stiffness"],
-        damping=CASTER_SUSPENSION["damping"],
-        travel=CASTER_SUSPENSION["travel"],
-    )
-
-
 def _caster_inertia(model: pin.Model, urdf: Any, link: str) -> pin.Inertia:
     """The inertia, in B, of a caster's link and of its ancestors up to the
     first that carries something else (a caster's swivel): what moves
@@ -677,7 +594,7 @@ def _caster_inertia(model: pin.Model, urdf: Any, link: str) -> pin.Inertia:
     total = pin.Inertia.Zero()
     name: str | None = link
     while name is not None:
-        found = _link_placement(model, name)
+        found = link_placement(model, name)
         inertial = urdf.link_map[name].inertial
         if found is not None and inertial is not None and inertial.mass:
             origin = np.eye(4) if inertial.origin is None else np.asarray(inertial.origin, dtype=float)

@@ -63,7 +63,7 @@ from .model import (
 )
 
 #: Simulated time [s] the contacts settle in at :meth:`MujocoPlant.reset`:
-#: 0.3 s is 150 contact time constants (mujoco_model.CONTACT_SOLREF).
+#: 0.3 s is 150 contact time constants (mujoco.model.CONTACT_SOLREF).
 SETTLE_TIME: float = 0.3
 
 #: Relative slack on dt being a whole number of MuJoCo steps.

@@ -46,9 +46,10 @@ from ..control.references import Circle, HoldArm
 from ..control.torque_qp import check_weights
 from ..exceptions import MobmanError, ParameterError
 from ..model import paper
+from ..model.contacts import GROUND_FRICTION
 from ..model.robot import MobileManipulator
 from ..model.uncertainty import ModelUncertainty
-from ..mujoco.model import CONTACT_SOLREF, GROUND_FRICTION, TIMESTEP, GroundPatch, check_ground_friction, check_timestep
+from ..mujoco.model import CONTACT_SOLREF, TIMESTEP, GroundPatch, check_ground_friction, check_timestep
 from ..sim.actuation import Actuators
 from ..sim.disturbances import DISTURBANCES, Combined, NoDisturbance
 from ..sim.friction import Friction
@@ -267,7 +268,7 @@ class PlantSettings:
         ground_friction: Ground friction coefficient mu [-] at the wheels,
             from 0 to :data:`~mobman_pin.mujoco.model.MAX_GROUND_FRICTION`;
             MuJoCo only (the rolling plant cannot slip). None: the MuJoCo default,
-            :data:`~mobman_pin.mujoco.model.GROUND_FRICTION`.
+            :data:`~mobman_pin.model.contacts.GROUND_FRICTION`.
         timestep: MuJoCo's time step [s], at least
             :data:`~mobman_pin.mujoco.model.MIN_TIMESTEP`; dt_plant must be a whole number of
             them. None: :data:`~mobman_pin.mujoco.model.TIMESTEP` (0.5 ms).
@@ -305,7 +306,7 @@ class PlantSettings:
                 "plant.timestep",
                 self.timestep,
                 f"must be at most {MAX_MUJOCO_TIMESTEP:g} s: MuJoCo's contacts need at least two steps per "
-                "contact time constant (mujoco_model.CONTACT_SOLREF)",
+                "contact time constant (mujoco.model.CONTACT_SOLREF)",
             )
 
     @property
@@ -333,7 +334,7 @@ def _patch(table: object) -> GroundPatch:
 
 
 #: Largest MuJoCo time step [s] a scenario may set: half the contact's time
-#: constant (mujoco_model.CONTACT_SOLREF), as MuJoCo needs.
+#: constant (mujoco.model.CONTACT_SOLREF), as MuJoCo needs.
 MAX_MUJOCO_TIMESTEP: float = 0.5 * CONTACT_SOLREF[0]
 
 

@@ -235,7 +235,7 @@ def tiago_comparison(
     """Run ``tiago_circle`` (PD and PD-DOB) on both plants, from each of :data:`TIAGO_STARTS`.
 
     TIAGo on MuJoCo rests on its wheels and its four sprung casters
-    (:data:`~mobman_pin.mujoco.model.CASTER_SUSPENSION`); the rolling plant
+    (:data:`~mobman_pin.model.contacts.CASTER_SUSPENSION`); the rolling plant
     is the one of every other table. A MuJoCo run costs some 0.75 ms of CPU
     per 1 ms sample (the two 20 s warm starts some 30 s together, the
     scenario's starts diverge within 13 ms), the compiled rolling plant
