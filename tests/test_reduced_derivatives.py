@@ -1,0 +1,256 @@
+"""Analytical derivatives of the reduced dynamics against references that do
+not use Pinocchio's RNEA derivatives.
+
+The references: central differences on the configuration manifold of the
+package's forward dynamics (``robot.forward_dynamics``: Pinocchio's
+constrained Cholesky on CRBA and RNEA, not the derivative formula) and of an
+Euler step built here from it; M~^-1 from ``robot.reduced_dynamics``; the
+exact polarisation of C~, which is quadratic in eta; the paper robot's sympy
+Lagrangian (no Pinocchio, no URDF); the planar symmetry of the dynamics.
+Each state is random but seeded: x, y, phi, joint angles within the URDF's
+limits (wheels in [-pi, pi]), eta, tau and d.
+"""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from mobman_pin.reduced_derivatives import (
+    EulerStepDerivatives,
+    ReducedDerivatives,
+    euler_step_derivatives,
+    forward_dynamics_derivatives,
+)
+
+#: Random states per robot for the finite-difference checks.
+STATES = 100
+#: Central-difference steps on the tangent space of q [m, rad] and on eta, tau
+#: [rad/s, N m]: TIAGo's light wrist makes etadot's third derivative in q large
+#: (truncation about 1e-6 of the Jacobian at 1e-4, 1e-8 at 1e-5); etadot is
+#: quadratic in eta and linear in tau, so there the step can be larger.
+STEP_Q, STEP_RATE = 1e-5, 1e-4
+#: Largest max|J - J_fd| / max|J_fd| accepted, per Jacobian and state.
+TOLERANCE = 1e-6
+
+ROBOTS = ["robot", "tiago"]
+
+
+def joint_ranges(robot) -> tuple[np.ndarray, np.ndarray]:
+    """Position limits of the actuated joints in eta order; [-pi, pi] for
+    continuous joints (the wheels) and joints without limits."""
+    lower, upper = np.full(robot.k, -np.pi), np.full(robot.k, np.pi)
+    for i, joint_id in enumerate(robot.actuated_joint_ids):
+        joint = robot.model.joints[joint_id]
+        if joint.nq == 1:
+            lo, hi = robot.model.lowerPositionLimit[joint.idx_q], robot.model.upperPositionLimit[joint.idx_q]
+            lower[i], upper[i] = max(lo, -np.pi), min(hi, np.pi)
+    return lower, upper
+
+
+def random_states(robot, seed: int, n: int = STATES):
+    """n seeded (q, eta, tau, d, dt): pose in [-5, 5]^2 x [-pi, pi], joints
+    within limits, eta ~ N(0, 1) rad/s, tau ~ N(0, 2) N m, d ~ N(0, 1) N m
+    (None in every third state), dt log-uniform in [1 ms, 50 ms]."""
+    rng = np.random.default_rng(seed)
+    lower, upper = joint_ranges(robot)
+    for i in range(n):
+        pose = rng.uniform([-5.0, -5.0, -np.pi], [5.0, 5.0, np.pi])
+        q = robot.configuration(*pose, rng.uniform(lower, upper))
+        eta = rng.standard_normal(robot.k)
+        tau = 2.0 * rng.standard_normal(robot.k)
+        d = None if i % 3 == 0 else rng.standard_normal(robot.k)
+        dt = float(np.exp(rng.uniform(np.log(1e-3), np.log(5e-2))))
+        yield q, eta, tau, d, dt
+
+
+def central_jacobian(fun, n: int, h: float) -> np.ndarray:
+    """(fun(h e_i) - fun(-h e_i)) / 2h, column by column."""
+    columns = []
+    for e in np.eye(n):
+        columns.append((fun(h * e) - fun(-h * e)) / (2.0 * h))
+    return np.column_stack(columns)
+
+
+def relative_error(J: np.ndarray, reference: np.ndarray) -> float:
+    """max|J - reference| / max|reference|."""
+    return float(np.abs(J - reference).max() / np.abs(reference).max())
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_etadot_is_the_forward_dynamics_and_dtau_the_inverse_reduced_inertia(name, request):
+    robot = request.getfixturevalue(name)
+    for q, eta, tau, d, _ in random_states(robot, seed=10, n=20):
+        f = forward_dynamics_derivatives(robot, q, eta, tau, d)
+        assert isinstance(f, ReducedDerivatives)
+        assert f.detadot_dq.shape == (robot.k, robot.model.nv)
+        assert f.detadot_deta.shape == f.detadot_dtau.shape == (robot.k, robot.k)
+        np.testing.assert_allclose(f.etadot, robot.forward_dynamics(q, eta, tau, d), rtol=1e-10, atol=1e-10)
+        M_inv = np.linalg.inv(robot.reduced_dynamics(q, eta).M)
+        assert relative_error(f.detadot_dtau, M_inv) < 1e-12
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_dynamics_jacobians_match_central_differences_on_the_manifold(name, request):
+    """q perturbed by pin.integrate(q, +-h e_i), eta and tau by +-h e_j, at
+    100 states: every Jacobian to 1e-6 of its largest entry."""
+    robot = request.getfixturevalue(name)
+    model, nv, k = robot.model, robot.model.nv, robot.k
+    worst = {"q": 0.0, "eta": 0.0, "tau": 0.0}
+    for q, eta, tau, d, _ in random_states(robot, seed=11):
+        f = forward_dynamics_derivatives(robot, q, eta, tau, d)
+        by_q = central_jacobian(lambda dq: robot.forward_dynamics(pin.integrate(model, q, dq), eta, tau, d), nv, STEP_Q)
+        by_eta = central_jacobian(lambda de: robot.forward_dynamics(q, eta + de, tau, d), k, STEP_RATE)
+        by_tau = central_jacobian(lambda du: robot.forward_dynamics(q, eta, tau + du, d), k, STEP_RATE)
+        worst["q"] = max(worst["q"], relative_error(f.detadot_dq, by_q))
+        worst["eta"] = max(worst["eta"], relative_error(f.detadot_deta, by_eta))
+        worst["tau"] = max(worst["tau"], relative_error(f.detadot_dtau, by_tau))
+    assert max(worst.values()) < TOLERANCE, worst
+
+
+def reference_euler_step(robot, q, eta, tau, dt, d):
+    """The step written out with the package's forward dynamics (not its derivatives)."""
+    eta_next = eta + dt * robot.forward_dynamics(q, eta, tau, d)
+    return pin.integrate(robot.model, q, dt * (robot.S @ eta_next)), eta_next
+
+
+#: Distance [rad, m] along every tangent direction from q+ to the base point of the chart of :func:`tangent_chart`.
+CHART_OFFSET = 0.5
+
+
+def tangent_chart(model, centre: np.ndarray):
+    """q -> its tangent coordinates at ``centre`` to first order, from pin.difference.
+
+    pin.difference(centre, q) itself cannot measure the small changes of a
+    finite difference: Pinocchio's SO(2) log (the root's heading,
+    continuous joints) returns exactly 0 when the trace of the relative
+    rotation exceeds 2, which rounding makes it do for angles below about
+    3e-8 rad. So q is measured from a base point p half a radian (or metre)
+    away, g(q) = difference(p, q), and mapped back to the tangent at centre
+    by the inverse of g's derivative there (itself central differences).
+    """
+    nv = model.nv
+    base = pin.integrate(model, centre, -CHART_OFFSET * np.ones(nv))
+    g0 = pin.difference(model, base, centre)
+    dg = central_jacobian(lambda dq: pin.difference(model, base, pin.integrate(model, centre, dq)), nv, STEP_Q)
+    dg_inv = np.linalg.inv(dg)
+    return lambda q: dg_inv @ (pin.difference(model, base, q) - g0)
+
+
+def test_pinocchio_difference_snaps_small_rotations_to_zero(robot):
+    """Why :func:`tangent_chart` exists: a rotation of 1e-8 rad, from a
+    configuration whose (cos, sin) rounds above norm 1, differences to 0."""
+    model = robot.model
+    q = robot.configuration(0.0, 0.0, 0.0, np.zeros(robot.k))
+    q[2:4] = -0.5433995011260371, 0.8394742296080174  # cos^2 + sin^2 - 1 = 4.4e-16
+    turn = np.zeros(model.nv)
+    turn[2] = 1e-8
+    moved = pin.integrate(model, q, turn)
+    assert pin.difference(model, q, moved)[2] == 0.0
+    assert tangent_chart(model, q)(moved)[2] == pytest.approx(1e-8, rel=1e-6)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_euler_step_jacobians_match_central_differences_on_the_manifold(name, request):
+    """Fx and Fu against central differences of the step at 100 states, the
+    change of q+ measured in its tangent space (:func:`tangent_chart`)."""
+    robot = request.getfixturevalue(name)
+    model, nv, k = robot.model, robot.model.nv, robot.k
+    worst = {"Fx": 0.0, "Fu": 0.0, "x+": 0.0}
+    for q, eta, tau, d, dt in random_states(robot, seed=12):
+        step = euler_step_derivatives(robot, q, eta, tau, dt, d)
+        assert isinstance(step, EulerStepDerivatives)
+        assert step.Fx.shape == (nv + k, nv + k) and step.Fu.shape == (nv + k, k)
+        q_next, eta_next = reference_euler_step(robot, q, eta, tau, dt, d)
+        worst["x+"] = max(
+            worst["x+"], np.abs(pin.difference(model, q_next, step.q)).max(), np.abs(step.eta - eta_next).max()
+        )
+        chart = tangent_chart(model, step.q)
+
+        def tangent_after(q_start, eta_start, tau_):
+            qn, en = reference_euler_step(robot, q_start, eta_start, tau_, dt, d)
+            return np.concatenate((chart(qn), en - step.eta))
+
+        by_q = central_jacobian(lambda dq: tangent_after(pin.integrate(model, q, dq), eta, tau), nv, STEP_Q)
+        by_eta = central_jacobian(lambda de: tangent_after(q, eta + de, tau), k, STEP_RATE)
+        by_u = central_jacobian(lambda du: tangent_after(q, eta, tau + du), k, STEP_RATE)
+        worst["Fx"] = max(worst["Fx"], relative_error(step.Fx, np.hstack((by_q, by_eta))))
+        worst["Fu"] = max(worst["Fu"], relative_error(step.Fu, by_u))
+    assert worst["x+"] < 1e-12 and worst["Fx"] < TOLERANCE and worst["Fu"] < TOLERANCE, worst
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_velocity_jacobian_equals_the_exact_polarisation_of_the_bias(name, request):
+    """C~(q, eta) is a quadratic form in eta plus gravity, so its derivative
+    along e_j is (C~(eta + e_j) - C~(eta - e_j)) / 2 exactly, for a unit step:
+    d etadot / d eta = -M~^-1 dC~/d eta to rounding, from CRBA and RNEA alone."""
+    robot = request.getfixturevalue(name)
+    worst = 0.0
+    for q, eta, tau, d, _ in random_states(robot, seed=13):
+        f = forward_dynamics_derivatives(robot, q, eta, tau, d)
+        rd = robot.reduced_dynamics(q, eta)
+        dC = np.column_stack(
+            [(robot.reduced_dynamics(q, eta + e).C - robot.reduced_dynamics(q, eta - e).C) / 2 for e in np.eye(robot.k)]
+        )
+        worst = max(worst, relative_error(f.detadot_deta, -np.linalg.solve(rd.M, dC)))
+    assert worst < 1e-9, worst
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_configuration_jacobian_vanishes_along_the_plane(name, request):
+    """Gravity is vertical and the floor flat: the dynamics do not depend on
+    the base's pose, so the columns of the root (dx, dy, dphi) are zero."""
+    robot = request.getfixturevalue(name)
+    for q, eta, tau, d, _ in random_states(robot, seed=14, n=20):
+        f = forward_dynamics_derivatives(robot, q, eta, tau, d)
+        assert np.abs(f.detadot_dq[:, :3]).max() < 1e-12 * np.abs(f.detadot_dq).max()
+
+
+def test_paper_robot_against_the_sympy_lagrangian(robot):
+    """The paper robot's derivatives from the closed-form Lagrangian (no
+    Pinocchio), differentiated by Richardson-extrapolated central differences
+    in its coordinates q7 = (x, y, phi, th_r, th_l, th_1, th_2), and mapped to
+    Pinocchio's tangent space: a tangent dq moves (x, y) by R(phi) (dq_0,
+    dq_1) in the world, phi by dq_2 and each joint angle by its own entry."""
+    pytest.importorskip("sympy")
+    from mobman_pin.verification import lagrangian_reduced_model
+
+    reference = lagrangian_reduced_model()
+
+    def etadot(q7, eta, tau):
+        M, C = reference(q7, eta)
+        return np.linalg.solve(M, tau - C)
+
+    def richardson(fun, n, h=1e-3):
+        return (4.0 * central_jacobian(fun, n, h / 2) - central_jacobian(fun, n, h)) / 3.0
+
+    worst = {"q": 0.0, "eta": 0.0}
+    for q, eta, tau, d, _ in random_states(robot, seed=15, n=10):
+        torque = tau if d is None else tau + d
+        pose = robot.base_pose(q)
+        q7 = np.concatenate((pose, robot.joint_positions(q)))
+        chain = np.zeros((7, robot.model.nv))  # d q7 / d (tangent of q)
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        chain[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+        chain[3 + np.arange(robot.k), robot.eta_velocity_indices] = 1.0
+        by_q7 = richardson(lambda dq7: etadot(q7 + dq7, eta, torque), 7)
+        by_eta = richardson(lambda de: etadot(q7, eta + de, torque), robot.k)
+        f = forward_dynamics_derivatives(robot, q, eta, tau, d)
+        worst["q"] = max(worst["q"], relative_error(f.detadot_dq, by_q7 @ chain))
+        worst["eta"] = max(worst["eta"], relative_error(f.detadot_deta, by_eta))
+    assert max(worst.values()) < 1e-8, worst
+
+
+def test_results_are_not_views_of_pinocchio_data(robot):
+    """computeRNEADerivatives returns views of data.dtau_dq and data.dtau_dv:
+    a later call in the same data must leave earlier results unchanged."""
+    data = robot.create_data()
+    (q1, eta1, tau1, d1, dt), (q2, eta2, tau2, d2, _) = random_states(robot, seed=16, n=2)
+    first = euler_step_derivatives(robot, q1, eta1, tau1, dt, d1, data)
+    saved = {name: getattr(first.dynamics, name).copy() for name in ("detadot_dq", "detadot_deta", "detadot_dtau")}
+    saved_Fx = first.Fx.copy()
+    euler_step_derivatives(robot, q2, eta2, tau2, dt, d2, data)
+    for name, value in saved.items():
+        np.testing.assert_array_equal(getattr(first.dynamics, name), value)
+    np.testing.assert_array_equal(first.Fx, saved_Fx)
+    unchecked = forward_dynamics_derivatives(robot, q1, eta1, tau1, d1, data, check=False)
+    np.testing.assert_allclose(unchecked.detadot_dq, saved["detadot_dq"], rtol=0, atol=0)
