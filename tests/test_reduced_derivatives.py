@@ -28,7 +28,7 @@ STATES = 100
 #: [rad/s, N m]: TIAGo's light wrist makes etadot's third derivative in q large
 #: (truncation about 1e-6 of the Jacobian at 1e-4, 1e-8 at 1e-5); etadot is
 #: quadratic in eta and linear in tau, so there the step can be larger.
-STEP_Q, STEP_RATE = 1e-5, 1e-4
+STEP_Q, STEP_RATE = 1e-5, 1e-3
 #: Largest max|J - J_fd| / max|J_fd| accepted, per Jacobian and state.
 TOLERANCE = 1e-6
 
