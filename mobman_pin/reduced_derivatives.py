@@ -126,12 +126,14 @@ def forward_dynamics_derivatives(
 ) -> ReducedDerivatives:
     """etadot (eq. 5) and its Jacobians with respect to q, eta and tau.
 
-    Two Pinocchio passes: CRBA and RNEA at zero acceleration give M~ and C~
-    (:meth:`MobileManipulator.mass_and_bias`); M~ is inverted densely (k is
-    small, and M~^-1 is one of the results) for etadot; then
-    ``computeRNEADerivatives`` at
-    (q, S eta, S etadot) gives d rnea/d q and d rnea/d v, projected by S^T
-    and S (docstring of the module).
+    etadot comes from :meth:`MobileManipulator.state_derivative` (CRBA,
+    RNEA at zero acceleration, Pinocchio's constrained Cholesky), M~^-1 S^T
+    from the same factorisation: with A S = 0 and S spanning A's null space,
+    the velocity block of the inverse KKT matrix [[M, A^T], [A, 0]] is
+    S M~^-1 S^T, and S's rows at the eta joints are the identity, so those
+    rows of the block are M~^-1 S^T and their eta columns M~^-1 (no dense
+    inverse). Then ``computeRNEADerivatives`` at (q, S eta, S etadot) gives
+    d rnea/d q and d rnea/d v, projected as in the module's docstring.
 
     Args:
         robot: The mobile manipulator.
@@ -158,17 +160,18 @@ def forward_dynamics_derivatives(
     model = robot.model
     data = robot.data if data is None else data
     S = robot.S
-    M, C = robot.mass_and_bias(q, eta, data)
-    M_inv = np.linalg.inv(M)
-    etadot = M_inv @ ((tau if d is None else tau + d) - C)
+    nv, eta_rows = model.nv, robot.eta_velocity_indices
+    etadot = robot.state_derivative(q, eta, tau if d is None else tau + d, data)[nv:]
+    # after forwardDynamics: rows eta_rows of the inverse KKT matrix's velocity block are M~^-1 S^T
+    M_inv_St = pin.getKKTContactDynamicMatrixInverse(model, data, robot.A)[eta_rows, :nv]
     # the returned arrays are views of data.dtau_dq and data.dtau_dv: used at once
     dtau_dq, dtau_dv, _ = pin.computeRNEADerivatives(model, data, q, S @ eta, S @ etadot)
-    minus_M_inv_St = -M_inv @ S.T
+    minus_M_inv_St = -M_inv_St
     return ReducedDerivatives(
         etadot=etadot,
         detadot_dq=minus_M_inv_St @ dtau_dq,
-        detadot_deta=minus_M_inv_St @ dtau_dv @ S,
-        detadot_dtau=M_inv,
+        detadot_deta=(minus_M_inv_St @ dtau_dv) @ S,
+        detadot_dtau=M_inv_St[:, eta_rows],
     )
 
 
@@ -222,23 +225,19 @@ def euler_step_derivatives(
     if check:
         dt = check_positive("dt", dt, "must be a positive number of seconds")
     f = forward_dynamics_derivatives(robot, q, eta, tau, d, data, check=check)
-    model, S, nv, k = robot.model, robot.S, robot.model.nv, robot.k
+    model, nv, k = robot.model, robot.model.nv, robot.k
     eta_next = eta + dt * f.etadot
-    u = dt * (S @ eta_next)
+    u = dt * (robot.S @ eta_next)
     q_next = pin.integrate(model, q, u)
-    J0 = pin.dIntegrate(model, q, u, pin.ArgumentPosition.ARG0)
-    J1S = pin.dIntegrate(model, q, u, pin.ArgumentPosition.ARG1) @ S
+    J0, J1 = pin.dIntegrate(model, q, u)  # d q+ / d q (ARG0), d q+ / d u (ARG1)
+    dq_deta_next = dt * (J1 @ robot.S)  # d q+ / d eta+
 
-    deta_dx = np.empty((k, nv + k))  # d eta+ / d x
-    deta_dx[:, :nv] = dt * f.detadot_dq
-    deta_dx[:, nv:] = dt * f.detadot_deta
-    deta_dx[:, nv:] += np.eye(k)
-    deta_du = dt * f.detadot_dtau
     Fx = np.empty((nv + k, nv + k))
-    Fx[:nv] = dt * (J1S @ deta_dx)  # d q+ / d eta+ . d eta+ / d x
+    Fx[nv:, :nv] = dt * f.detadot_dq  # d eta+ / d x
+    Fx[nv:, nv:] = dt * f.detadot_deta + np.eye(k)
+    np.matmul(dq_deta_next, Fx[nv:], out=Fx[:nv])  # d q+ / d eta+ . d eta+ / d x
     Fx[:nv, :nv] += J0
-    Fx[nv:] = deta_dx
     Fu = np.empty((nv + k, k))
-    Fu[:nv] = dt * (J1S @ deta_du)
-    Fu[nv:] = deta_du
+    Fu[nv:] = dt * f.detadot_dtau
+    np.matmul(dq_deta_next, Fu[nv:], out=Fu[:nv])
     return EulerStepDerivatives(q=q_next, eta=eta_next, Fx=Fx, Fu=Fu, dynamics=f)

@@ -78,15 +78,19 @@ def relative_error(J: np.ndarray, reference: np.ndarray) -> float:
 
 @pytest.mark.parametrize("name", ROBOTS)
 def test_etadot_is_the_forward_dynamics_and_dtau_the_inverse_reduced_inertia(name, request):
+    """etadot equals robot.forward_dynamics and the dense solve of eq. 4 with
+    robot.reduced_dynamics; d etadot / d tau equals inv(M~) from the latter."""
     robot = request.getfixturevalue(name)
     for q, eta, tau, d, _ in random_states(robot, seed=10, n=20):
         f = forward_dynamics_derivatives(robot, q, eta, tau, d)
         assert isinstance(f, ReducedDerivatives)
         assert f.detadot_dq.shape == (robot.k, robot.model.nv)
         assert f.detadot_deta.shape == f.detadot_dtau.shape == (robot.k, robot.k)
+        rd = robot.reduced_dynamics(q, eta)
+        torque = tau if d is None else tau + d
         np.testing.assert_allclose(f.etadot, robot.forward_dynamics(q, eta, tau, d), rtol=1e-10, atol=1e-10)
-        M_inv = np.linalg.inv(robot.reduced_dynamics(q, eta).M)
-        assert relative_error(f.detadot_dtau, M_inv) < 1e-12
+        assert relative_error(f.etadot, np.linalg.solve(rd.M, torque - rd.C)) < 1e-10
+        assert relative_error(f.detadot_dtau, np.linalg.inv(rd.M)) < 1e-10
 
 
 @pytest.mark.parametrize("name", ROBOTS)

@@ -1,0 +1,103 @@
+"""Benchmark of the reduced dynamics' analytical derivatives against one
+forward-dynamics call, side by side.
+
+    python benchmarks/derivatives.py [--quick]
+
+In one process, for the paper robot and TIAGo (as ``tiago_circle`` loads
+it): one forward-dynamics call as the plant makes it
+(``robot.state_derivative``), Pinocchio's ``computeRNEADerivatives`` alone
+(the floor of the derivatives), one call of
+:func:`mobman_pin.reduced_derivatives.forward_dynamics_derivatives` with its
+input checks and without (``check=False``, a solver's hot path), and one
+symplectic Euler step with its Jacobians Fx, Fu
+(:func:`~mobman_pin.reduced_derivatives.euler_step_derivatives`, unchecked).
+Prints a markdown table; writes nothing. Times are medians over repeats, in
+[us]; the ratios, to the forward-dynamics call of the same robot, are
+measured in the same run, which is what is comparable on a noisy machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from run import machine, measure  # noqa: E402
+
+import mobman_pin as mp  # noqa: E402
+from mobman_pin.reduced_derivatives import euler_step_derivatives, forward_dynamics_derivatives  # noqa: E402
+from mobman_pin.scenario import load_scenario, shipped_scenario  # noqa: E402
+
+#: Step of the Euler step [s] (the package's control period).
+DT = 1e-3
+
+#: The timed calls, in table order: (key, column heading).
+COLUMNS = (
+    ("forward", "forward dynamics (`state_derivative`)"),
+    ("rnea_derivatives", "`pin.computeRNEADerivatives`"),
+    ("derivatives", "derivatives (checked)"),
+    ("derivatives_unchecked", "derivatives (`check=False`)"),
+    ("euler_step", "Euler step + Fx, Fu"),
+)
+
+
+def robots() -> list[tuple[str, mp.MobileManipulator]]:
+    """The paper robot and TIAGo, TIAGo loaded as its shipped scenario loads it."""
+    tiago = load_scenario(shipped_scenario("tiago_circle")).robot.load()
+    return [("paper robot", mp.MobileManipulator.from_urdf()), ("TIAGo (7-DOF arm)", tiago)]
+
+
+def time_robot(name: str, robot: mp.MobileManipulator, number: int, repeat: int) -> dict:
+    """Median per-call times [us] of the calls of :data:`COLUMNS` at one state."""
+    rng = np.random.default_rng(0)
+    q = robot.configuration(1.0, 2.0, 0.3, rng.uniform(-1.0, 1.0, robot.k))
+    eta, tau = rng.standard_normal(robot.k), rng.standard_normal(robot.k)
+    model, data = robot.model, robot.create_data()
+    v = robot.S @ eta
+    a = robot.S @ robot.state_derivative(q, eta, tau, data)[model.nv :]
+    calls = {
+        "forward": lambda: robot.state_derivative(q, eta, tau, data),
+        "rnea_derivatives": lambda: pin.computeRNEADerivatives(model, data, q, v, a),
+        "derivatives": lambda: forward_dynamics_derivatives(robot, q, eta, tau, data=data),
+        "derivatives_unchecked": lambda: forward_dynamics_derivatives(robot, q, eta, tau, data=data, check=False),
+        "euler_step": lambda: euler_step_derivatives(robot, q, eta, tau, DT, data=data, check=False),
+    }
+    row = {"robot": name, "nv": model.nv, "k": robot.k}
+    for key, _ in COLUMNS:
+        row[key] = measure(calls[key], number, repeat)["median_us"]
+    return row
+
+
+def markdown(rows: list[dict]) -> str:
+    head = "| robot | nv | k | " + " | ".join(f"{title} [us]" for _, title in COLUMNS) + " |"
+    lines = [head, "|" + "---|" * (3 + len(COLUMNS))]
+    for row in rows:
+        cells = [f"{row['forward']:.1f}"]
+        cells += [f"{row[key]:.1f} ({row[key] / row['forward']:.2f}x)" for key, _ in COLUMNS[1:]]
+        lines.append(f"| {row['robot']} | {row['nv']} | {row['k']} | " + " | ".join(cells) + " |")
+    lines += ["", "In parentheses: the time over the forward-dynamics call of the same robot."]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="few repeats (a smoke test, not a measurement)")
+    args = parser.parse_args(argv)
+    number, repeat = (200, 3) if args.quick else (5000, 15)
+    rows = [time_robot(name, robot, number, repeat) for name, robot in robots()]
+    m = machine()
+    print(
+        f"machine: {m.get('cpu', m['processor'])}, {m['cores']} cores; Pinocchio {m['pinocchio']}, "
+        f"numpy {m['numpy']}, Python {m['python']}" + (" (--quick: not a measurement)" if args.quick else "") + "\n"
+    )
+    print(markdown(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
