@@ -12,14 +12,16 @@ input checks and without (``check=False``, a solver's hot path), and one
 symplectic Euler step with its Jacobians Fx, Fu
 (:func:`~mobman_pin.reduced_derivatives.euler_step_derivatives`, unchecked).
 Prints a markdown table; writes nothing. Times are medians over repeats, in
-[us]; the ratios, to the forward-dynamics call of the same robot, are
-measured in the same run, which is what is comparable on a noisy machine.
+[us], the calls taken in turn in each repeat; the ratios, to the
+forward-dynamics call of the same robot, are measured in the same run, which
+is what is comparable on a noisy machine.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import timeit
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +29,7 @@ import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from run import machine, measure  # noqa: E402
+from run import machine  # noqa: E402
 
 import mobman_pin as mp  # noqa: E402
 from mobman_pin.reduced_derivatives import euler_step_derivatives, forward_dynamics_derivatives  # noqa: E402
@@ -68,9 +70,20 @@ def time_robot(name: str, robot: mp.MobileManipulator, number: int, repeat: int)
         "euler_step": lambda: euler_step_derivatives(robot, q, eta, tau, DT, data=data, check=False),
     }
     row = {"robot": name, "nv": model.nv, "k": robot.k}
-    for key, _ in COLUMNS:
-        row[key] = measure(calls[key], number, repeat)["median_us"]
+    row.update(interleaved(calls, number, repeat))
     return row
+
+
+def interleaved(calls: dict, number: int, repeat: int) -> dict:
+    """Median per-call time [us] of each call, the calls timed in turn in
+    every repeat, so that a drifting machine speed affects all alike."""
+    samples = {key: [] for key in calls}
+    for fn in calls.values():
+        fn()
+    for _ in range(repeat):
+        for key, fn in calls.items():
+            samples[key].append(timeit.timeit(fn, number=number) / number * 1e6)
+    return {key: float(np.median(values)) for key, values in samples.items()}
 
 
 def markdown(rows: list[dict]) -> str:
