@@ -258,3 +258,185 @@ def test_results_are_not_views_of_pinocchio_data(robot):
     np.testing.assert_array_equal(first.Fx, saved_Fx)
     unchecked = forward_dynamics_derivatives(robot, q1, eta1, tau1, d1, data, check=False)
     np.testing.assert_allclose(unchecked.detadot_dq, saved["detadot_dq"], rtol=0, atol=0)
+
+
+def spectrum_distance(eigenvalues: np.ndarray, expected: np.ndarray) -> float:
+    """Largest |eigenvalue - its match| [1/s], each expected value matched
+    with the nearest eigenvalue not matched yet (repeated roots included)."""
+    assert len(eigenvalues) == len(expected)
+    left, worst = list(eigenvalues), 0.0
+    for value in expected:
+        i = int(np.argmin(np.abs(np.array(left) - value)))
+        worst = max(worst, abs(left.pop(i) - value))
+    return worst
+
+
+class SetPoint:
+    """A reference held at one point p [m] of the plane: (p, 0, 0) at every time."""
+
+    def __init__(self, point: np.ndarray):
+        self.point = np.asarray(point, dtype=float)
+
+    def __call__(self, t: float):
+        return self.point, np.zeros(2), np.zeros(2)
+
+
+def test_closed_loop_linearisation_has_the_pd_roots_on_the_output_errors(robot):
+    """The decoupling controller with the PD outer loop (eq. 18, Kp = 100,
+    Kd = 70, no observer) linearised about a point of the shipped circle
+    reference (``paper_impact``'s eq. 25 at t0 = 1 s).
+
+    Eigenvalues of a Jacobian are coordinate-free only at an equilibrium, so
+    the reference is held at that point (y1d = its point, y2d = 0, zero
+    derivatives): the robot at rest there, heading along the circle and the
+    arm at th*, is an equilibrium of the closed loop. In the tangent
+    coordinates dx = (dq, deta), with the controller's torque tau(q, eta)
+    differentiated by central differences and the plant's by
+    :func:`forward_dynamics_derivatives` (the transport term -ad(S eta) of
+    dq vanishes at rest):
+
+        A = [[0,                     S                      ],
+             [f_q + f_tau tau_q,     f_eta + f_tau tau_eta  ]]
+
+    The outputs' error dynamics are e'' + Kd e' + Kp e = 0 for each of the
+    p = 4 outputs, so with H = d(y, ydot)/dx (central differences of the
+    outputs) H A = L H, L = [[0, I], [-Kp I, -Kd I]]: A has each root of
+    s^2 + Kd s + Kp four times, on eigenvectors that H maps to output
+    errors, and the remaining 3 eigenvalues at 0 on H's kernel (the zero
+    dynamics at rest: the heading about o* and the two wheel angles).
+    """
+    from mobman_pin import paper
+    from mobman_pin.controller import DecouplingController, PDGains
+    from mobman_pin.outputs import DecouplingOutputs
+    from mobman_pin.references import Circle
+    from mobman_pin.scenario import load_scenario, shipped_scenario
+
+    scenario = load_scenario(shipped_scenario("paper_impact"))
+    assert isinstance(scenario.reference, Circle)
+    t0 = 1.0
+    point, velocity, _ = scenario.reference(t0)
+    outputs = DecouplingOutputs(robot, np.array(scenario.initial.arm))
+    controller = DecouplingController(robot, SetPoint(point), outputs=outputs, gains=PDGains(kp=paper.KP, kd=paper.KD))
+    phi = float(np.arctan2(velocity[1], velocity[0]))
+    c, s = np.cos(phi), np.sin(phi)
+    base = point - np.array([[c, -s], [s, c]]) @ outputs.o_star[:2]
+    q0 = robot.configuration(base[0], base[1], phi, np.concatenate(([0.0, 0.0], outputs.theta_star)))
+    eta0 = np.zeros(robot.k)
+    model, nv, k, p = robot.model, robot.model.nv, robot.k, outputs.p
+    np.testing.assert_allclose(outputs.evaluate(q0, eta0).y, np.concatenate((point, np.zeros(p - 2))), atol=1e-12)
+
+    def torque(dq, deta):
+        return controller.compute(t0, pin.integrate(model, q0, dq), eta0 + deta).tau
+
+    tau0 = torque(np.zeros(nv), np.zeros(k))
+    f = forward_dynamics_derivatives(robot, q0, eta0, tau0)
+    assert np.abs(f.etadot).max() < 1e-10  # an equilibrium
+    tau_q = central_jacobian(lambda dq: torque(dq, np.zeros(k)), nv, STEP_Q)
+    tau_eta = central_jacobian(lambda de: torque(np.zeros(nv), de), k, STEP_Q)
+    A = np.zeros((nv + k, nv + k))
+    A[:nv, nv:] = robot.S
+    A[nv:, :nv] = f.detadot_dq + f.detadot_dtau @ tau_q
+    A[nv:, nv:] = f.detadot_deta + f.detadot_dtau @ tau_eta
+
+    def output_state(dx):
+        state = outputs.evaluate(pin.integrate(model, q0, dx[:nv]), eta0 + dx[nv:])
+        return np.concatenate((state.y, state.ydot))
+
+    H = central_jacobian(output_state, nv + k, STEP_Q)
+    L = np.block([[np.zeros((p, p)), np.eye(p)], [-paper.KP * np.eye(p), -paper.KD * np.eye(p)]])
+    assert relative_error(H @ A, L @ H) < 1e-9
+
+    roots = np.roots([1.0, paper.KD, paper.KP])  # -68.54 and -1.459 1/s
+    eigenvalues, vectors = np.linalg.eig(A)
+    assert spectrum_distance(eigenvalues, np.concatenate((np.repeat(roots, p), np.zeros(nv + k - 2 * p)))) < 1e-6
+    on_outputs = np.abs(eigenvalues) > 1e-3
+    assert on_outputs.sum() == 2 * p
+    seen = np.linalg.norm(H @ vectors, axis=0) / np.linalg.norm(vectors, axis=0)
+    assert seen[on_outputs].min() > 1e-3 and seen[~on_outputs].max() < 1e-6
+
+
+def test_closed_loop_linearisation_on_the_circle_has_the_pd_roots_seen_from_the_turning_base(robot):
+    """The same closed loop (decoupling + PD, eq. 18, no observer) linearised
+    about the paper robot tracking the shipped circle (``paper_impact``,
+    eq. 25, radius r = 2 m at w = 1 rad/s) without error, at t0 = 1 s.
+
+    Steady tracking is a relative equilibrium: the plant (the root's columns
+    of d etadot / d q are zero), the circle and eq. 18 are invariant under a
+    rotation about the circle's centre with a time shift, so eta is
+    constant and the variational equations in the body-frame tangent
+    coordinates dx = (dq, deta) have a constant matrix
+
+        A = [[-ad(S eta),            S                      ],
+             [f_q + f_tau tau_q,     f_eta + f_tau tau_eta  ]],
+
+    -ad(S eta) the transport of the root's tangent (the derivative of
+    dIntegrate(q, h S eta, ARG0) at h = 0), f from
+    :func:`forward_dynamics_derivatives` (here f_q and f_eta are not zero:
+    the Coriolis torques of the turn), tau differentiated by central
+    differences. The world-frame errors of y1 obey e'' + Kd e' + Kp e = 0,
+    and a fixed dx is seen by y1 rotated by w t, so H = d(y, ydot)/dx at t0
+    satisfies H A = (L - Omega) H, Omega = w blockdiag(J, 0, J, 0) with J the
+    rotation generator on the y1 and y1dot rows. A's eigenvalues are
+    therefore: each root s of s^2 + Kd s + Kp twice (y2, in B) and as s +- i w
+    (y1), the heading's zero dynamics -(w / o*_x) sqrt(r^2 - o*_x^2) (the
+    point o* ahead of the axle leads the base around the circle) and two
+    zeros (the wheel angles, on which nothing depends).
+    """
+    from mobman_pin import paper
+    from mobman_pin.controller import DecouplingController, PDGains
+    from mobman_pin.outputs import DecouplingOutputs
+    from mobman_pin.references import Circle
+    from mobman_pin.scenario import load_scenario, shipped_scenario
+
+    scenario = load_scenario(shipped_scenario("paper_impact"))
+    circle = scenario.reference
+    assert isinstance(circle, Circle)
+    t0, w, r = 1.0, circle.angular_rate, circle.radius
+    point, velocity, _ = circle(t0)
+    outputs = DecouplingOutputs(robot, np.array(scenario.initial.arm))
+    controller = DecouplingController(robot, circle, outputs=outputs, gains=PDGains(kp=paper.KP, kd=paper.KD))
+    model, nv, k, p = robot.model, robot.model.nv, robot.k, outputs.p
+    ox = outputs.o_star[0]
+    assert abs(robot.wheels.axle_x) < 1e-12 and ox > 0.0  # B on the axle (v_y = 0), o* ahead of it
+
+    # steady heading: o*'s body velocity (v_x - w o*_y, w o*_x) is the circle's velocity seen from B
+    phi = float(np.arctan2(velocity[1], velocity[0]) - np.arcsin(ox / r))
+    c, s = np.cos(phi), np.sin(phi)
+    base = point - np.array([[c, -s], [s, c]]) @ outputs.o_star[:2]
+    q0 = robot.configuration(base[0], base[1], phi, np.concatenate(([0.0, 0.0], outputs.theta_star)))
+    eta0 = np.linalg.solve(outputs.evaluate(q0, np.zeros(k)).Phi, np.concatenate((velocity, np.zeros(p - 2))))
+    twist = robot.S @ eta0
+    assert twist[2] == pytest.approx(w, rel=1e-12)
+
+    def torque(dq, deta):
+        return controller.compute(t0, pin.integrate(model, q0, dq), eta0 + deta).tau
+
+    f = forward_dynamics_derivatives(robot, q0, eta0, torque(np.zeros(nv), np.zeros(k)))
+    assert np.abs(f.etadot).max() < 1e-9  # eta stays constant: a relative equilibrium
+    assert np.abs(f.detadot_dq).max() > 1e-2 and np.abs(f.detadot_deta).max() > 1e-2
+    tau_q = central_jacobian(lambda dq: torque(dq, np.zeros(k)), nv, STEP_Q)
+    tau_eta = central_jacobian(lambda de: torque(np.zeros(nv), de), k, STEP_Q)
+    A = np.zeros((nv + k, nv + k))
+    A[:nv, :nv] = (
+        pin.dIntegrate(model, q0, STEP_Q * twist, pin.ArgumentPosition.ARG0)
+        - pin.dIntegrate(model, q0, -STEP_Q * twist, pin.ArgumentPosition.ARG0)
+    ) / (2 * STEP_Q)
+    A[:nv, nv:] = robot.S
+    A[nv:, :nv] = f.detadot_dq + f.detadot_dtau @ tau_q
+    A[nv:, nv:] = f.detadot_deta + f.detadot_dtau @ tau_eta
+
+    def output_state(dx):
+        state = outputs.evaluate(pin.integrate(model, q0, dx[:nv]), eta0 + dx[nv:])
+        return np.concatenate((state.y, state.ydot))
+
+    H = central_jacobian(output_state, nv + k, STEP_Q)
+    L = np.block([[np.zeros((p, p)), np.eye(p)], [-paper.KP * np.eye(p), -paper.KD * np.eye(p)]])
+    Omega = np.zeros((2 * p, 2 * p))
+    for row in (0, p):  # y1 and y1dot
+        Omega[row : row + 2, row : row + 2] = [[0.0, -w], [w, 0.0]]
+    assert relative_error(H @ A, (L - Omega) @ H) < 1e-8
+
+    roots = np.roots([1.0, paper.KD, paper.KP])
+    heading = -(w / ox) * np.sqrt(r * r - ox * ox)
+    expected = np.concatenate((np.repeat(roots, 2), roots + 1j * w, roots - 1j * w, [heading, 0.0, 0.0]))
+    assert spectrum_distance(np.linalg.eigvals(A), expected) < 1e-6
