@@ -304,6 +304,9 @@ def test_closed_loop_linearisation_has_the_pd_roots_on_the_output_errors(robot):
     s^2 + Kd s + Kp four times, on eigenvectors that H maps to output
     errors, and the remaining 3 eigenvalues at 0 on H's kernel (the zero
     dynamics at rest: the heading about o* and the two wheel angles).
+    At rest on this robot (no gravity torque in its plane) f_q and f_eta
+    vanish and only f_tau = M~^-1 enters A; the test on the moving circle
+    below exercises all three.
     """
     from mobman_pin import paper
     from mobman_pin.controller import DecouplingController, PDGains
