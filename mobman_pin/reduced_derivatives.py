@@ -126,9 +126,10 @@ def forward_dynamics_derivatives(
 ) -> ReducedDerivatives:
     """etadot (eq. 5) and its Jacobians with respect to q, eta and tau.
 
-    etadot comes from :meth:`MobileManipulator.state_derivative` (CRBA,
-    RNEA at zero acceleration, Pinocchio's constrained Cholesky), M~^-1 S^T
-    from the same factorisation: with A S = 0 and S spanning A's null space,
+    etadot comes from
+    :meth:`~mobman_pin.model.MobileManipulator.state_derivative` (CRBA, RNEA
+    at zero acceleration, Pinocchio's constrained Cholesky), M~^-1 S^T from
+    the same factorisation: with A S = 0 and S spanning A's null space,
     the velocity block of the inverse KKT matrix [[M, A^T], [A, 0]] is
     S M~^-1 S^T, and S's rows at the eta joints are the identity, so those
     rows of the block are M~^-1 S^T and their eta columns M~^-1 (no dense
@@ -161,11 +162,12 @@ def forward_dynamics_derivatives(
     data = robot.data if data is None else data
     S = robot.S
     nv, eta_rows = model.nv, robot.eta_velocity_indices
-    etadot = robot.state_derivative(q, eta, tau if d is None else tau + d, data)[nv:]
+    state = robot.state_derivative(q, eta, tau if d is None else tau + d, data)
+    v, etadot = state[:nv], state[nv:]  # v = S eta
     # after forwardDynamics: rows eta_rows of the inverse KKT matrix's velocity block are M~^-1 S^T
     M_inv_St = pin.getKKTContactDynamicMatrixInverse(model, data, robot.A)[eta_rows, :nv]
     # the returned arrays are views of data.dtau_dq and data.dtau_dv: used at once
-    dtau_dq, dtau_dv, _ = pin.computeRNEADerivatives(model, data, q, S @ eta, S @ etadot)
+    dtau_dq, dtau_dv, _ = pin.computeRNEADerivatives(model, data, q, v, S @ etadot)
     minus_M_inv_St = -M_inv_St
     return ReducedDerivatives(
         etadot=etadot,
