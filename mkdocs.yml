@@ -19,6 +19,7 @@ exclude_docs: |
   /reproduction/*.md
   /sweep/*.md
   /sweep_laws/*.md
+  /derivatives_section.md
 validation:
   omitted_files: warn
   absolute_links: warn
