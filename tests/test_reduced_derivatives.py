@@ -7,6 +7,9 @@ constrained Cholesky on CRBA and RNEA, not the derivative formula) and of an
 Euler step built here from it; M~^-1 from ``robot.reduced_dynamics``; the
 exact polarisation of C~, which is quadratic in eta; the paper robot's sympy
 Lagrangian (no Pinocchio, no URDF); the planar symmetry of the dynamics.
+Last, the decoupling controller's closed loop, linearised with these
+derivatives at a set point of the shipped circle and along it, has the PD's
+roots on the outputs' errors.
 Each state is random but seeded: x, y, phi, joint angles within the URDF's
 limits (wheels in [-pi, pi]), eta, tau and d.
 """
