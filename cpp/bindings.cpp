@@ -487,6 +487,9 @@ NB_MODULE(_core, m) {
       auto data = r.make_data();
       return r.end_effector_position(*data, q);
     })
+    .def("ground_wrenches", &Robot::ground_wrenches, "Q"_a, "Eta"_a, "Torque"_a, "S"_a,
+         "Per sample: the root joint's spatial force (linear, angular) and the generalized force's base rows, "
+         "(N, 9), at the rolling plant's acceleration (mobman_pin/sim/ground.py)")
     .def("time_calls", &time_calls, "q"_a, "v"_a, "repeats"_a,
          "Median-free mean time [us] of each Pinocchio call the loop makes, timed in C++ (benchmarks/core.py).");
 

@@ -120,6 +120,37 @@ Robot::Robot(const std::vector<JointSpec> &joints, int end_effector_parent,
 
 Robot::~Robot() = default;
 
+Mat Robot::ground_wrenches(const Mat &Q, const Mat &Eta, const Mat &Torque, const Mat &S) const {
+  const Model &model = impl_->model;
+  const Eigen::Index n = Q.rows(), k = S.cols();
+  if (Q.cols() != model.nq || S.rows() != model.nv || Eta.rows() != n || Torque.rows() != n || Eta.cols() != k ||
+      Torque.cols() != k)
+    throw std::invalid_argument("ground_wrenches: Q (N, nq), Eta and Torque (N, k), S (nv, k)");
+  Data data(model);
+  Mat out(n, 9);
+  Mat M(model.nv, model.nv), reduced(k, k);
+  Vec q(model.nq), v(model.nv), a(model.nv), etadot(k);
+  Eigen::LDLT<Mat> solver(k);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    q = Q.row(i).transpose();
+    v.noalias() = S * Eta.row(i).transpose();
+    pinocchio::crba(model, data, q);
+    M = data.M;
+    M.triangularView<Eigen::StrictlyLower>() = M.transpose().triangularView<Eigen::StrictlyLower>();
+    const Vec &bias = pinocchio::nonLinearEffects(model, data, q, v);
+    reduced.noalias() = S.transpose() * M * S;
+    etadot = Torque.row(i).transpose();
+    etadot.noalias() -= S.transpose() * bias;
+    etadot = solver.compute(reduced).solve(etadot);
+    a.noalias() = S * etadot;
+    const Vec &generalized = pinocchio::rnea(model, data, q, v, a);
+    out.block<1, 3>(i, 0) = data.f[1].linear().transpose();
+    out.block<1, 3>(i, 3) = data.f[1].angular().transpose();
+    out.block<1, 3>(i, 6) = generalized.head<3>().transpose();
+  }
+  return out;
+}
+
 int Robot::nq() const { return impl_->model.nq; }
 int Robot::nv() const { return impl_->model.nv; }
 

@@ -85,6 +85,14 @@ public:
   Vec3 end_effector_position(RobotData &data, const Vec &q) const;
   /// q (+) dv on the configuration manifold.
   void integrate(const Vec &q, const VecRef &dv, Vec &out) const;
+  /// At each of N samples (rows of Q (N, nq), Eta (N, k), Torque (N, k) in
+  /// eta order) of the rolling plant with null space S (nv, k): its
+  /// acceleration etadot = M~^-1 (tau - S^T b), then RNEA at (q, S eta,
+  /// S etadot); row i of the result (N, 9) is the spatial force the root
+  /// joint passes to the robot (linear [N], angular [N m], in the root's
+  /// frame) and the first three rows of the generalized force [N, N m]
+  /// (mobman_pin/sim/ground.py, its Python twin).
+  Mat ground_wrenches(const Mat &Q, const Mat &Eta, const Mat &Torque, const Mat &S) const;
 
 private:
   void momentum_drift(RobotData &data, Vec &drift) const;  // after a kinematics pass with v

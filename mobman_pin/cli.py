@@ -164,6 +164,7 @@ def cmd_simulate(args) -> int:
     with deferred():
         paths = save_run(result, args.out, stem)
     _print_metrics(stem, result)
+    _print_status(stem, result)
     _print_backend(args, stem, result)
     print(f"written: {', '.join(str(p) for p in paths.values())}")
     return 0
@@ -183,6 +184,15 @@ def _print_metrics(name, result):
     )
 
 
+def _print_status(name, result) -> None:
+    """How the run ended, in one line: "completed" in health, or "degraded" and every limit it is beyond
+    (docs/design.md, section 21)."""
+    status, reason = result.verdict()
+    print(
+        f"{name}: {status}" + (f": {reason}" if reason else " (in health: torques, joint speeds, traction, supports)")
+    )
+
+
 def _print_backend(args, name, result) -> None:
     """With --verbose: which loop ran a run and why, in one line."""
     if args.verbose:
@@ -199,9 +209,10 @@ def cmd_compare(args) -> int:
         check_writable(args.out)
     factory = _progress_factory(args.quiet)
     lines = [
-        "| scenario | observer | max abs e_x [mm] | max abs e_y [mm] | RMS abs e [mm] | wall time [s] |",
-        "|---|---|---|---|---|---|",
+        "| scenario | observer | max abs e_x [mm] | max abs e_y [mm] | RMS abs e [mm] | wall time [s] | status |",
+        "|---|---|---|---|---|---|---|",
     ]
+    reasons: list[str] = []
     for scenario in scenarios:
         result = run(
             scenario,
@@ -220,9 +231,12 @@ def cmd_compare(args) -> int:
         m = result.metadata["metrics"]
         lines.append(
             f"| {scenario.name} | {scenario.observer.form} | {1e3 * m['max_abs_ex']:.3f} | "
-            f"{1e3 * m['max_abs_ey']:.3f} | {1e3 * m['rms_norm']:.3f} | {result.metadata['wall_time_s']:.1f} |"
+            f"{1e3 * m['max_abs_ey']:.3f} | {1e3 * m['rms_norm']:.3f} | {result.metadata['wall_time_s']:.1f} | "
+            f"{result.status} |"
         )
-    print("\n".join(lines))
+        if result.status_reason:
+            reasons.append(f"{scenario.name}: {result.status_reason}")
+    print("\n".join(lines + ([""] + [f"degraded: {r}" for r in reasons] if reasons else [])))
     return 0
 
 

@@ -311,10 +311,10 @@ def test_closed_loop_linearisation_has_the_pd_roots_on_the_output_errors(robot):
     vanish and only f_tau = M~^-1 enters A; the test on the moving circle
     below exercises all three.
     """
-    from mobman_pin.model import paper
     from mobman_pin.control.controller import DecouplingController, PDGains
     from mobman_pin.control.outputs import DecouplingOutputs
     from mobman_pin.control.references import Circle
+    from mobman_pin.model import paper
     from mobman_pin.scenario.files import load_scenario, shipped_scenario
 
     scenario = load_scenario(shipped_scenario("paper_impact"))
@@ -388,10 +388,10 @@ def test_closed_loop_linearisation_on_the_circle_has_the_pd_roots_seen_from_the_
     point o* ahead of the axle leads the base around the circle) and two
     zeros (the wheel angles, on which nothing depends).
     """
-    from mobman_pin.model import paper
     from mobman_pin.control.controller import DecouplingController, PDGains
     from mobman_pin.control.outputs import DecouplingOutputs
     from mobman_pin.control.references import Circle
+    from mobman_pin.model import paper
     from mobman_pin.scenario.files import load_scenario, shipped_scenario
 
     scenario = load_scenario(shipped_scenario("paper_impact"))

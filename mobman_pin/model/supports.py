@@ -332,7 +332,7 @@ def support_forces(
     points = layout.ground_points
     pitch = 0.0
     if rule == "springs":
-        normal, pitch = _sprung_loads(points, robot.wheels.axle_x, layout.springs, f_z, n_x, n_y)
+        normal, pitch = sprung_loads(points, robot.wheels.axle_x, layout.springs, f_z, n_x, n_y)
     else:
         equations = np.vstack([np.ones(len(points)), points[:, 1], -points[:, 0]])
         right_hand = np.array([f_z, n_x, n_y])
@@ -353,7 +353,7 @@ def support_forces(
 
     if f_z > 0.0:
         zmp = np.array([-n_y, n_x]) / f_z
-        zmp_margin = _signed_distance(zmp, _convex_hull(points))
+        zmp_margin = _signed_distance(zmp, convex_hull(points))
     else:
         zmp, zmp_margin = np.full(2, np.nan), -np.inf
     zmp_world = np.asarray(q[0:2], dtype=float) + rotation[:2, :2] @ zmp
@@ -398,31 +398,48 @@ def rolling_support_forces(
     return support_forces(robot, q, eta, etadot, torque, data, **options)
 
 
-def _sprung_loads(
+def sprung_loads(
     points: np.ndarray, axle_x: float, springs: CasterSprings | None, f_z: float, n_x: float, n_y: float
 ) -> tuple[np.ndarray, float]:
     """Normal loads (n,) [N] and pitch [rad] of two rigid wheels (the first
-    two points, on the line x = axle_x) and casters on preloaded springs.
+    two points, on the line x = axle_x) and casters on preloaded springs:
+    :func:`sprung_loads_of` at one sample."""
+    loads, pitch = sprung_loads_of(points, axle_x, springs, np.array([f_z]), np.array([n_x]), np.array([n_y]))
+    return loads[0], float(pitch[0])
+
+
+def sprung_loads_of(
+    points: np.ndarray,
+    axle_x: float,
+    springs: CasterSprings | None,
+    f_z: np.ndarray,
+    n_x: np.ndarray,
+    n_y: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Normal loads (N, n) [N] and pitches (N,) [rad] of two rigid wheels
+    (the first two points, on the line x = axle_x) and casters on preloaded
+    springs, at N samples of the ground's (f_z, n_x, n_y).
 
     Pitching the rigid platform by theta about the wheels' contact line
     (positive nose down) compresses the spring of a caster at x_j by
     theta d_j, d_j = x_j - axle_x: its load is max(0, P + k theta d_j). The
     casters' moment about the wheel line, sum d_j N_j, must be
     T = -(n_y + axle_x f_z); it is piecewise linear and nondecreasing in
-    theta, so theta is found exactly on the piece that crosses T. The
-    wheels then take f_z and n_x less the casters' shares. When no theta
-    gives T (every caster on one side of the axle and T of the other sign:
-    the robot tips about the wheel line), the springs' linear law without
-    lift-off is used, and some loads come out negative.
+    theta, so theta is found exactly on the piece that crosses T (the pieces
+    depend on the geometry alone). The wheels then take f_z and n_x less the
+    casters' shares. When no theta gives T (every caster on one side of the
+    axle and T of the other sign: the robot tips about the wheel line), the
+    springs' linear law without lift-off is used, and some loads come out
+    negative.
     """
     assert springs is not None
     preload, stiffness = springs.preload, springs.stiffness
     casters = points[2:]
     lever = casters[:, 0] - axle_x
-    target = -(n_y + axle_x * f_z)
+    target = -(np.asarray(n_y, dtype=float) + axle_x * np.asarray(f_z, dtype=float))
     breaks = sorted({-preload / (stiffness * d) for d in lever if d != 0.0})
     edges = [-np.inf, *breaks, np.inf]
-    theta = None
+    theta = np.full(len(target), np.nan)
     for low, high in zip(edges[:-1], edges[1:]):
         if np.isinf(low) and np.isinf(high):
             probe = 0.0
@@ -437,29 +454,27 @@ def _sprung_loads(
         if slope == 0.0:
             continue
         candidate = (target - preload * float(np.sum(lever[active]))) / slope
-        if low <= candidate <= high:
-            theta = candidate
-            break
-    if theta is None:  # tips: the linear law, every caster kept
-        theta = (target - preload * float(np.sum(lever))) / (stiffness * float(np.sum(lever**2)))
-        caster_loads = preload + stiffness * theta * lever
-    else:
-        caster_loads = np.maximum(preload + stiffness * theta * lever, 0.0)
+        fits = np.isnan(theta) & (low <= candidate) & (candidate <= high)
+        theta[fits] = candidate[fits]
+    tips = np.isnan(theta)  # the linear law, every caster kept
+    theta[tips] = (target[tips] - preload * float(np.sum(lever))) / (stiffness * float(np.sum(lever**2)))
+    caster_loads = preload + stiffness * theta[:, None] * lever[None, :]
+    caster_loads = np.where(tips[:, None], caster_loads, np.maximum(caster_loads, 0.0))
     (y_right, y_left) = points[0, 1], points[1, 1]
-    rest_z = f_z - caster_loads.sum()
-    rest_x = n_x - float(casters[:, 1] @ caster_loads)
+    rest_z = np.asarray(f_z, dtype=float) - caster_loads.sum(axis=1)
+    rest_x = np.asarray(n_x, dtype=float) - caster_loads @ casters[:, 1]
     left = (rest_x - y_right * rest_z) / (y_left - y_right)
-    return np.concatenate([[rest_z - left, left], caster_loads]), float(theta)
+    return np.column_stack([rest_z - left, left, caster_loads]), theta
 
 
 def _polygon_area(points: np.ndarray) -> float:
     """Area [m^2] of the convex hull of the points (m, 2)."""
-    hull = _convex_hull(points)
+    hull = convex_hull(points)
     x, y = hull[:, 0], hull[:, 1]
     return 0.5 * abs(float(x @ np.roll(y, -1) - y @ np.roll(x, -1)))
 
 
-def _convex_hull(points: np.ndarray) -> np.ndarray:
+def convex_hull(points: np.ndarray) -> np.ndarray:
     """The convex hull's vertices (h, 2), counter-clockwise (Andrew's
     monotone chain)."""
     ordered = sorted(map(tuple, np.asarray(points, dtype=float).tolist()))

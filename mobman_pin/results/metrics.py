@@ -69,8 +69,17 @@ class TrackingMetrics:
     max_abs_ez: float = float("nan")
     rms_ez: float = float("nan")
 
+    @property
+    def max_abs_e(self) -> float:
+        """max |e| [m] over every axis the task has: x and y, and z where the
+        desired end effector has a height (:attr:`max_abs_ez` is finite)."""
+        axes = [self.max_abs_ex, self.max_abs_ey]
+        if math.isfinite(self.max_abs_ez):
+            axes.append(self.max_abs_ez)
+        return max(axes)
+
     def as_dict(self) -> dict:
-        return asdict(self)
+        return {**asdict(self), "max_abs_e": self.max_abs_e}
 
 
 def tracking_metrics(result: SimulationResult, window_start: float) -> TrackingMetrics:

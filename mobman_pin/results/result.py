@@ -25,6 +25,9 @@ from ..exceptions import ConfigurationError, MobmanError
 
 _SERIES = ("t", "q", "eta", "tau", "d", "d_hat", "y", "y_des", "ee", "ee_des")
 #: Series a result may lack (files written before they existed): their defaults.
+#: How a run ended (SimulationResult.status): completed and physically
+#: meaningful, completed beyond a limit of its health, or stopped.
+STATUSES: tuple[str, ...] = ("completed", "degraded", "diverged", "interrupted")
 #: The two implementations of the loop a result can come from (SimulationResult.backend).
 LOOPS: tuple[str, ...] = ("python", "compiled")
 _OPTIONAL = ("tau_commanded", "friction", "q_measured", "eta_measured")
@@ -41,6 +44,12 @@ PLANT_SERIES: tuple[str, ...] = ("base_pose", "contact_force", "wheel_slip")
 #: held (k columns: -1 lower, +1 upper, 0 free) and the task-acceleration
 #: deficit of y1 and y2 (:data:`QP_DEFICIT_COLUMNS`).
 QP_SERIES: tuple[str, ...] = ("qp_active", "qp_deficit")
+
+#: Series only a run of the rolling plant has (None on MuJoCo's, and absent
+#: from older files): each support's normal load (``support_names``), the
+#: friction coefficient each wheel needs and the centre of pressure's margin
+#: to the support polygon's edge (:mod:`mobman_pin.sim.ground`).
+GROUND_SERIES: tuple[str, ...] = ("support_normal", "wheel_friction", "zmp_margin")
 
 #: Columns of qp_deficit: ||Phi_i etadot + Phidot_i eta - zeta_i|| of y1 and
 #: y2 [m/s^2; rad/s^2 for a pose's orientation rows].
@@ -85,11 +94,20 @@ class SimulationResult:
             each wheel and caster (N, c), columns named by ``contact_names``.
         wheel_slip: MuJoCo run only: each wheel's slip velocity (N, 4) [m/s]
             at its contact point (:data:`WHEEL_SLIP_COLUMNS`).
+        support_normal: Rolling plant only (None otherwise): the ground's
+            normal load [N] on each support (N, s), columns ``support_names``;
+            negative where the ground would have to pull (the support lifts).
+        wheel_friction: Rolling plant only: the friction coefficient [-]
+            each wheel needs to roll (N, 2), right then left; inf where the
+            ground would have to pull the wheel down.
+        zmp_margin: Rolling plant only: the centre of pressure's signed
+            distance [m] to the support polygon's edge (N,), positive inside.
         qp_active: QP run only (None otherwise): the bounds the torque QP
             held at each sample (N, k): -1 lower, +1 upper, 0 free.
         qp_deficit: QP run only: the task-acceleration deficit of y1 and y2
             (N, 2) (:data:`QP_DEFICIT_COLUMNS`).
         contact_names: The contact geoms of ``contact_force``'s columns.
+        support_names: The supports of ``support_normal``'s columns.
         joint_names: Names of the k actuated joints in eta order.
         backend: Which implementation of the loop ran: "python" or
             "compiled" (:mod:`mobman_pin.compiled.bridge`).
@@ -105,6 +123,9 @@ class SimulationResult:
             returns them); None when the series hold every sample.
         samples: How many samples the run simulated (more than ``len(t)``
             when it kept every Nth); None when unknown.
+        health: Its :class:`~mobman_pin.results.health.Health` (measured by
+            :func:`mobman_pin.sim.plant.simulate`); None when not measured
+            (a loaded file keeps it in ``metadata["health"]``).
     """
 
     t: np.ndarray
@@ -126,7 +147,11 @@ class SimulationResult:
     wheel_slip: np.ndarray | None = None
     qp_active: np.ndarray | None = None
     qp_deficit: np.ndarray | None = None
+    support_normal: np.ndarray | None = None
+    wheel_friction: np.ndarray | None = None
+    zmp_margin: np.ndarray | None = None
     contact_names: tuple[str, ...] = ()
+    support_names: tuple[str, ...] = ()
     joint_names: tuple[str, ...] = ()
     backend: str = "python"
     backend_reason: str = ""
@@ -135,6 +160,7 @@ class SimulationResult:
     metadata: dict = field(default_factory=dict)
     metrics: Any = None
     samples: int | None = None
+    health: Any = None
 
     def __post_init__(self):
         n = len(self.t)
@@ -156,7 +182,9 @@ class SimulationResult:
             setattr(self, name, value)
         self.joint_names = tuple(self.joint_names)
         self.contact_names = tuple(self.contact_names)
+        self.support_names = tuple(self.support_names)
         self._check_plant_series()
+        self._check_ground_series()
         self._check_qp_series()
 
     def _check_qp_series(self) -> None:
@@ -173,6 +201,28 @@ class SimulationResult:
             if value.ndim != 2 or value.shape != (len(self.t), widths[name]):
                 raise ConfigurationError(
                     f"SimulationResult.{name} has shape {value.shape}; expected ({len(self.t)}, {widths[name]})"
+                )
+            setattr(self, name, value)
+
+    def _check_ground_series(self) -> None:
+        """The rolling plant's ground series are all there or none is, each of its width."""
+        present = [name for name in GROUND_SERIES if getattr(self, name) is not None]
+        if not present:
+            if self.support_names:
+                raise ConfigurationError("SimulationResult.support_names are given without support_normal")
+            return
+        if len(present) != len(GROUND_SERIES):
+            missing = next(name for name in GROUND_SERIES if getattr(self, name) is None)
+            raise ConfigurationError(
+                f"SimulationResult.{missing} is missing: a rolling plant's ground series are {', '.join(GROUND_SERIES)}"
+            )
+        n = len(self.t)
+        shapes = {"support_normal": (n, len(self.support_names)), "wheel_friction": (n, 2), "zmp_margin": (n,)}
+        for name in GROUND_SERIES:
+            value = np.asarray(getattr(self, name), dtype=float)
+            if value.shape != shapes[name] or np.isnan(value).any():
+                raise ConfigurationError(
+                    f"SimulationResult.{name} has shape {value.shape} or NaN values; expected {shapes[name]}, no NaN"
                 )
             setattr(self, name, value)
 
@@ -228,7 +278,11 @@ class SimulationResult:
         path = Path(path)
         arrays = {name: getattr(self, name) for name in SERIES}
         arrays.update(
-            {name: getattr(self, name) for name in (*PLANT_SERIES, *QP_SERIES) if getattr(self, name) is not None}
+            {
+                name: getattr(self, name)
+                for name in (*PLANT_SERIES, *QP_SERIES, *GROUND_SERIES)
+                if getattr(self, name) is not None
+            }
         )
         info = {
             "joint_names": list(self.joint_names),
@@ -239,6 +293,8 @@ class SimulationResult:
         }
         if self.contact_names:
             info["contact_names"] = list(self.contact_names)
+        if self.support_names:
+            info["support_names"] = list(self.support_names)
         arrays["info_json"] = np.array(json.dumps(info, default=_json_default))
 
         def write(handle):
@@ -298,7 +354,8 @@ class SimulationResult:
     def to_csv(self, path: str | Path) -> Path:
         """Write the main signals as CSV (atomically): t, ee, ee_des, tau, d,
         d_hat; a MuJoCo run's also base_x ... base_yaw, ``contact_NAME`` and
-        ``slip_WHEEL_DIRECTION``."""
+        ``slip_WHEEL_DIRECTION``; a rolling plant's ``normal_SUPPORT``,
+        ``mu_needed_WHEEL`` and ``zmp_margin``."""
         names = list(self.joint_names) or [f"j{i}" for i in range(self.tau.shape[1])]
         columns = [("t", self.t[:, None])]
         for label, series in (("ee", self.ee), ("ee_des", self.ee_des)):
@@ -312,6 +369,10 @@ class SimulationResult:
                 ("slip", self.wheel_slip, WHEEL_SLIP_COLUMNS),
             ):
                 columns += [(f"{label}_{n}", series[:, i : i + 1]) for i, n in enumerate(labels)]
+        if self.support_normal is not None and self.wheel_friction is not None and self.zmp_margin is not None:
+            columns += [(f"normal_{n}", self.support_normal[:, i : i + 1]) for i, n in enumerate(self.support_names)]
+            columns += [(f"mu_needed_{w}", self.wheel_friction[:, i : i + 1]) for i, w in enumerate(("right", "left"))]
+            columns.append(("zmp_margin", self.zmp_margin[:, None]))
         header = ",".join(label for label, _ in columns)
         table = np.hstack([c for _, c in columns])
 
@@ -320,6 +381,31 @@ class SimulationResult:
 
         atomic_write(Path(path), write, binary=False)
         return Path(path)
+
+    @property
+    def status(self) -> str:
+        """How the run ended: one of :data:`STATUSES`."""
+        return self.verdict()[0]
+
+    @property
+    def status_reason(self) -> str:
+        """Why, in one line ("" for a run completed in health)."""
+        return self.verdict()[1]
+
+    def verdict(self) -> tuple[str, str]:
+        """(status, reason): "interrupted" or "diverged" for a run that stopped
+        (its message), "degraded" for a completed run beyond a limit of its
+        health (:mod:`mobman_pin.results.health`: the limits it is beyond),
+        "completed" otherwise. A loaded result reads its health's reasons
+        from ``metadata["health"]``."""
+        if self.partial:
+            return ("interrupted" if self.message.startswith("interrupted") else "diverged"), self.message
+        if self.health is not None:
+            reasons = list(self.health.reasons)
+        else:
+            stored = self.metadata.get("health") if isinstance(self.metadata, dict) else None
+            reasons = [str(r) for r in stored.get("reasons", [])] if isinstance(stored, dict) else []
+        return ("degraded", "; ".join(reasons)) if reasons else ("completed", "")
 
     def __len__(self) -> int:
         return len(self.t)
@@ -337,11 +423,11 @@ def _result_members(archive: zipfile.ZipFile) -> dict[str, str]:
     required ones must be there (KeyError otherwise)."""
     present = set(archive.namelist())
     members = {}
-    for name in (*_SERIES, *_OPTIONAL, *PLANT_SERIES, *QP_SERIES, "info_json"):
+    for name in (*_SERIES, *_OPTIONAL, *PLANT_SERIES, *QP_SERIES, *GROUND_SERIES, "info_json"):
         member = f"{name}.npy"
         if member in present:
             members[name] = member
-        elif name not in _OPTIONAL and name not in PLANT_SERIES and name not in QP_SERIES:
+        elif name in _SERIES or name == "info_json":
             raise KeyError(f"{name} is not in the file")
     return members
 
@@ -404,6 +490,7 @@ _HEADER: dict[str, type] = {
     "message": str,
     "metadata": dict,
     "contact_names": list,
+    "support_names": list,
 }
 
 
@@ -419,7 +506,7 @@ def _check_header(path: Path, info) -> None:
                 f"{path} is not a mobman_pin result file: its header's {key} = {info[key]!r:.60} "
                 f"is not a {kind.__name__}"
             )
-    for key in ("joint_names", "contact_names"):
+    for key in ("joint_names", "contact_names", "support_names"):
         if not all(isinstance(name, str) for name in info.get(key, [])):
             raise MobmanError(
                 f"{path} is not a mobman_pin result file: its {key.replace('_', ' ')} are not all strings"

@@ -27,6 +27,7 @@ from ..control.observer import DisturbanceObserver
 from ..control.outputs import DecouplingOutputs
 from ..control.torque_qp import TorqueQP
 from ..exceptions import MobmanError
+from ..model.contacts import GROUND_FRICTION
 from ..model.kinematics import configuration
 from ..model.robot import MobileManipulator
 from ..mujoco.plant import MujocoPlant
@@ -144,7 +145,8 @@ def run(
     to :func:`build`."""
     setup = build(scenario, robot, theta_star)
     timing = scenario.timing
-    plant = setup.mujoco if setup.mujoco is not None else RollingPlant(setup.plant, scenario.friction)
+    mu = scenario.plant.ground_friction
+    plant = setup.mujoco or RollingPlant(setup.plant, scenario.friction, GROUND_FRICTION if mu is None else mu)
     start = time.perf_counter()
     try:
         result = simulate(
@@ -162,6 +164,7 @@ def run(
             backend=backend,
             record_every=timing.record_every,
             metrics_start=timing.window_start,
+            health=scenario.health,
         )
     except Exception as exc:
         partial = getattr(exc, "result", None)
@@ -181,7 +184,11 @@ def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: 
             # samples at which a stage kept the previous stage's torque (design section 17)
             metrics["qp_unsolved_samples"] = int(setup.controller.unsolved_samples)
     simulated = (result.samples - 1) * scenario.timing.dt_control if result.samples else 0.0
+    status, reason = result.verdict()
     return {
+        "status": status,
+        "status_reason": reason,
+        "health": None if result.health is None else result.health.as_dict(),
         "scenario": scenario_table(scenario),
         "scenario_file": scenario.source,
         "metrics": metrics,

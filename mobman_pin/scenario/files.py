@@ -33,6 +33,7 @@ from ..control.laws.registry import LAW_KINDS
 from ..control.references import ARM_REFERENCES, REFERENCES
 from ..exceptions import ParameterError, ScenarioError
 from ..model.uncertainty import ModelUncertainty
+from ..results.health import HealthLimits
 from ..sim.actuation import Actuators
 from ..sim.disturbances import DISTURBANCES, Combined
 from ..sim.friction import Friction
@@ -231,6 +232,7 @@ RECORDS = {
     "actuators": Actuators,
     "friction": Friction,
     "plant": PlantSettings,
+    "health": HealthLimits,
 }
 TOP_LEVEL_KEYS = ("name", "description", *TIMING_KEYS, *RECORDS, "reference", "arm_reference", "disturbance")
 

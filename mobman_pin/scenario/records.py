@@ -50,6 +50,7 @@ from ..model.contacts import GROUND_FRICTION
 from ..model.robot import MobileManipulator
 from ..model.uncertainty import ModelUncertainty
 from ..mujoco.model import CONTACT_SOLREF, TIMESTEP, GroundPatch, check_ground_friction, check_timestep
+from ..results.health import HealthLimits
 from ..sim.actuation import Actuators
 from ..sim.disturbances import DISTURBANCES, Combined, NoDisturbance
 from ..sim.friction import Friction
@@ -266,8 +267,10 @@ class PlantSettings:
             or "mujoco" (the robot in MuJoCo on the ground: free base, wheel
             and caster contacts; ``pip install 'mobman_pin[mujoco]'``).
         ground_friction: Ground friction coefficient mu [-] at the wheels,
-            from 0 to :data:`~mobman_pin.mujoco.model.MAX_GROUND_FRICTION`;
-            MuJoCo only (the rolling plant cannot slip). None: the MuJoCo default,
+            from 0 to :data:`~mobman_pin.mujoco.model.MAX_GROUND_FRICTION`. On
+            MuJoCo the contacts' friction; on the rolling plant (which cannot
+            slip) the mu its wheels' traction is measured against (the run's
+            health, :mod:`mobman_pin.results.health`). None:
             :data:`~mobman_pin.model.contacts.GROUND_FRICTION`.
         timestep: MuJoCo's time step [s], at least
             :data:`~mobman_pin.mujoco.model.MIN_TIMESTEP`; dt_plant must be a whole number of
@@ -286,7 +289,11 @@ class PlantSettings:
     def __post_init__(self):
         choice("plant.kind", self.kind, PLANT_KINDS)
         if self.kind == "pinocchio":
-            for name in ("ground_friction", "timestep", "patch"):
+            if self.ground_friction is not None:
+                object.__setattr__(
+                    self, "ground_friction", check_ground_friction(self.ground_friction, "plant.ground_friction")
+                )
+            for name in ("timestep", "patch"):
                 if getattr(self, name) is not None:
                     raise ParameterError(
                         f"plant.{name}",
@@ -368,6 +375,7 @@ class Scenario:
     actuators: Actuators = field(default_factory=Actuators)
     friction: Friction = field(default_factory=Friction)
     plant: PlantSettings = field(default_factory=PlantSettings)
+    health: HealthLimits = field(default_factory=HealthLimits)
     source: str = ""
 
     def __post_init__(self):

@@ -30,18 +30,20 @@ one :func:`register_plant` call in its package's ``__init__`` (docs/guide/contri
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
 
 from ..control.policy import Policy
-from ..exceptions import ParameterError
+from ..exceptions import ParameterError, SimulationError
 from ..model.robot import MobileManipulator
+from ..results.health import Health, HealthLimits, assess
 from ..results.result import SimulationResult
 from .actuation import Actuators
 from .disturbances import Disturbance
 from .friction import Friction
+from .ground import ground_series
 from .rolling import RollingPlant, simulate_rolling
 from .sensing import Sensors
 
@@ -62,6 +64,7 @@ class LoopSettings:
         backend: "auto", "python" or "compiled" (the module's docstring).
         record_every: Keep every Nth sample; the run uses every sample.
         metrics_start: Start [s] of the metrics window folded while the run goes.
+        health: The limits of a healthy run (:class:`~mobman_pin.results.health.HealthLimits`).
     """
 
     disturbance: Disturbance | None = None
@@ -73,6 +76,7 @@ class LoopSettings:
     backend: str = "auto"
     record_every: int = 1
     metrics_start: float = 0.0
+    health: HealthLimits = field(default_factory=HealthLimits)
 
 
 #: A plant's closed loop: (plant, q0, eta0, duration [s], policy, settings) -> result.
@@ -98,7 +102,33 @@ def plant_loop(plant: object) -> PlantLoop:
 
 
 def _rolling_loop(plant: RollingPlant, q0, eta0, duration: float, policy: Policy, settings: LoopSettings):
-    return simulate_rolling(plant.robot, q0, eta0, duration, policy, friction=plant.friction, **vars(settings))
+    loop = {key: value for key, value in vars(settings).items() if key != "health"}
+    try:
+        result = simulate_rolling(plant.robot, q0, eta0, duration, policy, friction=plant.friction, **loop)
+    except SimulationError as exc:
+        if exc.result is not None:
+            attach_ground(exc.result, plant.robot)
+        raise
+    attach_ground(result, plant.robot)
+    return result
+
+
+def attach_ground(result: SimulationResult, robot: MobileManipulator) -> None:
+    """Give a rolling plant's result its ground series (:mod:`mobman_pin.sim.ground`)
+    at the samples it holds, where every state is finite; a result whose state is
+    not (the last samples of a run that blew up) keeps none."""
+    if not len(result) or not all(np.isfinite(a).all() for a in (result.q, result.eta, result.tau, result.d)):
+        return
+    torque = result.tau + result.d + result.friction
+    series = ground_series(robot, result.q, result.eta, torque, compiled=result.backend == "compiled")
+    if any(np.isnan(a).any() for a in (series.normal, series.wheel_friction, series.zmp_margin)):
+        return
+    result.support_names = series.names
+    result.support_normal, result.wheel_friction, result.zmp_margin = (
+        series.normal,
+        series.wheel_friction,
+        series.zmp_margin,
+    )
 
 
 register_plant(RollingPlant, _rolling_loop)
@@ -121,6 +151,7 @@ def simulate(
     backend: str = "auto",
     record_every: int = 1,
     metrics_start: float = 0.0,
+    health: HealthLimits | None = None,
 ) -> SimulationResult:
     """Simulate a plant under a sampled policy: the package's one closed loop.
 
@@ -146,10 +177,12 @@ def simulate(
         backend: "auto", "python" or "compiled".
         record_every: Keep every Nth sample.
         metrics_start: Start [s] of the metrics window folded during the run.
+        health: The limits of a healthy run (None: the defaults).
 
     Returns:
         The result, sampled at record_every control periods; ``backend`` and
-        ``backend_reason`` say what ran and why. A run interrupted with
+        ``backend_reason`` say what ran and why, ``health`` and ``status``
+        whether it is physically meaningful (:mod:`mobman_pin.results.health`). A run interrupted with
         Ctrl-C returns what was computed so far with ``partial=True``.
 
     Raises:
@@ -158,8 +191,9 @@ def simulate(
             attached as ``error.result``.
         ParameterError: A bad setting, named with its value.
     """
+    limits = HealthLimits() if health is None else health
     settings = LoopSettings(
-        disturbance, dt_control, dt_plant, progress, sensors, actuators, backend, record_every, metrics_start
+        disturbance, dt_control, dt_plant, progress, sensors, actuators, backend, record_every, metrics_start, limits
     )
     if isinstance(plant, MobileManipulator):
         plant = RollingPlant(plant, friction)
@@ -167,4 +201,31 @@ def simulate(
         raise ParameterError(
             "friction", friction, f"a {type(plant).__name__} carries its own joint friction: give it when it is built"
         )
-    return plant_loop(plant)(plant, q0, eta0, duration, policy, settings)
+    loop = plant_loop(plant)
+    try:
+        result = loop(plant, q0, eta0, duration, policy, settings)
+    except SimulationError as exc:
+        if exc.result is not None:
+            exc.result.health = _health(exc.result, plant, policy, settings)
+        raise
+    result.health = _health(result, plant, policy, settings)
+    return result
+
+
+def _health(result: SimulationResult, plant: Any, policy: Policy, settings: LoopSettings) -> Health:
+    """The run's health against the settings' limits, from the plant and the policy it ran."""
+    robot = plant.robot
+    actuators = settings.actuators
+    torque_limits = actuators.limit_vector(robot) if actuators is not None and actuators.limits != "none" else None
+    velocity = np.asarray(robot.model.velocityLimit, dtype=float)[robot.eta_velocity_indices]
+    velocity = np.where(np.isfinite(velocity) & (velocity > 0.0) & (velocity < 1e10), velocity, np.inf)
+    unsolved = getattr(policy, "unsolved_samples", None) if getattr(policy, "qp", None) is not None else None
+    return assess(
+        result,
+        torque_limits=torque_limits,
+        velocity_limits=velocity,
+        ground_friction=getattr(plant, "ground_friction", None) if result.support_normal is not None else None,
+        unsolved_samples=unsolved,
+        window_start=settings.metrics_start,
+        limits=settings.health,
+    )

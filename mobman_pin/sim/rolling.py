@@ -41,6 +41,7 @@ from ..common.validation import check_positive, choice
 from ..compiled import loop as compiled
 from ..control.policy import ControlStep, Policy
 from ..exceptions import SimulationError
+from ..model.contacts import GROUND_FRICTION
 from ..model.integrators import rkmk4_step
 from ..model.robot import MobileManipulator
 from ..results.failures import bad_torque, diverged, first_bad
@@ -66,11 +67,15 @@ class RollingPlant:
     Attributes:
         robot: The simulated robot (its model may differ from the controller's).
         friction: Its joint friction (None or zero: none).
+        ground_friction: The ground's mu [-] its wheels' traction is
+            measured against (:mod:`mobman_pin.sim.ground`; the plant itself
+            cannot slip).
         kind: The scenario's ``plant.kind``: "pinocchio".
     """
 
     robot: MobileManipulator
     friction: Friction | None = None
+    ground_friction: float = GROUND_FRICTION
     kind: str = "pinocchio"
 
 

@@ -18,7 +18,7 @@ from ..results.tables import markdown_table
 from ..scenario.experiment import run
 from ..scenario.files import load_scenario, shipped_scenario, with_overrides, with_values
 from .law_tuning import KINDS, TUNING_SCENARIO, law_values, tuned_values
-from .reproduce_runs import print_table, table_parser
+from .reproduce_runs import GROUND_HEADERS, ground_cells, ground_columns, print_table, table_parser
 
 #: The experiments: (label, shipped scenario).
 EXPERIMENTS: tuple[tuple[str, str], ...] = (
@@ -93,6 +93,7 @@ def law_comparison(
                 torque_noise_Nm=m["torque_noise"],
                 peak_tau_Nm=max(m["peak_tau"]),
                 ratio_to_pd=error / pd_error,
+                **ground_columns(result, scenario.timing.window_start),
             )
             rows.append(row)
     return rows
@@ -103,7 +104,7 @@ def law_table(rows: list[dict]) -> list[str]:
     cells = []
     for r in rows:
         if r["max_abs_e_m"] is None:
-            cells.append([r["experiment"], r["controller"], r["ended"], "", "", "", ""])
+            cells.append([r["experiment"], r["controller"], r["ended"], "", "", "", "", "-", "-", "diverged"])
             continue
         cells.append(
             [
@@ -114,6 +115,7 @@ def law_table(rows: list[dict]) -> list[str]:
                 f"{r['torque_noise_Nm']:.3f}",
                 f"{r['peak_tau_Nm']:.3g}",
                 f"{r['ratio_to_pd']:.3g}",
+                *ground_cells(r),
             ]
         )
     return [
@@ -130,6 +132,7 @@ def law_table(rows: list[dict]) -> list[str]:
                 "torque noise [N m]",
                 "peak abs tau [N m]",
                 "max abs e / PD's",
+                *GROUND_HEADERS,
             ],
             cells,
         ),

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 from ..results.tables import markdown_table
 from ..scenario.files import load_scenario, shipped_scenario
-from .reproduce_runs import Runs, controller_variants, find_row, recording, worst_error
+from .reproduce_runs import GROUND_HEADERS, Runs, controller_variants, find_row, ground_cells, recording, worst_error
 
 if TYPE_CHECKING:
     from ..model.robot import MobileManipulator
@@ -82,6 +82,7 @@ def paper_table(summary: dict) -> list[str]:
                 torques,
                 torques_all,
                 f"{1e3 * r['paper_max_ex_m']:.2f}, {1e3 * r['paper_max_ey_m']:.2f}",
+                *ground_cells(r),
             ]
         )
     lines = [
@@ -99,6 +100,7 @@ def paper_table(summary: dict) -> list[str]:
                 f"peak abs tau, t >= {window:g} s [N m]",
                 "peak abs tau, whole run [N m]",
                 "paper: e_x, e_y [mm]",
+                *GROUND_HEADERS,
             ],
             cells,
         ),

@@ -10,7 +10,7 @@ import numpy as np
 from ..results.tables import markdown_table
 from ..scenario.files import load_scenario, shipped_scenario
 from ..scenario.records import ObserverSettings, Scenario
-from .reproduce_runs import Runs, controller_variants, find_row, worst_error
+from .reproduce_runs import GROUND_HEADERS, Runs, controller_variants, find_row, ground_cells, worst_error
 
 PHYSICAL = "physical_impact"
 
@@ -90,6 +90,7 @@ def physical_table(summary: dict) -> list[str]:
             f"{1e3 * r['rms_ey_m']:.3f}",
             ", ".join(f"{v:.2f}" for v in r["peak_tau_after_transient_Nm"]),
             f"{r['torque_noise_Nm']:.3f}",
+            *ground_cells(r),
         ]
         for r in physical
     ]
@@ -108,6 +109,7 @@ def physical_table(summary: dict) -> list[str]:
                 "RMS e_y [mm]",
                 f"peak abs tau, t >= {summary['physical_window_start_s']:g} s [N m]",
                 "torque noise [N m]",
+                *GROUND_HEADERS,
             ],
             cells,
         ),

@@ -21,7 +21,7 @@ from ..results.tables import markdown_table
 from ..scenario.experiment import run
 from ..scenario.files import load_scenario, shipped_scenario, with_overrides, with_values
 from .reproduce_mujoco import warm_start
-from .reproduce_runs import print_table, table_parser
+from .reproduce_runs import GROUND_HEADERS, ground_cells, ground_columns, print_table, table_parser
 
 #: The experiments: (label, shipped scenario, values set on it, the time
 #: [s] of the clipped law's run whose state both controllers start from;
@@ -88,6 +88,7 @@ def qp_comparison(
             row["at_bound_share"] = result.saturated_share
             if result.qp_deficit is not None:
                 row["max_deficit"] = np.abs(result.qp_deficit).max(axis=0).tolist()
+            row.update(ground_columns(result, scenario.timing.window_start))
             rows.append(row)
     return rows
 
@@ -97,12 +98,22 @@ def qp_table(rows: list[dict]) -> list[str]:
     cells = []
     for r in rows:
         if r["max_abs_e_m"] is None:
-            cells.append([r["experiment"], r["controller"], r["ended"], "", "", ""])
+            cells.append([r["experiment"], r["controller"], r["ended"], "", "", "", "-", "-", "diverged"])
             continue
         errors = ", ".join("-" if not np.isfinite(v) else f"{1e3 * v:.3f}" for v in r["max_abs_e_m"])
         bound = "" if r.get("at_bound_share") is None else f"{100 * r['at_bound_share']:.2f}"
         deficit = ", ".join(f"{v:.3g}" for v in r["max_deficit"]) if r.get("max_deficit") else ""
-        cells.append([r["experiment"], r["controller"], errors, f"{100 * r['clipped_share']:.2f}", bound, deficit])
+        cells.append(
+            [
+                r["experiment"],
+                r["controller"],
+                errors,
+                f"{100 * r['clipped_share']:.2f}",
+                bound,
+                deficit,
+                *ground_cells(r),
+            ]
+        )
     return [
         "Torque limits: the law's torque clipped by the actuators against the torque-limited QP (PD-DOB, the "
         "scenario's observer); max abs e over each run's metrics window (t >= 10 s of the shipped scenarios; "
@@ -116,6 +127,7 @@ def qp_table(rows: list[dict]) -> list[str]:
                 "commanded beyond a limit [% of samples]",
                 "QP at a bound [% of samples]",
                 "QP's largest deficit, y1, y2 [m/s^2; rad/s^2 in a pose]",
+                *GROUND_HEADERS,
             ],
             cells,
         ),

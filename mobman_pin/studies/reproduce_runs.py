@@ -9,6 +9,8 @@ import sys
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
+
 from ..common.interrupts import deferred
 from ..exceptions import MobmanError
 from ..model import paper
@@ -95,7 +97,48 @@ def results_row(label: str, controller: str, m: TrackingMetrics, result: Simulat
         "paper_max_ex_m": reported[0],
         "paper_max_ey_m": reported[1],
         "wall_time_s": result.metadata.get("wall_time_s"),
+        **ground_columns(result, m.window_start),
     }
+
+
+def ground_columns(result: SimulationResult, window: float) -> dict:
+    """What a rolling-plant run asks of the ground (design section 21): the largest friction
+    coefficient a wheel needs after the transient and over the whole run ("inf": a wheel the ground
+    would have to pull), the smallest normal load of any support [N], the run's status and why."""
+    status, reason = result.verdict()
+    row: dict = {"status": status, "status_reason": reason}
+    if result.wheel_friction is not None and result.support_normal is not None and len(result):
+        kept = result.window(window)
+
+        def peak(values: np.ndarray) -> float | str:
+            top = float(np.max(values)) if len(values) else float("nan")
+            return "inf" if np.isinf(top) else top
+
+        row.update(
+            mu_needed_after_transient=peak(result.wheel_friction[kept]),
+            mu_needed_whole_run=peak(result.wheel_friction),
+            min_normal_load_N=float(np.min(result.support_normal)),
+        )
+    return row
+
+
+#: The ground columns' headers in every table of ``mobman reproduce`` (:func:`ground_cells`).
+GROUND_HEADERS: list[str] = ["mu needed: after transient, whole run", "min normal load [N]", "status"]
+
+
+def ground_cells(row: dict) -> list[str]:
+    """A results row's :data:`GROUND_HEADERS` cells ("-" where the plant does not have them)."""
+
+    def mu(value) -> str:
+        return "inf" if value == "inf" else f"{value:.2g}"
+
+    if "mu_needed_whole_run" not in row:
+        return ["-", "-", row.get("status", "-")]
+    return [
+        f"{mu(row['mu_needed_after_transient'])}, {mu(row['mu_needed_whole_run'])}",
+        f"{row['min_normal_load_N']:.1f}",
+        row["status"],
+    ]
 
 
 def find_row(rows: list[dict], label: str, controller: str) -> dict:

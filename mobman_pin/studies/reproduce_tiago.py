@@ -13,7 +13,7 @@ from ..results.result import SimulationResult
 from ..results.tables import markdown_table
 from ..scenario.files import load_scenario, shipped_scenario
 from ..scenario.records import Scenario
-from .reproduce_runs import Runs, controller_variants, recording
+from .reproduce_runs import GROUND_HEADERS, Runs, controller_variants, ground_cells, recording
 
 TIAGO = "tiago_circle"
 
@@ -107,6 +107,7 @@ def tiago_table(summary: dict) -> list[str]:
             f"{1e3 * r['rms_ey_m']:.3f}",
             f"{1e3 * r['rms_ez_m']:.3f}",
             f"{r['torque_noise_Nm']:.3f}",
+            *ground_cells(r),
         ]
         for r in tiago
     ]
@@ -127,6 +128,7 @@ def tiago_table(summary: dict) -> list[str]:
                 "RMS e_y [mm]",
                 "RMS e_z [mm]",
                 "torque noise [N m]",
+                *GROUND_HEADERS,
             ],
             cells,
         ),

@@ -24,11 +24,11 @@ from ..exceptions import MobmanError
 from ..results.result import atomic_write, write_json
 from ..scenario.files import confine_urdf, key_doc, scenario_digest
 from .spec import Sweep
-from .store import METRICS, own, read_rows, read_sweep
+from .store import COMPLETED, METRICS, own, read_rows, read_sweep
 
 #: Metric labels in the report, with their unit scale (mm for errors).
 LABELS = {
-    "max_abs_e": ("max abs e (x, y) [mm]", 1e3),
+    "max_abs_e": ("max abs e (every axis) [mm]", 1e3),
     "rms_norm": ("RMS abs e [mm]", 1e3),
     "torque_noise": ("torque noise [N m]", 1.0),
     "peak_tau": ("peak abs tau [N m]", 1.0),
@@ -40,14 +40,19 @@ def statistics(rows: list[dict], tolerance: float) -> dict:
     out = {}
     for variant in dict.fromkeys(r["variant"] for r in rows):
         mine = [r for r in rows if r["variant"] == variant]
-        ok = [r for r in mine if r["status"] == "ok"]
+        ok = [r for r in mine if r["status"] in COMPLETED]
+        degraded = [r for r in mine if r["status"] == "degraded"]
         stats = {
             "runs": len(mine),
             "ok": len(ok),
+            "degraded": len(degraded),
             "failed": len(mine) - len(ok),
             "failures": [
-                {"run": r["run"], "status": r["status"], "message": r["message"]} for r in mine if r["status"] != "ok"
+                {"run": r["run"], "status": r["status"], "message": r["message"]}
+                for r in mine
+                if r["status"] not in COMPLETED
             ][:20],
+            "degraded_reasons": _common_reasons(degraded),
         }
         for metric in METRICS:
             values = np.array([r[metric] for r in ok], dtype=float)
@@ -61,24 +66,49 @@ def statistics(rows: list[dict], tolerance: float) -> dict:
                 if len(values)
                 else None
             )
-        errors = np.array([r["max_abs_e"] if r["status"] == "ok" else np.inf for r in mine], dtype=float)
-        stats["within_tolerance"] = float(np.mean(errors <= tolerance)) if len(errors) else float("nan")
+        errors = np.array([r["max_abs_e"] if r["status"] in COMPLETED else np.inf for r in mine], dtype=float)
+        healthy = np.array([r["status"] in COMPLETED for r in mine], dtype=bool)
+        within = errors <= tolerance
+        stats["within_tolerance"] = float(np.mean(within & healthy)) if len(errors) else float("nan")
+        stats["within_tolerance_any_health"] = float(np.mean(within)) if len(errors) else float("nan")
         worst = max(ok, key=lambda r: r["max_abs_e"]) if ok else None
         stats["worst_run"] = None if worst is None else worst["run"]
         out[variant] = stats
     return out
 
 
+def _common_reasons(rows: list[dict], keep: int = 3) -> list[list]:
+    """The most frequent limits the degraded runs are beyond, as [phrase, runs]: each reason's
+    first words up to its numbers ("the right wheel needs mu >= ..."), counted once per run."""
+    counts: dict[str, int] = {}
+    for row in rows:
+        for phrase in {_phrase(part) for part in str(row.get("status_reason", "")).split("; ") if part}:
+            counts[phrase] = counts.get(phrase, 0) + 1
+    return [[phrase, n] for phrase, n in sorted(counts.items(), key=lambda item: -item[1])[:keep]]
+
+
+def _phrase(reason: str) -> str:
+    """A health reason without its numbers: what kind of limit it is."""
+    words = []
+    for word in reason.split():
+        if any(c.isdigit() for c in word):
+            break
+        words.append(word)
+    return " ".join(words)
+
+
 def report_table(stats: dict, tolerance: float, n_runs: int, name: str) -> str:
     """The statistics as markdown."""
     lines = [
         f"Sweep `{name}`: {n_runs} runs. Median, 95th percentile and worst over the runs that completed; "
-        f"within tolerance: share of all runs with max abs e <= {1e3 * tolerance:g} mm.",
+        "degraded: completed beyond a limit of the run's health (torque, joint speed, traction, lift-off, "
+        f"slip, unsolved QP samples); within tolerance: share of all runs with max abs e <= {1e3 * tolerance:g} mm "
+        "over every axis of the task, in health (and in any health).",
         "",
-        "| variant | runs | failed | "
+        "| variant | runs | failed | degraded | "
         + " | ".join(f"{LABELS[m][0]}: median, p95, worst" for m in LABELS)
-        + " | within tolerance |",
-        "|---" * (4 + len(LABELS)) + "|",
+        + " | within tolerance (any health) |",
+        "|---" * (5 + len(LABELS)) + "|",
     ]
     for variant, s in stats.items():
         cells = []
@@ -88,10 +118,17 @@ def report_table(stats: dict, tolerance: float, n_runs: int, name: str) -> str:
                 "-" if m is None else f"{scale * m['median']:.3g}, {scale * m['p95']:.3g}, {scale * m['worst']:.3g}"
             )
         lines.append(
-            f"| {variant} | {s['runs']} | {s['failed']} | "
+            f"| {variant} | {s['runs']} | {s['failed']} | {s['degraded']} | "
             + " | ".join(cells)
-            + f" | {100 * s['within_tolerance']:.1f} % |"
+            + f" | {100 * s['within_tolerance']:.1f} % ({100 * s['within_tolerance_any_health']:.1f} %) |"
         )
+    reasons = [
+        f"{variant}: " + ", ".join(f"{phrase} ({n} runs)" for phrase, n in s["degraded_reasons"])
+        for variant, s in stats.items()
+        if s["degraded_reasons"]
+    ]
+    if reasons:
+        lines += ["", "Degraded runs, the most frequent limits they are beyond: " + "; ".join(reasons) + "."]
     return "\n".join(lines)
 
 
@@ -101,7 +138,7 @@ def sensitivity(rows: list[dict], swept: list[str], tolerance: float) -> dict:
     middle and upper third of the parameter's sampled range."""
     out: dict[str, dict[str, dict[str, object]]] = {}
     for variant in dict.fromkeys(r["variant"] for r in rows):
-        mine = [r for r in rows if r["variant"] == variant and r["status"] == "ok" and r["max_abs_e"] > 0]
+        mine = [r for r in rows if r["variant"] == variant and r["status"] in COMPLETED and r["max_abs_e"] > 0]
         errors = np.array([r["max_abs_e"] for r in mine])
         out[variant] = {}
         for key in swept:
@@ -150,7 +187,7 @@ def paired_ratios(rows: list[dict], first: str, second: str) -> dict | None:
     """For samples run with both variants: first's error / second's."""
     by: dict[object, dict[str, float]] = {}
     for r in rows:
-        if r["status"] == "ok":
+        if r["status"] in COMPLETED:
             by.setdefault(r["sample"], {})[r["variant"]] = r["max_abs_e"]
     ratios = np.array([v[first] / v[second] for v in by.values() if first in v and second in v and v[second] > 0])
     if not len(ratios):
@@ -187,7 +224,7 @@ def check_rows(rows: list[dict], sweep: Sweep, folder: Path) -> None:
                 f"{folder}/rows: run {run} is recorded as sample {row['sample']} of variant "
                 f"{row['variant']!r}; in sweep {sweep.name!r} it is sample {sample} of {names[variant]!r}"
             )
-        if row["status"] == "ok":
+        if row["status"] in COMPLETED:
             bad = next((m for m in METRICS if not (math.isfinite(row[m]) and row[m] >= 0)), None)
             if bad is not None:
                 raise MobmanError(
@@ -284,7 +321,7 @@ def _plot_cdf(rows, variants, tolerance, path: Path, name: str) -> Path:
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for variant, (color, dash) in zip(variants, styles(len(variants))):
-        errors = np.sort([1e3 * r["max_abs_e"] for r in rows if r["variant"] == variant and r["status"] == "ok"])
+        errors = np.sort([1e3 * r["max_abs_e"] for r in rows if r["variant"] == variant and r["status"] in COMPLETED])
         if len(errors):
             ax.step(
                 errors,
@@ -317,7 +354,7 @@ def _plot_parameters(rows, variants, swept: list[str], base, path: Path) -> Path
     fig, axes = plt.subplots(lines, columns, figsize=(4.2 * columns, 3.3 * lines), squeeze=False)
     for ax, key in zip(axes.flat, numeric):
         for variant, (color, _) in zip(variants, styles(len(variants))):
-            mine = [r for r in rows if r["variant"] == variant and r["status"] == "ok"]
+            mine = [r for r in rows if r["variant"] == variant and r["status"] in COMPLETED]
             ax.scatter(
                 [r[f"param.{key}"] for r in mine],
                 [1e3 * r["max_abs_e"] for r in mine],

@@ -14,6 +14,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import math
 import os
 import time
 from itertools import chain, islice
@@ -124,14 +125,20 @@ def run_one(table: dict, run: dict) -> dict:
         if result.partial:  # a signal stopped the simulation: stop the sweep, record no half run
             raise KeyboardInterrupt
         metrics = result.metadata["metrics"]
-        row.update(status="ok", message=result.message, backend=result.backend)
+        status = "ok" if result.status == "completed" else result.status
+        row.update(status=status, status_reason=result.status_reason, message=result.message, backend=result.backend)
+        health = result.health
     except SimulationError as exc:  # the run diverged: its partial result says how far it came
         metrics = getattr(exc.result, "metadata", {}).get("metrics") or {}
-        row.update(status="diverged", message=str(exc), backend=getattr(exc.result, "backend", ""))
+        row.update(
+            status="diverged", status_reason=str(exc), message=str(exc), backend=getattr(exc.result, "backend", "")
+        )
+        health = getattr(exc.result, "health", None)
     except MobmanError as exc:  # any other refusal (a singular arm, a bad value): an error, no result
-        metrics = {}
-        row.update(status="error", message=str(exc))
+        metrics, health = {}, None
+        row.update(status="error", status_reason=str(exc), message=str(exc))
     row.update(_metric_columns(metrics))
+    row.update(_health_columns(metrics, health))
     row["wall_time_s"] = time.perf_counter() - started
     return row
 
@@ -150,7 +157,9 @@ def _scalar(value):
 def _metric_columns(metrics: dict) -> dict:
     if not metrics:
         return {name: float("nan") for name in METRICS}
-    worst = max(metrics["max_abs_ex"], metrics["max_abs_ey"])
+    # every axis the task has: x, y and z where the desired end effector has a height
+    axes = [metrics["max_abs_ex"], metrics["max_abs_ey"], metrics.get("max_abs_ez", float("nan"))]
+    worst = max(value for value in axes if math.isfinite(value)) if any(map(math.isfinite, axes[:2])) else math.nan
     return {
         "max_abs_e": worst,
         "max_abs_ex": metrics["max_abs_ex"],
@@ -158,6 +167,21 @@ def _metric_columns(metrics: dict) -> dict:
         "rms_norm": metrics["rms_norm"],
         "torque_noise": metrics["torque_noise"],
         "peak_tau": max(metrics["peak_tau"]),
+    }
+
+
+def _health_columns(metrics: dict, health) -> dict:
+    """A row's :data:`~mobman_pin.sweep.store.HEALTH_COLUMNS` (NaN where the run has none)."""
+
+    def value(x) -> float:
+        return float("nan") if x is None else float(x)
+
+    return {
+        "max_abs_ez": value(metrics.get("max_abs_ez")),
+        "saturated_share": value(None if health is None else health.saturated_share),
+        "peak_mu": value(None if health is None else health.peak_required_friction),
+        "min_normal_load": value(None if health is None else health.min_normal_load),
+        "max_slip_speed": value(None if health is None else health.max_slip_speed),
     }
 
 

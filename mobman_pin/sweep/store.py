@@ -36,6 +36,20 @@ FLUSH_ROWS: int = 50
 #: Metric columns of a row (from the run's TrackingMetrics), [m] and [N m].
 METRICS = ("max_abs_e", "max_abs_ex", "max_abs_ey", "rms_norm", "torque_noise", "peak_tau")
 
+#: A row's statuses: completed in health, completed beyond a health limit
+#: (:mod:`mobman_pin.results.health`), stopped by the divergence rules, refused.
+STATUSES = ("ok", "degraded", "diverged", "error")
+
+#: The statuses of a run that completed (its metrics are over the whole window).
+COMPLETED = ("ok", "degraded")
+
+#: Health columns of a row (:class:`~mobman_pin.results.health.Health`), NaN
+#: where the run cannot have them: max |e_z| [m] (NaN for a planar task),
+#: the share of samples with torques commanded beyond the actuators' limits,
+#: the largest friction coefficient a wheel needs (rolling plant), the
+#: smallest normal load [N], the fastest wheel slip [m/s] (MuJoCo).
+HEALTH_COLUMNS = ("max_abs_ez", "saturated_share", "peak_mu", "min_normal_load", "max_slip_speed")
+
 #: Every column of a row but the parameters, with the kind of value it holds.
 ROW_COLUMNS = {
     "run": "int",
@@ -44,8 +58,10 @@ ROW_COLUMNS = {
     "digest": "text",
     "backend": "text",
     "status": "text",
+    "status_reason": "text",
     "message": "text",
     **{m: "number" for m in METRICS},
+    **{m: "number" for m in HEALTH_COLUMNS},
     "wall_time_s": "number",
 }
 
