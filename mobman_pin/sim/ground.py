@@ -100,9 +100,9 @@ def ground_series(
     """
     layout = support_layout(robot) if layout is None else layout
     q, eta, torque = (np.ascontiguousarray(a, dtype=float) for a in (q, eta, torque))
-    compiled = bridge.robot(robot) if compiled and bridge.available() else None
-    if compiled is not None and not isinstance(compiled, str):
-        passed = compiled.ground_wrenches(q, eta, torque, robot.S)
+    twin = bridge.robot(robot) if compiled and bridge.available() else None
+    if twin is not None and not isinstance(twin, str):
+        passed = twin.ground_wrenches(q, eta, torque, robot.S)
     else:
         passed = _ground_wrenches(robot, q, eta, torque)
     force, generalized = passed[:, :6], passed[:, 6:9]
