@@ -27,6 +27,10 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # this repository's package before an installed one (an editable finder still wins)
+
+from mobman_pin.common.files import read_regular  # noqa: E402  (after the path it is found on)
+from mobman_pin.exceptions import FileKindError  # noqa: E402
 
 BLOCK = re.compile(
     r'(?P<open><!-- include: (?P<source>[^ "]+)(?: "(?P<start>[^"]+)")? -->\n)'
@@ -61,6 +65,21 @@ class IncludeError(Exception):
     """A block that cannot be filled: its page, its opener and why, in one line."""
 
 
+def read_text(path: Path, name: str) -> str:
+    """A page's or a source's text (UTF-8), if it is a regular file: a FIFO
+    named as a source would make the check wait forever.
+
+    Raises:
+        IncludeError: Not a regular file (a FIFO, a folder), or nothing there.
+        OSError, UnicodeDecodeError: It cannot be read as text.
+    """
+    try:
+        data = read_regular(path, name)
+    except FileKindError as exc:
+        raise IncludeError(f"{name}: cannot be read as text: it {exc.reason}") from None
+    return data.decode("utf-8").replace("\r\n", "\n").replace("\r", "\n")  # as read_text reads it
+
+
 #: Anything that looks like an opener or a closer, to catch a misspelt one.
 LOOSE = re.compile(r"<!--\s*/?\s*include\b[^>]*-->")
 
@@ -76,7 +95,7 @@ def source_text(source: str, start: str | None) -> str:
     if ROOT not in path.parents:
         raise IncludeError(f"{source}: outside the repository")
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_text(path, source)
     except (OSError, UnicodeDecodeError) as exc:
         raise IncludeError(f"{source}: cannot be read as text ({type(exc).__name__}: {exc})") from None
     if start is None:
@@ -134,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
     try:  # every page resolved before any is written
         for path in pages():
             name = str(path.relative_to(ROOT))
-            text, changed = generated(path.read_text(encoding="utf-8"), name)
+            text, changed = generated(read_text(path, name), name)
             if changed:
                 updates[path] = (text, changed)
     except IncludeError as exc:

@@ -3,7 +3,8 @@
 Exit codes: 0 on success, 2 on a user error (one line on stderr, no
 traceback; ``--debug`` shows it), 1 on an internal failure, 130 on Ctrl-C
 (SIGINT) and 143 on SIGTERM, each after what was computed is saved. Output
-folders are checked for writing before anything runs.
+folders are checked for writing before anything runs, and held by one
+command at a time (:mod:`mobman_pin.common.locks`).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import numpy as np
 
 from .common.budget import BUDGET_ENV, budget_rule
 from .common.interrupts import deferred, exit_status, handle_signals, signal_name
+from .common.locks import locked
 from .exceptions import MobmanError, SimulationError
 from .model import paper
 from .model.kinematics import configuration
@@ -115,14 +117,15 @@ def cmd_reproduce(args) -> int:
     from .studies.reproduce import reproduce, results_table
 
     check_writable(args.out)
-    summary = reproduce(
-        args.out,
-        args.set,
-        progress=_progress_factory(args.quiet, lines=True),
-        html=not args.no_html,
-        tuning=not args.no_tuning,
-        mujoco=not args.no_mujoco,
-    )
+    with locked(args.out, "mobman reproduce"):
+        summary = reproduce(
+            args.out,
+            args.set,
+            progress=_progress_factory(args.quiet, lines=True),
+            html=not args.no_html,
+            tuning=not args.no_tuning,
+            mujoco=not args.no_mujoco,
+        )
     print(results_table(summary))
     size = sum(f.stat().st_size for f in Path(args.out).rglob("*") if f.is_file())
     print(f"\nfigures, tables and runs written to {Path(args.out).resolve()} ({size / 1e6:.0f} MB)")
@@ -142,11 +145,18 @@ def save_partial(result, folder, stem: str, say: bool = True) -> Path:
 
 
 def cmd_simulate(args) -> int:
-    from .scenario.experiment import run, save_run
     from .scenario.files import load_scenario, scenario_path
 
     scenario = load_scenario(scenario_path(args.scenario), args.set)
     check_writable(args.out)
+    with locked(args.out, "mobman simulate"):  # one writer per folder, for the whole run
+        return _simulate(args, scenario)
+
+
+def _simulate(args, scenario) -> int:
+    """``mobman simulate``'s run and its files, once its --out is held."""
+    from .scenario.experiment import run, save_run
+
     factory = _progress_factory(args.quiet)
     stem = scenario.name
     try:
@@ -190,18 +200,25 @@ def _print_backend(args, name, result) -> None:
 
 
 def cmd_compare(args) -> int:
-    from .scenario.experiment import run, save_run
     from .scenario.files import load_scenario, scenario_path
 
     scenarios = [load_scenario(scenario_path(path), args.set) for path in args.scenarios]  # all validated first
-    if args.out:
-        _check_distinct_names(args.scenarios, scenarios)
-        check_writable(args.out)
+    if not args.out:
+        return _compare(args, scenarios)
+    _check_distinct_names(args.scenarios, scenarios)
+    check_writable(args.out)
+    with locked(args.out, "mobman compare"):
+        return _compare(args, scenarios)
+
+
+def _compare(args, scenarios) -> int:
+    """``mobman compare``'s runs and table (and files, once its --out is held)."""
+    from .results.tables import markdown_table
+    from .scenario.experiment import run, save_run
+
     factory = _progress_factory(args.quiet)
-    lines = [
-        "| scenario | observer | max abs e_x [mm] | max abs e_y [mm] | RMS abs e [mm] | wall time [s] |",
-        "|---|---|---|---|---|---|",
-    ]
+    header = ["scenario", "observer", "max abs e_x [mm]", "max abs e_y [mm]", "RMS abs e [mm]", "wall time [s]"]
+    rows: list[list[str]] = []
     for scenario in scenarios:
         result = run(
             scenario,
@@ -211,18 +228,24 @@ def cmd_compare(args) -> int:
         if result.partial:
             if args.out:
                 save_partial(result, args.out, scenario.name)
-            print("\n".join(lines))
+            print("\n".join(markdown_table(header, rows)))
             return exit_status()
         if args.out:
             with deferred():
                 save_run(result, args.out, scenario.name)
         _print_backend(args, scenario.name, result)
         m = result.metadata["metrics"]
-        lines.append(
-            f"| {scenario.name} | {scenario.observer.form} | {1e3 * m['max_abs_ex']:.3f} | "
-            f"{1e3 * m['max_abs_ey']:.3f} | {1e3 * m['rms_norm']:.3f} | {result.metadata['wall_time_s']:.1f} |"
+        rows.append(
+            [
+                scenario.name,
+                scenario.observer.form,
+                f"{1e3 * m['max_abs_ex']:.3f}",
+                f"{1e3 * m['max_abs_ey']:.3f}",
+                f"{1e3 * m['rms_norm']:.3f}",
+                f"{result.metadata['wall_time_s']:.1f}",
+            ]
         )
-    print("\n".join(lines))
+    print("\n".join(markdown_table(header, rows)))
     return 0
 
 
@@ -336,7 +359,7 @@ def _run_bar(quiet: bool, label: str):
 
 
 def cmd_sweep(args) -> int:
-    from .sweep import SWEEP_DIR, load_sweep, locked, run, worker_count
+    from .sweep import SWEEP_DIR, load_sweep, run, worker_count
     from .sweep.report import report
 
     source = Path(args.sweep)
@@ -370,7 +393,7 @@ def cmd_sweep(args) -> int:
         if capped:
             print(f"mobman: note: {capped}", file=sys.stderr)
     try:
-        with locked(args.out):  # the sweep and its report, one process at a time
+        with locked(args.out, "mobman sweep"):  # the sweep and its report, one process at a time
             summary = run(
                 sweep, client=client, out=args.out, workers=workers, progress=_run_bar(args.quiet, sweep.name)
             )

@@ -96,3 +96,43 @@ class SimulationError(MobmanError):
 
 class ScenarioError(MobmanError):
     """A scenario file or dictionary that does not validate."""
+
+
+class FileKindError(MobmanError):
+    """A path the package reads or writes that is not the kind of file it
+    must be: a FIFO, a socket, a device or a folder where a regular file
+    belongs, something else where a folder belongs, or nothing at all.
+
+    Attributes:
+        path: The path, as given.
+        what: What it should be, for the message ("URDF", "row part").
+        kind: What it is ("a FIFO", "a folder", ...), or None when nothing is there.
+        reason: The message's end: "is a FIFO, not a regular file", "does not exist".
+    """
+
+    def __init__(self, path: object, what: str, kind: str | None, expected: str = "a regular file"):
+        self.path = path
+        self.what = what
+        self.kind = kind
+        self.reason = "does not exist" if kind is None else f"is {kind}, not {expected}"
+        super().__init__(f"{what} {path} {self.reason}")
+
+
+class FolderInUseError(MobmanError):
+    """An output folder another live process is writing into (it holds the
+    folder's lock).
+
+    Attributes:
+        folder: The folder.
+        lock: Its lock file.
+        holder: What the lock file says of its holder ("pid 4242 (a sweep)"),
+            or "another process" when it says nothing yet.
+    """
+
+    def __init__(self, folder: object, lock: object, holder: str):
+        self.folder = folder
+        self.lock = lock
+        self.holder = holder
+        super().__init__(
+            f"{folder} is in use by another process: {holder} holds {lock}; wait for it to end or give another folder"
+        )

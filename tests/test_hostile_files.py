@@ -9,6 +9,7 @@ rule that a run's files are one unit: a failing write at any of the three
 leaves either the whole new set or the whole previous one.
 """
 
+import csv
 import errno
 import json
 import os
@@ -50,7 +51,7 @@ def _fail_at(monkeypatch, kind):
     def full_disk(*args, **kwargs):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    target = {"npz": (np, "savez_compressed"), "csv": (np, "savetxt"), "json": (json, "dump")}[kind]
+    target = {"npz": (np, "savez_compressed"), "csv": (csv, "writer"), "json": (json, "dump")}[kind]
     monkeypatch.setattr(*target, full_disk)
 
 

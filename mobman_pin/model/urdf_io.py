@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import io
 import math
+import os
 import re
 import xml.etree.ElementTree as ElementTree
 from collections import Counter
@@ -25,8 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..common.files import open_regular
 from ..common.interrupts import raise_if_stopping
-from ..exceptions import URDFError
+from ..exceptions import FileKindError, URDFError
 
 _DTD = re.compile(r"<!\s*(DOCTYPE|ENTITY)", re.IGNORECASE)
 _INERTIA_KEYS = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
@@ -93,22 +95,25 @@ def read_urdf(path: str | Path) -> URDFSource:
         The checked source.
 
     Raises:
-        URDFError: Missing or unreadable file, one larger than
-            :data:`MAX_URDF_BYTES`, or text that fails
-            :func:`check_urdf_text`.
+        URDFError: Missing or unreadable file, one that is not a regular
+            file (a FIFO, a device, a folder: "is a FIFO, not a regular
+            file"), one larger than :data:`MAX_URDF_BYTES`, or text that
+            fails :func:`check_urdf_text`.
     """
     path = Path(path)
-    if not path.is_file():
-        raise URDFError(path, "no such file")
     try:
-        size = path.stat().st_size
-        if size > MAX_URDF_BYTES:
-            raise URDFError(
-                path,
-                f"is {size / 2**20:.1f} MB; a robot description is at most "
-                f"{MAX_URDF_BYTES / 2**20:.0f} MB (TIAGo's is 0.1 MB)",
-            )
-        text = path.read_text(encoding="utf-8")
+        with open_regular(path, "URDF") as raw:  # a FIFO or a device never blocks the read
+            size = os.fstat(raw.fileno()).st_size
+            if size > MAX_URDF_BYTES:
+                raise URDFError(
+                    path,
+                    f"is {size / 2**20:.1f} MB; a robot description is at most "
+                    f"{MAX_URDF_BYTES / 2**20:.0f} MB (TIAGo's is 0.1 MB)",
+                )
+            with io.TextIOWrapper(raw, encoding="utf-8") as handle:  # newlines as read_text reads them
+                text = handle.read()
+    except FileKindError as exc:
+        raise URDFError(path, "no such file" if exc.kind is None else exc.reason) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise URDFError(path, f"cannot be read as UTF-8 text: {exc}") from exc
     return check_urdf_text(text, path)

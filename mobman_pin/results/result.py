@@ -21,7 +21,10 @@ from typing import Any, Callable
 import numpy as np
 
 from ..common.budget import check_memory
+from ..common.files import check_target, open_regular
+from ..common.files import folder as check_folder
 from ..exceptions import ConfigurationError, MobmanError
+from .tables import write_csv
 
 _SERIES = ("t", "q", "eta", "tau", "d", "d_hat", "y", "y_des", "ee", "ee_des")
 #: Series a result may lack (files written before they existed): their defaults.
@@ -260,21 +263,20 @@ class SimulationResult:
         :data:`MAX_INFO_BYTES` before any array is read.
 
         Raises:
-            MobmanError: The file does not exist, or is not a result file:
-                not an archive, damaged, a missing or non-numeric array,
+            FileKindError: The file does not exist, or is not a regular
+                file (a FIFO, a folder: checked before it is opened).
+            MobmanError: The file is not a result file: not an archive, damaged, a missing or non-numeric array,
                 an unexpected header, arrays of inconsistent lengths, no
                 samples, or a time axis that is not finite and increasing.
             MemoryBudgetError: Its declared arrays exceed the memory budget.
         """
         path = Path(path)
         try:
-            with zipfile.ZipFile(path) as archive:
+            with open_regular(path, "result file") as handle, zipfile.ZipFile(handle) as archive:
                 members = _result_members(archive)
                 _check_declared(path, archive, members)
                 arrays = {name: _read_member(archive, member) for name, member in members.items()}
             info = json.loads(str(arrays.pop("info_json")))
-        except FileNotFoundError as exc:
-            raise MobmanError(f"result file {path} does not exist") from exc
         except MobmanError:
             raise
         except (OSError, KeyError, ValueError, EOFError, TypeError) as exc:
@@ -298,7 +300,10 @@ class SimulationResult:
     def to_csv(self, path: str | Path) -> Path:
         """Write the main signals as CSV (atomically): t, ee, ee_des, tau, d,
         d_hat; a MuJoCo run's also base_x ... base_yaw, ``contact_NAME`` and
-        ``slip_WHEEL_DIRECTION``."""
+        ``slip_WHEEL_DIRECTION``. Numbers are written with 9 significant
+        digits; the header names joints and contacts from the URDF, quoted
+        per RFC 4180 and never read as a formula
+        (:func:`~mobman_pin.results.tables.write_csv`)."""
         names = list(self.joint_names) or [f"j{i}" for i in range(self.tau.shape[1])]
         columns = [("t", self.t[:, None])]
         for label, series in (("ee", self.ee), ("ee_des", self.ee_des)):
@@ -312,11 +317,10 @@ class SimulationResult:
                 ("slip", self.wheel_slip, WHEEL_SLIP_COLUMNS),
             ):
                 columns += [(f"{label}_{n}", series[:, i : i + 1]) for i, n in enumerate(labels)]
-        header = ",".join(label for label, _ in columns)
         table = np.hstack([c for _, c in columns])
 
         def write(handle):
-            np.savetxt(handle, table, delimiter=",", header=header, comments="", fmt="%.9g")
+            write_csv(handle, [label for label, _ in columns], table.tolist())
 
         atomic_write(Path(path), write, binary=False)
         return Path(path)
@@ -453,10 +457,12 @@ def atomic_write(path: Path, write: Callable, binary: bool) -> None:
     interrupt) the temporary file is removed and ``path`` is left as it was.
 
     Raises:
+        FileKindError: Something that is not a regular file stands at
+            ``path`` (a FIFO, a device, a folder): it is left as it is.
         MobmanError: The folder cannot be written, or the write failed
             (the message names the file and the cause).
     """
-    path = Path(path)
+    path = check_target(path, "output file")  # a FIFO, a device or a folder there is someone's
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -489,9 +495,10 @@ def check_writable(folder: str | Path) -> Path:
     before any long computation whose results would go there.
 
     Raises:
+        FileKindError: Something that is not a folder is there (a file, a FIFO).
         MobmanError: It cannot be created or written (the cause named).
     """
-    folder = Path(folder)
+    folder = check_folder(folder, "output folder")
     try:
         folder.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(prefix=".mobman_write_check.", dir=folder)

@@ -21,6 +21,8 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
+from ..common.files import file_kind
+from ..common.locks import locked
 from ..compiled import bridge as core
 from ..control.controller import DecouplingController
 from ..control.observer import DisturbanceObserver
@@ -254,30 +256,36 @@ def save_run(result: SimulationResult, folder: str | Path, stem: str) -> dict[st
     folder beside them; only then are they put in place, the previous set
     (if any) moved aside until the whole new set stands and put back if
     anything fails. The folder holds either the whole new set or what it
-    held before.
+    held before. The folder's lock (:func:`mobman_pin.common.locks.locked`)
+    is held meanwhile: another process writing into it is refused.
 
     Returns:
         The path of each file, by suffix (:data:`RUN_FILES`).
 
     Raises:
-        MobmanError: A file cannot be written or put in place, or a folder
-            stands where one should go; the message names the file and the
-            cause, and says that the previous files are unchanged or that
-            nothing was written.
+        FolderInUseError: Another process holds the folder (its pid named).
+        MobmanError: A file cannot be written or put in place, or a
+            folder, a FIFO or a device stands where one should go; the
+            message names the file and the cause, and says that the previous
+            files are unchanged or that nothing was written.
     """
     folder = Path(folder)
     targets = {kind: folder / f"{stem}.{kind}" for kind in RUN_FILES}
-    previous = [kind for kind, target in targets.items() if os.path.lexists(target)]
-    kept = f"the previous {stem}.{'/.'.join(previous)} are unchanged" if previous else "nothing was written"
-    for target in targets.values():
-        if target.is_dir():
-            raise MobmanError(f"{target} is a folder; move it to save the run {stem!r} here ({kept})")
-    staging = _staging_folder(folder, stem)
-    try:
-        staged = _write_run_files(result, stem, targets, staging, kept)
-        _put_in_place(staged, targets, staging / "previous", kept)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
+    with locked(folder, "saving a run"):  # re-entrant: a command holds its --out for the whole run
+        previous = [kind for kind, target in targets.items() if os.path.lexists(target)]
+        kept = f"the previous {stem}.{'/.'.join(previous)} are unchanged" if previous else "nothing was written"
+        for target in targets.values():
+            found = file_kind(target)
+            if found is not None and found != "a regular file":  # a FIFO, a device, a folder: someone's
+                raise MobmanError(
+                    f"{target} is {found}, not a regular file; move it to save the run {stem!r} here ({kept})"
+                )
+        staging = _staging_folder(folder, stem)
+        try:
+            staged = _write_run_files(result, stem, targets, staging, kept)
+            _put_in_place(staged, targets, staging / "previous", kept)
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
     return targets
 
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import io
 import json
 import sys
 from dataclasses import fields
@@ -27,11 +28,12 @@ from typing import Any
 from ..common import locations
 from ..common.confinement import confine
 from ..common.docstrings import attribute_docs
+from ..common.files import open_regular
 from ..common.validation import suggest
 from ..control.controller import PDGains, Redundancy
 from ..control.laws.registry import LAW_KINDS
 from ..control.references import ARM_REFERENCES, REFERENCES
-from ..exceptions import ParameterError, ScenarioError
+from ..exceptions import FileKindError, ParameterError, ScenarioError
 from ..model.uncertainty import ModelUncertainty
 from ..sim.actuation import Actuators
 from ..sim.disturbances import DISTURBANCES, Combined
@@ -362,16 +364,16 @@ def read_toml(path: str | Path, what: str) -> dict:
         what: What it is, for messages ("scenario file", "sweep file").
 
     Raises:
-        ScenarioError: Missing, not a file, unreadable, not UTF-8, not TOML,
-            or nested deeper than the parser can follow.
+        ScenarioError: Missing, not a regular file ("is a FIFO, not a
+            regular file"), unreadable, not UTF-8, not TOML, or nested
+            deeper than the parser can follow.
     """
     path = Path(path)
-    if not path.exists():
-        raise ScenarioError(f"{what} {path} does not exist")
-    if not path.is_file():
-        raise ScenarioError(f"{what} {path} is not a file")
     try:
-        text = path.read_text(encoding="utf-8")
+        with open_regular(path, what) as raw, io.TextIOWrapper(raw, encoding="utf-8") as handle:
+            text = handle.read()  # a FIFO or a device is refused before it is opened, never read
+    except FileKindError as exc:
+        raise ScenarioError(str(exc)) from None
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{path} is not a TOML file: {exc}") from None
     except OSError as exc:

@@ -20,8 +20,10 @@ from typing import Any
 import numpy as np
 
 from ..common.docstrings import unit
+from ..common.locks import locked
 from ..exceptions import MobmanError
 from ..results.result import atomic_write, write_json
+from ..results.tables import markdown_table, markdown_text
 from ..scenario.files import confine_urdf, key_doc, scenario_digest
 from .spec import Sweep
 from .store import METRICS, own, read_rows, read_sweep
@@ -71,15 +73,8 @@ def statistics(rows: list[dict], tolerance: float) -> dict:
 
 def report_table(stats: dict, tolerance: float, n_runs: int, name: str) -> str:
     """The statistics as markdown."""
-    lines = [
-        f"Sweep `{name}`: {n_runs} runs. Median, 95th percentile and worst over the runs that completed; "
-        f"within tolerance: share of all runs with max abs e <= {1e3 * tolerance:g} mm.",
-        "",
-        "| variant | runs | failed | "
-        + " | ".join(f"{LABELS[m][0]}: median, p95, worst" for m in LABELS)
-        + " | within tolerance |",
-        "|---" * (4 + len(LABELS)) + "|",
-    ]
+    header = ["variant", "runs", "failed", *(f"{LABELS[m][0]}: median, p95, worst" for m in LABELS), "within tolerance"]
+    rows = []
     for variant, s in stats.items():
         cells = []
         for metric, (_, scale) in LABELS.items():
@@ -87,12 +82,12 @@ def report_table(stats: dict, tolerance: float, n_runs: int, name: str) -> str:
             cells.append(
                 "-" if m is None else f"{scale * m['median']:.3g}, {scale * m['p95']:.3g}, {scale * m['worst']:.3g}"
             )
-        lines.append(
-            f"| {variant} | {s['runs']} | {s['failed']} | "
-            + " | ".join(cells)
-            + f" | {100 * s['within_tolerance']:.1f} % |"
-        )
-    return "\n".join(lines)
+        rows.append([variant, str(s["runs"]), str(s["failed"]), *cells, f"{100 * s['within_tolerance']:.1f} %"])
+    intro = (  # the package's text ("<=" meant); the name is a file name, checked where it is read
+        f"Sweep `{name}`: {n_runs} runs. Median, 95th percentile and worst over the runs that completed; "
+        f"within tolerance: share of all runs with max abs e <= {1e3 * tolerance:g} mm."
+    )
+    return "\n".join([intro, "", *markdown_table(header, rows)])
 
 
 def sensitivity(rows: list[dict], swept: list[str], tolerance: float) -> dict:
@@ -126,24 +121,22 @@ def sensitivity(rows: list[dict], swept: list[str], tolerance: float) -> dict:
 
 
 def sensitivity_table(sens: dict, tolerance: float) -> str:
-    lines = [
-        f"Sensitivity: correlation of log(max error) with each parameter, and the share of runs within "
-        f"{1e3 * tolerance:g} mm in the lower, middle and upper third of its range.",
-        "",
-        "| variant | parameter | corr(log e) | within tolerance by third |",
-        "|---|---|---|---|",
-    ]
+    rows = []
     for variant, by_key in sens.items():
         for key, v in by_key.items():
             thirds = ", ".join(
                 f"{100 * t:.0f} %" if np.isfinite(t) else "no run" for t in v["within_tolerance_by_third"]
             )
             edges = v["thirds"]
-            lines.append(
-                f"| {variant} | {key} ({edges[0]:.3g} to {edges[-1]:.3g}) | {v['log_error_correlation']:.2f} "
-                f"| {thirds} |"
+            rows.append(
+                [variant, f"{key} ({edges[0]:.3g} to {edges[-1]:.3g})", f"{v['log_error_correlation']:.2f}", thirds]
             )
-    return "\n".join(lines)
+    intro = (
+        f"Sensitivity: correlation of log(max error) with each parameter, and the share of runs within "
+        f"{1e3 * tolerance:g} mm in the lower, middle and upper third of its range."
+    )
+    header = ["variant", "parameter", "corr(log e)", "within tolerance by third"]
+    return "\n".join([intro, "", *markdown_table(header, rows)])
 
 
 def paired_ratios(rows: list[dict], first: str, second: str) -> dict | None:
@@ -199,11 +192,23 @@ def check_rows(rows: list[dict], sweep: Sweep, folder: Path) -> None:
 def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool = True) -> dict:
     """Write the report of the sweep in ``folder``; returns its summary.
 
+    The folder's lock (:func:`mobman_pin.common.locks.locked`) is held
+    while its rows are read and the report written: a sweep still running
+    in it, or another report, is refused.
+
     Raises:
-        MobmanError: The folder holds no sweep (no rows or no sweep.json).
+        MobmanError: The folder holds no sweep (no rows or no sweep.json),
+            or a file of it is not a regular file (a FIFO given as a part).
+        FolderInUseError: Another process holds the folder (its pid named).
     """
     folder = Path(folder)
     sweep = read_sweep(folder)  # names that become paths are checked as they are read
+    with locked(folder, "a sweep's report"):
+        return _report(folder, sweep, tolerance, worst_runs)
+
+
+def _report(folder: Path, sweep: Sweep, tolerance: float | None, worst_runs: bool) -> dict:
+    """:func:`report`'s work, once the folder is held."""
     rows = read_rows(folder)
     if not rows:
         raise MobmanError(f"{folder}/rows holds no completed run yet")
@@ -244,10 +249,12 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
     for variant, st in stats.items():
         if st["worst_run"] is not None:
             worst = by_run[st["worst_run"]]
-            params = ", ".join(
-                f"{k} = {worst[f'param.{k}']:.3g}"
-                if isinstance(worst[f"param.{k}"], float)
-                else f"{k} = {worst[f'param.{k}']}"
+            params = ", ".join(  # a value read from the rows (a choice's text) is escaped: no HTML, no line break
+                markdown_text(
+                    f"{k} = {worst[f'param.{k}']:.3g}"
+                    if isinstance(worst[f"param.{k}"], float)
+                    else f"{k} = {worst[f'param.{k}']}"
+                )
                 for k in swept
             )
             text += f"\n\nWorst {variant} run: {st['worst_run']} ({1e3 * worst['max_abs_e']:.1f} mm): {params}."

@@ -23,6 +23,7 @@ from typing import Callable, Iterator
 import numpy as np
 
 from ..common.budget import format_bytes, memory_budget
+from ..common.files import read_regular
 from ..common.locations import paper_robot_urdf
 from ..control.outputs import optimal_arm_configuration
 from ..exceptions import MobmanError, SimulationError
@@ -55,7 +56,7 @@ def urdf_digest(spec: RobotSpec) -> str:
     read: loading it then fails with the package's own error)."""
     try:
         path = spec.urdf_path or paper_robot_urdf()
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+        return hashlib.sha256(read_regular(path, "URDF")).hexdigest()  # a FIFO would block the worker
     except (OSError, MobmanError):
         return ""
 

@@ -7,23 +7,27 @@ each part atomically; a run is keyed by its index and the hash of its
 resolved scenario, so running the same sweep into the same folder again
 computes only the missing runs. A folder holds one sweep: ``DIR/sweep.json``
 records it with its identity (a digest of its resolved description), a sweep
-whose identity differs is refused, and ``DIR/sweep.lock`` is held
-(``fcntl.flock``) while a sweep runs in it.
+whose identity differs is refused, and ``DIR/mobman.lock`` is held
+(``fcntl.flock``, :mod:`mobman_pin.common.locks`) while a sweep runs in it
+or its report is written, and removed after. Every file of the folder is
+read only if it is a regular file (a FIFO given as a part would make the
+reader wait forever: :mod:`mobman_pin.common.files`).
 """
 
 from __future__ import annotations
 
-import fcntl
 import io
 import json
 import os
-import stat
 import time
-from contextlib import contextmanager
 from pathlib import Path
 
 from ..common.budget import check_memory
+from ..common.files import folder as check_folder
+from ..common.files import open_regular, read_regular, regular_file
 from ..common.interrupts import deferred
+from ..common.locks import LOCK_FILE as LOCK_FILE  # the sweep API names it
+from ..common.locks import locked as folder_lock
 from ..common.validation import file_name
 from ..exceptions import MobmanError
 from ..results.result import atomic_write, write_json
@@ -49,9 +53,9 @@ ROW_COLUMNS = {
     "wall_time_s": "number",
 }
 
-#: The folder's description of its sweep, and the lock a running sweep holds.
+#: The folder's description of its sweep (the lock a running sweep holds is
+#: :data:`LOCK_FILE`, every output folder's).
 SWEEP_FILE = "sweep.json"
-LOCK_FILE = "sweep.lock"
 
 
 def own(path: Path, what: str) -> Path:
@@ -76,7 +80,7 @@ class RowStore:
     """The sweep's table in ``folder/rows``: Parquet parts written atomically."""
 
     def __init__(self, folder: Path):
-        self.folder = own(Path(folder) / "rows", "rows folder")
+        self.folder = check_folder(own(Path(folder) / "rows", "rows folder"), "rows folder")
         self.folder.mkdir(parents=True, exist_ok=True)
         self.pending: list[dict] = []
         self.last_flush = time.monotonic()
@@ -121,8 +125,8 @@ def read_rows(folder: str | Path) -> list[dict]:
     """
     import pyarrow as pa
 
-    rows_folder = own(Path(folder) / "rows", "rows folder")
-    parts = [own(p, "row part") for p in sorted(rows_folder.glob("part-*.parquet"))]
+    rows_folder = check_folder(own(Path(folder) / "rows", "rows folder"), "rows folder")
+    parts = [regular_file(own(p, "row part"), "row part") for p in sorted(rows_folder.glob("part-*.parquet"))]
     if not parts:
         return []
     _check_rows_size(rows_folder, parts)
@@ -148,7 +152,10 @@ def _check_rows_size(rows_folder: Path, parts: list[Path]) -> None:
     rows = columns = 0
     for path in parts:
         try:
-            metadata = pq.ParquetFile(path).metadata
+            with open_regular(path, "row part") as handle:
+                metadata = pq.ParquetFile(handle).metadata
+        except MobmanError:
+            raise
         except Exception as exc:  # pyarrow raises many kinds for a damaged file
             raise MobmanError(f"{path} is not a sweep table: {exc}") from exc
         rows += metadata.num_rows
@@ -170,7 +177,10 @@ def _read_part(path: Path):
     import pyarrow.types as types
 
     try:
-        table = pq.read_table(path)
+        with open_regular(path, "row part") as handle:
+            table = pq.read_table(handle)
+    except MobmanError:
+        raise
     except Exception as exc:  # pyarrow raises many kinds for a damaged file
         raise MobmanError(f"{path} is not a sweep table: {exc}") from exc
     for column, kind in ROW_COLUMNS.items():
@@ -194,10 +204,10 @@ def read_sweep(folder: str | Path) -> Sweep:
         MobmanError: No sweep.json, or one that is not JSON or not a sweep's.
     """
     path = own(Path(folder) / SWEEP_FILE, SWEEP_FILE)
-    if not path.is_file():
+    if not os.path.lexists(path):
         raise MobmanError(f"{folder} holds no sweep: {path} is missing (run mobman sweep first)")
     try:
-        info = json.loads(path.read_text(encoding="utf-8"))
+        info = json.loads(read_regular(path, "sweep description").decode("utf-8"))
     except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise MobmanError(f"{path} is not JSON: {exc}") from None
     if not isinstance(info, dict):
@@ -208,51 +218,17 @@ def read_sweep(folder: str | Path) -> Sweep:
         raise MobmanError(f"{path} is not a sweep description: {exc}") from None
 
 
-@contextmanager
-def locked(folder: str | Path):
-    """Hold the exclusive lock of a sweep folder (``fcntl.flock`` on
-    :data:`LOCK_FILE` in it, with the holder's pid) for the block; in one
-    process the lock is re-entrant.
+def locked(folder: str | Path, activity: str = "a sweep"):
+    """Hold the exclusive lock of a sweep folder for the block
+    (:func:`mobman_pin.common.locks.locked`: ``fcntl.flock`` on
+    :data:`LOCK_FILE` in it, with the holder's pid, removed when the block
+    ends); in one process the lock is re-entrant.
 
     Raises:
-        MobmanError: Another process holds it.
+        FolderInUseError: Another process holds it (its pid named).
+        MobmanError: The lock file is a link, or not a regular file.
     """
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    key = folder.resolve()
-    if key in _HELD:
-        yield
-        return
-    path = own(folder / LOCK_FILE, "lock file")
-    try:  # never through a link (O_NOFOLLOW), never truncated before it is held
-        descriptor = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
-    except OSError as exc:
-        raise MobmanError(f"cannot open the lock file {path}: {exc.strerror or exc}") from None
-    handle = os.fdopen(descriptor, "r+", encoding="utf-8")
-    if not stat.S_ISREG(os.fstat(descriptor).st_mode):
-        handle.close()
-        raise MobmanError(f"{path} is not a file: a sweep folder's lock file must be a file of its own")
-    try:
-        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        handle.seek(0)
-        holder = handle.read().strip() or "another process"
-        handle.close()
-        raise MobmanError(
-            f"{folder} is in use by another sweep ({holder} holds {path}); wait for it to end or give another folder"
-        ) from None
-    try:
-        handle.truncate(0)
-        handle.write(f"pid {os.getpid()}\n")
-        handle.flush()
-        _HELD.add(key)
-        yield
-    finally:
-        _HELD.discard(key)
-        handle.close()  # closing releases the lock
-
-
-_HELD: set[Path] = set()
+    return folder_lock(folder, activity)
 
 
 def claim(folder: Path, sweep: Sweep) -> None:
@@ -262,7 +238,7 @@ def claim(folder: Path, sweep: Sweep) -> None:
     Raises:
         MobmanError: The folder holds another sweep, or rows without a sweep.json.
     """
-    if (folder / SWEEP_FILE).exists():
+    if os.path.lexists(folder / SWEEP_FILE):
         found = read_sweep(folder)
         if found.identity != sweep.identity:
             raise MobmanError(

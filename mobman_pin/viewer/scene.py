@@ -14,6 +14,7 @@ Needs ``meshcat`` (``pip install 'mobman_pin[viz]'``).
 
 from __future__ import annotations
 
+import io
 import re
 from pathlib import Path, PurePosixPath
 from types import SimpleNamespace
@@ -23,6 +24,7 @@ import pinocchio as pin
 
 from ..common.budget import check_memory, format_bytes
 from ..common.confinement import confine
+from ..common.files import file_kind, read_regular
 from ..common.locations import example_robot_data_dir
 from ..common.validation import NAME_PATTERN
 from ..exceptions import ConfigurationError, MobmanError, URDFError
@@ -115,7 +117,9 @@ def _color(material, default=(0.7, 0.7, 0.7, 1.0)) -> tuple[int, float]:
 def resolve_mesh(filename: str, urdf_path: Path) -> Path | None:
     """The file a URDF mesh name refers to, symlinks resolved, or None when
     there is none. The name is a ``package://`` URL, a ``file://`` URL or a
-    path (relative to the URDF's folder).
+    path (relative to the URDF's folder). What is there may be other than a
+    regular file (a FIFO, a folder): the scene does not draw it, and says
+    what it is (:func:`_resolve_meshes`).
 
     Raises:
         URDFError: A ``package://`` name that climbs out of its package.
@@ -125,7 +129,7 @@ def resolve_mesh(filename: str, urdf_path: Path) -> Path | None:
             whether a file is there or not, or cannot be resolved.
     """
     candidates = _mesh_candidates(filename, urdf_path)
-    found = next((c for c in candidates if c.is_file()), None)
+    found = next((c for c in candidates if file_kind(c) is not None), None)  # a FIFO is found, to be named
     real = confine(found if found is not None else candidates[0], urdf_path, f"mesh {filename!r}")
     return real if found is not None else None
 
@@ -173,11 +177,12 @@ def _geometry(mc, visual, meshes: dict[str, Path | None]):
         scale = np.ones(3) if g.mesh.scale is None else np.broadcast_to(np.asarray(g.mesh.scale, float), (3,))
         path, suffix = meshes[g.mesh.filename], _suffix(g.mesh.filename)
         assert path is not None  # checked above
-        if suffix == ".dae":
-            text = path.read_text(encoding="utf-8", errors="replace")
-            return mc.geometry.MeshGeometry(without_image_references(text), "dae"), scale
-        loaders = {".stl": mc.geometry.StlMeshGeometry, ".obj": mc.geometry.ObjMeshGeometry}
-        return loaders[suffix].from_file(str(path)), scale
+        data = read_regular(path, f"mesh {g.mesh.filename!r}")  # never blocks: checked again as it opens
+        if suffix == ".stl":
+            return mc.geometry.StlMeshGeometry.from_stream(io.BytesIO(data)), scale
+        with io.TextIOWrapper(io.BytesIO(data), encoding="utf-8", errors="replace") as handle:
+            text = handle.read()  # as a text file reads: line ends made \n
+        return mc.geometry.MeshGeometry(without_image_references(text) if suffix == ".dae" else text, suffix[1:]), scale
     return None
 
 
@@ -204,9 +209,14 @@ def _resolve_meshes(links, urdf_path: Path) -> tuple[dict[str, Path | None], lis
     for name in dict.fromkeys(
         v.geometry.mesh.filename for link in links for v in link.visuals if v.geometry.mesh is not None
     ):
-        meshes[name] = resolve_mesh(name, urdf_path)
-        if meshes[name] is None:
+        meshes[name] = found = resolve_mesh(name, urdf_path)
+        kind = None if found is None else file_kind(found)
+        if found is None or kind is None:
             undrawn.append((name, "no such file"))
+            meshes[name] = None
+        elif kind != "a regular file":  # a FIFO would hang the read, a device or a folder is no mesh
+            undrawn.append((name, f"is {kind}, not a regular file"))
+            meshes[name] = None
         elif _suffix(name) not in MESH_FORMATS:
             undrawn.append((name, f"Meshcat draws {', '.join(MESH_FORMATS)} only"))
             meshes[name] = None
