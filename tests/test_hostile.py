@@ -146,7 +146,7 @@ CASES = [
     ),
     ("singular start", ["simulate", S, "--set", "initial.arm=[0.3, 0.0]"], r"Phi_r is singular"),
     # files the package reads
-    ("scenario that is a folder", ["simulate", "{d}/folder.toml"], r"is not a file"),
+    ("scenario that is a folder", ["simulate", "{d}/folder.toml"], r"folder.toml is a folder, not a regular file"),
     ("scenario not in UTF-8", ["simulate", "{d}/latin1.toml"], r"is not a TOML file"),
     ("missing scenario", ["simulate", "{d}/none.toml"], r"does not exist"),
     (

@@ -18,7 +18,7 @@ pytest.importorskip("pyarrow")
 from processes import listening_sockets, signal_when_busy, wait_gone  # noqa: E402
 
 from mobman_pin.cli import main  # noqa: E402
-from mobman_pin.sweep import load_sweep, read_rows, run  # noqa: E402
+from mobman_pin.sweep import LOCK_FILE, load_sweep, read_rows, run  # noqa: E402
 
 SWEEP = """
 name = "small"
@@ -511,14 +511,15 @@ def test_a_folder_holds_one_sweep(tmp_path):
     out = tmp_path / "out"
     run(first, out=out, workers=0)
     assert read_sweep(out).identity == first.identity != other.identity
-    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file() and p.name != "sweep.lock"}
+    assert not (out / LOCK_FILE).exists()  # a finished sweep leaves no lock behind
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
     with pytest.raises(
         MobmanError,
         match=rf"holds sweep 'small' \({first.identity}\), not this one, "
         rf"'small' \({other.identity}\)",
     ):
         run(other, out=out, workers=0)
-    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file() and p.name != "sweep.lock"} == before
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
     moved = tmp_path / "elsewhere"
     moved.mkdir()
     shutil.copy(write_sweep(tmp_path, duration=0.2), moved / "small.toml")
@@ -556,8 +557,8 @@ def test_two_sweeps_started_into_one_folder(tmp_path):
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and holder.poll() is None:
-            lock = out / "sweep.lock"
-            if lock.exists() and lock.read_text().strip() == f"pid {holder.pid}":
+            lock = out / LOCK_FILE
+            if lock.exists() and lock.read_text().strip() == f"pid {holder.pid} (mobman sweep)":
                 break
             time.sleep(0.05)
         refused = subprocess.run(command + [str(second)], capture_output=True, text=True, timeout=120, env=python)
@@ -570,8 +571,8 @@ def test_two_sweeps_started_into_one_folder(tmp_path):
     assert refused.returncode == 2, refused.stderr
     lines = refused.stderr.strip().splitlines()
     assert len(lines) == 1 and re.search(
-        rf"mobman: error: {out} is in use by another sweep "
-        rf"\(pid {holder.pid} holds {out}/sweep.lock\)",
+        rf"mobman: error: {out} is in use by another process: "
+        rf"pid {holder.pid} \(mobman sweep\) holds {out}/{LOCK_FILE}; wait for it to end",
         lines[0],
     ), lines
     assert holder.returncode == 143, err

@@ -9,6 +9,7 @@ import pytest
 from refusals import assert_one_error_line
 
 from mobman_pin.cli import main
+from mobman_pin.common.locks import LOCK_FILE
 
 pytest.importorskip("pyarrow")
 
@@ -38,11 +39,11 @@ def test_a_lock_file_that_is_a_link_is_refused_and_its_target_untouched(tmp_path
     (tmp_path / "precious.txt").write_text("precious")
     folder = tmp_path / "shared"
     folder.mkdir()
-    (folder / "sweep.lock").symlink_to(tmp_path / "precious.txt")
+    (folder / LOCK_FILE).symlink_to(tmp_path / "precious.txt")
     refused(
         capsys,
         ["sweep", str(tmp_path / "sw.toml"), "--out", str(folder), "--workers", "0", "--quiet"],
-        r"sweep.lock is a symbolic link .*lock file must be its own",
+        rf"{LOCK_FILE} is a symbolic link .*lock file must be its own",
     )
     assert (tmp_path / "precious.txt").read_text() == "precious"
 
