@@ -500,3 +500,40 @@ def test_a_result_header_of_the_wrong_shape_is_refused(tmp_path, label, header, 
     np.savez_compressed(path, **arrays, info_json=np.array(json.dumps({**INFO, **header})))
     with pytest.raises(mp.MobmanError, match=rf"{path} is not a mobman_pin result file: {message}"):
         SimulationResult.load(path)
+
+
+# ------------------------------------------------- a joint name against the CSV
+#: A joint name that would split a naive CSV header and run as a formula.
+HOSTILE_JOINT = 'a,b"=HYPERLINK(1)'
+
+
+def test_a_joint_named_to_break_the_csv_is_one_quoted_column(tmp_path, capsys):
+    """A URDF's joint name is a header cell of the run's CSV: quoted per
+    RFC 4180, it reads back as one column of its own name, and every row
+    has the header's width."""
+    (tmp_path / "robot.urdf").write_text(
+        PAPER.replace('<joint name="arm_joint_1"', '<joint name="a,b&quot;=HYPERLINK(1)"', 1)
+    )
+    (tmp_path / "s.toml").write_text(
+        f'name = "hostile"\nduration = 0.05\n[robot]\nurdf = "robot.urdf"\narm = [\'{HOSTILE_JOINT}\', "arm_joint_2"]\n'
+    )
+    assert main(["simulate", str(tmp_path / "s.toml"), "--out", str(tmp_path / "runs"), "--quiet"]) == 0, (
+        capsys.readouterr().err
+    )
+    with open(tmp_path / "runs" / "hostile.csv", newline="") as handle:
+        rows = list(csv.reader(handle))
+    header = rows[0]
+    joints = ["right_wheel_joint", "left_wheel_joint", HOSTILE_JOINT, "arm_joint_2"]
+    assert header[7:] == [f"{label}_{joint}" for label in ("tau", "d", "d_hat") for joint in joints]
+    assert len(rows) > 10 and all(len(row) == len(header) for row in rows)
+    assert all(isinstance(float(cell), float) for row in rows[1:] for cell in row)  # numbers, each in its column
+
+
+def test_a_header_cell_that_would_be_a_formula_is_neutralised(tmp_path):
+    """Each header cell of a run's CSV starts with its label (t, ee_x,
+    tau_NAME, ...): never a formula; the writer neutralises any that would be."""
+    path = small_result().to_csv(tmp_path / "run.csv")
+    with open(path, newline="") as handle:
+        header = next(csv.reader(handle))
+    assert header[:7] == ["t", "ee_x", "ee_y", "ee_z", "ee_des_x", "ee_des_y", "ee_des_z"]
+    assert not any(cell.startswith(("=", "+", "-", "@", "\t", "\r")) for cell in header)
