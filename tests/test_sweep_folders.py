@@ -156,3 +156,29 @@ def test_rows_whose_numbers_are_not_a_runs_are_refused(done, capsys, column, val
     pq.write_table(pa.Table.from_pylist(rows), part)
     refused(capsys, ["sweep-report", str(done), "--no-worst"], message)
     assert json.loads((done / "sweep.json").read_text())["name"] == "s"
+
+
+def test_text_from_the_rows_cannot_put_html_or_a_heading_into_the_report(tmp_path, capsys):
+    """A swept value a part records as text (a choice's) is printed in the
+    worst run's line of report.md: escaped, it stays text on that line."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    sweep = SWEEP + '[parameters]\n"observer.form" = { choice = ["momentum"] }\n'
+    (tmp_path / "sw.toml").write_text(sweep)
+    folder = tmp_path / "fold"
+    argv = ["sweep", str(tmp_path / "sw.toml"), "--out", str(folder), "--workers", "0", "--no-worst", "--quiet"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    clean = (folder / "report.md").read_text()
+    part = next((folder / "rows").glob("part-*.parquet"))
+    rows = pq.read_table(part).to_pylist()
+    rows[0]["param.observer.form"] = "x</p><script>alert(1)</script>\n\n# Owned\n<img src=x onerror=alert(2)> | |"
+    pq.write_table(pa.Table.from_pylist(rows), part)
+    assert main(["sweep-report", str(folder), "--no-worst"]) == 0
+    capsys.readouterr()
+    text = (folder / "report.md").read_text()
+    assert "<" not in text.replace("<=", "") and not any(line.startswith("#") for line in text.splitlines())
+    assert len(text.splitlines()) == len(clean.splitlines())  # no line added: the value stayed on its own
+    worst = next(line for line in text.splitlines() if line.startswith("Worst default run"))
+    assert "observer.form = x&lt;/p&gt;&lt;script&gt;alert(1)&lt;/script&gt;  # Owned &lt;img" in worst
