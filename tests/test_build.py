@@ -128,10 +128,12 @@ def fresh_core_import(monkeypatch):
     return load
 
 
-def test_the_core_is_imported_from_the_package_only(fresh_core_import):
-    """No other copy of mobman_pin on sys.path is searched for a ``_core``."""
+def test_the_core_is_imported_from_the_package_only(fresh_core_import, monkeypatch):
+    """No other copy of mobman_pin on sys.path is searched for a ``_core``
+    (one installed elsewhere is only named: tests/test_core_status.py)."""
     from mobman_pin.compiled import bridge as core
 
+    monkeypatch.setattr(core, "shadowed_core", lambda *args, **kwargs: None)
     error = ModuleNotFoundError("No module named 'mobman_pin._core'", name="mobman_pin._core")
     assert fresh_core_import(_Refusing(error)) == (
         None,

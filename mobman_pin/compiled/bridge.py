@@ -24,15 +24,25 @@ sources is not used ("built from other sources than cpp/ holds now").
 ``MOBMAN_PIN_CORE=off`` in the environment makes the core count as not built
 (the whole package then runs on the Python path, as on a machine without a
 compiler).
+
+A core that is built but not where the imported package is, is said so:
+``python -m mobman_pin`` from the root of a checkout after ``pip install .``
+imports the checkout (the current folder comes first on ``sys.path``), whose
+folder has no ``_core``; the installed package beside it has one
+(:func:`shadowed_core`, :func:`not_built_reason`).
 """
 
 from __future__ import annotations
 
 import hashlib
 import importlib
+import importlib.metadata
+import json
 import os
 import subprocess
+from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import unquote, urlsplit
 
 import numpy as np
 import pinocchio as pin
@@ -54,10 +64,97 @@ BUILD_HINT: str = "pip install ."
 #: (docs/guide/contributing.md).
 REBUILD_HINT: str = "pip install -e '.[test]'"
 
+#: How a user makes a checkout the installed package (its core built into the environment).
+EDITABLE_HINT: str = "pip install -e ."
+
 #: The extension's import name: the top-level package's ``_core``.
 _CORE_MODULE = f"{__package__.partition('.')[0]}._core"
 
 _SOURCES = Path(__file__).resolve().parents[2] / "cpp"
+
+#: The folder of the package this module was imported from.
+_PACKAGE_DIR = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class InstalledCore:
+    """A compiled core installed in the environment that the imported package did not load.
+
+    Attributes:
+        path: The core's file.
+        editable: The checkout an editable install serves ("" for a regular install).
+        same_checkout: Whether that checkout is the one imported (its import
+            redirect, which serves the core, was then not used).
+    """
+
+    path: Path
+    editable: str = ""
+    same_checkout: bool = False
+
+
+def shadowed_core(here: Path | None = None, paths: list[str] | None = None) -> InstalledCore | None:
+    """The installed distribution's compiled core, when the package imported
+    from the folder ``here`` has none.
+
+    Args:
+        here: The imported package's folder (None: this one's, ``mobman_pin/``).
+        paths: Where to look for installed distributions (None: ``sys.path``).
+
+    Returns:
+        The core found, or None: nothing installed, an install without a
+        core (or whose core file is missing), the package imported is the
+        installed one, or ``here`` has a core of its own.
+    """
+    here = _PACKAGE_DIR if here is None else here
+    package = here.name
+    if any(here.glob("_core*")):
+        return None
+    try:
+        found = list(importlib.metadata.distributions(name=package, **({} if paths is None else {"path": paths})))
+    except Exception:  # a broken metadata folder says nothing about the core
+        return None
+    for dist in found:
+        files = [Path(str(dist.locate_file(f))) for f in dist.files or () if f.parts[:1] == (package,)]
+        core = next((f for f in files if f.name.startswith("_core.") and f.is_file()), None)
+        if core is None or core.parent.resolve() == here.resolve():
+            continue
+        editable = _editable_folder(dist)
+        same = bool(editable) and Path(editable).resolve() == here.parent.resolve()
+        return InstalledCore(core, editable, same)
+    return None
+
+
+def _editable_folder(dist: importlib.metadata.Distribution) -> str:
+    """The folder an editable install serves (its direct_url.json), or ""."""
+    try:
+        record = json.loads(dist.read_text("direct_url.json") or "{}")
+    except ValueError:
+        return ""
+    if not isinstance(record, dict) or not isinstance(record.get("dir_info"), dict):
+        return ""
+    url = urlsplit(str(record.get("url", "")))
+    if not record["dir_info"].get("editable") or url.scheme != "file":
+        return ""
+    return unquote(url.path)
+
+
+def not_built_reason(installed: InstalledCore | None, here: Path | None = None) -> str:
+    """Why no core loaded when the package has no ``_core`` (``installed``:
+    :func:`shadowed_core`'s answer): not built, or built in the installed
+    package that the checkout ``here`` (None: this package's folder) shadows."""
+    here = _PACKAGE_DIR if here is None else here
+    if installed is None:
+        return f"not built ({BUILD_HINT} builds it where a C++ compiler is present)"
+    if installed.same_checkout:
+        return (
+            f"the editable install of this checkout has a core ({installed.path}), but its import redirect "
+            "did not serve it (this interpreter did not run the install's .pth file in site-packages)"
+        )
+    where = f"an editable install of {installed.editable}" if installed.editable else f"in {installed.path.parent}"
+    return (
+        f"this checkout ({here}) shadows the installed {here.name} ({where}, which has the core): "
+        f"run from another folder, use the `mobman` command, or install editable ({EDITABLE_HINT})"
+    )
 
 
 def _source_digest() -> str | None:
@@ -79,7 +176,7 @@ def _load():
     except ModuleNotFoundError as exc:
         if exc.name != _CORE_MODULE:
             return None, f"the core does not load: {exc}"
-        return None, f"not built ({BUILD_HINT} builds it where a C++ compiler is present)"
+        return None, not_built_reason(shadowed_core())  # or built, in an installed package the checkout shadows
     except subprocess.CalledProcessError as exc:
         command = " ".join(exc.cmd) if isinstance(exc.cmd, list) else str(exc.cmd)
         return None, f"the editable install's rebuild failed ({command} exited with {exc.returncode})"
