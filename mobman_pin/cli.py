@@ -25,6 +25,7 @@ from .exceptions import MobmanError, SimulationError
 from .model import paper
 from .model.kinematics import configuration
 from .mujoco.model import MUJOCO_INSTALL
+from .results.metrics import NO_OUTPUTS
 from .results.result import check_writable
 from .sim.engine import BACKENDS, loop_status
 from .version import __version__
@@ -169,16 +170,36 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+def has_height(result) -> bool:
+    """Whether a run's task has a z output to measure e_z on: y2 has a z
+    row (an arm of three joints or more, or a pose) and the desired end
+    effector a finite height. The planar arm's e_z is zero by construction:
+    not printed."""
+    y, ee_des = np.asarray(result.y), np.asarray(result.ee_des)
+    return y.ndim == 2 and y.shape[1] >= 5 and bool(np.isfinite(ee_des[:, 2]).all())
+
+
+def _errors(m: dict, height: bool) -> str:
+    """The summary's errors [mm] from a run's metrics dict, or the metrics'
+    note where the policy gave no outputs."""
+    if m.get("note") == NO_OUTPUTS:
+        return NO_OUTPUTS
+    ez = m.get("max_abs_ez")
+    shown = height and ez is not None and np.isfinite(ez)
+    return (
+        f"max |e_x| = {1e3 * m['max_abs_ex']:.3f} mm, max |e_y| = {1e3 * m['max_abs_ey']:.3f} mm"
+        + (f", max |e_z| = {1e3 * ez:.3f} mm" if shown else "")
+        + f", RMS |(e_x, e_y)| = {1e3 * m['rms_norm']:.3f} mm"
+    )
+
+
 def _print_metrics(name, result):
     m = result.metadata["metrics"]
-    ez = m.get("max_abs_ez", float("nan"))
-    height = "" if ez is None or not np.isfinite(ez) else f", max |e_z| = {1e3 * ez:.3f} mm"
     kind = result.metadata.get("scenario", {}).get("controller", {}).get("kind", "decoupling")
     saturated = m.get("qp_saturated_share")
     at_bound = "" if saturated is None else f", the QP at a bound {100 * saturated:.2f} % of the samples"
     print(
-        f"{name} ({kind}): max |e_x| = {1e3 * m['max_abs_ex']:.3f} mm, max |e_y| = {1e3 * m['max_abs_ey']:.3f} mm"
-        f"{height}, RMS |(e_x, e_y)| = {1e3 * m['rms_norm']:.3f} mm, torque noise {m['torque_noise']:.3f} N m "
+        f"{name} ({kind}): {_errors(m, has_height(result))}, torque noise {m['torque_noise']:.3f} N m "
         f"(t >= {m['window_start']:g} s){at_bound}; wall time {result.metadata['wall_time_s']:.2f} s"
     )
 
@@ -262,19 +283,30 @@ def cmd_info(args) -> int:
     q = configuration(robot, *paper.INITIAL_BASE, list(paper.INITIAL_WHEELS) + arm0)
     eta = np.zeros(robot.k)
     rd = robot.reduced_dynamics(q, eta)
-    np.set_printoptions(precision=6, suppress=True, linewidth=120)
+    np.set_printoptions(precision=INFO_DIGITS, suppress=True, linewidth=120)
     print(robot)
     print(f"source: {robot.source.path}")
     print(f"loop: {loop_status()}")
     print(f"eta order: {', '.join(robot.joint_names)}")
-    print(f"state: (x, y, phi) = {np.round(paper.INITIAL_BASE, 6)}, arm joints = {np.round(arm0, 6)}, at rest")
+    print(f"state: (x, y, phi) = {shown(paper.INITIAL_BASE)}, arm joints = {shown(arm0)}, at rest")
     print("S (Pinocchio velocity = S eta; rows vx, vy, omega, then joints in Pinocchio order):")
-    print(robot.S)
+    print(shown(robot.S))
     print("M~ = S^T M S [SI]:")
-    print(rd.M)
-    print("C~ = S^T (C + M Sdot eta) [N m]:", rd.C)
-    print("E~ =", "identity" if np.array_equal(rd.E, np.eye(robot.k)) else rd.E)
+    print(shown(rd.M))
+    print("C~ = S^T (C + M Sdot eta) [N m]:", shown(rd.C))
+    print("E~ =", "identity" if np.array_equal(rd.E, np.eye(robot.k)) else shown(rd.E))
     return 0
+
+
+#: Decimals ``mobman info`` prints.
+INFO_DIGITS = 6
+
+
+def shown(values) -> np.ndarray:
+    """An array as ``mobman info`` prints it: rounded to INFO_DIGITS
+    decimals, a negative zero (-0.0, or a negative number that rounds to
+    zero) as 0 (NumPy would print "-0.")."""
+    return np.round(np.asarray(values, dtype=float), INFO_DIGITS) + 0.0
 
 
 def cmd_animate(args) -> int:
@@ -337,7 +369,7 @@ def _run_bar(quiet: bool, label: str):
 
 def cmd_sweep(args) -> int:
     from .sweep import SWEEP_DIR, load_sweep, locked, run, worker_count
-    from .sweep.report import report
+    from .sweep.report import counted, report
 
     source = Path(args.sweep)
     path = source if source.suffix == ".toml" or source.exists() else SWEEP_DIR / f"{args.sweep}.toml"
@@ -375,7 +407,7 @@ def cmd_sweep(args) -> int:
                 sweep, client=client, out=args.out, workers=workers, progress=_run_bar(args.quiet, sweep.name)
             )
             print(
-                f"{sweep.name}: {summary['computed']} runs computed, {summary['skipped']} already done, "
+                f"{sweep.name}: {counted(summary['computed'], 'run')} computed, {summary['skipped']} already done, "
                 f"{summary['total']} in all ({summary['wall_time_s']:.1f} s)"
             )
             result = report(args.out, worst_runs=not args.no_worst)

@@ -126,3 +126,52 @@ def test_a_bad_block_is_one_error_naming_its_page_and_nothing_is_written(tmp_pat
     finally:
         bad.unlink()
     assert README.read_bytes() == before
+
+
+def simulate_lines(text: str) -> list[str]:
+    """The ``mobman simulate`` lines of a page's bash blocks, comments cut."""
+    blocks = [block.split("```", 1)[0] for block in text.split("```bash\n")[1:]]
+    return [
+        line.split("#", 1)[0].strip()
+        for block in blocks
+        for line in block.splitlines()
+        if line.strip().startswith("mobman simulate ")
+    ]
+
+
+def written_files(line: str) -> tuple[str, str]:
+    """(folder, stem) a ``mobman simulate`` line writes: --out (default runs),
+    and the scenario's name (a shipped one's name is its file's)."""
+    import shlex
+
+    words = shlex.split(line)[2:]
+    out = words[words.index("--out") + 1] if "--out" in words else "runs"
+    return out.rstrip("/"), Path(words[0]).stem
+
+
+def test_no_simulate_line_overwrites_another_ones_files():
+    for page in (README, ROOT / "docs" / "getting-started.md"):
+        lines = simulate_lines(page.read_text())
+        assert len(lines) >= 2, page
+        targets = [written_files(line) for line in lines]
+        assert len(set(targets)) == len(targets), f"{page.relative_to(ROOT)}: {lines}"
+    assert written_files("mobman simulate paper_impact --set a=b") == written_files(
+        "mobman simulate x/paper_impact.toml"
+    )
+
+
+def test_the_readme_says_how_long_the_suite_takes():
+    text = " ".join(README.read_text().split())  # the sentence may wrap
+    assert re.search(r"The whole suite takes about \d+(\.\d+)? minutes on two cores", text)
+
+
+def test_gitignore_points_to_sections_that_exist():
+    """Each ``(FILE.md, "Section")`` a .gitignore comment names is a heading of that page."""
+    comments = [line for line in (ROOT / ".gitignore").read_text().splitlines() if line.startswith("#")]
+    pointers = [p for line in comments for p in re.findall(r'([\w./-]+\.md), "([^"]+)"', line)]
+    assert len(pointers) >= 2, comments
+    for name, heading in pointers:
+        page = ROOT / name
+        assert page.is_file(), name
+        headings = [h.strip() for h in re.findall(r"^#+ (.+)$", page.read_text(), re.M)]
+        assert heading in headings, f".gitignore points to {name}, {heading!r}: not a heading there"

@@ -32,6 +32,11 @@ def _high_frequency_power(signal: np.ndarray, dt: float, cutoff: float = NOISE_C
     return float(np.sum(np.sum(high**2, axis=1))), len(x)
 
 
+#: What the metrics say of a run whose policy returned torques only (no y,
+#: y_des, ee_des): there is no tracking error to measure.
+NO_OUTPUTS: str = "no outputs: the policy returned torques only"
+
+
 def working_bytes(samples: int, k: int) -> int:
     """Bytes :class:`RunningMetrics` allocates at most to fold ``samples``
     samples of k joints at once: the error, its window and their squares
@@ -55,6 +60,8 @@ class TrackingMetrics:
         peak_tau_all: max |tau_i| over the whole run, per joint [N m].
         torque_noise: RMS of the commanded torque's part above NOISE_CUTOFF
             in the window [N m] (norm over the joints).
+        note: :data:`NO_OUTPUTS` where the policy gave no outputs (the
+            errors are then NaN: nothing was tracked), else "".
     """
 
     window_start: float
@@ -68,9 +75,32 @@ class TrackingMetrics:
     torque_noise: float
     max_abs_ez: float = float("nan")
     rms_ez: float = float("nan")
+    note: str = ""
 
     def as_dict(self) -> dict:
-        return asdict(self)
+        """The fields as a dict (``note`` only where there is one)."""
+        out = asdict(self)
+        if not out["note"]:
+            del out["note"]
+        return out
+
+    @property
+    def outputs(self) -> bool:
+        """Whether the run had outputs to track (its errors are numbers)."""
+        return self.note != NO_OUTPUTS
+
+    def __str__(self) -> str:
+        """One line: the errors [mm] (e_z where the run has a height), or
+        :data:`NO_OUTPUTS`, then the torque noise and the window."""
+        if not self.outputs:
+            errors = self.note
+        else:
+            height = f", max |e_z| = {1e3 * self.max_abs_ez:.3f} mm" if math.isfinite(self.max_abs_ez) else ""
+            errors = (
+                f"max |e_x| = {1e3 * self.max_abs_ex:.3f} mm, max |e_y| = {1e3 * self.max_abs_ey:.3f} mm{height}, "
+                f"RMS |(e_x, e_y)| = {1e3 * self.rms_norm:.3f} mm"
+            )
+        return f"{errors}, torque noise {self.torque_noise:.3f} N m (t >= {self.window_start:g} s)"
 
 
 def tracking_metrics(result: SimulationResult, window_start: float) -> TrackingMetrics:
@@ -120,6 +150,7 @@ class RunningMetrics:
         self._max = np.zeros(3)  # max |e_x|, |e_y|, |e_z| in the window
         self._squares = np.zeros(4)  # sums of e_x^2, e_y^2, |(e_x, e_y)|^2, e_z^2
         self._ez = True  # e_z exists and is finite in the window so far
+        self._outputs = False  # an error in x or y was a number (the policy gave outputs)
         self._peak: np.ndarray | None = None
         self._peak_all: np.ndarray | None = None
         self._pending: list[np.ndarray] = []  # window torques not yet high-passed
@@ -142,6 +173,7 @@ class RunningMetrics:
 
     def _fold_window(self, e: np.ndarray, tau: np.ndarray, tau_commanded: np.ndarray) -> None:
         self._count += len(e)
+        self._outputs = self._outputs or bool(np.isfinite(e[:, :2]).any())
         absolute = np.abs(e[:, :2]).max(axis=0)
         self._max[:2] = np.maximum(self._max[:2], absolute)
         self._squares[:3] += (np.sum(e[:, 0] ** 2), np.sum(e[:, 1] ** 2), np.sum(np.sum(e[:, :2] ** 2, axis=1)))
@@ -189,6 +221,7 @@ class RunningMetrics:
             torque_noise=math.sqrt(self._noise[0] / self._noise[1]) if self._noise[1] else 0.0,
             max_abs_ez=float(self._max[2]) if self._ez else float("nan"),
             rms_ez=float(np.sqrt(ez / n)) if self._ez else float("nan"),
+            note="" if self._outputs else NO_OUTPUTS,
         )
 
 

@@ -72,7 +72,7 @@ def statistics(rows: list[dict], tolerance: float) -> dict:
 def report_table(stats: dict, tolerance: float, n_runs: int, name: str) -> str:
     """The statistics as markdown."""
     lines = [
-        f"Sweep `{name}`: {n_runs} runs. Median, 95th percentile and worst over the runs that completed; "
+        f"Sweep `{name}`: {counted(n_runs, 'run')}. Median, 95th percentile and worst over the runs that completed; "
         f"within tolerance: share of all runs with max abs e <= {1e3 * tolerance:g} mm.",
         "",
         "| variant | runs | failed | "
@@ -95,18 +95,39 @@ def report_table(stats: dict, tolerance: float, n_runs: int, name: str) -> str:
     return "\n".join(lines)
 
 
+#: The fewest completed runs of a variant its sensitivity is computed from
+#: (a correlation and three thirds need three points at least).
+SENSITIVITY_RUNS: int = 3
+
+
+def counted(n: int, noun: str) -> str:
+    """``n`` and the noun, singular for one: "1 sample", "2 samples"."""
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
+def _measured(rows: list[dict], variant: str) -> list[dict]:
+    """A variant's completed runs with an error above zero (the sensitivity takes its log)."""
+    return [r for r in rows if r["variant"] == variant and r["status"] == "ok" and r["max_abs_e"] > 0]
+
+
+def sensitivity_runs(rows: list[dict]) -> int:
+    """The most runs any variant's sensitivity could use (completed, error above zero)."""
+    return max((len(_measured(rows, v)) for v in dict.fromkeys(r["variant"] for r in rows)), default=0)
+
+
 def sensitivity(rows: list[dict], swept: list[str], tolerance: float) -> dict:
     """Per variant and numeric swept parameter: the correlation of log(max
     error) with the parameter, and the share within tolerance in the lower,
-    middle and upper third of the parameter's sampled range."""
+    middle and upper third of the parameter's sampled range (a variant with
+    fewer than :data:`SENSITIVITY_RUNS` completed runs has none)."""
     out: dict[str, dict[str, dict[str, object]]] = {}
     for variant in dict.fromkeys(r["variant"] for r in rows):
-        mine = [r for r in rows if r["variant"] == variant and r["status"] == "ok" and r["max_abs_e"] > 0]
+        mine = _measured(rows, variant)
         errors = np.array([r["max_abs_e"] for r in mine])
         out[variant] = {}
         for key in swept:
             values = [r.get(f"param.{key}") for r in mine]
-            if len(mine) < 3 or not all(isinstance(v, (int, float)) for v in values):
+            if len(mine) < SENSITIVITY_RUNS or not all(isinstance(v, (int, float)) for v in values):
                 continue
             x = np.array(values, dtype=float)
             edges = np.linspace(x.min(), x.max(), 4)
@@ -125,7 +146,17 @@ def sensitivity(rows: list[dict], swept: list[str], tolerance: float) -> dict:
     return out
 
 
-def sensitivity_table(sens: dict, tolerance: float) -> str:
+def sensitivity_table(sens: dict, tolerance: float, runs: int | None = None) -> str:
+    """The sensitivity as markdown; where it is empty, one line saying why:
+    ``runs`` (:func:`sensitivity_runs`) below :data:`SENSITIVITY_RUNS`, or
+    no numeric swept parameter."""
+    if not any(sens.values()):
+        if runs is not None and runs < SENSITIVITY_RUNS:
+            return (
+                f"Sensitivity: too few samples for a sensitivity table ({runs} < {SENSITIVITY_RUNS} completed "
+                "runs of a variant)."
+            )
+        return "Sensitivity: no numeric swept parameter for a sensitivity table."
     lines = [
         f"Sensitivity: correlation of log(max error) with each parameter, and the share of runs within "
         f"{1e3 * tolerance:g} mm in the lower, middle and upper third of its range.",
@@ -237,7 +268,7 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
     for label, p in summary.get("paired", {}).items():
         if p:
             text += (
-                f"\n\nPaired by sample ({p['samples']} samples): {label} max error, median "
+                f"\n\nPaired by sample ({counted(p['samples'], 'sample')}): {label} max error, median "
                 f"{p['median']:.3g}, 5th percentile {p['p5']:.3g}, smallest {p['min']:.3g}; "
                 f"{variants[1]} better on {100 * p['share_second_better']:.1f} % of the samples."
             )
@@ -271,7 +302,7 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
                     + " of the samples after the transient."
                 )
     summary["sensitivity"] = sensitivity(rows, swept, tolerance)
-    text += "\n\n" + sensitivity_table(summary["sensitivity"], tolerance)
+    text += "\n\n" + sensitivity_table(summary["sensitivity"], tolerance, sensitivity_runs(rows))
     summary["table"] = text
     write_json(folder / "report.json", summary)
     atomic_write(folder / "report.md", lambda h: h.write(text + "\n"), binary=False)
