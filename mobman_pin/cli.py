@@ -185,17 +185,29 @@ def _errors(m: dict, height: bool) -> str:
     if m.get("note") == NO_OUTPUTS:
         return NO_OUTPUTS
     ez = m.get("max_abs_ez")
-    shown = height and ez is not None and np.isfinite(ez)
+    z = f", max |e_z| = {1e3 * ez:.3f} mm" if height and ez is not None and np.isfinite(ez) else ""
     return (
         f"max |e_x| = {1e3 * m['max_abs_ex']:.3f} mm, max |e_y| = {1e3 * m['max_abs_ey']:.3f} mm"
-        + (f", max |e_z| = {1e3 * ez:.3f} mm" if shown else "")
+        + z
         + f", RMS |(e_x, e_y)| = {1e3 * m['rms_norm']:.3f} mm"
     )
 
 
+def controller_label(controller: dict) -> str:
+    """A run's controller from its resolved ``[controller]`` table: the
+    kind, and for a law which gains ran ("adrc, gains: tuned (tuned_laws.toml)")."""
+    from .control.laws.registry import LAW_KEYS
+    from .control.laws.tuned import gains_note
+
+    kind = controller.get("kind", "decoupling")
+    given = {key: controller[key] for key in LAW_KEYS if key in controller}
+    note = gains_note(kind, controller.get("gains", "default"), given)
+    return f"{kind}, gains: {note}" if note else kind
+
+
 def _print_metrics(name, result):
     m = result.metadata["metrics"]
-    kind = result.metadata.get("scenario", {}).get("controller", {}).get("kind", "decoupling")
+    kind = controller_label(result.metadata.get("scenario", {}).get("controller", {}))
     saturated = m.get("qp_saturated_share")
     at_bound = "" if saturated is None else f", the QP at a bound {100 * saturated:.2f} % of the samples"
     print(

@@ -110,7 +110,11 @@ def shadowed_core(here: Path | None = None, paths: list[str] | None = None) -> I
     if any(here.glob("_core*")):
         return None
     try:
-        found = list(importlib.metadata.distributions(name=package, **({} if paths is None else {"path": paths})))
+        found = list(
+            importlib.metadata.distributions(name=package)
+            if paths is None
+            else importlib.metadata.distributions(name=package, path=paths)
+        )
     except Exception:  # a broken metadata folder says nothing about the core
         return None
     for dist in found:

@@ -38,12 +38,14 @@ from typing import Any, cast
 
 import numpy as np
 
+from ..common.locations import TUNED_LAWS_FILE
 from ..common.validation import choice, number, numbers, per_joint
-from ..exceptions import ParameterError
+from ..exceptions import MobmanError, ParameterError
 from ..model import paper
 from ..model.robot import MobileManipulator
 from .laws.base import OuterLoop, PDLaw
 from .laws.registry import LAW_KINDS, build_law, check_keys
+from .laws.tuned import GAINS_CHOICES, tuned_keys
 from .observer import DisturbanceObserver
 from .outputs import DecouplingOutputs, arm_limits, exceeds_condition
 from .policy import ControlStep
@@ -96,6 +98,13 @@ class PDGains:
             50 omega_c = 250 (:data:`mobman_pin.control.laws.adrc.OMEGA_O`).
         order: "adrc": the observer's extended states m, an integer 1..4
             (1: the extended state observer, > 1: GPI); None: 1.
+        gains: A law's gains: "default" (each key as given, or its
+            default above) or "tuned" (the keys of the law's table in
+            ``mobman_pin/tuned_laws.toml``, the tuning study's choice at one
+            noise budget, fill the keys not given; a key given explicitly
+            wins; ADRC of order 2 reads the GPI observer's table);
+            :mod:`mobman_pin.control.laws.tuned`. Kinds "decoupling" and
+            "qp" have no tuned gains.
     """
 
     kp: float | tuple[float, ...] = paper.KP
@@ -117,11 +126,15 @@ class PDGains:
     omega_c: float | tuple[float, ...] | None = None
     omega_o: float | tuple[float, ...] | None = None
     order: int | None = None
+    gains: str = GAINS_CHOICES[0]
 
     def __post_init__(self):
         if self.kind == "gpi":  # a name of the comparison's tables, not a kind of its own
             raise ParameterError("controller.kind", self.kind, "the GPI observer is kind = 'adrc' with order = 2")
         choice("controller.kind", self.kind, (*CONTROLLER_KINDS, *LAW_KINDS))
+        choice("controller.gains", self.gains, GAINS_CHOICES)
+        if self.gains == "tuned":
+            self._fill_tuned()
         rate = self.tau_rate
         if isinstance(rate, str):
             choice("controller.tau_rate", rate, (RATE_FROM_LAG,))
@@ -156,6 +169,28 @@ class PDGains:
             )
             object.__setattr__(self, name, checked)
         check_keys(self)
+
+    def _fill_tuned(self) -> None:
+        """Set the law keys not given from the kind's tuned table (``gains = "tuned"``).
+
+        Raises:
+            ParameterError: A kind without tuned gains, or a tuned gains
+                file that cannot be read.
+        """
+        try:
+            table = tuned_keys(self.kind, self.order)
+        except KeyError:
+            laws = ", ".join(k for k in LAW_KINDS)
+            raise ParameterError(
+                "controller.gains",
+                self.gains,
+                f"kind {self.kind!r} has no tuned gains ({TUNED_LAWS_FILE.name} tunes the laws {laws})",
+            ) from None
+        except MobmanError as exc:
+            raise ParameterError("controller.gains", self.gains, str(exc)) from None
+        for key, value in table.items():
+            if getattr(self, key) is None:  # a key given explicitly wins
+                object.__setattr__(self, key, value)
 
     def law(self, p: int, dt: float | None, k: int | None = None) -> OuterLoop:
         """The control law ``kind`` names, for p outputs and k joints at the

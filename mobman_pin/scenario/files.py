@@ -126,6 +126,8 @@ def scenario_table(scenario: Scenario) -> dict:
     out["controller"] = _plain({"kp": scenario.controller.kp, "kd": scenario.controller.kd})
     if scenario.controller.kind != "decoupling":  # left out for the law: a digest is what it was before the QP
         out["controller"].update(_plain(_fields(scenario.controller)))
+        if out["controller"]["gains"] == "default":  # left out: a digest is what it was before controller.gains
+            del out["controller"]["gains"]
     out["observer"] = {
         "form": scenario.observer.form,
         "gains": scenario.observer.rates(scenario.k, t.dt_control).tolist(),

@@ -34,14 +34,14 @@ import json
 import math
 import sys
 from dataclasses import asdict, dataclass
-from pathlib import Path
-from typing import Any, Callable
+from typing import Callable
 
 from ..common import locations
-from ..exceptions import MobmanError, ScenarioError, SimulationError, SingularConfigurationError
+from ..control.laws.tuned import tuned_values as tuned_values  # the shipped gains, read where scenarios read them
+from ..exceptions import MobmanError, SimulationError, SingularConfigurationError
 from ..results.result import atomic_write
 from ..results.tables import markdown_table
-from ..scenario.files import load_scenario, read_toml, shipped_scenario, with_values
+from ..scenario.files import load_scenario, shipped_scenario, with_values
 from ..scenario.records import Scenario
 from .observer_tuning import NOISE_BUDGET, study_run
 
@@ -120,7 +120,8 @@ KNOBS: tuple[Knob, ...] = (
     ),
 )
 
-#: Each law's ``controller.kind`` by its label.
+#: Each law's ``controller.kind`` by its label (the tables of the tuned
+#: gains file, :data:`mobman_pin.control.laws.tuned.LABELS`).
 KINDS: dict[str, str] = {knob.label: knob.kind for knob in KNOBS}
 
 
@@ -249,40 +250,6 @@ def tuned_file_text(study: dict) -> str:
         note = "" if law["within_budget"] else "  # no value within the budget: the least noisy run"
         lines += ["", f"[{label}]{note}"] + [f"{key} = {_toml_value(v)}" for key, v in law["values"].items()]
     return "\n".join(lines) + "\n"
-
-
-def tuned_values(path: Path = TUNED_FILE) -> dict[str, dict]:
-    """The shipped tuned gains: {label: {key: value}} (:data:`KINDS` gives
-    each label's ``controller.kind``).
-
-    Raises:
-        ScenarioError: The file is missing, not TOML, empty, or a table is
-            not a law's, a key not its kind's or a value not valid for it
-            (each named with the file).
-    """
-    from ..control.controller import PDGains
-    from ..control.laws.registry import KEYS
-
-    table = read_toml(path, "tuned gains file")
-    if not table:
-        raise ScenarioError(f"{path} holds no law's gains")
-    for label, keys in table.items():
-        if label not in KINDS:
-            raise ScenarioError(f"{path}: [{label}] is not a control law of the study ({', '.join(KINDS)})")
-        if not isinstance(keys, dict):
-            raise ScenarioError(f"{path}: {label!r} is not a table of controller keys")
-        kind = KINDS[label]
-        unknown = [key for key in keys if key not in KEYS[kind]]
-        if unknown:
-            raise ScenarioError(
-                f"{path}: [{label}] {unknown[0]} is not a key of kind {kind!r} ({', '.join(KEYS[kind])})"
-            )
-        try:
-            values: dict[str, Any] = {key: tuple(v) if isinstance(v, list) else v for key, v in keys.items()}
-            PDGains(kind=kind, **values)
-        except (MobmanError, TypeError, ValueError) as exc:
-            raise ScenarioError(f"{path}: [{label}] {exc}") from None
-    return {label: dict(keys) for label, keys in table.items()}
 
 
 #: The comparison sweep's header: the robustness sweep's samples, every law as a variant.
