@@ -21,6 +21,7 @@ import numpy as np
 
 from .common.budget import BUDGET_ENV, budget_rule
 from .common.interrupts import deferred, exit_status, handle_signals, signal_name
+from .control.laws.tuned import GPI_ORDER, LABELS
 from .exceptions import MobmanError, SimulationError
 from .model import paper
 from .model.kinematics import configuration
@@ -38,13 +39,36 @@ MUJOCO_NOTE = (
     "milliseconds; the slip study starts on its circle (mobman sweep mujoco_slip, docs/guide/mujoco.md)."
 )
 
+#: The variants ``mobman compare --variant NAME`` knows by name alone: the
+#: keys each sets on every scenario (after --set). "PD-DOB" is the scenario as
+#: it is; each tuned law (mobman_pin/tuned_laws.toml, by its table's label)
+#: runs alone with its tuned gains.
+NAMED_VARIANTS: dict[str, tuple[str, ...]] = {
+    "PD": ("observer.form=off",),
+    "PD-DOB": (),
+    **{
+        label: (f"controller.kind={kind}", "observer.form=off", "controller.gains=tuned")
+        + ((f"controller.order={GPI_ORDER}",) if label != kind else ())
+        for label, kind in LABELS.items()
+    },
+}
+
 EPILOG = {
     "reproduce": "example:\n  mobman reproduce --out results\n  mobman reproduce --out quick --set duration=12\n"
     "  mobman reproduce --out results --no-mujoco   (without the MuJoCo section)\n\n" + MUJOCO_NOTE,
     "simulate": "example:\n  mobman simulate my_run.toml --out runs --set observer.form=literal\n"
     "  mobman simulate paper_impact --set controller.kind=qp --set 'actuators.limits=[4, 4, 4, 4]'\n\n" + MUJOCO_NOTE,
     "compare": "example:\n  mobman compare a.toml b.toml --set duration=15\n"
-    "  mobman compare paper_impact paper_vibratory\n\n" + MUJOCO_NOTE,
+    "  mobman compare paper_impact paper_vibratory\n"
+    "  mobman compare paper_impact --variant PD --variant PD-DOB --variant 'ADRC: controller.kind=adrc "
+    "observer.form=off'\n"
+    "  mobman compare physical_impact --variant PD-DOB --variant adrc --variant gpi   (the laws' tuned gains)\n\n"
+    "With --variant every scenario runs once per variant, each run a row (and, with --out, files\n"
+    "SCENARIO_VARIANT.*): 'NAME: key=value ...' sets the keys after --set (a value with spaces\n"
+    "quoted: 'X: \"actuators.limits=[4, 4, 4, 4]\"'); a name alone is one of\n"
+    f"{', '.join(NAMED_VARIANTS)}:\n"
+    "PD without the observer, PD-DOB the scenario as it is, a law's name that law alone with its\n"
+    "tuned gains (controller.gains=tuned; gpi is adrc of order 2).\n\n" + MUJOCO_NOTE,
     "info": "example:\n  mobman info\n  mobman info --urdf tiago\n  mobman info --urdf tiago --arm arm_1_joint "
     "arm_2_joint arm_3_joint --end-effector arm_tool_link",
     "animate": "example:\n  mobman animate --scenario paper_impact --html impact.html\n"
@@ -193,15 +217,19 @@ def _errors(m: dict, height: bool) -> str:
     )
 
 
-def controller_label(controller: dict) -> str:
+def controller_label(controller: dict, short: bool = False) -> str:
     """A run's controller from its resolved ``[controller]`` table: the
-    kind, and for a law which gains ran ("adrc, gains: tuned (tuned_laws.toml)")."""
+    kind, and for a law which gains ran ("adrc, gains: tuned
+    (tuned_laws.toml)"; ``short``: "adrc, tuned gains", nothing for the defaults)."""
     from .control.laws.registry import LAW_KEYS
     from .control.laws.tuned import gains_note
 
     kind = controller.get("kind", "decoupling")
+    gains = controller.get("gains", "default")
+    if short:
+        return f"{kind}, tuned gains" if gains == "tuned" else kind
     given = {key: controller[key] for key in LAW_KEYS if key in controller}
-    note = gains_note(kind, controller.get("gains", "default"), given)
+    note = gains_note(kind, gains, given)
     return f"{kind}, gains: {note}" if note else kind
 
 
@@ -222,58 +250,123 @@ def _print_backend(args, name, result) -> None:
         print(f"{name}: {result.backend_reason}")
 
 
+def parse_variant(text: str) -> tuple[str, tuple[str, ...]]:
+    """A ``--variant``: ``NAME`` (one of :data:`NAMED_VARIANTS`) or ``NAME:
+    key=value ...`` (the keys split as a shell splits words: quote a value
+    with spaces, ``'X: "actuators.limits=[4, 4, 4, 4]"'``).
+
+    Returns:
+        (the name, its key=value overrides).
+
+    Raises:
+        MobmanError: No name, a name that cannot name a file, a name alone
+            that is not a named variant, or a word without ``=``.
+    """
+    from .common.validation import file_name
+
+    name, colon, rest = text.partition(":")
+    name = name.strip()
+    try:
+        file_name("its name", name, max_length=60)
+    except MobmanError as exc:
+        raise MobmanError(f"--variant {text!r:.80}: {exc} (write NAME or 'NAME: key=value ...')") from None
+    if not colon:
+        if name not in NAMED_VARIANTS:
+            from .common.validation import suggest
+
+            raise MobmanError(
+                f"--variant {name!r}: no variant of that name{suggest(name, NAMED_VARIANTS)}; a name alone is one "
+                f"of {', '.join(NAMED_VARIANTS)}; give others their keys: '{name}: key=value ...'"
+            )
+        return name, NAMED_VARIANTS[name]
+    try:
+        words = tuple(shlex.split(rest))
+    except ValueError as exc:
+        raise MobmanError(f"--variant {text!r:.80}: {exc}") from None
+    if not words:
+        raise MobmanError(f"--variant {text!r:.80}: no key=value after {name + ':'!r}")
+    for word in words:
+        if "=" not in word:
+            raise MobmanError(f"--variant {text!r:.80}: {word!r} is not key=value")
+    return name, words
+
+
 def cmd_compare(args) -> int:
     from .scenario.experiment import run, save_run
     from .scenario.files import load_scenario, scenario_path
 
-    scenarios = [load_scenario(scenario_path(path), args.set) for path in args.scenarios]  # all validated first
+    variants = [parse_variant(text) for text in args.variant]
+    names = [name for name, _ in variants]
+    twice = next((name for name in names if names.count(name) > 1), None)
+    if twice is not None:
+        raise MobmanError(f"--variant {twice!r} is given twice: each variant names its row (and its files in --out)")
+    runs = []  # (label, path, variant name, scenario): all validated first
+    for path in args.scenarios:
+        for name, keys in variants or [("", ())]:
+            try:
+                scenario = load_scenario(scenario_path(path), [*args.set, *keys])
+            except MobmanError as exc:
+                if not name:
+                    raise
+                raise MobmanError(f"variant {name!r}: {exc}") from None
+            runs.append((f"{path}, variant {name}" if name else path, name, scenario))
     if args.out:
-        _check_distinct_names(args.scenarios, scenarios)
+        _check_distinct_names([label for label, _, _ in runs], [_stem(s, name) for _, name, s in runs])
         check_writable(args.out)
     factory = _progress_factory(args.quiet)
-    lines = [
-        "| scenario | observer | max abs e_x [mm] | max abs e_y [mm] | RMS abs e [mm] | wall time [s] |",
-        "|---|---|---|---|---|---|",
-    ]
-    for scenario in scenarios:
+    head = ["scenario", *(["variant"] if variants else []), "controller", "observer"]
+    head += ["max abs e_x [mm]", "max abs e_y [mm]", "RMS abs e [mm]", "wall time [s]"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for _, name, scenario in runs:
+        stem = _stem(scenario, name)
         result = run(
             scenario,
-            progress=factory(scenario.name, scenario.timing.duration) if factory else None,
+            progress=factory(stem, scenario.timing.duration) if factory else None,
             backend=args.backend,
         )
         if result.partial:
             if args.out:
-                save_partial(result, args.out, scenario.name)
+                save_partial(result, args.out, stem)
             print("\n".join(lines))
             return exit_status()
         if args.out:
             with deferred():
-                save_run(result, args.out, scenario.name)
-        _print_backend(args, scenario.name, result)
+                save_run(result, args.out, stem)
+        _print_backend(args, stem, result)
         m = result.metadata["metrics"]
-        lines.append(
-            f"| {scenario.name} | {scenario.observer.form} | {1e3 * m['max_abs_ex']:.3f} | "
-            f"{1e3 * m['max_abs_ey']:.3f} | {1e3 * m['rms_norm']:.3f} | {result.metadata['wall_time_s']:.1f} |"
-        )
+        controller = controller_label(result.metadata["scenario"]["controller"], short=True)
+        observer = scenario.observer.form if scenario.observer_on else "off"  # a law runs without the observer
+        cells = [scenario.name, *([name] if variants else []), controller, observer]
+        if m.get("note") == NO_OUTPUTS:
+            cells += [NO_OUTPUTS, "", ""]
+        else:
+            cells += [f"{1e3 * m['max_abs_ex']:.3f}", f"{1e3 * m['max_abs_ey']:.3f}", f"{1e3 * m['rms_norm']:.3f}"]
+        cells.append(f"{result.metadata['wall_time_s']:.1f}")
+        lines.append("| " + " | ".join(cells) + " |")
     print("\n".join(lines))
     return 0
 
 
-def _check_distinct_names(paths, scenarios) -> None:
-    """Scenarios saved into one folder need names of their own: each
-    names its files there.
+def _stem(scenario, variant: str) -> str:
+    """The files' name of a compared run: the scenario's, with its variant's."""
+    return f"{scenario.name}_{variant}" if variant else scenario.name
+
+
+def _check_distinct_names(paths, stems) -> None:
+    """Runs saved into one folder need names of their own: each names its
+    files there (the scenario's name, with a variant's).
 
     Raises:
-        MobmanError: Two scenarios share a name (both files named).
+        MobmanError: Two runs share a name (both named).
     """
     first: dict[str, object] = {}
-    for path, scenario in zip(paths, scenarios):
-        if scenario.name in first:
+    for path, stem in zip(paths, stems):
+        if stem in first:
             raise MobmanError(
-                f"{first[scenario.name]} and {path} are both named {scenario.name!r}: their files in --out would "
+                f"{first[stem]} and {path} are both named {stem!r}: their files in --out would "
                 "overwrite each other; give one another name (name = ... in the file, or run them apart)"
             )
-        first[scenario.name] = path
+        first[stem] = path
 
 
 def cmd_info(args) -> int:
@@ -566,8 +659,16 @@ def build_parser() -> argparse.ArgumentParser:
     add_backend(p)
     p.set_defaults(func=cmd_simulate)
 
-    p = add("compare", "run several scenario files and print one table")
+    p = add("compare", "run several scenario files, or variants of them, and print one table")
     p.add_argument("scenarios", nargs="+", help="scenario TOML files, or names of shipped ones")
+    p.add_argument(
+        "--variant",
+        action="append",
+        default=[],
+        metavar="'NAME[: KEY=VALUE ...]'",
+        help="run each scenario as this variant (repeatable): NAME: key=value ..., or a name alone "
+        f"({', '.join(NAMED_VARIANTS)})",
+    )
     p.add_argument("--out", default=None, help="also save each run into this folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_set(p)

@@ -139,7 +139,7 @@ def test_compare_prints_one_table(tmp_path, capsys):
     b = write(tmp_path, SHORT.replace('"short"', '"short_pd"') + '[observer]\nform = "off"\n', "b.toml")
     assert main(["compare", str(a), str(b), "--quiet"]) == 0
     out = capsys.readouterr().out
-    assert "| short | momentum |" in out and "| short_pd | off |" in out
+    assert "| short | decoupling | momentum |" in out and "| short_pd | decoupling | off |" in out
 
 
 def interrupt_when_busy(proc, signum=signal.SIGINT):
