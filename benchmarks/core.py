@@ -192,7 +192,7 @@ def policy_cost(scenario, repeat: int) -> dict:
 
 def qp_solve_time(scenario, repeat: int, theta_star=None) -> dict:
     """The torque QP's solve time per saturated sample [us]: the Python
-    loop runs ``scenario`` (controller.kind = "qp"; ``theta_star`` for
+    loop runs ``scenario`` (controller.allocation = "qp"; ``theta_star`` for
     :func:`build`) once, recording the inputs of every sample at which the
     law's torque left the bounds; each twin then solves that sequence in
     order, warm-started as in the run (and the compiled one cold too: no
@@ -270,14 +270,17 @@ def main(argv=None) -> int:
     )
     qp_paper = qp_solve_time(
         load_scenario(
-            shipped_scenario("physical_impact"), ["duration=3" if args.quick else "duration=20", 'controller.kind="qp"']
+            shipped_scenario("physical_impact"),
+            ["duration=3" if args.quick else "duration=20", 'controller.allocation="qp"'],
         ),
         1 if args.quick else 5,
     )
     # TIAGo from its state at t = 10 s: the start's transient is beyond the QP (docs/design.md, section 17)
     tiago_limited = with_overrides(tiago, ["duration=11" if args.quick else "duration=13", 'actuators.limits="urdf"'])
     tiago_warm, tiago_theta = warm_start(tiago_limited, tiago_limited.robot.load(), 10.0)
-    qp_tiago = qp_solve_time(with_overrides(tiago_warm, ['controller.kind="qp"']), 1 if args.quick else 5, tiago_theta)
+    qp_tiago = qp_solve_time(
+        with_overrides(tiago_warm, ['controller.allocation="qp"']), 1 if args.quick else 5, tiago_theta
+    )
     floor_us, calls = pinocchio_floor(paper)
     tiago_floor_us, _ = pinocchio_floor(tiago)
     rows = [

@@ -23,7 +23,7 @@ import importlib
 from typing import Any
 
 from .common.locations import example_robot_data_dir, paper_robot_urdf, tiago_urdf
-from .control.controller import DecouplingController, PDGains
+from .control.controller import ControllerSettings, DecouplingController, PDGains
 from .control.observer import DisturbanceObserver, paper_observer_gains
 from .control.outputs import DecouplingOutputs
 from .control.policy import ControlStep, Policy
@@ -78,6 +78,7 @@ __all__ = [
     "Combined",
     "ConfigurationError",
     "ControlStep",
+    "ControllerSettings",
     "DecouplingController",
     "DecouplingOutputs",
     "DisturbanceObserver",

@@ -15,6 +15,7 @@ import shlex
 import sys
 import time
 import traceback
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -49,7 +50,7 @@ NAMED_VARIANTS: dict[str, tuple[str, ...]] = {
     "PD": ("observer.form=off",),
     "PD-DOB": (),
     **{
-        label: (f"controller.kind={kind}", "observer.form=off", "controller.gains=tuned")
+        label: (f"controller.law={kind}", "observer.form=off", "controller.gains=tuned")
         + ((f"controller.order={GPI_ORDER}",) if label != kind else ())
         for label, kind in LABELS.items()
     },
@@ -59,10 +60,11 @@ EPILOG = {
     "reproduce": "example:\n  mobman reproduce --out results\n  mobman reproduce --out quick --set duration=12\n"
     "  mobman reproduce --out results --no-mujoco   (without the MuJoCo section)\n\n" + MUJOCO_NOTE,
     "simulate": "example:\n  mobman simulate my_run.toml --out runs --set observer.form=literal\n"
-    "  mobman simulate paper_impact --set controller.kind=qp --set 'actuators.limits=[4, 4, 4, 4]'\n\n" + MUJOCO_NOTE,
+    "  mobman simulate paper_impact --set controller.allocation=qp --set 'actuators.limits=[4, 4, 4, 4]'\n\n"
+    + MUJOCO_NOTE,
     "compare": "example:\n  mobman compare a.toml b.toml --set duration=15\n"
     "  mobman compare paper_impact paper_vibratory\n"
-    "  mobman compare paper_impact --variant PD --variant PD-DOB --variant 'ADRC: controller.kind=adrc "
+    "  mobman compare paper_impact --variant PD --variant PD-DOB --variant 'ADRC: controller.law=adrc "
     "observer.form=off'\n"
     "  mobman compare physical_impact --variant PD-DOB --variant adrc --variant gpi   (the laws' tuned gains)\n\n"
     "With --variant every scenario runs once per variant, each run a row (and, with --out, files\n"
@@ -230,18 +232,21 @@ def _errors(m: dict, height: bool) -> str:
 
 def controller_label(controller: dict, short: bool = False) -> str:
     """A run's controller from its resolved ``[controller]`` table: the
-    kind, and for a law which gains ran ("adrc, gains: tuned
-    (tuned_laws.toml)"; ``short``: "adrc, tuned gains", nothing for the defaults)."""
+    law and its allocation ("pd", "pid with qp"), and for a law which gains
+    ran ("adrc, gains: tuned (tuned_laws.toml)"; ``short``: "adrc, tuned
+    gains", nothing for the defaults)."""
     from .control.laws.registry import LAW_KEYS
     from .control.laws.tuned import gains_note
 
-    kind = controller.get("kind", "decoupling")
+    law = controller.get("law", "pd")
+    allocation = controller.get("allocation", "decoupling")
+    name = law if allocation == "decoupling" else f"{law} with {allocation}"
     gains = controller.get("gains", "default")
     if short:
-        return f"{kind}, tuned gains" if gains == "tuned" else kind
+        return f"{name}, tuned gains" if gains == "tuned" else name
     given = {key: controller[key] for key in LAW_KEYS if key in controller}
-    note = gains_note(kind, gains, given)
-    return f"{kind}, gains: {note}" if note else kind
+    note = gains_note(law, gains, given)
+    return f"{name}, gains: {note}" if note else name
 
 
 def _print_metrics(name, result):
@@ -889,12 +894,20 @@ def _out_of_memory(argv: list[str]) -> str:
     )
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning as one line on stderr ("mobman: warning: ..."), not Python's
+    file and line: a deprecated key is the user's to change, not a bug."""
+    print(f"mobman: warning: {message}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     debug = args.debug
     try:
-        with handle_signals():
+        with handle_signals(), warnings.catch_warnings():
+            warnings.simplefilter("once", FutureWarning)  # a deprecated key's line once, not once per run
+            warnings.showwarning = _show_warning
             return args.func(args)
     except KeyboardInterrupt as interrupt:
         saved = getattr(args, "on_stop", "every result computed before it is saved")

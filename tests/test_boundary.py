@@ -48,12 +48,12 @@ RUNS = [(name, []) for name in shipped_scenarios()] + [
         ],
     ),
     ("tiago_circle", ["task.output=pose"]),
-    ("paper_impact", ["controller.kind=pid", "controller.integral_limit=0.5"]),
-    ("paper_impact", ["controller.kind=smc"]),
-    ("paper_impact", ["controller.kind=super_twisting"]),
-    ("paper_impact", ["controller.kind=tde", "controller.m_bar=[0.004, 0.003, 0.06, 0.007]"]),
-    ("tiago_circle", ["controller.kind=tde"]),
-    ("tiago_circle", ["controller.kind=adrc", "controller.order=2"]),
+    ("paper_impact", ["controller.law=pid", "controller.integral_limit=0.5"]),
+    ("paper_impact", ["controller.law=smc"]),
+    ("paper_impact", ["controller.law=super_twisting"]),
+    ("paper_impact", ["controller.law=tde", "controller.m_bar=[0.004, 0.003, 0.06, 0.007]"]),
+    ("tiago_circle", ["controller.law=tde"]),
+    ("tiago_circle", ["controller.law=adrc", "controller.order=2"]),
 ]
 
 

@@ -65,16 +65,16 @@ def test_simulate_writes_result_csv_and_summary(tmp_path, capsys):
     assert header.startswith("t,ee_x,ee_y,ee_z,ee_des_x,ee_des_y,ee_des_z,tau_right_wheel_joint")
     assert not list(out.glob("*.tmp")) and not list(out.glob(".*"))
     printed = capsys.readouterr().out
-    assert "short (decoupling): max |e_x|" in printed
+    assert "short (pd): max |e_x|" in printed
     assert f"torque noise {summary['metrics']['torque_noise']:.3f} N m" in printed
 
 
 def test_simulate_names_the_law_and_the_qps_saturation(tmp_path, capsys):
     pytest.importorskip("proxsuite")
     argv = ["simulate", "physical_impact", "--out", str(tmp_path), "--quiet", "--set", "duration=1"]
-    assert main([*argv, "--set", "metrics_start=0.5", "--set", "controller.kind=qp"]) == 0
+    assert main([*argv, "--set", "metrics_start=0.5", "--set", "controller.allocation=qp"]) == 0
     printed = capsys.readouterr().out
-    assert "physical_impact (qp): max |e_x|" in printed and "the QP at a bound" in printed
+    assert "physical_impact (pd with qp): max |e_x|" in printed and "the QP at a bound" in printed
 
 
 def test_user_errors_exit_2_with_one_line(tmp_path, capsys):
@@ -139,7 +139,7 @@ def test_compare_prints_one_table(tmp_path, capsys):
     b = write(tmp_path, SHORT.replace('"short"', '"short_pd"') + '[observer]\nform = "off"\n', "b.toml")
     assert main(["compare", str(a), str(b), "--quiet"]) == 0
     out = capsys.readouterr().out
-    assert "| short | decoupling | momentum |" in out and "| short_pd | decoupling | off |" in out
+    assert "| short | pd | momentum |" in out and "| short_pd | pd | off |" in out
 
 
 def interrupt_when_busy(proc, signum=signal.SIGINT):

@@ -26,17 +26,17 @@ def test_two_variants_of_one_scenario(tmp_path, capsys):
         "--variant",
         "PD-DOB",
         "--variant",
-        "ADRC: controller.kind=adrc observer.form=off",
+        "ADRC: controller.law=adrc observer.form=off",
     ]
     assert main([*argv, *SHORT, "--out", str(tmp_path)]) == 0
     printed = capsys.readouterr().out
     assert printed.splitlines()[0].startswith("| scenario | variant | controller | observer | max abs e_x [mm] |")
     table = rows(printed)
-    assert table["PD-DOB"][:4] == ["paper_impact", "PD-DOB", "decoupling", "momentum"]
+    assert table["PD-DOB"][:4] == ["paper_impact", "PD-DOB", "pd", "momentum"]
     assert table["ADRC"][:4] == ["paper_impact", "ADRC", "adrc", "off"]  # the law ran alone: no observer
     assert float(table["ADRC"][4]) != float(table["PD-DOB"][4])
     saved = json.loads((tmp_path / "paper_impact_ADRC.json").read_text())["scenario"]
-    assert saved["controller"]["kind"] == "adrc" and "observer" not in saved
+    assert saved["controller"]["law"] == "adrc" and "observer" not in saved
     assert (tmp_path / "paper_impact_PD-DOB.npz").is_file()
 
 
@@ -44,14 +44,14 @@ def test_a_law_by_name_runs_alone_with_its_tuned_gains(tmp_path, capsys):
     argv = ["compare", "paper_impact", "--variant", "PD", "--variant", "gpi", *SHORT, "--out", str(tmp_path)]
     assert main(argv) == 0
     table = rows(capsys.readouterr().out)
-    assert table["PD"][2:4] == ["decoupling", "off"]
+    assert table["PD"][2:4] == ["pd", "off"]
     assert table["gpi"][2:4] == ["adrc, tuned gains", "off"]
     controller = json.loads((tmp_path / "paper_impact_gpi.json").read_text())["scenario"]["controller"]
     assert controller["order"] == 2 and controller["gains"] == "tuned" and controller["omega_o"] == 250.0
 
 
 def test_without_variants_the_table_has_the_controller_and_the_observer_that_ran(capsys):
-    law = ["--set", "controller.kind=pid"]  # paper_impact's [observer] is the default: the law drops it
+    law = ["--set", "controller.law=pid"]  # paper_impact's [observer] is the default: the law drops it
     assert main(["compare", "paper_impact", *SHORT, *law]) == 0
     printed = capsys.readouterr().out
     assert "| scenario | controller | observer |" in printed and "| paper_impact | pid | off |" in printed
@@ -84,11 +84,11 @@ def test_a_variant_given_twice_is_refused(capsys):
 def test_the_variant_syntax():
     assert parse_variant("PD") == ("PD", ("observer.form=off",))
     assert parse_variant("PD-DOB") == ("PD-DOB", ())
-    assert parse_variant(' Q : controller.kind=qp "actuators.limits=[4, 4, 4, 4]"') == (
+    assert parse_variant(' Q : controller.allocation=qp "actuators.limits=[4, 4, 4, 4]"') == (
         "Q",
-        ("controller.kind=qp", "actuators.limits=[4, 4, 4, 4]"),
+        ("controller.allocation=qp", "actuators.limits=[4, 4, 4, 4]"),
     )
-    assert parse_variant("adrc")[1] == ("controller.kind=adrc", "observer.form=off", "controller.gains=tuned")
+    assert parse_variant("adrc")[1] == ("controller.law=adrc", "observer.form=off", "controller.gains=tuned")
     assert "controller.order=2" in parse_variant("gpi")[1]
 
 

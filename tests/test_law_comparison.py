@@ -66,7 +66,7 @@ def test_the_comparison_sweep_runs_every_tuned_law_alone():
 
 def test_law_values_switch_the_observer_off():
     values = law_values("pid", {"ki": 30.0})
-    assert values == {"controller.kind": "pid", "observer.form": "off", "controller.ki": 30.0}
+    assert values == {"controller.law": "pid", "observer.form": "off", "controller.ki": 30.0}
     labels = [label for label, _ in controllers({"pid": {"ki": 30.0}})]
     assert labels == ["PD", "PD-DOB", "pid"]
     tuned = dict(controllers({"pid": {"ki": 30.0}}, k=9))["PD-DOB tuned"]
@@ -104,7 +104,7 @@ def test_a_bad_tuned_gains_file_is_one_clear_error(tmp_path):
         ("[pid]\nki = -5\n", r"\[pid\] controller.ki = -5: must be >= 0"),
         ("[pid]\nki = { a = 1 }\n", r"\[pid\] controller.ki = \{'a': 1\}: expected a number"),
         ("[gpi]\nomega_o = 0\n", r"\[gpi\] controller.omega_o"),
-        ("[pid\n", r"is not a TOML file"),
+        ("[pid\n", r"cannot be read as TOML"),
     ):
         path.write_text(text)
         with pytest.raises(ScenarioError, match=why) as info:

@@ -21,6 +21,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from twins import relative_differences, require_core
 
+from mobman_pin.cli import main
 from mobman_pin.control.controller import PDGains
 from mobman_pin.control.laws.adrc import OMEGA_C, OMEGA_O, ADRCLaw, chain, observer_gain
 from mobman_pin.control.laws.base import OuterLoop, PDLaw
@@ -54,7 +55,7 @@ SHORT = {
 
 
 def short(name: str, kind: str, extra=()):
-    return load_scenario(shipped_scenario(name), [*SHORT[name], f"controller.kind={kind}", *extra])
+    return load_scenario(shipped_scenario(name), [*SHORT[name], f"controller.law={kind}", *extra])
 
 
 def run_setup(scenario, robot, backend: str, policy_of=None):
@@ -116,6 +117,53 @@ def test_each_law_runs_the_same_in_python_and_on_the_core(kind, name, robots):
         assert np.any(python_controller.law.state() != 0.0)
 
 
+@pytest.mark.parametrize("kind", ["pid", "tde"])
+def test_a_law_with_the_torque_qp_runs_the_same_in_python_and_on_the_core(kind):
+    """The law and the allocation are two choices: a law's zeta through the
+    QP on the physical robot's actuator limits, on both backends to the QP's
+    own parity (tests/test_qp.py: proxsuite's iterations, 1e-8), and the QP
+    does bind (the run differs from the same law clipped)."""
+    keys = ["duration=2.5", f"controller.law={kind}", "observer.form=off"]
+    scenario = load_scenario(shipped_scenario("physical_impact"), [*keys, 'controller.allocation="qp"'])
+    python, compiled = (run(scenario, backend=b) for b in ("python", "compiled"))
+    assert compiled.backend == "compiled" and python.qp_active.any()
+    for name in ("tau", "tau_commanded", "ee", "qp_deficit"):
+        a, b = getattr(python, name), getattr(compiled, name)
+        assert np.abs(a - b).max() < 1e-8 * (1 + np.abs(a).max()), name
+    assert np.array_equal(python.qp_active, compiled.qp_active)
+    clipped = run(load_scenario(shipped_scenario("physical_impact"), keys), backend="compiled")
+    assert np.max(np.abs(clipped.tau_commanded - python.tau_commanded)) > 1e-3
+
+
+@pytest.mark.parametrize(
+    "kind, law, allocation",
+    [
+        ("decoupling", "pd", "decoupling"),
+        ("qp", "pd", "qp"),
+        ("pid", "pid", "decoupling"),
+        ("adrc", "adrc", "decoupling"),
+    ],
+)
+def test_the_old_kind_key_reads_as_law_and_allocation_with_one_warning(kind, law, allocation, tmp_path, capsys):
+    with pytest.warns(
+        FutureWarning,
+        match=rf"controller.kind = '{kind}' is deprecated .* write controller.law = "
+        rf"'{law}' and controller.allocation = '{allocation}'",
+    ):
+        old = PDGains(kind=kind)
+    assert (old.law, old.allocation, old.kind) == (law, allocation, None)
+    assert old == PDGains(law=law, allocation=allocation)
+    file = tmp_path / "old.toml"
+    file.write_text(f'name = "old"\nduration = 0.05\n[controller]\nkind = "{kind}"\n')
+    assert main(["simulate", str(file), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("mobman: warning: controller.kind") == 1, err
+    with pytest.raises(
+        ParameterError, match=r"controller.kind = 'pid': is the old key .* controller.allocation = 'qp'"
+    ):
+        PDGains(kind="pid", allocation="qp")
+
+
 @pytest.mark.parametrize("name", list(SHORT))
 def test_the_gpi_observer_runs_the_same_in_python_and_on_the_core(name, robots):
     scenario = short(name, "adrc", ["controller.order=2"])
@@ -160,7 +208,7 @@ class HalfPD(OuterLoop):
 
 
 def test_a_law_of_ones_own_runs_in_python_and_says_why(robot):
-    scenario = short("paper_impact", "decoupling", ["duration=0.2", "observer.form=off"])
+    scenario = short("paper_impact", "pd", ["duration=0.2", "observer.form=off"])
     setup = build(scenario, robot)
     setup.controller.law = HalfPD(setup.controller.outputs.p)
     twin, why = compile_controller(setup.controller)
@@ -193,7 +241,7 @@ def step_offset(robot, kind: str, duration: float, offset=OFFSET, extra=()):
     """(t, e (n, p)) of a run of ``kind`` from rest with e(0) = (offset, y2(0)) and e'(0) = 0."""
     base = load_scenario(
         shipped_scenario("paper_impact"),
-        [*EXACT, "disturbance.kind=none", f"duration={duration}", "metrics_start=0", f"controller.kind={kind}"],
+        [*EXACT, "disturbance.kind=none", f"duration={duration}", "metrics_start=0", f"controller.law={kind}"],
     )
     setup = build(base, robot)
     y0 = setup.controller.outputs.evaluate(setup.q0, setup.eta0).y
@@ -304,10 +352,10 @@ def exact_run(robot, kind: str, dt: float, duration: float, extra=(), patch=None
     scenario = load_scenario(
         shipped_scenario("paper_impact"),
         [*EXACT, "disturbance.kind=none", f"duration={duration}", "metrics_start=0", f"dt_control={dt}"]
-        + [f"dt_plant={dt}", f"controller.kind={kind}", *extra],
+        + [f"dt_plant={dt}", f"controller.law={kind}", *extra],
     )
     setup = build(scenario, robot)
-    pd = build(with_values(scenario, {"controller.kind": "decoupling", "observer.form": "off"}), robot).controller
+    pd = build(with_values(scenario, {"controller.law": "pd", "observer.form": "off"}), robot).controller
     assert pd.observer is None
     if patch is not None:
         patch(setup.controller)
@@ -460,51 +508,52 @@ def test_the_m_bar_rule_meets_the_stability_condition_at_the_start(robots):
     with pytest.raises(ParameterError, match="keeps 9 numbers"):
         law.set_state(np.zeros(4))
     with pytest.raises(ParameterError, match="needs the number of joints"):
-        PDGains(kind="tde").law(4, 1e-3)
+        PDGains(law="tde").control_law(4, 1e-3)
 
 
 # --------------------------------------------------------------------- keys
 BAD_KEYS = [
-    ({"kind": "pid", "ki": -1.0}, "controller.ki", "must be >= 0"),
-    ({"kind": "pid", "ki": float("nan")}, "controller.ki", "must be finite"),
-    ({"kind": "pid", "ki": [1.0, 2.0, 3.0]}, "controller.ki", "expected one number or 4"),
-    ({"kind": "pid", "ki": True}, "controller.ki", "expected a number"),
-    ({"kind": "pid", "integral_limit": 0.0}, "controller.integral_limit", "must be > 0"),
-    ({"kind": "smc", "boundary_layer": 0.0}, "controller.boundary_layer", "must be > 0"),
-    ({"kind": "smc", "boundary_layer": -0.1}, "controller.boundary_layer", "must be > 0"),
-    ({"kind": "smc", "switching_gain": float("inf")}, "controller.switching_gain", "must be finite"),
-    ({"kind": "smc", "surface_slope": [1.0, 2.0]}, "controller.surface_slope", "expected one number or 4"),
-    ({"kind": "smc", "k1": 1.0}, "controller.k1", "is a setting of kind = 'super_twisting', not of 'smc'"),
-    ({"kind": "smc", "kp": 50.0}, "controller.kp", "is not read by kind = 'smc'"),
-    ({"kind": "super_twisting", "k2": 10.0}, "controller.k2", "is given without controller.k1"),
-    ({"kind": "super_twisting", "k1": 10.0}, "controller.k1", "is given without controller.k2"),
-    ({"kind": "super_twisting", "k1": 1.0, "k2": 0.0}, "controller.k2", "must be > 0"),
-    ({"kind": "decoupling", "ki": 1.0}, "controller.ki", "is a setting of kind = 'pid', not of 'decoupling'"),
-    ({"kind": "qp", "boundary_layer": 1.0}, "controller.boundary_layer", "is a setting of kind = 'smc'"),
-    ({"kind": "pid", "weights": 2.0}, "controller.kind", "settings of kind = 'qp'"),
-    ({"kind": "pd"}, "controller.kind", "allowed: decoupling, qp, pid, smc, super_twisting, tde, adrc"),
-    ({"kind": "tde", "m_bar": 0.0}, "controller.m_bar", "must be > 0"),
-    ({"kind": "tde", "m_bar": -0.1}, "controller.m_bar", "must be > 0"),
-    ({"kind": "tde", "m_bar": float("nan")}, "controller.m_bar", "must be finite"),
-    ({"kind": "tde", "m_bar": [0.1, 0.2, 0.3]}, "controller.m_bar", "expected one number or 4, one per joint"),
-    ({"kind": "tde", "m_bar_scale": 0.0}, "controller.m_bar_scale", "must be a number > 0"),
-    ({"kind": "tde", "m_bar_scale": float("inf")}, "controller.m_bar_scale", "must be a number > 0"),
-    ({"kind": "tde", "omega_o": 10.0}, "controller.omega_o", "is a setting of kind = 'adrc', not of 'tde'"),
-    ({"kind": "adrc", "omega_o": 0.0}, "controller.omega_o", "must be > 0"),
-    ({"kind": "adrc", "omega_c": -1.0}, "controller.omega_c", "must be > 0"),
-    ({"kind": "adrc", "omega_c": float("nan")}, "controller.omega_c", "must be finite"),
-    ({"kind": "adrc", "omega_o": [1.0, 2.0]}, "controller.omega_o", "expected one number or 4"),
-    ({"kind": "adrc", "order": 0}, "controller.order", "expected an integer from 1 to 4"),
-    ({"kind": "adrc", "order": 5}, "controller.order", "expected an integer from 1 to 4"),
-    ({"kind": "adrc", "order": 1.5}, "controller.order", "expected an integer from 1 to 4"),
-    ({"kind": "adrc", "order": True}, "controller.order", "expected an integer from 1 to 4"),
-    ({"kind": "adrc", "order": "2"}, "controller.order", "expected an integer from 1 to 4"),
+    ({"law": "pid", "ki": -1.0}, "controller.ki", "must be >= 0"),
+    ({"law": "pid", "ki": float("nan")}, "controller.ki", "must be finite"),
+    ({"law": "pid", "ki": [1.0, 2.0, 3.0]}, "controller.ki", "expected one number or 4"),
+    ({"law": "pid", "ki": True}, "controller.ki", "expected a number"),
+    ({"law": "pid", "integral_limit": 0.0}, "controller.integral_limit", "must be > 0"),
+    ({"law": "smc", "boundary_layer": 0.0}, "controller.boundary_layer", "must be > 0"),
+    ({"law": "smc", "boundary_layer": -0.1}, "controller.boundary_layer", "must be > 0"),
+    ({"law": "smc", "switching_gain": float("inf")}, "controller.switching_gain", "must be finite"),
+    ({"law": "smc", "surface_slope": [1.0, 2.0]}, "controller.surface_slope", "expected one number or 4"),
+    ({"law": "smc", "k1": 1.0}, "controller.k1", "is a setting of law = 'super_twisting', not of 'smc'"),
+    ({"law": "smc", "kp": 50.0}, "controller.kp", "is not read by law = 'smc'"),
+    ({"law": "super_twisting", "k2": 10.0}, "controller.k2", "is given without controller.k1"),
+    ({"law": "super_twisting", "k1": 10.0}, "controller.k1", "is given without controller.k2"),
+    ({"law": "super_twisting", "k1": 1.0, "k2": 0.0}, "controller.k2", "must be > 0"),
+    ({"law": "pd", "ki": 1.0}, "controller.ki", "is a setting of law = 'pid', not of 'pd'"),
+    ({"allocation": "qp", "boundary_layer": 1.0}, "controller.boundary_layer", "is a setting of law = 'smc'"),
+    ({"law": "pid", "weights": 2.0}, "controller.allocation", "settings of allocation = 'qp'"),
+    ({"law": "decoupling"}, "controller.law", "allowed: pd, pid, smc, super_twisting, tde, adrc"),
+    ({"allocation": "pid"}, "controller.allocation", "allowed: decoupling, qp"),
+    ({"law": "tde", "m_bar": 0.0}, "controller.m_bar", "must be > 0"),
+    ({"law": "tde", "m_bar": -0.1}, "controller.m_bar", "must be > 0"),
+    ({"law": "tde", "m_bar": float("nan")}, "controller.m_bar", "must be finite"),
+    ({"law": "tde", "m_bar": [0.1, 0.2, 0.3]}, "controller.m_bar", "expected one number or 4, one per joint"),
+    ({"law": "tde", "m_bar_scale": 0.0}, "controller.m_bar_scale", "must be a number > 0"),
+    ({"law": "tde", "m_bar_scale": float("inf")}, "controller.m_bar_scale", "must be a number > 0"),
+    ({"law": "tde", "omega_o": 10.0}, "controller.omega_o", "is a setting of law = 'adrc', not of 'tde'"),
+    ({"law": "adrc", "omega_o": 0.0}, "controller.omega_o", "must be > 0"),
+    ({"law": "adrc", "omega_c": -1.0}, "controller.omega_c", "must be > 0"),
+    ({"law": "adrc", "omega_c": float("nan")}, "controller.omega_c", "must be finite"),
+    ({"law": "adrc", "omega_o": [1.0, 2.0]}, "controller.omega_o", "expected one number or 4"),
+    ({"law": "adrc", "order": 0}, "controller.order", "expected an integer from 1 to 4"),
+    ({"law": "adrc", "order": 5}, "controller.order", "expected an integer from 1 to 4"),
+    ({"law": "adrc", "order": 1.5}, "controller.order", "expected an integer from 1 to 4"),
+    ({"law": "adrc", "order": True}, "controller.order", "expected an integer from 1 to 4"),
+    ({"law": "adrc", "order": "2"}, "controller.order", "expected an integer from 1 to 4"),
     (
-        {"kind": "adrc", "kd": 20.0},
+        {"law": "adrc", "kd": 20.0},
         "controller.kd",
-        "is not read by kind = 'adrc'; its gains are omega_c, omega_o, order",
+        "is not read by law = 'adrc'; its gains are omega_c, omega_o, order",
     ),
-    ({"kind": "adrc", "m_bar": 0.1}, "controller.m_bar", "is a setting of kind = 'tde', not of 'adrc'"),
+    ({"law": "adrc", "m_bar": 0.1}, "controller.m_bar", "is a setting of law = 'tde', not of 'adrc'"),
 ]
 
 
@@ -520,36 +569,36 @@ def test_a_bad_gain_is_one_error_naming_it(values, key, why):
 @pytest.mark.parametrize("kind", ["tde", "adrc"])
 def test_the_joint_space_laws_refuse_the_observer_too(kind, tmp_path):
     file = tmp_path / f"{kind}.toml"
-    file.write_text(f'name = "{kind}"\n[controller]\nkind = "{kind}"\n[observer]\nform = "literal"\n')
-    with pytest.raises(MobmanError, match=rf"controller.kind = '{kind}': runs without the disturbance observer"):
+    file.write_text(f'name = "{kind}"\n[controller]\nlaw = "{kind}"\n[observer]\nform = "literal"\n')
+    with pytest.raises(MobmanError, match=rf"controller.law = '{kind}': runs without the disturbance observer"):
         load_scenario(file)
-    assert not load_scenario(shipped_scenario("paper_impact"), [f"controller.kind={kind}"]).observer_on
+    assert not load_scenario(shipped_scenario("paper_impact"), [f"controller.law={kind}"]).observer_on
 
 
 def test_a_law_refuses_the_observer_and_runs_without_the_default_one(tmp_path):
     file = tmp_path / "pid.toml"
-    file.write_text('name = "pid"\n[controller]\nkind = "pid"\n[observer]\nform = "literal"\n')
+    file.write_text('name = "pid"\n[controller]\nlaw = "pid"\n[observer]\nform = "literal"\n')
     with pytest.raises(
         MobmanError,
-        match=r"controller.kind = 'pid': runs without the disturbance observer .* \(form 'literal'\): leave "
+        match=r"controller.law = 'pid': runs without the disturbance observer .* \(form 'literal'\): leave "
         r"\[observer\] out or add --set observer.form=off",
     ):
         load_scenario(file)
-    file.write_text('name = "pid"\n[controller]\nkind = "pid"\n')
+    file.write_text('name = "pid"\n[controller]\nlaw = "pid"\n')
     scenario = load_scenario(file)
     assert build(scenario).controller.observer is None and not scenario.observer_on
-    switched = load_scenario(shipped_scenario("paper_impact"), ["controller.kind=smc"])  # a PD-DOB file, switched
+    switched = load_scenario(shipped_scenario("paper_impact"), ["controller.law=smc"])  # a PD-DOB file, switched
     assert not switched.observer_on
-    again = with_values(switched, {"controller.kind": "pid"})  # the resolved table of a law, switched again
-    assert again.controller.kind == "pid" and not again.observer_on
+    again = with_values(switched, {"controller.law": "pid"})  # the resolved table of a law, switched again
+    assert again.controller.law == "pid" and not again.observer_on
 
 
 def test_a_scenario_without_the_new_keys_keeps_its_digest_and_a_law_changes_it():
     paper_impact = load_scenario(shipped_scenario("paper_impact"))
     assert scenario_digest(paper_impact) == "91016e683bf27619"  # before the laws
-    digests = {scenario_digest(with_values(paper_impact, {"controller.kind": kind})) for kind in LAWS}
+    digests = {scenario_digest(with_values(paper_impact, {"controller.law": kind})) for kind in LAWS}
     assert len(digests) == len(LAWS) and scenario_digest(paper_impact) not in digests
-    pid = with_values(paper_impact, {"controller.kind": "pid"})
+    pid = with_values(paper_impact, {"controller.law": "pid"})
     assert scenario_digest(with_values(pid, {"controller.ki": KI})) != scenario_digest(pid)  # a key given is recorded
 
 
@@ -570,13 +619,13 @@ def test_the_integral_clamp_holds_the_integral_and_the_laws_default_gains(robot)
     with pytest.raises(ParameterError, match="keeps 4 numbers"):
         st.set_state(np.zeros(3))
     with pytest.raises(ParameterError, match="dt_control"):
-        PDGains(kind="pid").law(4, None)
+        PDGains(law="pid").control_law(4, None)
 
 
 def test_gpi_is_named_as_adrc_of_order_two():
-    """'gpi' labels the GPI observer in the comparison's tables; as a kind it
+    """'gpi' labels the GPI observer in the comparison's tables; as a law it
     points to what it is."""
     with pytest.raises(
-        ParameterError, match=r"controller.kind = 'gpi': the GPI observer is kind = 'adrc' with order = 2"
+        ParameterError, match=r"controller.law = 'gpi': the GPI observer is law = 'adrc' with order = 2"
     ):
-        PDGains(kind="gpi")
+        PDGains(law="gpi")

@@ -127,26 +127,26 @@ def test_warm_start_changes_only_the_iterations(robot):
 
 def test_bad_settings_are_one_clear_error(monkeypatch):
     with pytest.raises(ParameterError, match=r"controller.tau_min.*joint 1: 2 > 1"):
-        PDGains(kind="qp", tau_min=(0, 2, 0, 0), tau_max=(1, 1, 1, 1))
+        PDGains(allocation="qp", tau_min=(0, 2, 0, 0), tau_max=(1, 1, 1, 1))
     with pytest.raises(ParameterError, match=r"controller.weights.*must be > 0"):
-        PDGains(kind="qp", weights=-1.0)
+        PDGains(allocation="qp", weights=-1.0)
     with pytest.raises(ParameterError, match=r"controller.weights\[1\].*must be > 0"):
-        PDGains(kind="qp", weights=(1.0, -2.0, 1.0, 1.0))
-    with pytest.raises(ParameterError, match=r"controller.kind.*settings of kind = 'qp'"):
+        PDGains(allocation="qp", weights=(1.0, -2.0, 1.0, 1.0))
+    with pytest.raises(ParameterError, match=r"controller.allocation.*settings of allocation = 'qp'"):
         PDGains(tau_max=(1, 1, 1, 1))
-    with pytest.raises(ParameterError, match=r"controller.kind.*'pq'"):
-        PDGains(kind="pq")
+    with pytest.raises(ParameterError, match=r"controller.allocation.*'pq'"):
+        PDGains(allocation="pq")
     with pytest.raises(ScenarioError, match=r"controller.weights.*expected 1 or 4 numbers"):
-        scenario_from_table({"controller": {"kind": "qp", "weights": [1.0, 2.0]}})
+        scenario_from_table({"controller": {"allocation": "qp", "weights": [1.0, 2.0]}})
     with pytest.raises(ScenarioError, match=r"controller.tau_max.*expected 4 numbers"):
-        scenario_from_table({"controller": {"kind": "qp", "tau_max": [1.0, 2.0]}})
+        scenario_from_table({"controller": {"allocation": "qp", "tau_max": [1.0, 2.0]}})
     monkeypatch.setitem(sys.modules, "proxsuite", None)
     with pytest.raises(MobmanError, match=r"needs proxsuite.*pip install 'mobman_pin\[qp\]'"):
         TorqueQP(-np.ones(4), np.ones(4), 4)
 
 
 def test_a_qp_run_holds_its_bounds_records_its_series_and_saves_them(tmp_path):
-    scenario = load_scenario(shipped_scenario("physical_impact"), ["duration=2.5", 'controller.kind="qp"'])
+    scenario = load_scenario(shipped_scenario("physical_impact"), ["duration=2.5", 'controller.allocation="qp"'])
     result = run(scenario)
     limits = scenario.actuators.limit_vector(scenario.robot.load())
     assert np.all(np.abs(result.tau_commanded) <= limits)  # the actuators never clip
@@ -161,7 +161,7 @@ def test_a_qp_run_holds_its_bounds_records_its_series_and_saves_them(tmp_path):
 def test_the_decoupling_law_keeps_its_digest():
     scenario = load_scenario(shipped_scenario("paper_impact"))
     assert scenario_digest(scenario) == scenario_digest(scenario.replace(controller=PDGains()))
-    assert scenario_digest(scenario) != scenario_digest(scenario.replace(controller=PDGains(kind="qp")))
+    assert scenario_digest(scenario) != scenario_digest(scenario.replace(controller=PDGains(allocation="qp")))
 
 
 def test_the_observer_does_not_wind_up_while_the_qp_holds_a_bound(robot):
@@ -176,7 +176,7 @@ def test_the_observer_does_not_wind_up_while_the_qp_holds_a_bound(robot):
         "disturbance": {"kind": "none"},
         "uncertainty": {"base_mass_scale": 1.0, "arm_mass_scale": 1.0, "payload": 0.0},
     }
-    qp = run(scenario_from_table({**table, "controller": {"kind": "qp"}}), robot)
+    qp = run(scenario_from_table({**table, "controller": {"allocation": "qp"}}), robot)
     held = np.abs(qp.qp_active).sum(axis=1) > 0
     assert held.mean() > 0.1  # 17 % of the samples, the first 0.25 s at a stretch
     assert np.abs(qp.d_hat).max() < 1e-3  # the momentum form's sampling error at these accelerations
@@ -200,7 +200,7 @@ def test_a_qp_without_twin_runs_in_python_and_says_why(robot):
     from mobman_pin.scenario.experiment import build
     from mobman_pin.sim.plant import simulate
 
-    scenario = scenario_from_table({"duration": 0.05, "controller": {"kind": "qp"}})
+    scenario = scenario_from_table({"duration": 0.05, "controller": {"allocation": "qp"}})
     setup = build(scenario, robot)
     qp = setup.controller.qp
     setup.controller.qp = PatchedQP(qp.tau_min, qp.tau_max, qp.p)
@@ -218,7 +218,7 @@ def tiago_past_its_start(duration):
 
     base = load_scenario(shipped_scenario("tiago_circle"), ['actuators.limits="urdf"', f"duration={10.0 + duration}"])
     scenario, theta_star = warm_start(base, base.robot.load(), 10.0)
-    return with_values(scenario, {"controller.kind": "qp"}), theta_star
+    return with_values(scenario, {"controller.allocation": "qp"}), theta_star
 
 
 def qp_inputs(scenario, theta_star=None):
@@ -246,7 +246,7 @@ def test_the_compiled_qp_solves_as_the_python_one(which):
     1e-8 relative (measured 6e-12 N m on the paper robot, 5e-15 relative on
     TIAGo)."""
     if which == "paper":
-        scenario = load_scenario(shipped_scenario("physical_impact"), ["duration=2.0", 'controller.kind="qp"'])
+        scenario = load_scenario(shipped_scenario("physical_impact"), ["duration=2.0", 'controller.allocation="qp"'])
         calls = qp_inputs(scenario)
     else:
         calls = qp_inputs(*tiago_past_its_start(3.0))
@@ -269,7 +269,7 @@ def test_the_compiled_qp_solves_as_the_python_one(which):
 
 @needs_core
 def test_a_compiled_qp_run_is_the_python_run():
-    scenario = load_scenario(shipped_scenario("physical_impact"), ["duration=2.5", 'controller.kind="qp"'])
+    scenario = load_scenario(shipped_scenario("physical_impact"), ["duration=2.5", 'controller.allocation="qp"'])
     python, compiled = (run(scenario, backend=b) for b in ("python", "compiled"))
     assert compiled.backend == "compiled" and compiled.backend_reason == COVERED
     for name in ("tau", "tau_commanded", "ee", "d_hat", "qp_deficit"):
@@ -285,7 +285,7 @@ def test_the_compiled_controller_policy_carries_the_qp():
     from mobman_pin.sim.compiled_policy import compiled_policy
     from mobman_pin.sim.plant import simulate
 
-    scenario = load_scenario(shipped_scenario("physical_impact"), ["duration=1.5", 'controller.kind="qp"'])
+    scenario = load_scenario(shipped_scenario("physical_impact"), ["duration=1.5", 'controller.allocation="qp"'])
     setup = build(scenario)
     twin = compiled_policy(setup.controller)
     assert twin is not None
@@ -301,10 +301,17 @@ def test_the_compiled_controller_policy_carries_the_qp():
 def test_the_qp_settings_go_through_the_scenario_table():
     from mobman_pin.scenario.files import scenario_table
 
-    overrides = ['controller.kind="qp"', "controller.tau_max=[5,5,5,5]", "controller.weights=[1,1,2,2]"]
+    overrides = ['controller.allocation="qp"', "controller.tau_max=[5,5,5,5]", "controller.weights=[1,1,2,2]"]
     scenario = load_scenario(shipped_scenario("physical_impact"), overrides)
     table = scenario_table(scenario)
-    assert table["controller"] == {"kp": 100.0, "kd": 70.0, "kind": "qp", "tau_max": [5.0] * 4, "weights": [1, 1, 2, 2]}
+    assert table["controller"] == {
+        "kp": 100.0,
+        "kd": 70.0,
+        "law": "pd",
+        "allocation": "qp",
+        "tau_max": [5.0] * 4,
+        "weights": [1, 1, 2, 2],
+    }
     assert scenario_from_table(table).controller == scenario.controller
 
 
@@ -341,7 +348,13 @@ def test_a_rate_bound_keeps_every_change_of_torque_within_its_step():
     """controller.tau_rate = 500 N m/s at T = 1 ms: no torque moves more than
     0.5 N m from one sample to the next (from 0 at the start), in both
     twins; without a lag the actuators pass the QP's torque unchanged."""
-    overrides = ["duration=1.0", 'controller.kind="qp"', "controller.tau_rate=500", "actuators.lag=0", "record_every=1"]
+    overrides = [
+        "duration=1.0",
+        'controller.allocation="qp"',
+        "controller.tau_rate=500",
+        "actuators.lag=0",
+        "record_every=1",
+    ]
     scenario = load_scenario(shipped_scenario("physical_impact"), overrides)
     step = 500.0 * scenario.timing.dt_control
     runs = [run(scenario, backend="python")]
@@ -368,7 +381,7 @@ def test_with_a_lag_the_rate_bound_is_around_the_torque_the_drive_delivers():
     1001 before)."""
     overrides = [
         "duration=1.0",
-        'controller.kind="qp"',
+        'controller.allocation="qp"',
         "controller.tau_rate=500",
         "record_every=1",
         "sensors.counts=0",
@@ -389,24 +402,26 @@ def test_with_a_lag_the_rate_bound_is_around_the_torque_the_drive_delivers():
 
 
 def test_the_rate_bound_from_the_lag_is_each_joints_span_over_the_time_constant():
-    gains = PDGains(kind="qp", tau_rate="lag")
+    gains = PDGains(allocation="qp", tau_rate="lag")
     np.testing.assert_allclose(gains.rates(-np.array([12.0, 20.0]), np.array([12.0, 20.0]), 0.002), [12e3, 20e3])
     with pytest.raises(ParameterError, match=r"controller.tau_rate = 'lag': needs actuators.lag > 0"):
         gains.rates(-np.ones(2), np.ones(2), 0.0)
     with pytest.raises(ParameterError, match=r"controller.tau_rate = 'lag': needs finite bounds"):
         gains.rates(-np.ones(2), np.array([1.0, np.inf]), 0.002)
     with pytest.raises(ParameterError, match=r"controller.tau_rate.*'slow'"):
-        PDGains(kind="qp", tau_rate="slow")
+        PDGains(allocation="qp", tau_rate="slow")
     with pytest.raises(ParameterError, match=r"controller.tau_rate.*must be > 0"):
-        PDGains(kind="qp", tau_rate=-1.0)
-    with pytest.raises(ParameterError, match=r"controller.kind.*tau_rate are settings of kind = 'qp'"):
+        PDGains(allocation="qp", tau_rate=-1.0)
+    with pytest.raises(ParameterError, match=r"controller.allocation.*tau_rate are settings of allocation = 'qp'"):
         PDGains(tau_rate=100.0)
     with pytest.raises(ParameterError, match=r"controller.tau_rate.*expected 1 or 4 numbers"):
         TorqueQP(-np.ones(4), np.ones(4), 4, rate=[1.0, 2.0], dt=1e-3)
     with pytest.raises(ParameterError, match=r"dt = None: a torque-rate bound needs the control period"):
         TorqueQP(-np.ones(4), np.ones(4), 4, rate=10.0)
     # the whole run: a lagged robot's QP takes the rate its lag implies
-    scenario = load_scenario(shipped_scenario("physical_impact"), ['controller.kind="qp"', 'controller.tau_rate="lag"'])
+    scenario = load_scenario(
+        shipped_scenario("physical_impact"), ['controller.allocation="qp"', 'controller.tau_rate="lag"']
+    )
     from mobman_pin.scenario.experiment import build
 
     qp = build(scenario).controller.qp
@@ -417,7 +432,7 @@ def test_the_rate_bound_from_the_lag_is_each_joints_span_over_the_time_constant(
 def test_the_benchmarks_timer_solves_what_solve_solves(robot):
     """TorqueQP.time_solves (benchmarks/core.py) runs the same solves, in
     order, as calling solve on each: the same iterations from a reset."""
-    scenario = load_scenario(shipped_scenario("physical_impact"), ["duration=2.0", 'controller.kind="qp"'])
+    scenario = load_scenario(shipped_scenario("physical_impact"), ["duration=2.0", 'controller.allocation="qp"'])
     calls = qp_inputs(scenario)
     qp = calls[0][0]
     inputs = [(*args[:6], np.zeros(qp.k) if args[6] is None else args[6], args[7]) for _, args, _ in calls]
@@ -445,7 +460,7 @@ def test_the_twin_refuses_settings_python_would_and_is_not_poisoned_by_nan(robot
     ):
         with pytest.raises(ValueError, match="TorqueQP"):
             core.torque_qp({**qp.core_settings(), key: value})
-    scenario = load_scenario(shipped_scenario("physical_impact"), ["duration=1.0", 'controller.kind="qp"'])
+    scenario = load_scenario(shipped_scenario("physical_impact"), ["duration=1.0", 'controller.allocation="qp"'])
     calls = qp_inputs(scenario)
     python = calls[0][0]
     python.reset()

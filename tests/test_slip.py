@@ -29,6 +29,7 @@ from mobman_pin.scenario.files import (
 from mobman_pin.sim.sensing import DEFAULT_COUNTS
 from mobman_pin.studies import reproduce, reproduce_slip
 from mobman_pin.studies.reproduce_mujoco import warm_start
+from mobman_pin.sweep.store import COMPLETED
 
 try:
     import mujoco
@@ -288,7 +289,7 @@ def test_the_mujoco_sweep_runs_on_a_local_cluster(tmp_path):
     keys = ("run", "variant", "status", "max_abs_e", "param.plant.ground_friction", "param.uncertainty.payload")
     serial = [{k: r[k] for k in keys} for r in read_rows(tmp_path / "serial")]
     assert summary["computed"] == 4 and [{k: r[k] for k in keys} for r in read_rows(tmp_path / "cluster")] == serial
-    assert all(r["status"] == "ok" for r in serial)
+    assert all(r["status"] in COMPLETED for r in serial)
     summary = report(tmp_path / "cluster", worst_runs=False)
     assert list(summary["variants"]) == ["PD", "PD-DOB"] and summary["swept"] == [
         "plant.ground_friction",

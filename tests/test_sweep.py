@@ -19,6 +19,7 @@ from processes import listening_sockets, signal_when_busy, wait_gone  # noqa: E4
 
 from mobman_pin.cli import main  # noqa: E402
 from mobman_pin.sweep import LOCK_FILE, load_sweep, read_rows, run  # noqa: E402
+from mobman_pin.sweep.store import COMPLETED  # noqa: E402
 
 SWEEP = """
 name = "small"
@@ -87,7 +88,7 @@ def serial_rows(tmp_path_factory):
     folder = tmp_path_factory.mktemp("serial")
     run(load_sweep(write_sweep(folder)), out=folder / "out", workers=0)
     rows = table(folder / "out")
-    assert len(rows) == 12 and all(r["status"] == "ok" for r in rows)
+    assert len(rows) == 12 and all(r["status"] in COMPLETED for r in rows)
     return rows
 
 
@@ -204,7 +205,7 @@ def test_a_killed_worker_is_rescheduled_and_every_run_appears_once(tmp_path, das
     assert killed and wait_gone(killed["pid"], 10)
     assert summary["computed"] == 12
     assert sorted(raw_run_indices(tmp_path / "out")) == list(range(12))
-    assert all(row["status"] == "ok" for row in read_rows(tmp_path / "out"))
+    assert all(row["status"] in COMPLETED for row in read_rows(tmp_path / "out"))
     client.wait_for_workers(2, timeout=60)  # the nanny brought it back for the tests after this one
 
 
@@ -371,7 +372,7 @@ def test_the_shipped_sweep_validates():
     assert sweep.base.sensors.enabled and sweep.base.actuators.limits == "urdf"
     scenario, info = sweep.scenario(1498)
     assert info["sample"] == 499 and info["variant"] == "PD-DOB"
-    assert sweep.scenario(1499)[0].controller.kind == "qp"
+    assert sweep.scenario(1499)[0].controller.allocation == "qp"
     assert scenario.sensors.seed == info["noise_seed"]
     assert 0.6 <= scenario.uncertainty.base_mass_scale <= 1.4
 
@@ -410,7 +411,7 @@ def test_rows_record_the_values_that_ran(tmp_path):
     path.write_text(GRID)
     run(load_sweep(path), out=tmp_path / "out", workers=0)
     rows = read_rows(tmp_path / "out")
-    assert len(rows) == 8 and all(r["status"] == "ok" for r in rows)
+    assert len(rows) == 8 and all(r["status"] in COMPLETED for r in rows)
     assert {r["param.uncertainty.payload"] for r in rows} == {math.pi / 8, 0.5}
     assert {r["param.controller.kp"] for r in rows} == {80, 120}  # the grid's, not [set]'s 50
     raw = tomllib.loads(GRID)
@@ -673,10 +674,10 @@ def test_a_workers_cached_robot_gives_the_rows_of_runs_that_load_it_anew(tmp_pat
     for item in items:
         sweep_run.clear_caches()
         fresh.append(run_one(*item))
-    assert all(row["status"] == "ok" for row in cached)
-    drop = {"wall_time_s"}
-    assert [{k: v for k, v in r.items() if k not in drop} for r in cached] == [
-        {k: v for k, v in r.items() if k not in drop} for r in fresh
+    assert all(row["status"] in COMPLETED for row in cached)
+    drop = {"wall_time_s"}  # NaN (a rolling run's slip) as text: equal to itself
+    assert [{k: "nan" if v != v else v for k, v in r.items() if k not in drop} for r in cached] == [
+        {k: "nan" if v != v else v for k, v in r.items() if k not in drop} for r in fresh
     ]
 
 
@@ -739,7 +740,7 @@ def test_a_qp_variants_worst_run_says_where_its_qp_held_a_bound(tmp_path):
     text = SWEEP.format(duration=0.3).replace("samples = 6", "samples = 1")
     variants = 'PD = { "observer.form" = "off" }\nPD-DOB = {}'
     assert variants in text
-    qp = 'QP = { "controller.kind" = "qp", "actuators.limits" = [3.0, 3.0, 3.0, 3.0] }'
+    qp = 'QP = { "controller.allocation" = "qp", "actuators.limits" = [3.0, 3.0, 3.0, 3.0] }'
     path = tmp_path / "qp.toml"
     path.write_text(text.replace(variants, qp))
     run(load_sweep(path), out=tmp_path / "out", workers=0)

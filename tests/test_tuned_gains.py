@@ -20,7 +20,7 @@ from mobman_pin.scenario.files import (
     with_values,
 )
 
-ADRC = ["--set", "controller.kind=adrc", "--set", "observer.form=off"]
+ADRC = ["--set", "controller.law=adrc", "--set", "observer.form=off"]
 SHORT = ["--set", "duration=0.05", "--quiet"]
 
 
@@ -28,7 +28,7 @@ def test_simulate_runs_the_tuned_gains_by_name(tmp_path, capsys):
     argv = ["simulate", "physical_impact", *ADRC, "--set", "controller.gains=tuned", *SHORT]
     assert main([*argv, "--out", str(tmp_path)]) == 0
     controller = json.loads((tmp_path / "physical_impact.json").read_text())["scenario"]["controller"]
-    assert controller["gains"] == "tuned" and controller["kind"] == "adrc"
+    assert controller["gains"] == "tuned" and controller["law"] == "adrc"
     assert controller["omega_o"] == tuned_values()["adrc"]["omega_o"] == 400.0
     assert "physical_impact (adrc, gains: tuned (tuned_laws.toml)): max |e_x|" in capsys.readouterr().out
 
@@ -41,7 +41,7 @@ def test_the_default_gains_are_said_to_be_the_defaults(tmp_path, capsys):
 
 
 def test_an_explicit_key_wins_over_the_tuned_one():
-    gains = PDGains(kind="adrc", gains="tuned", omega_o=300.0)
+    gains = PDGains(law="adrc", gains="tuned", omega_o=300.0)
     assert gains.omega_o == 300.0
     assert gains_note("adrc", "tuned", {"omega_o": 300.0}) == "tuned (tuned_laws.toml), omega_o = 300 as set"
     assert gains_note("adrc", "tuned", {"omega_o": 400.0}) == "tuned (tuned_laws.toml)"
@@ -51,10 +51,10 @@ def test_an_explicit_key_wins_over_the_tuned_one():
 
 def test_every_tuned_table_fills_its_law():
     for label, keys in tuned_values().items():
-        gains = PDGains(kind=LABELS[label], gains="tuned", order=keys.get("order"))
+        gains = PDGains(law=LABELS[label], gains="tuned", order=keys.get("order"))
         assert {key: getattr(gains, key) for key in keys} == keys, label
         assert all(getattr(gains, key) is None for key in LAW_KEYS if key not in keys), label
-    assert PDGains(kind="adrc", gains="tuned", order=2).omega_o == tuned_keys("adrc", 2)["omega_o"] == 250.0
+    assert PDGains(law="adrc", gains="tuned", order=2).omega_o == tuned_keys("adrc", 2)["omega_o"] == 250.0
 
 
 def test_the_studys_laws_are_the_files_tables():
@@ -78,19 +78,19 @@ def test_an_unknown_gains_value_is_one_line_listing_the_choices(tmp_path, capsys
     assert err == f"mobman: error: {message}\n"
 
 
-def test_a_kind_without_tuned_gains_is_refused(tmp_path, capsys):
+def test_a_law_without_tuned_gains_is_refused(tmp_path, capsys):
     argv = ["simulate", "paper_impact", "--set", "controller.gains=tuned", *SHORT, "--out", str(tmp_path)]
     assert main(argv) == 2
     err = capsys.readouterr().err
-    assert err.startswith("mobman: error: controller.gains = 'tuned': kind 'decoupling' has no tuned gains")
+    assert err.startswith("mobman: error: controller.gains = 'tuned': law 'pd' has no tuned gains")
     assert err.count("\n") == 1
-    with pytest.raises(ParameterError, match="kind 'qp' has no tuned gains"):
-        PDGains(kind="qp", gains="tuned")
+    with pytest.raises(ParameterError, match="law 'pd' has no tuned gains"):
+        PDGains(allocation="qp", gains="tuned")
 
 
 def test_a_tuned_scenario_loads_again_to_itself():
     base = load_scenario(shipped_scenario("physical_impact"))
-    law = with_values(base, {"controller.kind": "pid", "observer.form": "off"})
+    law = with_values(base, {"controller.law": "pid", "observer.form": "off"})
     tuned = with_values(law, {"controller.gains": "tuned"})
     assert tuned.controller.ki == tuned_values()["pid"]["ki"]
     assert scenario_from_table(scenario_table(tuned)) == tuned.replace(source="")

@@ -26,6 +26,7 @@ class Terminated(KeyboardInterrupt):
 
 class _State:
     stopping: int | None = None  # the first signal received
+    received: int = 0  # signals received so far (raise_if_stopping's clock)
     pending: int | None = None  # received while deferring, raised after
     deferring: int = 0
     handling: bool = False  # inside handle_signals
@@ -40,6 +41,7 @@ def _interrupt(signum: int) -> KeyboardInterrupt:
 
 def _handler(signum, frame):
     name = signal.Signals(signum).name
+    _state.received += 1
     if _state.stopping is not None:
         print(
             f"mobman: {name} received; already stopping, saving what was computed (SIGKILL abandons it)",
@@ -87,13 +89,28 @@ def deferred():
         raise _interrupt(signum)
 
 
-def raise_if_stopping() -> None:
-    """Raise the interrupt of a signal that was received but swallowed by
-    code outside the package (yourdfpy's XML parsing catches the
-    KeyboardInterrupt a signal raises inside it); nothing while a block is
-    :func:`deferred`, when no signal came, or once :func:`handle_signals` has
+def signals_received() -> int:
+    """How many signals the handlers received so far: what
+    :func:`raise_if_stopping` counts from."""
+    return _state.received
+
+
+def raise_if_stopping(since: int) -> None:
+    """Raise the interrupt of a signal received after ``since``
+    (:func:`signals_received` before the call that may swallow it) but
+    swallowed by code outside the package (yourdfpy's XML parsing catches
+    the KeyboardInterrupt a signal raises inside it); nothing while a block
+    is :func:`deferred`, when no signal came meanwhile (one received before
+    stopped its own work: a partial run that is being saved reads its URDF
+    again without being stopped twice), or once :func:`handle_signals` has
     returned (the signal stopped its command then)."""
-    if _state.handling and _state.stopping is not None and not _state.deferring and _state.pending is None:
+    if (
+        _state.handling
+        and _state.received > since
+        and _state.stopping is not None
+        and not _state.deferring
+        and _state.pending is None
+    ):
         raise _interrupt(_state.stopping)
 
 

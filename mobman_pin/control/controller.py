@@ -27,12 +27,16 @@ when actuators are modelled; the commanded torque otherwise).
 zeta comes from the controller's control law (``law``, an
 :class:`~mobman_pin.control.laws.base.OuterLoop` composed into it): eq. 18 by
 default (:class:`~mobman_pin.control.laws.base.PDLaw`), or the law
-``controller.kind`` names (:mod:`mobman_pin.control.laws.registry`: PID, sliding mode,
+``controller.law`` names (:mod:`mobman_pin.control.laws.registry`: PID, sliding mode,
 super-twisting, time-delay estimation, ADRC; docs/design.md, section 18).
+The torque comes from the allocation ``controller.allocation`` names: the
+decoupling law above (eqs. 16-17) or the torque-limited QP around it
+(:mod:`mobman_pin.control.torque_qp`); any law with either.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -44,31 +48,55 @@ from ..exceptions import MobmanError, ParameterError
 from ..model import paper
 from ..model.robot import MobileManipulator
 from .laws.base import OuterLoop, PDLaw
-from .laws.registry import LAW_KINDS, build_law, check_keys
+from .laws.registry import LAW_KINDS, LAWS, build_law, check_keys
 from .laws.tuned import GAINS_CHOICES, tuned_keys
 from .observer import DisturbanceObserver
 from .outputs import DecouplingOutputs, arm_limits, exceeds_condition
 from .policy import ControlStep
 from .references import ArmReference, HoldArm
-from .torque_qp import CONTROLLER_KINDS, RATE_FROM_LAG, QPSolution, TorqueQP, check_bounds
+from .torque_qp import ALLOCATIONS, RATE_FROM_LAG, QPSolution, TorqueQP, check_bounds
+
+
+def deprecated_kind(kind: str) -> tuple[str, str]:
+    """(``controller.law``, ``controller.allocation``) for the old
+    ``controller.kind``: "decoupling" and "qp" are the paper's PD with that
+    allocation, a law's name is that law with the decoupling law.
+
+    Raises:
+        ParameterError: A name that was never a kind.
+    """
+    if kind == "gpi":  # a name of the comparison's tables, not a kind of its own
+        raise ParameterError("controller.kind", kind, "the GPI observer is law = 'adrc' with order = 2")
+    choice("controller.kind", kind, (*ALLOCATIONS, *LAW_KINDS))
+    return ("pd", kind) if kind in ALLOCATIONS else (kind, ALLOCATIONS[0])
 
 
 @dataclass(frozen=True)
-class PDGains:
-    """The controller's settings (``[controller]``): the PD gains of eq. 18,
-    one per output or one for all, and which law maps them to torques.
+class ControllerSettings:
+    """The controller's settings (``[controller]``): the control law that
+    computes the outputs' acceleration (eq. 18 for the paper's PD, or
+    another law with its own keys), and the allocation that maps it to
+    torques; any law with either allocation.
 
     Attributes:
         kp: Proportional gain(s) in [1/s^2]; the paper's 100.
         kd: Derivative gain(s) in [1/s]; the paper's 70.
-        kind: "decoupling" (the paper's law, eqs. 16-17), "qp" (the
-            torque-limited QP around it, :mod:`mobman_pin.control.torque_qp`), or
-            a law of :data:`~mobman_pin.control.laws.registry.LAW_KINDS` in place of eq. 18:
+        law: "pd" (the paper's eq. 18) or a law of
+            :data:`~mobman_pin.control.laws.registry.LAW_KINDS` in its place:
             "pid" (:mod:`mobman_pin.control.laws.pid`), "smc" or "super_twisting"
             (:mod:`mobman_pin.control.laws.sliding_mode`), "tde" (:mod:`mobman_pin.control.laws.tde`),
             "adrc" (:mod:`mobman_pin.control.laws.adrc`); docs/design.md, section 18.
-        tau_min, tau_max: The QP's torque bounds [N m], one per joint in eta
-            order; None: -+ the actuators' limits (``actuators.limits``).
+        allocation: "decoupling" (the paper's law, eqs. 16-17) or "qp" (the
+            torque-limited QP around it, :mod:`mobman_pin.control.torque_qp`;
+            docs/design.md, section 17).
+        kind: The old single key (deprecated, kept for one release):
+            "decoupling" and "qp" mean law = "pd" with that allocation, a
+            law's name that law with allocation = "decoupling". It is read
+            into ``law`` and ``allocation`` and left None, with one warning
+            naming the new keys.
+        tau_min, tau_max: The QP's torque bounds [N m] (allocation "qp"),
+            one per joint in eta order; None: -+ the actuators' limits
+            (``actuators.limits``).
         weights: The QP's weight of each output row [-] (one number: all).
         tau_rate: The QP's torque-rate bound [N m/s], one or one per joint;
             "lag": each joint's range over the actuators' time constant,
@@ -103,13 +131,15 @@ class PDGains:
             ``mobman_pin/tuned_laws.toml``, the tuning study's choice at one
             noise budget, fill the keys not given; a key given explicitly
             wins; ADRC of order 2 reads the GPI observer's table);
-            :mod:`mobman_pin.control.laws.tuned`. Kinds "decoupling" and
-            "qp" have no tuned gains.
+            :mod:`mobman_pin.control.laws.tuned`. The paper's PD has no
+            tuned gains.
     """
 
     kp: float | tuple[float, ...] = paper.KP
     kd: float | tuple[float, ...] = paper.KD
-    kind: str = CONTROLLER_KINDS[0]
+    law: str = LAWS[0]
+    allocation: str = ALLOCATIONS[0]
+    kind: str | None = None
     tau_min: tuple[float, ...] | None = None
     tau_max: tuple[float, ...] | None = None
     weights: float | tuple[float, ...] = 1.0
@@ -129,9 +159,12 @@ class PDGains:
     gains: str = GAINS_CHOICES[0]
 
     def __post_init__(self):
-        if self.kind == "gpi":  # a name of the comparison's tables, not a kind of its own
-            raise ParameterError("controller.kind", self.kind, "the GPI observer is kind = 'adrc' with order = 2")
-        choice("controller.kind", self.kind, (*CONTROLLER_KINDS, *LAW_KINDS))
+        if self.kind is not None:
+            self._read_kind()
+        if self.law == "gpi":
+            raise ParameterError("controller.law", self.law, "the GPI observer is law = 'adrc' with order = 2")
+        choice("controller.law", self.law, LAWS)
+        choice("controller.allocation", self.allocation, ALLOCATIONS)
         choice("controller.gains", self.gains, GAINS_CHOICES)
         if self.gains == "tuned":
             self._fill_tuned()
@@ -155,9 +188,16 @@ class PDGains:
             else number("controller.weights", weights, positive=True)
         )
         object.__setattr__(self, "weights", checked)
-        if self.kind != "qp" and (self.tau_min, self.tau_max, self.weights, self.tau_rate) != (None, None, 1.0, None):
+        if self.allocation != "qp" and (self.tau_min, self.tau_max, self.weights, self.tau_rate) != (
+            None,
+            None,
+            1.0,
+            None,
+        ):
             raise ParameterError(
-                "controller.kind", self.kind, "tau_min, tau_max, weights and tau_rate are settings of kind = 'qp'"
+                "controller.allocation",
+                self.allocation,
+                "tau_min, tau_max, weights and tau_rate are settings of allocation = 'qp'",
             )
         for name in ("kp", "kd"):
             value = getattr(self, name)
@@ -170,21 +210,48 @@ class PDGains:
             object.__setattr__(self, name, checked)
         check_keys(self)
 
-    def _fill_tuned(self) -> None:
-        """Set the law keys not given from the kind's tuned table (``gains = "tuned"``).
+    def _read_kind(self) -> None:
+        """Read the deprecated ``kind`` into ``law`` and ``allocation`` (one
+        warning naming the new keys) and leave it None.
 
         Raises:
-            ParameterError: A kind without tuned gains, or a tuned gains
+            ParameterError: ``kind`` with ``law`` or ``allocation`` set
+                otherwise, or a name that was never a kind.
+        """
+        law, allocation = deprecated_kind(self.kind)
+        for key, value, default in (("law", self.law, LAWS[0]), ("allocation", self.allocation, ALLOCATIONS[0])):
+            if value != default and value != (law if key == "law" else allocation):
+                raise ParameterError(
+                    "controller.kind",
+                    self.kind,
+                    f"is the old key of controller.law and controller.allocation; with controller.{key} = "
+                    f"{value!r} give the new keys alone",
+                )
+        warnings.warn(
+            f"controller.kind = {self.kind!r} is deprecated and goes in the next release: write "
+            f"controller.law = {law!r} and controller.allocation = {allocation!r}",
+            FutureWarning,
+            stacklevel=4,
+        )
+        object.__setattr__(self, "law", law)
+        object.__setattr__(self, "allocation", allocation)
+        object.__setattr__(self, "kind", None)
+
+    def _fill_tuned(self) -> None:
+        """Set the law keys not given from the law's tuned table (``gains = "tuned"``).
+
+        Raises:
+            ParameterError: A law without tuned gains, or a tuned gains
                 file that cannot be read.
         """
         try:
-            table = tuned_keys(self.kind, self.order)
+            table = tuned_keys(self.law, self.order)
         except KeyError:
             laws = ", ".join(k for k in LAW_KINDS)
             raise ParameterError(
                 "controller.gains",
                 self.gains,
-                f"kind {self.kind!r} has no tuned gains ({TUNED_LAWS_FILE.name} tunes the laws {laws})",
+                f"law {self.law!r} has no tuned gains ({TUNED_LAWS_FILE.name} tunes the laws {laws})",
             ) from None
         except MobmanError as exc:
             raise ParameterError("controller.gains", self.gains, str(exc)) from None
@@ -192,8 +259,8 @@ class PDGains:
             if getattr(self, key) is None:  # a key given explicitly wins
                 object.__setattr__(self, key, value)
 
-    def law(self, p: int, dt: float | None, k: int | None = None) -> OuterLoop:
-        """The control law ``kind`` names, for p outputs and k joints at the
+    def control_law(self, p: int, dt: float | None, k: int | None = None) -> OuterLoop:
+        """The control law ``law`` names, for p outputs and k joints at the
         control period dt [s] (:func:`mobman_pin.control.laws.registry.build_law`).
 
         Raises:
@@ -290,6 +357,11 @@ class Redundancy:
             )
 
 
+#: The former name of :class:`ControllerSettings` (it holds every law's
+#: settings, not only the PD gains), kept for one release.
+PDGains = ControllerSettings
+
+
 def dynamically_consistent_inverse(Phi: np.ndarray, M: np.ndarray, damping: float = 0.0):
     """(Phi#, N) for Phi (p, k) and the inertia M (k, k):
     Phi# = M^-1 Phi^T (Phi M^-1 Phi^T + d I)^-1 and N = I - Phi# Phi, with
@@ -326,8 +398,8 @@ class DecouplingController:
             section 17); None: the decoupling law alone (the paper's).
         law: The control law that computes zeta (an
             :class:`~mobman_pin.control.laws.base.OuterLoop`); None: the one
-            ``gains.kind`` names (the paper's PD, eq. 18, for "decoupling"
-            and "qp"), built for ``dt_control``.
+            ``gains.law`` names (the paper's PD, eq. 18, for "pd"), built
+            for ``dt_control``.
         dt_control: The control period [s] a law with memory (``pid``,
             ``super_twisting``) integrates at.
 
@@ -342,7 +414,7 @@ class DecouplingController:
         robot: MobileManipulator,
         reference,
         outputs: DecouplingOutputs | None = None,
-        gains: PDGains = PDGains(),
+        gains: ControllerSettings = ControllerSettings(),
         observer: DisturbanceObserver | None = None,
         theta_start=None,
         observer_torque: str = "applied",
@@ -369,7 +441,7 @@ class DecouplingController:
         self._limit_low, self._limit_high = lower + margin, upper - margin  # +-inf where a joint has no limits
         self.damped_samples = 0
         self.kp, self.kd = gains.vectors(outputs.p)
-        self.law = gains.law(outputs.p, dt_control, robot.k) if law is None else law
+        self.law = gains.control_law(outputs.p, dt_control, robot.k) if law is None else law
         if getattr(self.law, "p", outputs.p) != outputs.p:
             raise ParameterError("law", type(self.law).__name__, f"is built for p = {self.law.p}, not {outputs.p}")
         if type(self.law) is PDLaw:  # the compiled controller computes eq. 18 with these

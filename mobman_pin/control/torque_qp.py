@@ -44,9 +44,10 @@ from ..exceptions import MobmanError, ParameterError
 #: The extra that installs proxsuite: ``pip install 'mobman_pin[qp]'``.
 QP_EXTRA = "qp"
 
-#: Controller kinds (``controller.kind``): the paper's decoupling law, or the
+#: The allocations (``controller.allocation``) that map a law's output
+#: accelerations to torques: the paper's decoupling law, or the
 #: torque-limited QP around it.
-CONTROLLER_KINDS = ("decoupling", "qp")
+ALLOCATIONS = ("decoupling", "qp")
 
 #: ``controller.tau_rate = "lag"``: the rate bound from the actuators' lag.
 RATE_FROM_LAG = "lag"
@@ -95,7 +96,7 @@ def proxsuite_module():
         import proxsuite
     except ImportError as exc:
         raise MobmanError(
-            f"controller.kind = 'qp' needs proxsuite ({exc}): pip install 'mobman_pin[{QP_EXTRA}]'"
+            f"controller.allocation = 'qp' needs proxsuite ({exc}): pip install 'mobman_pin[{QP_EXTRA}]'"
         ) from None
     return proxsuite
 

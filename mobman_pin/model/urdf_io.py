@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..common.files import open_regular
-from ..common.interrupts import raise_if_stopping
+from ..common.interrupts import raise_if_stopping, signals_received
 from ..exceptions import FileKindError, URDFError
 
 _DTD = re.compile(r"<!\s*(DOCTYPE|ENTITY)", re.IGNORECASE)
@@ -71,6 +71,7 @@ class URDFSource:
         """Parse the geometry with yourdfpy (no meshes loaded)."""
         import yourdfpy
 
+        before = signals_received()
         try:
             parsed = yourdfpy.URDF.load(
                 io.BytesIO(self.text.encode("utf-8")),
@@ -81,7 +82,7 @@ class URDFSource:
             )
         except Exception as exc:  # yourdfpy raises many kinds; all are the file's fault
             raise URDFError(self.path, f"yourdfpy cannot parse it: {exc}") from exc
-        raise_if_stopping()  # its parser swallows the interrupt of a signal received meanwhile
+        raise_if_stopping(before)  # its parser swallows the interrupt of a signal received meanwhile
         return parsed
 
 

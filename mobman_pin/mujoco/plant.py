@@ -43,7 +43,7 @@ from typing import Any, Iterator
 import numpy as np
 import pinocchio as pin
 
-from ..common.interrupts import raise_if_stopping
+from ..common.interrupts import raise_if_stopping, signals_received
 from ..common.validation import check_finite_vector, number
 from ..exceptions import ConfigurationError, MobmanError, ParameterError, SimulationError
 from ..model import kinematics
@@ -84,6 +84,7 @@ def import_mujoco() -> Any:
             module's initialisation turns it into an ImportError: it is
             raised as the interrupt it was, not as a missing mujoco).
     """
+    before = signals_received()
     try:
         return importlib.import_module("mujoco")
     except ImportError as exc:
@@ -92,7 +93,7 @@ def import_mujoco() -> Any:
             if isinstance(cause, KeyboardInterrupt):
                 raise cause from None
             cause = cause.__cause__ or cause.__context__
-        raise_if_stopping()
+        raise_if_stopping(before)
         raise MobmanError(f"the MuJoCo plant needs mujoco ({exc}): {MUJOCO_INSTALL}") from None
 
 

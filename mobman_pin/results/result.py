@@ -42,7 +42,7 @@ SERIES = _SERIES + _OPTIONAL
 #: normal force on each contact geom (``contact_names``) and each wheel's slip.
 PLANT_SERIES: tuple[str, ...] = ("base_pose", "contact_force", "wheel_slip")
 
-#: Series only a run of the torque-limited QP (``controller.kind = "qp"``)
+#: Series only a run of the torque-limited QP (``controller.allocation = "qp"``)
 #: has (None otherwise, and absent from the file): per sample the bounds it
 #: held (k columns: -1 lower, +1 upper, 0 free) and the task-acceleration
 #: deficit of y1 and y2 (:data:`QP_DEFICIT_COLUMNS`).

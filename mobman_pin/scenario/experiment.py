@@ -79,14 +79,14 @@ def mujoco_plant(scenario: Scenario, plant: MobileManipulator) -> MujocoPlant:
 
 
 def torque_qp(scenario: Scenario, nominal: MobileManipulator, outputs: DecouplingOutputs) -> TorqueQP | None:
-    """The scenario's torque-limited QP (``controller.kind = "qp"``), None
+    """The scenario's torque-limited QP (``controller.allocation = "qp"``), None
     for the decoupling law: bounds as given or from the actuators' limits.
 
     Raises:
         MobmanError: proxsuite is not installed (the message names the extra).
     """
     settings = scenario.controller
-    if settings.kind != "qp":
+    if settings.allocation != "qp":
         return None
     tau_min, tau_max = settings.bounds(nominal.k, scenario.actuators.limit_vector(nominal))
     return TorqueQP(

@@ -30,7 +30,7 @@ from ..common.confinement import confine
 from ..common.docstrings import attribute_docs
 from ..common.files import open_regular
 from ..common.validation import suggest
-from ..control.controller import PDGains, Redundancy
+from ..control.controller import ControllerSettings, Redundancy
 from ..control.laws.registry import LAW_KINDS
 from ..control.references import ARM_REFERENCES, REFERENCES
 from ..exceptions import FileKindError, ParameterError, ScenarioError
@@ -127,7 +127,8 @@ def scenario_table(scenario: Scenario) -> dict:
     }
     out["redundancy"] = _plain(_fields(scenario.redundancy))
     out["controller"] = _plain({"kp": scenario.controller.kp, "kd": scenario.controller.kd})
-    if scenario.controller.kind != "decoupling":  # left out for the law: a digest is what it was before the QP
+    if (scenario.controller.law, scenario.controller.allocation) != ("pd", "decoupling"):
+        # left out for the paper's law: a digest is what it was before the QP
         out["controller"].update(_plain(_fields(scenario.controller)))
         if out["controller"]["gains"] == "default":  # left out: a digest is what it was before controller.gains
             del out["controller"]["gains"]
@@ -136,7 +137,7 @@ def scenario_table(scenario: Scenario) -> dict:
         "gains": scenario.observer.rates(scenario.k, t.dt_control).tolist(),
         "order": scenario.observer.order,
     }
-    if scenario.controller.kind in LAW_KINDS and scenario.observer == ObserverSettings():
+    if scenario.controller.law in LAW_KINDS and scenario.observer == ObserverSettings():
         del out["observer"]  # a law runs alone: the default observer is not run (Scenario.observer_on)
     out["disturbance"] = {
         "kind": kind_name(DISTURBANCES, scenario.disturbance),
@@ -229,7 +230,7 @@ RECORDS = {
     "initial": InitialState,
     "task": Task,
     "redundancy": Redundancy,
-    "controller": PDGains,
+    "controller": ControllerSettings,
     "observer": ObserverSettings,
     "uncertainty": ModelUncertainty,
     "sensors": Sensors,
@@ -464,12 +465,13 @@ def apply_overrides(raw: dict, overrides: list[str]) -> None:
 
 def law_alone(raw: dict, keys: list[str]) -> None:
     """Drop the resolved [observer] table of ``raw`` (in place) when the
-    keys just set make ``controller.kind`` a law of LAW_KINDS and set no
+    keys just set make ``controller.law`` one of LAW_KINDS (or the
+    deprecated ``controller.kind`` one of them) and set no
     ``observer`` key: a law runs alone, so switching a PD-DOB scenario to
     one turns its observer off instead of refusing it."""
     controller = raw.get("controller", {})
-    kind = controller.get("kind") if isinstance(controller, dict) else None
-    if kind in LAW_KINDS and not any(key.split(".", 1)[0] == "observer" for key in keys):
+    law = (controller.get("law") or controller.get("kind")) if isinstance(controller, dict) else None
+    if law in LAW_KINDS and not any(key.split(".", 1)[0] == "observer" for key in keys):
         observer = raw.get("observer")
         if isinstance(observer, dict) and observer.get("form") != "off":
             del raw["observer"]

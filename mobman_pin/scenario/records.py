@@ -8,7 +8,7 @@ validates itself when it is built:
   :class:`InitialState` (``[initial]``), :class:`ObserverSettings`
   (``[observer]``) and :class:`Task` (``[task]``) are defined here;
 - the reference (``[reference]``, :mod:`mobman_pin.control.references`), the PD gains
-  (``[controller]``, :class:`~mobman_pin.control.controller.PDGains`), the disturbance
+  (``[controller]``, :class:`~mobman_pin.control.controller.ControllerSettings`), the disturbance
   (``[disturbance]``, :mod:`mobman_pin.sim.disturbances`), the model
   uncertainty (``[uncertainty]``, :class:`~mobman_pin.model.uncertainty.ModelUncertainty`),
   the sensing (``[sensors]``, :class:`~mobman_pin.sim.sensing.Sensors`), the
@@ -38,7 +38,7 @@ import numpy as np
 
 from ..common.locations import tiago_urdf
 from ..common.validation import check_positive, choice, file_name, names, number, numbers, suggest, text
-from ..control.controller import PDGains, Redundancy
+from ..control.controller import ControllerSettings, Redundancy
 from ..control.laws.registry import LAW_KINDS
 from ..control.observer import OBSERVER_FORMS, check_observer_gains, check_order, paper_observer_gains
 from ..control.outputs import OUTPUT_KINDS, output_rows
@@ -367,7 +367,7 @@ class Scenario:
     task: Task = field(default_factory=Task)
     arm_reference: Any = field(default_factory=HoldArm)
     redundancy: Redundancy = field(default_factory=Redundancy)
-    controller: PDGains = field(default_factory=PDGains)
+    controller: ControllerSettings = field(default_factory=ControllerSettings)
     observer: ObserverSettings = field(default_factory=ObserverSettings)
     disturbance: Any = field(default_factory=NoDisturbance)
     uncertainty: ModelUncertainty = field(default_factory=ModelUncertainty)
@@ -396,9 +396,9 @@ class Scenario:
             raise ParameterError("task.output", self.task.output, str(exc)) from None
         self.arm_reference(0.0, p - 2)
         self.redundancy.check_posture(n_arm)
-        self.controller.law(p, self.timing.dt_control, self.k)
+        self.controller.control_law(p, self.timing.dt_control, self.k)
         self._check_law_alone()
-        if self.controller.kind == "qp":
+        if self.controller.allocation == "qp":
             self.controller.bounds(self.k, np.full(self.k, np.inf))
             check_weights(self.controller.weights, p)
         if self.observer.form != "off" or self.observer.gains is not None:
@@ -415,11 +415,11 @@ class Scenario:
     def _check_law_alone(self) -> None:
         """A law of LAW_KINDS runs without the disturbance observer: an
         [observer] other than the default one (which it leaves off) is refused."""
-        kind = self.controller.kind
-        if kind in LAW_KINDS and self.observer != ObserverSettings() and self.observer.form != "off":
+        law = self.controller.law
+        if law in LAW_KINDS and self.observer != ObserverSettings() and self.observer.form != "off":
             raise ParameterError(
-                "controller.kind",
-                kind,
+                "controller.law",
+                law,
                 "runs without the disturbance observer (each law alone), and this scenario has an [observer] "
                 f"of its own (form {self.observer.form!r}): leave [observer] out or add --set observer.form=off",
             )
@@ -427,8 +427,8 @@ class Scenario:
     @property
     def observer_on(self) -> bool:
         """Whether the run has the disturbance observer: its form is not
-        "off" and the controller's kind is not a law of LAW_KINDS."""
-        return self.observer.form != "off" and self.controller.kind not in LAW_KINDS
+        "off" and the controller's law is not one of LAW_KINDS."""
+        return self.observer.form != "off" and self.controller.law not in LAW_KINDS
 
     def _check_vibration_below_nyquist(self) -> None:
         """A vibration's frequencies lie below half the plant's sampling rate

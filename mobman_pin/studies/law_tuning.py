@@ -67,7 +67,7 @@ class Knob:
 
     Attributes:
         label: The law's name in the study, the comparison and the sweep.
-        kind: Its ``controller.kind``.
+        kind: Its ``controller.law``.
         name: What the knob is, with its unit.
         grid: Its values, from the least to the most aggressive.
         keys: The ``controller.*`` values of one knob value.
@@ -120,7 +120,7 @@ KNOBS: tuple[Knob, ...] = (
     ),
 )
 
-#: Each law's ``controller.kind`` by its label (the tables of the tuned
+#: Each law's ``controller.law`` by its label (the tables of the tuned
 #: gains file, :data:`mobman_pin.control.laws.tuned.LABELS`).
 KINDS: dict[str, str] = {knob.label: knob.kind for knob in KNOBS}
 
@@ -145,9 +145,9 @@ class LawPoint:
 
 
 def law_values(kind: str, keys: dict) -> dict:
-    """The scenario values of a law: its kind, its keys, and no observer
-    (a law runs alone, docs/design.md section 18)."""
-    return {"controller.kind": kind, "observer.form": "off", **{f"controller.{k}": v for k, v in keys.items()}}
+    """The scenario values of a law: its name (``controller.law``), its
+    keys, and no observer (a law runs alone, docs/design.md section 18)."""
+    return {"controller.law": kind, "observer.form": "off", **{f"controller.{k}": v for k, v in keys.items()}}
 
 
 def _point(kind: str, knob: float, scenario: Scenario, robot, progress) -> LawPoint:

@@ -1,4 +1,4 @@
-"""Clipping against the torque-limited QP (``controller.kind = "qp"``,
+"""Clipping against the torque-limited QP (``controller.allocation = "qp"``,
 :mod:`~mobman_pin.control.torque_qp`) on the shipped scenarios with torque limits:
 the physical robot's two (the URDF's efforts, 12, 12, 20, 10 N m) and TIAGo
 at its URDF limits. The paper's scenarios have no limits, so there the QP
@@ -72,7 +72,7 @@ def qp_comparison(
             base, theta_star = warm_start(base, robot, start)
         limits = base.actuators.limit_vector(robot)
         for controller, kind in LAWS:
-            scenario = with_values(base, {"controller.kind": kind})
+            scenario = with_values(base, {"controller.allocation": kind})
             bar = progress(f"qp {label} {controller}", scenario.timing.duration) if progress else None
             row: dict = {"experiment": label, "controller": controller, "ended": "completed"}
             try:

@@ -140,7 +140,10 @@ def report_table(stats: dict, tolerance: float, n_runs: int, name: str) -> str:
         if s["degraded_reasons"]
     ]
     if reasons:
-        lines += ["", markdown_text("Degraded runs, the most frequent limits they are beyond: " + "; ".join(reasons) + ".")]
+        lines += [
+            "",
+            markdown_text("Degraded runs, the most frequent limits they are beyond: " + "; ".join(reasons) + "."),
+        ]
     return "\n".join(lines)
 
 

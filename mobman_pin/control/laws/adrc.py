@@ -1,4 +1,4 @@
-"""Active disturbance rejection: a linear extended state observer per output (``controller.kind = "adrc"``).
+"""Active disturbance rejection: a linear extended state observer per output (``controller.law = "adrc"``).
 
 Each output row i of the decoupled system is modelled as
 

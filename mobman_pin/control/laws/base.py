@@ -29,7 +29,7 @@ The paper's law is :class:`PDLaw`: zeta = yd'' - Kd (ydot - yd') - Kp (y - yd)
 None). Each other law lives in a module of its own (:mod:`mobman_pin.control.laws.pid`,
 :mod:`mobman_pin.control.laws.sliding_mode`, :mod:`mobman_pin.control.laws.tde`, :mod:`mobman_pin.control.laws.adrc`)
 and :mod:`mobman_pin.control.laws.registry` builds the one
-``controller.kind`` names.
+``controller.law`` names.
 """
 
 from __future__ import annotations
@@ -85,7 +85,7 @@ class OuterLoop:
     back to the Python loop and says why.
 
     Attributes:
-        kind: The ``controller.kind`` it stands for ("" for a law of one's own).
+        kind: The ``controller.law`` it stands for ("" for a law of one's own).
         p: Number of outputs.
     """
 

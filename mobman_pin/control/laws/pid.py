@@ -1,4 +1,4 @@
-"""Computed torque with integral action: the PID outer loop (``controller.kind = "pid"``).
+"""Computed torque with integral action: the PID outer loop (``controller.law = "pid"``).
 
 On the nominal model (M~, C~, no observer) the decoupling controller makes
 the outputs' acceleration equal the law's zeta; with e = y - yd (p,) [m],

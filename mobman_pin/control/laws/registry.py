@@ -1,7 +1,7 @@
-"""Which control law ``controller.kind`` names, its ``[controller]`` keys and their checks.
+"""Which control law ``controller.law`` names, its ``[controller]`` keys and their checks.
 
-The kinds "decoupling" (the paper's PD, eq. 18) and "qp" (the torque QP
-around it) use :class:`~mobman_pin.control.laws.base.PDLaw`; each kind of
+The law "pd" (the paper's PD, eq. 18) is
+:class:`~mobman_pin.control.laws.base.PDLaw`; each law of
 :data:`LAW_KINDS` has a module of its own (:mod:`mobman_pin.control.laws.pid`,
 :mod:`mobman_pin.control.laws.sliding_mode`, :mod:`mobman_pin.control.laws.tde`, :mod:`mobman_pin.control.laws.adrc`)
 and is registered here: its keys with their defaults in :data:`KEYS`, its constructor in :func:`build_law`. A key of
@@ -24,8 +24,11 @@ from .sliding_mode import SMC_KEYS, SUPER_TWISTING_KEYS, SlidingModeLaw, SuperTw
 from .tde import KEYS as TDE_KEYS
 from .tde import TimeDelayLaw
 
-#: The kinds of ``controller.kind`` that replace the paper's PD outer loop.
+#: The laws of ``controller.law`` that replace the paper's PD outer loop.
 LAW_KINDS = ("pid", "smc", "super_twisting", "tde", "adrc")
+
+#: Every value of ``controller.law``: the paper's PD first (the default).
+LAWS = ("pd", *LAW_KINDS)
 
 #: Each law kind's ``[controller]`` keys with their defaults (None: off).
 KEYS: dict[str, dict] = {
@@ -36,7 +39,7 @@ KEYS: dict[str, dict] = {
     "adrc": ADRC_KEYS,
 }
 
-#: Every law key, in a stable order (PDGains has one field for each).
+#: Every law key, in a stable order (ControllerSettings has one field for each).
 LAW_KEYS: tuple[str, ...] = tuple(dict.fromkeys(key for keys in KEYS.values() for key in keys))
 
 #: The kinds that do not read kp and kd (their gains are their own keys).
@@ -49,26 +52,26 @@ def given(gains) -> dict:
 
 
 def resolved(gains) -> dict:
-    """The keys of the law ``gains.kind`` names, as given or their defaults
+    """The keys of the law ``gains.law`` names, as given or their defaults
     (a key whose default is None and that is not given is left out)."""
-    keys = KEYS.get(gains.kind, {})
+    keys = KEYS.get(gains.law, {})
     values = {key: given(gains).get(key, default) for key, default in keys.items()}
     return {key: value for key, value in values.items() if value is not None}
 
 
 def check_keys(gains) -> None:
-    """Each law key belongs to ``gains.kind``, super-twisting's k1 and k2
+    """Each law key belongs to ``gains.law``, super-twisting's k1 and k2
     come as a pair, the kinds with gains of their own (sliding modes, ADRC) keep the
     paper's kp and kd (they do not read them), and every value is valid for some number of outputs.
 
     Raises:
         ParameterError: The first key that breaks a rule, with its value.
     """
-    kind = gains.kind
+    kind = gains.law
     for key, value in given(gains).items():
         if key not in KEYS.get(kind, {}):
             owners = " or ".join(repr(k) for k, keys in KEYS.items() if key in keys)
-            raise ParameterError(f"controller.{key}", value, f"is a setting of kind = {owners}, not of {kind!r}")
+            raise ParameterError(f"controller.{key}", value, f"is a setting of law = {owners}, not of {kind!r}")
     if kind == "super_twisting" and (gains.k1 is None) != (gains.k2 is None):
         key, other = ("k2", "k1") if gains.k1 is None else ("k1", "k2")
         raise ParameterError(
@@ -83,7 +86,7 @@ def check_keys(gains) -> None:
                 raise ParameterError(
                     f"controller.{key}",
                     getattr(gains, key),
-                    f"is not read by kind = {kind!r}; its gains are {', '.join(KEYS[kind])}",
+                    f"is not read by law = {kind!r}; its gains are {', '.join(KEYS[kind])}",
                 )
     if kind in LAW_KINDS:
         lengths = [
@@ -95,7 +98,7 @@ def check_keys(gains) -> None:
 
 
 def build_law(gains, p: int, dt: float | None, kp: np.ndarray, kd: np.ndarray, k: int | None = None) -> OuterLoop:
-    """The law ``gains.kind`` names for p outputs and k joints at control
+    """The law ``gains.law`` names for p outputs and k joints at control
     period dt [s] (None: only the paper's PD, which has no memory), with the
     checked PD gains kp, kd (p,); k (eta's size) is needed by the laws in
     joint space ("tde", "adrc").
@@ -104,7 +107,7 @@ def build_law(gains, p: int, dt: float | None, kp: np.ndarray, kd: np.ndarray, k
         ParameterError: A key's value does not fit (wrong sign, not finite,
             neither 1 nor p entries), or a law with memory without dt.
     """
-    kind = gains.kind
+    kind = gains.law
     values = resolved(gains)
     if kind == "pid":
         return PIDLaw(kp, kd, values["ki"], values.get("integral_limit"), dt)

@@ -1,4 +1,4 @@
-"""Sliding-mode outer loops: a boundary layer (``controller.kind = "smc"``) and super-twisting (``"super_twisting"``).
+"""Sliding-mode outer loops: a boundary layer (``controller.law = "smc"``) and super-twisting (``"super_twisting"``).
 
 Both act on each output row of the decoupled system y'' = zeta + delta
 (delta: what the nominal model gets wrong, in output space), with the error

@@ -1,4 +1,4 @@
-"""Time-delay estimation / time-delay control (``controller.kind = "tde"``).
+"""Time-delay estimation / time-delay control (``controller.law = "tde"``).
 
 The robot's joint-space dynamics, whatever the model gets wrong, are written
 with a constant diagonal inertia M_bar (k, k) [kg m^2] of one's choosing:

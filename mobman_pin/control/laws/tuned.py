@@ -4,7 +4,7 @@ The tuning study (:mod:`mobman_pin.studies.law_tuning`) writes one table of
 ``[controller]`` keys per law (docs/design.md, section 18): each law's knob at
 the largest value whose torque noise on the physical robot stays within the
 observer's budget. A scenario reaches them by name, ``controller.gains =
-"tuned"`` (:class:`~mobman_pin.control.controller.PDGains`): the keys of the
+"tuned"`` (:class:`~mobman_pin.control.controller.ControllerSettings`): the keys of the
 law's table fill those the scenario does not set (a key set explicitly wins).
 This module sits below both the scenario records and the studies, which
 read the file through it.
@@ -34,7 +34,7 @@ else:  # pragma: no cover - Python 3.10
 #: The values of ``controller.gains``: the laws' own defaults, or the tuned table.
 GAINS_CHOICES: tuple[str, ...] = ("default", "tuned")
 
-#: Each table's ``controller.kind``, by its label in :data:`TUNED_LAWS_FILE`.
+#: Each table's ``controller.law``, by its label in :data:`TUNED_LAWS_FILE`.
 LABELS: dict[str, str] = {**{kind: kind for kind in LAW_KINDS}, "gpi": "adrc"}
 
 #: The ADRC observer order whose tuned table is ``[gpi]``'s, not ``[adrc]``'s.
@@ -49,7 +49,7 @@ def label(kind: str, order: int | None = None) -> str:
 
 def tuned_values(path: Path = TUNED_LAWS_FILE) -> dict[str, dict]:
     """The tuned gains: {label: {key: value}} (:data:`LABELS` gives each
-    label's ``controller.kind``); arrays as tuples.
+    label's ``controller.law``); arrays as tuples.
 
     Raises:
         ScenarioError: The file is missing, not TOML, empty, or a table is
@@ -92,9 +92,9 @@ def _read(path: Path, version: tuple[int, int] | None) -> dict[str, dict]:
                 f"{path}: [{name}] {unknown[0]} is not a key of kind {kind!r} ({', '.join(KEYS[kind])})"
             )
         values: dict[str, Any] = {key: tuple(v) if isinstance(v, list) else v for key, v in keys.items()}
-        gains = SimpleNamespace(kind=kind, kp=paper.KP, kd=paper.KD, **{key: values.get(key) for key in LAW_KEYS})
+        gains = SimpleNamespace(law=kind, kp=paper.KP, kd=paper.KD, **{key: values.get(key) for key in LAW_KEYS})
         try:
-            check_keys(gains)  # what PDGains checks of a law's keys
+            check_keys(gains)  # what ControllerSettings checks of a law's keys
         except (MobmanError, TypeError, ValueError) as exc:
             raise ScenarioError(f"{path}: [{name}] {exc}") from None
         out[name] = values
@@ -118,7 +118,7 @@ def gains_note(kind: str, gains: str, given: dict, path: Path = TUNED_LAWS_FILE)
     ("omega_o = 300 as set"); "" for a kind that is not a law.
 
     Args:
-        kind: ``controller.kind``.
+        kind: ``controller.law``.
         gains: ``controller.gains``.
         given: The law keys the run had (the tuned ones included).
     """
