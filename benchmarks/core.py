@@ -31,11 +31,14 @@ from run import RESULTS, machine  # noqa: E402
 
 from mobman_pin.compiled import bridge as core  # noqa: E402
 from mobman_pin.results.result import write_json  # noqa: E402
-from mobman_pin.scenario.experiment import build, versions  # noqa: E402
+from mobman_pin.scenario.experiment import (  # noqa: E402
+    build,
+    versions,
+    warm_start,  # noqa: E402
+)
 from mobman_pin.scenario.files import load_scenario, shipped_scenario, with_overrides  # noqa: E402
 from mobman_pin.sim.compiled_policy import compiled_policy  # noqa: E402
 from mobman_pin.sim.plant import simulate  # noqa: E402
-from mobman_pin.studies.reproduce_mujoco import warm_start  # noqa: E402
 
 #: Pinocchio calls per closed-loop step with the momentum observer: the
 #: plant's four RKMK4 stages and the controller's M~ and C~ (CRBA + RNEA),

@@ -39,11 +39,15 @@ from run import RESULTS, machine  # noqa: E402
 from mobman_pin.compiled import bridge as core  # noqa: E402
 from mobman_pin.mujoco.loop import simulate_mujoco  # noqa: E402
 from mobman_pin.results.result import write_json  # noqa: E402
-from mobman_pin.scenario.experiment import build, run, versions  # noqa: E402
+from mobman_pin.scenario.experiment import (  # noqa: E402
+    build,
+    run,
+    versions,
+    warm_start,  # noqa: E402
+)
 from mobman_pin.scenario.files import load_scenario, shipped_scenario, with_values  # noqa: E402
 from mobman_pin.sim.disturbances import joint_torques  # noqa: E402
 from mobman_pin.sim.plant import simulate  # noqa: E402
-from mobman_pin.studies.reproduce_mujoco import warm_start  # noqa: E402
 
 #: The warm start's time on the rolling plant [s] and the slow circle's rate [rad/s].
 WARM_START, RATE = 10.0, 0.25

@@ -1,5 +1,5 @@
 """A griffe extension for the API pages: the package's docstrings use Sphinx
-roles (``:class:`~mobman_pin.control.controller.PDGains```, ``:func:`simulate```,
+roles (``:class:`~mobman_pin.control.controller.ControllerSettings```, ``:func:`simulate```,
 ``:mod:`.scene```); mkdocstrings reads Markdown. Each role becomes a link to
 the documented object when its target imports and has a docstring of its own
 (so the page holds its anchor), else a code span of its name."""

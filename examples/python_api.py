@@ -32,7 +32,7 @@ for name, observer in (("PD", None), ("PD-DOB", mp.DisturbanceObserver(nominal, 
     controller = mp.DecouplingController(
         nominal,
         mp.FigureEight(center=(3.0, 3.0), size=1.5, angular_rate=0.4),
-        gains=mp.PDGains(kp=100.0, kd=70.0),
+        gains=mp.ControllerSettings(kp=100.0, kd=70.0),
         observer=observer,
         theta_start=[-np.pi / 4, np.pi / 4],
     )

@@ -42,6 +42,12 @@ MUJOCO_NOTE = (
     "milliseconds; the slip study starts on its circle (mobman sweep mujoco_slip, docs/guide/mujoco.md)."
 )
 
+#: What a divergence on MuJoCo from the scenario's own start adds to its line.
+WARM_START_HINT = (
+    "on MuJoCo a start from rest far from the reference asks more traction than the wheels have: "
+    "--set initial.warm_start=10 starts from the rolling plant's state at t = 10 s (docs/guide/mujoco.md)"
+)
+
 #: The variants ``mobman compare --variant NAME`` knows by name alone: the
 #: keys each sets on every scenario (after --set). "PD-DOB" is the scenario as
 #: it is; each tuned law (mobman_pin/tuned_laws.toml, by its table's label)
@@ -194,7 +200,12 @@ def _simulate(args, scenario) -> int:
         if exc.result is None:
             raise
         saved = save_partial(exc.result, args.out, stem, say=False)  # the error's one line says it
-        raise SimulationError(f"{exc}; partial result saved to {saved}", exc.time, exc.quantity, exc.result) from exc
+        hint = ""
+        if scenario.plant.mujoco and not scenario.initial.warm_start:
+            hint = f"; {WARM_START_HINT}"
+        raise SimulationError(
+            f"{exc}; partial result saved to {saved}{hint}", exc.time, exc.quantity, exc.result
+        ) from exc
     if result.partial:
         save_partial(result, args.out, stem)
         return exit_status()
@@ -254,9 +265,11 @@ def _print_metrics(name, result):
     kind = controller_label(result.metadata.get("scenario", {}).get("controller", {}))
     saturated = m.get("qp_saturated_share")
     at_bound = "" if saturated is None else f", the QP at a bound {100 * saturated:.2f} % of the samples"
+    warm = result.metadata.get("warm_start")
+    after = f" after the warm start at {warm['t0']:g} s" if warm else ""
     print(
         f"{name} ({kind}): {_errors(m, has_height(result))}, torque noise {m['torque_noise']:.3f} N m "
-        f"(t >= {m['window_start']:g} s){at_bound}; wall time {result.metadata['wall_time_s']:.2f} s"
+        f"(t >= {m['window_start']:g} s{after}){at_bound}; wall time {result.metadata['wall_time_s']:.2f} s"
     )
 
 

@@ -46,7 +46,7 @@ def test_a_policy_without_outputs_is_said_to_have_none(robot, capsys):
     result.metadata = {**result.metadata, "metrics": m.as_dict(), "wall_time_s": 0.1}
     cli._print_metrics("torques", result)
     line = capsys.readouterr().out
-    assert f"torques (decoupling): {NO_OUTPUTS}, torque noise" in line and "nan" not in line, line
+    assert f"torques (pd): {NO_OUTPUTS}, torque noise" in line and "nan" not in line, line
 
 
 def test_a_controllers_metrics_have_no_note(robot):
@@ -71,11 +71,11 @@ def test_too_few_samples_for_a_sensitivity_table_is_said(samples):
     done = rows(samples)
     sens = sensitivity(done, ["x"], 0.01)
     text = sensitivity_table(sens, 0.01, sensitivity_runs(done))
+    runs = "1 completed run" if samples == 1 else f"{samples} completed runs"
     assert text == (
-        f"Sensitivity: too few samples for a sensitivity table ({samples} < {SENSITIVITY_RUNS} completed runs "
-        "of a variant)."
+        f"Sensitivity: too few samples for a sensitivity table ({runs} of a variant, fewer than {SENSITIVITY_RUNS})."
     )
-    assert "|" not in text
+    assert "|" not in text and "<" not in text
 
 
 def test_enough_samples_give_the_table():
@@ -97,4 +97,4 @@ def test_a_one_sample_sweep_report_says_one_sample(tmp_path, capsys):
     assert cli.main(argv) == 0
     printed = capsys.readouterr().out
     assert "3 runs computed" in printed and "(1 sample)" in printed and "1 samples" not in printed
-    assert "too few samples for a sensitivity table (1 < 3" in printed
+    assert "too few samples for a sensitivity table (1 completed run of a variant, fewer than 3)" in printed

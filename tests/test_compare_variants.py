@@ -36,7 +36,7 @@ def test_two_variants_of_one_scenario(tmp_path, capsys):
     assert table["ADRC"][:4] == ["paper_impact", "ADRC", "adrc", "off"]  # the law ran alone: no observer
     assert float(table["ADRC"][4]) != float(table["PD-DOB"][4])
     saved = json.loads((tmp_path / "paper_impact_ADRC.json").read_text())["scenario"]
-    assert saved["controller"]["law"] == "adrc" and "observer" not in saved
+    assert saved["controller"]["law"] == "adrc" and saved.get("observer", {"form": "off"})["form"] == "off"
     assert (tmp_path / "paper_impact_PD-DOB.npz").is_file()
 
 

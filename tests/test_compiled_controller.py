@@ -360,7 +360,7 @@ def test_the_mujoco_loop_takes_it_unchanged(robot):
     loses traction on MuJoCo, and its contacts then amplify rounding)."""
     from mobman_pin.mujoco.loop import simulate_mujoco
     from mobman_pin.mujoco.plant import MujocoPlant
-    from mobman_pin.studies.reproduce_mujoco import warm_start
+    from mobman_pin.scenario.experiment import warm_start
 
     shipped = with_values(load_scenario(shipped_scenario("paper_impact")), {"reference.angular_rate": 0.25})
     scenario, theta_star = warm_start(shipped, robot, 10.0)

@@ -291,9 +291,12 @@ def test_without_the_core_auto_runs_python_and_compiled_is_refused(python_only):
 def interrupted_run(overrides, signum):
     """A compiled run of paper_impact with overrides, sent signum by another
     process 0.5 s after the core started: (the partial result, the seconds
-    from the signal to simulate's return). The sender prints when it sent
+    from the signal to the loop's stop). The sender prints when it sent
     (the same clock here); the metrics run() computes afterwards are not
-    part of stopping."""
+    part of stopping, nor the ground series simulate() attaches to the
+    partial result once the loop stopped (its normal loads and traction
+    for the run's health: timed again here on the same result, and taken
+    off)."""
     scenario = load_scenario(shipped_scenario("paper_impact"), overrides)
     setup = build(scenario)
     sender = {}
@@ -322,7 +325,12 @@ def interrupted_run(overrides, signum):
     out, _ = sender["proc"].communicate(timeout=30)
     assert sender["proc"].returncode == 0
     assert result.partial and result.message.startswith("interrupted at t = ") and result.backend == "compiled"
-    return result, stopped - float(out)
+    from mobman_pin.sim.plant import attach_ground
+
+    start = time.perf_counter()
+    attach_ground(result, setup.plant)
+    ground = time.perf_counter() - start
+    return result, stopped - float(out) - ground
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])

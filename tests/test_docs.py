@@ -166,13 +166,13 @@ def test_api_pages_hold_each_public_module(site):
         page = site[0] / "reference" / "api" / name / "index.html"
         assert page.is_file(), name
     text = _text(site[0], "reference/api/mobman_pin.control.controller")
-    assert "DecouplingController" in text and "PDGains" in text
+    assert "DecouplingController" in text and "ControllerSettings" in text
     roles = re.compile(r":(class|func|meth|mod|data|attr|exc):`")
     for page in (site[0] / "reference" / "api").glob("*/index.html"):
         assert not roles.search(page.read_text(encoding="utf-8")), f"a Sphinx role left as text on {page.parent.name}"
     # a role became a link to the object's own page
     links = (site[0] / "reference" / "api" / "mobman_pin.scenario.records" / "index.html").read_text(encoding="utf-8")
-    assert 'href="../mobman_pin.control.controller/#mobman_pin.control.controller.PDGains"' in links
+    assert 'href="../mobman_pin.control.controller/#mobman_pin.control.controller.ControllerSettings"' in links
 
 
 @pytest.mark.slow
@@ -199,8 +199,8 @@ def test_sphinx_roles_become_links_or_code():
     spec.loader.exec_module(roles)
     here = "mobman_pin.scenario.records"
     assert (
-        roles.convert(":class:`~mobman_pin.control.controller.PDGains`", here)
-        == "[`PDGains`][mobman_pin.control.controller.PDGains]"
+        roles.convert(":class:`~mobman_pin.control.controller.ControllerSettings`", here)
+        == "[`ControllerSettings`][mobman_pin.control.controller.ControllerSettings]"
     )
     # a relative name is looked up from the docstring's module outwards, and linked where it is defined
     assert (

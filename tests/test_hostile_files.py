@@ -524,7 +524,9 @@ def test_a_joint_named_to_break_the_csv_is_one_quoted_column(tmp_path, capsys):
         rows = list(csv.reader(handle))
     header = rows[0]
     joints = ["right_wheel_joint", "left_wheel_joint", HOSTILE_JOINT, "arm_joint_2"]
-    assert header[7:] == [f"{label}_{joint}" for label in ("tau", "d", "d_hat") for joint in joints]
+    joint_columns = [f"{label}_{joint}" for label in ("tau", "d", "d_hat") for joint in joints]
+    assert header[7 : 7 + len(joint_columns)] == joint_columns
+    assert all(name.startswith(("normal_", "mu_needed_", "zmp_margin")) for name in header[7 + len(joint_columns) :])
     assert len(rows) > 10 and all(len(row) == len(header) for row in rows)
     assert all(isinstance(float(cell), float) for row in rows[1:] for cell in row)  # numbers, each in its column
 

@@ -18,6 +18,7 @@ from mobman_pin.exceptions import MobmanError, ParameterError, ScenarioError, Si
 from mobman_pin.mujoco import loop as mujoco_loop
 from mobman_pin.results.result import SimulationResult
 from mobman_pin.scenario import experiment
+from mobman_pin.scenario.experiment import warm_start
 from mobman_pin.scenario.files import (
     load_scenario,
     scenario_digest,
@@ -28,7 +29,6 @@ from mobman_pin.scenario.files import (
 )
 from mobman_pin.sim import engine as backend
 from mobman_pin.sim.sensing import DEFAULT_COUNTS
-from mobman_pin.studies.reproduce_mujoco import warm_start
 
 try:
     import mujoco
@@ -291,7 +291,7 @@ def test_the_default_plant_leaves_every_shipped_scenario_as_it_was():
             {"plant.kind": "mujoco", "plant.ground_friction": float("nan")},
             r"plant.ground_friction = nan: must be finite",
         ),
-        ({"plant.ground_friction": 0.5}, r"plant.ground_friction = 0.5: is a MuJoCo setting"),
+        ({"plant.timestep": 5e-4}, r"plant.timestep = 0.0005: is a MuJoCo setting"),
         ({"plant.kind": "mujoco", "plant.timestep": 3e-4}, r"plant.timestep = 0.0003: must divide dt_plant = 0.001"),
         ({"plant.kind": "mujoco", "plant.timestep": 2e-3}, r"plant.timestep = 0.002: must be at most 0.001 s"),
         ({"plant.kind": "mujoco", "plant.friction": 1.0}, r"plant.friction: unknown key"),

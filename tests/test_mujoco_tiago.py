@@ -17,8 +17,9 @@ from mobman_pin.model import contacts
 from mobman_pin.mujoco import model as mujoco_model
 from mobman_pin.results.metrics import tracking_metrics
 from mobman_pin.scenario import experiment
+from mobman_pin.scenario.experiment import warm_start
 from mobman_pin.scenario.files import load_scenario, shipped_scenario, with_values
-from mobman_pin.studies.reproduce_mujoco import tiago_plant_table, warm_start
+from mobman_pin.studies.reproduce_mujoco import tiago_plant_table
 from mobman_pin.studies.reproduce_runs import controller_variants
 
 try:

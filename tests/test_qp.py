@@ -214,7 +214,7 @@ def tiago_past_its_start(duration):
     for ``duration`` [s] with the impacts, kind = "qp"; theta* of the
     original start): past the start's transient, whose accelerations the QP
     cannot follow (docs/design.md, section 17)."""
-    from mobman_pin.studies.reproduce_mujoco import warm_start
+    from mobman_pin.scenario.experiment import warm_start
 
     base = load_scenario(shipped_scenario("tiago_circle"), ['actuators.limits="urdf"', f"duration={10.0 + duration}"])
     scenario, theta_star = warm_start(base, base.robot.load(), 10.0)

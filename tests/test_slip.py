@@ -18,6 +18,7 @@ from twins import needs_mujoco
 from mobman_pin.exceptions import ScenarioError
 from mobman_pin.mujoco.model import GROUND_EXTENT, PATCH, GroundPatch
 from mobman_pin.scenario import experiment
+from mobman_pin.scenario.experiment import warm_start
 from mobman_pin.scenario.files import (
     load_scenario,
     scenario_digest,
@@ -28,7 +29,6 @@ from mobman_pin.scenario.files import (
 )
 from mobman_pin.sim.sensing import DEFAULT_COUNTS
 from mobman_pin.studies import reproduce, reproduce_slip
-from mobman_pin.studies.reproduce_mujoco import warm_start
 from mobman_pin.sweep.store import COMPLETED
 
 try:

@@ -13,6 +13,7 @@ is: ``row part DIR/rows/part-0.parquet is a FIFO, not a regular file``.
 
 from __future__ import annotations
 
+import errno
 import os
 import stat
 from pathlib import Path
@@ -44,11 +45,16 @@ def kind_of(mode: int) -> str:
 
 def file_kind(path: str | Path) -> str | None:
     """What ``path`` is (:func:`kind_of`), symlinks followed; None when
-    nothing is there (a link to nothing included)."""
+    nothing is there (a link to nothing included); "a symlink loop" for a
+    link that never ends (ELOOP: something is there, that no reader can open)."""
     try:
         return kind_of(os.stat(path).st_mode)
     except (FileNotFoundError, NotADirectoryError):
         return None
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            return "a symlink loop"
+        raise
 
 
 def regular_file(path: str | Path, what: str) -> Path:

@@ -160,7 +160,7 @@ class ControllerSettings:
 
     def __post_init__(self):
         if self.kind is not None:
-            self._read_kind()
+            self._read_kind(self.kind)
         if self.law == "gpi":
             raise ParameterError("controller.law", self.law, "the GPI observer is law = 'adrc' with order = 2")
         choice("controller.law", self.law, LAWS)
@@ -210,7 +210,7 @@ class ControllerSettings:
             object.__setattr__(self, name, checked)
         check_keys(self)
 
-    def _read_kind(self) -> None:
+    def _read_kind(self, kind: str) -> None:
         """Read the deprecated ``kind`` into ``law`` and ``allocation`` (one
         warning naming the new keys) and leave it None.
 
@@ -218,17 +218,17 @@ class ControllerSettings:
             ParameterError: ``kind`` with ``law`` or ``allocation`` set
                 otherwise, or a name that was never a kind.
         """
-        law, allocation = deprecated_kind(self.kind)
+        law, allocation = deprecated_kind(kind)
         for key, value, default in (("law", self.law, LAWS[0]), ("allocation", self.allocation, ALLOCATIONS[0])):
             if value != default and value != (law if key == "law" else allocation):
                 raise ParameterError(
                     "controller.kind",
-                    self.kind,
+                    kind,
                     f"is the old key of controller.law and controller.allocation; with controller.{key} = "
                     f"{value!r} give the new keys alone",
                 )
         warnings.warn(
-            f"controller.kind = {self.kind!r} is deprecated and goes in the next release: write "
+            f"controller.kind = {kind!r} is deprecated and goes in the next release: write "
             f"controller.law = {law!r} and controller.allocation = {allocation!r}",
             FutureWarning,
             stacklevel=4,

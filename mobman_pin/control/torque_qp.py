@@ -120,10 +120,15 @@ def check_bounds(tau_min: np.ndarray, tau_max: np.ndarray) -> tuple[np.ndarray, 
 
 
 #: The range of an output's weight [-]: a stage's objective is squared in
-#: it, so a weight w scales the Hessian by w^2, and outside 1e-6 to 1e6 the
-#: solver's absolute tolerance (1e-9) stops resolving it (weights of 1e-50
-#: ran with tau = 0 throughout, 1e200 overflowed to NaN torques).
-WEIGHT_RANGE: tuple[float, float] = (1e-6, 1e6)
+#: it, so a weight w scales the Hessian by w^2, and the solver's absolute
+#: tolerance (1e-9) resolves the solution only while the weights stay within
+#: a few decades of one: on the physical robot at its 4 N m limits, 40
+#: states with alternating weights 10^(+-k), the Python and the compiled QP
+#: (each proxsuite to that tolerance) agree to 2e-10 N m at k = 1, 1.8e-8 at
+#: k = 2, 3.9e-6 at k = 3 and differ by 3 N m at k = 4 (two different
+#: torques, each optimal to the tolerance; tests/test_per_call_parity.py).
+#: Weights of 1e-50 ran with tau = 0 throughout, 1e200 overflowed to NaN.
+WEIGHT_RANGE: tuple[float, float] = (1e-2, 1e2)
 
 
 def check_weights(weights, p: int) -> np.ndarray:

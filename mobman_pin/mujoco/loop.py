@@ -54,8 +54,7 @@ COMPILED_TWIN: str = "the controller is its compiled twin"
 
 def mujoco_loop(plant: MujocoPlant, q0: np.ndarray, eta0: np.ndarray, duration: float, policy: Policy, settings):
     """The MuJoCo plant's loop as :func:`mobman_pin.sim.plant.simulate` calls it."""
-    loop = {key: value for key, value in vars(settings).items() if key != "health"}
-    return simulate_mujoco(plant, q0, eta0, duration, policy, **loop)
+    return simulate_mujoco(plant, q0, eta0, duration, policy, **vars(settings))
 
 
 def simulate_mujoco(

@@ -27,19 +27,21 @@ from ..compiled import bridge as core
 from ..control.controller import DecouplingController
 from ..control.observer import DisturbanceObserver
 from ..control.outputs import DecouplingOutputs
+from ..control.references import ArmCircle, Circle
 from ..control.torque_qp import TorqueQP
 from ..exceptions import MobmanError
 from ..model.contacts import GROUND_FRICTION
-from ..model.kinematics import configuration
+from ..model.kinematics import base_pose, configuration, joint_positions
 from ..model.robot import MobileManipulator
 from ..mujoco.plant import MujocoPlant
 from ..results.metrics import tracking_metrics
 from ..results.result import SimulationResult, write_json
+from ..sim.disturbances import DISTURBANCES, Combined, Impact, Vibratory
 from ..sim.plant import simulate
 from ..sim.rolling import RollingPlant
 from ..version import __version__
-from .files import scenario_table
-from .records import Scenario
+from .files import scenario_table, with_values
+from .records import PlantSettings, Scenario, kind_name
 
 
 @dataclass
@@ -144,7 +146,18 @@ def run(
     scenario, the metrics (over every sample, whatever its record_every
     keeps), the backend that ran, the versions and the wall time.
     ``backend`` is passed to :func:`simulate`; ``robot`` and ``theta_star``
-    to :func:`build`."""
+    to :func:`build`. A scenario with ``initial.warm_start = t0`` runs its
+    first t0 s on the rolling plant and then the rest, from that state
+    (:func:`warm_start`): the result's t = 0 is the original's t0, its
+    metadata records the scenario as given (it loads again to this run)
+    and ``warm_start`` (t0 and the state it started from)."""
+    given, warm = scenario, None
+    if scenario.initial.warm_start > 0.0:
+        if theta_star is not None:
+            raise MobmanError("run: a scenario with initial.warm_start chooses its own theta* (pass theta_star=None)")
+        robot = scenario.robot.load() if robot is None else robot
+        scenario, theta_star = warm_start(given, robot, given.initial.warm_start, window="shifted")
+        warm = {"t0": given.initial.warm_start, "initial": scenario_table(scenario)["initial"]}
     setup = build(scenario, robot, theta_star)
     timing = scenario.timing
     mu = scenario.plant.ground_friction
@@ -171,14 +184,72 @@ def run(
     except Exception as exc:
         partial = getattr(exc, "result", None)
         if partial is not None:
-            partial.metadata = {**partial.metadata, **_metadata(scenario, partial, time.perf_counter() - start, setup)}
+            partial.metadata = {
+                **partial.metadata,
+                **_metadata(given, partial, time.perf_counter() - start, setup, warm),
+            }
         raise
-    result.metadata = {**result.metadata, **_metadata(scenario, result, time.perf_counter() - start, setup)}
+    result.metadata = {**result.metadata, **_metadata(given, result, time.perf_counter() - start, setup, warm)}
     return result
 
 
-def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: Setup) -> dict:
-    metrics = tracking_metrics(result, scenario.timing.window_start).as_dict() if len(result) else {}
+def warm_start(
+    scenario: Scenario, robot: MobileManipulator, t0: float, window: str = "from_start"
+) -> tuple[Scenario, np.ndarray]:
+    """The scenario from the rolling plant's state at ``t0`` [s] on: its
+    run's (q, eta) at t0 as the initial state, the circle's phase advanced
+    by w t0 (and an arm circle's by its own rate), the impacts' instants and the vibration's phases shifted by
+    -t0, the duration shortened by t0 and the metrics window from 0 (the
+    original's t >= t0; ``window = "shifted"``: the original window shifted
+    by t0, what ``initial.warm_start`` runs). The paper's transient (the end effector 2.4 m off
+    the circle at rest, the reference moving at 2 m/s) asks a wheel that
+    carries 25 N for 34 N m, beyond any traction (mu N r = 1.3 N m at mu =
+    1): on MuJoCo it spins the wheels. Both plants run the warm start.
+
+    Returns:
+        (the scenario, the controller's optimal arm angles theta* [rad] of
+        the original start, to pass to :func:`~mobman_pin.scenario.experiment.run`:
+        theta* and o* are chosen from the initial arm angles).
+    """
+    rolling = scenario.replace(plant=PlantSettings(ground_friction=scenario.plant.ground_friction))  # MuJoCo's keys off
+    ahead = with_values(rolling, {"duration": t0, "metrics_start": 0.0, "record_every": 1, "initial.warm_start": 0.0})
+    first = run(ahead, robot)
+    q, eta = first.q[-1], first.eta[-1]
+    x, y, phi = base_pose(q)
+    angles = joint_positions(robot, q)
+    values: dict = {
+        "duration": scenario.timing.duration - t0,
+        "metrics_start": max(scenario.timing.window_start - t0, 0.0) if window == "shifted" else 0.0,
+        "initial.warm_start": 0.0,
+        "initial.base": [float(x), float(y), float(phi)],
+        "initial.wheels": angles[:2].tolist(),
+        "initial.arm": angles[2:].tolist(),
+        "initial.eta": eta.tolist(),
+    }
+    reference = scenario.reference
+    if isinstance(reference, Circle):
+        values["reference.phase"] = reference.phase + reference.angular_rate * t0
+    arm = scenario.arm_reference
+    if isinstance(arm, ArmCircle):  # TIAGo's end effector on its own circle around o*
+        values["arm_reference.phase"] = arm.phase + arm.angular_rate * t0
+    for part in scenario.disturbance.parts if isinstance(scenario.disturbance, Combined) else (scenario.disturbance,):
+        prefix = (
+            f"disturbance.{kind_name(DISTURBANCES, part)}."
+            if isinstance(scenario.disturbance, Combined)
+            else "disturbance."
+        )
+        if isinstance(part, Impact):
+            values[prefix + "instants"] = [t - t0 for t in part.instants]
+        if isinstance(part, Vibratory):
+            assert part.phases is not None  # set by the record
+            values[prefix + "phases"] = [p + 2 * np.pi * f * t0 for p, f in zip(part.phases, part.frequencies)]
+    theta_star = np.array(first.metadata["theta_star"])
+    return with_values(scenario, values), theta_star
+
+
+def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: Setup, warm: dict | None) -> dict:
+    window = scenario.timing.window_start - (warm["t0"] if warm else 0.0)
+    metrics = tracking_metrics(result, max(window, 0.0)).as_dict() if len(result) else {}
     if metrics:
         metrics["window_rule"] = scenario.timing.window_rule
         if result.saturated_share is not None:  # over the kept samples
@@ -197,6 +268,7 @@ def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: 
         "backend": result.backend,
         "backend_reason": result.backend_reason,
         "plant": scenario.plant.kind,
+        "warm_start": warm,
         "theta_star": setup.controller.outputs.theta_star.tolist(),
         "o_star": setup.controller.outputs.o_star.tolist(),
         "redundancy": None

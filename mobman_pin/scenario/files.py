@@ -119,6 +119,8 @@ def scenario_table(scenario: Scenario) -> dict:
         "arm": list(scenario.initial.arm),
         "eta": scenario.eta0.tolist(),
     }
+    if scenario.initial.warm_start:  # left out at 0: a digest is what it was before the key
+        out["initial"]["warm_start"] = scenario.initial.warm_start
     out["reference"] = {"kind": kind_name(REFERENCES, scenario.reference), **_plain(_fields(scenario.reference))}
     out["task"] = _plain(_fields(scenario.task))
     out["arm_reference"] = {

@@ -198,12 +198,21 @@ class InitialState:
         wheels: Right and left wheel angles [rad].
         arm: Arm joint positions [rad], one per arm joint.
         eta: Initial reduced velocity (k,), or () for at rest.
+        warm_start: t0 [s] >= 0: the run starts from the rolling plant's
+            state at t0 of this scenario (run there first: the paper's
+            transient from rest, which asks more traction than the wheels
+            have, stays on the rolling plant), the references' phases,
+            impacts and vibrations shifted to match, the duration shortened
+            by t0 and the metrics window by t0 as well
+            (:func:`mobman_pin.scenario.experiment.warm_start`); 0: from the
+            state above.
     """
 
     base: tuple[float, float, float] = paper.INITIAL_BASE
     wheels: tuple[float, float] = paper.INITIAL_WHEELS
     arm: tuple[float, ...] = paper.INITIAL_ARM
     eta: tuple[float, ...] = ()
+    warm_start: float = 0.0
 
     def __post_init__(self):
         object.__setattr__(self, "base", numbers("initial.base", self.base, 3))
@@ -213,6 +222,7 @@ class InitialState:
             object.__setattr__(self, "eta", ())
         else:
             object.__setattr__(self, "eta", numbers("initial.eta", self.eta))
+        object.__setattr__(self, "warm_start", number("initial.warm_start", self.warm_start, nonnegative=True))
 
 
 @dataclass(frozen=True)
@@ -403,6 +413,12 @@ class Scenario:
             check_weights(self.controller.weights, p)
         if self.observer.form != "off" or self.observer.gains is not None:
             self.observer.rates(self.k, self.timing.dt_control)
+        if self.initial.warm_start >= self.timing.duration:
+            raise ParameterError(
+                "initial.warm_start",
+                self.initial.warm_start,
+                f"must be below the duration ({self.timing.duration:g} s): the run is what follows it",
+            )
         self._check_vibration_below_nyquist()
         self._check_mujoco_steps()
         self.sensors.per_joint(self.k)

@@ -30,7 +30,7 @@ one :func:`register_plant` call in its package's ``__init__`` (docs/guide/contri
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
@@ -64,7 +64,9 @@ class LoopSettings:
         backend: "auto", "python" or "compiled" (the module's docstring).
         record_every: Keep every Nth sample; the run uses every sample.
         metrics_start: Start [s] of the metrics window folded while the run goes.
-        health: The limits of a healthy run (:class:`~mobman_pin.results.health.HealthLimits`).
+
+    A run's health is assessed by :func:`simulate` after the loop returns,
+    against its own limits: a loop does not see them.
     """
 
     disturbance: Disturbance | None = None
@@ -76,7 +78,6 @@ class LoopSettings:
     backend: str = "auto"
     record_every: int = 1
     metrics_start: float = 0.0
-    health: HealthLimits = field(default_factory=HealthLimits)
 
 
 #: A plant's closed loop: (plant, q0, eta0, duration [s], policy, settings) -> result.
@@ -102,9 +103,8 @@ def plant_loop(plant: object) -> PlantLoop:
 
 
 def _rolling_loop(plant: RollingPlant, q0, eta0, duration: float, policy: Policy, settings: LoopSettings):
-    loop = {key: value for key, value in vars(settings).items() if key != "health"}
     try:
-        result = simulate_rolling(plant.robot, q0, eta0, duration, policy, friction=plant.friction, **loop)
+        result = simulate_rolling(plant.robot, q0, eta0, duration, policy, friction=plant.friction, **vars(settings))
     except SimulationError as exc:
         if exc.result is not None:
             attach_ground(exc.result, plant.robot)
@@ -193,7 +193,7 @@ def simulate(
     """
     limits = HealthLimits() if health is None else health
     settings = LoopSettings(
-        disturbance, dt_control, dt_plant, progress, sensors, actuators, backend, record_every, metrics_start, limits
+        disturbance, dt_control, dt_plant, progress, sensors, actuators, backend, record_every, metrics_start
     )
     if isinstance(plant, MobileManipulator):
         plant = RollingPlant(plant, friction)
@@ -206,13 +206,15 @@ def simulate(
         result = loop(plant, q0, eta0, duration, policy, settings)
     except SimulationError as exc:
         if exc.result is not None:
-            exc.result.health = _health(exc.result, plant, policy, settings)
+            exc.result.health = _health(exc.result, plant, policy, settings, limits)
         raise
-    result.health = _health(result, plant, policy, settings)
+    result.health = _health(result, plant, policy, settings, limits)
     return result
 
 
-def _health(result: SimulationResult, plant: Any, policy: Policy, settings: LoopSettings) -> Health:
+def _health(
+    result: SimulationResult, plant: Any, policy: Policy, settings: LoopSettings, limits: HealthLimits
+) -> Health:
     """The run's health against the settings' limits, from the plant and the policy it ran."""
     robot = plant.robot
     actuators = settings.actuators
@@ -227,5 +229,5 @@ def _health(result: SimulationResult, plant: Any, policy: Policy, settings: Loop
         ground_friction=getattr(plant, "ground_friction", None) if result.support_normal is not None else None,
         unsolved_samples=unsolved,
         window_start=settings.metrics_start,
-        limits=settings.health,
+        limits=limits,
     )

@@ -24,71 +24,19 @@ from typing import Callable
 
 import numpy as np
 
-from ..control.references import ArmCircle, Circle
 from ..exceptions import SimulationError
-from ..model.kinematics import base_pose, joint_positions
 from ..model.robot import MobileManipulator
 from ..results.metrics import tracking_metrics
 from ..results.tables import markdown_table
-from ..scenario.experiment import run
+from ..scenario.experiment import run, warm_start
 from ..scenario.files import load_scenario, shipped_scenario, with_values
-from ..scenario.records import Scenario, kind_name
-from ..sim.disturbances import DISTURBANCES, Combined, Impact, Vibratory
+from ..scenario.records import Scenario
 from ..viewer.scene import free_base_correction
 from .reproduce_runs import controller_variants, print_table, table_parser, worst_error
 from .reproduce_tiago import TIAGO
 
 #: The plants compared, in the table's order.
 PLANTS: tuple[str, ...] = ("pinocchio", "mujoco")
-
-
-def warm_start(scenario: Scenario, robot: MobileManipulator, t0: float) -> tuple[Scenario, np.ndarray]:
-    """The scenario from the rolling plant's state at ``t0`` [s] on: its
-    run's (q, eta) at t0 as the initial state, the circle's phase advanced
-    by w t0 (and an arm circle's by its own rate), the impacts' instants and the vibration's phases shifted by
-    -t0, the duration shortened by t0 and the metrics window from 0 (the
-    original's t >= t0). The paper's transient (the end effector 2.4 m off
-    the circle at rest, the reference moving at 2 m/s) asks a wheel that
-    carries 25 N for 34 N m, beyond any traction (mu N r = 1.3 N m at mu =
-    1): on MuJoCo it spins the wheels. Both plants run the warm start.
-
-    Returns:
-        (the scenario, the controller's optimal arm angles theta* [rad] of
-        the original start, to pass to :func:`~mobman_pin.scenario.experiment.run`:
-        theta* and o* are chosen from the initial arm angles).
-    """
-    ahead = with_values(scenario, {"plant.kind": "pinocchio", "duration": t0, "record_every": 1})
-    first = run(ahead, robot)
-    q, eta = first.q[-1], first.eta[-1]
-    x, y, phi = base_pose(q)
-    angles = joint_positions(robot, q)
-    values: dict = {
-        "duration": scenario.timing.duration - t0,
-        "metrics_start": 0.0,
-        "initial.base": [float(x), float(y), float(phi)],
-        "initial.wheels": angles[:2].tolist(),
-        "initial.arm": angles[2:].tolist(),
-        "initial.eta": eta.tolist(),
-    }
-    reference = scenario.reference
-    if isinstance(reference, Circle):
-        values["reference.phase"] = reference.phase + reference.angular_rate * t0
-    arm = scenario.arm_reference
-    if isinstance(arm, ArmCircle):  # TIAGo's end effector on its own circle around o*
-        values["arm_reference.phase"] = arm.phase + arm.angular_rate * t0
-    for part in scenario.disturbance.parts if isinstance(scenario.disturbance, Combined) else (scenario.disturbance,):
-        prefix = (
-            f"disturbance.{kind_name(DISTURBANCES, part)}."
-            if isinstance(scenario.disturbance, Combined)
-            else "disturbance."
-        )
-        if isinstance(part, Impact):
-            values[prefix + "instants"] = [t - t0 for t in part.instants]
-        if isinstance(part, Vibratory):
-            assert part.phases is not None  # set by the record
-            values[prefix + "phases"] = [p + 2 * np.pi * f * t0 for p, f in zip(part.phases, part.frequencies)]
-    theta_star = np.array(first.metadata["theta_star"])
-    return with_values(scenario, values), theta_star
 
 
 #: The experiments: (label, shipped scenario, values set on it). The

@@ -18,9 +18,8 @@ import numpy as np
 from ..exceptions import SimulationError
 from ..results.metrics import tracking_metrics
 from ..results.tables import markdown_table
-from ..scenario.experiment import run
+from ..scenario.experiment import run, warm_start
 from ..scenario.files import load_scenario, shipped_scenario, with_overrides, with_values
-from .reproduce_mujoco import warm_start
 from .reproduce_runs import GROUND_HEADERS, ground_cells, ground_columns, print_table, table_parser
 
 #: The experiments: (label, shipped scenario, values set on it, the time

@@ -33,12 +33,11 @@ from ..exceptions import MobmanError, SimulationError
 from ..model.robot import MobileManipulator
 from ..results.result import SimulationResult
 from ..results.tables import markdown_table
-from ..scenario.experiment import run
+from ..scenario.experiment import run, warm_start
 from ..scenario.files import load_scenario, shipped_scenario, with_values
 from ..scenario.records import PlantSettings, Scenario
 from ..sim.disturbances import NoDisturbance
 from ..sim.sensing import Sensors
-from .reproduce_mujoco import warm_start
 from .reproduce_runs import controller_variants, print_table, table_parser
 
 #: The shipped scenario the study starts from: the paper's impact

@@ -205,8 +205,8 @@ def sensitivity_table(sens: dict, tolerance: float, runs: int | None = None) -> 
     if not any(sens.values()):
         if runs is not None and runs < SENSITIVITY_RUNS:
             return (
-                f"Sensitivity: too few samples for a sensitivity table ({runs} < {SENSITIVITY_RUNS} completed "
-                "runs of a variant)."
+                f"Sensitivity: too few samples for a sensitivity table ({counted(runs, 'completed run')} of a "
+                f"variant, fewer than {SENSITIVITY_RUNS})."
             )
         return "Sensitivity: no numeric swept parameter for a sensitivity table."
     rows = []
