@@ -81,16 +81,23 @@ WARM_START: float = 10.0
 #: approaches mu smoothly, so the crossing of mu itself is not sharp).
 CONE: float = 0.99
 
-#: The arm's joint PD of the push cases (Kp [N m/rad], Kd [N m s/rad]):
-#: holds the arm at its start against the push's accelerations, in both
-#: plants alike.
-ARM_GAINS: tuple[float, float] = (200.0, 20.0)
+#: The arm's hold in the push cases: natural frequency [rad/s] and damping
+#: ratio of each joint's PD, scaled by the joint's own inertia (the reduced
+#: mass matrix's diagonal) and with the arm's gravity compensated
+#: (:func:`arm_hold`): the arm stays at its start against gravity and the
+#: push's accelerations, in both plants alike.
+ARM_HOLD: tuple[float, float] = (20.0, 1.0)
 
 #: Samples [s] after a circle case's start left out of the load comparison:
 #: MuJoCo starts from the loads of its reset (the robot settled at rest,
 #: :meth:`~mobman_pin.mujoco.plant.MujocoPlant.reset`) and needs some 5 ms
 #: (2.5 contact time constants) to take the circle's load transfer.
 CIRCLE_SETTLE: float = 0.02
+
+#: TIAGo's push starts after this [s], left out of the load comparison: its
+#: sprung platform is still settling from MuJoCo's reset (loads within 0.3 %
+#: of their rest by 0.1 s).
+TIAGO_SETTLE: float = 0.2
 
 #: A load difference is taken relative to MuJoCo's load, or to this fraction
 #: of the robot's weight where MuJoCo's load is smaller (a wheel about to lift).
@@ -112,6 +119,12 @@ class Case:
         rates: The circle's angular rate [rad/s] at the start and at the
             ramp's end (the paper's 1 rad/s on its 2 m radius is 2 m/s).
         ramp: Time [s] the circle's rate takes from ``rates[0]`` to ``rates[1]``.
+        robot: "paper" (the shipped robot) or "tiago" (a push only): one of
+            :data:`ROBOTS`.
+        settle: Time [s] from the start left out of the load comparison and
+            before the push starts: MuJoCo's reset leaves a transient (the
+            robot placed again at its start after the contacts settled;
+            on a circle, the loads of rest to shift), the rolling plant none.
     """
 
     label: str
@@ -121,9 +134,15 @@ class Case:
     push_rate: float = 0.0
     rates: tuple[float, float] = (1.0, 1.0)
     ramp: float = 0.0
+    robot: str = "paper"
+    settle: float = 0.0
 
 
-#: The study's cases (paper robot).
+#: The robots by a case's ``robot``: the shipped scenario whose robot, and
+#: whose initial arm angles, a push case takes.
+ROBOTS: dict[str, str] = {"paper": CIRCLE_SCENARIO, "tiago": "tiago_circle"}
+
+#: The study's cases.
 CASES: tuple[Case, ...] = (
     Case("at rest", "push", 1.0, 0.5),
     Case("push, 1 N m/s on each wheel", "push", 1.0, 1.5, push_rate=1.0),
@@ -131,9 +150,19 @@ CASES: tuple[Case, ...] = (
     Case("push, 1 N m/s on each wheel", "push", 0.3, 0.7, push_rate=1.0),
     Case("push, 5 N m/s on each wheel", "push", 0.5, 0.4, push_rate=5.0),
     Case("push, 5 N m/s on each wheel (the front caster lifts)", "push", 3.0, 1.2, push_rate=5.0),
-    Case("2 m/s circle", "circle", 1.0, 0.1),
-    Case("2 m/s circle", "circle", 3.0, 0.5),
-    Case("circle sped up from 2 m/s by 0.2 m/s^2", "circle", 10.0, 2.0, rates=(1.0, 1.3), ramp=3.0),
+    Case("2 m/s circle", "circle", 1.0, 0.1, settle=CIRCLE_SETTLE),
+    Case("2 m/s circle", "circle", 3.0, 0.5, settle=CIRCLE_SETTLE),
+    Case(
+        "circle sped up from 2 m/s by 0.2 m/s^2",
+        "circle",
+        10.0,
+        2.0,
+        rates=(1.0, 1.3),
+        ramp=3.0,
+        settle=CIRCLE_SETTLE,
+    ),
+    Case("at rest", "push", 1.0, 0.5, robot="tiago", settle=TIAGO_SETTLE),
+    Case("push, 1 N m/s on each wheel", "push", 1.0, 5.2, push_rate=1.0, robot="tiago", settle=TIAGO_SETTLE),
 )
 
 #: A short version of :data:`CASES` (the test's): rest, one slip onset, the
@@ -142,8 +171,8 @@ QUICK: tuple[Case, ...] = (
     Case("at rest", "push", 1.0, 0.1),
     Case("push, 1 N m/s on each wheel", "push", 0.3, 0.6, push_rate=1.0),
     Case("push, 5 N m/s on each wheel (the front caster lifts)", "push", 3.0, 1.1, push_rate=5.0),
-    Case("2 m/s circle", "circle", 1.0, 0.05),
-    Case("2 m/s circle", "circle", 3.0, 0.1),
+    Case("2 m/s circle", "circle", 1.0, 0.05, settle=CIRCLE_SETTLE),
+    Case("2 m/s circle", "circle", 3.0, 0.1, settle=CIRCLE_SETTLE),
 )
 
 
@@ -230,28 +259,46 @@ def _run(plant: Any, q0: np.ndarray, eta0: np.ndarray, duration: float, policy, 
 def push_runs(
     robot: MobileManipulator, case: Case
 ) -> tuple[SimulationResult, SimulationResult, ConeReader, MobileManipulator]:
-    """A push case on both plants: the robot at rest with its arm at the
-    paper's start, both wheels' torque ramped at ``case.push_rate`` as a
-    disturbance, the arm held by :data:`ARM_GAINS`' joint PD."""
-    arm = np.array(load_scenario(shipped_scenario(CIRCLE_SCENARIO)).initial.arm)
+    """A push case on both plants: ``robot`` (the nominal model of
+    ``case.robot``, no joint friction) at rest with its arm at its scenario's
+    start (:data:`ROBOTS`), both wheels' torque ramped at ``case.push_rate``
+    as a disturbance, the arm held by :func:`arm_hold`."""
+    arm = np.array(load_scenario(shipped_scenario(ROBOTS[case.robot])).initial.arm)
     q0 = robot.configuration(0.0, 0.0, 0.0, np.r_[0.0, 0.0, arm])
     eta0 = np.zeros(robot.k)
-    kp, kd = ARM_GAINS
-    zeros = np.zeros(2)
-
-    def hold(t: float, q: np.ndarray, eta: np.ndarray) -> np.ndarray:
-        return np.r_[zeros, kp * (arm - joint_positions(robot, q)[2:]) - kd * eta[2:]]
-
-    rate = case.push_rate
+    hold = arm_hold(robot, arm)
+    rate, start = case.push_rate, case.settle
 
     def push(t: float) -> np.ndarray:
-        return np.r_[rate * t, rate * t, np.zeros(robot.k - 2)]
+        ramp = rate * max(0.0, t - start)
+        return np.r_[ramp, ramp, np.zeros(robot.k - 2)]
 
     rolling = _run(RollingPlant(robot, None, case.friction), q0, eta0, case.duration, hold, disturbance=push)
     plant = MujocoPlant(robot, friction=case.friction)
     cone = ConeReader(plant)
     measured = _run(plant, q0, eta0, case.duration, hold, disturbance=push, progress=cone)
     return rolling, measured, cone, robot
+
+
+def arm_hold(robot: MobileManipulator, arm: np.ndarray) -> Callable[[float, np.ndarray, np.ndarray], np.ndarray]:
+    """The push cases' policy: no wheel torque; on each arm joint j,
+    m_j (w^2 (arm_j - theta_j) - 2 zeta w thetadot_j) + g_j(q), with (w,
+    zeta) :data:`ARM_HOLD`, m_j the reduced mass matrix's diagonal S^T M S
+    at the start and g(q) = S^T g_pin(q) the arm's gravity torques at q."""
+    import pinocchio as pin
+
+    model, data, S = robot.model, robot.model.createData(), robot.S
+    q0 = robot.configuration(0.0, 0.0, 0.0, np.r_[0.0, 0.0, arm])
+    inertia = np.diag(S.T @ pin.crba(model, data, q0) @ S)[2:].copy()
+    w, zeta = ARM_HOLD
+    stiffness, damping = inertia * w * w, inertia * 2.0 * zeta * w
+    zeros = np.zeros(2)
+
+    def hold(t: float, q: np.ndarray, eta: np.ndarray) -> np.ndarray:
+        gravity = (S.T @ pin.computeGeneralizedGravity(model, data, q))[2:]
+        return np.r_[zeros, stiffness * (arm - joint_positions(robot, q)[2:]) - damping * eta[2:] + gravity]
+
+    return hold
 
 
 def circle_runs(
@@ -326,6 +373,25 @@ def equal_halves(robot: MobileManipulator, result: SimulationResult) -> np.ndarr
     return out
 
 
+def _load_difference(
+    predicted: np.ndarray, measured: np.ndarray, names: tuple[str, ...], t: np.ndarray, floor: float
+) -> dict:
+    """The largest relative difference of the loads (N, s) [N] over the
+    samples and supports, relative to MuJoCo's load or ``floor`` [N] where
+    that is smaller, with where and when it is and the loads there."""
+    difference = np.abs(predicted - measured)
+    relative = difference / np.maximum(np.abs(measured), floor)
+    sample, support = np.unravel_index(int(np.argmax(relative)), relative.shape)
+    return {
+        "max_relative": float(relative.max()),
+        "max_difference_N": float(difference.max()),
+        "worst_support": names[int(support)],
+        "worst_t_s": float(t[int(sample)]),
+        "predicted_N": predicted[int(sample)].tolist(),
+        "measured_N": measured[int(sample)].tolist(),
+    }
+
+
 def compare(
     case: Case,
     rolling: SimulationResult,
@@ -336,7 +402,15 @@ def compare(
 ) -> dict:
     """One case's row: the predictions, the measurements and their
     agreement (times in s, loads in N); ``halves`` is :func:`equal_halves`
-    of the rolling run (None: not computed)."""
+    of the rolling run (None: not computed).
+
+    The loads are compared from ``case.settle`` on while both plants roll:
+    up to the first slip onset or lift-off either plant shows
+    (``loads``), and apart from the samples after a support that was off
+    the ground at the start touched down in either plant (TIAGo's rear
+    casters: ``loads_after_touch_down``). A lift-off (a lost contact) is a
+    support loaded at the start whose load becomes <= 0 (0).
+    """
     assert rolling.support_normal is not None and rolling.wheel_friction is not None
     assert measured.contact_force is not None and measured.wheel_slip is not None
     n = min(len(rolling.t), len(measured.t))
@@ -349,11 +423,22 @@ def compare(
     slip = np.linalg.norm(measured.wheel_slip[:n].reshape(-1, 2, 2), axis=2).max(axis=1)
     used = np.array(cone.ratios[:n])
     ratio = used.max(axis=1)
+    settled = t >= case.settle - 1e-12
+    kept = settled if settled.any() else np.ones(n, dtype=bool)  # a run that diverged while settling: all
+
+    def lost(loads: np.ndarray) -> float | None:
+        return _first(t, (loads[:, loads[0] > 0.0] <= 0.0).any(axis=1))
+
+    def landed(loads: np.ndarray) -> float | None:
+        return _first(t, (loads[:, loads[0] <= 0.0] > 0.0).any(axis=1))
+
     row: dict = {
         "case": case.label,
+        "robot": case.robot,
         "kind": case.kind,
         "friction": mu,
         "duration_s": case.duration,
+        "settle_s": case.settle,
         "samples": int(n),
         "mujoco_ended": measured.message,
         "supports": list(rolling.support_names),
@@ -361,48 +446,48 @@ def compare(
         "measured_slip_s": _first(t, slip > SLIP_SPEED),
         "predicted_cone_s": _first(t, need >= CONE * mu),
         "measured_cone_s": _first(t, ratio >= CONE * mu),
-        "predicted_lift_off_s": _first(t, predicted_normal.min(axis=1) <= 0.0),
-        "measured_lost_contact_s": _first(t[1:], measured_normal[1:].min(axis=1) <= 0.0),
+        "predicted_cone_halves_s": None if halves is None else _first(t, halves[:n].max(axis=1) >= CONE * mu),
+        "predicted_lift_off_s": lost(predicted_normal),
+        "measured_lost_contact_s": lost(measured_normal),
+        "predicted_touch_down_s": landed(predicted_normal),
+        "measured_touch_down_s": landed(measured_normal),
         "predicted_max_friction": float(need.max()),
-        "predicted_min_load_N": float(predicted_normal.min()),
-        "measured_min_load_N": float(measured_normal.min()),
+        "predicted_min_load_N": float(predicted_normal[kept].min()),
+        "measured_min_load_N": float(measured_normal[kept].min()),
     }
     events = [
         row[k]
         for k in ("predicted_slip_s", "measured_slip_s", "predicted_lift_off_s", "measured_lost_contact_s")
         if row[k] is not None
     ]
-    start = CIRCLE_SETTLE if case.kind == "circle" else 0.0
     end = min(events) if events else math.inf
-    window = (t >= start - 1e-12) & (t < end - 1e-12)
-    row["load_window_s"] = [start, None if math.isinf(end) else end]
-    if window.any():
-        difference = np.abs(predicted_normal[window] - measured_normal[window])
-        scale = np.maximum(np.abs(measured_normal[window]), LOAD_FLOOR * weight)
-        relative = difference / scale
-        worst = np.unravel_index(int(np.argmax(relative)), relative.shape)
-        row.update(
-            load_max_relative=float(relative.max()),
-            load_max_difference_N=float(difference.max()),
-            load_worst_support=rolling.support_names[int(worst[1])],
-            load_worst_t_s=float(t[window][int(worst[0])]),
-            predicted_load_N=predicted_normal[window][int(worst[0])].tolist(),
-            measured_load_N=measured_normal[window][int(worst[0])].tolist(),
-        )
-        row.update(
-            friction_used_predicted=float(rolling.wheel_friction[:n][window].max()),
-            friction_used_measured=float(used[window].max()),
-            friction_used_halves=None if halves is None else float(halves[:n][window].max()),
-        )
-    else:
-        row.update(
-            load_max_relative=None,
-            load_max_difference_N=None,
-            friction_used_predicted=None,
-            friction_used_measured=None,
-            friction_used_halves=None,
-        )
-    row["predicted_cone_halves_s"] = None if halves is None else _first(t, halves[:n].max(axis=1) >= CONE * mu)
+    landings = [row[k] for k in ("predicted_touch_down_s", "measured_touch_down_s") if row[k] is not None]
+    landing = min(landings) if landings else math.inf
+    rolling_ = settled & (t < end - 1e-12)
+    before = rolling_ & (t < landing - 1e-12)
+    after = rolling_ & (t >= landing - 1e-12)
+    row["load_window_s"] = [case.settle, None if math.isinf(min(end, landing)) else min(end, landing)]
+    floor = LOAD_FLOOR * weight
+    names = rolling.support_names
+    row["loads"] = (
+        _load_difference(predicted_normal[before], measured_normal[before], names, t[before], floor)
+        if before.any()
+        else None
+    )
+    row["loads_after_touch_down"] = (
+        _load_difference(predicted_normal[after], measured_normal[after], names, t[after], floor)
+        if after.any()
+        else None
+    )
+    row["friction_used"] = (
+        {
+            "predicted": float(rolling.wheel_friction[:n][rolling_].max()),
+            "equal_halves": None if halves is None else float(halves[:n][rolling_].max()),
+            "measured": float(used[rolling_].max()),
+        }
+        if rolling_.any()
+        else None
+    )
     return row
 
 
@@ -417,7 +502,7 @@ def ground_check(
         cases: The cases (:data:`CASES`, or :data:`QUICK`).
         done: Called with each row as soon as it is computed (the command
             writes the table so far), or None.
-        robot: The paper robot, already loaded, or None to load it.
+        robot: The paper robot, already loaded, or None to load it (TIAGo is loaded when a case needs it).
 
     Returns:
         One row per case, in order.
@@ -427,12 +512,15 @@ def ground_check(
         KeyboardInterrupt: A signal stopped a run; the rows done so far went to ``done``.
     """
     import_mujoco()
-    robot = MobileManipulator.from_urdf() if robot is None else robot
-    weight = _weight(robot)
+    robots: dict[str, MobileManipulator] = {} if robot is None else {"paper": robot}
     starts: dict[float, tuple[Scenario, np.ndarray]] = {}
     rows = []
     for case in cases:
         began = time.perf_counter()
+        if case.robot not in robots:
+            robots[case.robot] = load_scenario(shipped_scenario(ROBOTS[case.robot])).robot.load()
+        robot = robots[case.robot]
+        weight = _weight(robot)
         if case.kind == "push":
             rolling, measured, cone, simulated = push_runs(robot, case)
         else:
@@ -465,10 +553,30 @@ def _lag(predicted: float | None, measured: float | None, dt: float = 1e-3) -> s
 
 
 def _used(row: dict) -> str:
-    if row["friction_used_predicted"] is None:
+    used = row["friction_used"]
+    if used is None:
         return ""
-    halves = "" if row["friction_used_halves"] is None else f" ({row['friction_used_halves']:.3g})"
-    return f"{row['friction_used_predicted']:.3g}{halves} / {row['friction_used_measured']:.3g}"
+    halves = "" if used["equal_halves"] is None else f" ({used['equal_halves']:.3g})"
+    return f"{used['predicted']:.3g}{halves} / {used['measured']:.3g}"
+
+
+def _loads(row: dict) -> str:
+    """The loads' cell: the largest difference, and after a touch-down."""
+
+    def one(loads: dict) -> str:
+        support = loads["worst_support"].removesuffix("_collision_0")
+        return (
+            f"{100 * loads['max_relative']:.2f} % ({loads['max_difference_N']:.2f} N, {support}, "
+            f"t = {loads['worst_t_s']:.3f} s)"
+        )
+
+    text = "no sample rolling on both" if row["loads"] is None else one(row["loads"])
+    if row["loads_after_touch_down"] is not None:
+        text += (
+            f"; after a touch-down ({_time(row['predicted_touch_down_s'])} / {_time(row['measured_touch_down_s'])}"
+            f" s): {one(row['loads_after_touch_down'])}"
+        )
+    return text
 
 
 def ground_table(rows: list[dict]) -> list[str]:
@@ -476,18 +584,12 @@ def ground_table(rows: list[dict]) -> list[str]:
     difference, the slip onsets, the friction cone's crossing and the lift-off, both plants."""
     cells = []
     for r in rows:
-        if r["load_max_relative"] is None:
-            loads = "no sample rolling on both"
-        else:
-            loads = (
-                f"{100 * r['load_max_relative']:.2f} % ({r['load_max_difference_N']:.2f} N, "
-                f"{r['load_worst_support'].removesuffix('_collision_0')}, t = {r['load_worst_t_s']:.3f} s)"
-            )
         cells.append(
             [
+                r["robot"],
                 r["case"],
                 f"{r['friction']:g}",
-                loads,
+                _loads(r),
                 f"{r['predicted_max_friction']:.3g}",
                 _used(r),
                 f"{r['predicted_min_load_N']:.1f} / {r['measured_min_load_N']:.1f}",
@@ -500,16 +602,20 @@ def ground_table(rows: list[dict]) -> list[str]:
             ]
         )
     return [
-        "The rolling model's ground forces against MuJoCo's contacts (paper robot; 1 ms samples; "
-        "rolling model / MuJoCo in each pair, the difference in samples in brackets). Loads: the largest "
-        "difference over the supports and the samples where both plants roll (up to the first slip or "
-        f"lift-off either shows; a circle from t = {CIRCLE_SETTLE:g} s), relative to MuJoCo's load or "
-        f"{100 * LOAD_FLOOR:g} % of the weight where that is smaller. Slip: the required mu above the "
-        f"ground's / a wheel's slip speed above {1e3 * SLIP_SPEED:g} mm/s. Cone: the required mu / MuJoCo's "
-        f"contact |f_t| / f_n reaching {CONE:g} mu. Lift-off: a predicted load <= 0 / a contact force of 0.",
+        "The rolling model's ground forces against MuJoCo's contacts (1 ms samples; rolling model / MuJoCo "
+        "in each pair, the difference in samples in brackets). Loads: the largest difference over the supports "
+        "and the samples where both plants roll (up to the first slip or lift-off either shows, from t = "
+        f"{CIRCLE_SETTLE:g} s on a circle and {TIAGO_SETTLE:g} s on TIAGo), relative to MuJoCo's load or "
+        f"{100 * LOAD_FLOOR:g} % of the weight where that is smaller; the samples after a support touches down "
+        "apart. mu used: the largest |f_t| / f_n of a wheel over the same samples, the rolling model's lateral "
+        "force shared by the wheels' loads (in equal halves) / MuJoCo's contact forces. Slip: the required mu "
+        f"above the ground's / a wheel's slip speed above {1e3 * SLIP_SPEED:g} mm/s. Cone: the required mu "
+        f"(in equal halves) / MuJoCo's contact |f_t| / f_n reaching {CONE:g} mu. Lift-off: a loaded support's "
+        "predicted load <= 0 / its contact force 0.",
         "",
         *markdown_table(
             [
+                "robot",
                 "case",
                 "mu",
                 "normal loads: max difference",
