@@ -56,9 +56,15 @@ def warm_start(scenario: Scenario, robot: MobileManipulator, t0: float) -> tuple
         (the scenario, the controller's optimal arm angles theta* [rad] of
         the original start, to pass to :func:`~mobman_pin.scenario.experiment.run`:
         theta* and o* are chosen from the initial arm angles).
+
+    Raises:
+        KeyboardInterrupt: A signal stopped the rolling plant's run before t0
+            (the loop returned it partial: its last state is not the one at t0).
     """
     ahead = with_values(scenario, {"plant.kind": "pinocchio", "duration": t0, "record_every": 1})
     first = run(ahead, robot)
+    if first.partial:  # a signal stopped the run: its last state is no warm start, and the caller stops too
+        raise KeyboardInterrupt
     q, eta = first.q[-1], first.eta[-1]
     x, y, phi = base_pose(q)
     angles = joint_positions(robot, q)
