@@ -427,10 +427,10 @@ def compare(
     kept = settled if settled.any() else np.ones(n, dtype=bool)  # a run that diverged while settling: all
 
     def lost(loads: np.ndarray) -> float | None:
-        return _first(t, (loads[:, loads[0] > 0.0] <= 0.0).any(axis=1))
+        return _first(t, np.asarray((loads[:, loads[0] > 0.0] <= 0.0).any(axis=1)))
 
     def landed(loads: np.ndarray) -> float | None:
-        return _first(t, (loads[:, loads[0] <= 0.0] > 0.0).any(axis=1))
+        return _first(t, np.asarray((loads[:, loads[0] <= 0.0] > 0.0).any(axis=1)))
 
     row: dict = {
         "case": case.label,
