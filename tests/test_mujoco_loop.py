@@ -194,9 +194,10 @@ def test_the_paper_vibration_on_both_plants_stays_within_the_stated_margin(robot
 @needs_mujoco
 def test_at_the_papers_speed_the_inner_wheel_lifts_off(robot):
     """Why the table's warm start at 2 m/s diverges on MuJoCo: the
-    centripetal 2 m/s^2 tips the tripod (wheels and front caster) towards
-    the outer wheel and the inner (left) wheel's normal force drops to 0
-    within some 10 ms, after which the controller spins the free wheel."""
+    centripetal 2 m/s^2 leaves the inner (left) wheel some 10 N, for which
+    it needs mu = 2.3; at mu = 1 it slides and its normal force drops to 0
+    within some 10 ms, after which the controller spins the free wheel
+    (tests/test_ground_check.py: on a ground that grips it stays down)."""
     scenario, theta_star = warm_start(load_scenario(shipped_scenario("paper_impact")), robot, 10.0)
     result = run_or_partial(with_values(scenario, {"plant.kind": "mujoco", "duration": 0.02}), robot, theta_star)
     left = result.contact_names.index(next(n for n in result.contact_names if "left" in n))

@@ -19,22 +19,25 @@ the same disturbance, and compares:
   for like, the first sample at which the required friction reaches
   :data:`CONE` times mu against the first at which a MuJoCo wheel contact's
   tangential force reaches :data:`CONE` times mu times its normal force.
-- **Lift-off**: the first sample at which a support's predicted load is
-  <= 0, against the first at which a support's MuJoCo contact force is 0.
+- **Lift-off**: the first sample at which a support loaded at the start
+  has a predicted load <= 0, against the first at which its MuJoCo contact
+  force is 0.
 
-The cases (paper robot): at rest; a push, the same torque ramped slowly up
-on both wheels as a disturbance (``qfrc_applied`` on MuJoCo's wheel hinges,
-the rolling plant's joint torque; the arm held by one joint PD in both),
-at three ground frictions; the paper's 2 m/s circle from the rolling plant's
-state at 10 s (the slip study's warm start) at two frictions; and the same
-circle sped up from 2 to 2.6 m/s until the inner wheel lifts. The table is
+The cases: the paper robot at rest; a push, the same torque ramped up on
+both wheels as a disturbance (``qfrc_applied`` on MuJoCo's wheel hinges,
+the rolling plant's joint torque; the arm held in both by one policy,
+:func:`arm_hold`), slowly at three ground frictions, faster at one, and
+faster still on a ground that grips until the front caster lifts; the
+paper's 2 m/s circle from the rolling plant's state at 10 s (the slip
+study's warm start) at two frictions, and the same circle sped up to 2.6
+m/s; TIAGo at rest and under a slow push. The table is
 in docs/guide/mujoco.md::
 
     python -m mobman_pin.studies.ground_check --out DIR
 
 writes ``DIR/ground_check.md`` (the table) and ``DIR/ground_check.json``
 (the rows); a SIGINT or SIGTERM writes the cases already done and exits
-with 130 or 143. The whole study takes some 30 s of one core.
+with 130 or 143. The whole study takes some 15 s of one core.
 """
 
 from __future__ import annotations
@@ -452,8 +455,8 @@ def compare(
         "predicted_touch_down_s": landed(predicted_normal),
         "measured_touch_down_s": landed(measured_normal),
         "predicted_max_friction": float(need.max()),
-        "predicted_min_load_N": float(predicted_normal[kept].min()),
-        "measured_min_load_N": float(measured_normal[kept].min()),
+        "predicted_min_load_N": float(predicted_normal[kept][:, predicted_normal[0] > 0.0].min()),
+        "measured_min_load_N": float(measured_normal[kept][:, measured_normal[0] > 0.0].min()),
     }
     events = [
         row[k]
@@ -552,12 +555,17 @@ def _lag(predicted: float | None, measured: float | None, dt: float = 1e-3) -> s
     return f" ({round((measured - predicted) / dt):+d})"
 
 
+def _mu(value: float) -> str:
+    """A friction coefficient's cell: 3 digits, "0" below 5e-4, "inf"."""
+    return "inf" if math.isinf(value) else "0" if abs(value) < 5e-4 else f"{value:.3g}"
+
+
 def _used(row: dict) -> str:
     used = row["friction_used"]
     if used is None:
         return ""
-    halves = "" if used["equal_halves"] is None else f" ({used['equal_halves']:.3g})"
-    return f"{used['predicted']:.3g}{halves} / {used['measured']:.3g}"
+    halves = "" if used["equal_halves"] is None else f" ({_mu(used['equal_halves'])})"
+    return f"{_mu(used['predicted'])}{halves} / {_mu(used['measured'])}"
 
 
 def _loads(row: dict) -> str:
@@ -590,7 +598,7 @@ def ground_table(rows: list[dict]) -> list[str]:
                 r["case"],
                 f"{r['friction']:g}",
                 _loads(r),
-                f"{r['predicted_max_friction']:.3g}",
+                _mu(r["predicted_max_friction"]),
                 _used(r),
                 f"{r['predicted_min_load_N']:.1f} / {r['measured_min_load_N']:.1f}",
                 f"{_time(r['predicted_slip_s'])} / {_time(r['measured_slip_s'])}"
@@ -621,7 +629,7 @@ def ground_table(rows: list[dict]) -> list[str]:
                 "normal loads: max difference",
                 "max mu needed",
                 "mu used while rolling: rolling (equal halves) / MuJoCo",
-                "min load [N]",
+                "min load of a loaded support [N]",
                 "slip onset [s]",
                 "at the cone [s]: rolling (equal halves) / MuJoCo",
                 "lift-off [s]",

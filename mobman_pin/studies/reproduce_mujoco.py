@@ -108,9 +108,9 @@ EXPERIMENTS: tuple[tuple[str, str, dict], ...] = (
 
 #: The starts compared: (label, circle rate w [rad/s] or None for the
 #: scenario's, warm start). The paper's start asks for traction no wheel
-#: has; the warm start at the paper's 2 m/s lifts the inner wheel (the
-#: tripod of wheels and front caster tips); at w = 0.25 rad/s (0.5 m/s) all
-#: three stay on the ground.
+#: has; at the paper's 2 m/s the warm start's inner wheel needs mu = 2.3 and
+#: slides, then loses contact (docs/design.md, section 19); at w = 0.25
+#: rad/s (0.5 m/s) all three roll and stay on the ground.
 STARTS: tuple[tuple[str, float | None, bool], ...] = (
     ("paper start", None, False),
     ("warm start", None, True),
