@@ -53,11 +53,13 @@ from typing import Any, Callable
 import numpy as np
 
 from ..common.interrupts import deferred, exit_status, handle_signals, signal_name
+from ..common.validation import choice, number, numbers
 from ..control.references import Circle
-from ..exceptions import MobmanError, SimulationError
+from ..exceptions import MobmanError, ParameterError, SimulationError
 from ..model.kinematics import joint_positions
 from ..model.robot import MobileManipulator
 from ..model.supports import rolling_support_forces, support_layout
+from ..mujoco.model import check_ground_friction
 from ..mujoco.plant import MujocoPlant, import_mujoco
 from ..results.result import SimulationResult, atomic_write, check_writable, write_json
 from ..results.tables import markdown_table
@@ -91,7 +93,7 @@ CONE: float = 0.99
 #: push's accelerations, in both plants alike.
 ARM_HOLD: tuple[float, float] = (20.0, 1.0)
 
-#: Samples [s] after a circle case's start left out of the load comparison:
+#: Time [s] after a circle case's start left out of the load comparison:
 #: MuJoCo starts from the loads of its reset (the robot settled at rest,
 #: :meth:`~mobman_pin.mujoco.plant.MujocoPlant.reset`) and needs some 5 ms
 #: (2.5 contact time constants) to take the circle's load transfer.
@@ -107,6 +109,14 @@ TIAGO_SETTLE: float = 0.2
 LOAD_FLOOR: float = 0.05
 
 
+#: The robots by a case's ``robot``: the shipped scenario whose robot, and
+#: whose initial arm angles, a push case takes.
+ROBOTS: dict[str, str] = {"paper": CIRCLE_SCENARIO, "tiago": "tiago_circle"}
+
+#: A case's kinds: an open-loop push, or the controller on the paper's circle.
+KINDS: tuple[str, ...] = ("push", "circle")
+
+
 @dataclass(frozen=True)
 class Case:
     """One comparison.
@@ -114,7 +124,7 @@ class Case:
     Attributes:
         label: What the case is, in the table.
         kind: "push" (open loop: wheel torques ramped at ``push_rate``, the
-            arm on :data:`ARM_GAINS`) or "circle" (the decoupling controller
+            arm held by :func:`arm_hold`) or "circle" (the decoupling controller
             on the paper's circle from the warm start).
         friction: The ground's mu [-] (MuJoCo's, and the rolling model's margin).
         duration: Simulated time [s].
@@ -128,6 +138,11 @@ class Case:
             before the push starts: MuJoCo's reset leaves a transient (the
             robot placed again at its start after the contacts settled;
             on a circle, the loads of rest to shift), the rolling plant none.
+
+    Raises:
+        ParameterError: An unknown kind or robot, a circle on TIAGo, a
+            friction outside MuJoCo's range, a duration that is not
+            positive, a negative rate, ramp or settling time.
     """
 
     label: str
@@ -140,10 +155,17 @@ class Case:
     robot: str = "paper"
     settle: float = 0.0
 
+    def __post_init__(self):
+        choice("case.kind", self.kind, KINDS)
+        choice("case.robot", self.robot, tuple(ROBOTS))
+        if self.kind == "circle" and self.robot != "paper":
+            raise ParameterError("case.robot", self.robot, "must be 'paper' for a circle (the paper's circle)")
+        check_ground_friction(self.friction, "case.friction")
+        number("case.duration", self.duration, positive=True, unit=" s")
+        for name in ("push_rate", "ramp", "settle"):
+            number(f"case.{name}", getattr(self, name), nonnegative=True)
+        numbers("case.rates", self.rates, 2, positive=True)
 
-#: The robots by a case's ``robot``: the shipped scenario whose robot, and
-#: whose initial arm angles, a push case takes.
-ROBOTS: dict[str, str] = {"paper": CIRCLE_SCENARIO, "tiago": "tiago_circle"}
 
 #: The study's cases.
 CASES: tuple[Case, ...] = (
