@@ -150,3 +150,28 @@ def test_a_signal_keeps_the_cases_done(rows, tmp_path, monkeypatch, capsys):
     assert first["case"] in table and "Stopped by SIGINT after 1 of the cases." in table
     assert json.loads((tmp_path / "ground_check.json").read_text())["rows"][0]["case"] == first["case"]
     assert "stopped by SIGINT" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"kind": "pull"}, "case.kind"),
+        ({"kind": "circle", "robot": "tiago"}, "the paper's circle"),
+        ({"robot": "r2d2"}, "case.robot"),
+        ({"friction": 20.0}, "case.friction"),
+        ({"duration": 0.0}, "case.duration"),
+        ({"push_rate": -1.0}, "case.push_rate"),
+        ({"rates": (1.0,)}, "case.rates"),
+    ],
+)
+def test_a_bad_case_is_refused_where_it_is_made(change, message):
+    from mobman_pin.exceptions import ParameterError
+
+    with pytest.raises(ParameterError, match=message):
+        study.Case(**{"label": "x", "kind": "push", "friction": 1.0, "duration": 1.0, **change})
+
+
+def test_the_command_needs_an_output_folder(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        study.main([])
+    assert exit_.value.code == 2 and "--out" in capsys.readouterr().err
