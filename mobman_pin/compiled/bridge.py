@@ -171,30 +171,39 @@ def _source_digest() -> str | None:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _load():
-    """(module, "") or (None, why the core cannot be used)."""
+def _why_not_usable(module, error: BaseException | None) -> str:
+    """Why the imported core (or its import's ``error``) cannot be used; "" when it can."""
     if os.environ.get(CORE_ENV, "").strip().lower() in ("off", "0", "no", "false"):
-        return None, f"turned off by {CORE_ENV}={os.environ[CORE_ENV]}"
-    try:
-        module = importlib.import_module(_CORE_MODULE)
-    except ModuleNotFoundError as exc:
-        if exc.name != _CORE_MODULE:
-            return None, f"the core does not load: {exc}"
-        return None, not_built_reason(shadowed_core())  # or built, in an installed package the checkout shadows
-    except subprocess.CalledProcessError as exc:
-        command = " ".join(exc.cmd) if isinstance(exc.cmd, list) else str(exc.cmd)
-        return None, f"the editable install's rebuild failed ({command} exited with {exc.returncode})"
-    except (ImportError, OSError) as exc:
-        return None, f"the core does not load: {exc}"
+        return f"turned off by {CORE_ENV}={os.environ[CORE_ENV]}"
+    if isinstance(error, ModuleNotFoundError):
+        if error.name != _CORE_MODULE:
+            return f"the core does not load: {error}"
+        return not_built_reason(shadowed_core())  # or built, in an installed package the checkout shadows
+    if isinstance(error, subprocess.CalledProcessError):
+        command = " ".join(error.cmd) if isinstance(error.cmd, list) else str(error.cmd)
+        return f"the editable install's rebuild failed ({command} exited with {error.returncode})"
+    if error is not None:
+        return f"the core does not load: {error}"
     digest = _source_digest()
     if digest is not None and digest != module.SOURCE_DIGEST:
-        return None, f"built from other sources than cpp/ holds now: rebuild it with {REBUILD_HINT}"
+        return f"built from other sources than cpp/ holds now: rebuild it with {REBUILD_HINT}"
     if tuple(module.SERIES) != SERIES:
-        return None, f"it writes the series {tuple(module.SERIES)}, not results.SERIES {SERIES}"
-    return module, ""
+        return f"it writes the series {tuple(module.SERIES)}, not results.SERIES {SERIES}"
+    return ""
 
 
-_core, _why_not = _load()
+# Imported by name, so that mypy checks every call into the core against
+# its stub (mobman_pin/_core.pyi, nanobind's stubgen of the built module;
+# tests/test_core_stub.py keeps it the module's); None where it cannot be used.
+_import_error: BaseException | None = None
+try:
+    from .. import _core
+except (ImportError, OSError, subprocess.CalledProcessError) as exc:
+    _core = None  # type: ignore[assignment]
+    _import_error = exc
+_why_not = _why_not_usable(_core, _import_error)
+if _why_not:
+    _core = None  # type: ignore[assignment]
 
 
 def available() -> bool:
