@@ -54,6 +54,9 @@ RUNS = [(name, []) for name in shipped_scenarios()] + [
     ("paper_impact", ["controller.law=tde", "controller.m_bar=[0.004, 0.003, 0.06, 0.007]"]),
     ("tiago_circle", ["controller.law=tde"]),
     ("tiago_circle", ["controller.law=adrc", "controller.order=2"]),
+    ("physical_impact", ["controller.allocation=qp"]),
+    ("physical_impact", ["controller.allocation=qp", "controller.tau_rate=500", "controller.weights=[1, 1, 2, 2]"]),
+    ("tiago_circle", ["controller.allocation=qp", 'actuators.limits="urdf"', "controller.law=pid"]),
 ]
 
 
@@ -113,6 +116,7 @@ def test_every_setting_reaches_the_core_and_every_field_is_set(monkeypatch):
         "Redundancy",
         "Observer",
         "LawSettings",
+        "QPSettings",
         "DisturbancePart",
         "Sensors",
         "Actuators",
@@ -126,10 +130,11 @@ def test_every_setting_reaches_the_core_and_every_field_is_set(monkeypatch):
 
 def test_the_robots_joints_reach_the_core(robot):
     model = robot.model
+    given = {"type": "JointModelRZ", "parent": 3, "mass": 2.5, "placement": model.jointPlacements[2].homogeneous}
+    with pytest.raises(ValueError, match="JointSpec needs axis, inertia, lever, not handed over"):
+        core.fill(_core.JointSpec, given, "joint")
     spec = core.fill(
-        _core.JointSpec,
-        {"type": "JointModelRZ", "parent": 3, "mass": 2.5, "placement": model.jointPlacements[2].homogeneous},
-        "joint",
+        _core.JointSpec, {**given, "axis": np.zeros(3), "lever": np.zeros(3), "inertia": np.eye(3)}, "joint"
     )
     assert (spec.type, spec.parent, spec.mass) == ("JointModelRZ", 3, 2.5)
     assert np.array_equal(spec.placement, model.jointPlacements[2].homogeneous)
@@ -137,12 +142,25 @@ def test_the_robots_joints_reach_the_core(robot):
 
 
 def test_a_field_the_core_lacks_or_a_wrong_type_is_refused_by_name():
+    from mobman_pin.sim.friction import Friction
+
+    friction = Friction().core_settings(4)
     with pytest.raises(ValueError, match="Friction has no field 'stiction'"):
-        core.fill(_core.Friction, {"viscous": np.zeros(4), "stiction": 1.0}, "friction")
+        core.fill(_core.Friction, {**friction, "stiction": 1.0}, "friction")
+    timing = {name: getattr(_core.Timing(), name) for name in core.fields(_core.Timing)}
     with pytest.raises(ValueError, match="timing.substeps does not fit"):
-        core.fill(_core.Timing, {"substeps": "ten"}, "timing")
+        core.fill(_core.Timing, {**timing, "substeps": "ten"}, "timing")
     with pytest.raises(ValueError, match="the compiled core has no disturbance noise"):
         core.fill(_core.DisturbancePart, {"kind": "noise"}, "disturbance")
+
+
+@pytest.mark.parametrize("name", ["Friction", "Timing", "Sensors", "Actuators", "Observer", "QPSettings", "Outputs"])
+def test_a_field_left_out_is_an_error_not_a_zero(name):
+    """Each struct without a kind needs every field: one left out is named."""
+    struct = getattr(_core, name)
+    names = core.fields(struct)
+    with pytest.raises(ValueError, match=rf"the core's {name} needs {names[0]}(, | not handed over)"):
+        core.fill(struct, {}, name.lower())
 
 
 def test_the_cores_series_are_results_series():

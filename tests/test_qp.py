@@ -338,8 +338,8 @@ def test_weights_outside_the_solvers_range_are_refused():
     """Weights of 1e-50 ran with tau = 0 throughout, 1e200 gave NaN torques."""
     from mobman_pin.control.torque_qp import WEIGHT_RANGE, check_weights
 
-    for weights in (1e-50, 1e200, (1.0, 1.0, 1.0, 1e7)):
-        with pytest.raises(ParameterError, match=r"controller.weights.*must lie in \[1e-06, 1e\+06\]"):
+    for weights in (1e-50, 1e200, (1.0, 1.0, 1.0, 1e7), 1e-3, (1.0, 1e3, 1.0, 1.0)):
+        with pytest.raises(ParameterError, match=r"controller.weights.*must lie in \[0.01, 100\]"):
             check_weights(weights, 4)
     np.testing.assert_array_equal(check_weights(WEIGHT_RANGE[0], 4), np.full(4, WEIGHT_RANGE[0]))
 

@@ -42,6 +42,7 @@ import os
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 from urllib.parse import unquote, urlsplit
 
 import numpy as np
@@ -192,18 +193,24 @@ def _why_not_usable(module, error: BaseException | None) -> str:
     return ""
 
 
-# Imported by name, so that mypy checks every call into the core against
-# its stub (mobman_pin/_core.pyi, nanobind's stubgen of the built module;
-# tests/test_core_stub.py keeps it the module's); None where it cannot be used.
-_import_error: BaseException | None = None
-try:
+def _load():
+    """(module, "") or (None, why the core cannot be used): the import, then :func:`_why_not_usable`."""
+    module, error = None, None
+    try:
+        module = importlib.import_module(_CORE_MODULE)
+    except (ImportError, OSError, subprocess.CalledProcessError) as exc:
+        error = exc
+    why = _why_not_usable(module, error)
+    return (None, why) if why else (module, "")
+
+
+_loaded, _why_not = _load()
+if TYPE_CHECKING:
+    # mypy checks every call into the core against its stub (mobman_pin/_core.pyi,
+    # nanobind's stubgen of the built module; tests/test_core_stub.py keeps it the module's)
     from .. import _core
-except (ImportError, OSError, subprocess.CalledProcessError) as exc:
-    _core = None  # type: ignore[assignment]
-    _import_error = exc
-_why_not = _why_not_usable(_core, _import_error)
-if _why_not:
-    _core = None  # type: ignore[assignment]
+else:
+    _core = _loaded
 
 
 def available() -> bool:
@@ -233,16 +240,23 @@ def fields(kind) -> tuple[str, ...]:
 def fill(kind, values: dict, what: str):
     """A bound settings struct of the core filled field by field from the
     settings a component hands over; nested tables fill nested structs.
-    Fields left out keep zero (the fields of another kind of a reference
-    or disturbance); a ``kind`` names a value of the struct's kind enum.
+    Every field must be given: a field left out is an error, never a silent
+    zero, except in a struct that holds several kinds (a ``kind`` field: a
+    reference, a disturbance part, a law; ``hold``: the arm reference held
+    or on its circle), whose other kinds' fields are left out and keep zero;
+    a ``kind`` names a value of the struct's kind enum.
 
     Raises:
-        ValueError: A field the struct lacks, a value of the wrong type or
-            shape (refused by the binding), or a kind the core has no
-            branch for; the message names ``what`` and the field.
+        ValueError: A field the struct lacks or one it needs left out, a
+            value of the wrong type or shape (refused by the binding), or a
+            kind the core has no branch for; the message names ``what`` and
+            the field.
     """
     out = kind()
     known = fields(kind)
+    missing = [name for name in known if name not in values]
+    if missing and not _SELECTORS.intersection(known):
+        raise ValueError(f"the core's {kind.__name__} needs {', '.join(missing)}, not handed over ({what})")
     for name, value in values.items():
         if name not in known:
             raise ValueError(f"the core's {kind.__name__} has no field {name!r} ({what})")
@@ -259,6 +273,10 @@ def fill(kind, values: dict, what: str):
         except TypeError as exc:
             raise ValueError(f"{what}.{name} does not fit the core's {kind.__name__}: {exc}") from exc
     return out
+
+
+#: The fields that say which of its kinds a struct holds (its other kinds' fields are left out).
+_SELECTORS = frozenset({"kind", "hold"})
 
 
 #: The bound struct of each nested table of the controller's settings.
@@ -360,7 +378,10 @@ def structs(
     }
     return {
         "reduction": fill(_core.Reduction, robot_reduction, "reduction"),
-        "controller": fill(_core.ControllerSettings, controller, "controller"),
+        # a called-back policy's run hands over no controller: the core's default, never stepped
+        "controller": fill(_core.ControllerSettings, controller, "controller")
+        if controller
+        else _core.ControllerSettings(),
         "disturbance": [fill(_core.DisturbancePart, check_part(part), "disturbance") for part in disturbance],
         **{
             name: None if values is None else fill(getattr(_core, kind), values, name)
