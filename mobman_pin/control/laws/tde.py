@@ -35,18 +35,15 @@ or by default the rule
     M_bar = s mu D,   D = diag M~,   mu = lambda_min(D^-1/2 M~ D^-1/2),
 
 M~ the nominal inertia at the first sample (the initial state) and s =
-``m_bar_scale`` (:data:`M_BAR_SCALE`, 0.15). M^-1 M_bar is similar to the
+``m_bar_scale`` (:data:`M_BAR_SCALE`). M^-1 M_bar is similar to the
 symmetric s mu D^1/2 M^-1 D^1/2, whose eigenvalues lie in (0, s]: the
 spectral radius of I - M^-1 M_bar is below 1 exactly when s < 2 (M_bar <
-2 M) at that state, and s = 1 gives 1 - mu / lambda_max(D^-1/2 M~ D^-1/2)
-(0.967 on both shipped robots). The diagonal of M~ itself (s mu = 1)
-breaks the condition on both (M~ is far from diagonal: the wheels couple
-through the base; spectral radius 9.5 and 10.7). M changes along the run:
-on TIAGo, as arm_5 turns by a radian, the spectral radius with s = 1 (on
-the plant's M) passes 1 (0.977 at the start, 1.64 at 0.45 s) and the run
-diverges; s = 0.15 keeps a margin of 13 at the start, and both shipped
-scenarios run their 30 s (design section 18 has the sweep; s = 1 gives the
-paper robot 6 mm). At the first sample there is no previous eta: H_hat = C~ (the nominal bias), so the
+2 M) at that state. The diagonal of M~ itself (s mu = 1) breaks the
+condition on both shipped robots (M~ is far from diagonal: the wheels
+couple through the base), and M changes along a run, so the scale keeps a
+margin below 1; docs/design.md, section 18, has the spectral radii measured
+on both robots, the sweep behind the default and what s = 1 gives.
+At the first sample there is no previous eta: H_hat = C~ (the nominal bias), so the
 first torque is the decoupling law's with M_bar in place of M~.
 
 State: (started, eta(k-1) (k,), M_bar's diagonal (k,)): 1 + 2 k numbers.
