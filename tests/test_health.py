@@ -228,3 +228,17 @@ def test_the_compiled_ground_wrenches_are_the_pythons_per_call(which, request):
     np.testing.assert_allclose(compiled, python, rtol=1e-10, atol=1e-9 * np.abs(python).max())
     with pytest.raises(ValueError, match="ground_wrenches"):
         bridge.robot(robot).ground_wrenches(q[:, :-1], eta, torque, robot.S)
+
+
+def test_the_divergence_line_reports_the_norm_it_tested():
+    """The blow-up test is on |eta| (the norm): a state whose every joint is
+    below the bound but whose norm is above it says so with the norm, not a
+    per-joint maximum below the bound it claims to exceed."""
+    from mobman_pin.results.failures import BLOW_UP_SPEED, diverged, first_bad
+
+    eta = np.full(4, 0.6 * BLOW_UP_SPEED)  # each joint below the bound, the norm 1.2 times it
+    bad = first_bad(np.zeros(7), eta)
+    assert bad == f"|eta| exceeds {BLOW_UP_SPEED:g} rad/s (|eta| = 1.2e+04, the norm the test takes)"
+    error = diverged(1.0, bad)
+    assert error.quantity == "eta" and "diverged at t = 1.0000 s: |eta| exceeds" in str(error)
+    assert first_bad(np.zeros(7), np.full(4, 0.4 * BLOW_UP_SPEED)) == ""

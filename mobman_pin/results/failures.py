@@ -22,12 +22,12 @@ def first_bad(q: np.ndarray, eta: np.ndarray) -> str:
         return "q is not finite"
     if not np.all(np.isfinite(eta)):
         return "eta is not finite"
-    return f"eta exceeds {BLOW_UP_SPEED:g} rad/s (max |eta| = {np.max(np.abs(eta)):.3g})"
+    return f"|eta| exceeds {BLOW_UP_SPEED:g} rad/s (|eta| = {math.sqrt(speed2):.3g}, the norm the test takes)"
 
 
 def diverged(t: float, bad: str) -> SimulationError:
     """The error of a state found unusable (``bad``, from :func:`first_bad`) at t [s]."""
-    return SimulationError(f"the simulation diverged at t = {t:.4f} s: {bad}", t, bad.split()[0])
+    return SimulationError(f"the simulation diverged at t = {t:.4f} s: {bad}", t, bad.split()[0].strip("|"))
 
 
 def bad_torque(tau: np.ndarray, t: float) -> SimulationError:
