@@ -595,7 +595,8 @@ def test_a_law_refuses_the_observer_and_runs_without_the_default_one(tmp_path):
 
 def test_a_scenario_without_the_new_keys_keeps_its_digest_and_a_law_changes_it():
     paper_impact = load_scenario(shipped_scenario("paper_impact"))
-    assert scenario_digest(paper_impact) == "91016e683bf27619"  # before the laws
+    # before the laws; since issue 29 with the URDF's content (it was "91016e683bf27619" without)
+    assert scenario_digest(paper_impact) == "e80c58c8920b1755"
     digests = {scenario_digest(with_values(paper_impact, {"controller.law": kind})) for kind in LAWS}
     assert len(digests) == len(LAWS) and scenario_digest(paper_impact) not in digests
     pid = with_values(paper_impact, {"controller.law": "pid"})

@@ -702,6 +702,26 @@ def test_an_edited_urdf_is_loaded_anew_by_a_worker(tmp_path):
     assert urdf_digest(RobotSpec(urdf=str(tmp_path / "missing.urdf"))) == ""
 
 
+def test_a_urdf_edited_while_the_sweep_runs_makes_an_error_row_not_a_row_of_another_robot(tmp_path):
+    import mobman_pin as mp
+    from mobman_pin.sweep import sweep_from_dict
+    from mobman_pin.sweep.runner import run_one
+
+    urdf = tmp_path / "robot.urdf"
+    urdf.write_text(mp.paper_robot_urdf().read_text())
+    sweep = sweep_from_dict(
+        {"scenario": "paper_impact", "set": {"duration": 0.05, "robot.urdf": str(urdf)}}, tmp_path / "s.toml"
+    )
+    table, planned = sweep.planned(0)
+    assert planned["urdf_sha256"] == sweep.urdfs[str(urdf)] != ""
+    urdf.write_text(urdf.read_text() + "\n<!-- edited after the plan -->\n")
+    row = run_one(table, planned)
+    assert row["status"] == "error" and re.search(
+        r"the URDF .*robot.urdf changed while the sweep ran \(SHA-256 [0-9a-f]{12} recorded, [0-9a-f]{12} now\)",
+        row["message"],
+    )
+
+
 def test_sensitivity_table_says_no_run_for_an_empty_third():
     """Samples at both ends of a range and none in its middle third."""
     import numpy as np

@@ -107,3 +107,69 @@ def check_memory(what: str, needed: float, reduce: str) -> None:
     budget = memory_budget()
     if needed > budget:
         raise MemoryBudgetError(what, int(needed), budget, reduce)
+
+
+# ------------------------------------------------------------------ CPU time
+#: Environment variable that sets the CPU-time budget [s] of a simulation a
+#: file asks for (a sweep folder's worst run re-simulated by its report).
+TIME_BUDGET_ENV: str = "MOBMAN_PIN_TIME_BUDGET"
+
+#: Default CPU-time budget of such a simulation [s].
+TIME_BUDGET_SECONDS: float = 600.0
+
+#: CPU time of one plant step at the least [s]: the fastest backend's, the
+#: compiled rolling loop on the paper robot (``compiled_step_us`` of
+#: benchmarks/results/core.json: 10.3 us; every other backend and robot is
+#: slower), so that an estimate from it is a lower bound.
+PLANT_STEP_SECONDS: float = 10e-6
+
+
+class TimeBudgetError(MobmanError):
+    """A simulation would take more CPU time than the budget allows."""
+
+    def __init__(self, what: str, needed: float, budget: float, reduce: str):
+        self.what = what
+        self.needed = float(needed)
+        self.budget = float(budget)
+        super().__init__(
+            f"{what} would take at least {needed:.3g} s of CPU time, more than the budget of {budget:g} s "
+            f"({time_budget_rule()}): {reduce}"
+        )
+
+
+def time_budget() -> float:
+    """The CPU-time budget [s]: :data:`TIME_BUDGET_ENV` if set, else :data:`TIME_BUDGET_SECONDS`.
+
+    Raises:
+        MobmanError: The variable is not a positive number of seconds.
+    """
+    given = os.environ.get(TIME_BUDGET_ENV, "").strip()
+    if not given:
+        return TIME_BUDGET_SECONDS
+    try:
+        seconds = float(given)
+    except ValueError:
+        seconds = float("nan")
+    if not (seconds > 0 and seconds != float("inf")):
+        raise MobmanError(f"{TIME_BUDGET_ENV} = {given!r}: expected a positive number of seconds such as 600")
+    return seconds
+
+
+def time_budget_rule() -> str:
+    """How the CPU-time budget was chosen, for messages."""
+    if os.environ.get(TIME_BUDGET_ENV, "").strip():
+        return f"set by {TIME_BUDGET_ENV}"
+    return f"the default; {TIME_BUDGET_ENV} changes it"
+
+
+def check_time(what: str, plant_steps: float, reduce: str) -> None:
+    """Refuse a simulation of ``plant_steps`` steps whose CPU time, at
+    :data:`PLANT_STEP_SECONDS` a step at the least, exceeds :func:`time_budget`.
+
+    Raises:
+        TimeBudgetError: It would.
+    """
+    needed = float(plant_steps) * PLANT_STEP_SECONDS
+    budget = time_budget()
+    if not needed <= budget:
+        raise TimeBudgetError(what, needed, budget, reduce)

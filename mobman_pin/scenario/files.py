@@ -28,12 +28,12 @@ from typing import Any
 from ..common import locations
 from ..common.confinement import confine
 from ..common.docstrings import attribute_docs
-from ..common.files import open_regular
+from ..common.files import open_regular, read_regular
 from ..common.validation import suggest
 from ..control.controller import ControllerSettings, Redundancy
 from ..control.laws.registry import LAW_KINDS
 from ..control.references import ARM_REFERENCES, REFERENCES
-from ..exceptions import FileKindError, ParameterError, ScenarioError
+from ..exceptions import FileKindError, MobmanError, ParameterError, ScenarioError
 from ..model.uncertainty import ModelUncertainty
 from ..results.health import HealthLimits
 from ..sim.actuation import Actuators
@@ -80,6 +80,7 @@ __all__ = [
     "shipped_scenarios",
     "stored_scenario",
     "with_overrides",
+    "urdf_digest",
     "with_values",
 ]
 
@@ -172,9 +173,28 @@ def key_doc(scenario: Scenario, key: str) -> str | None:
     return None if owner is None else attribute_docs(type(owner)).get(parts[-1])
 
 
-def scenario_digest(scenario: Scenario) -> str:
-    """A short hash of the resolved scenario (name and description excluded)."""
+def urdf_digest(spec: RobotSpec) -> str:
+    """SHA-256 of the content of the URDF file a robot is loaded from ("" when
+    it cannot be read: loading it then fails with the package's own error).
+    A scenario's digest and a sweep's identity include it: a file edited
+    between two runs is another robot."""
+    try:
+        path = spec.urdf_path or locations.paper_robot_urdf()
+        return hashlib.sha256(read_regular(path, "URDF")).hexdigest()  # a FIFO would block
+    except (OSError, MobmanError):
+        return ""
+
+
+def scenario_digest(scenario: Scenario, urdf_sha256: str | None = None) -> str:
+    """A short hash of the resolved scenario (name and description excluded)
+    and of its URDF's content (:func:`urdf_digest`).
+
+    Args:
+        urdf_sha256: The URDF's digest as recorded (a sweep's, read back
+            without reading the file again); None reads the file now.
+    """
     table = {k: v for k, v in scenario_table(scenario).items() if k not in ("name", "description")}
+    table["urdf_sha256"] = urdf_digest(scenario.robot) if urdf_sha256 is None else urdf_sha256
     return hashlib.sha256(json.dumps(table, sort_keys=True).encode()).hexdigest()[:16]
 
 

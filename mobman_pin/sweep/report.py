@@ -19,12 +19,13 @@ from typing import Any
 
 import numpy as np
 
+from ..common.budget import check_time
 from ..common.docstrings import unit
 from ..common.locks import locked
 from ..exceptions import MobmanError
 from ..results.result import atomic_write, write_json
 from ..results.tables import markdown_table, markdown_text
-from ..scenario.files import confine_urdf, key_doc, scenario_digest
+from ..scenario.files import confine_urdf, key_doc, urdf_digest
 from .spec import Sweep
 from .store import COMPLETED, METRICS, own, read_rows, read_sweep
 
@@ -245,38 +246,6 @@ def paired_ratios(rows: list[dict], first: str, second: str) -> dict | None:
     }
 
 
-def check_rows(rows: list[dict], sweep: Sweep, folder: Path) -> None:
-    """Rows that are this sweep's: each run one of its runs, with the
-    sample and variant its index implies (run r is sample r // V of variant
-    r % V), and a completed run's metrics finite and not negative (a
-    folder may come from someone else; its numbers go into the report).
-
-    Raises:
-        MobmanError: The first row that is not, naming its run and column.
-    """
-    names = list(sweep.variants)
-    for row in rows:
-        run = row["run"]
-        if not 0 <= run < sweep.n_runs:
-            raise MobmanError(
-                f"{folder}/rows holds run {run}, which sweep {sweep.name!r} does not have "
-                f"(runs 0 to {sweep.n_runs - 1})"
-            )
-        sample, variant = divmod(run, len(names))
-        if row["sample"] != sample or row["variant"] != names[variant]:
-            raise MobmanError(
-                f"{folder}/rows: run {run} is recorded as sample {row['sample']} of variant "
-                f"{row['variant']!r}; in sweep {sweep.name!r} it is sample {sample} of {names[variant]!r}"
-            )
-        if row["status"] in COMPLETED:
-            bad = next((m for m in METRICS if not (math.isfinite(row[m]) and row[m] >= 0)), None)
-            if bad is not None:
-                raise MobmanError(
-                    f"{folder}/rows: run {run} completed with {bad} = {row[bad]!r}; a completed "
-                    "run's metrics are finite and not negative"
-                )
-
-
 def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool = True) -> dict:
     """Write the report of the sweep in ``folder``; returns its summary.
 
@@ -297,10 +266,16 @@ def report(folder: str | Path, tolerance: float | None = None, worst_runs: bool 
 
 def _report(folder: Path, sweep: Sweep, tolerance: float | None, worst_runs: bool) -> dict:
     """:func:`report`'s work, once the folder is held."""
-    rows = read_rows(folder)
+    rows = read_rows(folder, sweep)  # each row checked against the sweep's plan
     if not rows:
         raise MobmanError(f"{folder}/rows holds no completed run yet")
-    check_rows(rows, sweep, folder)
+    for row in rows:  # and computed from the scenario (and the URDF's content) the plan derives
+        derived = sweep.planned(row["run"])[1]["digest"]
+        if row["digest"] != derived:
+            raise MobmanError(
+                f"run {row['run']} of {folder}/rows was not computed from its sweep.json: "
+                f"its scenario's digest is {row['digest']}, the sweep's {derived}"
+            )
     by_run = {r["run"]: r for r in rows}
     tolerance = sweep.tolerance if tolerance is None else tolerance
     stats = statistics(rows, tolerance)
@@ -448,14 +423,23 @@ def _worst_scenarios(stats, sweep: Sweep, by_run: dict, folder: Path) -> dict:
         if s["worst_run"] is None:
             continue
         scenario, _ = sweep.scenario(s["worst_run"])
-        recorded = by_run[s["worst_run"]]["digest"]
-        if scenario_digest(scenario) != recorded:
-            raise MobmanError(
-                f"run {s['worst_run']} of {folder}/rows was not computed from its sweep.json: "
-                f"its scenario's digest is {recorded}, the sweep's {scenario_digest(scenario)}"
-            )
+        timing = scenario.timing
+        check_time(  # the stored settings may be anyone's: a duration of 2e5 s would run for hours
+            f"re-simulating run {s['worst_run']} of {folder} (duration = {timing.duration:g} s at "
+            f"dt_plant = {timing.dt_plant:g} s)",
+            timing.duration / timing.dt_plant,
+            "give --no-worst, or raise the budget if the run is meant",
+        )
         urdf = confine_urdf(scenario.robot.urdf, folder / "sweep.json")  # a path sweep.json names
-        out[variant] = scenario.replace(robot=dataclasses.replace(scenario.robot, urdf=urdf))  # the one loaded
+        loaded = scenario.replace(robot=dataclasses.replace(scenario.robot, urdf=urdf))  # the one loaded
+        recorded, now = sweep.urdf_sha256(scenario), urdf_digest(loaded.robot)
+        if now != recorded:
+            raise MobmanError(
+                f"the URDF {scenario.robot.urdf or 'of the paper robot'} has changed since the runs of {folder} "
+                f"(SHA-256 {recorded[:12] or 'unreadable'} then, {now[:12] or 'unreadable'} now): its rows are "
+                "of the robot before; run the sweep again into a new folder, or give --no-worst"
+            )
+        out[variant] = loaded
     return out
 
 

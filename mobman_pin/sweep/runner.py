@@ -12,8 +12,6 @@ SIGTERM keeps every completed row.
 from __future__ import annotations
 
 import functools
-import hashlib
-import json
 import math
 import os
 import time
@@ -24,13 +22,11 @@ from typing import Callable, Iterator
 import numpy as np
 
 from ..common.budget import format_bytes, memory_budget
-from ..common.files import read_regular
-from ..common.locations import paper_robot_urdf
 from ..control.outputs import optimal_arm_configuration
 from ..exceptions import MobmanError, SimulationError
 from ..model.robot import MobileManipulator
-from ..scenario.files import RobotSpec, Scenario, scenario_digest, scenario_from_table
-from .spec import Sweep
+from ..scenario.files import RobotSpec, Scenario, scenario_from_table, urdf_digest
+from .spec import Sweep, row_value
 from .store import METRICS, RowStore, claim, locked
 
 #: Memory of one LocalCluster worker process [bytes] (measured: 220 MB peak
@@ -52,16 +48,6 @@ RUNS_PER_TASK: int = 8
 
 
 # ------------------------------------------------------------------ one run
-def urdf_digest(spec: RobotSpec) -> str:
-    """SHA-256 of the URDF file a robot is loaded from ("" when it cannot be
-    read: loading it then fails with the package's own error)."""
-    try:
-        path = spec.urdf_path or paper_robot_urdf()
-        return hashlib.sha256(read_regular(path, "URDF")).hexdigest()  # a FIFO would block the worker
-    except (OSError, MobmanError):
-        return ""
-
-
 @functools.lru_cache(maxsize=4)
 def cached_robot(spec: RobotSpec, digest: str) -> MobileManipulator:
     """The nominal robot of ``spec`` loaded once per process for each
@@ -116,11 +102,18 @@ def run_one(table: dict, run: dict) -> dict:
         "variant": run["variant"],
         "digest": run["digest"],
         "backend": "",
-        **{f"param.{k}": _scalar(v) for k, v in run["parameters"].items()},
+        **{f"param.{k}": row_value(v) for k, v in run["parameters"].items()},
     }
     try:
         scenario = scenario_from_table(table)
         digest = urdf_digest(scenario.robot)
+        recorded = run.get("urdf_sha256", digest)
+        if digest != recorded:  # the file was edited while the sweep ran: its rows would mix two robots
+            raise MobmanError(
+                f"the URDF {scenario.robot.urdf or 'of the paper robot'} changed while the sweep ran "
+                f"(SHA-256 {recorded[:12] or 'unreadable'} recorded, {digest[:12] or 'unreadable'} now): "
+                "run the sweep again into a new folder"
+            )
         robot = cached_robot(scenario.robot, digest)
         result = run_scenario(scenario, robot, theta_star=known_theta_star(scenario, digest))
         if result.partial:  # a signal stopped the simulation: stop the sweep, record no half run
@@ -147,12 +140,6 @@ def run_one(table: dict, run: dict) -> dict:
 def run_batch(batch: list[tuple[dict, dict]]) -> list[dict]:
     """The rows of several runs, each by :func:`run_one` in turn: one Dask task."""
     return [run_one(table, run) for table, run in batch]
-
-
-def _scalar(value):
-    if isinstance(value, (list, tuple)):
-        return json.dumps(list(value))
-    return value
 
 
 def _metric_columns(metrics: dict) -> dict:
@@ -191,9 +178,7 @@ def plan(sweep: Sweep) -> Iterator[tuple[dict, dict]]:
     """(resolved scenario table, run description with its digest) of each
     run in turn, built from the run's index alone when it is asked for."""
     for index in range(sweep.n_runs):
-        scenario, table, run = sweep.resolved(index)
-        run["digest"] = scenario_digest(scenario)
-        yield table, run
+        yield sweep.planned(index)
 
 
 def run(
@@ -222,7 +207,7 @@ def run(
     out = Path(out)
     with locked(out):
         claim(out, sweep)
-        store = RowStore(out)
+        store = RowStore(out, sweep)
         done = store.existing()
         todo: Iterator[tuple[dict, dict]] = (
             (table, r) for table, r in plan(sweep) if (r["run"], r["digest"]) not in done

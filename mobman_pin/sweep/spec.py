@@ -47,13 +47,15 @@ from ..scenario.files import (
     confine_urdf,
     load_scenario,
     read_toml,
+    scenario_digest,
     scenario_from_table,
     scenario_path,
     scenario_table,
+    urdf_digest,
     with_overrides,
     with_values,
 )
-from ..scenario.records import Scenario
+from ..scenario.records import RobotSpec, Scenario
 from ..sim.disturbances import DISTURBANCES
 
 SWEEP_DIR = locations.SWEEP_DIR
@@ -175,6 +177,7 @@ class Sweep:
     tolerance: float = 0.01
     description: str = ""
     source: str = ""
+    urdfs: dict | None = None
 
     def __post_init__(self):
         _whole("seed", self.seed, 0)
@@ -194,11 +197,31 @@ class Sweep:
                             f"variants.{variant} sets {key!r}, which the sweep varies ([{varied}] "
                             f"{swept!r}): a key is either swept or set by a variant, not both"
                         )
+        named = self.urdfs_named()
+        if self.urdfs is None:  # a sweep file: its URDFs as they are now (sweep.json records them)
+            object.__setattr__(self, "urdfs", {urdf: urdf_digest(RobotSpec(urdf=urdf)) for urdf in named})
+        else:  # read back: the URDFs recorded are the ones its runs load
+            check_urdfs(self.urdfs, named)
         check_memory(
             f"the rows of {self.n_runs} runs",
             self.n_runs * (ROW_BYTES + PARAMETER_BYTES * len(self.swept_keys)),
             "use fewer samples (or fewer grid values)",
         )
+
+    def urdfs_named(self) -> list[str]:
+        """Every ``robot.urdf`` a run of the sweep may load: the base's, a
+        grid's or a choice's values, each variant's."""
+        named = [self.base.robot.urdf]
+        if self.grid:
+            named += self.grid.get(URDF_KEY, [])
+        named += [v for d in self.distributions if d.key == URDF_KEY for v in d.parameters]
+        named += [table[URDF_KEY] for table in self.variants.values() if URDF_KEY in table]
+        return list(dict.fromkeys(v for v in named if isinstance(v, str)))
+
+    def urdf_sha256(self, scenario: Scenario) -> str:
+        """The recorded content digest of the URDF a run's scenario loads (:attr:`urdfs`)."""
+        assert self.urdfs is not None  # __post_init__ fills it
+        return self.urdfs[scenario.robot.urdf]
 
     @property
     def n_samples(self) -> int:
@@ -247,6 +270,7 @@ class Sweep:
             "parameters": {d.key: {d.kind: list(d.parameters)} for d in self.distributions},
             "runs": self.n_runs,
             "swept": self.swept_keys,
+            "urdfs": self.urdfs,
         }
 
     @property
@@ -273,6 +297,11 @@ class Sweep:
         for key in ("name", "base", "samples", "seed", "variants", "tolerance", "grid", "parameters"):
             if key not in info:
                 raise ScenarioError(f"no key {key!r}")
+        if "urdfs" not in info:
+            raise ScenarioError(
+                "no key 'urdfs' (the content of the URDFs its runs load, recorded since 0.3): "
+                "run the sweep again into a new folder"
+            )
         return cls(
             name=info["name"],
             base=scenario_from_table(info["base"], "base"),
@@ -284,6 +313,7 @@ class Sweep:
             distributions=_distributions(info["parameters"]),
             description=str(info.get("description", "")),
             source=str(info.get("source", "")),
+            urdfs=info["urdfs"],
         )
 
     def scenario(self, run_index: int) -> tuple[Scenario, dict]:
@@ -318,6 +348,16 @@ class Sweep:
             },
         )
 
+    def planned(self, run_index: int) -> tuple[dict, dict]:
+        """A run as the sweep plans it: its resolved scenario's table and its
+        description (:meth:`resolved`) with the content digest of the URDF
+        it loads as the sweep recorded it (``urdf_sha256``) and the
+        scenario's digest over both (``digest``): what its row records."""
+        scenario, table, run = self.resolved(run_index)
+        run["urdf_sha256"] = self.urdf_sha256(scenario)
+        run["digest"] = scenario_digest(scenario, run["urdf_sha256"])
+        return table, run
+
     def drawn_range(self, key: str) -> tuple[tuple[int, float], tuple[int, float]]:
         """(sample, value) of the smallest and of the largest draw of ``key``
         over the sweep's samples (each sample drawn in turn, none kept)."""
@@ -331,6 +371,13 @@ class Sweep:
                 high = (sample, value)
         assert low is not None and high is not None  # a sweep has at least one sample
         return low, high
+
+
+def row_value(value):
+    """A swept parameter as a row holds it: a list as its JSON text, any other value as it is."""
+    if isinstance(value, (list, tuple)):
+        return json.dumps(list(value))
+    return value
 
 
 def run_name(sweep_name: str, run_index: int) -> str:
@@ -348,6 +395,28 @@ def _resolved(table: dict, key: str, drawn):
     if isinstance(value, list) and not isinstance(drawn, list) and value and all(v == value[0] for v in value):
         return value[0]
     return value
+
+
+def check_urdfs(urdfs, named: list[str]) -> dict:
+    """``urdfs`` if it records a content digest (SHA-256, hexadecimal, or ""
+    for a file that could not be read) for each URDF in ``named``, and no
+    other.
+
+    Raises:
+        ScenarioError: Not a table of those, naming the first entry that is not.
+    """
+    if not isinstance(urdfs, dict):
+        raise ScenarioError(f"urdfs = {urdfs!r:.80}: expected a table of URDF to its content's SHA-256")
+    for urdf, digest in urdfs.items():
+        if not (isinstance(digest, str) and (digest == "" or (len(digest) == 64 and _is_hex(digest)))):
+            raise ScenarioError(f"urdfs.{urdf!r:.80} = {digest!r:.80}: expected a SHA-256 in hexadecimal")
+    if set(urdfs) != set(named):
+        raise ScenarioError(f"urdfs records {sorted(urdfs)!r:.160}, but the sweep's runs load {sorted(named)!r:.160}")
+    return urdfs
+
+
+def _is_hex(text: str) -> bool:
+    return all(c in "0123456789abcdef" for c in text)
 
 
 def check_tolerance(value) -> float:
