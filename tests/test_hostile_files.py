@@ -229,6 +229,11 @@ def test_a_saved_result_loads_back_whole(tmp_path):
 PAPER = mp.paper_robot_urdf().read_text()
 ARM_1_INERTIA = '<inertia ixx="2.6e-4" ixy="0" ixz="0" iyy="2.6e-4" iyz="0" izz="2.6e-4"/>'
 ARM_1_JOINT = '<parent link="base_link"/>\n    <child link="arm_link_1"/>'
+WHEEL_COLLISION = (
+    '<collision>\n      <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>\n'
+    '      <geometry><cylinder radius="0.051" length="0.03"/>'
+)
+SPOKE = '<geometry><box size="0.09 0.004 0.012"/></geometry>'
 
 #: URDFs mutated from the shipped one: file name -> (text replaced, replacement).
 URDF_MUTATIONS = {
@@ -258,6 +263,20 @@ URDF_MUTATIONS = {
     "link_twice": ('<link name="end_effector">', '<link name="arm_link_2">'),
     "joint_without_parent": ('<parent link="arm_link_2"/>', ""),
     "unknown_joint_type": ('type="revolute"', 'type="spinning"'),
+    # geometry and names every path reads (issue 29, item 5)
+    "wheel_nan_radius": (WHEEL_COLLISION, WHEEL_COLLISION.replace('radius="0.051"', 'radius="nan"')),
+    "wheel_length_huge": (WHEEL_COLLISION, WHEEL_COLLISION.replace('length="0.03"', 'length="1e300"')),
+    "wheel_zero_radius": (WHEEL_COLLISION, WHEEL_COLLISION.replace('radius="0.051"', 'radius="0"')),
+    "caster_nan_radius": ('<sphere radius="0.025"/>', '<sphere radius="nan"/>'),
+    "caster_negative_radius": ('<sphere radius="0.025"/>', '<sphere radius="-0.025"/>'),
+    "visual_box_nan_inf": ('<box size="0.46 0.28 0.10"/>', '<box size="nan inf -1"/>'),
+    "box_of_two_sides": ('<box size="0.46 0.28 0.10"/>', '<box size="0.46 0.28"/>'),
+    "mesh_scale_nan": (SPOKE, '<geometry><mesh filename="spoke.stl" scale="nan 1 1"/></geometry>'),
+    "mesh_scale_zero": (SPOKE, '<geometry><mesh filename="spoke.stl" scale="1 0 1"/></geometry>'),
+    "visual_origin_nan": ('<origin xyz="0.060 0 0.120"', '<origin xyz="nan 0 0.120"'),
+    "long_joint_name": ('name="end_effector_joint"', f'name="{"j" * 300}"'),
+    "long_link_name": ('<link name="end_effector">', f'<link name="{"l" * 300}">'),
+    "point_mass": (ARM_1_INERTIA, ARM_1_INERTIA.replace("2.6e-4", "0")),
 }
 
 SHORT = 'name = "short"\nduration = 0.2\n'
@@ -321,6 +340,9 @@ FILES = {
     "deep.toml": lambda path: path.write_text(f'name = "deep"\nduration = {DEEP}\n'),
     "deep_table.toml": lambda path: path.write_text("name = " + "{a = " * 50_000 + "1" + "}" * 50_000 + "\n"),
     "bad_robot.toml": lambda path: path.write_text(SHORT + '[robot]\nurdf = "nan_inertia.urdf"\n'),
+    "point_mass_mujoco.toml": lambda path: path.write_text(
+        SHORT + '[robot]\nurdf = "point_mass.urdf"\n[plant]\nkind = "mujoco"\n'
+    ),
     "empty.npz": _result(n=0),
     "all_nan.npz": _result(t=np.full(3, np.nan), q=np.full((3, 7), np.nan)),
     "time_backwards.npz": _result(t=np.array([0.0, 0.02, 0.01])),
@@ -407,6 +429,30 @@ HOSTILE_FILES = [
         r"huge.urdf: is 51.0 MB; a robot description is at most 50 MB",
     ),
     ("a scenario naming a bad URDF", ["simulate", "{d}/bad_robot.toml"], r"nan_inertia.urdf: link 'arm_link_1'"),
+    # geometry, names and point masses (issue 29, item 5)
+    *[
+        (f"URDF {name}", ["info", "--urdf", U % name], message)
+        for name, message in [
+            ("wheel_nan_radius", r"link 'right_wheel' \(collision 0\) has <cylinder radius='nan'>: numbers must be"),
+            ("wheel_length_huge", r"link 'right_wheel' \(collision 0\) has <cylinder length='1e300'>: sizes must be "),
+            ("wheel_zero_radius", r"<cylinder radius='0'>: sizes must be positive and at most 100"),
+            ("caster_nan_radius", r"link 'front_caster' \(visual 0\) has <sphere radius='nan'>"),
+            ("caster_negative_radius", r"link 'front_caster' \(visual 0\) has <sphere radius='-0.025'>: sizes must"),
+            ("visual_box_nan_inf", r"link 'base_link' \(visual 0\) has <box size='nan inf -1'>: numbers must be fin"),
+            ("box_of_two_sides", r"<box size='0.46 0.28'>: expected 3 numbers"),
+            ("mesh_scale_nan", r"link 'right_wheel' \(visual 1\) has <mesh scale='nan 1 1'>: numbers must be fin"),
+            ("mesh_scale_zero", r"<mesh scale='1 0 1'>: sizes must be positive"),
+            ("visual_origin_nan", r"link 'base_link' \(visual 0\) has <origin xyz='nan 0 0.120'>"),
+            ("long_joint_name", r"joint 'j{40}'... has a name of 300 characters; at most 255"),
+            ("long_link_name", r"link 'l{40}'... has a name of 300 characters; at most 255"),
+        ]
+    ],
+    (
+        "a point mass on MuJoCo",
+        ["simulate", "{d}/point_mass_mujoco.toml"],
+        r"point_mass.urdf: the body joint 'arm_joint_1' moves .*a point mass, which the rolling plant takes but "
+        r"the MuJoCo plant cannot",
+    ),
     # result files
     ("a result of no samples", [*R, "{d}/empty.npz"], r"empty.npz holds no samples"),
     ("an all-NaN result", [*R, "{d}/all_nan.npz"], r"all_nan.npz .*t\[0\] = nan: time must be finite"),
@@ -446,7 +492,8 @@ def test_hostile_files_get_one_line_and_exit_2(label, argv, message, tmp_path, c
     folder.mkdir()
     args = [a.format(d=folder) for a in argv]
     for name, make in FILES.items():
-        if any(name in a for a in args) or (name == "nan_inertia.urdf" and "bad_robot.toml" in " ".join(args)):
+        named = {"nan_inertia.urdf": "bad_robot.toml", "point_mass.urdf": "point_mass_mujoco.toml"}.get(name)
+        if any(name in a for a in args) or (named is not None and named in " ".join(args)):
             make(folder / name)
     if args[0] == "simulate":
         args += ["--out", str(folder / "runs")]

@@ -81,8 +81,13 @@ def test_no_wheel_radius_to_read(tmp_path):
 
 def test_zero_wheel_radius(tmp_path):
     text = PAPER.replace('<cylinder radius="0.051"', '<cylinder radius="0.0"')
-    with pytest.raises(mp.WheelGeometryError, match="radius must be positive"):
+    # a URDF's shape sizes are checked where the file is read, for every path that reads them
+    with pytest.raises(
+        mp.URDFError, match=r"link 'right_wheel' \(collision 0\) has <cylinder radius='0.0'>: sizes must"
+    ):
         mp.MobileManipulator.from_urdf(write(tmp_path, text))
+    with pytest.raises(mp.WheelGeometryError, match="radius must be positive"):  # a radius given, as given
+        mp.MobileManipulator.from_urdf(write(tmp_path, PAPER), wheel_radius=0.0)
 
 
 @pytest.mark.parametrize("mass", ["-1.07", "0.0", "heavy"])

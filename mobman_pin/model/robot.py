@@ -305,7 +305,7 @@ class MobileManipulator:
             for name, joint in zip(self.model.names, self.model.joints):
                 if joint.nq == joint.nv + 1:  # planar root, continuous joints: (..., cos, sin)
                     c, s = q[joint.idx_q + joint.nq - 2 : joint.idx_q + joint.nq]
-                    if abs(c * c + s * s - 1.0) > NORMALIZATION_TOLERANCE:
+                    if not abs(c * c + s * s - 1.0) <= NORMALIZATION_TOLERANCE:  # NaN-safe
                         bad.append(f"{name} (cos, sin) = ({c:.6g}, {s:.6g}), norm {np.hypot(c, s):.6g}")
             raise ConfigurationError(
                 f"q is not a valid configuration: {'; '.join(bad) or 'not normalized'}; rotations are "
@@ -428,7 +428,7 @@ def _read_wheel_geometry(
         links.append(urdf.joint_map[name].child)
     if wheel_radius is None:
         radii = [_cylinder_radius(urdf, link) for link in links]
-        if abs(radii[0] - radii[1]) > 1e-9:
+        if not abs(radii[0] - radii[1]) <= 1e-9:  # NaN-safe: a NaN radius is refused, not passed
             raise WheelGeometryError(
                 f"the wheels have different radii {radii[0]} m and {radii[1]} m; pass wheel_radius to choose one"
             )

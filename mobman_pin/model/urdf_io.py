@@ -49,6 +49,25 @@ MAX_LINKS: int = 10_000
 #: Largest URDF file read [bytes]; checked before reading it.
 MAX_URDF_BYTES: int = 50 * 2**20
 
+#: Longest name of a link or joint [characters]: names become MuJoCo
+#: names, CSV headers, Meshcat paths and messages (TIAGo's longest is 31).
+MAX_NAME_LENGTH: int = 255
+
+#: Largest size of a collision or visual shape [m] (a cylinder's length or
+#: radius, a sphere's radius, a box's side) and largest mesh scale [-]: a
+#: robot part is smaller than this; a wheel 1e300 m long is a typo.
+MAX_GEOMETRY_SIZE: float = 100.0
+
+#: The sizes of each URDF shape: attribute -> how many numbers (a shape that
+#: omits its optional ``scale`` has the default in :data:`_SIZE_DEFAULTS`).
+_SHAPES: dict[str, dict[str, int]] = {
+    "box": {"size": 3},
+    "cylinder": {"radius": 1, "length": 1},
+    "sphere": {"radius": 1},
+    "mesh": {"scale": 3},
+}
+_SIZE_DEFAULTS: dict[tuple[str, str], str] = {("mesh", "scale"): "1 1 1"}
+
 #: Relative slack of the inertia checks: URDF files print rounded numbers
 #: (a uniform disc's axial moment is exactly the sum of the other two).
 INERTIA_RTOL: float = 1e-3
@@ -143,8 +162,11 @@ def check_urdf_text(text: str, path: str | Path = "<string>") -> URDFSource:
         raise URDFError(path, f"malformed XML: {exc}") from exc
     if root.tag != "robot":
         raise URDFError(path, f"root element is <{root.tag}>, expected <robot>")
+    for element in [*root.findall("link"), *root.findall("joint")]:
+        _check_name(path, element)
     for link in root.findall("link"):
         _check_inertial(path, link)
+        _check_geometry(path, link)
     for joint in root.findall("joint"):
         _check_joint(path, joint)
     _check_tree(path, root)
@@ -174,6 +196,42 @@ def _numbers(
     if not all(math.isfinite(v) for v in values):
         raise URDFError(path, f"{where}: numbers must be finite")
     return values
+
+
+def _check_name(path: Path, element: ElementTree.Element) -> None:
+    """A link's or joint's name is at most :data:`MAX_NAME_LENGTH` characters."""
+    name = element.get("name") or ""
+    if len(name) > MAX_NAME_LENGTH:
+        raise URDFError(
+            path,
+            f"{element.tag} {name[:40]!r}... has a name of {len(name)} characters; at most {MAX_NAME_LENGTH}",
+        )
+
+
+def _check_geometry(path: Path, link: ElementTree.Element) -> None:
+    """Every collision and visual shape of a link has sizes that are finite,
+    positive and at most :data:`MAX_GEOMETRY_SIZE` (a box's three sides, a
+    cylinder's radius and length, a sphere's radius, a mesh's three scale
+    factors), and an origin of finite numbers: every path that reads them
+    (the wheel radius, the casters, MuJoCo's geoms, the viewer's scene)
+    then reads numbers a body can have. A NaN radius compared with anything
+    is False, so a check left to them lets it through (a NaN caster
+    vanished)."""
+    owner = f"link {link.get('name')!r}"
+    for kind in ("collision", "visual"):
+        for number, element in enumerate(link.findall(kind)):
+            where = f"{owner} ({kind} {number})"
+            _check_origin(path, where, element)
+            geometry = element.find("geometry")
+            for shape in [] if geometry is None else list(geometry):
+                for attribute, count in _SHAPES.get(shape.tag, {}).items():
+                    values = _numbers(path, where, shape, attribute, count, _SIZE_DEFAULTS.get((shape.tag, attribute)))
+                    if not all(0.0 < v <= MAX_GEOMETRY_SIZE for v in values):
+                        raise URDFError(
+                            path,
+                            f"{where} has <{shape.tag} {attribute}={shape.get(attribute)!r:.80}>: sizes must be "
+                            f"positive and at most {MAX_GEOMETRY_SIZE:g}",
+                        )
 
 
 def _check_origin(path: Path, owner: str, parent: ElementTree.Element) -> None:

@@ -352,6 +352,7 @@ def build_spec(
     base.name = model.names[root_id]
     joint = base.add_freejoint()
     joint.name = FREE_JOINT
+    _check_moving_body(robot, model.names[root_id], model.inertias[root_id], mujoco.mjMINVAL)
     _set_inertial(base, model.inertias[root_id])
     bodies[root_id] = base
     names = []
@@ -362,6 +363,7 @@ def build_spec(
         placement = model.jointPlacements[joint_id]
         body.pos = placement.translation
         body.quat = _quaternion(placement.rotation)
+        _check_moving_body(robot, model.names[joint_id], model.inertias[joint_id], mujoco.mjMINVAL)
         _set_inertial(body, model.inertias[joint_id])
         _add_joint(mujoco, body, model, data, joint_id)
         hold = spec.add_equality()  # holds the joint while the contacts settle (reset)
@@ -445,6 +447,31 @@ def _quaternion(rotation: np.ndarray) -> list[float]:
     return [float(w), float(x), float(y), float(z)]
 
 
+def _check_moving_body(robot: MobileManipulator, joint: str, inertia: pin.Inertia, minval: float) -> None:
+    """The body a joint moves (its link and the links fixed to it) has the
+    mass and principal moments MuJoCo requires of a moving body (each above
+    ``minval``, MuJoCo's mjMINVAL). A point mass (a link with a mass and an
+    all-zero tensor) is a body for Pinocchio, and the rolling plant takes
+    it; MuJoCo refuses it when it compiles, in words that name its own
+    element, so it is refused here naming the URDF and the joint.
+
+    Raises:
+        URDFError: A moving body MuJoCo cannot take.
+    """
+    mass = float(inertia.mass)
+    principal = np.linalg.eigvalsh(np.asarray(inertia.inertia, dtype=float))
+    if mass > minval and bool(np.all(principal > minval)):
+        return
+    what = "the base" if joint == ROOT_JOINT else f"the body joint {joint!r} moves"
+    raise URDFError(
+        robot.source.path,
+        f"{what} (its link and those fixed to it) has mass {mass:g} kg and principal moments "
+        f"({', '.join(f'{v:.3g}' for v in principal)}) kg m^2 about its centre of mass: a point mass, which "
+        "the rolling plant takes but the MuJoCo plant cannot (MuJoCo needs a moving body's mass and moments "
+        f"above {minval:g}): give its link an <inertia> with positive moments",
+    )
+
+
 def _set_inertial(body: Any, inertia: pin.Inertia) -> None:
     """Pinocchio's inertia on a MuJoCo body: mass [kg], centre of mass in the
     body frame [m], full tensor about it [kg m^2] (MuJoCo's order xx, yy, zz,
@@ -518,7 +545,7 @@ def _add_wheels(
         parent, placement = found
         for i, shape in enumerate(cylinders):
             radius, length = float(shape.geometry.cylinder.radius), float(shape.geometry.cylinder.length)
-            if abs(radius - robot.wheels.radius) > 1e-9:
+            if not abs(radius - robot.wheels.radius) <= 1e-9:  # NaN-safe
                 raise URDFError(
                     robot.source.path,
                     f"wheel link {link!r} has a collision cylinder of radius {radius} m but the robot's wheel "
@@ -563,7 +590,7 @@ def _add_casters(
     casters = []
     for link_name, i, pose, radius, gap in found_casters:
         name = f"{link_name}_collision_{i}"
-        if springs is None or abs(gap) > CASTER_CONTACT:
+        if springs is None or not abs(gap) <= CASTER_CONTACT:
             geom = _contact_geom(mujoco, base, name, pose)
         else:
             carried = _caster_inertia(model, urdf, link_name)  # the caster's links, in B

@@ -165,7 +165,11 @@ class MujocoPlant:
             patch=patch,
         )
         self.spec = spec
-        self.model = spec.compile()
+        try:
+            self.model = spec.compile()
+        except ValueError as exc:  # MuJoCo's compiler names its own elements: say which robot it was
+            message = " ".join(str(exc).split())
+            raise MobmanError(f"MuJoCo cannot compile the model of {robot.source.path}: {message}") from None
         self.data = mujoco.MjData(self.model)
         self.timestep = float(self.model.opt.timestep)
         m = self.model
