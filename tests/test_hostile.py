@@ -186,6 +186,15 @@ CASES = [
     ("nan speed", ["animate", "--scenario", S, "--speed", "nan", "--html", "{d}/x.html"], r"speed = nan"),
     # info
     ("info with an unknown arm joint", ["info", "--arm", "elbow"], r"unknown joint 'elbow'"),
+    # a law's gains against its own stated condition (issue 29, item 9)
+    *[
+        (
+            f"TDE m_bar_scale = {scale}",
+            ["simulate", S, "--set", "controller.law=tde", "--set", f"controller.m_bar_scale={scale}"],
+            rf"controller.m_bar_scale = {printed}: must be below 2: the rule M_bar = s mu diag M~ keeps the spectral",
+        )
+        for scale, printed in (("2.0", "2.0"), ("2.5", "2.5"), ("1e9", "1000000000.0"))
+    ],
 ]
 
 

@@ -538,6 +538,8 @@ BAD_KEYS = [
     ({"law": "tde", "m_bar": [0.1, 0.2, 0.3]}, "controller.m_bar", "expected one number or 4, one per joint"),
     ({"law": "tde", "m_bar_scale": 0.0}, "controller.m_bar_scale", "must be a number > 0"),
     ({"law": "tde", "m_bar_scale": float("inf")}, "controller.m_bar_scale", "must be a number > 0"),
+    ({"law": "tde", "m_bar_scale": 2.0}, "controller.m_bar_scale", "must be below 2: the rule M_bar"),
+    ({"law": "tde", "m_bar_scale": 1e9}, "controller.m_bar_scale", "must be below 2"),
     ({"law": "tde", "omega_o": 10.0}, "controller.omega_o", "is a setting of law = 'adrc', not of 'tde'"),
     ({"law": "adrc", "omega_o": 0.0}, "controller.omega_o", "must be > 0"),
     ({"law": "adrc", "omega_c": -1.0}, "controller.omega_c", "must be > 0"),

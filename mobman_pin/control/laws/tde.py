@@ -67,6 +67,11 @@ KIND = "tde"
 #: (a margin for M changing along the run; design section 18).
 M_BAR_SCALE: float = 0.15
 
+#: The rule's scale is below this [-]: the stated condition s < 2 (the
+#: spectral radius of I - M^-1 M_bar below 1 at the initial state,
+#: Youcef-Toumi and Ito's), checked as PID's ki is by Routh.
+M_BAR_SCALE_LIMIT: float = 2.0
+
 #: The ``[controller]`` keys of this law, with their defaults (None: the rule).
 KEYS: dict[str, float | None] = {"m_bar": None, "m_bar_scale": M_BAR_SCALE}
 
@@ -88,12 +93,14 @@ class TimeDelayLaw(OuterLoop):
         k: The number of joints (eta's size).
         m_bar: M_bar's diagonal [kg m^2], one number or k, each > 0; None:
             the rule (``m_bar_scale`` mu diag M~ at the first sample).
-        m_bar_scale: The rule's scale [-] (> 0).
+        m_bar_scale: The rule's scale [-] (> 0 and below
+            :data:`M_BAR_SCALE_LIMIT`).
         dt: The control period T [s].
 
     Raises:
-        ParameterError: m_bar or m_bar_scale not > 0, not finite, or m_bar
-            of neither 1 nor k entries.
+        ParameterError: m_bar or m_bar_scale not > 0, not finite, m_bar
+            of neither 1 nor k entries, or m_bar_scale not below
+            :data:`M_BAR_SCALE_LIMIT` (the rule's own condition).
     """
 
     kind = KIND
@@ -114,6 +121,14 @@ class TimeDelayLaw(OuterLoop):
             raise ParameterError("controller.m_bar", list(m_bar), f"expected one number or {self.k}, one per joint")
         self.given = None if m_bar is None else law_gains("controller.m_bar", m_bar, self.k)
         self.scale = check_positive("controller.m_bar_scale", m_bar_scale, "must be a number > 0")
+        if not self.scale < M_BAR_SCALE_LIMIT:  # the rule's own condition, as Routh's is PID's ki
+            raise ParameterError(
+                "controller.m_bar_scale",
+                m_bar_scale,
+                f"must be below {M_BAR_SCALE_LIMIT:g}: the rule M_bar = s mu diag M~ keeps the spectral radius "
+                "of I - M^-1 M_bar below 1 at the initial state only for s < 2 (above it the time-delay "
+                "estimate's error grows from sample to sample)",
+            )
         self.dt = control_period(dt)
         self.reset()
 
