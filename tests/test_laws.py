@@ -538,6 +538,8 @@ BAD_KEYS = [
     ({"law": "tde", "m_bar": [0.1, 0.2, 0.3]}, "controller.m_bar", "expected one number or 4, one per joint"),
     ({"law": "tde", "m_bar_scale": 0.0}, "controller.m_bar_scale", "must be a number > 0"),
     ({"law": "tde", "m_bar_scale": float("inf")}, "controller.m_bar_scale", "must be a number > 0"),
+    ({"law": "tde", "m_bar_scale": 2.0}, "controller.m_bar_scale", "must be below 2: the rule M_bar"),
+    ({"law": "tde", "m_bar_scale": 1e9}, "controller.m_bar_scale", "must be below 2"),
     ({"law": "tde", "omega_o": 10.0}, "controller.omega_o", "is a setting of law = 'adrc', not of 'tde'"),
     ({"law": "adrc", "omega_o": 0.0}, "controller.omega_o", "must be > 0"),
     ({"law": "adrc", "omega_c": -1.0}, "controller.omega_c", "must be > 0"),
@@ -595,7 +597,8 @@ def test_a_law_refuses_the_observer_and_runs_without_the_default_one(tmp_path):
 
 def test_a_scenario_without_the_new_keys_keeps_its_digest_and_a_law_changes_it():
     paper_impact = load_scenario(shipped_scenario("paper_impact"))
-    assert scenario_digest(paper_impact) == "91016e683bf27619"  # before the laws
+    # before the laws; since issue 29 with the URDF's content (it was "91016e683bf27619" without)
+    assert scenario_digest(paper_impact) == "e80c58c8920b1755"
     digests = {scenario_digest(with_values(paper_impact, {"controller.law": kind})) for kind in LAWS}
     assert len(digests) == len(LAWS) and scenario_digest(paper_impact) not in digests
     pid = with_values(paper_impact, {"controller.law": "pid"})
