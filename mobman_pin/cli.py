@@ -64,7 +64,8 @@ NAMED_VARIANTS: dict[str, tuple[str, ...]] = {
 
 EPILOG = {
     "reproduce": "example:\n  mobman reproduce --out results\n  mobman reproduce --out quick --set duration=12\n"
-    "  mobman reproduce --out results --no-mujoco   (without the MuJoCo section)\n\n" + MUJOCO_NOTE,
+    "  mobman reproduce --out results --no-mujoco   (without the MuJoCo section)\n"
+    "  mobman reproduce --out results --workers 1   (every run in this process, one after another)\n\n" + MUJOCO_NOTE,
     "simulate": "example:\n  mobman simulate my_run.toml --out runs --set observer.form=literal\n"
     "  mobman simulate paper_impact --set controller.allocation=qp --set 'actuators.limits=[4, 4, 4, 4]'\n\n"
     + MUJOCO_NOTE,
@@ -93,53 +94,33 @@ EPILOG = {
 }
 
 
-def _progress_factory(quiet: bool, lines: bool = False):
+def _progress_factory(quiet: bool):
     """Returns label -> callback(t) drawing a tqdm bar on a terminal (with
-    tqdm installed) and, with ``lines``, printing one line on stderr as each
-    run ends (many runs are shorter than the bar's one-second delay); None
-    when quiet or when there is nothing to show."""
-    bars = not quiet and sys.stderr.isatty()
-    if bars:
-        try:
-            from tqdm import tqdm
-        except ImportError:
-            bars = False
-    if quiet or not (bars or lines):
+    tqdm installed); None when quiet or when there is nothing to show."""
+    if quiet or not sys.stderr.isatty():
         return None
-    start, ended = time.perf_counter(), [0]
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return None
 
     def factory(label: str, total: float):
         # delay: only runs longer than about a second of wall time show a bar
-        bar = (
-            tqdm(
-                total=total,
-                desc=label,
-                unit="s",
-                leave=False,
-                delay=1.0,
-                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s simulated [{elapsed}<{remaining}]",
-            )
-            if bars
-            else None
+        bar = tqdm(
+            total=total,
+            desc=label,
+            unit="s",
+            leave=False,
+            delay=1.0,
+            bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s simulated [{elapsed}<{remaining}]",
         )
-        began, done = time.perf_counter(), [False]
+        done = [False]
 
         def update(t: float):
-            if bar is not None:
-                bar.update(t - bar.n)
+            bar.update(t - bar.n)
             if t >= total - 1e-9 and not done[0]:  # a loop may report its last time twice
                 done[0] = True
-                if bar is not None:
-                    bar.close()
-                if lines:
-                    ended[0] += 1
-                    now = time.perf_counter()
-                    print(
-                        f"mobman: run {ended[0]} done: {label} ({total:g} s simulated in {now - began:.1f} s; "
-                        f"{now - start:.0f} s so far)",
-                        file=sys.stderr,
-                        flush=True,
-                    )
+                bar.close()
 
         return update
 
@@ -147,17 +128,23 @@ def _progress_factory(quiet: bool, lines: bool = False):
 
 
 def cmd_reproduce(args) -> int:
+    from .studies.pool import Progress
     from .studies.reproduce import reproduce, results_table
+    from .sweep.runner import worker_count
 
+    workers, capped = worker_count(args.workers)
+    if capped:
+        print(f"mobman: {capped}", file=sys.stderr)
     check_writable(args.out)
     with locked(args.out, "mobman reproduce"):
         summary = reproduce(
             args.out,
             args.set,
-            progress=_progress_factory(args.quiet, lines=True),
+            progress=None if args.quiet else Progress(Path(args.out), workers),
             html=not args.no_html,
             tuning=not args.no_tuning,
             mujoco=not args.no_mujoco,
+            workers=workers,
         )
     print(results_table(summary))
     size = sum(f.stat().st_size for f in Path(args.out).rglob("*") if f.is_file())
@@ -695,7 +682,15 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="skip the MuJoCo section (the slip study, 36 runs, and TIAGo on both plants)",
     )
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--workers",
+        type=lambda text: _count(text, 1),
+        default=None,
+        metavar="N",
+        help="runs computed at a time, each in a worker process of this machine (default: one per core, as "
+        "many as the memory budget holds); 1: every run in this process, one after another",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress line")
     add_set(p)
     p.set_defaults(func=cmd_reproduce)
 

@@ -305,6 +305,112 @@ def test_reproduce_writes_both_tables_and_the_tuning_study(tmp_path):
     assert (tmp_path / "results.md").read_text().strip() == text.strip()
 
 
+def tables(folder):
+    """The tables a reproduction wrote, without its wall time (the one line that differs between two runs)."""
+    text = (folder / "results.md").read_text()
+    return re.sub(r"^Wall time .* s\.$", "", text, flags=re.M), (folder / "tuning.md").read_text()
+
+
+def test_parallel_reproduce_writes_the_serial_tables(tmp_path):
+    """Two worker processes write the tables one process writes, byte for
+    byte (the wall time aside), and the same runs and rows."""
+    from mobman_pin.studies.reproduce import reproduce
+
+    serial = reproduce(tmp_path / "serial", ["duration=1.0"], html=False, mujoco=False, workers=1)
+    parallel = reproduce(tmp_path / "parallel", ["duration=1.0"], html=False, mujoco=False, workers=2)
+    assert tables(tmp_path / "serial") == tables(tmp_path / "parallel")
+    assert "The paper's setting" in tables(tmp_path / "parallel")[0]
+
+    def rows(summary):
+        return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in summary["rows"]]
+
+    assert rows(serial) == rows(parallel) and len(rows(parallel)) == 9
+    assert sorted(p.name for p in (tmp_path / "serial").rglob("*.png")) == sorted(
+        p.name for p in (tmp_path / "parallel").rglob("*.png")
+    )
+    for name in serial["runs"]:
+        a = SimulationResult.load(tmp_path / "serial" / "runs" / f"{name}.npz")
+        b = SimulationResult.load(tmp_path / "parallel" / "runs" / f"{name}.npz")
+        assert np.array_equal(a.q, b.q) and np.array_equal(a.tau_commanded, b.tau_commanded)
+
+
+def group_members(pgid):
+    """The live processes of a process group (from /proc)."""
+    from pathlib import Path
+
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[2]) == pgid and fields[0] != "Z":
+                found.append(int(entry.name))
+    return found
+
+
+@pytest.mark.parametrize(
+    "signum, status, group", [(signal.SIGTERM, 143, False), (signal.SIGINT, 130, True)], ids=["sigterm", "ctrl-c"]
+)
+def test_a_signal_stops_a_parallel_reproduce_keeps_its_runs_and_leaves_no_process(tmp_path, signum, status, group):
+    """SIGTERM to the command alone, or SIGINT to its whole process group
+    (Ctrl-C): both workers' runs underway are saved partial, no table is
+    written, and no process of the group is left."""
+    from processes import cpu_seconds, process_tree
+
+    out = tmp_path / "results"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mobman_pin",
+            "reproduce",
+            "--out",
+            str(out),
+            "--quiet",
+            "--no-html",
+            "--workers",
+            "2",
+            "--set",
+            "duration=600",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "MOBMAN_PIN_CORE": "off"},  # the Python loop: both runs surely underway
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 120
+    workers = []
+    while time.monotonic() < deadline and proc.poll() is None:
+        workers = [pid for pid in process_tree(proc.pid) if pid != proc.pid]
+        try:
+            busy = [pid for pid in workers if cpu_seconds(pid) >= 6.0]  # started (2-3 s) and well into a run
+        except OSError:
+            busy = []
+        if len(busy) >= 2:
+            break
+        time.sleep(0.1)
+    assert len(workers) >= 2, workers
+    if group:
+        os.killpg(proc.pid, signum)
+    else:
+        proc.send_signal(signum)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == status, err
+    saved = sorted(p.name for p in (out / "runs").glob("*.npz"))
+    assert saved == ["vibratory_pd_dob_partial.npz", "vibratory_pd_partial.npz"], (saved, err)
+    for tag in ("vibratory_pd", "vibratory_pd_dob"):
+        assert SimulationResult.load(out / "runs" / f"{tag}_partial.npz").partial
+    assert not (out / "results.md").exists()
+    assert "Traceback" not in err and err.count("stopped by") == 1, err
+    deadline = time.monotonic() + 10
+    while group_members(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert group_members(proc.pid) == []
+
+
 def test_a_signal_that_stopped_one_command_does_not_stop_the_next():
     """The signal that stopped a handle_signals block is not raised again by
     the next URDF parse (raise_if_stopping acts inside the block only)."""
@@ -373,19 +479,35 @@ def test_simulate_prints_the_height_error_of_a_pose_task(tmp_path, capsys):
     assert re.search(r"max \|e_z\| = \d+\.\d{3} mm", line), line
 
 
-def test_reproduce_says_each_run_as_it_ends(tmp_path):
-    import contextlib
+def test_the_progress_line_counts_every_run_and_says_the_time_left(tmp_path):
+    """One line over every run: runs and simulated seconds done of the
+    total, the time left from each plant's cost so far, the figures."""
     import io
 
-    from mobman_pin.cli import _progress_factory
+    from mobman_pin.studies.pool import Progress, _Task
 
-    factory = _progress_factory(quiet=False, lines=True)
-    update = factory("vibratory_pd", 2.0)
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err):
-        update(1.0)
-        assert err.getvalue() == ""
-        update(2.0)
-        update(2.0)  # said once
-    assert re.match(r"mobman: run 1 done: vibratory_pd \(2 s simulated in \d+\.\d s; \d+ s so far\)\n", err.getvalue())
-    assert _progress_factory(quiet=True, lines=True) is None
+    stream = io.StringIO()
+    progress = Progress(tmp_path, workers=2, stream=stream, tty=False)
+    tasks = [_Task(None, (), f"run {i}", 10.0, "mujoco" if i >= 2 else "rolling") for i in range(4)]
+    for task in tasks:
+        progress.add(task)
+    tasks[0].outcome, tasks[0].wall = "done", 2.0  # 0.2 s per simulated second on the rolling plant
+    tasks[2].outcome, tasks[2].wall = "done", 10.0  # 1 s per simulated second on MuJoCo
+    tasks[1].outcome, tasks[1].reached = "running", 5.0
+    line = progress.line()
+    assert line.startswith("mobman: reproduce: 2/4 runs, 25/40 s simulated, 0:00 so far, about 0:06 left"), line
+    # left: (5 s x 0.2 + 10 s x 1) / 2 workers = 5.5 s
+    progress.figures([tmp_path / "fig3.png", None])
+    assert stream.getvalue().rstrip().endswith(f"; 1 figures in {tmp_path.resolve()} (latest fig3.png)")
+    for task in tasks:
+        task.outcome = "done"
+    assert progress.left() is None
+    progress.finish()
+    assert stream.getvalue().splitlines()[-1].startswith("mobman: reproduce: 4/4 runs, 40/40 s simulated in 0:00")
+
+
+def test_reproduce_refuses_no_workers(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["reproduce", "--workers", "0"])
+    assert info.value.code == 2
+    assert "--workers: 0: expected a whole number >= 1" in capsys.readouterr().err

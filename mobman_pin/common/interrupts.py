@@ -8,6 +8,11 @@ result is being written (:func:`deferred`), the signal waits until the file
 is on disk. Any further signal is not raised: the process is already
 stopping and saving, and says so. The exit status is 128 + the signal
 number (130, 143).
+
+A worker process of a pool (:mod:`mobman_pin.studies.pool`) holds
+:func:`worker_signals` for its life: a signal between two tasks only marks
+it stopping (:func:`stopping_signal`), one inside :func:`task` stops the
+task as above, and the worker says nothing (the command's process does).
 """
 
 from __future__ import annotations
@@ -30,6 +35,8 @@ class _State:
     pending: int | None = None  # received while deferring, raised after
     deferring: int = 0
     handling: bool = False  # inside handle_signals
+    quiet: bool = False  # a pool's worker: no line of its own
+    idle: bool = False  # a pool's worker between tasks: a signal only marks it stopping
 
 
 _state = _State()
@@ -43,6 +50,8 @@ def _handler(signum, frame):
     name = signal.Signals(signum).name
     _state.received += 1
     if _state.stopping is not None:
+        if _state.quiet:
+            return
         print(
             f"mobman: {name} received; already stopping, saving what was computed (SIGKILL abandons it)",
             file=sys.stderr,
@@ -50,8 +59,12 @@ def _handler(signum, frame):
         )
         return
     _state.stopping = signum
+    if _state.idle:
+        return
     if _state.deferring:
         _state.pending = signum
+        if _state.quiet:
+            return
         print(
             f"mobman: {name} received while writing a result; stopping once it is on disk", file=sys.stderr, flush=True
         )
@@ -74,6 +87,42 @@ def handle_signals():
         _state.handling = False
         for s, handler in previous.items():
             signal.signal(s, handler)
+
+
+@contextmanager
+def worker_signals():
+    """A pool worker's handlers, for its whole life (main thread only): a
+    first signal between tasks marks it stopping, one inside :func:`task`
+    is raised there (deferred likewise), none prints a line."""
+    previous = {s: signal.signal(s, _handler) for s in HANDLED}
+    _state.stopping = _state.pending = None
+    _state.handling = _state.quiet = _state.idle = True
+    try:
+        yield
+    finally:
+        _state.handling = _state.quiet = _state.idle = False
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+@contextmanager
+def task():
+    """A worker's task: the first signal inside it is raised (:func:`worker_signals`)."""
+    _state.idle = False
+    try:
+        yield
+    finally:
+        _state.idle = True
+
+
+def stopping_signal() -> int | None:
+    """The first signal the handlers received (None: none yet)."""
+    return _state.stopping
+
+
+def interrupt_of(signum: int) -> KeyboardInterrupt:
+    """The interrupt a signal raises: :class:`Terminated` for SIGTERM, KeyboardInterrupt otherwise."""
+    return _interrupt(signum)
 
 
 @contextmanager

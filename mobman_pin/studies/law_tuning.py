@@ -44,6 +44,8 @@ from ..results.tables import markdown_table
 from ..scenario.files import load_scenario, shipped_scenario, with_values
 from ..scenario.records import Scenario
 from .observer_tuning import NOISE_BUDGET, study_run
+from .pool import Pool, RunProgress
+from .reproduce_runs import task_robot
 
 #: The scenario of the study: the physical robot's encoders, delay, limits,
 #: lag and friction under impacts, as for the observer.
@@ -150,9 +152,10 @@ def law_values(kind: str, keys: dict) -> dict:
     return {"controller.law": kind, "observer.form": "off", **{f"controller.{k}": v for k, v in keys.items()}}
 
 
-def _point(kind: str, knob: float, scenario: Scenario, robot, progress) -> LawPoint:
+def _point(kind: str, knob: float, scenario: Scenario, progress=None) -> LawPoint:
+    """One run of the study (a pool's task)."""
     try:
-        m = study_run(scenario, robot, progress)
+        m = study_run(scenario, task_robot(scenario.robot), progress)
     except (SimulationError, SingularConfigurationError):  # the law lost the robot: not a candidate
         return LawPoint(kind, knob, False, math.nan, math.nan)
     return LawPoint(kind, knob, True, m["max_error"], m["torque_noise"])
@@ -161,9 +164,10 @@ def _point(kind: str, knob: float, scenario: Scenario, robot, progress) -> LawPo
 def law_tuning(
     scenario: Scenario | None = None,
     knobs: tuple[Knob, ...] = KNOBS,
-    progress: Callable[[str, float], Callable[[float], None]] | None = None,
+    progress: RunProgress | None = None,
 ) -> dict:
-    """Run the study (by default on :data:`TUNING_SCENARIO`).
+    """Run the study (by default on :data:`TUNING_SCENARIO`) in this process
+    (``progress``: per-run callbacks).
 
     Returns:
         {"scenario", "pd": PD's point, "budget_Nm", "noise_budget_factor",
@@ -171,43 +175,58 @@ def law_tuning(
         the chosen point, "within_budget": bool, "values": its
         ``controller.*`` keys}}}.
     """
+    return plan_law_tuning(Pool(per_run=progress), scenario, knobs)()
+
+
+def plan_law_tuning(
+    pool: Pool, scenario: Scenario | None = None, knobs: tuple[Knob, ...] = KNOBS
+) -> Callable[[], dict]:
+    """Hand the study's runs to ``pool``; returns what collects them into :func:`law_tuning`'s dict."""
     scenario = scenario or load_scenario(shipped_scenario(TUNING_SCENARIO))
-    robot = scenario.robot.load()
-
-    def bar(label):
-        return progress(label, scenario.timing.duration) if progress else None
-
-    pd = _point("PD", 0.0, with_values(scenario, {"observer.form": "off"}), robot, bar("law tuning: PD"))
-    budget = NOISE_BUDGET * pd.torque_noise
-    laws = {}
-    for knob in knobs:
-        points = [
-            _point(
+    seconds = scenario.timing.duration
+    pd_future = pool.submit(
+        _point, "PD", 0.0, with_values(scenario, {"observer.form": "off"}), label="law tuning: PD", seconds=seconds
+    )
+    futures = {
+        knob.label: [
+            pool.submit(
+                _point,
                 knob.label,
                 value,
                 with_values(scenario, law_values(knob.kind, knob.keys(value))),
-                robot,
-                bar(f"law tuning: {knob.label} {value:g}"),
+                label=f"law tuning: {knob.label} {value:g}",
+                seconds=seconds,
             )
             for value in knob.grid
         ]
-        within = [p for p in points if p.completed and p.torque_noise <= budget]
-        completed = [p for p in points if p.completed]
-        best = within[-1] if within else min(completed, key=lambda p: p.torque_noise) if completed else points[0]
-        laws[knob.label] = {
-            "knob": knob.name,
-            "points": [asdict(p) for p in points],
-            "best": asdict(best),
-            "within_budget": bool(within),
-            "values": knob.keys(best.knob),
-        }
-    return {
-        "scenario": scenario.name,
-        "pd": asdict(pd),
-        "budget_Nm": budget,
-        "noise_budget_factor": NOISE_BUDGET,
-        "laws": laws,
+        for knob in knobs
     }
+
+    def finish() -> dict:
+        pd = pd_future.result()
+        budget = NOISE_BUDGET * pd.torque_noise
+        laws = {}
+        for knob in knobs:
+            points = [f.result() for f in futures[knob.label]]
+            within = [p for p in points if p.completed and p.torque_noise <= budget]
+            completed = [p for p in points if p.completed]
+            best = within[-1] if within else min(completed, key=lambda p: p.torque_noise) if completed else points[0]
+            laws[knob.label] = {
+                "knob": knob.name,
+                "points": [asdict(p) for p in points],
+                "best": asdict(best),
+                "within_budget": bool(within),
+                "values": knob.keys(best.knob),
+            }
+        return {
+            "scenario": scenario.name,
+            "pd": asdict(pd),
+            "budget_Nm": budget,
+            "noise_budget_factor": NOISE_BUDGET,
+            "laws": laws,
+        }
+
+    return finish
 
 
 def law_tuning_table(study: dict) -> list[str]:

@@ -18,11 +18,12 @@ from pathlib import Path
 from typing import Callable
 
 from ..control.observer import paper_observer_gains
-from ..model.robot import MobileManipulator
 from ..results.result import atomic_write
 from ..results.tables import markdown_table
 from ..scenario.experiment import run
 from ..scenario.records import ObserverSettings, Scenario
+from .pool import Pool, RunProgress
+from .reproduce_runs import task_robot
 
 #: Observer bandwidths of the study [1/s].
 BANDWIDTHS: tuple[float, ...] = (5.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0)
@@ -61,32 +62,38 @@ def study_run(scenario: Scenario, robot, progress) -> dict:
     return {**m, "max_error": max(m["max_abs_ex"], m["max_abs_ey"])}
 
 
-def _point(order: int, bandwidth: float, scenario: Scenario, robot, progress) -> TuningPoint:
-    m = study_run(scenario, robot, progress)
+def _point(order: int, bandwidth: float, scenario: Scenario, progress=None) -> TuningPoint:
+    """One run of the study (a pool's task)."""
+    m = study_run(scenario, task_robot(scenario.robot), progress)
     return TuningPoint(order, bandwidth, m["max_error"], m["rms_norm"], m["torque_noise"])
 
 
 def observer_tuning(
     scenario: Scenario,
     bandwidths=BANDWIDTHS,
-    robot: MobileManipulator | None = None,
-    progress: Callable[[str, float], Callable[[float], None]] | None = None,
+    progress: RunProgress | None = None,
 ) -> dict:
-    """Run the study on ``scenario`` (its observer settings are replaced).
+    """Run the study on ``scenario`` (its observer settings are replaced),
+    in this process (``progress``: per-run callbacks).
 
     Returns:
         {"points": [TuningPoint as dict], "pd": PD's point, "budget_Nm": the
         noise budget, "best": {order: best point or None}, "paper_gains":
         the paper's L at this control period}.
     """
-    robot = robot or scenario.robot.load()
+    return plan_observer_tuning(Pool(per_run=progress), scenario, bandwidths)()
+
+
+def plan_observer_tuning(pool: Pool, scenario: Scenario, bandwidths=BANDWIDTHS) -> Callable[[], dict]:
+    """Hand the study's runs to ``pool``; returns what collects them into
+    :func:`observer_tuning`'s dict."""
     k, dt = scenario.k, scenario.timing.dt_control
 
-    def bar(label):
-        return progress(label, scenario.timing.duration) if progress else None
+    def submit(order: int, bandwidth: float, variant: Scenario, label: str):
+        return pool.submit(_point, order, bandwidth, variant, label=label, seconds=variant.timing.duration)
 
-    pd = _point(0, 0.0, scenario.replace(observer=ObserverSettings("off")), robot, bar("tuning PD"))
-    points = []
+    pd_future = submit(0, 0.0, scenario.replace(observer=ObserverSettings("off")), "tuning PD")
+    futures = []
     for order in (1, 2):
         for bandwidth in bandwidths:
             observer = ObserverSettings(
@@ -94,29 +101,34 @@ def observer_tuning(
                 (float(bandwidth),) * k,
                 order,
             )
-            points.append(
-                _point(
+            futures.append(
+                submit(
                     order,
                     float(bandwidth),
                     scenario.replace(observer=observer),
-                    robot,
-                    bar(f"tuning order {order}, l = {bandwidth:g}"),
+                    f"tuning order {order}, l = {bandwidth:g}",
                 )
             )
-    budget = NOISE_BUDGET * pd.torque_noise
-    best = {}
-    for order in (1, 2):
-        within = [p for p in points if p.order == order and p.torque_noise <= budget]
-        best[order] = asdict(max(within, key=lambda p: p.bandwidth)) if within else None
-    return {
-        "scenario": scenario.name,
-        "points": [asdict(p) for p in points],
-        "pd": asdict(pd),
-        "budget_Nm": budget,
-        "noise_budget_factor": NOISE_BUDGET,
-        "best": best,
-        "paper_gains": paper_observer_gains(dt, k - 2).tolist(),
-    }
+
+    def finish() -> dict:
+        pd = pd_future.result()
+        points = [f.result() for f in futures]
+        budget = NOISE_BUDGET * pd.torque_noise
+        best = {}
+        for order in (1, 2):
+            within = [p for p in points if p.order == order and p.torque_noise <= budget]
+            best[order] = asdict(max(within, key=lambda p: p.bandwidth)) if within else None
+        return {
+            "scenario": scenario.name,
+            "points": [asdict(p) for p in points],
+            "pd": asdict(pd),
+            "budget_Nm": budget,
+            "noise_budget_factor": NOISE_BUDGET,
+            "best": best,
+            "paper_gains": paper_observer_gains(dt, k - 2).tolist(),
+        }
+
+    return finish
 
 
 def tuning_table(study: dict) -> str:

@@ -6,9 +6,9 @@ study behind the physical robot's tuning (:mod:`~mobman_pin.studies.observer_tun
 clipping against the torque-limited QP (:mod:`~mobman_pin.studies.reproduce_qp`),
 every control law tuned to one noise budget (:mod:`~mobman_pin.studies.reproduce_laws`),
 the MuJoCo section (the slip study, :mod:`~mobman_pin.studies.reproduce_slip`;
-skipped with one printed line without ``mujoco``), in turn, into one
-folder; ``results.json`` and the results tables, each section written by
-its experiment with one table writer
+skipped with one printed line without ``mujoco``), into one folder, their
+runs on the machine's cores (:mod:`~mobman_pin.studies.pool`); ``results.json``
+and the results tables, each section written by its experiment with one table writer
 (:func:`mobman_pin.results.tables.markdown_table`).
 """
 
@@ -24,74 +24,107 @@ from ..mujoco.model import MUJOCO_INSTALL
 from ..results.result import atomic_write, write_json
 from ..scenario.experiment import versions
 from ..scenario.files import scenario_table
-from .reproduce_paper import paper_table, run_paper
-from .reproduce_physical import physical_setup, physical_table, run_physical
+from .pool import Pool, Progress, RunProgress, make_pool
+from .reproduce_paper import paper_table, plan_paper
+from .reproduce_physical import physical_setup, physical_table, plan_physical
 from .reproduce_runs import Runs
-from .reproduce_tiago import run_tiago, tiago_setup, tiago_table
+from .reproduce_tiago import plan_tiago, tiago_setup, tiago_table
 
 
 def reproduce(
     out: str | Path,
     overrides: list[str] | None = None,
-    progress: Callable[[str, float], Callable[[float], None]] | None = None,
+    progress: Progress | None = None,
     html: bool = True,
     tuning: bool = True,
     mujoco: bool = True,
+    workers: int = 1,
 ) -> dict:
     """Run the paper's four simulations, the physical robot's three, TIAGo's
-    two and the tuning study; write figures, tables and runs into ``out``.
+    two and the studies; write figures, tables and runs into ``out``.
+
+    Every section first hands its runs to one pool (:mod:`~mobman_pin.studies.pool`),
+    then collects them in turn and writes its figures: with ``workers`` > 1
+    the runs are computed on that many worker processes while the figures of
+    the sections already done are written; the results are those of the
+    serial reproduction (``workers = 1``, every run in this process) to the digit.
 
     Args:
         out: Output folder (created).
         overrides: ``key=value`` scenario overrides applied to every experiment.
-        progress: Given a run label and its duration [s], returns a progress
-            callback (called with the simulated time), or None for none.
+        progress: The line over every run (None: none).
         html: Also write Meshcat HTML recordings of the PD-DOB impact run and
             of TIAGo (skipped if meshcat is not installed).
         tuning: Also run the observer tuning study (15 runs) and the control
             laws' (:func:`~mobman_pin.studies.law_tuning.law_tuning`, one run per
             knob value), which says whether the shipped gains are its choice.
         mujoco: Also run the MuJoCo section (:func:`run_mujoco`, 36 runs of
-            30 s on MuJoCo's plant).
+            30 s on MuJoCo's plant, and TIAGo on both plants).
+        workers: Runs computed at a time: 1 in this process, more on worker processes.
 
     Returns:
         The summary written to ``results.json``.
+
+    Raises:
+        KeyboardInterrupt: A signal stopped the reproduction (each run it
+            stopped saved as ``runs/<tag>_partial``; no results.md).
     """
     out = Path(out)
     start = time.perf_counter()
-    runs = Runs(out, progress)
-    window, robot, figures = run_paper(runs, overrides, html)
-    physical, physical_window, shown = run_physical(runs, overrides, robot)
-    figures.update(shown)
-    tiago, tiago_window, results, tiago_joints, shown = run_tiago(runs, overrides, html)
-    figures.update(shown)
-    study = None
-    if tuning:
-        from .observer_tuning import observer_tuning, write_study
+    with make_pool(workers, progress) as pool:
+        summary = _reproduce(pool, out, overrides, html, tuning, mujoco)
+    summary["wall_time_s"] = time.perf_counter() - start
+    summary["workers"] = workers
+    summary["versions"] = versions()
+    with deferred():
+        write_json(out / "results.json", summary)
+        atomic_write(out / "results.md", lambda h: h.write(results_table(summary) + "\n"), binary=False)
+    return summary
 
-        study = observer_tuning(physical, robot=robot, progress=progress)
+
+def _reproduce(pool: Pool, out: Path, overrides: list[str] | None, html: bool, tuning: bool, mujoco: bool) -> dict:
+    """:func:`reproduce`'s sections on ``pool``: every run handed over, then collected section by section."""
+    from .reproduce_laws import plan_law_comparison
+    from .reproduce_qp import plan_qp_comparison
+
+    runs = Runs(out, pool)
+    paper = plan_paper(runs, overrides, html)
+    physical, physical_runs = plan_physical(runs, overrides)
+    tiago, tiago_runs = plan_tiago(runs, overrides, html)
+    study_runs = law_runs = None
+    if tuning:
+        from .law_tuning import plan_law_tuning, tuned_values
+        from .observer_tuning import plan_observer_tuning, write_study
+
+        study_runs = plan_observer_tuning(pool, physical)
+        law_runs = plan_law_tuning(pool, physical)
+    qp_runs = plan_qp_comparison(pool, overrides)
+    laws_runs = plan_law_comparison(pool, overrides)
+    mujoco_runs = plan_mujoco(pool, out, overrides) if mujoco else None
+
+    window, robot, figures = paper()
+    physical_window, shown = physical_runs()
+    figures.update(shown)
+    tiago_window, results, tiago_joints, shown = tiago_runs()
+    figures.update(shown)
+    study = law_study = section = None
+    if study_runs is not None:
+        study = study_runs()
         with deferred():
             figures.update({f"tuning_{k}": v for k, v in write_study(study, out).items()})
-    from .reproduce_qp import qp_comparison
-
-    torque_limits = qp_comparison(overrides, progress)
-    from .reproduce_laws import law_comparison
-
-    law_study = None
-    if tuning:
-        from .law_tuning import law_tuning, tuned_values
-
-        law_study = law_tuning(physical, progress=progress)
+        pool.figures([figures["tuning_figure"]])
+    if law_runs is not None:
+        law_study = law_runs()
         shipped = tuned_values()
         law_study["matches_shipped"] = {
             kind: law["values"] == shipped.get(kind) for kind, law in law_study["laws"].items()
         }
-    laws = law_comparison(overrides, progress)
-    section = None
-    if mujoco:
-        section, shown = run_mujoco(out, overrides, progress)
+    torque_limits = qp_runs()
+    laws = laws_runs()
+    if mujoco_runs is not None:
+        section, shown = mujoco_runs()
         figures.update(shown)
-    summary = {
+    return {
         "window_start_s": window,
         "physical_window_start_s": physical_window,
         "physical_observer": scenario_table(physical)["observer"],
@@ -114,13 +147,7 @@ def reproduce(
         "mujoco": section,
         "figures": {k: str(v) for k, v in figures.items() if v is not None},
         "runs": runs.runs,
-        "wall_time_s": time.perf_counter() - start,
-        "versions": versions(),
     }
-    with deferred():
-        write_json(out / "results.json", summary)
-        atomic_write(out / "results.md", lambda h: h.write(results_table(summary) + "\n"), binary=False)
-    return summary
 
 
 #: The line ``reproduce`` prints (and results.md holds) when the MuJoCo
@@ -131,35 +158,55 @@ MUJOCO_SKIPPED: str = f"MuJoCo section skipped: mujoco is not installed ({MUJOCO
 def run_mujoco(
     out: Path,
     overrides: list[str] | None,
-    progress: Callable[[str, float], Callable[[float], None]] | None,
+    progress: RunProgress | None,
     conditions: tuple | None = None,
     tiago: bool = True,
 ) -> tuple[dict, dict]:
+    """The MuJoCo section of ``reproduce`` in this process (``progress``:
+    per-run callbacks): :func:`plan_mujoco`'s, collected."""
+    return plan_mujoco(Pool(per_run=progress), out, overrides, conditions, tiago)()
+
+
+def plan_mujoco(
+    pool: Pool,
+    out: Path,
+    overrides: list[str] | None,
+    conditions: tuple | None = None,
+    tiago: bool = True,
+) -> Callable[[], tuple[dict, dict]]:
     """The MuJoCo section of ``reproduce``: the slip study
     (:func:`~mobman_pin.studies.reproduce_slip.slip_study`) and its figure, then
     TIAGo on both plants (:func:`~mobman_pin.studies.reproduce_mujoco.tiago_comparison`),
-    or, without ``mujoco``, :data:`MUJOCO_SKIPPED` printed and recorded.
-    ``conditions`` narrows the study (None: all of
+    their runs handed to ``pool``; or, without ``mujoco``, :data:`MUJOCO_SKIPPED`
+    printed and recorded. ``conditions`` narrows the study (None: all of
     :data:`~mobman_pin.studies.reproduce_slip.CONDITIONS`); ``tiago=False`` leaves
     TIAGo out.
 
     Returns:
-        (the section for ``results.json``: ``{"slip": rows, "tiago": rows}``
-        or ``{"skipped": line}``, the figures written by name).
+        What collects the runs and writes the figure, returning (the section
+        for ``results.json``: ``{"slip": rows, "tiago": rows}`` or
+        ``{"skipped": line}``, the figures written by name).
     """
     if importlib.util.find_spec("mujoco") is None:
         print(MUJOCO_SKIPPED)
-        return {"skipped": MUJOCO_SKIPPED}, {}
-    from .reproduce_mujoco import tiago_comparison
-    from .reproduce_slip import plot_slip_study, slip_study, summary_rows
+        return lambda: ({"skipped": MUJOCO_SKIPPED}, {})
+    from .reproduce_mujoco import plan_tiago_comparison
+    from .reproduce_slip import plan_slip_study, plot_slip_study, summary_rows
 
-    rows = slip_study(overrides, progress, conditions)
-    section = {"slip": summary_rows(rows)}
-    with deferred():
-        figures = {"slip_study": plot_slip_study(rows, out / "slip_study.png")}
-    if tiago:
-        section["tiago"] = tiago_comparison(overrides, progress)
-    return section, figures
+    slip = plan_slip_study(pool, overrides, conditions)
+    both = plan_tiago_comparison(pool, overrides) if tiago else None
+
+    def finish() -> tuple[dict, dict]:
+        rows = slip()
+        section = {"slip": summary_rows(rows)}
+        with deferred():
+            figures = {"slip_study": plot_slip_study(rows, out / "slip_study.png")}
+        pool.figures(figures.values())
+        if both is not None:
+            section["tiago"] = both()
+        return section, figures
+
+    return finish
 
 
 def mujoco_table(summary: dict) -> list[str]:

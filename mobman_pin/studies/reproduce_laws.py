@@ -17,8 +17,10 @@ from ..exceptions import MobmanError, SimulationError, SingularConfigurationErro
 from ..results.tables import markdown_table
 from ..scenario.experiment import run
 from ..scenario.files import load_scenario, shipped_scenario, with_overrides, with_values
+from ..scenario.records import Scenario
 from .law_tuning import KINDS, TUNING_SCENARIO, law_values, tuned_values
-from .reproduce_runs import GROUND_HEADERS, ground_cells, ground_columns, print_table, table_parser
+from .pool import Pool, RunProgress
+from .reproduce_runs import GROUND_HEADERS, ground_cells, ground_columns, print_table, table_parser, task_robot
 
 #: The experiments: (label, shipped scenario).
 EXPERIMENTS: tuple[tuple[str, str], ...] = (
@@ -54,11 +56,12 @@ def controllers(tuned: dict[str, dict] | None = None, k: int | None = None) -> l
 
 def law_comparison(
     overrides: list[str] | None = None,
-    progress: Callable[[str, float], Callable[[float], None]] | None = None,
+    progress: RunProgress | None = None,
     experiments: tuple[tuple[str, str], ...] = EXPERIMENTS,
     tuned: dict[str, dict] | None = None,
 ) -> list[dict]:
-    """Run every controller of :func:`controllers` on every experiment.
+    """Run every controller of :func:`controllers` on every experiment, in
+    this process (``progress``: per-run callbacks).
 
     Returns:
         One row per experiment and controller: "max_abs_e_m" (the largest
@@ -67,36 +70,68 @@ def law_comparison(
         joint's), "ratio_to_pd" (max abs e over PD's on the same
         experiment), or "ended" saying how a run failed.
     """
-    rows = []
+    return plan_law_comparison(Pool(per_run=progress), overrides, experiments, tuned)()
+
+
+def plan_law_comparison(
+    pool: Pool,
+    overrides: list[str] | None = None,
+    experiments: tuple[tuple[str, str], ...] = EXPERIMENTS,
+    tuned: dict[str, dict] | None = None,
+) -> Callable[[], list[dict]]:
+    """Hand :func:`law_comparison`'s runs to ``pool``; returns what collects its rows."""
+    futures = []
     for label, name in experiments:
         base = with_overrides(load_scenario(shipped_scenario(name)), overrides or [])
-        robot = base.robot.load()
-        pd_error = math.nan
         for controller, values in controllers(tuned, base.k):
             scenario = with_values(base, values)
-            bar = progress(f"laws {label} {controller}", scenario.timing.duration) if progress else None
-            row: dict = {"experiment": label, "controller": controller, "ended": "completed"}
-            try:
-                result = run(scenario, robot, bar)
-            except (SimulationError, SingularConfigurationError) as exc:
-                row.update(ended=f"failed: {exc}", max_abs_e_m=None)
-                rows.append(row)
-                continue
-            m = result.metadata["metrics"]
-            axes = [m["max_abs_ex"], m["max_abs_ey"]] + ([m["max_abs_ez"]] if math.isfinite(m["max_abs_ez"]) else [])
-            error = max(axes)
-            if controller == "PD":
-                pd_error = error
-            row.update(
-                max_abs_e_m=error,
-                rms_e_m=m["rms_norm"],
-                torque_noise_Nm=m["torque_noise"],
-                peak_tau_Nm=max(m["peak_tau"]),
-                ratio_to_pd=error / pd_error,
-                **ground_columns(result, scenario.timing.window_start),
+            futures.append(
+                pool.submit(
+                    _law_row,
+                    scenario,
+                    label,
+                    controller,
+                    label=f"laws {label} {controller}",
+                    seconds=scenario.timing.duration,
+                )
             )
+
+    def finish() -> list[dict]:
+        rows = []
+        pd_error: dict[str, float] = {}  # by experiment
+        for future in futures:
+            row = future.result()
+            if row["max_abs_e_m"] is not None:
+                if row["controller"] == "PD":
+                    pd_error[row["experiment"]] = row["max_abs_e_m"]
+                row["ratio_to_pd"] = row["max_abs_e_m"] / pd_error.get(row["experiment"], math.nan)
             rows.append(row)
-    return rows
+        return rows
+
+    return finish
+
+
+def _law_row(scenario: Scenario, label: str, controller: str, progress=None) -> dict:
+    """One controller's row on one experiment, without its ratio to PD's (a pool's task)."""
+    row: dict = {"experiment": label, "controller": controller, "ended": "completed"}
+    try:
+        result = run(scenario, task_robot(scenario.robot), progress)
+    except (SimulationError, SingularConfigurationError) as exc:
+        row.update(ended=f"failed: {exc}", max_abs_e_m=None)
+        return row
+    if result.partial:  # a signal: stop the comparison
+        raise KeyboardInterrupt
+    m = result.metadata["metrics"]
+    axes = [m["max_abs_ex"], m["max_abs_ey"]] + ([m["max_abs_ez"]] if math.isfinite(m["max_abs_ez"]) else [])
+    row.update(
+        max_abs_e_m=max(axes),
+        rms_e_m=m["rms_norm"],
+        torque_noise_Nm=m["torque_noise"],
+        peak_tau_Nm=max(m["peak_tau"]),
+        ratio_to_pd=math.nan,
+        **ground_columns(result, scenario.timing.window_start),
+    )
+    return row
 
 
 def law_table(rows: list[dict]) -> list[str]:

@@ -32,7 +32,8 @@ from ..scenario.experiment import run, warm_start
 from ..scenario.files import load_scenario, shipped_scenario, with_values
 from ..scenario.records import Scenario
 from ..viewer.scene import free_base_correction
-from .reproduce_runs import controller_variants, print_table, table_parser, worst_error
+from .pool import Pool, RunProgress
+from .reproduce_runs import controller_variants, print_table, table_parser, task_robot, worst_error
 from .reproduce_tiago import TIAGO
 
 #: The plants compared, in the table's order.
@@ -177,10 +178,9 @@ def plant_table(rows: list[dict]) -> list[str]:
 TIAGO_STARTS: tuple[tuple[str, bool], ...] = (("scenario start", False), ("warm start", True))
 
 
-def tiago_comparison(
-    overrides: list[str] | None = None, progress: Callable[[str, float], Callable[[float], None]] | None = None
-) -> list[dict]:
-    """Run ``tiago_circle`` (PD and PD-DOB) on both plants, from each of :data:`TIAGO_STARTS`.
+def tiago_comparison(overrides: list[str] | None = None, progress: RunProgress | None = None) -> list[dict]:
+    """Run ``tiago_circle`` (PD and PD-DOB) on both plants, from each of
+    :data:`TIAGO_STARTS`, in this process.
 
     TIAGo on MuJoCo rests on its wheels and its four sprung casters
     (:data:`~mobman_pin.model.contacts.CASTER_SUSPENSION`); the rolling plant
@@ -192,29 +192,57 @@ def tiago_comparison(
 
     Args:
         overrides: ``key=value`` scenario overrides applied to every run.
-        progress: As :func:`mobman_pin.studies.reproduce.reproduce`'s.
+        progress: Per-run callbacks, as :class:`~mobman_pin.studies.pool.Pool`'s.
 
     Returns:
         One row per start and controller: the metrics window's start [s]
         and, on each plant, :func:`tiago_measured`'s dict.
     """
+    return plan_tiago_comparison(Pool(per_run=progress), overrides)()
+
+
+def plan_tiago_comparison(pool: Pool, overrides: list[str] | None = None) -> Callable[[], list[dict]]:
+    """Hand :func:`tiago_comparison`'s runs to ``pool`` (each with its warm
+    start, if any); returns what collects its rows."""
     shipped = load_scenario(shipped_scenario(TIAGO), overrides)
-    robot = shipped.robot.load()
     t0 = shipped.timing.window_start
-    rows = []
+    planned = []
     for start, warm in TIAGO_STARTS:
         for controller, variant in controller_variants(shipped).items():
-            theta_star = None
-            if warm:
-                variant, theta_star = warm_start(variant, robot, t0)
             window = 0.0 if warm else t0
             row: dict = {"controller": controller, "start": start, "window_start_s": window}
+            futures = {}
             for plant in PLANTS:
-                on = with_values(variant, {"plant.kind": plant})
-                bar = progress(f"tiago {controller} {start} {plant}", on.timing.duration) if progress else None
-                row[plant] = tiago_measured(on, robot, bar, theta_star, window)
-            rows.append(row)
-    return rows
+                futures[plant] = pool.submit(
+                    _tiago_run,
+                    variant,
+                    plant,
+                    t0 if warm else 0.0,
+                    window,
+                    label=f"tiago {controller} {start} {plant}",
+                    seconds=variant.timing.duration - (t0 if warm else 0.0),
+                    kind="mujoco" if plant == "mujoco" else "rolling",
+                )
+            planned.append((row, futures))
+
+    def finish() -> list[dict]:
+        return [{**row, **{plant: future.result() for plant, future in futures.items()}} for row, futures in planned]
+
+    return finish
+
+
+def _tiago_run(variant: Scenario, plant: str, t0: float, window: float, progress=None) -> dict:
+    """:func:`tiago_measured` of ``variant`` on ``plant`` from the rolling
+    plant's state at ``t0`` [s] (0: its own start), over t >= ``window``
+    (a pool's task)."""
+    robot = task_robot(variant.robot)
+    theta_star = None
+    if t0 > 0.0:
+        variant, theta_star = warm_start(variant, robot, t0)
+    measured = tiago_measured(with_values(variant, {"plant.kind": plant}), robot, progress, theta_star, window)
+    if measured.pop("interrupted"):  # a signal: stop the comparison
+        raise KeyboardInterrupt
+    return measured
 
 
 def tiago_measured(
@@ -241,6 +269,7 @@ def tiago_measured(
             raise
         result, ended = exc.result, f"diverged at t = {exc.time:.3f} s"
     out: dict = {"ended": ended, "wall_s": time.perf_counter() - started, "platform_m": None, "ee_m": None}
+    out["interrupted"] = result.partial and ended == "completed"
     inside = result.window(window)
     if ended == "completed":
         out["platform_m"] = np.abs(result.y[inside, :2] - result.y_des[inside, :2]).max(axis=0).tolist()

@@ -5,11 +5,20 @@ end-effector paths and the first results table."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 from ..results.tables import markdown_table
 from ..scenario.files import load_scenario, shipped_scenario
-from .reproduce_runs import GROUND_HEADERS, Runs, controller_variants, find_row, ground_cells, recording, worst_error
+from .reproduce_runs import (
+    GROUND_HEADERS,
+    Runs,
+    controller_variants,
+    find_row,
+    ground_cells,
+    recording,
+    task_robot,
+    worst_error,
+)
 
 if TYPE_CHECKING:
     from ..model.robot import MobileManipulator
@@ -18,49 +27,54 @@ if TYPE_CHECKING:
 EXPERIMENTS = (("vibratory", "paper_vibratory", (3, 4, 5)), ("impact", "paper_impact", (6, 7, 8)))
 
 
-def run_paper(
+def plan_paper(
     runs: Runs, overrides: list[str] | None, html: bool
-) -> tuple[float, MobileManipulator | None, dict[str, Path | None]]:
-    """The paper's four runs and their figures in ``runs.out``.
-
-    Returns:
-        (the metrics window's start [s], the robot, the figures' paths by name)
-    """
-    from ..results import plots
-
-    out = runs.out
-    robot: MobileManipulator | None = None
-    figures: dict[str, Path | None] = {}
+) -> Callable[[], tuple[float, MobileManipulator, dict[str, Path | None]]]:
+    """Hand the paper's four runs to ``runs``' pool; returns what collects
+    them and writes their figures in ``runs.out``, returning (the metrics
+    window's start [s], the robot, the figures' paths by name)."""
+    planned = []
     for label, scenario_name, numbers in EXPERIMENTS:
         scenario = load_scenario(shipped_scenario(scenario_name), overrides)
-        robot = robot or scenario.robot.load()
-        window = scenario.timing.window_start
-        results = runs.run_all(label, controller_variants(scenario), window, robot)
-        dob = results["PD-DOB"]
-        f_d, f_e, f_t = numbers
-        figures[f"fig{f_d}"] = plots.plot_disturbances(
-            dob,
-            out / f"fig{f_d}_{label}_disturbances.png",
-            f"Fig. {f_d}: {label} disturbances at the wheels and joints",
-        )
-        figures[f"fig{f_e}"] = plots.plot_tracking_errors(
-            results,
-            out / f"fig{f_e}_{label}_tracking_errors.png",
-            f"Fig. {f_e}: end-effector tracking errors, {label} disturbances",
-            window,
-        )
-        figures[f"fig{f_t}"] = plots.plot_torques(
-            results,
-            out / f"fig{f_t}_{label}_torques.png",
-            f"Fig. {f_t}: input torques, {label} disturbances",
-            window,
-        )
-        figures[f"path_{label}"] = plots.plot_paths(
-            results, out / f"path_{label}.png", f"End-effector path, {label} disturbances"
-        )
-        if html and label == "impact":
-            figures["html"] = recording(robot, dob, Path(out) / "impact_pd_dob.html")
-    return window, robot, figures
+        planned.append((label, numbers, scenario, runs.submit(label, controller_variants(scenario))))
+
+    def finish() -> tuple[float, MobileManipulator, dict[str, Path | None]]:
+        from ..results import plots
+
+        out = runs.out
+        figures: dict[str, Path | None] = {}
+        for label, numbers, scenario, submitted in planned:
+            robot = task_robot(scenario.robot)
+            window = scenario.timing.window_start
+            results = runs.collect(label, submitted, window)
+            dob = results["PD-DOB"]
+            f_d, f_e, f_t = numbers
+            figures[f"fig{f_d}"] = plots.plot_disturbances(
+                dob,
+                out / f"fig{f_d}_{label}_disturbances.png",
+                f"Fig. {f_d}: {label} disturbances at the wheels and joints",
+            )
+            figures[f"fig{f_e}"] = plots.plot_tracking_errors(
+                results,
+                out / f"fig{f_e}_{label}_tracking_errors.png",
+                f"Fig. {f_e}: end-effector tracking errors, {label} disturbances",
+                window,
+            )
+            figures[f"fig{f_t}"] = plots.plot_torques(
+                results,
+                out / f"fig{f_t}_{label}_torques.png",
+                f"Fig. {f_t}: input torques, {label} disturbances",
+                window,
+            )
+            figures[f"path_{label}"] = plots.plot_paths(
+                results, out / f"path_{label}.png", f"End-effector path, {label} disturbances"
+            )
+            if html and label == "impact":
+                figures["html"] = recording(robot, dob, Path(out) / "impact_pd_dob.html")
+            runs.pool.figures(figures.values())
+        return window, robot, figures
+
+    return finish
 
 
 def paper_table(summary: dict) -> list[str]:

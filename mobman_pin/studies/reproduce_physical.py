@@ -5,6 +5,8 @@ second-order one; its figures and its results table."""
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
 from ..results.tables import markdown_table
@@ -22,37 +24,44 @@ def physical_variants(scenario: Scenario) -> dict[str, Scenario]:
     return {"PD": controller_variants(scenario)["PD"], "PD-DOB paper": paper_dob, "PD-DOB tuned": scenario}
 
 
-def run_physical(runs: Runs, overrides: list[str] | None, robot) -> tuple[Scenario, float, dict]:
-    """The physical robot's three runs and their figures in ``runs.out``.
+def plan_physical(runs: Runs, overrides: list[str] | None) -> tuple[Scenario, Callable[[], tuple[float, dict]]]:
+    """Hand the physical robot's three runs to ``runs``' pool.
 
     Returns:
-        (the scenario, its metrics window's start [s], the figures' paths by name)
+        (the scenario, what collects the runs and writes their figures in
+        ``runs.out``, returning (its metrics window's start [s], the figures' paths by name))
     """
-    from ..results import plots
-
-    out = runs.out
     physical = load_scenario(shipped_scenario(PHYSICAL), overrides)
     window = physical.timing.window_start
-    results = runs.run_all("physical", physical_variants(physical), window, robot)
-    figures = {}
-    figures["physical_errors"] = plots.plot_tracking_errors(
-        results,
-        out / "physical_tracking_errors.png",
-        "Physical robot (encoders, delay, torque limits, lag, friction): tracking errors, impacts",
-        window,
-    )
-    figures["physical_torques"] = plots.plot_torques(
-        results,
-        out / "physical_torques.png",
-        "Physical robot: torques reaching the plant, impacts",
-        window,
-    )
-    figures["physical_disturbances"] = plots.plot_disturbances(
-        results["PD-DOB tuned"],
-        out / "physical_disturbances.png",
-        "Physical robot: impacts and the tuned observer's estimate (impacts + friction + model error)",
-    )
-    return physical, window, figures
+    submitted = runs.submit("physical", physical_variants(physical))
+
+    def finish() -> tuple[float, dict]:
+        from ..results import plots
+
+        out = runs.out
+        results = runs.collect("physical", submitted, window)
+        figures = {}
+        figures["physical_errors"] = plots.plot_tracking_errors(
+            results,
+            out / "physical_tracking_errors.png",
+            "Physical robot (encoders, delay, torque limits, lag, friction): tracking errors, impacts",
+            window,
+        )
+        figures["physical_torques"] = plots.plot_torques(
+            results,
+            out / "physical_torques.png",
+            "Physical robot: torques reaching the plant, impacts",
+            window,
+        )
+        figures["physical_disturbances"] = plots.plot_disturbances(
+            results["PD-DOB tuned"],
+            out / "physical_disturbances.png",
+            "Physical robot: impacts and the tuned observer's estimate (impacts + friction + model error)",
+        )
+        runs.pool.figures(figures.values())
+        return window, figures
+
+    return physical, finish
 
 
 def physical_setup(scenario: Scenario, robot) -> str:

@@ -20,7 +20,9 @@ from ..results.metrics import tracking_metrics
 from ..results.tables import markdown_table
 from ..scenario.experiment import run, warm_start
 from ..scenario.files import load_scenario, shipped_scenario, with_overrides, with_values
-from .reproduce_runs import GROUND_HEADERS, ground_cells, ground_columns, print_table, table_parser
+from ..scenario.records import Scenario
+from .pool import Pool, RunProgress
+from .reproduce_runs import GROUND_HEADERS, ground_cells, ground_columns, print_table, table_parser, task_robot
 
 #: The experiments: (label, shipped scenario, values set on it, the time
 #: [s] of the clipped law's run whose state both controllers start from;
@@ -41,11 +43,12 @@ LAWS: tuple[tuple[str, str], ...] = (("PD-DOB, clipped", "decoupling"), ("PD-DOB
 
 def qp_comparison(
     overrides: list[str] | None = None,
-    progress: Callable[[str, float], Callable[[float], None]] | None = None,
+    progress: RunProgress | None = None,
     experiments: tuple[tuple[str, str, dict, float], ...] = EXPERIMENTS,
 ) -> list[dict]:
     """Run each of ``experiments`` (:data:`EXPERIMENTS`) under both
-    :data:`LAWS` (the scenario's observer).
+    :data:`LAWS` (the scenario's observer), in this process (``progress``:
+    per-run callbacks).
 
     Returns:
         One row per experiment and law: max |e_x|, |e_y|, |e_z| [m] over the
@@ -54,7 +57,17 @@ def qp_comparison(
         (the law's clipping) or at which the QP held a bound, and the QP's
         mean task-acceleration deficits of y1 and y2 [m/s^2 or rad/s^2].
     """
-    rows = []
+    return plan_qp_comparison(Pool(per_run=progress), overrides, experiments)()
+
+
+def plan_qp_comparison(
+    pool: Pool,
+    overrides: list[str] | None = None,
+    experiments: tuple[tuple[str, str, dict, float], ...] = EXPERIMENTS,
+) -> Callable[[], list[dict]]:
+    """Hand :func:`qp_comparison`'s runs to ``pool`` (each with its warm
+    start, if any); returns what collects its rows."""
+    futures = []
     for label, name, values, start in experiments:
         # the experiment's values first, the user's overrides over them (duration=... shortens TIAGo's too);
         # a shorter duration takes the default window unless the user sets one (a file's metrics_start
@@ -63,33 +76,51 @@ def qp_comparison(
         if "duration" in keys and "metrics_start" not in keys:
             values = {**values, "metrics_start": None}
         base = with_overrides(with_values(load_scenario(shipped_scenario(name)), values), overrides or [])
-        robot = base.robot.load()
-        theta_star = None
         if start > 0.0:  # the metrics window is then the whole warm run (the original's t >= start)
             start = min(start, 0.5 * base.timing.duration)  # a shortened run (duration=...) starts halfway
             label = f"{label}, from t = {start:g} s"
-            base, theta_star = warm_start(base, robot, start)
-        limits = base.actuators.limit_vector(robot)
         for controller, kind in LAWS:
-            scenario = with_values(base, {"controller.allocation": kind})
-            bar = progress(f"qp {label} {controller}", scenario.timing.duration) if progress else None
-            row: dict = {"experiment": label, "controller": controller, "ended": "completed"}
-            try:
-                result = run(scenario, robot, bar, theta_star=theta_star)
-            except SimulationError as exc:
-                row.update(ended=f"failed at t = {exc.time:.3f} s: {exc}", max_abs_e_m=None)
-                rows.append(row)
-                continue
-            m = tracking_metrics(result, scenario.timing.window_start)
-            assert result.tau_commanded is not None  # filled by SimulationResult
-            row["max_abs_e_m"] = [m.max_abs_ex, m.max_abs_ey, m.max_abs_ez]
-            row["clipped_share"] = float(np.mean(np.any(np.abs(result.tau_commanded) > limits + 1e-9, axis=1)))
-            row["at_bound_share"] = result.saturated_share
-            if result.qp_deficit is not None:
-                row["max_deficit"] = np.abs(result.qp_deficit).max(axis=0).tolist()
-            row.update(ground_columns(result, scenario.timing.window_start))
-            rows.append(row)
-    return rows
+            futures.append(
+                pool.submit(
+                    _qp_row,
+                    base,
+                    start,
+                    label,
+                    controller,
+                    kind,
+                    label=f"qp {label} {controller}",
+                    seconds=base.timing.duration - start,
+                )
+            )
+    return lambda: [f.result() for f in futures]
+
+
+def _qp_row(base: Scenario, start: float, label: str, controller: str, kind: str, progress=None) -> dict:
+    """One row of the comparison: ``base`` from its state at ``start`` [s]
+    (0: its own start) under one allocation (a pool's task)."""
+    robot = task_robot(base.robot)
+    theta_star = None
+    if start > 0.0:
+        base, theta_star = warm_start(base, robot, start)
+    limits = base.actuators.limit_vector(robot)
+    scenario = with_values(base, {"controller.allocation": kind})
+    row: dict = {"experiment": label, "controller": controller, "ended": "completed"}
+    try:
+        result = run(scenario, robot, progress, theta_star=theta_star)
+    except SimulationError as exc:
+        row.update(ended=f"failed at t = {exc.time:.3f} s: {exc}", max_abs_e_m=None)
+        return row
+    if result.partial:  # a signal: stop the comparison
+        raise KeyboardInterrupt
+    m = tracking_metrics(result, scenario.timing.window_start)
+    assert result.tau_commanded is not None  # filled by SimulationResult
+    row["max_abs_e_m"] = [m.max_abs_ex, m.max_abs_ey, m.max_abs_ez]
+    row["clipped_share"] = float(np.mean(np.any(np.abs(result.tau_commanded) > limits + 1e-9, axis=1)))
+    row["at_bound_share"] = result.saturated_share
+    if result.qp_deficit is not None:
+        row["max_deficit"] = np.abs(result.qp_deficit).max(axis=0).tolist()
+    row.update(ground_columns(result, scenario.timing.window_start))
+    return row
 
 
 def qp_table(rows: list[dict]) -> list[str]:

@@ -5,6 +5,7 @@ row each), the Meshcat recording and the rows' look-ups."""
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 from pathlib import Path
 from typing import Callable
@@ -14,10 +15,12 @@ import numpy as np
 from ..common.interrupts import deferred
 from ..exceptions import MobmanError
 from ..model import paper
+from ..model.robot import MobileManipulator
 from ..results.metrics import TrackingMetrics, tracking_metrics
 from ..results.result import SimulationResult
 from ..scenario.experiment import run, save_run
-from ..scenario.records import ObserverSettings, Scenario
+from ..scenario.records import ObserverSettings, RobotSpec, Scenario
+from .pool import Future, Pool
 
 
 def controller_variants(scenario: Scenario) -> dict[str, Scenario]:
@@ -31,37 +34,72 @@ class Runs:
     ``out/runs/<label>_<controller>.npz``, with its row of metrics.
 
     Attributes:
-        rows: One row per run (:func:`results_row`), in the order run.
+        rows: One row per run (:func:`results_row`), in the order collected.
         runs: The saved runs' paths by tag.
     """
 
-    def __init__(self, out: Path, progress: Callable[[str, float], Callable[[float], None]] | None = None):
-        self.out, self.progress = Path(out), progress
+    def __init__(self, out: Path, pool: Pool | None = None):
+        self.out, self.pool = Path(out), pool or Pool()
         self.rows: list[dict] = []
         self.runs: dict[str, str] = {}
 
-    def run_all(self, label: str, variants: dict[str, Scenario], window: float, robot) -> dict[str, SimulationResult]:
-        """Run each variant, save it and add its row (metrics from ``window`` [s] on).
+    def submit(self, label: str, variants: dict[str, Scenario]) -> dict[str, tuple[str, Future]]:
+        """Hand each variant's run (:func:`plain_run`) to the pool: (tag, future) by controller.
+        A run computed but not collected when a signal stops the pool is saved too."""
+        submitted = {}
+        for controller, variant in variants.items():
+            tag = f"{label}_{slug(controller)}"
+            future = self.pool.submit(
+                plain_run,
+                variant,
+                label=tag,
+                seconds=variant.timing.duration,
+                keep=functools.partial(self.keep, tag),
+            )
+            submitted[controller] = (tag, future)
+        return submitted
+
+    def collect(
+        self, label: str, submitted: dict[str, tuple[str, Future]], window: float
+    ) -> dict[str, SimulationResult]:
+        """The runs of :meth:`submit`, each saved, with its row (metrics from ``window`` [s] on).
 
         Raises:
             KeyboardInterrupt: A signal stopped a run (its partial run is saved first).
         """
         results = {}
-        for controller, variant in variants.items():
-            tag = f"{label}_{slug(controller)}"
-            progress = self.progress(tag, variant.timing.duration) if self.progress else None
-            results[controller] = run(variant, robot, progress)
+        for controller, (tag, future) in submitted.items():
+            results[controller] = future.result()
+            self.keep(tag, results[controller])
             if results[controller].partial:  # a signal: keep what was computed, stop the whole job
-                with deferred():
-                    save_run(results[controller], self.out / "runs", f"{tag}_partial")
                 raise KeyboardInterrupt
-            with deferred():
-                save_run(results[controller], self.out / "runs", tag)
             self.runs[tag] = str(self.out / "runs" / f"{tag}.npz")
             self.rows.append(
                 results_row(label, controller, tracking_metrics(results[controller], window), results[controller])
             )
         return results
+
+    def run_all(self, label: str, variants: dict[str, Scenario], window: float) -> dict[str, SimulationResult]:
+        """:meth:`submit` then :meth:`collect`."""
+        return self.collect(label, self.submit(label, variants), window)
+
+    def keep(self, tag: str, result: SimulationResult) -> None:
+        """Save a run as ``runs/<tag>`` (``<tag>_partial`` if a signal stopped it)."""
+        with deferred():
+            save_run(result, self.out / "runs", f"{tag}_partial" if result.partial else tag)
+
+
+@functools.lru_cache(maxsize=4)
+def task_robot(spec: RobotSpec) -> MobileManipulator:
+    """The nominal robot of ``spec``, loaded once per process (a run never
+    changes it: its plant is a perturbed copy)."""
+    return spec.load()
+
+
+def plain_run(scenario: Scenario, progress=None) -> SimulationResult:
+    """``scenario``'s run on its nominal robot (:func:`task_robot`): a pool's
+    task, partial if a signal stopped it."""
+    return run(scenario, task_robot(scenario.robot), progress)
 
 
 def slug(text: str) -> str:

@@ -38,7 +38,8 @@ from ..scenario.files import load_scenario, shipped_scenario, with_values
 from ..scenario.records import PlantSettings, Scenario
 from ..sim.disturbances import NoDisturbance
 from ..sim.sensing import Sensors
-from .reproduce_runs import controller_variants, print_table, table_parser
+from .pool import Pool, RunProgress
+from .reproduce_runs import controller_variants, print_table, table_parser, task_robot
 
 #: The shipped scenario the study starts from: the paper's impact
 #: experiment with a physical robot's sensors and actuators (encoders
@@ -177,25 +178,34 @@ def slip_measures(result: SimulationResult, robot: MobileManipulator, scenario: 
 
 def slip_study(
     overrides: list[str] | None = None,
-    progress: Callable[[str, float], Callable[[float], None]] | None = None,
+    progress: RunProgress | None = None,
     conditions: tuple[tuple[str, dict, float | None], ...] | None = None,
 ) -> list[dict]:
     """Run every condition with PD and PD-DOB, each with odometry and an
-    external pose, on MuJoCo from the warm start (:func:`study_scenario`).
+    external pose, on MuJoCo from the warm start (:func:`study_scenario`),
+    in this process.
 
     Args:
         overrides: ``key=value`` overrides of the base scenario (the rolling
             plant's: a MuJoCo key goes into ``conditions``).
-        progress: As :func:`mobman_pin.studies.reproduce.reproduce`'s.
+        progress: Per-run callbacks, as :class:`~mobman_pin.studies.pool.Pool`'s.
         conditions: As :data:`CONDITIONS` (None: those).
 
     Returns:
         One row per run: its condition, controller, pose source, how it
         ended and :func:`slip_measures`.
     """
+    return plan_slip_study(Pool(per_run=progress), overrides, conditions)()
+
+
+def plan_slip_study(
+    pool: Pool,
+    overrides: list[str] | None = None,
+    conditions: tuple[tuple[str, dict, float | None], ...] | None = None,
+) -> Callable[[], list[dict]]:
+    """Hand :func:`slip_study`'s runs to ``pool``; returns what collects its rows."""
     base, duration = study_scenario(overrides)
-    robot = base.robot.load()
-    rows = []
+    futures = []
     for label, values, impacts in CONDITIONS if conditions is None else conditions:
         condition = (
             base.replace(disturbance=NoDisturbance())
@@ -206,16 +216,37 @@ def slip_study(
         condition = with_values(condition, {k: v for k, v in values.items() if k not in plant_values})
         for controller, variant in controller_variants(condition).items():
             for pose, sensing in SENSING:
-                warm, theta_star = warm_start(with_values(variant, sensing), robot, WARM_START)
-                on = with_values(warm, {"plant.kind": "mujoco", "duration": duration, **plant_values})
-                bar = progress(f"slip {label} {controller} {pose}", duration) if progress else None
-                result, ended = _run(on, robot, bar, theta_star)
-                row: dict = {"condition": label, "controller": controller, "pose": pose, "ended": ended}
-                row.update(slip_measures(result, robot, on, 0.0))
-                if ended != "completed":
-                    row["max_error_m"] = None
-                rows.append(row)
-    return rows
+                futures.append(
+                    pool.submit(
+                        _slip_row,
+                        with_values(variant, sensing),
+                        duration,
+                        plant_values,
+                        (label, controller, pose),
+                        label=f"slip {label} {controller} {pose}",
+                        seconds=duration,
+                        kind="mujoco",
+                    )
+                )
+    return lambda: [f.result() for f in futures]
+
+
+def _slip_row(variant: Scenario, duration: float, plant_values: dict, names: tuple, progress=None) -> dict:
+    """One run of the study: ``variant``'s warm start, then ``duration`` [s]
+    on MuJoCo with ``plant_values``; its row, named by (condition,
+    controller, pose) (a pool's task)."""
+    robot = task_robot(variant.robot)
+    warm, theta_star = warm_start(variant, robot, WARM_START)
+    on = with_values(warm, {"plant.kind": "mujoco", "duration": duration, **plant_values})
+    result, ended = _run(on, robot, progress, theta_star)
+    if result.partial and ended == "completed":  # a signal: stop the study
+        raise KeyboardInterrupt
+    label, controller, pose = names
+    row: dict = {"condition": label, "controller": controller, "pose": pose, "ended": ended}
+    row.update(slip_measures(result, robot, on, 0.0))
+    if ended != "completed":
+        row["max_error_m"] = None
+    return row
 
 
 def _run(scenario: Scenario, robot: MobileManipulator, bar, theta_star) -> tuple[SimulationResult, str]:

@@ -5,6 +5,7 @@ closest approach to a joint limit and its results table."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -13,53 +14,60 @@ from ..results.result import SimulationResult
 from ..results.tables import markdown_table
 from ..scenario.files import load_scenario, shipped_scenario
 from ..scenario.records import Scenario
-from .reproduce_runs import GROUND_HEADERS, Runs, controller_variants, ground_cells, recording
+from .reproduce_runs import GROUND_HEADERS, Runs, controller_variants, ground_cells, recording, task_robot
 
 TIAGO = "tiago_circle"
 
 
-def run_tiago(runs: Runs, overrides: list[str] | None, html: bool) -> tuple[Scenario, float, dict, dict, dict]:
-    """TIAGo's two runs and their figures in ``runs.out``.
+def plan_tiago(runs: Runs, overrides: list[str] | None, html: bool) -> tuple[Scenario, Callable[[], tuple]]:
+    """Hand TIAGo's two runs to ``runs``' pool.
 
     Returns:
-        (the scenario, its metrics window's start [s], the runs by
+        (the scenario, what collects the runs and writes their figures in
+        ``runs.out``, returning (its metrics window's start [s], the runs by
         controller, the PD-DOB run's joint report (:func:`joint_report`),
-        the figures' paths by name)
+        the figures' paths by name))
     """
-    from ..results import plots
-
-    out = runs.out
     tiago = load_scenario(shipped_scenario(TIAGO), overrides)
-    robot = tiago.robot.load()
     window = tiago.timing.window_start
-    results = runs.run_all("tiago", controller_variants(tiago), window, robot)
-    figures: dict[str, Path | None] = {}
-    figures["tiago_errors"] = plots.plot_tracking_errors(
-        results,
-        out / "tiago_tracking_errors.png",
-        "TIAGo: end-effector tracking errors (x, y, z), impacts",
-        window,
-        axes_shown="xyz",
-    )
-    figures["tiago_torques"] = plots.plot_torques(
-        results,
-        out / "tiago_torques.png",
-        "TIAGo: torques at the wheels and the arm joints",
-        window,
-    )
-    joints = joint_report(robot, results["PD-DOB"])
-    figures["tiago_joints"] = plots.plot_joint_positions(
-        results["PD-DOB"],
-        joints["angles"],
-        joints["lower"],
-        joints["upper"],
-        list(robot.arm_joints),
-        out / "tiago_joint_positions.png",
-        "TIAGo, PD-DOB: arm joint positions against their URDF limits",
-    )
-    if html:
-        figures["tiago_html"] = recording(robot, results["PD-DOB"], out / "tiago_pd_dob.html")
-    return tiago, window, results, joints, figures
+    submitted = runs.submit("tiago", controller_variants(tiago))
+
+    def finish() -> tuple[float, dict, dict, dict]:
+        from ..results import plots
+
+        out = runs.out
+        robot = task_robot(tiago.robot)
+        results = runs.collect("tiago", submitted, window)
+        figures: dict[str, Path | None] = {}
+        figures["tiago_errors"] = plots.plot_tracking_errors(
+            results,
+            out / "tiago_tracking_errors.png",
+            "TIAGo: end-effector tracking errors (x, y, z), impacts",
+            window,
+            axes_shown="xyz",
+        )
+        figures["tiago_torques"] = plots.plot_torques(
+            results,
+            out / "tiago_torques.png",
+            "TIAGo: torques at the wheels and the arm joints",
+            window,
+        )
+        joints = joint_report(robot, results["PD-DOB"])
+        figures["tiago_joints"] = plots.plot_joint_positions(
+            results["PD-DOB"],
+            joints["angles"],
+            joints["lower"],
+            joints["upper"],
+            list(robot.arm_joints),
+            out / "tiago_joint_positions.png",
+            "TIAGo, PD-DOB: arm joint positions against their URDF limits",
+        )
+        if html:
+            figures["tiago_html"] = recording(robot, results["PD-DOB"], out / "tiago_pd_dob.html")
+        runs.pool.figures(figures.values())
+        return window, results, joints, figures
+
+    return tiago, finish
 
 
 def tiago_setup(scenario: Scenario) -> str:
