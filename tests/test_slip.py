@@ -169,13 +169,34 @@ def test_the_study_patch_lies_on_the_bases_circle():
 
 
 # ---------------------------------------------------------------- the study
+#: Two conditions of the study: mu = 1 and the patch under the warm start's
+#: base at (2.1, 4.6), so that the wheels reach it at once.
+SHORT_CONDITIONS = (
+    ("mu = 1.0", {"plant.ground_friction": 1.0}, None),
+    ("patch", {"plant.patch": {"friction": 0.05, "x": [1.5, 2.6], "y": [4.2, 5.0]}}, None),
+)
+
+
 @pytest.fixture(scope="module")
 def short_study():
-    """Two conditions of the study (mu = 1 and the patch under the warm
-    start, so the wheels reach it at once), 0.3 s each, every variant."""
-    patch = {"friction": 0.05, "x": [1.5, 2.6], "y": [4.2, 5.0]}  # under the warm start's base at (2.1, 4.6)
-    conditions = (("mu = 1.0", {"plant.ground_friction": 1.0}, None), ("patch", {"plant.patch": patch}, None))
-    return reproduce_slip.slip_study(["duration=0.3"], conditions=conditions)
+    """:data:`SHORT_CONDITIONS`, 0.3 s each, every variant, in this process."""
+    return reproduce_slip.slip_study(["duration=0.3"], conditions=SHORT_CONDITIONS)
+
+
+@needs_mujoco
+def test_the_study_on_worker_processes_is_the_serial_one(short_study):
+    """The study's runs computed on two worker processes (as mobman
+    reproduce computes them) give the serial run's table and series to the
+    digit, the slipping runs on the patch included."""
+    from mobman_pin.studies.pool import ProcessPool
+
+    with ProcessPool(2) as pool:
+        rows = reproduce_slip.plan_slip_study(pool, ["duration=0.3"], SHORT_CONDITIONS)()
+    assert reproduce_slip.slip_table(rows) == reproduce_slip.slip_table(short_study)
+    assert [r["condition"] for r in rows] == [r["condition"] for r in short_study]
+    for parallel, serial in zip(rows, short_study):
+        for key in ("t", "drift_m", "slip_m_s"):
+            assert np.array_equal(parallel["series"][key], serial["series"][key])
 
 
 @needs_mujoco

@@ -1,0 +1,70 @@
+"""The pool of ``mobman reproduce`` (mobman_pin.studies.pool): results in the
+order asked, a task's error raised where its result is asked for, a worker
+that dies named, and every worker gone at the end."""
+
+import os
+import signal
+import time
+
+import pytest
+from processes import alive
+
+from mobman_pin.exceptions import MobmanError
+from mobman_pin.studies.pool import Pool, ProcessPool, make_pool
+
+
+def square(x, progress=None):
+    progress(0.5)
+    progress(1.0)
+    return x * x, os.getpid()
+
+
+def refuse(text, progress=None):
+    raise MobmanError(f"refused: {text}")
+
+
+def sleep_then(seconds, progress=None):
+    time.sleep(seconds)
+    return seconds
+
+
+def test_a_pool_of_two_gives_the_serial_values_in_order():
+    values = {}
+    for workers in (1, 2):
+        with make_pool(workers) as pool:
+            assert isinstance(pool, ProcessPool) == (workers == 2)
+            futures = [pool.submit(square, i, label=f"square {i}", seconds=1.0) for i in range(6)]
+            results = [f.result() for f in reversed(futures)][::-1]
+            pids = {pid for _, pid in results}
+            workers_seen = pool.pids if workers > 1 else [os.getpid()]
+        values[workers] = [v for v, _ in results]
+        assert pids <= set(workers_seen)
+        if workers > 1:
+            assert os.getpid() not in pids and not any(alive(pid) for pid in workers_seen)
+    assert values[1] == values[2] == [i * i for i in range(6)]
+
+
+def test_a_tasks_error_is_raised_where_its_result_is_asked_for():
+    with ProcessPool(2) as pool:
+        good = pool.submit(square, 3, label="square", seconds=1.0)
+        bad = pool.submit(refuse, "x = -1", label="refuse", seconds=1.0)
+        with pytest.raises(MobmanError, match="refused: x = -1"):
+            bad.result()
+        assert good.result()[0] == 9
+        pids = pool.pids
+    assert not any(alive(pid) for pid in pids)
+    with pytest.raises(MobmanError, match="refused: y"):
+        Pool().submit(refuse, "y", label="refuse", seconds=1.0).result()
+
+
+def test_a_worker_that_dies_is_named_and_the_others_go_on():
+    with ProcessPool(2) as pool:
+        slow = pool.submit(sleep_then, 60.0, label="slow", seconds=1.0)  # handed to the first worker
+        assert pool.submit(sleep_then, 0.1, label="short", seconds=1.0).result() == 0.1  # the second is free
+        first = pool.pids[0]
+        os.kill(first, signal.SIGKILL)
+        with pytest.raises(RuntimeError, match=rf"the worker process {first} running 'slow' ended"):
+            slow.result()
+        assert pool.submit(square, 4, label="after", seconds=1.0).result()[0] == 16  # on the other worker
+        pids = pool.pids
+    assert not any(alive(pid) for pid in pids)
