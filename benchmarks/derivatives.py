@@ -11,10 +11,17 @@ it): one forward-dynamics call as the plant makes it
 input checks and without (``check=False``, a solver's hot path), and one
 symplectic Euler step with its Jacobians Fx, Fu
 (:func:`~mobman_pin.model.derivatives.euler_step_derivatives`, unchecked).
-Prints a markdown table; writes nothing. Times are medians over repeats, in
-[us], the calls taken in turn in each repeat; the ratios, to the
-forward-dynamics call of the same robot, are measured in the same run, which
-is what is comparable on a noisy machine.
+Then, where the compiled core is built, its twin
+(:class:`mobman_pin.compiled.bridge.CompiledDerivatives`, cpp/robot.cpp):
+its forward dynamics, derivatives and Euler step with Fx, Fu called from
+Python (unchecked, the binding's conversions included), and the same three
+timed in C++ (``_core.Robot.time_derivatives``: no Python in the loop).
+Prints two markdown tables, Python and compiled, from one run; writes
+nothing. Times are medians over repeats, in [us], the calls taken in turn in
+each repeat; the ratios, each to the forward-dynamics call of the same robot
+and twin (the compiled ones to the compiled forward dynamics called the same
+way), are measured in the same run, which is what is comparable on a noisy
+machine.
 """
 
 from __future__ import annotations
@@ -32,6 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from run import machine  # noqa: E402
 
 import mobman_pin as mp  # noqa: E402
+from mobman_pin.compiled import bridge  # noqa: E402
 from mobman_pin.model.derivatives import euler_step_derivatives, forward_dynamics_derivatives  # noqa: E402
 from mobman_pin.scenario.files import load_scenario, shipped_scenario  # noqa: E402
 
@@ -45,6 +53,16 @@ COLUMNS = (
     ("derivatives", "derivatives (checked)"),
     ("derivatives_unchecked", "derivatives (`check=False`)"),
     ("euler_step", "Euler step + Fx, Fu"),
+)
+
+#: The compiled twin's calls: (key, column heading, the key of its forward-dynamics baseline).
+COMPILED_COLUMNS = (
+    ("compiled_forward", "forward dynamics, from Python", "compiled_forward"),
+    ("compiled_derivatives", "derivatives, from Python", "compiled_forward"),
+    ("compiled_euler_step", "Euler step + Fx, Fu, from Python", "compiled_forward"),
+    ("cpp_forward", "forward dynamics, in C++", "cpp_forward"),
+    ("cpp_derivatives", "derivatives, in C++", "cpp_forward"),
+    ("cpp_euler_step", "Euler step + Fx, Fu, in C++", "cpp_forward"),
 )
 
 
@@ -69,8 +87,24 @@ def time_robot(name: str, robot: mp.MobileManipulator, number: int, repeat: int)
         "derivatives_unchecked": lambda: forward_dynamics_derivatives(robot, q, eta, tau, data=data, check=False),
         "euler_step": lambda: euler_step_derivatives(robot, q, eta, tau, DT, data=data, check=False),
     }
-    row = {"robot": name, "nv": model.nv, "k": robot.k}
+    twin = bridge.derivatives(robot)
+    compiled = not isinstance(twin, str)
+    if not isinstance(twin, str):
+        calls["compiled_forward"] = lambda: twin.forward_dynamics(q, eta, tau, check=False)
+        calls["compiled_derivatives"] = lambda: twin.forward_dynamics_derivatives(q, eta, tau, check=False)
+        calls["compiled_euler_step"] = lambda: twin.euler_step_derivatives(q, eta, tau, DT, check=False)
+    row = {"robot": name, "nv": model.nv, "k": robot.k, "compiled": compiled}
     row.update(interleaved(calls, number, repeat))
+    if not isinstance(twin, str):
+        in_cpp = [twin.time_calls(q, eta, tau, DT, number) for _ in range(repeat)]
+        for key, call in (
+            ("cpp_forward", "forward_dynamics"),
+            ("cpp_derivatives", "forward_dynamics_derivatives"),
+            ("cpp_euler_step", "euler_step_derivatives"),
+        ):
+            row[key] = float(np.median([times[call] for times in in_cpp]))
+    else:
+        row["compiled_reason"] = twin
     return row
 
 
@@ -97,6 +131,31 @@ def markdown(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def compiled_markdown(rows: list[dict]) -> str:
+    """The compiled twin's table, each time over the compiled forward dynamics timed the same way."""
+    head = "| robot | nv | k | " + " | ".join(f"{title} [us]" for _, title, _ in COMPILED_COLUMNS) + " |"
+    lines = [head, "|" + "---|" * (3 + len(COMPILED_COLUMNS))]
+    for row in rows:
+        if not row["compiled"]:
+            lines.append(
+                f"| {row['robot']} | {row['nv']} | {row['k']} | " + " | ".join(["-"] * len(COMPILED_COLUMNS)) + " |"
+            )
+            continue
+        cells = [
+            f"{row[key]:.2f}" if key == base else f"{row[key]:.2f} ({row[key] / row[base]:.2f}x)"
+            for key, _, base in COMPILED_COLUMNS
+        ]
+        lines.append(f"| {row['robot']} | {row['nv']} | {row['k']} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "In parentheses: the time over the compiled forward-dynamics call of the same robot, called the same way "
+        "(from Python, or in C++).",
+    ]
+    missing = sorted({row["compiled_reason"] for row in rows if not row["compiled"]})
+    lines += [f"No compiled twin: {reason}" for reason in missing]
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="few repeats (a smoke test, not a measurement)")
@@ -109,6 +168,8 @@ def main(argv=None) -> int:
         f"numpy {m['numpy']}, Python {m['python']}" + (" (--quick: not a measurement)" if args.quick else "") + "\n"
     )
     print(markdown(rows))
+    print("\nThe compiled twin (`mobman_pin.compiled.bridge.CompiledDerivatives`, unchecked):\n")
+    print(compiled_markdown(rows))
     return 0
 
 

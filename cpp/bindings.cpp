@@ -446,6 +446,38 @@ nb::dict time_calls(const Robot &r, const Vec &q, const Vec &v, int repeats) {
   return result;
 }
 
+/// Mean wall time [us] of the reduced forward dynamics, its derivatives and
+/// one Euler step with Fx, Fu over `repeats` calls each, in C++ (benchmarks/derivatives.py).
+nb::dict time_derivatives(const Robot &r, const VecRef &q, const VecRef &eta, const VecRef &torque, const MatRef &S,
+                          double dt, int repeats) {
+  using clock = std::chrono::steady_clock;
+  auto data = r.make_data();
+  Vec etadot;
+  ReducedDerivatives f;
+  EulerStepDerivatives step;
+  volatile double sink = 0.0;
+  auto time = [&](auto &&call) {
+    call();
+    const auto start = clock::now();
+    for (int i = 0; i < repeats; ++i) call();
+    return std::chrono::duration<double, std::micro>(clock::now() - start).count() / repeats;
+  };
+  nb::dict result;
+  result["forward_dynamics"] = time([&] {
+    r.forward_dynamics(*data, q, eta, torque, S, etadot);
+    sink = sink + etadot[0];
+  });
+  result["forward_dynamics_derivatives"] = time([&] {
+    r.forward_dynamics_derivatives(*data, q, eta, torque, S, f);
+    sink = sink + f.dq(0, 0);
+  });
+  result["euler_step_derivatives"] = time([&] {
+    r.euler_step_derivatives(*data, q, eta, torque, dt, S, step);
+    sink = sink + step.Fx(0, 0);
+  });
+  return result;
+}
+
 }  // namespace
 
 NB_MODULE(_core, m) {
@@ -490,6 +522,38 @@ NB_MODULE(_core, m) {
     .def("ground_wrenches", &Robot::ground_wrenches, "Q"_a, "Eta"_a, "Torque"_a, "S"_a,
          "Per sample: the root joint's spatial force (linear, angular) and the generalized force's base rows, "
          "(N, 9), at the rolling plant's acceleration (mobman_pin/sim/ground.py)")
+    .def("forward_dynamics",
+         [](const Robot &r, const VecRef &q, const VecRef &eta, const VecRef &torque, const MatRef &S) {
+           Vec etadot;
+           r.forward_dynamics(r.own_data(), q, eta, torque, S, etadot);
+           return etadot;
+         },
+         "q"_a, "eta"_a, "torque"_a, "S"_a,
+         "etadot = M~^-1 (torque - S^T b) (k,), eq. 5, torque = tau + d in eta order "
+         "(MobileManipulator.state_derivative's etadot)")
+    .def("forward_dynamics_derivatives",
+         [](const Robot &r, const VecRef &q, const VecRef &eta, const VecRef &torque, const MatRef &S) {
+           ReducedDerivatives f;
+           r.forward_dynamics_derivatives(r.own_data(), q, eta, torque, S, f);
+           return nb::make_tuple(std::move(f.etadot), std::move(f.dq), std::move(f.deta), std::move(f.dtau));
+         },
+         "q"_a, "eta"_a, "torque"_a, "S"_a,
+         "(etadot, detadot_dq, detadot_deta, detadot_dtau) at (q, eta) under torque = tau + d: "
+         "mobman_pin/model/derivatives.py's forward_dynamics_derivatives")
+    .def("euler_step_derivatives",
+         [](const Robot &r, const VecRef &q, const VecRef &eta, const VecRef &torque, double dt, const MatRef &S) {
+           EulerStepDerivatives step;
+           r.euler_step_derivatives(r.own_data(), q, eta, torque, dt, S, step);
+           ReducedDerivatives &f = step.dynamics;
+           return nb::make_tuple(std::move(step.q), std::move(step.eta), std::move(step.Fx), std::move(step.Fu),
+                                 std::move(f.etadot), std::move(f.dq), std::move(f.deta), std::move(f.dtau));
+         },
+         "q"_a, "eta"_a, "torque"_a, "dt"_a, "S"_a,
+         "(q+, eta+, Fx, Fu, etadot, detadot_dq, detadot_deta, detadot_dtau) of one symplectic Euler step: "
+         "mobman_pin/model/derivatives.py's euler_step_derivatives")
+    .def("time_derivatives", &time_derivatives, "q"_a, "eta"_a, "torque"_a, "S"_a, "dt"_a, "repeats"_a,
+         "Mean time [us] of forward_dynamics, forward_dynamics_derivatives and euler_step_derivatives, "
+         "timed in C++ (benchmarks/derivatives.py).")
     .def("time_calls", &time_calls, "q"_a, "v"_a, "repeats"_a,
          "Median-free mean time [us] of each Pinocchio call the loop makes, timed in C++ (benchmarks/core.py).");
 

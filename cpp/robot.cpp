@@ -15,8 +15,11 @@
 #include <pinocchio/algorithm/joint-configuration.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/algorithm/rnea-derivatives.hpp>
 
+#include <Eigen/Cholesky>
 #include <stdexcept>
+#include <utility>
 
 namespace mobman {
 
@@ -52,6 +55,9 @@ using Data = pinocchio::DataTpl<double, 0, Joints>;
 using JointModel = pinocchio::JointModelTpl<double, 0, Joints>;
 constexpr auto LWA = pinocchio::LOCAL_WORLD_ALIGNED;
 
+/// Per column of S: its nonzeros (row, value).
+using Columns = std::vector<std::vector<std::pair<int, double>>>;
+
 struct RobotData {
   explicit RobotData(const Model &model) : data(model), zero(Vec::Zero(model.nv)) {}
   Data data;
@@ -59,6 +65,12 @@ struct RobotData {
   // momentum_drift's per-body sums (world frame); C++17's allocator aligns them
   std::vector<pinocchio::Force> momenta, weights;
   std::vector<pinocchio::Motion> velocities;
+  // the reduced dynamics and its derivatives (Robot::reduced_acceleration)
+  Mat S;             // the S that `columns` was read from
+  Columns columns;   // its nonzeros
+  Vec v, a, u, rhs;  // S eta, S etadot, dt S eta+, etadot
+  Mat Mt, J0, J1, dq_deta;  // M~, dIntegrate's ARG0 and ARG1, dt J1 S
+  Eigen::LLT<Mat> llt;      // of M~
 };
 
 void RobotDataDeleter::operator()(RobotData *p) const { delete p; }
@@ -66,6 +78,7 @@ void RobotDataDeleter::operator()(RobotData *p) const { delete p; }
 struct Robot::Impl {
   Model model;
   pinocchio::FrameIndex end_effector = 0;
+  RobotDataPtr own;  // Robot::own_data
 };
 
 namespace {
@@ -116,6 +129,7 @@ Robot::Robot(const std::vector<JointSpec> &joints, int end_effector_parent,
   model.gravity.linear(gravity);
   if (armature.size() != model.nv) throw std::invalid_argument("armature must have nv entries");
   model.armature = armature;
+  impl_->own = make_data();
 }
 
 Robot::~Robot() = default;
@@ -231,6 +245,137 @@ void Robot::momentum_drift(RobotData &d, Vec &drift) const {
     const pinocchio::Force wrench = V[i].cross(H[i]) + W[i];
     drift.segment(iv, nvi).noalias() = -data.J.middleCols(iv, nvi).transpose() * wrench.toVector();
   }
+}
+
+namespace {
+
+/// The nonzeros of S, read again only when S changes (compared entry by entry: nv k numbers).
+const Columns &columns_of(RobotData &d, const MatRef &S) {
+  if (d.S.rows() != S.rows() || d.S.cols() != S.cols() || d.S != S) {
+    d.S = S;
+    d.columns.assign(static_cast<std::size_t>(S.cols()), {});
+    for (Eigen::Index j = 0; j < S.cols(); ++j)
+      for (Eigen::Index r = 0; r < S.rows(); ++r)
+        if (S(r, j) != 0.0) d.columns[j].emplace_back(static_cast<int>(r), S(r, j));
+  }
+  return d.columns;
+}
+
+/// out = scale S x (nv,), from S's nonzeros.
+void times_S(const Columns &columns, const Vec &x, double scale, Vec &out, Eigen::Index nv) {
+  out.setZero(nv);
+  for (std::size_t j = 0; j < columns.size(); ++j)
+    for (const auto &[r, s] : columns[j]) out[r] += scale * s * x[static_cast<Eigen::Index>(j)];
+}
+
+}  // namespace
+
+RobotData &Robot::own_data() const { return *impl_->own; }
+
+// M~ = S^T M S and C~ = S^T b from CRBA (M's upper triangle) and RNEA at zero
+// acceleration, M~'s Cholesky kept in data.llt and etadot = M~^-1 (torque - C~)
+// in data.rhs: the plant's derivative (Plant::derivative) with a general S.
+void Robot::reduced_acceleration(RobotData &d, const VecRef &q, const VecRef &eta, const VecRef &torque,
+                                 const MatRef &S) const {
+  const Model &model = impl_->model;
+  const Eigen::Index nv = model.nv, k = S.cols();
+  if (q.size() != model.nq || S.rows() != nv || eta.size() != k || torque.size() != k)
+    throw std::invalid_argument("the reduced dynamics take q (nq,), S (nv, k), eta and the torque (k,)");
+  const Columns &columns = columns_of(d, S);
+  d.v.setZero(nv);
+  for (Eigen::Index j = 0; j < k; ++j)
+    for (const auto &[r, s] : columns[j]) d.v[r] += s * eta[j];
+  const Mat &M = pinocchio::crba(model, d.data, q);  // upper triangle
+  const Vec &b = pinocchio::nonLinearEffects(model, d.data, q, d.v);
+  d.Mt.resize(k, k);
+  d.rhs = torque;
+  for (Eigen::Index i = 0; i < k; ++i) {
+    for (const auto &[r, s] : columns[i]) d.rhs[i] -= s * b[r];
+    for (Eigen::Index j = 0; j <= i; ++j) {
+      double sum = 0.0;
+      for (const auto &[r, s] : columns[i])
+        for (const auto &[c, t] : columns[j]) sum += s * t * (r <= c ? M(r, c) : M(c, r));
+      d.Mt(i, j) = d.Mt(j, i) = sum;
+    }
+  }
+  d.llt.compute(d.Mt);
+  if (d.llt.info() != Eigen::Success) throw std::runtime_error("the reduced inertia M~ is not positive definite");
+  d.llt.solveInPlace(d.rhs);
+}
+
+void Robot::forward_dynamics(RobotData &d, const VecRef &q, const VecRef &eta, const VecRef &torque,
+                             const MatRef &S, Vec &etadot) const {
+  reduced_acceleration(d, q, eta, torque, S);
+  etadot = d.rhs;
+}
+
+// Eq. 4 differentiated (docs/design.md, section 20): S^T rnea(q, S eta, S etadot)
+// = tau + d with Sdot = 0 and d rnea / d a = M gives d etadot / d q = -M~^-1
+// S^T d rnea/d q, d etadot / d eta = -M~^-1 S^T d rnea/d v S and d etadot /
+// d tau = M~^-1, computeRNEADerivatives at (q, S eta, S etadot). The Python
+// twin takes M~^-1 S^T from the KKT inverse of Pinocchio's constrained
+// Cholesky; here M~'s own Cholesky (the same matrices, tests/test_reduced_derivatives.py).
+void Robot::forward_dynamics_derivatives(RobotData &d, const VecRef &q, const VecRef &eta, const VecRef &torque,
+                                         const MatRef &S, ReducedDerivatives &out) const {
+  const Model &model = impl_->model;
+  const Eigen::Index nv = model.nv, k = S.cols();
+  reduced_acceleration(d, q, eta, torque, S);
+  const Columns &columns = d.columns;
+  out.etadot = d.rhs;
+  times_S(columns, d.rhs, 1.0, d.a, nv);
+  pinocchio::computeRNEADerivatives(model, d.data, q, d.v, d.a);
+  const Mat &dtau_dq = d.data.dtau_dq, &dtau_dv = d.data.dtau_dv;
+  out.dq.resize(k, nv);
+  out.deta.resize(k, k);
+  for (Eigen::Index i = 0; i < k; ++i) {  // -S^T d rnea/d q and -S^T d rnea/d v S
+    out.dq.row(i).setZero();
+    for (const auto &[r, s] : columns[i]) out.dq.row(i) -= s * dtau_dq.row(r);
+    for (Eigen::Index j = 0; j < k; ++j) {
+      double sum = 0.0;
+      for (const auto &[r, s] : columns[i])
+        for (const auto &[c, t] : columns[j]) sum += s * t * dtau_dv(r, c);
+      out.deta(i, j) = -sum;
+    }
+  }
+  d.llt.solveInPlace(out.dq);
+  d.llt.solveInPlace(out.deta);
+  out.dtau.setIdentity(k, k);
+  d.llt.solveInPlace(out.dtau);
+}
+
+// The step of crocoddyl's IntegratedActionModelEuler on x = (q, eta), with
+// J0 = dIntegrate(q, u, ARG0) and J1 = dIntegrate(q, u, ARG1), u = dt S eta+:
+// Fx = [[J0 + dt J1 S (dt f_q), dt J1 S (I + dt f_eta)], [dt f_q, I + dt f_eta]],
+// Fu = [[dt J1 S (dt f_tau)], [dt f_tau]] (euler_step_derivatives, the Python twin).
+void Robot::euler_step_derivatives(RobotData &d, const VecRef &q, const VecRef &eta, const VecRef &torque,
+                                   double dt, const MatRef &S, EulerStepDerivatives &out) const {
+  const Model &model = impl_->model;
+  const Eigen::Index nv = model.nv, k = S.cols();
+  forward_dynamics_derivatives(d, q, eta, torque, S, out.dynamics);
+  const ReducedDerivatives &f = out.dynamics;
+  const Columns &columns = d.columns;
+  out.eta = eta + dt * f.etadot;
+  times_S(columns, out.eta, dt, d.u, nv);
+  out.q.resize(model.nq);
+  pinocchio::integrate(model, q, d.u, out.q);
+  d.J0.setZero(nv, nv);  // dIntegrate writes the joints' diagonal blocks only
+  d.J1.setZero(nv, nv);
+  pinocchio::dIntegrate(model, q, d.u, d.J0, pinocchio::ARG0);
+  pinocchio::dIntegrate(model, q, d.u, d.J1, pinocchio::ARG1);
+  d.dq_deta.resize(nv, k);  // d q+ / d eta+ = dt J1 S
+  for (Eigen::Index j = 0; j < k; ++j) {
+    d.dq_deta.col(j).setZero();
+    for (const auto &[r, s] : columns[j]) d.dq_deta.col(j) += (dt * s) * d.J1.col(r);
+  }
+  out.Fx.resize(nv + k, nv + k);
+  out.Fx.bottomLeftCorner(k, nv) = dt * f.dq;  // d eta+ / d x
+  out.Fx.bottomRightCorner(k, k) = dt * f.deta;
+  out.Fx.bottomRightCorner(k, k).diagonal().array() += 1.0;
+  out.Fx.topRows(nv).noalias() = d.dq_deta * out.Fx.bottomRows(k);  // d q+ / d eta+ . d eta+ / d x
+  out.Fx.topLeftCorner(nv, nv) += d.J0;
+  out.Fu.resize(nv + k, k);
+  out.Fu.bottomRows(k) = dt * f.dtau;
+  out.Fu.topRows(nv).noalias() = d.dq_deta * out.Fu.bottomRows(k);
 }
 
 Vec3 Robot::end_effector_position(RobotData &d, const Vec &q) const {

@@ -19,6 +19,7 @@ using Mat = Eigen::MatrixXd;
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
 using VecRef = Eigen::Ref<const Vec>;  // a vector or a contiguous segment, without a copy
+using MatRef = Eigen::Ref<const Mat>;  // a column-major matrix (or block), without a copy
 
 /// One joint of the Python model, in Pinocchio's order (universe excluded).
 struct JointSpec {
@@ -42,6 +43,25 @@ struct EndEffectorMotion {
   Vec3 angular_velocity;         // [rad/s]
   Vec3 classical_acceleration;   // linear, [m/s^2]
   Vec3 angular_acceleration;     // [rad/s^2]
+};
+
+/// etadot (eq. 5) and its Jacobians at one state: the twin of
+/// mobman_pin/model/derivatives.py's ReducedDerivatives (docs/design.md, section 20).
+/// Rows in eta order; dq's columns are Pinocchio's tangent space at q (the
+/// perturbation integrate(q, dq)), in Pinocchio's joint order.
+struct ReducedDerivatives {
+  Vec etadot;  // (k,) [rad/s^2]
+  Mat dq;      // d etadot / d q = -M~^-1 S^T d rnea/d q (k, nv)
+  Mat deta;    // d etadot / d eta = -M~^-1 S^T d rnea/d v S (k, k) [1/s]
+  Mat dtau;    // d etadot / d tau = M~^-1 (k, k), also d etadot / d d
+};
+
+/// One symplectic Euler step and its Jacobians: the twin of EulerStepDerivatives
+/// (mobman_pin/model/derivatives.py; docs/design.md, section 20).
+struct EulerStepDerivatives {
+  Vec q, eta;                   // x+ = (q+ (nq,), eta+ (k,))
+  Mat Fx, Fu;                   // d x+ / d x (nv + k, nv + k), d x+ / d tau (nv + k, k), tangent coordinates
+  ReducedDerivatives dynamics;  // at the start of the step
 };
 
 struct RobotData;  // a Pinocchio Data: every consumer owns one
@@ -94,8 +114,31 @@ public:
   /// (mobman_pin/sim/ground.py, its Python twin).
   Mat ground_wrenches(const Mat &Q, const Mat &Eta, const Mat &Torque, const Mat &S) const;
 
+  /// The rolling plant's acceleration etadot = M~^-1 (torque - S^T b) (k,)
+  /// (eq. 5; MobileManipulator.state_derivative, its Python twin) for the
+  /// null space S (nv, k), torque (k,) in eta order (tau + d).
+  void forward_dynamics(RobotData &data, const VecRef &q, const VecRef &eta, const VecRef &torque, const MatRef &S,
+                        Vec &etadot) const;
+  /// etadot and its Jacobians with respect to q, eta and the torque, by
+  /// Pinocchio's computeRNEADerivatives at (q, S eta, S etadot) and the chain
+  /// rule through S (constant: Sdot = 0); forward_dynamics_derivatives in
+  /// mobman_pin/model/derivatives.py is the Python twin (docs/design.md, section 20).
+  void forward_dynamics_derivatives(RobotData &data, const VecRef &q, const VecRef &eta, const VecRef &torque,
+                                    const MatRef &S, ReducedDerivatives &out) const;
+  /// One symplectic Euler step of length dt [s] under the held torque,
+  /// eta+ = eta + dt etadot, q+ = integrate(q, dt S eta+), and its Jacobians
+  /// Fx, Fu with Pinocchio's dIntegrate (euler_step_derivatives, the Python twin).
+  void euler_step_derivatives(RobotData &data, const VecRef &q, const VecRef &eta, const VecRef &torque, double dt,
+                              const MatRef &S, EulerStepDerivatives &out) const;
+  /// A data of the Robot's own, for the bindings' calls from Python (which
+  /// hold the GIL: one at a time), as MobileManipulator.data in Python.
+  RobotData &own_data() const;
+
 private:
   void momentum_drift(RobotData &data, Vec &drift) const;  // after a kinematics pass with v
+  // CRBA, RNEA at zero acceleration and M~'s Cholesky in data: etadot in data's scratch
+  void reduced_acceleration(RobotData &data, const VecRef &q, const VecRef &eta, const VecRef &torque,
+                            const MatRef &S) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -12,12 +12,20 @@ derivatives at a set point of the shipped circle and along it, has the PD's
 roots on the outputs' errors.
 Each state is random but seeded: x, y, phi, joint angles within the URDF's
 limits (wheels in [-pi, pi]), eta, tau and d.
+
+The compiled twin (``_core.Robot``, cpp/robot.cpp, through
+:class:`mobman_pin.compiled.bridge.CompiledDerivatives`) passes the same
+finite-difference checks and agrees with the Python twin to 1e-10; without
+the core those tests skip, and with MOBMAN_PIN_REQUIRE_CORE=1 they fail.
 """
 
 import numpy as np
 import pinocchio as pin
 import pytest
+from twins import require_core
 
+from mobman_pin.compiled import bridge as core
+from mobman_pin.exceptions import ConfigurationError, ParameterError
 from mobman_pin.model.derivatives import (
     EulerStepDerivatives,
     ReducedDerivatives,
@@ -36,6 +44,27 @@ STEP_Q, STEP_RATE = 1e-5, 1e-3
 TOLERANCE = 1e-6
 
 ROBOTS = ["robot", "tiago"]
+#: The two twins of the derivatives: model/derivatives.py and the compiled core's.
+BACKENDS = ["python", "compiled"]
+#: Largest max|compiled - python| / max|python| accepted, per array and state.
+TWIN_TOLERANCE = 1e-10
+
+
+def twin(robot, backend: str):
+    """(forward_dynamics_derivatives, euler_step_derivatives) of one backend,
+    both with the Python twin's signature (robot, q, eta, tau[, dt], d)."""
+    if backend == "python":
+        return forward_dynamics_derivatives, euler_step_derivatives
+    require_core()  # skips without the core, fails where MOBMAN_PIN_REQUIRE_CORE=1
+    compiled = core.CompiledDerivatives(robot)
+
+    def dynamics(robot, q, eta, tau, d=None):
+        return compiled.forward_dynamics_derivatives(q, eta, tau, d)
+
+    def step(robot, q, eta, tau, dt, d=None):
+        return compiled.euler_step_derivatives(q, eta, tau, dt, d)
+
+    return dynamics, step
 
 
 def joint_ranges(robot) -> tuple[np.ndarray, np.ndarray]:
@@ -96,15 +125,17 @@ def test_etadot_is_the_forward_dynamics_and_dtau_the_inverse_reduced_inertia(nam
         assert relative_error(f.detadot_dtau, np.linalg.inv(rd.M)) < 1e-10
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("name", ROBOTS)
-def test_dynamics_jacobians_match_central_differences_on_the_manifold(name, request):
+def test_dynamics_jacobians_match_central_differences_on_the_manifold(name, backend, request):
     """q perturbed by pin.integrate(q, +-h e_i), eta and tau by +-h e_j, at
-    100 states: every Jacobian to 1e-6 of its largest entry."""
+    100 states: every Jacobian to 1e-6 of its largest entry, on both twins."""
     robot = request.getfixturevalue(name)
+    derivatives, _ = twin(robot, backend)
     model, nv, k = robot.model, robot.model.nv, robot.k
     worst = {"q": 0.0, "eta": 0.0, "tau": 0.0}
     for q, eta, tau, d, _ in random_states(robot, seed=11):
-        f = forward_dynamics_derivatives(robot, q, eta, tau, d)
+        f = derivatives(robot, q, eta, tau, d)
         by_q = central_jacobian(lambda dq: robot.forward_dynamics(pin.integrate(model, q, dq), eta, tau, d), nv, STEP_Q)
         by_eta = central_jacobian(lambda de: robot.forward_dynamics(q, eta + de, tau, d), k, STEP_RATE)
         by_tau = central_jacobian(lambda du: robot.forward_dynamics(q, eta, tau + du, d), k, STEP_RATE)
@@ -156,15 +187,17 @@ def test_pinocchio_difference_snaps_small_rotations_to_zero(robot):
     assert tangent_chart(model, q)(moved)[2] == pytest.approx(1e-8, rel=1e-6)
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("name", ROBOTS)
-def test_euler_step_jacobians_match_central_differences_on_the_manifold(name, request):
+def test_euler_step_jacobians_match_central_differences_on_the_manifold(name, backend, request):
     """Fx and Fu against central differences of the step at 100 states, the
-    change of q+ measured in its tangent space (:func:`tangent_chart`)."""
+    change of q+ measured in its tangent space (:func:`tangent_chart`), on both twins."""
     robot = request.getfixturevalue(name)
+    _, euler_step = twin(robot, backend)
     model, nv, k = robot.model, robot.model.nv, robot.k
     worst = {"Fx": 0.0, "Fu": 0.0, "x+": 0.0}
     for q, eta, tau, d, dt in random_states(robot, seed=12):
-        step = euler_step_derivatives(robot, q, eta, tau, dt, d)
+        step = euler_step(robot, q, eta, tau, dt, d)
         assert isinstance(step, EulerStepDerivatives)
         assert step.Fx.shape == (nv + k, nv + k) and step.Fu.shape == (nv + k, k)
         q_next, eta_next = reference_euler_step(robot, q, eta, tau, dt, d)
@@ -261,6 +294,69 @@ def test_results_are_not_views_of_pinocchio_data(robot):
     np.testing.assert_array_equal(first.Fx, saved_Fx)
     unchecked = forward_dynamics_derivatives(robot, q1, eta1, tau1, d1, data, check=False)
     np.testing.assert_allclose(unchecked.detadot_dq, saved["detadot_dq"], rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_compiled_twin_equals_the_python_twin(name, request):
+    """The core's etadot, Jacobians, (q+, eta+), Fx and Fu against
+    model/derivatives.py at 100 states: each array to 1e-10 of its largest
+    entry, q+ to 1e-10 [m, rad] in its tangent space."""
+    require_core()
+    robot = request.getfixturevalue(name)
+    model, nv, k = robot.model, robot.model.nv, robot.k
+    compiled = core.CompiledDerivatives(robot)
+    worst: dict[str, float] = {}
+
+    def record(key, value, reference):
+        worst[key] = max(worst.get(key, 0.0), relative_error(value, reference))
+
+    for q, eta, tau, d, dt in random_states(robot, seed=17):
+        f, g = (
+            forward_dynamics_derivatives(robot, q, eta, tau, d),
+            compiled.forward_dynamics_derivatives(q, eta, tau, d),
+        )
+        assert isinstance(g, ReducedDerivatives)
+        for key in ("etadot", "detadot_dq", "detadot_deta", "detadot_dtau"):
+            assert getattr(g, key).shape == getattr(f, key).shape, key
+            record(key, getattr(g, key), getattr(f, key))
+        record("forward_dynamics", compiled.forward_dynamics(q, eta, tau, d), robot.forward_dynamics(q, eta, tau, d))
+        step, twin_step = (
+            euler_step_derivatives(robot, q, eta, tau, dt, d),
+            compiled.euler_step_derivatives(q, eta, tau, dt, d),
+        )
+        assert isinstance(twin_step, EulerStepDerivatives)
+        assert twin_step.Fx.shape == (nv + k, nv + k) and twin_step.Fu.shape == (nv + k, k)
+        assert twin_step.q.shape == (model.nq,) and twin_step.eta.shape == (k,)
+        worst["q+"] = max(worst.get("q+", 0.0), float(np.abs(pin.difference(model, step.q, twin_step.q)).max()))
+        for key in ("eta", "Fx", "Fu"):
+            record(key, getattr(twin_step, key), getattr(step, key))
+        record("step.detadot_dq", twin_step.dynamics.detadot_dq, step.dynamics.detadot_dq)
+    assert max(worst.values()) < TWIN_TOLERANCE, worst
+
+
+def test_compiled_twin_checks_its_inputs_and_keeps_its_results(robot):
+    """The compiled twin refuses what the Python twin refuses (with ``check``),
+    the core refuses wrong sizes without it, and a later call leaves the
+    arrays of an earlier one unchanged."""
+    require_core()
+    compiled = core.CompiledDerivatives(robot)
+    (q, eta, tau, d, dt), (q2, eta2, tau2, d2, _) = random_states(robot, seed=18, n=2)
+    with pytest.raises(ConfigurationError):
+        compiled.forward_dynamics_derivatives(q[:-1], eta, tau, d)
+    with pytest.raises(ConfigurationError):
+        compiled.euler_step_derivatives(q, eta, np.full(robot.k, np.nan), dt)
+    with pytest.raises(ParameterError):
+        compiled.euler_step_derivatives(q, eta, tau, -dt)
+    with pytest.raises(ValueError):
+        compiled.forward_dynamics_derivatives(q, eta[:-1], tau, check=False)
+    first = compiled.euler_step_derivatives(q, eta, tau, dt, d)
+    saved = first.Fx.copy(), first.dynamics.detadot_dq.copy()
+    compiled.euler_step_derivatives(q2, eta2, tau2, dt, d2)
+    np.testing.assert_array_equal(first.Fx, saved[0])
+    np.testing.assert_array_equal(first.dynamics.detadot_dq, saved[1])
+    unchecked = compiled.euler_step_derivatives(q, eta, tau, dt, d, check=False)
+    np.testing.assert_array_equal(unchecked.Fx, saved[0])
+    assert isinstance(core.derivatives(robot), core.CompiledDerivatives)
 
 
 def spectrum_distance(eigenvalues: np.ndarray, expected: np.ndarray) -> float:

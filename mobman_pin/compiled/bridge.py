@@ -47,6 +47,8 @@ from urllib.parse import unquote, urlsplit
 import numpy as np
 import pinocchio as pin
 
+from ..common.validation import check_finite_vector, check_positive
+from ..model.derivatives import EulerStepDerivatives, ReducedDerivatives
 from ..model.robot import MobileManipulator
 from ..results.result import SERIES
 
@@ -303,6 +305,115 @@ def robot(robot: MobileManipulator):
     if built.joint_layout() != layout:
         return "the C++ model's joint layout differs from Pinocchio's in Python"
     return built
+
+
+_compiled_robot = robot
+
+
+class CompiledDerivatives:
+    """The compiled twin of :mod:`mobman_pin.model.derivatives` for one robot.
+
+    The same derivatives of the reduced forward dynamics (eq. 5) and of one
+    symplectic Euler step, with the same conventions and shapes, returned as
+    the same :class:`~mobman_pin.model.derivatives.ReducedDerivatives` and
+    :class:`~mobman_pin.model.derivatives.EulerStepDerivatives`, computed by
+    ``_core.Robot`` (cpp/robot.cpp: Pinocchio's C++ ``computeRNEADerivatives``
+    and ``dIntegrate``, M~'s Cholesky; docs/design.md, section 20). The C++
+    model is built once, from the robot as it is now (:func:`robot`): a
+    change to ``robot.model`` afterwards is not seen; build another. Calls
+    compute in the C++ model's own data, one at a time, as the Python twin
+    computes in ``robot.data`` by default.
+
+    Raises:
+        RuntimeError: The compiled core is not usable (:func:`status`).
+        ValueError: The core cannot represent the robot (a joint type it lacks).
+    """
+
+    def __init__(self, robot: MobileManipulator):
+        if _core is None:
+            raise RuntimeError(f"the compiled core is not usable: {_why_not}")
+        built = _compiled_robot(robot)
+        if isinstance(built, str):
+            raise ValueError(built)
+        self.robot = robot
+        self._twin = built
+        self._S = np.asfortranarray(robot.S, dtype=float)  # read by the core in place, without a copy
+
+    def _torque(self, q, eta, tau, d, check: bool):
+        robot = self.robot
+        if check:
+            q, eta = robot.check_state(q, eta)
+            tau = check_finite_vector("tau", tau, robot.k)
+            if d is not None:
+                d = check_finite_vector("d", d, robot.k)
+        return q, eta, (tau if d is None else tau + d)
+
+    def forward_dynamics(
+        self, q: np.ndarray, eta: np.ndarray, tau: np.ndarray, d: np.ndarray | None = None, *, check: bool = True
+    ) -> np.ndarray:
+        """etadot = M~^-1 (tau + d - C~) (k,), eq. 5 (``robot.forward_dynamics``'s twin)."""
+        q, eta, torque = self._torque(q, eta, tau, d, check)
+        return self._twin.forward_dynamics(q, eta, torque, self._S)
+
+    def forward_dynamics_derivatives(
+        self, q: np.ndarray, eta: np.ndarray, tau: np.ndarray, d: np.ndarray | None = None, *, check: bool = True
+    ) -> ReducedDerivatives:
+        """etadot and its Jacobians with respect to q, eta and tau, as
+        :func:`mobman_pin.model.derivatives.forward_dynamics_derivatives`.
+
+        Raises:
+            ConfigurationError: q, eta, tau or d of the wrong size or not
+                finite, or q's rotations not unit pairs (when ``check``).
+            ValueError: Arrays of the wrong size (refused by the core, without ``check``).
+        """
+        q, eta, torque = self._torque(q, eta, tau, d, check)
+        etadot, dq, deta, dtau = self._twin.forward_dynamics_derivatives(q, eta, torque, self._S)
+        return ReducedDerivatives(etadot=etadot, detadot_dq=dq, detadot_deta=deta, detadot_dtau=dtau)
+
+    def euler_step_derivatives(
+        self,
+        q: np.ndarray,
+        eta: np.ndarray,
+        tau: np.ndarray,
+        dt: float,
+        d: np.ndarray | None = None,
+        *,
+        check: bool = True,
+    ) -> EulerStepDerivatives:
+        """One symplectic Euler step of length dt [s] and its Jacobians Fx, Fu,
+        as :func:`mobman_pin.model.derivatives.euler_step_derivatives`.
+
+        Raises:
+            ConfigurationError: A state, torque or disturbance that is not valid (when ``check``).
+            ParameterError: dt not a positive number (when ``check``).
+            ValueError: Arrays of the wrong size (refused by the core, without ``check``).
+        """
+        if check:
+            dt = check_positive("dt", dt, "must be a positive number of seconds")
+        q, eta, torque = self._torque(q, eta, tau, d, check)
+        q_next, eta_next, Fx, Fu, etadot, dq, deta, dtau = self._twin.euler_step_derivatives(
+            q, eta, torque, float(dt), self._S
+        )
+        dynamics = ReducedDerivatives(etadot=etadot, detadot_dq=dq, detadot_deta=deta, detadot_dtau=dtau)
+        return EulerStepDerivatives(q=q_next, eta=eta_next, Fx=Fx, Fu=Fu, dynamics=dynamics)
+
+    def time_calls(self, q: np.ndarray, eta: np.ndarray, tau: np.ndarray, dt: float, repeats: int) -> dict:
+        """Mean time [us] of the core's forward dynamics, derivatives and Euler
+        step with Fx, Fu, each timed in C++ over ``repeats`` calls (no Python in the loop)."""
+        q, eta, torque = self._torque(q, eta, tau, None, True)
+        return dict(self._twin.time_derivatives(q, eta, torque, self._S, float(dt), int(repeats)))
+
+
+def derivatives(robot: MobileManipulator) -> CompiledDerivatives | str:
+    """The compiled twin of the reduced dynamics' derivatives for ``robot``
+    (:class:`CompiledDerivatives`), or a string saying why there is none
+    (the core is not usable, or cannot represent the robot)."""
+    if _core is None:
+        return f"the compiled core is not usable: {_why_not}"
+    try:
+        return CompiledDerivatives(robot)
+    except ValueError as exc:
+        return str(exc)
 
 
 def reduction(robot: MobileManipulator) -> dict:
