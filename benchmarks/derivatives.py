@@ -14,14 +14,16 @@ symplectic Euler step with its Jacobians Fx, Fu
 Then, where the compiled core is built, its twin
 (:class:`mobman_pin.compiled.bridge.CompiledDerivatives`, cpp/robot.cpp):
 its forward dynamics, derivatives and Euler step with Fx, Fu called from
-Python (unchecked, the binding's conversions included), and the same three
-timed in C++ (``_core.Robot.time_derivatives``: no Python in the loop).
-Prints two markdown tables, Python and compiled, from one run; writes
+Python (unchecked, the binding's conversions included), and timed in C++
+(``_core.Robot.time_derivatives``: no Python in the loop) the compiled
+plant's own forward dynamics (``Plant::derivative``, what the compiled loop
+calls), ``computeRNEADerivatives`` alone, the derivatives and the Euler
+step. Prints two markdown tables, Python and compiled, from one run; writes
 nothing. Times are medians over repeats, in [us], the calls taken in turn in
 each repeat; the ratios, each to the forward-dynamics call of the same robot
-and twin (the compiled ones to the compiled forward dynamics called the same
-way), are measured in the same run, which is what is comparable on a noisy
-machine.
+and twin (the compiled ones called from Python to the compiled forward
+dynamics called from Python, those in C++ to the plant's), are measured in
+the same run, which is what is comparable on a noisy machine.
 """
 
 from __future__ import annotations
@@ -60,10 +62,19 @@ COMPILED_COLUMNS = (
     ("compiled_forward", "forward dynamics, from Python", "compiled_forward"),
     ("compiled_derivatives", "derivatives, from Python", "compiled_forward"),
     ("compiled_euler_step", "Euler step + Fx, Fu, from Python", "compiled_forward"),
-    ("cpp_forward", "forward dynamics, in C++", "cpp_forward"),
-    ("cpp_derivatives", "derivatives, in C++", "cpp_forward"),
-    ("cpp_euler_step", "Euler step + Fx, Fu, in C++", "cpp_forward"),
+    ("cpp_plant", "plant's forward dynamics (`Plant::derivative`), in C++", "cpp_plant"),
+    ("cpp_rnea_derivatives", "`computeRNEADerivatives`, in C++", "cpp_plant"),
+    ("cpp_derivatives", "derivatives, in C++", "cpp_plant"),
+    ("cpp_euler_step", "Euler step + Fx, Fu, in C++", "cpp_plant"),
 )
+
+#: The C++ timings (``_core.Robot.time_derivatives``) by their column's key.
+IN_CPP = {
+    "cpp_plant": "plant_derivative",
+    "cpp_rnea_derivatives": "rnea_derivatives",
+    "cpp_derivatives": "forward_dynamics_derivatives",
+    "cpp_euler_step": "euler_step_derivatives",
+}
 
 
 def robots() -> list[tuple[str, mp.MobileManipulator]]:
@@ -88,35 +99,36 @@ def time_robot(name: str, robot: mp.MobileManipulator, number: int, repeat: int)
         "euler_step": lambda: euler_step_derivatives(robot, q, eta, tau, DT, data=data, check=False),
     }
     twin = bridge.derivatives(robot)
-    compiled = not isinstance(twin, str)
+    in_cpp = None
     if not isinstance(twin, str):
         calls["compiled_forward"] = lambda: twin.forward_dynamics(q, eta, tau, check=False)
         calls["compiled_derivatives"] = lambda: twin.forward_dynamics_derivatives(q, eta, tau, check=False)
         calls["compiled_euler_step"] = lambda: twin.euler_step_derivatives(q, eta, tau, DT, check=False)
-    row = {"robot": name, "nv": model.nv, "k": robot.k, "compiled": compiled}
-    row.update(interleaved(calls, number, repeat))
-    if not isinstance(twin, str):
-        in_cpp = [twin.time_calls(q, eta, tau, DT, number) for _ in range(repeat)]
-        for key, call in (
-            ("cpp_forward", "forward_dynamics"),
-            ("cpp_derivatives", "forward_dynamics_derivatives"),
-            ("cpp_euler_step", "euler_step_derivatives"),
-        ):
-            row[key] = float(np.median([times[call] for times in in_cpp]))
-    else:
+
+        def in_cpp():
+            times = twin.time_calls(q, eta, tau, DT, number)
+            return {key: times[name] for key, name in IN_CPP.items()}
+
+    row = {"robot": name, "nv": model.nv, "k": robot.k, "compiled": not isinstance(twin, str)}
+    row.update(interleaved(calls, number, repeat, in_cpp))
+    if isinstance(twin, str):
         row["compiled_reason"] = twin
     return row
 
 
-def interleaved(calls: dict, number: int, repeat: int) -> dict:
+def interleaved(calls: dict, number: int, repeat: int, in_cpp=None) -> dict:
     """Median per-call time [us] of each call, the calls timed in turn in
-    every repeat, so that a drifting machine speed affects all alike."""
-    samples = {key: [] for key in calls}
+    every repeat, so that a drifting machine speed affects all alike;
+    ``in_cpp`` (times timed in C++, by key) is called once in every repeat too."""
+    samples: dict[str, list[float]] = {key: [] for key in calls}
     for fn in calls.values():
         fn()
     for _ in range(repeat):
         for key, fn in calls.items():
             samples[key].append(timeit.timeit(fn, number=number) / number * 1e6)
+        if in_cpp is not None:
+            for key, value in in_cpp().items():
+                samples.setdefault(key, []).append(value)
     return {key: float(np.median(values)) for key, values in samples.items()}
 
 

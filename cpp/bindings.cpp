@@ -446,8 +446,10 @@ nb::dict time_calls(const Robot &r, const Vec &q, const Vec &v, int repeats) {
   return result;
 }
 
-/// Mean wall time [us] of the reduced forward dynamics, its derivatives and
-/// one Euler step with Fx, Fu over `repeats` calls each, in C++ (benchmarks/derivatives.py).
+/// Mean wall time [us] of the reduced forward dynamics, its derivatives, one
+/// Euler step with Fx, Fu, Pinocchio's computeRNEADerivatives alone at
+/// (q, S eta, S etadot) and the compiled plant's derivative (Plant::derivative,
+/// the loop's forward dynamics) over `repeats` calls each, in C++ (benchmarks/derivatives.py).
 nb::dict time_derivatives(const Robot &r, const VecRef &q, const VecRef &eta, const VecRef &torque, const MatRef &S,
                           double dt, int repeats) {
   using clock = std::chrono::steady_clock;
@@ -463,6 +465,20 @@ nb::dict time_derivatives(const Robot &r, const VecRef &q, const VecRef &eta, co
     return std::chrono::duration<double, std::micro>(clock::now() - start).count() / repeats;
   };
   nb::dict result;
+  r.forward_dynamics_derivatives(*data, q, eta, torque, S, f);
+  const Vec v = S * eta, a = S * f.etadot;
+  result["rnea_derivatives"] = time([&] { r.rnea_derivatives(*data, q, v, a); });
+  Plant plant;  // the compiled plant's own forward dynamics (simulation.cpp), for its cost
+  plant.robot = &r;
+  plant.reduction.S = S;
+  plant.reduction.prepare();
+  plant.data = r.make_data();
+  const Vec q_ = q, eta_ = eta, torque_ = torque;
+  Vec state;
+  result["plant_derivative"] = time([&] {
+    plant.derivative(q_, eta_, torque_, state);
+    sink = sink + state[0];
+  });
   result["forward_dynamics"] = time([&] {
     r.forward_dynamics(*data, q, eta, torque, S, etadot);
     sink = sink + etadot[0];

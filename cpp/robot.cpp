@@ -17,7 +17,7 @@
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/algorithm/rnea-derivatives.hpp>
 
-#include <Eigen/Cholesky>
+#include <cmath>
 #include <stdexcept>
 #include <utility>
 
@@ -55,6 +55,8 @@ using Data = pinocchio::DataTpl<double, 0, Joints>;
 using JointModel = pinocchio::JointModelTpl<double, 0, Joints>;
 constexpr auto LWA = pinocchio::LOCAL_WORLD_ALIGNED;
 
+using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
 /// Per column of S: its nonzeros (row, value).
 using Columns = std::vector<std::vector<std::pair<int, double>>>;
 
@@ -69,8 +71,9 @@ struct RobotData {
   Mat S;             // the S that `columns` was read from
   Columns columns;   // its nonzeros
   Vec v, a, u, rhs;  // S eta, S etadot, dt S eta+, etadot
-  Mat Mt, J0, J1, dq_deta;  // M~, dIntegrate's ARG0 and ARG1, dt J1 S
-  Eigen::LLT<Mat> llt;      // of M~
+  Mat Mt, J0, J1, dq_deta;  // M~ (then its Cholesky factor), dIntegrate's ARG0 and ARG1, dt J1 S
+  Vec inverse_diagonal;     // 1 / diag(L), L the factor in Mt
+  RowMat X;                 // [-S^T d rnea/d q, -S^T d rnea/d v S, I] (k, nv + 2k), then M~^-1 times it
 };
 
 void RobotDataDeleter::operator()(RobotData *p) const { delete p; }
@@ -261,6 +264,75 @@ const Columns &columns_of(RobotData &d, const MatRef &S) {
   return d.columns;
 }
 
+/// A = L L^T in place, L in A's lower triangle (the upper is left as is) and
+/// 1 / diag(L) in inverse_diagonal, as Plant::derivative factors M~ (small and
+/// positive definite; Eigen's LLT costs more than the dynamics at k <= 10);
+/// false if A is not positive definite.
+bool cholesky_in_place(Mat &A, Vec &inverse_diagonal) {
+  const Eigen::Index n = A.rows();
+  inverse_diagonal.resize(n);
+  for (Eigen::Index j = 0; j < n; ++j) {
+    double d = A(j, j);
+    for (Eigen::Index p = 0; p < j; ++p) d -= A(j, p) * A(j, p);
+    if (!(d > 0.0)) return false;
+    d = std::sqrt(d);
+    A(j, j) = d;
+    const double inverse = 1.0 / d;
+    inverse_diagonal[j] = inverse;
+    for (Eigen::Index i = j + 1; i < n; ++i) {
+      double x = A(i, j);
+      for (Eigen::Index p = 0; p < j; ++p) x -= A(i, p) * A(j, p);
+      A(i, j) = x * inverse;
+    }
+  }
+  return true;
+}
+
+/// X <- (L L^T)^-1 X column by column, L and 1 / diag(L) from
+/// cholesky_in_place (multiplications: a division per entry is what costs here).
+void cholesky_solve(const Mat &L, const Vec &inverse_diagonal, Eigen::Ref<Mat> X) {
+  const Eigen::Index n = L.rows();
+  for (Eigen::Index c = 0; c < X.cols(); ++c) {
+    double *x = X.col(c).data();
+    for (Eigen::Index p = 0; p < n; ++p) {  // L y = x, by the columns of L
+      const double *l = L.col(p).data();
+      const double y = x[p] * inverse_diagonal[p];
+      x[p] = y;
+      for (Eigen::Index i = p + 1; i < n; ++i) x[i] -= l[i] * y;
+    }
+    for (Eigen::Index i = n - 1; i >= 0; --i) {  // L^T z = y
+      const double *l = L.col(i).data();
+      double z = x[i];
+      for (Eigen::Index p = i + 1; p < n; ++p) z -= l[p] * x[p];
+      x[i] = z * inverse_diagonal[i];
+    }
+  }
+}
+
+/// top = D bottom for D (nv, k) with few nonzeros (dt J1 S: J1 is the
+/// identity but on the root, S has one nonzero per joint row).
+void sparse_times(const Mat &D, const Eigen::Ref<const Mat> &bottom, Eigen::Ref<Mat> top) {
+  top.setZero();
+  for (Eigen::Index j = 0; j < D.cols(); ++j)
+    for (Eigen::Index r = 0; r < D.rows(); ++r)
+      if (const double c = D(r, j); c != 0.0) top.row(r) += c * bottom.row(j);
+}
+
+/// X <- (L L^T)^-1 X for a row-major X of many columns, by whole rows (long
+/// contiguous axpys, where a column at a time is short loops); L and
+/// 1 / diag(L) from cholesky_in_place.
+void cholesky_solve_rows(const Mat &L, const Vec &inverse_diagonal, RowMat &X) {
+  const Eigen::Index n = L.rows();
+  for (Eigen::Index p = 0; p < n; ++p) {  // L Y = X
+    X.row(p) *= inverse_diagonal[p];
+    for (Eigen::Index i = p + 1; i < n; ++i) X.row(i) -= L(i, p) * X.row(p);
+  }
+  for (Eigen::Index i = n - 1; i >= 0; --i) {  // L^T Z = Y
+    for (Eigen::Index p = i + 1; p < n; ++p) X.row(i) -= L(p, i) * X.row(p);
+    X.row(i) *= inverse_diagonal[i];
+  }
+}
+
 /// out = scale S x (nv,), from S's nonzeros.
 void times_S(const Columns &columns, const Vec &x, double scale, Vec &out, Eigen::Index nv) {
   out.setZero(nv);
@@ -273,7 +345,7 @@ void times_S(const Columns &columns, const Vec &x, double scale, Vec &out, Eigen
 RobotData &Robot::own_data() const { return *impl_->own; }
 
 // M~ = S^T M S and C~ = S^T b from CRBA (M's upper triangle) and RNEA at zero
-// acceleration, M~'s Cholesky kept in data.llt and etadot = M~^-1 (torque - C~)
+// acceleration, M~'s Cholesky factor kept in data.Mt and etadot = M~^-1 (torque - C~)
 // in data.rhs: the plant's derivative (Plant::derivative) with a general S.
 void Robot::reduced_acceleration(RobotData &d, const VecRef &q, const VecRef &eta, const VecRef &torque,
                                  const MatRef &S) const {
@@ -298,9 +370,16 @@ void Robot::reduced_acceleration(RobotData &d, const VecRef &q, const VecRef &et
       d.Mt(i, j) = d.Mt(j, i) = sum;
     }
   }
-  d.llt.compute(d.Mt);
-  if (d.llt.info() != Eigen::Success) throw std::runtime_error("the reduced inertia M~ is not positive definite");
-  d.llt.solveInPlace(d.rhs);
+  if (!cholesky_in_place(d.Mt, d.inverse_diagonal))
+    throw std::runtime_error("the reduced inertia M~ is not positive definite");
+  cholesky_solve(d.Mt, d.inverse_diagonal, Eigen::Map<Mat>(d.rhs.data(), k, 1));
+}
+
+void Robot::rnea_derivatives(RobotData &d, const VecRef &q, const VecRef &v, const VecRef &a) const {
+  const Model &model = impl_->model;
+  if (q.size() != model.nq || v.size() != model.nv || a.size() != model.nv)
+    throw std::invalid_argument("rnea_derivatives takes q (nq,), v and a (nv,)");
+  pinocchio::computeRNEADerivatives(model, d.data, q, v, a);
 }
 
 void Robot::forward_dynamics(RobotData &d, const VecRef &q, const VecRef &eta, const VecRef &torque,
@@ -325,22 +404,24 @@ void Robot::forward_dynamics_derivatives(RobotData &d, const VecRef &q, const Ve
   times_S(columns, d.rhs, 1.0, d.a, nv);
   pinocchio::computeRNEADerivatives(model, d.data, q, d.v, d.a);
   const Mat &dtau_dq = d.data.dtau_dq, &dtau_dv = d.data.dtau_dv;
-  out.dq.resize(k, nv);
-  out.deta.resize(k, k);
-  for (Eigen::Index i = 0; i < k; ++i) {  // -S^T d rnea/d q and -S^T d rnea/d v S
-    out.dq.row(i).setZero();
-    for (const auto &[r, s] : columns[i]) out.dq.row(i) -= s * dtau_dq.row(r);
+  RowMat &X = d.X;  // [-S^T d rnea/d q, -S^T d rnea/d v S, I], then M~^-1 times it: one solve
+  X.resize(k, nv + 2 * k);
+  X.rightCols(k).setIdentity();
+  for (Eigen::Index i = 0; i < k; ++i) {
+    auto row = X.row(i);
+    row.head(nv).setZero();
+    for (const auto &[r, s] : columns[i]) row.head(nv) -= s * dtau_dq.row(r);
     for (Eigen::Index j = 0; j < k; ++j) {
       double sum = 0.0;
       for (const auto &[r, s] : columns[i])
         for (const auto &[c, t] : columns[j]) sum += s * t * dtau_dv(r, c);
-      out.deta(i, j) = -sum;
+      row[nv + j] = -sum;
     }
   }
-  d.llt.solveInPlace(out.dq);
-  d.llt.solveInPlace(out.deta);
-  out.dtau.setIdentity(k, k);
-  d.llt.solveInPlace(out.dtau);
+  cholesky_solve_rows(d.Mt, d.inverse_diagonal, X);
+  out.dq = X.leftCols(nv);
+  out.deta = X.middleCols(nv, k);
+  out.dtau = X.rightCols(k);
 }
 
 // The step of crocoddyl's IntegratedActionModelEuler on x = (q, eta), with
@@ -371,11 +452,11 @@ void Robot::euler_step_derivatives(RobotData &d, const VecRef &q, const VecRef &
   out.Fx.bottomLeftCorner(k, nv) = dt * f.dq;  // d eta+ / d x
   out.Fx.bottomRightCorner(k, k) = dt * f.deta;
   out.Fx.bottomRightCorner(k, k).diagonal().array() += 1.0;
-  out.Fx.topRows(nv).noalias() = d.dq_deta * out.Fx.bottomRows(k);  // d q+ / d eta+ . d eta+ / d x
+  sparse_times(d.dq_deta, out.Fx.bottomRows(k), out.Fx.topRows(nv));  // d q+ / d eta+ . d eta+ / d x
   out.Fx.topLeftCorner(nv, nv) += d.J0;
   out.Fu.resize(nv + k, k);
   out.Fu.bottomRows(k) = dt * f.dtau;
-  out.Fu.topRows(nv).noalias() = d.dq_deta * out.Fu.bottomRows(k);
+  sparse_times(d.dq_deta, out.Fu.bottomRows(k), out.Fu.topRows(nv));
 }
 
 Vec3 Robot::end_effector_position(RobotData &d, const Vec &q) const {

@@ -130,6 +130,9 @@ public:
   /// Fx, Fu with Pinocchio's dIntegrate (euler_step_derivatives, the Python twin).
   void euler_step_derivatives(RobotData &data, const VecRef &q, const VecRef &eta, const VecRef &torque, double dt,
                               const MatRef &S, EulerStepDerivatives &out) const;
+  /// Pinocchio's computeRNEADerivatives alone at (q, v, a), its results left
+  /// in data (the floor of forward_dynamics_derivatives, benchmarks/derivatives.py).
+  void rnea_derivatives(RobotData &data, const VecRef &q, const VecRef &v, const VecRef &a) const;
   /// A data of the Robot's own, for the bindings' calls from Python (which
   /// hold the GIL: one at a time), as MobileManipulator.data in Python.
   RobotData &own_data() const;

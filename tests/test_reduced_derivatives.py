@@ -48,6 +48,10 @@ ROBOTS = ["robot", "tiago"]
 BACKENDS = ["python", "compiled"]
 #: Largest max|compiled - python| / max|python| accepted, per array and state.
 TWIN_TOLERANCE = 1e-10
+#: Largest difference [m, rad, rad/s] of a step's (q+, eta+) from the step written out with
+#: robot.forward_dynamics (Pinocchio's constrained Cholesky): the Python twin makes the
+#: same calls; the compiled twin solves with M~'s own Cholesky (TIAGo: 1.3e-12 at most).
+STEP_AGREEMENT = {"python": 1e-12, "compiled": 1e-10}
 
 
 def twin(robot, backend: str):
@@ -215,7 +219,8 @@ def test_euler_step_jacobians_match_central_differences_on_the_manifold(name, ba
         by_u = central_jacobian(lambda du: tangent_after(q, eta, tau + du), k, STEP_RATE)
         worst["Fx"] = max(worst["Fx"], relative_error(step.Fx, np.hstack((by_q, by_eta))))
         worst["Fu"] = max(worst["Fu"], relative_error(step.Fu, by_u))
-    assert worst["x+"] < 1e-12 and worst["Fx"] < TOLERANCE and worst["Fu"] < TOLERANCE, worst
+    # the Python twin steps with robot.forward_dynamics' own solve; the compiled one factors M~ itself
+    assert worst["x+"] < STEP_AGREEMENT[backend] and worst["Fx"] < TOLERANCE and worst["Fu"] < TOLERANCE, worst
 
 
 @pytest.mark.parametrize("name", ROBOTS)
