@@ -22,6 +22,11 @@ tau [N m] (k,):
      and each support's normal load above the tip margin, >= 0, at the
      node's own acceleration f(q, eta, tau).
 
+  Each row is divided by its scale (``scale``: a torque's bound, a
+  velocity's limit, the robot's weight m g [N] for the ground's rows), so
+  that every row is of order one for CSQP's ADMM, whose penalty is one
+  number for all rows; g_lb and g_ub are scaled alike.
+
 A terminal node (``terminal=True``) has the terminal costs and the velocity
 limits only. The model's per-node data (the desired outputs y_d, tau_g,
 tau_prev) are attributes the receding-horizon loop sets before each solution.
@@ -81,13 +86,20 @@ class ReducedActionModel(crocoddyl.ActionModelAbstract):
         self.terminal, self.constrained = terminal, constrained
         self.nq, self.nv, self.k = robot.model.nq, robot.model.nv, k
         if ng:
+            # each row scaled to order one for CSQP's ADMM (one penalty rho for every row): a torque by
+            # its bound, a velocity by its limit, a ground row by the robot's weight m g
+            weight = pin.computeTotalMass(robot.model) * float(np.linalg.norm(robot.model.gravity.linear))
+            tau_scale = np.maximum(np.abs(tau_bounds[0]), np.abs(tau_bounds[1]))[: self.n_tau]
+            self.scale = 1.0 / np.concatenate(
+                [tau_scale, velocity_limits[self.limited], np.full(self.n_ground, weight)]
+            )
             lower = np.concatenate(
                 [tau_bounds[0][: self.n_tau], -velocity_limits[self.limited], np.zeros(self.n_ground)]
             )
             upper = np.concatenate(
                 [tau_bounds[1][: self.n_tau], velocity_limits[self.limited], np.full(self.n_ground, np.inf)]
             )
-            self.g_lb, self.g_ub = lower, upper
+            self.g_lb, self.g_ub = self.scale * lower, self.scale * upper
         self.y_des = np.zeros(costs.p)
         self.tau_g = np.zeros(k)
         self.tau_prev = np.zeros(k)
@@ -179,4 +191,8 @@ class ReducedActionModel(crocoddyl.ActionModelAbstract):
                 dw_dx = np.hstack([W_q + W_a @ f.detadot_dq, W_eta + W_a @ f.detadot_deta])
                 Gx[row:] = G_w @ dw_dx
                 Gu[row:] = G_w @ (W_a @ f.detadot_dtau)
+        g *= self.scale
+        if jacobian:
+            Gx *= self.scale[:, None]
+            Gu *= self.scale[:, None]
         return g, Gx, Gu

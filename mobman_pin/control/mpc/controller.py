@@ -19,7 +19,12 @@ The job: :class:`MPCController`, a policy of the package's loop
   - ``"decoupling"``: the plan's outputs, y_plan(t), Phi eta_plan and
     Phi etadot_plan + Phidot eta_plan (etadot_plan the node's Euler
     acceleration), as the reference of the decoupling law (eqs. 16-18, the
-    scenario's gains and observer), clipped to the torque box.
+    scenario's gains and observer);
+
+  either torque then passes the guard (:class:`~mobman_pin.control.mpc.guard.TorqueGuard`,
+  ``guard = true``): the nearest torque within the box, each wheel's
+  traction cone and the tip margin at the measured state (clipped to the
+  box without it).
 
 The solution is taken as instantaneous: the simulated time does not wait
 for the solver (its wall time is recorded beside).
@@ -39,6 +44,7 @@ from ..observer import DisturbanceObserver
 from ..outputs import DecouplingOutputs
 from ..policy import ControlStep
 from ..references import ArmReference, HoldArm
+from .guard import TorqueGuard
 from .problem import HorizonProblem, Solution
 from .settings import MPCSettings
 
@@ -67,7 +73,7 @@ class SolveLog:
         self.wall.append(s.wall)
         self.converged.append(s.converged)
 
-    def summary(self) -> dict:
+    def summary(self, guard: "TorqueGuard | None" = None) -> dict:
         """Solutions, max and median KKT residual, max violation, max gap,
         mean iterations, median and max wall time [s], share converged."""
         if not self.t:
@@ -168,6 +174,8 @@ class MPCController:
             posture,
         )
         self.state = self.problem.state
+        guarded = settings.guard and settings.constraints
+        self.guard = TorqueGuard(robot, self.problem.ground, (self.tau_lo, self.tau_hi)) if guarded else None
         self.tracker: DecouplingController | None = None
         if settings.between_updates == "decoupling":
             plan = _PlanReference(self)
@@ -193,6 +201,8 @@ class MPCController:
         self._sample = 0
         if self.tracker is not None:
             self.tracker.reset()
+        if self.guard is not None:
+            self.guard.reset()
 
     def observe_applied(self, tau_applied: np.ndarray) -> None:
         """The torque [N m] that reaches the plant over the coming period."""
@@ -241,7 +251,7 @@ class MPCController:
             tau = self.feedback_torque(t, q, eta)
         else:
             tau = self.tracker.compute(t, q, eta).tau
-        tau = np.clip(tau, self.tau_lo, self.tau_hi)
+        tau = np.clip(tau, self.tau_lo, self.tau_hi) if self.guard is None else self.guard(q, eta, tau)
         out = self.outputs.evaluate(q, eta, check=False)
         yd = self.task.desired(t)[0]
         self._tau = tau

@@ -79,6 +79,9 @@ class MPCSettings:
         qp_iterations: Most ADMM iterations of CSQP's QP per SQP iteration.
         constraints: Solve with the constraints (CSQP); False solves the
             unconstrained problem (the same costs) with CSQP's DDP pass.
+        guard: Project each control sample's torque onto the torque box,
+            the traction cones and the tip margin at the measured state
+            (:mod:`mobman_pin.control.mpc.guard`); needs ``constraints``.
         between_updates: One of :data:`BETWEEN_UPDATES`.
     """
 
@@ -93,13 +96,14 @@ class MPCSettings:
     torque_difference: float = 1.0e-2
     posture: float = 1.0
     ground_friction: float | None = None
-    tip_margin: float = 2.0
-    friction_share: float = 0.8
+    tip_margin: float = 8.0
+    friction_share: float = 0.7
     velocity_share: float = 0.95
     iterations: int = 4
     start_iterations: int = 50
     qp_iterations: int = 1000
     constraints: bool = True
+    guard: bool = True
     between_updates: str = BETWEEN_UPDATES[0]
 
     def __post_init__(self):
@@ -123,8 +127,9 @@ class MPCSettings:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ParameterError(key + name, value, "must be a whole number >= 1")
-        if not isinstance(self.constraints, bool):
-            raise ParameterError(key + "constraints", self.constraints, "must be true or false")
+        for name in ("constraints", "guard"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(key + name, getattr(self, name), "must be true or false")
         choice(key + "between_updates", self.between_updates, BETWEEN_UPDATES)
         if self.horizon > MAX_HORIZON:
             raise ParameterError(key + "horizon", self.horizon, f"must be at most {MAX_HORIZON:g} s")

@@ -1,0 +1,118 @@
+"""The 1 kHz guard between two solutions: the torque projected onto the ground's limits at the measured state.
+
+The job: the plan holds its constraints at its nodes only (every node_dt),
+and only as well as its solver converged; between two nodes the state
+moves, and the feedback gains add their own torque. At each control sample
+:class:`TorqueGuard` returns the torque nearest the plan's (in the 2-norm)
+that satisfies, at the measured state (q, eta) and the nominal model's
+acceleration under it,
+
+    lo <= tau <= hi,      g(q, eta, tau) >= 0
+
+with g the plan's own ground rows (:class:`~mobman_pin.control.mpc.ground.GroundConstraints`:
+each wheel's traction cone at the plan's share of mu, each support's load
+above the tip margin). At fixed (q, eta) the ground's wrench is affine in tau,
+
+    w(tau) = w(tau_0) + X T_a P S M~^-1 (tau - tau_0)
+
+(T_a the free-flyer twin's inertia rows of the root, P S the reduced
+velocity's embedding, X the move to O; ground.py's notation), so the loads
+are affine in tau and only the cones' norm is not: g is linearised at the
+plan's torque and the QP (proxsuite, dense, k variables) solved; a second
+linearisation at its solution follows when the first leaves a row violated
+by more than :data:`TOLERANCE`. When g(tau_0) >= 0 and tau_0 is in the box,
+tau_0 is returned untouched (no QP).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ...model.robot import MobileManipulator
+from .ground import GroundConstraints
+
+#: The violation [N] of a ground row under which the projection is taken as done.
+TOLERANCE: float = 1e-6
+
+
+class TorqueGuard:
+    """The projection of the module's docstring.
+
+    Args:
+        robot: The controller's nominal model.
+        ground: The plan's ground constraints.
+        tau_bounds: (lo, hi) (k,) [N m].
+
+    Attributes:
+        projected: Samples whose torque the guard changed.
+        infeasible: Samples at which no torque met every row (the QP's
+            answer, clipped to the box, was applied).
+    """
+
+    def __init__(self, robot: MobileManipulator, ground: GroundConstraints, tau_bounds: tuple[np.ndarray, np.ndarray]):
+        import proxsuite
+
+        self.robot, self.ground = robot, ground
+        self.lo, self.hi = (np.asarray(b, dtype=float) for b in tau_bounds)
+        self._data = robot.create_data()
+        self._proxsuite = proxsuite
+        self.projected = 0
+        self.infeasible = 0
+
+    def reset(self) -> None:
+        """Zero the counts."""
+        self.projected = self.infeasible = 0
+
+    def _linearised(self, q, eta, tau, M_inv, C):
+        """(g, dg/dtau) at tau."""
+        ground = self.ground
+        etadot = M_inv @ (tau - C)
+        w = ground.wrench(q, eta, etadot)
+        g, G_w = ground.evaluate(w, jacobian=True)
+        assert G_w is not None
+        twin, data = ground.twin, ground.twin_data
+        M = pin.crba(twin, data, ground.lift(q))
+        block = M[:6, :6]  # crba fills the upper triangle
+        rows = np.hstack([np.triu(block) + np.triu(block, 1).T, M[:6, 6:]])
+        dw_dtau = ground.X @ (rows @ ground.PS) @ M_inv
+        return g, G_w @ dw_dtau
+
+    def __call__(self, q: np.ndarray, eta: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """The guarded torque (k,) [N m] for the desired ``tau`` at (q, eta)."""
+        tau = np.asarray(tau, dtype=float)
+        M, C = self.robot.mass_and_bias(q, eta, self._data)
+        M_inv = np.linalg.inv(M)
+        ground = self.ground
+        etadot = M_inv @ (tau - C)
+        g, _ = ground.evaluate(ground.wrench(q, eta, etadot))
+        inside = bool(np.all(tau >= self.lo) and np.all(tau <= self.hi))
+        if inside and np.all(g >= 0.0):
+            return tau
+        self.projected += 1
+        point = np.clip(tau, self.lo, self.hi)
+        feasible = False
+        for _ in range(3):
+            g0, G = self._linearised(q, eta, point, M_inv, C)
+            feasible = bool(np.all(g0 >= -TOLERANCE))
+            if feasible:
+                break
+            point = np.clip(self._project(tau, point, g0, G), self.lo, self.hi)
+        if not feasible:
+            self.infeasible += 1
+        return point
+
+    def _project(self, target, point, g0, G) -> np.ndarray:
+        """argmin ||tau - target||^2 s.t. g0 + G (tau - point) >= 0, lo <= tau <= hi."""
+        k = len(target)
+        dense = self._proxsuite.proxqp.dense
+        C = np.vstack([G, np.eye(k)])
+        lower = np.concatenate([G @ point - g0, self.lo])
+        upper = np.concatenate([np.full(len(g0), 1e20), self.hi])
+        qp = dense.QP(k, 0, len(C))
+        qp.settings.eps_abs = 1e-9
+        qp.settings.verbose = False
+        qp.init(np.eye(k), -target, None, None, C, lower, upper)
+        qp.solve()
+        x = np.asarray(qp.results.x, dtype=float)
+        return x if np.all(np.isfinite(x)) else point
