@@ -50,11 +50,16 @@ from ..model.robot import MobileManipulator
 from .laws.base import OuterLoop, PDLaw
 from .laws.registry import LAW_KINDS, LAWS, build_law, check_keys
 from .laws.tuned import GAINS_CHOICES, tuned_keys
+from .mpc.settings import MPC_ALLOCATION, MPCSettings
 from .observer import DisturbanceObserver
 from .outputs import DecouplingOutputs, arm_limits, exceeds_condition
 from .policy import ControlStep
 from .references import ArmReference, HoldArm
 from .torque_qp import ALLOCATIONS, RATE_FROM_LAG, QPSolution, TorqueQP, check_bounds
+
+#: Every ``controller.allocation``: the decoupling law, the torque QP around
+#: it, and model-predictive control over a horizon (:mod:`mobman_pin.control.mpc`).
+CONTROLLER_ALLOCATIONS = (*ALLOCATIONS, MPC_ALLOCATION)
 
 
 def deprecated_kind(kind: str) -> tuple[str, str]:
@@ -86,9 +91,12 @@ class ControllerSettings:
             "pid" (:mod:`mobman_pin.control.laws.pid`), "smc" or "super_twisting"
             (:mod:`mobman_pin.control.laws.sliding_mode`), "tde" (:mod:`mobman_pin.control.laws.tde`),
             "adrc" (:mod:`mobman_pin.control.laws.adrc`); docs/design.md, section 18.
-        allocation: "decoupling" (the paper's law, eqs. 16-17) or "qp" (the
+        allocation: "decoupling" (the paper's law, eqs. 16-17), "qp" (the
             torque-limited QP around it, :mod:`mobman_pin.control.torque_qp`;
-            docs/design.md, section 17).
+            docs/design.md, section 17) or "mpc" (model-predictive control
+            over a horizon, :mod:`mobman_pin.control.mpc`; docs/design.md,
+            section 22; law "pd" only, whose gains track the plan when
+            ``mpc.between_updates = "decoupling"``).
         kind: The old single key (deprecated, kept for one release):
             "decoupling" and "qp" mean law = "pd" with that allocation, a
             law's name that law with allocation = "decoupling". It is read
@@ -133,6 +141,10 @@ class ControllerSettings:
             wins; ADRC of order 2 reads the GPI observer's table);
             :mod:`mobman_pin.control.laws.tuned`. The paper's PD has no
             tuned gains.
+        mpc: The model-predictive controller's settings (the table
+            ``[controller.mpc]``, an
+            :class:`~mobman_pin.control.mpc.settings.MPCSettings`) of
+            allocation "mpc"; None elsewhere (the defaults under "mpc").
     """
 
     kp: float | tuple[float, ...] = paper.KP
@@ -157,6 +169,7 @@ class ControllerSettings:
     omega_o: float | tuple[float, ...] | None = None
     order: int | None = None
     gains: str = GAINS_CHOICES[0]
+    mpc: MPCSettings | None = None
 
     def __post_init__(self):
         if self.kind is not None:
@@ -164,7 +177,8 @@ class ControllerSettings:
         if self.law == "gpi":
             raise ParameterError("controller.law", self.law, "the GPI observer is law = 'adrc' with order = 2")
         choice("controller.law", self.law, LAWS)
-        choice("controller.allocation", self.allocation, ALLOCATIONS)
+        choice("controller.allocation", self.allocation, CONTROLLER_ALLOCATIONS)
+        self._check_mpc()
         choice("controller.gains", self.gains, GAINS_CHOICES)
         if self.gains == "tuned":
             self._fill_tuned()
@@ -210,6 +224,25 @@ class ControllerSettings:
             object.__setattr__(self, name, checked)
         check_keys(self)
 
+    def _check_mpc(self) -> None:
+        """``[controller.mpc]`` read into its record; only with allocation "mpc", which runs law "pd".
+
+        Raises:
+            ParameterError: An mpc table with another allocation, a bad
+                setting in it, or allocation "mpc" with another law.
+        """
+        if self.allocation != MPC_ALLOCATION:
+            if self.mpc is not None:
+                raise ParameterError("controller.mpc", "(a table)", "is the settings of controller.allocation = 'mpc'")
+            return
+        if self.law != LAWS[0]:
+            raise ParameterError(
+                "controller.law",
+                self.law,
+                f"allocation 'mpc' plans the torques itself; its loop tracks the plan with law {LAWS[0]!r} only",
+            )
+        object.__setattr__(self, "mpc", MPCSettings() if self.mpc is None else MPCSettings.from_table(self.mpc))
+
     def _read_kind(self) -> None:
         """Read the deprecated ``kind`` into ``law`` and ``allocation`` (one
         warning naming the new keys) and leave it None.
@@ -218,6 +251,7 @@ class ControllerSettings:
             ParameterError: ``kind`` with ``law`` or ``allocation`` set
                 otherwise, or a name that was never a kind.
         """
+        assert self.kind is not None  # called only when it is given
         law, allocation = deprecated_kind(self.kind)
         for key, value, default in (("law", self.law, LAWS[0]), ("allocation", self.allocation, ALLOCATIONS[0])):
             if value != default and value != (law if key == "law" else allocation):

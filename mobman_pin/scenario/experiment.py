@@ -16,7 +16,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 import pinocchio as pin
@@ -25,10 +25,11 @@ from ..common.files import file_kind
 from ..common.locks import locked
 from ..compiled import bridge as core
 from ..control.controller import DecouplingController
+from ..control.mpc.settings import MPC_ALLOCATION, require_solvers
 from ..control.observer import DisturbanceObserver
 from ..control.outputs import DecouplingOutputs
 from ..control.torque_qp import TorqueQP
-from ..exceptions import MobmanError
+from ..exceptions import MobmanError, ParameterError
 from ..model.contacts import GROUND_FRICTION
 from ..model.kinematics import configuration
 from ..model.robot import MobileManipulator
@@ -48,7 +49,7 @@ class Setup:
 
     nominal: MobileManipulator
     plant: MobileManipulator
-    controller: DecouplingController
+    controller: Any
     disturbance: Callable
     q0: np.ndarray
     eta0: np.ndarray
@@ -100,6 +101,60 @@ def torque_qp(scenario: Scenario, nominal: MobileManipulator, outputs: Decouplin
     )
 
 
+def mpc_limits(scenario: Scenario, nominal: MobileManipulator) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
+    """The MPC's torque box (lo, hi) (k,) [N m] and velocity limits (k,)
+    [rad/s]: the URDF's efforts and velocities (the robot's physical limits),
+    the actuators' limits where they are tighter (``actuators.limits``); inf
+    where the URDF gives no velocity limit.
+
+    Raises:
+        ParameterError: A joint without a finite effort limit (the box must be finite).
+    """
+    columns = nominal.eta_velocity_indices
+    effort = np.asarray(nominal.model.effortLimit, dtype=float)[columns]
+    effort = np.minimum(np.where(effort > 0.0, effort, np.inf), scenario.actuators.limit_vector(nominal))
+    if not np.isfinite(effort).all():
+        names = [name for name, e in zip(nominal.joint_names, effort) if not np.isfinite(e)]
+        raise ParameterError(
+            "controller.allocation", "mpc", f"needs a finite torque limit at every joint; none at {', '.join(names)}"
+        )
+    velocity = np.asarray(nominal.model.velocityLimit, dtype=float)[columns]
+    velocity = np.where(np.isfinite(velocity) & (velocity > 0.0) & (velocity < 1e10), velocity, np.inf)
+    return (-effort, effort), velocity
+
+
+def mpc_controller(scenario: Scenario, nominal: MobileManipulator, outputs: DecouplingOutputs, observer):
+    """The scenario's model-predictive controller (``controller.allocation = "mpc"``,
+    :class:`~mobman_pin.control.mpc.controller.MPCController`): the ground's
+    mu from ``controller.mpc.ground_friction``, else ``plant.ground_friction``,
+    else :data:`~mobman_pin.model.contacts.GROUND_FRICTION`.
+
+    Raises:
+        MobmanError: crocoddyl or mim-solvers is not installed (the message names the extra).
+    """
+    require_solvers()
+    from ..control.mpc.controller import MPCController
+
+    settings = scenario.controller.mpc
+    assert settings is not None  # filled by ControllerSettings
+    mu = settings.ground_friction or scenario.plant.ground_friction or GROUND_FRICTION
+    bounds, velocity = mpc_limits(scenario, nominal)
+    return MPCController(
+        nominal,
+        scenario.reference,
+        outputs,
+        settings,
+        scenario.timing.dt_control,
+        bounds,
+        velocity,
+        mu,
+        arm_reference=scenario.arm_reference,
+        redundancy=scenario.redundancy,
+        gains=scenario.controller,
+        observer=observer,
+    )
+
+
 def build(scenario: Scenario, robot: MobileManipulator | None = None, theta_star: np.ndarray | None = None) -> Setup:
     """Build the controller's model, the plant and the controller of a
     scenario. ``robot`` reuses an already loaded nominal model, and
@@ -118,6 +173,10 @@ def build(scenario: Scenario, robot: MobileManipulator | None = None, theta_star
     )
     outputs = DecouplingOutputs(nominal, np.array(initial.arm), theta_star, kind=scenario.task.output)
     outputs.evaluate(q0, eta0)  # a singular start fails here, before any torque
+    mujoco = mujoco_plant(scenario, plant) if scenario.plant.mujoco else None
+    if scenario.controller.allocation == MPC_ALLOCATION:
+        controller = mpc_controller(scenario, nominal, outputs, observer)
+        return Setup(nominal, plant, controller, scenario.disturbance, q0, eta0, mujoco)
     controller = DecouplingController(
         nominal,
         scenario.reference,
@@ -129,7 +188,6 @@ def build(scenario: Scenario, robot: MobileManipulator | None = None, theta_star
         qp=torque_qp(scenario, nominal, outputs),
         dt_control=dt,
     )
-    mujoco = mujoco_plant(scenario, plant) if scenario.plant.mujoco else None
     return Setup(nominal, plant, controller, scenario.disturbance, q0, eta0, mujoco)
 
 
@@ -177,6 +235,17 @@ def run(
     return result
 
 
+def mpc_summary(controller: Any) -> dict | None:
+    """A model-predictive controller's solutions over the run (its
+    :class:`~mobman_pin.control.mpc.controller.SolveLog`'s summary: KKT
+    residuals, constraint violations, gaps, iterations, wall times, the
+    guard's projections); None for another controller."""
+    log = getattr(controller, "log", None)
+    if log is None or not hasattr(log, "summary"):
+        return None
+    return log.summary(getattr(controller, "guard", None))
+
+
 def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: Setup) -> dict:
     metrics = tracking_metrics(result, scenario.timing.window_start).as_dict() if len(result) else {}
     if metrics:
@@ -204,8 +273,9 @@ def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: 
         else {
             "damping": scenario.redundancy.damping,
             "singular_condition": scenario.redundancy.singular_condition,
-            "damped_samples": int(setup.controller.damped_samples),
+            "damped_samples": int(getattr(setup.controller, "damped_samples", 0)),
         },
+        "mpc": mpc_summary(setup.controller),
         "samples_simulated": result.samples,
         "simulated_time_s": simulated,
         "wall_time_s": wall,
@@ -216,7 +286,7 @@ def _metadata(scenario: Scenario, result: SimulationResult, wall: float, setup: 
 
 #: Optional packages whose versions a result records when installed (the
 #: MuJoCo plant's and the torque QP's numbers depend on them).
-OPTIONAL_VERSIONS: tuple[str, ...] = ("mujoco", "proxsuite")
+OPTIONAL_VERSIONS: tuple[str, ...] = ("mujoco", "proxsuite", "crocoddyl", "mim-solvers")
 
 
 @functools.cache

@@ -130,6 +130,8 @@ def scenario_table(scenario: Scenario) -> dict:
     if (scenario.controller.law, scenario.controller.allocation) != ("pd", "decoupling"):
         # left out for the paper's law: a digest is what it was before the QP
         out["controller"].update(_plain(_fields(scenario.controller)))
+        if scenario.controller.mpc is not None:
+            out["controller"]["mpc"] = _plain(scenario.controller.mpc.as_table())
         if out["controller"]["gains"] == "default":  # left out: a digest is what it was before controller.gains
             del out["controller"]["gains"]
     out["observer"] = {

@@ -40,6 +40,7 @@ from ..common.locations import tiago_urdf
 from ..common.validation import check_positive, choice, file_name, names, number, numbers, suggest, text
 from ..control.controller import ControllerSettings, Redundancy
 from ..control.laws.registry import LAW_KINDS
+from ..control.mpc.settings import MPC_ALLOCATION
 from ..control.observer import OBSERVER_FORMS, check_observer_gains, check_order, paper_observer_gains
 from ..control.outputs import OUTPUT_KINDS, output_rows
 from ..control.references import Circle, HoldArm
@@ -401,6 +402,8 @@ class Scenario:
         if self.controller.allocation == "qp":
             self.controller.bounds(self.k, np.full(self.k, np.inf))
             check_weights(self.controller.weights, p)
+        if self.controller.allocation == MPC_ALLOCATION:
+            self._check_mpc()
         if self.observer.form != "off" or self.observer.gains is not None:
             self.observer.rates(self.k, self.timing.dt_control)
         self._check_vibration_below_nyquist()
@@ -424,10 +427,24 @@ class Scenario:
                 f"of its own (form {self.observer.form!r}): leave [observer] out or add --set observer.form=off",
             )
 
+    def _check_mpc(self) -> None:
+        """Allocation "mpc" tracks the position outputs, and its settings fit the control period."""
+        if self.task.output != "position":
+            raise ParameterError("task.output", self.task.output, "allocation 'mpc' tracks the position outputs only")
+        settings = self.controller.mpc
+        assert settings is not None  # filled by ControllerSettings
+        settings.update_period(self.timing.dt_control)
+
     @property
     def observer_on(self) -> bool:
         """Whether the run has the disturbance observer: its form is not
-        "off" and the controller's law is not one of LAW_KINDS."""
+        "off", the controller's law is not one of LAW_KINDS, and under
+        allocation "mpc" its loop tracks the plan with the decoupling law
+        (``mpc.between_updates = "decoupling"``; the plan's feedback gains
+        have no observer)."""
+        mpc = self.controller.mpc
+        if mpc is not None and mpc.between_updates != "decoupling":
+            return False
         return self.observer.form != "off" and self.controller.law not in LAW_KINDS
 
     def _check_vibration_below_nyquist(self) -> None:

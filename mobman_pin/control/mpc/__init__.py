@@ -11,6 +11,6 @@ policy). Only ``settings`` is imported here: the others need the ``[mpc]``
 extra (``pip install 'mobman_pin[mpc]'``). docs/design.md, section 22.
 """
 
-from .settings import BETWEEN_UPDATES, MPC_EXTRA, MPCSettings, require_solvers
+from .settings import BETWEEN_UPDATES, MPC_ALLOCATION, MPC_EXTRA, MPCSettings, require_solvers
 
-__all__ = ["BETWEEN_UPDATES", "MPC_EXTRA", "MPCSettings", "require_solvers"]
+__all__ = ["BETWEEN_UPDATES", "MPC_ALLOCATION", "MPC_EXTRA", "MPCSettings", "require_solvers"]

@@ -75,10 +75,13 @@ class SolveLog:
 
     def summary(self, guard: "TorqueGuard | None" = None) -> dict:
         """Solutions, max and median KKT residual, max violation, max gap,
-        mean iterations, median and max wall time [s], share converged."""
+        mean iterations, median and max wall time [s], share converged; with
+        the ``guard``, the samples it projected and those it could not make feasible."""
+        extra = {} if guard is None else {"guard_projected": guard.projected, "guard_infeasible": guard.infeasible}
         if not self.t:
-            return {"solutions": 0}
+            return {"solutions": 0, **extra}
         return {
+            **extra,
             "solutions": len(self.t),
             "max_kkt": float(np.max(self.kkt)),
             "median_kkt": float(np.median(self.kkt)),

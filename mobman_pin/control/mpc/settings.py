@@ -1,7 +1,7 @@
 """The model-predictive controller's settings (``[controller.mpc]``), validated.
 
 One record, :class:`MPCSettings`, that a scenario's ``[controller.mpc]``
-table builds (``controller.kind = "mpc"``) and the controller of
+table builds (``controller.allocation = "mpc"``) and the controller of
 :mod:`mobman_pin.control.mpc.policy` reads. It imports neither crocoddyl nor
 mim-solvers, so a scenario is checked (and refused with a clear message) on
 an installation without the ``[mpc]`` extra. docs/design.md, section 22, has
@@ -10,7 +10,6 @@ the formulation these numbers enter.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -19,6 +18,9 @@ from ...exceptions import MobmanError, ParameterError
 
 #: The extra that installs crocoddyl and mim-solvers: ``pip install 'mobman_pin[mpc]'``.
 MPC_EXTRA = "mpc"
+
+#: ``controller.allocation`` of model-predictive control.
+MPC_ALLOCATION = "mpc"
 
 #: What the 1 kHz loop applies between two solutions: the plan's torque plus
 #: the solver's feedback gains on the state's deviation from the plan
@@ -193,12 +195,7 @@ def require_solvers() -> tuple[Any, Any]:
         import mim_solvers
     except ImportError as exc:
         raise MobmanError(
-            f"controller.kind = 'mpc' needs crocoddyl and mim-solvers ({exc.name} is not installed): "
+            f"controller.allocation = 'mpc' needs crocoddyl and mim-solvers ({exc.name} is not installed): "
             f"pip install 'mobman_pin[{MPC_EXTRA}]'"
         ) from None
     return crocoddyl, mim_solvers
-
-
-def finite_or_none(value: float) -> float | None:
-    """``value`` if finite, else None (for tables of limits)."""
-    return value if math.isfinite(value) else None
