@@ -178,7 +178,18 @@ class MPCController:
         )
         self.state = self.problem.state
         guarded = settings.guard and settings.constraints
-        self.guard = TorqueGuard(robot, self.problem.ground, (self.tau_lo, self.tau_hi)) if guarded else None
+        self.guard = (
+            TorqueGuard(
+                robot,
+                friction,
+                (self.tau_lo, self.tau_hi),
+                np.asarray(velocity_limits, dtype=float),
+                dt_control,
+                self.problem.ground.layout,
+            )
+            if guarded
+            else None
+        )
         self.tracker: DecouplingController | None = None
         if settings.between_updates == "decoupling":
             plan = _PlanReference(self)

@@ -9,9 +9,14 @@ acceleration under it,
 
     lo <= tau <= hi,      g(q, eta, tau) >= 0
 
-with g the plan's own ground rows (:class:`~mobman_pin.control.mpc.ground.GroundConstraints`:
-each wheel's traction cone at the plan's share of mu, each support's load
-above the tip margin). At fixed (q, eta) the ground's wrench is affine in tau,
+with g the ground rows of :class:`~mobman_pin.control.mpc.ground.GroundConstraints`
+at the guard's own, thinner margins: each wheel's traction cone at
+:data:`FRICTION_SHARE` of mu, each support's load above :data:`LOAD_MARGIN`
+(the plan keeps the wider ones of its settings; the guard's are the
+plant's limits less what one control period and the model's rounding move),
+and each joint's velocity one control period T later within
+:data:`VELOCITY_SHARE` of its limit, |eta + T M~^-1 (tau - C~)| <= v_max. At fixed (q, eta) the ground's wrench
+is affine in tau,
 
     w(tau) = w(tau_0) + X T_a P S M~^-1 (tau - tau_0)
 
@@ -30,10 +35,20 @@ import numpy as np
 import pinocchio as pin
 
 from ...model.robot import MobileManipulator
+from ...model.supports import SupportLayout
 from .ground import GroundConstraints
 
 #: The violation [N] of a ground row under which the projection is taken as done.
 TOLERANCE: float = 1e-6
+
+#: The share of the ground's mu the guard's traction cones allow [-].
+FRICTION_SHARE: float = 0.95
+
+#: The smallest normal load the guard allows a support [N].
+LOAD_MARGIN: float = 1.0
+
+#: The share of each velocity limit the guard allows one period on [-].
+VELOCITY_SHARE: float = 0.98
 
 
 class TorqueGuard:
@@ -41,8 +56,11 @@ class TorqueGuard:
 
     Args:
         robot: The controller's nominal model.
-        ground: The plan's ground constraints.
+        friction: The ground's mu [-].
         tau_bounds: (lo, hi) (k,) [N m].
+        velocity_limits: v_max (k,) [rad/s], inf where a joint has none.
+        dt: The control period T [s].
+        layout: The robot's supports (None: read from it).
 
     Attributes:
         projected: Samples whose torque the guard changed.
@@ -50,11 +68,23 @@ class TorqueGuard:
             answer, clipped to the box, was applied).
     """
 
-    def __init__(self, robot: MobileManipulator, ground: GroundConstraints, tau_bounds: tuple[np.ndarray, np.ndarray]):
+    def __init__(
+        self,
+        robot: MobileManipulator,
+        friction: float,
+        tau_bounds: tuple[np.ndarray, np.ndarray],
+        velocity_limits: np.ndarray,
+        dt: float,
+        layout: SupportLayout | None = None,
+    ):
         import proxsuite
 
-        self.robot, self.ground = robot, ground
+        self.robot = robot
+        self.ground = GroundConstraints(robot, FRICTION_SHARE * friction, LOAD_MARGIN, layout)
         self.lo, self.hi = (np.asarray(b, dtype=float) for b in tau_bounds)
+        self.limited = np.flatnonzero(np.isfinite(velocity_limits))
+        self.v_max = VELOCITY_SHARE * np.asarray(velocity_limits, dtype=float)[self.limited]
+        self.dt = float(dt)
         self._data = robot.create_data()
         self._proxsuite = proxsuite
         self.projected = 0
@@ -64,28 +94,35 @@ class TorqueGuard:
         """Zero the counts."""
         self.projected = self.infeasible = 0
 
+    def _rows(self, q, eta, tau, M_inv, C) -> np.ndarray:
+        """g (the ground's rows, then v_max -+ the velocities one period on) at tau."""
+        etadot = M_inv @ (tau - C)
+        g, _ = self.ground.evaluate(self.ground.wrench(q, eta, etadot))
+        v = (eta + self.dt * etadot)[self.limited]
+        return np.concatenate([g, self.v_max - v, self.v_max + v])
+
     def _linearised(self, q, eta, tau, M_inv, C):
-        """(g, dg/dtau) at tau."""
+        """(g, dg/dtau) at tau (:meth:`_rows`)."""
         ground = self.ground
         etadot = M_inv @ (tau - C)
         w = ground.wrench(q, eta, etadot)
         g, G_w = ground.evaluate(w, jacobian=True)
         assert G_w is not None
+        v = (eta + self.dt * etadot)[self.limited]
+        dv = self.dt * M_inv[self.limited]
         twin, data = ground.twin, ground.twin_data
         M = pin.crba(twin, data, ground.lift(q))
         block = M[:6, :6]  # crba fills the upper triangle
         rows = np.hstack([np.triu(block) + np.triu(block, 1).T, M[:6, 6:]])
         dw_dtau = ground.X @ (rows @ ground.PS) @ M_inv
-        return g, G_w @ dw_dtau
+        return np.concatenate([g, self.v_max - v, self.v_max + v]), np.vstack([G_w @ dw_dtau, -dv, dv])
 
     def __call__(self, q: np.ndarray, eta: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """The guarded torque (k,) [N m] for the desired ``tau`` at (q, eta)."""
         tau = np.asarray(tau, dtype=float)
         M, C = self.robot.mass_and_bias(q, eta, self._data)
         M_inv = np.linalg.inv(M)
-        ground = self.ground
-        etadot = M_inv @ (tau - C)
-        g, _ = ground.evaluate(ground.wrench(q, eta, etadot))
+        g = self._rows(q, eta, tau, M_inv, C)
         inside = bool(np.all(tau >= self.lo) and np.all(tau <= self.hi))
         if inside and np.all(g >= 0.0):
             return tau

@@ -29,6 +29,9 @@ from .ground import GroundConstraints
 from .settings import MPCSettings
 from .state import ReducedState
 
+#: CSQP's merit penalty on the dynamics' gaps and the constraints' violation (both mu_dynamic and mu_constraint).
+MERIT_PENALTY: float = 100.0
+
 #: CSQP's termination tolerance on its KKT residual (inf-norm, in the units of the Lagrangian's gradient).
 TOLERANCE: float = 1e-4
 
@@ -113,6 +116,8 @@ class HorizonProblem:
         self.solver.max_qp_iters = settings.qp_iterations
         self.solver.with_callbacks = False
         self.solver.use_filter_line_search = False  # the merit function's line search: the filter's diverged here
+        # the merit's penalties on the gaps and the (scaled) constraints: CSQP's 10 stops its line search early
+        self.solver.mu_dynamic = self.solver.mu_constraint = MERIT_PENALTY
         self.solver.termination_tolerance = TOLERANCE
         self.tau_bounds = tau_bounds
         self.last: Solution | None = None

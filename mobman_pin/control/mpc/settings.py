@@ -90,8 +90,8 @@ class MPCSettings:
     horizon: float = 1.0
     node_dt: float = 0.05
     update_rate: float = 20.0
-    tracking: float = 2.0e3
-    tracking_terminal: float = 2.0e2
+    tracking: float = 5.0e2
+    tracking_terminal: float = 5.0e1
     velocity: float = 1.0e-2
     velocity_terminal: float = 0.0
     torque: float = 1.0e-3
