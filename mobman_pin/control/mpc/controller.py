@@ -207,7 +207,7 @@ class MPCController:
 
     def reset(self) -> None:
         """Forget the plan, the log, the held torque and the tracker's state."""
-        self.problem.last = None
+        self.problem.reset()
         self.plan: Solution | None = None
         self.log = SolveLog()
         self._tau = np.zeros(self.robot.k)

@@ -112,6 +112,15 @@ class HorizonProblem:
             self.state, robot, self.costs, terminal, self.dt, ground=None, terminal=True, **common
         )
         self.problem = crocoddyl.ShootingProblem(self.state.zero(), self.running, self.terminal)
+        self.last: Solution | None = None
+        self.reset()
+        self.tau_bounds = tau_bounds
+        self._data = robot.create_data()
+
+    def reset(self) -> None:
+        """A new solver (its multipliers, penalties and regularisation
+        forgotten) and no previous solution: the next solve starts cold."""
+        settings = self.settings
         self.solver = mim_solvers.SolverCSQP(self.problem)
         self.solver.max_qp_iters = settings.qp_iterations
         self.solver.with_callbacks = False
@@ -119,9 +128,7 @@ class HorizonProblem:
         # the merit's penalties on the gaps and the (scaled) constraints: CSQP's 10 stops its line search early
         self.solver.mu_dynamic = self.solver.mu_constraint = MERIT_PENALTY
         self.solver.termination_tolerance = TOLERANCE
-        self.tau_bounds = tau_bounds
-        self.last: Solution | None = None
-        self._data = robot.create_data()
+        self.last = None
 
     def gravity_torque(self, q: np.ndarray) -> np.ndarray:
         """tau_g (k,) [N m]: C~(q, 0), the torque that holds q at rest against gravity (eq. 4 at eta = 0)."""
