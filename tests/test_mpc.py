@@ -212,7 +212,8 @@ def test_the_ground_rows_are_the_support_models_loads_and_friction(name):
         np.testing.assert_allclose(ground.loads(w)[0], reference.normal, atol=1e-7)
         np.testing.assert_allclose(ground.required_friction(w), reference.required_friction, rtol=1e-9)
         g, _ = ground.evaluate(w)
-        np.testing.assert_allclose(g[2:], reference.normal - 3.0, atol=1e-7)
+        np.testing.assert_allclose(g[2:], reference.normal[ground.tipping] - 3.0, atol=1e-7)
+    assert list(ground.tipping) == ([0, 1, 2] if name == "paper_impact" else [0, 1])
 
 
 @needs_solvers

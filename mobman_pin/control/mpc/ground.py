@@ -6,13 +6,18 @@ model of the ground's forces the rolling plant is measured with
 (:mod:`mobman_pin.model.supports`, docs/design.md, section 19):
 
     g_i     = mu N_i - sqrt(F_long,i^2 + F_lat,i^2 + eps^2)    i = right, left wheel   (traction cone)
-    g_2+j   = N_j - N_min                                       j = every support       (tip margin)
+    g_2+j   = N_j - N_min                                       j = the tipping supports (tip margin)
 
 N_j [N] the supports' normal loads, F_long,i the wheels' longitudinal forces
 (the rolling constraints' multipliers), F_lat,i their shares of the lateral
 force (in proportion to the wheels' loads), mu the ground's friction, N_min
 the tip margin [N] and eps = :data:`SMOOTHING` [N], which makes the cone
-differentiable at zero force (and eps / N conservative in mu).
+differentiable at zero force (and eps / N conservative in mu). The tipping
+supports are every support of a tripod (two wheels and one caster, statics'
+loads: a negative one is a support the ground would pull) and the two
+wheels of a robot on sprung casters (TIAGo: a caster's spring load is never
+below 0, it lifts at 0 by the rule's construction, and two of TIAGo's rest
+unloaded; the platform tips when a wheel's load reaches 0).
 
 Every one of them is a function of the ground's wrench w at O in B's axes
 (f_x, f_y, f_z [N], n_x, n_y, n_z [N m], ``SupportForces.wrench_base``) alone,
@@ -79,7 +84,8 @@ class GroundConstraints:
         layout: The robot's supports (:func:`~mobman_pin.model.supports.support_layout`).
 
     Attributes:
-        n: Rows of g: 2 (traction) + the supports (tip).
+        n: Rows of g: 2 (traction) + the tipping supports (tip).
+        tipping: The supports (indices into ``layout.names``) of the tip rows.
         rule: "tripod" (three supports) or "springs" (sprung casters), as
             :func:`~mobman_pin.model.supports.support_forces` chooses.
     """
@@ -91,7 +97,9 @@ class GroundConstraints:
         self.rule = "tripod" if len(self.layout.names) == 3 else "springs"
         if self.rule == "springs" and self.layout.springs is None:
             raise ConfigurationError("more than one resting caster without springs: the loads are not determined")
-        self.n = 2 + len(self.layout.names)
+        #: the supports of the tip rows (the module's docstring)
+        self.tipping = np.arange(len(self.layout.names) if self.rule == "tripod" else 2)
+        self.n = 2 + len(self.tipping)
         self.twin = free_flyer_twin(robot.model)
         self.twin_data = self.twin.createData()
         nv = robot.model.nv
@@ -178,7 +186,7 @@ class GroundConstraints:
         norm = np.sqrt(longitudinal**2 + lateral**2 + SMOOTHING**2)
         g = np.empty(self.n)
         g[:2] = self.friction * N[:2] - norm
-        g[2:] = N - self.margin
+        g[2:] = N[self.tipping] - self.margin
         if not jacobian:
             return g, None
         d_share = np.vstack([N[1] * dN[0] - N[0] * dN[1], N[0] * dN[1] - N[1] * dN[0]]) / (s * s)
@@ -189,7 +197,7 @@ class GroundConstraints:
             self.friction * dN[:2]
             - (longitudinal[:, None] * d_longitudinal + lateral[:, None] * d_lateral) / (norm[:, None])
         )
-        G[2:] = dN
+        G[2:] = dN[self.tipping]
         return g, G
 
     def required_friction(self, w: np.ndarray) -> np.ndarray:

@@ -47,6 +47,12 @@ FRICTION_SHARE: float = 0.95
 #: The smallest normal load the guard allows a support [N].
 LOAD_MARGIN: float = 1.0
 
+#: proxsuite's absolute tolerance and its outer and inner iterations: an
+#: infeasible projection (a state no torque brings within every row) stops
+#: there instead of at proxsuite's 10,000 iterations.
+QP_TOLERANCE: float = 1e-8
+QP_ITERATIONS: int = 100
+
 #: The share of each velocity limit the guard allows one period on [-].
 VELOCITY_SHARE: float = 0.98
 
@@ -147,7 +153,9 @@ class TorqueGuard:
         lower = np.concatenate([G @ point - g0, self.lo])
         upper = np.concatenate([np.full(len(g0), 1e20), self.hi])
         qp = dense.QP(k, 0, len(C))
-        qp.settings.eps_abs = 1e-9
+        qp.settings.eps_abs = QP_TOLERANCE
+        qp.settings.max_iter = QP_ITERATIONS
+        qp.settings.max_iter_in = QP_ITERATIONS
         qp.settings.verbose = False
         qp.init(np.eye(k), -target, None, None, C, lower, upper)
         qp.solve()
