@@ -19,7 +19,9 @@ pages' text, so ``tests/test_docs.py`` checks them without building.
 from __future__ import annotations
 
 import argparse
+import ast
 import dataclasses
+import importlib.util
 import inspect
 import json
 import pkgutil
@@ -378,10 +380,18 @@ def api_pages() -> dict[str, str]:
     return {f"reference/api/{name}.md": f"# {name}\n\n::: {name}\n" for name in public_modules()}
 
 
+def module_docstring(name: str) -> str | None:
+    """A module's docstring read from its source, without importing it (a
+    module of an extra, ``control.mpc``'s crocoddyl, has one without it)."""
+    spec = importlib.util.find_spec(name)
+    assert spec is not None and spec.origin is not None
+    return ast.get_docstring(ast.parse(Path(spec.origin).read_text(encoding="utf-8")))
+
+
 def api_index() -> str:
     lines = ["# Python API", "", "Generated from the docstrings, one page per public module.", ""]
     for name in public_modules():
-        first = (inspect.getdoc(__import__(name, fromlist=["_"])) or "").split("\n\n")[0]
+        first = (module_docstring(name) or "").split("\n\n")[0]
         lines.append(f"- [`{name}`]({name}.md): {' '.join(plain_refs(first).split())}")
     return "\n".join(lines) + "\n"
 

@@ -87,7 +87,7 @@ def mpc_comparison(
             health = result.health
             row.update(
                 status=result.status,
-                reason=(result.status_reason or "").split(";")[0],
+                reason=first_reason(result.status_reason or ""),
                 max_abs_e_m=[m.max_abs_ex, m.max_abs_ey, m.max_abs_ez],
                 velocity_share=None if health is None else health.velocity_share,
                 peak_mu=None if health is None else health.peak_required_friction,
@@ -98,6 +98,17 @@ def mpc_comparison(
             )
             rows.append(row)
     return rows
+
+
+def first_reason(reason: str) -> str:
+    """The first of a status reason's phrases (they are joined by "; ", a
+    phrase's own parenthesis may hold one)."""
+    depth, start = 0, 0
+    for i, char in enumerate(reason):
+        depth += {"(": 1, ")": -1}.get(char, 0)
+        if char == ";" and depth == 0:
+            return reason[start:i]
+    return reason
 
 
 def _number(value, digits: str = ".3g", scale: float = 1.0) -> str:
