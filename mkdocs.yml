@@ -73,6 +73,7 @@ nav:
       - Robustness sweeps: guide/sweeps.md
       - MuJoCo: guide/mujoco.md
       - Torque limits inside the controller: guide/torque-limits.md
+      - Model-predictive control: guide/mpc.md
       - Control laws compared: guide/control-laws.md
       - Meshcat: guide/meshcat.md
       - Scenarios and the command line: guide/command-line.md
