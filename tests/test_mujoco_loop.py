@@ -18,6 +18,7 @@ from mobman_pin.exceptions import MobmanError, ParameterError, ScenarioError, Si
 from mobman_pin.mujoco import loop as mujoco_loop
 from mobman_pin.results.result import SimulationResult
 from mobman_pin.scenario import experiment
+from mobman_pin.scenario.experiment import warm_start
 from mobman_pin.scenario.files import (
     load_scenario,
     scenario_digest,
@@ -28,7 +29,6 @@ from mobman_pin.scenario.files import (
 )
 from mobman_pin.sim import engine as backend
 from mobman_pin.sim.sensing import DEFAULT_COUNTS
-from mobman_pin.studies.reproduce_mujoco import warm_start
 
 try:
     import mujoco
@@ -194,9 +194,10 @@ def test_the_paper_vibration_on_both_plants_stays_within_the_stated_margin(robot
 @needs_mujoco
 def test_at_the_papers_speed_the_inner_wheel_lifts_off(robot):
     """Why the table's warm start at 2 m/s diverges on MuJoCo: the
-    centripetal 2 m/s^2 tips the tripod (wheels and front caster) towards
-    the outer wheel and the inner (left) wheel's normal force drops to 0
-    within some 10 ms, after which the controller spins the free wheel."""
+    centripetal 2 m/s^2 leaves the inner (left) wheel some 10 N, for which
+    it needs mu = 2.3; at mu = 1 it slides and its normal force drops to 0
+    within some 10 ms, after which the controller spins the free wheel
+    (tests/test_ground_check.py: on a ground that grips it stays down)."""
     scenario, theta_star = warm_start(load_scenario(shipped_scenario("paper_impact")), robot, 10.0)
     result = run_or_partial(with_values(scenario, {"plant.kind": "mujoco", "duration": 0.02}), robot, theta_star)
     left = result.contact_names.index(next(n for n in result.contact_names if "left" in n))
@@ -291,7 +292,7 @@ def test_the_default_plant_leaves_every_shipped_scenario_as_it_was():
             {"plant.kind": "mujoco", "plant.ground_friction": float("nan")},
             r"plant.ground_friction = nan: must be finite",
         ),
-        ({"plant.ground_friction": 0.5}, r"plant.ground_friction = 0.5: is a MuJoCo setting"),
+        ({"plant.timestep": 5e-4}, r"plant.timestep = 0.0005: is a MuJoCo setting"),
         ({"plant.kind": "mujoco", "plant.timestep": 3e-4}, r"plant.timestep = 0.0003: must divide dt_plant = 0.001"),
         ({"plant.kind": "mujoco", "plant.timestep": 2e-3}, r"plant.timestep = 0.002: must be at most 0.001 s"),
         ({"plant.kind": "mujoco", "plant.friction": 1.0}, r"plant.friction: unknown key"),
