@@ -328,3 +328,32 @@ def test_the_log_holds_every_solution_and_reset_starts_over():
     again = mp.simulate(setup.plant, setup.q0, setup.eta0, 0.1, controller, dt_control=1e-3)
     np.testing.assert_array_equal(first.tau, again.tau)
     assert len(controller.log.t) == 3
+
+
+def test_the_studys_table_writes_each_run_and_each_failure():
+    from mobman_pin.studies.reproduce_mpc import first_reason, mpc_table
+
+    rows = [
+        {"experiment": "e", "controller": "PD-DOB, clipped", "ended": "diverged at t = 0.003 s", "max_abs_e_m": None},
+        {
+            "experiment": "e",
+            "controller": "MPC",
+            "ended": "completed",
+            "status": "degraded",
+            "reason": first_reason("the left wheel loses contact at t = 0.005 s (and 2 more; see health); a slip"),
+            "max_abs_e_m": [0.0123, 0.5, float("nan")],
+            "velocity_share": 0.1126,
+            "peak_mu": 0.77,
+            "min_normal": 0.0,
+            "max_slip": None,
+            "mpc": {"solutions": 3, "median_wall_s": 1.665, "max_kkt": 46.0},
+            "wall_s": 136.0,
+        },
+    ]
+    lines = mpc_table(rows)
+    assert lines[2].startswith("| experiment | controller | status |")
+    assert "| e | PD-DOB, clipped | diverged at t = 0.003 s |" in lines[4]
+    assert (
+        "| e | MPC | degraded: the left wheel loses contact at t = 0.005 s (and 2 more; see health) | "
+        "12.3, 500.0, - | 11.26 | 0.77 | 0.0 | - | 1665 ms, 46 | 136 |"
+    ) == lines[5]
