@@ -155,7 +155,7 @@ def mpc_table(rows: list[dict]) -> list[str]:
                 "max abs e_x, e_y, e_z [mm]",
                 "beyond a velocity limit [% of samples]",
                 "mu needed (rolling plant)",
-                "min normal load [N] (rolling plant)",
+                "min normal load [N] (MuJoCo: wheel contact)",
                 "fastest slip [m/s] (MuJoCo)",
                 "MPC: median update, max KKT",
                 "wall [s]",
