@@ -28,6 +28,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from ...model.robot import MobileManipulator
 from ..outputs import DecouplingOutputs
@@ -60,11 +61,27 @@ class NodeCosts:
         self.ndx = self.nv + self.k
         self.arm_columns = np.asarray(robot.eta_velocity_indices[2:])
         self.posture = np.asarray(posture, dtype=float)
+        self._data = robot.create_data()
         ox, oy = outputs.o_star[:2]
         self._y1_body = np.array([[1.0, 0.0, -oy], [0.0, 1.0, ox]])
 
+    def outputs_at(self, q: np.ndarray) -> np.ndarray:
+        """y (p,) at q alone (eq. 12, position rows), from forward kinematics
+        without velocities or Jacobians (a value-only node's cost):
+        y1 = P_B + R o*, y2 = R^T (p_ee - P_B) - o*."""
+        outputs = self.outputs
+        pin.framesForwardKinematics(outputs.model, self._data, q)
+        x0, y0, c, s = q[:4].tolist()
+        ox, oy = outputs.o_star[:2].tolist()
+        rx, ry, rz = self._data.oMf[outputs.ee_frame].translation.tolist()
+        rx, ry = rx - x0, ry - y0
+        y2 = [c * rx + s * ry, c * ry - s * rx, rz][: self.p - 2]
+        return np.array([x0 + c * ox - s * oy, y0 + s * ox + c * oy] + [a - b for a, b in zip(y2, outputs.o_star)])
+
     def tracking(self, q: np.ndarray, eta: np.ndarray, y_des: np.ndarray, jacobian: bool):
         """(y - y_d (p,), d(y - y_d)/dx (p, ndx) or None)."""
+        if not jacobian:
+            return self.outputs_at(q) - y_des, None
         out = self.outputs.evaluate(q, eta, check=False)
         r = out.y - y_des
         if not jacobian:
