@@ -8,7 +8,9 @@ In one process, for the paper robot (``paper_impact``) and TIAGo
 per update): the state 0.2 s into the scenario's MPC run on the rolling
 plant is the start; one update there (:meth:`HorizonProblem.solve`,
 warm-started from the solution 50 ms before it, CSQP with the constraints)
-is timed again and again from the same previous solution; beside it one
+is timed again and again from the same previous solution (CSQP's
+multipliers are those the previous timed update left: each timed update is
+warm in them as in the loop); beside it one
 node's ``calc`` and ``calcDiff`` (Python), the 1 kHz guard's call, and the
 decoupling law's sample (``DecouplingController.compute``, the Python
 controller, PD-DOB) at the same state. Prints a markdown table; writes
