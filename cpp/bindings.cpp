@@ -568,8 +568,9 @@ NB_MODULE(_core, m) {
          "(q+, eta+, Fx, Fu, etadot, detadot_dq, detadot_deta, detadot_dtau) of one symplectic Euler step: "
          "mobman_pin/model/derivatives.py's euler_step_derivatives")
     .def("time_derivatives", &time_derivatives, "q"_a, "eta"_a, "torque"_a, "S"_a, "dt"_a, "repeats"_a,
-         "Mean time [us] of forward_dynamics, forward_dynamics_derivatives and euler_step_derivatives, "
-         "timed in C++ (benchmarks/derivatives.py).")
+         "Mean time [us] of forward_dynamics, forward_dynamics_derivatives, euler_step_derivatives, "
+         "computeRNEADerivatives alone (rnea_derivatives) and the compiled plant's forward dynamics "
+         "(plant_derivative), timed in C++ (benchmarks/derivatives.py).")
     .def("time_calls", &time_calls, "q"_a, "v"_a, "repeats"_a,
          "Median-free mean time [us] of each Pinocchio call the loop makes, timed in C++ (benchmarks/core.py).");
 

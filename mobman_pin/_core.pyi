@@ -76,6 +76,26 @@ class Robot:
         Per sample: the root joint's spatial force (linear, angular) and the generalized force's base rows, (N, 9), at the rolling plant's acceleration (mobman_pin/sim/ground.py)
         """
 
+    def forward_dynamics(self, q: Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)], eta: Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)], torque: Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)], S: Annotated[NDArray[numpy.float64], dict(shape=(None, None), writable=False)]) -> Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')]:
+        """
+        etadot = M~^-1 (torque - S^T b) (k,), eq. 5, torque = tau + d in eta order (MobileManipulator.state_derivative's etadot)
+        """
+
+    def forward_dynamics_derivatives(self, q: Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)], eta: Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)], torque: Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)], S: Annotated[NDArray[numpy.float64], dict(shape=(None, None), writable=False)]) -> tuple:
+        """
+        (etadot, detadot_dq, detadot_deta, detadot_dtau) at (q, eta) under torque = tau + d: mobman_pin/model/derivatives.py's forward_dynamics_derivatives
+        """
+
+    def euler_step_derivatives(self, q: Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)], eta: Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)], torque: Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)], dt: float, S: Annotated[NDArray[numpy.float64], dict(shape=(None, None), writable=False)]) -> tuple:
+        """
+        (q+, eta+, Fx, Fu, etadot, detadot_dq, detadot_deta, detadot_dtau) of one symplectic Euler step: mobman_pin/model/derivatives.py's euler_step_derivatives
+        """
+
+    def time_derivatives(self, q: Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)], eta: Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)], torque: Annotated[NDArray[numpy.float64], dict(shape=(None,), writable=False)], S: Annotated[NDArray[numpy.float64], dict(shape=(None, None), writable=False)], dt: float, repeats: int) -> dict:
+        """
+        Mean time [us] of forward_dynamics, forward_dynamics_derivatives, euler_step_derivatives, computeRNEADerivatives alone (rnea_derivatives) and the compiled plant's forward dynamics (plant_derivative), timed in C++ (benchmarks/derivatives.py).
+        """
+
     def time_calls(self, q: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], v: Annotated[NDArray[numpy.float64], dict(shape=(None,), order='C')], repeats: int) -> dict:
         """
         Median-free mean time [us] of each Pinocchio call the loop makes, timed in C++ (benchmarks/core.py).
