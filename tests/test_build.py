@@ -54,7 +54,9 @@ def test_a_failed_core_build_falls_back_to_the_pure_python_package(tmp_path):
     assert wheel.name.endswith("-py3-none-any.whl")
     names = zipfile.ZipFile(wheel).namelist()
     assert "mobman_pin/compiled/bridge.py" in names and "mobman_pin/urdf/mobile_manipulator.urdf" in names
-    assert not any(Path(n).name.startswith("_core.") for n in names)
+    # no extension module (the type stub, _core.pyi, ships in every wheel)
+    assert not any(Path(n).name.startswith("_core.") and Path(n).suffix in (".so", ".pyd") for n in names)
+    assert "mobman_pin/_core.pyi" in names
 
 
 def test_ci_runs_the_readmes_test_line_verbatim():

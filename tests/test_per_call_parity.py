@@ -94,7 +94,15 @@ def assert_per_call(key: tuple, data, calls: int):
         for name in ("tau", "y", "y_des", "ee_des", "d_hat", "qp_deficit"):
             assert close(getattr(a, name), getattr(b, name), exact), (call, name, getattr(a, name), getattr(b, name))
         if qp:
-            assert np.array_equal(a.qp_active, b.qp_active), (call, a.qp_active, b.qp_active)
+            # a joint's flag may differ only where its torque sits on the bound within the QP's
+            # tolerance in both twins (a degenerate optimum: -39 against -38.999994 N m on TIAGo),
+            # never lower against upper, never where either torque is off the other's bound
+            differ = a.qp_active != b.qp_active
+            assert not (a.qp_active * b.qp_active < 0).any(), (call, a.qp_active, b.qp_active)
+            on_bound = np.where(a.qp_active != 0, a.tau, b.tau)  # the flagged twin's torque is the bound
+            slack = QP_TOLERANCE * np.maximum(1.0, np.abs(on_bound))
+            assert (np.abs(a.tau - on_bound)[differ] <= slack[differ]).all(), (call, a.qp_active, b.qp_active)
+            assert (np.abs(b.tau - on_bound)[differ] <= slack[differ]).all(), (call, a.qp_active, b.qp_active)
             assert np.isfinite(b.tau).all()
         applied = np.clip(a.tau, -4.0, 4.0) if qp else a.tau  # what reached the plant, for the observer and TDE
         python.observe_applied(applied)

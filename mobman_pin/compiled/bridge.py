@@ -174,10 +174,15 @@ def _source_digest() -> str | None:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _why_not_usable(module, error: BaseException | None) -> str:
-    """Why the imported core (or its import's ``error``) cannot be used; "" when it can."""
+def _turned_off() -> str:
+    """Why the core is turned off by :data:`CORE_ENV` ("" when it is not)."""
     if os.environ.get(CORE_ENV, "").strip().lower() in ("off", "0", "no", "false"):
         return f"turned off by {CORE_ENV}={os.environ[CORE_ENV]}"
+    return ""
+
+
+def _why_not_usable(module, error: BaseException | None) -> str:
+    """Why the imported core (or its import's ``error``) cannot be used; "" when it can."""
     if isinstance(error, ModuleNotFoundError):
         if error.name != _CORE_MODULE:
             return f"the core does not load: {error}"
@@ -196,7 +201,12 @@ def _why_not_usable(module, error: BaseException | None) -> str:
 
 
 def _load():
-    """(module, "") or (None, why the core cannot be used): the import, then :func:`_why_not_usable`."""
+    """(module, "") or (None, why the core cannot be used): the switch
+    (:data:`CORE_ENV`, before any import: a core turned off is never
+    imported, nor rebuilt by an editable install), the import, then
+    :func:`_why_not_usable`."""
+    if off := _turned_off():
+        return None, off
     module, error = None, None
     try:
         module = importlib.import_module(_CORE_MODULE)

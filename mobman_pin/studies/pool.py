@@ -230,9 +230,9 @@ class ProcessPool(Pool):
 
     # ---------------------------------------------------------- the thread
     def _hand_over(self) -> None:
-        """Give each idle worker the next waiting task (the lock held)."""
+        """Give each idle worker still alive the next waiting task (the lock held)."""
         for worker, task in self._busy.items():
-            if task is not None or self._next >= len(self._tasks) or self._stopping:
+            if task is not None or self._conns[worker].closed or self._next >= len(self._tasks) or self._stopping:
                 continue
             index = self._next
             self._next += 1
