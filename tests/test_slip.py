@@ -244,6 +244,60 @@ def test_the_table_and_figure_hold_every_run(short_study, tmp_path):
     assert all("series" not in r for r in reproduce_slip.summary_rows(short_study))
 
 
+def row(slipping, error, drift=0.02, dhat=None, ended="completed"):
+    """A study row as slip_study makes it, with the measures a table reads."""
+    return {
+        "condition": "c", "controller": "PD-DOB", "pose": "odometry", "ended": ended, "slipping": slipping,
+        "max_error_m": error, "drift_max_m": drift, "drift_final_m": drift, "slip_max_m_s": 30.0,
+        "slip_rms_m_s": 8.0, "dhat_slip_N_m": dhat, "dhat_roll_N_m": 0.38 if dhat else None,
+    }
+
+
+@pytest.mark.parametrize(
+    "r, cells",
+    [
+        (row(1.0, 25.5619, 25.41, 656.0), [">= 10 m", ">= 10 m", "above 10", "more than 50", ">= 100 N m slipping"]),
+        (row(0.9, 7.0077, 7.37, 263.0), [">= 1 m", ">= 1 m", "above 10", "more than 50", ">= 100 N m slipping"]),
+        (row(0.3, None, 5.5, None, "stopped at t = 5.471 s: x"), ["stopped", ">= 1 m", "above 10", "1 to 50", ""]),
+        (row(0.02, 0.0449, 0.0102), [">= 0.01 m", ">= 0.01 m", "above 10", "1 to 50", ""]),
+    ],
+)
+def test_a_chaotic_row_states_what_holds_on_any_build(r, cells):
+    """A row whose wheels slip in more than 1 % of its samples gives the
+    decade of its error and drift, not digits that change with MuJoCo's
+    build (mu = 0.1: 25561.9 mm on one, 7007.7 mm on another: both ">= 1 m"
+    or more), and "stopped" without the time it stopped at."""
+    assert reproduce_slip.is_chaotic(r)
+    assert reproduce_slip.chaotic_cells(r) == cells
+
+
+def test_a_row_that_rolls_keeps_its_digits():
+    r = row(0.0, 0.000509, 0.009986, None)
+    assert not reproduce_slip.is_chaotic(r) and not reproduce_slip.is_chaotic(row(0.01, 0.01))
+    line = next(x for x in reproduce_slip.slip_table([r]) if x.startswith("| c |"))
+    assert "| 0.509 | 9.986, 9.986 | 3e+04, 8e+03 | 0.0 |" in line
+
+
+@needs_mujoco
+@pytest.mark.slow
+def test_a_fresh_study_gives_the_committed_rows():
+    """Two of the study's conditions run afresh, full length (mu = 1: rolling;
+    mu = 0.1: every wheel spinning), give the committed reproduction's rows
+    (docs/reproduction/results.md) line for line: the rolling ones to the
+    digit, the chaotic ones as their statements."""
+    from pathlib import Path
+
+    from mobman_pin.studies.pool import ProcessPool
+
+    committed = (Path(__file__).parents[1] / "docs" / "reproduction" / "results.md").read_text().splitlines()
+    conditions = tuple(c for c in reproduce_slip.CONDITIONS if c[0] in ("mu = 1.0", "mu = 0.1"))
+    with ProcessPool(2) as pool:
+        rows = reproduce_slip.plan_slip_study(pool, None, conditions)()
+    fresh = [line for line in reproduce_slip.slip_table(rows) if line.startswith("| mu = ")]
+    assert len(fresh) == 8 and sum("more than 50" in line for line in fresh) == 4
+    assert all(line in committed for line in fresh), [line for line in fresh if line not in committed]
+
+
 @needs_mujoco
 def test_reproduce_writes_the_mujoco_section(tmp_path):
     conditions = (("mu = 0.5", {"plant.ground_friction": 0.5}, None),)

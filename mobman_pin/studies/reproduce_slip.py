@@ -95,6 +95,14 @@ SENSING: tuple[tuple[str, dict], ...] = (
 #: (docs/design.md, "The MuJoCo plant", validation ii).
 SLIP_SPEED: float = 0.01
 
+#: A run whose wheels slip in more than this share of its samples [-] is
+#: chaotic: a spinning wheel on a compliant contact amplifies every rounding,
+#: so its numbers differ from one MuJoCo build to the next (mu = 0.1, PD,
+#: odometry: 25561.9 mm of error on one build, 7007.7 mm on another; where
+#: the arm folds, the stopping time). Its row states what holds on any build
+#: (:func:`chaotic_cells`); a run that rolls is deterministic to the digit.
+CHAOTIC_SHARE: float = 0.01
+
 #: Samples per point of the figure's series (10 ms at 1 kHz).
 FIGURE_STRIDE: int = 10
 
@@ -284,10 +292,45 @@ def _g(value: float | None) -> str:
     return "" if value is None else f"{value:.3g}"
 
 
+def is_chaotic(row: dict) -> bool:
+    """Whether a row's wheels slipped in more than :data:`CHAOTIC_SHARE` of its samples."""
+    return bool(row["slipping"] > CHAOTIC_SHARE)
+
+
+def _decade(value: float, unit: str, scale: float = 1.0) -> str:
+    """'>= 10^k unit' for the decade value lies in (value in the unit's base, shown times scale)."""
+    shown = scale * value
+    if not shown > 0.0:
+        return f"0 {unit}"
+    return f">= {10.0 ** math.floor(math.log10(shown)):g} {unit}"
+
+
+def chaotic_cells(row: dict) -> list[str]:
+    """A chaotic row's measures as what holds on any MuJoCo build: the
+    error's and the drift's decade in m, "stopped" where the arm folded
+    (when is chaotic too), the slip speed above :data:`SLIP_SPEED`, the
+    share of slipping samples as a half, and d_hat's decade while slipping."""
+    error = "stopped" if row["max_error_m"] is None else _decade(row["max_error_m"], "m")
+    share = "more than 50" if row["slipping"] > 0.5 else f"{100 * CHAOTIC_SHARE:g} to 50"
+    dhat = "" if row["dhat_slip_N_m"] is None else f"{_decade(row['dhat_slip_N_m'], 'N m')} slipping"
+    return [
+        error,
+        _decade(row["drift_max_m"], "m"),
+        f"above {1e3 * SLIP_SPEED:g}",
+        share,
+        dhat,
+    ]
+
+
 def slip_table(rows: list[dict]) -> list[str]:
-    """The study as markdown lines (lengths in mm, speeds in mm/s, torques in N m)."""
+    """The study as markdown lines (lengths in mm, speeds in mm/s, torques in
+    N m); a chaotic row (:func:`is_chaotic`) as :func:`chaotic_cells`."""
+    import mujoco
+
     cells = [
-        [
+        [r["condition"], r["controller"], r["pose"], *chaotic_cells(r)]
+        if is_chaotic(r)
+        else [
             r["condition"],
             r["controller"],
             r["pose"],
@@ -302,10 +345,13 @@ def slip_table(rows: list[dict]) -> list[str]:
         for r in rows
     ]
     return [
-        f"The slip study on MuJoCo: {DURATION:g} s on the slow circle (w = {CIRCLE_RATE:g} rad/s) from the "
-        f"warm start; max |e| from the true pose over the run; odometry's drift from MuJoCo's base; a wheel slips "
-        f"above {1e3 * SLIP_SPEED:g} mm/s; d_hat: RMS of the observer's two wheel estimates; 'stopped': "
-        "the controller's decoupling matrix became singular (the arm folded), measured up to there.",
+        f"The slip study on MuJoCo {mujoco.__version__}: {DURATION:g} s on the slow circle "
+        f"(w = {CIRCLE_RATE:g} rad/s) from the warm start; max |e| from the true pose over the run; odometry's "
+        f"drift from MuJoCo's base; a wheel slips above {1e3 * SLIP_SPEED:g} mm/s; d_hat: RMS of the observer's two "
+        "wheel estimates; 'stopped': the controller's decoupling matrix became singular (the arm folded), measured "
+        f"up to there. A row whose wheels slip in more than {100 * CHAOTIC_SHARE:g} % of its samples is chaotic "
+        "(its digits change with the MuJoCo build): it states the decade of its error and drift and which half of "
+        "its samples slip, what holds on any build; the rows that roll are deterministic to the digit.",
         "",
         *markdown_table(
             [
