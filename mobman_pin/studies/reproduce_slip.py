@@ -56,9 +56,9 @@ DURATION: float = 30.0
 WARM_START: float = 10.0
 
 #: The slow circle's rate [rad/s]: at the paper's 2 rad/s (2 m/s) the
-#: centripetal acceleration tips the tripod of wheels and caster
-#: (docs/design.md, "The MuJoCo plant in the loop"); at 0.25 rad/s the
-#: wheels roll at mu = 1.
+#: inner wheel needs mu = 2.3 and slides at mu = 1 (the ground check,
+#: :mod:`mobman_pin.studies.ground_check`; it slides before it could lift);
+#: at 0.25 rad/s the wheels roll at mu = 1.
 CIRCLE_RATE: float = 0.25
 
 #: The low-friction patch [mu, x, y in m]: on the west arc of the base's
