@@ -13,7 +13,9 @@ slows every run), the speed-up against the first, and whether the tables
 each wrote (results.md and tuning.md, the wall-time line aside) are byte for
 byte those of the first. The loop the runs take (the compiled core, or the
 Python loop where it is not built) is printed too.
-Writes benchmarks/results/reproduce.json and reproduce.md (or --out).
+Writes benchmarks/results/reproduce.json and reproduce.md (or --out);
+``--keep DIR`` keeps each reproduction's folder there (DIR/workers_W), so
+that the timed run's tables and figures can be committed as they are.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import argparse
 import os
 import re
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -68,7 +71,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", default="1,2", help="comma-separated worker counts, run in turn (default 1,2)")
     parser.add_argument("--quick", action="store_true", help=f"a shortened reproduction ({' '.join(QUICK)})")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results"), help="folder of reproduce.json/.md")
+    parser.add_argument("--keep", metavar="DIR", help="keep each reproduction's folder in DIR/workers_W")
     args = parser.parse_args(argv)
+    keep = None if args.keep is None else Path(args.keep)
+    if keep is not None and keep.exists() and any(keep.iterdir()):
+        parser.error(f"--keep {args.keep}: the folder is not empty")
     try:
         counts = [int(w) for w in args.workers.split(",")]
     except ValueError:
@@ -87,6 +94,8 @@ def main(argv: list[str] | None = None) -> int:
             first = text if first is None else first
             row["tables_identical_to_first"] = text == first
             rows.append(row)
+            if keep is not None:
+                shutil.copytree(folder, keep / folder.name)
             load = f"load {row['load_before']:.2f} -> {row['load_after']:.2f}"
             print(f"workers {workers}: {row['wall_s']:.1f} s ({load})", flush=True)
     base = rows[0]["wall_s"]
