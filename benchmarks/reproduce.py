@@ -38,11 +38,27 @@ ROOT = Path(__file__).resolve().parents[1]
 QUICK = ["--set", "duration=1.0", "--no-mujoco", "--no-tuning"]
 
 
+def without_wall_times(text: str) -> str:
+    """Markdown without its wall-time line and its tables' wall-time columns
+    (a header cell naming "wall time"): what two reproductions share to the digit."""
+    text = re.sub(r"^Wall time .* s\.$", "", text, flags=re.M)
+    lines, drop = [], []
+    for line in text.splitlines():
+        if not line.startswith("|"):
+            drop = []
+        else:
+            cells = line.strip().strip("|").split(" | ")
+            if not drop and any("wall time" in c.lower() for c in cells):
+                drop = [i for i, c in enumerate(cells) if "wall time" in c.lower()]
+            line = " | ".join(c for i, c in enumerate(cells) if i not in drop)
+        lines.append(line)
+    return "\n".join(lines)
+
+
 def tables(folder: Path) -> str:
-    """The tables a reproduction wrote, without its wall-time line."""
-    text = re.sub(r"^Wall time .* s\.$", "", (folder / "results.md").read_text(), flags=re.M)
+    """The tables a reproduction wrote (:func:`without_wall_times`)."""
     tuning = folder / "tuning.md"
-    return text + (tuning.read_text() if tuning.exists() else "")
+    return without_wall_times((folder / "results.md").read_text() + (tuning.read_text() if tuning.exists() else ""))
 
 
 def reproduce(workers: int, extra: list[str], folder: Path) -> dict:
