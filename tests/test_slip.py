@@ -244,6 +244,10 @@ def test_the_table_and_figure_hold_every_run(short_study, tmp_path):
     assert all("series" not in r for r in reproduce_slip.summary_rows(short_study))
 
 
+#: The statement of a chaotic run lost beyond 1 m or stopped.
+LOST = "lost: >= 1 m or stopped"
+
+
 def row(slipping, error, drift=0.02, dhat=None, ended="completed"):
     """A study row as slip_study makes it, with the measures a table reads."""
     return {
@@ -256,17 +260,19 @@ def row(slipping, error, drift=0.02, dhat=None, ended="completed"):
 @pytest.mark.parametrize(
     "r, cells",
     [
-        (row(1.0, 25.5619, 25.41, 656.0), [">= 10 m", ">= 10 m", "above 10", "more than 50", ">= 100 N m slipping"]),
-        (row(0.9, 7.0077, 7.37, 263.0), [">= 1 m", ">= 1 m", "above 10", "more than 50", ">= 100 N m slipping"]),
-        (row(0.3, None, 5.5, None, "stopped at t = 5.471 s: x"), ["stopped", ">= 1 m", "above 10", "1 to 50", ""]),
+        (row(1.0, 25.5619, 25.41, 656.0), [LOST, ">= 1 m", "above 10", "more than 50", ">= 100 N m slipping"]),
+        (row(0.9, 7.0077, 7.37, 263.0), [LOST, ">= 1 m", "above 10", "more than 50", ">= 100 N m slipping"]),
+        (row(0.3, None, 5.5, None, "stopped at t = 5.471 s: x"), [LOST, ">= 1 m", "above 10", "1 to 50", ""]),
         (row(0.02, 0.0449, 0.0102), [">= 0.01 m", ">= 0.01 m", "above 10", "1 to 50", ""]),
+        (row(0.6, 0.35, 0.0), [">= 0.1 m", "0 m", "above 10", "more than 50", ""]),
     ],
 )
 def test_a_chaotic_row_states_what_holds_on_any_build(r, cells):
     """A row whose wheels slip in more than 1 % of its samples gives the
-    decade of its error and drift, not digits that change with MuJoCo's
-    build (mu = 0.1: 25561.9 mm on one, 7007.7 mm on another: both ">= 1 m"
-    or more), and "stopped" without the time it stopped at."""
+    decade of its error below 1 m and of its drift up to 1 m, not digits
+    that change with MuJoCo's build (mu = 0.1: 25561.9 mm on one, 7007.7 mm
+    on another, two decades), and a run lost beyond 1 m or stopped (which
+    of the two changes with the build too) as one statement."""
     assert reproduce_slip.is_chaotic(r)
     assert reproduce_slip.chaotic_cells(r) == cells
 

@@ -297,25 +297,33 @@ def is_chaotic(row: dict) -> bool:
     return bool(row["slipping"] > CHAOTIC_SHARE)
 
 
-def _decade(value: float, unit: str, scale: float = 1.0) -> str:
-    """'>= 10^k unit' for the decade value lies in (value in the unit's base, shown times scale)."""
-    shown = scale * value
-    if not shown > 0.0:
+#: The largest decade a chaotic row states [m]: beyond a metre two MuJoCo
+#: builds put the same run in different decades (mu = 0.1, PD, odometry:
+#: 25.6 m on one, 7.0 m on another), and whether the arm folds ("stopped")
+#: changes too, so a lost run is "lost: >= 1 m or stopped".
+LOST: float = 1.0
+
+
+def _decade(value: float, unit: str, cap: float = math.inf) -> str:
+    """'>= 10^k unit' for the decade ``value`` lies in, at most '>= cap unit'."""
+    if not value > 0.0:
         return f"0 {unit}"
-    return f">= {10.0 ** math.floor(math.log10(shown)):g} {unit}"
+    return f">= {min(cap, 10.0 ** math.floor(math.log10(value))):g} {unit}"
 
 
 def chaotic_cells(row: dict) -> list[str]:
     """A chaotic row's measures as what holds on any MuJoCo build: the
-    error's and the drift's decade in m, "stopped" where the arm folded
-    (when is chaotic too), the slip speed above :data:`SLIP_SPEED`, the
-    share of slipping samples as a half, and d_hat's decade while slipping."""
-    error = "stopped" if row["max_error_m"] is None else _decade(row["max_error_m"], "m")
+    error's decade below :data:`LOST`, "lost: >= 1 m or stopped" above it or
+    where the arm folded; the drift's decade up to 1 m; the slip speed above
+    :data:`SLIP_SPEED`; the share of slipping samples as a half; d_hat's
+    decade while slipping."""
+    error = row["max_error_m"]
+    lost = error is None or error >= LOST
     share = "more than 50" if row["slipping"] > 0.5 else f"{100 * CHAOTIC_SHARE:g} to 50"
     dhat = "" if row["dhat_slip_N_m"] is None else f"{_decade(row['dhat_slip_N_m'], 'N m')} slipping"
     return [
-        error,
-        _decade(row["drift_max_m"], "m"),
+        f"lost: >= {LOST:g} m or stopped" if lost else _decade(error, "m"),
+        _decade(row["drift_max_m"], "m", cap=LOST),
         f"above {1e3 * SLIP_SPEED:g}",
         share,
         dhat,
@@ -350,8 +358,9 @@ def slip_table(rows: list[dict]) -> list[str]:
         f"drift from MuJoCo's base; a wheel slips above {1e3 * SLIP_SPEED:g} mm/s; d_hat: RMS of the observer's two "
         "wheel estimates; 'stopped': the controller's decoupling matrix became singular (the arm folded), measured "
         f"up to there. A row whose wheels slip in more than {100 * CHAOTIC_SHARE:g} % of its samples is chaotic "
-        "(its digits change with the MuJoCo build): it states the decade of its error and drift and which half of "
-        "its samples slip, what holds on any build; the rows that roll are deterministic to the digit.",
+        "(its digits change with the MuJoCo build): it states what holds on any build, the decade of its error "
+        "below 1 m ('lost' above it or where the arm folded), of its drift up to 1 m, which half of its samples "
+        "slip; the rows that roll are deterministic to the digit.",
         "",
         *markdown_table(
             [
