@@ -179,7 +179,11 @@ CASES = [
     # output paths
     ("--out under a file", ["simulate", S, "--out", "{d}/a_file/runs"], r"cannot write to"),
     ("--out in /proc", ["simulate", S, "--out", "/proc/mobman_runs"], r"cannot write to /proc"),
-    ("--html under a file", ["animate", "--scenario", S, "--html", "{d}/a_file/x.html"], r"output folder .*a_file is a regular file, not a folder"),
+    (
+        "--html under a file",
+        ["animate", "--scenario", S, "--html", "{d}/a_file/x.html"],
+        r"output folder .*a_file is a regular file, not a folder",
+    ),
     ("reproduce --out under a file", ["reproduce", "--out", "{d}/a_file/r"], r"cannot write to"),
     # viewer parameters
     ("zero fps", ["animate", "--scenario", S, "--fps", "0", "--html", "{d}/x.html"], r"fps = 0"),

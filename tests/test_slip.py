@@ -251,9 +251,18 @@ LOST = "lost: >= 1 m or stopped"
 def row(slipping, error, drift=0.02, dhat=None, ended="completed"):
     """A study row as slip_study makes it, with the measures a table reads."""
     return {
-        "condition": "c", "controller": "PD-DOB", "pose": "odometry", "ended": ended, "slipping": slipping,
-        "max_error_m": error, "drift_max_m": drift, "drift_final_m": drift, "slip_max_m_s": 30.0,
-        "slip_rms_m_s": 8.0, "dhat_slip_N_m": dhat, "dhat_roll_N_m": 0.38 if dhat else None,
+        "condition": "c",
+        "controller": "PD-DOB",
+        "pose": "odometry",
+        "ended": ended,
+        "slipping": slipping,
+        "max_error_m": error,
+        "drift_max_m": drift,
+        "drift_final_m": drift,
+        "slip_max_m_s": 30.0,
+        "slip_rms_m_s": 8.0,
+        "dhat_slip_N_m": dhat,
+        "dhat_roll_N_m": 0.38 if dhat else None,
     }
 
 
