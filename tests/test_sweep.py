@@ -777,3 +777,32 @@ def test_every_variant_gets_its_own_curve_style():
     from mobman_pin.results.plots import styles
 
     assert len(set(styles(30))) == 30 and len(styles(8)) == 8
+
+
+@pytest.mark.parametrize(
+    "item, message",
+    [
+        (
+            "uncertainty.payload=0.5",
+            r"sweeps 'uncertainty.payload', so every run sets it and the --set would be ignored",
+        ),
+        ("observer.form=off", r"variant 'PD' sets 'observer.form' over the base, so the --set would be ignored"),
+        ("controller.allocation=qp", r"variant 'PD-DOB-QP' sets 'controller.allocation' over the base"),
+    ],
+)
+def test_a_set_the_sweep_would_ignore_is_refused(item, message, tmp_path, capsys):
+    """A --set on a swept key, or on a key a variant sets, would be ignored
+    in the runs that set it (issue 29, item 8): one line, exit 2, nothing run."""
+    out = tmp_path / "sweep"
+    assert main(["sweep", "paper_robustness", "--samples", "2", "--out", str(out), "--set", item]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"mobman: error: --set {item}: ") and re.search(message, err[0]), err
+    assert not out.exists()
+
+
+def test_a_set_on_a_key_nobody_sweeps_still_applies(tmp_path):
+    from mobman_pin.sweep import sweep_from_dict
+
+    raw = {"scenario": "paper_impact", "samples": 1, "parameters": {"uncertainty.payload": {"uniform": [0.0, 1.0]}}}
+    sweep = sweep_from_dict(raw, tmp_path / "s.toml", ["duration=2"])
+    assert sweep.base.timing.duration == 2.0

@@ -455,8 +455,9 @@ def sweep_from_dict(
 
     The base scenario is its file, then the sweep's ``[set]``, then
     ``overrides`` (``--set``: the user's word is last). A key set by
-    ``[set]`` (or ``--set``) and swept is swept: every run sets its swept
-    keys over the base.
+    ``[set]`` and swept is swept: every run sets its swept keys over the
+    base. A ``--set`` on a swept key or on a key a variant sets would be
+    ignored in those runs and is refused (:func:`_refuse_ignored`).
 
     Args:
         path: The file the table comes from: a base scenario given as a
@@ -493,6 +494,7 @@ def sweep_from_dict(
         name: _confined(_table(f"variants.{name}", table), urdf)
         for name, table in _table("variants", raw.get("variants", {"default": {}})).items()
     }
+    _refuse_ignored(overrides or [], grid or {d.key: None for d in distributions}, variants, where)
     sweep = Sweep(
         name=raw.get("name", path.stem),
         base=base,
@@ -522,6 +524,24 @@ def sweep_from_dict(
                 )
     sweep.scenario(0)
     return sweep
+
+
+def _refuse_ignored(overrides: list[str], swept: dict, variants: dict, where: str) -> None:
+    """A ``--set`` on a key the sweep sets in every run (a swept key, or a
+    key a variant sets) would be ignored: refused, naming the key and who sets it."""
+    for item in overrides:
+        key = item.split("=", 1)[0].strip()
+        if key in swept:
+            raise ScenarioError(
+                f"--set {item}: {where} sweeps {key!r}, so every run sets it and the --set would be ignored; "
+                "change its range in the sweep file instead"
+            )
+        owners = [name for name, table in variants.items() if key in table]
+        if owners:
+            raise ScenarioError(
+                f"--set {item}: {where}'s variant{'s' if len(owners) > 1 else ''} {', '.join(map(repr, owners))} "
+                f"set{'' if len(owners) > 1 else 's'} {key!r} over the base, so the --set would be ignored there"
+            )
 
 
 #: The scenario key whose value is a path: a sweep file that sets it names a file.
