@@ -4,6 +4,7 @@ TOML value either validating or naming its key (property-based)."""
 import math
 import re
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -12,6 +13,7 @@ from mobman_pin.control.controller import PDGains
 from mobman_pin.control.references import Circle
 from mobman_pin.exceptions import MobmanError, ScenarioError
 from mobman_pin.model import paper
+from mobman_pin.scenario import experiment
 from mobman_pin.scenario.files import (
     RECORDS,
     TIMING_KEYS,
@@ -24,6 +26,7 @@ from mobman_pin.scenario.files import (
     shipped_scenario,
     shipped_scenarios,
     with_overrides,
+    with_values,
 )
 from mobman_pin.sim.disturbances import Combined, Impact, Vibratory
 
@@ -109,6 +112,19 @@ def test_shipped_files_say_only_what_differs_from_the_defaults():
         ({"robot": {"wheel_radius": 0}}, r"robot.wheel_radius = 0: must be > 0"),
         ({"robot": {"arm": ["right_wheel_joint", "x"]}}, r"robot.arm .*named twice"),
         ({"metrics_start": 40}, r"metrics_start = 40: must be in \[0, duration = 30\)"),
+        # keys against the keys they interact with (docs/guide/command-line.md, "Keys that interact")
+        (
+            {"disturbance": {"kind": "impact", "duration": 1e-3, "shape": "half_sine"}},
+            r"disturbance.duration = 0.001: is shorter than 2 plant steps \(dt_plant = 0.001 s\) for a half_sine",
+        ),
+        (
+            {"duration": 0.5, "sensors": {"enabled": True, "delay": 500}},
+            r"sensors.delay = 500: periods \(0.5 s\) are not shorter than duration = 0.5 s",
+        ),
+        (
+            {"sensors": {"enabled": True, "velocity_cutoff": 500}},
+            r"sensors.velocity_cutoff = 500.0: must be below 500 Hz, half the control rate \(dt_control = 0.001 s\)",
+        ),
         ({"robot": "tiago"}, r"\[robot\] must be a table"),
         ({"name": 3}, r"name = 3: expected a string"),
         ([1, 2], r"a scenario is a table of keys, got list"),
@@ -318,3 +334,28 @@ def test_an_unknown_key_given_to_set_is_named_as_the_sets():
     message = str(info.value)
     assert message.startswith("--set 'duratoin=5': unknown key 'duratoin'") and "did you mean 'duration'" in message
     assert "paper_impact.toml" not in message
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    dt_plant=st.sampled_from([1e-3, 5e-4]),
+    steps=st.floats(0.25, 3.0),
+    offset=st.sampled_from([0.0, 0.3, 0.5]),
+    shape=st.sampled_from(["half_sine", "rectangle"]),
+)
+def test_an_accepted_impact_acts_and_a_refused_one_names_both_keys(dt_plant, steps, offset, shape):
+    """Issue 29, item 10: a pulse of ``steps`` plant steps starting ``offset``
+    steps after a step is either refused naming disturbance.duration and
+    dt_plant, or, accepted, moves the robot: the run ends elsewhere than the
+    same run without it (the oracle is the plant, not the rule)."""
+    base = load_scenario(shipped_scenario("paper_impact"))
+    values = {"duration": 0.03, "dt_plant": dt_plant, "metrics_start": 0.0, "disturbance.shape": shape}
+    values.update({"disturbance.instants": [0.01 + offset * dt_plant], "disturbance.duration": steps * dt_plant})
+    try:
+        scenario = with_values(base, values)
+    except ScenarioError as exc:
+        assert str(exc).startswith("disturbance.duration = ") and "dt_plant" in str(exc), exc
+        return
+    pushed = experiment.run(scenario, None)
+    calm = experiment.run(with_values(scenario, {"disturbance.amplitude": 0.0}), None)
+    assert np.abs(pushed.eta[-1] - calm.eta[-1]).max() > 0.0

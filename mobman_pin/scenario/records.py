@@ -53,7 +53,7 @@ from ..model.uncertainty import ModelUncertainty
 from ..mujoco.model import CONTACT_SOLREF, TIMESTEP, GroundPatch, check_ground_friction, check_timestep
 from ..results.health import HealthLimits
 from ..sim.actuation import Actuators
-from ..sim.disturbances import DISTURBANCES, Combined, NoDisturbance
+from ..sim.disturbances import DISTURBANCES, Combined, Impact, NoDisturbance
 from ..sim.friction import Friction
 from ..sim.sensing import Sensors
 from ..sim.timing import check_record_every, control_substeps
@@ -423,6 +423,8 @@ class Scenario:
                 f"must be below the duration ({self.timing.duration:g} s): the run is what follows it",
             )
         self._check_vibration_below_nyquist()
+        self._check_impacts_act()
+        self._check_sensing_fits_the_run()
         self._check_mujoco_steps()
         self.sensors.per_joint(self.k)
         self.friction.coefficients(self.k)
@@ -483,6 +485,55 @@ class Scenario:
                     f"must be below {nyquist:g} Hz, half the plant's sampling rate "
                     f"(dt_plant = {self.timing.dt_plant:g} s): a faster vibration is aliased",
                 )
+
+    def _check_impacts_act(self) -> None:
+        """Every impact pulse lasts long enough for the integrator, which
+        samples the disturbance at its plant steps, to see it
+        (``disturbance.duration`` against ``dt_plant``): a rectangle one step,
+        a half-sine two (it is 0 where it starts, so a one-step half-sine
+        that starts on a step is never seen). Pulses outside the run are allowed: shortening a scenario
+        with ``--set duration`` leaves its later impacts out on purpose, and a
+        warm start shifts the earlier ones before t = 0."""
+        combined = isinstance(self.disturbance, Combined)
+        for part in self.disturbance.parts if combined else (self.disturbance,):
+            if not isinstance(part, Impact):
+                continue
+            prefix = "disturbance.impact." if combined else "disturbance."
+            steps = 2 if part.shape == "half_sine" else 1  # a half-sine is 0 where it starts
+            if part.duration < steps * self.timing.dt_plant:
+                raise ParameterError(
+                    prefix + "duration",
+                    part.duration,
+                    f"is shorter than {steps} plant step{'s' if steps > 1 else ''} (dt_plant = "
+                    f"{self.timing.dt_plant:g} s) for a {part.shape} pulse: the integrator samples the disturbance "
+                    "at its steps, and could miss the pulse",
+                )
+
+    def _check_sensing_fits_the_run(self) -> None:
+        """The measurement delay is shorter than the run (``sensors.delay``
+        against ``duration``: else the controller sees nothing but the
+        initial measurement), and the velocity filter's cut-off lies below
+        half the control rate (``sensors.velocity_cutoff`` against
+        ``dt_control``: at or above it the filter, sampled at the control
+        period, no longer filters what it is meant to)."""
+        if not self.sensors.enabled:
+            return
+        delay = self.sensors.delay * self.timing.dt_control
+        if delay >= self.timing.duration:
+            raise ParameterError(
+                "sensors.delay",
+                self.sensors.delay,
+                f"periods ({delay:g} s) are not shorter than duration = {self.timing.duration:g} s: the "
+                "controller would see nothing but the initial measurement",
+            )
+        nyquist = 0.5 / self.timing.dt_control
+        if self.sensors.velocity_cutoff >= nyquist:
+            raise ParameterError(
+                "sensors.velocity_cutoff",
+                self.sensors.velocity_cutoff,
+                f"must be below {nyquist:g} Hz, half the control rate (dt_control = {self.timing.dt_control:g} s): "
+                "the filter is sampled at the control period",
+            )
 
     def _check_mujoco_steps(self) -> None:
         """On MuJoCo, the plant step dt_plant is a whole number of MuJoCo time steps."""
