@@ -190,6 +190,17 @@ CASES = [
     ("nan speed", ["animate", "--scenario", S, "--speed", "nan", "--html", "{d}/x.html"], r"speed = nan"),
     # info
     ("info with an unknown arm joint", ["info", "--arm", "elbow"], r"unknown joint 'elbow'"),
+    # a setting given and ignored (issue 29, item 8): an observer key beside a law that runs alone
+    (
+        "an observer key beside a law",
+        ["simulate", S, "--set", "controller.law=pid", "--set", "observer.form=momentum"],
+        r"observer.form: controller.law = 'pid' runs without the disturbance observer, so the observer set here",
+    ),
+    (
+        "an observer key before a law",
+        ["simulate", S, "--set", "observer.order=2", "--set", "controller.law=adrc"],
+        r"observer.order: controller.law = 'adrc' runs without the disturbance observer",
+    ),
     # a law's gains against its own stated condition (issue 29, item 9)
     *[
         (

@@ -382,6 +382,7 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scena
     if isinstance(robot, dict) and isinstance(robot.get("urdf"), str):
         robot["urdf"] = confine_urdf(robot["urdf"], path)
     apply_overrides(raw, overrides or [])  # --set robot.urdf is the user's own: as given
+    law_alone(raw, [item.split("=", 1)[0].strip() for item in overrides or []])
     return scenario_from_table(raw, str(path), source=str(path))
 
 
@@ -492,10 +493,26 @@ def law_alone(raw: dict, keys: list[str]) -> None:
     keys just set make ``controller.law`` one of LAW_KINDS (or the
     deprecated ``controller.kind`` one of them) and set no
     ``observer`` key: a law runs alone, so switching a PD-DOB scenario to
-    one turns its observer off instead of refusing it."""
+    one turns its observer off instead of refusing it. An ``observer`` key
+    just set beside such a law (other than turning it off) would be
+    ignored: refused.
+
+    Raises:
+        ScenarioError: An observer key set beside a law that runs alone.
+    """
     controller = raw.get("controller", {})
     law = (controller.get("law") or controller.get("kind")) if isinstance(controller, dict) else None
-    if law in LAW_KINDS and not any(key.split(".", 1)[0] == "observer" for key in keys):
+    observer_keys = [key for key in keys if key.split(".", 1)[0] == "observer"]
+    if law in LAW_KINDS and observer_keys:
+        observer = raw.get("observer")
+        form = observer.get("form", ObserverSettings.form) if isinstance(observer, dict) else ObserverSettings.form
+        if form != "off":  # the observer just set would be ignored: a law runs alone
+            raise ScenarioError(
+                f"{observer_keys[0]}: controller.law = {law!r} runs without the disturbance observer, so the "
+                "observer set here would be ignored; drop it, or set observer.form=off"
+            )
+    law_just_set = any(key in ("controller.law", "controller.kind") for key in keys)
+    if law in LAW_KINDS and law_just_set and not observer_keys:
         observer = raw.get("observer")
         if isinstance(observer, dict) and observer.get("form") != "off":
             del raw["observer"]
