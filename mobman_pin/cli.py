@@ -334,6 +334,11 @@ def cmd_compare(args) -> int:
                     raise
                 raise MobmanError(f"variant {name!r}: {exc}") from None
             runs.append((f"{path}, variant {name}" if name else path, name, scenario))
+    args.on_stop = (
+        f"the runs completed before it are saved in {args.out}"
+        if args.out
+        else "nothing is saved (give --out to keep the runs)"
+    )
     if not args.out:
         return _compare(args, runs, bool(variants))
     _check_distinct_names([label for label, _, _ in runs], [_stem(s, name) for _, name, s in runs])
@@ -363,6 +368,12 @@ def _compare(args, runs, variants: bool) -> int:
             if args.out:
                 save_partial(result, args.out, stem)
             print("\n".join(markdown_table(header, rows)))
+            kept = f"{stem}'s partial run and the runs before it are in {args.out}" if args.out else "nothing is saved"
+            print(
+                f"mobman: stopped by {signal_name()} during {stem}: the table holds the {len(rows)} of {len(runs)} "
+                f"runs completed before it; {kept}",
+                file=sys.stderr,
+            )
             return exit_status()
         if args.out:
             with deferred():

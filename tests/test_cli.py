@@ -206,6 +206,30 @@ def test_sigterm_stops_reproduce_and_keeps_the_partial_run(tmp_path):
     assert not (out / "results.md").exists()  # no table from an incomplete job
 
 
+@pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_stopped_compare_says_what_its_table_holds_and_what_is_saved(tmp_path, signum, status):
+    """compare stopped during its second run: the table holds the first,
+    and stderr says so and that nothing is saved without --out (it said
+    "every result computed before it is saved")."""
+    short = write(tmp_path, SHORT)
+    long = write(tmp_path, SHORT.replace("duration = 0.5", "duration = 600.0").replace('"short"', '"long"'), "l.toml")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mobman_pin", "compare", str(short), str(long), "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "MOBMAN_PIN_CORE": "off"},
+    )  # the Python loop: the 600 s run is surely underway
+    out, err = interrupt_when_busy(proc, signum)
+    assert proc.returncode == status, err
+    assert "| short |" in out and "| long |" not in out
+    line = err.strip().splitlines()[-1]
+    assert line == (
+        f"mobman: stopped by {signum.name} during long: the table holds the 1 of 2 runs completed before it; "
+        "nothing is saved"
+    ), err
+
+
 def test_a_second_signal_while_saving_loses_nothing(tmp_path):
     """The second Ctrl-C lands while the partial result is being written
     (its temporary folder exists): the file is still written whole, and the
@@ -295,6 +319,7 @@ def test_reproduce_writes_both_tables_and_the_tuning_study(tmp_path):
 
     summary = reproduce(tmp_path, ["duration=1.0"], html=False, mujoco=False)  # tests/test_slip.py has MuJoCo's
     text = results_table(summary)
+    assert text.startswith("**This reproduction ran with --set duration=1.0.** The captions below state")
     assert "The paper's setting" in text and "With a physical robot's sensors and actuators" in text
     assert "| PD-DOB tuned |" in text and "Observer tuning on `physical_impact`" in text
     assert "Control laws tuned on `physical_impact`" in text and "| TIAGo | super_twisting |" in text

@@ -75,6 +75,15 @@ def test_too_many_nodes_and_an_update_slower_than_the_horizon_are_refused():
     assert MPCSettings().nodes == 20
 
 
+@pytest.mark.parametrize("rate, ratio", [(1e12, "1e-09"), (2000.0, "0.5"), (300.0, "3.33333")])
+def test_an_update_rate_the_loop_cannot_run_is_refused(rate, ratio):
+    """Faster than the control rate, or not dividing it: the rate that ran
+    would not be the one recorded (1e12 ran at 1 kHz, saying 1e12)."""
+    with pytest.raises(ParameterError, match=rf"must divide the control rate 1000 Hz .* = {ratio} of them"):
+        MPCSettings(update_rate=rate).update_period(1e-3)
+    assert MPCSettings(update_rate=1000.0).update_period(1e-3) == 1
+
+
 def test_the_scenario_keys_select_mpc_and_validate_its_table():
     base = load_scenario(shipped_scenario("paper_impact"))
     scenario = with_values(base, {"controller.allocation": "mpc", "controller.mpc.horizon": 1.5})

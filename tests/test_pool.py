@@ -68,3 +68,19 @@ def test_a_worker_that_dies_is_named_and_the_others_go_on():
         assert pool.submit(square, 4, label="after", seconds=1.0).result()[0] == 16  # on the other worker
         pids = pool.pids
     assert not any(alive(pid) for pid in pids)
+
+
+def over_budget(progress=None):
+    from mobman_pin.common.budget import MemoryBudgetError
+
+    raise MemoryBudgetError("a run of 1e+09 s", 10**15, 10**10, "shorten it")
+
+
+def test_a_workers_user_error_stays_a_user_error():
+    """MemoryBudgetError does not pickle (its constructor takes four
+    arguments): the caller gets a MobmanError with its message, so the
+    command says one line and exits 2, not an internal error."""
+    with ProcessPool(2) as pool:
+        future = pool.submit(over_budget, label="budget", seconds=1.0)
+        with pytest.raises(MobmanError, match=r"a run of 1e\+09 s would take about .* more than the memory budget"):
+            future.result()

@@ -379,14 +379,22 @@ def _worker(conn: Connection) -> None:
 
 
 def _sendable(exc: BaseException) -> BaseException:
-    """``exc``, or a RuntimeError saying it, if it does not pickle."""
+    """``exc``, or if it does not pickle (an error whose constructor takes
+    other arguments than its message, as MemoryBudgetError's) its nearest
+    class that does, with its message: a user's error stays a user's error
+    (the command's one line, exit 2) on the caller's side."""
     import pickle
 
-    try:
-        pickle.loads(pickle.dumps(exc))
-    except Exception:
-        return RuntimeError(f"{type(exc).__name__}: {exc}")
-    return exc
+    for kind in type(exc).__mro__:
+        if not (isinstance(kind, type) and issubclass(kind, BaseException)):
+            continue
+        try:
+            candidate = exc if kind is type(exc) else kind(str(exc))
+            pickle.loads(pickle.dumps(candidate))
+        except Exception:
+            continue
+        return candidate
+    return RuntimeError(f"{type(exc).__name__}: {exc}")
 
 
 def make_pool(workers: int, progress: Progress | None = None) -> Pool:

@@ -230,7 +230,14 @@ def results_table(summary: dict) -> str:
     """Every results table as markdown (errors in mm, torques in N m): the
     paper's setting, a physical robot's sensors and actuators, TIAGo, the
     tuning study, the MuJoCo section, and the wall time."""
-    lines = paper_table(summary) + physical_table(summary) + tiago_table(summary)
+    lines = []
+    if summary.get("overrides"):  # the captions state the shipped reproduction's durations and windows
+        lines += [
+            f"**This reproduction ran with --set {', '.join(summary['overrides'])}.** The captions below state "
+            "the full reproduction's durations and windows; the rows are these runs'.",
+            "",
+        ]
+    lines += paper_table(summary) + physical_table(summary) + tiago_table(summary)
     if summary.get("tuning"):
         from .observer_tuning import tuning_table
 

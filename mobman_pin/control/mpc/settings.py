@@ -151,12 +151,23 @@ class MPCSettings:
 
     def update_period(self, dt_control: float) -> int:
         """Control samples [-] between two solutions at the control period
-        ``dt_control`` [s]: round(1 / (update_rate dt_control)), at least 1.
+        ``dt_control`` [s]: 1 / (update_rate dt_control), a whole number.
 
         Raises:
-            ParameterError: The update period is longer than the horizon.
+            ParameterError: The update rate is above the control rate, does
+                not divide it into whole periods (the rate that ran would not
+                be the one recorded), or solves less often than the horizon.
         """
-        samples = max(1, int(round(1.0 / (self.update_rate * dt_control))))
+        ratio = 1.0 / (self.update_rate * dt_control)
+        samples = int(round(ratio))
+        if samples < 1 or abs(ratio - samples) > 1e-9 * ratio:
+            raise ParameterError(
+                "controller.mpc.update_rate",
+                self.update_rate,
+                f"must divide the control rate {1.0 / dt_control:g} Hz (dt_control = {dt_control:g} s) into whole "
+                f"periods: a plan is solved at a control sample, every 1 / (update_rate dt_control) = {ratio:.6g} "
+                "of them",
+            )
         if samples * dt_control > self.horizon + 1e-12:
             raise ParameterError(
                 "controller.mpc.update_rate",
