@@ -121,10 +121,6 @@ def test_shipped_files_say_only_what_differs_from_the_defaults():
             {"duration": 0.5, "sensors": {"enabled": True, "delay": 500}},
             r"sensors.delay = 500: periods \(0.5 s\) are not shorter than duration = 0.5 s",
         ),
-        (
-            {"sensors": {"enabled": True, "velocity_cutoff": 500}},
-            r"sensors.velocity_cutoff = 500.0: must be below 500 Hz, half the control rate \(dt_control = 0.001 s\)",
-        ),
         ({"robot": "tiago"}, r"\[robot\] must be a table"),
         ({"name": 3}, r"name = 3: expected a string"),
         ([1, 2], r"a scenario is a table of keys, got list"),

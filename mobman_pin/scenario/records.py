@@ -512,10 +512,9 @@ class Scenario:
     def _check_sensing_fits_the_run(self) -> None:
         """The measurement delay is shorter than the run (``sensors.delay``
         against ``duration``: else the controller sees nothing but the
-        initial measurement), and the velocity filter's cut-off lies below
-        half the control rate (``sensors.velocity_cutoff`` against
-        ``dt_control``: at or above it the filter, sampled at the control
-        period, no longer filters what it is meant to)."""
+        initial measurement). A velocity cut-off above half the control rate
+        is allowed: the filter is the first-order one sampled exactly
+        (1 - exp(-2 pi f T)), which stays a filter, only a light one."""
         if not self.sensors.enabled:
             return
         delay = self.sensors.delay * self.timing.dt_control
@@ -525,14 +524,6 @@ class Scenario:
                 self.sensors.delay,
                 f"periods ({delay:g} s) are not shorter than duration = {self.timing.duration:g} s: the "
                 "controller would see nothing but the initial measurement",
-            )
-        nyquist = 0.5 / self.timing.dt_control
-        if self.sensors.velocity_cutoff >= nyquist:
-            raise ParameterError(
-                "sensors.velocity_cutoff",
-                self.sensors.velocity_cutoff,
-                f"must be below {nyquist:g} Hz, half the control rate (dt_control = {self.timing.dt_control:g} s): "
-                "the filter is sampled at the control period",
             )
 
     def _check_mujoco_steps(self) -> None:
