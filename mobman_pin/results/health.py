@@ -47,7 +47,8 @@ class HealthLimits:
             contact force on MuJoCo: 0.
         slip_speed: Fastest wheel slip [m/s] a MuJoCo run may have: 0.01.
         unsolved_share: Largest share [-] of the torque QP's samples it may
-            leave unsolved: 0.
+            leave unsolved, and of the MPC's plans short of convergence and
+            samples its guard could not make feasible: 0.
     """
 
     saturated_share: float = 0.05
@@ -92,7 +93,11 @@ class Health:
             plant), or of a wheel (MuJoCo).
         first_lift: (time [s], support) of the first lift, or None.
         max_slip_speed: Fastest wheel slip [m/s] (MuJoCo).
-        unsolved_share: Share [-] of the QP's samples left unsolved.
+        unsolved_share: Share [-] of the QP's samples left unsolved, or of
+            the MPC's samples at which its guard found no torque within
+            every limit.
+        unconverged_share: Share [-] of the MPC's plans its solver ended
+            short of convergence (its iteration budget spent).
         window_samples: Samples in the metrics window (0: no window metrics).
         reasons: Each limit the run is beyond, in one phrase each.
     """
@@ -110,6 +115,7 @@ class Health:
     first_lift: tuple[float, str] | None = None
     max_slip_speed: float | None = None
     unsolved_share: float | None = None
+    unconverged_share: float | None = None
     window_samples: int = 0
     reasons: tuple[str, ...] = ()
 
@@ -152,6 +158,7 @@ def assess(
     unsolved_samples: int | None,
     window_start: float,
     limits: HealthLimits = HealthLimits(),
+    plans: dict | None = None,
 ) -> Health:
     """The health of ``result`` against ``limits``.
 
@@ -166,6 +173,11 @@ def assess(
         unsolved_samples: The torque QP's unsolved samples (None: no QP).
         window_start: Start [s] of the metrics window.
         limits: The thresholds.
+        plans: A model-predictive controller's summary of its solutions
+            (``SolveLog.summary``: ``solutions``, ``converged_share``,
+            ``median_kkt``, ``guard_infeasible``); None for another
+            controller. Plans short of convergence and samples its guard
+            could not make feasible count against ``limits.unsolved_share``.
     """
     t = result.t
     n = len(t)
@@ -260,5 +272,24 @@ def assess(
         fields["unsolved_share"] = share
         if share > limits.unsolved_share:
             reasons.append(f"the torque QP left {unsolved_samples} of {result.samples or n} samples unsolved")
+
+    if plans is not None and plans.get("solutions"):
+        solutions = int(plans["solutions"])
+        unconverged = int(round((1.0 - float(plans["converged_share"])) * solutions))
+        fields["unconverged_share"] = unconverged / solutions
+        if fields["unconverged_share"] > limits.unsolved_share:
+            reasons.append(
+                f"the MPC's solver ended {unconverged} of {solutions} plans short of convergence "
+                f"(median KKT residual {float(plans['median_kkt']):.3g})"
+            )
+        infeasible = plans.get("guard_infeasible")
+        if infeasible is not None and n:
+            share = int(infeasible) / (result.samples or n)
+            fields["unsolved_share"] = share
+            if share > limits.unsolved_share:
+                reasons.append(
+                    f"the MPC's guard found no torque within every limit at {int(infeasible)} of "
+                    f"{result.samples or n} samples"
+                )
 
     return Health(**fields, reasons=tuple(reasons))

@@ -230,4 +230,15 @@ def _health(
         unsolved_samples=unsolved,
         window_start=settings.metrics_start,
         limits=limits,
+        plans=_plans(policy),
     )
+
+
+def _plans(policy: Policy) -> dict | None:
+    """The summary of a model-predictive policy's solutions (its solve log's,
+    with its guard's counts), or None for a policy that does not plan."""
+    for holder in (policy, getattr(policy, "controller", None)):
+        log = getattr(holder, "log", None)
+        if log is not None and hasattr(log, "summary"):
+            return log.summary(getattr(holder, "guard", None))
+    return None
