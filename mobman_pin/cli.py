@@ -357,6 +357,10 @@ def _compare(args, runs, variants: bool) -> int:
     header += ["max abs e_x [mm]", "max abs e_y [mm]", "RMS abs e [mm]", "wall time [s]", "status"]
     rows: list[list[str]] = []
     reasons: list[str] = []
+
+    def print_table() -> None:  # the rows so far, each degraded run's reason below them
+        print("\n".join(markdown_table(header, rows) + ([""] + [f"degraded: {r}" for r in reasons] if reasons else [])))
+
     for _, name, scenario in runs:
         stem = _stem(scenario, name)
         result = run(
@@ -367,7 +371,7 @@ def _compare(args, runs, variants: bool) -> int:
         if result.partial:
             if args.out:
                 save_partial(result, args.out, stem)
-            print("\n".join(markdown_table(header, rows)))
+            print_table()
             kept = f"{stem}'s partial run and the runs before it are in {args.out}" if args.out else "nothing is saved"
             print(
                 f"mobman: stopped by {signal_name()} during {stem}: the table holds the {len(rows)} of {len(runs)} "
@@ -390,7 +394,7 @@ def _compare(args, runs, variants: bool) -> int:
         rows.append([*cells, f"{result.metadata['wall_time_s']:.1f}", result.status])
         if result.status_reason:
             reasons.append(f"{stem}: {result.status_reason}")
-    print("\n".join(markdown_table(header, rows) + ([""] + [f"degraded: {r}" for r in reasons] if reasons else [])))
+    print_table()
     return 0
 
 

@@ -223,6 +223,7 @@ def test_a_stopped_compare_says_what_its_table_holds_and_what_is_saved(tmp_path,
     out, err = interrupt_when_busy(proc, signum)
     assert proc.returncode == status, err
     assert "| short |" in out and "| long |" not in out
+    assert "degraded: short: " in out  # the completed run's reason, as a whole table gives it
     line = err.strip().splitlines()[-1]
     assert line == (
         f"mobman: stopped by {signum.name} during long: the table holds the 1 of 2 runs completed before it; "
