@@ -418,19 +418,23 @@ void set_state(PyController &py, const Vec &tau_previous, long damped_samples, n
   if (previous) (o.momentum ? o.previous_momentum_term : o.previous_eta) = *previous;
 }
 
+/// Mean wall time [us] of `call` over `repeats` calls, after one call to warm it up.
+template <class Call>
+double mean_time_us(int repeats, Call &&call) {
+  using clock = std::chrono::steady_clock;
+  call();
+  const auto start = clock::now();
+  for (int i = 0; i < repeats; ++i) call();
+  return std::chrono::duration<double, std::micro>(clock::now() - start).count() / repeats;
+}
+
 /// Mean wall time [us] of each call of the Robot interface over `repeats` calls.
 nb::dict time_calls(const Robot &r, const Vec &q, const Vec &v, int repeats) {
-  using clock = std::chrono::steady_clock;
   auto data = r.make_data();
   Vec drift, out;
   EndEffectorMotion motion;
   volatile double sink = 0.0;
-  auto time = [&](auto &&call) {
-    call();
-    const auto start = clock::now();
-    for (int i = 0; i < repeats; ++i) call();
-    return std::chrono::duration<double, std::micro>(clock::now() - start).count() / repeats;
-  };
+  auto time = [&](auto &&call) { return mean_time_us(repeats, call); };
   nb::dict result;
   result["mass_and_bias"] = time([&] {  // as the loop calls it: M's upper triangle and b, not copied
     const Robot::MassAndBias passes = r.mass_and_bias(*data, q, v);
@@ -452,18 +456,12 @@ nb::dict time_calls(const Robot &r, const Vec &q, const Vec &v, int repeats) {
 /// the loop's forward dynamics) over `repeats` calls each, in C++ (benchmarks/derivatives.py).
 nb::dict time_derivatives(const Robot &r, const VecRef &q, const VecRef &eta, const VecRef &torque, const MatRef &S,
                           double dt, int repeats) {
-  using clock = std::chrono::steady_clock;
   auto data = r.make_data();
   Vec etadot;
   ReducedDerivatives f;
   EulerStepDerivatives step;
   volatile double sink = 0.0;
-  auto time = [&](auto &&call) {
-    call();
-    const auto start = clock::now();
-    for (int i = 0; i < repeats; ++i) call();
-    return std::chrono::duration<double, std::micro>(clock::now() - start).count() / repeats;
-  };
+  auto time = [&](auto &&call) { return mean_time_us(repeats, call); };
   nb::dict result;
   r.forward_dynamics_derivatives(*data, q, eta, torque, S, f);
   const Vec v = S * eta, a = S * f.etadot;

@@ -346,7 +346,7 @@ def with_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
     :func:`apply_overrides`), validated again."""
     raw = scenario_table(scenario)
     apply_overrides(raw, overrides)
-    law_alone(raw, [item.split("=", 1)[0].strip() for item in overrides])
+    law_alone(raw, [override_key(item) for item in overrides])
     return scenario_from_table(raw, scenario.source or "scenario", source=scenario.source)
 
 
@@ -382,7 +382,7 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scena
     if isinstance(robot, dict) and isinstance(robot.get("urdf"), str):
         robot["urdf"] = confine_urdf(robot["urdf"], path)
     apply_overrides(raw, overrides or [])  # --set robot.urdf is the user's own: as given
-    law_alone(raw, [item.split("=", 1)[0].strip() for item in overrides or []])
+    law_alone(raw, [override_key(item) for item in overrides or []])
     return scenario_from_table(raw, str(path), source=str(path))
 
 
@@ -516,6 +516,11 @@ def law_alone(raw: dict, keys: list[str]) -> None:
         observer = raw.get("observer")
         if isinstance(observer, dict) and observer.get("form") != "off":
             del raw["observer"]
+
+
+def override_key(item: str) -> str:
+    """The dotted key of a ``key=value`` override (``"observer.form"`` of ``"observer.form=off"``)."""
+    return item.split("=", 1)[0].strip()
 
 
 def override_value(text: str) -> Any:

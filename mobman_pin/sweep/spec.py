@@ -46,6 +46,7 @@ from ..scenario.files import (
     RECORDS,
     confine_urdf,
     load_scenario,
+    override_key,
     read_toml,
     scenario_digest,
     scenario_from_table,
@@ -530,7 +531,7 @@ def _refuse_ignored(overrides: list[str], swept: dict, variants: dict, where: st
     """A ``--set`` on a key the sweep sets in every run (a swept key, or a
     key a variant sets) would be ignored: refused, naming the key and who sets it."""
     for item in overrides:
-        key = item.split("=", 1)[0].strip()
+        key = override_key(item)
         if key in swept:
             raise ScenarioError(
                 f"--set {item}: {where} sweeps {key!r}, so every run sets it and the --set would be ignored; "
