@@ -16,6 +16,7 @@
 #include <nanobind/stl/unique_ptr.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/tuple.h>
+#include <nanobind/stl/variant.h>
 #include <nanobind/stl/vector.h>
 
 #include <algorithm>
@@ -354,10 +355,8 @@ std::unique_ptr<PyController> make_controller(std::shared_ptr<Robot> nominal, co
   fits(red.limit_low.size(), n_arm, "redundancy.limit_low");
   fits(red.limit_high.size(), n_arm, "redundancy.limit_high");
   if (settings.law) {
-    const std::string why = settings.law->misfit(p, k);
+    const std::string why = misfit(*settings.law, p, k);
     if (!why.empty()) throw std::invalid_argument("the controller's " + why);
-    if (settings.law->has_memory() && !(settings.law->dt > 0.0))
-      throw std::invalid_argument("the controller's law.dt is not a positive control period");
   }
   if (settings.observer) {
     fits(settings.observer->blend.size(), k, "observer.blend");
@@ -647,31 +646,39 @@ NB_MODULE(_core, m) {
     .def_rw("blend", &Observer::blend)
     .def_rw("inv_dt", &Observer::inv_dt);
 
-  nb::enum_<LawSettings::Kind>(m, "LawKind")
-    .value("pid", LawSettings::kPid)
-    .value("smc", LawSettings::kSlidingMode)
-    .value("super_twisting", LawSettings::kSuperTwisting)
-    .value("tde", LawSettings::kTimeDelay)
-    .value("adrc", LawSettings::kADRC);
-  nb::class_<LawSettings>(m, "LawSettings")
+  // one class per law, named as its Python reference (ControllerSettings.law holds one of them)
+  nb::class_<PIDLaw>(m, "PIDLaw")
     .def(nb::init<>())
-    .def_rw("kind", &LawSettings::kind)
-    .def_rw("kp", &LawSettings::kp)
-    .def_rw("kd", &LawSettings::kd)
-    .def_rw("ki", &LawSettings::ki)
-    .def_rw("integral_limit", &LawSettings::integral_limit)
-    .def_rw("slope", &LawSettings::slope)
-    .def_rw("gain", &LawSettings::gain)
-    .def_rw("layer", &LawSettings::layer)
-    .def_rw("k1", &LawSettings::k1)
-    .def_rw("k2", &LawSettings::k2)
-    .def_rw("m_bar", &LawSettings::m_bar)
-    .def_rw("m_bar_scale", &LawSettings::m_bar_scale)
-    .def_rw("omega_c", &LawSettings::omega_c)
-    .def_rw("eso_transition", &LawSettings::eso_transition)
-    .def_rw("eso_input", &LawSettings::eso_input)
-    .def_rw("eso_gain", &LawSettings::eso_gain)
-    .def_rw("dt", &LawSettings::dt);
+    .def_rw("kp", &PIDLaw::kp)
+    .def_rw("kd", &PIDLaw::kd)
+    .def_rw("ki", &PIDLaw::ki)
+    .def_rw("integral_limit", &PIDLaw::integral_limit)
+    .def_rw("dt", &PIDLaw::dt);
+  nb::class_<SlidingModeLaw>(m, "SlidingModeLaw")
+    .def(nb::init<>())
+    .def_rw("slope", &SlidingModeLaw::slope)
+    .def_rw("gain", &SlidingModeLaw::gain)
+    .def_rw("layer", &SlidingModeLaw::layer);
+  nb::class_<SuperTwistingLaw>(m, "SuperTwistingLaw")
+    .def(nb::init<>())
+    .def_rw("slope", &SuperTwistingLaw::slope)
+    .def_rw("k1", &SuperTwistingLaw::k1)
+    .def_rw("k2", &SuperTwistingLaw::k2)
+    .def_rw("dt", &SuperTwistingLaw::dt);
+  nb::class_<TimeDelayLaw>(m, "TimeDelayLaw")
+    .def(nb::init<>())
+    .def_rw("kp", &TimeDelayLaw::kp)
+    .def_rw("kd", &TimeDelayLaw::kd)
+    .def_rw("m_bar", &TimeDelayLaw::m_bar)
+    .def_rw("m_bar_scale", &TimeDelayLaw::m_bar_scale)
+    .def_rw("dt", &TimeDelayLaw::dt);
+  nb::class_<ADRCLaw>(m, "ADRCLaw")
+    .def(nb::init<>())
+    .def_rw("omega_c", &ADRCLaw::omega_c)
+    .def_rw("eso_transition", &ADRCLaw::eso_transition)
+    .def_rw("eso_input", &ADRCLaw::eso_input)
+    .def_rw("eso_gain", &ADRCLaw::eso_gain)
+    .def_rw("dt", &ADRCLaw::dt);
 
   nb::class_<ControllerSettings>(m, "ControllerSettings")
     .def(nb::init<>())

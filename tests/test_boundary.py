@@ -14,6 +14,7 @@ from twins import require_core
 
 from mobman_pin.compiled import bridge as core
 from mobman_pin.compiled import loop as compiled
+from mobman_pin.control.laws.registry import ENTRIES
 from mobman_pin.control.references import ArmCircle, Circle, FigureEight, StraightLine
 from mobman_pin.results.metrics import RunningMetrics
 from mobman_pin.results.result import SERIES
@@ -93,7 +94,10 @@ def walk(struct, given, used: dict):
     used.setdefault(type(struct).__name__, set()).update(given)
     for name, value in given.items():
         read = getattr(struct, name)
-        if isinstance(value, dict):
+        if isinstance(value, tuple):  # (the core's class, its table): a law's twin
+            assert type(read).__name__ == value[0], (type(struct).__name__, name, read)
+            walk(read, value[1], used)
+        elif isinstance(value, dict):
             walk(read, value, used)
         elif name == "kind":
             assert read.name == value, (type(struct).__name__, name)
@@ -115,7 +119,11 @@ def test_every_setting_reaches_the_core_and_every_field_is_set(monkeypatch):
         "ArmReference",
         "Redundancy",
         "Observer",
-        "LawSettings",
+        "PIDLaw",
+        "SlidingModeLaw",
+        "SuperTwistingLaw",
+        "TimeDelayLaw",
+        "ADRCLaw",
         "QPSettings",
         "DisturbancePart",
         "Sensors",
@@ -124,6 +132,7 @@ def test_every_setting_reaches_the_core_and_every_field_is_set(monkeypatch):
         "Timing",
     }
     assert set(used) == bound
+    assert {entry.law.twin for entry in ENTRIES.values()} <= bound  # every registered law has its class
     for name in bound:
         assert used[name] == set(core.fields(getattr(_core, name))), name
 
@@ -269,3 +278,20 @@ def test_every_field_of_a_record_changes_what_the_core_gets(kind, robot):
     before = core_form(base, robot)
     for name, value in changed.items():
         assert not same(before, core_form(dataclasses.replace(base, **{name: value}), robot)), name
+
+
+def test_a_law_names_its_twin_and_a_class_the_core_lacks_is_refused():
+    scenario = load_scenario(shipped_scenario("paper_impact"), ["controller.law=pid", "observer.form=off"])
+    settings = build(scenario).controller.core_settings()
+    twin, table = settings["law"]
+    assert twin == "PIDLaw" and set(table) == set(core.fields(_core.PIDLaw))
+    made = core.fill(_core.ControllerSettings, settings, "controller")
+    assert type(made.law) is _core.PIDLaw and np.array_equal(made.law.ki, table["ki"])
+    with pytest.raises(ValueError, match="the compiled core has no class 'GainScheduledLaw' \\(controller.law\\)"):
+        core.fill(_core.ControllerSettings, {**settings, "law": ("GainScheduledLaw", table)}, "controller")
+    with pytest.raises(ValueError, match="the core's PIDLaw needs dt, not handed over \\(controller.law\\)"):
+        core.fill(
+            _core.ControllerSettings,
+            {**settings, "law": (twin, {k: v for k, v in table.items() if k != "dt"})},
+            "controller",
+        )

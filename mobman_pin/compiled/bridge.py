@@ -251,18 +251,20 @@ def fields(kind) -> tuple[str, ...]:
 
 def fill(kind, values: dict, what: str):
     """A bound settings struct of the core filled field by field from the
-    settings a component hands over; nested tables fill nested structs.
-    Every field must be given: a field left out is an error, never a silent
-    zero, except in a struct that holds several kinds (a ``kind`` field: a
-    reference, a disturbance part, a law; ``hold``: the arm reference held
-    or on its circle), whose other kinds' fields are left out and keep zero;
-    a ``kind`` names a value of the struct's kind enum.
+    settings a component hands over; nested tables fill nested structs, and
+    a nested ``(name, table)`` fills the core's class of that name (a control
+    law's twin, ``OuterLoop.core_settings``). Every field must be given: a
+    field left out is an error, never a silent zero, except in a struct
+    that holds several kinds (a ``kind`` field: a reference, a disturbance
+    part; ``hold``: the arm reference held or on its circle), whose other
+    kinds' fields are left out and keep zero; a ``kind`` names a value of
+    the struct's kind enum.
 
     Raises:
         ValueError: A field the struct lacks or one it needs left out, a
             value of the wrong type or shape (refused by the binding), or a
-            kind the core has no branch for; the message names ``what`` and
-            the field.
+            kind or class the core does not have; the message names ``what``
+            and the field.
     """
     out = kind()
     known = fields(kind)
@@ -280,6 +282,11 @@ def fill(kind, values: dict, what: str):
             value = members[value]
         elif isinstance(value, dict):
             value = fill(getattr(_core, _NESTED[name]), value, f"{what}.{name}")
+        elif isinstance(value, tuple):
+            twin, table = value
+            if not isinstance(getattr(_core, twin, None), type):
+                raise ValueError(f"the compiled core has no class {twin!r} ({what}.{name})")
+            value = fill(getattr(_core, twin), table, f"{what}.{name}")
         try:
             setattr(out, name, value)
         except TypeError as exc:
@@ -299,7 +306,6 @@ _NESTED = {
     "redundancy": "Redundancy",
     "observer": "Observer",
     "qp": "QPSettings",
-    "law": "LawSettings",
 }
 
 

@@ -21,11 +21,8 @@ import types
 from ..compiled import bridge as core
 from ..compiled.loop import refuse
 from ..control.controller import DecouplingController
-from ..control.laws.adrc import ADRCLaw
 from ..control.laws.base import PDLaw
-from ..control.laws.pid import PIDLaw
-from ..control.laws.sliding_mode import SlidingModeLaw, SuperTwistingLaw
-from ..control.laws.tde import TimeDelayLaw
+from ..control.laws.registry import ENTRIES
 from ..control.observer import DisturbanceObserver
 from ..control.outputs import DecouplingOutputs
 from ..control.references import ArmCircle, Circle, FigureEight, HoldArm, StraightLine
@@ -48,11 +45,7 @@ TWINS: dict[type, str] = {
     DisturbanceObserver: "Observer",
     TorqueQP: "TorqueQP",
     PDLaw: "Controller (kp, kd: eq. 18)",
-    PIDLaw: "Law::kPid",
-    SlidingModeLaw: "Law::kSlidingMode",
-    SuperTwistingLaw: "Law::kSuperTwisting",
-    TimeDelayLaw: "Law::kTimeDelay",
-    ADRCLaw: "Law::kADRC",
+    **{entry.law: f"{entry.law.twin} (cpp/laws.hpp)" for entry in ENTRIES.values() if entry.law.twin},
     Circle: "PlanarReference::kCircle",
     FigureEight: "PlanarReference::kFigureEight",
     StraightLine: "PlanarReference::kLine",

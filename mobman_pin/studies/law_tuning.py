@@ -37,6 +37,9 @@ from dataclasses import asdict, dataclass
 from typing import Callable
 
 from ..common import locations
+from ..control.laws.base import Knob
+from ..control.laws.registry import KNOBS as KNOBS
+from ..control.laws.tuned import LABELS
 from ..control.laws.tuned import tuned_values as tuned_values  # the shipped gains, read where scenarios read them
 from ..exceptions import MobmanError, SimulationError, SingularConfigurationError
 from ..results.result import atomic_write
@@ -58,73 +61,10 @@ TUNED_FILE = locations.TUNED_LAWS_FILE
 SWEEP_FILE = locations.SWEEP_DIR / "laws_robustness.toml"
 
 
-def _sta_gains(bound: float) -> dict:
-    """Super-twisting's pair from Levant's rule for the bound L [m/s^3]."""
-    return {"k1": 1.5 * math.sqrt(bound), "k2": 1.1 * bound}
-
-
-@dataclass(frozen=True)
-class Knob:
-    """A law's tuning knob.
-
-    Attributes:
-        label: The law's name in the study, the comparison and the sweep.
-        kind: Its ``controller.law``.
-        name: What the knob is, with its unit.
-        grid: Its values, from the least to the most aggressive.
-        keys: The ``controller.*`` values of one knob value.
-    """
-
-    label: str
-    kind: str
-    name: str
-    grid: tuple[float, ...]
-    keys: Callable[[float], dict]
-
-
-#: Every law's knob.
-KNOBS: tuple[Knob, ...] = (
-    Knob("pid", "pid", "ki [1/s^3]", (10.0, 30.0, 100.0, 200.0, 300.0, 500.0, 700.0, 1000.0), lambda v: {"ki": v}),
-    Knob(
-        "smc",
-        "smc",
-        "boundary layer phi [m/s] (K = 50 m/s^2)",
-        (0.73, 0.5, 0.35, 0.25, 0.17, 0.12, 0.08, 0.05, 0.03),
-        lambda v: {"boundary_layer": v},
-    ),
-    Knob(
-        "super_twisting",
-        "super_twisting",
-        "L [m/s^3] (k1 = 1.5 sqrt L, k2 = 1.1 L)",
-        (25.0, 50.0, 100.0, 200.0, 300.0, 400.0, 600.0, 800.0, 1200.0),
-        _sta_gains,
-    ),
-    Knob(
-        "tde",
-        "tde",
-        "M_bar scale s (M_bar = s mu diag M~)",
-        (0.05, 0.1, 0.15, 0.2, 0.3, 0.5, 0.7, 1.0, 1.5),
-        lambda v: {"m_bar_scale": v},
-    ),
-    Knob(
-        "adrc",
-        "adrc",
-        "omega_o [rad/s] (omega_c = 5 rad/s)",
-        (25.0, 50.0, 100.0, 150.0, 250.0, 400.0, 600.0, 1000.0),
-        lambda v: {"omega_o": v},
-    ),
-    Knob(
-        "gpi",
-        "adrc",
-        "omega_o [rad/s] (order 2, omega_c = 5 rad/s)",
-        (25.0, 50.0, 100.0, 150.0, 250.0, 400.0, 600.0, 1000.0),
-        lambda v: {"omega_o": v, "order": 2},
-    ),
-)
-
-#: Each law's ``controller.law`` by its label (the tables of the tuned
-#: gains file, :data:`mobman_pin.control.laws.tuned.LABELS`).
-KINDS: dict[str, str] = {knob.label: knob.kind for knob in KNOBS}
+#: Each law's ``controller.law`` by its label: the tables of the tuned
+#: gains file (each law's module declares its knobs, ``KNOBS``, in its
+#: :class:`~mobman_pin.control.laws.base.LawEntry`).
+KINDS: dict[str, str] = LABELS
 
 
 @dataclass(frozen=True)

@@ -61,7 +61,7 @@ import numpy as np
 
 from ...exceptions import ParameterError
 from ...model import paper
-from .base import OuterLoop, checked_state, control_period, joints, law_gains
+from .base import Knob, LawEntry, OuterLoop, checked_state, control_period, joints, law_gains
 
 KIND = "adrc"
 
@@ -129,6 +129,7 @@ class ADRCLaw(OuterLoop):
     """
 
     kind = KIND
+    twin = "ADRCLaw"
 
     def __init__(self, p: int, k: int | None, omega_c=OMEGA_C, omega_o=OMEGA_O, order=ORDER, dt=paper.CONTROL_PERIOD):
         super().__init__(p)
@@ -185,12 +186,35 @@ class ADRCLaw(OuterLoop):
         self.G = array[1 + p * n : 1 + p * n + p * k].reshape(p, k).copy()
         self.g = array[1 + p * n + p * k :].copy()
 
-    def core_settings(self) -> dict:
-        return {
-            "kind": KIND,
+    def core_settings(self) -> tuple[str, dict]:
+        return self.twin, {
             "omega_c": self.omega_c,
             "eso_transition": self.Phi,
             "eso_input": self.Gamma,
             "eso_gain": self.L,
             "dt": self.dt,
         }
+
+
+#: The observer's bandwidths [rad/s] the tuning study tries.
+OMEGA_O_GRID: tuple[float, ...] = (25.0, 50.0, 100.0, 150.0, 250.0, 400.0, 600.0, 1000.0)
+
+#: ``controller.law = "adrc"``; tuned by the observer's bandwidth, with the
+#: extended state observer and with the GPI observer of order 2 ("gpi").
+ENTRY = LawEntry(
+    KIND,
+    KEYS,
+    ADRCLaw,
+    lambda values, p, dt, kp, kd, k: ADRCLaw(p, k, values["omega_c"], values["omega_o"], values["order"], dt),
+    (
+        Knob(KIND, KIND, "omega_o [rad/s] (omega_c = 5 rad/s)", OMEGA_O_GRID, lambda v: {"omega_o": v}),
+        Knob(
+            "gpi",
+            KIND,
+            "omega_o [rad/s] (order 2, omega_c = 5 rad/s)",
+            OMEGA_O_GRID,
+            lambda v: {"omega_o": v, "order": 2},
+        ),
+    ),
+    reads_pd_gains=False,
+)

@@ -34,10 +34,60 @@ and :mod:`mobman_pin.control.laws.registry` builds the one
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Callable, Mapping
+
 import numpy as np
 
 from ...common.validation import check_positive, number, numbers
 from ...exceptions import ParameterError
+
+
+@dataclass(frozen=True)
+class Knob:
+    """A law's tuning knob: the one setting the tuning study
+    (:mod:`mobman_pin.studies.law_tuning`) sweeps at one noise budget.
+
+    Attributes:
+        label: The law's name in the study, the comparison and the sweep.
+        kind: Its ``controller.law``.
+        name: What the knob is, with its unit.
+        grid: Its values, from the least to the most aggressive.
+        keys: The ``controller.*`` values of one knob value.
+    """
+
+    label: str
+    kind: str
+    name: str
+    grid: tuple[float, ...]
+    keys: Callable[[float], dict]
+
+
+@dataclass(frozen=True)
+class LawEntry:
+    """One value of ``controller.law``, declared by its own module and
+    collected by :mod:`mobman_pin.control.laws.registry`.
+
+    Attributes:
+        kind: Its ``controller.law``.
+        keys: Its ``[controller]`` keys with their defaults (None: off).
+        law: The Python law's class (its compiled twin is the ``_core`` class
+            named by ``law.twin``, cpp/laws.hpp).
+        build: ``build(values, p, dt, kp, kd, k)``: the law for p outputs and
+            k joints at control period dt [s], from ``values`` (each key as
+            given or its default; one left out has no default) and the
+            checked PD gains kp, kd (p,).
+        knobs: Its tuning knobs (the study's rows).
+        reads_pd_gains: Whether it reads kp and kd (otherwise they must
+            stay the paper's, and its gains are its own keys).
+    """
+
+    kind: str
+    keys: Mapping[str, object]
+    law: type[OuterLoop]
+    build: Callable[..., OuterLoop]
+    knobs: tuple[Knob, ...]
+    reads_pd_gains: bool = True
 
 
 def control_period(dt) -> float:
@@ -86,10 +136,15 @@ class OuterLoop:
 
     Attributes:
         kind: The ``controller.law`` it stands for ("" for a law of one's own).
+        twin: The name of its compiled twin's class in ``_core`` ("": none).
         p: Number of outputs.
     """
 
     kind = ""
+
+    #: Its compiled twin's class in ``_core`` ("": none; the engine runs a
+    #: law in C++ only by the exact type the registry names).
+    twin = ""
 
     def __init__(self, p: int):
         self.p = int(p)
@@ -125,9 +180,10 @@ class OuterLoop:
         if np.size(state):
             raise ParameterError("law state", np.asarray(state).tolist(), f"the law {type(self).__name__} has none")
 
-    def core_settings(self) -> dict | None:
-        """This law for the compiled core (``_core.LawSettings``), or None
-        for the paper's PD, which the compiled controller computes itself."""
+    def core_settings(self) -> tuple[str, dict] | None:
+        """This law for the compiled core: the name of its twin, a class of
+        ``_core`` (:attr:`twin`, cpp/laws.hpp), and every field of it; or
+        None for the paper's PD, which the compiled controller computes itself."""
         raise NotImplementedError(f"the law {type(self).__name__} has no compiled twin")
 
 
@@ -148,5 +204,5 @@ class PDLaw(OuterLoop):
     def zeta(self, t, y, ydot, yd, yd_dot, yd_ddot, tau_previous) -> np.ndarray:
         return yd_ddot - self.kd * (ydot - yd_dot) - self.kp * (y - yd)  # eq. 18
 
-    def core_settings(self) -> dict | None:
+    def core_settings(self) -> tuple[str, dict] | None:
         return None

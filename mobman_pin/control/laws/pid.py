@@ -33,7 +33,7 @@ import numpy as np
 
 from ...exceptions import ParameterError
 from ...model import paper
-from .base import OuterLoop, checked_state, control_period, law_gains
+from .base import Knob, LawEntry, OuterLoop, checked_state, control_period, law_gains
 
 KIND = "pid"
 
@@ -69,6 +69,7 @@ class PIDLaw(OuterLoop):
     """
 
     kind = KIND
+    twin = "PIDLaw"
 
     def __init__(self, kp: np.ndarray, kd: np.ndarray, ki=KI, integral_limit=None, dt=paper.CONTROL_PERIOD):
         super().__init__(len(kp))
@@ -105,5 +106,15 @@ class PIDLaw(OuterLoop):
     def set_state(self, state) -> None:
         self.integral = checked_state(self, state, self.p)
 
-    def core_settings(self) -> dict:
-        return {"kind": KIND, "kp": self.kp, "kd": self.kd, "ki": self.ki, "integral_limit": self.limit, "dt": self.dt}
+    def core_settings(self) -> tuple[str, dict]:
+        return self.twin, {"kp": self.kp, "kd": self.kd, "ki": self.ki, "integral_limit": self.limit, "dt": self.dt}
+
+
+#: ``controller.law = "pid"``; tuned by its integral gain.
+ENTRY = LawEntry(
+    KIND,
+    KEYS,
+    PIDLaw,
+    lambda values, p, dt, kp, kd, k: PIDLaw(kp, kd, values["ki"], values.get("integral_limit"), dt),
+    (Knob(KIND, KIND, "ki [1/s^3]", (10.0, 30.0, 100.0, 200.0, 300.0, 500.0, 700.0, 1000.0), lambda v: {"ki": v}),),
+)

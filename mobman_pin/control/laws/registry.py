@@ -1,12 +1,16 @@
 """Which control law ``controller.law`` names, its ``[controller]`` keys and their checks.
 
 The law "pd" (the paper's PD, eq. 18) is
-:class:`~mobman_pin.control.laws.base.PDLaw`; each law of
-:data:`LAW_KINDS` has a module of its own (:mod:`mobman_pin.control.laws.pid`,
-:mod:`mobman_pin.control.laws.sliding_mode`, :mod:`mobman_pin.control.laws.tde`, :mod:`mobman_pin.control.laws.adrc`)
-and is registered here: its keys with their defaults in :data:`KEYS`, its constructor in :func:`build_law`. A key of
-another kind's is refused by name, and so is a law kind combined with the
-disturbance observer (docs/design.md, section 18: each law runs alone).
+:class:`~mobman_pin.control.laws.base.PDLaw`; each other law has a module of
+its own (:mod:`mobman_pin.control.laws.pid`,
+:mod:`mobman_pin.control.laws.sliding_mode`, :mod:`mobman_pin.control.laws.tde`,
+:mod:`mobman_pin.control.laws.adrc`) that declares it in one
+:class:`~mobman_pin.control.laws.base.LawEntry` (its keys with their defaults,
+its Python law and that law's compiled twin, how it is built, its tuning
+knobs), and :data:`ENTRIES` collects them: everything here, the engine's
+twins and the tuning study read the entries. A key of another kind's is
+refused by name, and so is a law kind combined with the disturbance
+observer (docs/design.md, section 18: each law runs alone).
 """
 
 from __future__ import annotations
@@ -15,35 +19,32 @@ import numpy as np
 
 from ...exceptions import ParameterError
 from ...model import paper
-from .adrc import KEYS as ADRC_KEYS
-from .adrc import ADRCLaw
-from .base import OuterLoop, PDLaw
-from .pid import KEYS as PID_KEYS
-from .pid import PIDLaw
-from .sliding_mode import SMC_KEYS, SUPER_TWISTING_KEYS, SlidingModeLaw, SuperTwistingLaw
-from .tde import KEYS as TDE_KEYS
-from .tde import TimeDelayLaw
+from . import adrc, pid, sliding_mode, tde
+from .base import Knob, LawEntry, OuterLoop, PDLaw
+
+#: Every law that replaces the paper's PD outer loop, by its ``controller.law``.
+ENTRIES: dict[str, LawEntry] = {
+    entry.kind: entry
+    for entry in (pid.ENTRY, sliding_mode.SMC_ENTRY, sliding_mode.SUPER_TWISTING_ENTRY, tde.ENTRY, adrc.ENTRY)
+}
 
 #: The laws of ``controller.law`` that replace the paper's PD outer loop.
-LAW_KINDS = ("pid", "smc", "super_twisting", "tde", "adrc")
+LAW_KINDS: tuple[str, ...] = tuple(ENTRIES)
 
 #: Every value of ``controller.law``: the paper's PD first (the default).
 LAWS = ("pd", *LAW_KINDS)
 
 #: Each law kind's ``[controller]`` keys with their defaults (None: off).
-KEYS: dict[str, dict] = {
-    "pid": PID_KEYS,
-    "smc": SMC_KEYS,
-    "super_twisting": SUPER_TWISTING_KEYS,
-    "tde": TDE_KEYS,
-    "adrc": ADRC_KEYS,
-}
+KEYS: dict[str, dict] = {kind: dict(entry.keys) for kind, entry in ENTRIES.items()}
 
 #: Every law key, in a stable order (ControllerSettings has one field for each).
 LAW_KEYS: tuple[str, ...] = tuple(dict.fromkeys(key for keys in KEYS.values() for key in keys))
 
 #: The kinds that do not read kp and kd (their gains are their own keys).
-OWN_GAIN_KINDS = ("smc", "super_twisting", "adrc")
+OWN_GAIN_KINDS: tuple[str, ...] = tuple(kind for kind, entry in ENTRIES.items() if not entry.reads_pd_gains)
+
+#: Every law's tuning knobs, law by law (:mod:`mobman_pin.studies.law_tuning`).
+KNOBS: tuple[Knob, ...] = tuple(knob for entry in ENTRIES.values() for knob in entry.knobs)
 
 
 def given(gains) -> dict:
@@ -107,16 +108,7 @@ def build_law(gains, p: int, dt: float | None, kp: np.ndarray, kd: np.ndarray, k
         ParameterError: A key's value does not fit (wrong sign, not finite,
             neither 1 nor p entries), or a law with memory without dt.
     """
-    kind = gains.law
-    values = resolved(gains)
-    if kind == "pid":
-        return PIDLaw(kp, kd, values["ki"], values.get("integral_limit"), dt)
-    if kind == "smc":
-        return SlidingModeLaw(p, values["surface_slope"], values["switching_gain"], values["boundary_layer"])
-    if kind == "super_twisting":
-        return SuperTwistingLaw(p, values["surface_slope"], values["k1"], values["k2"], dt)
-    if kind == "tde":
-        return TimeDelayLaw(kp, kd, k, values.get("m_bar"), values["m_bar_scale"], dt)
-    if kind == "adrc":
-        return ADRCLaw(p, k, values["omega_c"], values["omega_o"], values["order"], dt)
-    return PDLaw(kp, kd)
+    entry = ENTRIES.get(gains.law)
+    if entry is None:
+        return PDLaw(kp, kd)
+    return entry.build(resolved(gains), p, dt, kp, kd, k)

@@ -44,7 +44,7 @@ import math
 import numpy as np
 
 from ...model import paper
-from .base import OuterLoop, checked_state, control_period, law_gains
+from .base import Knob, LawEntry, OuterLoop, checked_state, control_period, law_gains
 
 SMC, SUPER_TWISTING = "smc", "super_twisting"
 
@@ -60,9 +60,15 @@ BOUNDARY_LAYER: float = SWITCHING_GAIN / (paper.KD - SURFACE_SLOPE)
 #: The bound L [m/s^3] on |delta'| the super-twisting gains are chosen for.
 DERIVATIVE_BOUND: float = 400.0
 
+
+def levant_gains(bound: float) -> dict:
+    """Super-twisting's pair (k1, k2) from Levant's rule for the bound L [m/s^3] on |delta'|."""
+    return {"k1": 1.5 * math.sqrt(bound), "k2": 1.1 * bound}
+
+
 #: k1 [m^(1/2)/s^2] and k2 [m/s^3]: Levant's 1.5 sqrt(L) and 1.1 L.
-K1: float = 1.5 * math.sqrt(DERIVATIVE_BOUND)
-K2: float = 1.1 * DERIVATIVE_BOUND
+K1: float = levant_gains(DERIVATIVE_BOUND)["k1"]
+K2: float = levant_gains(DERIVATIVE_BOUND)["k2"]
 
 #: The ``[controller]`` keys of each law, with their defaults.
 SMC_KEYS: dict[str, float] = {
@@ -87,6 +93,7 @@ class SlidingModeLaw(OuterLoop):
     """
 
     kind = SMC
+    twin = "SlidingModeLaw"
 
     def __init__(
         self, p: int, surface_slope=SURFACE_SLOPE, switching_gain=SWITCHING_GAIN, boundary_layer=BOUNDARY_LAYER
@@ -105,8 +112,8 @@ class SlidingModeLaw(OuterLoop):
         s, e_dot = self.sliding(y, ydot, yd, yd_dot)
         return yd_ddot - self.slope * e_dot - self.gain * np.clip(s / self.layer, -1.0, 1.0)
 
-    def core_settings(self) -> dict:
-        return {"kind": SMC, "slope": self.slope, "gain": self.gain, "layer": self.layer}
+    def core_settings(self) -> tuple[str, dict]:
+        return self.twin, {"slope": self.slope, "gain": self.gain, "layer": self.layer}
 
 
 class SuperTwistingLaw(OuterLoop):
@@ -124,6 +131,7 @@ class SuperTwistingLaw(OuterLoop):
     """
 
     kind = SUPER_TWISTING
+    twin = "SuperTwistingLaw"
 
     def __init__(self, p: int, surface_slope=SURFACE_SLOPE, k1=K1, k2=K2, dt=paper.CONTROL_PERIOD):
         super().__init__(p)
@@ -150,5 +158,44 @@ class SuperTwistingLaw(OuterLoop):
     def set_state(self, state) -> None:
         self.w = checked_state(self, state, self.p)
 
-    def core_settings(self) -> dict:
-        return {"kind": SUPER_TWISTING, "slope": self.slope, "k1": self.k1, "k2": self.k2, "dt": self.dt}
+    def core_settings(self) -> tuple[str, dict]:
+        return self.twin, {"slope": self.slope, "k1": self.k1, "k2": self.k2, "dt": self.dt}
+
+
+#: ``controller.law = "smc"``; tuned by its boundary layer, thinner and thinner.
+SMC_ENTRY = LawEntry(
+    SMC,
+    SMC_KEYS,
+    SlidingModeLaw,
+    lambda values, p, dt, kp, kd, k: SlidingModeLaw(
+        p, values["surface_slope"], values["switching_gain"], values["boundary_layer"]
+    ),
+    (
+        Knob(
+            SMC,
+            SMC,
+            "boundary layer phi [m/s] (K = 50 m/s^2)",
+            (0.73, 0.5, 0.35, 0.25, 0.17, 0.12, 0.08, 0.05, 0.03),
+            lambda v: {"boundary_layer": v},
+        ),
+    ),
+    reads_pd_gains=False,
+)
+
+#: ``controller.law = "super_twisting"``; tuned by the bound L its gains are chosen for.
+SUPER_TWISTING_ENTRY = LawEntry(
+    SUPER_TWISTING,
+    SUPER_TWISTING_KEYS,
+    SuperTwistingLaw,
+    lambda values, p, dt, kp, kd, k: SuperTwistingLaw(p, values["surface_slope"], values["k1"], values["k2"], dt),
+    (
+        Knob(
+            SUPER_TWISTING,
+            SUPER_TWISTING,
+            "L [m/s^3] (k1 = 1.5 sqrt L, k2 = 1.1 L)",
+            (25.0, 50.0, 100.0, 200.0, 300.0, 400.0, 600.0, 800.0, 1200.0),
+            levant_gains,
+        ),
+    ),
+    reads_pd_gains=False,
+)

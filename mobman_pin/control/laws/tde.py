@@ -56,7 +56,7 @@ import numpy as np
 from ...common.validation import check_positive
 from ...exceptions import ParameterError
 from ...model import paper
-from .base import OuterLoop, checked_state, control_period, joints, law_gains
+from .base import Knob, LawEntry, OuterLoop, checked_state, control_period, joints, law_gains
 
 KIND = "tde"
 
@@ -101,6 +101,7 @@ class TimeDelayLaw(OuterLoop):
     """
 
     kind = KIND
+    twin = "TimeDelayLaw"
 
     def __init__(
         self,
@@ -162,12 +163,29 @@ class TimeDelayLaw(OuterLoop):
         self.started = bool(array[0])
         self.eta_previous, self.m_bar = array[1 : 1 + self.k].copy(), array[1 + self.k :].copy()
 
-    def core_settings(self) -> dict:
-        return {
-            "kind": KIND,
+    def core_settings(self) -> tuple[str, dict]:
+        return self.twin, {
             "kp": self.kp,
             "kd": self.kd,
             "m_bar": np.zeros(0) if self.given is None else self.given,
             "m_bar_scale": self.scale,
             "dt": self.dt,
         }
+
+
+#: ``controller.law = "tde"``; tuned by the inertia estimate's scale s.
+ENTRY = LawEntry(
+    KIND,
+    KEYS,
+    TimeDelayLaw,
+    lambda values, p, dt, kp, kd, k: TimeDelayLaw(kp, kd, k, values.get("m_bar"), values["m_bar_scale"], dt),
+    (
+        Knob(
+            KIND,
+            KIND,
+            "M_bar scale s (M_bar = s mu diag M~)",
+            (0.05, 0.1, 0.15, 0.2, 0.3, 0.5, 0.7, 1.0, 1.5),
+            lambda v: {"m_bar_scale": v},
+        ),
+    ),
+)

@@ -24,7 +24,7 @@ from typing import Any
 from ...common.locations import TUNED_LAWS_FILE
 from ...exceptions import MobmanError, ScenarioError
 from ...model import paper
-from .registry import KEYS, LAW_KEYS, LAW_KINDS, check_keys
+from .registry import KEYS, KNOBS, LAW_KEYS, LAW_KINDS, check_keys
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -34,8 +34,9 @@ else:  # pragma: no cover - Python 3.10
 #: The values of ``controller.gains``: the laws' own defaults, or the tuned table.
 GAINS_CHOICES: tuple[str, ...] = ("default", "tuned")
 
-#: Each table's ``controller.law``, by its label in :data:`TUNED_LAWS_FILE`.
-LABELS: dict[str, str] = {**{kind: kind for kind in LAW_KINDS}, "gpi": "adrc"}
+#: Each table's ``controller.law``, by its label in :data:`TUNED_LAWS_FILE`
+#: (one per tuning knob of the registry's laws: each kind's own, and "gpi", ADRC of order 2).
+LABELS: dict[str, str] = {knob.label: knob.kind for knob in KNOBS}
 
 #: The ADRC observer order whose tuned table is ``[gpi]``'s, not ``[adrc]``'s.
 GPI_ORDER: int = 2
