@@ -65,11 +65,20 @@ def cpu_seconds(pid: int) -> float:
 
 def signal_when_busy(proc, signum=signal.SIGINT, cpu=4.0, timeout=120.0):
     """Send signum once the child has used `cpu` seconds of CPU (well into
-    its run, whatever the machine's load)."""
+    its run, whatever the machine's load).
+
+    Raises:
+        AssertionError: The child is still running but has not used that much
+            CPU within ``timeout`` [s] of wall time: its work is elsewhere (a
+            pool's workers: watch them instead), and the signal would land
+            at an arbitrary point of it after a long wait.
+    """
     deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline and proc.poll() is None:
-        if cpu_seconds(proc.pid) >= cpu:
-            break
+    while proc.poll() is None and cpu_seconds(proc.pid) < cpu:
+        if time.monotonic() > deadline:
+            proc.kill()
+            proc.communicate()
+            raise AssertionError(f"the child used under {cpu} s of CPU in {timeout} s of wall time")
         time.sleep(0.05)
     proc.send_signal(signum)
 

@@ -192,6 +192,8 @@ def test_sigterm_stops_reproduce_and_keeps_the_partial_run(tmp_path):
             str(out),
             "--quiet",
             "--no-html",
+            "--workers",
+            "1",
             "--set",
             "duration=600",
         ],
@@ -199,7 +201,7 @@ def test_sigterm_stops_reproduce_and_keeps_the_partial_run(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
         env={**os.environ, "MOBMAN_PIN_CORE": "off"},
-    )  # the Python loop, surely underway
+    )  # every run in this process (whose CPU signal_when_busy watches), on the Python loop: surely underway
     _, err = interrupt_when_busy(proc, signal.SIGTERM)
     assert proc.returncode == 143, err
     assert SimulationResult.load(out / "runs" / "vibratory_pd_partial.npz").partial

@@ -84,3 +84,25 @@ def test_a_workers_user_error_stays_a_user_error():
         future = pool.submit(over_budget, label="budget", seconds=1.0)
         with pytest.raises(MobmanError, match=r"a run of 1e\+09 s would take about .* more than the memory budget"):
             future.result()
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_value_is_kept_as_it_is_taken_even_when_a_signal_lands_then(workers):
+    """A signal that lands as a computed value is handed over (here: inside
+    its keep) waits until the value is kept, then stops the caller: the
+    value taken is never lost (a parallel reproduce stopped by Ctrl-C once
+    lost the run it was collecting: taken, then interrupted before it was saved)."""
+    from mobman_pin.common import interrupts
+
+    kept = []
+
+    def keep(value):
+        os.kill(os.getpid(), signal.SIGINT)  # the signal lands while the value is being kept
+        time.sleep(0.05)
+        kept.append(value)
+
+    with interrupts.handle_signals(), pytest.raises(KeyboardInterrupt):
+        with make_pool(workers) as pool:
+            future = pool.submit(square, 3, label="square 3", seconds=1.0, keep=keep)
+            future.result()
+    assert [v for v, _ in kept] == [9]

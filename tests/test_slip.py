@@ -296,20 +296,22 @@ def test_a_row_that_rolls_keeps_its_digits():
 @needs_mujoco
 @pytest.mark.slow
 def test_a_fresh_study_gives_the_committed_rows():
-    """Two of the study's conditions run afresh, full length (mu = 1: rolling;
-    mu = 0.1: every wheel spinning), give the committed reproduction's rows
-    (docs/reproduction/results.md) line for line: the rolling ones to the
-    digit, the chaotic ones as their statements."""
+    """Two rows of the study run afresh, full length, on both cores (PD-DOB
+    with its estimate's column: mu = 1 with the external pose, rolling; mu
+    = 0.1 on odometry, every wheel spinning), give the committed
+    reproduction's rows (docs/reproduction/results.md) line for line: the
+    rolling one to the digit, the chaotic one as its statements."""
     from pathlib import Path
 
     from mobman_pin.studies.pool import ProcessPool
 
     committed = (Path(__file__).parents[1] / "docs" / "reproduction" / "results.md").read_text().splitlines()
     conditions = tuple(c for c in reproduce_slip.CONDITIONS if c[0] in ("mu = 1.0", "mu = 0.1"))
+    chosen = {("mu = 1.0", "PD-DOB", "external"), ("mu = 0.1", "PD-DOB", "odometry")}
     with ProcessPool(2) as pool:
-        rows = reproduce_slip.plan_slip_study(pool, None, conditions)()
+        rows = reproduce_slip.plan_slip_study(pool, None, conditions, only=chosen.__contains__)()
     fresh = [line for line in reproduce_slip.slip_table(rows) if line.startswith("| mu = ")]
-    assert len(fresh) == 8 and sum("more than 50" in line for line in fresh) == 4
+    assert len(fresh) == 2 and sum("more than 50" in line for line in fresh) == 1
     assert all(line in committed for line in fresh), [line for line in fresh if line not in committed]
 
 

@@ -142,3 +142,21 @@ def test_a_csv_table_reads_back_cell_for_cell():
         ["1", "-2.5", "inf", "3e-12"],
     ]
     assert handle.getvalue().startswith('"tau_a,b""=HYPERLINK(1)",')
+
+
+def test_a_float_table_is_written_as_its_rows_cell_by_cell():
+    """The block formatter of a run's series writes the text csv_cell and the
+    csv module write for the same rows (every edge of %.9g), over more rows than one block."""
+    import numpy as np
+
+    from mobman_pin.results import tables
+
+    rng = np.random.default_rng(7)
+    table = rng.normal(scale=10.0, size=(tables._CSV_BLOCK + 5, 6)) * 10.0 ** rng.integers(-300, 300, size=(1, 6))
+    table[3] = [np.nan, np.inf, -np.inf, -0.0, 5e-324, 1.7976931348623157e308]
+    header = ["t", "=1+1", "tau_a,b", 'd_"q"', "x", "y"]
+    fast, slow = io.StringIO(), io.StringIO()
+    write_csv(fast, header, table)
+    write_csv(slow, header, table.tolist())
+    assert fast.getvalue() == slow.getvalue()
+    assert len(fast.getvalue().splitlines()) == len(table) + 1

@@ -381,7 +381,7 @@ class SimulationResult:
         table = np.hstack([c for _, c in columns])
 
         def write(handle):
-            write_csv(handle, [label for label, _ in columns], table.tolist())
+            write_csv(handle, [label for label, _ in columns], table)
 
         atomic_write(Path(path), write, binary=False)
         return Path(path)

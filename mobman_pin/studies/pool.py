@@ -69,7 +69,7 @@ class _Task:
     value: Any = None
     reached: float = 0.0  # simulated seconds reported so far
     wall: float = 0.0
-    keep: Callable | None = None  # what saves its value if a signal stops the pool before it is taken
+    keep: Callable | None = None  # what saves its value: when taken, or when a signal stops the pool first
     taken: bool = False
 
 
@@ -110,8 +110,9 @@ class Pool:
         """Hand over ``fn(*args, progress=callback)``: a module-level function
         that simulates ``seconds`` [s] (what ``callback`` is called with, up
         to it) on ``kind`` ("rolling" or "mujoco", for the time-left
-        estimate). ``keep``, if given, is called with the task's value if it
-        is computed but not yet taken when a signal stops the pool."""
+        estimate). ``keep``, if given, is called with the task's value once
+        it is computed: when it is taken (before the caller gets it, with
+        signals deferred), or when a signal stops the pool before it is taken."""
         if kind == "rolling" and not _compiled():
             kind = "python"
         with self._lock:
@@ -149,9 +150,15 @@ class Pool:
             self.progress.ended(task)
 
     def _take(self, task: _Task) -> Any:
-        value, task.value, task.taken = task.value, None, True  # the pool keeps no result once taken
         if task.outcome == "done":
+            # taken and kept at once: a signal that lands now waits until the value is kept
+            # (raised between the two, it would have lost a value taken but not kept)
+            with interrupts.deferred():
+                value, task.value, task.taken = task.value, None, True  # the pool keeps no result once taken
+                if task.keep is not None:
+                    task.keep(value)
             return value
+        value, task.value, task.taken = task.value, None, True
         if task.outcome == "error":
             raise value
         raise interrupts.interrupt_of(interrupts.stopping_signal() or signal.SIGINT)

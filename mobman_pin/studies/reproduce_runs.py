@@ -45,7 +45,8 @@ class Runs:
 
     def submit(self, label: str, variants: dict[str, Scenario]) -> dict[str, tuple[str, Future]]:
         """Hand each variant's run (:func:`plain_run`) to the pool: (tag, future) by controller.
-        A run computed but not collected when a signal stops the pool is saved too."""
+        Each run is saved (:meth:`keep`) as the pool hands it over, or when a
+        signal stops the pool before it is collected."""
         submitted = {}
         for controller, variant in variants.items():
             tag = f"{label}_{slug(controller)}"
@@ -69,8 +70,7 @@ class Runs:
         """
         results = {}
         for controller, (tag, future) in submitted.items():
-            results[controller] = future.result()
-            self.keep(tag, results[controller])
+            results[controller] = future.result()  # saved by the pool as it is taken (self.keep)
             if results[controller].partial:  # a signal: keep what was computed, stop the whole job
                 raise KeyboardInterrupt
             self.runs[tag] = str(self.out / "runs" / f"{tag}.npz")

@@ -210,8 +210,11 @@ def plan_slip_study(
     pool: Pool,
     overrides: list[str] | None = None,
     conditions: tuple[tuple[str, dict, float | None], ...] | None = None,
+    only: Callable[[tuple[str, str, str]], bool] | None = None,
 ) -> Callable[[], list[dict]]:
-    """Hand :func:`slip_study`'s runs to ``pool``; returns what collects its rows."""
+    """Hand :func:`slip_study`'s runs to ``pool`` (of ``conditions``, None:
+    :data:`CONDITIONS`; only the rows (condition, controller, pose) for
+    which ``only`` is true, None: every row); returns what collects their rows."""
     base, duration = study_scenario(overrides)
     futures = []
     for label, values, impacts in CONDITIONS if conditions is None else conditions:
@@ -224,6 +227,8 @@ def plan_slip_study(
         condition = with_values(condition, {k: v for k, v in values.items() if k not in plant_values})
         for controller, variant in controller_variants(condition).items():
             for pose, sensing in SENSING:
+                if only is not None and not only((label, controller, pose)):
+                    continue
                 futures.append(
                     pool.submit(
                         _slip_row,
