@@ -41,8 +41,9 @@ ROBOTS = (
     ("TIAGo (7-DOF arm), URDF limits", "tiago_circle", {"actuators.limits": "urdf"}),
 )
 
-#: The MPC run's time [s] whose state the update starts from.
+#: The MPC run's time [s] whose state the update starts from (--quick: QUICK_START).
 START = 0.2
+QUICK_START = 0.02
 
 
 def median_time(fn, repeat: int) -> float:
@@ -55,16 +56,17 @@ def median_time(fn, repeat: int) -> float:
     return float(np.median(times))
 
 
-def time_robot(label: str, name: str, values: dict, repeat: int) -> dict:
-    """The row of one robot: times [ms] of an update, a node, the guard and the law's sample."""
+def time_robot(label: str, name: str, values: dict, repeat: int, start: float = START) -> dict:
+    """The row of one robot: times [ms] of an update from the state at ``start`` [s], a node, the
+    guard and the law's sample."""
     base = with_values(load_scenario(shipped_scenario(name)), values)
     scenario = with_values(base, {"controller.allocation": "mpc"})
     setup = build(scenario)
     controller = setup.controller
-    mp.simulate(setup.plant, setup.q0, setup.eta0, START, controller, dt_control=scenario.timing.dt_control)
+    mp.simulate(setup.plant, setup.q0, setup.eta0, start, controller, dt_control=scenario.timing.dt_control)
     problem = controller.problem
     previous = copy.deepcopy(problem.last)
-    t = START + scenario.timing.dt_control
+    t = start + scenario.timing.dt_control
     q, eta = controller.plan_state(t)[:2]
     x = np.concatenate([q, eta])
     tau = np.array(controller._tau)
@@ -113,10 +115,12 @@ def markdown(rows: list[dict]) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="few repeats (a smoke test, not a measurement)")
+    parser.add_argument(
+        "--quick", action="store_true", help="few repeats, from an earlier state (a smoke test, not a measurement)"
+    )
     args = parser.parse_args(argv)
-    repeat = 2 if args.quick else 15
-    rows = [time_robot(label, name, values, repeat) for label, name, values in ROBOTS]
+    repeat, start = (2, QUICK_START) if args.quick else (15, START)
+    rows = [time_robot(label, name, values, repeat, start) for label, name, values in ROBOTS]
     m = machine()
     print(
         f"machine: {m.get('cpu', m['processor'])}, {m['cores']} cores; Pinocchio {m['pinocchio']}, "

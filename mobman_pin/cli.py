@@ -334,6 +334,7 @@ def cmd_compare(args) -> int:
                     raise
                 raise MobmanError(f"variant {name!r}: {exc}") from None
             runs.append((f"{path}, variant {name}" if name else path, name, scenario))
+    _check_distinct_runs(runs, args.set)
     args.on_stop = (
         f"the runs completed before it are saved in {args.out}"
         if args.out
@@ -345,6 +346,28 @@ def cmd_compare(args) -> int:
     check_writable(args.out)
     with locked(args.out, "mobman compare"):
         return _compare(args, runs, bool(variants))
+
+
+def _check_distinct_runs(runs, overrides: list[str]) -> None:
+    """Two of compare's runs that would compute the same (the same settings,
+    an observer that does not run counted as off) are refused, naming both:
+    their rows would be one controller under two names.
+
+    Raises:
+        MobmanError: Two such runs.
+    """
+    from .scenario.files import what_runs
+
+    seen: dict[str, int] = {}
+    for index, (label, _, scenario) in enumerate(runs):
+        other = seen.setdefault(what_runs(scenario), index)
+        if other != index:
+            first = runs[other][0]
+            raise MobmanError(
+                f"{first} and {label} run the same scenario{' (given twice)' if first == label else ''}"
+                + (f" with --set {' '.join(overrides)}" if overrides else "")
+                + ": their rows would be one controller under two names"
+            )
 
 
 def _compare(args, runs, variants: bool) -> int:

@@ -16,6 +16,13 @@ TIAGO_ARM = tuple(f"arm_{i}_joint" for i in range(1, 8))
 SPATIAL_ARM = ("arm_joint_1", "arm_joint_2", "arm_joint_3")
 
 
+def pytest_collection_modifyitems(config, items):
+    """The tests marked slow first, each group's together, the rest in their
+    order: the workers of ``-n`` start on the long ones and end on short
+    ones, not on a long tail (the same order in every worker, as xdist needs)."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
 @pytest.fixture
 def python_only(monkeypatch):
     """The compiled core counts as not built (as with MOBMAN_PIN_CORE=off)."""

@@ -315,12 +315,25 @@ def test_a_full_disk_names_the_file_and_leaves_no_temporary(tmp_path):
     assert list(out.iterdir()) == []
 
 
-def test_reproduce_writes_both_tables_and_the_tuning_study(tmp_path):
+@pytest.fixture(scope="module")
+def serial_reproduction(tmp_path_factory):
+    """(folder, summary) of the whole job at 1 s per run, every run in this
+    process (tests/test_slip.py has MuJoCo's section), made once for the
+    tests that read it (one xdist group: they run in one worker)."""
+    from mobman_pin.studies.reproduce import reproduce
+
+    folder = tmp_path_factory.mktemp("serial_reproduction")
+    return folder, reproduce(folder, ["duration=1.0"], html=False, mujoco=False, workers=1)
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("serial_reproduction")
+def test_reproduce_writes_both_tables_and_the_tuning_study(serial_reproduction):
     """The whole job at 1 s per run: the paper's table, the physical robot's,
     the tuning study with its figure."""
-    from mobman_pin.studies.reproduce import reproduce, results_table
+    from mobman_pin.studies.reproduce import results_table
 
-    summary = reproduce(tmp_path, ["duration=1.0"], html=False, mujoco=False)  # tests/test_slip.py has MuJoCo's
+    tmp_path, summary = serial_reproduction
     text = results_table(summary)
     assert text.startswith("**This reproduction ran with --set duration=1.0.** The captions below state")
     assert "The paper's setting" in text and "With a physical robot's sensors and actuators" in text
@@ -339,25 +352,27 @@ def tables(folder):
     return re.sub(r"^Wall time .* s\.$", "", text, flags=re.M), (folder / "tuning.md").read_text()
 
 
-def test_parallel_reproduce_writes_the_serial_tables(tmp_path):
+@pytest.mark.slow
+@pytest.mark.xdist_group("serial_reproduction")
+def test_parallel_reproduce_writes_the_serial_tables(tmp_path, serial_reproduction):
     """Two worker processes write the tables one process writes, byte for
     byte (the wall time aside), and the same runs and rows."""
     from mobman_pin.studies.reproduce import reproduce
 
-    serial = reproduce(tmp_path / "serial", ["duration=1.0"], html=False, mujoco=False, workers=1)
+    serial_folder, serial = serial_reproduction
     parallel = reproduce(tmp_path / "parallel", ["duration=1.0"], html=False, mujoco=False, workers=2)
-    assert tables(tmp_path / "serial") == tables(tmp_path / "parallel")
+    assert tables(serial_folder) == tables(tmp_path / "parallel")
     assert "The paper's setting" in tables(tmp_path / "parallel")[0]
 
     def rows(summary):
         return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in summary["rows"]]
 
     assert rows(serial) == rows(parallel) and len(rows(parallel)) == 9
-    assert sorted(p.name for p in (tmp_path / "serial").rglob("*.png")) == sorted(
+    assert sorted(p.name for p in serial_folder.rglob("*.png")) == sorted(
         p.name for p in (tmp_path / "parallel").rglob("*.png")
     )
     for name in serial["runs"]:
-        a = SimulationResult.load(tmp_path / "serial" / "runs" / f"{name}.npz")
+        a = SimulationResult.load(serial_folder / "runs" / f"{name}.npz")
         b = SimulationResult.load(tmp_path / "parallel" / "runs" / f"{name}.npz")
         assert np.array_equal(a.q, b.q) and np.array_equal(a.tau_commanded, b.tau_commanded)
 
@@ -378,6 +393,7 @@ def group_members(pgid):
     return found
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "signum, status, group", [(signal.SIGTERM, 143, False), (signal.SIGINT, 130, True)], ids=["sigterm", "ctrl-c"]
 )

@@ -81,6 +81,32 @@ def test_a_variant_given_twice_is_refused(capsys):
     assert "--variant 'PD' is given twice" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (
+            ["paper_impact", "--variant", "PD", "--variant", "PD-DOB", "--set", "controller.law=pid"],
+            "paper_impact, variant PD and paper_impact, variant PD-DOB run the same scenario with --set "
+            "controller.law=pid duration=0.05: their rows would be one controller under two names",
+        ),
+        (
+            ["paper_impact", "paper_impact"],
+            "paper_impact and paper_impact run the same scenario (given twice) with --set duration=0.05",
+        ),
+        (
+            ["paper_impact", "--variant", "A: observer.order=2", "--variant", "B: observer.order=2"],
+            "paper_impact, variant A and paper_impact, variant B run the same scenario",
+        ),
+    ],
+)
+def test_two_runs_that_compute_the_same_are_refused(argv, message, capsys):
+    """A --set or a variant that makes two of compare's rows one run (PD and
+    PD-DOB once the law runs alone) is refused before anything runs (issue 29, item 8)."""
+    assert main(["compare", *argv, *SHORT]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+
+
 def test_the_variant_syntax():
     assert parse_variant("PD") == ("PD", ("observer.form=off",))
     assert parse_variant("PD-DOB") == ("PD-DOB", ())

@@ -87,6 +87,7 @@ def printed(result, window):
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "name, form",
     [
@@ -104,6 +105,7 @@ def test_the_paper_runs_agree_and_print_the_same_table(name, form):
     assert printed(python, window) == printed(compiled, window)
 
 
+@pytest.mark.slow
 def test_tiago_agrees_and_prints_the_same_table():
     python, compiled = both("tiago_circle")
     assert_same(python, compiled)
@@ -113,10 +115,13 @@ def test_tiago_agrees_and_prints_the_same_table():
 
 @pytest.mark.parametrize("name", ["physical_impact", "physical_combined"])
 def test_the_physical_robot_agrees_without_quantization(name):
-    python, compiled = both(name, ["sensors.counts=0"])
+    """Every part of the physical robot, quantization aside, over the first 13 s
+    (the start and the first impact, at 12 s; the whole run is the next test's, up to a count)."""
+    python, compiled = both(name, ["sensors.counts=0", "duration=13.0"])
     assert_same(python, compiled)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["physical_impact", "physical_combined"])
 def test_the_physical_robot_agrees_until_a_reading_differs_by_a_count(name):
     python, compiled = both(name)
@@ -372,7 +377,7 @@ def test_sigterm_on_the_command_line_keeps_the_partial_compiled_run(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
-    signal_when_busy(proc, signal.SIGTERM, cpu=4.0)
+    signal_when_busy(proc, signal.SIGTERM, cpu=3.0)  # the imports take about 2 s: a second into the run
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 143, err
     from mobman_pin.results.result import SimulationResult

@@ -26,6 +26,9 @@ from mobman_pin.scenario.records import Timing
 from mobman_pin.sim.disturbances import DISTURBANCES
 from mobman_pin.sweep import spec as sweep_file
 
+#: With -n, every test here runs in one worker: the site is built once, by one worker.
+pytestmark = pytest.mark.xdist_group("docs_site")
+
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 #: Seconds the strict build may take on this machine (two busy cores).

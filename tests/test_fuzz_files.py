@@ -32,6 +32,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from refusals import assert_one_error_line
 
+#: With -n, every test here runs in one worker: the campaign's child and its case count are one worker's.
+pytestmark = pytest.mark.xdist_group("fuzz_campaign")
+
 ROOT = Path(__file__).resolve().parents[1]
 
 #: The memory budget the child runs with (MOBMAN_PIN_MEMORY_BUDGET).

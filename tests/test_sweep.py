@@ -211,7 +211,7 @@ def test_a_killed_worker_is_rescheduled_and_every_run_appears_once(tmp_path, das
 
 @pytest.mark.slow
 def test_interrupt_and_resume_compute_only_the_missing_runs(tmp_path, python_only):
-    path = write_sweep(tmp_path, duration=3.0)  # about 10 s of Python runs: SIGTERM lands among them
+    path = write_sweep(tmp_path, duration=2.0)  # about 7 s of Python runs: SIGTERM lands among them
     out = tmp_path / "out"
     python = {**os.environ, "MOBMAN_PIN_CORE": "off"}
     proc = subprocess.Popen(
@@ -528,6 +528,7 @@ def test_a_folder_holds_one_sweep(tmp_path):
     assert again.source != first.source and run(again, out=out, workers=0)["computed"] == 0
 
 
+@pytest.mark.slow
 def test_two_sweeps_started_into_one_folder(tmp_path):
     """Two real mobman sweep processes into one folder: the second is
     refused while the first holds the folder's lock; the folder's rows and
@@ -797,6 +798,22 @@ def test_a_set_the_sweep_would_ignore_is_refused(item, message, tmp_path, capsys
     assert main(["sweep", "paper_robustness", "--samples", "2", "--out", str(out), "--set", item]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"mobman: error: --set {item}: ") and re.search(message, err[0]), err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("key", ["controller.law", "controller.kind"])
+def test_a_set_that_makes_two_variants_one_is_refused(key, tmp_path, capsys):
+    """--set controller.law=pid (or the deprecated kind) on a sweep whose PD
+    and PD-DOB differ by the observer alone runs both without it: their rows
+    were identical under two names (issue 29, item 8). One line, exit 2, nothing run."""
+    out = tmp_path / "sweep"
+    assert main(["sweep", "paper_robustness", "--samples", "2", "--out", str(out), "--set", f"{key}=pid"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert re.fullmatch(
+        r"mobman: error: \S*paper_robustness\.toml: the variants 'PD' and 'PD-DOB' run the same scenario with "
+        rf"--set {key}=pid: their rows would be one controller under two names",
+        err,
+    ), err
     assert not out.exists()
 
 

@@ -200,6 +200,17 @@ def scenario_digest(scenario: Scenario, urdf_sha256: str | None = None) -> str:
     return hashlib.sha256(json.dumps(table, sort_keys=True).encode()).hexdigest()[:16]
 
 
+def what_runs(scenario: Scenario) -> str:
+    """The digest of what a run of ``scenario`` computes (:func:`scenario_digest`
+    without the URDF's content): an observer that does not run (beside a law
+    that runs alone, or an MPC's plan) counts as off. Two scenarios with one
+    digest give one run: a sweep's variants or compare's runs that would are
+    refused."""
+    if not scenario.observer_on:
+        scenario = scenario.replace(observer=ObserverSettings(form="off"))
+    return scenario_digest(scenario, urdf_sha256="")
+
+
 def scenario_from_table(raw: Any, where: str = "scenario", source: str = "") -> Scenario:
     """Build and validate a scenario from a TOML-shaped table.
 

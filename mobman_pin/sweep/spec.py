@@ -53,6 +53,7 @@ from ..scenario.files import (
     scenario_path,
     scenario_table,
     urdf_digest,
+    what_runs,
     with_overrides,
     with_values,
 )
@@ -513,8 +514,16 @@ def sweep_from_dict(
     # smallest and largest of a normal distribution's actual draws
     normal = {d.key: d for d in distributions if d.kind == "normal"}
     drawn = {key: sweep.drawn_range(key) for key in normal}
+    same: dict[str, str] = {}  # the variants by the scenario each runs
     for variant, table in variants.items():
         trial = _with(base, table, f"variants.{variant}")
+        other = same.setdefault(what_runs(trial), variant)
+        if other != variant:
+            raise ScenarioError(
+                f"{where}: the variants {other!r} and {variant!r} run the same scenario"
+                + (f" with --set {' '.join(overrides)}" if overrides else "")
+                + ": their rows would be one controller under two names"
+            )
         for key, values in grid.items() if grid else ((d.key, d.extremes()) for d in distributions):
             for value in values:
                 _with(trial, {key: value}, f"{'grid' if grid else 'parameters'}.{key!r}")
