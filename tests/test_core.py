@@ -297,11 +297,10 @@ def interrupted_run(overrides, signum):
     """A compiled run of paper_impact with overrides, sent signum by another
     process 0.5 s after the core started: (the partial result, the seconds
     from the signal to the loop's stop). The sender prints when it sent
-    (the same clock here); the metrics run() computes afterwards are not
-    part of stopping, nor the ground series simulate() attaches to the
-    partial result once the loop stopped (its normal loads and traction
-    for the run's health: timed again here on the same result, and taken
-    off)."""
+    (the same clock here); the loop has stopped when it hands the
+    controller's state back (``bridge.write_back``, the first thing after
+    the slices end): what simulate() does with the partial result afterwards
+    (its record, health and ground series) is not part of stopping."""
     scenario = load_scenario(shipped_scenario("paper_impact"), overrides)
     setup = build(scenario)
     sender = {}
@@ -314,7 +313,15 @@ def interrupted_run(overrides, signum):
             )
             sender["proc"] = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
 
-    with handle_signals():
+    stopped = []
+    write_back = core.write_back
+
+    def noting_the_stop(*args):
+        stopped.append(time.time())
+        write_back(*args)
+
+    with handle_signals(), pytest.MonkeyPatch.context() as patch:
+        patch.setattr(core, "write_back", noting_the_stop)
         result = simulate(
             setup.plant,
             setup.q0,
@@ -326,16 +333,11 @@ def interrupted_run(overrides, signum):
             backend="compiled",
             progress=progress,
         )
-        stopped = time.time()
     out, _ = sender["proc"].communicate(timeout=30)
     assert sender["proc"].returncode == 0
     assert result.partial and result.message.startswith("interrupted at t = ") and result.backend == "compiled"
-    from mobman_pin.sim.plant import attach_ground
-
-    start = time.perf_counter()
-    attach_ground(result, setup.plant)
-    ground = time.perf_counter() - start
-    return result, stopped - float(out) - ground
+    assert len(stopped) == 1
+    return result, stopped[0] - float(out)
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
