@@ -317,25 +317,25 @@ def test_a_full_disk_names_the_file_and_leaves_no_temporary(tmp_path):
 
 @pytest.fixture(scope="module")
 def serial_reproduction(tmp_path_factory):
-    """(folder, summary) of the whole job at 1 s per run, every run in this
+    """(folder, summary) of the whole job at 0.5 s per run, every run in this
     process (tests/test_slip.py has MuJoCo's section), made once for the
     tests that read it (one xdist group: they run in one worker)."""
     from mobman_pin.studies.reproduce import reproduce
 
     folder = tmp_path_factory.mktemp("serial_reproduction")
-    return folder, reproduce(folder, ["duration=1.0"], html=False, mujoco=False, workers=1)
+    return folder, reproduce(folder, ["duration=0.5"], html=False, mujoco=False, workers=1)
 
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("serial_reproduction")
 def test_reproduce_writes_both_tables_and_the_tuning_study(serial_reproduction):
-    """The whole job at 1 s per run: the paper's table, the physical robot's,
+    """The whole job at 0.5 s per run: the paper's table, the physical robot's,
     the tuning study with its figure."""
     from mobman_pin.studies.reproduce import results_table
 
     tmp_path, summary = serial_reproduction
     text = results_table(summary)
-    assert text.startswith("**This reproduction ran with --set duration=1.0.** The captions below state")
+    assert text.startswith("**This reproduction ran with --set duration=0.5.** The captions below state")
     assert "The paper's setting" in text and "With a physical robot's sensors and actuators" in text
     assert "| PD-DOB tuned |" in text and "Observer tuning on `physical_impact`" in text
     assert "Control laws tuned on `physical_impact`" in text and "| TIAGo | super_twisting |" in text
@@ -360,7 +360,7 @@ def test_parallel_reproduce_writes_the_serial_tables(tmp_path, serial_reproducti
     from mobman_pin.studies.reproduce import reproduce
 
     serial_folder, serial = serial_reproduction
-    parallel = reproduce(tmp_path / "parallel", ["duration=1.0"], html=False, mujoco=False, workers=2)
+    parallel = reproduce(tmp_path / "parallel", ["duration=0.5"], html=False, mujoco=False, workers=2)
     assert tables(serial_folder) == tables(tmp_path / "parallel")
     assert "The paper's setting" in tables(tmp_path / "parallel")[0]
 

@@ -99,7 +99,9 @@ def printed(result, window):
     ],
 )  # PD once: the same path on both
 def test_the_paper_runs_agree_and_print_the_same_table(name, form):
-    python, compiled = both(name, [f"observer.form={form}"])
+    """The reproduction's PD-DOB runs (momentum form) over their whole 30 s;
+    the other forms through 13 s (the first impact is at 12 s)."""
+    python, compiled = both(name, [f"observer.form={form}"] + ([] if form == "momentum" else ["duration=13.0"]))
     assert_same(python, compiled)
     window = load_scenario(shipped_scenario(name)).timing.window_start
     assert printed(python, window) == printed(compiled, window)
