@@ -6,7 +6,7 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from mobman_pin.control.controller import PDGains
@@ -119,7 +119,8 @@ def test_shipped_files_say_only_what_differs_from_the_defaults():
         ),
         (
             {"duration": 0.5, "sensors": {"enabled": True, "delay": 500}},
-            r"sensors.delay = 500: periods \(0.5 s\) are not shorter than duration = 0.5 s",
+            r"sensors.delay = 500: periods \(0.5 s\) are not fewer than the run's 500 control periods "
+            r"\(duration = 0.5 s, dt_control = 0.001 s\)",
         ),
         ({"robot": "tiago"}, r"\[robot\] must be a table"),
         ({"name": 3}, r"name = 3: expected a string"),
@@ -355,3 +356,61 @@ def test_an_accepted_impact_acts_and_a_refused_one_names_both_keys(dt_plant, ste
     pushed = experiment.run(scenario, None)
     calm = experiment.run(with_values(scenario, {"disturbance.amplitude": 0.0}), None)
     assert np.abs(pushed.eta[-1] - calm.eta[-1]).max() > 0.0
+
+
+#: Which keys each time key's rule reads (docs/guide/command-line.md, "Keys that interact").
+TIME_RULES = {
+    "duration": {"dt_control"},
+    "dt_control": {"dt_plant"},
+    "record_every": {"duration", "dt_control"},
+    "metrics_start": {"duration"},
+    "sensors.delay": {"duration", "dt_control"},
+}
+
+
+@settings(max_examples=60, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    dt_plant=st.sampled_from([2.5e-4, 5e-4, 1e-3]),
+    multiple=st.sampled_from([1, 1.5, 2, 3, 4]),
+    duration=st.floats(1e-3, 0.04),
+    record_every=st.integers(1, 60),
+    metrics_start=st.one_of(st.none(), st.floats(0.0, 0.05)),
+    delay=st.integers(0, 50),
+)
+def test_the_time_keys_are_refused_naming_both_keys_or_make_a_meaningful_run(
+    dt_plant, multiple, duration, record_every, metrics_start, delay
+):
+    """Issue 29, item 10, over the time keys together: a combination is
+    either refused with one line that starts with the key whose rule it
+    breaks and names a key that rule reads, or it runs and the run shows
+    what the rules promise (the oracle is the run, not the rule): at least
+    two kept samples, kept samples in the metrics window, and, with a
+    measurement delay, a reading newer than the first one reaching the
+    controller before the end."""
+    values = {
+        "duration": duration,
+        "dt_plant": dt_plant,
+        "dt_control": multiple * dt_plant,
+        "record_every": record_every if delay == 0 else 1,
+        "sensors.enabled": delay > 0,
+        "sensors.counts": 0,  # every movement reaches the readings
+        "sensors.delay": delay,
+    }
+    if metrics_start is not None:
+        values["metrics_start"] = metrics_start
+    try:
+        scenario = with_values(load_scenario(shipped_scenario("paper_impact")), values)
+    except ScenarioError as exc:
+        message = str(exc)
+        assert "\n" not in message, message
+        key = next((k for k in TIME_RULES if message.startswith(f"{k} = ")), None)
+        assert key is not None, message
+        assert any(other in message for other in TIME_RULES[key]), message
+        event(f"refused by {key}")
+        return
+    event("runs" + (" with a delay" if delay else ""))
+    result = experiment.run(scenario, None)
+    assert len(result) >= 2
+    assert np.any(result.t >= scenario.timing.window_start)
+    if delay > 0:
+        assert np.any(result.q_measured[1:] != result.q_measured[0]), "the controller saw only the first reading"

@@ -95,12 +95,19 @@ class Timing:
         control_substeps(self.dt_control, self.dt_plant)
         check_record_every(self.record_every)
         periods = round(self.duration / self.dt_control)
-        if self.record_every > max(periods, 1):
+        if periods < 1:
+            raise ParameterError(
+                "duration",
+                self.duration,
+                f"is under half a control period (dt_control = {self.dt_control:g} s): the run would be its "
+                "first sample alone",
+            )
+        if self.record_every > periods:
             raise ParameterError(
                 "record_every",
                 self.record_every,
                 f"keeps fewer than two samples of a run of {periods} control periods "
-                f"(duration / dt_control); at most {max(periods, 1)}",
+                f"(duration / dt_control); at most {periods}",
             )
         if self.metrics_start is not None:
             start = number("metrics_start", self.metrics_start)
@@ -511,18 +518,21 @@ class Scenario:
 
     def _check_sensing_fits_the_run(self) -> None:
         """The measurement delay is shorter than the run (``sensors.delay``
-        against ``duration``: else the controller sees nothing but the
-        initial measurement). A velocity cut-off above half the control rate
+        against the run's control periods, duration / dt_control rounded as
+        the run is: else the controller sees nothing but the initial
+        measurement). A velocity cut-off above half the control rate
         is allowed: the filter is the first-order one sampled exactly
         (1 - exp(-2 pi f T)), which stays a filter, only a light one."""
         if not self.sensors.enabled:
             return
-        delay = self.sensors.delay * self.timing.dt_control
-        if delay >= self.timing.duration:
+        timing = self.timing
+        periods = round(timing.duration / timing.dt_control)  # the run's samples after the first
+        if self.sensors.delay >= periods:
             raise ParameterError(
                 "sensors.delay",
                 self.sensors.delay,
-                f"periods ({delay:g} s) are not shorter than duration = {self.timing.duration:g} s: the "
+                f"periods ({self.sensors.delay * timing.dt_control:g} s) are not fewer than the run's {periods} "
+                f"control periods (duration = {timing.duration:g} s, dt_control = {timing.dt_control:g} s): the "
                 "controller would see nothing but the initial measurement",
             )
 
