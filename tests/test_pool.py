@@ -106,3 +106,18 @@ def test_a_value_is_kept_as_it_is_taken_even_when_a_signal_lands_then(workers):
             future = pool.submit(square, 3, label="square 3", seconds=1.0, keep=keep)
             future.result()
     assert [v for v, _ in kept] == [9]
+
+
+def interrupted_at_once(progress=None):
+    raise KeyboardInterrupt  # as a signal before the task's first sample
+
+
+def test_a_stop_names_the_runs_that_ended_with_nothing_to_keep(capsys):
+    """A task a signal stopped before it had a value (a run's prologue) is
+    named by the stop, not counted among the results kept."""
+    with pytest.raises(KeyboardInterrupt):
+        with make_pool(1) as pool:
+            pool.submit(interrupted_at_once, label="vibratory_pd", seconds=1.0).result()
+    assert pool.lost == ["vibratory_pd"]
+    err = capsys.readouterr().err
+    assert "mobman: 1 run underway ended with nothing to keep" in err and err.rstrip().endswith("vibratory_pd"), err

@@ -99,8 +99,12 @@ class Pool:
 
     workers = 1
 
+    #: The labels of the runs a stop found underway without a value to keep (:meth:`stop`).
+    lost: list[str]
+
     def __init__(self, progress: Progress | None = None, per_run: RunProgress | None = None):
         self.progress, self.per_run = progress, per_run
+        self.lost = []
         self._tasks: list[_Task] = []
         self._lock = threading.Lock()
 
@@ -142,6 +146,9 @@ class Pool:
         started = time.perf_counter()
         try:
             task.value = task.fn(*task.args, progress=report)
+        except KeyboardInterrupt:
+            task.outcome = "interrupted"  # a signal before the task had anything to return
+            raise
         except BaseException:
             task.outcome = "error"
             raise
@@ -183,11 +190,22 @@ class Pool:
             self.stop()
 
     def stop(self) -> None:
-        """End the pool after an error or a signal: keep the values computed but not taken."""
+        """End the pool after an error or a signal: keep the values computed
+        but not taken, and say which runs underway ended without a value to
+        keep (stopped before their first sample, or killed: :attr:`lost`)."""
         for task in self._tasks:
             if task.outcome == "done" and not task.taken and task.keep is not None:
                 task.taken = True
                 task.keep(task.value)
+        self.lost = [task.label for task in self._tasks if task.outcome in ("interrupted", "running")]
+        if self.lost:
+            print(
+                f"mobman: {len(self.lost)} run{'s' if len(self.lost) > 1 else ''} underway ended with nothing to "
+                f"keep (stopped before a first sample, or not ending within {JOIN_SECONDS:g} s): "
+                + ", ".join(self.lost),
+                file=sys.stderr,
+                flush=True,
+            )
         if self.progress is not None:
             self.progress.finish(stopped=True)
 
