@@ -468,6 +468,37 @@ def test_a_signal_that_stopped_one_command_does_not_stop_the_next():
     MobileManipulator.from_urdf()
 
 
+def test_a_further_signal_during_the_saves_urdf_read_does_not_stop_it(capsys):
+    """A partial run is being finished (its ground series read the URDF) when
+    a further signal lands (a pool's stop sends its workers one): the
+    handler never raises it, so nothing was swallowed and the read goes on.
+    It stopped the run's ground series once, under load: one parallel
+    reproduction in four lost a run. The first signal swallowed during a
+    read is still raised."""
+    from mobman_pin.common import interrupts
+
+    def swallowing(signum):  # as yourdfpy's parser: the interrupt of a signal inside it is caught
+        since = interrupts.signals_received()
+        try:
+            os.kill(os.getpid(), signum)
+            time.sleep(0.5)
+        except KeyboardInterrupt:
+            pass
+        interrupts.raise_if_stopping(since)
+
+    with interrupts.handle_signals():
+        with pytest.raises(KeyboardInterrupt):  # the first signal stops the run
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)
+        try:
+            swallowing(signal.SIGTERM)  # the second, during the save's read: not raised
+        except KeyboardInterrupt:
+            pytest.fail("a further signal during the read was raised as if it were the first")
+    assert "SIGTERM received; already stopping" in capsys.readouterr().err
+    with interrupts.handle_signals(), pytest.raises(KeyboardInterrupt):
+        swallowing(signal.SIGINT)  # the first, swallowed by the read: raised after it
+
+
 def test_scenarios_lists_every_shipped_scenario_and_sweep(capsys):
     from mobman_pin.scenario.files import load_scenario, shipped_scenario, shipped_scenarios
 

@@ -32,6 +32,7 @@ class Terminated(KeyboardInterrupt):
 class _State:
     stopping: int | None = None  # the first signal received
     received: int = 0  # signals received so far (raise_if_stopping's clock)
+    first_at: int = 0  # the clock's reading at the first signal, the only one the handler raises
     pending: int | None = None  # received while deferring, raised after
     deferring: int = 0
     handling: bool = False  # inside handle_signals
@@ -58,7 +59,7 @@ def _handler(signum, frame):
             flush=True,
         )
         return
-    _state.stopping = signum
+    _state.stopping, _state.first_at = signum, _state.received
     if _state.idle:
         return
     if _state.deferring:
@@ -80,6 +81,7 @@ def handle_signals():
         return
     previous = {s: signal.signal(s, _handler) for s in HANDLED}
     _state.stopping = _state.pending = None
+    _state.first_at = 0
     _state.handling = True
     try:
         yield
@@ -96,6 +98,7 @@ def worker_signals():
     is raised there (deferred likewise), none prints a line."""
     previous = {s: signal.signal(s, _handler) for s in HANDLED}
     _state.stopping = _state.pending = None
+    _state.first_at = 0
     _state.handling = _state.quiet = _state.idle = True
     try:
         yield
@@ -145,17 +148,19 @@ def signals_received() -> int:
 
 
 def raise_if_stopping(since: int) -> None:
-    """Raise the interrupt of a signal received after ``since``
+    """Raise the interrupt of the first signal, received after ``since``
     (:func:`signals_received` before the call that may swallow it) but
     swallowed by code outside the package (yourdfpy's XML parsing catches
     the KeyboardInterrupt a signal raises inside it); nothing while a block
-    is :func:`deferred`, when no signal came meanwhile (one received before
-    stopped its own work: a partial run that is being saved reads its URDF
-    again without being stopped twice), or once :func:`handle_signals` has
-    returned (the signal stopped its command then)."""
+    is :func:`deferred`, when the first signal came before (it stopped its
+    own work: a partial run that is being saved reads its URDF again without
+    being stopped twice, even when a further signal, which the handler never
+    raises, lands during that read: a pool's stop sends its workers one),
+    or once :func:`handle_signals` has returned (the signal stopped its
+    command then)."""
     if (
         _state.handling
-        and _state.received > since
+        and _state.first_at > since
         and _state.stopping is not None
         and not _state.deferring
         and _state.pending is None

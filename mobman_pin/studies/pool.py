@@ -197,12 +197,16 @@ class Pool:
             if task.outcome == "done" and not task.taken and task.keep is not None:
                 task.taken = True
                 task.keep(task.value)
-        self.lost = [task.label for task in self._tasks if task.outcome in ("interrupted", "running")]
-        if self.lost:
+        why = {
+            "interrupted": "stopped before a first sample",
+            "running": f"killed, not ending within {JOIN_SECONDS:g} s",
+        }
+        lost = [(task.label, why[task.outcome]) for task in self._tasks if task.outcome in why]
+        self.lost = [label for label, _ in lost]
+        if lost:
             print(
-                f"mobman: {len(self.lost)} run{'s' if len(self.lost) > 1 else ''} underway ended with nothing to "
-                f"keep (stopped before a first sample, or not ending within {JOIN_SECONDS:g} s): "
-                + ", ".join(self.lost),
+                f"mobman: {len(lost)} run{'s' if len(lost) > 1 else ''} underway ended with nothing to keep: "
+                + ", ".join(f"{label} ({reason})" for label, reason in lost),
                 file=sys.stderr,
                 flush=True,
             )
