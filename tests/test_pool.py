@@ -120,4 +120,4 @@ def test_a_stop_names_the_runs_that_ended_with_nothing_to_keep(capsys):
             pool.submit(interrupted_at_once, label="vibratory_pd", seconds=1.0).result()
     assert pool.lost == ["vibratory_pd"]
     err = capsys.readouterr().err
-    assert "mobman: 1 run underway ended with nothing to keep: vibratory_pd (stopped before a first sample)" in err
+    assert "mobman: 1 run underway ended with nothing to keep: vibratory_pd (stopped before it had a result)" in err

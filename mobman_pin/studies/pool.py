@@ -192,13 +192,13 @@ class Pool:
     def stop(self) -> None:
         """End the pool after an error or a signal: keep the values computed
         but not taken, and say which runs underway ended without a value to
-        keep (stopped before their first sample, or killed: :attr:`lost`)."""
+        keep (stopped before they had a result, or killed: :attr:`lost`)."""
         for task in self._tasks:
             if task.outcome == "done" and not task.taken and task.keep is not None:
                 task.taken = True
                 task.keep(task.value)
         why = {
-            "interrupted": "stopped before a first sample",
+            "interrupted": "stopped before it had a result",
             "running": f"killed, not ending within {JOIN_SECONDS:g} s",
         }
         lost = [(task.label, why[task.outcome]) for task in self._tasks if task.outcome in why]
