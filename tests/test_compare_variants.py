@@ -107,6 +107,15 @@ def test_two_runs_that_compute_the_same_are_refused(argv, message, capsys):
     assert len(err) == 1 and message in err[0], err
 
 
+def test_runs_that_differ_only_in_the_rolling_plants_ground_friction_both_run(capsys):
+    """The ground's friction is not in a rolling plant's scenario table, but it
+    sets the run's traction limit (its health) and the MPC's cone: two runs
+    that differ in it are two runs, not one under two names."""
+    argv = ["compare", "paper_impact", "--variant", "A: plant.ground_friction=0.2"]
+    assert main([*argv, "--variant", "B: plant.ground_friction=1.0", *SHORT]) == 0
+    assert set(rows(capsys.readouterr().out)) == {"A", "B"}
+
+
 def test_the_variant_syntax():
     assert parse_variant("PD") == ("PD", ("observer.form=off",))
     assert parse_variant("PD-DOB") == ("PD-DOB", ())

@@ -17,6 +17,7 @@ the package's own (``mobman_pin/scenarios``).
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
 import io
 import json
@@ -208,7 +209,10 @@ def what_runs(scenario: Scenario) -> str:
     refused."""
     if not scenario.observer_on:
         scenario = scenario.replace(observer=ObserverSettings(form="off"))
-    return scenario_digest(scenario, urdf_sha256="")
+    # every plant setting, the rolling plant's too (its ground friction sets the health's traction
+    # limit and the MPC's cone), which the scenario's table leaves out off MuJoCo
+    plant = json.dumps(dataclasses.asdict(scenario.plant), sort_keys=True, default=str)
+    return hashlib.sha256((scenario_digest(scenario, urdf_sha256="") + plant).encode()).hexdigest()[:16]
 
 
 def scenario_from_table(raw: Any, where: str = "scenario", source: str = "") -> Scenario:
