@@ -356,18 +356,15 @@ def _check_distinct_runs(runs, overrides: list[str]) -> None:
     Raises:
         MobmanError: Two such runs.
     """
-    from .scenario.files import what_runs
+    from .scenario.files import first_same, same_runs_tail
 
-    seen: dict[str, int] = {}
-    for index, (label, _, scenario) in enumerate(runs):
-        other = seen.setdefault(what_runs(scenario), index)
-        if other != index:
-            first = runs[other][0]
-            raise MobmanError(
-                f"{first} and {label} run the same scenario{' (given twice)' if first == label else ''}"
-                + (f" with --set {' '.join(overrides)}" if overrides else "")
-                + ": their rows would be one controller under two names"
-            )
+    same = first_same([scenario for _, _, scenario in runs])
+    if same is not None:
+        first, label = (runs[i][0] for i in same)
+        raise MobmanError(
+            f"{first} and {label} run the same scenario{' (given twice)' if first == label else ''}"
+            + same_runs_tail(overrides)
+        )
 
 
 def _compare(args, runs, variants: bool) -> int:

@@ -215,6 +215,24 @@ def what_runs(scenario: Scenario) -> str:
     return hashlib.sha256((scenario_digest(scenario, urdf_sha256="") + plant).encode()).hexdigest()[:16]
 
 
+def first_same(scenarios: list[Scenario]) -> tuple[int, int] | None:
+    """The first two indices (i < j) of ``scenarios`` whose runs compute the
+    same (:func:`what_runs`), or None: what a sweep's variants and compare's
+    runs refuse."""
+    seen: dict[str, int] = {}
+    for index, scenario in enumerate(scenarios):
+        other = seen.setdefault(what_runs(scenario), index)
+        if other != index:
+            return other, index
+    return None
+
+
+def same_runs_tail(overrides: list[str] | None) -> str:
+    """The end of the refusal of two runs that compute the same (:func:`first_same`)."""
+    given = f" with --set {' '.join(overrides)}" if overrides else ""
+    return f"{given}: their rows would be one controller under two names"
+
+
 def scenario_from_table(raw: Any, where: str = "scenario", source: str = "") -> Scenario:
     """Build and validate a scenario from a TOML-shaped table.
 

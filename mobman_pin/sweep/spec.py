@@ -45,15 +45,16 @@ from ..exceptions import ScenarioError
 from ..scenario.files import (
     RECORDS,
     confine_urdf,
+    first_same,
     load_scenario,
     override_key,
     read_toml,
+    same_runs_tail,
     scenario_digest,
     scenario_from_table,
     scenario_path,
     scenario_table,
     urdf_digest,
-    what_runs,
     with_overrides,
     with_values,
 )
@@ -514,16 +515,14 @@ def sweep_from_dict(
     # smallest and largest of a normal distribution's actual draws
     normal = {d.key: d for d in distributions if d.kind == "normal"}
     drawn = {key: sweep.drawn_range(key) for key in normal}
-    same: dict[str, str] = {}  # the variants by the scenario each runs
-    for variant, table in variants.items():
-        trial = _with(base, table, f"variants.{variant}")
-        other = same.setdefault(what_runs(trial), variant)
-        if other != variant:
-            raise ScenarioError(
-                f"{where}: the variants {other!r} and {variant!r} run the same scenario"
-                + (f" with --set {' '.join(overrides)}" if overrides else "")
-                + ": their rows would be one controller under two names"
-            )
+    trials = {variant: _with(base, table, f"variants.{variant}") for variant, table in variants.items()}
+    same = first_same(list(trials.values()))
+    if same is not None:
+        first, second = (list(trials)[i] for i in same)
+        raise ScenarioError(
+            f"{where}: the variants {first!r} and {second!r} run the same scenario" + same_runs_tail(overrides)
+        )
+    for trial in trials.values():
         for key, values in grid.items() if grid else ((d.key, d.extremes()) for d in distributions):
             for value in values:
                 _with(trial, {key: value}, f"{'grid' if grid else 'parameters'}.{key!r}")
